@@ -1,0 +1,386 @@
+"""Robot description: the planar n-link revolute chain and its TOML files.
+
+Conventions
+-----------
+* Joint angle q1 is measured from the base x-axis, q_i (i > 1) relative to link i-1;
+  counter-clockwise is positive.
+* Link k has length ``l[k]``, mass ``m[k]``, centre of mass at distance ``lc[k]`` from its
+  proximal joint *along the link*, and inertia ``I[k]`` about its centre of mass (axis normal
+  to the plane of motion).
+* Gravity ``g`` acts in the plane of motion along -y (``g = 0`` for a horizontal arm, the
+  paper's case).
+
+This module knows nothing of sympy or CasADi; it only holds and validates numbers.
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+if sys.version_info >= (3, 11):  # pragma: no cover - depends on the interpreter
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "RobotError",
+    "PlanarChain",
+    "ControllerSpec",
+    "RobotSpec",
+    "load_robot",
+    "SWITCHING_READINGS",
+    "CONTROL_LAWS",
+]
+
+#: The three readings of the switching term (see PAPER_NOTES.md), default first.
+SWITCHING_READINGS = ("lyapunov", "paper-literal", "step3")
+
+#: The control laws smcgen can build.  ``dsmc`` is the paper's dynamic sliding mode.
+CONTROL_LAWS = ("dsmc",)
+
+_FIELDS = ("l", "m", "lc", "I")
+
+
+class RobotError(ValueError):
+    """A robot description (arguments or file) that cannot be used; the message says why."""
+
+
+def _as_floats(name: str, values: Any) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise RobotError(f"'{name}' must be a list of numbers, got {values!r}")
+    out = []
+    for k, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise RobotError(f"'{name}[{k + 1}]' must be a number, got {v!r}")
+        fv = float(v)
+        if not math.isfinite(fv):
+            raise RobotError(f"'{name}[{k + 1}]' must be finite, got {v!r}")
+        out.append(fv)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class PlanarChain:
+    """Numbers describing a planar chain of ``n`` revolute links.
+
+    Parameters
+    ----------
+    l, m, lc, I : sequence of float
+        Per-link length [m], mass [kg], centre-of-mass distance from the proximal joint
+        along the link [m] and inertia about the centre of mass [kg m^2], each of length n.
+    g : float
+        Gravity in the plane of motion [m/s^2], acting along -y (0 for a horizontal arm).
+
+    Raises
+    ------
+    RobotError
+        On n < 1, arrays of different lengths, non-finite numbers, l <= 0, m <= 0 or I < 0.
+        An ``lc`` outside ``[0, l]`` is physical (a counterweight) and only warns.
+    """
+
+    l: tuple[float, ...]
+    m: tuple[float, ...]
+    lc: tuple[float, ...]
+    I: tuple[float, ...]
+    g: float = 0.0
+
+    def __post_init__(self) -> None:
+        arrays = {}
+        for name in _FIELDS:
+            arrays[name] = _as_floats(name, getattr(self, name))
+            object.__setattr__(self, name, arrays[name])
+        n = len(self.l)
+        if n < 1:
+            raise RobotError("a chain needs at least one link (n >= 1), got n = 0")
+        for name in _FIELDS[1:]:
+            if len(arrays[name]) != n:
+                raise RobotError(
+                    f"'{name}' has {len(arrays[name])} entries but 'l' has {n}; all link arrays need length n"
+                )
+        if isinstance(self.g, bool) or not isinstance(self.g, (int, float)) or not math.isfinite(self.g):
+            raise RobotError(f"'g' must be a finite number, got {self.g!r}")
+        object.__setattr__(self, "g", float(self.g))
+        for k in range(n):
+            if self.l[k] <= 0:
+                raise RobotError(f"'l[{k + 1}]' must be > 0, got {self.l[k]!r}")
+            if self.m[k] <= 0:
+                raise RobotError(f"'m[{k + 1}]' must be > 0, got {self.m[k]!r}")
+            if self.I[k] < 0:
+                raise RobotError(f"'I[{k + 1}]' must be >= 0, got {self.I[k]!r}")
+            if not 0.0 <= self.lc[k] <= self.l[k]:
+                warnings.warn(
+                    f"lc[{k + 1}] = {self.lc[k]!r} lies outside [0, l[{k + 1}]] = [0, {self.l[k]!r}]",
+                    stacklevel=3,
+                )
+
+    @property
+    def n(self) -> int:
+        """Number of links."""
+        return len(self.l)
+
+    def as_vector(self) -> tuple[float, ...]:
+        """Flat parameter vector ``[l1..ln, m1..mn, lc1..lcn, I1..In, g]`` (the C layout)."""
+        return self.l + self.m + self.lc + self.I + (self.g,)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict suitable for TOML output."""
+        return {"l": list(self.l), "m": list(self.m), "lc": list(self.lc), "I": list(self.I), "g": self.g}
+
+    @classmethod
+    def paper_nominal(cls) -> "PlanarChain":
+        """Nominal column of the paper's Table A (horizontal arm, g = 0)."""
+        return cls(l=[1.0, 1.0], m=[1.0, 1.0], lc=[0.5, 0.5], I=[0.0833, 0.0833], g=0.0)
+
+    @classmethod
+    def paper_actual(cls, lc1: float = 0.7) -> "PlanarChain":
+        """Actual column of Table A; ``lc1`` = 0.7 by default (0.5 is the appendix reading)."""
+        return cls(l=[1.0, 1.0], m=[1.0, 1.5], lc=[lc1, 0.7], I=[0.0833, 0.1513], g=0.0)
+
+    @classmethod
+    def uniform(cls, n: int, l: float = 1.0, m: float = 1.0, g: float = 0.0) -> "PlanarChain":
+        """n identical slender rods: lc = l/2 and I = m l^2 / 12."""
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise RobotError(f"n must be an integer >= 1, got {n!r}")
+        return cls(l=[l] * n, m=[m] * n, lc=[l / 2] * n, I=[m * l * l / 12.0] * n, g=g)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], where: str = "") -> "PlanarChain":
+        """Build from a mapping with keys l, m, lc, I and optional g."""
+        unknown = sorted(set(data) - set(_FIELDS) - {"g"})
+        if unknown:
+            raise RobotError(f"{where}unknown key '{unknown[0]}' (expected l, m, lc, I, g)")
+        missing = [k for k in _FIELDS if k not in data]
+        if missing:
+            raise RobotError(f"{where}missing key '{missing[0]}'")
+        try:
+            return cls(l=data["l"], m=data["m"], lc=data["lc"], I=data["I"], g=data.get("g", 0.0))
+        except RobotError as exc:
+            raise RobotError(f"{where}{exc}") from None
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Controller settings that a robot file may carry (all optional in the file).
+
+    Parameters
+    ----------
+    alpha : tuple of float
+        Sliding-surface eigenvalue per joint: Kv = 2 alpha, Kp = alpha^2 (critical damping).
+    W : tuple of float
+        Switching weight per joint (>= 0).
+    switching : str
+        One of :data:`SWITCHING_READINGS`.
+    law : str
+        One of :data:`CONTROL_LAWS`.
+    tau_max : tuple of float or None
+        Optional per-joint torque limit (> 0); None means no saturation.
+    """
+
+    alpha: tuple[float, ...]
+    W: tuple[float, ...]
+    switching: str = "lyapunov"
+    law: str = "dsmc"
+    tau_max: tuple[float, ...] | None = None
+
+    @property
+    def Kp(self) -> tuple[float, ...]:
+        return tuple(a * a for a in self.alpha)
+
+    @property
+    def Kv(self) -> tuple[float, ...]:
+        return tuple(2.0 * a for a in self.alpha)
+
+    def validate(self, n: int) -> "ControllerSpec":
+        """Check lengths and ranges against an n-link chain; return self."""
+        for name in ("alpha", "W") + (("tau_max",) if self.tau_max is not None else ()):
+            vals = _as_floats(name, getattr(self, name))
+            object.__setattr__(self, name, vals)
+            if len(vals) != n:
+                raise RobotError(f"'{name}' has {len(vals)} entries but the chain has n = {n} links")
+        if any(a <= 0 for a in self.alpha):
+            raise RobotError(f"'alpha' entries must be > 0, got {list(self.alpha)}")
+        if any(w < 0 for w in self.W):
+            raise RobotError(f"'W' entries must be >= 0, got {list(self.W)}")
+        if self.tau_max is not None and any(t <= 0 for t in self.tau_max):
+            raise RobotError(f"'tau_max' entries must be > 0, got {list(self.tau_max)}")
+        if self.switching not in SWITCHING_READINGS:
+            raise RobotError(
+                f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
+            )
+        if self.law not in CONTROL_LAWS:
+            raise RobotError(f"unknown control law {self.law!r} (choose from {', '.join(CONTROL_LAWS)})")
+        return self
+
+    @classmethod
+    def paper(cls) -> "ControllerSpec":
+        """The paper's case study: alpha = [2, 2], W = [1, 3], reading 'lyapunov'."""
+        return cls(alpha=(2.0, 2.0), W=(1.0, 3.0))
+
+    def as_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"alpha": list(self.alpha), "W": list(self.W), "switching": self.switching,
+                             "law": self.law}
+        if self.tau_max is not None:
+            d["tau_max"] = list(self.tau_max)
+        return d
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A robot file's content: nominal model, actual plant, and controller settings."""
+
+    name: str
+    nominal: PlanarChain
+    actual: PlanarChain
+    controller: ControllerSpec
+    source: str = field(default="<builtin>", compare=False)
+
+    @property
+    def n(self) -> int:
+        return self.nominal.n
+
+    @classmethod
+    def paper(cls) -> "RobotSpec":
+        """Table A with the paper's gains, without reading any file."""
+        return cls("paper_2link", PlanarChain.paper_nominal(), PlanarChain.paper_actual(), ControllerSpec.paper())
+
+
+def _line_of(text: str, table: str | None, key: str) -> int | None:
+    """1-based line of ``key = ...`` inside ``[table]`` (top level if None) of a TOML text."""
+    current = None
+    key_re = re.compile(r"^\s*(?:\"?)" + re.escape(key) + r"(?:\"?)\s*=")
+    head_re = re.compile(r"^\s*\[\s*([^\]]+?)\s*\]")
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        h = head_re.match(line)
+        if h:
+            current = h.group(1)
+            if table is not None and current == table and key == "":
+                return lineno
+            continue
+        if current == table and key_re.match(line):
+            return lineno
+    if table is not None:
+        for lineno, line in enumerate(text.splitlines(), start=1):
+            h = head_re.match(line)
+            if h and h.group(1) == table:
+                return lineno
+    return None
+
+
+def _key_of_error(msg: str) -> str | None:
+    m = re.search(r"'([A-Za-z_]+)(?:\[\d+\])?'", msg)
+    return m.group(1) if m else None
+
+
+def load_robot(path: str | Path) -> RobotSpec:
+    """Read a robot file.
+
+    The file has a ``[nominal]`` table (the controller's model), an optional ``[actual]``
+    table (the simulated plant; defaults to the nominal one) and an optional ``[controller]``
+    table (``alpha``, ``W``, ``switching``, ``law``, ``tau_max``; defaults to the paper's).
+
+    Raises
+    ------
+    RobotError
+        With ``FILE:LINE: message`` for unreadable, malformed or invalid files.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RobotError(f"{p}: no such robot file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RobotError(f"{p}: cannot read robot file ({exc.__class__.__name__}: {exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        lineno = getattr(exc, "lineno", None)
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(exc))
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
+        if lineno is None and m:
+            lineno = int(m.group(1))
+        where = f"{p}:{lineno}" if lineno else f"{p}"
+        raise RobotError(f"{where}: malformed TOML: {msg}") from None
+
+    def fail(table: str | None, exc_msg: str, key: str | None = None) -> RobotError:
+        key = key if key is not None else _key_of_error(exc_msg)
+        lineno = _line_of(text, table, key) if key else None
+        if lineno is None and table is not None:
+            lineno = _line_of(text, table, "")
+        where = f"{p}:{lineno}" if lineno else f"{p}"
+        return RobotError(f"{where}: {exc_msg}")
+
+    known = {"name", "nominal", "actual", "controller"}
+    for k in data:
+        if k not in known:
+            raise fail(None, f"unknown top-level key '{k}' (expected name, [nominal], [actual], [controller])", k)
+    if "nominal" not in data or not isinstance(data["nominal"], dict):
+        raise RobotError(f"{p}: missing [nominal] table")
+    chains = {}
+    for table in ("nominal", "actual"):
+        if table not in data:
+            continue
+        if not isinstance(data[table], dict):
+            raise fail(None, f"'{table}' must be a table", table)
+        try:
+            chains[table] = PlanarChain.from_mapping(data[table], where=f"[{table}] ")
+        except RobotError as exc:
+            raise fail(table, str(exc)) from None
+    nominal = chains["nominal"]
+    actual = chains.get("actual", nominal)
+    if actual.n != nominal.n:
+        raise fail("actual", f"[actual] has n = {actual.n} links but [nominal] has n = {nominal.n}", "l")
+    ctl = data.get("controller", {})
+    if not isinstance(ctl, dict):
+        raise fail(None, "'controller' must be a table", "controller")
+    allowed = {"alpha", "W", "switching", "law", "tau_max"}
+    for k in ctl:
+        if k not in allowed:
+            raise fail("controller", f"[controller] unknown key '{k}' (expected {', '.join(sorted(allowed))})", k)
+    default = ControllerSpec.paper() if nominal.n == 2 else ControllerSpec(alpha=(2.0,) * nominal.n,
+                                                                            W=(1.0,) * nominal.n)
+    try:
+        spec = ControllerSpec(
+            alpha=ctl.get("alpha", default.alpha),
+            W=ctl.get("W", default.W),
+            switching=ctl.get("switching", default.switching),
+            law=ctl.get("law", default.law),
+            tau_max=ctl.get("tau_max"),
+        ).validate(nominal.n)
+    except RobotError as exc:
+        key = _key_of_error(str(exc))
+        if "switching" in str(exc):
+            key = "switching"
+        elif "law" in str(exc):
+            key = "law"
+        raise fail("controller", f"[controller] {exc}", key) from None
+    name = data.get("name", p.stem)
+    if not isinstance(name, str):
+        raise fail(None, "'name' must be a string", "name")
+    return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=str(p))
+
+
+def dump_robot(spec: RobotSpec) -> str:
+    """TOML text for a :class:`RobotSpec` that :func:`load_robot` reads back identically."""
+
+    def fmt(v: Any) -> str:
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        return repr(float(v))
+
+    lines = [f"name = {fmt(spec.name)}", ""]
+    for table, chain in (("nominal", spec.nominal), ("actual", spec.actual)):
+        lines.append(f"[{table}]")
+        for k, v in chain.as_dict().items():
+            lines.append(f"{k} = {fmt(v)}")
+        lines.append("")
+    lines.append("[controller]")
+    for k, v in spec.controller.as_dict().items():
+        lines.append(f"{k} = {fmt(v)}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,116 @@
+"""``smcgen`` command line: parse, call, print, exit codes.
+
+Exit status 0 on success, 2 on bad input (one line on stderr, never a traceback).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from typing import Sequence
+
+from .chain import RobotError
+
+__all__ = ["main"]
+
+
+class UsageError(Exception):
+    """Bad command-line input; reported as one line and exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        raise UsageError(message)
+
+
+def _positive_int(text: str, lo: int = 1, hi: int | None = None, what: str = "n") -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise UsageError(f"{what} must be an integer, got {text!r}") from None
+    if v < lo or (hi is not None and v > hi):
+        rng = f"{lo} ... {hi}" if hi is not None else f">= {lo}"
+        raise UsageError(f"{what} must be in {rng}, got {v}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------
+# smcgen derive
+# ---------------------------------------------------------------------------------------
+DERIVE_MAX_N = 40
+
+
+def _cmd_derive(args: argparse.Namespace) -> int:
+    import sympy as sp
+
+    from .dynamics import derive_dynamics
+
+    n = _positive_int(args.n, 1, DERIVE_MAX_N)
+    model = derive_dynamics(n)
+    if args.format == "json":
+        out = {
+            "n": n,
+            "q": [str(s) for s in model.q],
+            "qd": [str(s) for s in model.qd],
+            "params": [str(s) for s in model.params],
+            "H": [[str(model.H[i, j]) for j in range(n)] for i in range(n)],
+            "M": [[str(model.M[i, j]) for j in range(n)] for i in range(n)],
+            "G": [str(model.G[i, 0]) for i in range(n)],
+        }
+        print(json.dumps(out, indent=1))
+    elif args.format == "latex":
+        print(f"% planar {n}-link chain: H(q) qdd + M(q, qd) qd + G(q) = tau")
+        print("H = " + sp.latex(model.H))
+        print("M = " + sp.latex(model.M))
+        print("G = " + sp.latex(model.G))
+    else:
+        print(f"# planar {n}-link chain: H(q) qdd + M(q, qd) qd + G(q) = tau")
+        print(f"# parameters: {' '.join(str(s) for s in model.params)}")
+        for name, mat in (("H", model.H), ("M", model.M)):
+            for i in range(n):
+                for j in range(n):
+                    if name == "H" and j < i:
+                        continue
+                    print(f"{name}[{i + 1},{j + 1}] = {mat[i, j]}")
+        for i in range(n):
+            print(f"G[{i + 1}] = {model.G[i, 0]}")
+    return 0
+
+
+def _build_parser() -> _Parser:
+    p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"smcgen {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+
+    d = sub.add_parser("derive", help="print the symbolic H, M, G of an n-link chain")
+    d.add_argument("--n", required=True, help="number of links (1 ... %d)" % DERIVE_MAX_N)
+    d.add_argument("--format", default="text", choices=("text", "latex", "json"))
+    d.set_defaults(func=_cmd_derive)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``smcgen`` console script."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            raise UsageError("missing command (try: smcgen --help)")
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            return int(args.func(args) or 0)
+    except (UsageError, RobotError) as exc:
+        print(f"smcgen: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("smcgen: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
