@@ -1,0 +1,321 @@
+"""Emit the embedded C library ``generated/n{N}/`` for one n.
+
+Register first, emit later: :func:`plan` collects the CasADi Functions and the plain data
+the templates need; :func:`render` runs CasADi's ``CodeGenerator`` once over all kernels,
+makes its output strict-embedded clean (:func:`sanitize_casadi_c`) and renders one Jinja2
+template per API file; :func:`write_atomically` writes everything into a temporary folder
+next to the target and swaps it in only when complete.
+
+Output is deterministic: no timestamps, no absolute paths, stable ordering, numbers printed
+with ``repr``.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+
+from . import __version__
+from .chain import SWITCHING_READINGS, RobotSpec, ControllerSpec, PlanarChain
+from .controller import FunctionSpec, build_functions
+from .dynamics import derive_dynamics
+
+__all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "write_atomically", "sanitize_casadi_c",
+           "ROOT", "MAX_N"]
+
+ROOT = Path(__file__).resolve().parent.parent
+TEMPLATES = ROOT / "templates"
+RUNTIME = ROOT / "runtime_c"
+RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
+MAX_N = 12
+
+_READING_ENUM = {
+    "lyapunov": "SMC_SWITCHING_LYAPUNOV",
+    "paper-literal": "SMC_SWITCHING_PAPER_LITERAL",
+    "step3": "SMC_SWITCHING_STEP3",
+}
+
+# (API file, template) in emission order
+_TEMPLATED = (
+    ("{p}.h", "smc.h.j2"),
+    ("{p}.c", "smc.c.j2"),
+    ("example_main.c", "example_main.c.j2"),
+    ("{p}.mk", "smc.mk.j2"),
+    ("Makefile", "Makefile.j2"),
+    ("CMakeLists.txt", "CMakeLists.txt.j2"),
+    ("README.md", "README.md.j2"),
+)
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """What to generate.
+
+    Parameters
+    ----------
+    n : int
+        Number of links, 1 ... MAX_N.
+    robot : RobotSpec
+        Defaults baked into ``{P}PARAMS_DEFAULT`` / ``{P}PLANT_DEFAULT`` (runtime inputs
+        stay inputs: one library serves every arm with n links).
+    readings : tuple of str
+        Switching readings compiled in.
+    """
+
+    n: int
+    robot: RobotSpec
+    readings: tuple = SWITCHING_READINGS
+
+    @property
+    def prefix(self) -> str:
+        return f"smc{self.n}_"
+
+    @property
+    def stem(self) -> str:
+        return f"smc{self.n}"
+
+
+def default_robot(n: int) -> RobotSpec:
+    """The paper's robot for n = 2; n uniform slender rods (g = 0) otherwise."""
+    if n == 2:
+        return RobotSpec.paper()
+    chain = PlanarChain.uniform(n)
+    return RobotSpec(f"uniform_{n}link", chain, chain, ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n))
+
+
+@dataclass
+class Plan:
+    """Everything to emit for one n, collected before anything is written."""
+
+    config: GenerateConfig
+    functions: list = field(default_factory=list)
+    context: dict = field(default_factory=dict)
+
+
+def _fmt(x: float) -> str:
+    """C literal with full precision, wrapped for the float/double switch."""
+    r = repr(float(x))
+    if "e" not in r and "." not in r and "inf" not in r and "nan" not in r:
+        r += ".0"
+    return f"SMC_LIT({r})"
+
+
+def _join(xs) -> str:
+    return ", ".join(_fmt(x) for x in xs)
+
+
+def _chain_ctx(c: PlanarChain) -> dict:
+    return {"l": _join(c.l), "m": _join(c.m), "lc": _join(c.lc), "I": _join(c.I), "g": _fmt(c.g)}
+
+
+def _io_doc(f: ca.Function, which: str) -> str:
+    if which == "in":
+        items = [f"{f.name_in(i)}[{f.size1_in(i)}]" for i in range(f.n_in())]
+    else:
+        items = [f"{f.name_out(i)}[{f.size1_out(i)}]" for i in range(f.n_out())]
+    return ", ".join(items)
+
+
+def input_hash(config: GenerateConfig) -> str:
+    """sha256 over everything that determines the output (no paths, no times)."""
+    h = hashlib.sha256()
+    blob = {
+        "generator": __version__,
+        "casadi": ca.__version__,
+        "n": config.n,
+        "readings": list(config.readings),
+        "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
+                  "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
+    }
+    h.update(json.dumps(blob, sort_keys=True).encode())
+    sources = sorted(TEMPLATES.glob("*.j2")) + [RUNTIME / f for f in RUNTIME_FILES] + sorted(
+        (ROOT / "derive").glob("*.py"))
+    for path in sources:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def plan(config: GenerateConfig) -> Plan:
+    """Register the kernels and prepare the templates' data (nothing is written)."""
+    n = config.n
+    if not 1 <= n <= MAX_N:
+        raise ValueError(f"n must be in 1 ... {MAX_N}, got {n}")
+    if config.robot.n != n:
+        raise ValueError(f"the robot has n = {config.robot.n} links but N = {n} was asked for")
+    model = derive_dynamics(n)
+    specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings)
+    P, PU = config.prefix, config.prefix.upper()
+    digest = input_hash(config)
+    kernels = []
+    for s in specs:
+        f = s.function
+        kernels.append({"name": s.name, "doc": s.doc, "n_in": f.n_in(), "n_out": f.n_out(),
+                        "inputs_doc": _io_doc(f, "in"), "outputs_doc": _io_doc(f, "out"),
+                        "instructions": f.n_instructions()})
+    by = {(s.kind, s.reading): s.name for s in specs}
+    readings = [{"name": r, "enum": _READING_ENUM[r], "step": by[("step", r)], "sim": by[("sim", r)]}
+                for r in config.readings]
+    ctl = config.robot.controller
+    defaults = _chain_ctx(config.robot.nominal)
+    defaults.update({
+        "kp": _join(ctl.Kp), "kv": _join(ctl.Kv), "w": _join(ctl.W),
+        "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else [0.0] * n),
+        "switching": _READING_ENUM[ctl.switching],
+        "alpha": ", ".join(repr(a) for a in ctl.alpha),
+    })
+    context = {
+        "n": n, "p": config.stem, "P": P, "PU": PU, "version": __version__,
+        "casadi_version": ca.__version__, "input_hash": digest,
+        "kernels": kernels, "readings": readings,
+        "fd_kernel": by[("fd", None)], "id_kernel": by[("id", None)],
+        "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
+        "robot_name": config.robot.name, "default_reading": ctl.switching,
+        "runtime_files": list(RUNTIME_FILES),
+    }
+    return Plan(config=config, functions=specs, context=context)
+
+
+def banner(version: str, digest: str, what: str) -> str:
+    """The 'do not edit' banner at the top of every emitted C/C++ file."""
+    return (f"/* Generated by smcgen {version} -- DO NOT EDIT; regenerate with `make generate`.\n"
+            f" * {what}\n"
+            f" * inputs sha256: {digest} */")
+
+
+_FLOAT_LIT = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+|\.\d+(?:[eE][+-]?\d+)?)(?![\w.])")
+_MATH = re.compile(r"(?<![\w.])(sin|cos|tan|sqrt|fabs|exp|log|tanh|fmin|fmax|pow|floor|ceil)\(")
+
+
+def sanitize_casadi_c(text: str, prefix: str) -> str:
+    """Make CasADi's C output clean for a strict embedded build (see CASADI_NOTES.md).
+
+    * floating literals become ``SMC_LIT(x)`` (an ``f`` suffix in float mode);
+    * math calls become ``SMC_SIN(...)`` etc. (``sinf`` in float mode);
+    * CasADi's helper functions become ``static``, its unprefixed version/size queries get
+      the library prefix (two generated libraries can be linked together);
+    * unused parameters (``iw``, ``w``, ``mem``) are cast to void.
+    """
+    out = []
+    for line in text.splitlines():
+        stripped = line.lstrip()
+        if stripped.startswith(("/*", "*", "//", "#")):
+            out.append(line)
+            continue
+        line = _FLOAT_LIT.sub(lambda m: f"SMC_LIT({m.group(1)})", line)
+        line = _MATH.sub(lambda m: f"SMC_{m.group(1).upper()}(", line)
+        line = re.sub(r"^(casadi_real|casadi_int|void|int) (casadi_\w+\()", r"static \1 \2", line)
+        out.append(line)
+        if re.match(r"static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+                    r"casadi_real\* w, int mem\) \{$", line):
+            out.append("  (void)iw; (void)w; (void)mem;")
+        elif re.match(r"void \w+_release\(int mem\) \{$", line):
+            out.append("  (void)mem;")
+    text = "\n".join(out) + "\n"
+    text = re.sub(r"\b_casadi_(version|int_size|real_size)\b", lambda m: f"{prefix}casadi_{m.group(1)}", text)
+    return text
+
+
+def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
+    cfg = p.config
+    name = f"{cfg.stem}_kernels"
+    cg = ca.CodeGenerator(name, {"with_header": True, "casadi_real": "smc_real", "casadi_int": "int",
+                                 "include_math": False, "with_export": False})
+    for s in p.functions:
+        cg.add(s.function)
+    cg.generate(str(workdir) + os.sep)
+    c_text = (workdir / f"{name}.c").read_text()
+    h_text = (workdir / f"{name}.h").read_text()
+    digest = p.context["input_hash"]
+    v = p.context["version"]
+    c_text = sanitize_casadi_c(c_text, cfg.prefix)
+    h_text = sanitize_casadi_c(h_text, cfg.prefix)
+    c_text = (banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.") +
+              "\n#include \"smc_runtime.h\"\n#include <math.h>\n" + c_text)
+    guard = f"{cfg.prefix.upper()}KERNELS_H"
+    h_text = (banner(v, digest, f"{name}.h: kernel declarations and work-array sizes (*_SZ_*).") +
+              f"\n#ifndef {guard}\n#define {guard}\n#include \"smc_runtime.h\"\n" + h_text +
+              f"#endif /* {guard} */\n")
+    return c_text, h_text
+
+
+def render(p: Plan) -> dict:
+    """All files of ``generated/n{N}/`` as a mapping name -> text."""
+    cfg = p.config
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
+                             keep_trailing_newline=True, trim_blocks=False, lstrip_blocks=False)
+    files: dict[str, str] = {}
+    with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
+        kc, kh = _casadi_sources(p, Path(tmp))
+    files[f"{cfg.stem}_kernels.c"] = kc
+    files[f"{cfg.stem}_kernels.h"] = kh
+    for out_name, tpl in _TEMPLATED:
+        name = out_name.format(p=cfg.stem)
+        ctx = dict(p.context)
+        ctx["banner"] = banner(p.context["version"], p.context["input_hash"], f"{name}")
+        ctx["banner_hash"] = "\n".join("# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip()
+                                       for ln in ctx["banner"].splitlines())
+        ctx["kernel_lines"] = kc.count("\n")
+        files[name] = env.get_template(tpl).render(**ctx)
+    for f in RUNTIME_FILES:
+        files[f] = (RUNTIME / f).read_text()
+    return dict(sorted(files.items()))
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two paths with renameat2(RENAME_EXCHANGE) where the OS has it."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    AT_FDCWD, RENAME_EXCHANGE = -100, 2
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    return fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0
+
+
+def write_atomically(files: dict, target: Path) -> None:
+    """Write ``files`` into a temporary folder beside ``target``, then swap it in.
+
+    An interrupted run leaves the previous ``target`` intact (at worst a stray
+    ``.target.tmp-*`` folder, removed by the next run).
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    for stale in target.parent.glob(f".{target.name}.tmp-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    try:
+        for name, text in files.items():
+            (tmp / name).write_text(text)
+        if target.exists():
+            if not _exchange(tmp, target):
+                old = target.with_name(f".{target.name}.tmp-old")
+                os.rename(target, old)
+                os.rename(tmp, target)
+                tmp = old
+        else:
+            os.rename(tmp, target)
+            tmp = None
+    finally:
+        if tmp is not None and tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def generate(config: GenerateConfig, out_root: Path | str = ROOT / "generated") -> Path:
+    """Plan, render and write ``{out_root}/n{N}``; returns that folder."""
+    p = plan(config)
+    files = render(p)
+    target = Path(out_root) / f"n{config.n}"
+    write_atomically(files, target)
+    return target

@@ -1,0 +1,100 @@
+/* smc_runtime.h -- hand-written support shared by every generated smcN library.
+ *
+ * Scalar type, literal and math macros, status codes with a message table, sgn/sat
+ * helpers and input validation.  C99, no heap, no globals that hold state, no stdio.
+ *
+ * Precision: double by default; compile with -DSMC_REAL_FLOAT for float.  In float mode
+ * every literal carries an f suffix (SMC_LIT) and every math call is the float one
+ * (sinf, cosf, ...), so the code is clean under -Wdouble-promotion -Wfloat-conversion.
+ */
+#ifndef SMC_RUNTIME_H
+#define SMC_RUNTIME_H
+
+#include <math.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifdef SMC_REAL_FLOAT
+typedef float smc_real;
+#define SMC_LIT(x) x##f
+#define SMC_SIN sinf
+#define SMC_COS cosf
+#define SMC_TAN tanf
+#define SMC_SQRT sqrtf
+#define SMC_FABS fabsf
+#define SMC_EXP expf
+#define SMC_LOG logf
+#define SMC_TANH tanhf
+#define SMC_FMIN fminf
+#define SMC_FMAX fmaxf
+#define SMC_POW powf
+#define SMC_FLOOR floorf
+#define SMC_CEIL ceilf
+#else
+typedef double smc_real;
+#define SMC_LIT(x) x
+#define SMC_SIN sin
+#define SMC_COS cos
+#define SMC_TAN tan
+#define SMC_SQRT sqrt
+#define SMC_FABS fabs
+#define SMC_EXP exp
+#define SMC_LOG log
+#define SMC_TANH tanh
+#define SMC_FMIN fmin
+#define SMC_FMAX fmax
+#define SMC_POW pow
+#define SMC_FLOOR floor
+#define SMC_CEIL ceil
+#endif
+
+/* Length of a work array whose CasADi size macro may be 0 (C has no empty arrays). */
+#define SMC_WORK_LEN(sz) ((sz) > 0 ? (sz) : 1)
+
+/* Status codes: 0 is success, errors count up from 1 (see smc_status_str). */
+typedef enum {
+    SMC_OK = 0,
+    SMC_E_NULL = 1,          /* a required pointer argument is NULL */
+    SMC_E_DT = 2,            /* dt is not finite or not > 0 */
+    SMC_E_INPUT = 3,         /* a measured signal or reference is not finite */
+    SMC_E_PARAM = 4,         /* a parameter is not finite or out of range */
+    SMC_E_SWITCHING = 5,     /* unknown switching reading, or not compiled in */
+    SMC_E_NOT_PD = 6,        /* the inertia matrix is not positive definite */
+    SMC_E_STATE = 7,         /* the state is not finite (not initialised?) */
+    SMC_E_NONFINITE = 8      /* a computed result is not finite (overflow) */
+} smc_status;
+
+#define SMC_STATUS_COUNT 9
+
+/* Switching readings of the paper's tau_sw (shared/PAPER_NOTES.md). */
+typedef enum {
+    SMC_SWITCHING_LYAPUNOV = 0,      /* tau_sw = -H0(q) z,  z' = sgn(S) W        */
+    SMC_SWITCHING_PAPER_LITERAL = 1, /* tau_sw = -z,        z' = sgn(S) (H0(q) W) */
+    SMC_SWITCHING_STEP3 = 2          /* tau_sw = -z,        z' = H0(q) (sgn(S) W) */
+} smc_switching;
+
+/* Text of a status code, for logs; never NULL. */
+const char *smc_status_str(int status);
+
+/* Name of a switching reading ("lyapunov", ...); "unknown" when out of range. */
+const char *smc_switching_str(int switching);
+
+/* sgn with sgn(0) = 0 (paper eq. 7); NaN maps to 0. */
+smc_real smc_sgn(smc_real x);
+
+/* Clamp x to [-limit, limit]; limit <= 0 means no limit. */
+smc_real smc_sat(smc_real x, smc_real limit);
+
+/* 1 when all n values are finite, else 0. */
+int smc_all_finite(const smc_real *x, int n);
+
+/* 1 when all n values are finite and > 0 (or >= 0 when allow_zero), else 0. */
+int smc_all_positive(const smc_real *x, int n, int allow_zero);
+
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+#endif /* SMC_RUNTIME_H */
