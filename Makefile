@@ -9,7 +9,12 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 N      ?= 2
 
-.PHONY: help venv generate test bench clean
+ROBOT  ?=
+ARM_CC ?= arm-none-eabi-gcc
+ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
+             -ffunction-sections -fdata-sections
+
+.PHONY: help venv generate test bench size clean
 
 help:
 	@sed -n '2,5p' Makefile
@@ -21,6 +26,17 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 venv: $(STAMP)
+
+generate: $(STAMP)
+	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)')
+
+# .text/.data/.bss of the float library cross-compiled for a Cortex-M4F
+size: generate
+	@command -v $(ARM_CC) >/dev/null || { echo "make size: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi)" >&2; exit 2; }
+	@mkdir -p build/size/n$(N)
+	@for f in smc$(N).c smc$(N)_kernels.c smc_runtime.c; do \
+	  $(ARM_CC) $(ARM_FLAGS) -Igenerated/n$(N) -c generated/n$(N)/$$f -o build/size/n$(N)/$${f%.c}.o || exit 1; done
+	@arm-none-eabi-size -t build/size/n$(N)/*.o
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -78,6 +78,39 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------
+# smcgen generate
+# ---------------------------------------------------------------------------------------
+def _load_robot_arg(path: str | None, n: int | None):
+    from .chain import load_robot
+
+    if path is None:
+        return None
+    spec = load_robot(path)
+    if n is not None and spec.n != n:
+        raise UsageError(f"{path} describes n = {spec.n} links but --n {n} was given")
+    return spec
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .codegen import MAX_N, GenerateConfig, default_robot, generate
+
+    n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
+    robot = _load_robot_arg(args.robot, n)
+    if n is None:
+        if robot is None:
+            raise UsageError("give --n N or --robot FILE")
+        n = robot.n
+        if n > MAX_N:
+            raise UsageError(f"n must be in 1 ... {MAX_N}, got {n}")
+    robot = robot or default_robot(n)
+    target = generate(GenerateConfig(n=n, robot=robot), Path(args.out))
+    print(f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}')")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -89,6 +122,12 @@ def _build_parser() -> _Parser:
     d.add_argument("--n", required=True, help="number of links (1 ... %d)" % DERIVE_MAX_N)
     d.add_argument("--format", default="text", choices=("text", "latex", "json"))
     d.set_defaults(func=_cmd_derive)
+
+    g = sub.add_parser("generate", help="emit the C library generated/nN/")
+    g.add_argument("--n", help="number of links (1 ... 12); default: the robot file's")
+    g.add_argument("--robot", help="robot TOML file whose values become the C defaults")
+    g.add_argument("--out", default="generated", help="output root (default: generated); writes OUT/nN/")
+    g.set_defaults(func=_cmd_generate)
     return p
 
 

@@ -38,6 +38,9 @@ TEMPLATES = ROOT / "templates"
 RUNTIME = ROOT / "runtime_c"
 RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
 MAX_N = 12
+# the modules whose code determines the emitted files (hashed into the provenance)
+_PIPELINE_MODULES = ("__init__.py", "chain.py", "dynamics.py", "translate.py", "plant.py", "controller.py",
+                     "codegen.py")
 
 _READING_ENUM = {
     "lyapunov": "SMC_SWITCHING_LYAPUNOV",
@@ -138,8 +141,8 @@ def input_hash(config: GenerateConfig) -> str:
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
     h.update(json.dumps(blob, sort_keys=True).encode())
-    sources = sorted(TEMPLATES.glob("*.j2")) + [RUNTIME / f for f in RUNTIME_FILES] + sorted(
-        (ROOT / "derive").glob("*.py"))
+    sources = sorted(TEMPLATES.glob("*.j2")) + [RUNTIME / f for f in RUNTIME_FILES] + [
+        ROOT / "derive" / f for f in _PIPELINE_MODULES]
     for path in sources:
         h.update(path.name.encode())
         h.update(path.read_bytes())
