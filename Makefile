@@ -14,7 +14,7 @@ ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
 
-.PHONY: help venv generate test bench size clean
+.PHONY: help venv generate simulate test bench size clean
 
 help:
 	@sed -n '2,5p' Makefile
@@ -37,6 +37,10 @@ size: generate
 	@for f in smc$(N).c smc$(N)_kernels.c smc_runtime.c; do \
 	  $(ARM_CC) $(ARM_FLAGS) -Igenerated/n$(N) -c generated/n$(N)/$$f -o build/size/n$(N)/$${f%.c}.o || exit 1; done
 	@arm-none-eabi-size -t build/size/n$(N)/*.o
+
+# the paper case (or N links) in closed loop with the compiled C library -> build/
+simulate: $(STAMP)
+	$(BIN)/smcgen simulate --engine c $(if $(ROBOT),--robot '$(ROBOT)',$(if $(filter-out 2,$(N)),--n '$(N)',--robot robots/paper_2link.toml)) --out build/simulate_n$(N).csv
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -111,6 +111,99 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------
+# smcgen simulate
+# ---------------------------------------------------------------------------------------
+def _float_list(text: str | None, n: int, what: str) -> list | None:
+    if text is None:
+        return None
+    parts = [p for p in text.split(",")]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise UsageError(f"{what} must be comma-separated numbers, got {text!r}") from None
+    if len(vals) == 1 and n > 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise UsageError(f"{what} needs {n} values (one per joint), got {len(vals)}")
+    import math
+
+    if not all(math.isfinite(v) for v in vals):
+        raise UsageError(f"{what} must be finite, got {text!r}")
+    return vals
+
+
+def _finite(text: str, what: str, positive: bool = False, nonneg: bool = False) -> float:
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise UsageError(f"{what} must be a number, got {text!r}") from None
+    if not math.isfinite(v) or (positive and v <= 0) or (nonneg and v < 0):
+        cond = " > 0" if positive else (" >= 0" if nonneg else "")
+        raise UsageError(f"{what} must be a finite number{cond}, got {text!r}")
+    return v
+
+
+def _atomic_write_result(res, out: str) -> None:
+    import os
+    import tempfile
+    from pathlib import Path
+
+    target = Path(out)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    try:
+        res.to_csv(tmp)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .chain import ControllerSpec, SWITCHING_READINGS
+    from .codegen import MAX_N, default_robot
+
+    n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
+    robot = _load_robot_arg(args.robot, n)
+    if robot is None:
+        robot = default_robot(n if n is not None else 2)
+    n = robot.n
+    if n > MAX_N:
+        raise UsageError(f"n must be in 1 ... {MAX_N}, got {n}")
+    ctl = robot.controller
+    alpha = _float_list(args.alpha, n, "--alpha") or list(ctl.alpha)
+    W = _float_list(args.W, n, "--W") or list(ctl.W)
+    switching = args.switching or ctl.switching
+    ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching).validate(n)
+    dt = _finite(args.dt, "--dt", positive=True)
+    T = _finite(args.T, "--T", nonneg=True)
+    t0 = _finite(args.t0, "--t0")
+    if T / dt > 5e7:
+        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
+    if args.law == "ct":
+        W = [0.0] * n
+    if args.engine == "python":
+        from .reference import simulate
+
+        res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, law=args.law)
+    else:
+        from .csim import CEngineError, simulate_c
+
+        try:
+            res = simulate_c(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0,
+                             tau_max=ctl.tau_max, precision=args.precision)
+        except CEngineError as exc:
+            raise UsageError(f"C engine: {exc}") from None
+    _atomic_write_result(res, args.out)
+    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
+          f"switching {switching}, law {args.law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -128,6 +221,24 @@ def _build_parser() -> _Parser:
     g.add_argument("--robot", help="robot TOML file whose values become the C defaults")
     g.add_argument("--out", default="generated", help="output root (default: generated); writes OUT/nN/")
     g.set_defaults(func=_cmd_generate)
+
+    from .chain import SWITCHING_READINGS
+
+    s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
+    s.add_argument("--engine", choices=("c", "python"), default="c",
+                   help="c: the compiled generated library; python: the independent reference")
+    s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
+    s.add_argument("--n", help="number of links when no robot file is given (uniform rods)")
+    s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
+    s.add_argument("--law", choices=("dsmc", "ct"), default="dsmc", help="ct: computed torque alone (W = 0)")
+    s.add_argument("--W", help="switching weights w1,w2,... (default: the robot file's)")
+    s.add_argument("--alpha", help="surface eigenvalues a1,a2,...: Kv = 2a, Kp = a^2")
+    s.add_argument("--dt", default="0.001", help="fixed RK4 step [s] (default 0.001)")
+    s.add_argument("--T", default="10", help="duration [s] (default 10)")
+    s.add_argument("--t0", default="0", help="start time [s] (default 0; the paper's first sample is 0.01)")
+    s.add_argument("--precision", choices=("double", "float"), default="double", help="C engine scalar type")
+    s.add_argument("--out", required=True, help="CSV file to write")
+    s.set_defaults(func=_cmd_simulate)
     return p
 
 

@@ -1,0 +1,129 @@
+"""The C engine: run the closed loop with the compiled generated library.
+
+The library for n links is generated (the same :mod:`derive.codegen` path as
+``make generate``) into ``build/engine/n{N}-{hash}/`` and compiled together with the
+simulation program ``runtime_c/smc_sim.c``; the program is run with the parameters on its
+command line and its CSV is read back as a :class:`~derive.reference.SimResult`.  Builds are
+cached by the generator's input hash, so a second run costs only the simulation.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .chain import PlanarChain
+from .codegen import ROOT, GenerateConfig, default_robot, generate, input_hash
+from .reference import Case, SimResult
+
+__all__ = ["build_sim_program", "simulate_c", "CEngineError"]
+
+BUILD = ROOT / "build" / "engine"
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
+          "-Wfloat-conversion"]
+
+
+class CEngineError(RuntimeError):
+    """The C simulation could not be built or reported an error."""
+
+
+def build_sim_program(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
+                      tag: str = "") -> Path:
+    """Generate the n-link library and compile the simulation program; returns its path.
+
+    Parameters
+    ----------
+    n : int
+    precision : {"double", "float"}
+    cc : str, optional
+        C compiler (default: ``$CC`` or ``cc``).
+    extra_flags : sequence of str
+        More compiler flags (e.g. sanitizers); ``tag`` names that variant in the cache.
+    """
+    if precision not in ("double", "float"):
+        raise ValueError(f"precision must be double or float, got {precision!r}")
+    cc = cc or os.environ.get("CC", "cc")
+    config = GenerateConfig(n=n, robot=default_robot(n))
+    digest = input_hash(config)[:16]
+    sim_src = ROOT / "runtime_c" / "smc_sim.c"
+    import hashlib
+
+    key = hashlib.sha256((digest + precision + cc + " ".join(extra_flags) + sim_src.read_text()).encode())
+    base = BUILD / f"n{n}-{digest}"
+    exe = base / f"smc_sim_{precision}{tag}-{key.hexdigest()[:8]}"
+    if exe.exists():
+        return exe
+    gen = base / f"n{n}"
+    if not (gen / f"smc{n}.h").exists():
+        generate(config, base)
+    srcs = [sim_src, gen / f"smc{n}.c", gen / f"smc{n}_kernels.c", gen / "smc_runtime.c"]
+    flags = CFLAGS + (["-DSMC_REAL_FLOAT"] if precision == "float" else []) + list(extra_flags)
+    fd, tmp = tempfile.mkstemp(prefix=".smc_sim-", dir=base)
+    os.close(fd)
+    cmd = [cc, *flags, f"-DSMC_N={n}", f"-I{gen}", *map(str, srcs), "-lm", "-o", tmp]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        os.unlink(tmp)
+        raise CEngineError(f"compiling the simulation program failed: {proc.stderr.strip()[:2000]}")
+    os.replace(tmp, exe)
+    return exe
+
+
+def _csv(xs) -> str:
+    return ",".join(repr(float(x)) for x in xs)
+
+
+def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str, dt: float,
+                T: float, t0: float, case: Case, q0, qd0, tau_max, out: Path) -> list:
+    """The command line of the simulation program for one run."""
+    alpha = np.asarray(alpha, float)
+    cmd = [str(exe), "--nominal", _csv(nominal.as_vector()), "--actual", _csv(actual.as_vector()),
+           "--kp", _csv(alpha * alpha), "--kv", _csv(2.0 * alpha), "--w", _csv(W),
+           "--switching", switching, "--dt", repr(float(dt)), "--T", repr(float(T)), "--t0", repr(float(t0)),
+           "--q0", _csv(q0), "--qd0", _csv(qd0),
+           "--ref-c", _csv(case.c), "--ref-a", _csv(case.a), "--ref-omega", repr(case.omega),
+           "--dist", _csv(case.D), "--dist-omega", repr(case.omega_d), "--out", str(out)]
+    if tau_max is not None:
+        cmd += ["--tau-max", _csv(tau_max)]
+    return cmd
+
+
+def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
+               dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
+               tau_max=None, precision: str = "double", exe: Path | None = None) -> SimResult:
+    """Closed loop with the compiled generated C library (same arguments as
+    :func:`derive.reference.simulate`).
+
+    Raises
+    ------
+    CEngineError
+        When the build fails or the library reports an error status.
+    """
+    n = nominal.n
+    if actual.n != n:
+        raise ValueError(f"nominal has n = {n} links but actual has n = {actual.n}")
+    case = case or Case.paper(n)
+    q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
+    qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
+    exe = exe or build_sim_program(n, precision)
+    with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
+        out = Path(tmp) / "sim.csv"
+        cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, tau_max, out)
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CEngineError(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip()
+                               else f"simulation program exited with {proc.returncode}")
+        res = SimResult.from_csv(out)
+    res.meta = {"engine": "c", "precision": precision, "switching": switching, "dt": dt, "T": T, "t0": t0,
+                "alpha": list(map(float, alpha)), "W": list(map(float, W))}
+    return res
+
+
+def clean_cache() -> None:
+    """Remove every cached build."""
+    shutil.rmtree(BUILD, ignore_errors=True)

@@ -1,0 +1,111 @@
+"""The compiled generated C closed loop against the independent numpy reference.
+
+Both integrate the same closed loop (nominal controller, actual plant, disturbance) with the
+same fixed-step RK4 and re-evaluate sgn(S) at every stage, so at equal dt they must agree to
+round-off, not merely to the integration error.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from derive import PlanarChain
+from derive.chain import SWITCHING_READINGS
+from derive.codegen import ROOT
+from derive.csim import simulate_c
+from derive.reference import Case, SimResult, simulate
+
+TOL_Q, TOL_QD, TOL_TAU = 1e-9, 1e-8, 1e-7
+
+
+def _max_diffs(a: SimResult, b: SimResult) -> tuple[float, float, float]:
+    assert a.t.shape == b.t.shape
+    assert np.array_equal(a.t, b.t)
+    return (float(np.abs(a.q - b.q).max()), float(np.abs(a.qd - b.qd).max()),
+            float(np.abs(a.tau - b.tau).max()))
+
+
+@pytest.mark.parametrize("switching", SWITCHING_READINGS)
+def test_paper_case_c_matches_reference(switching):
+    """Table A, alpha = 2, W = [1, 3], dt = 1e-3, 10 s: max |dq|, |dqd|, |dtau| within bounds."""
+    nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
+    c = simulate_c(nom, act, [2.0, 2.0], [1.0, 3.0], switching, dt=1e-3, T=10.0)
+    py = simulate(nom, act, [2.0, 2.0], [1.0, 3.0], switching, dt=1e-3, T=10.0)
+    dq, dqd, dtau = _max_diffs(c, py)
+    print(f"{switching}: max|dq| = {dq:.3g}, max|dqd| = {dqd:.3g}, max|dtau| = {dtau:.3g}")
+    assert dq <= TOL_Q and dqd <= TOL_QD and dtau <= TOL_TAU
+    assert np.abs(c.tausw - py.tausw).max() <= TOL_TAU
+    # the switching term is really active (not a computed-torque run in disguise)
+    assert np.abs(py.tausw).max() > 0.1
+
+
+def _random_chain(rng, n, g=9.81):
+    return PlanarChain(l=rng.uniform(0.3, 1.2, n), m=rng.uniform(0.5, 2.0, n), lc=rng.uniform(0.1, 0.3, n),
+                       I=rng.uniform(0.01, 0.1, n), g=g)
+
+
+@pytest.mark.parametrize("n,seed", [(3, 0), (3, 1), (5, 2)])
+def test_random_chain_c_matches_reference(n, seed):
+    """Random nominal and actual chains with gravity, each reading in turn, 10 s."""
+    rng = np.random.default_rng(seed)
+    nom, act = _random_chain(rng, n), _random_chain(rng, n)
+    alpha = rng.uniform(1.5, 3.0, n)
+    W = rng.uniform(0.5, 3.0, n)
+    switching = SWITCHING_READINGS[seed % 3]
+    case = Case(c=rng.uniform(0.5, 1.5, n), a=rng.uniform(-0.3, 0.3, n), D=rng.uniform(0, 0.5, n),
+                omega=float(rng.uniform(1, 4)), omega_d=float(rng.uniform(1, 4)))
+    q0 = rng.uniform(-0.2, 0.2, n)
+    c = simulate_c(nom, act, alpha, W, switching, dt=1e-3, T=10.0, case=case, q0=q0)
+    py = simulate(nom, act, alpha, W, switching, dt=1e-3, T=10.0, case=case, q0=q0)
+    dq, dqd, dtau = _max_diffs(c, py)
+    print(f"n={n} {switching}: max|dq| = {dq:.3g}, max|dqd| = {dqd:.3g}, max|dtau| = {dtau:.3g}")
+    assert dq <= TOL_Q and dqd <= TOL_QD and dtau <= TOL_TAU
+
+
+def test_t0_option_matches_reference():
+    """Starting at the paper's first sample t0 = 0.01 s shifts both engines alike."""
+    nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
+    c = simulate_c(nom, act, [2, 2], [1, 3], dt=1e-3, T=2.0, t0=0.01)
+    py = simulate(nom, act, [2, 2], [1, 3], dt=1e-3, T=2.0, t0=0.01)
+    assert c.t[0] == 0.01
+    dq, dqd, dtau = _max_diffs(c, py)
+    assert dq <= TOL_Q and dqd <= TOL_QD and dtau <= TOL_TAU
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True, cwd=ROOT)
+
+
+@pytest.mark.parametrize("engine", ["c", "python"])
+def test_simulate_cli_writes_documented_csv(tmp_path, engine):
+    out = tmp_path / "run.csv"
+    p = _cli("simulate", "--engine", engine, "--robot", "robots/paper_2link.toml", "--switching", "step3",
+             "--W", "1,3", "--alpha", "2,2", "--dt", "0.002", "--T", "1", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert str(out) in p.stdout
+    header = out.read_text().splitlines()[0]
+    assert header == "t,q1,q2,dq1,dq2,tau1,tau2,tausw1,tausw2,s1,s2"
+    res = SimResult.from_csv(out)
+    assert len(res.t) == 501 and res.t[0] == 0.0 and abs(res.t[-1] - 1.0) < 1e-12
+    ref = simulate(PlanarChain.paper_nominal(), PlanarChain.paper_actual(), [2, 2], [1, 3], "step3", dt=0.002,
+                   T=1.0)
+    assert np.abs(res.q - ref.q).max() <= TOL_Q
+    assert np.abs(res.tau - ref.tau).max() <= TOL_TAU
+
+
+@pytest.mark.parametrize("args", [
+    ["--W", "1,2,3"], ["--W", "a,b"], ["--dt", "0"], ["--dt", "nan"], ["--T", "-1"], ["--alpha", "0,1"],
+    ["--W", "-1,1"], ["--switching", "nope"], ["--robot", "does/not/exist.toml"], ["--n", "0"],
+    ["--engine", "fortran"],
+])
+def test_simulate_cli_bad_input(tmp_path, args):
+    out = tmp_path / "keep.csv"
+    out.write_text("previous\n")
+    p = _cli("simulate", *args, "--out", str(out))
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
+    assert out.read_text() == "previous\n"
