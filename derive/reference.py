@@ -1,0 +1,462 @@
+r"""Independent closed-loop reference simulation of the paper's controller, in numpy.
+
+This module is what the CasADi path (``derive.controller``, ``derive.plant``) and the
+generated C are checked against, so it deliberately shares nothing with them: it uses only
+``derive.chain`` (numbers) and ``derive.dynamics`` (the sympy model's numeric callables
+H(q), M(q, qd), G(q)), and never imports casadi.
+
+The closed loop
+---------------
+Reference and disturbance (:class:`Case`)::
+
+    q_d,k(t) = c_k + a_k sin(omega t),        d_k(t) = D_k sin(omega_d t)
+
+Errors and gains (eq. 2, critically damped surface)::
+
+    e = q - q_d,   ed = qd - q_d',   Kv = diag(2 alpha),   Kp = diag(alpha^2)
+
+Equivalent control on the *nominal* model (eq. 13)::
+
+    tau_eq = H0(q) (q_d'' - Kv ed - Kp e) + M0(q, qd) qd + G0(q)
+
+Switching term, with switching state ``z`` (n-vector, ``z(t0) = 0``), in one of the three
+readings of the paper (see ``PAPER_NOTES.md``)::
+
+    'lyapunov'       tau_sw = -H0(q) z     zdot = sgn(S) * W            (eq. 19; default)
+    'step3'          tau_sw = -z           zdot = H0(q) (sgn(S) * W)    (design step 3)
+    'paper-literal'  tau_sw = -z           zdot = sgn(S) * (H0(q) W)    (eqs. 14/15)
+
+(``*`` is elementwise; ``sgn`` is :func:`numpy.sign`, so ``sgn(0) = 0`` as in eq. 7.)
+With ``law="ct"`` the switching term is absent: ``tau_sw = 0``, ``zdot = 0`` (plain computed
+torque on the nominal model).
+
+Plant, with the *actual* parameters and the disturbance::
+
+    qdd = solve(H(q), tau + d(t) - M(q, qd) qd - G(q)),    tau = tau_eq + tau_sw
+
+Sliding variable (eq. 8), from the plant's acceleration -- never from the nominal model's
+prediction, which would make ``S = -z`` identically and silently turn the controller into
+computed torque::
+
+    S = (qdd - q_d'') + Kv ed + Kp e
+
+Integration
+-----------
+Fixed-step classic RK4 on ``x = [q, qd, z]`` with ``f(t, x) = [qd, qdd, zdot]``; ``sgn(S)``
+is re-evaluated at every stage, at times ``t_k, t_k + dt/2, t_k + dt/2, t_k + dt``::
+
+    k1 = f(t_k, x_k)
+    k2 = f(t_k + dt/2, x_k + (dt/2) k1)
+    k3 = f(t_k + dt/2, x_k + (dt/2) k2)
+    k4 = f(t_k + dt,   x_k + dt k3)
+    x_{k+1} = x_k + (dt/6) (k1 + 2 k2 + 2 k3 + k4)
+
+with ``t_k = t0 + k dt`` (computed so, not accumulated), ``k = 0 .. N``, ``N = round(T/dt)``.
+Row ``k`` of the outputs ``tau``, ``tausw`` and ``s`` is the stage-1 evaluation
+``f(t_k, x_k)``; for the last row ``f`` is evaluated once more at the final state.
+
+Because ``sgn(S)`` is discontinuous the right-hand side is not smooth, and the integrator is
+not fourth order on it: near the sliding surface ``z`` dithers with steps of about ``W dt``
+and the global error behaves like a low-order (about first-order) method.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .chain import SWITCHING_READINGS, PlanarChain
+from .dynamics import derive_dynamics
+
+__all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header"]
+
+#: The switching readings, default first (``derive.chain.SWITCHING_READINGS``).
+SWITCHING = SWITCHING_READINGS
+
+#: Control laws the reference simulates: the paper's dynamic sliding mode, and computed torque
+#: (``derive.chain.CONTROL_LAWS`` has only "dsmc" so far).
+LAWS = ("dsmc", "ct")
+
+
+def _vector(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        raise ValueError(f"{name} must be a sequence of numbers, got {value!r}")
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D sequence, got shape {arr.shape}")
+    if n is not None and arr.shape != (n,):
+        raise ValueError(f"{name} has {arr.shape[0]} entries but the chain has n = {n} links")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+@dataclass(frozen=True)
+class Case:
+    """Reference trajectory and matched disturbance for an n-link tracking run.
+
+    ``q_d,k(t) = c_k + a_k sin(omega t)`` and ``d_k(t) = D_k sin(omega_d t)``.
+
+    Parameters
+    ----------
+    c, a : sequence of float
+        Per-joint offset [rad] and amplitude [rad] of the reference; ``n = len(c)``.
+    D : sequence of float
+        Per-joint disturbance amplitude [N m].
+    omega, omega_d : float
+        Angular frequencies [rad/s] of the reference and of the disturbance.
+
+    Raises
+    ------
+    ValueError
+        On arrays of different lengths, empty arrays or non-finite numbers.
+    """
+
+    c: tuple[float, ...]
+    a: tuple[float, ...]
+    D: tuple[float, ...]
+    omega: float = math.pi
+    omega_d: float = math.pi
+
+    def __post_init__(self) -> None:
+        c = _vector("c", self.c)
+        n = c.shape[0]
+        if n < 1:
+            raise ValueError("a Case needs at least one joint")
+        a = _vector("a", self.a, n)
+        D = _vector("D", self.D, n)
+        for name, arr in (("c", c), ("a", a), ("D", D)):
+            object.__setattr__(self, name, tuple(float(v) for v in arr))
+        for name in ("omega", "omega_d"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                    or not math.isfinite(float(v)):
+                raise ValueError(f"{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        # numpy copies for fast evaluation (not part of the value)
+        object.__setattr__(self, "_c", np.array(self.c))
+        object.__setattr__(self, "_a", np.array(self.a))
+        object.__setattr__(self, "_D", np.array(self.D))
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.c)
+
+    @classmethod
+    def paper(cls, n: int = 2, D: float = 0.5) -> "Case":
+        """The paper's case study, generalised to n joints.
+
+        ``c_k = 1``, ``a_k = 0.2 (-1)^k`` (k from 0), ``omega = pi``, ``D_k = D`` (0.5),
+        ``omega_d = pi``.  For n = 2: ``q_d = [1 + 0.2 sin(pi t), 1 - 0.2 sin(pi t)]`` and
+        ``d = [0.5 sin(pi t), 0.5 sin(pi t)]``.  ``D=0`` gives the undisturbed case.
+        """
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        n = int(n)
+        return cls(c=(1.0,) * n, a=tuple(0.2 * (-1) ** k for k in range(n)), D=(float(D),) * n)
+
+    def with_disturbance(self, D: Sequence[float] | float) -> "Case":
+        """A copy with disturbance amplitudes ``D`` (a scalar applies to every joint)."""
+        if np.ndim(D) == 0:
+            D = (float(D),) * self.n
+        return Case(c=self.c, a=self.a, D=tuple(D), omega=self.omega, omega_d=self.omega_d)
+
+    def reference(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired position, velocity and acceleration.
+
+        Parameters
+        ----------
+        t : float or array_like of shape (N,)
+
+        Returns
+        -------
+        qd, qd_dot, qd_ddot : numpy.ndarray
+            Each of shape (n,) for a scalar ``t``, (N, n) for an array.
+        """
+        t = np.asarray(t, dtype=float)
+        w = self.omega
+        if t.ndim == 0:
+            s, co = math.sin(w * float(t)), math.cos(w * float(t))
+        else:
+            wt = w * t.reshape(-1, 1)
+            s, co = np.sin(wt), np.cos(wt)
+        a = self._a
+        return self._c + a * s, (a * w) * co, (-a * (w * w)) * s
+
+    def disturbance(self, t) -> np.ndarray:
+        """Disturbance ``d(t)`` at the joints: shape (n,) for scalar t, (N, n) for an array."""
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 0:
+            return self._D * math.sin(self.omega_d * float(t))
+        return self._D * np.sin(self.omega_d * t.reshape(-1, 1))
+
+    def as_dict(self) -> dict:
+        """Plain JSON-able description."""
+        return {"c": list(self.c), "a": list(self.a), "omega": self.omega, "D": list(self.D),
+                "omega_d": self.omega_d}
+
+
+def csv_header(n: int) -> list[str]:
+    """Column names ``t, q1..qn, dq1..dqn, tau1..taun, tausw1..tauswn, s1..sn``."""
+    names = ["t"]
+    for prefix in ("q", "dq", "tau", "tausw", "s"):
+        names += [f"{prefix}{k}" for k in range(1, n + 1)]
+    return names
+
+
+@dataclass(eq=False)
+class SimResult:
+    """Closed-loop record, one row per sample ``t_k = t0 + k dt``, ``k = 0 .. N``.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (N+1,)
+    q, qd : numpy.ndarray, shape (N+1, n)
+        Joint angles and rates (the integrated state).
+    tau, tausw, s : numpy.ndarray, shape (N+1, n)
+        Total torque, switching torque and sliding variable S of the stage-1 evaluation
+        ``f(t_k, x_k)`` of row k.
+    z : numpy.ndarray of shape (N+1, n), or None
+        Switching state (zeros for ``law="ct"``).  It is not part of the CSV, so a result
+        read by :meth:`from_csv` has ``z = None``.
+    meta : dict
+        How the run was made (law, switching, dt, t0, alpha, W, ...); not written to CSV.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    tausw: np.ndarray
+    s: np.ndarray
+    z: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q.shape[1]
+
+    def errors(self, case: Case) -> tuple[np.ndarray, np.ndarray]:
+        """Tracking errors ``e = q - q_d(t)`` and ``ed = qd - q_d'(t)``, each (N+1, n)."""
+        qr, qr_d, _ = case.reference(self.t)
+        return self.q - qr, self.qd - qr_d
+
+    def columns(self) -> np.ndarray:
+        """The CSV table as an array of shape (N+1, 1 + 5n)."""
+        return np.column_stack([self.t, self.q, self.qd, self.tau, self.tausw, self.s])
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the record as CSV with a header row and exact ('%.17g') numbers.
+
+        Columns: ``t, q1..qn, dq1..dqn, tau1..taun, tausw1..tauswn, s1..sn``.  Reading the
+        file back with :meth:`from_csv` reproduces every number bit for bit.
+        """
+        data = self.columns()
+        with open(path, "w", encoding="ascii", newline="") as fh:
+            fh.write(",".join(csv_header(self.n)) + "\n")
+            np.savetxt(fh, data, fmt="%.17g", delimiter=",")
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> "SimResult":
+        """Read a file written by :meth:`to_csv` (``z`` is None; ``meta`` holds the path).
+
+        Raises
+        ------
+        ValueError
+            If the header is not ``t, q1..qn, dq1..dqn, tau1..taun, tausw1..tauswn, s1..sn``
+            or a row has the wrong number of fields.
+        """
+        with open(path, newline="", encoding="ascii") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = [h.strip() for h in next(reader)]
+            except StopIteration:
+                raise ValueError(f"{path}: empty file") from None
+            width = len(header)
+            if (width - 1) % 5 != 0 or width < 6:
+                raise ValueError(f"{path}: expected 1 + 5n columns, got {width}")
+            n = (width - 1) // 5
+            if header != csv_header(n):
+                raise ValueError(f"{path}: unexpected header {header} (expected {csv_header(n)})")
+            rows = []
+            for lineno, row in enumerate(reader, start=2):
+                if not row:
+                    continue
+                if len(row) != width:
+                    raise ValueError(f"{path}:{lineno}: expected {width} fields, got {len(row)}")
+                rows.append([float(v) for v in row])  # Python's float(): correctly rounded
+        data = np.array(rows, dtype=float).reshape(-1, width)
+        cols = [data[:, 1 + i * n:1 + (i + 1) * n].copy() for i in range(5)]
+        return cls(t=data[:, 0].copy(), q=cols[0], qd=cols[1], tau=cols[2], tausw=cols[3], s=cols[4],
+                   z=None, meta={"source": str(path)})
+
+
+def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
+             dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None,
+             q0=None, qd0=None, law: str = "dsmc") -> SimResult:
+    """Simulate the closed loop (controller on ``nominal``, plant ``actual``) with RK4.
+
+    Parameters
+    ----------
+    nominal : PlanarChain
+        The controller's model (H0, M0, G0).
+    actual : PlanarChain
+        The simulated plant (H, M, G); same n as ``nominal``.
+    alpha : sequence of float, length n
+        Sliding-surface eigenvalues (> 0): ``Kv = 2 alpha``, ``Kp = alpha^2``.
+    W : sequence of float, length n
+        Switching weights (>= 0).  Ignored for ``law="ct"`` (may be None there).
+    switching : {"lyapunov", "step3", "paper-literal"}
+        Reading of the switching term (module docstring).
+    dt : float
+        Fixed step [s], > 0.
+    T : float
+        Duration [s], >= 0; ``N = round(T / dt)`` steps are taken.
+    t0 : float
+        Start time [s] (the paper's first sample is 0.01).
+    case : Case, optional
+        Reference and disturbance; default :meth:`Case.paper` for this n.
+    q0, qd0 : sequence of float, optional
+        Initial joint angles and rates; default zeros (so ``e(t0) = -q_d(t0)``).
+    law : {"dsmc", "ct"}
+        The paper's dynamic sliding mode, or computed torque alone (``tau_sw = 0``).
+
+    Returns
+    -------
+    SimResult
+        Rows ``k = 0 .. N`` at ``t_k = t0 + k dt``.
+
+    Raises
+    ------
+    ValueError
+        On an unknown law or switching reading, wrong vector lengths, alpha <= 0, W < 0,
+        non-finite inputs, dt <= 0 or T < 0.
+    """
+    if law not in LAWS:
+        raise ValueError(f"unknown control law {law!r} (choose from {', '.join(LAWS)})")
+    if switching not in SWITCHING:
+        raise ValueError(f"unknown switching reading {switching!r} (choose from {', '.join(SWITCHING)})")
+    if not isinstance(nominal, PlanarChain) or not isinstance(actual, PlanarChain):
+        raise ValueError("nominal and actual must be PlanarChain instances")
+    n = nominal.n
+    if actual.n != n:
+        raise ValueError(f"actual plant has n = {actual.n} links but the nominal model has n = {n}")
+    alpha = _vector("alpha", alpha, n)
+    if np.any(alpha <= 0):
+        raise ValueError(f"alpha entries must be > 0, got {alpha.tolist()}")
+    if law == "ct" and W is None:
+        W = np.zeros(n)
+    W = _vector("W", W, n)
+    if np.any(W < 0):
+        raise ValueError(f"W entries must be >= 0, got {W.tolist()}")
+    for name, v in (("dt", dt), ("T", T), ("t0", t0)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(float(v)):
+            raise ValueError(f"{name} must be a finite number, got {v!r}")
+    dt, T, t0 = float(dt), float(T), float(t0)
+    if dt <= 0:
+        raise ValueError(f"dt must be > 0, got {dt!r}")
+    if T < 0:
+        raise ValueError(f"T must be >= 0, got {T!r}")
+    if case is None:
+        case = Case.paper(n)
+    if not isinstance(case, Case):
+        raise ValueError("case must be a Case")
+    if case.n != n:
+        raise ValueError(f"case has n = {case.n} joints but the chain has n = {n} links")
+    q0 = np.zeros(n) if q0 is None else _vector("q0", q0, n)
+    qd0 = np.zeros(n) if qd0 is None else _vector("qd0", qd0, n)
+
+    N = int(round(T / dt))
+    model = derive_dynamics(n)
+    nom = model.numeric(nominal)
+    H0f, M0f, G0f = nom.H, nom.M, nom.G
+    if actual == nominal:  # identical numbers: evaluate once, reuse for the plant
+        act = None
+        Hf = Mf = Gf = None
+    else:
+        act = model.numeric(actual)
+        Hf, Mf, Gf = act.H, act.M, act.G
+    Kv = 2.0 * alpha
+    Kp = alpha * alpha
+    solve = np.linalg.solve
+    sign = np.sign
+    dsmc = law == "dsmc"
+    reading = switching
+    zeros_n = np.zeros(n)
+
+    # Per-step precomputation of the reference and the disturbance at the stage times.
+    k_idx = np.arange(N + 1, dtype=float)
+    t = t0 + k_idx * dt
+    th = t[:-1] + 0.5 * dt
+    t1 = t[:-1] + dt
+    refs = {}
+    for key, times in (("0", t), ("h", th), ("1", t1)):
+        qr, qr_d, qr_dd = case.reference(times)
+        refs[key] = (qr, qr_d, qr_dd, case.disturbance(times))
+
+    def f(x, qr, qr_d, qr_dd, d):
+        q = x[:n]
+        qd = x[n:2 * n]
+        z = x[2 * n:]
+        e = q - qr
+        ed = qd - qr_d
+        H0 = H0f(q)
+        M0 = M0f(q, qd)
+        G0 = G0f(q)
+        tau_eq = H0 @ (qr_dd - Kv * ed - Kp * e) + M0 @ qd + G0
+        if not dsmc:
+            tau_sw = zeros_n
+        elif reading == "lyapunov":
+            tau_sw = -(H0 @ z)
+        else:
+            tau_sw = -z
+        tau = tau_eq + tau_sw
+        if act is None:
+            H, M, G = H0, M0, G0
+        else:
+            H, M, G = Hf(q), Mf(q, qd), Gf(q)
+        qdd = solve(H, tau + d - M @ qd - G)
+        S = (qdd - qr_dd) + Kv * ed + Kp * e
+        if not dsmc:
+            zdot = zeros_n
+        else:
+            sg = sign(S)
+            if reading == "lyapunov":
+                zdot = sg * W
+            elif reading == "step3":
+                zdot = H0 @ (sg * W)
+            else:  # paper-literal
+                zdot = sg * (H0 @ W)
+        return np.concatenate((qd, qdd, zdot)), tau, tau_sw, S
+
+    X = np.empty((N + 1, 3 * n))
+    tau_out = np.empty((N + 1, n))
+    tausw_out = np.empty((N + 1, n))
+    s_out = np.empty((N + 1, n))
+    x = np.concatenate((q0, qd0, np.zeros(n)))
+    X[0] = x
+    r0, rh, r1 = refs["0"], refs["h"], refs["1"]
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    for k in range(N):
+        k1, tau_out[k], tausw_out[k], s_out[k] = f(x, r0[0][k], r0[1][k], r0[2][k], r0[3][k])
+        a_h = (rh[0][k], rh[1][k], rh[2][k], rh[3][k])
+        k2 = f(x + h2 * k1, *a_h)[0]
+        k3 = f(x + h2 * k2, *a_h)[0]
+        k4 = f(x + dt * k3, r1[0][k], r1[1][k], r1[2][k], r1[3][k])[0]
+        x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        X[k + 1] = x
+    _, tau_out[N], tausw_out[N], s_out[N] = f(x, r0[0][N], r0[1][N], r0[2][N], r0[3][N])
+
+    meta = {"law": law, "switching": switching if dsmc else None, "dt": dt, "T": T, "t0": t0, "N": N,
+            "alpha": alpha.tolist(), "W": W.tolist(), "case": case.as_dict(),
+            "nominal": nominal.as_dict(), "actual": actual.as_dict()}
+    return SimResult(t=t, q=X[:, :n].copy(), qd=X[:, n:2 * n].copy(), tau=tau_out, tausw=tausw_out,
+                     s=s_out, z=X[:, 2 * n:].copy(), meta=meta)
