@@ -147,24 +147,14 @@ def _finite(text: str, what: str, positive: bool = False, nonneg: bool = False) 
 
 
 def _atomic_write_result(res, out: str) -> None:
-    import os
-    import tempfile
-    from pathlib import Path
+    from .atomic import atomic_file
 
-    target = Path(out)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    try:
+    with atomic_file(out) as tmp:
         res.to_csv(tmp)
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .chain import ControllerSpec, SWITCHING_READINGS
+    from .chain import ControllerSpec
     from .codegen import MAX_N, default_robot
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None

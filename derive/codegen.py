@@ -3,21 +3,18 @@
 Register first, emit later: :func:`plan` collects the CasADi Functions and the plain data
 the templates need; :func:`render` runs CasADi's ``CodeGenerator`` once over all kernels,
 makes its output strict-embedded clean (:func:`sanitize_casadi_c`) and renders one Jinja2
-template per API file; :func:`write_atomically` writes everything into a temporary folder
-next to the target and swaps it in only when complete.
+template per API file; :func:`generate` writes everything into a temporary folder next to
+the target and swaps it in only when complete (:mod:`derive.atomic`).
 
 Output is deterministic: no timestamps, no absolute paths, stable ordering, numbers printed
 with ``repr``.
 """
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import hashlib
 import json
 import os
 import re
-import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,11 +23,12 @@ import casadi as ca
 import jinja2
 
 from . import __version__
+from .atomic import write_files
 from .chain import SWITCHING_READINGS, RobotSpec, ControllerSpec, PlanarChain
 from .controller import FunctionSpec, build_functions
 from .dynamics import derive_dynamics
 
-__all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "write_atomically", "sanitize_casadi_c",
+__all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
            "ROOT", "MAX_N"]
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -275,50 +273,10 @@ def render(p: Plan) -> dict:
     return dict(sorted(files.items()))
 
 
-def _exchange(a: Path, b: Path) -> bool:
-    """Atomically swap two paths with renameat2(RENAME_EXCHANGE) where the OS has it."""
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    AT_FDCWD, RENAME_EXCHANGE = -100, 2
-    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
-    return fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0
-
-
-def write_atomically(files: dict, target: Path) -> None:
-    """Write ``files`` into a temporary folder beside ``target``, then swap it in.
-
-    An interrupted run leaves the previous ``target`` intact (at worst a stray
-    ``.target.tmp-*`` folder, removed by the next run).
-    """
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    for stale in target.parent.glob(f".{target.name}.tmp-*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-    try:
-        for name, text in files.items():
-            (tmp / name).write_text(text)
-        if target.exists():
-            if not _exchange(tmp, target):
-                old = target.with_name(f".{target.name}.tmp-old")
-                os.rename(target, old)
-                os.rename(tmp, target)
-                tmp = old
-        else:
-            os.rename(tmp, target)
-            tmp = None
-    finally:
-        if tmp is not None and tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-
-
 def generate(config: GenerateConfig, out_root: Path | str = ROOT / "generated") -> Path:
     """Plan, render and write ``{out_root}/n{N}``; returns that folder."""
     p = plan(config)
     files = render(p)
     target = Path(out_root) / f"n{config.n}"
-    write_atomically(files, target)
+    write_files(files, target)
     return target
