@@ -14,7 +14,7 @@ ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
 
-.PHONY: help venv generate simulate test bench size clean
+.PHONY: help venv generate simulate paper test bench size clean
 
 help:
 	@sed -n '2,5p' Makefile
@@ -41,6 +41,10 @@ size: generate
 # the paper case (or N links) in closed loop with the compiled C library -> build/
 simulate: $(STAMP)
 	$(BIN)/smcgen simulate --engine c $(if $(ROBOT),--robot '$(ROBOT)',$(if $(filter-out 2,$(N)),--n '$(N)',--robot robots/paper_2link.toml)) --out build/simulate_n$(N).csv
+
+# the paper's case study report -> reports/paper_case/ (W=w1,w2 adds a user-given W)
+paper: $(STAMP)
+	$(BIN)/smcgen paper $(if $(W),--W '$(W)') --out reports/paper_case
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -194,6 +194,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------
+# smcgen paper
+# ---------------------------------------------------------------------------------------
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from .report import write_paper_report
+
+    robot = _load_robot_arg(args.robot, None)
+    if robot is None:
+        from .chain import RobotSpec
+
+        robot = RobotSpec.paper()
+    W = _float_list(args.W, robot.n, "--W")
+    if W is not None and any(w < 0 for w in W):
+        raise UsageError(f"--W entries must be >= 0, got {args.W!r}")
+    dt = _finite(args.dt, "--dt", positive=True)
+    T = _finite(args.T, "--T", positive=True)
+    t0 = _finite(args.t0, "--t0")
+    out = write_paper_report(args.out, robot, extra_W=W, dt=dt, T=T, t0=t0, engine=args.engine)
+    print(f"smcgen: wrote {out}/ (metrics.md, metrics.json, figures)")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -229,6 +251,16 @@ def _build_parser() -> _Parser:
     s.add_argument("--precision", choices=("double", "float"), default="double", help="C engine scalar type")
     s.add_argument("--out", required=True, help="CSV file to write")
     s.set_defaults(func=_cmd_simulate)
+
+    r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")
+    r.add_argument("--robot", help="robot TOML file (default: Table A)")
+    r.add_argument("--W", help="a user-given W (w1,w2) reported beside the published W = [1, 3]")
+    r.add_argument("--dt", default="0.001")
+    r.add_argument("--T", default="10")
+    r.add_argument("--t0", default="0")
+    r.add_argument("--engine", choices=("c", "python"), default="c")
+    r.add_argument("--out", default="reports/paper_case")
+    r.set_defaults(func=_cmd_paper)
     return p
 
 

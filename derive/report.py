@@ -1,0 +1,307 @@
+"""The paper's case study as a report: figures like the paper's Figs. 2-5 and metrics.
+
+``make paper`` (``smcgen paper``) runs the closed loop of Table A with the compiled C engine
+for the published W = [1, 3] (and optionally a user-given W), for every switching reading and
+for computed torque alone (W = 0) as the baseline, and writes ``reports/paper_case/``:
+
+* ``fig2_tracking_errors*.png``, ``fig3_torques*.png``, ``fig4_tau_sw*.png``,
+  ``fig5_phase_planes*.png`` -- joints in rows, switching readings in columns;
+* ``metrics.json`` (every number) and ``metrics.md`` (the same as tables, with the paper's
+  requirements marked met / not met and a plain statement of what reproduces).
+
+Every number comes from the runs; nothing is copied from the paper.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .atomic import atomic_dir
+from .chain import SWITCHING_READINGS, RobotSpec
+from .metrics import PAPER_REQUIREMENTS, band_percent_of_initial, case_metrics, settling_time
+from .reference import Case, SimResult
+
+__all__ = ["run_paper_case", "write_paper_report", "ideal_sliding_trajectory"]
+
+PUBLISHED_W = (1.0, 3.0)
+
+
+def ideal_sliding_trajectory(t: np.ndarray, e0: np.ndarray, ed0: np.ndarray, alpha: np.ndarray):
+    """Solution of e'' + 2 alpha e' + alpha^2 e = 0 from (e0, ed0): the sliding surface (9).
+
+    Returns
+    -------
+    (e, ed) : arrays of shape (len(t), n)
+    """
+    tt = (np.asarray(t, float) - float(t[0])).reshape(-1, 1)
+    a = np.asarray(alpha, float)
+    c1 = np.asarray(e0, float)
+    c2 = np.asarray(ed0, float) + a * c1
+    ex = np.exp(-a * tt)
+    e = (c1 + c2 * tt) * ex
+    ed = (c2 - a * (c1 + c2 * tt)) * ex
+    return e, ed
+
+
+def _w_tag(W: Sequence[float]) -> str:
+    return "W" + "_".join(f"{w:g}".replace(".", "p").replace("-", "m") for w in W)
+
+
+def run_paper_case(robot: RobotSpec, W: Sequence[float], dt: float = 1e-3, T: float = 10.0, t0: float = 0.0,
+                   engine: str = "c") -> dict:
+    """Closed loops for every reading plus computed torque; returns {label: SimResult}."""
+    alpha = list(robot.controller.alpha)
+    runs = {}
+    if engine == "c":
+        from .csim import simulate_c as sim
+
+        for reading in SWITCHING_READINGS:
+            runs[reading] = sim(robot.nominal, robot.actual, alpha, W, reading, dt=dt, T=T, t0=t0)
+        runs["computed-torque"] = sim(robot.nominal, robot.actual, alpha, [0.0] * robot.n, dt=dt, T=T, t0=t0)
+    else:
+        from .reference import simulate as sim_py
+
+        for reading in SWITCHING_READINGS:
+            runs[reading] = sim_py(robot.nominal, robot.actual, alpha, W, reading, dt=dt, T=T, t0=t0)
+        runs["computed-torque"] = sim_py(robot.nominal, robot.actual, alpha, None, dt=dt, T=T, t0=t0, law="ct")
+    return runs
+
+
+def _figures(runs: dict, case: Case, alpha, tag: str, W, out: Path) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    readings = list(SWITCHING_READINGS)
+    n = case.n
+    files = []
+    ct = runs["computed-torque"]
+
+    def grid(title):
+        fig, axes = plt.subplots(n, len(readings), figsize=(4.2 * len(readings), 2.6 * n), sharex=True,
+                                 squeeze=False)
+        fig.suptitle(f"{title} — Table A plant, alpha = {list(alpha)}, W = {list(W)}", fontsize=11)
+        return fig, axes
+
+    def save(fig, name):
+        fig.tight_layout()
+        path = out / f"{name}_{tag}.png"
+        fig.savefig(path, dpi=90, metadata={"Software": None})
+        plt.close(fig)
+        files.append(path.name)
+
+    # Fig. 2: tracking errors
+    fig, axes = grid("Fig. 2: tracking errors e = q - q_d")
+    e_ct, _ = ct.errors(case)
+    for c, r in enumerate(readings):
+        e, _ = runs[r].errors(case)
+        for j in range(n):
+            ax = axes[j][c]
+            ax.plot(runs[r].t, e[:, j], lw=1.2, label=r)
+            ax.plot(ct.t, e_ct[:, j], lw=0.8, ls="--", color="0.5", label="computed torque")
+            ax.axhspan(-0.005, 0.005, color="g", alpha=0.15, lw=0)
+            ax.set_ylabel(f"e{j + 1} [rad]")
+            if j == 0:
+                ax.set_title(r)
+            if j == n - 1:
+                ax.set_xlabel("t [s]")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    save(fig, "fig2_tracking_errors")
+
+    # Fig. 3: torques
+    fig, axes = grid("Fig. 3: control torque tau = tau_eq + tau_sw")
+    for c, r in enumerate(readings):
+        for j in range(n):
+            ax = axes[j][c]
+            ax.plot(runs[r].t, runs[r].tau[:, j], lw=1.0)
+            ax.set_ylabel(f"tau{j + 1} [N m]")
+            if j == 0:
+                ax.set_title(r)
+            if j == n - 1:
+                ax.set_xlabel("t [s]")
+            ax.grid(alpha=0.3)
+    save(fig, "fig3_torques")
+
+    # Fig. 4: switching torque, with the disturbance (with opposite sign) for comparison
+    fig, axes = grid("Fig. 4: switching torque tau_sw (dashed: -d)")
+    d = case.disturbance(runs[readings[0]].t)
+    for c, r in enumerate(readings):
+        for j in range(n):
+            ax = axes[j][c]
+            ax.plot(runs[r].t, runs[r].tausw[:, j], lw=1.0, label="tau_sw")
+            ax.plot(runs[r].t, -d[:, j], lw=0.8, ls="--", color="0.4", label="-d")
+            ax.set_ylabel(f"tau_sw{j + 1} [N m]")
+            if j == 0:
+                ax.set_title(r)
+            if j == n - 1:
+                ax.set_xlabel("t [s]")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    save(fig, "fig4_tau_sw")
+
+    # Fig. 5: phase planes with the sliding surface through the initial error state
+    fig, axes = grid("Fig. 5: phase plane (e, e') and the sliding surface S = 0 from e(t0)")
+    for c, r in enumerate(readings):
+        e, ed = runs[r].errors(case)
+        ei, edi = ideal_sliding_trajectory(runs[r].t, e[0], ed[0], alpha)
+        for j in range(n):
+            ax = axes[j][c]
+            ax.plot(e[:, j], ed[:, j], lw=1.0, label="closed loop")
+            ax.plot(ei[:, j], edi[:, j], lw=0.9, ls="--", color="k", label="sliding surface")
+            ax.set_xlabel(f"e{j + 1} [rad]")
+            ax.set_ylabel(f"e{j + 1}' [rad/s]")
+            if j == 0:
+                ax.set_title(r)
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    path = out / f"fig5_phase_planes_{tag}.png"
+    fig.savefig(path, dpi=90, metadata={"Software": None})
+    plt.close(fig)
+    files.append(path.name)
+    return files
+
+
+def _invariance(res: SimResult, case: Case, alpha) -> list:
+    """max |e - e_ideal| over the run, per joint (distance from the ideal sliding motion)."""
+    e, ed = res.errors(case)
+    ei, _ = ideal_sliding_trajectory(res.t, e[0], ed[0], alpha)
+    return [float(v) for v in np.abs(e - ei).max(axis=0)]
+
+
+def _fmt(v, digits=4) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    if isinstance(v, bool):
+        return "met" if v else "**not met**"
+    if isinstance(v, (int, float)):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _markdown(data: dict) -> str:
+    req = data["requirements"]
+    lines = ["# The paper's case study, measured", "",
+             "Generated by `make paper` (smcgen). Plant: Table A actual column; controller: Table A nominal "
+             f"column; alpha = {data['alpha']}; dt = {data['dt']} s (RK4, sgn(S) at every stage); T = {data['T']} s; "
+             f"t0 = {data['t0']} s; q(t0) = q'(t0) = 0; engine: {data['engine']}. "
+             "Settling time: the first time after which |e| stays inside the band. Steady state: "
+             f"t in [{data['steady_window'][0]}, {data['steady_window'][1]}] s.", "",
+             f"Requirements as printed in the paper: settling time < {req['settling_time_s']} s; steady-state "
+             f"|e| < {req['steady_abs_e_rad']} rad and |e'| < {req['steady_abs_ed_rad_s']} rad/s.", ""]
+    for block in data["runs"]:
+        lines += [f"## W = {block['W']}", ""]
+        labels = list(block["laws"].keys())
+        header = "| quantity | joint | " + " | ".join(labels) + " |"
+        lines += [header, "|" + "---|" * (len(labels) + 2)]
+        rows = [
+            ("settling time, ±0.005 rad [s]", lambda j: j["settling_time_s"]["abs_0.005rad"]),
+            ("settling time, 2 % of e(t0) [s]", lambda j: j["settling_time_s"]["pct_2"]),
+            ("settling time, 5 % of e(t0) [s]", lambda j: j["settling_time_s"]["pct_5"]),
+            ("steady max \\|e\\| [rad]", lambda j: j["steady_max_abs_e_rad"]),
+            ("steady max \\|e'\\| [rad/s]", lambda j: j["steady_max_abs_ed_rad_s"]),
+            ("max \\|tau\\| [N m]", lambda j: j["max_abs_tau"]),
+            ("TV(tau) per second [N m/s]", lambda j: j["tau_total_variation_per_s"]),
+            ("power share of tau above 10 Hz", lambda j: j["tau_hf_power_share"]),
+            ("max \\|S\\| over [3, 10] s", lambda j: j["max_abs_s_window"]),
+            ("max \\|e − e_ideal\\| [rad]", None),
+            ("settling < 3 s (±0.005 rad)", lambda j: j["met"]["settling_abs_0.005rad"]),
+            ("steady \\|e\\| < 0.005 rad", lambda j: j["met"]["steady_abs_e"]),
+            ("steady \\|e'\\| < 0.1 rad/s", lambda j: j["met"]["steady_abs_ed"]),
+        ]
+        n = data["n"]
+        for name, get in rows:
+            for k in range(n):
+                cells = []
+                for lab in labels:
+                    m = block["laws"][lab]
+                    if get is None:
+                        cells.append(_fmt(m["invariance_max_abs_e_dev_rad"][k]))
+                    else:
+                        cells.append(_fmt(get(m["metrics"]["joints"][k])))
+                lines.append(f"| {name} | {k + 1} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["## What reproduces and what does not", ""] + [f"- {s}" for s in data["findings"]] + [""]
+    lines += ["Figures: " + ", ".join(f"`{f}`" for f in data["figures"]), ""]
+    return "\n".join(lines)
+
+
+def _ideal_settling(case: Case, alpha, dt: float, T: float, t0: float) -> dict:
+    """Settling times of the ideal sliding motion S = 0 from e(t0) (no W can beat these)."""
+    t = t0 + dt * np.arange(int(round(T / dt)) + 1)
+    qr, qr_d, _ = case.reference(t0)
+    e0, ed0 = -qr, -qr_d  # q(t0) = q'(t0) = 0
+    e, _ = ideal_sliding_trajectory(t, e0, ed0, alpha)
+    out = {"abs_0.005rad": settling_time(t, e, np.full(case.n, 0.005))}
+    for p in (2.0, 5.0):
+        out[f"pct_{p:g}"] = settling_time(t, e, band_percent_of_initial(e, p))
+    return {k: [float(x) for x in np.atleast_1d(v)] for k, v in out.items()}
+
+
+def _findings(data: dict) -> list:
+    out = []
+    ideal = data["ideal_sliding_settling_s"]
+    lim = data["requirements"]["settling_time_s"]
+    for key, label in (("abs_0.005rad", "±0.005 rad"), ("pct_2", "2 % of e(t0)"), ("pct_5", "5 % of e(t0)")):
+        vals = ideal[key]
+        verdict = (f"not below {lim:g} s, so no W can meet 'settling < {lim:g} s' in this band" if max(vals) >= lim
+                   else f"below {lim:g} s, so this band can be met once the sliding mode holds")
+        out.append(f"Ideal sliding motion (S = 0 from e(t0), alpha = {data['alpha']}) settles into {label} at "
+                   f"[{', '.join(f'{v:.3g}' for v in vals)}] s: {verdict}.")
+    for block in data["runs"]:
+        W = block["W"]
+        for lab, m in block["laws"].items():
+            met = m["metrics"]["all_met"]
+            js = m["metrics"]["joints"]
+            e_ss = ", ".join(f"{j['steady_max_abs_e_rad']:.3g}" for j in js)
+            ed_ss = ", ".join(f"{j['steady_max_abs_ed_rad_s']:.3g}" for j in js)
+            st = ", ".join(_fmt(j["settling_time_s"]["abs_0.005rad"], 3) for j in js)
+            verdict = "meets" if met.get("all") else "does NOT meet"
+            hf = max(j["tau_hf_power_share"] for j in js)
+            out.append(f"W = {W}, {lab}: {verdict} the printed requirements — steady max |e| = [{e_ss}] rad, "
+                       f"max |e'| = [{ed_ss}] rad/s, settling (±0.005 rad) = [{st}] s; share of tau's power "
+                       f"above 10 Hz at most {hf:.2g} ({'no chattering' if hf < 1e-3 else 'chattering'}).")
+    return out
+
+
+def write_paper_report(out_dir: Path | str, robot: RobotSpec, extra_W: Sequence[float] | None = None,
+                       dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, engine: str = "c") -> Path:
+    """Run the case and write the report folder atomically; returns its path."""
+    out_dir = Path(out_dir)
+    case = Case.paper(robot.n)
+    alpha = list(robot.controller.alpha)
+    Ws = [tuple(PUBLISHED_W)]
+    if extra_W is not None and tuple(extra_W) != tuple(PUBLISHED_W):
+        Ws.append(tuple(float(w) for w in extra_W))
+    data = {"robot": robot.name, "n": robot.n, "alpha": alpha, "dt": dt, "T": T, "t0": t0, "engine": engine,
+            "steady_window": [5.0, 10.0], "requirements": dict(PAPER_REQUIREMENTS), "runs": [], "figures": []}
+    with atomic_dir(out_dir) as tmp:
+        for W in Ws:
+            runs = run_paper_case(robot, W, dt=dt, T=T, t0=t0, engine=engine)
+            tag = _w_tag(W)
+            block = {"W": list(W), "laws": {}}
+            for lab, res in runs.items():
+                block["laws"][lab] = {"metrics": case_metrics(res, case),
+                                      "invariance_max_abs_e_dev_rad": _invariance(res, case, alpha)}
+                res.to_csv(tmp / f"run_{tag}_{lab}.csv")
+            data["runs"].append(block)
+            data["figures"] += _figures(runs, case, alpha, tag, W, tmp)
+        data["ideal_sliding_settling_s"] = _ideal_settling(case, alpha, dt, T, t0)
+        data["findings"] = _findings(data)
+        (tmp / "metrics.json").write_text(json.dumps(data, indent=1, allow_nan=False, default=_json_default) + "\n")
+        (tmp / "metrics.md").write_text(_markdown(data))
+    return out_dir
+
+
+def _json_default(v):
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, np.bool_):
+        return bool(v)
+    raise TypeError(f"not JSON-able: {type(v)}")
