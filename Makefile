@@ -10,6 +10,7 @@ STAMP  := $(VENV)/.installed-stamp
 N      ?= 2
 
 ROBOT  ?=
+LAW    ?=
 ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
@@ -28,7 +29,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 generate: $(STAMP)
-	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)')
+	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)')
 
 # .text/.data/.bss of the float library cross-compiled for a Cortex-M4F
 size: generate
@@ -40,7 +41,7 @@ size: generate
 
 # the paper case (or N links) in closed loop with the compiled C library -> build/
 simulate: $(STAMP)
-	$(BIN)/smcgen simulate --engine c $(if $(ROBOT),--robot '$(ROBOT)',$(if $(filter-out 2,$(N)),--n '$(N)',--robot robots/paper_2link.toml)) --out build/simulate_n$(N).csv
+	$(BIN)/smcgen simulate --engine c $(if $(LAW),--law '$(LAW)') $(if $(ROBOT),--robot '$(ROBOT)',$(if $(filter-out 2,$(N)),--n '$(N)',--robot robots/paper_2link.toml)) --out build/simulate_n$(N).csv
 
 # the paper's case study report -> reports/paper_case/ (W=w1,w2 adds a user-given W)
 paper: $(STAMP)
@@ -51,6 +52,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_derive.py
+	$(BIN)/python benchmarks/bench_c.py
 
 clean:
 	rm -rf build reports .pytest_cache

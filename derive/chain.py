@@ -14,6 +14,7 @@ This module knows nothing of sympy or CasADi; it only holds and validates number
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import sys
@@ -33,6 +34,7 @@ __all__ = [
     "ControllerSpec",
     "RobotSpec",
     "load_robot",
+    "dump_robot",
     "SWITCHING_READINGS",
     "CONTROL_LAWS",
 ]
@@ -40,8 +42,11 @@ __all__ = [
 #: The three readings of the switching term (see PAPER_NOTES.md), default first.
 SWITCHING_READINGS = ("lyapunov", "paper-literal", "step3")
 
-#: The control laws smcgen can build.  ``dsmc`` is the paper's dynamic sliding mode.
-CONTROL_LAWS = ("dsmc",)
+#: The control laws smcgen can build: ``dsmc`` the paper's dynamic sliding mode (eqs. 13-15);
+#: ``smc-sgn`` the conventional sliding mode (eqs. 5-6, S = e' + c e) with sgn; ``smc-sat`` and
+#: ``smc-tanh`` the same with a boundary layer sat(S/phi) or tanh(S/phi); ``ct`` computed
+#: torque alone (W = 0).
+CONTROL_LAWS = ("dsmc", "smc-sgn", "smc-sat", "smc-tanh", "ct")
 
 _FIELDS = ("l", "m", "lc", "I")
 
@@ -179,6 +184,14 @@ class ControllerSpec:
         One of :data:`CONTROL_LAWS`.
     tau_max : tuple of float or None
         Optional per-joint torque limit (> 0); None means no saturation.
+    c : tuple of float or None
+        Slope of the conventional surface S = e' + c e (laws ``smc-*``); None: c = alpha.
+    phi : tuple of float or None
+        Boundary-layer width of ``smc-sat`` / ``smc-tanh`` (> 0); None: 0.05 per joint.
+    z_max : tuple of float or None
+        Anti-windup bound on |z_i| (> 0); None: no bound.
+    freeze_on_saturation : bool
+        Hold the switching state while any joint's torque saturates.
     """
 
     alpha: tuple[float, ...]
@@ -186,6 +199,22 @@ class ControllerSpec:
     switching: str = "lyapunov"
     law: str = "dsmc"
     tau_max: tuple[float, ...] | None = None
+    c: tuple[float, ...] | None = None
+    phi: tuple[float, ...] | None = None
+    z_max: tuple[float, ...] | None = None
+    freeze_on_saturation: bool = False
+
+    DEFAULT_PHI = 0.05
+
+    @property
+    def c_eff(self) -> tuple[float, ...]:
+        """c of the conventional surface (alpha when not given)."""
+        return self.c if self.c is not None else self.alpha
+
+    @property
+    def phi_eff(self) -> tuple[float, ...]:
+        """Boundary-layer widths (DEFAULT_PHI when not given)."""
+        return self.phi if self.phi is not None else (self.DEFAULT_PHI,) * len(self.alpha)
 
     @property
     def Kp(self) -> tuple[float, ...]:
@@ -197,7 +226,8 @@ class ControllerSpec:
 
     def validate(self, n: int) -> "ControllerSpec":
         """Check lengths and ranges against an n-link chain; return self."""
-        for name in ("alpha", "W") + (("tau_max",) if self.tau_max is not None else ()):
+        optional = tuple(k for k in ("tau_max", "c", "phi", "z_max") if getattr(self, k) is not None)
+        for name in ("alpha", "W") + optional:
             vals = _as_floats(name, getattr(self, name))
             object.__setattr__(self, name, vals)
             if len(vals) != n:
@@ -206,8 +236,14 @@ class ControllerSpec:
             raise RobotError(f"'alpha' entries must be > 0, got {list(self.alpha)}")
         if any(w < 0 for w in self.W):
             raise RobotError(f"'W' entries must be >= 0, got {list(self.W)}")
-        if self.tau_max is not None and any(t <= 0 for t in self.tau_max):
-            raise RobotError(f"'tau_max' entries must be > 0, got {list(self.tau_max)}")
+        for name in ("tau_max", "phi", "z_max"):
+            vals = getattr(self, name)
+            if vals is not None and any(t <= 0 for t in vals):
+                raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
+        if self.c is not None and any(v <= 0 for v in self.c):
+            raise RobotError(f"'c' entries must be > 0, got {list(self.c)}")
+        if not isinstance(self.freeze_on_saturation, bool):
+            raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
         if self.switching not in SWITCHING_READINGS:
             raise RobotError(
                 f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
@@ -224,8 +260,11 @@ class ControllerSpec:
     def as_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"alpha": list(self.alpha), "W": list(self.W), "switching": self.switching,
                              "law": self.law}
-        if self.tau_max is not None:
-            d["tau_max"] = list(self.tau_max)
+        for k in ("tau_max", "c", "phi", "z_max"):
+            if getattr(self, k) is not None:
+                d[k] = list(getattr(self, k))
+        if self.freeze_on_saturation:
+            d["freeze_on_saturation"] = True
         return d
 
 
@@ -318,8 +357,10 @@ def load_robot(path: str | Path) -> RobotSpec:
     for k in data:
         if k not in known:
             raise fail(None, f"unknown top-level key '{k}' (expected name, [nominal], [actual], [controller])", k)
-    if "nominal" not in data or not isinstance(data["nominal"], dict):
-        raise RobotError(f"{p}: missing [nominal] table")
+    if "nominal" not in data:
+        raise RobotError(f"{p}:1: missing [nominal] table (the controller's model)")
+    if not isinstance(data["nominal"], dict):
+        raise fail(None, "'nominal' must be a table", "nominal")
     chains = {}
     for table in ("nominal", "actual"):
         if table not in data:
@@ -337,7 +378,7 @@ def load_robot(path: str | Path) -> RobotSpec:
     ctl = data.get("controller", {})
     if not isinstance(ctl, dict):
         raise fail(None, "'controller' must be a table", "controller")
-    allowed = {"alpha", "W", "switching", "law", "tau_max"}
+    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation"}
     for k in ctl:
         if k not in allowed:
             raise fail("controller", f"[controller] unknown key '{k}' (expected {', '.join(sorted(allowed))})", k)
@@ -350,12 +391,16 @@ def load_robot(path: str | Path) -> RobotSpec:
             switching=ctl.get("switching", default.switching),
             law=ctl.get("law", default.law),
             tau_max=ctl.get("tau_max"),
+            c=ctl.get("c"),
+            phi=ctl.get("phi"),
+            z_max=ctl.get("z_max"),
+            freeze_on_saturation=ctl.get("freeze_on_saturation", False),
         ).validate(nominal.n)
     except RobotError as exc:
         key = _key_of_error(str(exc))
-        if "switching" in str(exc):
+        if "switching reading" in str(exc):
             key = "switching"
-        elif "law" in str(exc):
+        elif "control law" in str(exc):
             key = "law"
         raise fail("controller", f"[controller] {exc}", key) from None
     name = data.get("name", p.stem)
@@ -368,8 +413,10 @@ def dump_robot(spec: RobotSpec) -> str:
     """TOML text for a :class:`RobotSpec` that :func:`load_robot` reads back identically."""
 
     def fmt(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            return json.dumps(v)  # a TOML basic string: JSON's escapes are TOML's
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         return repr(float(v))

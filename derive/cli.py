@@ -92,8 +92,19 @@ def _load_robot_arg(path: str | None, n: int | None):
     return spec
 
 
+def _choice_list(text: str, allowed, what: str) -> tuple:
+    items = tuple(x.strip() for x in text.split(",") if x.strip())
+    bad = [x for x in items if x not in allowed]
+    if bad or not items:
+        raise UsageError(f"{what}: unknown entry {bad[0] if bad else text!r} (choose from {', '.join(allowed)})")
+    return tuple(x for x in allowed if x in items)
+
+
 def _cmd_generate(args: argparse.Namespace) -> int:
+    import dataclasses
     from pathlib import Path
+
+    from .chain import CONTROL_LAWS
 
     from .codegen import MAX_N, GenerateConfig, default_robot, generate
 
@@ -106,7 +117,14 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         if n > MAX_N:
             raise UsageError(f"n must be in 1 ... {MAX_N}, got {n}")
     robot = robot or default_robot(n)
-    target = generate(GenerateConfig(n=n, robot=robot), Path(args.out))
+    laws = _choice_list(args.laws, CONTROL_LAWS, "--laws") if args.laws else CONTROL_LAWS
+    if args.law:
+        if args.law not in CONTROL_LAWS:
+            raise UsageError(f"unknown law {args.law!r} (choose from {', '.join(CONTROL_LAWS)})")
+        robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=args.law))
+    if robot.controller.law not in laws:
+        raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
+    target = generate(GenerateConfig(n=n, robot=robot, laws=laws), Path(args.out))
     print(f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}')")
     return 0
 
@@ -168,29 +186,32 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     alpha = _float_list(args.alpha, n, "--alpha") or list(ctl.alpha)
     W = _float_list(args.W, n, "--W") or list(ctl.W)
     switching = args.switching or ctl.switching
-    ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching).validate(n)
+    law = args.law or ctl.law
+    c = _float_list(args.c, n, "--c") or list(ctl.c_eff)
+    phi = _float_list(args.phi, n, "--phi") or list(ctl.phi_eff)
+    ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
+                   tau_max=ctl.tau_max, z_max=ctl.z_max).validate(n)
+    opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
     t0 = _finite(args.t0, "--t0")
     if T / dt > 5e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
-    if args.law == "ct":
-        W = [0.0] * n
     if args.engine == "python":
         from .reference import simulate
 
-        res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, law=args.law)
+        res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, **opts)
     else:
         from .csim import CEngineError, simulate_c
 
         try:
             res = simulate_c(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0,
-                             tau_max=ctl.tau_max, precision=args.precision)
+                             precision=args.precision, **opts)
         except CEngineError as exc:
             raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out)
     print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
-          f"switching {switching}, law {args.law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
+          f"switching {switching}, law {law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
     return 0
 
 
@@ -232,9 +253,11 @@ def _build_parser() -> _Parser:
     g.add_argument("--n", help="number of links (1 ... 12); default: the robot file's")
     g.add_argument("--robot", help="robot TOML file whose values become the C defaults")
     g.add_argument("--out", default="generated", help="output root (default: generated); writes OUT/nN/")
+    g.add_argument("--law", help="default law in PARAMS_DEFAULT: dsmc, smc-sgn, smc-sat, smc-tanh, ct")
+    g.add_argument("--laws", help="laws compiled in, comma-separated (default: all)")
     g.set_defaults(func=_cmd_generate)
 
-    from .chain import SWITCHING_READINGS
+    from .chain import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
     s.add_argument("--engine", choices=("c", "python"), default="c",
@@ -242,7 +265,11 @@ def _build_parser() -> _Parser:
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
-    s.add_argument("--law", choices=("dsmc", "ct"), default="dsmc", help="ct: computed torque alone (W = 0)")
+    s.add_argument("--law", choices=CONTROL_LAWS,
+                   help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque);"
+                        " default: the robot file's")
+    s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
+    s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
     s.add_argument("--W", help="switching weights w1,w2,... (default: the robot file's)")
     s.add_argument("--alpha", help="surface eigenvalues a1,a2,...: Kv = 2a, Kp = a^2")
     s.add_argument("--dt", default="0.001", help="fixed RK4 step [s] (default 0.001)")

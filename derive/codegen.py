@@ -24,7 +24,7 @@ import jinja2
 
 from . import __version__
 from .atomic import write_files
-from .chain import SWITCHING_READINGS, RobotSpec, ControllerSpec, PlanarChain
+from .chain import CONTROL_LAWS, SWITCHING_READINGS, ControllerSpec, PlanarChain, RobotSpec
 from .controller import FunctionSpec, build_functions
 from .dynamics import derive_dynamics
 
@@ -39,6 +39,14 @@ MAX_N = 12
 # the modules whose code determines the emitted files (hashed into the provenance)
 _PIPELINE_MODULES = ("__init__.py", "chain.py", "dynamics.py", "translate.py", "plant.py", "controller.py",
                      "codegen.py")
+
+_LAW_ENUM = {
+    "dsmc": "SMC_LAW_DSMC",
+    "smc-sgn": "SMC_LAW_SMC_SGN",
+    "smc-sat": "SMC_LAW_SMC_SAT",
+    "smc-tanh": "SMC_LAW_SMC_TANH",
+    "ct": "SMC_LAW_CT",
+}
 
 _READING_ENUM = {
     "lyapunov": "SMC_SWITCHING_LYAPUNOV",
@@ -70,12 +78,15 @@ class GenerateConfig:
         Defaults baked into ``{P}PARAMS_DEFAULT`` / ``{P}PLANT_DEFAULT`` (runtime inputs
         stay inputs: one library serves every arm with n links).
     readings : tuple of str
-        Switching readings compiled in.
+        Switching readings of the dynamic sliding mode compiled in.
+    laws : tuple of str
+        Control laws compiled in (``ct`` reuses the dsmc/lyapunov kernels).
     """
 
     n: int
     robot: RobotSpec
     readings: tuple = SWITCHING_READINGS
+    laws: tuple = CONTROL_LAWS
 
     @property
     def prefix(self) -> str:
@@ -135,6 +146,7 @@ def input_hash(config: GenerateConfig) -> str:
         "casadi": ca.__version__,
         "n": config.n,
         "readings": list(config.readings),
+        "laws": list(config.laws),
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -154,8 +166,13 @@ def plan(config: GenerateConfig) -> Plan:
         raise ValueError(f"n must be in 1 ... {MAX_N}, got {n}")
     if config.robot.n != n:
         raise ValueError(f"the robot has n = {config.robot.n} links but N = {n} was asked for")
+    ctl = config.robot.controller
+    if ctl.law not in config.laws:
+        raise ValueError(f"the default law {ctl.law!r} is not among the laws compiled in ({', '.join(config.laws)})")
+    if ctl.law == "dsmc" and ctl.switching not in config.readings:
+        raise ValueError(f"the default switching reading {ctl.switching!r} is not compiled in")
     model = derive_dynamics(n)
-    specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings)
+    specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws)
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -164,22 +181,28 @@ def plan(config: GenerateConfig) -> Plan:
         kernels.append({"name": s.name, "doc": s.doc, "n_in": f.n_in(), "n_out": f.n_out(),
                         "inputs_doc": _io_doc(f, "in"), "outputs_doc": _io_doc(f, "out"),
                         "instructions": f.n_instructions()})
-    by = {(s.kind, s.reading): s.name for s in specs}
-    readings = [{"name": r, "enum": _READING_ENUM[r], "step": by[("step", r)], "sim": by[("sim", r)]}
-                for r in config.readings]
-    ctl = config.robot.controller
+    by = {(s.kind, s.law, s.reading): s.name for s in specs}
+    variants = [{"law": s.law, "reading": s.reading, "law_enum": _LAW_ENUM[s.law],
+                 "reading_enum": _READING_ENUM.get(s.reading), "step": s.name,
+                 "sim": by[("sim", s.law, s.reading)]} for s in specs if s.kind == "step"]
+    readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
+                if ("step", "dsmc", r) in by]
     defaults = _chain_ctx(config.robot.nominal)
+    zeros = [0.0] * n
     defaults.update({
-        "kp": _join(ctl.Kp), "kv": _join(ctl.Kv), "w": _join(ctl.W),
-        "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else [0.0] * n),
-        "switching": _READING_ENUM[ctl.switching],
+        "kp": _join(ctl.Kp), "kv": _join(ctl.Kv), "w": _join(ctl.W), "c": _join(ctl.c_eff),
+        "phi": _join(ctl.phi_eff), "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else zeros),
+        "z_max": _join(ctl.z_max if ctl.z_max is not None else zeros),
+        "freeze": 1 if ctl.freeze_on_saturation else 0,
+        "law": _LAW_ENUM[ctl.law], "switching": _READING_ENUM[ctl.switching],
         "alpha": ", ".join(repr(a) for a in ctl.alpha),
     })
     context = {
         "n": n, "p": config.stem, "P": P, "PU": PU, "version": __version__,
         "casadi_version": ca.__version__, "input_hash": digest,
-        "kernels": kernels, "readings": readings,
-        "fd_kernel": by[("fd", None)], "id_kernel": by[("id", None)],
+        "kernels": kernels, "readings": readings, "variants": variants,
+        "laws": [lw for lw in config.laws], "default_law": ctl.law,
+        "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "robot_name": config.robot.name, "default_reading": ctl.switching,
         "runtime_files": list(RUNTIME_FILES),

@@ -22,6 +22,15 @@ plant's acceleration at every integrator stage).  In the ``lyapunov`` reading th
 torque is one :math:`O(n)` pass, :math:`\tau = H_0(\ddot q_d - K_v\dot e - K_p e - z) +
 M_0\dot q + G_0`.
 
+The conventional sliding mode of the paper's section 2 (eqs. 5-6) is also built, with
+:math:`S = \dot e + c\,e` and :math:`\tau = H_0(\ddot q_d - c\dot e - \sigma(S)\circ W) + M_0\dot q
++ G_0`, where :math:`\sigma` is ``sgn`` (``smc-sgn``), ``sat(S/phi)`` (``smc-sat``) or
+``tanh(S/phi)`` (``smc-tanh``); it has no switching state.
+
+Protections (off by default): ``tau_max`` saturates each joint's torque; ``z_max`` bounds
+:math:`|z_i|` (the rate is zeroed when pushing outwards, the state clipped); ``freeze = 1``
+stops the whole switching state while any joint saturates (conditional integration).
+
 The sampled controller step updates the switching state by forward Euler at the sample
 time, :math:`z_{k+1} = z_k + \Delta t\,\dot z(S_k)`: the torque applied during a sample
 uses :math:`z_k` only, so the law stays causal with the acceleration measured at the start
@@ -31,39 +40,75 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .chain import SWITCHING_READINGS
+from .chain import CONTROL_LAWS, SWITCHING_READINGS
 from .dynamics import DynamicsModel
 from .plant import forward_dynamics, inertia_times, inverse_dynamics
 
-__all__ = ["control", "closed_loop_rhs", "build_functions", "FunctionSpec"]
+__all__ = ["control", "closed_loop_rhs", "build_functions", "kernel_variants", "kernel_tag", "FunctionSpec",
+           "GAIN_NAMES"]
 
 
 def _saturate(tau, tau_max):
     return ca.fmin(ca.fmax(tau, -tau_max), tau_max)
 
 
-def control(model: DynamicsModel, reading: str, q, qd, ref, z, p0, kp, kv, tau_max):
-    """Torque and switching torque at one instant.
+def _sigma(s, phi, mode: str):
+    """Switching function of the conventional law: sgn, sat(S/phi) or tanh(S/phi)."""
+    if mode == "sgn":
+        return ca.sign(s)
+    if mode == "sat":
+        return ca.fmin(ca.fmax(s / phi, -1), 1)
+    if mode == "tanh":
+        return ca.tanh(s / phi)
+    raise ValueError(f"unknown switching function {mode!r}")
+
+
+def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gains):
+    """Torque at one instant, before the switching state is advanced.
+
+    Parameters
+    ----------
+    law : str
+        One of :data:`~derive.chain.CONTROL_LAWS`.
+    reading : str
+        Switching reading (``dsmc`` only).
+    gains : dict of casadi.SX
+        ``kp, kv, w, c, phi, tau_max`` (n each).
 
     Returns
     -------
-    (tau, tau_sw, e, ed)
-        ``tau`` saturated by ``tau_max``.
+    dict
+        ``tau`` (saturated), ``tau_u`` (before saturation), ``tau_sw``, ``e``, ``ed`` and, for
+        the conventional laws, ``s`` (S = e' + c e, which needs no acceleration).
     """
     n = model.n
     qr, qr_d, qr_dd = ref[0:n], ref[n:2 * n], ref[2 * n:3 * n]
     e = q - qr
     ed = qd - qr_d
-    v = qr_dd - kv * ed - kp * e
-    if reading == "lyapunov":
-        tau_sw = -inertia_times(model, q, z, p0)
-        tau = inverse_dynamics(model, q, qd, v - z, p0)
-    elif reading in ("paper-literal", "step3"):
-        tau_sw = -z
-        tau = inverse_dynamics(model, q, qd, v, p0) + tau_sw
+    out = {"e": e, "ed": ed}
+    kp, kv, w = gains["kp"], gains["kv"], gains["w"]
+    if law == "dsmc":
+        v = qr_dd - kv * ed - kp * e
+        if reading == "lyapunov":
+            tau_sw = -inertia_times(model, q, z, p0)
+            tau = inverse_dynamics(model, q, qd, v - z, p0)
+        elif reading in ("paper-literal", "step3"):
+            tau_sw = -z
+            tau = inverse_dynamics(model, q, qd, v, p0) + tau_sw
+        else:
+            raise ValueError(f"unknown switching reading {reading!r}")
+    elif law.startswith("smc-"):
+        c = gains["c"]
+        s = ed + c * e
+        sig = _sigma(s, gains["phi"], law[4:])
+        v = qr_dd - c * ed
+        tau_sw = -inertia_times(model, q, sig * w, p0)
+        tau = inverse_dynamics(model, q, qd, v - sig * w, p0)
+        out["s"] = s
     else:
-        raise ValueError(f"unknown switching reading {reading!r}")
-    return _saturate(tau, tau_max), tau_sw, e, ed
+        raise ValueError(f"unknown control law {law!r}")
+    out.update(tau=_saturate(tau, gains["tau_max"]), tau_u=tau, tau_sw=tau_sw)
+    return out
 
 
 def sliding_variable(qdd, ref, e, ed, kp, kv, n):
@@ -83,15 +128,34 @@ def switching_rate(model: DynamicsModel, reading: str, q, s, p0, w):
     raise ValueError(f"unknown switching reading {reading!r}")
 
 
-def closed_loop_rhs(model, reading, x, ref, d, p0, pa, kp, kv, w, tau_max):
+def anti_windup(zdot, z, tau_u, gains):
+    """Conditional integration: zdot_i = 0 where |z_i| >= z_max_i pushing outwards, and all of
+    zdot = 0 while any joint saturates if ``freeze`` is 1 (both off by default)."""
+    zmax = gains["z_max"]
+    outward = ca.logic_and(ca.fabs(z) >= zmax, z * zdot > 0)
+    zdot = ca.if_else(outward, 0, zdot)
+    saturated = ca.mmax(ca.fabs(tau_u) - gains["tau_max"]) > 0
+    return ca.if_else(ca.logic_and(gains["freeze"] > 0, saturated), ca.SX.zeros(zdot.shape[0]), zdot)
+
+
+def clamp_state(z, gains):
+    """z clipped to [-z_max, z_max] (z_max = +inf: off)."""
+    return ca.fmin(ca.fmax(z, -gains["z_max"]), gains["z_max"])
+
+
+def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains):
     """f(x) = [qd, qdd, zdot] of the closed loop, with the controller's outputs."""
     n = model.n
     q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
-    tau, tau_sw, e, ed = control(model, reading, q, qd, ref, z, p0, kp, kv, tau_max)
-    qdd, dmin = forward_dynamics(model, q, qd, tau + d, pa)
-    s = sliding_variable(qdd, ref, e, ed, kp, kv, n)
-    zdot = switching_rate(model, reading, q, s, p0, w)
-    return ca.vertcat(qd, qdd, zdot), tau, tau_sw, s, dmin
+    u = control(model, law, reading, q, qd, ref, z, p0, gains)
+    qdd, dmin = forward_dynamics(model, q, qd, u["tau"] + d, pa)
+    if law == "dsmc":
+        s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
+        zdot = anti_windup(switching_rate(model, reading, q, s, p0, gains["w"]), z, u["tau_u"], gains)
+    else:
+        s = u["s"]
+        zdot = ca.SX.zeros(n)
+    return ca.vertcat(qd, qdd, zdot), u["tau"], u["tau_sw"], s, dmin
 
 
 class FunctionSpec:
@@ -102,12 +166,14 @@ class FunctionSpec:
     function : casadi.Function
     kind : str
         What the C API does with it (``step``, ``sim``, ``fd``, ``id``).
+    law : str or None
     reading : str or None
     """
 
-    def __init__(self, function: ca.Function, kind: str, reading: str | None, doc: str):
+    def __init__(self, function: ca.Function, kind: str, law: str | None, reading: str | None, doc: str):
         self.function = function
         self.kind = kind
+        self.law = law
         self.reading = reading
         self.doc = doc
 
@@ -120,7 +186,26 @@ def _cse(outs):
     return [ca.cse(o) for o in outs]
 
 
-def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS) -> list:
+def kernel_variants(laws, readings):
+    """The (law, reading) kernel pairs for the given laws and dsmc readings, in fixed order."""
+    out = []
+    for law in laws:
+        if law == "dsmc":
+            out += [("dsmc", r) for r in readings]
+        else:
+            out.append((law, None))
+    return out
+
+
+def kernel_tag(law: str, reading: str | None) -> str:
+    """C-identifier fragment naming a kernel variant (``dsmc_lyapunov``, ``smc_sat``, ...)."""
+    return (law if reading is None else f"{law}_{reading}").replace("-", "_")
+
+
+GAIN_NAMES = ("kp", "kv", "w", "c", "phi", "tau_max", "z_max")
+
+
+def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS) -> list:
     """Register every kernel the C API needs, for one n.
 
     Parameters
@@ -129,12 +214,15 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     prefix : str
         C prefix, e.g. ``smc2_``; kernels are named ``{prefix}k_...``.
     readings : sequence of str
-        Switching readings to emit (one step and one closed-loop kernel each).
+        Switching readings of the dynamic sliding mode to emit.
+    laws : sequence of str
+        Control laws to emit.  ``ct`` has no kernels of its own: computed torque is the
+        dsmc/lyapunov kernel with W = 0 and z = 0 (then tau_sw = -H0 0 = 0 exactly).
 
     Returns
     -------
     list of FunctionSpec
-        In a fixed order: inverse dynamics, forward dynamics, then per reading step and sim.
+        In a fixed order: inverse dynamics, forward dynamics, then per variant step and sim.
     """
     n = model.n
     np_ = 4 * n + 1
@@ -142,7 +230,12 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     q, qd, qdd, v = sym("q", n), sym("qd", n), sym("qdd", n), sym("v", n)
     z, ref, dt = sym("z", n), sym("ref", 3 * n), sym("dt")
     p0, pa = sym("p", np_), sym("pa", np_)
-    kp, kv, w, tmax = sym("kp", n), sym("kv", n), sym("w", n), sym("tau_max", n)
+    gain_syms = [sym(name, n) for name in GAIN_NAMES]
+    freeze = sym("freeze")
+    gains = dict(zip(GAIN_NAMES, gain_syms))
+    gains["freeze"] = freeze
+    g_in = gain_syms + [freeze]
+    g_names = list(GAIN_NAMES) + ["freeze"]
     tau_in = sym("tau", n)
     specs = []
 
@@ -150,25 +243,35 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     specs.append(FunctionSpec(
         ca.Function(f"{prefix}k_inverse_dynamics", [q, qd, v, p0], _cse([tau_id]),
                     ["q", "qd", "v", "p"], ["tau"]),
-        "id", None, "tau = H(q) v + M(q, qd) qd + G(q)"))
+        "id", None, None, "tau = H(q) v + M(q, qd) qd + G(q)"))
 
     qdd_fd, dmin = forward_dynamics(model, q, qd, tau_in, p0)
     specs.append(FunctionSpec(
         ca.Function(f"{prefix}k_forward_dynamics", [q, qd, tau_in, p0], _cse([qdd_fd, dmin]),
                     ["q", "qd", "tau", "p"], ["qdd", "dmin"]),
-        "fd", None, "qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)); dmin = smallest LDL pivot"))
+        "fd", None, None, "qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)); dmin = smallest LDL pivot"))
 
-    for reading in readings:
-        tag = reading.replace("-", "_")
-        tau, tau_sw, e, ed = control(model, reading, q, qd, ref, z, p0, kp, kv, tmax)
-        s = sliding_variable(qdd, ref, e, ed, kp, kv, n)
-        z_next = z + dt * switching_rate(model, reading, q, s, p0, w)
+    laws_emitted = [lw for lw in laws if lw != "ct"]
+    if "ct" in laws and "dsmc" not in laws_emitted:
+        laws_emitted.insert(0, "dsmc")
+        readings = tuple(readings) if "lyapunov" in readings else ("lyapunov",) + tuple(readings)
+    for law, reading in kernel_variants(laws_emitted, readings):
+        tag = kernel_tag(law, reading)
+        what = f"law '{law}'" + (f", switching reading '{reading}'" if reading else "")
+        u = control(model, law, reading, q, qd, ref, z, p0, gains)
+        if law == "dsmc":
+            s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
+            zdot = anti_windup(switching_rate(model, reading, q, s, p0, gains["w"]), z, u["tau_u"], gains)
+            z_next = clamp_state(z + dt * zdot, gains)
+        else:
+            s = u["s"]
+            z_next = z
         specs.append(FunctionSpec(
-            ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd, ref, z, dt, p0, kp, kv, w, tmax],
-                        _cse([tau, z_next, s, tau_sw]),
-                        ["q", "qd", "qdd", "ref", "z", "dt", "p", "kp", "kv", "w", "tau_max"],
+            ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd, ref, z, dt, p0] + g_in,
+                        _cse([u["tau"], z_next, s, u["tau_sw"]]),
+                        ["q", "qd", "qdd", "ref", "z", "dt", "p"] + g_names,
                         ["tau", "z_next", "s", "tau_sw"]),
-            "step", reading, f"controller step, switching reading '{reading}'"))
+            "step", law, reading, f"controller step, {what}"))
 
         x = sym("x", 3 * n)
         refs = sym("refs", 9 * n)   # reference at t, t + dt/2, t + dt
@@ -176,19 +279,20 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         stage_ref = [refs[0:3 * n], refs[3 * n:6 * n], refs[6 * n:9 * n]]
         stage_d = [ds[0:n], ds[n:2 * n], ds[2 * n:3 * n]]
 
-        def f(xx, i):
-            return closed_loop_rhs(model, reading, xx, stage_ref[i], stage_d[i], p0, pa, kp, kv, w, tmax)
+        def f(xx, i, law=law, reading=reading):
+            return closed_loop_rhs(model, law, reading, xx, stage_ref[i], stage_d[i], p0, pa, gains)
 
         k1, tau1, tausw1, s1, d1 = f(x, 0)
         k2, _, _, _, d2 = f(x + dt / 2 * k1, 1)
         k3, _, _, _, d3 = f(x + dt / 2 * k2, 1)
         k4, _, _, _, d4 = f(x + dt * k3, 2)
         x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x_next = ca.vertcat(x_next[0:2 * n], clamp_state(x_next[2 * n:3 * n], gains))
         dmin_all = ca.fmin(ca.fmin(d1, d2), ca.fmin(d3, d4))
         specs.append(FunctionSpec(
-            ca.Function(f"{prefix}k_sim_{tag}", [x, refs, ds, dt, p0, pa, kp, kv, w, tmax],
+            ca.Function(f"{prefix}k_sim_{tag}", [x, refs, ds, dt, p0, pa] + g_in,
                         _cse([x_next, tau1, tausw1, s1, dmin_all]),
-                        ["x", "refs", "ds", "dt", "p", "pa", "kp", "kv", "w", "tau_max"],
+                        ["x", "refs", "ds", "dt", "p", "pa"] + g_names,
                         ["x_next", "tau", "tau_sw", "s", "dmin"]),
-            "sim", reading, f"closed-loop RK4 step, switching reading '{reading}'"))
+            "sim", law, reading, f"closed-loop RK4 step, {what}"))
     return specs

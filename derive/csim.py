@@ -79,25 +79,33 @@ def _csv(xs) -> str:
 
 
 def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str, dt: float,
-                T: float, t0: float, case: Case, q0, qd0, tau_max, out: Path) -> list:
+                T: float, t0: float, case: Case, q0, qd0, out: Path, law: str = "dsmc", c=None, phi=None,
+                tau_max=None, z_max=None, freeze: bool = False) -> list:
     """The command line of the simulation program for one run."""
     alpha = np.asarray(alpha, float)
+    n = len(alpha)
+    W = np.zeros(n) if W is None else W
     cmd = [str(exe), "--nominal", _csv(nominal.as_vector()), "--actual", _csv(actual.as_vector()),
            "--kp", _csv(alpha * alpha), "--kv", _csv(2.0 * alpha), "--w", _csv(W),
            "--switching", switching, "--dt", repr(float(dt)), "--T", repr(float(T)), "--t0", repr(float(t0)),
            "--q0", _csv(q0), "--qd0", _csv(qd0),
            "--ref-c", _csv(case.c), "--ref-a", _csv(case.a), "--ref-omega", repr(case.omega),
-           "--dist", _csv(case.D), "--dist-omega", repr(case.omega_d), "--out", str(out)]
+           "--dist", _csv(case.D), "--dist-omega", repr(case.omega_d), "--out", str(out),
+           "--law", law, "--c", _csv(alpha if c is None else c), "--phi", _csv([0.05] * n if phi is None else phi),
+           "--freeze", "1" if freeze else "0"]
     if tau_max is not None:
         cmd += ["--tau-max", _csv(tau_max)]
+    if z_max is not None:
+        cmd += ["--z-max", _csv(z_max)]
     return cmd
 
 
 def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
                dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
-               tau_max=None, precision: str = "double", exe: Path | None = None) -> SimResult:
+               law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None, freeze: bool = False,
+               precision: str = "double", exe: Path | None = None) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
-    :func:`derive.reference.simulate`).
+    :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``).
 
     Raises
     ------
@@ -113,14 +121,15 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
     exe = exe or build_sim_program(n, precision)
     with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
         out = Path(tmp) / "sim.csv"
-        cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, tau_max, out)
+        cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, out, law=law, c=c,
+                          phi=phi, tau_max=tau_max, z_max=z_max, freeze=freeze)
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise CEngineError(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip()
                                else f"simulation program exited with {proc.returncode}")
         res = SimResult.from_csv(out)
-    res.meta = {"engine": "c", "precision": precision, "switching": switching, "dt": dt, "T": T, "t0": t0,
-                "alpha": list(map(float, alpha)), "W": list(map(float, W))}
+    res.meta = {"engine": "c", "precision": precision, "law": law, "switching": switching, "dt": dt, "T": T,
+                "t0": t0, "alpha": list(map(float, alpha)), "W": None if W is None else list(map(float, W))}
     return res
 
 

@@ -30,6 +30,17 @@ readings of the paper (see ``PAPER_NOTES.md``)::
 With ``law="ct"`` the switching term is absent: ``tau_sw = 0``, ``zdot = 0`` (plain computed
 torque on the nominal model).
 
+The conventional sliding mode (paper eqs. 5-6), ``law="smc-sgn" | "smc-sat" | "smc-tanh"``::
+
+    S = ed + c e,   tau = H0(q) (q_d'' - c ed - sigma(S) * W) + M0 qd + G0,   tau_sw = -H0 (sigma(S) * W)
+
+with sigma = sgn, clip(S / phi, -1, 1) or tanh(S / phi); it has no switching state.
+
+Protections (all off by default): ``tau_max`` clips each joint's torque; ``z_max`` bounds
+``|z_i|`` -- zdot_i is zeroed where ``|z_i| >= z_max_i`` and ``z_i zdot_i > 0``, and z is
+clipped after each RK4 step; ``freeze=True`` zeroes all of zdot while any joint's unclipped
+torque exceeds its limit.
+
 Plant, with the *actual* parameters and the disturbance::
 
     qdd = solve(H(q), tau + d(t) - M(q, qd) qd - G(q)),    tau = tau_eq + tau_sw
@@ -69,7 +80,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .chain import SWITCHING_READINGS, PlanarChain
+from .chain import CONTROL_LAWS, SWITCHING_READINGS, PlanarChain
 from .dynamics import derive_dynamics
 
 __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header"]
@@ -77,9 +88,9 @@ __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header"]
 #: The switching readings, default first (``derive.chain.SWITCHING_READINGS``).
 SWITCHING = SWITCHING_READINGS
 
-#: Control laws the reference simulates: the paper's dynamic sliding mode, and computed torque
-#: (``derive.chain.CONTROL_LAWS`` has only "dsmc" so far).
-LAWS = ("dsmc", "ct")
+#: Control laws the reference simulates (``derive.chain.CONTROL_LAWS``): the paper's dynamic
+#: sliding mode, the conventional sliding mode with sgn / sat / tanh, and computed torque.
+LAWS = CONTROL_LAWS
 
 
 def _vector(name: str, value: Any, n: int | None = None) -> np.ndarray:
@@ -299,7 +310,8 @@ class SimResult:
 
 def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
              dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None,
-             q0=None, qd0=None, law: str = "dsmc") -> SimResult:
+             q0=None, qd0=None, law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None,
+             freeze: bool = False) -> SimResult:
     """Simulate the closed loop (controller on ``nominal``, plant ``actual``) with RK4.
 
     Parameters
@@ -324,8 +336,17 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         Reference and disturbance; default :meth:`Case.paper` for this n.
     q0, qd0 : sequence of float, optional
         Initial joint angles and rates; default zeros (so ``e(t0) = -q_d(t0)``).
-    law : {"dsmc", "ct"}
-        The paper's dynamic sliding mode, or computed torque alone (``tau_sw = 0``).
+    law : {"dsmc", "smc-sgn", "smc-sat", "smc-tanh", "ct"}
+        The paper's dynamic sliding mode, the conventional sliding mode with sgn, sat or tanh,
+        or computed torque alone (``tau_sw = 0``).
+    c : sequence of float, optional
+        Slope of the conventional surface ``S = ed + c e`` (default: alpha).
+    phi : sequence of float, optional
+        Boundary layer of ``smc-sat`` / ``smc-tanh`` (default 0.05).
+    tau_max, z_max : sequence of float, optional
+        Torque limit and anti-windup bound on |z| per joint (None: off).
+    freeze : bool
+        Hold z while any joint saturates.
 
     Returns
     -------
@@ -370,6 +391,14 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         raise ValueError("case must be a Case")
     if case.n != n:
         raise ValueError(f"case has n = {case.n} joints but the chain has n = {n} links")
+    c_gain = alpha.copy() if c is None else _vector("c", c, n)
+    phi_v = np.full(n, 0.05) if phi is None else _vector("phi", phi, n)
+    if np.any(phi_v <= 0):
+        raise ValueError(f"phi entries must be > 0, got {phi_v.tolist()}")
+    tmax = np.full(n, np.inf) if tau_max is None else _vector("tau_max", tau_max, n)
+    zmax = np.full(n, np.inf) if z_max is None else _vector("z_max", z_max, n)
+    if np.any(tmax <= 0) or np.any(zmax <= 0):
+        raise ValueError("tau_max and z_max entries must be > 0")
     q0 = np.zeros(n) if q0 is None else _vector("q0", q0, n)
     qd0 = np.zeros(n) if qd0 is None else _vector("qd0", qd0, n)
 
@@ -388,6 +417,8 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
     solve = np.linalg.solve
     sign = np.sign
     dsmc = law == "dsmc"
+    conventional = law.startswith("smc-")
+    sigma_kind = law[4:] if conventional else None
     reading = switching
     zeros_n = np.zeros(n)
 
@@ -410,19 +441,33 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         H0 = H0f(q)
         M0 = M0f(q, qd)
         G0 = G0f(q)
-        tau_eq = H0 @ (qr_dd - Kv * ed - Kp * e) + M0 @ qd + G0
-        if not dsmc:
-            tau_sw = zeros_n
-        elif reading == "lyapunov":
-            tau_sw = -(H0 @ z)
+        if conventional:
+            Sc = ed + c_gain * e
+            if sigma_kind == "sgn":
+                sig = sign(Sc)
+            elif sigma_kind == "sat":
+                sig = np.clip(Sc / phi_v, -1.0, 1.0)
+            else:
+                sig = np.tanh(Sc / phi_v)
+            tau_eq = H0 @ (qr_dd - c_gain * ed) + M0 @ qd + G0
+            tau_sw = -(H0 @ (sig * W))
         else:
-            tau_sw = -z
-        tau = tau_eq + tau_sw
+            tau_eq = H0 @ (qr_dd - Kv * ed - Kp * e) + M0 @ qd + G0
+            if not dsmc:
+                tau_sw = zeros_n
+            elif reading == "lyapunov":
+                tau_sw = -(H0 @ z)
+            else:
+                tau_sw = -z
+        tau_u = tau_eq + tau_sw
+        tau = np.clip(tau_u, -tmax, tmax)
         if act is None:
             H, M, G = H0, M0, G0
         else:
             H, M, G = Hf(q), Mf(q, qd), Gf(q)
         qdd = solve(H, tau + d - M @ qd - G)
+        if conventional:
+            return np.concatenate((qd, qdd, zeros_n)), tau, tau_sw, Sc
         S = (qdd - qr_dd) + Kv * ed + Kp * e
         if not dsmc:
             zdot = zeros_n
@@ -434,6 +479,9 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
                 zdot = H0 @ (sg * W)
             else:  # paper-literal
                 zdot = sg * (H0 @ W)
+            zdot = np.where((np.abs(z) >= zmax) & (z * zdot > 0), 0.0, zdot)
+            if freeze and np.any(np.abs(tau_u) > tmax):
+                zdot = zeros_n
         return np.concatenate((qd, qdd, zdot)), tau, tau_sw, S
 
     X = np.empty((N + 1, 3 * n))
@@ -452,11 +500,13 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         k3 = f(x + h2 * k2, *a_h)[0]
         k4 = f(x + dt * k3, r1[0][k], r1[1][k], r1[2][k], r1[3][k])[0]
         x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x[2 * n:] = np.clip(x[2 * n:], -zmax, zmax)
         X[k + 1] = x
     _, tau_out[N], tausw_out[N], s_out[N] = f(x, r0[0][N], r0[1][N], r0[2][N], r0[3][N])
 
     meta = {"law": law, "switching": switching if dsmc else None, "dt": dt, "T": T, "t0": t0, "N": N,
-            "alpha": alpha.tolist(), "W": W.tolist(), "case": case.as_dict(),
+            "alpha": alpha.tolist(), "W": W.tolist(), "c": c_gain.tolist(), "phi": phi_v.tolist(),
+            "tau_max": tmax.tolist(), "z_max": zmax.tolist(), "freeze": bool(freeze), "case": case.as_dict(),
             "nominal": nominal.as_dict(), "actual": actual.as_dict()}
     return SimResult(t=t, q=X[:, :n].copy(), qd=X[:, n:2 * n].copy(), tau=tau_out, tausw=tausw_out,
                      s=s_out, z=X[:, 2 * n:].copy(), meta=meta)

@@ -11,7 +11,9 @@
  *
  * Options (lists are comma-separated, n values each unless said):
  *   --nominal l..,m..,lc..,I..,g   (4n+1 values)   --actual (same layout)
- *   --kp --kv --w --tau-max        --switching lyapunov|paper-literal|step3
+ *   --kp --kv --w --tau-max --c --phi --z-max
+ *   --law dsmc|smc-sgn|smc-sat|smc-tanh|ct   --switching lyapunov|paper-literal|step3
+ *   --freeze 0|1 (hold z while a joint saturates)
  *   --dt S --T S --t0 S            --q0 --qd0
  *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X
  *   --out FILE (default: stdout)
@@ -134,6 +136,8 @@ int main(int argc, char **argv)
         params.kp[i] = (smc_real)4.0;
         params.kv[i] = (smc_real)4.0;
         params.w[i] = (smc_real)1.0;
+        params.c[i] = (smc_real)2.0;
+        params.phi[i] = (smc_real)0.05;
     }
     cs.omega = 3.14159265358979323846;
     cs.omega_d = cs.omega;
@@ -157,7 +161,8 @@ int main(int argc, char **argv)
                 have_actual = 1;
             }
         } else if (!strcmp(opt, "--kp") || !strcmp(opt, "--kv") || !strcmp(opt, "--w") ||
-                   !strcmp(opt, "--tau-max") || !strcmp(opt, "--q0") || !strcmp(opt, "--qd0")) {
+                   !strcmp(opt, "--tau-max") || !strcmp(opt, "--q0") || !strcmp(opt, "--qd0") ||
+                   !strcmp(opt, "--c") || !strcmp(opt, "--phi") || !strcmp(opt, "--z-max")) {
             int j;
             if (!parse_list(opt, val, tmp, NQ)) return 2;
             for (j = 0; j < NQ; ++j) {
@@ -166,6 +171,9 @@ int main(int argc, char **argv)
                 else if (!strcmp(opt, "--kv")) params.kv[j] = r;
                 else if (!strcmp(opt, "--w")) params.w[j] = r;
                 else if (!strcmp(opt, "--tau-max")) params.tau_max[j] = r;
+                else if (!strcmp(opt, "--c")) params.c[j] = r;
+                else if (!strcmp(opt, "--phi")) params.phi[j] = r;
+                else if (!strcmp(opt, "--z-max")) params.z_max[j] = r;
                 else if (!strcmp(opt, "--q0")) x.q[j] = r;
                 else x.qd[j] = r;
             }
@@ -191,6 +199,22 @@ int main(int argc, char **argv)
                 fprintf(stderr, "smc_sim: error: unknown switching reading '%s'\n", val);
                 return 2;
             }
+        } else if (!strcmp(opt, "--law")) {
+            int l;
+            for (l = 0; l < SMC_LAW_COUNT; ++l) {
+                if (!strcmp(val, smc_law_str(l))) break;
+            }
+            if (l == SMC_LAW_COUNT) {
+                fprintf(stderr, "smc_sim: error: unknown law '%s'\n", val);
+                return 2;
+            }
+            params.law = l;
+        } else if (!strcmp(opt, "--freeze")) {
+            if (strcmp(val, "0") && strcmp(val, "1")) {
+                fprintf(stderr, "smc_sim: error: --freeze takes 0 or 1\n");
+                return 2;
+            }
+            params.freeze_on_saturation = val[0] == '1';
         } else if (!strcmp(opt, "--out")) {
             out_path = val;
         } else {

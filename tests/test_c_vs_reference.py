@@ -109,3 +109,33 @@ def test_simulate_cli_bad_input(tmp_path, args):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
     assert out.read_text() == "previous\n"
+
+
+@pytest.mark.parametrize("kw", [
+    dict(law="smc-sgn", W=[5.0, 5.0]),
+    dict(law="smc-sat", W=[5.0, 5.0], phi=[0.1, 0.2]),
+    dict(law="smc-tanh", W=[5.0, 5.0], c=[3.0, 1.5]),
+    dict(law="ct"),
+    dict(law="dsmc", switching="step3", tau_max=[8.0, 3.0], z_max=[0.5, 0.5], freeze=True),
+    dict(law="dsmc", switching="paper-literal", W=[3.0, 8.0], tau_max=[10.0, 4.0], freeze=True),
+    dict(law="dsmc", switching="lyapunov", W=[3.0, 8.0], z_max=[0.3, 0.3]),
+    dict(law="smc-sat", W=[5.0, 5.0], tau_max=[6.0, 2.0]),
+], ids=lambda kw: "-".join(f"{k}" for k in kw))
+def test_law_family_and_protections_c_matches_reference(kw):
+    """Every law of the family, saturation and anti-windup: C and reference agree, and the
+    protections really act (the torque limit is reached, |z| stays within z_max)."""
+    kw = dict(kw)
+    W = kw.pop("W", [1.0, 3.0])
+    switching = kw.pop("switching", "lyapunov")
+    nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
+    c = simulate_c(nom, act, [2.0, 2.0], W, switching, T=10.0, **kw)
+    py = simulate(nom, act, [2.0, 2.0], W, switching, T=10.0, **kw)
+    dq, dqd, dtau = _max_diffs(c, py)
+    assert dq <= TOL_Q and dqd <= TOL_QD and dtau <= TOL_TAU
+    if "tau_max" in kw:
+        assert np.allclose(np.abs(py.tau).max(axis=0), kw["tau_max"])
+    if "z_max" in kw:
+        assert np.all(np.abs(py.z) <= np.asarray(kw["z_max"]) + 1e-15)
+        assert np.abs(py.z).max() >= 0.99 * min(kw["z_max"])
+    if kw.get("law") == "ct":
+        assert np.all(py.tausw == 0)

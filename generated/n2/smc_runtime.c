@@ -10,7 +10,8 @@ static const char *const smc_status_text[SMC_STATUS_COUNT] = {
     "unknown switching reading, or not compiled in",
     "the inertia matrix is not positive definite",
     "the controller state is not finite (call init first)",
-    "a computed result is not finite"
+    "a computed result is not finite",
+    "unknown control law, or not compiled in"
 };
 
 const char *smc_status_str(int status)
@@ -27,6 +28,18 @@ const char *smc_switching_str(int switching)
     case SMC_SWITCHING_LYAPUNOV: return "lyapunov";
     case SMC_SWITCHING_PAPER_LITERAL: return "paper-literal";
     case SMC_SWITCHING_STEP3: return "step3";
+    default: return "unknown";
+    }
+}
+
+const char *smc_law_str(int law)
+{
+    switch (law) {
+    case SMC_LAW_DSMC: return "dsmc";
+    case SMC_LAW_SMC_SGN: return "smc-sgn";
+    case SMC_LAW_SMC_SAT: return "smc-sat";
+    case SMC_LAW_SMC_TANH: return "smc-tanh";
+    case SMC_LAW_CT: return "ct";
     default: return "unknown";
     }
 }

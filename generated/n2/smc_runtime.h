@@ -32,6 +32,7 @@ typedef float smc_real;
 #define SMC_POW powf
 #define SMC_FLOOR floorf
 #define SMC_CEIL ceilf
+#define SMC_INF HUGE_VALF
 #else
 typedef double smc_real;
 #define SMC_LIT(x) x
@@ -48,6 +49,7 @@ typedef double smc_real;
 #define SMC_POW pow
 #define SMC_FLOOR floor
 #define SMC_CEIL ceil
+#define SMC_INF HUGE_VAL
 #endif
 
 /* Length of a work array whose CasADi size macro may be 0 (C has no empty arrays). */
@@ -63,10 +65,22 @@ typedef enum {
     SMC_E_SWITCHING = 5,     /* unknown switching reading, or not compiled in */
     SMC_E_NOT_PD = 6,        /* the inertia matrix is not positive definite */
     SMC_E_STATE = 7,         /* the state is not finite (not initialised?) */
-    SMC_E_NONFINITE = 8      /* a computed result is not finite (overflow) */
+    SMC_E_NONFINITE = 8,     /* a computed result is not finite (overflow) */
+    SMC_E_LAW = 9            /* unknown control law, or not compiled in */
 } smc_status;
 
-#define SMC_STATUS_COUNT 9
+#define SMC_STATUS_COUNT 10
+
+/* Control laws (params.law). */
+typedef enum {
+    SMC_LAW_DSMC = 0,        /* dynamic sliding mode (paper eqs. 13-15); reading in params.switching */
+    SMC_LAW_SMC_SGN = 1,     /* conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S) */
+    SMC_LAW_SMC_SAT = 2,     /* the same with a boundary layer sat(S / phi) */
+    SMC_LAW_SMC_TANH = 3,    /* the same with tanh(S / phi) */
+    SMC_LAW_CT = 4           /* computed torque alone (tau_sw = 0) */
+} smc_law;
+
+#define SMC_LAW_COUNT 5
 
 /* Switching readings of the paper's tau_sw (shared/PAPER_NOTES.md). */
 typedef enum {
@@ -80,6 +94,9 @@ const char *smc_status_str(int status);
 
 /* Name of a switching reading ("lyapunov", ...); "unknown" when out of range. */
 const char *smc_switching_str(int switching);
+
+/* Name of a control law ("dsmc", "smc-sgn", ...); "unknown" when out of range. */
+const char *smc_law_str(int law);
 
 /* sgn with sgn(0) = 0 (paper eq. 7); NaN maps to 0. */
 smc_real smc_sgn(smc_real x);
