@@ -237,6 +237,123 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------
+# smcgen design
+# ---------------------------------------------------------------------------------------
+_CONDITION_TEXT = {
+    "lyapunov": "W_i >= |d/dt (H0^-1 phi)_i|  (design step 1; eq. 19 makes S = H0^-1 phi - z exact)",
+    "step3": "W_i >= |(H0^-1 d/dt phi)_i|  (eq. 22 as printed)",
+    "paper-literal": "(H0 W)_i >= |(H0^-1 d/dt phi)_i| / (H0^-1)_ii  (eqs. 14/15: sgn(S) and H0 do not commute)",
+}
+
+
+def _parse_uncertainty(text: str) -> tuple[dict, dict]:
+    rel, ab = {}, {}
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        if "=" not in item:
+            raise UsageError(f"--uncertainty: expected NAME=VALUE[%], got {item!r}")
+        name, val = (x.strip() for x in item.split("=", 1))
+        if name not in ("l", "m", "lc", "I"):
+            raise UsageError(f"--uncertainty: unknown parameter {name!r} (choose from l, m, lc, I)")
+        pct = val.endswith("%")
+        v = _finite(val[:-1] if pct else val, f"--uncertainty {name}", nonneg=True)
+        (rel if pct else ab)[name] = v / 100.0 if pct else v
+    return rel, ab
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import numpy as np
+
+    from .chain import RobotSpec, dump_robot
+    from .design import UncertaintyBox, alpha_for_settling, condition_bound, settling_time_ideal
+    from .reference import Case
+
+    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
+    n = robot.n
+    ctl = robot.controller
+    reading = args.switching or ctl.switching
+    case = Case.paper(n)
+    T = _finite(args.T, "--T", positive=True)
+    dt_eval = _finite(args.dt_eval, "--dt-eval", positive=True)
+    margin = _finite(args.margin, "--margin", positive=True)
+    if margin < 1:
+        raise UsageError(f"--margin must be >= 1, got {args.margin!r}")
+    samples_n = _positive_int(args.samples, 0, 100000, "--samples")
+    seed = _positive_int(args.seed, 0, 2 ** 31, "--seed")
+    t0 = 0.0
+    qr0, qrd0, _ = case.reference(t0)
+    e0, ed0 = -qr0, -qrd0
+    if args.band is not None and args.band_pct is not None:
+        raise UsageError("give --band or --band-pct, not both")
+    if args.settling is not None:
+        Ts = _finite(args.settling, "--settling", positive=True)
+        if args.band_pct is not None:
+            bands = np.abs(e0) * _finite(args.band_pct, "--band-pct", positive=True) / 100.0
+            band_text = f"{args.band_pct} % of |e(t0)|"
+        else:
+            b = _finite(args.band if args.band is not None else "0.005", "--band", positive=True)
+            bands = np.full(n, b)
+            band_text = f"±{b:g} rad"
+        alpha = [alpha_for_settling(e0[i], ed0[i], Ts, bands[i]) for i in range(n)]
+        gains_src = f"from settling time {Ts:g} s into {band_text}, critically damped"
+    else:
+        if args.band is not None or args.band_pct is not None:
+            raise UsageError("--band / --band-pct need --settling")
+        alpha = list(ctl.alpha)
+        bands = np.full(n, 0.005)
+        band_text = "±0.005 rad"
+        gains_src = "from the robot file"
+    ts_ideal = [settling_time_ideal(e0[i], ed0[i], alpha[i], bands[i]) for i in range(n)]
+    rel, ab = _parse_uncertainty(args.uncertainty) if args.uncertainty else ({}, {})
+    explicit = (robot.actual,) if (args.explicit_actual or not (rel or ab)) else ()
+    box = UncertaintyBox(robot.nominal, rel=rel, abs=ab, explicit=explicit)
+    samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
+    d_max = _float_list(args.d_max, n, "--d-max")
+    d_rate = _float_list(args.d_rate, n, "--d-rate")
+    wb = condition_bound(robot.nominal, samples, case, alpha, reading, T=T, dt_eval=dt_eval,
+                         disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
+    W_new = wb.propose(margin)
+    fmt = lambda xs: "[" + ", ".join(f"{x:.4g}" for x in xs) + "]"  # noqa: E731
+    print(f"smcgen design: robot '{robot.name}' (n = {n}), switching reading '{reading}'")
+    print(f"gains ({gains_src}): alpha = {fmt(alpha)}, Kp = alpha^2 = {fmt(np.square(alpha))}, "
+          f"Kv = 2 alpha = {fmt(2 * np.asarray(alpha))}")
+    print(f"ideal sliding motion from e(t0) = {fmt(e0)}, e'(t0) = {fmt(ed0)}: settles into {band_text} "
+          f"at {fmt(ts_ideal)} s")
+    print(f"condition: {_CONDITION_TEXT[reading]}, phi = dH q'' + dM q' + dG + d,")
+    print(f"  evaluated along the ideal sliding motion (q'' = the commanded acceleration) for t in [0, {T:g}] s "
+          f"every {dt_eval:g} s, time derivatives by CasADi AD,")
+    dist = ("the case's d(t) = D sin(w_d t)" if args.disturbance == "case" else
+            f"worst case |d| <= {fmt(d_max if d_max else np.abs(case.D))}, "
+            f"|d'| <= {fmt(d_rate if d_rate else np.abs(case.D) * case.omega_d)}")
+    print(f"  over {len(samples)} actual plants ({'explicit [actual]' if explicit else 'no explicit plant'}"
+          f"{', box corners and ' + str(samples_n) + ' random samples' if (rel or ab) else ''}); disturbance: {dist}")
+    for j in range(n):
+        lb, tb = wb.where[j]
+        print(f"  joint {j + 1}: bound {wb.bound[j]:.4g}, binds at t = {tb:.3g} s (plant: {lb})")
+    t_ss = min(3.0, T)
+    print(f"  after the initial transient (t >= {t_ss:g} s) the bound is {fmt(wb.bound_after(t_ss))}")
+    W_pub = list(ctl.W)
+    ok = wb.satisfied_by(W_pub)
+    verdict = "satisfies" if ok.all() else "does NOT satisfy"
+    print(f"the robot file's W = {fmt(W_pub)} {verdict} the condition"
+          + ("" if ok.all() else " (joints " + ", ".join(str(j + 1) for j in range(n) if not ok[j]) + " fall short)"))
+    print(f"proposed W = {fmt(W_new)} (margin {margin:g})")
+    new = dataclasses.replace(robot, name=f"{robot.name}_design", controller=dataclasses.replace(
+        ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new), switching=reading))
+    from .atomic import atomic_file
+
+    with atomic_file(args.out) as tmp:
+        tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
+                       f"with margin {margin:g}\n" + dump_robot(new))
+    print(f"smcgen: wrote {args.out}")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -278,6 +395,27 @@ def _build_parser() -> _Parser:
     s.add_argument("--precision", choices=("double", "float"), default="double", help="C engine scalar type")
     s.add_argument("--out", required=True, help="CSV file to write")
     s.set_defaults(func=_cmd_simulate)
+
+    dz = sub.add_parser("design", help="gains from a settling requirement, W from the sliding condition (22)")
+    dz.add_argument("--robot", help="robot TOML file (default: Table A)")
+    dz.add_argument("--out", required=True, help="robot/controller TOML to write (accepted by generate/simulate)")
+    dz.add_argument("--settling", help="required settling time [s]; computes alpha (default: keep the file's)")
+    dz.add_argument("--band", help="settling band [rad] (default 0.005)")
+    dz.add_argument("--band-pct", help="settling band as a percentage of |e(t0)|")
+    dz.add_argument("--switching", choices=SWITCHING_READINGS, help="reading whose condition is evaluated")
+    dz.add_argument("--uncertainty", help="intervals, e.g. m=30%%,I=30%%,lc=0.1 (relative %% or absolute)")
+    dz.add_argument("--explicit-actual", action="store_true",
+                    help="also evaluate the file's [actual] plant when --uncertainty is given")
+    dz.add_argument("--disturbance", choices=("bound", "case"), default="bound",
+                    help="bound: worst case |d| <= d_max, |d'| <= d_rate; case: the case's d(t)")
+    dz.add_argument("--d-max", help="disturbance bound per joint [N m] (default: the case's amplitude)")
+    dz.add_argument("--d-rate", help="bound on the disturbance's rate [N m/s] (default: amplitude x omega)")
+    dz.add_argument("--margin", default="1.2", help="proposed W = margin x bound (default 1.2)")
+    dz.add_argument("--samples", default="200", help="random samples of the uncertainty box (default 200)")
+    dz.add_argument("--seed", default="0")
+    dz.add_argument("--T", default="10", help="horizon [s] of the evaluation (default 10)")
+    dz.add_argument("--dt-eval", default="0.01", help="evaluation step [s] (default 0.01)")
+    dz.set_defaults(func=_cmd_design)
 
     r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")
     r.add_argument("--robot", help="robot TOML file (default: Table A)")

@@ -1,0 +1,392 @@
+r"""Design tools: gains from a settling requirement, and W from the sliding condition (22).
+
+Gains (design step 2)
+---------------------
+The ideal sliding motion :math:`S = \ddot e + K_v\dot e + K_p e = 0` with critical damping
+(:math:`K_v = 2\alpha`, :math:`K_p = \alpha^2`) from the initial error :math:`(e_0, \dot e_0)` is
+:math:`e(t) = (e_0 + (\dot e_0 + \alpha e_0)t)e^{-\alpha t}`.  :func:`alpha_for_settling` finds
+per joint the smallest :math:`\alpha` whose settling time (last exit from the band) meets the
+requirement.
+
+W (design step 1, condition 22)
+-------------------------------
+With :math:`\Delta H = H_0 - H` etc., the lumped uncertainty is
+:math:`\varphi = \Delta H\ddot q + \Delta M\dot q + \Delta G + d`, and on the sliding surface
+:math:`\ddot q` is the commanded acceleration, so :math:`\varphi` is explicit along the ideal
+sliding motion :math:`q = q_d + e`.  The condition for the sliding mode to exist (each
+:math:`S_i` driven back to zero while the others stay on the surface) depends on the reading:
+
+* ``lyapunov`` (:math:`S = H_0^{-1}\varphi - z`, eq. 19 exactly):
+  :math:`W_i \ge |\tfrac{d}{dt}(H_0^{-1}\varphi)_i|` -- design step (1);
+* ``step3`` (:math:`H_0 S = \varphi - \xi`, :math:`\dot\xi = H_0\,\mathrm{sgn}(S)W`):
+  :math:`W_i \ge |(H_0^{-1}\dot\varphi)_i|` -- eq. (22) as printed;
+* ``paper-literal`` (:math:`\dot\xi = \mathrm{sgn}(S)\circ(H_0 W)`): with only :math:`S_i \ne 0`,
+  :math:`\dot S_i = (H_0^{-1}\dot\varphi)_i - \mathrm{sgn}(S_i)(H_0^{-1})_{ii}(H_0W)_i`, so
+  :math:`(H_0 W)_i \ge |(H_0^{-1}\dot\varphi)_i| / (H_0^{-1})_{ii}`; W is proposed by scaling
+  the step3 bound until this holds.
+
+The time derivatives come from CasADi's forward-mode AD (``jtimes``) along the trajectory,
+not from finite differences.  The disturbance enters either as the case's own signal or as
+a worst case :math:`|d_j| \le \bar D_j`, :math:`|\dot d_j| \le \dot D_j`; the uncertainty is
+a box of link parameters (explicit actual values, or intervals) whose corners and random
+samples are all evaluated.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .chain import PlanarChain, RobotError
+from .dynamics import derive_dynamics
+from .plant import inverse_dynamics, mass_matrix
+
+__all__ = ["ideal_error", "settling_time_ideal", "alpha_for_settling", "UncertaintyBox", "WBound",
+           "condition_bound", "design_W", "sliding_trajectory"]
+
+
+# ---------------------------------------------------------------------------------------------
+# gains
+# ---------------------------------------------------------------------------------------------
+def ideal_error(t, e0, ed0, alpha):
+    """e(t), e'(t), e''(t), e'''(t) of the critically damped sliding motion (arrays (N, n))."""
+    t = np.asarray(t, float).reshape(-1, 1)
+    a = np.asarray(alpha, float)
+    c1 = np.asarray(e0, float)
+    c2 = np.asarray(ed0, float) + a * c1
+    ex = np.exp(-a * t)
+    e = (c1 + c2 * t) * ex
+    ed = (c2 - a * (c1 + c2 * t)) * ex
+    edd = -2 * a * ed - a * a * e
+    eddd = -2 * a * edd - a * a * ed
+    return e, ed, edd, eddd
+
+
+def settling_time_ideal(e0: float, ed0: float, alpha: float, band: float) -> float:
+    """Last time |e(t)| >= band for the critically damped motion (0 if never), to 1e-9 s."""
+    if band <= 0:
+        raise ValueError("band must be > 0")
+    a = float(alpha)
+    c1, c2 = float(e0), float(ed0) + a * float(e0)
+
+    def f(t):
+        return abs((c1 + c2 * t) * math.exp(-a * t)) - band
+
+    # |e| has at most one interior maximum and one zero: scan, then bisect the last crossing
+    t_hi = 1.0 / a
+    while f(t_hi) >= 0 or abs(c1 + c2 * t_hi) * math.exp(-a * t_hi) > band or t_hi < 2.0 / a:
+        t_hi *= 2.0
+        if t_hi > 1e6:
+            return math.inf
+    grid = np.linspace(0.0, t_hi, 4001)
+    vals = np.array([f(t) for t in grid])
+    above = np.nonzero(vals >= 0)[0]
+    if above.size == 0:
+        return 0.0
+    lo, hi = grid[above[-1]], grid[min(above[-1] + 1, grid.size - 1)]
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if f(mid) >= 0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12:
+            break
+    return hi
+
+
+def alpha_for_settling(e0: float, ed0: float, Ts: float, band: float, lo: float = 1e-3, hi: float = 1e4) -> float:
+    """Smallest alpha (to 1e-9 relative) whose ideal settling time into ``band`` is <= Ts."""
+    if settling_time_ideal(e0, ed0, hi, band) > Ts:
+        raise RobotError(f"no alpha <= {hi:g} settles into ±{band:g} within {Ts:g} s from e0 = {e0:g}")
+    if settling_time_ideal(e0, ed0, lo, band) <= Ts:
+        return lo
+    for _ in range(200):
+        mid = math.sqrt(lo * hi)
+        if settling_time_ideal(e0, ed0, mid, band) <= Ts:
+            hi = mid
+        else:
+            lo = mid
+        if hi / lo - 1 < 1e-10:
+            break
+    return hi
+
+
+# ---------------------------------------------------------------------------------------------
+# uncertainty
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class UncertaintyBox:
+    """Intervals of the actual link parameters around the nominal ones.
+
+    Parameters
+    ----------
+    nominal : PlanarChain
+    rel : dict of str to float
+        Relative half-widths, e.g. ``{"m": 0.3, "I": 0.3}`` (±30 %).
+    abs : dict of str to float
+        Absolute half-widths, e.g. ``{"lc": 0.1}`` (±0.1 m).
+    explicit : tuple of PlanarChain
+        Explicit actual plants evaluated as well (e.g. Table A's actual column).
+    """
+
+    nominal: PlanarChain
+    rel: dict = field(default_factory=dict)
+    abs: dict = field(default_factory=dict)
+    explicit: tuple = ()
+
+    def intervals(self) -> dict:
+        """{(name, k): (lo, hi)} of every uncertain parameter."""
+        out = {}
+        for name in ("l", "m", "lc", "I"):
+            base = getattr(self.nominal, name)
+            for k, v in enumerate(base):
+                hw = self.rel.get(name, 0.0) * abs(v) + self.abs.get(name, 0.0)
+                if hw > 0:
+                    lo = v - hw
+                    if name in ("l", "m"):
+                        lo = max(lo, 1e-6 * max(abs(v), 1e-6))
+                    if name == "I":
+                        lo = max(lo, 0.0)
+                    out[(name, k)] = (lo, v + hw)
+        return out
+
+    def _chain(self, values: dict) -> PlanarChain:
+        d = {name: list(getattr(self.nominal, name)) for name in ("l", "m", "lc", "I")}
+        for (name, k), v in values.items():
+            d[name][k] = v
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return PlanarChain(l=d["l"], m=d["m"], lc=d["lc"], I=d["I"], g=self.nominal.g)
+
+    def samples(self, n_random: int = 200, seed: int = 0, max_corners: int = 4096) -> list:
+        """Explicit plants, then the box's corners (all, or ``max_corners`` random ones), then
+        ``n_random`` uniform samples; each a (label, PlanarChain)."""
+        out = [(f"explicit[{i}]", c) for i, c in enumerate(self.explicit)]
+        iv = self.intervals()
+        keys = sorted(iv)
+        if not keys:
+            return out
+        rng = np.random.default_rng(seed)
+        n_corner = 2 ** len(keys)
+        if n_corner <= max_corners:
+            corners = itertools.product((0, 1), repeat=len(keys))
+        else:
+            corners = (tuple(rng.integers(0, 2, len(keys))) for _ in range(max_corners))
+        for bits in corners:
+            vals = {k: iv[k][b] for k, b in zip(keys, bits)}
+            out.append(("corner " + "".join(map(str, bits)), self._chain(vals)))
+        for i in range(n_random):
+            vals = {k: float(rng.uniform(*iv[k])) for k in keys}
+            out.append((f"random[{i}]", self._chain(vals)))
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the bound
+# ---------------------------------------------------------------------------------------------
+def sliding_trajectory(case, alpha, t, q0=None, qd0=None):
+    """q, q', q'', q''' along the ideal sliding motion from (q0, qd0) at t[0] (arrays (N, n))."""
+    n = case.n
+    q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
+    qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
+    t = np.asarray(t, float)
+    qr, qr_d, qr_dd = case.reference(t)
+    w = case.omega
+    qr_ddd = -np.asarray(case.a) * w ** 3 * np.cos(w * t.reshape(-1, 1))
+    e0 = q0 - qr[0]
+    ed0 = qd0 - qr_d[0]
+    e, ed, edd, eddd = ideal_error(t - t[0], e0, ed0, alpha)
+    return qr + e, qr_d + ed, qr_dd + edd, qr_ddd + eddd
+
+
+_BOUND_CACHE: dict = {}
+
+
+def _bound_function(n: int) -> ca.Function:
+    """CasADi Function of the terms the conditions need, for n links (cached)."""
+    if n in _BOUND_CACHE:
+        return _BOUND_CACHE[n]
+    model = derive_dynamics(n)
+    sym = ca.SX.sym
+    q, qd, qdd, qddd = sym("q", n), sym("qd", n), sym("qdd", n), sym("qddd", n)
+    p0, pa = sym("p0", 4 * n + 1), sym("pa", 4 * n + 1)
+    phi_m = inverse_dynamics(model, q, qd, qdd, p0) - inverse_dynamics(model, q, qd, qdd, pa)
+    H0 = mass_matrix(model, q, p0)
+    B = ldl_inverse(H0)
+    x = ca.vertcat(q, qd, qdd)
+    xdot = ca.vertcat(qd, qdd, qddd)
+    psi_m = ca.mtimes(B, phi_m)
+    psidot_m = ca.jtimes(psi_m, x, xdot)
+    phidot_m = ca.jtimes(phi_m, x, xdot)
+    H0dot = ca.jtimes(ca.vec(H0), q, qd)
+    H0dot = ca.reshape(H0dot, n, n)
+    A = -ca.mtimes(ca.mtimes(B, H0dot), B)
+    f = ca.Function("condition_terms", [q, qd, qdd, qddd, p0, pa],
+                    [ca.cse(psidot_m), ca.cse(ca.mtimes(B, phidot_m)), ca.cse(A), ca.cse(B), ca.cse(H0)],
+                    ["q", "qd", "qdd", "qddd", "p0", "pa"], ["psidot_m", "Binv_phidot_m", "A", "B", "H0"])
+    _BOUND_CACHE[n] = f
+    return f
+
+
+def ldl_inverse(H: ca.SX) -> ca.SX:
+    """H^-1 of a symmetric positive definite SX matrix by LDL^T (for the design tool only)."""
+    from .plant import ldl_solve
+
+    n = H.shape[0]
+    cols = [ldl_solve(H, ca.DM.eye(n)[:, j])[0] for j in range(n)]
+    return ca.horzcat(*cols)
+
+
+@dataclass
+class WBound:
+    """The bound a reading's sliding condition puts on W, over time and uncertainty samples.
+
+    Attributes
+    ----------
+    reading : str
+    bound : numpy.ndarray, shape (n,)
+        max over samples and time of the per-joint requirement (for ``paper-literal`` the
+        torque-space requirement r_i; see the module docstring).
+    where : list of (str, float)
+        Per joint, the sample label and time at which the bound binds.
+    per_sample : dict
+        label -> per-joint maxima.
+    t : numpy.ndarray
+    worst_series : numpy.ndarray, shape (N, n)
+        The requirement along the trajectory for the binding sample of each joint.
+    h0 : list of numpy.ndarray
+        For ``paper-literal``: H0(q(t)) along the trajectory (for checking a W).
+    r_all : numpy.ndarray
+        For ``paper-literal``: max over samples of r_i(t), shape (N, n).
+    """
+
+    reading: str
+    bound: np.ndarray
+    where: list
+    per_sample: dict
+    t: np.ndarray
+    worst_series: np.ndarray
+    h0: list | None = None
+    r_all: np.ndarray | None = None
+    series: dict = field(default_factory=dict)
+
+    def bound_after(self, t_from: float) -> np.ndarray:
+        """The bound over t >= t_from only (e.g. after the initial transient)."""
+        mask = self.t >= t_from - 1e-12
+        if not mask.any():
+            raise ValueError(f"no evaluation time at or after {t_from}")
+        return np.max(np.stack([v[mask].max(axis=0) for v in self.series.values()]), axis=0)
+
+    def satisfied_by(self, W) -> np.ndarray:
+        """Per joint: does W meet the condition everywhere evaluated?"""
+        W = np.asarray(W, float)
+        if self.reading == "paper-literal":
+            lhs = np.stack([h @ W for h in self.h0])  # (N, n)
+            return np.all(lhs >= self.r_all, axis=0)
+        return W >= self.bound
+
+    def propose(self, margin: float) -> np.ndarray:
+        """W meeting the condition with a factor ``margin`` (> 1) to spare."""
+        if self.reading != "paper-literal":
+            return margin * self.bound
+        base = np.maximum(self.bound, 1e-12)
+        lhs = np.stack([h @ base for h in self.h0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(lhs > 0, self.r_all / lhs, np.inf)
+        kappa = float(np.max(ratio))
+        if not math.isfinite(kappa):
+            raise RobotError("paper-literal: H0(q) W > 0 cannot be reached along this trajectory")
+        return margin * kappa * base
+
+
+def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, reading: str = "lyapunov",
+                    T: float = 10.0, dt_eval: float = 0.01, t0: float = 0.0, disturbance: str = "bound",
+                    d_max=None, d_rate=None, q0=None, qd0=None) -> WBound:
+    """Evaluate the sliding condition of ``reading`` along the ideal sliding motion.
+
+    Parameters
+    ----------
+    nominal : PlanarChain
+        The controller's model H0, M0, G0.
+    samples : sequence of (str, PlanarChain)
+        Actual plants to evaluate (see :meth:`UncertaintyBox.samples`).
+    case : derive.reference.Case
+        Reference and disturbance signal.
+    alpha : sequence of float
+    reading : {"lyapunov", "step3", "paper-literal"}
+    disturbance : {"bound", "case"}
+        ``bound``: worst case over |d| <= d_max, |d'| <= d_rate (default: the case's
+        amplitude D and D omega_d); ``case``: the case's own d(t).
+    """
+    if reading not in ("lyapunov", "step3", "paper-literal"):
+        raise ValueError(f"unknown switching reading {reading!r}")
+    if disturbance not in ("bound", "case"):
+        raise ValueError(f"disturbance must be 'bound' or 'case', got {disturbance!r}")
+    n = nominal.n
+    N = int(round(T / dt_eval)) + 1
+    t = t0 + dt_eval * np.arange(N)
+    q, qd, qdd, qddd = sliding_trajectory(case, alpha, t, q0, qd0)
+    f = _bound_function(n).map(N)
+    p0 = np.tile(np.asarray(nominal.as_vector()).reshape(-1, 1), (1, N))
+    Dbar = np.abs(np.asarray(case.D, float)) if d_max is None else np.asarray(d_max, float)
+    Drate = np.abs(np.asarray(case.D, float)) * abs(case.omega_d) if d_rate is None else np.asarray(d_rate, float)
+    d = case.disturbance(t)
+    ddot = np.asarray(case.D) * case.omega_d * np.cos(case.omega_d * t.reshape(-1, 1))
+    per_sample, series = {}, {}
+    h0_list = None
+    r_all = None
+    for label, chain in samples:
+        pa = np.tile(np.asarray(chain.as_vector()).reshape(-1, 1), (1, N))
+        psidot, binv_phidot, A, B, H0 = (np.asarray(o) for o in f(q.T, qd.T, qdd.T, qddd.T, p0, pa))
+        A = A.reshape(n, N, n).transpose(1, 0, 2)  # (N, n, n)
+        B = B.reshape(n, N, n).transpose(1, 0, 2)
+        if disturbance == "case":
+            Bd = np.einsum("kij,kj->ki", B, ddot)
+            if reading == "lyapunov":
+                req = np.abs(psidot.T + np.einsum("kij,kj->ki", A, d) + Bd)
+            else:
+                req = np.abs(binv_phidot.T + Bd)
+        else:
+            Bd = np.abs(B) @ Drate
+            if reading == "lyapunov":
+                req = np.abs(psidot.T) + np.abs(A) @ Dbar + Bd
+            else:
+                req = np.abs(binv_phidot.T) + Bd
+        if reading == "paper-literal":
+            diag = np.einsum("kii->ki", B)
+            req = req / diag
+            if h0_list is None:
+                H0 = H0.reshape(n, N, n).transpose(1, 0, 2)
+                h0_list = list(H0)
+            r_all = req if r_all is None else np.maximum(r_all, req)
+        per_sample[label] = req.max(axis=0)
+        series[label] = req
+    labels = list(per_sample)
+    mat = np.stack([per_sample[lb] for lb in labels])  # (S, n)
+    worst = mat.argmax(axis=0)
+    bound = mat.max(axis=0)
+    where = []
+    worst_series = np.empty((N, n))
+    for j in range(n):
+        lb = labels[worst[j]]
+        k = int(np.argmax(series[lb][:, j]))
+        where.append((lb, float(t[k])))
+        worst_series[:, j] = series[lb][:, j]
+    return WBound(reading=reading, bound=bound, where=where, per_sample=per_sample, t=t,
+                  worst_series=worst_series, h0=h0_list, r_all=r_all, series=series)
+
+
+def design_W(nominal: PlanarChain, box: UncertaintyBox, case, alpha, reading: str = "lyapunov",
+             margin: float = 1.2, n_random: int = 200, seed: int = 0, **kw) -> tuple[np.ndarray, WBound]:
+    """Propose W = margin x the bound over the box (corners + random samples + explicit)."""
+    if not margin >= 1.0:
+        raise ValueError(f"margin must be >= 1, got {margin!r}")
+    wb = condition_bound(nominal, box.samples(n_random=n_random, seed=seed), case, alpha, reading, **kw)
+    return wb.propose(margin), wb
