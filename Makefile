@@ -15,7 +15,7 @@ ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
 
-.PHONY: help venv generate simulate paper test bench size clean
+.PHONY: help venv generate simulate paper montecarlo test bench size clean
 
 help:
 	@sed -n '2,5p' Makefile
@@ -47,6 +47,12 @@ simulate: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/smcgen paper $(if $(W),--W '$(W)') --out reports/paper_case
 
+# robustness study (compiled C): make montecarlo RUNS=1000 SEED=0 [ROBOT=design.toml]
+RUNS ?= 1000
+SEED ?= 0
+montecarlo: $(STAMP)
+	$(BIN)/smcgen montecarlo $(if $(ROBOT),--robot '$(ROBOT)') --runs '$(RUNS)' --seed '$(SEED)' --out reports/montecarlo
+
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
@@ -56,3 +62,23 @@ bench: $(STAMP)
 
 clean:
 	rm -rf build reports .pytest_cache
+
+# Cortex-M4F under QEMU (runtime_c/cortexm/): the paper case in float on the emulated target
+#   make qemu N=2        build into build/qemu/nN/, run under qemu-system-arm and on the host (float),
+#                        compare (bound and its reasoning: runtime_c/cortexm/fwtools.py); exit 1 on mismatch
+#   make target-report   .text/.data/.bss, stack, instructions per call for n = $(REPORT_N) -> build/qemu/report.json
+QEMU_GEN  := build/qemu/gen
+QEMU_DEPS := $(wildcard derive/*.py templates/*.j2 runtime_c/smc_runtime.c runtime_c/smc_runtime.h robots/*.toml)
+REPORT_N  ?= 2 6
+
+.PHONY: qemu target-report
+
+$(QEMU_GEN)/n%.stamp: $(STAMP) $(QEMU_DEPS)
+	$(BIN)/smcgen generate --n '$*' --out $(QEMU_GEN)
+	@touch $@
+
+qemu: $(QEMU_GEN)/n$(N).stamp
+	$(BIN)/python runtime_c/cortexm/compare.py --n '$(N)' --gen $(QEMU_GEN)/n$(N) --out build/qemu/n$(N)
+
+target-report: $(foreach n,$(REPORT_N),$(QEMU_GEN)/n$(n).stamp)
+	$(BIN)/python runtime_c/cortexm/report.py --gen-root $(QEMU_GEN) --n $(REPORT_N) --out build/qemu

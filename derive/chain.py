@@ -33,6 +33,7 @@ __all__ = [
     "PlanarChain",
     "ControllerSpec",
     "RobotSpec",
+    "validate_case",
     "load_robot",
     "dump_robot",
     "SWITCHING_READINGS",
@@ -268,15 +269,39 @@ class ControllerSpec:
         return d
 
 
+_CASE_VECTORS = ("c", "a", "D", "step")
+_CASE_SCALARS = ("omega", "omega_d", "t_step")
+
+
+def validate_case(d: Mapping[str, Any], n: int) -> dict:
+    """Check a ``[case]`` table (reference q_d = c + a sin(omega t); disturbance
+    d = D sin(omega_d t) + step [t >= t_step]); returns it with floats."""
+    out: dict = {}
+    for k, v in d.items():
+        if k in _CASE_VECTORS:
+            vals = _as_floats(k, v)
+            if len(vals) != n:
+                raise RobotError(f"'{k}' has {len(vals)} entries but the chain has n = {n} links")
+            out[k] = list(vals)
+        elif k in _CASE_SCALARS:
+            vals = _as_floats(k, [v])
+            out[k] = vals[0]
+        else:
+            raise RobotError(f"unknown key '{k}' (expected {', '.join(_CASE_VECTORS + _CASE_SCALARS)})")
+    return out
+
+
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot file's content: nominal model, actual plant, and controller settings."""
+    """A robot file's content: nominal model, actual plant, controller settings, and
+    optionally the case (reference and disturbance) to simulate."""
 
     name: str
     nominal: PlanarChain
     actual: PlanarChain
     controller: ControllerSpec
     source: str = field(default="<builtin>", compare=False)
+    case: dict | None = None
 
     @property
     def n(self) -> int:
@@ -353,10 +378,11 @@ def load_robot(path: str | Path) -> RobotSpec:
         where = f"{p}:{lineno}" if lineno else f"{p}"
         return RobotError(f"{where}: {exc_msg}")
 
-    known = {"name", "nominal", "actual", "controller"}
+    known = {"name", "nominal", "actual", "controller", "case"}
     for k in data:
         if k not in known:
-            raise fail(None, f"unknown top-level key '{k}' (expected name, [nominal], [actual], [controller])", k)
+            raise fail(None, f"unknown top-level key '{k}' (expected name, [nominal], [actual], [controller], [case])",
+                       k)
     if "nominal" not in data:
         raise RobotError(f"{p}:1: missing [nominal] table (the controller's model)")
     if not isinstance(data["nominal"], dict):
@@ -406,7 +432,15 @@ def load_robot(path: str | Path) -> RobotSpec:
     name = data.get("name", p.stem)
     if not isinstance(name, str):
         raise fail(None, "'name' must be a string", "name")
-    return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=str(p))
+    case = None
+    if "case" in data:
+        if not isinstance(data["case"], dict):
+            raise fail(None, "'case' must be a table", "case")
+        try:
+            case = validate_case(data["case"], nominal.n)
+        except RobotError as exc:
+            raise fail("case", f"[case] {exc}") from None
+    return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=str(p), case=case)
 
 
 def dump_robot(spec: RobotSpec) -> str:
@@ -430,4 +464,8 @@ def dump_robot(spec: RobotSpec) -> str:
     lines.append("[controller]")
     for k, v in spec.controller.as_dict().items():
         lines.append(f"{k} = {fmt(v)}")
+    if spec.case:
+        lines += ["", "[case]"]
+        for k, v in spec.case.items():
+            lines.append(f"{k} = {fmt(v)}")
     return "\n".join(lines) + "\n"

@@ -197,6 +197,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     t0 = _finite(args.t0, "--t0")
     if T / dt > 5e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
+    from .reference import Case
+
+    try:
+        opts["case"] = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: [case] {exc}") from None
     if args.engine == "python":
         from .reference import simulate
 
@@ -277,7 +283,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     n = robot.n
     ctl = robot.controller
     reading = args.switching or ctl.switching
-    case = Case.paper(n)
+    case = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
     T = _finite(args.T, "--T", positive=True)
     dt_eval = _finite(args.dt_eval, "--dt-eval", positive=True)
     margin = _finite(args.margin, "--margin", positive=True)
@@ -354,6 +360,45 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------
+# smcgen montecarlo
+# ---------------------------------------------------------------------------------------
+def _pair(text: str, what: str) -> tuple:
+    if len(text.split(",")) != 2:
+        raise UsageError(f"{what}: expected two numbers lo,hi, got {text!r}")
+    vals = _float_list(text, 2, what)
+    if vals[0] > vals[1]:
+        raise UsageError(f"{what}: expected lo,hi with lo <= hi, got {text!r}")
+    return tuple(vals)
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .chain import RobotSpec
+    from .design import UncertaintyBox
+    from .montecarlo import DisturbanceBox, montecarlo, stderr_progress, write_report
+
+    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
+    runs = _positive_int(args.runs, 1, 10 ** 7, "--runs")
+    seed = _positive_int(args.seed, 0, 2 ** 63 - 1, "--seed")
+    jobs = _positive_int(args.jobs, 1, 64, "--jobs")
+    rel, ab = _parse_uncertainty(args.uncertainty)
+    dist = DisturbanceBox(d_max=_finite(args.d_max, "--d-max", nonneg=True), omega=_pair(args.d_omega, "--d-omega"),
+                          step_max=_finite(args.d_step, "--d-step", nonneg=True),
+                          t_step=_pair(args.t_step, "--t-step"))
+    dt = _finite(args.dt, "--dt", positive=True)
+    T = _finite(args.T, "--T", positive=True)
+    box = UncertaintyBox(robot.nominal, rel=rel, abs=ab)
+    show = runs >= 200 and not args.quiet
+    res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs, progress=stderr_progress if show else None)
+    out = write_report(res, robot, args.out)
+    sm = res["summary"]
+    print(f"smcgen montecarlo: {runs} runs in {sm['wall_seconds']:.1f} s ({sm['runs_per_minute']:.0f} runs/min, "
+          f"{jobs} processes); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
+          f"worst max |e| = {max(sm['worst'][0]['max_ss_e']):.3g} rad ({sm['worst'][0]['label']})")
+    print(f"smcgen: wrote {out}/ (summary.md, summary.json, runs.csv, histograms, worst_*.toml)")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -416,6 +461,23 @@ def _build_parser() -> _Parser:
     dz.add_argument("--T", default="10", help="horizon [s] of the evaluation (default 10)")
     dz.add_argument("--dt-eval", default="0.01", help="evaluation step [s] (default 0.01)")
     dz.set_defaults(func=_cmd_design)
+
+    mc = sub.add_parser("montecarlo", help="robustness study over sampled plants and disturbances (compiled C)")
+    mc.add_argument("--robot", help="robot TOML file (default: Table A); its [controller] is used")
+    mc.add_argument("--runs", default="1000")
+    mc.add_argument("--seed", default="0")
+    mc.add_argument("--uncertainty", default="m=30%,I=30%,lc=0.1",
+                    help="box around the nominal model (default m=30%%,I=30%%,lc=0.1)")
+    mc.add_argument("--d-max", default="0.5", help="sine disturbance amplitude range [0, D] per joint [N m]")
+    mc.add_argument("--d-omega", default="1.5707963267948966,6.283185307179586", help="its frequency range [rad/s]")
+    mc.add_argument("--d-step", default="0.2", help="step disturbance range [-S, S] per joint [N m]")
+    mc.add_argument("--t-step", default="2,8", help="range of the step's time [s]")
+    mc.add_argument("--dt", default="0.001")
+    mc.add_argument("--T", default="10")
+    mc.add_argument("--jobs", default="2", help="processes (default 2: both cores)")
+    mc.add_argument("--quiet", action="store_true", help="no progress line")
+    mc.add_argument("--out", default="reports/montecarlo")
+    mc.set_defaults(func=_cmd_montecarlo)
 
     r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")
     r.add_argument("--robot", help="robot TOML file (default: Table A)")

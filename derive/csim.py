@@ -8,6 +8,7 @@ cached by the generator's input hash, so a second run costs only the simulation.
 """
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -93,6 +94,8 @@ def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, 
            "--dist", _csv(case.D), "--dist-omega", repr(case.omega_d), "--out", str(out),
            "--law", law, "--c", _csv(alpha if c is None else c), "--phi", _csv([0.05] * n if phi is None else phi),
            "--freeze", "1" if freeze else "0"]
+    if math.isfinite(case.t_step) and any(case.step):
+        cmd += ["--dist-step", _csv(case.step), "--t-step", repr(case.t_step)]
     if tau_max is not None:
         cmd += ["--tau-max", _csv(tau_max)]
     if z_max is not None:

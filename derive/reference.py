@@ -110,7 +110,8 @@ def _vector(name: str, value: Any, n: int | None = None) -> np.ndarray:
 class Case:
     """Reference trajectory and matched disturbance for an n-link tracking run.
 
-    ``q_d,k(t) = c_k + a_k sin(omega t)`` and ``d_k(t) = D_k sin(omega_d t)``.
+    ``q_d,k(t) = c_k + a_k sin(omega t)`` and
+    ``d_k(t) = D_k sin(omega_d t) + step_k [t >= t_step]``.
 
     Parameters
     ----------
@@ -120,6 +121,10 @@ class Case:
         Per-joint disturbance amplitude [N m].
     omega, omega_d : float
         Angular frequencies [rad/s] of the reference and of the disturbance.
+    step : sequence of float, optional
+        Per-joint step added to the disturbance from ``t_step`` on [N m] (default none).
+    t_step : float
+        Time of the step [s] (default +inf: never).
 
     Raises
     ------
@@ -132,6 +137,8 @@ class Case:
     D: tuple[float, ...]
     omega: float = math.pi
     omega_d: float = math.pi
+    step: tuple[float, ...] | None = None
+    t_step: float = math.inf
 
     def __post_init__(self) -> None:
         c = _vector("c", self.c)
@@ -152,6 +159,13 @@ class Case:
         object.__setattr__(self, "_c", np.array(self.c))
         object.__setattr__(self, "_a", np.array(self.a))
         object.__setattr__(self, "_D", np.array(self.D))
+        step = np.zeros(n) if self.step is None else _vector("step", self.step, n)
+        object.__setattr__(self, "step", tuple(float(v) for v in step))
+        object.__setattr__(self, "_step", step)
+        ts = self.t_step
+        if isinstance(ts, bool) or not isinstance(ts, (int, float, np.floating, np.integer)) or math.isnan(float(ts)):
+            raise ValueError(f"t_step must be a number, got {ts!r}")
+        object.__setattr__(self, "t_step", float(ts))
 
     @property
     def n(self) -> int:
@@ -175,7 +189,8 @@ class Case:
         """A copy with disturbance amplitudes ``D`` (a scalar applies to every joint)."""
         if np.ndim(D) == 0:
             D = (float(D),) * self.n
-        return Case(c=self.c, a=self.a, D=tuple(D), omega=self.omega, omega_d=self.omega_d)
+        return Case(c=self.c, a=self.a, D=tuple(D), omega=self.omega, omega_d=self.omega_d, step=self.step,
+                    t_step=self.t_step)
 
     def reference(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired position, velocity and acceleration.
@@ -203,13 +218,26 @@ class Case:
         """Disturbance ``d(t)`` at the joints: shape (n,) for scalar t, (N, n) for an array."""
         t = np.asarray(t, dtype=float)
         if t.ndim == 0:
-            return self._D * math.sin(self.omega_d * float(t))
-        return self._D * np.sin(self.omega_d * t.reshape(-1, 1))
+            d = self._D * math.sin(self.omega_d * float(t))
+            return d + self._step if float(t) >= self.t_step else d
+        tt = t.reshape(-1, 1)
+        return self._D * np.sin(self.omega_d * tt) + self._step * (tt >= self.t_step)
 
     def as_dict(self) -> dict:
         """Plain JSON-able description."""
-        return {"c": list(self.c), "a": list(self.a), "omega": self.omega, "D": list(self.D),
-                "omega_d": self.omega_d}
+        out = {"c": list(self.c), "a": list(self.a), "omega": self.omega, "D": list(self.D),
+               "omega_d": self.omega_d}
+        if math.isfinite(self.t_step) and any(self.step):
+            out.update(step=list(self.step), t_step=self.t_step)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: dict, n: int) -> "Case":
+        """A Case from a robot file's ``[case]`` table; missing keys take the paper's values."""
+        base = cls.paper(n)
+        return cls(c=d.get("c", base.c), a=d.get("a", base.a), D=d.get("D", base.D),
+                   omega=d.get("omega", base.omega), omega_d=d.get("omega_d", base.omega_d),
+                   step=d.get("step"), t_step=d.get("t_step", math.inf))
 
 
 def csv_header(n: int) -> list[str]:

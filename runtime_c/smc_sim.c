@@ -15,8 +15,15 @@
  *   --law dsmc|smc-sgn|smc-sat|smc-tanh|ct   --switching lyapunov|paper-literal|step3
  *   --freeze 0|1 (hold z while a joint saturates)
  *   --dt S --T S --t0 S            --q0 --qd0
- *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X
+ *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X  --dist-step --t-step X
  *   --out FILE (default: stdout)
+ *
+ * Batch mode (--batch FILE, or - for stdin): one run per line, each line holding the plant
+ * (4n+1 values), the disturbance amplitude (n), its frequency (1), a disturbance step (n) and
+ * its time (1); every other setting from the command line.  Instead of CSV rows it prints one
+ * line per run: status, then per joint the steady-state max |e|, max |e'| (--ss-window, default
+ * 5,10), the settling time into +/- --band (0.005) and into --band-pct (5) % of |e(t0)|, max
+ * |tau|, max |S| (--s-window, default 3,10) and the total variation of tau per second.
  * Exit status: 0 ok, 2 bad arguments, 3 the library reported an error (message on stderr).
  */
 #include <errno.h>
@@ -86,7 +93,7 @@ static void set_chain(chain_t *c, const double *v)
 }
 
 typedef struct {
-    double c[NQ], a[NQ], omega, D[NQ], omega_d;
+    double c[NQ], a[NQ], omega, D[NQ], omega_d, step[NQ], t_step;
 } case_t;
 
 static void reference_at(const case_t *cs, double t, SMC_FN(reference) *r, smc_real d[NQ])
@@ -94,10 +101,14 @@ static void reference_at(const case_t *cs, double t, SMC_FN(reference) *r, smc_r
     int i;
     double sw = sin(cs->omega * t), cw = cos(cs->omega * t), sd = sin(cs->omega_d * t);
     for (i = 0; i < NQ; ++i) {
+        double di = cs->D[i] * sd;
         r->q[i] = (smc_real)(cs->c[i] + cs->a[i] * sw);
         r->qd[i] = (smc_real)(cs->a[i] * cs->omega * cw);
         r->qdd[i] = (smc_real)(-cs->a[i] * cs->omega * cs->omega * sw);
-        d[i] = (smc_real)(cs->D[i] * sd);
+        if (t >= cs->t_step) {
+            di = di + cs->step[i];
+        }
+        d[i] = (smc_real)di;
     }
 }
 
@@ -113,6 +124,100 @@ static void write_row(FILE *f, double t, const sim_state_t *x, const sim_output_
     fputc('\n', f);
 }
 
+/* Summary of one run (batch mode), with the definitions of derive/metrics.py:
+ * steady-state windows are closed intervals with a 1e-6 dt tolerance; settling time is
+ * t[last sample outside the band + 1] - t0 (0 if never outside, inf if the last is outside). */
+typedef struct {
+    double ss_from, ss_to, s_from, s_to, band, band_pct;
+} windows_t;
+
+typedef struct {
+    double ss_e[NQ], ss_ed[NQ], settle_abs[NQ], settle_pct[NQ], max_tau[NQ], max_s[NQ], tv_tau[NQ];
+} metrics_t;
+
+typedef struct {
+    long last_out_abs[NQ], last_out_pct[NQ];
+    double band_pct[NQ], prev_tau[NQ];
+} track_t;
+
+static void track_row(const windows_t *wn, const case_t *cs, long k, long steps, double t, double dt,
+                      const sim_state_t *x, const sim_output_t *o, metrics_t *m, track_t *tr)
+{
+    int i;
+    double tol = 1e-6 * dt;
+    double sw = sin(cs->omega * t), cw = cos(cs->omega * t);
+    for (i = 0; i < NQ; ++i) {
+        double e = (double)x->q[i] - (cs->c[i] + cs->a[i] * sw);
+        double ed = (double)x->qd[i] - cs->a[i] * cs->omega * cw;
+        double tau = (double)o->tau[i], s = (double)o->s[i];
+        if (k == 0) {
+            tr->band_pct[i] = wn->band_pct / 100.0 * fabs(e);
+            tr->last_out_abs[i] = tr->last_out_pct[i] = -1;
+            m->ss_e[i] = m->ss_ed[i] = m->max_tau[i] = m->max_s[i] = m->tv_tau[i] = 0.0;
+        } else {
+            m->tv_tau[i] += fabs(tau - tr->prev_tau[i]);
+        }
+        tr->prev_tau[i] = tau;
+        if (!(fabs(e) <= wn->band)) tr->last_out_abs[i] = k;
+        if (!(fabs(e) <= tr->band_pct[i])) tr->last_out_pct[i] = k;
+        if (t >= wn->ss_from - tol && t <= wn->ss_to + tol) {
+            if (fabs(e) > m->ss_e[i]) m->ss_e[i] = fabs(e);
+            if (fabs(ed) > m->ss_ed[i]) m->ss_ed[i] = fabs(ed);
+        }
+        if (t >= wn->s_from - tol && t <= wn->s_to + tol && fabs(s) > m->max_s[i]) m->max_s[i] = fabs(s);
+        if (fabs(tau) > m->max_tau[i]) m->max_tau[i] = fabs(tau);
+        if (k == steps) {
+            m->settle_abs[i] = tr->last_out_abs[i] < 0 ? 0.0 : tr->last_out_abs[i] == steps ? HUGE_VAL
+                               : (double)(tr->last_out_abs[i] + 1) * dt;
+            m->settle_pct[i] = tr->last_out_pct[i] < 0 ? 0.0 : tr->last_out_pct[i] == steps ? HUGE_VAL
+                               : (double)(tr->last_out_pct[i] + 1) * dt;
+            if (steps > 0) m->tv_tau[i] /= (double)steps * dt;
+        }
+    }
+}
+
+static void put_metric(FILE *f, int st, const double v[NQ])
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        if (st) {
+            fputs(",nan", f);
+        } else {
+            fprintf(f, ",%.17g", v[i]);
+        }
+    }
+}
+
+/* Run the closed loop from x; writes CSV rows to csv (if not NULL), the summary to m (if not
+ * NULL).  Returns SMC_OK or the first error status (t_fail set). */
+static int run(const params_t *params, const chain_t *plant, const case_t *cs, sim_state_t x, double dt,
+               double T, double t0, FILE *csv, const windows_t *wn, metrics_t *m, double *t_fail)
+{
+    long k, steps = lround(T / dt);
+    track_t tr;
+    for (k = 0; k <= steps; ++k) {
+        double t = t0 + (double)k * dt;
+        sim_input_t in;
+        sim_output_t o;
+        sim_state_t x0 = x;
+        int j, st;
+        for (j = 0; j < 3; ++j) {
+            reference_at(cs, t + 0.5 * dt * (double)j, &in.ref[j], in.d[j]);
+        }
+        /* The last row reports the outputs at the final state; its step is discarded. */
+        st = SMC_FN(sim_step)(params, plant, &in, (smc_real)dt, &x, &o);
+        if (st != SMC_OK) {
+            *t_fail = t;
+            return st;
+        }
+        if (csv) write_row(csv, t, &x0, &o);
+        if (m) track_row(wn, cs, k, steps, t, dt, &x0, &o, m, &tr);
+    }
+    return SMC_OK;
+}
+
+
+
 int main(int argc, char **argv)
 {
     params_t params;
@@ -121,9 +226,10 @@ int main(int argc, char **argv)
     sim_state_t x;
     double v[4 * NQ + 1], tmp[NQ];
     double dt = 1e-3, T = 10.0, t0 = 0.0, one;
-    const char *out_path = NULL;
+    const char *out_path = NULL, *batch_path = NULL;
     FILE *out;
-    long k, steps;
+    windows_t wn = {5.0, 10.0, 3.0, 10.0, 0.005, 5.0};
+    double win[2];
     int i, st, have_nominal = 0, have_actual = 0;
 
     memset(&params, 0, sizeof(params));
@@ -133,6 +239,7 @@ int main(int argc, char **argv)
         cs.c[i] = 1.0;
         cs.a[i] = (i % 2 == 0) ? 0.2 : -0.2;
         cs.D[i] = 0.5;
+        cs.step[i] = 0.0;
         params.kp[i] = (smc_real)4.0;
         params.kv[i] = (smc_real)4.0;
         params.w[i] = (smc_real)1.0;
@@ -141,6 +248,7 @@ int main(int argc, char **argv)
     }
     cs.omega = 3.14159265358979323846;
     cs.omega_d = cs.omega;
+    cs.t_step = HUGE_VAL;
     params.switching = SMC_SWITCHING_LYAPUNOV;
 
     for (i = 1; i < argc; ++i) {
@@ -183,6 +291,25 @@ int main(int argc, char **argv)
             if (!parse_list(opt, val, cs.a, NQ)) return 2;
         } else if (!strcmp(opt, "--dist")) {
             if (!parse_list(opt, val, cs.D, NQ)) return 2;
+        } else if (!strcmp(opt, "--dist-step")) {
+            if (!parse_list(opt, val, cs.step, NQ)) return 2;
+        } else if (!strcmp(opt, "--t-step")) {
+            if (!parse_list(opt, val, &cs.t_step, 1)) return 2;
+        } else if (!strcmp(opt, "--ss-window") || !strcmp(opt, "--s-window")) {
+            if (!parse_list(opt, val, win, 2)) return 2;
+            if (opt[2] == 's' && opt[3] == 's') {
+                wn.ss_from = win[0];
+                wn.ss_to = win[1];
+            } else {
+                wn.s_from = win[0];
+                wn.s_to = win[1];
+            }
+        } else if (!strcmp(opt, "--band")) {
+            if (!parse_list(opt, val, &wn.band, 1)) return 2;
+        } else if (!strcmp(opt, "--band-pct")) {
+            if (!parse_list(opt, val, &wn.band_pct, 1)) return 2;
+        } else if (!strcmp(opt, "--batch")) {
+            batch_path = val;
         } else if (!strcmp(opt, "--ref-omega") || !strcmp(opt, "--dist-omega") || !strcmp(opt, "--dt") ||
                    !strcmp(opt, "--T") || !strcmp(opt, "--t0")) {
             if (!parse_list(opt, val, &one, 1)) return 2;
@@ -246,32 +373,64 @@ int main(int argc, char **argv)
         fprintf(stderr, "smc_sim: error: cannot open %s: %s\n", out_path, strerror(errno));
         return 2;
     }
-    fprintf(out, "t");
-    for (i = 1; i <= NQ; ++i) fprintf(out, ",q%d", i);
-    for (i = 1; i <= NQ; ++i) fprintf(out, ",dq%d", i);
-    for (i = 1; i <= NQ; ++i) fprintf(out, ",tau%d", i);
-    for (i = 1; i <= NQ; ++i) fprintf(out, ",tausw%d", i);
-    for (i = 1; i <= NQ; ++i) fprintf(out, ",s%d", i);
-    fputc('\n', out);
-
-    steps = lround(T / dt);
-    for (k = 0; k <= steps; ++k) {
-        double t = t0 + (double)k * dt;
-        sim_input_t in;
-        sim_output_t o;
-        sim_state_t x0 = x;
-        int j;
-        for (j = 0; j < 3; ++j) {
-            reference_at(&cs, t + 0.5 * dt * (double)j, &in.ref[j], in.d[j]);
+    if (batch_path) {
+        FILE *bf = strcmp(batch_path, "-") ? fopen(batch_path, "r") : stdin;
+        char line[8192];
+        long lineno = 0;
+        if (!bf) {
+            fprintf(stderr, "smc_sim: error: cannot open %s: %s\n", batch_path, strerror(errno));
+            return 2;
         }
-        /* The last row reports the outputs at the final state; its step is discarded. */
-        st = SMC_FN(sim_step)(&params, &plant, &in, (smc_real)dt, &x, &o);
+        while (fgets(line, sizeof line, bf)) {
+            double vals[4 * NQ + 1 + NQ + 1 + NQ + 1];
+            const int nv = (int)(sizeof vals / sizeof vals[0]);
+            char *nl = strchr(line, '\n');
+            case_t c2 = cs;
+            chain_t pl;
+            metrics_t mt;
+            double tf = 0.0;
+            ++lineno;
+            if (nl) *nl = '\0';
+            if (line[0] == '\0') continue;
+            if (!parse_list("--batch line", line, vals, nv)) {
+                fprintf(stderr, "smc_sim: error: batch line %ld needs %d numbers\n", lineno, nv);
+                return 2;
+            }
+            set_chain(&pl, vals);
+            for (i = 0; i < NQ; ++i) {
+                c2.D[i] = vals[4 * NQ + 1 + i];
+                c2.step[i] = vals[4 * NQ + 2 + NQ + i];
+            }
+            c2.omega_d = vals[4 * NQ + 1 + NQ];
+            c2.t_step = vals[nv - 1];
+            st = run(&params, &pl, &c2, x, dt, T, t0, NULL, &wn, &mt, &tf);
+            fprintf(out, "%d", st);
+            put_metric(out, st, mt.ss_e);
+            put_metric(out, st, mt.ss_ed);
+            put_metric(out, st, mt.settle_abs);
+            put_metric(out, st, mt.settle_pct);
+            put_metric(out, st, mt.max_tau);
+            put_metric(out, st, mt.max_s);
+            put_metric(out, st, mt.tv_tau);
+            fputc('\n', out);
+            fflush(out);
+        }
+        if (bf != stdin) fclose(bf);
+    } else {
+        double tf = 0.0;
+        fprintf(out, "t");
+        for (i = 1; i <= NQ; ++i) fprintf(out, ",q%d", i);
+        for (i = 1; i <= NQ; ++i) fprintf(out, ",dq%d", i);
+        for (i = 1; i <= NQ; ++i) fprintf(out, ",tau%d", i);
+        for (i = 1; i <= NQ; ++i) fprintf(out, ",tausw%d", i);
+        for (i = 1; i <= NQ; ++i) fprintf(out, ",s%d", i);
+        fputc('\n', out);
+        st = run(&params, &plant, &cs, x, dt, T, t0, out, NULL, NULL, &tf);
         if (st != SMC_OK) {
-            fprintf(stderr, "smc_sim: error: sim_step failed at t = %.17g: %s\n", t, smc_status_str(st));
+            fprintf(stderr, "smc_sim: error: sim_step failed at t = %.17g: %s\n", tf, smc_status_str(st));
             if (out_path) fclose(out);
             return 3;
         }
-        write_row(out, t, &x0, &o);
     }
     if (out_path && fclose(out) != 0) {
         fprintf(stderr, "smc_sim: error: cannot write %s\n", out_path);

@@ -1,0 +1,272 @@
+"""Robustness study: the closed loop over sampled plants and disturbances, in compiled C.
+
+Each run samples an actual plant from the uncertainty box around the nominal model
+(:class:`derive.design.UncertaintyBox`) and a disturbance
+``d_i(t) = D_i sin(omega_d t) + step_i [t >= t_step]`` (amplitude, frequency and a step), and
+runs the paper's case with the compiled generated library through the simulation program's
+batch mode, which returns per-run summaries computed in C with the definitions of
+:mod:`derive.metrics`.  All samples are drawn up front from one ``numpy`` generator seeded by
+``seed``, so a study is reproducible; the runs are split over ``jobs`` processes.
+
+``smcgen montecarlo`` writes ``reports/montecarlo/``: ``runs.csv`` (every sample and its
+metrics), ``summary.json`` / ``summary.md`` (share meeting the requirement, worst cases),
+histograms, and ``worst_*.toml`` robot files that reproduce the worst runs with
+``smcgen simulate --robot``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .atomic import atomic_dir
+from .chain import PlanarChain, RobotSpec, dump_robot
+from .csim import CEngineError, build_sim_program, sim_command
+from .design import UncertaintyBox
+from .metrics import PAPER_REQUIREMENTS
+from .reference import Case
+
+__all__ = ["DisturbanceBox", "Sample", "sample_runs", "run_batch", "montecarlo", "write_report", "METRICS"]
+
+#: per-joint metrics returned by the C batch mode, in its column order
+METRICS = ("ss_e", "ss_ed", "settle_abs", "settle_pct5", "max_tau", "max_s", "tv_tau")
+
+
+@dataclass(frozen=True)
+class DisturbanceBox:
+    """Ranges of the sampled disturbance (per joint amplitude, one frequency, a step).
+
+    Parameters
+    ----------
+    d_max : float
+        Sine amplitude drawn uniformly in [0, d_max] per joint [N m].
+    omega : (float, float)
+        Frequency range [rad/s] of the sine.
+    step_max : float
+        Step amplitude drawn uniformly in [-step_max, step_max] per joint [N m].
+    t_step : (float, float)
+        Range of the step's time [s].
+    """
+
+    d_max: float = 0.5
+    omega: tuple = (0.5 * math.pi, 2.0 * math.pi)
+    step_max: float = 0.2
+    t_step: tuple = (2.0, 8.0)
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One run's plant and disturbance."""
+
+    label: str
+    plant: PlanarChain
+    D: tuple
+    omega_d: float
+    step: tuple
+    t_step: float
+
+    def line(self) -> str:
+        """The simulation program's batch line."""
+        vals = list(self.plant.as_vector()) + list(self.D) + [self.omega_d] + list(self.step) + [self.t_step]
+        return ",".join(repr(float(v)) for v in vals)
+
+    def case(self, n: int) -> Case:
+        base = Case.paper(n)
+        return Case(c=base.c, a=base.a, D=self.D, omega=base.omega, omega_d=self.omega_d, step=self.step,
+                    t_step=self.t_step)
+
+
+def sample_runs(box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int) -> list:
+    """``runs`` samples drawn from one generator seeded by ``seed`` (reproducible)."""
+    rng = np.random.default_rng(seed)
+    iv = box.intervals()
+    keys = sorted(iv)
+    n = box.nominal.n
+    out = []
+    for k in range(runs):
+        vals = {key: float(rng.uniform(*iv[key])) for key in keys}
+        plant = box._chain(vals) if keys else box.nominal
+        D = tuple(float(x) for x in rng.uniform(0.0, dist.d_max, n))
+        om = float(rng.uniform(*dist.omega))
+        step = tuple(float(x) for x in rng.uniform(-dist.step_max, dist.step_max, n))
+        ts = float(rng.uniform(*dist.t_step))
+        out.append(Sample(f"run{k}", plant, D, om, step, ts))
+    return out
+
+
+def _parse_batch_output(text: str, n: int) -> list:
+    rows = []
+    for line in text.splitlines():
+        parts = line.split(",")
+        if len(parts) != 1 + len(METRICS) * n:
+            raise CEngineError(f"unexpected batch output line: {line[:200]!r}")
+        st = int(parts[0])
+        vals = np.array([float(x) for x in parts[1:]]).reshape(len(METRICS), n)
+        rows.append({"status": st, **{m: vals[i] for i, m in enumerate(METRICS)}})
+    return rows
+
+
+def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float, T: float, t0: float = 0.0,
+              jobs: int = 2, chunks: int = 20, progress=None) -> list:
+    """Run every sample through the C batch mode; returns one metrics dict per sample."""
+    n = robot.n
+    ctl = robot.controller
+    base = Case.paper(n)
+    cmd = sim_command(exe, robot.nominal, robot.nominal, ctl.alpha, ctl.W, ctl.switching, dt, T, t0, base,
+                      np.zeros(n), np.zeros(n), Path("-"), law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff,
+                      tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+    out_i = cmd.index("--out")
+    del cmd[out_i:out_i + 2]
+    cmd += ["--batch", "-"]
+    size = max(1, math.ceil(len(samples) / max(1, chunks)))
+    parts = [samples[i:i + size] for i in range(0, len(samples), size)]
+    done = [0]
+
+    def work(part):
+        proc = subprocess.run(cmd, input="\n".join(s.line() for s in part) + "\n", capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CEngineError(proc.stderr.strip() or f"batch run exited with {proc.returncode}")
+        rows = _parse_batch_output(proc.stdout, n)
+        done[0] += len(part)
+        if progress:
+            progress(done[0], len(samples))
+        return rows
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as ex:
+        results = list(ex.map(work, parts))
+    return [r for rows in results for r in rows]
+
+
+def _meets(row: dict, req: dict) -> bool:
+    return (row["status"] == 0 and bool(np.all(row["ss_e"] < req["steady_abs_e_rad"]))
+            and bool(np.all(row["ss_ed"] < req["steady_abs_ed_rad_s"])))
+
+
+def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int,
+               dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None) -> dict:
+    """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``."""
+    exe = build_sim_program(robot.n)
+    samples = sample_runs(box, dist, runs, seed)
+    t_start = time.perf_counter()
+    rows = run_batch(exe, robot, samples, dt, T, jobs=jobs, progress=progress)
+    wall = time.perf_counter() - t_start
+    req = dict(PAPER_REQUIREMENTS)
+    meets = [_meets(r, req) for r in rows]
+    ss = np.array([r["ss_e"] for r in rows])
+    worst_idx = list(np.argsort(-np.nan_to_num(ss.max(axis=1), nan=np.inf))[:5])
+    summary = {
+        "robot": robot.name, "n": robot.n, "runs": runs, "seed": seed, "dt": dt, "T": T, "jobs": jobs,
+        "law": robot.controller.law, "switching": robot.controller.switching,
+        "alpha": list(robot.controller.alpha), "W": list(robot.controller.W),
+        "uncertainty": {"rel": box.rel, "abs": box.abs},
+        "disturbance": dataclasses.asdict(dist),
+        "requirement": "steady state (t in [5, 10] s): max |e| < %g rad and max |e'| < %g rad/s on every joint"
+                       % (req["steady_abs_e_rad"], req["steady_abs_ed_rad_s"]),
+        "share_meeting_requirement": float(np.mean(meets)) if rows else float("nan"),
+        "share_settled_5pct_within_3s": float(np.mean([r["status"] == 0 and np.all(r["settle_pct5"] < 3.0)
+                                                       for r in rows])) if rows else float("nan"),
+        "failed_runs": int(sum(r["status"] != 0 for r in rows)),
+        "wall_seconds": wall,
+        "runs_per_minute": runs / wall * 60.0 if wall > 0 else float("inf"),
+        "worst": [{"label": samples[i].label, "max_ss_e": [float(x) for x in rows[i]["ss_e"]],
+                   "max_ss_ed": [float(x) for x in rows[i]["ss_ed"]], "status": rows[i]["status"]}
+                  for i in worst_idx],
+    }
+    return {"samples": samples, "rows": rows, "summary": summary, "worst_idx": worst_idx}
+
+
+def _worst_robot(robot: RobotSpec, s: Sample) -> RobotSpec:
+    case = s.case(robot.n)
+    return dataclasses.replace(robot, name=f"{robot.name}_{s.label}", actual=s.plant, case=case.as_dict())
+
+
+def _histograms(result: dict, out: Path) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in result["rows"] if r["status"] == 0]
+    n = result["summary"]["n"]
+    files = []
+    for key, label, thr in (("ss_e", "steady-state max |e| [rad]", PAPER_REQUIREMENTS["steady_abs_e_rad"]),
+                            ("ss_ed", "steady-state max |e'| [rad/s]", PAPER_REQUIREMENTS["steady_abs_ed_rad_s"]),
+                            ("settle_pct5", "settling time into 5 % of e(t0) [s]", 3.0)):
+        fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.0), squeeze=False)
+        for j in range(n):
+            vals = np.array([r[key][j] for r in rows])
+            vals = vals[np.isfinite(vals)]
+            ax = axes[0][j]
+            if vals.size:
+                ax.hist(vals, bins=40, color="C0")
+            ax.axvline(thr, color="r", ls="--", lw=1, label="requirement")
+            ax.set_xlabel(label)
+            ax.set_title(f"joint {j + 1}")
+            ax.legend(fontsize=7)
+        fig.suptitle(f"Monte Carlo: {result['summary']['runs']} runs, seed {result['summary']['seed']}", fontsize=10)
+        fig.tight_layout()
+        name = f"hist_{key}.png"
+        fig.savefig(out / name, dpi=90, metadata={"Software": None})
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
+    """Write the study's folder atomically."""
+    out_dir = Path(out_dir)
+    n = robot.n
+    with atomic_dir(out_dir) as tmp:
+        head = ["label"] + [f"{p}{k + 1}" for p in ("l", "m", "lc", "I") for k in range(n)] + ["g"] + \
+               [f"D{k + 1}" for k in range(n)] + ["omega_d"] + [f"step{k + 1}" for k in range(n)] + ["t_step", "status"] + \
+               [f"{m}{k + 1}" for m in METRICS for k in range(n)]
+        lines = [",".join(head)]
+        for s, r in zip(result["samples"], result["rows"]):
+            vals = list(s.plant.as_vector()) + list(s.D) + [s.omega_d] + list(s.step) + [s.t_step]
+            mets = [v for m in METRICS for v in r[m]]
+            lines.append(",".join([s.label] + [repr(float(v)) for v in vals] + [str(r["status"])] +
+                                  [repr(float(v)) for v in mets]))
+        (tmp / "runs.csv").write_text("\n".join(lines) + "\n")
+        worst_files = []
+        for rank, i in enumerate(result["worst_idx"], start=1):
+            s = result["samples"][i]
+            name = f"worst_{rank}.toml"
+            (tmp / name).write_text(f"# Monte Carlo worst case {rank}: {s.label} (reproduce with smcgen simulate "
+                                    f"--robot {name})\n" + dump_robot(_worst_robot(robot, s)))
+            worst_files.append(name)
+        summary = dict(result["summary"])
+        summary["figures"] = _histograms(result, tmp)
+        summary["worst_files"] = worst_files
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+        sm = summary
+        md = [f"# Monte Carlo robustness study: {sm['robot']}", "",
+              f"{sm['runs']} runs (seed {sm['seed']}), dt = {sm['dt']} s, T = {sm['T']} s, law {sm['law']}"
+              f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, compiled C engine, {sm['jobs']} "
+              f"processes: {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute.", "",
+              f"Uncertainty: relative {sm['uncertainty']['rel']}, absolute {sm['uncertainty']['abs']}; "
+              f"disturbance: {sm['disturbance']}.", "",
+              f"Requirement: {sm['requirement']}.", "",
+              f"- share meeting the requirement: **{100 * sm['share_meeting_requirement']:.1f} %**",
+              f"- share settled into 5 % of e(t0) within 3 s: {100 * sm['share_settled_5pct_within_3s']:.1f} %",
+              f"- runs where the library reported an error: {sm['failed_runs']}", "",
+              "| worst | run | max steady |e| [rad] | max steady |e'| [rad/s] | robot file |", "|---|---|---|---|---|"]
+        for rank, (w, f) in enumerate(zip(sm["worst"], worst_files), start=1):
+            md.append(f"| {rank} | {w['label']} | {', '.join(f'{x:.3g}' for x in w['max_ss_e'])} | "
+                      f"{', '.join(f'{x:.3g}' for x in w['max_ss_ed'])} | `{f}` |")
+        md += ["", "Figures: " + ", ".join(f"`{f}`" for f in sm["figures"]), ""]
+        (tmp / "summary.md").write_text("\n".join(md))
+    return out_dir
+
+
+def stderr_progress(done: int, total: int) -> None:
+    """Progress line on stderr (for long runs)."""
+    print(f"\rsmcgen montecarlo: {done}/{total} runs", end="" if done < total else "\n", file=sys.stderr, flush=True)

@@ -1,0 +1,85 @@
+"""Monte Carlo robustness study: reproducible, C-side metrics equal derive.metrics, worst
+cases reproducible from their robot files."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from derive import PlanarChain, RobotSpec, load_robot
+from derive.codegen import ROOT
+from derive.csim import build_sim_program, simulate_c
+from derive.design import UncertaintyBox
+from derive.metrics import case_metrics
+from derive.montecarlo import DisturbanceBox, montecarlo, run_batch, sample_runs, write_report
+from derive.reference import Case, simulate
+
+BOX = UncertaintyBox(PlanarChain.paper_nominal(), rel={"m": 0.3, "I": 0.3}, abs={"lc": 0.1})
+DIST = DisturbanceBox(d_max=0.5, omega=(1.5, 6.0), step_max=0.3, t_step=(2.0, 8.0))
+
+
+def test_same_seed_same_study():
+    a = montecarlo(RobotSpec.paper(), BOX, DIST, runs=12, seed=7, T=6.0)
+    b = montecarlo(RobotSpec.paper(), BOX, DIST, runs=12, seed=7, T=6.0, jobs=1)
+    assert [s.line() for s in a["samples"]] == [s.line() for s in b["samples"]]
+    for ra, rb in zip(a["rows"], b["rows"]):
+        for k in ra:
+            assert np.array_equal(ra[k], rb[k])
+    c = sample_runs(BOX, DIST, 12, seed=8)
+    assert [s.line() for s in c] != [s.line() for s in a["samples"]]
+
+
+def test_batch_metrics_equal_python_metrics_of_the_same_run():
+    """The C batch summaries equal derive.metrics on the full C trajectory, and on the
+    independent reference's trajectory of the same sampled plant and disturbance."""
+    robot = RobotSpec.paper()
+    samples = sample_runs(BOX, DIST, 4, seed=3)
+    rows = run_batch(build_sim_program(2), robot, samples, 1e-3, 10.0, jobs=2, chunks=2)
+    for s, row in zip(samples, rows):
+        case = s.case(2)
+        assert row["status"] == 0
+        for res in (simulate_c(robot.nominal, s.plant, [2, 2], [1, 3], case=case),
+                    simulate(robot.nominal, s.plant, [2, 2], [1, 3], case=case)):
+            m = case_metrics(res, case)
+            for j, mj in enumerate(m["joints"]):
+                assert row["ss_e"][j] == pytest.approx(mj["steady_max_abs_e_rad"], rel=1e-7, abs=1e-12)
+                assert row["ss_ed"][j] == pytest.approx(mj["steady_max_abs_ed_rad_s"], rel=1e-7, abs=1e-12)
+                assert row["max_tau"][j] == pytest.approx(mj["max_abs_tau"], rel=1e-9)
+                assert row["max_s"][j] == pytest.approx(mj["max_abs_s_window"], rel=1e-7, abs=1e-12)
+                assert row["tv_tau"][j] == pytest.approx(mj["tau_total_variation_per_s"], rel=1e-7)
+                for key, mkey in (("settle_abs", "abs_0.005rad"), ("settle_pct5", "pct_5")):
+                    expect = mj["settling_time_s"][mkey]
+                    expect = np.inf if expect is None else expect
+                    assert row[key][j] == pytest.approx(expect, abs=1.5e-3)
+
+
+def test_report_and_worst_case_files_reproduce(tmp_path):
+    robot = RobotSpec.paper()
+    res = montecarlo(robot, BOX, DIST, runs=20, seed=1)
+    out = write_report(res, robot, tmp_path / "mc")
+    for f in ("summary.md", "summary.json", "runs.csv", "hist_ss_e.png", "worst_1.toml"):
+        assert (out / f).stat().st_size > 0
+    assert len((out / "runs.csv").read_text().splitlines()) == 21
+    w = load_robot(out / "worst_1.toml")
+    i = res["worst_idx"][0]
+    case = Case.from_dict(w.case, 2)
+    m = case_metrics(simulate_c(w.nominal, w.actual, w.controller.alpha, w.controller.W, case=case), case)
+    assert [j["steady_max_abs_e_rad"] for j in m["joints"]] == pytest.approx(list(res["rows"][i]["ss_e"]), rel=1e-7)
+    worst = max(max(r["ss_e"]) for r in res["rows"])
+    assert max(res["rows"][i]["ss_e"]) == worst
+    p = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--robot", str(out / "worst_1.toml"),
+                        "--T", "1", "--out", str(tmp_path / "w.csv")], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+
+
+@pytest.mark.parametrize("args", [["--runs", "0"], ["--runs", "x"], ["--uncertainty", "q=1"], ["--d-omega", "3,1"],
+                                  ["--jobs", "0"], ["--t-step", "1"], ["--robot", "nope.toml"]])
+def test_montecarlo_cli_bad_input(tmp_path, args):
+    p = subprocess.run([sys.executable, "-m", "derive.cli", "montecarlo", *args, "--out", str(tmp_path / "mc")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
+    assert not (tmp_path / "mc").exists()
