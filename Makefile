@@ -15,7 +15,7 @@ ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
 
-.PHONY: help venv generate simulate paper montecarlo test bench size clean
+.PHONY: help venv generate simulate paper compare montecarlo test bench size clean
 
 help:
 	@sed -n '2,5p' Makefile
@@ -46,6 +46,10 @@ simulate: $(STAMP)
 # the paper's case study report -> reports/paper_case/ (W=w1,w2 adds a user-given W)
 paper: $(STAMP)
 	$(BIN)/smcgen paper $(if $(W),--W '$(W)') --out reports/paper_case
+
+# the controller family side by side -> reports/compare/
+compare: $(STAMP)
+	$(BIN)/smcgen compare --out reports/compare
 
 # robustness study (compiled C): make montecarlo RUNS=1000 SEED=0 [ROBOT=design.toml]
 RUNS ?= 1000

@@ -399,6 +399,19 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .chain import RobotSpec
+    from .compare import write_compare_report
+
+    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
+    margin = _finite(args.margin, "--margin", positive=True)
+    if margin < 1:
+        raise UsageError(f"--margin must be >= 1, got {args.margin!r}")
+    out = write_compare_report(args.out, robot, margin)
+    print(f"smcgen: wrote {out}/ (compare.md, compare.json, figures)")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -478,6 +491,12 @@ def _build_parser() -> _Parser:
     mc.add_argument("--quiet", action="store_true", help="no progress line")
     mc.add_argument("--out", default="reports/montecarlo")
     mc.set_defaults(func=_cmd_montecarlo)
+
+    cp = sub.add_parser("compare", help="the controller family on the paper case, published vs designed W")
+    cp.add_argument("--robot", help="robot TOML file (default: Table A)")
+    cp.add_argument("--margin", default="1.2", help="designed W = margin x the sliding condition")
+    cp.add_argument("--out", default="reports/compare")
+    cp.set_defaults(func=_cmd_compare)
 
     r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")
     r.add_argument("--robot", help="robot TOML file (default: Table A)")

@@ -20,6 +20,9 @@ sliding motion :math:`q = q_d + e`.  The condition for the sliding mode to exist
   :math:`W_i \ge |\tfrac{d}{dt}(H_0^{-1}\varphi)_i|` -- design step (1);
 * ``step3`` (:math:`H_0 S = \varphi - \xi`, :math:`\dot\xi = H_0\,\mathrm{sgn}(S)W`):
   :math:`W_i \ge |(H_0^{-1}\dot\varphi)_i|` -- eq. (22) as printed;
+* ``conventional`` (the laws ``smc-*``, :math:`S = \dot e + c e`, :math:`\tau_{sw} = -H_0\sigma(S)W`):
+  :math:`\dot S = H_0^{-1}\varphi - \sigma(S)\circ W`, so :math:`W_i \ge |(H_0^{-1}\varphi)_i|` (no time
+  derivative), evaluated along the first-order sliding motion :math:`e = e_0 e^{-ct}`;
 * ``paper-literal`` (:math:`\dot\xi = \mathrm{sgn}(S)\circ(H_0 W)`): with only :math:`S_i \ne 0`,
   :math:`\dot S_i = (H_0^{-1}\dot\varphi)_i - \mathrm{sgn}(S_i)(H_0^{-1})_{ii}(H_0W)_i`, so
   :math:`(H_0 W)_i \ge |(H_0^{-1}\dot\varphi)_i| / (H_0^{-1})_{ii}`; W is proposed by scaling
@@ -206,6 +209,20 @@ def sliding_trajectory(case, alpha, t, q0=None, qd0=None):
     return qr + e, qr_d + ed, qr_dd + edd, qr_ddd + eddd
 
 
+def first_order_trajectory(case, c, t, q0=None, qd0=None):
+    """q and its first three derivatives along the conventional sliding motion e = e0 exp(-c t)."""
+    n = case.n
+    q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
+    t = np.asarray(t, float)
+    qr, qr_d, qr_dd = case.reference(t)
+    w = case.omega
+    qr_ddd = -np.asarray(case.a) * w ** 3 * np.cos(w * t.reshape(-1, 1))
+    c = np.asarray(c, float)
+    e0 = q0 - qr[0]
+    ex = e0 * np.exp(-c * (t - t[0]).reshape(-1, 1))
+    return qr + ex, qr_d - c * ex, qr_dd + c * c * ex, qr_ddd - c ** 3 * ex
+
+
 _BOUND_CACHE: dict = {}
 
 
@@ -229,8 +246,9 @@ def _bound_function(n: int) -> ca.Function:
     H0dot = ca.reshape(H0dot, n, n)
     A = -ca.mtimes(ca.mtimes(B, H0dot), B)
     f = ca.Function("condition_terms", [q, qd, qdd, qddd, p0, pa],
-                    [ca.cse(psidot_m), ca.cse(ca.mtimes(B, phidot_m)), ca.cse(A), ca.cse(B), ca.cse(H0)],
-                    ["q", "qd", "qdd", "qddd", "p0", "pa"], ["psidot_m", "Binv_phidot_m", "A", "B", "H0"])
+                    [ca.cse(psidot_m), ca.cse(ca.mtimes(B, phidot_m)), ca.cse(A), ca.cse(B), ca.cse(H0),
+                     ca.cse(psi_m)],
+                    ["q", "qd", "qdd", "qddd", "p0", "pa"], ["psidot_m", "Binv_phidot_m", "A", "B", "H0", "psi_m"])
     _BOUND_CACHE[n] = f
     return f
 
@@ -320,19 +338,23 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
     case : derive.reference.Case
         Reference and disturbance signal.
     alpha : sequence of float
-    reading : {"lyapunov", "step3", "paper-literal"}
+    reading : {"lyapunov", "step3", "paper-literal", "conventional"}
+        ``conventional`` is the condition of the laws ``smc-*`` (``alpha`` is then c).
     disturbance : {"bound", "case"}
         ``bound``: worst case over |d| <= d_max, |d'| <= d_rate (default: the case's
         amplitude D and D omega_d); ``case``: the case's own d(t).
     """
-    if reading not in ("lyapunov", "step3", "paper-literal"):
+    if reading not in ("lyapunov", "step3", "paper-literal", "conventional"):
         raise ValueError(f"unknown switching reading {reading!r}")
     if disturbance not in ("bound", "case"):
         raise ValueError(f"disturbance must be 'bound' or 'case', got {disturbance!r}")
     n = nominal.n
     N = int(round(T / dt_eval)) + 1
     t = t0 + dt_eval * np.arange(N)
-    q, qd, qdd, qddd = sliding_trajectory(case, alpha, t, q0, qd0)
+    if reading == "conventional":
+        q, qd, qdd, qddd = first_order_trajectory(case, alpha, t, q0, qd0)
+    else:
+        q, qd, qdd, qddd = sliding_trajectory(case, alpha, t, q0, qd0)
     f = _bound_function(n).map(N)
     p0 = np.tile(np.asarray(nominal.as_vector()).reshape(-1, 1), (1, N))
     Dbar = np.abs(np.asarray(case.D, float)) if d_max is None else np.asarray(d_max, float)
@@ -344,10 +366,15 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
     r_all = None
     for label, chain in samples:
         pa = np.tile(np.asarray(chain.as_vector()).reshape(-1, 1), (1, N))
-        psidot, binv_phidot, A, B, H0 = (np.asarray(o) for o in f(q.T, qd.T, qdd.T, qddd.T, p0, pa))
+        psidot, binv_phidot, A, B, H0, psi = (np.asarray(o) for o in f(q.T, qd.T, qdd.T, qddd.T, p0, pa))
         A = A.reshape(n, N, n).transpose(1, 0, 2)  # (N, n, n)
         B = B.reshape(n, N, n).transpose(1, 0, 2)
-        if disturbance == "case":
+        if reading == "conventional":
+            if disturbance == "case":
+                req = np.abs(psi.T + np.einsum("kij,kj->ki", B, d))
+            else:
+                req = np.abs(psi.T) + np.abs(B) @ Dbar
+        elif disturbance == "case":
             Bd = np.einsum("kij,kj->ki", B, ddot)
             if reading == "lyapunov":
                 req = np.abs(psidot.T + np.einsum("kij,kj->ki", A, d) + Bd)
