@@ -14,7 +14,6 @@ This module knows nothing of sympy or CasADi; it only holds and validates number
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 import sys
@@ -22,6 +21,8 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
+
+import numpy as np
 
 if sys.version_info >= (3, 11):  # pragma: no cover - depends on the interpreter
     import tomllib
@@ -61,7 +62,7 @@ def _as_floats(name: str, values: Any) -> tuple[float, ...]:
         raise RobotError(f"'{name}' must be a list of numbers, got {values!r}")
     out = []
     for k, v in enumerate(values):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise RobotError(f"'{name}[{k + 1}]' must be a number, got {v!r}")
         fv = float(v)
         if not math.isfinite(fv):
@@ -150,8 +151,9 @@ class PlanarChain:
     @classmethod
     def uniform(cls, n: int, l: float = 1.0, m: float = 1.0, g: float = 0.0) -> "PlanarChain":
         """n identical slender rods: lc = l/2 and I = m l^2 / 12."""
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise RobotError(f"n must be an integer >= 1, got {n!r}")
+        n = int(n)
         return cls(l=[l] * n, m=[m] * n, lc=[l / 2] * n, I=[m * l * l / 12.0] * n, g=g)
 
     @classmethod
@@ -443,6 +445,19 @@ def load_robot(path: str | Path) -> RobotSpec:
     return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=str(p), case=case)
 
 
+def _toml_string(v: str) -> str:
+    """A TOML basic string: quote, backslash, control characters and DEL escaped."""
+    out = []
+    for ch in v:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04X}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
 def dump_robot(spec: RobotSpec) -> str:
     """TOML text for a :class:`RobotSpec` that :func:`load_robot` reads back identically."""
 
@@ -450,7 +465,7 @@ def dump_robot(spec: RobotSpec) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
         if isinstance(v, str):
-            return json.dumps(v)  # a TOML basic string: JSON's escapes are TOML's
+            return _toml_string(v)
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         return repr(float(v))

@@ -355,7 +355,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
     with atomic_file(args.out) as tmp:
         tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
-                       f"with margin {margin:g}\n" + dump_robot(new))
+                       f"with margin {margin:g}\n" + dump_robot(new), encoding="utf-8")
     print(f"smcgen: wrote {args.out}")
     return 0
 

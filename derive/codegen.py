@@ -228,7 +228,12 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
     * math calls become ``SMC_SIN(...)`` etc. (``sinf`` in float mode);
     * CasADi's helper functions become ``static``, its unprefixed version/size queries get
       the library prefix (two generated libraries can be linked together);
-    * unused parameters (``iw``, ``w``, ``mem``) are cast to void.
+    * unused parameters (``iw``, ``w``, ``mem``) are cast to void;
+    * CasADi's NULL checks on every argument and result pointer (``arg[i]? arg[i][j] : 0``,
+      ``if (res[i]!=0) ...``) are dropped: the API always passes every pointer, and the
+      branches stop the compiler from pairing sin/cos of one angle into sincos;
+    * ``casadi_fmin``/``casadi_fmax`` compare inline instead of calling libm (the API passes
+      only finite numbers and +inf, where both agree).
     """
     out = []
     for line in text.splitlines():
@@ -247,6 +252,10 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
             out.append("  (void)mem;")
     text = "\n".join(out) + "\n"
     text = re.sub(r"\b_casadi_(version|int_size|real_size)\b", lambda m: f"{prefix}casadi_{m.group(1)}", text)
+    text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"arg[\1][\2]", text)
+    text = re.sub(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)", r"\2", text)
+    text = text.replace("return SMC_FMIN(x, y);", "return x<y ? x : y;").replace(
+        "return SMC_FMAX(x, y);", "return x>y ? x : y;")
     return text
 
 

@@ -241,7 +241,7 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
             s = result["samples"][i]
             name = f"worst_{rank}.toml"
             (tmp / name).write_text(f"# Monte Carlo worst case {rank}: {s.label} (reproduce with smcgen simulate "
-                                    f"--robot {name})\n" + dump_robot(_worst_robot(robot, s)))
+                                    f"--robot {name})\n" + dump_robot(_worst_robot(robot, s)), encoding="utf-8")
             worst_files.append(name)
         summary = dict(result["summary"])
         summary["figures"] = _histograms(result, tmp)

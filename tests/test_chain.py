@@ -292,8 +292,6 @@ def test_dump_roundtrip_awkward_names(tmp_path, name):
     assert _roundtrip(tmp_path, spec) == spec
 
 
-@pytest.mark.xfail(strict=True, reason="derive/chain.py dump_robot: json.dumps writes a non-BMP character as a "
-                                       "UTF-16 surrogate pair, which TOML rejects")
 def test_dump_roundtrip_name_outside_bmp(tmp_path):
     """A name with a character outside the Basic Multilingual Plane should round-trip."""
     spec = dataclasses.replace(RobotSpec.paper(), name="arm \U0001F916")
