@@ -15,7 +15,7 @@ ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
 
-.PHONY: help venv generate simulate paper compare montecarlo test bench size clean
+.PHONY: help venv generate simulate paper compare sampled montecarlo test bench size clean
 
 help:
 	@sed -n '2,5p' Makefile
@@ -50,6 +50,10 @@ paper: $(STAMP)
 # the controller family side by side -> reports/compare/
 compare: $(STAMP)
 	$(BIN)/smcgen compare --out reports/compare
+
+# the sampled controller (ZOH, noisy sensors, filtered acceleration) -> reports/sampled/
+sampled: $(STAMP)
+	$(BIN)/smcgen sampled --out reports/sampled
 
 # robustness study (compiled C): make montecarlo RUNS=1000 SEED=0 [ROBOT=design.toml]
 RUNS ?= 1000

@@ -412,6 +412,24 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sampled(args: argparse.Namespace) -> int:
+    from .chain import RobotSpec
+    from .design import condition_bound
+    from .reference import Case
+    from .sampled import write_sampled_report
+
+    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
+    if args.W:
+        W = _float_list(args.W, robot.n, "--W")
+    else:
+        ctl = robot.controller
+        wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
+        W = list(wb.propose(1.2))
+    out = write_sampled_report(args.out, robot, W)
+    print(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
+    return 0
+
+
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
@@ -497,6 +515,12 @@ def _build_parser() -> _Parser:
     cp.add_argument("--margin", default="1.2", help="designed W = margin x the sliding condition")
     cp.add_argument("--out", default="reports/compare")
     cp.set_defaults(func=_cmd_compare)
+
+    sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")
+    sp.add_argument("--robot", help="robot TOML file (default: Table A)")
+    sp.add_argument("--W", help="switching weights (default: 1.2 x the sliding condition for the robot)")
+    sp.add_argument("--out", default="reports/sampled")
+    sp.set_defaults(func=_cmd_sampled)
 
     r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")
     r.add_argument("--robot", help="robot TOML file (default: Table A)")

@@ -18,6 +18,11 @@
  *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X  --dist-step --t-step X
  *   --out FILE (default: stdout)
  *
+ * Sampled mode (--sample-period TS > 0): the controller step API at a sample rate with
+ * zero-order hold, noisy quantised measurements and a filtered-difference acceleration
+ * (--noise-q, --noise-qd, --quant-q, --quant-qd, --filter-hz, --substeps, --seed); the CSV
+ * has one row per sample with the true q, q' and the controller's tau, tau_sw, S.
+ *
  * Batch mode (--batch FILE, or - for stdin): one run per line, each line holding the plant
  * (4n+1 values), the disturbance amplitude (n), its frequency (1), a disturbance step (n) and
  * its time (1); every other setting from the command line.  Instead of CSV rows it prints one
@@ -218,6 +223,141 @@ static int run(const params_t *params, const chain_t *plant, const case_t *cs, s
 
 
 
+/* Sampled-controller mode: the firmware's view.  The plant is integrated by RK4 with
+ * `substeps` steps per sample and the torque held (zero-order hold); at each sample the
+ * controller step (smcN_step) sees q and q' with Gaussian noise and quantisation, and an
+ * acceleration from the difference of the measured velocity through a first-order low-pass
+ * filter (cutoff filter_hz; 0 = unfiltered).  Noise from a seeded xorshift64* generator. */
+typedef struct {
+    double period, noise_q, noise_qd, quant_q, quant_qd, filter_hz;
+    int substeps;
+    unsigned long long seed;
+} sampled_t;
+
+static double rng_uniform(unsigned long long *s)
+{
+    unsigned long long x = *s;
+    x ^= x >> 12;
+    x ^= x << 25;
+    x ^= x >> 27;
+    *s = x;
+    return ((double)((x * 2685821657736338717ULL) >> 11) + 0.5) / 9007199254740992.0;
+}
+
+static double rng_gauss(unsigned long long *s)
+{
+    double u1 = rng_uniform(s), u2 = rng_uniform(s);
+    return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+}
+
+static double quantise(double x, double step)
+{
+    return step > 0.0 ? step * floor(x / step + 0.5) : x;
+}
+
+static int plant_rhs(const chain_t *plant, const smc_real q[NQ], const smc_real qd[NQ], const smc_real tau[NQ],
+                     smc_real qdd[NQ])
+{
+    return SMC_FN(forward_dynamics)(plant, q, qd, tau, qdd);
+}
+
+static int plant_rk4(const chain_t *plant, smc_real q[NQ], smc_real qd[NQ], const smc_real tau_c[NQ],
+                     const case_t *cs, double t, double h)
+{
+    smc_real kq[4][NQ], kv[4][NQ], qs[NQ], vs[NQ], tau[NQ];
+    SMC_FN(reference) r;
+    smc_real d[NQ];
+    const double c[4] = {0.0, 0.5, 0.5, 1.0};
+    int st, j, i;
+    for (j = 0; j < 4; ++j) {
+        for (i = 0; i < NQ; ++i) {
+            qs[i] = j == 0 ? q[i] : (smc_real)((double)q[i] + c[j] * h * (double)kq[j - 1][i]);
+            vs[i] = j == 0 ? qd[i] : (smc_real)((double)qd[i] + c[j] * h * (double)kv[j - 1][i]);
+        }
+        reference_at(cs, t + c[j] * h, &r, d);
+        for (i = 0; i < NQ; ++i) {
+            tau[i] = tau_c[i] + d[i];
+            kq[j][i] = vs[i];
+        }
+        st = plant_rhs(plant, qs, vs, tau, kv[j]);
+        if (st != SMC_OK) return st;
+    }
+    for (i = 0; i < NQ; ++i) {
+        q[i] = (smc_real)((double)q[i] + h / 6.0 * ((double)kq[0][i] + 2.0 * (double)kq[1][i] + 2.0 * (double)kq[2][i] +
+                                                    (double)kq[3][i]));
+        qd[i] = (smc_real)((double)qd[i] + h / 6.0 * ((double)kv[0][i] + 2.0 * (double)kv[1][i] +
+                                                      2.0 * (double)kv[2][i] + (double)kv[3][i]));
+    }
+    return SMC_OK;
+}
+
+static int run_sampled(const params_t *params, const chain_t *plant, const case_t *cs, const sim_state_t *x0,
+                       double T, double t0, const sampled_t *sm, FILE *csv, double *t_fail)
+{
+    SMC_FN(state) state;
+    SMC_FN(input) in;
+    smc_real q[NQ], qd[NQ], tau[NQ];
+    double qd_prev[NQ], acc[NQ];
+    unsigned long long rs = sm->seed ? sm->seed : 88172645463325252ULL;
+    long k, steps = lround(T / sm->period);
+    double h = sm->period / (double)sm->substeps;
+    double a = sm->filter_hz > 0.0 ? 1.0 - exp(-6.283185307179586 * sm->filter_hz * sm->period) : 1.0;
+    int i, st = SMC_FN(init)(params, &state);
+    if (st != SMC_OK) {
+        *t_fail = t0;
+        return st;
+    }
+    for (i = 0; i < NQ; ++i) {
+        q[i] = x0->q[i];
+        qd[i] = x0->qd[i];
+        acc[i] = 0.0;
+    }
+    for (k = 0; k <= steps; ++k) {
+        double t = t0 + (double)k * sm->period;
+        SMC_FN(reference) r;
+        smc_real d[NQ];
+        int m;
+        reference_at(cs, t, &r, d);
+        for (i = 0; i < NQ; ++i) {
+            double qm = quantise((double)q[i] + sm->noise_q * rng_gauss(&rs), sm->quant_q);
+            double vm = quantise((double)qd[i] + sm->noise_qd * rng_gauss(&rs), sm->quant_qd);
+            if (k > 0) {
+                acc[i] += a * ((vm - qd_prev[i]) / sm->period - acc[i]);
+            }
+            qd_prev[i] = vm;
+            in.q[i] = (smc_real)qm;
+            in.qd[i] = (smc_real)vm;
+            in.qdd[i] = (smc_real)acc[i];
+            in.q_ref[i] = r.q[i];
+            in.qd_ref[i] = r.qd[i];
+            in.qdd_ref[i] = r.qdd[i];
+        }
+        st = SMC_FN(step)(params, &state, &in, (smc_real)sm->period, tau);
+        if (st != SMC_OK) {
+            *t_fail = t;
+            return st;
+        }
+        if (csv) {
+            fprintf(csv, "%.17g", t);
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)q[i]);
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)qd[i]);
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)tau[i]);
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)state.tau_sw[i]);
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)state.s[i]);
+            fputc('\n', csv);
+        }
+        if (k == steps) break;
+        for (m = 0; m < sm->substeps; ++m) {
+            st = plant_rk4(plant, q, qd, tau, cs, t + (double)m * h, h);
+            if (st != SMC_OK) {
+                *t_fail = t + (double)m * h;
+                return st;
+            }
+        }
+    }
+    return SMC_OK;
+}
+
 int main(int argc, char **argv)
 {
     params_t params;
@@ -229,6 +369,8 @@ int main(int argc, char **argv)
     const char *out_path = NULL, *batch_path = NULL;
     FILE *out;
     windows_t wn = {5.0, 10.0, 3.0, 10.0, 0.005, 5.0};
+    sampled_t sm = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 10, 0ULL};
+    double sv;
     double win[2];
     int i, st, have_nominal = 0, have_actual = 0;
 
@@ -308,6 +450,26 @@ int main(int argc, char **argv)
             if (!parse_list(opt, val, &wn.band, 1)) return 2;
         } else if (!strcmp(opt, "--band-pct")) {
             if (!parse_list(opt, val, &wn.band_pct, 1)) return 2;
+        } else if (!strcmp(opt, "--sample-period") || !strcmp(opt, "--noise-q") || !strcmp(opt, "--noise-qd") ||
+                   !strcmp(opt, "--quant-q") || !strcmp(opt, "--quant-qd") || !strcmp(opt, "--filter-hz") ||
+                   !strcmp(opt, "--substeps") || !strcmp(opt, "--seed")) {
+            if (!parse_list(opt, val, &sv, 1)) return 2;
+            if (!isfinite(sv) || sv < 0.0) {
+                fprintf(stderr, "smc_sim: error: %s must be a finite number >= 0\n", opt);
+                return 2;
+            }
+            if (!strcmp(opt, "--sample-period")) sm.period = sv;
+            else if (!strcmp(opt, "--noise-q")) sm.noise_q = sv;
+            else if (!strcmp(opt, "--noise-qd")) sm.noise_qd = sv;
+            else if (!strcmp(opt, "--quant-q")) sm.quant_q = sv;
+            else if (!strcmp(opt, "--quant-qd")) sm.quant_qd = sv;
+            else if (!strcmp(opt, "--filter-hz")) sm.filter_hz = sv;
+            else if (!strcmp(opt, "--substeps")) sm.substeps = (int)sv;
+            else sm.seed = (unsigned long long)sv;
+            if (sm.substeps < 1) {
+                fprintf(stderr, "smc_sim: error: --substeps must be >= 1\n");
+                return 2;
+            }
         } else if (!strcmp(opt, "--batch")) {
             batch_path = val;
         } else if (!strcmp(opt, "--ref-omega") || !strcmp(opt, "--dist-omega") || !strcmp(opt, "--dt") ||
@@ -425,7 +587,11 @@ int main(int argc, char **argv)
         for (i = 1; i <= NQ; ++i) fprintf(out, ",tausw%d", i);
         for (i = 1; i <= NQ; ++i) fprintf(out, ",s%d", i);
         fputc('\n', out);
-        st = run(&params, &plant, &cs, x, dt, T, t0, out, NULL, NULL, &tf);
+        if (sm.period > 0.0) {
+            st = run_sampled(&params, &plant, &cs, &x, T, t0, &sm, out, &tf);
+        } else {
+            st = run(&params, &plant, &cs, x, dt, T, t0, out, NULL, NULL, &tf);
+        }
         if (st != SMC_OK) {
             fprintf(stderr, "smc_sim: error: sim_step failed at t = %.17g: %s\n", tf, smc_status_str(st));
             if (out_path) fclose(out);

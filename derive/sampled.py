@@ -1,0 +1,211 @@
+"""Realism of the sampled controller: what firmware sees versus the ideal continuous loop.
+
+The ideal loop (:func:`derive.csim.simulate_c`) evaluates S from the plant's exact
+acceleration at every RK4 stage.  On hardware the controller step runs at a sample rate with
+zero-order hold, and the acceleration is a filtered difference of a noisy, quantised
+velocity.  :func:`run_study` runs the generated ``smcN_step`` in that setting (the simulation
+program's sampled mode: plant RK4 with the torque held, Gaussian noise and quantisation on q
+and q', first-order low-pass on the velocity difference) over a grid of sample rates and
+filter cutoffs, with clean and with noisy sensors, and compares accuracy and chattering with
+the ideal loop.  ``smcgen sampled`` writes ``reports/sampled/`` with the table, figures and the
+recommended filter and sample rate, chosen from the measured numbers.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_dir
+from .chain import RobotSpec
+from .csim import CEngineError, build_sim_program, sim_command, simulate_c
+from .metrics import case_metrics
+from .reference import Case, SimResult
+
+__all__ = ["Sensor", "simulate_sampled", "run_study", "write_sampled_report"]
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Measurement model: noise standard deviations and quantisation steps."""
+
+    name: str
+    noise_q: float = 0.0
+    noise_qd: float = 0.0
+    quant_q: float = 0.0
+    quant_qd: float = 0.0
+
+
+#: a clean sensor, and a 16-bit absolute encoder (2 pi / 2^16 rad) with a velocity estimate
+#: of 1e-3 rad/s noise quantised to 1e-4 rad/s
+SENSORS = (Sensor("clean"), Sensor("encoder16", noise_q=0.0, noise_qd=1e-3, quant_q=2 * math.pi / 2 ** 16,
+                                    quant_qd=1e-4))
+RATES_HZ = (250.0, 500.0, 1000.0, 2000.0, 5000.0)
+FILTERS_HZ = (0.0, 20.0, 50.0, 100.0, 200.0)
+
+
+def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, sensor: Sensor, T: float = 10.0,
+                     substeps: int = 10, seed: int = 1, case: Case | None = None) -> SimResult:
+    """One sampled run of the generated controller step; rows at the sample times."""
+    n = robot.n
+    ctl = robot.controller
+    case = case or Case.paper(n)
+    exe = build_sim_program(n)
+    with tempfile.TemporaryDirectory(prefix="smcgen-sampled-") as tmp:
+        out = Path(tmp) / "s.csv"
+        cmd = sim_command(exe, robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, 1.0 / sample_hz, T, 0.0,
+                          case, np.zeros(n), np.zeros(n), out, law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff,
+                          tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+        cmd += ["--sample-period", repr(1.0 / sample_hz), "--filter-hz", repr(float(filter_hz)),
+                "--noise-q", repr(sensor.noise_q), "--noise-qd", repr(sensor.noise_qd),
+                "--quant-q", repr(sensor.quant_q), "--quant-qd", repr(sensor.quant_qd),
+                "--substeps", str(int(substeps)), "--seed", str(int(seed))]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CEngineError(proc.stderr.strip() or f"sampled run exited with {proc.returncode}")
+        return SimResult.from_csv(out)
+
+
+def _summary(res: SimResult, case: Case) -> dict:
+    m = case_metrics(res, case)
+    return {"steady_max_abs_e_rad": [j["steady_max_abs_e_rad"] for j in m["joints"]],
+            "steady_max_abs_ed_rad_s": [j["steady_max_abs_ed_rad_s"] for j in m["joints"]],
+            "tv_tau_per_s": [j["tau_total_variation_per_s"] for j in m["joints"]],
+            "hf_share_above_10Hz": [j["tau_hf_power_share"] for j in m["joints"]],
+            "steady_met": bool(m["all_met"]["steady_abs_e"] and m["all_met"]["steady_abs_ed"])}
+
+
+def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0) -> dict:
+    """The ideal loop and every sampled variant; returns plain data."""
+    case = Case.paper(robot.n)
+    ctl = robot.controller
+    ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
+                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff)
+    out = {"W": [float(w) for w in W], "ideal": _summary(ideal, case), "runs": []}
+    for sensor in sensors:
+        for rate in rates:
+            for fc in filters:
+                if fc >= rate / 2:
+                    continue
+                res = simulate_sampled(robot, W, rate, fc, sensor, T=T)
+                out["runs"].append({"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
+                                    **_summary(res, case)})
+    return out
+
+
+def recommend(data: dict) -> dict:
+    """From the noisy-sensor runs that meet the steady-state requirement: the lowest sample
+    rate (its most accurate filter) as the minimum, and the run with the least power above
+    10 Hz as the preferred setting."""
+    noisy = [r for r in data["runs"] if r["sensor"]["name"] != "clean"]
+    ok = [r for r in noisy if r["steady_met"]]
+    if not ok:
+        best = min(noisy, key=lambda r: max(r["steady_max_abs_e_rad"]))
+        return {"minimum": best, "preferred": best,
+                "why": "no noisy-sensor setting met the steady-state requirement; both entries are the most accurate run"}
+    minimum = min(ok, key=lambda r: (r["sample_hz"], max(r["steady_max_abs_e_rad"])))
+    preferred = min(ok, key=lambda r: (max(r["hf_share_above_10Hz"]), r["sample_hz"]))
+    return {"minimum": minimum, "preferred": preferred,
+            "why": "minimum: the lowest sample rate whose noisy-sensor run meets the steady-state requirement (its "
+                   "most accurate filter); preferred: the run meeting it with the least power of tau above 10 Hz"}
+
+
+def _degradation(data: dict) -> str:
+    ideal = data["ideal"]
+    noisy = [r for r in data["runs"] if r["sensor"]["name"] != "clean"]
+    best_e = min(max(r["steady_max_abs_e_rad"]) for r in noisy)
+    tv = [max(r["tv_tau_per_s"]) for r in noisy]
+    hf = [max(r["hf_share_above_10Hz"]) for r in noisy]
+    return (f"the best noisy-sensor steady-state error is {best_e:.3g} rad against {max(ideal['steady_max_abs_e_rad']):.3g} "
+            f"rad ideal ({best_e / max(ideal['steady_max_abs_e_rad']):.1f}x); TV(tau) per second is {min(tv):.3g} to "
+            f"{max(tv):.3g} against {max(ideal['tv_tau_per_s']):.3g} ideal, and the share of tau's power above 10 Hz "
+            f"{min(hf):.2g} to {max(hf):.2g} against {max(ideal['hf_share_above_10Hz']):.2g}: the switching state "
+            "now integrates sgn of a noisy, delayed S, so z dithers with steps of W / f_s and the torque chatters "
+            "at the sample rate; without a filter the differenced velocity noise dominates S.")
+
+
+def _cutoff(fc: float) -> str:
+    return "none" if fc == 0 else f"{fc:g} Hz"
+
+
+def _figure(data: dict, out: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    ideal_e = max(data["ideal"]["steady_max_abs_e_rad"])
+    for sname, ls in (("clean", "--"), ("encoder16", "-")):
+        for k, fc in enumerate(sorted({r["filter_hz"] for r in data["runs"]})):
+            rs = sorted((r for r in data["runs"] if r["sensor"]["name"] == sname and r["filter_hz"] == fc),
+                        key=lambda r: r["sample_hz"])
+            if not rs:
+                continue
+            x = [r["sample_hz"] for r in rs]
+            lab = f"{sname}, filter {_cutoff(fc)}"
+            axes[0].loglog(x, [max(r["steady_max_abs_e_rad"]) for r in rs], ls, color=f"C{k}", marker="o", ms=3,
+                           label=lab)
+            axes[1].loglog(x, [max(max(r["hf_share_above_10Hz"]), 1e-12) for r in rs], ls, color=f"C{k}",
+                           marker="o", ms=3)
+    axes[0].axhline(ideal_e, color="k", lw=0.8, label="ideal continuous loop")
+    axes[0].axhline(0.005, color="r", lw=0.8, ls=":", label="requirement 0.005 rad")
+    axes[0].set_xlabel("sample rate [Hz]")
+    axes[0].set_ylabel("steady-state max |e| [rad]")
+    axes[1].axhline(1e-3, color="r", lw=0.8, ls=":")
+    axes[1].set_xlabel("sample rate [Hz]")
+    axes[1].set_ylabel("share of tau's power above 10 Hz")
+    axes[0].legend(fontsize=6, ncol=2)
+    for ax in axes:
+        ax.set_xticks(sorted({r["sample_hz"] for r in data["runs"]}))
+        ax.set_xticks([], minor=True)
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    fig.suptitle("Sampled controller step vs the ideal loop (W = [" + ", ".join(f"{w:.4g}" for w in data["W"]) + "])",
+                 fontsize=10)
+    fig.tight_layout()
+    name = "sampled_accuracy_chattering.png"
+    fig.savefig(out / name, dpi=90, metadata={"Software": None})
+    plt.close(fig)
+    return name
+
+
+def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path:
+    """Run the study and write ``out_dir`` atomically."""
+    data = run_study(robot, W, **kw)
+    data["recommendation"] = recommend(data)
+    rec = data["recommendation"]
+    with atomic_dir(out_dir) as tmp:
+        data["figure"] = _figure(data, tmp)
+        (tmp / "sampled.json").write_text(json.dumps(data, indent=1) + "\n")
+        f = lambda xs: ", ".join(f"{x:.3g}" for x in xs)  # noqa: E731
+        md = ["# The sampled controller step versus the ideal continuous loop", "",
+              f"Table A plant, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
+              f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
+              "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
+              "plant RK4 with 10 substeps, acceleration = first-order low-pass (cutoff below) of the difference of "
+              "the measured velocity. Sensors: `clean`; `encoder16`: q quantised to 2 pi / 2^16 rad, q' with "
+              "1e-3 rad/s Gaussian noise quantised to 1e-4 rad/s.", "",
+              f"Ideal loop: steady max |e| = [{f(data['ideal']['steady_max_abs_e_rad'])}] rad, TV(tau)/s = "
+              f"[{f(data['ideal']['tv_tau_per_s'])}], HF share = [{f(data['ideal']['hf_share_above_10Hz'])}].", "",
+              f"**Recommended** ({rec['why']}): at least **{rec['minimum']['sample_hz']:g} Hz with a "
+              f"{_cutoff(rec['minimum']['filter_hz'])} acceleration filter** (steady max |e| = "
+              f"[{f(rec['minimum']['steady_max_abs_e_rad'])}] rad, HF share [{f(rec['minimum']['hf_share_above_10Hz'])}]);"
+              f" preferred **{rec['preferred']['sample_hz']:g} Hz with {_cutoff(rec['preferred']['filter_hz'])}** "
+              f"(steady max |e| = [{f(rec['preferred']['steady_max_abs_e_rad'])}] rad, HF share "
+              f"[{f(rec['preferred']['hf_share_above_10Hz'])}]).", "",
+              "Degradation versus the ideal loop, measured: " + _degradation(data), "",
+              "| sensor | sample rate [Hz] | filter [Hz] | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | "
+              "TV(tau)/s | HF share > 10 Hz | steady req. met |", "|---|---|---|---|---|---|---|---|"]
+        for r in data["runs"]:
+            md.append(f"| {r['sensor']['name']} | {r['sample_hz']:g} | {_cutoff(r['filter_hz'])} | "
+                      f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
+                      f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |")
+        md += ["", f"Figure: `{data['figure']}`", ""]
+        (tmp / "sampled.md").write_text("\n".join(md))
+    return Path(out_dir)
