@@ -4,9 +4,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
-from derive import PlanarChain, RobotSpec, derive_dynamics
+from derive import RobotSpec, derive_dynamics
 from derive.reference import Case
 from derive.sampled import Sensor, simulate_sampled
 
