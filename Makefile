@@ -11,6 +11,7 @@ N      ?= 2
 
 ROBOT  ?=
 LAW    ?=
+OUT    ?= generated
 ARM_CC ?= arm-none-eabi-gcc
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
              -ffunction-sections -fdata-sections
@@ -29,7 +30,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 generate: $(STAMP)
-	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)')
+	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') --out '$(OUT)'
 
 # .text/.data/.bss of the float library cross-compiled for a Cortex-M4F
 size: generate

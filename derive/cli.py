@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import warnings
 from typing import Sequence
@@ -534,6 +535,10 @@ def _build_parser() -> _Parser:
     return p
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or exc.__class__.__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``smcgen`` console script."""
     parser = _build_parser()
@@ -545,13 +550,27 @@ def main(argv: Sequence[str] | None = None) -> int:
             warnings.simplefilter("default")
             return int(args.func(args) or 0)
     except (UsageError, RobotError) as exc:
-        print(f"smcgen: error: {exc}", file=sys.stderr)
+        print(f"smcgen: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("smcgen: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as exc:  # a bug or an environment problem: one line, no traceback
+        from .csim import CEngineError
+
+        if isinstance(exc, CEngineError):
+            print(f"smcgen: error: C engine: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        if isinstance(exc, OSError):
+            print(f"smcgen: error: {exc.__class__.__name__}: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        if os.environ.get("SMCGEN_DEBUG"):
+            raise
+        print(f"smcgen: internal error: {exc.__class__.__name__}: {_one_line(exc)} (SMCGEN_DEBUG=1 shows the "
+              "traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

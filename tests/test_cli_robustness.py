@@ -1,0 +1,126 @@
+"""Every CLI command: bad input gives one line on stderr and exit 2, and nothing it writes
+is ever half-written (a killed `make generate` leaves the previous output intact)."""
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from derive.codegen import ROOT
+
+BAD_TOML = 'name = "x"\n[nominal]\nl = [1.0, 1.0\nm = [1.0, 1.0]\n'
+NEG_MASS = 'name = "x"\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, -1.0]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n'
+
+
+def _cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=300)
+
+
+def _one_error_line(p):
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
+    assert "Traceback" not in p.stderr
+
+
+@pytest.fixture(scope="module")
+def bad_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bad")
+    (d / "broken.toml").write_text(BAD_TOML)
+    (d / "negative.toml").write_text(NEG_MASS)
+    (d / "adir.toml").mkdir()
+    (d / "binary.toml").write_bytes(b"\xff\xfe\x00garbage")
+    return d
+
+
+COMMANDS = {
+    "derive": [],
+    "generate": ["--n", "2"],
+    "simulate": ["--T", "0.1"],
+    "design": [],
+    "paper": [],
+    "compare": [],
+    "sampled": [],
+    "montecarlo": ["--runs", "2"],
+}
+
+
+@pytest.mark.parametrize("cmd", sorted(COMMANDS))
+def test_unknown_option(cmd, tmp_path):
+    _one_error_line(_cli(cmd, "--no-such-option", "1", *_out_args(cmd, tmp_path)))
+
+
+def _out_args(cmd, tmp_path):
+    if cmd == "derive":
+        return ["--n", "2"]
+    if cmd in ("generate", "paper", "compare", "sampled", "montecarlo"):
+        return ["--out", str(tmp_path / "out")]
+    return ["--out", str(tmp_path / "out.csv" if cmd == "simulate" else tmp_path / "out.toml")]
+
+
+@pytest.mark.parametrize("cmd", sorted(c for c in COMMANDS if c != "derive"))
+@pytest.mark.parametrize("which", ["broken", "negative", "adir", "binary", "missing"])
+def test_bad_robot_files(cmd, which, bad_files, tmp_path):
+    path = bad_files / f"{which}.toml"
+    p = _cli(cmd, *COMMANDS[cmd], "--robot", str(path), *_out_args(cmd, tmp_path))
+    _one_error_line(p)
+    assert str(path) in p.stderr
+    if which in ("broken", "negative"):
+        assert f"{path}:" in p.stderr and any(ch.isdigit() for ch in p.stderr.split(str(path))[1][:4])
+    assert not any((tmp_path).iterdir()), list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("args", [
+    ["generate", "--n", "3", "--robot", "robots/paper_2link.toml"],
+    ["generate", "--n", "2", "--laws", "dsmc", "--law", "ct"],
+    ["generate", "--n", "2", "--laws", "nope"],
+    ["design", "--settling", "3", "--band", "0.01", "--band-pct", "5"],
+    ["design", "--band", "0.01"],
+    ["montecarlo", "--d-omega", "3,1"],
+    ["simulate", "--n", "3", "--W", "1,2"],
+    ["paper", "--W", "1,2,3"],
+    ["sampled", "--W", "-1"],
+])
+def test_contradictory_options(args, tmp_path):
+    _one_error_line(_cli(*args, *_out_args(args[0], tmp_path)))
+
+
+def _tree_digest(d: Path) -> dict:
+    return {str(p.relative_to(d)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(d.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.mark.parametrize("delay", [0.5, 1.5, 3.0])
+def test_killed_make_generate_leaves_previous_output_intact(tmp_path, delay):
+    out = tmp_path / "gen"
+    first = subprocess.run(["make", "-s", "generate", "N=3", f"OUT={out}"], cwd=ROOT, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    before = _tree_digest(out / "n3")
+    # the same N with another default law changes every file's hash line: a finished run would differ
+    proc = subprocess.Popen(["make", "-s", "generate", "N=3", "LAW=smc-sat", f"OUT={out}"], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    after = _tree_digest(out / "n3")
+    finished = after != before
+    if finished:  # it completed before the kill: then it must be whole and fresh
+        assert set(after) == set(before)
+        assert "SMC_LAW_SMC_SAT" in (out / "n3" / "smc3.h").read_text()
+    else:
+        assert after == before
+    names = sorted(p.name for p in out.iterdir())
+    assert "n3" in names
+    # at most a stray temporary folder, which the next run removes
+    assert all(n == "n3" or n.startswith(".n3.tmp-") for n in names), names
+    again = subprocess.run(["make", "-s", "generate", "N=3", f"OUT={out}"], cwd=ROOT, capture_output=True, text=True)
+    assert again.returncode == 0
+    assert sorted(p.name for p in out.iterdir()) == ["n3"]
+    assert _tree_digest(out / "n3") == before
