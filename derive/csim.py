@@ -8,6 +8,7 @@ cached by the generator's input hash, so a second run costs only the simulation.
 """
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import shutil
@@ -59,6 +60,15 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
     exe = base / f"smc_sim_{precision}{tag}-{key.hexdigest()[:8]}"
     if exe.exists():
         return exe
+    base.mkdir(parents=True, exist_ok=True)
+    with open(base / ".lock", "w") as lock:  # one builder at a time (parallel tests, two shells)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if exe.exists():
+            return exe
+        return _compile(config, base, exe, cc, precision, extra_flags, sim_src, n)
+
+
+def _compile(config, base: Path, exe: Path, cc: str, precision: str, extra_flags, sim_src: Path, n: int) -> Path:
     gen = base / f"n{n}"
     if not (gen / f"smc{n}.h").exists():
         generate(config, base)
