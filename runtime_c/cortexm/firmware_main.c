@@ -1,0 +1,501 @@
+/* firmware_main.c -- the paper's closed loop in float, for any generated smcN library, on an
+ * emulated Cortex-M4F (QEMU mps2-an386) or, from the same source, on the host.
+ *
+ * Target (with startup.c, mps2_an386.ld; see the qemu target of the Makefile):
+ *   arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 \
+ *     -DSMC_REAL_FLOAT -DSMC_N=2 -Igenerated/n2 -Iruntime_c/cortexm firmware_main.c startup.c \
+ *     <library sources> -T mps2_an386.ld -nostartfiles --specs=rdimon.specs -lm -o fw.elf
+ *   qemu-system-arm -M mps2-an386 -icount shift=10 -nographic -monitor none -serial none \
+ *     -semihosting-config enable=on,target=native -kernel fw.elf
+ * Host float reference:
+ *   gcc -std=c99 -O2 -DSMC_REAL_FLOAT -DSMC_N=2 -Igenerated/n2 firmware_main.c <library> -lm
+ *
+ * -std=c99 matters on both: it forbids contracting a*b+c into an FMA, which the M4 has and
+ * x86-64 (without -march) does not, so that plain float arithmetic is bit-identical.
+ *
+ * The case (as runtime_c/smc_sim.c's defaults): q = q' = z = 0 at t = 0, params
+ * SMCN_PARAMS_DEFAULT, plant SMCN_PLANT_DEFAULT, q_d,i = 1 + a_i sin(pi t) with
+ * a_i = +0.2, -0.2, ..., disturbance d_i = 0.5 sin(pi t), dt = 1e-3, 10 s of RK4 steps
+ * (smcN_sim_step, reference and disturbance at t, t + dt/2, t + dt).  Everything is float,
+ * the reference included (sinf/cosf of the C library: newlib on the target, glibc on the host).
+ *
+ * Alongside runs a second controller, smcN_step, fed with the simulated q, q' and a
+ * backward-difference acceleration (q'[k] - q'[k-1]) / dt; it does not act on the plant: it
+ * exercises and times the embedded entry point on realistic inputs.
+ *
+ * Output (stdout), one record per line, comma-separated after a tag:
+ *   smcfw,n=N,dt=...,steps=...,every=...,build=cortex-m4f|host
+ *   columns,k,t,q1..qn,tau1..taun,step_tau1..step_taun,dq..,z..,step_z..
+ *   decisions,k,hash_sim,hash_step,lattice   digest of the sgn(S) decisions since the last row
+ *   row,k,t,q..,tau..,step_tau..,dq..,z..,step_z..   every FW_EVERY steps: the state at t and
+ *                                       the torques of the step from it (sim_step's; step's)
+ *   final,k,t,q..,qd..,z..              the state at t = steps dt
+ *   probe,j,tau..,step_tau..,q..,qd..,z..,s..,step_s..   one-step probes (see run_probes)
+ *   scale,max_abs_q=..,max_abs_tau=..,max_abs_step_tau=..   over all steps (term sizes)
+ *   switching,smcN_sim_step|smcN_step,changes=..,hash=..    digest of the sgn(S_i) changes
+ *   calibration,... / instructions: ... / stack: ...   target only (instructions, NOT cycles)
+ *   done,status=0
+ * Numbers are printed with %.9g (enough to round-trip a float; %.17g in a host double build,
+ * which is allowed for comparison).  Exit status 0 on success,
+ * 3 when a library call fails (a line "error,..." says which).
+ */
+#include <stdio.h>
+#include <string.h>
+
+#ifndef SMC_N
+#error "define SMC_N (number of links) when compiling firmware_main.c"
+#endif
+
+#define SMC_CAT_(a, b) a##b
+#define SMC_CAT(a, b) SMC_CAT_(a, b)
+#define SMC_STR_(x) #x
+#define SMC_STR(x) SMC_STR_(x)
+#define SMC_PFX SMC_CAT(SMC_CAT(smc, SMC_N), _)
+#define SMC_FN(name) SMC_CAT(SMC_PFX, name)
+#define SMC_MACRO(name) SMC_CAT(SMC_CAT(SMC, SMC_N), name)
+#define SMC_NAME(name) "smc" SMC_STR(SMC_N) "_" #name
+
+#include SMC_STR(SMC_CAT(smc, SMC_N).h)
+
+#if defined(__arm__) && defined(__ARM_ARCH_7EM__) && !defined(FW_HOST)
+#define FW_TARGET 1
+#include "cortexm.h"
+#ifndef SMC_REAL_FLOAT
+#error "the Cortex-M4F build is float: compile with -DSMC_REAL_FLOAT"
+#endif
+#else
+#define FW_TARGET 0
+#endif
+
+#ifdef SMC_REAL_FLOAT
+#define FW_FMT "%.9g" /* round-trips a float */
+#else
+#define FW_FMT "%.17g" /* host double build, for comparison only */
+#endif
+
+#ifndef FW_STEPS
+#define FW_STEPS 10000L /* 10 s at dt = 1e-3 */
+#endif
+#ifndef FW_EVERY
+#define FW_EVERY 100L /* print every FW_EVERY-th step */
+#endif
+#ifndef FW_STACK_EVERY
+#define FW_STACK_EVERY 1000L /* stack-painting measurement every FW_STACK_EVERY-th step */
+#endif
+
+#define NQ SMC_N
+
+typedef SMC_FN(params) params_t;
+typedef SMC_FN(chain) chain_t;
+typedef SMC_FN(state) state_t;
+typedef SMC_FN(input) input_t;
+typedef SMC_FN(reference) reference_t;
+typedef SMC_FN(sim_state) sim_state_t;
+typedef SMC_FN(sim_input) sim_input_t;
+typedef SMC_FN(sim_output) sim_output_t;
+
+static const smc_real fw_dt = SMC_LIT(1e-3);
+static const smc_real fw_omega = SMC_LIT(3.14159265358979323846); /* reference and disturbance */
+
+static void reference_at(smc_real t, reference_t *r, smc_real d[NQ])
+{
+    smc_real sw = SMC_SIN(fw_omega * t), cw = SMC_COS(fw_omega * t);
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        smc_real a = (i % 2 == 0) ? SMC_LIT(0.2) : SMC_LIT(-0.2);
+        r->q[i] = SMC_LIT(1.0) + a * sw;
+        r->qd[i] = a * fw_omega * cw;
+        r->qdd[i] = -a * fw_omega * fw_omega * sw;
+        d[i] = SMC_LIT(0.5) * sw;
+    }
+}
+
+static void print_vec(const smc_real *v)
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        printf("," FW_FMT, (double)v[i]);
+    }
+}
+
+/* Record of the switching instants: the steps k at which sgn(S_i) changes (of the S that
+ * the calls return), as a count and a 32-bit FNV-1a hash of (k, i, sign).  Equal on host and target means both took the same
+ * discrete decisions, so their differences are rounding only. */
+typedef struct {
+    int last[NQ];
+    unsigned long changes;
+    unsigned long hash;
+} sign_log;
+
+static int sgn_of(smc_real v)
+{
+    return v > SMC_LIT(0.0) ? 1 : (v < SMC_LIT(0.0) ? -1 : 0);
+}
+
+static void sign_log_add(sign_log *g, long k, const smc_real s[NQ])
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        int sg = sgn_of(s[i]);
+        if (k == 0 || sg != g->last[i]) {
+            unsigned long v[3];
+            int j;
+            v[0] = (unsigned long)k;
+            v[1] = (unsigned long)i;
+            v[2] = (unsigned long)(sg + 1);
+            for (j = 0; j < 3; ++j) {
+                g->hash = ((g->hash ^ (v[j] & 0xFFFFFFFFul)) * 16777619ul) & 0xFFFFFFFFul;
+            }
+            if (k > 0) g->changes += 1;
+            g->last[i] = sg;
+        }
+    }
+}
+
+/* The discrete decisions themselves.  With the default law (dsmc, Lyapunov reading) z' =
+ * sgn(S) W, so one step moves z_i by m W_i dt / d with an integer m: d = 6 for smcN_sim_step
+ * (RK4 weights 1, 2, 2, 1; sgn(S) at every stage) and d = 1 for smcN_step (forward Euler).
+ * m is recovered by rounding and hashed per window of steps between printed rows; two builds
+ * that agree at a row to rounding and have equal hashes for the next window took the same
+ * decisions at every stage in between, so they still agree to rounding at the next row.
+ * "lattice" turns 0 when an increment is not such a multiple (another law or reading): the
+ * digest then says nothing and the comparison must not rely on it. */
+typedef struct {
+    unsigned long hash;
+    int lattice;
+} decisions;
+
+static void decisions_add(decisions *g, long k, const smc_real z0[NQ], const smc_real z1[NQ],
+                          const smc_real w[NQ], smc_real d)
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        smc_real m, mr;
+        unsigned long v[3];
+        int j;
+        if (!(w[i] > SMC_LIT(0.0))) continue;
+        m = (z1[i] - z0[i]) * d / (w[i] * fw_dt);
+        mr = SMC_FLOOR(m + SMC_LIT(0.5));
+        if (!(SMC_FABS(m - mr) < SMC_LIT(0.05))) g->lattice = 0;
+        v[0] = (unsigned long)k;
+        v[1] = (unsigned long)i;
+        v[2] = (unsigned long)(long)(mr + SMC_LIT(64.0));
+        for (j = 0; j < 3; ++j) {
+            g->hash = ((g->hash ^ (v[j] & 0xFFFFFFFFul)) * 16777619ul) & 0xFFFFFFFFul;
+        }
+    }
+}
+
+static void max_abs(smc_real *m, const smc_real *v)
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        smc_real a = SMC_FABS(v[i]);
+        if (a > *m) *m = a;
+    }
+}
+
+/* ---- probes: one-step evaluations at states that do not depend on the platform ----
+ * A closed loop with sgn(S) amplifies 1-ulp differences once a zero crossing of S is decided
+ * differently; these probes compare the library's arithmetic itself.  Their inputs come from
+ * an integer LCG mapped to floats by exact operations, so they are bit-identical everywhere. */
+#ifndef FW_PROBES
+#define FW_PROBES 100
+#endif
+
+static unsigned long lcg_next(unsigned long *st)
+{
+    *st = (*st * 1664525ul + 1013904223ul) & 0xFFFFFFFFul;
+    return *st;
+}
+
+/* uniform in [lo, hi): 24 random bits, exact in float */
+static smc_real lcg_uniform(unsigned long *st, smc_real lo, smc_real hi)
+{
+    smc_real u = (smc_real)(lcg_next(st) >> 8) * SMC_LIT(5.9604644775390625e-8); /* 2^-24 */
+    return lo + (hi - lo) * u;
+}
+
+static int run_probes(const params_t *params, const chain_t *plant)
+{
+    unsigned long seed = 12345ul;
+    int j, i, r, st;
+    for (j = 0; j < FW_PROBES; ++j) {
+        sim_state_t x;
+        sim_input_t in;
+        sim_output_t o;
+        state_t ctl;
+        input_t ci;
+        smc_real tau_step[NQ];
+        for (i = 0; i < NQ; ++i) {
+            x.q[i] = lcg_uniform(&seed, SMC_LIT(-3.0), SMC_LIT(3.0));
+            x.qd[i] = lcg_uniform(&seed, SMC_LIT(-2.0), SMC_LIT(2.0));
+            x.z[i] = lcg_uniform(&seed, SMC_LIT(-1.0), SMC_LIT(1.0));
+            for (r = 0; r < 3; ++r) {
+                in.ref[r].q[i] = lcg_uniform(&seed, SMC_LIT(-3.0), SMC_LIT(3.0));
+                in.ref[r].qd[i] = lcg_uniform(&seed, SMC_LIT(-2.0), SMC_LIT(2.0));
+                in.ref[r].qdd[i] = lcg_uniform(&seed, SMC_LIT(-5.0), SMC_LIT(5.0));
+                in.d[r][i] = lcg_uniform(&seed, SMC_LIT(-1.0), SMC_LIT(1.0));
+            }
+            ci.q[i] = x.q[i];
+            ci.qd[i] = x.qd[i];
+            ci.qdd[i] = lcg_uniform(&seed, SMC_LIT(-5.0), SMC_LIT(5.0));
+            ci.q_ref[i] = in.ref[0].q[i];
+            ci.qd_ref[i] = in.ref[0].qd[i];
+            ci.qdd_ref[i] = in.ref[0].qdd[i];
+        }
+        st = SMC_FN(init)(params, &ctl);
+        if (st == SMC_OK) {
+            memcpy(ctl.z, x.z, sizeof(ctl.z));
+            st = SMC_FN(step)(params, &ctl, &ci, fw_dt, tau_step);
+        }
+        if (st != SMC_OK) {
+            printf("error,probe %d,%s,status=%d,%s\n", j, SMC_NAME(step), st, smc_status_str(st));
+            return 3;
+        }
+        st = SMC_FN(sim_step)(params, plant, &in, fw_dt, &x, &o);
+        if (st != SMC_OK) {
+            printf("error,probe %d,%s,status=%d,%s\n", j, SMC_NAME(sim_step), st, smc_status_str(st));
+            return 3;
+        }
+        printf("probe,%d", j);
+        print_vec(o.tau);
+        print_vec(tau_step);
+        print_vec(x.q);
+        print_vec(x.qd);
+        print_vec(x.z);
+        print_vec(o.s);
+        print_vec(ctl.s);
+        printf("\n");
+    }
+    return 0;
+}
+
+#if FW_TARGET
+/* ---- instruction counting (SysTick under -icount) and stack painting, target only ---- */
+typedef struct {
+    uint64_t min, max, sum;
+    long calls;
+} fw_count;
+
+static void count_add(fw_count *c, uint64_t v)
+{
+    if (c->calls == 0 || v < c->min) c->min = v;
+    if (c->calls == 0 || v > c->max) c->max = v;
+    c->sum += v;
+    c->calls += 1;
+}
+
+static uint64_t sub_floor(uint64_t a, uint64_t b)
+{
+    return a > b ? a - b : 0u;
+}
+
+static void print_count(const char *name, const fw_count *c, double ticks_per_insn)
+{
+    printf(" %s min=%.0f mean=%.1f max=%.0f calls=%ld;", name, (double)c->min / ticks_per_insn,
+           (double)c->sum / (double)c->calls / ticks_per_insn, (double)c->max / ticks_per_insn, c->calls);
+}
+
+#define FW_PAINT_WORD 0xC5A5C5A5u
+#define FW_PAINT_BYTES 65536u
+
+/* Paint [sp - FW_PAINT_BYTES, sp) below the caller's stack pointer: a macro, not a function,
+ * so that no frame of its own sits in the painted area.  Interrupts must be off (an exception
+ * frame would be pushed there). */
+#define FW_PAINT(lo, hi)                                                                   \
+    do {                                                                                   \
+        volatile uint32_t *p_;                                                             \
+        for (p_ = (lo); p_ < (hi); ++p_) *p_ = FW_PAINT_WORD;                              \
+    } while (0)
+
+/* Bytes used below hi: from the lowest word that no longer holds the paint. */
+static uint32_t painted_used(const volatile uint32_t *lo, const volatile uint32_t *hi)
+{
+    const volatile uint32_t *p = lo;
+    while (p < hi && *p == FW_PAINT_WORD) ++p;
+    return (uint32_t)((uintptr_t)hi - (uintptr_t)p);
+}
+#endif
+
+int main(void)
+{
+    params_t params = SMC_MACRO(_PARAMS_DEFAULT);
+    chain_t plant = SMC_MACRO(_PLANT_DEFAULT);
+    state_t ctl;
+    sim_state_t x;
+    smc_real qd_prev[NQ];
+    sign_log sig_sim, sig_step;
+    decisions dec_sim = {2166136261ul, 1}, dec_step = {2166136261ul, 1};
+    smc_real m_q = SMC_LIT(0.0), m_tau = SMC_LIT(0.0), m_step = SMC_LIT(0.0);
+    long k;
+    int i, st;
+#if FW_TARGET
+    fw_count c_sim = {0u, 0u, 0u, 0L}, c_step = {0u, 0u, 0u, 0L};
+    uint64_t overhead = ~(uint64_t)0, cal_ticks, cal_insn;
+    uint32_t stack_sim = 0u, stack_step = 0u, used;
+    long stack_calls = 0;
+    volatile uint32_t *paint_lo, *paint_hi;
+    uintptr_t sp;
+    double ticks_per_insn;
+#endif
+
+    memset(&x, 0, sizeof(x));
+    memset(qd_prev, 0, sizeof(qd_prev));
+    memset(&sig_sim, 0, sizeof(sig_sim));
+    memset(&sig_step, 0, sizeof(sig_step));
+    sig_sim.hash = sig_step.hash = 2166136261ul;
+    st = SMC_FN(init)(&params, &ctl);
+    if (st != SMC_OK) {
+        printf("error,%s,status=%d,%s\n", SMC_NAME(init), st, smc_status_str(st));
+        return 3;
+    }
+    printf("smcfw,n=%d,dt=%.9g,steps=%ld,every=%ld,build=%s\n", NQ, (double)fw_dt, (long)FW_STEPS,
+           (long)FW_EVERY, FW_TARGET ? "cortex-m4f" : "host");
+    printf("columns,k,t");
+    for (i = 1; i <= NQ; ++i) printf(",q%d", i);
+    for (i = 1; i <= NQ; ++i) printf(",tau%d", i);
+    for (i = 1; i <= NQ; ++i) printf(",step_tau%d", i);
+    for (i = 1; i <= NQ; ++i) printf(",dq%d", i);
+    for (i = 1; i <= NQ; ++i) printf(",z%d", i);
+    for (i = 1; i <= NQ; ++i) printf(",step_z%d", i);
+    printf("\n");
+
+#if FW_TARGET
+    cm_ticks_start();
+    for (i = 0; i < 64; ++i) { /* cost of the measurement itself: back-to-back reads */
+        uint64_t a = cm_ticks(), b = cm_ticks();
+        if (b - a < overhead) overhead = b - a;
+    }
+    cm_calibrate(1000001u, &cal_ticks, &cal_insn);
+    ticks_per_insn = (double)cal_ticks / (double)cal_insn;
+    printf("calibration,ticks=%.0f,instructions=%.0f,ticks_per_instruction=%.6g,overhead_ticks=%.0f\n",
+           (double)cal_ticks, (double)cal_insn, ticks_per_insn, (double)overhead);
+#endif
+
+    for (k = 0; k <= FW_STEPS; ++k) {
+        smc_real t = (smc_real)k * fw_dt;
+        sim_input_t in;
+        sim_output_t o;
+        input_t ci;
+        smc_real tau_step[NQ];
+        sim_state_t x0 = x;
+        smc_real z_step0[NQ];
+        int j;
+#if FW_TARGET
+        int measure_stack = (k % FW_STACK_EVERY) == 0;
+        uint64_t t0, t1, t2;
+#endif
+        for (j = 0; j < 3; ++j) {
+            reference_at(t + SMC_LIT(0.5) * fw_dt * (smc_real)j, &in.ref[j], in.d[j]);
+        }
+        memcpy(ci.q, x0.q, sizeof(ci.q));
+        memcpy(ci.qd, x0.qd, sizeof(ci.qd));
+        for (i = 0; i < NQ; ++i) {
+            ci.qdd[i] = k > 0 ? (x0.qd[i] - qd_prev[i]) / fw_dt : SMC_LIT(0.0);
+        }
+        memcpy(ci.q_ref, in.ref[0].q, sizeof(ci.q_ref));
+        memcpy(ci.qd_ref, in.ref[0].qd, sizeof(ci.qd_ref));
+        memcpy(ci.qdd_ref, in.ref[0].qdd, sizeof(ci.qdd_ref));
+        memcpy(qd_prev, x0.qd, sizeof(qd_prev));
+        memcpy(z_step0, ctl.z, sizeof(z_step0));
+
+#if FW_TARGET
+        if (measure_stack) {
+            cm_irq_off();
+            sp = cm_sp();
+            paint_hi = (volatile uint32_t *)sp;
+            paint_lo = (volatile uint32_t *)(sp - FW_PAINT_BYTES);
+            if ((uintptr_t)paint_lo < (uintptr_t)&_stack_limit) {
+                printf("error,stack reserve too small for the paint\n");
+                return 3;
+            }
+            FW_PAINT(paint_lo, paint_hi);
+            st = SMC_FN(sim_step)(&params, &plant, &in, fw_dt, &x, &o);
+            used = painted_used(paint_lo, paint_hi);
+            if (used > stack_sim) stack_sim = used;
+            if (st == SMC_OK) {
+                FW_PAINT(paint_lo, paint_hi);
+                st = SMC_FN(step)(&params, &ctl, &ci, fw_dt, tau_step);
+                used = painted_used(paint_lo, paint_hi);
+                if (used > stack_step) stack_step = used;
+                st = st != SMC_OK ? -st : SMC_OK;
+            }
+            cm_irq_on();
+            stack_calls += 1;
+        } else {
+            t0 = cm_ticks();
+            st = SMC_FN(sim_step)(&params, &plant, &in, fw_dt, &x, &o);
+            t1 = cm_ticks();
+            if (st == SMC_OK) {
+                st = SMC_FN(step)(&params, &ctl, &ci, fw_dt, tau_step);
+                t2 = cm_ticks();
+                st = st != SMC_OK ? -st : SMC_OK;
+                count_add(&c_sim, sub_floor(t1 - t0, overhead));
+                count_add(&c_step, sub_floor(t2 - t1, overhead));
+            }
+        }
+#else
+        st = SMC_FN(sim_step)(&params, &plant, &in, fw_dt, &x, &o);
+        if (st == SMC_OK) {
+            st = SMC_FN(step)(&params, &ctl, &ci, fw_dt, tau_step);
+            st = st != SMC_OK ? -st : SMC_OK;
+        }
+#endif
+        if (st != SMC_OK) {
+            printf("error,%s,k=%ld,t=%.9g,status=%d,%s\n", st > 0 ? SMC_NAME(sim_step) : SMC_NAME(step), k,
+                   (double)t, st > 0 ? st : -st, smc_status_str(st > 0 ? st : -st));
+            return 3;
+        }
+        sign_log_add(&sig_sim, k, o.s);
+        sign_log_add(&sig_step, k, ctl.s);
+        max_abs(&m_q, x0.q);
+        max_abs(&m_tau, o.tau);
+        max_abs(&m_step, tau_step);
+        if (k % FW_EVERY == 0) {
+            /* decisions of the steps since the previous row (k - FW_EVERY <= step < k) */
+            printf("decisions,%ld,%08lx,%08lx,%d\n", k, dec_sim.hash, dec_step.hash,
+                   dec_sim.lattice && dec_step.lattice);
+            dec_sim.hash = dec_step.hash = 2166136261ul;
+            dec_sim.lattice = dec_step.lattice = 1;
+            printf("row,%ld," FW_FMT, k, (double)t);
+            print_vec(x0.q);
+            print_vec(o.tau);
+            print_vec(tau_step);
+            print_vec(x0.qd);
+            print_vec(x0.z);
+            print_vec(z_step0);
+            printf("\n");
+        }
+        decisions_add(&dec_sim, k, x0.z, x.z, params.w, SMC_LIT(6.0));
+        decisions_add(&dec_step, k, z_step0, ctl.z, params.w, SMC_LIT(1.0));
+        if (k == FW_STEPS) { /* the last call only supplies the outputs at the final state */
+            printf("final,%ld," FW_FMT, k, (double)t);
+            print_vec(x0.q);
+            print_vec(x0.qd);
+            print_vec(x0.z);
+            printf("\n");
+        }
+    }
+    st = run_probes(&params, &plant);
+    if (st != 0) {
+        return st;
+    }
+    /* over every step, not just the printed rows: the size of the terms, for tolerances */
+    printf("scale,max_abs_q=" FW_FMT ",max_abs_tau=" FW_FMT ",max_abs_step_tau=" FW_FMT "\n", (double)m_q,
+           (double)m_tau, (double)m_step);
+    printf("switching,%s,changes=%lu,hash=%08lx\n", SMC_NAME(sim_step), sig_sim.changes, sig_sim.hash);
+    printf("switching,%s,changes=%lu,hash=%08lx\n", SMC_NAME(step), sig_step.changes, sig_step.hash);
+#if FW_TARGET
+    printf("instructions: per call, SysTick under -icount shift=10, instructions not cycles:");
+    print_count(SMC_NAME(step), &c_step, ticks_per_insn);
+    print_count(SMC_NAME(sim_step), &c_sim, ticks_per_insn);
+    printf("\n");
+    printf("stack: painted, max over %ld calls each: %s bytes=%lu; %s bytes=%lu\n", stack_calls, SMC_NAME(step),
+           (unsigned long)stack_step, SMC_NAME(sim_step), (unsigned long)stack_sim);
+#else
+    printf("instructions: n/a (host build)\n");
+#endif
+    printf("done,status=0\n");
+    return 0;
+}

@@ -1,0 +1,589 @@
+"""Build, run and compare the Cortex-M4F firmware (firmware_main.c) against the host float build.
+
+Used by ``compare.py`` (``make qemu``), ``report.py`` (``make target-report``) and
+``tests/test_qemu.py``; the compiler flags live here and nowhere else.  Standard library only.
+
+The comparison (compare())
+--------------------------
+Target (arm-none-eabi-gcc, newlib, QEMU) and host (gcc, glibc) run the same float program.
+With ``-std=c99`` (no FMA contraction) every float +, -, *, /, sqrt is IEEE-exact on both, so
+the only source of difference is the C library's ``sinf``/``cosf`` (newlib's and glibc's
+differ by up to 1 ulp on some inputs: EMBEDDED_NOTES.md), used by the kernels on q and by the
+reference on pi t.  A 1-ulp change in sin or cos perturbs each term of tau (H0 v, M0 q', the
+switching part ...) by about eps |term|, so errors are measured against the size of the
+terms, not the result: ``scale`` = the largest |value| of the group (tau, q, ...) over the run.
+
+1. Probes: 100 one-step calls of smcN_sim_step and smcN_step at inputs built from an integer
+   LCG (bit-identical on both).  This is the library's arithmetic itself; bound
+   ``ULPS * 2^-23 * scale`` with ULPS = 16: a sum of a few terms, each off by <= 1 ulp from
+   sin/cos and rounded a few times, is off by a few ulp of the largest term; 16 leaves room for
+   the larger n and the LDL solve of the forward dynamics, and is ~16x above what is observed
+   (<= 1.01 ulp of scale for n = 2, 3, 6).
+2. Closed loop, rows reached with the same discrete decisions: the same bound.  The loop does
+   not amplify rounding: it is exponentially stable (error poles at -alpha = -2, time constant
+   0.5 s) and tau_eq cancels what a torque perturbation causes, so the perturbations of
+   different steps do not pile up (observed <= 1.7 ulp of scale over 10 s).
+   sgn(S) is discontinuous, though: where S_i sits within rounding of 0 -- which the sliding
+   motion does all the time -- a crossing decided differently at one RK4 stage moves z_i by
+   W_i dt / 3, which no ulp bound covers.  The firmware therefore hashes the decisions
+   themselves (z's increments on the W dt / 6 lattice, see firmware_main.c) per window between
+   printed rows; a row gets the strict bound when the previous row agreed to the bound and the
+   window's decisions are identical (same start, same decisions, stable loop => same end).
+3. Closed loop, the other rows: two valid float realisations of a switching controller.  They
+   are held together by the sliding dynamics, not by rounding; the bound there is behavioural:
+   ``BEHAVIOUR * scale`` = 1e-3 of the largest |tau| (|q|), ~10x above the observed
+   (<= 1e-4 of scale for n = 2, 3, 6, as large as float vs double of the same program).  The
+   open-loop shadow controller (smcN_step fed the simulated state, torque not applied) has no
+   restoring force on its z, so its rows after a differing decision are reported, not bounded.
+
+What this catches: a port that computes something else (a changed constant or parameter, a
+double promotion changing a branch, a miscompiled kernel) differs by far more than 16 ulp of
+the scale in the probes.  What it cannot see: errors of the order of rounding itself (a
+relative error of 1e-6 planted in one squared term shows as ~4 ulp of scale and passes; the
+same with 1e-5 fails).  FMA contraction is checked separately (fma_instructions() on the
+library objects must be 0) because its effect is also rounding-sized.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+
+ARM_CC = os.environ.get("ARM_CC", "arm-none-eabi-gcc")
+ARM_SIZE = os.environ.get("ARM_SIZE", "arm-none-eabi-size")
+ARM_OBJDUMP = os.environ.get("ARM_OBJDUMP", "arm-none-eabi-objdump")
+ARM_NM = os.environ.get("ARM_NM", "arm-none-eabi-nm")
+HOST_CC = os.environ.get("HOST_CC", "gcc")
+QEMU = os.environ.get("QEMU", "qemu-system-arm")
+
+ARM_CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
+# -std=c99: ISO mode, so no a*b+c -> FMA contraction (GNU modes contract on the M4, not on x86-64)
+ARM_FLAGS = ARM_CPU + ["-Os", "-std=c99", "-DSMC_REAL_FLOAT", "-ffunction-sections", "-fdata-sections"]
+HOST_FLAGS = ["-O2", "-std=c99", "-DSMC_REAL_FLOAT"]
+WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion", "-Wfloat-conversion"]
+LINK = ["-T", str(HERE / "mps2_an386.ld"), "-nostartfiles", "--specs=rdimon.specs", "-Wl,--gc-sections"]
+QEMU_ARGS = ["-M", "mps2-an386", "-icount", "shift=10", "-nographic", "-monitor", "none", "-serial", "none",
+             "-semihosting-config", "enable=on,target=native"]
+QEMU_TIMEOUT = 120
+
+EPS_FLOAT = 2.0 ** -23
+ULPS = 16
+BEHAVIOUR = 1e-3
+TICKS_PER_INSTRUCTION = 25.6  # 25 MHz SysTick, 2^10 ns per instruction under -icount shift=10
+
+
+class FirmwareError(RuntimeError):
+    """A build or run failed; the message carries the command and its output."""
+
+
+def _run(cmd, timeout=600, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=timeout, cwd=cwd)
+
+
+def _check(proc: subprocess.CompletedProcess, what: str) -> subprocess.CompletedProcess:
+    if proc.returncode != 0:
+        raise FirmwareError(f"{what}: exit {proc.returncode}\n$ {' '.join(proc.args)}\n"
+                            f"--- stdout\n{proc.stdout[-4000:]}\n--- stderr\n{proc.stderr[-4000:]}")
+    return proc
+
+
+def library_sources(gen: Path, n: int) -> list:
+    """The generated library's C sources (without its example)."""
+    gen = Path(gen)
+    return [gen / f"smc{n}.c", gen / f"smc{n}_kernels.c", gen / "smc_runtime.c"]
+
+
+def missing_tools() -> list:
+    """Names of the external tools this module needs that are not on PATH."""
+    return [t for t in (ARM_CC, ARM_SIZE, ARM_OBJDUMP, ARM_NM, HOST_CC, QEMU) if shutil.which(t) is None]
+
+
+# ---------------------------------------------------------------------------------------
+# building
+# ---------------------------------------------------------------------------------------
+@dataclass
+class TargetBuild:
+    elf: Path
+    lib_objects: list            # the library's objects (size, stack, instruction checks)
+    su_files: list               # -fstack-usage output of the library
+    ci_files: list               # -fcallgraph-info=su output of the library
+
+
+def build_target(gen: Path, n: int, out: Path, extra_flags=()) -> TargetBuild:
+    """Cross-compile the library (objects, .su, .ci kept in out/lib/) and link the firmware."""
+    gen, out = Path(gen), Path(out)
+    (out / "lib").mkdir(parents=True, exist_ok=True)
+    flags = ARM_FLAGS + WARN + list(extra_flags) + [f"-DSMC_N={n}", f"-I{gen}", f"-I{HERE}"]
+    objs = []
+    for src in library_sources(gen, n):
+        obj = out / "lib" / (src.stem + ".o")
+        _check(_run([ARM_CC, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", src, "-o", obj]),
+               f"cross-compile {src.name}")
+        objs.append(obj)
+    fw_objs = []
+    for src in (HERE / "firmware_main.c", HERE / "startup.c"):
+        obj = out / (src.stem + ".o")
+        _check(_run([ARM_CC, *flags, "-c", src, "-o", obj]), f"cross-compile {src.name}")
+        fw_objs.append(obj)
+    elf = out / f"smc{n}_fw.elf"
+    _check(_run([ARM_CC, *ARM_CPU, *fw_objs, *objs, *LINK, f"-Wl,-Map={out / 'firmware.map'}", "-lm",
+                 "-o", elf]), "link firmware")
+    su = [o.with_suffix(".su") for o in objs]
+    ci = [o.with_suffix(".ci") for o in objs]
+    return TargetBuild(elf, objs, [p for p in su if p.exists()], [p for p in ci if p.exists()])
+
+
+def build_host(gen: Path, n: int, out: Path, precision: str = "float") -> Path:
+    """The same firmware_main.c for the host (gcc -std=c99 -O2 [-DSMC_REAL_FLOAT])."""
+    gen, out = Path(gen), Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    flags = HOST_FLAGS if precision == "float" else [f for f in HOST_FLAGS if f != "-DSMC_REAL_FLOAT"]
+    exe = out / f"smc{n}_fw_host_{precision}"
+    _check(_run([HOST_CC, *flags, *WARN, f"-DSMC_N={n}", f"-I{gen}", HERE / "firmware_main.c",
+                 *library_sources(gen, n), "-lm", "-o", exe]), f"host {precision} build")
+    return exe
+
+
+# ---------------------------------------------------------------------------------------
+# running and parsing
+# ---------------------------------------------------------------------------------------
+@dataclass
+class Run:
+    text: str
+    returncode: int
+    seconds: float
+    header: dict = field(default_factory=dict)
+    columns: list = field(default_factory=list)
+    rows: list = field(default_factory=list)      # list of float lists (k, t, q.., tau.., step_tau..)
+    final: list = field(default_factory=list)     # k, t, q.., qd.., z..
+    scale: dict = field(default_factory=dict)
+    switching: dict = field(default_factory=dict)  # name -> (changes, hash)
+    calibration: dict = field(default_factory=dict)
+    instructions: dict = field(default_factory=dict)  # name -> {min, mean, max, calls}
+    stack: dict = field(default_factory=dict)      # name -> bytes (painted)
+    decisions: dict = field(default_factory=dict)  # row k -> (hash_sim, hash_step, lattice)
+    probes: list = field(default_factory=list)     # float lists: j, tau.., step_tau.., q.., qd.., z.., s.., step_s..
+    instructions_line: str = ""
+    done: bool = False
+    errors: list = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return int(self.header["n"])
+
+    def block(self, name: str) -> list:
+        """Rows restricted to one group of columns (lists of n values):
+        'q', 'tau', 'step_tau', 'qd', 'z', 'step_z'."""
+        n = self.n
+        i = ("q", "tau", "step_tau", "qd", "z", "step_z").index(name)
+        return [r[2 + i * n:2 + (i + 1) * n] for r in self.rows]
+
+    def probe_block(self, name: str) -> list:
+        """Probe columns of one group: tau, step_tau, q, qd, z, s, step_s."""
+        n = self.n
+        i = ("tau", "step_tau", "q", "qd", "z", "s", "step_s").index(name)
+        return [r[1 + i * n:1 + (i + 1) * n] for r in self.probes]
+
+
+def _kv(fields) -> dict:
+    out = {}
+    for f in fields:
+        if "=" in f:
+            key, val = f.split("=", 1)
+            out[key.strip()] = val.strip()
+    return out
+
+
+def parse(text: str, returncode: int = 0, seconds: float = 0.0) -> Run:
+    r = Run(text, returncode, seconds)
+    for line in text.splitlines():
+        tag, _, rest = line.partition(",")
+        if line.startswith("instructions:"):
+            r.instructions_line = line
+            for name, body in re.findall(r"(smc\d+_\w+) (min=[^;]*);", line):
+                r.instructions[name] = {k: float(v) for k, v in _kv(body.split()).items()}
+        elif line.startswith("stack:"):
+            for name, val in re.findall(r"(smc\d+_\w+) bytes=(\d+)", line):
+                r.stack[name] = int(val)
+        elif tag == "smcfw":
+            r.header = _kv(rest.split(","))
+        elif tag == "columns":
+            r.columns = rest.split(",")
+        elif tag == "row":
+            r.rows.append([float(v) for v in rest.split(",")])
+        elif tag == "decisions":
+            k, hs, hst, lat = rest.split(",")
+            r.decisions[int(k)] = (hs, hst, lat == "1")
+        elif tag == "probe":
+            r.probes.append([float(v) for v in rest.split(",")])
+        elif tag == "final":
+            r.final = [float(v) for v in rest.split(",")]
+        elif tag == "scale":
+            r.scale = {k: float(v) for k, v in _kv(rest.split(",")).items()}
+        elif tag == "switching":
+            name, _, kv = rest.partition(",")
+            d = _kv(kv.split(","))
+            r.switching[name] = (int(d["changes"]), d["hash"])
+        elif tag == "calibration":
+            r.calibration = {k: float(v) for k, v in _kv(rest.split(",")).items()}
+        elif tag == "done":
+            r.done = True
+        elif tag == "error":
+            r.errors.append(line)
+    return r
+
+
+def run_qemu(elf: Path, timeout: int = QEMU_TIMEOUT) -> Run:
+    """Run the firmware under QEMU (instruction counting on); never raises on a bad exit."""
+    import time
+    t0 = time.perf_counter()
+    try:
+        proc = _run(["timeout", str(timeout), QEMU, *QEMU_ARGS, "-kernel", elf], timeout=timeout + 30)
+    except subprocess.TimeoutExpired as exc:  # pragma: no cover - timeout(1) kills first
+        raise FirmwareError(f"qemu did not finish in {timeout} s") from exc
+    r = parse(proc.stdout, proc.returncode, time.perf_counter() - t0)
+    if proc.stderr.strip():
+        r.errors.append("qemu stderr: " + proc.stderr.strip()[-2000:])
+    return r
+
+
+def run_host(exe: Path, timeout: int = 120) -> Run:
+    import time
+    t0 = time.perf_counter()
+    proc = _run([exe], timeout=timeout)
+    return parse(proc.stdout, proc.returncode, time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------
+# comparing
+# ---------------------------------------------------------------------------------------
+def _maxdev(a: list, b: list) -> float:
+    m = 0.0
+    for ra, rb in zip(a, b):
+        for x, y in zip(ra, rb):
+            d = abs(x - y)
+            if math.isnan(d):
+                return math.inf
+            m = max(m, d)
+    return m
+
+
+def _maxabs(a: list) -> float:
+    return max((abs(x) for r in a for x in r), default=0.0)
+
+
+def _synchronised(target: Run, host: Run, groups: tuple, windows: tuple, unit: float) -> list:
+    """Per printed row: True when the strict bound applies to it.
+
+    Row 0 starts from the same state.  Row j > 0 qualifies when, at row j-1, the two runs'
+    states (``groups``) agree within ``unit`` * scale, and the decision digests (``windows``:
+    0 sim_step, 1 step) of every step in between are equal and valid: same start to rounding
+    plus the same discrete decisions, through a stable loop, gives the same end to rounding."""
+    ks = [r[0] for r in target.rows]
+    close = []
+    for j in range(len(ks)):
+        ok = True
+        for g in groups:
+            tb, hb = target.block(g), host.block(g)
+            scale = max(_maxabs(tb), _maxabs(hb))
+            ok = ok and _maxdev([tb[j]], [hb[j]]) <= unit * scale
+        close.append(ok)
+    sync = []
+    for j, k in enumerate(ks):
+        if j == 0:
+            sync.append(True)
+            continue
+        da, db = target.decisions.get(int(k)), host.decisions.get(int(k))
+        same = da is not None and db is not None and da[2] and db[2] and all(da[w] == db[w] for w in windows)
+        sync.append(bool(same and close[j - 1]))
+    return sync
+
+
+def _ok(run: Run) -> bool:
+    return run.returncode == 0 and run.done and not run.errors
+
+
+def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULPS,
+            behaviour: float = BEHAVIOUR) -> dict:
+    """Target vs host float; the three checks of the module docstring.  ``double`` (the host
+    double build) only adds the float-vs-double distance to the result, for context."""
+    problems = []
+    runs = (("target", target), ("host float", host)) + ((("host double", double),) if double else ())
+    for name, r in runs:
+        if not _ok(r):
+            problems.append(f"{name} run failed (exit {r.returncode}, done={r.done}): {r.errors}")
+    if problems:
+        return {"ok": False, "problems": problems}
+    n = target.n
+    if host.n != n or len(target.rows) != len(host.rows) or not target.rows \
+            or len(target.probes) != len(host.probes) or not target.probes:
+        return {"ok": False, "problems": ["row or probe sets differ between the runs"]}
+    if [r[:2] for r in target.rows] != [r[:2] for r in host.rows]:
+        problems.append("the (k, t) columns differ: the float time grid should be bit-identical")
+    ratio = target.calibration.get("ticks_per_instruction", 0.0)
+    if abs(ratio - TICKS_PER_INSTRUCTION) > 0.01:
+        problems.append(f"SysTick calibration {ratio:g} ticks per instruction, expected "
+                        f"{TICKS_PER_INSTRUCTION} (QEMU not run with -icount shift=10?)")
+    unit = ulps * EPS_FLOAT
+
+    # 1. probes: the library's arithmetic at identical inputs
+    probe = {}
+    for g in ("tau", "step_tau", "q", "qd", "z"):
+        tp, hp = target.probe_block(g), host.probe_block(g)
+        scale = max(_maxabs(tp), _maxabs(hp))
+        dev = _maxdev(tp, hp)
+        probe[g] = {"max_deviation": dev, "bound": unit * scale, "scale": scale,
+                    "ulps_of_scale": dev / (EPS_FLOAT * scale) if scale else 0.0}
+        if not dev <= probe[g]["bound"]:
+            problems.append(f"probe {g}: max deviation {dev:.3e} > bound {probe[g]['bound']:.3e}")
+    sg = [[(v > 0) - (v < 0) for v in r] for r in target.probe_block("s") + target.probe_block("step_s")]
+    sh = [[(v > 0) - (v < 0) for v in r] for r in host.probe_block("s") + host.probe_block("step_s")]
+    if sg != sh:
+        problems.append("probe: sgn(S) differs at a probe (|S| within rounding of 0): change the LCG seed")
+
+    # 2./3. the closed loop: rows where both runs took the same decisions since an agreeing row
+    sync_sim = _synchronised(target, host, ("q", "qd", "z"), (0,), unit)
+    sync_all = _synchronised(target, host, ("q", "qd", "z", "step_z"), (0, 1), unit)
+    scales = {"q": max(host.scale["max_abs_q"], target.scale["max_abs_q"]),
+              "tau": max(host.scale["max_abs_tau"], target.scale["max_abs_tau"]),
+              "step_tau": max(host.scale["max_abs_step_tau"], target.scale["max_abs_step_tau"])}
+    ks = [int(r[0]) for r in target.rows]
+    loop = {}
+    for g, sync in (("q", sync_sim), ("tau", sync_sim), ("step_tau", sync_all)):
+        tb, hb = target.block(g), host.block(g)
+        strict = [j for j, s_ in enumerate(sync) if s_]
+        other = [j for j, s_ in enumerate(sync) if not s_]
+        e = {"scale": scales[g], "bound": unit * scales[g], "max_deviation": _maxdev(tb, hb),
+             "rows_same_decisions": len(strict), "rows_other": len(other),
+             "rows_other_k": [ks[j] for j in other],
+             "max_deviation_same_decisions": _maxdev([tb[j] for j in strict], [hb[j] for j in strict]),
+             "max_deviation_other": _maxdev([tb[j] for j in other], [hb[j] for j in other])}
+        e["ulps_of_scale"] = e["max_deviation"] / (EPS_FLOAT * scales[g]) if scales[g] else 0.0
+        e["ulps_of_scale_same_decisions"] = (e["max_deviation_same_decisions"] / (EPS_FLOAT * scales[g])
+                                             if scales[g] else 0.0)
+        if not e["max_deviation_same_decisions"] <= e["bound"]:
+            problems.append(f"closed loop {g}: max deviation {e['max_deviation_same_decisions']:.3e} on rows "
+                            f"with identical sgn(S) decisions > bound {e['bound']:.3e}")
+        if g != "step_tau":  # the open-loop smcN_step's z has no restoring force: reported only
+            e["other_bound"] = behaviour * scales[g]
+            if other and not e["max_deviation_other"] <= e["other_bound"]:
+                problems.append(f"closed loop {g}: max deviation {e['max_deviation_other']:.3e} on rows after "
+                                f"differing sgn(S) decisions > {behaviour:g} * scale = {e['other_bound']:.3e}")
+        if double is not None:
+            e["host_vs_double"] = _maxdev(hb, double.block(g))
+        loop[g] = e
+    fin = {"q": _maxdev([target.final[2:2 + n]], [host.final[2:2 + n]]),
+           "qd": _maxdev([target.final[2 + n:2 + 2 * n]], [host.final[2 + n:2 + 2 * n]]),
+           "z": _maxdev([target.final[2 + 2 * n:]], [host.final[2 + 2 * n:]])}
+    return {
+        "ok": not problems,
+        "problems": problems,
+        "n": n,
+        "rows": len(target.rows),
+        "every": int(target.header.get("every", 0)),
+        "probes": len(target.probes),
+        "ulps": ulps,
+        "behaviour": behaviour,
+        "eps_float": EPS_FLOAT,
+        "probe": probe,
+        "closed_loop": loop,
+        "final_deviation": fin,
+        "switching_changes": {"target": {k: v[0] for k, v in target.switching.items()},
+                              "host": {k: v[0] for k, v in host.switching.items()}},
+        "same_decisions": all(sync_all),
+        "bit_identical_rows": target.rows == host.rows,
+        "bit_identical_probes": target.probes == host.probes,
+    }
+
+
+def format_comparison(c: dict) -> str:
+    if "closed_loop" not in c:
+        return "qemu compare: FAILED\n  " + "\n  ".join(c["problems"])
+    lines = [f"qemu compare n={c['n']}: Cortex-M4F (QEMU, newlib) vs host float (gcc, glibc); "
+             f"bound = {c['ulps']:g} * 2^-23 * scale, scale = largest |value| of the group"]
+    lines.append(f"  probes: {c['probes']} one-step calls at identical inputs (bit-identical: "
+                 f"{c['bit_identical_probes']})")
+    for g, e in c["probe"].items():
+        lines.append(f"    {g:9s} max |dev| {e['max_deviation']:.3e} <= {e['bound']:.3e}  "
+                     f"({e['ulps_of_scale']:.3f} ulp of scale {e['scale']:.4g})")
+    lp = c["closed_loop"]
+    if c["same_decisions"]:
+        state = "identical sgn(S) decisions at every RK4 stage and step"
+    else:
+        def _rows(ks):
+            return f"{len(ks)} rows" + (f" from k = {ks[0]}" if ks else "")
+        state = (f"after differing sgn(S) decisions: sim_step {_rows(lp['q']['rows_other_k'])}, "
+                 f"with step {_rows(lp['step_tau']['rows_other_k'])}")
+    lines.append(f"  closed loop: {c['rows']} rows (every {c['every']} steps); {state}")
+    for g, e in lp.items():
+        s = (f"    {g:9s} same decisions: max |dev| {e['max_deviation_same_decisions']:.3e} <= {e['bound']:.3e} "
+             f"({e['ulps_of_scale_same_decisions']:.2f} ulp of scale {e['scale']:.4g})")
+        if e["rows_other"]:
+            s += f"; other rows: {e['max_deviation_other']:.3e}"
+            s += (f" <= {e['other_bound']:.3e}" if "other_bound" in e else " (open loop: reported only)")
+        if "host_vs_double" in e:
+            s += f"; host float vs double {e['host_vs_double']:.3e}"
+        lines.append(s)
+    f = c["final_deviation"]
+    lines.append(f"  final state (t = 10 s): |dev| q {f['q']:.3e}  qd {f['qd']:.3e}  z {f['z']:.3e}")
+    lines.append("  OK" if c["ok"] else "  MISMATCH:\n    " + "\n    ".join(c["problems"]))
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# static facts of the library objects: size, stack, FMA, double arithmetic
+# ---------------------------------------------------------------------------------------
+def sizes(objects) -> dict:
+    """Berkeley .text/.data/.bss summed over the objects (arm-none-eabi-size -t)."""
+    out = _check(_run([ARM_SIZE, "-t", *objects]), "size").stdout.splitlines()
+    total = out[-1].split()
+    return {"text": int(total[0]), "data": int(total[1]), "bss": int(total[2])}
+
+
+def stack_usage(su_files) -> dict:
+    """{function: (bytes, qualifier)} from -fstack-usage files."""
+    out = {}
+    for p in su_files:
+        for line in Path(p).read_text().splitlines():
+            parts = line.split("\t")
+            if len(parts) >= 3:
+                func = parts[0].rsplit(":", 1)[-1]
+                out[func] = (int(parts[1]), parts[2])
+    return out
+
+
+_NODE = re.compile(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"')
+_EDGE = re.compile(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"')
+INDIRECT = "__indirect_call"
+
+
+def call_graph(ci_files) -> tuple:
+    """(frames, edges, files) from -fcallgraph-info=su: frames {fn: bytes, or None for a
+    function defined elsewhere (newlib)}, edges {fn: set of callees}, files {fn: source}."""
+    frames, edges, files = {}, {}, {}
+    for p in ci_files:
+        text = Path(p).read_text()
+        for title, label in _NODE.findall(text):
+            parts = label.split("\\n")
+            m = re.search(r"(\d+) bytes", label)
+            if m:
+                frames[title] = int(m.group(1))
+                if len(parts) > 1:
+                    files[title] = parts[1].rsplit(":", 2)[0]
+            else:
+                frames.setdefault(title, None)
+        for src, dst in _EDGE.findall(text):
+            edges.setdefault(src, set()).add(dst)
+    return frames, edges, files
+
+
+def _short(fn: str) -> str:
+    return fn.rsplit(":", 1)[-1]
+
+
+def worst_path(root: str, frames: dict, edges: dict, files: dict) -> dict:
+    """Deepest static stack path from root over the library's own frames.
+
+    An indirect call (the API calls its kernels through pointers chosen by the law) is resolved
+    to the ``call_*`` trampolines of the caller's source file, the functions whose addresses the
+    API takes: for ``smcN_step`` those of the step kernels (``call_smcN_k_step_*``), for
+    ``smcN_sim_step`` those of the sim kernels (``call_smcN_k_sim_*``), all of them for any
+    other caller or when no name matches (a naming convention of templates/smc.c.j2).  Functions without frame information (newlib's sinf, cosf, memcpy, ...)
+    count 0 and are listed in ``externals``: the static figure is a bound on the library's
+    frames only; the painted measurement on the target includes everything."""
+    externals, memo = set(), {}
+
+    def callees(fn):
+        out = set()
+        for c in edges.get(fn, ()):
+            if c == INDIRECT:
+                tramp = {t for t in frames if files.get(t) == files.get(fn) and _short(t).startswith("call_")}
+                m = re.fullmatch(r"smc(\d+)_(sim_step|step)", _short(fn))
+                if m:
+                    kind = "sim" if m.group(2) == "sim_step" else "step"
+                    narrow = {t for t in tramp if _short(t).startswith(f"call_smc{m.group(1)}_k_{kind}_")}
+                    tramp = narrow or tramp
+                out |= tramp
+            else:
+                out.add(c)
+        return sorted(out)
+
+    def visit(fn, stack):
+        if fn in memo:
+            return memo[fn]
+        own = frames.get(fn)
+        if own is None:
+            externals.add(_short(fn))
+            return 0, [_short(fn)]
+        best = (0, [])
+        for c in callees(fn):
+            if c in stack:
+                raise FirmwareError(f"recursion through {c}: no static stack bound")
+            sub = visit(c, stack | {c})
+            if sub[0] > best[0] or not best[1]:
+                best = sub
+        memo[fn] = (own + best[0], [_short(fn)] + best[1])
+        return memo[fn]
+
+    total, path = visit(root, {root})
+    return {"bytes": total, "path": path, "externals": sorted(externals)}
+
+
+def static_stack(ci_files, n: int) -> dict:
+    frames, edges, files = call_graph(ci_files)
+    return {name: worst_path(f"smc{n}_{name}", frames, edges, files) for name in ("sim_step", "step")}
+
+
+def linked_library_size(map_file: Path, lib_dir: Path) -> dict:
+    """.text (code + rodata) / .data / .bss of the library's input sections that the linker kept
+    (-ffunction-sections, --gc-sections: unused laws and helpers are dropped)."""
+    text = Path(map_file).read_text()
+    text = text[text.find("Linker script and memory map"):]
+    out = {"text": 0, "data": 0, "bss": 0}
+    lib = str(Path(lib_dir).resolve())
+    pending = None
+    row = re.compile(r"^\s*(\S+)?\s+0x[0-9a-fA-F]+\s+0x([0-9a-fA-F]+)\s+(\S+\.o)\s*$")
+    for line in text.splitlines():
+        m = row.match(line)
+        if m is None:
+            t = line.strip()
+            pending = t if t.startswith(".") and " " not in t else None
+            continue
+        name = m.group(1) or pending
+        pending = None
+        if name is None or not str(Path(m.group(3)).resolve()).startswith(lib):
+            continue
+        size = int(m.group(2), 16)
+        if name.startswith((".text", ".rodata")):
+            out["text"] += size
+        elif name.startswith(".data"):
+            out["data"] += size
+        elif name.startswith((".bss", "COMMON")):
+            out["bss"] += size
+    return out
+
+
+def fma_instructions(objects) -> int:
+    """Count of fused multiply-add instructions in the objects (contraction check)."""
+    text = _check(_run([ARM_OBJDUMP, "-d", *objects]), "objdump").stdout
+    return len(re.findall(r"\bv(fma|fms|fnma|fnms)\.", text))
+
+
+def double_helpers(objects) -> list:
+    """Undefined soft-double helpers (__aeabi_d*) the objects need: none in a float-clean build."""
+    text = _check(_run([ARM_NM, "-u", *objects]), "nm").stdout
+    return sorted({s for s in text.split() if s.startswith("__aeabi_d") or s in ("__aeabi_f2d", "__aeabi_d2f")})
+
+
+def dump_json(obj, path: Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")

@@ -1,0 +1,120 @@
+"""The paper's closed loop on an emulated Cortex-M4F (QEMU mps2-an386) against the host float build.
+
+runtime_c/cortexm/firmware_main.c runs 10 s of smcN_sim_step (dt = 1e-3, float, from
+q = q' = z = 0, SMCN_PARAMS_DEFAULT / SMCN_PLANT_DEFAULT) plus a shadow smcN_step and 100
+one-step probes; the same source is built for the target (arm-none-eabi-gcc -std=c99 -Os,
+newlib, semihosting) and for the host (gcc -std=c99, float).  The bounds and why they are what
+they are: the docstring of runtime_c/cortexm/fwtools.py (16 float ulps of the size of the terms
+where both runs took the same sgn(S) decisions; 1e-3 of the scale after a decision at S within
+rounding of 0 went differently).
+
+No skips: the tools are a requirement of the suite (.ci/run installs gcc-arm-none-eabi,
+libnewlib-arm-none-eabi and qemu-system-arm).  n = 2 and n = 3 take about 10 s each.
+"""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "runtime_c" / "cortexm"))
+
+import fwtools as F  # noqa: E402
+
+NS = (2, 3)
+_CASES: dict = {}
+
+
+def _case(n: int, tmp_path_factory) -> dict:
+    """Generate n (default robot: the paper's for n = 2), build, run and compare; once per n."""
+    if n not in _CASES:
+        assert not F.missing_tools(), f"missing tools: {F.missing_tools()}"
+        base = tmp_path_factory.mktemp(f"qemu-n{n}")
+        gen = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", base / "gen"],
+                             cwd=REPO, capture_output=True, text=True, timeout=300)
+        assert gen.returncode == 0, gen.stderr
+        gdir = base / "gen" / f"n{n}"
+        tb = F.build_target(gdir, n, base / "target")
+        target = F.run_qemu(tb.elf)
+        host = F.run_host(F.build_host(gdir, n, base / "host", "float"))
+        _CASES[n] = {"build": tb, "target": target, "host": host, "cmp": F.compare(target, host)}
+    return _CASES[n]
+
+
+def test_tools_installed():
+    assert F.missing_tools() == [], (
+        "install with: apt-get install --no-install-recommends gcc-arm-none-eabi libnewlib-arm-none-eabi "
+        "qemu-system-arm")
+
+
+@pytest.mark.parametrize("n", NS)
+def test_firmware_runs_to_completion(n, tmp_path_factory):
+    c = _case(n, tmp_path_factory)
+    t = c["target"]
+    assert t.returncode == 0, f"QEMU exit {t.returncode}\n{t.text[-2000:]}\n{t.errors}"
+    assert t.done and not t.errors, t.errors
+    assert t.header["build"] == "cortex-m4f" and c["host"].header["build"] == "host"
+    assert len(t.rows) == 101 and t.rows[-1][:2] == [10000.0, 10.0]
+    assert len(t.probes) == 100
+    assert t.seconds < 60, f"QEMU run took {t.seconds:.1f} s"
+
+
+@pytest.mark.parametrize("n", NS)
+def test_torques_match_host_float(n, tmp_path_factory):
+    c = _case(n, tmp_path_factory)["cmp"]
+    assert c["ok"], F.format_comparison(c)
+    # the same, spelled out: the library's arithmetic at identical inputs ...
+    for g in ("tau", "step_tau", "q", "qd", "z"):
+        e = c["probe"][g]
+        assert e["max_deviation"] <= F.ULPS * F.EPS_FLOAT * e["scale"], (g, e)
+    # ... and the closed loop's torques where both took the same sgn(S) decisions
+    for g in ("tau", "step_tau", "q"):
+        e = c["closed_loop"][g]
+        assert e["rows_same_decisions"] >= 1
+        assert e["max_deviation_same_decisions"] <= F.ULPS * F.EPS_FLOAT * e["scale"], (g, e)
+    for g in ("tau", "q"):
+        e = c["closed_loop"][g]
+        assert e["max_deviation_other"] <= F.BEHAVIOUR * e["scale"], (g, e)
+
+
+def test_paper_case_agrees_to_rounding_almost_everywhere(tmp_path_factory):
+    """n = 2: one sgn(S) crossing at t = 2.4 s goes differently (2 rows); the rest is rounding."""
+    c = _case(2, tmp_path_factory)["cmp"]
+    e = c["closed_loop"]["tau"]
+    assert e["rows_same_decisions"] >= 90, F.format_comparison(c)
+    assert c["final_deviation"]["q"] <= F.ULPS * F.EPS_FLOAT * c["closed_loop"]["q"]["scale"]
+
+
+@pytest.mark.parametrize("n", NS)
+def test_instruction_counts_reported(n, tmp_path_factory):
+    t = _case(n, tmp_path_factory)["target"]
+    assert t.instructions_line.startswith("instructions:") and "not cycles" in t.instructions_line
+    assert abs(t.calibration["ticks_per_instruction"] - F.TICKS_PER_INSTRUCTION) < 0.01, t.calibration
+    for name in (f"smc{n}_step", f"smc{n}_sim_step"):
+        d = t.instructions[name]
+        assert 0 < d["min"] <= d["mean"] <= d["max"], (name, d)
+        assert d["calls"] > 9000
+    assert t.instructions[f"smc{n}_sim_step"]["mean"] > t.instructions[f"smc{n}_step"]["mean"]
+
+
+@pytest.mark.parametrize("n", NS)
+def test_stack_measured(n, tmp_path_factory):
+    c = _case(n, tmp_path_factory)
+    t, tb = c["target"], c["build"]
+    static = F.static_stack(tb.ci_files, n)
+    frames = F.stack_usage(tb.su_files)
+    for name in ("sim_step", "step"):
+        painted = t.stack[f"smc{n}_{name}"]
+        assert painted >= frames[f"smc{n}_{name}"][0] > 0, (name, painted)
+        assert static[name]["bytes"] >= frames[f"smc{n}_{name}"][0]
+        assert painted < 64 * 1024
+
+
+def test_library_is_float_clean_without_fma(tmp_path_factory):
+    """-std=c99: no contraction into FMA (which would differ from x86-64); no soft doubles."""
+    tb = _case(2, tmp_path_factory)["build"]
+    assert F.fma_instructions(tb.lib_objects) == 0
+    assert F.double_helpers(tb.lib_objects) == []
