@@ -233,7 +233,9 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
       ``if (res[i]!=0) ...``) are dropped: the API always passes every pointer, and the
       branches stop the compiler from pairing sin/cos of one angle into sincos;
     * ``casadi_fmin``/``casadi_fmax`` compare inline instead of calling libm (the API passes
-      only finite numbers and +inf, where both agree).
+      only finite numbers and +inf, where both agree);
+    * logical operations on reals (``a&&b``, ``!a``, ``a?b:0``, from ``if_else`` and
+      ``logic_and``) compare with zero explicitly, which clang's ``-Wfloat-conversion`` needs.
     """
     out = []
     for line in text.splitlines():
@@ -254,6 +256,9 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
     text = re.sub(r"\b_casadi_(version|int_size|real_size)\b", lambda m: f"{prefix}casadi_{m.group(1)}", text)
     text = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"arg[\1][\2]", text)
     text = re.sub(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)", r"\2", text)
+    text = re.sub(r"\((a\d+)(&&|\|\|)(a\d+)\)", r"(\1!=0\2\3!=0)", text)
+    text = re.sub(r"\(!(a\d+)\)", r"(\1==0)", text)
+    text = re.sub(r"\((a\d+)\?", r"(\1!=0?", text)
     text = text.replace("return SMC_FMIN(x, y);", "return x<y ? x : y;").replace(
         "return SMC_FMAX(x, y);", "return x>y ? x : y;")
     return text

@@ -32,7 +32,7 @@ from cbuild import (ARM_FLAGS, PRECISIONS, REPO, SMC_OK, WARN, check, precision_
 
 NS = (1, 2, 3, 6)
 N_BIG = 12
-MODES = ("c", "c++", "arm")
+MODES = ("c", "c++", "arm", "clang")
 DOUBLE_MATH = {"sin", "cos", "tan", "sqrt", "fabs", "exp", "log", "tanh", "fmin", "fmax", "pow", "floor", "ceil",
                "sincos", "atan2", "atan", "asin", "acos", "hypot", "cbrt", "round", "trunc", "fmod", "sinh",
                "cosh", "expm1", "log1p", "log10", "log2", "exp2", "copysign", "nearbyint", "rint", "lround"}
@@ -53,6 +53,8 @@ def compile_argv(mode, precision, gen, src, obj):
         return ["gcc", "-std=c99", *WARN, *precision_flags(precision), f"-I{gen}", "-c", gen / src, "-o", obj]
     if mode == "c++":
         return ["g++", "-x", "c++", *WARN, *precision_flags(precision), f"-I{gen}", "-c", gen / src, "-o", obj]
+    if mode == "clang":
+        return ["clang", "-std=c99", *WARN, *precision_flags(precision), f"-I{gen}", "-c", gen / src, "-o", obj]
     if mode == "arm":
         assert precision == "float"
         return ["arm-none-eabi-gcc", *ARM_FLAGS, *WARN, f"-I{gen}", "-c", gen / src, "-o", obj]
@@ -184,8 +186,6 @@ def test_make_example(smc, n, precision):
     assert ("-DSMC_REAL_FLOAT" in proc.stdout) == (precision == "float"), proc.stdout
 
 
-@pytest.mark.xfail(strict=True, reason="templates/Makefile.j2: smcN_example does not depend on PRECISION, so "
-                   "`make example PRECISION=float` after a double build reruns the stale double binary")
 def test_make_example_switching_precision_rebuilds(smc):
     """The same folder built in double, then with PRECISION=float, must rebuild in float."""
     d = smc.copy_gen(1, "example-switch")
