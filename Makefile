@@ -91,3 +91,27 @@ qemu: $(QEMU_GEN)/n$(N).stamp
 
 target-report: $(foreach n,$(REPORT_N),$(QEMU_GEN)/n$(n).stamp)
 	$(BIN)/python runtime_c/cortexm/report.py --gen-root $(QEMU_GEN) --n $(REPORT_N) --out build/qemu
+
+# libFuzzer + ASan + UBSan on the C API of a fresh generation (runtime_c/fuzz/fuzz_smc.c, clang)
+#   make fuzz N=2 SECONDS=60 [FUZZ_PRECISION=float]   build into build/fuzz/nN/ and fuzz for SECONDS;
+#   the corpus (build/fuzz/nN/corpus-*) starts from a copy of runtime_c/fuzz/corpus and keeps what
+#   the fuzzer adds; exit status non-zero on any finding (crash-*/leak-*/timeout-* in build/fuzz/nN/)
+SECONDS        ?= 60
+FUZZ_CC        ?= clang
+FUZZ_PRECISION ?= double
+FUZZ_GEN       := build/fuzz/gen
+FUZZ_FLAGS     := -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -std=c99 \
+                  $(if $(filter float,$(FUZZ_PRECISION)),-DSMC_REAL_FLOAT)
+FUZZ_EXE        = build/fuzz/n$(N)/fuzz_smc$(N)_$(FUZZ_PRECISION)
+
+.PHONY: fuzz
+
+fuzz: $(STAMP)
+	@case '$(FUZZ_PRECISION)' in double|float) ;; *) echo "make fuzz: FUZZ_PRECISION must be double or float" >&2; exit 2;; esac
+	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') --out $(FUZZ_GEN)
+	@mkdir -p build/fuzz/n$(N)/corpus-$(FUZZ_PRECISION)
+	$(FUZZ_CC) $(FUZZ_FLAGS) -DSMC_N='$(N)' -I$(FUZZ_GEN)/n$(N) runtime_c/fuzz/fuzz_smc.c \
+	  $(FUZZ_GEN)/n$(N)/smc$(N).c $(FUZZ_GEN)/n$(N)/smc$(N)_kernels.c $(FUZZ_GEN)/n$(N)/smc_runtime.c -lm -o $(FUZZ_EXE)
+	cp -n runtime_c/fuzz/corpus/* build/fuzz/n$(N)/corpus-$(FUZZ_PRECISION)/
+	cd build/fuzz/n$(N) && ./fuzz_smc$(N)_$(FUZZ_PRECISION) -max_total_time='$(SECONDS)' -timeout=10 \
+	  -print_final_stats=1 -artifact_prefix=./ corpus-$(FUZZ_PRECISION)
