@@ -281,7 +281,9 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     c_text = (banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.") +
               "\n#include \"smc_runtime.h\"\n#include <math.h>\n" + c_text)
     guard = f"{cfg.prefix.upper()}KERNELS_H"
-    h_text = (banner(v, digest, f"{name}.h: kernel declarations and work-array sizes (*_SZ_*).") +
+    h_text = (banner(v, digest, f"{name}.h: kernel declarations and work-array sizes (*_SZ_*).\n"
+                    " * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer\n"
+                    " * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.") +
               f"\n#ifndef {guard}\n#define {guard}\n#include \"smc_runtime.h\"\n" + h_text +
               f"#endif /* {guard} */\n")
     return c_text, h_text

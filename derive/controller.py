@@ -155,7 +155,7 @@ def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains):
     else:
         s = u["s"]
         zdot = ca.SX.zeros(n)
-    return ca.vertcat(qd, qdd, zdot), u["tau"], u["tau_sw"], s, dmin
+    return ca.vertcat(qd, qdd, zdot), u["tau"], u["tau_sw"], s, dmin, ca.sum1(ca.fabs(u["tau_u"]))
 
 
 class FunctionSpec:
@@ -268,9 +268,9 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             z_next = z
         specs.append(FunctionSpec(
             ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd, ref, z, dt, p0] + g_in,
-                        _cse([u["tau"], z_next, s, u["tau_sw"]]),
+                        _cse([u["tau"], z_next, s, u["tau_sw"], u["tau_u"]]),
                         ["q", "qd", "qdd", "ref", "z", "dt", "p"] + g_names,
-                        ["tau", "z_next", "s", "tau_sw"]),
+                        ["tau", "z_next", "s", "tau_sw", "tau_unsat"]),
             "step", law, reading, f"controller step, {what}"))
 
         x = sym("x", 3 * n)
@@ -282,17 +282,17 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         def f(xx, i, law=law, reading=reading):
             return closed_loop_rhs(model, law, reading, xx, stage_ref[i], stage_d[i], p0, pa, gains)
 
-        k1, tau1, tausw1, s1, d1 = f(x, 0)
-        k2, _, _, _, d2 = f(x + dt / 2 * k1, 1)
-        k3, _, _, _, d3 = f(x + dt / 2 * k2, 1)
-        k4, _, _, _, d4 = f(x + dt * k3, 2)
+        k1, tau1, tausw1, s1, d1, g1 = f(x, 0)
+        k2, _, _, _, d2, g2 = f(x + dt / 2 * k1, 1)
+        k3, _, _, _, d3, g3 = f(x + dt / 2 * k2, 1)
+        k4, _, _, _, d4, g4 = f(x + dt * k3, 2)
         x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         x_next = ca.vertcat(x_next[0:2 * n], clamp_state(x_next[2 * n:3 * n], gains))
         dmin_all = ca.fmin(ca.fmin(d1, d2), ca.fmin(d3, d4))
         specs.append(FunctionSpec(
             ca.Function(f"{prefix}k_sim_{tag}", [x, refs, ds, dt, p0, pa] + g_in,
-                        _cse([x_next, tau1, tausw1, s1, dmin_all]),
+                        _cse([x_next, tau1, tausw1, s1, dmin_all, g1 + g2 + g3 + g4]),
                         ["x", "refs", "ds", "dt", "p", "pa"] + g_names,
-                        ["x_next", "tau", "tau_sw", "s", "dmin"]),
+                        ["x_next", "tau", "tau_sw", "s", "dmin", "guard"]),
             "sim", law, reading, f"closed-loop RK4 step, {what}"))
     return specs

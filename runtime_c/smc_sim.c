@@ -66,7 +66,7 @@ static int parse_list(const char *opt, const char *text, double *out, int n)
         char *end;
         errno = 0;
         out[k] = strtod(p, &end);
-        if (end == p || errno == ERANGE) {
+        if (end == p || (errno == ERANGE && !isfinite(out[k]))) {  /* underflow to subnormal is fine */
             fprintf(stderr, "smc_sim: error: %s: bad number in '%s'\n", opt, text);
             return 0;
         }

@@ -66,6 +66,9 @@ static SMC(_params) api_params[K];
 static SMC(_state) api_state[K];
 static SMC(_input) api_input[K];
 static volatile double sink;
+/* output buffer for kernel outputs the benchmark does not read (every kernel output is an
+ * NQ-vector; the kernels no longer accept NULL outputs) */
+static double spare[NQ];
 
 /* ---------------------------------------------------------------- random table */
 static unsigned long long rng_state = 0x9E3779B97F4A7C15ULL;
@@ -197,10 +200,10 @@ static int run_checks(void)
         double tau[NQ], zn[NQ], s[NQ], sw[NQ], t_id[NQ], h_id[NQ], t_api[NQ];
         double *res[WLEN(STEP_SZ_RES)], *res_id[WLEN(ID_SZ_RES)];
         int i;
-        for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = 0;
+        for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
         STEP_FILL_RES(res, tau, zn, s, sw);
         STEP_K(step_arg[k], res, iw, wk, 0);
-        for (i = 0; i < WLEN(ID_SZ_RES); ++i) res_id[i] = 0;
+        for (i = 0; i < WLEN(ID_SZ_RES); ++i) res_id[i] = spare;
         ID_FILL_RES(res_id, t_id);
         ID_K(id_arg[k], res_id, iw, wk, 0);
         hand_rnea(e->q, e->qd, e->v, e->p, h_id);
@@ -247,7 +250,7 @@ static double run_k_step(long reps)
     double wk[WLEN(STEP_SZ_W)];
     long r;
     int i;
-    for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = 0;
+    for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
     STEP_FILL_RES(res, tau, zn, s, sw);
     for (r = 0; r < reps; ++r) {
         STEP_K(step_arg[r & (K - 1)], res, iw, wk, 0);
@@ -276,7 +279,7 @@ static double run_k_id(long reps)
     double wk[WLEN(ID_SZ_W)];
     long r;
     int i;
-    for (i = 0; i < WLEN(ID_SZ_RES); ++i) res[i] = 0;
+    for (i = 0; i < WLEN(ID_SZ_RES); ++i) res[i] = spare;
     ID_FILL_RES(res, tau);
     for (r = 0; r < reps; ++r) {
         ID_K(id_arg[r & (K - 1)], res, iw, wk, 0);
