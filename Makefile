@@ -2,6 +2,8 @@
 #   make generate N=2     emit generated/n2/ (the paper case; N = 1 ... 12)
 #   make test             run the whole test suite
 #   make bench            derivation and generated-code benchmarks
+#   make simulate | paper | compare | sampled | montecarlo     closed loop and reports (README)
+#   make size | qemu | target-report | fuzz                    Cortex-M4F size, QEMU run, fuzzing
 SHELL  := /bin/bash
 PYTHON ?= python3
 VENV   := .venv
@@ -19,7 +21,7 @@ ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std
 .PHONY: help venv generate simulate paper compare sampled montecarlo test bench size clean
 
 help:
-	@sed -n '2,5p' Makefile
+	@sed -n '2,6p' Makefile
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)

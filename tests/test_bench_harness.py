@@ -1,0 +1,48 @@
+"""The C benchmark's harness as a correctness check (no timing is asserted).
+
+``benchmarks/bench_c.py`` compares the generated kernels with hand-written C before it
+times anything: ``hand_rnea.c`` (an O(n) recursive Newton-Euler written separately) against
+``smcN_k_inverse_dynamics``, ``hand_ctrl2.c`` (the paper's controller step in closed form)
+against ``smc2_k_step_dsmc_lyapunov``, and the API ``smcN_step`` against its kernel, on a
+table of random states, parameters and gains.  Here the harness is built and run with the
+smallest timing budget; what is asserted is its agreement report, so a change of the kernels'
+calling convention or of the generated step shows up in ``make test``, not first in
+``make bench``.
+"""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench_module():
+    spec = importlib.util.spec_from_file_location("bench_c", ROOT / "benchmarks" / "bench_c.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("bench_c", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_hand_written_references_agree_with_generated_kernels(n, tmp_path):
+    bench = _bench_module()
+    gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
+    gen = bench.generate_timed(n, gen_root, 1)
+    exe, _ = bench.build(n, gen_root, obj_root, 1, gen["args_header"])
+    data = bench.time_once(exe, 1, 1, 1.0, seed=0)   # raises unless every check passed
+    checks = data["checks"]
+    expected = {"inverse_dynamics: kernel vs hand_rnea", "api smc_step tau vs kernel",
+                "api smc_step z vs kernel z_next"}
+    if n == 2:
+        expected |= {f"step {o}: kernel vs hand_ctrl2" for o in ("tau", "z_next", "s", "tau_sw")}
+    assert set(checks) == expected
+    for name, c in checks.items():
+        assert c["ok"] and c["rel"] <= 1e-9, (name, c)
+        assert c["max_gen"] > 0.0, f"{name}: all-zero outputs compare trivially"
+    # the API runs exactly the kernel: bit-identical outputs
+    assert checks["api smc_step tau vs kernel"]["max_abs"] == 0.0
