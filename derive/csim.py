@@ -9,6 +9,7 @@ cached by the generator's input hash, so a second run costs only the simulation.
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import math
 import os
 import shutil
@@ -53,9 +54,8 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
     config = GenerateConfig(n=n, robot=default_robot(n))
     digest = input_hash(config)[:16]
     sim_src = ROOT / "runtime_c" / "smc_sim.c"
-    import hashlib
-
-    key = hashlib.sha256((digest + precision + cc + " ".join(extra_flags) + sim_src.read_text()).encode())
+    sim_text = sim_src.read_text() + (ROOT / "runtime_c" / "smc_n.h").read_text()
+    key = hashlib.sha256((digest + precision + cc + " ".join(extra_flags) + sim_text).encode())
     base = BUILD / f"n{n}-{digest}"
     exe = base / f"smc_sim_{precision}{tag}-{key.hexdigest()[:8]}"
     if exe.exists():

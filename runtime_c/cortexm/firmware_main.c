@@ -42,20 +42,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#ifndef SMC_N
-#error "define SMC_N (number of links) when compiling firmware_main.c"
-#endif
-
-#define SMC_CAT_(a, b) a##b
-#define SMC_CAT(a, b) SMC_CAT_(a, b)
-#define SMC_STR_(x) #x
-#define SMC_STR(x) SMC_STR_(x)
-#define SMC_PFX SMC_CAT(SMC_CAT(smc, SMC_N), _)
-#define SMC_FN(name) SMC_CAT(SMC_PFX, name)
-#define SMC_MACRO(name) SMC_CAT(SMC_CAT(SMC, SMC_N), name)
-#define SMC_NAME(name) "smc" SMC_STR(SMC_N) "_" #name
-
-#include SMC_STR(SMC_CAT(smc, SMC_N).h)
+#include "../smc_n.h"
 
 #if defined(__arm__) && defined(__ARM_ARCH_7EM__) && !defined(FW_HOST)
 #define FW_TARGET 1
@@ -320,8 +307,8 @@ static uint32_t painted_used(const volatile uint32_t *lo, const volatile uint32_
 
 int main(void)
 {
-    params_t params = SMC_MACRO(_PARAMS_DEFAULT);
-    chain_t plant = SMC_MACRO(_PLANT_DEFAULT);
+    params_t params = SMC_MACRO(PARAMS_DEFAULT);
+    chain_t plant = SMC_MACRO(PLANT_DEFAULT);
     state_t ctl;
     sim_state_t x;
     smc_real qd_prev[NQ];

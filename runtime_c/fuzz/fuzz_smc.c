@@ -53,20 +53,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#ifndef SMC_N
-#error "define SMC_N (number of links) when compiling fuzz_smc.c"
-#endif
-
-#define SMC_CAT_(a, b) a##b
-#define SMC_CAT(a, b) SMC_CAT_(a, b)
-#define SMC_STR_(x) #x
-#define SMC_STR(x) SMC_STR_(x)
-#define SMC_PFX SMC_CAT(SMC_CAT(smc, SMC_N), _)
-#define SMC_FN(name) SMC_CAT(SMC_PFX, name)
-#define SMC_UPFX SMC_CAT(SMC_CAT(SMC, SMC_N), _)
-#define SMC_MACRO(name) SMC_CAT(SMC_UPFX, name)
-
-#include SMC_STR(SMC_CAT(smc, SMC_N).h)
+#include "../smc_n.h"
 
 #define NQ SMC_N
 
