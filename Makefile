@@ -34,13 +34,12 @@ venv: $(STAMP)
 generate: $(STAMP)
 	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') --out '$(OUT)'
 
-# .text/.data/.bss of the float library cross-compiled for a Cortex-M4F
-size: generate
-	@command -v $(ARM_CC) >/dev/null || { echo "make size: $(ARM_CC) not found (apt-get install gcc-arm-none-eabi)" >&2; exit 2; }
-	@mkdir -p build/size/n$(N)
-	@for f in smc$(N).c smc$(N)_kernels.c smc_runtime.c; do \
-	  $(ARM_CC) $(ARM_FLAGS) -Igenerated/n$(N) -c generated/n$(N)/$$f -o build/size/n$(N)/$${f%.c}.o || exit 1; done
-	@arm-none-eabi-size -t build/size/n$(N)/*.o
+# .text/.data/.bss of the float library cross-compiled for a Cortex-M4F: the objects, and two
+# minimal firmwares linked with --gc-sections (init + step; + sim_step).  Generates into
+# build/size/gen/ (never touching generated/) with the same N, ROBOT and LAW as make generate.
+size: $(STAMP)
+	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') --out build/size/gen
+	$(BIN)/python runtime_c/cortexm/size.py --gen build/size/gen/n$(N) --n '$(N)' --out build/size/n$(N)
 
 # the paper case (or N links) in closed loop with the compiled C library -> build/
 simulate: $(STAMP)

@@ -359,8 +359,11 @@ def load_robot(path: str | Path) -> RobotSpec:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise RobotError(f"{p}: no such robot file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RobotError(f"{p}: cannot read robot file ({exc.__class__.__name__}: {exc})") from None
+    except UnicodeDecodeError as exc:
+        raise RobotError(f"{p}: not a TOML text file (byte {exc.object[exc.start]:#04x} at offset "
+                         f"{exc.start} is not UTF-8)") from None
+    except OSError as exc:
+        raise RobotError(f"{p}: cannot read robot file: {exc.strerror or exc}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

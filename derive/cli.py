@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import warnings
 from typing import Sequence
@@ -464,8 +465,8 @@ def _build_parser() -> _Parser:
                         " default: the robot file's")
     s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
     s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
-    s.add_argument("--W", help="switching weights w1,w2,... (default: the robot file's)")
-    s.add_argument("--alpha", help="surface eigenvalues a1,a2,...: Kv = 2a, Kp = a^2")
+    s.add_argument("--W", help="switching weights w1,w2,... or one value for every joint (default: the robot file's)")
+    s.add_argument("--alpha", help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2")
     s.add_argument("--dt", default="0.001", help="fixed RK4 step [s] (default 0.001)")
     s.add_argument("--T", default="10", help="duration [s] (default 10)")
     s.add_argument("--t0", default="0", help="start time [s] (default 0; the paper's first sample is 0.01)")
@@ -539,11 +540,26 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or exc.__class__.__name__
 
 
+_NEGATIVE_VALUE = re.compile(r"-\.?\d")
+
+
+def _attach_negative_values(argv: Sequence[str]) -> list:
+    """``--W -1,2`` -> ``--W=-1,2``: argparse takes a value starting with '-' for an option
+    unless it is a single number, so a list with a negative first entry would be misread."""
+    out = []
+    for tok in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_VALUE.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``smcgen`` console script."""
     parser = _build_parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_attach_negative_values(sys.argv[1:] if argv is None else list(argv)))
         if not getattr(args, "func", None):
             raise UsageError("missing command (try: smcgen --help)")
         with warnings.catch_warnings():
@@ -564,7 +580,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"smcgen: error: C engine: {_one_line(exc)}", file=sys.stderr)
             return 2
         if isinstance(exc, OSError):
-            print(f"smcgen: error: {exc.__class__.__name__}: {_one_line(exc)}", file=sys.stderr)
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"smcgen: error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
             return 2
         if os.environ.get("SMCGEN_DEBUG"):
             raise

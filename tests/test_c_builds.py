@@ -319,3 +319,51 @@ def test_sim_program_bad_arguments(smc):
         assert proc.returncode == 2, (argv, proc.returncode, proc.stderr)
         lines = proc.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("smc_sim: error:"), (argv, proc.stderr)
+
+
+CXX_DEFAULTS_MAIN = r"""
+#include <cstdio>
+#include "smc2.h"
+int main()
+{
+    smc2_params p;
+    smc2_chain plant;
+    smc2_state st;
+    smc2_input in = smc2_input();
+    smc_real tau[SMC2_NQ];
+    if (smc2_params_default(0) != SMC_E_NULL || smc2_plant_default(0) != SMC_E_NULL) return 3;
+    if (smc2_params_default(&p) != SMC_OK || smc2_plant_default(&plant) != SMC_OK) return 4;
+    if (smc2_init(&p, &st) != SMC_OK) return 5;
+    in.q_ref[0] = 1.0;
+    if (smc2_step(&p, &st, &in, 1e-3, tau) != SMC_OK) return 6;
+    std::printf("w %.17g %.17g\nm %.17g %.17g\nplant_m %.17g %.17g\nplant_lc %.17g %.17g\nlaw %d\ntau %.17g %.17g\n",
+                p.w[0], p.w[1], p.model.m[0], p.model.m[1], plant.m[0], plant.m[1], plant.lc[0], plant.lc[1],
+                (int)p.law, tau[0], tau[1]);
+    return 0;
+}
+"""
+
+
+def test_defaults_as_functions_from_cxx11(smc, tmp_path):
+    """C++ before C++20 cannot use SMCN_PARAMS_DEFAULT (designated initialisers): the functions
+    smc2_params_default / smc2_plant_default give the same values, from a -std=c++11 -pedantic
+    program linked against the C library."""
+    from derive.chain import load_robot
+
+    b = builds(smc, 2)
+    objs = [b[("c", "double", f)][1] for f in lib_files(2)]
+    src = tmp_path / "defaults.cpp"
+    src.write_text(CXX_DEFAULTS_MAIN)
+    exe = tmp_path / "defaults"
+    _assert_clean(run(["g++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{smc.gen(2)}",
+                       src, *objs, "-lm", "-o", exe]), "C++11 program using the defaults functions")
+    proc = run([exe])
+    check(proc, "C++11 defaults program")
+    got = {ln.split()[0]: [float(x) for x in ln.split()[1:]] for ln in proc.stdout.splitlines()}
+    robot = load_robot(REPO / "robots" / "paper_2link.toml")
+    assert got["w"] == list(robot.controller.W)
+    assert got["m"] == list(robot.nominal.m)
+    assert got["plant_m"] == list(robot.actual.m) and got["plant_lc"] == list(robot.actual.lc)
+    assert got["law"] == [0.0]   # SMC_LAW_DSMC
+    # a real step ran: tracking an error of 1 rad on joint 1 needs torque
+    assert abs(got["tau"][0]) > 0.1 and all(math.isfinite(t) for t in got["tau"])

@@ -92,6 +92,47 @@ def test_contradictory_options(args, tmp_path):
     _one_error_line(_cli(*args, *_out_args(args[0], tmp_path)))
 
 
+@pytest.mark.parametrize("cmd", sorted(c for c in COMMANDS if c != "derive"))
+def test_out_of_the_wrong_kind(cmd, tmp_path):
+    """--out naming a folder where a file is written (or a file where a folder is): one line
+    that names the path, and the thing in the way left as it was."""
+    if cmd in ("simulate", "design"):
+        blocker = tmp_path / "a_folder"
+        blocker.mkdir()
+        (blocker / "keep").write_text("x")
+    else:
+        blocker = tmp_path / "a_file"
+        blocker.write_text("x")
+    p = _cli(cmd, *COMMANDS[cmd], "--out", str(blocker))
+    _one_error_line(p)
+    assert str(blocker) in p.stderr and "Error" not in p.stderr, p.stderr
+    assert sorted(q.name for q in tmp_path.rglob("*")) == (["a_folder", "keep"] if blocker.is_dir() else ["a_file"])
+
+
+def test_negative_list_value_is_read_as_a_value(tmp_path):
+    """`--W -1,2` is the value -1,2 (argparse alone would take it for an option)."""
+    p = _cli("simulate", "--T", "0.01", "--W", "-1,2", "--out", str(tmp_path / "x.csv"))
+    _one_error_line(p)
+    assert "'W' entries must be >= 0" in p.stderr, p.stderr
+    ok = _cli("simulate", "--T", "0.01", "--t0", "-0.5", "--out", str(tmp_path / "y.csv"))
+    assert ok.returncode == 0, ok.stderr
+
+
+def test_outputs_follow_the_umask(tmp_path):
+    """Files and folders written via a temporary path get the usual modes, not mkstemp's 0600."""
+    env = {**os.environ}
+    code = ("import os, sys; os.umask(0o022); from derive.cli import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    for args, path, mode in ((["simulate", "--engine", "python", "--T", "0.01", "--out", str(tmp_path / "x.csv")],
+                              tmp_path / "x.csv", 0o644),
+                             (["generate", "--n", "1", "--out", str(tmp_path / "gen")], tmp_path / "gen" / "n1", 0o755)):
+        p = subprocess.run([sys.executable, "-c", code, *args], cwd=ROOT, capture_output=True, text=True, env=env,
+                           timeout=300)
+        assert p.returncode == 0, p.stderr
+        assert path.stat().st_mode & 0o777 == mode, (path, oct(path.stat().st_mode))
+    assert (tmp_path / "gen" / "n1" / "smc1.h").stat().st_mode & 0o777 == 0o644
+
+
 def _tree_digest(d: Path) -> dict:
     return {str(p.relative_to(d)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(d.rglob("*"))
             if p.is_file()}

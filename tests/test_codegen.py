@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import fnmatch
 import os
 import re
 import subprocess
@@ -70,7 +71,7 @@ def test_generation_is_deterministic(two_generations):
     assert not differ, f"files differ between two generations: {differ}"
     expected = {f"smc{DET_N}.c", f"smc{DET_N}.h", f"smc{DET_N}_kernels.c", f"smc{DET_N}_kernels.h",
                 "smc_runtime.c", "smc_runtime.h", "example_main.c", f"smc{DET_N}.mk", "Makefile", "CMakeLists.txt",
-                "README.md"}
+                "README.md", ".gitignore"}
     assert expected <= set(sa), sorted(expected - set(sa))
     # the write was atomic: no temporary folder left beside the target
     for folder in (a, b):
@@ -98,7 +99,10 @@ def test_no_absolute_paths_or_timestamps(two_generations):
 def test_committed_n2_is_fresh(smc):
     """generated/n2/ as committed equals generate(GenerateConfig(2, default_robot(2)), tmp)."""
     fresh = snapshot(smc.gen(2))
-    committed = snapshot(REPO / "generated" / "n2")
+    # what the folder's own .gitignore names (the example binaries of `make example`) is not output
+    ignored = [ln[1:] for ln in fresh[".gitignore"].decode().splitlines() if ln.startswith("/")]
+    committed = {k: v for k, v in snapshot(REPO / "generated" / "n2").items()
+                 if not any(fnmatch.fnmatch(k, pat) for pat in ignored)}
     assert sorted(committed) == sorted(fresh), "file sets differ: run `make generate N=2`"
     stale = [name for name in fresh if fresh[name] != committed[name]]
     assert not stale, f"generated/n2 is stale in {stale}: run `make generate N=2` and commit"

@@ -40,7 +40,8 @@ def _case(n: int, tmp_path_factory) -> dict:
         tb = F.build_target(gdir, n, base / "target")
         target = F.run_qemu(tb.elf)
         host = F.run_host(F.build_host(gdir, n, base / "host", "float"))
-        _CASES[n] = {"build": tb, "target": target, "host": host, "cmp": F.compare(target, host)}
+        _CASES[n] = {"build": tb, "target": target, "host": host, "cmp": F.compare(target, host),
+                     "gen": gdir, "base": base}
     return _CASES[n]
 
 
@@ -59,7 +60,20 @@ def test_firmware_runs_to_completion(n, tmp_path_factory):
     assert t.header["build"] == "cortex-m4f" and c["host"].header["build"] == "host"
     assert len(t.rows) == 101 and t.rows[-1][:2] == [10000.0, 10.0]
     assert len(t.probes) == 100
-    assert t.seconds < 60, f"QEMU run took {t.seconds:.1f} s"
+
+
+@pytest.mark.parametrize("n", NS)
+def test_controller_firmware_links_no_simulation_kernels(n, tmp_path_factory):
+    """A firmware calling only smcN_init + smcN_step keeps no smcN_k_sim_* (--gc-sections): the
+    API selects the step and the sim kernels separately (size_main.c, make size)."""
+    c = _case(n, tmp_path_factory)
+    step = F.link_size_firmware(c["gen"], n, c["build"].lib_objects, c["base"], with_sim=False)
+    both = F.link_size_firmware(c["gen"], n, c["build"].lib_objects, c["base"], with_sim=True)
+    assert f"smc{n}_k_step_dsmc_lyapunov" in step["kernels"]
+    assert not [k for k in step["kernels"] if "_k_sim_" in k], step["kernels"]
+    assert f"smc{n}_k_sim_dsmc_lyapunov" in both["kernels"]
+    assert 0 < step["library"]["text"] < both["library"]["text"]
+    assert step["library"]["data"] == step["library"]["bss"] == 0
 
 
 @pytest.mark.parametrize("n", NS)

@@ -117,17 +117,29 @@ class TargetBuild:
     ci_files: list               # -fcallgraph-info=su output of the library
 
 
-def build_target(gen: Path, n: int, out: Path, extra_flags=()) -> TargetBuild:
-    """Cross-compile the library (objects, .su, .ci kept in out/lib/) and link the firmware."""
+def _target_flags(gen: Path, n: int, extra_flags=()) -> list:
+    return ARM_FLAGS + WARN + list(extra_flags) + [f"-DSMC_N={n}", f"-I{gen}", f"-I{HERE}"]
+
+
+def compile_library(gen: Path, n: int, out: Path, extra_flags=()) -> list:
+    """Cross-compile the library's sources into out/lib/ (objects, .su and .ci files)."""
     gen, out = Path(gen), Path(out)
     (out / "lib").mkdir(parents=True, exist_ok=True)
-    flags = ARM_FLAGS + WARN + list(extra_flags) + [f"-DSMC_N={n}", f"-I{gen}", f"-I{HERE}"]
+    flags = _target_flags(gen, n, extra_flags)
     objs = []
     for src in library_sources(gen, n):
         obj = out / "lib" / (src.stem + ".o")
         _check(_run([ARM_CC, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", src, "-o", obj]),
                f"cross-compile {src.name}")
         objs.append(obj)
+    return objs
+
+
+def build_target(gen: Path, n: int, out: Path, extra_flags=()) -> TargetBuild:
+    """Cross-compile the library (objects, .su, .ci kept in out/lib/) and link the firmware."""
+    gen, out = Path(gen), Path(out)
+    objs = compile_library(gen, n, out, extra_flags)
+    flags = _target_flags(gen, n, extra_flags)
     fw_objs = []
     for src in (HERE / "firmware_main.c", HERE / "startup.c"):
         obj = out / (src.stem + ".o")
@@ -569,6 +581,26 @@ def linked_library_size(map_file: Path, lib_dir: Path) -> dict:
         elif name.startswith((".bss", "COMMON")):
             out["bss"] += size
     return out
+
+
+def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool) -> dict:
+    """Link size_main.c (smcN_init + smcN_step, with_sim: + smcN_sim_step) against the library
+    objects with --gc-sections (newlib's nosys stubs: linked, never run).
+
+    Returns the library's share that the linker kept (``library``), the whole ELF (``elf``,
+    newlib and libm included) and the kernels kept (``kernels``, from the ELF's symbols)."""
+    out = Path(out)
+    tag = "step_sim" if with_sim else "step"
+    elf = out / f"size_{tag}.elf"
+    mapf = out / f"size_{tag}.map"
+    flags = _target_flags(gen, n) + (["-DSIZE_WITH_SIM"] if with_sim else [])
+    _check(_run([ARM_CC, *flags, HERE / "size_main.c", *lib_objects, "--specs=nosys.specs",
+                 "-Wl,--gc-sections", f"-Wl,-Map={mapf}", "-lm", "-o", elf]), f"link {elf.name}")
+    syms = _check(_run([ARM_NM, elf]), "nm").stdout.split()
+    kernels = sorted({s for s in syms if re.fullmatch(rf"smc{n}_k_\w+", s) and not s.endswith(
+        ("_work", "_n_in", "_n_out", "_checkout", "_release", "_incref", "_decref"))})
+    return {"library": linked_library_size(mapf, Path(lib_objects[0]).parent), "elf": sizes([elf]),
+            "kernels": kernels}
 
 
 def fma_instructions(objects) -> int:

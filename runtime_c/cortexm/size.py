@@ -1,0 +1,80 @@
+#!/usr/bin/env python3
+"""Cortex-M4F code and data size of one generated library (``make size N=2``).
+
+    python runtime_c/cortexm/size.py --gen build/size/gen/n2 --n 2 --out build/size/n2
+
+Cross-compiles the float library (``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb
+-mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -ffunction-sections -fdata-sections``) and
+prints .text/.data/.bss of
+
+* the three library objects (``smcN.c``, ``smcN_kernels.c``, ``smc_runtime.c``): everything
+  compiled in, every law and switching reading, the simulator included;
+* two minimal firmwares linked with ``--gc-sections`` (``size_main.c``): one calling
+  ``smcN_init`` + ``smcN_step`` (a controller), one also calling ``smcN_sim_step``; for each
+  the library's share that the linker kept and the whole ELF with newlib and libm.
+
+The step-only firmware must link no simulation kernel (``smcN_k_sim_*``): exit status 1 if it
+does.  Exit status 2 when a tool is missing or a build fails.  Writes OUT/size.json.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fwtools as F  # noqa: E402
+
+
+def measure(gen: Path, n: int, out: Path) -> dict:
+    """Sizes of the library objects and of the two linked firmwares (see the module docstring)."""
+    objs = F.compile_library(gen, n, out)
+    return {"n": n, "objects": F.sizes(objs),
+            "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
+            "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True)}
+
+
+def table(r: dict) -> str:
+    n = r["n"]
+    rows = [(f"library objects (smc{n}.c, smc{n}_kernels.c, smc_runtime.c)", r["objects"])]
+    for key, what in (("step", f"smc{n}_init + smc{n}_step"), ("step_sim", f"+ smc{n}_sim_step")):
+        rows.append((f"firmware {what}: library part kept", r[key]["library"]))
+        rows.append((f"firmware {what}: whole ELF (newlib, libm)", r[key]["elf"]))
+    w = max(len(x[0]) for x in rows)
+    lines = [f"{'':<{w}}  {'.text':>7}  {'.data':>6}  {'.bss':>6}"]
+    lines += [f"{name:<{w}}  {s['text']:>7}  {s['data']:>6}  {s['bss']:>6}" for name, s in rows]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--gen", type=Path, required=True, help="a generated library folder (holding smcN.h)")
+    ap.add_argument("--n", type=int, required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args(argv)
+    missing = [t for t in (F.ARM_CC, F.ARM_SIZE, F.ARM_NM) if shutil.which(t) is None]
+    if missing:
+        print(f"make size: missing tools: {', '.join(missing)} (apt-get install gcc-arm-none-eabi "
+              "libnewlib-arm-none-eabi)", file=sys.stderr)
+        return 2
+    try:
+        r = measure(args.gen, args.n, args.out)
+    except F.FirmwareError as exc:
+        print(f"make size: {exc}", file=sys.stderr)
+        return 2
+    n = args.n
+    print(f"Cortex-M4F, float: {' '.join(F.ARM_FLAGS)}; sizes in bytes (.text = code + read-only data)")
+    print(table(r))
+    sim = [k for k in r["step"]["kernels"] if k.startswith(f"smc{n}_k_sim_")]
+    print(f"kernels linked by init + step: {', '.join(r['step']['kernels'])}")
+    F.dump_json(r, args.out / "size.json")
+    print(f"wrote {args.out / 'size.json'}")
+    if sim:
+        print(f"make size: the step-only firmware links simulation kernels: {', '.join(sim)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
