@@ -360,8 +360,8 @@ def load_robot(path: str | Path) -> RobotSpec:
     except FileNotFoundError:
         raise RobotError(f"{p}: no such robot file") from None
     except UnicodeDecodeError as exc:
-        raise RobotError(f"{p}: not a TOML text file (byte {exc.object[exc.start]:#04x} at offset "
-                         f"{exc.start} is not UTF-8)") from None
+        raise RobotError(f"{p}: cannot read robot file: not UTF-8 text (byte {exc.object[exc.start]:#04x} "
+                         f"at offset {exc.start})") from None
     except OSError as exc:
         raise RobotError(f"{p}: cannot read robot file: {exc.strerror or exc}") from None
     try:

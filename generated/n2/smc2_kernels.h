@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 5dae1e1f39cd15424942524df766e55f24729d147fe2888d0b7a3655123a2ca3 */
+ * inputs sha256: b16923c4f2085a03f463bf8ae599a3be50f2812294588650f1f66526d41317e6 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
