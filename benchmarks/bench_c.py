@@ -7,7 +7,8 @@ Prints, in one run:
    (``smc2_k_step_dsmc_lyapunov``; found in the plan by kind, law and reading) called
    directly, the API ``smc2_step`` (with its input validation), and a hand-written
    closed-form step (``benchmarks/c/hand_ctrl2.c``); target: kernel <= 1.3x the
-   hand-written step;
+   hand-written step; and the same kernel and API generated with ``--specialize`` (the
+   paper's nominal model baked in: a second executable whose table uses that model);
 2. n = 2, 3, 6, 12 (``--quick``: 2, 6) inverse dynamics tau = H v + M qd + G: the generated
    kernel ``smcN_k_inverse_dynamics`` (the cost of tau_eq) against a hand-written O(n)
    recursive Newton-Euler (``benchmarks/c/hand_rnea.c``); target: <= 1.2x at n = 6 and 12;
@@ -164,9 +165,12 @@ def args_header(p) -> str:
                 raise RuntimeError(f"{name}: no output '{o}' with {n} elements (outputs: {names})")
         res = " ".join(f"(r)[{names.index(o)}] = ({o});" for o in outs)
         lines.append(f"#define {T}_FILL_RES(r, {', '.join(outs)}) do {{ {res} }} while (0)")
+    if p.config.specialize:  # the kernels ignore their p: every table entry gets the baked model
+        vals = ", ".join(repr(float(v)) for v in p.config.robot.nominal.as_vector())
+        lines.append(f"#define BENCH_P_FIXED {{ {vals} }}")
     return "\n".join(lines) + "\n"
 
-def generate_timed(n: int, out_root: Path, repeats: int) -> dict:
+def generate_timed(n: int, out_root: Path, repeats: int, specialize: bool = False) -> dict:
     """Plan, render and write n{N}; each repeat cold (derivation caches cleared)."""
     times = []
     p = None
@@ -174,7 +178,7 @@ def generate_timed(n: int, out_root: Path, repeats: int) -> dict:
         derive_dynamics.cache_clear()
         sp.core.cache.clear_cache()
         t0 = time.perf_counter()
-        p = plan(GenerateConfig(n, default_robot(n)))
+        p = plan(GenerateConfig(n, default_robot(n), specialize=specialize))
         t1 = time.perf_counter()
         files = render(p)
         t2 = time.perf_counter()
@@ -344,17 +348,26 @@ def main(argv=None) -> int:
         print(f"  n = {n:>2}: generated in {gen[n]['total_s']:.2f} s, kernels compiled in "
               f"{comp[n]['kernels_compile_s']:.2f} s", flush=True)
 
+    # n = 2 once more with --specialize (the paper's nominal model baked into the kernels)
+    SPEC = "2-specialized"
+    gen[SPEC] = generate_timed(2, BUILD / "gen-specialized", 1, specialize=True)
+    exes[SPEC], comp[SPEC] = build(2, BUILD / "gen-specialized", BUILD / "obj-specialized", 1,
+                                   gen[SPEC].pop("args_header"))
+    print(f"  n =  2, --specialize: generated in {gen[SPEC]['total_s']:.2f} s, kernels compiled in "
+          f"{comp[SPEC]['kernels_compile_s']:.2f} s", flush=True)
+
     # --- time: passes over the n's (order rotated), batches pooled ---------------------------
-    raw = {n: [] for n in ns}
+    keys = list(ns) + [SPEC]
+    raw = {k: [] for k in keys}
     try:
         for pss in range(passes):
-            order = list(ns[pss % len(ns):]) + list(ns[:pss % len(ns)])
-            for n in order:
-                raw[n].append(time_once(exes[n], batches, rounds, chunk_us, seed=pss))
+            order = keys[pss % len(keys):] + keys[:pss % len(keys)]
+            for key in order:
+                raw[key].append(time_once(exes[key], batches, rounds, chunk_us, seed=pss))
     except ChecksFailed as exc:
         print(f"\nERROR: {exc}", file=sys.stderr)
         return 1
-    res = {n: summarize(raw[n]) for n in ns}
+    res = {k: summarize(raw[k]) for k in keys}
     nb = res[ns[0]]["batches"]
     print(f"\ntiming: ns per call, median over {nb} batches (each the median of {rounds} interleaved "
           f"rounds of ~{chunk_us:g} us chunks); ratios paired per round, median [quartiles over batches]")
@@ -382,6 +395,16 @@ def main(argv=None) -> int:
           f"{ratio_str(r2['ratios']['k_step/hand_step']):>24}")
     print(f"{'generated API smc2_step (validation)':<44} {r2['ns']['api_step']:>8.1f}  "
           f"{ratio_str(r2['ratios']['api_step/hand_step']):>24}")
+    rs = res[SPEC]
+    print(f"{'generated kernel, --specialize':<44} {rs['ns']['k_step']:>8.1f}  "
+          f"{ratio_str(rs['ratios']['k_step/hand_step']):>24}")
+    print(f"{'generated API smc2_step, --specialize':<44} {rs['ns']['api_step']:>8.1f}  "
+          f"{ratio_str(rs['ratios']['api_step/hand_step']):>24}")
+    print(f"(--specialize: the paper's nominal model baked in, CasADi instructions "
+          f"{gen[SPEC]['instructions'][gen[SPEC]['step_kernel'][len('smc2_k_'):]]} vs "
+          f"{gen[2]['instructions'][gen[2]['step_kernel'][len('smc2_k_'):]]}; its ratio is paired with the "
+          f"hand-written step in its own executable, on the baked model; checks vs hand_ctrl2: "
+          f"{max(v['rel'] for k_, v in rs['checks'].items() if 'hand' in k_):.1e} relative)")
     k = r2["ratios"]["k_step/hand_step"]["median"]
     targets["step_n2"] = {"ratio": k, "required": STEP_TARGET, "met": k <= STEP_TARGET}
     print(f"target kernel <= {STEP_TARGET}x hand-written: {k:.3f}x -> "
@@ -463,7 +486,9 @@ def main(argv=None) -> int:
                   "timing": {"passes": passes, "batches_per_pass": batches, "rounds_per_batch": rounds,
                              "chunk_us": chunk_us},
                   "generation": {str(n): gen[n] for n in ns}, "compile": {str(n): comp[n] for n in ns},
-                  "timings": {str(n): res[n] for n in ns}, "step_linear_fit": fit, "targets": targets,
+                  "timings": {str(n): res[n] for n in ns},
+                  "specialized_n2": {"generation": gen[SPEC], "compile": comp[SPEC], "timing": res[SPEC]},
+                  "step_linear_fit": fit, "targets": targets,
                   "total_seconds": total, "loadavg_end": load_end}
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)

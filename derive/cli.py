@@ -111,7 +111,9 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from .codegen import MAX_N, GenerateConfig, default_robot, generate
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
-    robot = _load_robot_arg(args.robot, n)
+    if args.specialize is not None and args.robot is not None:
+        raise UsageError("--specialize FILE is also the robot file: give it alone, without --robot")
+    robot = _load_robot_arg(args.specialize if args.specialize is not None else args.robot, n)
     if n is None:
         if robot is None:
             raise UsageError("give --n N or --robot FILE")
@@ -126,8 +128,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=args.law))
     if robot.controller.law not in laws:
         raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
-    target = generate(GenerateConfig(n=n, robot=robot, laws=laws), Path(args.out))
-    print(f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}')")
+    special = args.specialize is not None
+    target = generate(GenerateConfig(n=n, robot=robot, laws=laws, specialize=special), Path(args.out))
+    print(f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}'"
+          f"{', its nominal model baked into the controller kernels' if special else ''})")
     return 0
 
 
@@ -450,6 +454,9 @@ def _build_parser() -> _Parser:
     g.add_argument("--out", default="generated", help="output root (default: generated); writes OUT/nN/")
     g.add_argument("--law", help="default law in PARAMS_DEFAULT: dsmc, smc-sgn, smc-sat, smc-tanh, ct")
     g.add_argument("--laws", help="laws compiled in, comma-separated (default: all)")
+    g.add_argument("--specialize", metavar="FILE.toml",
+                   help="bake FILE's nominal model into the controller kernels (faster, smaller; the C "
+                        "params then accept only that model); FILE is also the robot file")
     g.set_defaults(func=_cmd_generate)
 
     from .chain import CONTROL_LAWS, SWITCHING_READINGS

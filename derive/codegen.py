@@ -82,12 +82,18 @@ class GenerateConfig:
         Switching readings of the dynamic sliding mode compiled in.
     laws : tuple of str
         Control laws compiled in (``ct`` reuses the dsmc/lyapunov kernels).
+    specialize : bool
+        Bake ``robot.nominal`` into the controller kernels (``smcgen generate --specialize``):
+        CasADi folds the constants, and the API then accepts only that model in
+        ``params.model`` (``SMC_E_SPECIALIZED`` otherwise).  Gains, W and the laws stay
+        runtime inputs; so does the plant of the simulation.
     """
 
     n: int
     robot: RobotSpec
     readings: tuple = SWITCHING_READINGS
     laws: tuple = CONTROL_LAWS
+    specialize: bool = False
 
     @property
     def prefix(self) -> str:
@@ -148,6 +154,7 @@ def input_hash(config: GenerateConfig) -> str:
         "n": config.n,
         "readings": list(config.readings),
         "laws": list(config.laws),
+        "specialize": config.specialize,
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -173,7 +180,8 @@ def plan(config: GenerateConfig) -> Plan:
     if ctl.law == "dsmc" and ctl.switching not in config.readings:
         raise ValueError(f"the default switching reading {ctl.switching!r} is not compiled in")
     model = derive_dynamics(n)
-    specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws)
+    p_fixed = config.robot.nominal.as_vector() if config.specialize else None
+    specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed)
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -206,7 +214,7 @@ def plan(config: GenerateConfig) -> Plan:
         "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "robot_name": config.robot.name, "default_reading": ctl.switching,
-        "runtime_files": list(RUNTIME_FILES),
+        "runtime_files": list(RUNTIME_FILES), "specialized": config.specialize,
     }
     return Plan(config=config, functions=specs, context=context)
 

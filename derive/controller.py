@@ -205,7 +205,8 @@ def kernel_tag(law: str, reading: str | None) -> str:
 GAIN_NAMES = ("kp", "kv", "w", "c", "phi", "tau_max", "z_max")
 
 
-def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS) -> list:
+def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS,
+                    p_fixed=None) -> list:
     """Register every kernel the C API needs, for one n.
 
     Parameters
@@ -218,6 +219,11 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     laws : sequence of str
         Control laws to emit.  ``ct`` has no kernels of its own: computed torque is the
         dsmc/lyapunov kernel with W = 0 and z = 0 (then tau_sw = -H0 0 = 0 exactly).
+    p_fixed : sequence of float, optional
+        The nominal model ``[l, m, lc, I, g]`` to bake into the controller (``--specialize``):
+        the step and sim kernels then compute with these constants, folded by CasADi, and
+        ignore their input ``p`` (kept, so that the kernels' signature does not change).  The
+        plant (``pa``; inverse and forward dynamics) stays a runtime input.
 
     Returns
     -------
@@ -230,6 +236,9 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     q, qd, qdd, v = sym("q", n), sym("qd", n), sym("qdd", n), sym("v", n)
     z, ref, dt = sym("z", n), sym("ref", 3 * n), sym("dt")
     p0, pa = sym("p", np_), sym("pa", np_)
+    if p_fixed is not None and len(p_fixed) != np_:
+        raise ValueError(f"p_fixed needs {np_} values [l, m, lc, I, g], got {len(p_fixed)}")
+    p_ctl = p0 if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
     gain_syms = [sym(name, n) for name in GAIN_NAMES]
     freeze = sym("freeze")
     gains = dict(zip(GAIN_NAMES, gain_syms))
@@ -258,10 +267,10 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     for law, reading in kernel_variants(laws_emitted, readings):
         tag = kernel_tag(law, reading)
         what = f"law '{law}'" + (f", switching reading '{reading}'" if reading else "")
-        u = control(model, law, reading, q, qd, ref, z, p0, gains)
+        u = control(model, law, reading, q, qd, ref, z, p_ctl, gains)
         if law == "dsmc":
             s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
-            zdot = anti_windup(switching_rate(model, reading, q, s, p0, gains["w"]), z, u["tau_u"], gains)
+            zdot = anti_windup(switching_rate(model, reading, q, s, p_ctl, gains["w"]), z, u["tau_u"], gains)
             z_next = clamp_state(z + dt * zdot, gains)
         else:
             s = u["s"]
@@ -280,7 +289,7 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         stage_d = [ds[0:n], ds[n:2 * n], ds[2 * n:3 * n]]
 
         def f(xx, i, law=law, reading=reading):
-            return closed_loop_rhs(model, law, reading, xx, stage_ref[i], stage_d[i], p0, pa, gains)
+            return closed_loop_rhs(model, law, reading, xx, stage_ref[i], stage_d[i], p_ctl, pa, gains)
 
         k1, tau1, tausw1, s1, d1, g1 = f(x, 0)
         k2, _, _, _, d2, g2 = f(x + dt / 2 * k1, 1)

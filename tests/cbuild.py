@@ -45,6 +45,7 @@ SHARED_FLAGS = ["-shared", "-fPIC", "-O2", "-std=c99"]
 # status codes of runtime_c/smc_runtime.h
 SMC_OK, SMC_E_NULL, SMC_E_DT, SMC_E_INPUT, SMC_E_PARAM = 0, 1, 2, 3, 4
 SMC_E_SWITCHING, SMC_E_NOT_PD, SMC_E_STATE, SMC_E_NONFINITE, SMC_E_LAW = 5, 6, 7, 8, 9
+SMC_E_SPECIALIZED = 10
 SWITCHING = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
 
 EPS = {"double": float(np.finfo(np.float64).eps), "float": float(np.finfo(np.float32).eps)}
@@ -258,20 +259,23 @@ class Builder:
         with self._lock:
             return self._key_locks.setdefault(key, threading.Lock())
 
-    def gen(self, n: int) -> Path:
-        """``generate(GenerateConfig(n, default_robot(n)), base/gen)``, once; returns ``.../n{N}``."""
-        with self._key_lock(("gen", n)):
-            if n not in self._gen:
-                self._gen[n] = generate(GenerateConfig(n, default_robot(n)), self.base / "gen")
-            return self._gen[n]
+    def gen(self, n: int, specialize: bool = False) -> Path:
+        """``generate(GenerateConfig(n, default_robot(n), specialize=...), base/gen[-specialized])``,
+        once; returns ``.../n{N}``."""
+        key = (n, specialize)
+        with self._key_lock(("gen",) + key):
+            if key not in self._gen:
+                root = self.base / ("gen-specialized" if specialize else "gen")
+                self._gen[key] = generate(GenerateConfig(n, default_robot(n), specialize=specialize), root)
+            return self._gen[key]
 
-    def lib(self, n: int, precision: str = "double") -> Lib:
+    def lib(self, n: int, precision: str = "double", specialize: bool = False) -> Lib:
         """Shared library of n links (gcc -shared -fPIC -O2 -std=c99 [-DSMC_REAL_FLOAT]), loaded."""
-        key = (n, precision)
+        key = (n, precision, specialize)
         with self._key_lock(("lib",) + key):
             if key not in self._lib:
-                gen = self.gen(n)
-                out = self.base / "lib" / f"n{n}-{precision}"
+                gen = self.gen(n, specialize)
+                out = self.base / "lib" / f"n{n}-{precision}{'-specialized' if specialize else ''}"
                 out.mkdir(parents=True, exist_ok=True)
                 header = (gen / f"smc{n}.h").read_text()
                 probe = out / "cbuild_probe.c"

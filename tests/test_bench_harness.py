@@ -28,11 +28,11 @@ def _bench_module():
     return mod
 
 
-@pytest.mark.parametrize("n", [2, 3])
-def test_hand_written_references_agree_with_generated_kernels(n, tmp_path):
+@pytest.mark.parametrize("n,specialize", [(2, False), (3, False), (2, True)])
+def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp_path):
     bench = _bench_module()
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
-    gen = bench.generate_timed(n, gen_root, 1)
+    gen = bench.generate_timed(n, gen_root, 1, specialize=specialize)
     exe, _ = bench.build(n, gen_root, obj_root, 1, gen["args_header"])
     data = bench.time_once(exe, 1, 1, 1.0, seed=0)   # raises unless every check passed
     checks = data["checks"]

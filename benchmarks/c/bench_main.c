@@ -114,6 +114,12 @@ static void build_table(void)
         }
         e->freeze = 0.0;                           /* no conditional integration */
         e->p[4 * NQ] = 9.81;
+#ifdef BENCH_P_FIXED
+        {   /* a --specialize build: its kernels compute with the baked model, so the table uses it */
+            static const double p_fixed[4 * NQ + 1] = BENCH_P_FIXED;
+            memcpy(e->p, p_fixed, sizeof(p_fixed));
+        }
+#endif
         e->dt = urand(1e-4, 1e-2);
 
         for (i = 0; i < WLEN(STEP_SZ_ARG); ++i) step_arg[k][i] = 0;

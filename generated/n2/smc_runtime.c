@@ -11,7 +11,8 @@ static const char *const smc_status_text[SMC_STATUS_COUNT] = {
     "the inertia matrix is not positive definite",
     "the controller state is not finite (call init first)",
     "a computed result is not finite",
-    "unknown control law, or not compiled in"
+    "unknown control law, or not compiled in",
+    "params.model is not the nominal model baked in at generation (--specialize)"
 };
 
 const char *smc_status_str(int status)
