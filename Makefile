@@ -13,11 +13,12 @@ N      ?= 2
 
 ROBOT  ?=
 LAW    ?=
+LAWS   ?=
 SPECIALIZE ?=
 OUT    ?= generated
-ARM_CC ?= arm-none-eabi-gcc
-ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT \
-             -ffunction-sections -fdata-sections
+# the options of `smcgen generate` that make generate and make size share
+GEN_OPTS = $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') $(if $(LAWS),--laws '$(LAWS)') \
+           $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)')
 
 .PHONY: help venv generate simulate paper compare sampled montecarlo test bench size clean
 
@@ -33,15 +34,13 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 generate: $(STAMP)
-	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') \
-	  $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)') --out '$(OUT)'
+	$(BIN)/smcgen generate --n '$(N)' $(GEN_OPTS) --out '$(OUT)'
 
 # .text/.data/.bss of the float library cross-compiled for a Cortex-M4F: the objects, and two
 # minimal firmwares linked with --gc-sections (init + step; + sim_step).  Generates into
-# build/size/gen/ (never touching generated/) with the same N, ROBOT and LAW as make generate.
+# build/size/gen/ (never touching generated/) with the same N, ROBOT, LAW, LAWS, SPECIALIZE as make generate.
 size: $(STAMP)
-	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') \
-	  $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)') --out build/size/gen
+	$(BIN)/smcgen generate --n '$(N)' $(GEN_OPTS) --out build/size/gen
 	$(BIN)/python runtime_c/cortexm/size.py --gen build/size/gen/n$(N) --n '$(N)' --out build/size/n$(N)
 
 # the paper case (or N links) in closed loop with the compiled C library -> build/

@@ -20,7 +20,15 @@ __all__ = ["atomic_dir", "atomic_file", "write_files"]
 
 
 def _umask() -> int:
-    mask = os.umask(0)
+    """The process's umask, read without changing it (os.umask would set it for a moment, under
+    any thread or child process started meanwhile); Linux's /proc, else that fallback."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
     os.umask(mask)
     return mask
 

@@ -108,7 +108,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     from .chain import CONTROL_LAWS
 
-    from .codegen import MAX_N, GenerateConfig, default_robot, generate
+    from .codegen import MAX_N, ConfigError, GenerateConfig, default_robot, generate
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
     if args.specialize is not None and args.robot is not None:
@@ -129,7 +129,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if robot.controller.law not in laws:
         raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
     special = args.specialize is not None
-    target = generate(GenerateConfig(n=n, robot=robot, laws=laws, specialize=special), Path(args.out))
+    try:
+        target = generate(GenerateConfig(n=n, robot=robot, laws=laws, specialize=special), Path(args.out))
+    except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
+        raise UsageError(str(exc)) from None
     print(f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}'"
           f"{', its nominal model baked into the controller kernels' if special else ''})")
     return 0
@@ -550,12 +553,24 @@ def _one_line(exc: BaseException) -> str:
 _NEGATIVE_VALUE = re.compile(r"-\.?\d")
 
 
-def _attach_negative_values(argv: Sequence[str]) -> list:
+def _value_options(parser: argparse.ArgumentParser) -> set:
+    """Option strings (of the parser and its subcommands) that take one value."""
+    out = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out |= _value_options(sub)
+        elif action.option_strings and action.nargs is None and isinstance(action, argparse._StoreAction):
+            out |= set(action.option_strings)
+    return out
+
+
+def _attach_negative_values(argv: Sequence[str], value_options: set) -> list:
     """``--W -1,2`` -> ``--W=-1,2``: argparse takes a value starting with '-' for an option
     unless it is a single number, so a list with a negative first entry would be misread."""
     out = []
     for tok in argv:
-        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_VALUE.match(tok):
+        if out and out[-1] in value_options and _NEGATIVE_VALUE.match(tok):
             out[-1] = f"{out[-1]}={tok}"
         else:
             out.append(tok)
@@ -566,7 +581,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``smcgen`` console script."""
     parser = _build_parser()
     try:
-        args = parser.parse_args(_attach_negative_values(sys.argv[1:] if argv is None else list(argv)))
+        args = parser.parse_args(_attach_negative_values(sys.argv[1:] if argv is None else list(argv),
+                                                         _value_options(parser)))
         if not getattr(args, "func", None):
             raise UsageError("missing command (try: smcgen --help)")
         with warnings.catch_warnings():

@@ -155,7 +155,7 @@ def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains):
     else:
         s = u["s"]
         zdot = ca.SX.zeros(n)
-    return ca.vertcat(qd, qdd, zdot), u["tau"], u["tau_sw"], s, dmin, ca.sum1(ca.fabs(u["tau_u"]))
+    return ca.vertcat(qd, qdd, zdot), u["tau"], u["tau_sw"], s, dmin, u["tau_u"]
 
 
 class FunctionSpec:
@@ -300,8 +300,8 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         dmin_all = ca.fmin(ca.fmin(d1, d2), ca.fmin(d3, d4))
         specs.append(FunctionSpec(
             ca.Function(f"{prefix}k_sim_{tag}", [x, refs, ds, dt, p0, pa] + g_in,
-                        _cse([x_next, tau1, tausw1, s1, dmin_all, g1 + g2 + g3 + g4]),
+                        _cse([x_next, tau1, tausw1, s1, dmin_all, ca.vertcat(g1, g2, g3, g4)]),
                         ["x", "refs", "ds", "dt", "p", "pa"] + g_names,
-                        ["x_next", "tau", "tau_sw", "s", "dmin", "guard"]),
+                        ["x_next", "tau", "tau_sw", "s", "dmin", "tau_unsat"]),
             "sim", law, reading, f"closed-loop RK4 step, {what}"))
     return specs

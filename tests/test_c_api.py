@@ -634,6 +634,28 @@ def test_step_overflow_is_nonfinite(libs, precision):
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
+def test_saturated_huge_but_finite_torques_are_valid(libs, precision):
+    """Torques before saturation near the largest finite number, clamped by tau_max: step and
+    sim_step both succeed with the limit (no sum over stages or joints that could overflow)."""
+    lib = libs.lib(2, precision)
+    t = lib.t
+    big = 6e37 if precision == "float" else 1e306
+    params, state, inp, dt = _valid_step_setup(lib, precision)
+    params.kp[:] = [big] * t.n
+    params.tau_max[:] = [10.0] * t.n
+    inp.q[:] = [1.0] * t.n
+    inp.q_ref[:] = [0.0] * t.n
+    tau = t.array()
+    assert lib.step(params, state, inp, dt, tau) == SMC_OK
+    assert sorted(abs(x) for x in to_np(tau)) == [10.0] * t.n
+    x, sin_, out = t.sim_state(), t.sim_input(), t.sim_output()
+    x.q[:] = [1.0] * t.n
+    assert lib.sim_step(params, params.model, sin_, dt, x, out) == SMC_OK
+    assert sorted(abs(v) for v in to_np(out.tau)) == [10.0] * t.n
+    assert np.all(np.isfinite(to_np(x.q))) and np.all(np.isfinite(to_np(x.qd)))
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
 def test_null_pointers(libs, precision):
     lib = libs.lib(2, precision)
     t = lib.t

@@ -125,7 +125,8 @@ def test_outputs_follow_the_umask(tmp_path):
             "sys.exit(main(sys.argv[1:]))")
     for args, path, mode in ((["simulate", "--engine", "python", "--T", "0.01", "--out", str(tmp_path / "x.csv")],
                               tmp_path / "x.csv", 0o644),
-                             (["generate", "--n", "1", "--out", str(tmp_path / "gen")], tmp_path / "gen" / "n1", 0o755)):
+                             (["generate", "--n", "1", "--out", str(tmp_path / "gen")],
+                              tmp_path / "gen" / "n1", 0o755)):
         p = subprocess.run([sys.executable, "-c", code, *args], cwd=ROOT, capture_output=True, text=True, env=env,
                            timeout=300)
         assert p.returncode == 0, p.stderr

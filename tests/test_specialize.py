@@ -16,8 +16,8 @@ import pytest
 
 from cbuild import PRECISIONS, REPO, SMC_E_SPECIALIZED, SMC_OK, raw, rounded, smc, to_np  # noqa: F401
 from derive.codegen import GenerateConfig, default_robot, plan
-from test_c_api import (READINGS, SimCase, assert_close, call_sim, call_step, make_case, make_sim_case,
-                        ref_sim, ref_step)
+from test_c_api import (READINGS, SimCase, assert_close, call_sim, call_step, make_case, make_input,
+                        make_params, make_sim_case, ref_sim, ref_step)
 
 NS = (2, 3)
 
@@ -88,6 +88,47 @@ def test_specialized_sim_step_matches_reference(libs, n, reading):
     assert_close(to_np(out.tau), tau, sc["tau"], "double", n, "tau (specialized)")
 
 
+LAWS = {"smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4}   # smc_law (smc_runtime.h)
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+@pytest.mark.parametrize("law", sorted(LAWS))
+@pytest.mark.parametrize("n", NS)
+def test_specialized_other_laws_match_general_library(libs, n, law, precision):
+    """The conventional laws and computed torque, step and sim_step: specialized == general
+    library on the baked model, within the float bound of test_c_api (double: 1e-12)."""
+    spec, general = libs.lib(n, precision, specialize=True), libs.lib(n, precision)
+    s = sim_case(n, 0, precision, "lyapunov")
+    c = s.c
+    results = []
+    for lib in (spec, general):
+        t = lib.t
+        params = make_params(t, c.chain, c, "lyapunov")
+        params.law = LAWS[law]
+        params.c[:] = [2.0] * n
+        params.phi[:] = [0.25] * n
+        state = t.state()
+        assert lib.init(params, state) == SMC_OK
+        tau = t.array()
+        assert lib.step(params, state, make_input(t, c), c.dt, tau) == SMC_OK
+        plant = t.make_chain(s.actual)
+        inp = t.sim_input()
+        for k in range(3):
+            inp.ref[k].q[:], inp.ref[k].qd[:], inp.ref[k].qdd[:] = (r.tolist() for r in s.refs[k])
+            inp.d[k][:] = s.ds[k].tolist()
+        x = t.sim_state()
+        x.q[:], x.qd[:], x.z[:] = s.x[:n].tolist(), s.x[n:2 * n].tolist(), [0.0] * n
+        out = t.sim_output()
+        assert lib.sim_step(params, plant, inp, c.dt, x, out) == SMC_OK
+        results.append((to_np(tau), np.concatenate([to_np(x.q), to_np(x.qd)]), to_np(out.tau)))
+    (tau_s, x_s, simtau_s), (tau_g, x_g, simtau_g) = results
+    scale = np.abs(tau_g) + 1.0
+    assert_close(tau_s, tau_g, scale, precision, n, f"{law} step tau")
+    assert_close(x_s, x_g, np.abs(x_g) + 1.0, precision, n, f"{law} sim x_next")
+    assert_close(simtau_s, simtau_g, np.abs(simtau_g) + 1.0, precision, n, f"{law} sim tau")
+    assert np.max(np.abs(tau_g)) > 0.1
+
+
 @pytest.mark.parametrize("precision", PRECISIONS)
 @pytest.mark.parametrize("n", NS)
 def test_specialized_library_refuses_another_model(libs, n, precision):
@@ -106,8 +147,6 @@ def test_specialized_library_refuses_another_model(libs, n, precision):
             vals = list(getattr(other, field))
             vals[k] = float(rounded([vals[k] * 1.5], precision)[0])
             other = replace(other, **{field: tuple(vals)})
-        from test_c_api import make_input, make_params
-
         params = make_params(t, other, c, "lyapunov")
         assert lib.init(params, t.state()) == SMC_E_SPECIALIZED, field
         before = raw(state)
@@ -136,6 +175,19 @@ def test_specialized_kernels_are_smaller(n):
             assert spec[name] == gen[name], name
 
 
+def test_baked_model_must_have_positive_definite_inertia():
+    """init of a specialized library does not check H0(q = 0) (the model is fixed): plan does, once.
+    One link with its mass at the joint and no inertia has H0 = 0."""
+    from derive.chain import ControllerSpec, PlanarChain, RobotSpec
+    from derive.codegen import ConfigError
+
+    chain = PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=0.0)
+    robot = RobotSpec("point_at_joint", chain, chain, ControllerSpec(alpha=(2.0,), W=(1.0,)))
+    plan(GenerateConfig(1, robot))  # the general library takes it (its init says SMC_E_NOT_PD)
+    with pytest.raises(ConfigError, match="not positive definite"):
+        plan(GenerateConfig(1, robot, specialize=True))
+
+
 def test_cli_specialize(tmp_path):
     def cli(*args):
         return subprocess.run([sys.executable, "-m", "derive.cli", "generate", *args], cwd=REPO,
@@ -146,6 +198,8 @@ def test_cli_specialize(tmp_path):
     assert p.returncode == 0, p.stderr
     h = (tmp_path / "g" / "n2" / "smc2.h").read_text()
     assert "#define SMC2_SPECIALIZED 1" in h
+    # the banner says how to regenerate it (not the plain `make generate N=2` of the defaults)
+    assert "--specialize" in h.split("*/", 1)[0] and "make generate N=2`" not in h.split("*/", 1)[0]
     general = cli("--n", "2", "--out", str(tmp_path / "h"))
     assert general.returncode == 0 and "#define SMC2_SPECIALIZED 0" in (tmp_path / "h" / "n2" / "smc2.h").read_text()
     for args in (["--specialize", robot, "--robot", robot], ["--specialize", robot, "--n", "3"],

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 8ec506c63d8e145f64357f114e1bd66be3d50b2464179308a652a26858a4f6c1 */
+ * inputs sha256: 93da73daf6b03689f8915ecea83fb7713d5f65ee028e04370c28a8240f1ca102 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

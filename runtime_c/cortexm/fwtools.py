@@ -101,9 +101,9 @@ def library_sources(gen: Path, n: int) -> list:
     return [gen / f"smc{n}.c", gen / f"smc{n}_kernels.c", gen / "smc_runtime.c"]
 
 
-def missing_tools() -> list:
-    """Names of the external tools this module needs that are not on PATH."""
-    return [t for t in (ARM_CC, ARM_SIZE, ARM_OBJDUMP, ARM_NM, HOST_CC, QEMU) if shutil.which(t) is None]
+def missing_tools(tools=(ARM_CC, ARM_SIZE, ARM_OBJDUMP, ARM_NM, HOST_CC, QEMU)) -> list:
+    """Names of the external tools (by default all this module uses) that are not on PATH."""
+    return [t for t in tools if shutil.which(t) is None]
 
 
 # ---------------------------------------------------------------------------------------
@@ -596,9 +596,10 @@ def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool
     flags = _target_flags(gen, n) + (["-DSIZE_WITH_SIM"] if with_sim else [])
     _check(_run([ARM_CC, *flags, HERE / "size_main.c", *lib_objects, "--specs=nosys.specs",
                  "-Wl,--gc-sections", f"-Wl,-Map={mapf}", "-lm", "-o", elf]), f"link {elf.name}")
-    syms = _check(_run([ARM_NM, elf]), "nm").stdout.split()
-    kernels = sorted({s for s in syms if re.fullmatch(rf"smc{n}_k_\w+", s) and not s.endswith(
-        ("_work", "_n_in", "_n_out", "_checkout", "_release", "_incref", "_decref"))})
+    declared = re.findall(rf"^int (smc{n}_k_\w+)\(const casadi_real\*\* arg,",
+                          (Path(gen) / f"smc{n}_kernels.h").read_text(), flags=re.M)
+    syms = set(_check(_run([ARM_NM, elf]), "nm").stdout.split())
+    kernels = sorted(k for k in declared if k in syms)
     return {"library": linked_library_size(mapf, Path(lib_objects[0]).parent), "elf": sizes([elf]),
             "kernels": kernels}
 

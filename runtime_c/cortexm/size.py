@@ -19,7 +19,6 @@ does.  Exit status 2 when a tool is missing or a build fails.  Writes OUT/size.j
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 from pathlib import Path
 
@@ -53,7 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, required=True)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    missing = [t for t in (F.ARM_CC, F.ARM_SIZE, F.ARM_NM) if shutil.which(t) is None]
+    missing = F.missing_tools((F.ARM_CC, F.ARM_SIZE, F.ARM_NM))
     if missing:
         print(f"make size: missing tools: {', '.join(missing)} (apt-get install gcc-arm-none-eabi "
               "libnewlib-arm-none-eabi)", file=sys.stderr)
