@@ -446,10 +446,11 @@ def make_sim_case(n: int, seed: int, precision: str, reading: str, saturate_join
             return s
 
 
-def call_sim(lib, s: SimCase, reading: str):
+def call_sim(lib, s: SimCase, reading: str, params=None):
+    """One lib.sim_step of the case (params: make_params of it unless given)."""
     t = lib.t
     n = t.n
-    params = make_params(t, s.c.chain, s.c, reading, s.tau_max)
+    params = make_params(t, s.c.chain, s.c, reading, s.tau_max) if params is None else params
     plant = t.make_chain(s.actual)
     inp = t.sim_input()
     for k in range(3):

@@ -111,16 +111,9 @@ def test_specialized_other_laws_match_general_library(libs, n, law, precision):
         assert lib.init(params, state) == SMC_OK
         tau = t.array()
         assert lib.step(params, state, make_input(t, c), c.dt, tau) == SMC_OK
-        plant = t.make_chain(s.actual)
-        inp = t.sim_input()
-        for k in range(3):
-            inp.ref[k].q[:], inp.ref[k].qd[:], inp.ref[k].qdd[:] = (r.tolist() for r in s.refs[k])
-            inp.d[k][:] = s.ds[k].tolist()
-        x = t.sim_state()
-        x.q[:], x.qd[:], x.z[:] = s.x[:n].tolist(), s.x[n:2 * n].tolist(), [0.0] * n
-        out = t.sim_output()
-        assert lib.sim_step(params, plant, inp, c.dt, x, out) == SMC_OK
-        results.append((to_np(tau), np.concatenate([to_np(x.q), to_np(x.qd)]), to_np(out.tau)))
+        st, x_next, out = call_sim(lib, s, "lyapunov", params=params)
+        assert st == SMC_OK
+        results.append((to_np(tau), x_next, to_np(out.tau)))
     (tau_s, x_s, simtau_s), (tau_g, x_g, simtau_g) = results
     scale = np.abs(tau_g) + 1.0
     assert_close(tau_s, tau_g, scale, precision, n, f"{law} step tau")
