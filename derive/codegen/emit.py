@@ -210,7 +210,7 @@ def _chain_fields(n: int, PU: str) -> list:
     """``smcN_chain``'s fields, from :data:`~derive.model.chain.PARAM_LAYOUT`: declaration, offset
     in the kernels' flat vector ``p``, validation call and documentation."""
     out, off = [], 0
-    for name, per_joint, unit, meaning, rule in PARAM_LAYOUT:
+    for name, per_joint, unit, meaning, rule, _default in PARAM_LAYOUT:
         fn, extra, text = _RULE[rule]
         size = n if per_joint else 1
         out.append({"name": name, "per_joint": per_joint, "unit": unit, "meaning": meaning, "rule": text,

@@ -79,19 +79,21 @@ _ALL_KEYS = _FIELDS + ("g", "gx") + tuple(k for k, _ in _GENERAL_FIELDS)
 #: The chain's parameters in their one flat layout: ``PlanarChain.as_vector()``, the CasADi
 #: kernels' ``p``/``pa`` inputs, ``DynamicsModel.params`` and the C struct ``smcN_chain`` all
 #: follow this table, in this order.  Columns: name, per joint (else one scalar), unit,
-#: meaning, and the rule a valid value obeys (see :data:`PARAM_RULES`).  The first five rows
+#: meaning, the rule a valid value obeys (see :data:`PARAM_RULES`) and the default (None: the
+#: value is required; otherwise the value that makes the term vanish, which a generator may fold
+#: into constants when a robot holds it everywhere).  The first five rows
 #: are the paper's link (the layout of smcgen before the general link); the rows after them
 #: have defaults that make the link the paper's (lcy = 0, offset = 0, sense = +1, gx = 0).
 PARAM_LAYOUT = (
-    ("l", True, "m", "link length", "pos"),
-    ("m", True, "kg", "link mass", "pos"),
-    ("lc", True, "m", "centre of mass from the proximal joint, along the link", "finite"),
-    ("I", True, "kg m^2", "inertia about the centre of mass", "nonneg"),
-    ("g", False, "m/s^2", "gravity along -y in the plane of motion (0: horizontal arm)", "finite"),
-    ("gx", False, "m/s^2", "gravity along +x in the plane of motion", "finite"),
-    ("lcy", True, "m", "centre of mass across the link (+90 degrees from it)", "finite"),
-    ("offset", True, "rad", "angle of the link relative to the previous one at q = 0", "finite"),
-    ("sense", True, "1", "joint axis parallel (+1) or antiparallel (-1) to the plane normal", "sign"),
+    ("l", True, "m", "link length", "pos", None),
+    ("m", True, "kg", "link mass", "pos", None),
+    ("lc", True, "m", "centre of mass from the proximal joint, along the link", "finite", None),
+    ("I", True, "kg m^2", "inertia about the centre of mass", "nonneg", None),
+    ("g", False, "m/s^2", "gravity along -y in the plane of motion (0: horizontal arm)", "finite", None),
+    ("gx", False, "m/s^2", "gravity along +x in the plane of motion", "finite", 0.0),
+    ("lcy", True, "m", "centre of mass across the link (+90 degrees from it)", "finite", 0.0),
+    ("offset", True, "rad", "angle of the link relative to the previous one at q = 0", "finite", 0.0),
+    ("sense", True, "1", "joint axis parallel (+1) or antiparallel (-1) to the plane normal", "sign", 1.0),
 )
 
 #: What each rule of :data:`PARAM_LAYOUT` admits (every value must also be finite).

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: e2ec2b089bab70c35c20c04d62a2a822d80fdbebb4e8a5df68d0dfb44f28dde0 */
+ * inputs sha256: b6553f07899ee6e4434115e07d9a32146cf9d14bbf791e1240f78370f11ee0e5 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
