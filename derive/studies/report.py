@@ -72,83 +72,68 @@ def _figures(runs: dict, case: Case, alpha, tag: str, W, out: Path) -> list:
         fig.suptitle(f"{title} — Table A plant, alpha = {list(alpha)}, W = {list(W)}", fontsize=11)
         return fig, axes
 
-    def save(fig, name):
+    def save(fig, name, legend=True):
+        if legend:
+            fig.axes[0].legend(fontsize=7)
         fig.tight_layout()
         path = out / f"{name}_{tag}.png"
         fig.savefig(path, dpi=90, metadata={"Software": None})
         plt.close(fig)
         files.append(path.name)
 
+    def panels(axes, time_axis=True):
+        """(column, reading, joint, axes) over the grid, each panel titled by its reading in the
+        top row, gridded, and given the time label in the bottom row when ``time_axis``."""
+        for c, r in enumerate(readings):
+            for j in range(n):
+                ax = axes[j][c]
+                yield c, r, j, ax
+                if j == 0:
+                    ax.set_title(r)
+                if time_axis and j == n - 1:
+                    ax.set_xlabel("t [s]")
+                ax.grid(alpha=0.3)
+
     # Fig. 2: tracking errors
     fig, axes = grid("Fig. 2: tracking errors e = q - q_d")
     e_ct, _ = ct.errors(case)
-    for c, r in enumerate(readings):
-        e, _ = runs[r].errors(case)
-        for j in range(n):
-            ax = axes[j][c]
-            ax.plot(runs[r].t, e[:, j], lw=1.2, label=r)
-            ax.plot(ct.t, e_ct[:, j], lw=0.8, ls="--", color="0.5", label="computed torque")
-            ax.axhspan(-0.005, 0.005, color="g", alpha=0.15, lw=0)
-            ax.set_ylabel(f"e{j + 1} [rad]")
-            if j == 0:
-                ax.set_title(r)
-            if j == n - 1:
-                ax.set_xlabel("t [s]")
-            ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    errors = {r: runs[r].errors(case)[0] for r in readings}
+    for _, r, j, ax in panels(axes):
+        ax.plot(runs[r].t, errors[r][:, j], lw=1.2, label=r)
+        ax.plot(ct.t, e_ct[:, j], lw=0.8, ls="--", color="0.5", label="computed torque")
+        ax.axhspan(-0.005, 0.005, color="g", alpha=0.15, lw=0)
+        ax.set_ylabel(f"e{j + 1} [rad]")
     save(fig, "fig2_tracking_errors")
 
     # Fig. 3: torques
     fig, axes = grid("Fig. 3: control torque tau = tau_eq + tau_sw")
-    for c, r in enumerate(readings):
-        for j in range(n):
-            ax = axes[j][c]
-            ax.plot(runs[r].t, runs[r].tau[:, j], lw=1.0)
-            ax.set_ylabel(f"tau{j + 1} [N m]")
-            if j == 0:
-                ax.set_title(r)
-            if j == n - 1:
-                ax.set_xlabel("t [s]")
-            ax.grid(alpha=0.3)
-    save(fig, "fig3_torques")
+    for _, r, j, ax in panels(axes):
+        ax.plot(runs[r].t, runs[r].tau[:, j], lw=1.0)
+        ax.set_ylabel(f"tau{j + 1} [N m]")
+    save(fig, "fig3_torques", legend=False)
 
     # Fig. 4: switching torque, with the disturbance (with opposite sign) for comparison
     fig, axes = grid("Fig. 4: switching torque tau_sw (dashed: -d)")
     d = case.disturbance(runs[readings[0]].t)
-    for c, r in enumerate(readings):
-        for j in range(n):
-            ax = axes[j][c]
-            ax.plot(runs[r].t, runs[r].tausw[:, j], lw=1.0, label="tau_sw")
-            ax.plot(runs[r].t, -d[:, j], lw=0.8, ls="--", color="0.4", label="-d")
-            ax.set_ylabel(f"tau_sw{j + 1} [N m]")
-            if j == 0:
-                ax.set_title(r)
-            if j == n - 1:
-                ax.set_xlabel("t [s]")
-            ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    for _, r, j, ax in panels(axes):
+        ax.plot(runs[r].t, runs[r].tausw[:, j], lw=1.0, label="tau_sw")
+        ax.plot(runs[r].t, -d[:, j], lw=0.8, ls="--", color="0.4", label="-d")
+        ax.set_ylabel(f"tau_sw{j + 1} [N m]")
     save(fig, "fig4_tau_sw")
 
     # Fig. 5: phase planes with the sliding surface through the initial error state
     fig, axes = grid("Fig. 5: phase plane (e, e') and the sliding surface S = 0 from e(t0)")
-    for c, r in enumerate(readings):
+    ideal = {}
+    for r in readings:
         e, ed = runs[r].errors(case)
-        ei, edi = ideal_sliding_trajectory(runs[r].t, e[0], ed[0], alpha)
-        for j in range(n):
-            ax = axes[j][c]
-            ax.plot(e[:, j], ed[:, j], lw=1.0, label="closed loop")
-            ax.plot(ei[:, j], edi[:, j], lw=0.9, ls="--", color="k", label="sliding surface")
-            ax.set_xlabel(f"e{j + 1} [rad]")
-            ax.set_ylabel(f"e{j + 1}' [rad/s]")
-            if j == 0:
-                ax.set_title(r)
-            ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    path = out / f"fig5_phase_planes_{tag}.png"
-    fig.savefig(path, dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    files.append(path.name)
+        ideal[r] = (e, ed) + ideal_sliding_trajectory(runs[r].t, e[0], ed[0], alpha)
+    for _, r, j, ax in panels(axes, time_axis=False):
+        e, ed, ei, edi = ideal[r]
+        ax.plot(e[:, j], ed[:, j], lw=1.0, label="closed loop")
+        ax.plot(ei[:, j], edi[:, j], lw=0.9, ls="--", color="k", label="sliding surface")
+        ax.set_xlabel(f"e{j + 1} [rad]")
+        ax.set_ylabel(f"e{j + 1}' [rad/s]")
+    save(fig, "fig5_phase_planes")
     return files
 
 
