@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_dir
+from .figures import pyplot, save_png
 from ..model.chain import RobotSpec
 from ..sim.csim import simulate_c
 from .design import condition_bound
@@ -163,10 +164,7 @@ def _claims(results: dict) -> list:
 
 
 def _figures(res: dict, out: Path) -> list:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     files = []
     case = res["case"]
@@ -191,11 +189,7 @@ def _figures(res: dict, out: Path) -> list:
                 if j == n - 1:
                     axz.set_xlabel(f"t [s] (zoom {ZOOM[0]}-{ZOOM[1]} s, dt = {DT_FINE})", fontsize=7)
         fig.suptitle(f"Torques at the {wset} W (top: 0-10 s; bottom: zoom on the switching)", fontsize=10)
-        fig.tight_layout()
-        name = f"torques_{wset}_W.png"
-        fig.savefig(out / name, dpi=80, metadata={"Software": None})
-        plt.close(fig)
-        files.append(name)
+        files.append(save_png(fig, out / f"torques_{wset}_W.png", dpi=80))
         # phase planes
         fig, axes = plt.subplots(n, len(keys), figsize=(2.9 * len(keys), 2.5 * n), squeeze=False)
         for c_, k in enumerate(keys):
@@ -217,11 +211,7 @@ def _figures(res: dict, out: Path) -> list:
                 ax.set_ylabel(f"e{j + 1}'", fontsize=7)
                 ax.tick_params(labelsize=6)
         fig.suptitle(f"Phase planes at the {wset} W (dashed: ideal sliding motion from e(t0))", fontsize=10)
-        fig.tight_layout()
-        name = f"phase_planes_{wset}_W.png"
-        fig.savefig(out / name, dpi=80, metadata={"Software": None})
-        plt.close(fig)
-        files.append(name)
+        files.append(save_png(fig, out / f"phase_planes_{wset}_W.png", dpi=80))
     return files
 
 

@@ -30,6 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_dir
+from .figures import pyplot, save_png
 from ..model.chain import PlanarChain, RobotSpec, derived_name, dump_robot
 from ..sim.csim import CEngineError, build_sim_program, sim_command
 from .design import UncertaintyBox
@@ -193,10 +194,7 @@ def _worst_robot(robot: RobotSpec, s: Sample) -> RobotSpec:
 
 
 def _histograms(result: dict, out: Path) -> list:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     rows = [r for r in result["rows"] if r["status"] == 0]
     n = result["summary"]["n"]
@@ -216,11 +214,7 @@ def _histograms(result: dict, out: Path) -> list:
             ax.set_title(f"joint {j + 1}")
             ax.legend(fontsize=7)
         fig.suptitle(f"Monte Carlo: {result['summary']['runs']} runs, seed {result['summary']['seed']}", fontsize=10)
-        fig.tight_layout()
-        name = f"hist_{key}.png"
-        fig.savefig(out / name, dpi=90, metadata={"Software": None})
-        plt.close(fig)
-        files.append(name)
+        files.append(save_png(fig, out / f"hist_{key}.png"))
     return files
 
 

@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_dir
+from .figures import pyplot, save_png
 from ..model.chain import SWITCHING_READINGS, RobotSpec
 from ..sim.metrics import PAPER_REQUIREMENTS, band_percent_of_initial, case_metrics, settling_time
 from ..sim.reference import Case, SimResult
@@ -56,10 +57,7 @@ def run_paper_case(robot: RobotSpec, W: Sequence[float], dt: float = 1e-3, T: fl
 
 
 def _figures(runs: dict, case: Case, alpha, tag: str, W, out: Path) -> list:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     readings = list(SWITCHING_READINGS)
     n = case.n
@@ -75,11 +73,7 @@ def _figures(runs: dict, case: Case, alpha, tag: str, W, out: Path) -> list:
     def save(fig, name, legend=True):
         if legend:
             fig.axes[0].legend(fontsize=7)
-        fig.tight_layout()
-        path = out / f"{name}_{tag}.png"
-        fig.savefig(path, dpi=90, metadata={"Software": None})
-        plt.close(fig)
-        files.append(path.name)
+        files.append(save_png(fig, out / f"{name}_{tag}.png"))
 
     def panels(axes, time_axis=True):
         """(column, reading, joint, axes) over the grid, each panel titled by its reading in the

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_dir
+from .figures import pyplot, save_png
 from ..model.chain import RobotSpec
 from ..sim.csim import CEngineError, build_sim_program, sim_command, simulate_c
 from ..sim.metrics import case_metrics
@@ -134,11 +135,9 @@ def _cutoff(fc: float) -> str:
 
 
 def _figure(data: dict, out: Path) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import matplotlib.ticker
+
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     ideal_e = max(data["ideal"]["steady_max_abs_e_rad"])
@@ -168,11 +167,7 @@ def _figure(data: dict, out: Path) -> str:
         ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     fig.suptitle("Sampled controller step vs the ideal loop (W = [" + ", ".join(f"{w:.4g}" for w in data["W"]) + "])",
                  fontsize=10)
-    fig.tight_layout()
-    name = "sampled_accuracy_chattering.png"
-    fig.savefig(out / name, dpi=90, metadata={"Software": None})
-    plt.close(fig)
-    return name
+    return save_png(fig, out / "sampled_accuracy_chattering.png")
 
 
 def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path:
