@@ -182,6 +182,20 @@ def _body(link: ET.Element, lname: str) -> _Body | None:
     return _Body(mass=float(mass), com=t, inertia=R @ Ic @ R.T)
 
 
+def _named(root, tag: str, p: Path):
+    """(name, element) of every ``<tag>`` child of ``root``, in file order; a missing or repeated
+    name is an error (the chain is built by name, so neither can be guessed)."""
+    seen = set()
+    for el in root.findall(tag):
+        name = el.get("name")
+        if not name:
+            raise UrdfError(f"{p}: a <{tag}> has no name")
+        if name in seen:
+            raise UrdfError(f"{p}: {tag} '{name}' is defined twice")
+        seen.add(name)
+        yield name, el
+
+
 def read_urdf(path: str | Path) -> Urdf:
     """Parse a URDF file (links, joints, inertials) safely.
 
@@ -194,21 +208,9 @@ def read_urdf(path: str | Path) -> Urdf:
     root = _parse_xml(_read_bytes(p), shown_path(p))
     if root.tag != "robot":
         raise UrdfError(f"{p}: the root element is <{root.tag}>, not <robot>")
-    links: dict = {}
-    for el in root.findall("link"):
-        lname = el.get("name")
-        if not lname:
-            raise UrdfError(f"{p}: a <link> has no name")
-        if lname in links:
-            raise UrdfError(f"{p}: link '{lname}' is defined twice")
-        links[lname] = _body(el, lname)
+    links = {lname: _body(el, lname) for lname, el in _named(root, "link", p)}
     joints: dict = {}
-    for el in root.findall("joint"):
-        jname = el.get("name")
-        if not jname:
-            raise UrdfError(f"{p}: a <joint> has no name")
-        if jname in joints:
-            raise UrdfError(f"{p}: joint '{jname}' is defined twice")
+    for jname, el in _named(root, "joint", p):
         what = f"joint '{jname}'"
         jtype = el.get("type")
         par, chi = el.find("parent"), el.find("child")
