@@ -296,6 +296,10 @@ def _plain(joint_extra: str = "", jtype: str = "revolute", inertial: bool = True
     (_plain().replace("</robot>", ""), "malformed XML"),
     (_plain().replace('xyz="1 0 0"', 'xyz="1 0"'), "joint 'j2' <origin xyz> must be 3 finite numbers"),
     (_plain().replace('<mass value="1"/>', '<mass value="nan"/>', 1), "link 'a1' <inertial> <mass value>"),
+    (_plain().replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "link 'b' is defined twice"),
+    (_plain().replace('<link name="b"/>', '<link name="b"/><link/>'), "a <link> has no name"),
+    (_plain().replace('name="j2"', 'name="j1"'), "joint 'j1' is defined twice"),
+    (_plain().replace('name="j2"', 'name=""'), "a <joint> has no name"),
 ])
 def test_refusals_one_line_exit_2(tmp_path, capsys, text, msg):
     """Each refusal: exit 2, one line on stderr naming the element; no output file written."""
