@@ -9,6 +9,11 @@ Prints, in one run:
    closed-form step (``benchmarks/c/hand_ctrl2.c``); target: kernel <= 1.3x the
    hand-written step; and the same kernel and API generated with ``--specialize`` (the
    paper's nominal model baked in: a second executable whose table uses that model);
+1b. n = 2, 3, 6, 12 (``--quick``: 2, 6) the API ``smcN_step`` (and its kernel) against a
+   hand-written controller built on the O(n) recursive Newton-Euler
+   (``runtime_c/cortexm/hand_ctrl.c`` with ``-DHAND_RNEA``: set up once from the same
+   ``smcN_params``, a step with the same input/output checks as the checked n = 2 step);
+   target: ``smcN_step`` <= 1.3x at n = 6 and 12;
 2. n = 2, 3, 6, 12 (``--quick``: 2, 6) inverse dynamics tau = H v + M qd + G: the generated
    kernel ``smcN_k_inverse_dynamics`` (the cost of tau_eq) against a hand-written O(n)
    recursive Newton-Euler (``benchmarks/c/hand_rnea.c``); target: <= 1.2x at n = 6 and 12;
@@ -42,8 +47,9 @@ microseconds apart, median over the rounds of a batch, then median over batches;
 shared machine absolute ns per call drift by up to 2x with the load, the paired ratios by
 a few percent.
 
-Before timing, the harness checks on every table entry that the hand-written references
-agree with the generated kernels (and the API with its kernel): max abs difference and
+Before timing, the harness checks on every entry of the tables of four seeds that the
+hand-written references agree with the generated kernels, the hand-written RNEA controller
+with the API ``smcN_step`` (tau, z, s, tau_sw), and the API with its kernel: max abs difference and
 relative difference (max abs / max |generated|); above 1e-9 relative it fails, and this
 script exits with status 1.  Missed speed targets are reported, not an error.
 """
@@ -73,6 +79,7 @@ from derive.model.dynamics import derive_dynamics  # noqa: E402
 from derive.model.chain import param_count  # noqa: E402
 
 CDIR = ROOT / "benchmarks" / "c"
+HAND_CTRL_DIR = ROOT / "runtime_c" / "cortexm"   # hand_ctrl.c/.h: hand-written setup + step (RNEA)
 BUILD = ROOT / "build" / "bench"
 CC = os.environ.get("CC", "gcc")
 CFLAGS = ["-O2", "-std=c99"]
@@ -81,6 +88,8 @@ FULL_N, QUICK_N = (2, 3, 6, 12), (2, 6)
 STEP_TARGET = 1.1          # kernel step / hand-written step at n = 2 (issue 9)
 ID_TARGET = 1.2            # kernel inverse dynamics / hand-written RNEA at n = 6, 12
 ID_TARGET_N = (6, 12)
+RNEA_STEP_TARGET = 1.3     # smcN_step / hand-written RNEA step (checked) at n = 6, 12 (issue 9)
+RNEA_STEP_TARGET_N = (6, 12)
 # (passes over the n's, batches per pass, rounds per batch, chunk microseconds)
 FULL_TIMING = (3, 5, 21, 300.0)
 QUICK_TIMING = (1, 7, 11, 200.0)
@@ -217,15 +226,17 @@ def build(n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: 
         shutil.rmtree(obj)
     obj.mkdir(parents=True)
     (obj / "bench_args.h").write_text(args_h)
-    inc = ["-I", str(gen), "-I", str(CDIR), "-I", str(obj)]
+    inc = ["-I", str(gen), "-I", str(CDIR), "-I", str(obj), "-I", str(HAND_CTRL_DIR)]
     kern_times = []
     for _ in range(compile_repeats):
         t0 = time.perf_counter()
         run([CC, *CFLAGS, *inc, "-c", str(gen / f"smc{n}_kernels.c"), "-o", str(obj / "kernels.o")])
         kern_times.append(time.perf_counter() - t0)
-    defs = [f"-DNQ={n}", f'-DSMC_H="smc{n}.h"', f'-DSMC_KH="smc{n}_kernels.h"']
+    # -DHAND_RNEA: hand_ctrl.c's recursive Newton-Euler step at every n (n = 2 included)
+    defs = [f"-DNQ={n}", f"-DSMC_N={n}", "-DHAND_RNEA", f'-DSMC_H="smc{n}.h"', f'-DSMC_KH="smc{n}_kernels.h"']
     units = [(gen / f"smc{n}.c", "api.o"), (gen / "smc_runtime.c", "runtime.o"),
-             (CDIR / "hand_rnea.c", "hand_rnea.o"), (CDIR / "bench_main.c", "bench_main.o")]
+             (CDIR / "hand_rnea.c", "hand_rnea.o"), (HAND_CTRL_DIR / "hand_ctrl.c", "hand_ctrl.o"),
+             (CDIR / "bench_main.c", "bench_main.o")]
     if n == 2:
         units.append((CDIR / "hand_ctrl2.c", "hand_ctrl2.o"))
     objs = [obj / "kernels.o"]
@@ -270,7 +281,8 @@ def summarize(runs: list[dict]) -> dict:
                 rounds_raw[v].append(b)
     out = {"ns": {v: median(per_batch[v]) for v in names},
            "ns_quartiles": {v: quartiles(per_batch[v]) for v in names},
-           "ns_batches": per_batch, "checks": runs[0]["checks"], "batches": len(per_batch[names[0]]),
+           "ns_batches": per_batch, "checks": runs[0]["checks"], "check_seeds": runs[0].get("check_seeds"),
+           "batches": len(per_batch[names[0]]),
            "rounds": runs[0]["rounds"], "chunk_us": runs[0]["chunk_us"],
            "reps": {v: runs[0]["variants"][v]["reps"] for v in names}}
 
@@ -279,7 +291,8 @@ def summarize(runs: list[dict]) -> dict:
         lo, hi = quartiles(ratios)
         return {"median": median(ratios), "q1": lo, "q3": hi, "batches": ratios}
 
-    pairs = [("k_id", "hand_rnea"), ("k_step", "hand_rnea"), ("api_step", "k_step")]
+    pairs = [("k_id", "hand_rnea"), ("k_step", "hand_rnea"), ("api_step", "k_step"),
+             ("api_step", "hand_rnea_step"), ("k_step", "hand_rnea_step")]
     if "hand_step" in names:
         pairs += [("k_step", "hand_step"), ("api_step", "hand_step"), ("api_step", "hand_step_checked"),
                   ("hand_step_checked", "hand_step")]
@@ -379,8 +392,8 @@ def main(argv=None) -> int:
     # --- checks -----------------------------------------------------------------------------
     print("\nchecks on the random table (max abs difference, relative to max |generated|; limit 1e-9):")
     for n in ns:
-        parts = [f"{k.split(':')[0]} {v['max_abs']:.1e} ({v['rel']:.1e})" for k, v in res[n]["checks"].items()
-                 if "hand" in k]
+        parts = [f"{'smcN_step vs hand RNEA ' if 'hand_ctrl rnea' in k else ''}{k.split(':')[0]} "
+                 f"{v['max_abs']:.1e} ({v['rel']:.1e})" for k, v in res[n]["checks"].items() if "hand" in k]
         print(f"  n = {n:>2}: " + "; ".join(parts))
     print("  API smcN_step vs its kernel: identical outputs"
           if all(v["max_abs"] == 0.0 for n in ns for k, v in res[n]["checks"].items() if k.startswith("api"))
@@ -421,6 +434,29 @@ def main(argv=None) -> int:
           f"{'met' if k <= STEP_TARGET else 'NOT met (by %.0f%%)' % (100 * (k / STEP_TARGET - 1))}; "
           f"API overhead over the kernel {r2['ns']['api_step'] - r2['ns']['k_step']:.0f} ns "
           f"({r2['ratios']['api_step/k_step']['median']:.2f}x)")
+
+    # --- 1b. the step per n against the hand-written RNEA controller ----------------------------
+    print("\n1b. controller step per n against a hand-written controller on the O(n) recursive Newton-Euler\n"
+          "    (runtime_c/cortexm/hand_ctrl.c, -DHAND_RNEA: validated once by hand_setup; hand_step checks its\n"
+          "    inputs, z and dt, computes tau = sat(ID(q, qd, qdd_ref - Kv ed - Kp e - z)) and tau_sw = -H0 z in\n"
+          "    one pass, one sin/cos pair per link, and checks its outputs; paper links)")
+    cols = (f"{'n':>3}  {'hand RNEA step ns':>17}  {'smcN_step ns':>12}  {'smcN_step/hand':>22}  "
+            f"{'kernel ns':>9}  {'kernel/hand':>22}  target")
+    print(cols)
+    print("-" * len(cols))
+    for n in ns:
+        r = res[n]
+        rat = r["ratios"]["api_step/hand_rnea_step"]
+        tgt = "-"
+        if n in RNEA_STEP_TARGET_N:
+            met = rat["median"] <= RNEA_STEP_TARGET
+            targets[f"api_step_rnea_n{n}"] = {"ratio": rat["median"], "required": RNEA_STEP_TARGET, "met": met}
+            tgt = f"smcN_step <= {RNEA_STEP_TARGET}x: " + ("met" if met else "NOT met")
+        print(f"{n:>3}  {r['ns']['hand_rnea_step']:>17.1f}  {r['ns']['api_step']:>12.1f}  {ratio_str(rat):>22}  "
+              f"{r['ns']['k_step']:>9.1f}  {ratio_str(r['ratios']['k_step/hand_rnea_step']):>22}  {tgt}")
+    print("(checked before timing on the tables of "
+          f"{res[ns[0]]['check_seeds']} seeds per pass: smcN_step vs hand_step, tau, z, s, tau_sw; max relative "
+          f"difference {max(v['rel'] for n in ns for k_, v in res[n]['checks'].items() if 'hand_ctrl rnea' in k_):.1e})")
 
     # --- 2. inverse dynamics --------------------------------------------------------------------
     print("\n2. inverse dynamics tau = H v + M qd + G: generated kernel vs hand-written O(n) RNEA")

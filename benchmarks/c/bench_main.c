@@ -3,17 +3,21 @@
  * Build (bench_c.py does this; same flags for every translation unit, no LTO, so nothing is
  * inlined across the generated / hand-written boundary):
  *   gcc -O2 -std=c99 -DNQ=6 -DSMC_H='"smc6.h"' -DSMC_KH='"smc6_kernels.h"' -I<gen>/n6 \
- *       -I<dir of bench_args.h> bench_main.c hand_rnea.c [hand_ctrl2.c] \
- *       <gen>/n6/{smc6.c,smc6_kernels.c,smc_runtime.c} -lm
+ *       -DSMC_N=6 -DHAND_RNEA -I<dir of bench_args.h> -Iruntime_c/cortexm bench_main.c hand_rnea.c \
+ *       runtime_c/cortexm/hand_ctrl.c [hand_ctrl2.c] <gen>/n6/{smc6.c,smc6_kernels.c,smc_runtime.c} -lm
  * Run:    ./bench [batches] [rounds] [chunk_us] [seed]        (defaults 15 21 300)
  *
  * 1. A table of K random states (angles, rates, accelerations, references, switching state,
  *    link parameters, gains, torque limits -- half of them finite so the clamp is exercised)
  *    is built from a fixed seed; every timed call takes the next entry, so nothing can be
  *    constant-folded, and outputs are accumulated into a volatile sink.
- * 2. Checks: hand-written vs generated outputs on every entry (max abs and relative
- *    difference, relative = max abs / max |generated| per output); the API smcN_step vs its
- *    kernel.  Exit status 3 if any relative difference exceeds 1e-9.
+ * 2. Checks, before any timing, on the tables of CHECK_SEEDS seeds (seed, seed + 1, ...):
+ *    hand-written vs generated outputs on every entry (max abs and relative difference,
+ *    relative = max abs / max |generated| per output): the kernels against hand_rnea.c and
+ *    (n = 2) hand_ctrl2.c, the API smcN_step against the hand-written RNEA controller
+ *    (runtime_c/cortexm/hand_ctrl.c: setup + checked step, set up from the same smcN_params,
+ *    fed the same smcN_input), and the API against its kernel.  Exit status 3 if any relative
+ *    difference exceeds 1e-9, or a step or setup fails on one side only.
  * 3. Timing: each variant is calibrated to a chunk of about chunk_us of calls (the
  *    calibration and >= 20 ms at full length are the warm-up).  A batch is `rounds` rounds;
  *    a round runs one chunk of every variant, one after the other, in an order rotated every
@@ -33,6 +37,7 @@
 #include SMC_H
 #include SMC_KH
 #include "hand.h"
+#include "hand_ctrl.h"
 
 #ifndef NQ
 #error "compile with -DNQ=<number of links>"
@@ -45,6 +50,7 @@
 #define NP SMC_UPPER(_NP)                      /* PARAM_LAYOUT: l, m, lc, I, g, gx, lcy, offset, sense */
 #define K 32                                  /* table entries (power of two) */
 #define TOL_REL 1e-9
+#define CHECK_SEEDS 4                         /* tables checked before timing */
 
 #define WLEN(sz) ((sz) > 0 ? (sz) : 1)
 /* bench_args.h, written by bench_c.py from the kernels' casadi.Function signatures:
@@ -65,6 +71,7 @@ static const double *id_arg[K][WLEN(ID_SZ_ARG)];
 static SMC(_params) api_params[K];
 static SMC(_ctrl) api_state[K];
 static SMC(_input) api_input[K];
+static hand_ctrl hand_state[K];
 static volatile double sink;
 /* output buffer for kernel outputs the benchmark does not read (every kernel output is an
  * NQ-vector; the kernels no longer accept NULL outputs) */
@@ -161,8 +168,16 @@ static int reset_api_states(void)
     for (k = 0; k < K; ++k) {
         if (SMC(_setup)(&api_state[k], &api_params[k]) != SMC_OK) return 0;
         memcpy(api_state[k].z, tab[k].z, sizeof(tab[k].z));
+        if (hand_setup(&hand_state[k], &api_params[k]) != HAND_OK) return 0;
+        memcpy(hand_state[k].z, tab[k].z, sizeof(tab[k].z));
     }
     return 1;
+}
+
+static void seed_table(unsigned long long seed)
+{
+    rng_state = 0x9E3779B97F4A7C15ULL ^ (seed * 0xD1B54A32D192ED03ULL);
+    build_table();
 }
 
 /* ---------------------------------------------------------------- checks */
@@ -192,22 +207,26 @@ static int report(const char *name, const diff *d, int *first)
     return ok;
 }
 
-static int run_checks(void)
+static int run_checks(unsigned long long seed0)
 {
     diff d_id = {0, 0}, d_api_tau = {0, 0}, d_api_z = {0, 0};
+    diff h_tau = {0, 0}, h_z = {0, 0}, h_s = {0, 0}, h_sw = {0, 0};
+    int sd, hand_status_ok = 1;
 #if NQ == 2
     diff d_tau = {0, 0}, d_zn = {0, 0}, d_s = {0, 0}, d_sw = {0, 0};
 #endif
     int k, ok = 1, first = 1, api_status_ok = 1;
     int iw[WLEN(STEP_SZ_IW) + WLEN(ID_SZ_IW)];
     double wk[WLEN(STEP_SZ_W) + WLEN(ID_SZ_W)];
+    for (sd = 0; sd < CHECK_SEEDS; ++sd) {
+    seed_table(seed0 + (unsigned long long)sd);
     if (!reset_api_states()) {
-        fprintf(stderr, "bench_main n=%d: smc_setup rejected the random parameters\n", NQ);
+        fprintf(stderr, "bench_main n=%d: smc_setup or hand_setup rejected the random parameters\n", NQ);
         return 0;
     }
     for (k = 0; k < K; ++k) {
         const entry *e = &tab[k];
-        double tau[NQ], zn[NQ], s[NQ], sw[NQ], t_id[NQ], h_id[NQ], t_api[NQ];
+        double tau[NQ], zn[NQ], s[NQ], sw[NQ], t_id[NQ], h_id[NQ], t_api[NQ], t_hand[NQ];
         double *res[WLEN(STEP_SZ_RES)], *res_id[WLEN(ID_SZ_RES)];
         int i;
         for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
@@ -223,6 +242,13 @@ static int run_checks(void)
         }
         diff_add(&d_api_tau, tau, t_api, NQ);
         diff_add(&d_api_z, zn, api_state[k].z, NQ);
+        if (hand_step(&hand_state[k], &api_input[k], e->dt, t_hand) != HAND_OK) {
+            hand_status_ok = 0;
+        }
+        diff_add(&h_tau, t_api, t_hand, NQ);
+        diff_add(&h_z, api_state[k].z, hand_state[k].z, NQ);
+        diff_add(&h_s, api_state[k].s, hand_state[k].s, NQ);
+        diff_add(&h_sw, api_state[k].tau_sw, hand_state[k].tau_sw, NQ);
 #if NQ == 2
         {
             double h_tau[2], h_zn[2], h_s[2], h_sw[2];
@@ -235,7 +261,8 @@ static int run_checks(void)
         }
 #endif
     }
-    printf("\"checks\": {");
+    }
+    printf("\"check_seeds\": %d, \"checks\": {", CHECK_SEEDS);
     ok &= report("inverse_dynamics: kernel vs hand_rnea", &d_id, &first);
 #if NQ == 2
     ok &= report("step tau: kernel vs hand_ctrl2", &d_tau, &first);
@@ -245,8 +272,13 @@ static int run_checks(void)
 #endif
     ok &= report("api smc_step tau vs kernel", &d_api_tau, &first);
     ok &= report("api smc_step z vs kernel z_next", &d_api_z, &first);
+    ok &= report("step tau: api smc_step vs hand_ctrl rnea", &h_tau, &first);
+    ok &= report("step z: api smc_step vs hand_ctrl rnea", &h_z, &first);
+    ok &= report("step s: api smc_step vs hand_ctrl rnea", &h_s, &first);
+    ok &= report("step tau_sw: api smc_step vs hand_ctrl rnea", &h_sw, &first);
     if (!api_status_ok) fprintf(stderr, "bench_main n=%d: smc_step returned an error\n", NQ);
-    ok &= api_status_ok;
+    if (!hand_status_ok) fprintf(stderr, "bench_main n=%d: hand_step returned an error\n", NQ);
+    ok &= api_status_ok & hand_status_ok;
     printf("}, ");
     return ok;
 }
@@ -277,6 +309,18 @@ static double run_api_step(long reps)
         const int k = (int)(r & (K - 1));
         acc += (double)SMC(_step)(&api_state[k], &api_input[k], tab[k].dt, tau);
         acc += tau[0] + api_state[k].tau_sw[NQ - 1];
+    }
+    return acc;
+}
+
+static double run_hand_rnea_step(long reps)
+{
+    double tau[NQ], acc = 0.0;
+    long r;
+    for (r = 0; r < reps; ++r) {
+        const int k = (int)(r & (K - 1));
+        acc += (double)hand_step(&hand_state[k], &api_input[k], tab[k].dt, tau);
+        acc += tau[0] + hand_state[k].tau_sw[NQ - 1];
     }
     return acc;
 }
@@ -347,6 +391,7 @@ typedef struct {
 static variant variants[] = {
     {"k_step", run_k_step, 0},
     {"api_step", run_api_step, 0},
+    {"hand_rnea_step", run_hand_rnea_step, 0},
 #if NQ == 2
     {"hand_step", run_hand_step, 0},
     {"hand_step_checked", run_hand_step_checked, 0},
@@ -397,14 +442,14 @@ int main(int argc, char **argv)
     double chunk_us = argc > 3 ? atof(argv[3]) : 300.0;
     static double ns[MAX_BATCHES][MAX_ROUNDS][16];
     int b, r, j, ok;
-    if (argc > 4) rng_state ^= strtoull(argv[4], 0, 10) * 0xD1B54A32D192ED03ULL;
+    unsigned long long seed = argc > 4 ? strtoull(argv[4], 0, 10) : 0ULL;
     if (batches < 1 || batches > MAX_BATCHES || rounds < 1 || rounds > MAX_ROUNDS || !(chunk_us > 0.0)) {
         fprintf(stderr, "usage: %s [batches 1..64] [rounds 1..64] [chunk_us] [seed]\n", argv[0]);
         return 2;
     }
-    build_table();
     printf("{\"n\": %d, \"table\": %d, \"tolerance_rel\": %.0e, ", NQ, K, TOL_REL);
-    ok = run_checks();
+    ok = run_checks(seed);
+    seed_table(seed);                                /* the timed table: the first checked one */
     if (!reset_api_states()) return 3;
     for (j = 0; j < NV; ++j) calibrate(&variants[j], chunk_us * 1e3);
     for (b = 0; b < batches; ++b) {
