@@ -21,7 +21,11 @@
  *
  * Alongside runs a second controller, smcN_step, fed with the simulated q, q' and a
  * backward-difference acceleration (q'[k] - q'[k-1]) / dt; it does not act on the plant: it
- * exercises and times the embedded entry point on realistic inputs.
+ * exercises and times the embedded entry point on realistic inputs.  A third, the
+ * hand-written controller of hand_ctrl.c (closed form at n = 2, recursive Newton-Euler
+ * otherwise; set up from the same params), is called right after it on the same inputs and
+ * the same z (copied from smcN_step's state before its call), timed the same way, and its
+ * outputs compared with smcN_step's (line "hand,..."; bounds in fwtools.compare_hand).
  *
  * Output (stdout), one record per line, comma-separated after a tag:
  *   smcfw,n=N,dt=...,steps=...,every=...,build=cortex-m4f|host
@@ -33,6 +37,10 @@
  *   probe,j,tau..,step_tau..,q..,qd..,z..,s..,step_s..   one-step probes (see run_probes)
  *   scale,max_abs_q=..,max_abs_tau=..,max_abs_step_tau=..   over all steps (term sizes)
  *   switching,smcN_sim_step|smcN_step,changes=..,hash=..    digest of the sgn(S_i) changes
+ *   hand,setup=..,calls=..,errors=..,<group>_dev=..,<group>_scale=..   hand_step vs smcN_step:
+ *       max |difference| and max |smcN_step value| per group: loop_tau (every step),
+ *       probe_tau, probe_tau_sw, probe_s, probe_z (z_next; where both took the same sgn(S)
+ *       decision), probe_sgn_differ (decisions that differed)
  *   calibration,... / instructions: ... / stack: ...   target only (instructions, NOT cycles)
  *   done,status=0
  * Numbers are printed with %.9g (enough to round-trip a float; %.17g in a host double build,
@@ -43,6 +51,7 @@
 #include <string.h>
 
 #include "../smc_n.h"
+#include "hand_ctrl.h"
 
 #if defined(__arm__) && defined(__ARM_ARCH_7EM__) && !defined(FW_HOST)
 #define FW_TARGET 1
@@ -203,7 +212,24 @@ static smc_real lcg_uniform(unsigned long *st, smc_real lo, smc_real hi)
     return lo + (hi - lo) * u;
 }
 
-static int run_probes(const params_t *params, const chain_t *plant)
+/* hand_step vs smcN_step: largest |difference| and largest |smcN_step value| of each group */
+typedef struct {
+    smc_real loop_tau_dev, loop_tau_scale, tau_dev, tau_scale, sw_dev, sw_scale, s_dev, s_scale, z_dev, z_scale;
+    long calls, errors, sgn_differ;
+    int setup;
+} hand_cmp;
+
+static void dev_add(smc_real *dev, smc_real *scale, const smc_real *hand, const smc_real *gen)
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        smc_real d = SMC_FABS(hand[i] - gen[i]);
+        if (!(d <= *dev)) *dev = d;   /* a NaN sticks */
+        if (SMC_FABS(gen[i]) > *scale) *scale = SMC_FABS(gen[i]);
+    }
+}
+
+static int run_probes(const params_t *params, const chain_t *plant, hand_cmp *hc)
 {
     unsigned long seed = 12345ul;
     int j, i, r, st;
@@ -239,6 +265,29 @@ static int run_probes(const params_t *params, const chain_t *plant)
         if (st != SMC_OK) {
             printf("error,probe %d,%s,status=%d,%s\n", j, SMC_NAME(step), st, smc_status_str(st));
             return 3;
+        }
+        if (hc->setup == HAND_OK) {
+            hand_ctrl h;
+            smc_real tau_hand[NQ];
+            if (hand_setup(&h, params) != HAND_OK) {
+                hc->errors += 1;
+            } else {
+                memcpy(h.z, x.z, sizeof(h.z));
+                if (hand_step(&h, &ci, fw_dt, tau_hand) != HAND_OK) {
+                    hc->errors += 1;
+                } else {
+                    dev_add(&hc->tau_dev, &hc->tau_scale, tau_hand, tau_step);
+                    dev_add(&hc->sw_dev, &hc->sw_scale, h.tau_sw, ctl.tau_sw);
+                    dev_add(&hc->s_dev, &hc->s_scale, h.s, ctl.s);
+                    for (i = 0; i < NQ; ++i) {
+                        if (sgn_of(h.s[i]) != sgn_of(ctl.s[i])) {
+                            hc->sgn_differ += 1;
+                            h.z[i] = ctl.z[i];   /* z_next compared only where the decision agreed */
+                        }
+                    }
+                    dev_add(&hc->z_dev, &hc->z_scale, h.z, ctl.z);
+                }
+            }
         }
         st = SMC_FN(sim_step)(params, plant, &in, fw_dt, &x, &o);
         if (st != SMC_OK) {
@@ -310,6 +359,8 @@ int main(void)
     params_t params = SMC_MACRO(PARAMS_DEFAULT);
     chain_t plant = SMC_MACRO(PLANT_DEFAULT);
     state_t ctl;
+    hand_ctrl hand;
+    hand_cmp hc;
     sim_state_t x;
     smc_real qd_prev[NQ];
     sign_log sig_sim, sig_step;
@@ -318,7 +369,7 @@ int main(void)
     long k;
     int i, st;
 #if FW_TARGET
-    fw_count c_sim = {0u, 0u, 0u, 0L}, c_step = {0u, 0u, 0u, 0L};
+    fw_count c_sim = {0u, 0u, 0u, 0L}, c_step = {0u, 0u, 0u, 0L}, c_hand = {0u, 0u, 0u, 0L};
     uint64_t overhead = ~(uint64_t)0, cal_ticks, cal_insn;
     uint32_t stack_sim = 0u, stack_step = 0u, used;
     long stack_calls = 0;
@@ -332,6 +383,8 @@ int main(void)
     memset(&sig_sim, 0, sizeof(sig_sim));
     memset(&sig_step, 0, sizeof(sig_step));
     sig_sim.hash = sig_step.hash = 2166136261ul;
+    memset(&hc, 0, sizeof(hc));
+    hc.setup = hand_setup(&hand, &params);   /* not HAND_OK: the hand-written step is skipped */
     st = SMC_FN(setup)(&ctl, &params);
     if (st != SMC_OK) {
         printf("error,%s,status=%d,%s\n", SMC_NAME(setup), st, smc_status_str(st));
@@ -365,13 +418,13 @@ int main(void)
         sim_input_t in;
         sim_output_t o;
         input_t ci;
-        smc_real tau_step[NQ];
+        smc_real tau_step[NQ], tau_hand[NQ];
         sim_state_t x0 = x;
         smc_real z_step0[NQ];
         int j;
 #if FW_TARGET
         int measure_stack = (k % FW_STACK_EVERY) == 0;
-        uint64_t t0, t1, t2;
+        uint64_t t0, t1, t2, t3;
 #endif
         for (j = 0; j < 3; ++j) {
             reference_at(t + SMC_LIT(0.5) * fw_dt * (smc_real)j, &in.ref[j], in.d[j]);
@@ -434,6 +487,24 @@ int main(void)
                    (double)t, st > 0 ? st : -st, smc_status_str(st > 0 ? st : -st));
             return 3;
         }
+        if (hc.setup == HAND_OK) {   /* the same inputs and z as smcN_step's call */
+            int hst;
+            memcpy(hand.z, z_step0, sizeof(hand.z));
+#if FW_TARGET
+            t2 = cm_ticks();
+            hst = hand_step(&hand, &ci, fw_dt, tau_hand);
+            t3 = cm_ticks();
+            if (!measure_stack) count_add(&c_hand, sub_floor(t3 - t2, overhead));
+#else
+            hst = hand_step(&hand, &ci, fw_dt, tau_hand);
+#endif
+            hc.calls += 1;
+            if (hst != HAND_OK) {
+                hc.errors += 1;
+            } else {
+                dev_add(&hc.loop_tau_dev, &hc.loop_tau_scale, tau_hand, tau_step);
+            }
+        }
         sign_log_add(&sig_sim, k, o.s);
         sign_log_add(&sig_step, k, ctl.s);
         max_abs(&m_q, x0.q);
@@ -464,7 +535,7 @@ int main(void)
             printf("\n");
         }
     }
-    st = run_probes(&params, &plant);
+    st = run_probes(&params, &plant, &hc);
     if (st != 0) {
         return st;
     }
@@ -473,10 +544,18 @@ int main(void)
            (double)m_tau, (double)m_step);
     printf("switching,%s,changes=%lu,hash=%08lx\n", SMC_NAME(sim_step), sig_sim.changes, sig_sim.hash);
     printf("switching,%s,changes=%lu,hash=%08lx\n", SMC_NAME(step), sig_step.changes, sig_step.hash);
+    printf("hand,setup=%d,calls=%ld,errors=%ld,loop_tau_dev=" FW_FMT ",loop_tau_scale=" FW_FMT
+           ",probe_tau_dev=" FW_FMT ",probe_tau_scale=" FW_FMT ",probe_tau_sw_dev=" FW_FMT
+           ",probe_tau_sw_scale=" FW_FMT ",probe_s_dev=" FW_FMT ",probe_s_scale=" FW_FMT
+           ",probe_z_dev=" FW_FMT ",probe_z_scale=" FW_FMT ",probe_sgn_differ=%ld\n",
+           hc.setup, hc.calls, hc.errors, (double)hc.loop_tau_dev, (double)hc.loop_tau_scale, (double)hc.tau_dev,
+           (double)hc.tau_scale, (double)hc.sw_dev, (double)hc.sw_scale, (double)hc.s_dev, (double)hc.s_scale,
+           (double)hc.z_dev, (double)hc.z_scale, hc.sgn_differ);
 #if FW_TARGET
     printf("instructions: per call, SysTick under -icount shift=10, instructions not cycles:");
     print_count(SMC_NAME(step), &c_step, ticks_per_insn);
     print_count(SMC_NAME(sim_step), &c_sim, ticks_per_insn);
+    if (c_hand.calls > 0) print_count("hand_step", &c_hand, ticks_per_insn);
     printf("\n");
     printf("stack: painted, max over %ld calls each: %s bytes=%lu; %s bytes=%lu\n", stack_calls, SMC_NAME(step),
            (unsigned long)stack_step, SMC_NAME(sim_step), (unsigned long)stack_sim);

@@ -115,6 +115,10 @@ class TargetBuild:
     lib_objects: list            # the library's objects (size, stack, instruction checks)
     su_files: list               # -fstack-usage output of the library
     ci_files: list               # -fcallgraph-info=su output of the library
+    hand_object: Path = None     # hand_ctrl.o: the hand-written controller, same flags
+
+
+HAND_SOURCE = HERE / "hand_ctrl.c"   # hand-written setup + step (closed form at n = 2, else RNEA)
 
 
 def _target_flags(gen: Path, n: int, extra_flags=()) -> list:
@@ -141,7 +145,7 @@ def build_target(gen: Path, n: int, out: Path, extra_flags=()) -> TargetBuild:
     objs = compile_library(gen, n, out, extra_flags)
     flags = _target_flags(gen, n, extra_flags)
     fw_objs = []
-    for src in (HERE / "firmware_main.c", HERE / "startup.c"):
+    for src in (HERE / "firmware_main.c", HERE / "startup.c", HAND_SOURCE):
         obj = out / (src.stem + ".o")
         _check(_run([ARM_CC, *flags, "-c", src, "-o", obj]), f"cross-compile {src.name}")
         fw_objs.append(obj)
@@ -150,7 +154,8 @@ def build_target(gen: Path, n: int, out: Path, extra_flags=()) -> TargetBuild:
                  "-o", elf]), "link firmware")
     su = [o.with_suffix(".su") for o in objs]
     ci = [o.with_suffix(".ci") for o in objs]
-    return TargetBuild(elf, objs, [p for p in su if p.exists()], [p for p in ci if p.exists()])
+    return TargetBuild(elf, objs, [p for p in su if p.exists()], [p for p in ci if p.exists()],
+                       out / (HAND_SOURCE.stem + ".o"))
 
 
 def build_host(gen: Path, n: int, out: Path, precision: str = "float") -> Path:
@@ -159,7 +164,7 @@ def build_host(gen: Path, n: int, out: Path, precision: str = "float") -> Path:
     out.mkdir(parents=True, exist_ok=True)
     flags = HOST_FLAGS if precision == "float" else [f for f in HOST_FLAGS if f != "-DSMC_REAL_FLOAT"]
     exe = out / f"smc{n}_fw_host_{precision}"
-    _check(_run([HOST_CC, *flags, *WARN, f"-DSMC_N={n}", f"-I{gen}", HERE / "firmware_main.c",
+    _check(_run([HOST_CC, *flags, *WARN, f"-DSMC_N={n}", f"-I{gen}", HERE / "firmware_main.c", HAND_SOURCE,
                  *library_sources(gen, n), "-lm", "-o", exe]), f"host {precision} build")
     return exe
 
@@ -184,6 +189,7 @@ class Run:
     decisions: dict = field(default_factory=dict)  # row k -> (hash_sim, hash_step, lattice)
     probes: list = field(default_factory=list)     # float lists: j, tau.., step_tau.., q.., qd.., z.., s.., step_s..
     instructions_line: str = ""
+    hand: dict = field(default_factory=dict)       # the "hand,..." line: hand_step vs smcN_step
     done: bool = False
     errors: list = field(default_factory=list)
 
@@ -220,7 +226,7 @@ def parse(text: str, returncode: int = 0, seconds: float = 0.0) -> Run:
         tag, _, rest = line.partition(",")
         if line.startswith("instructions:"):
             r.instructions_line = line
-            for name, body in re.findall(r"(smc\d+_\w+) (min=[^;]*);", line):
+            for name, body in re.findall(r"((?:smc\d+|hand)_\w+) (min=[^;]*);", line):
                 r.instructions[name] = {k: float(v) for k, v in _kv(body.split()).items()}
         elif line.startswith("stack:"):
             for name, val in re.findall(r"(smc\d+_\w+) bytes=(\d+)", line):
@@ -246,6 +252,8 @@ def parse(text: str, returncode: int = 0, seconds: float = 0.0) -> Run:
             r.switching[name] = (int(d["changes"]), d["hash"])
         elif tag == "calibration":
             r.calibration = {k: float(v) for k, v in _kv(rest.split(",")).items()}
+        elif tag == "hand":
+            r.hand = {k: float(v) for k, v in _kv(rest.split(",")).items()}
         elif tag == "done":
             r.done = True
         elif tag == "error":
@@ -414,6 +422,39 @@ def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULP
         "bit_identical_rows": target.rows == host.rows,
         "bit_identical_probes": target.probes == host.probes,
     }
+
+
+HAND_GROUPS = ("loop_tau", "probe_tau", "probe_tau_sw", "probe_s", "probe_z")
+
+
+def compare_hand(r: Run, ulps: float = ULPS, eps: float = EPS_FLOAT) -> dict:
+    """hand_step (hand_ctrl.c) against smcN_step in one float run, from its "hand,..." line.
+
+    Both are fed the same inputs and z; they compute the same law by different formulas
+    (closed form or recursive Newton-Euler against CasADi's expression graph), so they agree
+    to rounding: per group (the loop's torques, the probes' tau, tau_sw, s and z_next where
+    both took the same sgn(S) decision) max |difference| <= ulps * eps * scale, scale = the
+    largest |smcN_step value| of the group, as for the target-vs-host comparison.  A hand_setup
+    that refuses the parameters (another law, general link terms), an error of hand_step or
+    no call at all is a problem."""
+    h = r.hand
+    if not h:
+        return {"ok": False, "problems": ["no hand,... line (hand_step not run)"]}
+    problems = []
+    if h.get("setup") != 0:
+        problems.append(f"hand_setup refused the parameters (status {h.get('setup'):.0f})")
+    if not h.get("calls", 0) > 0 or h.get("errors", 0) != 0:
+        problems.append(f"hand_step: {h.get('calls', 0):.0f} calls, {h.get('errors', 0):.0f} errors")
+    groups = {}
+    for g in HAND_GROUPS:
+        dev, scale = h.get(f"{g}_dev", math.nan), h.get(f"{g}_scale", 0.0)
+        bound = ulps * eps * scale
+        groups[g] = {"max_deviation": dev, "scale": scale, "bound": bound,
+                     "ulps_of_scale": dev / (eps * scale) if scale else math.nan}
+        if not (scale > 0.0 and dev <= bound):
+            problems.append(f"hand_step vs smcN_step {g}: max deviation {dev:.3e} > bound {bound:.3e}")
+    return {"ok": not problems, "problems": problems, "groups": groups,
+            "sgn_differ": h.get("probe_sgn_differ", 0.0), "calls": h.get("calls", 0.0)}
 
 
 def format_comparison(c: dict) -> str:

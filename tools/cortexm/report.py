@@ -8,7 +8,13 @@ objects, as ``make size``; and what the linker keeps in the firmware), stack (st
 path of -fcallgraph-info=su frames from smcN_sim_step / smcN_step through the kernels,
 newlib's frames excluded; painted: measured on the target around real calls, newlib
 included), instructions per call under QEMU's -icount (not cycles), and the comparison with
-the host float build (compare.py).  Prints a table and writes OUT/report.json.
+the host float build (compare.py).  Beside smcN_step: the hand-written controller of
+runtime_c/cortexm/hand_ctrl.c (closed form at n = 2, recursive Newton-Euler otherwise; built
+with the same flags, called in the same firmware on the same inputs and z right after
+smcN_step), its instructions per call, the ratio of the means (target at n = 2: <= 1.3x;
+reported, not an error), and its agreement with smcN_step (fwtools.compare_hand, on the
+target and the host float run: a disagreement is a mismatch).  Prints a table and writes
+OUT/report.json.
 Exit status: 0 all comparisons match, 1 a mismatch, 2 a tool is missing or a build failed.
 """
 from __future__ import annotations
@@ -21,6 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import compare as C  # noqa: E402
 import fwtools as F  # noqa: E402
 
+HAND_TARGET = 1.3   # smc2_step / hand-written 2-link step, instructions per call (issue 9)
+
 
 def one(n: int, gen: Path, out: Path) -> dict:
     c = C.run_case(n, gen, out)
@@ -29,7 +37,14 @@ def one(n: int, gen: Path, out: Path) -> dict:
     linked = F.linked_library_size(tb.elf.parent / "firmware.map", tb.elf.parent / "lib")
     static = F.static_stack(tb.ci_files, n)
     su = F.stack_usage(tb.su_files)
+    ins = c["instructions"]
+    step, hand = ins.get(f"smc{n}_step", {}), ins.get("hand_step", {})
+    ratio = step["mean"] / hand["mean"] if step.get("mean") and hand.get("mean") else None
     return {
+        "hand": {"source": "runtime_c/cortexm/hand_ctrl.c", "kind": "closed form" if n == 2 else "RNEA",
+                 "object": F.sizes([tb.hand_object]), "instructions": hand, "step_over_hand_mean": ratio,
+                 "target": HAND_TARGET if n == 2 else None,
+                 "check_target": c["hand_target"], "check_host": c["hand_host"]},
         "n": n,
         "library_objects": lib,
         "library_linked": linked,
@@ -92,6 +107,26 @@ def main(argv=None) -> int:
           "--gc-sections); stack in bytes (static: library frames only; painted: measured, newlib included);")
     print("instructions per call counted with SysTick under -icount shift=10 (instructions, NOT cycles)")
     print(table(rows))
+    print("smcN_step against the hand-written step (runtime_c/cortexm/hand_ctrl.c, same flags, same firmware, same "
+          "inputs and z), instructions per call (mean over the loop):")
+    for r in rows:
+        h, n = r["hand"], r["n"]
+        st, hi = r["instructions"].get(f"smc{n}_step", {}), h["instructions"]
+        chk = h["check_target"]
+        worst = max((g["ulps_of_scale"] for g in chk.get("groups", {}).values()), default=float("nan"))
+        ratio = h["step_over_hand_mean"]
+        line = (f"  n={n}: smc{n}_step {st.get('mean', 0):.0f}, hand_step ({h['kind']}) {hi.get('mean', 0):.0f} "
+                f"(min {hi.get('min', 0):.0f}, max {hi.get('max', 0):.0f}): "
+                + (f"{ratio:.2f}x" if ratio else "ratio n/a"))
+        if h["target"] and ratio:
+            line += f" (target <= {h['target']}x: {'met' if ratio <= h['target'] else 'NOT met'})"
+        line += (f"; hand_ctrl.o (setup + step) .text {h['object']['text']} B; agrees with smc{n}_step to {worst:.2f} ulp of scale "
+                 f"(bound {F.ULPS}) on target and host: "
+                 f"{'yes' if chk.get('ok') and h['check_host'].get('ok') else 'NO'}")
+        print(line)
+        for name, cc in (("target", chk), ("host float", h["check_host"])):
+            for prob in cc.get("problems", []):
+                print(f"  n={n}: MISMATCH hand_step vs smc{n}_step ({name}): {prob}")
     for r in rows:
         s = r["stack_static"]["sim_step"]
         print(f"n={r['n']}: deepest static path {' -> '.join(s['path'])}; not counted: {', '.join(s['externals'])}; "
@@ -101,7 +136,8 @@ def main(argv=None) -> int:
             print(f"n={r['n']}: MISMATCH: {r['comparison'].get('problems')}")
     F.dump_json({"rows": rows}, args.out / "report.json")
     print(f"wrote {args.out / 'report.json'}")
-    return 0 if all(r["comparison"].get("ok") for r in rows) else 1
+    return 0 if all(r["comparison"].get("ok") and r["hand"]["check_target"].get("ok")
+                    and r["hand"]["check_host"].get("ok") for r in rows) else 1
 
 
 if __name__ == "__main__":
