@@ -5,10 +5,15 @@
  *
  * Calls smcN_setup and smcN_step (what a controller firmware needs) and, with SIZE_WITH_SIM,
  * also smcN_sim_step (software-in-the-loop on the target); the linker keeps only what these
- * reach, so the two builds show what the controller costs and what the simulator adds.  It is
+ * reach, so the two builds show what the controller costs and what the simulator adds.  With
+ * SIZE_HAND it calls the hand-written hand_setup + hand_step (hand_ctrl.c, linked instead of
+ * the library; only the generated header's types are used) for the comparison.  It is
  * linked, never run: the inputs are volatile so nothing is folded away.
  */
 #include "../smc_n.h"
+#ifdef SIZE_HAND
+#include "hand_ctrl.h"
+#endif
 
 typedef SMC_FN(params) params_t;
 typedef SMC_FN(ctrl) state_t;
@@ -19,7 +24,11 @@ static volatile smc_real sensor;
 int main(void)
 {
     params_t params = SMC_MACRO(PARAMS_DEFAULT);
+#ifdef SIZE_HAND
+    hand_ctrl ctl;
+#else
     state_t ctl;
+#endif
     input_t in;
     smc_real tau[SMC_N];
     int i, st;
@@ -31,8 +40,13 @@ int main(void)
         in.qd_ref[i] = sensor;
         in.qdd_ref[i] = sensor;
     }
+#ifdef SIZE_HAND
+    st = hand_setup(&ctl, &params);
+    st |= hand_step(&ctl, &in, SMC_LIT(1e-3), tau);
+#else
     st = SMC_FN(setup)(&ctl, &params);
     st |= SMC_FN(step)(&ctl, &in, SMC_LIT(1e-3), tau);
+#endif
 #ifdef SIZE_WITH_SIM
     {
         SMC_FN(chain) plant = SMC_MACRO(PLANT_DEFAULT);

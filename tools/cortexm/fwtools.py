@@ -645,6 +645,23 @@ def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool
             "kernels": kernels}
 
 
+def link_size_hand(gen: Path, n: int, out: Path) -> dict:
+    """The hand-written controller's firmware: size_main.c with SIZE_HAND (hand_setup +
+    hand_step of hand_ctrl.c, compiled with the library's flags into out/hand/) linked with
+    --gc-sections; returns what the linker kept of hand_ctrl.o (``library``), the whole ELF
+    (``elf``) and which implementation it is (``kind``: closed form at n = 2, else RNEA)."""
+    out = Path(out)
+    (out / "hand").mkdir(parents=True, exist_ok=True)
+    flags = _target_flags(gen, n)
+    obj = out / "hand" / (HAND_SOURCE.stem + ".o")
+    _check(_run([ARM_CC, *flags, "-c", HAND_SOURCE, "-o", obj]), f"cross-compile {HAND_SOURCE.name}")
+    elf, mapf = out / "size_hand.elf", out / "size_hand.map"
+    _check(_run([ARM_CC, *flags, "-DSIZE_HAND", HERE / "size_main.c", obj, "--specs=nosys.specs",
+                 "-Wl,--gc-sections", f"-Wl,-Map={mapf}", "-lm", "-o", elf]), f"link {elf.name}")
+    return {"library": linked_library_size(mapf, obj.parent), "elf": sizes([elf]),
+            "kind": "closed form" if n == 2 else "RNEA", "source": "runtime_c/cortexm/hand_ctrl.c"}
+
+
 def fma_instructions(objects) -> int:
     """Count of fused multiply-add instructions in the objects (contraction check)."""
     text = _check(_run([ARM_OBJDUMP, "-d", *objects]), "objdump").stdout

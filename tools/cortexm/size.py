@@ -11,7 +11,10 @@ prints .text/.data/.bss of
   compiled in, every law and switching reading, the simulator included;
 * two minimal firmwares linked with ``--gc-sections`` (``size_main.c``): one calling
   ``smcN_setup`` + ``smcN_step`` (a controller), one also calling ``smcN_sim_step``; for each
-  the library's share that the linker kept and the whole ELF with newlib and libm.
+  the library's share that the linker kept and the whole ELF with newlib and libm;
+* for comparison, the same firmware calling the hand-written ``hand_setup`` + ``hand_step`` of
+  ``runtime_c/cortexm/hand_ctrl.c`` instead (closed form at n = 2, recursive Newton-Euler
+  otherwise; the same law and checks; compiled with the same flags).
 
 The step-only firmware must link no simulation kernel (``smcN_k_sim_*``): exit status 1 if it
 does.  Exit status 2 when a tool is missing or a build fails.  Writes OUT/size.json.
@@ -31,7 +34,8 @@ def measure(gen: Path, n: int, out: Path) -> dict:
     objs = F.compile_library(gen, n, out)
     return {"n": n, "objects": F.sizes(objs),
             "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
-            "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True)}
+            "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True),
+            "hand": F.link_size_hand(gen, n, out)}
 
 
 def table(r: dict) -> str:
@@ -40,6 +44,9 @@ def table(r: dict) -> str:
     for key, what in (("step", f"smc{n}_setup + smc{n}_step"), ("step_sim", f"+ smc{n}_sim_step")):
         rows.append((f"firmware {what}: library part kept", r[key]["library"]))
         rows.append((f"firmware {what}: whole ELF (newlib, libm)", r[key]["elf"]))
+    if "hand" in r:
+        rows.append((f"hand-written hand_setup + hand_step ({r['hand']['kind']}): kept", r["hand"]["library"]))
+        rows.append(("hand-written firmware: whole ELF (newlib, libm)", r["hand"]["elf"]))
     w = max(len(x[0]) for x in rows)
     lines = [f"{'':<{w}}  {'.text':>7}  {'.data':>6}  {'.bss':>6}"]
     lines += [f"{name:<{w}}  {s['text']:>7}  {s['data']:>6}  {s['bss']:>6}" for name, s in rows]
@@ -51,12 +58,18 @@ def summary(paths) -> str:
     import json
 
     lines = ["Cortex-M4F float -Os --gc-sections, firmware calling setup + step: library .text "
-             "(code + read-only data; newlib and libm not counted)"]
+             "(code + read-only data; newlib and libm not counted); beside it the hand-written "
+             "hand_setup + hand_step (runtime_c/cortexm/hand_ctrl.c) linked the same way"]
     for path in paths:
         r = json.loads(Path(path).read_text())
         lib = r["step"]["library"]
-        lines.append(f"  n = {r['n']:>2}: {lib['text']:>7,} B .text, {lib['data']} B .data, {lib['bss']} B .bss; "
-                     f"kernels {', '.join(r['step']['kernels'])}")
+        line = (f"  n = {r['n']:>2}: {lib['text']:>7,} B .text, {lib['data']} B .data, {lib['bss']} B .bss; "
+                f"kernels {', '.join(r['step']['kernels'])}")
+        if "hand" in r:
+            h = r["hand"]["library"]
+            line += (f"; hand-written ({r['hand']['kind']}) {h['text']:,} B .text, {h['data']} B .data, "
+                     f"{h['bss']} B .bss: generated/hand {lib['text'] / h['text']:.1f}x")
+        lines.append(line)
     return "\n".join(lines)
 
 
