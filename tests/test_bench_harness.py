@@ -3,8 +3,10 @@
 ``benchmarks/bench_c.py`` compares the generated kernels with hand-written C before it
 times anything: ``hand_rnea.c`` (an O(n) recursive Newton-Euler written separately) against
 ``smcN_k_inverse_dynamics``, ``hand_ctrl2.c`` (the paper's controller step in closed form)
-against ``smc2_k_step_dsmc_lyapunov``, and the API ``smcN_step`` against its kernel, on a
-table of random states, parameters and gains.  Here the harness is built and run with the
+against ``smc2_k_step_dsmc_lyapunov``, the hand-written controller on the O(n) recursive
+Newton-Euler (``runtime_c/cortexm/hand_ctrl.c``, set up from the same ``smcN_params``) against
+the API ``smcN_step``, and the API against its kernel, on the tables of random states,
+parameters and gains of four seeds.  Here the harness is built and run with the
 smallest timing budget; what is asserted is its agreement report, so a change of the kernels'
 calling convention or of the generated step shows up in ``make test``, not first in
 ``make bench``.
@@ -28,7 +30,7 @@ def _bench_module():
     return mod
 
 
-@pytest.mark.parametrize("n,specialize", [(2, False), (3, False), (2, True)])
+@pytest.mark.parametrize("n,specialize", [(2, False), (3, False), (6, False), (12, False), (2, True)])
 def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp_path):
     bench = _bench_module()
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
@@ -38,6 +40,7 @@ def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp
     checks = data["checks"]
     expected = {"inverse_dynamics: kernel vs hand_rnea", "api smc_step tau vs kernel",
                 "api smc_step z vs kernel z_next"}
+    expected |= {f"step {o}: api smc_step vs hand_ctrl rnea" for o in ("tau", "z", "s", "tau_sw")}
     if n == 2:
         expected |= {f"step {o}: kernel vs hand_ctrl2" for o in ("tau", "z_next", "s", "tau_sw")}
     assert set(checks) == expected
@@ -46,3 +49,26 @@ def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp
         assert c["max_gen"] > 0.0, f"{name}: all-zero outputs compare trivially"
     # the API runs exactly the kernel: bit-identical outputs
     assert checks["api smc_step tau vs kernel"]["max_abs"] == 0.0
+    assert data["check_seeds"] >= 2
+    # timed variants include the hand-written RNEA step (bench_c.py pairs smcN_step with it)
+    assert "hand_rnea_step" in data["variants"]
+
+
+def test_harness_fails_loudly_when_the_hand_written_step_disagrees(tmp_path, monkeypatch):
+    """The agreement check is live: the hand-written RNEA controller with one inertia off by
+    1e-6 (relative) is caught (exit status 3, ChecksFailed) before anything is timed."""
+    bench = _bench_module()
+    src = (bench.HAND_CTRL_DIR / "hand_ctrl.c").read_text()
+    needle = "h.J[i] = p->model.I[i] + h.mlc[i] * p->model.lc[i];"
+    assert src.count(needle) == 1
+    wrong = tmp_path / "hand"
+    wrong.mkdir()
+    (wrong / "hand_ctrl.c").write_text(src.replace(needle, "h.J[i] = (1 + 1e-6) * p->model.I[i] + h.mlc[i] * p->model.lc[i];"))
+    (wrong / "hand_ctrl.h").write_text((bench.HAND_CTRL_DIR / "hand_ctrl.h").read_text()
+                                       .replace('#include "../smc_n.h"', f'#include "{ROOT / "runtime_c" / "smc_n.h"}"'))
+    monkeypatch.setattr(bench, "HAND_CTRL_DIR", wrong)
+    gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
+    gen = bench.generate_timed(3, gen_root, 1)
+    exe, _ = bench.build(3, gen_root, obj_root, 1, gen["args_header"])
+    with pytest.raises(bench.ChecksFailed, match="hand_ctrl rnea"):
+        bench.time_once(exe, 1, 1, 1.0, seed=0)

@@ -132,3 +132,45 @@ def test_library_is_float_clean_without_fma(tmp_path_factory):
     tb = _case(2, tmp_path_factory)["build"]
     assert F.fma_instructions(tb.lib_objects) == 0
     assert F.double_helpers(tb.lib_objects) == []
+
+
+@pytest.mark.parametrize("n", NS)
+def test_hand_written_step_agrees_and_is_counted(n, tmp_path_factory):
+    """make target-report puts the hand-written step (hand_ctrl.c: closed form at n = 2, RNEA at
+    n = 3) beside smcN_step: the firmware calls it on smcN_step's inputs and z at every loop step
+    and probe and reports the deviation, which stays within the target-vs-host bound on the
+    target and on the host; its instructions are counted like smcN_step's."""
+    c = _case(n, tmp_path_factory)
+    for run in (c["target"], c["host"]):
+        h = F.compare_hand(run)
+        assert h["ok"], h["problems"]
+        assert h["calls"] == 10001
+        for g, e in h["groups"].items():
+            assert 0.0 < e["scale"] and e["max_deviation"] <= F.ULPS * F.EPS_FLOAT * e["scale"], (g, e)
+        # different formulas: rounding differences somewhere, not a copy compared with itself
+        assert any(e["max_deviation"] > 0.0 for e in h["groups"].values()), h
+    d = c["target"].instructions["hand_step"]
+    assert 0 < d["min"] <= d["mean"] <= d["max"] and d["calls"] > 9000, d
+
+
+def test_hand_written_check_fails_on_a_wrong_step():
+    """compare_hand rejects what a wrong hand-written step would report: a deviation of 1e-4 of
+    the scale, a refused setup, or a run without the hand line."""
+    good = ("hand,setup=0,calls=10,errors=0,loop_tau_dev=1e-6,loop_tau_scale=10,probe_tau_dev=1e-6,"
+            "probe_tau_scale=10,probe_tau_sw_dev=0,probe_tau_sw_scale=1,probe_s_dev=0,probe_s_scale=1,"
+            "probe_z_dev=0,probe_z_scale=1,probe_sgn_differ=0\n")
+    assert F.compare_hand(F.parse(good))["ok"]
+    assert not F.compare_hand(F.parse(good.replace("loop_tau_dev=1e-6", "loop_tau_dev=1e-3")))["ok"]
+    assert not F.compare_hand(F.parse(good.replace("setup=0", "setup=2")))["ok"]
+    assert not F.compare_hand(F.parse(good.replace("probe_z_dev=0", "probe_z_dev=nan")))["ok"]
+    assert not F.compare_hand(F.parse(""))["ok"]
+
+
+@pytest.mark.parametrize("n", NS)
+def test_size_reports_the_hand_written_controller(n, tmp_path_factory):
+    """make size links the hand-written hand_setup + hand_step the same way as the library's."""
+    c = _case(n, tmp_path_factory)
+    h = F.link_size_hand(c["gen"], n, c["base"] / "size-hand")
+    assert h["kind"] == ("closed form" if n == 2 else "RNEA")
+    assert 0 < h["library"]["text"] < h["elf"]["text"]
+    assert h["library"]["data"] == h["library"]["bss"] == 0
