@@ -53,7 +53,8 @@ generate: $(STAMP)
 
 # .text/.data/.bss of the float library cross-compiled for a Cortex-M4F: the objects, and two
 # minimal firmwares linked with --gc-sections (setup + step; + sim_step), for N when given (or
-# taken from ROBOT=), else for each n of SIZE_N (default 2 6 12), then one summary line per n.
+# taken from ROBOT=), else for each n of SIZE_N (default 2 6 12), then one summary line per n,
+# beside it the hand-written hand_setup + hand_step (runtime_c/cortexm/hand_ctrl.c) linked the same way.
 # Without LAWS, LAW, ROBOT or SPECIALIZE, one law and one reading are compiled in (--laws dsmc
 # --readings lyapunov: what a controller firmware needs).  Generates into build/size/gen/
 # (never touching generated/) with the same ROBOT, LAW, LAWS, SPECIALIZE as make generate.
@@ -101,7 +102,8 @@ clean:
 # Cortex-M4F under QEMU (runtime_c/cortexm/): the paper case in float on the emulated target
 #   make qemu N=2        build into build/qemu/nN/, run under qemu-system-arm and on the host (float),
 #                        compare (bound and its reasoning: tools/cortexm/fwtools.py); exit 1 on mismatch
-#   make target-report   .text/.data/.bss, stack, instructions per call for n = $(REPORT_N) -> build/qemu/report.json
+#   make target-report   .text/.data/.bss, stack, instructions per call for n = $(REPORT_N) -> build/qemu/report.json,
+#                        and smcN_step's instructions beside the hand-written step's (runtime_c/cortexm/hand_ctrl.c)
 QEMU_GEN  := build/qemu/gen
 QEMU_DEPS := $(wildcard derive/*.py derive/*/*.py templates/*.j2 runtime_c/smc_runtime.c runtime_c/smc_runtime.h robots/*.toml)
 REPORT_N  ?= 2 6
