@@ -210,7 +210,7 @@ static int report(const char *name, const diff *d, int *first)
 static int run_checks(unsigned long long seed0)
 {
     diff d_id = {0, 0}, d_api_tau = {0, 0}, d_api_z = {0, 0};
-    diff h_tau = {0, 0}, h_z = {0, 0}, h_s = {0, 0}, h_sw = {0, 0};
+    diff r_tau = {0, 0}, r_z = {0, 0}, r_s = {0, 0}, r_sw = {0, 0};   /* smcN_step vs hand_step */
     int sd, hand_status_ok = 1;
 #if NQ == 2
     diff d_tau = {0, 0}, d_zn = {0, 0}, d_s = {0, 0}, d_sw = {0, 0};
@@ -219,48 +219,48 @@ static int run_checks(unsigned long long seed0)
     int iw[WLEN(STEP_SZ_IW) + WLEN(ID_SZ_IW)];
     double wk[WLEN(STEP_SZ_W) + WLEN(ID_SZ_W)];
     for (sd = 0; sd < CHECK_SEEDS; ++sd) {
-    seed_table(seed0 + (unsigned long long)sd);
-    if (!reset_api_states()) {
-        fprintf(stderr, "bench_main n=%d: smc_setup or hand_setup rejected the random parameters\n", NQ);
-        return 0;
-    }
-    for (k = 0; k < K; ++k) {
-        const entry *e = &tab[k];
-        double tau[NQ], zn[NQ], s[NQ], sw[NQ], t_id[NQ], h_id[NQ], t_api[NQ], t_hand[NQ];
-        double *res[WLEN(STEP_SZ_RES)], *res_id[WLEN(ID_SZ_RES)];
-        int i;
-        for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
-        STEP_FILL_RES(res, tau, zn, s, sw);
-        STEP_K(step_arg[k], res, iw, wk, 0);
-        for (i = 0; i < WLEN(ID_SZ_RES); ++i) res_id[i] = spare;
-        ID_FILL_RES(res_id, t_id);
-        ID_K(id_arg[k], res_id, iw, wk, 0);
-        hand_rnea(e->q, e->qd, e->v, e->p, h_id);
-        diff_add(&d_id, t_id, h_id, NQ);
-        if (SMC(_step)(&api_state[k], &api_input[k], e->dt, t_api) != SMC_OK) {
-            api_status_ok = 0;
+        seed_table(seed0 + (unsigned long long)sd);
+        if (!reset_api_states()) {
+            fprintf(stderr, "bench_main n=%d: smc_setup or hand_setup rejected the random parameters\n", NQ);
+            return 0;
         }
-        diff_add(&d_api_tau, tau, t_api, NQ);
-        diff_add(&d_api_z, zn, api_state[k].z, NQ);
-        if (hand_step(&hand_state[k], &api_input[k], e->dt, t_hand) != HAND_OK) {
-            hand_status_ok = 0;
-        }
-        diff_add(&h_tau, t_api, t_hand, NQ);
-        diff_add(&h_z, api_state[k].z, hand_state[k].z, NQ);
-        diff_add(&h_s, api_state[k].s, hand_state[k].s, NQ);
-        diff_add(&h_sw, api_state[k].tau_sw, hand_state[k].tau_sw, NQ);
+        for (k = 0; k < K; ++k) {
+            const entry *e = &tab[k];
+            double tau[NQ], zn[NQ], s[NQ], sw[NQ], t_id[NQ], h_id[NQ], t_api[NQ], t_hand[NQ];
+            double *res[WLEN(STEP_SZ_RES)], *res_id[WLEN(ID_SZ_RES)];
+            int i;
+            for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
+            STEP_FILL_RES(res, tau, zn, s, sw);
+            STEP_K(step_arg[k], res, iw, wk, 0);
+            for (i = 0; i < WLEN(ID_SZ_RES); ++i) res_id[i] = spare;
+            ID_FILL_RES(res_id, t_id);
+            ID_K(id_arg[k], res_id, iw, wk, 0);
+            hand_rnea(e->q, e->qd, e->v, e->p, h_id);
+            diff_add(&d_id, t_id, h_id, NQ);
+            if (SMC(_step)(&api_state[k], &api_input[k], e->dt, t_api) != SMC_OK) {
+                api_status_ok = 0;
+            }
+            diff_add(&d_api_tau, tau, t_api, NQ);
+            diff_add(&d_api_z, zn, api_state[k].z, NQ);
+            if (hand_step(&hand_state[k], &api_input[k], e->dt, t_hand) != HAND_OK) {
+                hand_status_ok = 0;
+            }
+            diff_add(&r_tau, t_api, t_hand, NQ);
+            diff_add(&r_z, api_state[k].z, hand_state[k].z, NQ);
+            diff_add(&r_s, api_state[k].s, hand_state[k].s, NQ);
+            diff_add(&r_sw, api_state[k].tau_sw, hand_state[k].tau_sw, NQ);
 #if NQ == 2
-        {
-            double h_tau[2], h_zn[2], h_s[2], h_sw[2];
-            hand_ctrl2_step(e->q, e->qd, e->qdd, e->ref, e->z, e->dt, e->p, e->kp, e->kv, e->w,
-                            e->tau_max, h_tau, h_zn, h_s, h_sw);
-            diff_add(&d_tau, tau, h_tau, 2);
-            diff_add(&d_zn, zn, h_zn, 2);
-            diff_add(&d_s, s, h_s, 2);
-            diff_add(&d_sw, sw, h_sw, 2);
-        }
+            {
+                double h_tau[2], h_zn[2], h_s[2], h_sw[2];
+                hand_ctrl2_step(e->q, e->qd, e->qdd, e->ref, e->z, e->dt, e->p, e->kp, e->kv, e->w,
+                                e->tau_max, h_tau, h_zn, h_s, h_sw);
+                diff_add(&d_tau, tau, h_tau, 2);
+                diff_add(&d_zn, zn, h_zn, 2);
+                diff_add(&d_s, s, h_s, 2);
+                diff_add(&d_sw, sw, h_sw, 2);
+            }
 #endif
-    }
+        }
     }
     printf("\"check_seeds\": %d, \"checks\": {", CHECK_SEEDS);
     ok &= report("inverse_dynamics: kernel vs hand_rnea", &d_id, &first);
@@ -272,10 +272,10 @@ static int run_checks(unsigned long long seed0)
 #endif
     ok &= report("api smc_step tau vs kernel", &d_api_tau, &first);
     ok &= report("api smc_step z vs kernel z_next", &d_api_z, &first);
-    ok &= report("step tau: api smc_step vs hand_ctrl rnea", &h_tau, &first);
-    ok &= report("step z: api smc_step vs hand_ctrl rnea", &h_z, &first);
-    ok &= report("step s: api smc_step vs hand_ctrl rnea", &h_s, &first);
-    ok &= report("step tau_sw: api smc_step vs hand_ctrl rnea", &h_sw, &first);
+    ok &= report("step tau: api smc_step vs hand_ctrl rnea", &r_tau, &first);
+    ok &= report("step z: api smc_step vs hand_ctrl rnea", &r_z, &first);
+    ok &= report("step s: api smc_step vs hand_ctrl rnea", &r_s, &first);
+    ok &= report("step tau_sw: api smc_step vs hand_ctrl rnea", &r_sw, &first);
     if (!api_status_ok) fprintf(stderr, "bench_main n=%d: smc_step returned an error\n", NQ);
     if (!hand_status_ok) fprintf(stderr, "bench_main n=%d: hand_step returned an error\n", NQ);
     ok &= api_status_ok & hand_status_ok;
