@@ -61,6 +61,11 @@ def main(argv=None) -> int:
     print(F.format_comparison(c))
     if c.get("instructions_line"):
         print("  " + c["instructions_line"])
+    for name in ("hand_target", "hand_host"):
+        h = c.get(name, {})
+        worst = max((g["ulps_of_scale"] for g in h.get("groups", {}).values()), default=float("nan"))
+        print(f"  hand_step (hand_ctrl.c) vs smc{args.n}_step, {name[5:]}: "
+              + (f"agree ({worst:.2f} ulp of scale at most)" if h.get("ok") else f"DISAGREE: {h.get('problems')}"))
     if c.get("stack_painted"):
         print(f"  stack (painted on the target): {c['stack_painted']}")
     print(f"  time: build {c['build_seconds']:.1f} s, QEMU run {c['qemu_seconds']:.1f} s, "
