@@ -1,43 +1,57 @@
-r"""The joint-torque regressor of the planar chain and its base parameters.
+r"""The joint-torque regressor of the planar chain of general links and its base parameters.
 
 Physical parameters
 -------------------
-Per joint k (in this order, six per joint, joint-major)::
+Per joint k (in this order, seven per joint, joint-major)::
 
-    theta_k = [m_k, h_k = m_k lc_k, Ibar_k = I_k + m_k lc_k^2, fv_k, fc_k, ia_k]
+    theta_k = [m_k, h_k = m_k lc_k, hy_k = m_k lcy_k, Ibar_k = I_k + m_k (lc_k^2 + lcy_k^2),
+               fv_k, fc_k, ia_k]
 
-``Ibar`` is the inertia of link k about its joint, ``fv`` viscous friction [N m s/rad], ``fc``
-Coulomb friction [N m], ``ia`` the armature (reflected rotor inertia gr^2 I_rotor) [kg m^2].
-With these, the torque of the chain with friction and armature is linear::
+``h, hy`` are link k's first moment in its frame (along and across the link), ``Ibar`` its
+inertia about its joint, ``fv`` viscous friction [N m s/rad], ``fc`` Coulomb friction [N m],
+``ia`` the armature (reflected rotor inertia gr^2 I_rotor) [kg m^2].  The geometry (``l``,
+``offset``, ``sense``) and gravity (``g`` along -y, ``gx`` along +x) are known inputs of the
+regressor.  With these the torque of the chain with friction and armature is linear::
 
     tau = H(q) qdd + M(q, qd) qd + G(q) + ia * qdd + fv * qd + fc * sign(qd) = Y(q, qd, qdd) theta
+
+A payload rigidly fixed to the last link (``derive.model.chain``) adds its own mass, first
+moment and inertia about joint n to the last link's ``m, h, hy, Ibar``: its columns are the
+last link's, and it is identified as part of that link (:func:`regressor` with ``payload=True``
+appends them).
 
 Composite and base parameters
 -----------------------------
 The rigid part depends on the link parameters only through the composite parameters of the
 structured derivation (``derive.model.dynamics``)::
 
-    beta_a = h_a + l_a sum_{k>a} m_k,        J_a = Ibar_a + l_a^2 sum_{k>a} m_k
+    beta_a = h_a + l_a sum_{k>a} m_k,   gamma_a = hy_a,   J_a = Ibar_a + l_a^2 sum_{k>a} m_k
 
-and ``tau_i = sum_{a>=i} Q_a`` with
-``Q_a = sum_b Mc_ab [cos(phi_a - phi_b) alpha_b + sin(phi_a - phi_b) w_b^2] + g beta_a cos(phi_a)``,
-``Mc_aa = J_a``, ``Mc_ab = l_min(a,b) beta_max(a,b)``.  The regressor of ``(beta, J)`` is the
-Jacobian of that expression, taken symbolically (:func:`symbolic_composite_regressor`).
+and ``tau_i = sense_i sum_{a>=i} Q_a`` with
+``Q_a = sum_b K_ab alpha_b + sum_{b != a} S_ab w_b^2 + g (beta_a c_a - gamma_a s_a) + gx (beta_a s_a + gamma_a c_a)``
+(``K``, ``S`` of ``derive.model.dynamics``, linear in beta and gamma; ``alpha_b``, ``w_b`` the
+absolute accelerations and rates).  The regressor of ``(beta, gamma, J)`` is the Jacobian of that
+expression, taken symbolically (:func:`symbolic_composite_regressor`).
 
 Not every combination is identifiable from torques:
 
-* ``beta_1`` enters only through gravity (``X_1 = Y_1 = 0``): it is a base parameter iff g != 0;
+* ``beta_1`` and ``gamma_1`` enter only through gravity: they are base parameters iff
+  ``(g, gx) != 0``;
 * ``J_1`` and ``ia_1`` have the same column (``qdd_1`` on joint 1): only ``J_1 + ia_1`` is;
 * the masses enter only through beta and J.
 
 The base parameters are therefore, in this order::
 
-    [J_1 + ia_1, J_2 .. J_n, beta_1 (only if g != 0), beta_2 .. beta_n, ia_2 .. ia_n,
-     fv_1 .. fv_n, fc_1 .. fc_n]
+    [J_1 + ia_1, J_2 .. J_n, beta_1 (only with gravity), beta_2 .. beta_n,
+     gamma_1 (only with gravity), gamma_2 .. gamma_n (only when ``lateral``),
+     ia_2 .. ia_n, fv_1 .. fv_n, fc_1 .. fc_n]
 
-``5 n - 2`` of them for a horizontal arm, ``5 n - 1`` with gravity; their regressor has full
-column rank on exciting data (checked in the tests), and ``Y = Y_base K`` with ``K`` the linear
-map :func:`base_map` from physical to base parameters.
+``lateral`` says whether the centres of mass may lie off the joint lines (``lcy != 0``): for
+the paper's link the gamma are known to be 0 and are left out, which gives ``5 n - 2`` base
+parameters for a horizontal arm and ``5 n - 1`` with gravity; with ``lateral`` there are
+``6 n - 3`` and ``6 n - 1``.  Their regressor has full column rank on exciting data (checked
+in the tests), and ``Y = Y_base K`` with ``K`` the linear map :func:`base_map` from physical to
+base parameters (``lateral = False`` assumes ``hy = 0``).
 """
 from __future__ import annotations
 
@@ -47,12 +61,16 @@ from typing import Sequence
 import numpy as np
 import sympy as sp
 
-__all__ = ["PHYS_PER_JOINT", "phys_names", "base_names", "phys_vector", "composite_map", "base_map",
-           "base_expressions", "symbolic_composite_regressor", "composite_regressor", "regressor",
-           "base_regressor", "torque"]
+__all__ = ["PHYS_PER_JOINT", "LINK_PER_JOINT", "phys_names", "base_names", "phys_vector", "composite_map",
+           "base_map", "base_expressions", "symbolic_composite_regressor", "composite_regressor", "regressor",
+           "base_regressor", "torque", "geometry", "has_gravity", "is_lateral"]
 
-#: Names of the six physical parameters of one joint, in the order of theta_k.
-PHYS_PER_JOINT = ("m", "h", "Ibar", "fv", "fc", "ia")
+#: Names of the seven physical parameters of one joint, in the order of theta_k.
+PHYS_PER_JOINT = ("m", "h", "hy", "Ibar", "fv", "fc", "ia")
+#: The link's (rigid-body) parameters among them: also the payload's columns.
+LINK_PER_JOINT = PHYS_PER_JOINT[:4]
+_NP = len(PHYS_PER_JOINT)
+_IM, _IH, _IHY, _IB, _IFV, _IFC, _IIA = range(_NP)
 
 
 def phys_names(n: int) -> list[str]:
@@ -66,12 +84,27 @@ def phys_names(n: int) -> list[str]:
     Returns
     -------
     list of str
-        ``["m1", "h1", "Ibar1", "fv1", "fc1", "ia1", "m2", ...]`` (6 n names).
+        ``["m1", "h1", "hy1", "Ibar1", "fv1", "fc1", "ia1", "m2", ...]`` (7 n names).
     """
     return [f"{p}{k}" for k in range(1, n + 1) for p in PHYS_PER_JOINT]
 
 
-def base_names(n: int, gravity: bool) -> list[str]:
+def has_gravity(chain) -> bool:
+    """Whether the chain's gravity ``(gx, -g)`` is nonzero (then beta_1, gamma_1 are identifiable)."""
+    return float(chain.g) != 0.0 or float(getattr(chain, "gx", 0.0) or 0.0) != 0.0
+
+
+def is_lateral(chain) -> bool:
+    """Whether some centre of mass of ``chain`` lies off its joint line (``lcy != 0``)."""
+    return any(float(x) != 0.0 for x in (getattr(chain, "lcy", None) or ()))
+
+
+def geometry(chain) -> dict:
+    """The regressor's known inputs of ``chain``: ``{"l", "g", "gx", "offset", "sense"}``."""
+    return {"l": chain.l, "g": chain.g, "gx": chain.gx, "offset": chain.offset, "sense": chain.sense}
+
+
+def base_names(n: int, gravity: bool, lateral: bool = False) -> list[str]:
     """Names of the base parameters (module docstring).
 
     Parameters
@@ -79,15 +112,19 @@ def base_names(n: int, gravity: bool) -> list[str]:
     n : int
         Number of joints.
     gravity : bool
-        Whether g != 0 (then beta_1 is identifiable).
+        Whether ``(g, gx) != 0`` (then beta_1 and, with ``lateral``, gamma_1 are identifiable).
+    lateral : bool
+        Whether the gamma (centres of mass across the links) are parameters.
 
     Returns
     -------
     list of str
-        ``5 n - 2`` names (``5 n - 1`` with gravity), in the order of :func:`base_regressor`.
+        In the order of :func:`base_regressor`.
     """
     out = ["J1+ia1"] + [f"J{a}" for a in range(2, n + 1)]
     out += [f"beta{a}" for a in range(1 if gravity else 2, n + 1)]
+    if lateral:
+        out += [f"gamma{a}" for a in range(1 if gravity else 2, n + 1)]
     out += [f"ia{a}" for a in range(2, n + 1)]
     out += [f"fv{a}" for a in range(1, n + 1)] + [f"fc{a}" for a in range(1, n + 1)]
     return out
@@ -95,13 +132,14 @@ def base_names(n: int, gravity: bool) -> list[str]:
 
 def phys_vector(chain, fv: Sequence[float] | None = None, fc: Sequence[float] | None = None,
                 ia: Sequence[float] | None = None) -> np.ndarray:
-    """The physical parameter vector theta (6 n) of ``chain`` and the joint terms.
+    """The physical parameter vector theta (7 n) of ``chain`` and the joint terms.
 
     Parameters
     ----------
     chain : PlanarChain
-        Link masses, centres of mass and inertias.  Its ``fv``, ``fc``, ``armature``
-        attributes are used when present and the arguments are None.
+        Link masses, centres of mass (``lc``, and ``lcy`` when present) and inertias (a payload
+        already composed into the last link).  Its ``fv``, ``fc``, ``armature`` attributes are
+        used when present and the arguments are None.
     fv, fc, ia : sequence of float, optional
         Viscous, Coulomb friction and armature per joint (default: the chain's, else 0).
     """
@@ -111,7 +149,8 @@ def phys_vector(chain, fv: Sequence[float] | None = None, fc: Sequence[float] | 
         v = arg if arg is not None else getattr(chain, attr, None)
         terms.append(np.zeros(n) if v is None else np.asarray(v, float).reshape(n))
     m, lc, I = (np.asarray(getattr(chain, k), float) for k in ("m", "lc", "I"))
-    th = np.stack([m, m * lc, I + m * lc * lc, terms[0], terms[1], terms[2]], axis=1)
+    lcy = np.asarray(getattr(chain, "lcy", None) or np.zeros(n), float)
+    th = np.stack([m, m * lc, m * lcy, I + m * (lc * lc + lcy * lcy), terms[0], terms[1], terms[2]], axis=1)
     return th.reshape(-1)
 
 
@@ -126,21 +165,22 @@ def composite_map(l: Sequence[float]) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        A (2 n, 6 n) with ``[beta; J] = A theta`` (friction and armature columns are zero).
+        A (3 n, 7 n) with ``[beta; gamma; J] = A theta`` (friction and armature columns are zero).
     """
     l = np.asarray(l, float)
     n = l.size
-    A = np.zeros((2 * n, 6 * n))
+    A = np.zeros((3 * n, _NP * n))
     for a in range(n):
-        A[a, 6 * a + 1] = 1.0            # h_a
-        A[n + a, 6 * a + 2] = 1.0        # Ibar_a
+        A[a, _NP * a + _IH] = 1.0            # h_a
+        A[n + a, _NP * a + _IHY] = 1.0       # hy_a
+        A[2 * n + a, _NP * a + _IB] = 1.0    # Ibar_a
         for k in range(a + 1, n):
-            A[a, 6 * k] = l[a]           # l_a m_k
-            A[n + a, 6 * k] = l[a] ** 2  # l_a^2 m_k
+            A[a, _NP * k + _IM] = l[a]           # l_a m_k
+            A[2 * n + a, _NP * k + _IM] = l[a] ** 2  # l_a^2 m_k
     return A
 
 
-def base_map(l: Sequence[float], gravity: bool) -> np.ndarray:
+def base_map(l: Sequence[float], gravity: bool, lateral: bool = False) -> np.ndarray:
     """The linear map from physical to base parameters.
 
     Parameters
@@ -148,34 +188,39 @@ def base_map(l: Sequence[float], gravity: bool) -> np.ndarray:
     l : sequence of float
         Link lengths [m].
     gravity : bool
-        Whether g != 0.
+        Whether ``(g, gx) != 0``.
+    lateral : bool
+        Whether the gamma are base parameters (else ``hy = 0`` is assumed: ``Y = Y_base K``
+        holds on the columns of ``hy`` only then).
 
     Returns
     -------
     numpy.ndarray
-        K (n_base, 6 n): the base parameters are ``K theta``; ``Y = Y_base K``.
+        K (n_base, 7 n): the base parameters are ``K theta``.
     """
     l = np.asarray(l, float)
     n = l.size
     A = composite_map(l)
     rows = []
-    r = A[n].copy()
-    r[6 * 0 + 5] = 1.0  # J_1 + ia_1
+    r = A[2 * n].copy()
+    r[_NP * 0 + _IIA] = 1.0  # J_1 + ia_1
     rows.append(r)
-    rows += [A[n + a] for a in range(1, n)]
+    rows += [A[2 * n + a] for a in range(1, n)]
     rows += [A[a] for a in range(0 if gravity else 1, n)]
+    if lateral:
+        rows += [A[n + a] for a in range(0 if gravity else 1, n)]
 
     def unit(j):
-        e = np.zeros(6 * n)
+        e = np.zeros(_NP * n)
         e[j] = 1.0
         return e
 
-    rows += [unit(6 * a + 5) for a in range(1, n)]
-    rows += [unit(6 * a + 3) for a in range(n)] + [unit(6 * a + 4) for a in range(n)]
+    rows += [unit(_NP * a + _IIA) for a in range(1, n)]
+    rows += [unit(_NP * a + _IFV) for a in range(n)] + [unit(_NP * a + _IFC) for a in range(n)]
     return np.array(rows)
 
 
-def base_expressions(n: int, gravity: bool) -> list:
+def base_expressions(n: int, gravity: bool, lateral: bool = False) -> list:
     """The base parameters as sympy expressions.
 
     Parameters
@@ -183,19 +228,24 @@ def base_expressions(n: int, gravity: bool) -> list:
     n : int
         Number of joints.
     gravity : bool
-        Whether g != 0.
+        Whether ``(g, gx) != 0``.
+    lateral : bool
+        Whether the gamma are base parameters.
 
     Returns
     -------
     list of sympy.Expr
-        In the order of :func:`base_names`, in the symbols ``l_k, m_k, lc_k, I_k, fv_k, fc_k, ia_k``.
+        In the order of :func:`base_names`, in the symbols
+        ``l_k, m_k, lc_k, lcy_k, I_k, fv_k, fc_k, ia_k``.
     """
     from .dynamics import _composite
 
-    sym = {k: tuple(sp.Symbol(f"{k}{j}") for j in range(1, n + 1)) for k in ("l", "m", "lc", "I", "fv", "fc", "ia")}
-    # the paper's link (lcy = 0): the regressor's parameterisation has no centre of mass across the link
-    beta, _, J = _composite(sym["l"], sym["m"], sym["lc"], (sp.Integer(0),) * n, sym["I"])
-    out = [J[0] + sym["ia"][0]] + J[1:] + beta[(0 if gravity else 1):] + list(sym["ia"][1:])
+    sym = {k: tuple(sp.Symbol(f"{k}{j}") for j in range(1, n + 1))
+           for k in ("l", "m", "lc", "lcy", "I", "fv", "fc", "ia")}
+    lcy = sym["lcy"] if lateral else (sp.Integer(0),) * n
+    beta, gamma, J = _composite(sym["l"], sym["m"], sym["lc"], lcy, sym["I"])
+    s0 = 0 if gravity else 1
+    out = [J[0] + sym["ia"][0]] + J[1:] + beta[s0:] + (gamma[s0:] if lateral else []) + list(sym["ia"][1:])
     return out + list(sym["fv"]) + list(sym["fc"])
 
 
@@ -205,45 +255,44 @@ def symbolic_composite_regressor(n: int):
 
     Returns
     -------
-    (Yb, YJ, symbols)
-        ``Yb[i, a] = d tau_i / d beta_a`` and ``YJ[i, a] = d tau_i / d J_a`` (sympy matrices,
-        independent of beta and J since tau is linear in them), and the tuple of input symbols
-        ``(q, qd, qdd, l, g)``.
+    (Yb, Yg, YJ, symbols)
+        ``Yb[i, a] = d tau_i / d beta_a``, ``Yg[i, a] = d tau_i / d gamma_a`` and
+        ``YJ[i, a] = d tau_i / d J_a`` (sympy matrices, independent of beta, gamma and J since
+        tau is linear in them), and the tuple of input symbols
+        ``(q, qd, qdd, l, g, gx, offset, sense)``.
     """
-    q = tuple(sp.Symbol(f"q{k}", real=True) for k in range(1, n + 1))
-    qd = tuple(sp.Symbol(f"qd{k}", real=True) for k in range(1, n + 1))
-    qdd = tuple(sp.Symbol(f"qdd{k}", real=True) for k in range(1, n + 1))
-    l = tuple(sp.Symbol(f"l{k}", positive=True) for k in range(1, n + 1))
-    g = sp.Symbol("g", real=True)
-    beta = tuple(sp.Symbol(f"beta{k}") for k in range(1, n + 1))
-    J = tuple(sp.Symbol(f"J{k}") for k in range(1, n + 1))
-    phi, w, al = [], [], []
-    for a in range(n):
-        phi.append(sp.Add(*q[:a + 1]))
-        w.append(sp.Add(*qd[:a + 1]))
-        al.append(sp.Add(*qdd[:a + 1]))
+    vec = lambda name, **kw: tuple(sp.Symbol(f"{name}{k}", **kw) for k in range(1, n + 1))  # noqa: E731
+    q, qd, qdd = vec("q", real=True), vec("qd", real=True), vec("qdd", real=True)
+    l, offset, sense = vec("l", positive=True), vec("offset", real=True), vec("sense", real=True)
+    g, gx = sp.Symbol("g", real=True), sp.Symbol("gx", real=True)
+    beta, gamma, J = vec("beta"), vec("gamma"), vec("J")
+    r = [sense[k] * q[k] + offset[k] for k in range(n)]
+    phi = [sp.Add(*r[:a + 1]) for a in range(n)]
+    w = [sp.Add(*[sense[k] * qd[k] for k in range(a + 1)]) for a in range(n)]
+    al = [sp.Add(*[sense[k] * qdd[k] for k in range(a + 1)]) for a in range(n)]
     Q = []
     for a in range(n):
-        terms = [J[a] * al[a], g * beta[a] * sp.cos(phi[a])]
+        terms = [J[a] * al[a], g * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a])),
+                 gx * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a]))]
         for b in range(n):
             if b == a:
                 continue
-            rel = sp.Add(*q[b + 1:a + 1]) if a > b else -sp.Add(*q[a + 1:b + 1])  # phi_a - phi_b
-            Mab = l[min(a, b)] * beta[max(a, b)]
-            terms.append(Mab * (sp.cos(rel) * al[b] + sp.sin(rel) * w[b] ** 2))
+            hi, lo = max(a, b), min(a, b)
+            th = sp.Add(*r[lo + 1:hi + 1])  # phi_hi - phi_lo
+            K = l[lo] * (beta[hi] * sp.cos(th) - gamma[hi] * sp.sin(th))
+            S = l[lo] * (beta[hi] * sp.sin(th) + gamma[hi] * sp.cos(th))  # S_{hi, lo} = -S_{lo, hi}
+            terms.append(K * al[b] + (S if a > b else -S) * w[b] ** 2)
         Q.append(sp.Add(*terms))
-    tau = [sp.Add(*Q[i:]) for i in range(n)]
-    Yb = sp.Matrix([[sp.diff(t, b) for b in beta] for t in tau])
-    YJ = sp.Matrix([[sp.diff(t, j) for j in J] for t in tau])
-    return sp.ImmutableMatrix(Yb), sp.ImmutableMatrix(YJ), (q, qd, qdd, l, g)
+    tau = [sense[i] * sp.Add(*Q[i:]) for i in range(n)]
+    mats = [sp.ImmutableMatrix([[sp.diff(t, x) for x in xs] for t in tau]) for xs in (beta, gamma, J)]
+    return mats[0], mats[1], mats[2], (q, qd, qdd, l, g, gx, offset, sense)
 
 
 @functools.lru_cache(maxsize=None)
 def _lambdified(n: int):
-    Yb, YJ, (q, qd, qdd, l, g) = symbolic_composite_regressor(n)
-    exprs = list(Yb) + list(YJ)
-    f = sp.lambdify((q, qd, qdd, l, g), exprs, modules=["numpy"], cse=True)
-    return f
+    Yb, Yg, YJ, args = symbolic_composite_regressor(n)
+    exprs = list(Yb) + list(Yg) + list(YJ)
+    return sp.lambdify(args, exprs, modules=["numpy"], cse=True)
 
 
 def _samples(x, n: int, what: str) -> np.ndarray:
@@ -255,7 +304,13 @@ def _samples(x, n: int, what: str) -> np.ndarray:
     return a
 
 
-def composite_regressor(l, g: float, q, qd, qdd) -> tuple[np.ndarray, np.ndarray]:
+def _geom(n, gx, offset, sense):
+    off = np.zeros(n) if offset is None else np.asarray(offset, float).reshape(n)
+    sen = np.ones(n) if sense is None else np.asarray(sense, float).reshape(n)
+    return float(gx), off, sen
+
+
+def composite_regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None):
     """Numbers of the composite regressor at N samples.
 
     Parameters
@@ -263,26 +318,29 @@ def composite_regressor(l, g: float, q, qd, qdd) -> tuple[np.ndarray, np.ndarray
     l : sequence of float
         Link lengths [m].
     g : float
-        Gravity [m/s^2].
+        Gravity along -y [m/s^2].
     q, qd, qdd : array_like
         Joint angles, rates and accelerations, shape (N, n) or (n,).
+    gx : float
+        Gravity along +x [m/s^2].
+    offset, sense : sequence of float, optional
+        The general link's joint offsets and senses (default 0 and +1).
 
     Returns
     -------
-    (Yb, YJ)
-        Each (N, n, n): ``tau = Yb @ beta + YJ @ J`` (rigid part).
+    (Yb, Yg, YJ)
+        Each (N, n, n): ``tau = Yb @ beta + Yg @ gamma + YJ @ J`` (rigid part).
     """
     l = np.asarray(l, float)
     n = l.size
     q, qd, qdd = (_samples(x, n, w) for x, w in ((q, "q"), (qd, "qd"), (qdd, "qdd")))
+    gx, off, sen = _geom(n, gx, offset, sense)
     N = q.shape[0]
-    vals = _lambdified(n)(tuple(q.T), tuple(qd.T), tuple(qdd.T), tuple(l), float(g))
-    out = np.empty((2 * n * n, N))
+    vals = _lambdified(n)(tuple(q.T), tuple(qd.T), tuple(qdd.T), tuple(l), float(g), gx, tuple(off), tuple(sen))
+    out = np.empty((3 * n * n, N))
     for k, v in enumerate(vals):
         out[k] = np.broadcast_to(np.asarray(v, float), (N,))
-    Yb = out[:n * n].T.reshape(N, n, n)
-    YJ = out[n * n:].T.reshape(N, n, n)
-    return Yb, YJ
+    return tuple(out[k * n * n:(k + 1) * n * n].T.reshape(N, n, n) for k in range(3))
 
 
 def _joint_columns(qd, qdd, sign_of=np.sign):
@@ -291,49 +349,56 @@ def _joint_columns(qd, qdd, sign_of=np.sign):
     return (eye[None] * qd[:, None, :], eye[None] * sign_of(qd)[:, None, :], eye[None] * qdd[:, None, :])
 
 
-def regressor(l, g: float, q, qd, qdd) -> np.ndarray:
+def regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None,
+              payload: bool = False) -> np.ndarray:
     """The regressor of the physical parameters.
 
     Parameters
     ----------
-    l : sequence of float
-        Link lengths [m].
-    g : float
-        Gravity [m/s^2].
-    q, qd, qdd : array_like
-        Joint angles, rates and accelerations, shape (N, n) or (n,).
+    l, g, q, qd, qdd, gx, offset, sense
+        As in :func:`composite_regressor`.
+    payload : bool
+        Append the payload's four columns ``[mp, mp px, mp py, Ip + mp (px^2 + py^2)]`` (mass,
+        first moment in the last link's frame, inertia about joint n): the last link's
+        ``m, h, hy, Ibar`` columns.
 
     Returns
     -------
     numpy.ndarray
-        Y (N, n, 6 n) with ``tau = Y theta`` (Coulomb columns ``sign(qd)``).
+        Y (N, n, 7 n) (``7 n + 4`` with ``payload``) with ``tau = Y theta`` (Coulomb columns
+        ``sign(qd)``, 0 at qd = 0).
     """
     l = np.asarray(l, float)
     n = l.size
     q, qd, qdd = (_samples(x, n, w) for x, w in ((q, "q"), (qd, "qd"), (qdd, "qdd")))
-    Yb, YJ = composite_regressor(l, g, q, qd, qdd)
-    A = composite_map(l)
-    Y = np.concatenate([Yb, YJ], axis=2) @ A
+    Yb, Yg, YJ = composite_regressor(l, g, q, qd, qdd, gx=gx, offset=offset, sense=sense)
+    Y = np.concatenate([Yb, Yg, YJ], axis=2) @ composite_map(l)
     Fv, Fc, Ia = _joint_columns(qd, qdd)
-    Y[:, :, 3::6] = Fv
-    Y[:, :, 4::6] = Fc
-    Y[:, :, 5::6] = Ia
+    Y[:, :, _IFV::_NP] = Fv
+    Y[:, :, _IFC::_NP] = Fc
+    Y[:, :, _IIA::_NP] = Ia
+    if payload:
+        Y = np.concatenate([Y, Y[:, :, _NP * (n - 1):_NP * (n - 1) + len(LINK_PER_JOINT)]], axis=2)
     return Y
 
 
-def base_regressor(l, g: float, q, qd, qdd) -> np.ndarray:
+def base_regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None,
+                   lateral: bool = False) -> np.ndarray:
     """The base regressor (N, n, n_base) in the order of :func:`base_names`.
 
-    Parameters are those of :func:`regressor`; ``g != 0`` adds the beta_1 column.  Built from its own columns (not as a projection of :func:`regressor`):
-    ``[YJ, Yb (without beta_1 when g = 0), qdd_k e_k (k >= 2), qd_k e_k, sign(qd_k) e_k]``.
+    Parameters are those of :func:`composite_regressor`; ``(g, gx) != 0`` adds the beta_1 (and
+    gamma_1) columns, ``lateral`` the gamma columns.  Built from its own columns (not as a
+    projection of :func:`regressor`): ``[YJ, Yb, Yg (lateral), qdd_k e_k (k >= 2), qd_k e_k,
+    sign(qd_k) e_k]``.
     """
     l = np.asarray(l, float)
     n = l.size
-    gravity = float(g) != 0.0
+    s0 = 0 if (float(g) != 0.0 or float(gx) != 0.0) else 1
     q, qd, qdd = (_samples(x, n, w) for x, w in ((q, "q"), (qd, "qd"), (qdd, "qdd")))
-    Yb, YJ = composite_regressor(l, g, q, qd, qdd)
+    Yb, Yg, YJ = composite_regressor(l, g, q, qd, qdd, gx=gx, offset=offset, sense=sense)
     Fv, Fc, Ia = _joint_columns(qd, qdd)
-    return np.concatenate([YJ, Yb[:, :, (0 if gravity else 1):], Ia[:, :, 1:], Fv, Fc], axis=2)
+    cols = [YJ, Yb[:, :, s0:]] + ([Yg[:, :, s0:]] if lateral else []) + [Ia[:, :, 1:], Fv, Fc]
+    return np.concatenate(cols, axis=2)
 
 
 def torque(chain, q, qd, qdd, fv=None, fc=None, ia=None) -> np.ndarray:
@@ -342,7 +407,7 @@ def torque(chain, q, qd, qdd, fv=None, fc=None, ia=None) -> np.ndarray:
     Parameters
     ----------
     chain : PlanarChain
-        Links, gravity and (unless given here) joint terms.
+        Links, geometry, gravity and (unless given here) joint terms.
     q, qd, qdd : array_like
         Shape (N, n) or (n,).
     fv, fc, ia : sequence of float, optional
@@ -354,4 +419,5 @@ def torque(chain, q, qd, qdd, fv=None, fc=None, ia=None) -> np.ndarray:
         tau, shape (N, n).
     """
     th = phys_vector(chain, fv, fc, ia)
-    return regressor(chain.l, chain.g, q, qd, qdd) @ th
+    gm = geometry(chain)
+    return regressor(gm.pop("l"), gm.pop("g"), q, qd, qdd, **gm) @ th
