@@ -653,9 +653,6 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     _check_out(args.out, "file")
     _check_out(fig, "file")
     robot = _load_robot_arg(args.robot, None)
-    if not robot.nominal.is_paper_link:
-        raise UsageError(f"{args.robot}: identification supports the paper's link only (no gx, lcy, offset or "
-                         "sense other than +1 in [nominal])")
     log = _read_log_arg(args.log, robot.n, True)
     window = _window_samples(args.window, log.t)
     try:

@@ -262,19 +262,57 @@ def test_identify_three_links(g):
     assert np.all(errs["id"] < 1.1 * errs["true"] + 1e-3 * scale), errs
 
 
-def test_identify_refuses_a_general_link(tmp_path, capsys):
-    """The regressor is the paper link's: a chain with an offset or a negative sense is refused
-    (library: RobotError; CLI: one line, exit 2) instead of identified wrongly."""
-    chain = PlanarChain(l=[1.0, 0.8], m=[1.0, 1.2], lc=[0.5, 0.4], I=[0.08, 0.06], g=9.81, offset=[0.0, 0.3],
-                        sense=[1.0, -1.0])
-    with pytest.raises(idf.RobotError, match="paper's link"):
-        idf.identify(chain, None)
+@pytest.mark.parametrize("g,gx", [(9.81, 0.0), (0.0, 0.0), (9.81, 2.0)])
+def test_identify_general_link(tmp_path, capsys, g, gx):
+    """A general-link arm (centres of mass off the joint lines, an offset, a negative sense, gx)
+    is identified, not refused: smcgen identify recovers the base parameters (the gamma = m lcy
+    among them) within 3 standard errors, the friction torque within 10 %; the written robot file keeps the geometry, is
+    physically consistent, has those base parameters and predicts held-out torques within 5 %
+    (the prior, at least twice worse)."""
+    geom = dict(l=[1.0, 0.8], g=g, gx=gx, offset=[0.2, 0.3], sense=[1.0, -1.0])
+    true = PlanarChain(m=[1.2, 1.4], lc=[0.6, 0.35], lcy=[0.08, -0.12], I=[0.09, 0.07], fv=[0.3, 0.2],
+                       fc=[0.5, 0.3], armature=[0.05, 0.02], **geom)
+    prior = PlanarChain(m=[1.0, 1.0], lc=[0.5, 0.4], lcy=[0.05, 0.05], I=[0.08, 0.05], **geom)
     robot = tmp_path / "general.toml"
-    robot.write_text(dump_robot(RobotSpec("general", chain, chain, ControllerSpec(alpha=(2.0, 2.0), W=(1.0, 1.0)))))
-    log = tmp_path / "log.csv"
-    log.write_text("t,q1,q2,tau1,tau2\n0,0,0,0,0\n")
+    robot.write_text(dump_robot(RobotSpec("general", prior, true, ControllerSpec(alpha=(2.0, 2.0), W=(1.0, 1.0)))))
+    logs = {}
+    for name, seed, T in (("fit", 0, 8.0), ("held", 5, 6.0)):
+        exc = idf.design_excitation(prior, [1.5, 1.5], [2.0, 2.0], T=T, dt=DT, seed=seed)
+        q, tau = simulate_log(true, prior, exc, seed + 100)
+        write_log(tmp_path / f"{name}.csv", exc.t, q, tau)
+        logs[name] = (exc, q, tau)
     out = tmp_path / "id.toml"
-    assert main(["identify", "--robot", str(robot), "--log", str(log), "--out", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "paper's link" in err[0]
-    assert not out.exists()
+    assert main(["identify", "--robot", str(robot), "--log", str(tmp_path / "fit.csv"), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "gamma2" in text and ("gamma1" in text) == (g != 0.0 or gx != 0.0)
+    exc, q, tau = logs["fit"]
+    r = idf.identify(prior, idf.Log(exc.t, q, None, None, tau), 101)
+    grav = g != 0.0 or gx != 0.0
+    assert len(r.names) == 6 * 2 - (1 if grav else 3)
+    K = rg.base_map(true.l, grav, lateral=True)
+    th = K @ rg.phys_vector(true)
+    # the rigid-body base parameters (J, beta, gamma, ia) within 3 standard errors; fv and fc of
+    # one joint trade off against each other in these filtered logs (their estimates scatter by
+    # up to ~4 standard errors over seeds): the friction torque they give on the log's rates is
+    # checked instead, within 10 % RMS per joint
+    rigid = np.array([not nm.startswith(("fv", "fc")) for nm in r.names])
+    z = dict(zip(r.names, np.round((r.theta - th) / r.se, 2)))
+    assert np.all(np.abs(r.theta - th)[rigid] < 3.0 * r.se[rigid]), z
+    est = dict(zip(r.names, r.theta))
+    for j in range(2):
+        fr = lambda fv, fc: fv * exc.qd[:, j] + fc * np.sign(exc.qd[:, j])  # noqa: E731
+        want = fr(true.fv[j], true.fc[j])
+        got = fr(est[f"fv{j + 1}"], est[f"fc{j + 1}"])
+        assert np.sqrt(np.mean((got - want) ** 2)) < 0.1 * np.sqrt(np.mean(want ** 2)), (j, z)
+    ch = load_robot(out).nominal
+    for k in ("l", "offset", "sense", "g", "gx"):
+        assert getattr(ch, k) == getattr(prior, k), k
+    assert all(m > 0 for m in ch.m) and all(i >= 0 for i in ch.I)
+    np.testing.assert_allclose(K @ rg.phys_vector(ch), r.theta, rtol=1e-9, atol=1e-12)
+    exc2, q2, tau2 = logs["held"]
+    _, pred, raw = idf.predict(ch, idf.Log(exc2.t, q2, None, None, tau2), 101)
+    err = np.sqrt(np.mean((pred - raw) ** 2))
+    assert err < 0.05 * np.sqrt(np.mean(raw ** 2)), err
+    # the prior's own prediction is visibly worse (the test can fail)
+    _, pred0, _ = idf.predict(prior, idf.Log(exc2.t, q2, None, None, tau2), 101)
+    assert np.sqrt(np.mean((pred0 - raw) ** 2)) > 2.0 * err

@@ -125,9 +125,17 @@ def _fit_limits(a, b, q0, wf, tg, qlim, qd_max):
     return a * scale[:, None], b * scale[:, None]
 
 
+def _base_regressor(chain, q, qd, qdd, lateral: bool) -> np.ndarray:
+    """The base regressor (N, n, nb) of ``chain``'s geometry (l, offset, sense, g, gx)."""
+    gm = rg.geometry(chain)
+    return rg.base_regressor(gm.pop("l"), gm.pop("g"), q, qd, qdd, lateral=lateral, **gm)
+
+
 def _cond(chain, a, b, q0, wf, tg) -> float:
     q, qd, qdd = fourier(a, b, q0, wf, tg)
-    Yb = rg.base_regressor(chain.l, chain.g, q, qd, qdd).reshape(-1, len(rg.base_names(chain.n, chain.g != 0)))
+    lateral = rg.is_lateral(chain)
+    Yb = _base_regressor(chain, q, qd, qdd, lateral).reshape(
+        -1, len(rg.base_names(chain.n, rg.has_gravity(chain), lateral)))
     sv = np.linalg.svd(Yb, compute_uv=False)
     return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
 
@@ -139,7 +147,8 @@ def design_excitation(chain: PlanarChain, qlim, qd_max, q0=None, T: float = 10.0
     Parameters
     ----------
     chain : PlanarChain
-        Geometry (l, g) of the regressor; the link masses play no role.
+        Geometry (l, offset, sense, g, gx) of the regressor and, through ``lcy != 0``, whether
+        the gamma are base parameters; the link masses play no role.
     qlim, qd_max : sequence of float
         Per joint: largest excursion |q - q0| [rad] and rate |qd| [rad/s].
     q0 : sequence of float, optional
@@ -437,17 +446,22 @@ class Identification:
         return "\n".join(lines)
 
 
-def identify(chain: PlanarChain, log: Log, window: int = 101) -> Identification:
+def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | None = None) -> Identification:
     """Weighted least squares of the base parameters of ``chain``'s geometry from ``log``.
 
     Parameters
     ----------
     chain : PlanarChain
-        Gives l and g (the prior's masses play no role here).
+        Gives the geometry: l, offset, sense and gravity g, gx (the prior's masses play no role
+        here).  A payload is part of its last link.
     log : Log
         Must have tau.
     window : int
         Savitzky-Golay window in samples (odd).
+    lateral : bool, optional
+        Whether the first moments across the links (gamma = m lcy) are base parameters; default:
+        when the prior has some ``lcy != 0`` (a prior with every ``lcy = 0`` asserts the paper's
+        link, centres of mass on the joint lines).
 
     Returns
     -------
@@ -457,20 +471,17 @@ def identify(chain: PlanarChain, log: Log, window: int = 101) -> Identification:
     ------
     LogError
         No torques, too few rows, non-uniform sampling.
-    RobotError
-        A chain that is not the paper's link (the regressor's parameterisation).
     """
-    if not chain.is_paper_link:  # the regressor (derive.model.regressor) is the paper link's
-        raise RobotError("identification supports the paper's link only (gx = 0, lcy = 0, offset = 0, sense = +1)")
     if log.tau is None:
         raise LogError("the log has no tau1..taun columns: nothing to identify from")
     n = chain.n
-    names = rg.base_names(n, chain.g != 0.0)
+    lateral = rg.is_lateral(chain) if lateral is None else bool(lateral)
+    names = rg.base_names(n, rg.has_gravity(chain), lateral)
     nb = len(names)
     t, q, qd, qdd, tau = estimate_derivatives(log.t, log.q, log.tau, log.dq, log.ddq, window)
     if (t.size - window) * n < 2 * nb:
         raise LogError(f"after filtering {t.size} samples remain, too few for {nb} base parameters")
-    Y = rg.base_regressor(chain.l, chain.g, q, qd, qdd)  # (N, n, nb)
+    Y = _base_regressor(chain, q, qd, qdd, lateral)  # (N, n, nb)
     # Coulomb columns: tau was smoothed, and the smoothed fc sign(qd) is fc times the smoothed
     # sign -- not the sign of the smoothed rate; so smooth sign(qd) by the same filter (which
     # drops another half window at either end of every column)
@@ -518,8 +529,12 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
     Masses, from the tip inwards: ``max(lam * prior mass, the least mass that keeps the link's
     inertia about its centre of mass >= 0)``, with ``lam = 1`` if the masses beyond every link a
     leave at least 5 % of J_a to the link itself, else the largest lam in [0, 1] that does
-    (bisection); ``h_1`` (unidentifiable when g = 0) and the armature of joint 1
-    are taken from the prior; negative friction or armature estimates are set to 0.
+    (bisection); ``h_1`` and ``hy_1`` (unidentifiable without gravity), the ``hy`` when the gamma
+    were not identified, and the armature of joint 1 are taken from the prior; negative friction
+    or armature estimates are set to 0.  The geometry (l, offset, sense, g, gx) is the prior's;
+    the centres of mass across the links are ``lcy = hy / m``.  A payload of the prior is
+    identified as part of the last link: the chain returned has none (its last link is the
+    composite).
 
     Returns
     -------
@@ -549,6 +564,7 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
     m_prior = np.asarray(prior.m, float)
     beta1 = v.get("beta1", prior.m[0] * prior.lc[0] + l[0] * float(np.sum(m_prior[1:])))
     beta = [beta1] + [v[f"beta{k}"] for k in range(2, n + 1)]
+    hy = np.array([v.get(f"gamma{a + 1}", prior.m[a] * prior.lcy[a]) for a in range(n)])
     keep = 0.05  # each link keeps at least 5 % of J_a as its own inertia about its joint
     for a in range(n):
         if J[a] <= 0:
@@ -563,7 +579,8 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
             if Ib[a] < keep * J[a]:
                 return None
             h[a] = prior.m[0] * prior.lc[0] if a == 0 and "beta1" not in v else beta[a] - l[a] * tail
-            m[a] = max(lam * m_prior[a], h[a] ** 2 / Ib[a] * (1.0 + margin), 1e-6)  # I = Ib - h^2 / m >= 0
+            # I = Ib - (h^2 + hy^2) / m >= 0
+            m[a] = max(lam * m_prior[a], (h[a] ** 2 + hy[a] ** 2) / Ib[a] * (1.0 + margin), 1e-6)
             tail += m[a]
         return m, h, Ib
 
@@ -581,9 +598,10 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
     for a in range(n):
         if not math.isclose(m[a], m_prior[a], rel_tol=1e-12):
             notes.append(f"m{a + 1} = {m[a]:.4g} instead of the prior's {m_prior[a]:.4g} so that every I >= 0")
-    lc = h / m
-    I = np.maximum(Ib - h * h / m, 0.0)
-    ch = PlanarChain(l=prior.l, m=m.tolist(), lc=lc.tolist(), I=I.tolist(), g=prior.g, fv=fv, fc=fc, armature=ia)
+    lc, lcy = h / m, hy / m
+    I = np.maximum(Ib - (h * h + hy * hy) / m, 0.0)
+    ch = PlanarChain(l=prior.l, m=m.tolist(), lc=lc.tolist(), I=I.tolist(), g=prior.g, gx=prior.gx,
+                     lcy=lcy.tolist(), offset=prior.offset, sense=prior.sense, fv=fv, fc=fc, armature=ia)
     return ch, notes
 
 
