@@ -260,6 +260,7 @@ class Library:
             "reset": (P(t.ctrl),),
             "forward_dynamics": (P(t.chain), RP, RP, RP, RP),
             "inverse_dynamics": (P(t.chain), RP, RP, RP, RP),
+            "regressor": (P(t.chain), RP, RP, RP, RP),
             "sim_step": (P(t.params), P(t.chain), P(t.sim_input), R, P(t.sim_state), P(t.sim_output)),
             "params_default": (P(t.params),),
             "plant_default": (P(t.chain),),
@@ -343,6 +344,17 @@ class Library:
     def inverse_dynamics(self, chain, q, qd, qdd) -> np.ndarray:
         """tau = H(q) qdd + M(q, qd) qd + G(q) of ``chain`` (PlanarChain or smcN_chain)."""
         return self._dyn("inverse_dynamics", chain, q, qd, qdd)
+
+    def regressor(self, chain, q, qd, qdd) -> np.ndarray:
+        """Y (n, NTHETA) of ``smcN_regressor`` (its row-major output, reshaped): tau = Y theta."""
+        t = self.types
+        ch = chain if isinstance(chain, t.chain) else t.make_chain(chain)
+        m = re.search(rf"^#define {self.prefix.upper()}THETA_PER_JOINT (\d+)", (self.folder / f"{self.prefix[:-1]}.h")
+                      .read_text(), re.M)
+        nth = int(m.group(1)) * self.n
+        out = (t.real * (self.n * nth))()
+        self.check("regressor", self.fn("regressor")(ch, t.vec(q), t.vec(qd), t.vec(qdd), out))
+        return _np(out).reshape(self.n, nth)
 
     def forward_dynamics(self, chain, q, qd, tau) -> np.ndarray:
         """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)); SmcError (SMC_E_NOT_PD) when H is singular."""

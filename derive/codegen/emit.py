@@ -29,6 +29,7 @@ from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from ..model.chain import (CONTROL_LAWS, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec, PlanarChain,
                            RobotSpec, param_count)
 from .controller import PROTECTIONS, STEP_CALL_INPUTS, FunctionSpec, build_functions, inertia_at_zero
+from .regressor import regressor_kernel, regressor_theta
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
@@ -38,7 +39,8 @@ RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
 MAX_N = 30
 # the modules whose code determines the emitted files (hashed into the provenance)
 _PIPELINE_MODULES = ("__init__.py", "model/chain.py", "model/dynamics.py", "codegen/translate.py",
-                     "codegen/plant.py", "codegen/controller.py", "codegen/emit.py")
+                     "codegen/plant.py", "codegen/controller.py", "codegen/emit.py",
+                     "codegen/regressor.py", "model/regressor.py")
 
 _LAW_ENUM = {
     "dsmc": "SMC_LAW_DSMC",
@@ -336,6 +338,7 @@ def plan(config: GenerateConfig) -> Plan:
                                                 protections=tuple(config.protections))
     if not config.specialize:  # setup checks H0(q = 0) positive definite with this small kernel
         specs.append(inertia_at_zero(model, config.prefix))
+    specs.append(regressor_kernel(model, config.prefix))  # smcN_regressor, for on-line estimation
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -374,7 +377,8 @@ def plan(config: GenerateConfig) -> Plan:
         "laws": [lw for lw in config.laws], "default_law": ctl.law, "law_enums": law_enums,
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
-        "h0_kernel": by.get(("h0", None, None)),
+        "h0_kernel": by.get(("h0", None, None)), "reg_kernel": by[("reg", None, None)],
+        "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
         "chain_fields": chain_fields, "np": np_, "io": io, "pack": pack,
