@@ -59,6 +59,8 @@ __all__ = [
     "JOINT_TERMS",
     "PARAM_RULES",
     "param_count",
+    "PAYLOAD_KEYS",
+    "compose_payload",
 ]
 
 #: The three readings of the switching term (see docs/conventions.md), default first.
@@ -122,6 +124,17 @@ JOINT_TERMS = (
     ("armature", "kg m^2", "reflected rotor inertia gr^2 I_rotor, added to H's diagonal"),
 )
 _JOINT_TERM_NAMES = tuple(t[0] for t in JOINT_TERMS)
+
+
+# --- payload at the tip -------------------------------------------------------------------
+#: Keys of a chain table's optional ``payload`` sub-table (``[nominal.payload]``,
+#: ``[actual.payload]``): name, unit, meaning.  All default to 0 (no payload).
+PAYLOAD_KEYS = (
+    ("mass", "kg", "payload mass"),
+    ("x", "m", "payload centre of mass from joint n, along the last link"),
+    ("y", "m", "payload centre of mass across the last link (+90 degrees from it)"),
+    ("I", "kg m^2", "payload inertia about its own centre of mass (axis normal to the plane)"),
+)
 
 
 class RobotError(ValueError):
@@ -439,9 +452,10 @@ class PlanarChain:
     def from_mapping(cls, data: Mapping[str, Any], where: str = "") -> "PlanarChain":
         """Build from a mapping with keys l, m, lc, I and g (all required: a missing ``g`` is
         an error, not 0, since a vertical arm modelled without gravity is silently wrong), the
-        general link's optional gx, lcy, offset, sense and the optional joint terms fv, fc,
-        armature (:data:`JOINT_TERMS`)."""
-        keys = _ALL_KEYS + _JOINT_TERM_NAMES
+        general link's optional gx, lcy, offset, sense, the optional joint terms fv, fc,
+        armature (:data:`JOINT_TERMS`) and an optional ``payload`` table (:data:`PAYLOAD_KEYS`),
+        composed into the last link by :func:`compose_payload`."""
+        keys = _ALL_KEYS + _JOINT_TERM_NAMES + ("payload",)
         unknown = sorted(set(data) - set(keys))
         if unknown:
             raise RobotError(f"{where}unknown key {unknown[0]!r} (expected {', '.join(keys)})")
@@ -456,7 +470,80 @@ class PlanarChain:
             raise RobotError(f"{where}{exc}") from None
         if "g" not in data:  # after the values' checks, so that a bad value is reported first
             raise RobotError(f"{where}missing key 'g' (gravity along -y in m/s^2; write g = 0.0 for a horizontal arm)")
+        if "payload" in data:
+            chain = compose_payload(chain, data["payload"], where)
         return chain
+
+
+def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str = "") -> "PlanarChain":
+    """``chain`` with a payload rigidly fixed to its last link composed into that link.
+
+    The payload (:data:`PAYLOAD_KEYS`: ``mass`` m_p, centre of mass ``(x, y)`` in the last link's
+    frame, inertia ``I`` about its own centre) and link n make one rigid body, exactly:
+    ``m' = m + m_p``, ``lc' = (m lc + m_p x) / m'``, ``lcy' = (m lcy + m_p y) / m'`` and, by the
+    parallel-axis theorem about the new centre,
+    ``I' = I + I_p + m ((lc - lc')^2 + (lcy - lcy')^2) + m_p ((x - lc')^2 + (y - lcy')^2)``
+    (a sum of terms >= 0, no cancellation).  A payload of zero mass adds only its inertia; an
+    absent or all-zero payload returns ``chain`` itself, so the paper case is unchanged.  The
+    result is an ordinary chain: the payload is not kept apart (docs/robot-files.md).
+
+    Parameters
+    ----------
+    chain : PlanarChain
+        The links without the payload.
+    payload : mapping
+        Keys of :data:`PAYLOAD_KEYS`, each optional (default 0).
+    where : str
+        Prefix of error messages (e.g. ``"[nominal] "``).
+
+    Raises
+    ------
+    RobotError
+        Unknown keys, non-numbers, a negative mass or inertia, a value outside its band.
+    """
+    if not isinstance(payload, Mapping):
+        raise RobotError(f"{where}'payload' must be a table (keys {', '.join(k for k, *_ in PAYLOAD_KEYS)})")
+    names = tuple(k for k, *_ in PAYLOAD_KEYS)
+    unknown = sorted(set(payload) - set(names))
+    if unknown:
+        raise RobotError(f"{where}[payload] unknown key {unknown[0]!r} (expected {', '.join(names)})")
+    v = {}
+    for k in names:
+        x = payload.get(k, 0.0)
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(x):
+            raise RobotError(f"{where}[payload] 'payload.{k}' must be a finite number, got {x!r}")
+        v[k] = float(x)
+    for k in ("mass", "I"):
+        if v[k] < 0:
+            raise RobotError(f"{where}[payload] 'payload.{k}' must be >= 0, got {v[k]!r}")
+    for k, kind in (("mass", "m"), ("x", "lc"), ("y", "lc"), ("I", "I")):
+        try:
+            _check_band(f"payload.{k}", (v[k],), kind)
+        except RobotError as exc:
+            raise RobotError(f"{where}[payload] " + str(exc).replace("[1]'", "'", 1)) from None
+    mp, px, py, Ip = v["mass"], v["x"], v["y"], v["I"]
+    if mp == 0.0 and Ip == 0.0:
+        return chain
+    k = chain.n - 1
+    m, lc, lcy, I = chain.m[k], chain.lc[k], chain.lcy[k], chain.I[k]
+    if mp == 0.0:
+        m2, lc2, lcy2, I2 = m, lc, lcy, I + Ip
+    else:
+        m2 = m + mp
+        lc2 = (m * lc + mp * px) / m2
+        lcy2 = (m * lcy + mp * py) / m2
+        I2 = I + Ip + m * ((lc - lc2) ** 2 + (lcy - lcy2) ** 2) + mp * ((px - lc2) ** 2 + (py - lcy2) ** 2)
+
+    def last(t, x):
+        return tuple(t[:k]) + (x,)
+
+    import dataclasses
+
+    with warnings.catch_warnings():  # a payload beyond the tip moves lc past l: not a counterweight
+        warnings.simplefilter("ignore", RobotWarning)
+        return dataclasses.replace(chain, m=last(chain.m, m2), lc=last(chain.lc, lc2), lcy=last(chain.lcy, lcy2),
+                                   I=last(chain.I, I2))
 
 
 @dataclass(frozen=True)
@@ -730,6 +817,9 @@ def load_robot(path: str | Path) -> RobotSpec:
                 chains[table] = PlanarChain.from_mapping(data[table], where=f"[{table}] ")
             check_usable(chains[table], "double", f"[{table}] ")
         except RobotError as exc:
+            pm = re.search(r"\[payload\] (?:'payload\.(\w+)'|unknown key '(\w+)')", str(exc))
+            if pm:  # point at the key in [table.payload]
+                raise fail(f"{table}.payload", str(exc), pm.group(1) or pm.group(2)) from None
             raise fail(table, str(exc)) from None
         for w in caught:  # re-issued with the file, line and table, like an error
             if issubclass(w.category, RobotWarning):

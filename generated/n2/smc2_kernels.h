@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 9dd2c53c5249c10a5d19ef9f7bd394be269be97f1694fa57c3a4fecf2f8a3e85 */
+ * inputs sha256: 93f25813187ce408457e3c9c698c45831ef138c6567d4c81c1968446d1d0d82f */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
