@@ -184,6 +184,31 @@ def test_import_matches_pinocchio(tmp_path, n, seed):
         assert _rel_err(nm_tool.H(q), H) <= RTOL and _rel_err(nm_tool.G(q), G, fG) <= RTOL
 
 
+@pytest.mark.parametrize("n,seed", [(2, 1), (3, 2), (5, 4)])
+def test_regressor_of_imported_chain(tmp_path, n, seed):
+    """The regressor (derive.model.regressor) of an imported general-link chain: Y theta equals
+    Pinocchio's H qdd + nonLinearEffects on the same URDF (1e-9 relative), and its lateral base
+    regressor has full column rank, so the import can be identified."""
+    from derive.model import regressor as rg
+
+    urdf = tmp_path / "r.urdf"
+    write_urdf(urdf, n, seed)
+    chain = import_urdf(urdf).chain
+    gm = rg.geometry(chain)
+    l, g = gm.pop("l"), gm.pop("g")
+    rng = np.random.default_rng(300 + seed)
+    th = rg.phys_vector(chain)
+    for _ in range(3):
+        q, qd, qdd = rng.uniform(-math.pi, math.pi, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+        H, Mqd, G, _ = pin_terms(urdf, q, qd)
+        tau = H @ qdd + Mqd + G
+        assert _rel_err(rg.regressor(l, g, q, qd, qdd, **gm)[0] @ th, tau, np.max(np.abs(H)) * 9.81) <= RTOL
+    q, qd, qdd = (rng.uniform(-math.pi, math.pi, (8 * n + 10, n)) for _ in range(3))
+    Yb = rg.base_regressor(l, g, q, qd, qdd, lateral=True, **gm)
+    nb = len(rg.base_names(n, rg.has_gravity(chain), True))
+    assert rg.is_lateral(chain) and np.linalg.matrix_rank(Yb.reshape(-1, nb)) == nb
+
+
 def test_features_are_exercised(tmp_path):
     """The feature URDFs do contain reversed axes, offsets, off-line centres of mass, gravity
     off -y and continuous joints (so the comparison above is not on a paper chain)."""
