@@ -11,7 +11,7 @@ import ctypes
 import numpy as np
 import pytest
 
-from conftest import assert_rel_close, raw
+from conftest import assert_rel_close, raw, rounded
 from derive import PlanarChain
 from derive.model import regressor as rg
 from test_regressor import general_chain
@@ -86,3 +86,18 @@ def test_c_regressor_status_codes(smc):
     assert raw(out) == before
     assert fn(ch, q, qd, qdd, out) == 0 and raw(out) != before
     assert ctypes.sizeof(out) == 28 * ctypes.sizeof(t.real)
+
+
+def test_c_regressor_float(smc):
+    """In float (SMC_REAL_FLOAT) Y agrees with the double-precision Python regressor on the
+    float-rounded inputs within 2e-5 relative (a few hundred float ulps of the largest entry)."""
+    lib = smc.lib(2, "float").lib
+    rng = np.random.default_rng(4242)
+    chain = general_chain(rng, 2)
+    chain = PlanarChain(**{k: (np.asarray(v, np.float32).astype(float).tolist() if isinstance(v, tuple)
+                               else float(np.float32(v)))
+                           for k, v in rg.geometry(chain).items()},
+                        m=chain.m, lc=chain.lc, I=chain.I, lcy=chain.lcy)
+    for _ in range(4):
+        q, qd, qdd = (rounded(rng.uniform(-2.0, 2.0, 2), "float") for _ in range(3))
+        assert_rel_close(lib.regressor(chain, q, qd, qdd), _python_Y(chain, q, qd, qdd), 2e-5, "float Y")
