@@ -656,7 +656,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     log = _read_log_arg(args.log, robot.n, True)
     window = _window_samples(args.window, log.t)
     try:
-        res = identify(robot.nominal, log, window)
+        res = identify(robot.nominal, log, window, lateral={"auto": None, "on": True, "off": False}[args.lateral])
     except LogError as exc:
         raise UsageError(f"{args.log}: {exc}") from None
     chain, notes = consistent_chain(robot.nominal, res.names, res.theta)
@@ -714,7 +714,9 @@ def _add_identification_parsers(sub) -> None:
     e.add_argument("--seed", default="0")
     e.set_defaults(func=_cmd_excite)
     i = sub.add_parser("identify", help="base parameters from a log (weighted least squares) -> a robot file")
-    i.add_argument("--robot", required=True, help="geometry (l, g) and prior values")
+    i.add_argument("--robot", required=True, help="geometry (l, offset, sense, g, gx) and prior values")
+    i.add_argument("--lateral", choices=("auto", "on", "off"), default="auto",
+                   help="identify the first moments across the links, m lcy (auto: when the prior has lcy != 0)")
     i.add_argument("--log", required=True, help="CSV: t, q1..qn, tau1..taun [, dq1..dqn, ddq1..ddqn]")
     i.add_argument("--out", required=True)
     i.add_argument("--figure", default=None, help="measured vs predicted torque (default: OUT with .png)")

@@ -287,6 +287,11 @@ def test_identify_general_link(tmp_path, capsys, g, gx):
     assert "gamma2" in text and ("gamma1" in text) == (g != 0.0 or gx != 0.0)
     exc, q, tau = logs["fit"]
     r = idf.identify(prior, idf.Log(exc.t, q, None, None, tau), 101)
+    # lateral = False (smcgen identify --lateral off) leaves the gamma out: on this plant, whose
+    # centres of mass are off the joint lines, the fit is then visibly worse
+    r_off = idf.identify(prior, idf.Log(exc.t, q, None, None, tau), 101, lateral=False)
+    assert not any(nm.startswith("gamma") for nm in r_off.names)
+    assert np.linalg.norm(r_off.rms) > 2.0 * np.linalg.norm(r.rms), (r_off.rms, r.rms)
     grav = g != 0.0 or gx != 0.0
     assert len(r.names) == 6 * 2 - (1 if grav else 3)
     K = rg.base_map(true.l, grav, lateral=True)
