@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 93f25813187ce408457e3c9c698c45831ef138c6567d4c81c1968446d1d0d82f */
+ * inputs sha256: 8b89720c1ceed11029c175758f285949c13d0c36c6e805d1f635293205aab388 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
