@@ -22,10 +22,12 @@ N      ?= 2
 
 LAW    ?=
 LAWS   ?=
+# NO_FOLD=1: keep every chain term (gx, lcy, offset, sense, ...) a runtime input (--no-fold)
+NO_FOLD ?=
 OUT    ?= generated
 # the options of `smcgen generate` that make generate and make size share
 GEN_OPTS = $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') $(if $(LAWS),--laws '$(LAWS)') \
-           $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)')
+           $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)') $(if $(NO_FOLD),--no-fold)
 
 .PHONY: help venv generate simulate paper compare sampled montecarlo test bench size clean
 

@@ -76,7 +76,7 @@ import sympy as sp  # noqa: E402
 from derive.atomic import write_files  # noqa: E402
 from derive.codegen.emit import GenerateConfig, default_robot, plan, render  # noqa: E402
 from derive.model.dynamics import derive_dynamics  # noqa: E402
-from derive.model.chain import param_count  # noqa: E402
+from derive.model.chain import PARAM_LAYOUT  # noqa: E402
 
 CDIR = ROOT / "benchmarks" / "c"
 HAND_CTRL_DIR = ROOT / "runtime_c" / "cortexm"   # hand_ctrl.c/.h: hand-written setup + step (RNEA)
@@ -128,7 +128,7 @@ _ARG_FIELDS = {
     "v": ("(e)->v", lambda n: n), "ref": ("(e)->ref", lambda n: 3 * n), "z": ("(e)->z", lambda n: n),
     "q_ref": ("(e)->ref", lambda n: n), "qd_ref": ("(e)->ref + NQ", lambda n: n),
     "qdd_ref": ("(e)->ref + 2 * NQ", lambda n: n),
-    "dt": ("&(e)->dt", lambda n: 1), "p": ("(e)->p", param_count),
+    "dt": ("&(e)->dt", lambda n: 1), "p": ("(e)->pk", None),   # size: the rows not folded
     "kp": ("(e)->kp", lambda n: n), "kv": ("(e)->kv", lambda n: n), "w": ("(e)->w", lambda n: n),
     "tau_max": ("(e)->tau_max", lambda n: n), "c": ("(e)->c", lambda n: n), "phi": ("(e)->phi", lambda n: n),
     "z_max": ("(e)->z_max", lambda n: n), "freeze": ("&(e)->freeze", lambda n: 1),
@@ -150,10 +150,23 @@ def bench_kernels(p) -> dict:
     return found
 
 
+def _kept_indices(n: int, folded) -> list:
+    """Indices in the full PARAM_LAYOUT vector of the kernels' p (the rows not folded)."""
+    out, k = [], 0
+    for name, per_joint, *_ in PARAM_LAYOUT:
+        width = n if per_joint else 1
+        if name not in folded:
+            out += list(range(k, k + width))
+        k += width
+    return out
+
+
 def args_header(p) -> str:
     """bench_args.h: the kernels' names, work sizes and arguments by name (see bench_main.c)."""
     n = p.config.n
     lines = ["/* bench_args.h -- written by benchmarks/bench_c.py from the kernels' signatures. */"]
+    kept = _kept_indices(n, p.config.folded)
+    lines.append(f"#define BENCH_P_KEPT {{ {', '.join(map(str, kept))} }}")
     for tag, spec in sorted(bench_kernels(p).items()):
         f, name, T = spec.function, spec.name, tag.upper()
         lines.append(f"#define {T}_K {name}")
@@ -166,8 +179,9 @@ def args_header(p) -> str:
                 raise RuntimeError(f"{name}: input '{nm}' unknown to benchmarks/bench_c.py (_ARG_FIELDS) and "
                                    "benchmarks/c/bench_main.c (entry); add it there")
             expr, size = _ARG_FIELDS[nm]
-            if f.nnz_in(i) != size(n):
-                raise RuntimeError(f"{name}: input '{nm}' has {f.nnz_in(i)} elements, expected {size(n)}")
+            want = len(kept) if size is None else size(n)
+            if f.nnz_in(i) != want:
+                raise RuntimeError(f"{name}: input '{nm}' has {f.nnz_in(i)} elements, expected {want}")
             fills.append(f"(a)[{i}] = {expr};")
         lines.append(f"#define {T}_FILL_ARGS(a, e) do {{ {' '.join(fills)} }} while (0)")
         outs = ("tau", "z_next", "s", "tau_sw") if tag == "step" else ("tau",)

@@ -249,7 +249,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     config = GenerateConfig(n=n, robot=robot, laws=laws, specialize=special, readings=readings, name=name,
-                            protections=protections)
+                            protections=protections, fold=not args.no_fold)
     try:
         target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
     except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
@@ -774,6 +774,11 @@ def _build_parser() -> _Parser:
     g.add_argument("--specialize", metavar="FILE.toml",
                    help="bake FILE's nominal model into the controller kernels (faster, smaller; the C "
                         "params then accept only that model); FILE is also the robot file")
+    g.add_argument("--no-fold", action="store_true",
+                   help="keep every chain term a runtime input; by default a field with a default (gx, lcy, "
+                        "offset, sense, ...) that the robot's nominal and actual chains hold everywhere is "
+                        "folded into constants (smaller, faster kernels) and the C API then refuses any other "
+                        "value in it (SMC_E_FOLDED)")
     g.set_defaults(func=_cmd_generate)
 
     from .model.chain import CONTROL_LAWS, SWITCHING_READINGS

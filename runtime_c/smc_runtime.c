@@ -12,7 +12,8 @@ static const char *const smc_status_text[SMC_STATUS_COUNT] = {
     "the controller state is not finite, or the controller was not set up",
     "a computed result is not finite",
     "unknown control law, or not compiled in",
-    "params.model is not the nominal model baked in at generation (--specialize)"
+    "params.model is not the nominal model baked in at generation (--specialize)",
+    "a chain field folded into constants at generation does not hold its default (regenerate with --no-fold)"
 };
 
 const char *smc_status_str(int status)

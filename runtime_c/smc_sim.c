@@ -46,7 +46,7 @@
 typedef SMC_FN(params) params_t;
 typedef SMC_FN(chain) chain_t;
 /* set_chain reads the layout of derive.model.chain.PARAM_LAYOUT; the library must agree */
-typedef char npar_matches_layout[(NPAR == SMC_MACRO(NP)) ? 1 : -1];
+typedef char npar_matches_layout[(NPAR == SMC_MACRO(NCHAIN)) ? 1 : -1];
 typedef SMC_FN(sim_state) sim_state_t;
 typedef SMC_FN(sim_input) sim_input_t;
 typedef SMC_FN(sim_output) sim_output_t;

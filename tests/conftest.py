@@ -101,6 +101,7 @@ SHARED_FLAGS = ["-shared", "-fPIC", "-O2", "-std=c99"]
 SMC_OK, SMC_E_NULL, SMC_E_DT, SMC_E_INPUT, SMC_E_PARAM = 0, 1, 2, 3, 4
 SMC_E_SWITCHING, SMC_E_NOT_PD, SMC_E_STATE, SMC_E_NONFINITE, SMC_E_LAW = 5, 6, 7, 8, 9
 SMC_E_SPECIALIZED = 10
+SMC_E_FOLDED = 11
 SWITCHING = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
 
 EPS = {"double": float(np.finfo(np.float64).eps), "float": float(np.finfo(np.float32).eps)}
@@ -197,23 +198,26 @@ class Builder:
         with self._lock:
             return self._key_locks.setdefault(key, threading.Lock())
 
-    def gen(self, n: int, specialize: bool = False) -> Path:
-        """``generate(GenerateConfig(n, default_robot(n), specialize=...), base/gen[-specialized])``,
-        once; returns ``.../n{N}``."""
-        key = (n, specialize)
+    def gen(self, n: int, specialize: bool = False, fold: bool = True) -> Path:
+        """``generate(GenerateConfig(n, default_robot(n), specialize=..., fold=...),
+        base/gen[-specialized][-nofold])``, once; returns ``.../n{N}``.  The default robots hold
+        the paper's link, so with ``fold`` the general link's fields are constants (and the
+        library refuses other values in them); ``fold=False`` serves any chain."""
+        key = (n, specialize, fold)
         with self._key_lock(("gen",) + key):
             if key not in self._gen:
-                root = self.base / ("gen-specialized" if specialize else "gen")
-                self._gen[key] = generate(GenerateConfig(n, default_robot(n), specialize=specialize), root)
+                root = self.base / ("gen" + ("-specialized" if specialize else "") + ("" if fold else "-nofold"))
+                self._gen[key] = generate(GenerateConfig(n, default_robot(n), specialize=specialize, fold=fold),
+                                          root)
             return self._gen[key]
 
-    def lib(self, n: int, precision: str = "double", specialize: bool = False) -> Lib:
+    def lib(self, n: int, precision: str = "double", specialize: bool = False, fold: bool = True) -> Lib:
         """Shared library of n links (derive.load_library: cc -shared -fPIC -O2 -std=c99
         [-DSMC_REAL_FLOAT], cached by content), loaded."""
-        key = (n, precision, specialize)
+        key = (n, precision, specialize, fold)
         with self._key_lock(("lib",) + key):
             if key not in self._lib:
-                self._lib[key] = Lib(load_library(self.gen(n, specialize), precision))
+                self._lib[key] = Lib(load_library(self.gen(n, specialize, fold), precision))
             return self._lib[key]
 
     def prebuild(self, keys, workers: int = 2) -> None:

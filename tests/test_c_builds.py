@@ -204,7 +204,7 @@ _SIMS: dict = {}
 
 def sim_program(smc, n):
     if n not in _SIMS:
-        gen = smc.gen(n)
+        gen = smc.gen(n, fold=False)   # the tests pass a general link (gx, lcy, offset, sense)
         exe = smc.base / "sim" / f"smc_sim{n}"
         exe.parent.mkdir(parents=True, exist_ok=True)
         # built with the strict warnings too (double; float: test_sim_program_float_builds_strict)
@@ -265,7 +265,7 @@ def test_sim_program_matches_sim_step(smc, n):
                "--T", "0.02", "--dt", repr(dt), "--q0", ",".join(map(repr, q0)), "--switching", "step3",
                "--out", out]), "smc_sim")
     data = np.array([[float(x) for x in r] for r in list(csv.reader(io.StringIO(out.read_text())))[1:]])
-    lib = smc.lib(n, "double")
+    lib = smc.lib(n, "double", fold=False)
     t = lib.t
     params = t.params()
     params.model = t.make_chain(PlanarChain.from_vector(n, nominal))
@@ -296,7 +296,7 @@ def test_sim_program_matches_sim_step(smc, n):
 
 def test_sim_program_float_builds_strict(smc):
     """smc_sim.c is clean under the strict warnings in float too (double: sim_program above)."""
-    gen = smc.gen(2)
+    gen = smc.gen(2, fold=False)   # _nominal is a general link
     exe = smc.base / "sim" / "strict-float"
     exe.parent.mkdir(parents=True, exist_ok=True)
     proc = run(["gcc", "-std=c99", "-O2", *WARN, "-DSMC_REAL_FLOAT", "-DSMC_N=2", f"-I{gen}",

@@ -47,7 +47,8 @@
 #define PASTE3(a, b, c) PASTE3_(a, b, c)
 #define SMC(name) PASTE3(smc, NQ, name)      /* SMC(_step) -> smc6_step */
 #define SMC_UPPER(name) PASTE3(SMC, NQ, name) /* SMC_UPPER(_NQ) -> SMC6_NQ */
-#define NP SMC_UPPER(_NP)                      /* PARAM_LAYOUT: l, m, lc, I, g, gx, lcy, offset, sense */
+#define NPF SMC_UPPER(_NCHAIN)                 /* PARAM_LAYOUT: l, m, lc, I, g, gx, lcy, offset, sense */
+#define NP SMC_UPPER(_NP)                      /* the kernels' p: the rows not folded (BENCH_P_KEPT) */
 #define K 32                                  /* table entries (power of two) */
 #define TOL_REL 1e-9
 #define CHECK_SEEDS 4                         /* tables checked before timing */
@@ -60,7 +61,7 @@
 #include "bench_args.h"
 
 typedef struct {
-    double q[NQ], qd[NQ], qdd[NQ], ref[3 * NQ], z[NQ], dt, p[NP];
+    double q[NQ], qd[NQ], qdd[NQ], ref[3 * NQ], z[NQ], dt, p[NPF], pk[NP];
     double kp[NQ], kv[NQ], w[NQ], tau_max[NQ], v[NQ];
     double c[NQ], phi[NQ], z_max[NQ], freeze;   /* inputs of other laws / protections: off */
 } entry;
@@ -127,10 +128,14 @@ static void build_table(void)
         e->p[4 * NQ + 1] = 0.0;                    /* gx */
 #ifdef BENCH_P_FIXED
         {   /* a --specialize build: its kernels compute with the baked model, so the table uses it */
-            static const double p_fixed[NP] = BENCH_P_FIXED;
+            static const double p_fixed[NPF] = BENCH_P_FIXED;
             memcpy(e->p, p_fixed, sizeof(p_fixed));
         }
 #endif
+        {   /* the kernels' p: the entries of the rows not folded into constants at generation */
+            static const int kept[NP] = BENCH_P_KEPT;
+            for (i = 0; i < NP; ++i) e->pk[i] = e->p[kept[i]];
+        }
         e->dt = urand(1e-4, 1e-2);
 
         for (i = 0; i < WLEN(STEP_SZ_ARG); ++i) step_arg[k][i] = 0;

@@ -42,7 +42,7 @@ import casadi as ca
 
 from ..model.chain import CONTROL_LAWS, SWITCHING_READINGS, param_count
 from ..model.dynamics import DynamicsModel
-from .plant import forward_dynamics, inertia_times, inverse_dynamics, mass_matrix
+from .plant import expand_params, forward_dynamics, inertia_times, inverse_dynamics, kept_count, mass_matrix
 
 __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build_functions", "kernel_variants",
            "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "inertia_at_zero"]
@@ -174,7 +174,7 @@ def _gain_symbols(n: int, kind=ca.SX):
 
 
 def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | None, fd: ca.Function,
-                    p_fixed=None) -> ca.Function:
+                    p_fixed=None, folded=()) -> ca.Function:
     """The closed loop's right-hand side at one integrator stage, as one MX Function that
     calls three shared ones: the controller (SX), the plant's forward dynamics ``fd`` (the
     ``k_forward_dynamics`` kernel itself) and, for ``dsmc``, the switching rate (SX).
@@ -184,6 +184,9 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
     so a called SX function must never get a NULL result pointer (inlining this Function into
     the RK4 step with ``always_inline`` would, for the unused outputs of stages 2-4).
 
+    ``p`` and ``pa`` hold the chain's entries but those of the rows ``folded`` (constants:
+    :func:`~derive.codegen.plant.expand_params`).
+
     Returns
     -------
     casadi.Function
@@ -191,12 +194,12 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
         (xdot, tau, tau_sw, s, dmin, tau_unsat)``.
     """
     n = model.n
-    np_ = param_count(n)
+    np_ = kept_count(n, folded)
     tag = kernel_tag(law, reading)
     sx = ca.SX.sym
     x, ref, p0, qdd = sx("x", 3 * n), sx("ref", 3 * n), sx("p", np_), sx("qdd", n)
     g_in, gains = _gain_symbols(n)
-    p_ctl = p0 if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
+    p_ctl = expand_params(p0, n, folded) if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
     q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
     u = control(model, law, reading, q, qd, ref, z, p_ctl, gains)
     ctrl_out = [u["tau"], u["tau_sw"], u["tau_u"]] + ([u["s"]] if law != "dsmc" else [])
@@ -224,7 +227,7 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
 
 
 def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None, fd: ca.Function,
-               p_fixed=None) -> ca.Function:
+               p_fixed=None, folded=()) -> ca.Function:
     """One classic RK4 step of the closed loop: four calls of one stage Function
     (:func:`stage_functions`), so that the emitted C holds the controller and the forward
     dynamics once, not four times.
@@ -238,8 +241,8 @@ def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None,
         ``tau_unsat`` the unsaturated torques of the four stages.
     """
     n = model.n
-    np_ = param_count(n)
-    stage = stage_functions(model, prefix, law, reading, fd, p_fixed)
+    np_ = kept_count(n, folded)
+    stage = stage_functions(model, prefix, law, reading, fd, p_fixed, folded)
     mx = ca.MX.sym
     x, refs, ds, dt = mx("x", 3 * n), mx("refs", 9 * n), mx("ds", 3 * n), mx("dt")
     p0, pa = mx("p", np_), mx("pa", np_)
@@ -293,13 +296,14 @@ def _cse(outs):
     return [ca.cse(o) for o in outs]
 
 
-def inertia_at_zero(model: DynamicsModel, prefix: str) -> FunctionSpec:
+def inertia_at_zero(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:
     """``H(q = 0)`` of the chain ``p`` (n x n, column-major), for the setup's check that the
     nominal inertia is positive definite (an LDL^T in the C API): the trigonometry folds
-    away at q = 0, so this is far smaller than the forward-dynamics kernel."""
+    away at q = 0, so this is far smaller than the forward-dynamics kernel.  ``p`` holds the
+    entries of the rows not ``folded`` (:func:`~derive.codegen.plant.expand_params`)."""
     n = model.n
-    p = ca.SX.sym("p", param_count(n))
-    H = mass_matrix(model, ca.SX.zeros(n), p)
+    p = ca.SX.sym("p", kept_count(n, folded))
+    H = mass_matrix(model, ca.SX.zeros(n), expand_params(p, n, folded))
     return FunctionSpec(ca.Function(f"{prefix}k_inertia0", [p], _cse([ca.reshape(H, n * n, 1)]), ["p"], ["h"]),
                         "h0", None, None, "H(q = 0), column-major, for the setup's positive-definiteness check")
 
@@ -333,7 +337,7 @@ STEP_CALL_INPUTS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt")
 
 
 def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS,
-                    p_fixed=None, protections=PROTECTIONS) -> list:
+                    p_fixed=None, protections=PROTECTIONS, folded=()) -> list:
     """Register every kernel the C API needs, for one n.
 
     Parameters
@@ -355,6 +359,11 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         The protections of :data:`PROTECTIONS` compiled into the controller step; the step
         kernel of a protection left out has neither its input nor its code (the simulation
         kernels keep every protection input: the API passes the 'off' value).
+    folded : sequence of str
+        Rows of :data:`~derive.model.chain.PARAM_LAYOUT` (with a default) whose entries are
+        constants in every kernel (:func:`~derive.codegen.plant.foldable_rows`): the inputs
+        ``p`` and ``pa`` then hold only the other rows' entries, in layout order, and CasADi
+        folds the terms that vanish.
 
     Returns
     -------
@@ -362,14 +371,15 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         In a fixed order: inverse dynamics, forward dynamics, then per variant step and sim.
     """
     n = model.n
-    np_ = param_count(n)
+    np_ = kept_count(n, folded)
     sym = ca.SX.sym
     q, qd, qdd, v = sym("q", n), sym("qd", n), sym("qdd", n), sym("v", n)
     z, ref, dt = sym("z", n), sym("ref", 3 * n), sym("dt")
-    p0, pa = sym("p", np_), sym("pa", np_)
+    p0 = sym("p", np_)
+    p_full = expand_params(p0, n, folded)
     if p_fixed is not None and len(p_fixed) != param_count(n):
         raise ValueError(f"p_fixed needs {param_count(n)} values (PARAM_LAYOUT), got {len(p_fixed)}")
-    p_ctl = p0 if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
+    p_ctl = p_full if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
     gain_syms = [sym(name, n) for name in GAIN_NAMES]
     freeze = sym("freeze")
     gains = dict(zip(GAIN_NAMES, gain_syms))
@@ -391,13 +401,13 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             step_in.append(s_)
             step_names.append(name)
 
-    tau_id = inverse_dynamics(model, q, qd, v, p0)
+    tau_id = inverse_dynamics(model, q, qd, v, p_full)
     specs.append(FunctionSpec(
         ca.Function(f"{prefix}k_inverse_dynamics", [q, qd, v, p0], _cse([tau_id]),
                     ["q", "qd", "v", "p"], ["tau"]),
         "id", None, None, "tau = H(q) v + M(q, qd) qd + G(q)"))
 
-    qdd_fd, dmin = forward_dynamics(model, q, qd, tau_in, p0)
+    qdd_fd, dmin = forward_dynamics(model, q, qd, tau_in, p_full)
     fd_kernel = ca.Function(f"{prefix}k_forward_dynamics", [q, qd, tau_in, p0], _cse([qdd_fd, dmin]),
                             ["q", "qd", "tau", "p"], ["qdd", "dmin"])
     specs.append(FunctionSpec(
@@ -436,6 +446,6 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             "step", law, reading, f"controller step, {what}"))
 
         specs.append(FunctionSpec(
-            sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed),
+            sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded),
             "sim", law, reading, f"closed-loop RK4 step, {what}"))
     return specs

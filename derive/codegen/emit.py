@@ -29,6 +29,7 @@ from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from ..model.chain import (CONTROL_LAWS, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec, PlanarChain,
                            RobotSpec, param_count)
 from .controller import PROTECTIONS, STEP_CALL_INPUTS, FunctionSpec, build_functions, inertia_at_zero
+from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
 from ..model.dynamics import derive_dynamics
 
@@ -96,6 +97,13 @@ class GenerateConfig:
     protections : tuple of str
         The protections (:data:`~derive.codegen.controller.PROTECTIONS`) compiled into the
         controller step; one left out costs nothing at run time and its parameter must be 0.
+    fold : bool
+        Fold defaulted terms (``smcgen generate`` without ``--no-fold``): every row of
+        :data:`~derive.model.chain.PARAM_LAYOUT` with a default that the robot's nominal and
+        actual chains both hold everywhere becomes constants in every kernel
+        (:func:`~derive.codegen.plant.foldable_rows`); ``smcN_chain`` keeps the field, and the
+        API refuses any other value in it with ``SMC_E_FOLDED``.  False keeps every term a
+        runtime input.
     """
 
     n: int
@@ -105,6 +113,12 @@ class GenerateConfig:
     specialize: bool = False
     name: str | None = None
     protections: tuple = PROTECTIONS
+    fold: bool = True
+
+    @property
+    def folded(self) -> tuple:
+        """The PARAM_LAYOUT rows folded into constants (empty without ``fold``)."""
+        return foldable_rows(self.robot.nominal, self.robot.actual) if self.fold else ()
 
     @property
     def prefix(self) -> str:
@@ -167,8 +181,8 @@ def _chain_ctx(c: PlanarChain) -> dict:
 
 def struct_param_count(n: int) -> int:
     """How many entries of the parameter layout the C chain struct carries: all of
-    :data:`~derive.model.chain.PARAM_LAYOUT` (the general planar link included), so one library
-    serves any link geometry."""
+    :data:`~derive.model.chain.PARAM_LAYOUT` (the general planar link included, folded rows
+    too: the struct is the same for every library of n links)."""
     return param_count(n)
 
 
@@ -192,6 +206,7 @@ def input_hash(config: GenerateConfig) -> str:
         "specialize": config.specialize,
         "name": config.stem,
         "protections": list(config.protections),
+        "fold": config.fold,
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -208,18 +223,23 @@ _RULE = {"pos": ("smc_all_positive", ", 0", "> 0"), "nonneg": ("smc_all_positive
          "finite": ("smc_all_finite", "", "finite"), "sign": ("smc_all_sign", "", "+1 or -1")}
 
 
-def _chain_fields(n: int, PU: str) -> list:
+def _chain_fields(n: int, PU: str, folded=()) -> list:
     """``smcN_chain``'s fields, from :data:`~derive.model.chain.PARAM_LAYOUT`: declaration, offset
-    in the kernels' flat vector ``p``, validation call and documentation."""
+    in the kernels' flat vector ``p`` (None for a row ``folded`` into constants, which has no
+    entry there), its default as a C literal, validation call and documentation."""
     out, off = [], 0
-    for name, per_joint, unit, meaning, rule, _default in PARAM_LAYOUT:
+    for name, per_joint, unit, meaning, rule, default in PARAM_LAYOUT:
         fn, extra, text = _RULE[rule]
         size = n if per_joint else 1
+        is_folded = name in folded
         out.append({"name": name, "per_joint": per_joint, "unit": unit, "meaning": meaning, "rule": text,
-                    "dims": f"[{PU}NQ]" if per_joint else "", "offset": off, "size": size,
+                    "dims": f"[{PU}NQ]" if per_joint else "", "offset": None if is_folded else off, "size": size,
                     "count": f"{PU}NQ" if per_joint else "1", "ptr": f"c->{name}" if per_joint else f"&c->{name}",
-                    "check": fn, "extra": extra})
-        off += size
+                    "check": fn, "extra": extra, "folded": is_folded, "has_default": default is not None,
+                    "macro": _macro(name), "default": None if default is None else _fmt(default),
+                    "default_text": None if default is None else repr(float(default))})
+        if not is_folded:
+            off += size
     return out
 
 
@@ -334,11 +354,12 @@ def plan(config: GenerateConfig) -> Plan:
                        ("freeze", ctl.freeze_on_saturation)):
         if on and field_ not in config.protections:
             raise ConfigError(f"the default controller sets {field_!r} but that protection is not compiled in")
+    folded = config.folded
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
-                                                protections=tuple(config.protections))
+                                                protections=tuple(config.protections), folded=folded)
     if not config.specialize:  # setup checks H0(q = 0) positive definite with this small kernel
-        specs.append(inertia_at_zero(model, config.prefix))
-    specs.append(regressor_kernel(model, config.prefix))  # smcN_regressor, for on-line estimation
+        specs.append(inertia_at_zero(model, config.prefix, folded))
+    specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -356,8 +377,8 @@ def plan(config: GenerateConfig) -> Plan:
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
                 if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
-    chain_fields = _chain_fields(n, PU)
-    np_ = sum(f["size"] for f in chain_fields)
+    chain_fields = _chain_fields(n, PU, folded)
+    np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)
     defaults = _chain_ctx(config.robot.nominal)
     zeros = [0.0] * n
@@ -381,7 +402,9 @@ def plan(config: GenerateConfig) -> Plan:
         "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
-        "chain_fields": chain_fields, "np": np_, "io": io, "pack": pack,
+        "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
+        "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
+        "foldable": [f for f in chain_fields if f["has_default"]],
         "protections": list(config.protections),
         "protections_off": [x for x in PROTECTIONS if x not in config.protections],
         "robot_name": config.robot.name, "default_reading": ctl.switching,
@@ -406,6 +429,8 @@ def regenerate_hint(config: GenerateConfig) -> str:
         parts.append(f"--prefix {config.name}")
     if tuple(config.protections) != PROTECTIONS:
         parts.append(f"--protections {','.join(config.protections) or 'none'}")
+    if not config.fold:
+        parts.append("--no-fold")
     if not parts:
         return f"`make generate N={config.n}`"
     return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"

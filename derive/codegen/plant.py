@@ -24,7 +24,7 @@ from ..model.dynamics import DynamicsModel
 from .translate import program_to_casadi
 
 __all__ = ["inverse_dynamics", "mass_matrix", "ldl_solve", "forward_dynamics", "articulated_body", "planar_links",
-           "PlanarLink", "vec"]
+           "PlanarLink", "vec", "foldable_rows", "kept_count", "expand_params"]
 
 
 def vec(xs) -> ca.SX:
@@ -34,6 +34,80 @@ def vec(xs) -> ca.SX:
 
 def _split(x, n):
     return [x[k] for k in range(n)]
+
+
+# ---------------------------------------------------------------------------------------
+# Folding defaulted terms: the rows of PARAM_LAYOUT with a default that a robot holds everywhere
+# ---------------------------------------------------------------------------------------
+def foldable_rows(*chains) -> tuple:
+    """The rows of :data:`~derive.model.chain.PARAM_LAYOUT` with a default (not None) whose
+    values in every one of ``chains`` all equal that default, in layout order.
+
+    Such a row's entries can be constants of the generated kernels (:func:`expand_params`):
+    the terms they multiply vanish and CasADi folds them away.  Nothing here names a row; any
+    row with a default qualifies.
+
+    Parameters
+    ----------
+    *chains : PlanarChain
+        The chains the generated library is built for (nominal and actual).
+
+    Returns
+    -------
+    tuple of str
+    """
+    out = []
+    for name, per_joint, *_rest, default in PARAM_LAYOUT:
+        if default is None:
+            continue
+        vals = []
+        for c in chains:
+            v = getattr(c, name)
+            vals += [float(x) for x in v] if per_joint else [float(v)]
+        if all(x == float(default) for x in vals):
+            out.append(name)
+    return tuple(out)
+
+
+def kept_count(n: int, folded=()) -> int:
+    """Length of the kernels' parameter vector of an n-link chain when the rows ``folded`` are
+    constants (:func:`expand_params`)."""
+    return sum(n if per_joint else 1 for name, per_joint, *_ in PARAM_LAYOUT if name not in folded)
+
+
+def expand_params(p, n: int, folded=()):
+    """The full parameter vector (layout of :data:`~derive.model.chain.PARAM_LAYOUT`) from the
+    kept entries ``p`` (the rows not in ``folded``, in layout order), each folded row's entries
+    being its default as a constant.
+
+    Parameters
+    ----------
+    p : casadi.SX
+        ``kept_count(n, folded)`` entries.
+    n : int
+    folded : sequence of str
+        Names of rows with a default (see :func:`foldable_rows`).
+
+    Returns
+    -------
+    casadi.SX
+        ``param_count(n)`` entries; ``p`` itself when nothing is folded.
+    """
+    if not folded:
+        return p
+    if p.numel() != kept_count(n, folded):
+        raise ValueError(f"expand_params: {kept_count(n, folded)} kept entries expected, got {p.numel()}")
+    parts, k = [], 0
+    for name, per_joint, *_rest, default in PARAM_LAYOUT:
+        width = n if per_joint else 1
+        if name in folded:
+            if default is None:
+                raise ValueError(f"the row {name!r} has no default: it cannot be folded")
+            parts += [ca.SX(float(default))] * width
+        else:
+            parts += [p[k + j] for j in range(width)]
+            k += width
+    return ca.vertcat(*parts)
 
 
 def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = True) -> ca.SX:

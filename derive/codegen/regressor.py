@@ -34,10 +34,11 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..model.chain import PARAM_LAYOUT, param_count
+from ..model.chain import PARAM_LAYOUT
 from ..model.dynamics import DynamicsModel
 from ..model.regressor import PHYS_PER_JOINT
 from .controller import FunctionSpec
+from .plant import expand_params, kept_count
 
 __all__ = ["regressor_entries", "regressor_kernel", "regressor_theta", "ntheta", "GEOMETRY"]
 
@@ -116,14 +117,14 @@ def regressor_entries(q, qd, qdd, geom: dict, n: int) -> list:
     return rows
 
 
-def regressor_kernel(model: DynamicsModel, prefix: str) -> FunctionSpec:
+def regressor_kernel(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:
     """``{prefix}k_regressor(q, qd, qdd, p) -> Y``: the regressor (module docstring), ``Y`` row-major
     ``n x 7 n``; ``p`` is the chain's flat parameter vector (only its geometry and gravity rows are
-    read)."""
+    read) without the rows ``folded`` into constants (:func:`~derive.codegen.plant.expand_params`)."""
     n = model.n
     sym = ca.SX.sym
-    q, qd, qdd, p = sym("q", n), sym("qd", n), sym("qdd", n), sym("p", param_count(n))
-    fields = _fields(p, n)
+    q, qd, qdd, p = sym("q", n), sym("qd", n), sym("qdd", n), sym("p", kept_count(n, folded))
+    fields = _fields(expand_params(p, n, folded), n)
     rows = regressor_entries(q, qd, qdd, {k: fields[k] for k in GEOMETRY}, n)
     Y = ca.vertcat(*[e for row in rows for e in row])
     f = ca.Function(f"{prefix}k_regressor", [q, qd, qdd, p], [ca.cse(Y)], ["q", "qd", "qdd", "p"], ["y"])

@@ -52,7 +52,8 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
     if precision not in ("double", "float"):
         raise ValueError(f"precision must be double or float, got {precision!r}")
     cc = cc or os.environ.get("CC", "cc")
-    config = GenerateConfig(n=n, robot=default_robot(n))
+    # every term a runtime input: the engine runs any chain (general links included)
+    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
     digest = input_hash(config)[:16]
     sim_src = RUNTIME / "smc_sim.c"
     sim_text = sim_src.read_text() + (RUNTIME / "smc_n.h").read_text()

@@ -67,10 +67,11 @@ typedef enum {
     SMC_E_STATE = 7,         /* the state is not finite, or the controller not set up */
     SMC_E_NONFINITE = 8,     /* a computed result is not finite (overflow) */
     SMC_E_LAW = 9,           /* unknown control law, or not compiled in */
-    SMC_E_SPECIALIZED = 10   /* params.model is not the model baked in (--specialize) */
+    SMC_E_SPECIALIZED = 10,  /* params.model is not the model baked in (--specialize) */
+    SMC_E_FOLDED = 11        /* a chain field folded into constants at generation is not its default */
 } smc_status;
 
-#define SMC_STATUS_COUNT 11
+#define SMC_STATUS_COUNT 12
 
 /* Control laws (params.law). */
 typedef enum {
