@@ -293,7 +293,18 @@ class FunctionSpec:
 
 
 def _cse(outs):
-    return [ca.cse(o) for o in outs]
+    """Common subexpressions eliminated over all outputs together: the outputs of one kernel
+    share their kinematics (in the ``lyapunov`` step, tau = tau_eq + tau_sw = H0 (v - z) + M0 qd
+    + G0 and tau_sw = -H0 z use the same sines, cosines, composite inertias and link
+    accelerations; one pass computes both)."""
+    outs = [ca.SX(o) for o in outs]
+    joint = ca.cse(ca.vertcat(*[ca.vec(o) for o in outs]))
+    res, k = [], 0
+    for o in outs:
+        size = o.numel()
+        res.append(ca.reshape(joint[k:k + size], o.size1(), o.size2()))
+        k += size
+    return res
 
 
 def inertia_at_zero(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:

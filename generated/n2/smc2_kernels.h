@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 18163a4687e9241431247770167dc0a64cbeb4a3443076fd1816583d9766d939 */
+ * inputs sha256: 41960e59c17e243f2c8e96d66f4a79ee5c425720f5a5fc8d8c2c0c2d5d62f511 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -182,7 +182,7 @@ int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define smc2_k_sim_dsmc_lyapunov_SZ_ARG 40
 #define smc2_k_sim_dsmc_lyapunov_SZ_RES 15
 #define smc2_k_sim_dsmc_lyapunov_SZ_IW 0
-#define smc2_k_sim_dsmc_lyapunov_SZ_W 147
+#define smc2_k_sim_dsmc_lyapunov_SZ_W 144
 int smc2_k_step_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_dsmc_paper_literal_checkout(void);
 void smc2_k_step_dsmc_paper_literal_release(int mem);
@@ -290,7 +290,7 @@ int smc2_k_sim_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sgn_SZ_ARG 38
 #define smc2_k_sim_smc_sgn_SZ_RES 16
 #define smc2_k_sim_smc_sgn_SZ_IW 0
-#define smc2_k_sim_smc_sgn_SZ_W 139
+#define smc2_k_sim_smc_sgn_SZ_W 134
 int smc2_k_step_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_smc_sat_checkout(void);
 void smc2_k_step_smc_sat_release(int mem);
@@ -326,7 +326,7 @@ int smc2_k_sim_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sat_SZ_ARG 38
 #define smc2_k_sim_smc_sat_SZ_RES 16
 #define smc2_k_sim_smc_sat_SZ_IW 0
-#define smc2_k_sim_smc_sat_SZ_W 139
+#define smc2_k_sim_smc_sat_SZ_W 134
 int smc2_k_step_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_smc_tanh_checkout(void);
 void smc2_k_step_smc_tanh_release(int mem);
@@ -362,7 +362,7 @@ int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_sim_smc_tanh_SZ_ARG 38
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
-#define smc2_k_sim_smc_tanh_SZ_W 139
+#define smc2_k_sim_smc_tanh_SZ_W 134
 int smc2_k_inertia0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_inertia0_checkout(void);
 void smc2_k_inertia0_release(int mem);
