@@ -14,13 +14,14 @@ nominal and actual chains hold everywhere becomes constants in every kernel.  Ch
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from conftest import SMC_E_FOLDED, SMC_OK, Lib, assert_rel_close, make_random_state, raw, to_np
+from conftest import SMC_E_FOLDED, SMC_E_PARAM, SMC_OK, Lib, assert_rel_close, make_random_state, raw, to_np
 from derive import load_library
 from derive.codegen.emit import GenerateConfig, default_robot, generate, plan
 from derive.codegen.plant import foldable_rows
@@ -219,6 +220,17 @@ def test_folded_library_refuses_a_non_default_field(pair, n):
             # the --no-fold library takes it
             kt = kept.t
             assert kept.setup(kt.ctrl(), make_params(kt, other, c, "lyapunov")) == SMC_OK, what
+        # NaN in a folded field is SMC_E_FOLDED too (anything but the default); in another field
+        # it stays SMC_E_PARAM
+        params = make_params(t, c.chain, c, "lyapunov")
+        if per_joint:
+            getattr(params.model, name)[n - 1] = math.nan
+        else:
+            setattr(params.model, name, math.nan)
+        assert folded.setup(t.ctrl(), params) == SMC_E_FOLDED, name
+    params = make_params(t, c.chain, c, "lyapunov")
+    params.model.m[0] = math.nan
+    assert folded.setup(t.ctrl(), params) == SMC_E_PARAM
 
 
 # ---------------------------------------------------------------------------------------

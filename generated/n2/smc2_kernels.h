@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 41960e59c17e243f2c8e96d66f4a79ee5c425720f5a5fc8d8c2c0c2d5d62f511 */
+ * inputs sha256: 1e47636d01b2271e24def87c6d1bf8a836696c930511643682afc747fab4aa20 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
