@@ -83,24 +83,25 @@ def test_every_defaulted_row_folds_unless_a_chain_sets_it(n):
     assert foldable_rows(gen, gen) == ()
 
 
+def _instructions(config) -> dict:
+    return {s.name: (s.function.expand() if s.function.is_a("MXFunction") else s.function).n_instructions()
+            for s in plan(config).functions}
+
+
 @pytest.mark.parametrize("n", (2, 3, 6))
 def test_folded_kernels_are_smaller_and_no_fold_keeps_them(n):
-    """Every kernel of the folded library has at most the instructions of the --no-fold one, and
-    the step, inverse dynamics, forward dynamics and H0(0) kernels strictly fewer; a robot that
-    sets every row folds nothing, and its kernels are the --no-fold ones."""
+    """Every kernel of the folded library has fewer instructions than the --no-fold one (the
+    simulation kernels, MX Functions calling SX ones, counted with every call inlined); a robot
+    that sets every row folds nothing, and its kernels are the --no-fold ones."""
     robot = default_robot(n)
-    folded = {s.name: s.function.n_instructions() for s in plan(GenerateConfig(n, robot)).functions}
-    kept = {s.name: s.function.n_instructions() for s in plan(GenerateConfig(n, robot, fold=False)).functions}
+    folded = _instructions(GenerateConfig(n, robot))
+    kept = _instructions(GenerateConfig(n, robot, fold=False))
     assert folded.keys() == kept.keys()
     for name in folded:
-        assert folded[name] <= kept[name], name
-        if "_k_step_" in name or name.endswith(("_k_inverse_dynamics", "_k_forward_dynamics", "_k_inertia0")):
-            assert folded[name] < kept[name], (name, folded[name], kept[name])
+        assert folded[name] < kept[name], (name, folded[name], kept[name])
     g = _setting_every_row(random_general_chain(np.random.default_rng(7), n))
     general = replace(robot, nominal=g, actual=g)
-    a = {s.name: s.function.n_instructions() for s in plan(GenerateConfig(n, general)).functions}
-    b = {s.name: s.function.n_instructions() for s in plan(GenerateConfig(n, general, fold=False)).functions}
-    assert a == b
+    assert _instructions(GenerateConfig(n, general)) == _instructions(GenerateConfig(n, general, fold=False))
 
 
 # ---------------------------------------------------------------------------------------
@@ -293,3 +294,34 @@ def test_general_robot_folds_only_its_default_rows(general, n, seed):
         SMC_E_FOLDED
     kt = kept.t
     assert kept.inverse_dynamics(kt.make_chain(moved), kt.vec(q), kt.vec(qd), kt.vec(qdd), kt.array()) == SMC_OK
+
+
+def test_cli_no_fold(tmp_path):
+    """``smcgen generate --no-fold`` keeps every field a runtime input (header, README, the
+    banner's regeneration hint); without it the paper robot's defaulted fields are folded."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--n", "2", *args], cwd=REPO,
+                              capture_output=True, text=True, timeout=300)
+
+    for opts, folded in (((), {name for name, _, _ in DEFAULTED}), (("--no-fold",), set())):
+        out = tmp_path / ("nofold" if opts else "fold")
+        p = cli("--out", str(out), *opts)
+        assert p.returncode == 0, p.stderr
+        gen = out / "n2"
+        assert _header_folded(gen) == folded
+        h = (gen / "smc2.h").read_text()
+        readme = (gen / "README.md").read_text()
+        banner = h.split("*/", 1)[0]
+        np_ = int(re.search(r"#define SMC2_NP (\d+)", h).group(1))
+        nchain = int(re.search(r"#define SMC2_NCHAIN (\d+)", h).group(1))
+        skipped = sum(2 if pj else 1 for name, pj, _ in DEFAULTED if name in folded)
+        assert nchain == 16 and np_ == nchain - skipped
+        if opts:
+            assert "--no-fold" in banner and "none (`--no-fold`)" in readme
+        else:
+            assert "make generate N=2`" in banner and "`gx` = 0.0" in readme
