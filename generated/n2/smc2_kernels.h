@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 1e47636d01b2271e24def87c6d1bf8a836696c930511643682afc747fab4aa20 */
+ * inputs sha256: 36b95724440bdf40f3dd6ceda72d86c8324c5a2e4d272f6dcc0484d4a8370dc2 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
