@@ -30,7 +30,7 @@ def test_c_regressor_matches_python_and_inverse_dynamics(smc, n, seed):
     """Y of smcN_regressor equals the Python regressor (1e-9 relative) at random states of a
     random general chain (lcy, offset, sense, gx); Y theta equals smcN_inverse_dynamics plus
     ia qdd + fv qd + fc sign(qd) (1e-9), with sign(0) = 0 on a joint at rest."""
-    lib = smc.lib(n).lib
+    lib = smc.lib(n, fold=False).lib   # general chains: every field a runtime input
     rng = np.random.default_rng(4100 + 10 * n + seed)
     chain = general_chain(rng, n)
     fv, fc, ia = rng.uniform(0.0, 0.5, n), rng.uniform(0.0, 0.8, n), rng.uniform(0.0, 0.2, n)
@@ -50,7 +50,7 @@ def test_c_regressor_matches_python_and_inverse_dynamics(smc, n, seed):
 def test_c_regressor_payload_is_last_link(smc):
     """Y theta with a payload composed into the last link's m, h, hy, Ibar is the C inverse
     dynamics of the composed chain (payload linear in theta)."""
-    lib = smc.lib(3).lib
+    lib = smc.lib(3, fold=False).lib
     rng = np.random.default_rng(7)
     chain = general_chain(rng, 3)
     q, qd, qdd = rng.uniform(-2.0, 2.0, (3, 3))
@@ -91,7 +91,7 @@ def test_c_regressor_status_codes(smc):
 def test_c_regressor_float(smc):
     """In float (SMC_REAL_FLOAT) Y agrees with the double-precision Python regressor on the
     float-rounded inputs within 2e-5 relative (a few hundred float ulps of the largest entry)."""
-    lib = smc.lib(2, "float").lib
+    lib = smc.lib(2, "float", fold=False).lib
     rng = np.random.default_rng(4242)
     chain = general_chain(rng, 2)
     chain = PlanarChain(**{k: (np.asarray(v, np.float32).astype(float).tolist() if isinstance(v, tuple)

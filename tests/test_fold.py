@@ -211,6 +211,10 @@ def test_folded_library_refuses_a_non_default_field(pair, n):
                 out = t.vec([7.0] * n)
                 assert fn(t.make_chain(other), t.vec(q), t.vec(qd), t.vec(arg3), out) == SMC_E_FOLDED, what
                 assert to_np(out).tolist() == [7.0] * n
+            reg = folded.lib.fn("regressor")
+            y = (t.real * (n * 7 * n))(*([7.0] * (7 * n * n)))
+            assert reg(t.make_chain(other), t.vec(q), t.vec(qd), t.vec(qdd), y) == SMC_E_FOLDED, what
+            assert list(y) == [7.0] * (7 * n * n)
             # sim_step: a folded field off its default in the plant, then in the controller's model
             for sim in (replace(s, actual=_with(s.actual, name, per_joint, _non_default(default), k)),
                         replace(s, c=replace(s.c, chain=_with(s.c.chain, name, per_joint, _non_default(default),
