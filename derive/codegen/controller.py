@@ -31,6 +31,12 @@ Protections (off by default): ``tau_max`` saturates each joint's torque; ``z_max
 :math:`|z_i|` (the rate is zeroed when pushing outwards, the state clipped); ``freeze = 1``
 stops the whole switching state while any joint saturates (conditional integration).
 
+Joint terms: the nominal model :math:`H_0, M_0, G_0` is the chain ``p``'s with its armature on
+:math:`H_0`'s diagonal, and :math:`\tau_{eq}` also compensates its friction,
+:math:`f_{v0}\dot q + f_{c0}\tanh(\dot q / w)` with the smooth sign's width
+:math:`w` = :data:`~derive.model.chain.FRICTION_WIDTH` (:func:`_nominal_inverse_dynamics`, as
+in the numpy reference); the plant (``pa``) feels :math:`f_v\dot q + f_c\,\mathrm{sgn}(\dot q)`.
+
 The sampled controller step updates the switching state by forward Euler at the sample
 time, :math:`z_{k+1} = z_k + \Delta t\,\dot z(S_k)`: the torque applied during a sample
 uses :math:`z_k` only, so the law stays causal with the acceleration measured at the start
@@ -40,12 +46,24 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..model.chain import CONTROL_LAWS, SWITCHING_READINGS, param_count
+from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, param_count
 from ..model.dynamics import DynamicsModel
-from .plant import expand_params, forward_dynamics, inertia_times, inverse_dynamics, kept_count, mass_matrix
+from .plant import expand_params, forward_dynamics, inertia_times, kept_count, mass_matrix
+from .plant import inverse_dynamics as _plant_inverse_dynamics
 
 __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build_functions", "kernel_variants",
            "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "inertia_at_zero"]
+
+
+def _nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0) -> ca.SX:
+    """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 qd + fc0 tanh(qd / w)``
+    (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`)."""
+    return _plant_inverse_dynamics(model, q, qd, v, p0, friction_width=FRICTION_WIDTH)
+
+
+#: Within this module's control laws the inverse dynamics is the nominal model's, with the
+#: smooth-sign friction compensation; the exported ``k_inverse_dynamics`` calls the plant's.
+inverse_dynamics = _nominal_inverse_dynamics
 
 
 def _saturate(tau, tau_max):
@@ -412,18 +430,19 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             step_in.append(s_)
             step_names.append(name)
 
-    tau_id = inverse_dynamics(model, q, qd, v, p_full)
+    tau_id = _plant_inverse_dynamics(model, q, qd, v, p_full)  # friction with the sign, like the numpy model
     specs.append(FunctionSpec(
         ca.Function(f"{prefix}k_inverse_dynamics", [q, qd, v, p0], _cse([tau_id]),
                     ["q", "qd", "v", "p"], ["tau"]),
-        "id", None, None, "tau = H(q) v + M(q, qd) qd + G(q)"))
+        "id", None, None, "tau = H(q) v + M(q, qd) qd + G(q) + fv qd + fc sgn(qd) (H with the armature)"))
 
     qdd_fd, dmin = forward_dynamics(model, q, qd, tau_in, p_full)
     fd_kernel = ca.Function(f"{prefix}k_forward_dynamics", [q, qd, tau_in, p0], _cse([qdd_fd, dmin]),
                             ["q", "qd", "tau", "p"], ["qdd", "dmin"])
     specs.append(FunctionSpec(
         fd_kernel, "fd", None, None,
-        "qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)) in O(n) (articulated bodies); dmin = smallest articulated "
+        "qdd = H(q)^-1 (tau - M(q, qd) qd - G(q) - fv qd - fc sgn(qd)) in O(n) (articulated bodies); "
+        "dmin = smallest articulated "
         "inertia, > 0 exactly when H(q) is positive definite"))
 
     laws_emitted = [lw for lw in laws if lw != "ct"]

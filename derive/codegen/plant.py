@@ -14,6 +14,14 @@ Built from the symbolic model's :math:`O(n)` programs:
   :math:`LDL^T` factorisation of H taken from the tip) is returned too: it is positive
   exactly when H is positive definite, which the C API checks.
 * ``ldl_solve``: a dense :math:`LDL^T` solve (for the design tool's :math:`H^{-1}`).
+
+Joint terms (the ``fv``, ``fc``, ``armature`` rows of ``PARAM_LAYOUT``): H above is the rigid
+chain's plus ``diag(armature)`` (in :math:`Hx`, in the inverse dynamics and in each joint's
+articulated inertia :math:`D_i` of the forward dynamics), and the torque the joints must
+overcome gains the friction :math:`f_v\dot q + f_c\,\sigma(\dot q)`
+(:func:`joint_friction`): :math:`\sigma = \mathrm{sgn}` for the plant (forward dynamics,
+``smcN_inverse_dynamics``), :math:`\tanh(\dot q / w)` with
+:data:`~derive.model.chain.FRICTION_WIDTH` for a controller's compensation.
 """
 from __future__ import annotations
 
@@ -24,7 +32,8 @@ from ..model.dynamics import DynamicsModel
 from .translate import program_to_casadi
 
 __all__ = ["inverse_dynamics", "mass_matrix", "ldl_solve", "forward_dynamics", "articulated_body", "planar_links",
-           "PlanarLink", "vec", "foldable_rows", "kept_count", "expand_params"]
+           "PlanarLink", "vec", "foldable_rows", "kept_count", "expand_params", "layout_slices",
+           "joint_friction"]
 
 
 def vec(xs) -> ca.SX:
@@ -110,8 +119,44 @@ def expand_params(p, n: int, folded=()):
     return ca.vertcat(*parts)
 
 
-def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = True) -> ca.SX:
-    """tau = H(q) v + M(q, qd) qd + G(q); ``qd=None`` drops the velocity terms."""
+def layout_slices(p, n: int) -> dict:
+    """The rows of :data:`~derive.model.chain.PARAM_LAYOUT` in the flat vector ``p``: name ->
+    list of its entries (n for a per-joint row, 1 for a scalar)."""
+    at, k = {}, 0
+    for name, per_joint, *_ in PARAM_LAYOUT:
+        width = n if per_joint else 1
+        at[name] = [p[k + j] for j in range(width)]
+        k += width
+    return at
+
+
+def joint_friction(qd, p, n: int, width: float = 0.0) -> ca.SX:
+    """Joint friction ``fv qd + fc sigma(qd)`` of the chain ``p``.
+
+    Parameters
+    ----------
+    qd : casadi.SX
+        Joint rates (n).
+    p : casadi.SX
+        The chain's parameters (``PARAM_LAYOUT``).
+    n : int
+        Number of links.
+    width : float
+        0: sigma = sgn (the plant; sgn(0) = 0); > 0: the smooth sign tanh(qd / width) of a
+        controller's compensation (:data:`~derive.model.chain.FRICTION_WIDTH`).
+    """
+    at = layout_slices(p, n)
+    sig = [ca.sign(qd[j]) if width <= 0.0 else ca.tanh(qd[j] / width) for j in range(n)]
+    return vec([at["fv"][j] * qd[j] + at["fc"][j] * sig[j] for j in range(n)])
+
+
+def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = True,
+                     friction_width: float = 0.0) -> ca.SX:
+    """tau = (H(q) + diag(armature)) v + M(q, qd) qd + G(q) + fv qd + fc sigma(qd).
+
+    ``qd=None`` drops the velocity terms (the friction with them); ``friction_width`` chooses
+    sigma (:func:`joint_friction`: 0 the sign, > 0 the controller's smooth sign).
+    """
     n = model.n
     if qd is None:
         prog = model.tau_program(with_velocity=False, with_gravity=with_gravity)
@@ -119,14 +164,20 @@ def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = Tru
     else:
         prog = model.tau_program(with_velocity=True, with_gravity=with_gravity)
         ins = {"q": _split(q, n), "qd": _split(qd, n), "v": _split(v, n), "p": _split(p, param_count(n))}
-    return vec(program_to_casadi(prog, ins))
+    arm = layout_slices(p, n)["armature"]
+    tau = vec(program_to_casadi(prog, ins)) + vec([arm[j] * v[j] for j in range(n)])
+    if qd is not None:
+        tau = tau + joint_friction(qd, p, n, friction_width)
+    return tau
 
 
 def inertia_times(model: DynamicsModel, q, x, p) -> ca.SX:
-    """H(q) x in O(n)."""
+    """(H(q) + diag(armature)) x in O(n)."""
     n = model.n
     prog = model.hx_program()
-    return vec(program_to_casadi(prog, {"q": _split(q, n), "v": _split(x, n), "p": _split(p, param_count(n))}))
+    arm = layout_slices(p, n)["armature"]
+    hx = program_to_casadi(prog, {"q": _split(q, n), "v": _split(x, n), "p": _split(p, param_count(n))})
+    return vec([hx[j] + arm[j] * x[j] for j in range(n)])
 
 
 def mass_matrix(model: DynamicsModel, q, p) -> ca.SX:
@@ -197,12 +248,15 @@ class PlanarLink:
         +1 or -1: theta = sense q + offset.
     offset : scalar
         Constant joint angle offset.
+    armature : scalar
+        Reflected rotor inertia of the joint, added to its articulated inertia D (default 0).
     """
 
-    __slots__ = ("r", "com", "m", "I", "sense", "offset")
+    __slots__ = ("r", "com", "m", "I", "sense", "offset", "armature")
 
-    def __init__(self, r, com, m, I, sense, offset):
+    def __init__(self, r, com, m, I, sense, offset, armature=0.0):
         self.r, self.com, self.m, self.I, self.sense, self.offset = r, com, m, I, sense, offset
+        self.armature = armature
 
 
 def planar_links(p, n: int) -> tuple[list, tuple]:
@@ -220,18 +274,15 @@ def planar_links(p, n: int) -> tuple[list, tuple]:
     Returns
     -------
     links : list of PlanarLink
-        The general planar link (derive.model.chain): r = (l, 0), com = (lc, lcy), sense and
-        offset from the layout.
+        The general planar link (derive.model.chain): r = (l, 0), com = (lc, lcy), sense,
+        offset and armature from the layout.
     gravity : tuple of 2
         The gravity vector in the base frame, (gx, -g).
     """
-    at, k = {}, 0
-    for name, per_joint, *_ in PARAM_LAYOUT:
-        width = n if per_joint else 1
-        at[name] = [p[k + j] for j in range(width)]
-        k += width
+    at = layout_slices(p, n)
     links = [PlanarLink(r=(at["l"][i], 0.0), com=(at["lc"][i], at["lcy"][i]), m=at["m"][i], I=at["I"][i],
-                        sense=at["sense"][i], offset=at["offset"][i]) for i in range(n)]
+                        sense=at["sense"][i], offset=at["offset"][i], armature=at["armature"][i])
+             for i in range(n)]
     return links, (at["gx"][0], -at["g"][0])
 
 
@@ -244,7 +295,9 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
     acceleration :math:`-g`.
 
     The :math:`D_i` are the pivots of the :math:`LDL^T` factorisation of H taken from the
-    tip (i = n first): H is positive definite exactly when all of them are positive.
+    tip (i = n first): H is positive definite exactly when all of them are positive.  A link's
+    armature (a rotor turning with the joint's rate, its gyroscopic terms neglected) adds to its
+    :math:`D_i` only: H gains it on the diagonal.
 
     Parameters
     ----------
@@ -295,19 +348,22 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
         sg = links[i].sense
         A, pa = IA[i], pA[i]
         Ui = [sg * A[0][0], sg * A[1][0], sg * A[2][0]]
-        Di = sg * Ui[0]
+        Di = sg * Ui[0] + links[i].armature
         ui = tau[i] - sg * pa[0]
         U[i], D[i], u[i] = Ui, Di, ui
         if i == 0:
             break
-        # articulated inertia seen through the joint: first row and column vanish exactly
+        # articulated inertia seen through the joint, Ia = A - U U^T / D: with D = A00 + armature
+        # (sense^2 = 1) its first row is A[0] armature / D, exactly zero without armature
         inv = 1.0 / Di
         a11 = A[1][1] - Ui[1] * Ui[1] * inv
         a12 = A[1][2] - Ui[1] * Ui[2] * inv
         a22 = A[2][2] - Ui[2] * Ui[2] * inv
+        ka = links[i].armature * inv
+        a00, a01, a02 = A[0][0] * ka, A[0][1] * ka, A[0][2] * ka
         cb = cbias[i]
         ui_d = ui * inv
-        f0 = pa[0] + Ui[0] * ui_d
+        f0 = pa[0] + a01 * cb[1] + a02 * cb[2] + Ui[0] * ui_d
         f1 = pa[1] + a11 * cb[1] + a12 * cb[2] + Ui[1] * ui_d
         f2 = pa[2] + a12 * cb[1] + a22 * cb[2] + Ui[2] * ui_d
         # to the parent frame: rotate by R(theta) (E^T) then shift by rho
@@ -316,19 +372,23 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
         rx, ry = rho[i]
         P = pA[i - 1]
         pA[i - 1] = [P[0] + f0 + rx * F2 - ry * F1, P[1] + F1, P[2] + F2]
-        # B = E^T Ia_ll E (2x2), then C = T^T B T with T = [[1, 0], [perp(rho), 1]]
+        # B = E^T Ia E (linear block R Ia_ll R^T, coupling b0 = R Ia_0l), then C = T^T B T with
+        # T = [[1, 0], [perp(rho), 1]]
         t11, t12 = c * a11 - s * a12, c * a12 - s * a22      # rows of R Ia_ll
         t21, t22 = s * a11 + c * a12, s * a12 + c * a22
         b11 = t11 * c - t12 * s
         b12 = t11 * s + t12 * c
         b22 = t21 * s + t22 * c
+        b01, b02 = c * a01 - s * a02, s * a01 + c * a02
         px, py = -ry, rx                                    # perp(rho)
         Bp1 = b11 * px + b12 * py
         Bp2 = b12 * px + b22 * py
+        C01, C02 = b01 + Bp1, b02 + Bp2
         Q = IA[i - 1]
-        IA[i - 1] = [[Q[0][0] + px * Bp1 + py * Bp2, Q[0][1] + Bp1, Q[0][2] + Bp2],
-                     [Q[1][0] + Bp1, Q[1][1] + b11, Q[1][2] + b12],
-                     [Q[2][0] + Bp2, Q[2][1] + b12, Q[2][2] + b22]]
+        IA[i - 1] = [[Q[0][0] + a00 + 2.0 * (px * b01 + py * b02) + px * Bp1 + py * Bp2, Q[0][1] + C01,
+                      Q[0][2] + C02],
+                     [Q[1][0] + C01, Q[1][1] + b11, Q[1][2] + b12],
+                     [Q[2][0] + C02, Q[2][1] + b12, Q[2][2] + b22]]
     qdd = [None] * n
     a = (0.0, -gravity[0], -gravity[1])   # the base accelerates against gravity
     for i in range(n):
@@ -344,7 +404,8 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
 
 
 def forward_dynamics(model: DynamicsModel, q, qd, tau, p) -> tuple[ca.SX, ca.SX]:
-    """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)) in O(n) (:func:`articulated_body`).
+    """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q) - fv qd - fc sgn(qd)) in O(n)
+    (:func:`articulated_body`; H with the armature on its diagonal).
 
     Returns
     -------
@@ -356,7 +417,8 @@ def forward_dynamics(model: DynamicsModel, q, qd, tau, p) -> tuple[ca.SX, ca.SX]
     """
     n = model.n
     links, gravity = planar_links(p, n)
-    qdd, D = articulated_body(_split(q, n), _split(qd, n), _split(tau, n), links, gravity)
+    tau_net = tau - joint_friction(qd, p, n)  # the plant feels the sign itself
+    qdd, D = articulated_body(_split(q, n), _split(qd, n), _split(tau_net, n), links, gravity)
     dmin = D[0]
     for d in D[1:]:
         dmin = ca.fmin(d, dmin)   # C: d < dmin ? d : dmin keeps dmin when d is NaN

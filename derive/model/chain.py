@@ -57,6 +57,7 @@ __all__ = [
     "mass_matrix",
     "check_usable",
     "JOINT_TERMS",
+    "FRICTION_WIDTH",
     "PARAM_RULES",
     "param_count",
     "PAYLOAD_KEYS",
@@ -85,7 +86,8 @@ _ALL_KEYS = _FIELDS + ("g", "gx") + tuple(k for k, _ in _GENERAL_FIELDS)
 #: value is required; otherwise the value that makes the term vanish, which a generator may fold
 #: into constants when a robot holds it everywhere).  The first five rows
 #: are the paper's link (the layout of smcgen before the general link); the rows after them
-#: have defaults that make the link the paper's (lcy = 0, offset = 0, sense = +1, gx = 0).
+#: have defaults that make the link the paper's (lcy = 0, offset = 0, sense = +1, gx = 0) and the
+#: joint terms (:data:`JOINT_TERMS`: friction and armature, 0 = the paper's rigid model).
 PARAM_LAYOUT = (
     ("l", True, "m", "link length", "pos", None),
     ("m", True, "kg", "link mass", "pos", None),
@@ -96,6 +98,9 @@ PARAM_LAYOUT = (
     ("lcy", True, "m", "centre of mass across the link (+90 degrees from it)", "finite", 0.0),
     ("offset", True, "rad", "angle of the link relative to the previous one at q = 0", "finite", 0.0),
     ("sense", True, "1", "joint axis parallel (+1) or antiparallel (-1) to the plane normal", "sign", 1.0),
+    ("fv", True, "N m s/rad", "viscous friction", "nonneg", 0.0),
+    ("fc", True, "N m", "Coulomb friction", "nonneg", 0.0),
+    ("armature", True, "kg m^2", "reflected rotor inertia gr^2 I_rotor, added to H's diagonal", "nonneg", 0.0),
 )
 
 #: What each rule of :data:`PARAM_LAYOUT` admits (every value must also be finite).
@@ -113,17 +118,21 @@ def param_count(n: int) -> int:
 
 
 # --- joint terms (friction, armature) ---------------------------------------------------------
-#: Optional per-joint terms of a chain, outside the rigid-link layout :data:`PARAM_LAYOUT` (the
-#: CasADi kernels and the C struct do not carry them yet): name, unit, meaning.  All default to
-#: 0, so a file without them describes the paper's rigid model; a robot file writes them only
-#: when one is nonzero.  The plant adds ``fv qd + fc sign(qd)`` to the torque it must overcome and
-#: ``armature`` to the diagonal of H (derive.sim.reference, derive.model.dynamics).
-JOINT_TERMS = (
-    ("fv", "N m s/rad", "viscous friction"),
-    ("fc", "N m", "Coulomb friction"),
-    ("armature", "kg m^2", "reflected rotor inertia gr^2 I_rotor, added to H's diagonal"),
-)
-_JOINT_TERM_NAMES = tuple(t[0] for t in JOINT_TERMS)
+_JOINT_TERM_NAMES = ("fv", "fc", "armature")
+#: The per-joint friction and armature rows of :data:`PARAM_LAYOUT` (a view of it: name, unit,
+#: meaning).  All default to 0, so a file without them describes the paper's rigid model; a robot
+#: file writes them only when one is nonzero.  The plant adds ``fv qd + fc sgn(qd)`` to the torque
+#: it must overcome and ``armature`` to the diagonal of H; a controller's nominal model has the
+#: armature in H0 and compensates the friction with the smooth sign ``tanh(qd / FRICTION_WIDTH)``
+#: (docs/conventions.md).
+JOINT_TERMS = tuple((name, unit, meaning) for name, _pj, unit, meaning, *_ in PARAM_LAYOUT
+                    if name in _JOINT_TERM_NAMES)
+
+#: Width [rad/s] of the smooth sign ``tanh(qd / FRICTION_WIDTH)`` with which a controller
+#: compensates its nominal Coulomb friction ``fc0`` (the numpy reference and the generated C
+#: alike): below about this rate the compensation fades, so that it does not chatter at rest.
+#: The plant, the inverse dynamics and the forward dynamics use the sign itself.
+FRICTION_WIDTH = 0.01
 
 
 # --- payload at the tip -------------------------------------------------------------------
@@ -181,7 +190,7 @@ BAND = (1e-6, 1e6)
 _TINY = float(np.finfo(np.float32).tiny)
 _BANDS = {"I": (_TINY, 1e18), "tau_max": (1e-18, 1e18), "lc": (_TINY, 1e6), "g": (_TINY, 1e6),
           "W": (_TINY, 1e6), "case": (_TINY, 1e6), "lcy": (_TINY, 1e6), "gx": (_TINY, 1e6),
-          "offset": (_TINY, 1e6)}
+          "offset": (_TINY, 1e6), "fv": (_TINY, 1e18), "fc": (_TINY, 1e18), "armature": (_TINY, 1e18)}
 _EPS = {"double": 2.0 ** -52, "float": 2.0 ** -23}
 _WHY_BAND = "so that H, tau and the gains stay finite and normal in single precision"
 
@@ -374,7 +383,7 @@ class PlanarChain:
             for k, x in enumerate(vals):
                 if x < 0:
                     raise RobotError(f"'{name}[{k + 1}]' must be >= 0, got {x!r}")
-            _check_band(name, vals, "I")
+            _check_band(name, vals)
             object.__setattr__(self, name, tuple(vals))
 
     @property
@@ -394,7 +403,8 @@ class PlanarChain:
 
     def as_vector(self) -> tuple[float, ...]:
         """Flat parameter vector in the order of :data:`PARAM_LAYOUT`: ``[l1..ln, m1..mn, lc1..lcn,
-        I1..In, g, gx, lcy1..lcyn, offset1..offsetn, sense1..sensen]`` (the C layout)."""
+        I1..In, g, gx, lcy1..lcyn, offset1..offsetn, sense1..sensen, fv1..fvn, fc1..fcn,
+        armature1..armaturen]`` (the C layout, :func:`param_count` entries)."""
         out: tuple = ()
         for name, per_joint, *_ in PARAM_LAYOUT:
             v = getattr(self, name)

@@ -132,6 +132,10 @@ class DynamicsModel:
         Joint angles and rates.
     l, m, lc, I, lcy, offset, sense : tuple of sympy.Symbol
         Link parameters (``derive.model.chain``); ``g``, ``gx`` are gravity along -y and +x.
+    fv, fc, armature : tuple of sympy.Symbol
+        The joint terms (``derive.model.chain.JOINT_TERMS``): they are in :attr:`params` but not in
+        the rigid H, M, G; the CasADi plant (``derive.codegen.plant``) and :class:`NumericModel`
+        add ``armature`` to H's diagonal and the friction to the torque.
     H, M : sympy.ImmutableMatrix
         n x n inertia and Christoffel-form Coriolis/centrifugal matrices.
     G : sympy.ImmutableMatrix
@@ -156,11 +160,14 @@ class DynamicsModel:
     sense: tuple = ()
     gx: sp.Symbol = None
     fixed: tuple = ()
+    fv: tuple = ()
+    fc: tuple = ()
+    armature: tuple = ()
 
     @property
     def params(self) -> tuple:
         """Parameter symbols in the flat layout of :data:`derive.model.chain.PARAM_LAYOUT`
-        (``[l, m, lc, I, g, gx, lcy, offset, sense]``, see PlanarChain.as_vector)."""
+        (``[l, m, lc, I, g, gx, lcy, offset, sense, fv, fc, armature]``, see PlanarChain.as_vector)."""
         out: tuple = ()
         for name, per_joint, *_ in PARAM_LAYOUT:
             v = getattr(self, name)
@@ -176,7 +183,7 @@ class DynamicsModel:
         sub = dict(fixed)
         H, M, G = (sp.ImmutableMatrix(x.xreplace(sub)) for x in (self.H, self.M, self.G))
         return DynamicsModel(self.n, self.q, self.qd, self.l, self.m, self.lc, self.I, self.g, H, M, G,
-                             self.lcy, self.offset, self.sense, self.gx, fixed)
+                             self.lcy, self.offset, self.sense, self.gx, fixed, self.fv, self.fc, self.armature)
 
     # -- energies -------------------------------------------------------------------------
     def composite(self) -> tuple[list, list, list]:
@@ -271,7 +278,9 @@ def _symbols(n: int):
     syms = {"q": vec("q", real=True), "qd": vec("qd", real=True), "l": vec("l", positive=True),
             "m": vec("m", positive=True), "lc": vec("lc", real=True), "I": vec("I", nonnegative=True),
             "g": sp.Symbol("g", real=True), "gx": sp.Symbol("gx", real=True), "lcy": vec("lcy", real=True),
-            "offset": vec("offset", real=True), "sense": vec("sense", real=True)}
+            "offset": vec("offset", real=True), "sense": vec("sense", real=True),
+            "fv": vec("fv", nonnegative=True), "fc": vec("fc", nonnegative=True),
+            "armature": vec("armature", nonnegative=True)}
     return syms
 
 
@@ -325,7 +334,7 @@ def _derive_structured(n: int) -> DynamicsModel:
           + gx * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a])) for a in range(n)]
     G = sp.Matrix([sense[i] * sp.Add(*dV[i:]) for i in range(n)])
     return DynamicsModel(n, q, qd, l, m, lc, I, g, sp.ImmutableMatrix(H), sp.ImmutableMatrix(Mm),
-                         sp.ImmutableMatrix(G), lcy, offset, sense, gx)
+                         sp.ImmutableMatrix(G), lcy, offset, sense, gx, (), sy["fv"], sy["fc"], sy["armature"])
 
 
 def _derive_christoffel(n: int) -> DynamicsModel:
@@ -342,7 +351,8 @@ def _derive_christoffel(n: int) -> DynamicsModel:
     V = base.potential_energy()
     G = sp.Matrix([sp.diff(V, qi) for qi in q])
     return DynamicsModel(n, q, qd, base.l, base.m, base.lc, base.I, base.g, Hm, sp.ImmutableMatrix(Mm),
-                         sp.ImmutableMatrix(G), base.lcy, base.offset, base.sense, base.gx)
+                         sp.ImmutableMatrix(G), base.lcy, base.offset, base.sense, base.gx, (), base.fv, base.fc,
+                         base.armature)
 
 
 @functools.lru_cache(maxsize=None)
@@ -451,9 +461,9 @@ class NumericModel:
         fH, fM, fG = _lambdified(model)
         self._fH, self._fM, self._fG = fH, fM, fG
         # joint terms (chain.JOINT_TERMS): armature on H's diagonal, friction in friction()
-        self._arm = np.diag(np.asarray(getattr(chain, "armature", None) or (0.0,) * self.n, float))
-        self._fv = np.asarray(getattr(chain, "fv", None) or (0.0,) * self.n, float)
-        self._fc = np.asarray(getattr(chain, "fc", None) or (0.0,) * self.n, float)
+        self._arm = np.diag(np.asarray(chain.armature, float))
+        self._fv = np.asarray(chain.fv, float)
+        self._fc = np.asarray(chain.fc, float)
         self.has_joint_terms = bool(np.any(self._arm) or np.any(self._fv) or np.any(self._fc))
 
     def _q(self, q) -> np.ndarray:

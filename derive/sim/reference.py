@@ -49,7 +49,8 @@ Joint terms (``PlanarChain.fv``, ``fc``, ``armature``; all 0 in the paper's case
 is on the diagonal of H and H0; the plant's friction ``fv qd + fc sgn(qd)`` is subtracted from
 its right-hand side, and the controller adds its nominal model's compensation
 ``fv0 qd + fc0 tanh(qd / friction_width)`` to tau_eq -- a smooth sign of width
-``friction_width`` (default 0.01 rad/s), so that the compensation does not chatter at rest.
+``friction_width`` (default ``derive.model.chain.FRICTION_WIDTH`` = 0.01 rad/s, the width the
+generated C uses too), so that the compensation does not chatter at rest.
 
 Sliding variable (eq. 8), from the plant's acceleration -- never from the nominal model's
 prediction, which would make ``S = -z`` identically and silently turn the controller into
@@ -86,7 +87,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import CONTROL_LAWS, SWITCHING_READINGS, PlanarChain
+from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, PlanarChain
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header", "reference_header"]
@@ -363,7 +364,7 @@ class SimResult:
 def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
              dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None,
              q0=None, qd0=None, law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None,
-             freeze: bool = False, friction_width: float = 0.01) -> SimResult:
+             freeze: bool = False, friction_width: float = FRICTION_WIDTH) -> SimResult:
     """Simulate the closed loop (controller on ``nominal``, plant ``actual``) with RK4.
 
     Parameters
@@ -401,7 +402,8 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         Hold z while any joint saturates.
     friction_width : float
         Width [rad/s] of the smooth sign tanh(qd / width) in the controller's friction
-        compensation (> 0; used only when the nominal chain has Coulomb friction).
+        compensation (> 0; used only when the nominal chain has Coulomb friction; default
+        FRICTION_WIDTH, as the generated C).
 
     Returns
     -------
