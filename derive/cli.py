@@ -159,12 +159,6 @@ def _load_robot_arg(path: str | None, n: int | None):
     spec = load_robot(path)
     if n is not None and spec.n != n:
         raise UsageError(f"{spec.source} describes n = {spec.n} links but --n {n} was given")
-    if spec.nominal.has_joint_terms or spec.actual.has_joint_terms:  # joint terms: numpy reference only
-        from .model.chain import RobotWarning
-
-        warnings.warn(RobotWarning(f"{spec.source}: fv, fc, armature are modelled by the Python reference "
-                                   "(simulate --engine python, identify, predict) only; the generated C and "
-                                   "design use the rigid links"), stacklevel=2)
     return spec
 
 

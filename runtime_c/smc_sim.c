@@ -10,8 +10,8 @@
  * from t0 (rows k = 0 .. round(T/dt), t_k = t0 + k dt), numbers as %.17g.
  *
  * Options (lists are comma-separated, n values each unless said):
- *   --nominal l..,m..,lc..,I..,g,gx,lcy..,offset..,sense..   (the smcN_chain layout, 7n+2
- *             values)   --actual (same layout)
+ *   --nominal l..,m..,lc..,I..,g,gx,lcy..,offset..,sense..,fv..,fc..,armature..   (the
+ *             smcN_chain layout, 10n+2 values)   --actual (same layout)
  *   --kp --kv --w --tau-max --c --phi --z-max
  *   --law dsmc|smc-sgn|smc-sat|smc-tanh|ct   --switching lyapunov|paper-literal|step3
  *   --freeze 0|1 (hold z while a joint saturates)
@@ -25,7 +25,7 @@
  * has one row per sample with the true q, q' and the controller's tau, tau_sw, S.
  *
  * Batch mode (--batch FILE, or - for stdin): one run per line, each line holding the plant
- * (7n+2 values, as --actual), the disturbance amplitude (n), its frequency (1), a disturbance step (n) and
+ * (10n+2 values, as --actual), the disturbance amplitude (n), its frequency (1), a disturbance step (n) and
  * its time (1); every other setting from the command line.  Instead of CSV rows it prints one
  * line per run: status, then per joint the steady-state max |e|, max |e'| (--ss-window, default
  * 5,10), the settling time into +/- --band (0.005) and into --band-pct (5) % of |e(t0)|, max
@@ -41,7 +41,7 @@
 #include "smc_n.h"
 
 #define NQ SMC_N
-#define NPAR (7 * NQ + 2) /* the smcN_chain fields, in order (set_chain) */
+#define NPAR (10 * NQ + 2) /* the smcN_chain fields, in order (set_chain) */
 
 typedef SMC_FN(params) params_t;
 typedef SMC_FN(chain) chain_t;
@@ -89,6 +89,9 @@ static void set_chain(chain_t *c, const double *v)
         c->lcy[i] = (smc_real)v[4 * NQ + 2 + i];
         c->offset[i] = (smc_real)v[5 * NQ + 2 + i];
         c->sense[i] = (smc_real)v[6 * NQ + 2 + i];
+        c->fv[i] = (smc_real)v[7 * NQ + 2 + i];
+        c->fc[i] = (smc_real)v[8 * NQ + 2 + i];
+        c->armature[i] = (smc_real)v[9 * NQ + 2 + i];
     }
     c->g = (smc_real)v[4 * NQ];
     c->gx = (smc_real)v[4 * NQ + 1];

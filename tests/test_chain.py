@@ -74,13 +74,14 @@ def test_valid_chain_boundaries_do_not_warn():
 
 
 def test_chain_is_frozen_and_vector_layout():
-    """PlanarChain is immutable; as_vector is [l, m, lc, I, g, gx, lcy, offset, sense] (the
-    general link's entries at the paper's link here); as_dict holds lists."""
+    """PlanarChain is immutable; as_vector is [l, m, lc, I, g, gx, lcy, offset, sense, fv, fc,
+    armature] (the general link's entries at the paper's link, the joint terms 0 here); as_dict
+    holds lists."""
     chain = _chain()
     with pytest.raises(dataclasses.FrozenInstanceError):
         chain.g = 0.0  # type: ignore[misc]
     assert chain.as_vector() == (1.0, 0.8, 1.0, 2.0, 0.5, 0.4, 0.1, 0.05, 9.81,
-                                 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
+                                 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0) + (0.0,) * 6
     assert chain.as_dict() == {"l": [1.0, 0.8], "m": [1.0, 2.0], "lc": [0.5, 0.4], "I": [0.1, 0.05], "g": 9.81}
     assert PlanarChain(**chain.as_dict()) == chain
 

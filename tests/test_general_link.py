@@ -312,17 +312,20 @@ def test_paper_link_numbers_unchanged(n):
 
 
 def test_layout_extends_the_paper_layout():
-    """The flat vector starts with the paper's [l, m, lc, I, g]; the general entries follow."""
+    """The flat vector starts with the paper's [l, m, lc, I, g]; the general entries follow, then
+    the joint terms fv, fc, armature."""
     c = PlanarChain(l=[1.0, 0.8], m=[1.0, 2.0], lc=[0.5, 0.4], I=[0.1, 0.05], g=9.81, lcy=[0.01, -0.02],
-                    offset=[0.3, -0.2], sense=[1, -1], gx=1.5)
+                    offset=[0.3, -0.2], sense=[1, -1], gx=1.5, fv=[0.3, 0.2], fc=[0.5, 0.4], armature=[0.05, 0.02])
     v = c.as_vector()
-    assert len(v) == param_count(2) == 5 * 2 + 2 + 2 * 2
+    assert len(v) == param_count(2) == 5 * 2 + 2 + 2 * 2 + 3 * 2
     assert v[:9] == (1.0, 0.8, 1.0, 2.0, 0.5, 0.4, 0.1, 0.05, 9.81)
-    assert v[9:] == (1.5, 0.01, -0.02, 0.3, -0.2, 1.0, -1.0)
+    assert v[9:] == (1.5, 0.01, -0.02, 0.3, -0.2, 1.0, -1.0, 0.3, 0.2, 0.5, 0.4, 0.05, 0.02)
     assert PlanarChain.from_vector(2, v) == c
-    assert [r[0] for r in PARAM_LAYOUT] == ["l", "m", "lc", "I", "g", "gx", "lcy", "offset", "sense"]
+    assert [r[0] for r in PARAM_LAYOUT] == ["l", "m", "lc", "I", "g", "gx", "lcy", "offset", "sense", "fv", "fc",
+                                            "armature"]
     assert [str(s) for s in derive_dynamics(2).params][9:] == ["gx", "lcy1", "lcy2", "offset1", "offset2",
-                                                               "sense1", "sense2"]
+                                                               "sense1", "sense2", "fv1", "fv2", "fc1", "fc2",
+                                                               "armature1", "armature2"]
 
 
 def test_defaults_and_dict_of_a_paper_chain():

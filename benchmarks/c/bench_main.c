@@ -47,7 +47,7 @@
 #define PASTE3(a, b, c) PASTE3_(a, b, c)
 #define SMC(name) PASTE3(smc, NQ, name)      /* SMC(_step) -> smc6_step */
 #define SMC_UPPER(name) PASTE3(SMC, NQ, name) /* SMC_UPPER(_NQ) -> SMC6_NQ */
-#define NPF SMC_UPPER(_NCHAIN)                 /* PARAM_LAYOUT: l, m, lc, I, g, gx, lcy, offset, sense */
+#define NPF SMC_UPPER(_NCHAIN)                 /* PARAM_LAYOUT: l, m, lc, I, g, gx, lcy, offset, sense, fv, fc, armature */
 #define NP SMC_UPPER(_NP)                      /* the kernels' p: the rows not folded (BENCH_P_KEPT) */
 #define K 32                                  /* table entries (power of two) */
 #define TOL_REL 1e-9
@@ -114,6 +114,9 @@ static void build_table(void)
             e->p[4 * NQ + 2 + i] = 0.0;                /* lcy: the paper's link, as hand_* assume */
             e->p[5 * NQ + 2 + i] = 0.0;                /* offset */
             e->p[6 * NQ + 2 + i] = 1.0;                /* sense */
+            e->p[7 * NQ + 2 + i] = 0.0;                /* fv, fc, armature: the rigid model, as hand_* */
+            e->p[8 * NQ + 2 + i] = 0.0;
+            e->p[9 * NQ + 2 + i] = 0.0;
             e->kp[i] = urand(1.0, 30.0);
             e->kv[i] = urand(1.0, 10.0);
             e->w[i] = urand(0.5, 3.0);

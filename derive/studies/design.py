@@ -28,6 +28,15 @@ sliding motion :math:`q = q_d + e`.  The condition for the sliding mode to exist
   :math:`(H_0 W)_i \ge |(H_0^{-1}\dot\varphi)_i| / (H_0^{-1})_{ii}`; W is proposed by scaling
   the step3 bound until this holds.
 
+Joint terms (friction and armature): :math:`H_0, H` carry their chains' armature on the
+diagonal, and :math:`\varphi` holds the friction mismatch between the controller's compensation
+and the plant, :math:`f_{v0}\dot q + f_{c0}\tanh(\dot q/w) - f_v\dot q - f_c\,\mathrm{sgn}(\dot q)`
+(:math:`w` = ``FRICTION_WIDTH``).  The plant's sign jumps at every velocity reversal: its
+derivative there (a Dirac impulse) is not in the bound, which holds between reversals only;
+the smooth compensation's derivative :math:`f_{c0}\,\ddot q/w` at :math:`\dot q \approx 0` is,
+so a nominal Coulomb term raises W sharply near reversals (the evaluation grid ``dt_eval`` must
+resolve the time :math:`w / |\ddot q|` it takes to cross the smooth sign's width).
+
 The time derivatives come from CasADi's forward-mode AD (``jtimes``) along the trajectory,
 not from finite differences.  The disturbance enters either as the case's own signal or as
 a worst case :math:`|d_j| \le \bar D_j`, :math:`|\dot d_j| \le \dot D_j`; the uncertainty is
@@ -44,7 +53,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from ..model.chain import PlanarChain, RobotError, param_count
+from ..model.chain import FRICTION_WIDTH, PlanarChain, RobotError, param_count
 from ..model.dynamics import derive_dynamics
 from ..codegen.plant import inverse_dynamics, mass_matrix
 from .sliding import ideal_error, ideal_error_scalar
@@ -108,6 +117,10 @@ def alpha_for_settling(e0: float, ed0: float, Ts: float, band: float, lo: float 
 # ---------------------------------------------------------------------------------------------
 # uncertainty
 # ---------------------------------------------------------------------------------------------
+#: The parameters an :class:`UncertaintyBox` may vary.
+_BOX_FIELDS = ("l", "m", "lc", "I", "fv", "fc", "armature")
+
+
 @dataclass(frozen=True)
 class UncertaintyBox:
     """Intervals of the actual link parameters around the nominal ones.
@@ -119,7 +132,8 @@ class UncertaintyBox:
         Relative half-widths, e.g. ``{"m": 0.3, "I": 0.3}`` (±30 %).
     abs : dict of str to float
         Absolute half-widths, e.g. ``{"lc": 0.1}`` (±0.1 m).  The uncertain parameters are
-        ``l, m, lc, I``; the general link's lcy, offsets, senses and gx stay the nominal's.
+        ``l, m, lc, I`` and the joint terms ``fv, fc, armature`` (kept >= 0); the general link's
+        lcy, offsets, senses and gx stay the nominal's.
     explicit : tuple of PlanarChain
         Explicit actual plants evaluated as well (e.g. Table A's actual column).
     """
@@ -132,7 +146,7 @@ class UncertaintyBox:
     def intervals(self) -> dict:
         """{(name, k): (lo, hi)} of every uncertain parameter."""
         out = {}
-        for name in ("l", "m", "lc", "I"):
+        for name in _BOX_FIELDS:
             base = getattr(self.nominal, name)
             for k, v in enumerate(base):
                 hw = self.rel.get(name, 0.0) * abs(v) + self.abs.get(name, 0.0)
@@ -140,13 +154,13 @@ class UncertaintyBox:
                     lo = v - hw
                     if name in ("l", "m"):
                         lo = max(lo, 1e-6 * max(abs(v), 1e-6))
-                    if name == "I":
+                    if name in ("I", "fv", "fc", "armature"):
                         lo = max(lo, 0.0)
                     out[(name, k)] = (lo, v + hw)
         return out
 
     def _chain(self, values: dict) -> PlanarChain:
-        d = {name: list(getattr(self.nominal, name)) for name in ("l", "m", "lc", "I")}
+        d = {name: list(getattr(self.nominal, name)) for name in _BOX_FIELDS}
         for (name, k), v in values.items():
             d[name][k] = v
         import dataclasses
@@ -223,7 +237,9 @@ def _bound_function(n: int) -> ca.Function:
     sym = ca.SX.sym
     q, qd, qdd, qddd = sym("q", n), sym("qd", n), sym("qdd", n), sym("qddd", n)
     p0, pa = sym("p0", param_count(n)), sym("pa", param_count(n))
-    phi_m = inverse_dynamics(model, q, qd, qdd, p0) - inverse_dynamics(model, q, qd, qdd, pa)
+    # the controller's nominal model (smooth friction compensation) minus the plant (sign)
+    phi_m = (inverse_dynamics(model, q, qd, qdd, p0, friction_width=FRICTION_WIDTH)
+             - inverse_dynamics(model, q, qd, qdd, pa))
     H0 = mass_matrix(model, q, p0)
     B = ldl_inverse(H0)
     x = ca.vertcat(q, qd, qdd)
