@@ -130,3 +130,34 @@ def test_pinocchio_detects_a_wrong_parameter():
     H = derive_dynamics(4).numeric(chain).H(q)
     with pytest.raises(AssertionError):
         assert_rel_close(H, H_pin, RTOL, "perturbed")
+
+
+@pytest.mark.parametrize("n", (1, 3, 8))
+def test_armature_against_pinocchio(n):
+    """With ``model.armature`` set, pin.crba's H and pin.aba's accelerations match the numpy
+    model's H + diag(armature) and the CasADi plant's O(n) forward dynamics (the articulated
+    inertias carry the armature) with the rigid chain's torque (no friction)."""
+    import casadi as ca
+
+    from derive.codegen.plant import forward_dynamics
+    from derive.model.chain import param_count
+
+    rng = np.random.default_rng(500 + n)
+    base = make_random_chain(rng, n)
+    ia = rng.uniform(0.05, 0.5, n)
+    chain = PlanarChain(l=base.l, m=base.m, lc=base.lc, I=base.I, g=base.g, armature=ia)
+    q, qd, tau = make_random_state(rng, n, scale=3.0)
+    model = pinocchio_chain(chain)
+    model.armature = ia
+    data = model.createData()
+    H_pin = pin.crba(model, data, q).copy()
+    H_pin = np.triu(H_pin) + np.triu(H_pin, 1).T
+    assert_rel_close(derive_dynamics(n).numeric(chain).H(q), H_pin, RTOL, f"H with armature, n={n}")
+    qdd_pin = pin.aba(model, data, q, qd, tau).copy()
+    sq, sqd, stau, sp_ = (ca.SX.sym(s, k) for s, k in (("q", n), ("qd", n), ("tau", n), ("p", param_count(n))))
+    fd = ca.Function("fd", [sq, sqd, stau, sp_], [forward_dynamics(derive_dynamics(n), sq, sqd, stau, sp_)[0]])
+    qdd = np.asarray(fd(q, qd, tau, chain.as_vector())).ravel()
+    assert_rel_close(qdd, qdd_pin, 1e-9, f"aba with armature, n={n}")
+    # the armature is visible: the rigid chain's accelerations differ
+    model.armature = np.zeros(n)
+    assert np.max(np.abs(pin.aba(model, model.createData(), q, qd, tau) - qdd_pin)) > 1e-3 * np.max(np.abs(qdd_pin))
