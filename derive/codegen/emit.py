@@ -26,8 +26,8 @@ import numpy as np
 from .. import __version__
 from ..atomic import write_files
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
-from ..model.chain import (CONTROL_LAWS, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec, PlanarChain,
-                           RobotSpec, param_count)
+from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec,
+                           PlanarChain, RobotSpec, param_count)
 from .controller import PROTECTIONS, STEP_CALL_INPUTS, FunctionSpec, build_functions, inertia_at_zero
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
@@ -405,6 +405,7 @@ def plan(config: GenerateConfig) -> Plan:
         "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
+        "friction_width": repr(FRICTION_WIDTH),
         "protections": list(config.protections),
         "protections_off": [x for x in PROTECTIONS if x not in config.protections],
         "robot_name": config.robot.name, "default_reading": ctl.switching,

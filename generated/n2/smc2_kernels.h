@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 33ab52cd0a6307c2b4cabb1eeb2c1a864a51cbbfdf1bd6c5658e8f42e5b4f2d4 */
+ * inputs sha256: 26c9790ab6289b2453abef3a521be8c9d8ee60577744199a976a02a0f53b98e3 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
