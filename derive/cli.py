@@ -415,8 +415,10 @@ def _parse_uncertainty(text: str) -> tuple[dict, dict]:
         if "=" not in item:
             raise UsageError(f"--uncertainty: expected NAME=VALUE[%], got {item!r}")
         name, val = (x.strip() for x in item.split("=", 1))
-        if name not in ("l", "m", "lc", "I"):
-            raise UsageError(f"--uncertainty: unknown parameter {name!r} (choose from l, m, lc, I)")
+        from .studies.design import UNCERTAIN_FIELDS
+
+        if name not in UNCERTAIN_FIELDS:
+            raise UsageError(f"--uncertainty: unknown parameter {name!r} (choose from {', '.join(UNCERTAIN_FIELDS)})")
         pct = val.endswith("%")
         v = _finite(val[:-1] if pct else val, f"--uncertainty {name}", nonneg=True)
         (rel if pct else ab)[name] = v / 100.0 if pct else v
@@ -805,8 +807,8 @@ def _build_parser() -> _Parser:
     dz.add_argument("--band", help="settling band [rad] (default 0.005)")
     dz.add_argument("--band-pct", help="settling band as a percentage of |e(t0)|")
     dz.add_argument("--switching", choices=SWITCHING_READINGS, help="reading whose condition is evaluated (default: the robot file's)")
-    dz.add_argument("--uncertainty", help="intervals, e.g. m=30%%,I=30%%,lc=0.1 (relative %% or absolute; default: none, "
-                         "only the file's [actual] plant)")
+    dz.add_argument("--uncertainty", help="intervals of l, m, lc, I, fv, fc, armature, e.g. m=30%%,I=30%%,lc=0.1,fc=0.2 "
+                         "(relative %% or absolute; default: none, only the file's [actual] plant)")
     dz.add_argument("--explicit-actual", action="store_true",
                     help="also evaluate the file's [actual] plant when --uncertainty is given")
     dz.add_argument("--disturbance", choices=("bound", "case"), default="bound",

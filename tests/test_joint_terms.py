@@ -294,3 +294,23 @@ def test_design_bound_with_joint_terms(reading):
                             [("A", PlanarChain(l=act.l, m=act.m, lc=act.lc, I=act.I, g=act.g))], case, alpha,
                             reading, T=2.0, dt_eval=0.01, disturbance="case")
     assert np.max(np.abs(rigid.bound - wb.bound)) > 1e-3
+
+
+def test_design_cli_with_joint_terms(tmp_path):
+    """``smcgen design`` on a robot with friction and armature keeps them in the file it writes
+    (which generate accepts without a warning), and an interval on fc raises the proposed W."""
+    robot = tmp_path / "fr.toml"
+    robot.write_text(ROBOT)
+    W = {}
+    for tag, extra in (("plain", []), ("fc", ["--uncertainty", "fc=0.2"])):
+        out = tmp_path / f"{tag}.toml"
+        p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--robot", str(robot), "--out", str(out),
+                            "--samples", "20", "--T", "4", *extra], capture_output=True, text=True, cwd=REPO)
+        assert p.returncode == 0, p.stderr
+        spec = load_robot(out)
+        assert spec.actual.fc == (0.5, 0.4) and spec.nominal.armature == (0.04, 0.01)
+        W[tag] = np.asarray(spec.controller.W)
+    assert np.all(W["fc"] >= W["plain"]) and np.any(W["fc"] > 1.01 * W["plain"]), W
+    g = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--robot", str(tmp_path / "fc.toml"),
+                        "--out", str(tmp_path / "gen")], capture_output=True, text=True, cwd=REPO)
+    assert g.returncode == 0 and "fv, fc, armature" not in g.stderr, g.stderr

@@ -118,7 +118,7 @@ def alpha_for_settling(e0: float, ed0: float, Ts: float, band: float, lo: float 
 # uncertainty
 # ---------------------------------------------------------------------------------------------
 #: The parameters an :class:`UncertaintyBox` may vary.
-_BOX_FIELDS = ("l", "m", "lc", "I", "fv", "fc", "armature")
+UNCERTAIN_FIELDS = ("l", "m", "lc", "I", "fv", "fc", "armature")
 
 
 @dataclass(frozen=True)
@@ -146,7 +146,7 @@ class UncertaintyBox:
     def intervals(self) -> dict:
         """{(name, k): (lo, hi)} of every uncertain parameter."""
         out = {}
-        for name in _BOX_FIELDS:
+        for name in UNCERTAIN_FIELDS:
             base = getattr(self.nominal, name)
             for k, v in enumerate(base):
                 hw = self.rel.get(name, 0.0) * abs(v) + self.abs.get(name, 0.0)
@@ -160,7 +160,7 @@ class UncertaintyBox:
         return out
 
     def _chain(self, values: dict) -> PlanarChain:
-        d = {name: list(getattr(self.nominal, name)) for name in _BOX_FIELDS}
+        d = {name: list(getattr(self.nominal, name)) for name in UNCERTAIN_FIELDS}
         for (name, k), v in values.items():
             d[name][k] = v
         import dataclasses
