@@ -158,7 +158,7 @@ static int chain_ok(const chain_t *c)
 {
     return positive_n(c->l, NQ) && positive_n(c->m, NQ) && finite_n(c->lc, NQ) && nonneg_n(c->I, NQ) &&
            isfinite(c->g) && isfinite(c->gx) && finite_n(c->lcy, NQ) && finite_n(c->offset, NQ) &&
-           sign_n(c->sense, NQ);
+           sign_n(c->sense, NQ) && nonneg_n(c->fv, NQ) && nonneg_n(c->fc, NQ) && nonneg_n(c->armature, NQ);
 }
 
 static int params_ok(const params_t *p)
@@ -352,6 +352,12 @@ static void build_fields(world_t *w)
     add_field(w->plant.lcy, NQ, 0);                       /* 55 */
     add_field(w->plant.offset, NQ, 0);                    /* 56 */
     add_field(w->plant.sense, NQ, 0);                     /* 57 */
+    add_field(w->params.model.fv, NQ, 0);                 /* 58: the joint terms */
+    add_field(w->params.model.fc, NQ, 0);                 /* 59 */
+    add_field(w->params.model.armature, NQ, 0);           /* 60 */
+    add_field(w->plant.fv, NQ, 0);                        /* 61 */
+    add_field(w->plant.fc, NQ, 0);                        /* 62 */
+    add_field(w->plant.armature, NQ, 0);                  /* 63 */
 }
 
 static smc_real special_value(int k)

@@ -48,7 +48,8 @@ enum {
     F_PLANT_L = 27, F_PLANT_M = 28, F_PLANT_LC = 29, F_PLANT_I = 30, F_PLANT_G = 31,
     F_X_Q = 32, F_X_QD = 33, F_VQ = 35, F_VQD = 36, F_VX = 37, F_REF0 = 38,
     F_GX = 50, F_LCY = 51, F_OFFSET = 52, F_SENSE = 53, F_PLANT_GX = 54, F_PLANT_LCY = 55, F_PLANT_OFFSET = 56,
-    F_PLANT_SENSE = 57, F_COUNT = 58
+    F_PLANT_SENSE = 57, F_FV = 58, F_FC = 59, F_ARMATURE = 60, F_PLANT_FV = 61, F_PLANT_FC = 62,
+    F_PLANT_ARMATURE = 63, F_COUNT = 64
 };
 
 /* record: field el = round(64 x) (kind 3, int16 / 64) */
@@ -74,10 +75,11 @@ static void put_int(buf_t *u, int field, int v)
 
 static double uni(double a, double b) { return a + (b - a) * (double)(rnd() >> 11) / 9007199254740992.0; }
 
-/* f: the chain's field ids l, m, lc, I, g, gx, lcy, offset, sense (the general link half the time) */
-static void valid_chain(buf_t *u, const int f[9])
+/* f: the chain's field ids l, m, lc, I, g, gx, lcy, offset, sense, fv, fc, armature (the general
+ * link half the time, the joint terms half the time) */
+static void valid_chain(buf_t *u, const int f[12])
 {
-    int i, general = (int)rnd_below(2);
+    int i, general = (int)rnd_below(2), joint = (int)rnd_below(2);
     for (i = 0; i < NQ; ++i) {
         double l = uni(0.3, 1.5), m = uni(0.2, 3.0);
         put_val(u, f[0], i, l);
@@ -88,6 +90,11 @@ static void valid_chain(buf_t *u, const int f[9])
             put_val(u, f[6], i, uni(-0.2, 0.2) * l);
             put_val(u, f[7], i, uni(-1.5, 1.5));
             put_val(u, f[8], i, rnd_below(2) ? 1.0 : -1.0);
+        }
+        if (joint) {
+            put_val(u, f[9], i, uni(0.0, 0.5));
+            put_val(u, f[10], i, uni(0.0, 0.5));
+            put_val(u, f[11], i, uni(0.0, 0.2) * m * l * l);
         }
     }
     put_val(u, f[4], 0, rnd_below(2) ? 9.81 : 0.0);
@@ -118,9 +125,11 @@ static void moderate_inputs(buf_t *u)
 /* valid-ish parameters, then (sequence ops) random steps with moderate measurements */
 static void gen_valid(buf_t *u)
 {
-    static const int model_f[9] = {F_L, F_M, F_LC, F_I, F_G, F_GX, F_LCY, F_OFFSET, F_SENSE};
-    static const int plant_f[9] = {F_PLANT_L, F_PLANT_M, F_PLANT_LC, F_PLANT_I, F_PLANT_G, F_PLANT_GX,
-                                   F_PLANT_LCY, F_PLANT_OFFSET, F_PLANT_SENSE};
+    static const int model_f[12] = {F_L, F_M, F_LC, F_I, F_G, F_GX, F_LCY, F_OFFSET, F_SENSE, F_FV, F_FC,
+                                    F_ARMATURE};
+    static const int plant_f[12] = {F_PLANT_L, F_PLANT_M, F_PLANT_LC, F_PLANT_I, F_PLANT_G, F_PLANT_GX,
+                                    F_PLANT_LCY, F_PLANT_OFFSET, F_PLANT_SENSE, F_PLANT_FV, F_PLANT_FC,
+                                    F_PLANT_ARMATURE};
     int op = (int)rnd_below(7), i, steps;
     put(u, 0x80 | op);
     valid_chain(u, model_f);

@@ -21,7 +21,8 @@ F = {"law": 0, "switching": 1, "freeze": 2, "dt": 3, "l": 4, "m": 5, "lc": 6, "I
      "status": 20, "q": 21, "qd": 22, "qdd": 23, "q_ref": 24, "qd_ref": 25, "qdd_ref": 26, "plant_l": 27,
      "plant_m": 28, "plant_lc": 29, "plant_I": 30, "plant_g": 31, "x_q": 32, "x_qd": 33, "x_z": 34, "vq": 35,
      "vqd": 36, "vx": 37, "ref0_q": 38, "ref0_qd": 39, "ref0_qdd": 40, "d0": 41, "gx": 50, "lcy": 51,
-     "offset": 52, "sense": 53, "plant_gx": 54, "plant_lcy": 55, "plant_offset": 56, "plant_sense": 57}
+     "offset": 52, "sense": 53, "plant_gx": 54, "plant_lcy": 55, "plant_offset": 56, "plant_sense": 57,
+     "fv": 58, "fc": 59, "armature": 60, "plant_fv": 61, "plant_fc": 62, "plant_armature": 63}
 # special_value() indices
 NAN, INF, NINF, ZERO, NZERO, DENORM, NDENORM, RMIN, RMAX, NRMAX, EPS, ONE, MONE, BIG, TINY = range(15)
 
@@ -100,6 +101,11 @@ def seeds() -> dict:
     s["step_sense_nan"] = op("step") + special("sense", 1, NAN)
     s["fd_plant_sense_two"] = op("fd") + setval("plant_sense", 0, 2.0)
     s["step_offset_inf"] = op("step") + special("offset", 1, INF)
+    # the joint terms: friction and armature in both chains, then values setup / the plant must refuse
+    s["sim_joint_terms"] = op("sim") + setval("fv", 0, 0.3) + setval("fc", 1, 0.4) + setval("armature", 0, 0.05) + \
+        setval("plant_fv", 1, 0.2) + setval("plant_fc", 0, 0.5) + setval("plant_armature", 1, 0.02)
+    s["step_fc_negative"] = op("step") + setval("fc", 0, -0.1)
+    s["fd_plant_armature_nan"] = op("fd") + special("plant_armature", 1, NAN)
     for k in range(4):
         s[f"step_null{k}"] = op("step", null=k)
         s[f"sim_null{k}"] = op("sim", null=k)
