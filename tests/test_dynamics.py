@@ -453,7 +453,8 @@ def test_derive_dynamics_cached_and_shapes():
     assert len(m3.q) == len(m3.qd) == 3
     assert [str(s) for s in m3.params] == [
         "l1", "l2", "l3", "m1", "m2", "m3", "lc1", "lc2", "lc3", "I1", "I2", "I3", "g", "gx",
-        "lcy1", "lcy2", "lcy3", "offset1", "offset2", "offset3", "sense1", "sense2", "sense3"]
+        "lcy1", "lcy2", "lcy3", "offset1", "offset2", "offset3", "sense1", "sense2", "sense3",
+        "fv1", "fv2", "fv3", "fc1", "fc2", "fc3", "armature1", "armature2", "armature3"]
     assert isinstance(m3.H, sp.ImmutableMatrix)
 
 
