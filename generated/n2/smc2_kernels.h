@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 26c9790ab6289b2453abef3a521be8c9d8ee60577744199a976a02a0f53b98e3 */
+ * inputs sha256: c455ff436694d4d0c36767efc3331568ea8b8236d21b648d07c91818d9dc6b74 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -74,6 +74,13 @@
 #define SMC2_H0_N_OUT 1
 #define SMC2_H0_IN_P 0
 #define SMC2_H0_OUT_H 0
+#define SMC2_REG_N_IN 4
+#define SMC2_REG_N_OUT 1
+#define SMC2_REG_IN_Q 0
+#define SMC2_REG_IN_QD 1
+#define SMC2_REG_IN_QDD 2
+#define SMC2_REG_IN_P 3
+#define SMC2_REG_OUT_Y 0
 /* Offsets of the kernels' parameter inputs in the packed block smcN_ctrl.pk. */
 #define SMC2_PK_P 0
 #define SMC2_PK_KP 22
@@ -374,6 +381,24 @@ int smc2_k_inertia0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define smc2_k_inertia0_SZ_RES 1
 #define smc2_k_inertia0_SZ_IW 0
 #define smc2_k_inertia0_SZ_W 0
+int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_regressor_checkout(void);
+void smc2_k_regressor_release(int mem);
+void smc2_k_regressor_incref(void);
+void smc2_k_regressor_decref(void);
+casadi_int smc2_k_regressor_n_in(void);
+casadi_int smc2_k_regressor_n_out(void);
+casadi_real smc2_k_regressor_default_in(casadi_int i);
+const char* smc2_k_regressor_name_in(casadi_int i);
+const char* smc2_k_regressor_name_out(casadi_int i);
+const casadi_int* smc2_k_regressor_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_regressor_sparsity_out(casadi_int i);
+int smc2_k_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_regressor_SZ_ARG 4
+#define smc2_k_regressor_SZ_RES 1
+#define smc2_k_regressor_SZ_IW 0
+#define smc2_k_regressor_SZ_W 0
 void smc2_kernels_casadi_version(int* major, int* minor, int* patch);
 int smc2_kernels_casadi_int_size(void);
 int smc2_kernels_casadi_real_size(void);
