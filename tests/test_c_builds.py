@@ -225,9 +225,11 @@ def _header(n):
 def _nominal(n):
     l, m = [0.8 + 0.1 * i for i in range(n)], [1.0 + 0.2 * i for i in range(n)]
     lc, I = [0.4 * x for x in l], [0.05 + 0.01 * i for i in range(n)]
-    # the general link's entries too (PARAM_LAYOUT): gx, lcy, offset, sense
+    # the general link's entries too (PARAM_LAYOUT): gx, lcy, offset, sense, then the joint terms
+    # fv, fc, armature
     return (l + m + lc + I + [9.81, 0.5] + [0.02 * (i + 1) for i in range(n)] + [0.1 * i for i in range(n)]
-            + [1.0 if i % 2 == 0 else -1.0 for i in range(n)])
+            + [1.0 if i % 2 == 0 else -1.0 for i in range(n)] + [0.1 + 0.05 * i for i in range(n)]
+            + [0.2 + 0.1 * i for i in range(n)] + [0.03 + 0.01 * i for i in range(n)])
 
 
 @pytest.mark.parametrize("T,dt,t0", [(0.05, 0.01, 0.0), (0.1, 0.03, 0.25), (0.0, 0.01, 1.0)])
