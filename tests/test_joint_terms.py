@@ -125,7 +125,7 @@ def test_c_dynamics_with_joint_terms(smc, n, seed):
     """smcN_inverse_dynamics = (H + diag(armature)) qdd + M qd + G + fv qd + fc sgn(qd) (the sign,
     as the numpy model; a joint at rest feels none of fc) and smcN_forward_dynamics inverts it,
     to 1e-9 of the numpy reference."""
-    lib = smc.lib(n).lib
+    lib = smc.lib(n, fold=False).lib
     rng = np.random.default_rng([n, seed, 12])
     ch = _chain_with_terms(rng, n)
     num = derive_dynamics(n).numeric(ch)
@@ -148,7 +148,7 @@ def test_c_dynamics_with_joint_terms(smc, n, seed):
 def test_c_step_with_joint_terms(smc, n, seed, reading):
     """Two controller steps (z = 0, then z != 0): tau = H0 (qdd_ref - Kv ed - Kp e) + M0 qd + G0 +
     fv0 qd + fc0 tanh(qd / FRICTION_WIDTH) + tau_sw, H0 with the nominal armature, in numpy."""
-    lib = smc.lib(n).lib
+    lib = smc.lib(n, fold=False).lib
     rng = np.random.default_rng([n, seed, 13])
     nom = _chain_with_terms(rng, n)
     num = derive_dynamics(n).numeric(nom)
@@ -179,7 +179,7 @@ def _case(rng, n):
 def test_c_sim_step_with_joint_terms(smc, n, seed):
     """600 RK4 steps of smcN_sim_step (nominal and actual with different friction and armature,
     the reference crossing zero velocity) against the numpy reference's closed loop, to 1e-9."""
-    lib = smc.lib(n).lib
+    lib = smc.lib(n, fold=False).lib
     rng = np.random.default_rng([n, seed, 14])
     nom = _chain_with_terms(rng, n)
     # the plant: the same geometry, masses and inertias off by up to 20 %, other joint terms
