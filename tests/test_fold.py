@@ -25,7 +25,7 @@ from conftest import SMC_E_FOLDED, SMC_E_PARAM, SMC_OK, Lib, assert_rel_close, m
 from derive import load_library
 from derive.codegen.emit import GenerateConfig, default_robot, generate, plan
 from derive.codegen.plant import foldable_rows
-from derive.model.chain import PARAM_LAYOUT, ControllerSpec, PlanarChain, RobotSpec
+from derive.model.chain import PARAM_LAYOUT, ControllerSpec, PlanarChain, RobotSpec, param_count
 from test_c_api import (READINGS, call_sim, call_step, make_case, make_input, make_params, make_sim_case, ref_sim,
                         ref_step)
 from test_general_link import random_general_chain, rnea_general
@@ -269,7 +269,9 @@ def general(tmp_path_factory):
 @pytest.mark.parametrize("n", NS)
 def test_general_robot_folds_only_its_default_rows(general, n, seed):
     robot, folded, kept = general[n]
-    assert set(foldable_rows(robot.nominal, robot.actual)) == {"gx", "offset"} & {r for r, _, _ in DEFAULTED}
+    # gx and offset at 0 here, and the robot has no friction nor armature
+    assert set(foldable_rows(robot.nominal, robot.actual)) == {"gx", "offset", "fv", "fc", "armature"} & \
+        {r for r, _, _ in DEFAULTED}
     rng = np.random.default_rng([n, seed, 17])
     # another general chain of the same kind: lcy and sense at run time, gx and offset at 0
     chain = replace(random_general_chain(rng, n), gx=0.0, offset=(0.0,) * n)
@@ -324,7 +326,7 @@ def test_cli_no_fold(tmp_path):
         np_ = int(re.search(r"#define SMC2_NP (\d+)", h).group(1))
         nchain = int(re.search(r"#define SMC2_NCHAIN (\d+)", h).group(1))
         skipped = sum(2 if pj else 1 for name, pj, _ in DEFAULTED if name in folded)
-        assert nchain == 16 and np_ == nchain - skipped
+        assert nchain == param_count(2) and np_ == nchain - skipped
         if opts:
             assert "--no-fold" in banner and "none (`--no-fold`)" in readme
         else:
