@@ -34,7 +34,7 @@ stops the whole switching state while any joint saturates (conditional integrati
 Joint terms: the nominal model :math:`H_0, M_0, G_0` is the chain ``p``'s with its armature on
 :math:`H_0`'s diagonal, and :math:`\tau_{eq}` also compensates its friction,
 :math:`f_{v0}\dot q + f_{c0}\tanh(\dot q / w)` with the smooth sign's width
-:math:`w` = :data:`~derive.model.chain.FRICTION_WIDTH` (:func:`_nominal_inverse_dynamics`, as
+:math:`w` = :data:`~derive.model.chain.FRICTION_WIDTH` (:func:`nominal_inverse_dynamics`, as
 in the numpy reference); the plant (``pa``) feels :math:`f_v\dot q + f_c\,\mathrm{sgn}(\dot q)`.
 
 The sampled controller step updates the switching state by forward Euler at the sample
@@ -55,15 +55,10 @@ __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build
            "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "inertia_at_zero"]
 
 
-def _nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0) -> ca.SX:
+def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0) -> ca.SX:
     """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 qd + fc0 tanh(qd / w)``
     (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`)."""
     return _plant_inverse_dynamics(model, q, qd, v, p0, friction_width=FRICTION_WIDTH)
-
-
-#: Within this module's control laws the inverse dynamics is the nominal model's, with the
-#: smooth-sign friction compensation; the exported ``k_inverse_dynamics`` calls the plant's.
-inverse_dynamics = _nominal_inverse_dynamics
 
 
 def _saturate(tau, tau_max):
@@ -111,10 +106,10 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
         v = qr_dd - kv * ed - kp * e
         if reading == "lyapunov":
             tau_sw = -inertia_times(model, q, z, p0)
-            tau = inverse_dynamics(model, q, qd, v - z, p0)
+            tau = nominal_inverse_dynamics(model, q, qd, v - z, p0)
         elif reading in ("paper-literal", "step3"):
             tau_sw = -z
-            tau = inverse_dynamics(model, q, qd, v, p0) + tau_sw
+            tau = nominal_inverse_dynamics(model, q, qd, v, p0) + tau_sw
         else:
             raise ValueError(f"unknown switching reading {reading!r}")
     elif law.startswith("smc-"):
@@ -123,7 +118,7 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
         sig = _sigma(s, gains["phi"], law[4:])
         v = qr_dd - c * ed
         tau_sw = -inertia_times(model, q, sig * w, p0)
-        tau = inverse_dynamics(model, q, qd, v - sig * w, p0)
+        tau = nominal_inverse_dynamics(model, q, qd, v - sig * w, p0)
         out["s"] = s
     else:
         raise ValueError(f"unknown control law {law!r}")

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 5a177b422c59c8d9bf76200676e8d32cc5aed544887e2210c0ea7e674fe94e4a */
+ * inputs sha256: a4d2e458afc1eadb21c3397986045909205b04ce380766067adae79725f1e3ae */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
