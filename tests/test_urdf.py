@@ -72,8 +72,10 @@ def _inertial(rng, scale=1.0) -> str:
             f'iyz="{Ic[1][2]!r}" izz="{Ic[2][2]!r}"/></inertial>')
 
 
-def write_urdf(path: Path, n: int, seed: int, features: bool = True) -> dict:
-    """A planar n-joint chain with every feature; returns what was written (joint names...)."""
+def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: bool = False) -> dict:
+    """A planar n-joint chain with every feature; returns what was written (joint names...).
+    ``dynamics`` gives each moving joint a ``<dynamics damping friction>`` (drawn after
+    everything else, so the rest of the file is the same as without it)."""
     rng = np.random.default_rng(seed)
     links, joints = [], []
     links.append('<link name="world"/>')
@@ -111,7 +113,7 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True) -> dict:
         names.append(name)
         links.append(f'<link name="{child}">{_inertial(rng)}</link>')
         joints.append(f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
-                      f'{_origin(Rj, t)}<axis xyz="{_v(axis)}"/>{limit}</joint>')
+                      f'{_origin(Rj, t)}<axis xyz="{_v(axis)}"/>{limit}@DYN{k}@</joint>')
         R_abs = R_child
         parent = child
         if features and k % 2 == 1:  # a sensor hanging off this link through a fixed joint
@@ -128,9 +130,18 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True) -> dict:
         joints.append(f'<joint name="fix_tool" type="fixed"><parent link="flange"/><child link="tool0"/>'
                       f'{_origin(_rot(rng), rng.uniform(0.0, 0.1, 3))}</joint>')
         tip = "tool0"
-    path.write_text(f'<?xml version="1.0"?>\n<robot name="test_{n}_{seed}">\n' + "\n".join(links + joints)
-                    + "\n</robot>\n")
-    return {"names": names, "tip": tip}
+    text = f'<?xml version="1.0"?>\n<robot name="test_{n}_{seed}">\n' + "\n".join(links + joints) + "\n</robot>\n"
+    drng = np.random.default_rng(1000 + seed)
+    damping, friction = [], []
+    for k in range(n):
+        tag = ""
+        if dynamics:
+            damping.append(float(drng.uniform(0.0, 2.0)))
+            friction.append(float(drng.uniform(0.0, 0.5)))
+            tag = f'<dynamics damping="{damping[-1]!r}" friction="{friction[-1]!r}"/>'
+        text = text.replace(f"@DYN{k}@", tag)
+    path.write_text(text)
+    return {"names": names, "tip": tip, "damping": damping, "friction": friction}
 
 
 # ---------------------------------------------------------------------------------------
@@ -182,6 +193,26 @@ def test_import_matches_pinocchio(tmp_path, n, seed):
         assert _rel_err(nm.M(q, qd) @ qd, Mqd, fM) <= RTOL
         assert _rel_err(nm.G(q), G, fG) <= RTOL
         assert _rel_err(nm_tool.H(q), H) <= RTOL and _rel_err(nm_tool.G(q), G, fG) <= RTOL
+
+
+@pytest.mark.parametrize("n,seed", [(2, 3), (4, 6)])
+def test_joint_dynamics_become_friction(tmp_path, n, seed):
+    """<dynamics damping friction> become fv and fc, as Pinocchio reads them (model.damping,
+    model.friction); the rigid-body terms are those of the same file without them."""
+    urdf, plain = tmp_path / "d.urdf", tmp_path / "p.urdf"
+    info = write_urdf(urdf, n, seed, dynamics=True)
+    write_urdf(plain, n, seed)
+    chain = import_urdf(urdf).chain
+    model = pin.buildModelFromUrdf(str(urdf))
+    assert list(chain.fv) == info["damping"] == list(model.damping)
+    assert list(chain.fc) == info["friction"] == list(model.friction)
+    assert not any(chain.armature)
+    rigid = import_urdf(plain).chain
+    assert chain.as_vector()[:7 * n + 2] == rigid.as_vector()[:7 * n + 2]
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(urdf.read_text().replace(f'damping="{info["damping"][0]!r}"', 'damping="-1.0"', 1))
+    with pytest.raises(UrdfError, match="joint 'joint1' <dynamics damping> must be >= 0"):
+        import_urdf(bad)
 
 
 @pytest.mark.parametrize("n,seed", [(2, 1), (3, 2), (5, 4)])

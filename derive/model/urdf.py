@@ -146,6 +146,7 @@ class _Joint:
     axis: np.ndarray
     limit: dict = field(default_factory=dict)
     mimic: bool = False
+    dynamics: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -228,8 +229,16 @@ def read_urdf(path: str | Path) -> Urdf:
             for k in ("lower", "upper", "effort", "velocity"):
                 if lim.get(k) is not None:
                     limit[k] = _floats(lim.get(k), 1, f"{what} <limit {k}>")[0]
+        dyn = {}
+        dyn_el = el.find("dynamics")
+        if dyn_el is not None:
+            for k in ("damping", "friction"):
+                if dyn_el.get(k) is not None:
+                    dyn[k] = _floats(dyn_el.get(k), 1, f"{what} <dynamics {k}>")[0]
+                    if dyn[k] < 0:
+                        raise UrdfError(f"{p}: {what} <dynamics {k}> must be >= 0, got {dyn[k]!r}")
         joints[jname] = _Joint(jname, jtype or "", par.get("link"), chi.get("link"), R, t, axis, limit,
-                               el.find("mimic") is not None)
+                               el.find("mimic") is not None, dyn)
     children = [j.child for j in joints.values()]
     for c in set(children):
         if children.count(c) > 1:
@@ -501,7 +510,12 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a centre of mass behind the joint is common here
-            chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=-gy, lcy=lcy_, offset=offset, sense=sense, gx=gx)
+            # URDF <dynamics damping friction> are the joint's viscous [N m s/rad] and Coulomb
+            # [N m] friction, smcgen's fv and fc (docs/general_link.md)
+            fv = [path_joints[k].dynamics.get("damping", 0.0) for k in idx]
+            fc = [path_joints[k].dynamics.get("friction", 0.0) for k in idx]
+            chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=-gy, lcy=lcy_, offset=offset, sense=sense, gx=gx,
+                                fv=fv, fc=fc)
     except RobotError as exc:
         raise UrdfError(f"{where}: {exc}") from None
     return ImportedChain(chain=chain, joints=tuple(names), base=base, tip=tip, normal=tuple(float(x) for x in nrm),
