@@ -8,7 +8,10 @@ Prints, in one run:
    directly, the API ``smc2_step`` (with its input validation), and a hand-written
    closed-form step (``benchmarks/c/hand_ctrl2.c``); target: kernel <= 1.3x the
    hand-written step; and the same kernel and API generated with ``--specialize`` (the
-   paper's nominal model baked in: a second executable whose table uses that model);
+   paper's nominal model baked in: a second executable whose table uses that model); and
+   the same kernel and API generated with ``--protections tau_max`` (a third executable):
+   the hand-written steps limit the torque but have neither the z_max clamp nor the freeze
+   anti-windup that the default library compiles in, so these rows compare like with like;
 1b. n = 2, 3, 6, 12 (``--quick``: 2, 6) the API ``smcN_step`` (and its kernel) against a
    hand-written controller built on the O(n) recursive Newton-Euler
    (``runtime_c/cortexm/hand_ctrl.c`` with ``-DHAND_RNEA``: set up once from the same
@@ -196,15 +199,17 @@ def args_header(p) -> str:
         lines.append(f"#define BENCH_P_FIXED {{ {vals} }}")
     return "\n".join(lines) + "\n"
 
-def generate_timed(n: int, out_root: Path, repeats: int, specialize: bool = False) -> dict:
-    """Plan, render and write n{N}; each repeat cold (derivation caches cleared)."""
+def generate_timed(n: int, out_root: Path, repeats: int, specialize: bool = False, protections=None) -> dict:
+    """Plan, render and write n{N}; each repeat cold (derivation caches cleared).  ``protections``:
+    ``GenerateConfig.protections`` (None: the default, every protection compiled in)."""
     times = []
     p = None
     for _ in range(repeats):
         derive_dynamics.cache_clear()
         sp.core.cache.clear_cache()
         t0 = time.perf_counter()
-        p = plan(GenerateConfig(n, default_robot(n), specialize=specialize))
+        kw = {} if protections is None else {"protections": tuple(protections)}
+        p = plan(GenerateConfig(n, default_robot(n), specialize=specialize, **kw))
         t1 = time.perf_counter()
         files = render(p)
         t2 = time.perf_counter()
@@ -387,8 +392,17 @@ def main(argv=None) -> int:
     print(f"  n =  2, --specialize: generated in {gen[SPEC]['total_s']:.2f} s, kernels compiled in "
           f"{comp[SPEC]['kernels_compile_s']:.2f} s", flush=True)
 
+    # n = 2 once more with --protections tau_max: the protections the hand-written steps have (a
+    # torque limit; no z_max clamp, no freeze anti-windup), so that kernel and API are compared
+    # with hand-written code of the same features
+    TAU = "2-tau_max"
+    gen[TAU] = generate_timed(2, BUILD / "gen-tau_max", 1, protections=("tau_max",))
+    exes[TAU], comp[TAU] = build(2, BUILD / "gen-tau_max", BUILD / "obj-tau_max", 1, gen[TAU].pop("args_header"))
+    print(f"  n =  2, --protections tau_max: generated in {gen[TAU]['total_s']:.2f} s, kernels compiled in "
+          f"{comp[TAU]['kernels_compile_s']:.2f} s", flush=True)
+
     # --- time: passes over the n's (order rotated), batches pooled ---------------------------
-    keys = list(ns) + [SPEC]
+    keys = list(ns) + [SPEC, TAU]
     raw = {k: [] for k in keys}
     try:
         for pss in range(passes):
@@ -418,24 +432,35 @@ def main(argv=None) -> int:
     targets = {}
     r2 = res[2]
     print("\n1. controller step, n = 2, reading 'lyapunov'")
-    cols = f"{'variant':<44} {'ns/call':>8}  {'vs hand-written':>24}"
+    cols = f"{'variant':<48} {'ns/call':>8}  {'vs hand-written':>24}"
     print(cols)
     print("-" * len(cols))
-    print(f"{'hand-written closed form (hand_ctrl2.c)':<44} {r2['ns']['hand_step']:>8.1f}  {'1':>24}")
-    print(f"{'generated kernel ' + gen[2]['step_kernel']:<44} {r2['ns']['k_step']:>8.1f}  "
-          f"{ratio_str(r2['ratios']['k_step/hand_step']):>24}")
-    print(f"{'generated API smc2_step (validation)':<44} {r2['ns']['api_step']:>8.1f}  "
-          f"{ratio_str(r2['ratios']['api_step/hand_step']):>24}")
-    print(f"{'hand-written step with input/output checks':<44} {r2['ns']['hand_step_checked']:>8.1f}  "
+    print(f"{'hand-written closed form (hand_ctrl2.c)':<48} {r2['ns']['hand_step']:>8.1f}  {'1':>24}")
+    print(f"{'generated kernel ' + gen[2]['step_kernel']:<48} {r2['ns']['k_step']:>8.1f}  "
+          f"{ratio_str(r2['ratios']['k_step/hand_step']):>24}  all protections (tau_max, z_max, freeze)")
+    print(f"{'generated API smc2_step (validation)':<48} {r2['ns']['api_step']:>8.1f}  "
+          f"{ratio_str(r2['ratios']['api_step/hand_step']):>24}  all protections")
+    rt = res[TAU]
+    print(f"{'generated kernel, --protections tau_max':<48} {rt['ns']['k_step']:>8.1f}  "
+          f"{ratio_str(rt['ratios']['k_step/hand_step']):>24}  tau_max only, as hand-written")
+    print(f"{'generated API smc2_step, --protections tau_max':<48} {rt['ns']['api_step']:>8.1f}  "
+          f"{ratio_str(rt['ratios']['api_step/hand_step']):>24}  tau_max only, as hand-written")
+    print(f"{'hand-written step with input/output checks':<48} {r2['ns']['hand_step_checked']:>8.1f}  "
           f"{ratio_str(r2['ratios']['hand_step_checked/hand_step']):>24}")
     a = r2["ratios"]["api_step/hand_step_checked"]["median"]
     targets["api_step_n2"] = {"ratio": a, "required": 1.3, "met": a <= 1.3}
-    print(f"target smc2_step <= 1.3x the checked hand-written step (paired): {a:.3f}x -> "
-          f"{'met' if a <= 1.3 else 'NOT met'}")
+    at = rt["ratios"]["api_step/hand_step_checked"]["median"]
+    targets["api_step_n2_tau_max"] = {"ratio": at, "required": 1.3, "met": at <= 1.3}
+    print(f"target smc2_step <= 1.3x the checked hand-written step (paired): all protections {a:.3f}x -> "
+          f"{'met' if a <= 1.3 else 'NOT met'}; --protections tau_max (same features) {at:.3f}x -> "
+          f"{'met' if at <= 1.3 else 'NOT met'}")
+    print("(the hand-written steps limit the torque but have no z_max clamp and no freeze anti-windup; the\n"
+          " default library compiles both in, --protections tau_max leaves them out: its rows compare like with "
+          "like;\n its ratios are paired with the hand-written step in its own executable)")
     rs = res[SPEC]
-    print(f"{'generated kernel, --specialize':<44} {rs['ns']['k_step']:>8.1f}  "
+    print(f"{'generated kernel, --specialize':<48} {rs['ns']['k_step']:>8.1f}  "
           f"{ratio_str(rs['ratios']['k_step/hand_step']):>24}")
-    print(f"{'generated API smc2_step, --specialize':<44} {rs['ns']['api_step']:>8.1f}  "
+    print(f"{'generated API smc2_step, --specialize':<48} {rs['ns']['api_step']:>8.1f}  "
           f"{ratio_str(rs['ratios']['api_step/hand_step']):>24}")
     print(f"(--specialize: the paper's nominal model baked in, CasADi instructions "
           f"{gen[SPEC]['instructions'][gen[SPEC]['step_kernel'][len('smc2_k_'):]]} vs "
@@ -443,11 +468,17 @@ def main(argv=None) -> int:
           f"hand-written step in its own executable, on the baked model; checks vs hand_ctrl2: "
           f"{max(v['rel'] for k_, v in rs['checks'].items() if 'hand' in k_):.1e} relative)")
     k = r2["ratios"]["k_step/hand_step"]["median"]
+    kt = rt["ratios"]["k_step/hand_step"]["median"]
     targets["step_n2"] = {"ratio": k, "required": STEP_TARGET, "met": k <= STEP_TARGET}
-    print(f"target kernel <= {STEP_TARGET}x hand-written: {k:.3f}x -> "
-          f"{'met' if k <= STEP_TARGET else 'NOT met (by %.0f%%)' % (100 * (k / STEP_TARGET - 1))}; "
+    targets["step_n2_tau_max"] = {"ratio": kt, "required": STEP_TARGET, "met": kt <= STEP_TARGET}
+
+    def verdict(x):
+        return 'met' if x <= STEP_TARGET else 'NOT met (by %.0f%%)' % (100 * (x / STEP_TARGET - 1))
+    print(f"target kernel <= {STEP_TARGET}x hand-written: all protections {k:.3f}x -> {verdict(k)}; "
+          f"--protections tau_max {kt:.3f}x -> {verdict(kt)}; "
           f"API overhead over the kernel {r2['ns']['api_step'] - r2['ns']['k_step']:.0f} ns "
-          f"({r2['ratios']['api_step/k_step']['median']:.2f}x)")
+          f"({r2['ratios']['api_step/k_step']['median']:.2f}x), --protections tau_max "
+          f"{rt['ns']['api_step'] - rt['ns']['k_step']:.0f} ns ({rt['ratios']['api_step/k_step']['median']:.2f}x)")
 
     # --- 1b. the step per n against the hand-written RNEA controller ----------------------------
     print("\n1b. controller step per n against a hand-written controller on the O(n) recursive Newton-Euler\n"
@@ -548,6 +579,7 @@ def main(argv=None) -> int:
                   "generation": {str(n): gen[n] for n in ns}, "compile": {str(n): comp[n] for n in ns},
                   "timings": {str(n): res[n] for n in ns},
                   "specialized_n2": {"generation": gen[SPEC], "compile": comp[SPEC], "timing": res[SPEC]},
+                  "tau_max_n2": {"generation": gen[TAU], "compile": comp[TAU], "timing": res[TAU]},
                   "step_linear_fit": fit, "targets": targets,
                   "total_seconds": total, "loadavg_end": load_end}
         path = Path(args.json)
