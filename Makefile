@@ -24,10 +24,14 @@ LAW    ?=
 LAWS   ?=
 # NO_FOLD=1: keep every chain term (gx, lcy, offset, sense, ...) a runtime input (--no-fold)
 NO_FOLD ?=
+# PROTECTIONS=tau_max: compile in only these protections (--protections; default all); e.g.
+# make size PROTECTIONS=tau_max for the features of the hand-written step it is compared with
+PROTECTIONS ?=
 OUT    ?= generated
 # the options of `smcgen generate` that make generate and make size share
 GEN_OPTS = $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') $(if $(LAWS),--laws '$(LAWS)') \
-           $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)') $(if $(NO_FOLD),--no-fold)
+           $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)') $(if $(NO_FOLD),--no-fold) \
+           $(if $(PROTECTIONS),--protections '$(PROTECTIONS)')
 
 .PHONY: help venv generate simulate paper compare sampled montecarlo test bench size clean
 
