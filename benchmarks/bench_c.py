@@ -132,6 +132,7 @@ _ARG_FIELDS = {
     "q_ref": ("(e)->ref", lambda n: n), "qd_ref": ("(e)->ref + NQ", lambda n: n),
     "qdd_ref": ("(e)->ref + 2 * NQ", lambda n: n),
     "dt": ("&(e)->dt", lambda n: 1), "p": ("(e)->pk", None),   # size: the rows not folded
+    "pk": ("(e)->blk", "blk"),   # the step kernel's parameters packed [p, kp, kv, ...] (BENCH_FILL_BLK)
     "kp": ("(e)->kp", lambda n: n), "kv": ("(e)->kv", lambda n: n), "w": ("(e)->w", lambda n: n),
     "tau_max": ("(e)->tau_max", lambda n: n), "c": ("(e)->c", lambda n: n), "phi": ("(e)->phi", lambda n: n),
     "z_max": ("(e)->z_max", lambda n: n), "freeze": ("&(e)->freeze", lambda n: 1),
@@ -182,7 +183,20 @@ def args_header(p) -> str:
                 raise RuntimeError(f"{name}: input '{nm}' unknown to benchmarks/bench_c.py (_ARG_FIELDS) and "
                                    "benchmarks/c/bench_main.c (entry); add it there")
             expr, size = _ARG_FIELDS[nm]
-            want = len(kept) if size is None else size(n)
+            if size == "blk":   # one input holding the parameters spec.pk_parts, in order
+                parts, copies, off = spec.pk_parts, [], 0
+                for part, width in parts:
+                    src, psize = _ARG_FIELDS[part]
+                    pw = len(kept) if psize is None else psize(n)
+                    if width != pw:
+                        raise RuntimeError(f"{name}: pk part '{part}' has {width} elements, expected {pw}")
+                    copies.append(f"memcpy((e)->blk + {off}, {src}, {width} * sizeof(double));")
+                    off += width
+                lines.append(f"#define BENCH_BLK_LEN {off}")
+                lines.append(f"#define BENCH_FILL_BLK(e) do {{ {' '.join(copies)} }} while (0)")
+                want = off
+            else:
+                want = len(kept) if size is None else size(n)
             if f.nnz_in(i) != want:
                 raise RuntimeError(f"{name}: input '{nm}' has {f.nnz_in(i)} elements, expected {want}")
             fills.append(f"(a)[{i}] = {expr};")

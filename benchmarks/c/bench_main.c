@@ -64,6 +64,9 @@ typedef struct {
     double q[NQ], qd[NQ], qdd[NQ], ref[3 * NQ], z[NQ], dt, p[NPF], pk[NP];
     double kp[NQ], kv[NQ], w[NQ], tau_max[NQ], v[NQ];
     double c[NQ], phi[NQ], z_max[NQ], freeze;   /* inputs of other laws / protections: off */
+#ifdef BENCH_BLK_LEN
+    double blk[BENCH_BLK_LEN];                  /* the step kernel's packed parameters (pk) */
+#endif
 } entry;
 
 static entry tab[K];
@@ -141,6 +144,9 @@ static void build_table(void)
         }
         e->dt = urand(1e-4, 1e-2);
 
+#ifdef BENCH_FILL_BLK
+        BENCH_FILL_BLK(e);                      /* after every field it packs */
+#endif
         for (i = 0; i < WLEN(STEP_SZ_ARG); ++i) step_arg[k][i] = 0;
         STEP_FILL_ARGS(step_arg[k], e);
         for (i = 0; i < WLEN(ID_SZ_ARG); ++i) id_arg[k][i] = 0;

@@ -293,12 +293,16 @@ class FunctionSpec:
     reading : str or None
     """
 
-    def __init__(self, function: ca.Function, kind: str, law: str | None, reading: str | None, doc: str):
+    def __init__(self, function: ca.Function, kind: str, law: str | None, reading: str | None, doc: str,
+                 pk_parts=None):
         self.function = function
         self.kind = kind
         self.law = law
         self.reading = reading
         self.doc = doc
+        #: step kernels: the parameters packed into their one input ``pk``, in order, as
+        #: ``(name, size)`` (None for the other kernels)
+        self.pk_parts = pk_parts
 
     @property
     def name(self) -> str:
@@ -355,8 +359,10 @@ GAIN_NAMES = ("kp", "kv", "w", "c", "phi", "tau_max", "z_max")
 #: a joint saturates (which needs the torque limit).
 PROTECTIONS = ("tau_max", "z_max", "freeze")
 
-#: The step kernel's inputs that change at every call; the others are parameters, validated
-#: and packed once by ``smcN_setup``.
+#: The step kernel's inputs that change at every call; its one other input ``pk`` holds the
+#: parameters (the model ``p``, then the gains and the protections compiled in, see
+#: ``FunctionSpec.pk_parts``), validated and packed once by ``smcN_setup``, so that the API
+#: passes its packed block as one pointer.
 STEP_CALL_INPUTS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt")
 
 
@@ -463,12 +469,14 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         if step_gains["tau_max"] is not None:
             step_outs.append(u["tau_u"])
             step_out_names.append("tau_unsat")
+        # the parameters as one input pk = [p, gains...] (the layout of smcN_ctrl.pk)
         specs.append(FunctionSpec(
-            ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd] + ref_in + [z, dt, p0] + step_in,
+            ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd] + ref_in + [z, dt, ca.vertcat(p0, *step_in)],
                         _cse(step_outs),
-                        ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt", "p"] + step_names,
+                        ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt", "pk"],
                         step_out_names),
-            "step", law, reading, f"controller step, {what}"))
+            "step", law, reading, f"controller step, {what}",
+            pk_parts=[("p", np_)] + [(nm, s_.numel()) for nm, s_ in zip(step_names, step_in)]))
 
         specs.append(FunctionSpec(
             sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded),

@@ -28,7 +28,7 @@ from ..atomic import write_files
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec,
                            PlanarChain, RobotSpec, param_count)
-from .controller import PROTECTIONS, STEP_CALL_INPUTS, FunctionSpec, build_functions, inertia_at_zero
+from .controller import PROTECTIONS, FunctionSpec, build_functions, inertia_at_zero
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
 from ..model.dynamics import derive_dynamics
@@ -296,15 +296,25 @@ def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
     kernels (all but the per-call inputs and the plant ``pa``), in the step kernel's order,
     with its offset macro ``{PU}PK_{NAME}``."""
     names: list = []
+    step_parts = None
     for s in specs:
         if s.kind not in ("step", "sim"):
             continue
         f = s.function
+        if s.kind == "step":   # its one parameter input pk: the block's first entries
+            parts = [nm for nm, _ in s.pk_parts]
+            if step_parts is not None and parts != step_parts:
+                raise AssertionError("the step kernels do not share one parameter layout")
+            if names[:len(parts)] not in (parts, names):
+                raise AssertionError("the step kernels' parameters must lead the packed block")
+            step_parts = parts
+            for nm in parts:
+                if nm not in names:
+                    names.append(nm)
+            continue
         for i in range(f.n_in()):
             nm = f.name_in(i)
-            if s.kind == "step" and nm in STEP_CALL_INPUTS:
-                continue
-            if s.kind == "sim" and nm in ("x", "refs", "ds", "dt", "pa"):
+            if nm in ("x", "refs", "ds", "dt", "pa"):
                 continue
             if nm not in names:
                 names.append(nm)

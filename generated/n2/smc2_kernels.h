@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: a4d2e458afc1eadb21c3397986045909205b04ce380766067adae79725f1e3ae */
+ * inputs sha256: 03aad46297c452eabffad1bad19c4899636614daa57f433cf7ab976f2b57e7d3 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -24,7 +24,7 @@
 #define SMC2_FD_IN_P 3
 #define SMC2_FD_OUT_QDD 0
 #define SMC2_FD_OUT_DMIN 1
-#define SMC2_STEP_N_IN 17
+#define SMC2_STEP_N_IN 9
 #define SMC2_STEP_N_OUT 5
 #define SMC2_STEP_IN_Q 0
 #define SMC2_STEP_IN_QD 1
@@ -34,15 +34,7 @@
 #define SMC2_STEP_IN_QDD_REF 5
 #define SMC2_STEP_IN_Z 6
 #define SMC2_STEP_IN_DT 7
-#define SMC2_STEP_IN_P 8
-#define SMC2_STEP_IN_KP 9
-#define SMC2_STEP_IN_KV 10
-#define SMC2_STEP_IN_W 11
-#define SMC2_STEP_IN_C 12
-#define SMC2_STEP_IN_PHI 13
-#define SMC2_STEP_IN_TAU_MAX 14
-#define SMC2_STEP_IN_Z_MAX 15
-#define SMC2_STEP_IN_FREEZE 16
+#define SMC2_STEP_IN_PK 8
 #define SMC2_STEP_OUT_TAU 0
 #define SMC2_STEP_OUT_Z_NEXT 1
 #define SMC2_STEP_OUT_S 2
@@ -161,7 +153,7 @@ const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_lyapunov_SZ_ARG 17
+#define smc2_k_step_dsmc_lyapunov_SZ_ARG 9
 #define smc2_k_step_dsmc_lyapunov_SZ_RES 5
 #define smc2_k_step_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_step_dsmc_lyapunov_SZ_W 0
@@ -197,7 +189,7 @@ const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_paper_literal_SZ_ARG 17
+#define smc2_k_step_dsmc_paper_literal_SZ_ARG 9
 #define smc2_k_step_dsmc_paper_literal_SZ_RES 5
 #define smc2_k_step_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_step_dsmc_paper_literal_SZ_W 0
@@ -233,7 +225,7 @@ const casadi_int* smc2_k_step_dsmc_step3_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_step3_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_step3_SZ_ARG 17
+#define smc2_k_step_dsmc_step3_SZ_ARG 9
 #define smc2_k_step_dsmc_step3_SZ_RES 5
 #define smc2_k_step_dsmc_step3_SZ_IW 0
 #define smc2_k_step_dsmc_step3_SZ_W 0
@@ -269,7 +261,7 @@ const casadi_int* smc2_k_step_smc_sgn_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sgn_sparsity_out(casadi_int i);
 int smc2_k_step_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_sgn_SZ_ARG 17
+#define smc2_k_step_smc_sgn_SZ_ARG 9
 #define smc2_k_step_smc_sgn_SZ_RES 5
 #define smc2_k_step_smc_sgn_SZ_IW 0
 #define smc2_k_step_smc_sgn_SZ_W 0
@@ -305,7 +297,7 @@ const casadi_int* smc2_k_step_smc_sat_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sat_sparsity_out(casadi_int i);
 int smc2_k_step_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_sat_SZ_ARG 17
+#define smc2_k_step_smc_sat_SZ_ARG 9
 #define smc2_k_step_smc_sat_SZ_RES 5
 #define smc2_k_step_smc_sat_SZ_IW 0
 #define smc2_k_step_smc_sat_SZ_W 0
@@ -341,7 +333,7 @@ const casadi_int* smc2_k_step_smc_tanh_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_tanh_sparsity_out(casadi_int i);
 int smc2_k_step_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_tanh_SZ_ARG 17
+#define smc2_k_step_smc_tanh_SZ_ARG 9
 #define smc2_k_step_smc_tanh_SZ_RES 5
 #define smc2_k_step_smc_tanh_SZ_IW 0
 #define smc2_k_step_smc_tanh_SZ_W 0
