@@ -236,11 +236,47 @@ def _chain_fields(n: int, PU: str, folded=()) -> list:
                     "dims": f"[{PU}NQ]" if per_joint else "", "offset": None if is_folded else off, "size": size,
                     "count": f"{PU}NQ" if per_joint else "1", "ptr": f"c->{name}" if per_joint else f"&c->{name}",
                     "check": fn, "extra": extra, "folded": is_folded, "has_default": default is not None,
+                    "rule_key": rule,
                     "macro": _macro(name), "default": None if default is None else _fmt(default),
                     "default_text": None if default is None else repr(float(default))})
         if not is_folded:
             off += size
     return out
+
+
+# the validation rule of a PARAM_LAYOUT row -> the rule code of the generated check tables
+_CHECK = {"pos": "CHK_POS", "nonneg": "CHK_NONNEG", "finite": "CHK_FINITE", "sign": "CHK_SIGN"}
+# smcN_params' gains and limits (smc_real arrays of NQ) with their rules, in check order
+_GAIN_CHECKS = (("kp", "CHK_FINITE"), ("kv", "CHK_FINITE"), ("w", "CHK_NONNEG"), ("c", "CHK_FINITE"),
+                ("phi", "CHK_NONNEG"), ("tau_max", "CHK_NONNEG"), ("z_max", "CHK_NONNEG"))
+
+
+def _check_rows(chain_fields, P: str, PU: str, protections, specialized: bool) -> tuple[list, list]:
+    """The rows of the two validation tables of ``smcN.c`` (one loop checks them, in order, and
+    returns the first failure): ``chain`` for a ``smcN_chain`` (the rows not folded by their
+    rule, then the folded ones equal to their default: ``SMC_E_PARAM``, then ``SMC_E_FOLDED``),
+    ``params`` for ``smcN_params`` (the model's rows not folded, the gains and limits, the folded
+    rows unless ``--specialize`` checks the whole model, then the protections not compiled in,
+    which must be 0).  Each row: C offset expression, element count, rule code, value."""
+    zero = "SMC_LIT(0.0)"
+
+    def rows(base):
+        valid, fold = [], []
+        for f in chain_fields:
+            off = f"{base}offsetof({P}chain, {f['name']})"
+            if f["folded"]:
+                fold.append({"off": off, "count": f["count"], "rule": "CHK_FOLDED", "value": f["default"]})
+            else:
+                valid.append({"off": off, "count": f["count"], "rule": _CHECK[f["rule_key"]], "value": zero})
+        return valid, fold
+
+    cv, cf = rows("")
+    pv, pf = rows(f"offsetof({P}params, model) + ")
+    gains = [{"off": f"offsetof({P}params, {g})", "count": f"{PU}NQ", "rule": r, "value": zero}
+             for g, r in _GAIN_CHECKS]
+    off = [{"off": f"offsetof({P}params, {g})", "count": f"{PU}NQ", "rule": "CHK_ZERO", "value": zero}
+           for g in ("tau_max", "z_max") if g not in protections]
+    return cv + cf, pv + gains + ([] if specialized else pf) + off
 
 
 def _chain_values(c: PlanarChain) -> list:
@@ -387,9 +423,12 @@ def plan(config: GenerateConfig) -> Plan:
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
                 if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
+    if io["step"]["out_names"][:4] != ["z_next", "s", "tau_sw", "tau"]:  # smcN_step copies them as one block
+        raise AssertionError(f"step kernel outputs {io['step']['out_names']}: z_next, s, tau_sw, tau must lead")
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)
+    chain_rows, param_rows = _check_rows(chain_fields, P, PU, config.protections, bool(config.specialize))
     defaults = _chain_ctx(config.robot.nominal)
     zeros = [0.0] * n
     defaults.update({
@@ -413,6 +452,7 @@ def plan(config: GenerateConfig) -> Plan:
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
         "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
+        "chain_rows": chain_rows, "param_rows": param_rows,
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
         "friction_width": repr(FRICTION_WIDTH),

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 03aad46297c452eabffad1bad19c4899636614daa57f433cf7ab976f2b57e7d3 */
+ * inputs sha256: 21f97ec9c6d8f42080dd545a691a638480af16da4fe0c66db69d59f0af1a1d65 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -35,10 +35,10 @@
 #define SMC2_STEP_IN_Z 6
 #define SMC2_STEP_IN_DT 7
 #define SMC2_STEP_IN_PK 8
-#define SMC2_STEP_OUT_TAU 0
-#define SMC2_STEP_OUT_Z_NEXT 1
-#define SMC2_STEP_OUT_S 2
-#define SMC2_STEP_OUT_TAU_SW 3
+#define SMC2_STEP_OUT_Z_NEXT 0
+#define SMC2_STEP_OUT_S 1
+#define SMC2_STEP_OUT_TAU_SW 2
+#define SMC2_STEP_OUT_TAU 3
 #define SMC2_STEP_OUT_TAU_UNSAT 4
 #define SMC2_SIM_N_IN 14
 #define SMC2_SIM_N_OUT 6
