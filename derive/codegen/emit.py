@@ -423,7 +423,8 @@ def plan(config: GenerateConfig) -> Plan:
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
                 if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
-    if io["step"]["out_names"][:4] != ["z_next", "s", "tau_sw", "tau"]:  # smcN_step copies them as one block
+    # smcN_step copies the first four as one block and checks all but tau (tau_unsat, last, instead)
+    if io["step"]["out_names"][:4] != ["z_next", "s", "tau_sw", "tau"] or len(io["step"]["out_names"]) > 5:
         raise AssertionError(f"step kernel outputs {io['step']['out_names']}: z_next, s, tau_sw, tau must lead")
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])

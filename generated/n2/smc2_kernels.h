@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 21f97ec9c6d8f42080dd545a691a638480af16da4fe0c66db69d59f0af1a1d65 */
+ * inputs sha256: acf93eb810838f4674662d6a6621f539586ef7f2d5443f6aebd91ed83c1e9b49 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
