@@ -219,23 +219,23 @@ def input_hash(config: GenerateConfig) -> str:
     return h.hexdigest()
 
 
-_RULE = {"pos": ("smc_all_positive", ", 0", "> 0"), "nonneg": ("smc_all_positive", ", 1", ">= 0"),
-         "finite": ("smc_all_finite", "", "finite"), "sign": ("smc_all_sign", "", "+1 or -1")}
+# a PARAM_LAYOUT row's rule as documentation (the checks: _check_rows)
+_RULE = {"pos": "> 0", "nonneg": ">= 0", "finite": "finite", "sign": "+1 or -1"}
 
 
 def _chain_fields(n: int, PU: str, folded=()) -> list:
     """``smcN_chain``'s fields, from :data:`~derive.model.chain.PARAM_LAYOUT`: declaration, offset
     in the kernels' flat vector ``p`` (None for a row ``folded`` into constants, which has no
-    entry there), its default as a C literal, validation call and documentation."""
+    entry there), its default as a C literal, its validation rule and documentation."""
     out, off = [], 0
     for name, per_joint, unit, meaning, rule, default in PARAM_LAYOUT:
-        fn, extra, text = _RULE[rule]
+        text = _RULE[rule]
         size = n if per_joint else 1
         is_folded = name in folded
         out.append({"name": name, "per_joint": per_joint, "unit": unit, "meaning": meaning, "rule": text,
                     "dims": f"[{PU}NQ]" if per_joint else "", "offset": None if is_folded else off, "size": size,
                     "count": f"{PU}NQ" if per_joint else "1", "ptr": f"c->{name}" if per_joint else f"&c->{name}",
-                    "check": fn, "extra": extra, "folded": is_folded, "has_default": default is not None,
+                    "folded": is_folded, "has_default": default is not None,
                     "rule_key": rule,
                     "macro": _macro(name), "default": None if default is None else _fmt(default),
                     "default_text": None if default is None else repr(float(default))})

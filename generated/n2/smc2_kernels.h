@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: acf93eb810838f4674662d6a6621f539586ef7f2d5443f6aebd91ed83c1e9b49 */
+ * inputs sha256: b0935e7baa144854984e8a3eafadef1cb3dac2317ba3a90d3acb2c50232ba590 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
