@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: b0935e7baa144854984e8a3eafadef1cb3dac2317ba3a90d3acb2c50232ba590 */
+ * inputs sha256: 4283140f1d1d52ab118e46d0a16776edcd3e8f3a5d291334d27ab3517d4f2e4f */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
