@@ -465,7 +465,7 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             s = u["s"]
             z_next = z
         # tau before saturation is an output only where a saturation can hide a NaN in it
-        # in the order of smcN_ctrl's fields z, s, tau_sw, tau: smcN_step copies them in one block
+        # in the order of smcN_ctrl's fields z, s, tau_sw, tau
         step_outs, step_out_names = [z_next, s, u["tau_sw"], u["tau"]], ["z_next", "s", "tau_sw", "tau"]
         if step_gains["tau_max"] is not None:
             step_outs.append(u["tau_u"])

@@ -423,7 +423,7 @@ def plan(config: GenerateConfig) -> Plan:
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
                 if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
-    # smcN_step copies the first four as one block and checks all but tau (tau_unsat, last, instead)
+    # smcN_step's outputs in the order of smcN_ctrl's fields, tau_unsat (when compiled in) last
     if io["step"]["out_names"][:4] != ["z_next", "s", "tau_sw", "tau"] or len(io["step"]["out_names"]) > 5:
         raise AssertionError(f"step kernel outputs {io['step']['out_names']}: z_next, s, tau_sw, tau must lead")
     chain_fields = _chain_fields(n, PU, folded)

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 4283140f1d1d52ab118e46d0a16776edcd3e8f3a5d291334d27ab3517d4f2e4f */
+ * inputs sha256: 6dd197a8cbf0f9b19425a65e3ddb6dd7dacad7c35b629d98427ddc9af83214ca */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
