@@ -94,8 +94,11 @@ SEED ?= 0
 montecarlo: $(STAMP)
 	$(BIN)/smcgen montecarlo $(if $(ROBOT),--robot '$(ROBOT)') --runs '$(RUNS)' --seed '$(SEED)' --out reports/montecarlo
 
+# the suite on TEST_WORKERS processes, each test file on one of them (its module fixtures built
+# once); make test TEST_WORKERS=1 runs it in this process
+TEST_WORKERS ?= 2
 test: $(TEST_STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadfile)
 
 bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_derive.py
