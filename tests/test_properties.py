@@ -61,7 +61,7 @@ import warnings
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from derive import PlanarChain, derive_dynamics
@@ -360,11 +360,16 @@ def test_c_engine_matches_reference_random_runs(n):
     @ENGINE
     @given(closed_loop_runs(n))
     def check(kw):
-        c = simulate_c(**kw)
         py = simulate(**kw)
-        assert np.array_equal(c.t, py.t)
         assert np.all(np.isfinite(py.q)) and np.all(np.isfinite(py.tau))
         s_q = max(1.0, float(np.abs(py.q).max()))
+        # Only a run the step resolves can agree to 1e-9: where the reference at dt/2 departs
+        # from the one at dt by more than 1e-4 (a stiff draw: a light link behind saturated
+        # joints), RK4 amplifies rounding exponentially and two correct engines drift apart.
+        half = simulate(**{**kw, "dt": kw["dt"] / 2})
+        assume(float(np.abs(half.q[::2] - py.q).max()) <= 1e-4 * s_q)
+        c = simulate_c(**kw)
+        assert np.array_equal(c.t, py.t)
         s_qd = max(1.0, float(np.abs(py.qd).max()))
         s_tau = max(1.0, float(np.abs(py.tau).max()))
         dq = float(np.abs(c.q - py.q).max())
