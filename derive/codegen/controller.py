@@ -48,11 +48,12 @@ import casadi as ca
 
 from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, param_count
 from ..model.dynamics import DynamicsModel
-from .plant import expand_params, forward_dynamics, inertia_times, kept_count, mass_matrix
+from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count,
+                    planar_links, vec)
 from .plant import inverse_dynamics as _plant_inverse_dynamics
 
 __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build_functions", "kernel_variants",
-           "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "inertia_at_zero"]
+           "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "pivots_at_zero"]
 
 
 def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0) -> ca.SX:
@@ -324,16 +325,22 @@ def _cse(outs):
     return res
 
 
-def inertia_at_zero(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:
-    """``H(q = 0)`` of the chain ``p`` (n x n, column-major), for the setup's check that the
-    nominal inertia is positive definite (an LDL^T in the C API): the trigonometry folds
-    away at q = 0, so this is far smaller than the forward-dynamics kernel.  ``p`` holds the
-    entries of the rows not ``folded`` (:func:`~derive.codegen.plant.expand_params`)."""
+def pivots_at_zero(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:
+    """The pivots of ``H(q = 0)`` (H with the armature) of the chain ``p``, for the setup's
+    check that the nominal inertia is positive definite: the articulated inertias
+    :math:`D_i` of :func:`~derive.codegen.plant.articulated_body` at q = 0, all positive
+    exactly when H(0) is.  O(n) straight-line code (the trigonometry folds away at q = 0), so
+    neither a dense H nor an LDL^T in C, and no n x n work array.  ``p`` holds the entries of
+    the rows not ``folded`` (:func:`~derive.codegen.plant.expand_params`)."""
     n = model.n
     p = ca.SX.sym("p", kept_count(n, folded))
-    H = mass_matrix(model, ca.SX.zeros(n), expand_params(p, n, folded))
-    return FunctionSpec(ca.Function(f"{prefix}k_inertia0", [p], _cse([ca.reshape(H, n * n, 1)]), ["p"], ["h"]),
-                        "h0", None, None, "H(q = 0), column-major, for the setup's positive-definiteness check")
+    links, gravity = planar_links(expand_params(p, n, folded), n)
+    zero = [ca.SX(0.0)] * n
+    _, D = articulated_body(zero, zero, zero, links, gravity)
+    return FunctionSpec(ca.Function(f"{prefix}k_pivots0", [p], _cse([vec(D)]), ["p"], ["d"]),
+                        "piv", None, None,
+                        "the pivots D of H(q = 0) (articulated inertias, tip first), all > 0 exactly when H(0) "
+                        "is positive definite: the setup's check")
 
 
 def kernel_variants(laws, readings):

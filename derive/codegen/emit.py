@@ -28,7 +28,7 @@ from ..atomic import write_files
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec,
                            PlanarChain, RobotSpec, param_count)
-from .controller import PROTECTIONS, FunctionSpec, build_functions, inertia_at_zero
+from .controller import PROTECTIONS, FunctionSpec, build_functions, pivots_at_zero
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
 from ..model.dynamics import derive_dynamics
@@ -251,32 +251,63 @@ _GAIN_CHECKS = (("kp", "CHK_FINITE"), ("kv", "CHK_FINITE"), ("w", "CHK_NONNEG"),
                 ("phi", "CHK_NONNEG"), ("tau_max", "CHK_NONNEG"), ("z_max", "CHK_NONNEG"))
 
 
-def _check_rows(chain_fields, P: str, PU: str, protections, specialized: bool) -> tuple[list, list]:
+def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized: bool) -> tuple[list, list, list]:
     """The rows of the two validation tables of ``smcN.c`` (one loop checks them, in order, and
     returns the first failure): ``chain`` for a ``smcN_chain`` (the rows not folded by their
     rule, then the folded ones equal to their default: ``SMC_E_PARAM``, then ``SMC_E_FOLDED``),
     ``params`` for ``smcN_params`` (the model's rows not folded, the gains and limits, the folded
     rows unless ``--specialize`` checks the whole model, then the protections not compiled in,
-    which must be 0).  Each row: C offset expression, element count, rule code, value."""
-    zero = "SMC_LIT(0.0)"
+    which must be 0).  Each row: C offset expression, element count (a C expression), rule code.
+
+    Rows next to each other in check order whose fields are adjacent in their struct and share
+    one rule become one row (``l`` and ``m``, ``gx`` to ``offset``, ...): ``smcN_chain`` holds
+    only ``smc_real`` and the gains are consecutive ``smc_real`` arrays, so there is no padding
+    between them (``smcN.c`` asserts both at compile time).  A folded field's rule names its
+    default by its index in the third list returned, the distinct defaults in order."""
+    defaults = [lit for _, lit in sorted({(float(f["default_text"]), f["default"]) for f in chain_fields if f["folded"]})]
+
+    def row(off, count, size, pos, rule, block):
+        return {"off": off, "count": count, "size": size, "pos": pos, "rule": rule, "block": block}
 
     def rows(base):
-        valid, fold = [], []
+        valid, fold, pos = [], [], 0
         for f in chain_fields:
             off = f"{base}offsetof({P}chain, {f['name']})"
             if f["folded"]:
-                fold.append({"off": off, "count": f["count"], "rule": "CHK_FOLDED", "value": f["default"]})
+                rule = f"CHK_FOLDED + {defaults.index(f['default'])}"
+                fold.append(row(off, f["count"], f["size"], pos, rule, "chain"))
             else:
-                valid.append({"off": off, "count": f["count"], "rule": _CHECK[f["rule_key"]], "value": zero})
+                valid.append(row(off, f["count"], f["size"], pos, _CHECK[f["rule_key"]], "chain"))
+            pos += f["size"]
         return valid, fold
 
     cv, cf = rows("")
     pv, pf = rows(f"offsetof({P}params, model) + ")
-    gains = [{"off": f"offsetof({P}params, {g})", "count": f"{PU}NQ", "rule": r, "value": zero}
-             for g, r in _GAIN_CHECKS]
-    off = [{"off": f"offsetof({P}params, {g})", "count": f"{PU}NQ", "rule": "CHK_ZERO", "value": zero}
+    gains = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, k * n, r, "gains")
+             for k, (g, r) in enumerate(_GAIN_CHECKS)]
+    off = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, _GAIN_POS[g] * n, "CHK_ZERO", "gains")
            for g in ("tau_max", "z_max") if g not in protections]
-    return cv + cf, pv + gains + ([] if specialized else pf) + off
+    return _merged(cv + cf), _merged(pv + gains + ([] if specialized else pf) + off), defaults
+
+
+# position of each gain array in smcN_params' run of consecutive smc_real arrays kp ... z_max
+_GAIN_POS = {g: k for k, (g, _) in enumerate(_GAIN_CHECKS)}
+
+
+def _merged(rows: list) -> list:
+    """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255)."""
+    out: list = []
+    for r in rows:
+        last = out[-1] if out else None
+        if (last is not None and last["rule"] == r["rule"] and last["block"] == r["block"]
+                and last["pos"] + last["size"] == r["pos"] and last["size"] + r["size"] <= 255):
+            last["count"] = f"{last['count']} + {r['count']}"
+            last["size"] += r["size"]
+        else:
+            out.append(dict(r))
+    if any(r["size"] > 255 for r in out):
+        raise AssertionError("a validation row holds more than 255 elements")
+    return out
 
 
 def _chain_values(c: PlanarChain) -> list:
@@ -404,7 +435,7 @@ def plan(config: GenerateConfig) -> Plan:
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
                                                 protections=tuple(config.protections), folded=folded)
     if not config.specialize:  # setup checks H0(q = 0) positive definite with this small kernel
-        specs.append(inertia_at_zero(model, config.prefix, folded))
+        specs.append(pivots_at_zero(model, config.prefix, folded))
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
@@ -429,7 +460,8 @@ def plan(config: GenerateConfig) -> Plan:
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)
-    chain_rows, param_rows = _check_rows(chain_fields, P, PU, config.protections, bool(config.specialize))
+    chain_rows, param_rows, folded_values = _check_rows(chain_fields, P, PU, n, config.protections,
+                                                          bool(config.specialize))
     defaults = _chain_ctx(config.robot.nominal)
     zeros = [0.0] * n
     defaults.update({
@@ -448,12 +480,12 @@ def plan(config: GenerateConfig) -> Plan:
         "laws": [lw for lw in config.laws], "default_law": ctl.law, "law_enums": law_enums,
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
-        "h0_kernel": by.get(("h0", None, None)), "reg_kernel": by[("reg", None, None)],
+        "piv_kernel": by.get(("piv", None, None)), "reg_kernel": by[("reg", None, None)],
         "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
         "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
-        "chain_rows": chain_rows, "param_rows": param_rows,
+        "chain_rows": chain_rows, "param_rows": param_rows, "folded_values": folded_values,
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
         "friction_width": repr(FRICTION_WIDTH),
