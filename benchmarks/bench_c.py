@@ -133,6 +133,7 @@ _ARG_FIELDS = {
     "qdd_ref": ("(e)->ref + 2 * NQ", lambda n: n),
     "dt": ("&(e)->dt", lambda n: 1), "p": ("(e)->pk", None),   # size: the rows not folded
     "pk": ("(e)->blk", "blk"),   # the step kernel's parameters packed [p, kp, kv, ...] (BENCH_FILL_BLK)
+    "dk": ("(e)->dblk", "dblk"),  # what the step kernel uses of them: its derive kernel of blk (BENCH_FILL_DBLK)
     "kp": ("(e)->kp", lambda n: n), "kv": ("(e)->kv", lambda n: n), "w": ("(e)->w", lambda n: n),
     "tau_max": ("(e)->tau_max", lambda n: n), "c": ("(e)->c", lambda n: n), "phi": ("(e)->phi", lambda n: n),
     "z_max": ("(e)->z_max", lambda n: n), "freeze": ("&(e)->freeze", lambda n: 1),
@@ -165,6 +166,37 @@ def _kept_indices(n: int, folded) -> list:
     return out
 
 
+def _blk_fill(spec, n: int, kept) -> tuple[list, int]:
+    """memcpy statements packing the entry's fields into blk (the layout of spec.pk_parts)."""
+    copies, off = [], 0
+    for part, width in spec.pk_parts:
+        src, psize = _ARG_FIELDS[part]
+        pw = len(kept) if psize is None else psize(n)
+        if width != pw:
+            raise RuntimeError(f"{spec.name}: pk part '{part}' has {width} elements, expected {pw}")
+        copies.append(f"memcpy((e)->blk + {off}, {src}, {width} * sizeof(double));")
+        off += width
+    return copies, off
+
+
+def _derive_lines(p, spec, n: int, kept) -> list:
+    """BENCH_BLK_LEN / BENCH_FILL_BLK and BENCH_DBLK_LEN / BENCH_FILL_DBLK: the step's packed
+    parameters and its derive kernel run on them (what smcN_setup does), for each table entry."""
+    derive = next((s for s in p.functions if s.kind == "derive" and s.law == spec.law
+                   and s.reading == spec.reading), None)
+    if derive is None:
+        raise RuntimeError(f"{spec.name}: input 'dk' but no derive kernel in the plan")
+    copies, off = _blk_fill(spec, n, kept)
+    d = derive.name
+    call = (f"const double *da_[WLEN({d}_SZ_ARG)] = {{ (e)->blk }}; double *dr_[WLEN({d}_SZ_RES)] = {{ (e)->dblk }}; "
+            f"casadi_int diw_[WLEN({d}_SZ_IW)]; double dw_[WLEN({d}_SZ_W)]; "
+            f"(void){d}(da_, dr_, diw_, dw_, 0);")
+    return [f"#define BENCH_BLK_LEN {off}",
+            f"#define BENCH_FILL_BLK(e) do {{ {' '.join(copies)} }} while (0)",
+            f"#define BENCH_DBLK_LEN {derive.function.numel_out(0)}",
+            f"#define BENCH_FILL_DBLK(e) do {{ {call} }} while (0)"]
+
+
 def args_header(p) -> str:
     """bench_args.h: the kernels' names, work sizes and arguments by name (see bench_main.c)."""
     n = p.config.n
@@ -183,15 +215,11 @@ def args_header(p) -> str:
                 raise RuntimeError(f"{name}: input '{nm}' unknown to benchmarks/bench_c.py (_ARG_FIELDS) and "
                                    "benchmarks/c/bench_main.c (entry); add it there")
             expr, size = _ARG_FIELDS[nm]
-            if size == "blk":   # one input holding the parameters spec.pk_parts, in order
-                parts, copies, off = spec.pk_parts, [], 0
-                for part, width in parts:
-                    src, psize = _ARG_FIELDS[part]
-                    pw = len(kept) if psize is None else psize(n)
-                    if width != pw:
-                        raise RuntimeError(f"{name}: pk part '{part}' has {width} elements, expected {pw}")
-                    copies.append(f"memcpy((e)->blk + {off}, {src}, {width} * sizeof(double));")
-                    off += width
+            if size == "dblk":   # the derive kernel of the step's packed parameters, run once per entry
+                lines += _derive_lines(p, spec, n, kept)
+                want = f.nnz_in(i)
+            elif size == "blk":   # one input holding the parameters spec.pk_parts, in order
+                copies, off = _blk_fill(spec, n, kept)
                 lines.append(f"#define BENCH_BLK_LEN {off}")
                 lines.append(f"#define BENCH_FILL_BLK(e) do {{ {' '.join(copies)} }} while (0)")
                 want = off

@@ -67,6 +67,9 @@ typedef struct {
 #ifdef BENCH_BLK_LEN
     double blk[BENCH_BLK_LEN];                  /* the step kernel's packed parameters (pk) */
 #endif
+#ifdef BENCH_DBLK_LEN
+    double dblk[BENCH_DBLK_LEN];                /* what the step kernel uses of them (dk, its derive kernel) */
+#endif
 } entry;
 
 static entry tab[K];
@@ -146,6 +149,9 @@ static void build_table(void)
 
 #ifdef BENCH_FILL_BLK
         BENCH_FILL_BLK(e);                      /* after every field it packs */
+#endif
+#ifdef BENCH_FILL_DBLK
+        BENCH_FILL_DBLK(e);                     /* once per entry, as smcN_setup does */
 #endif
         for (i = 0; i < WLEN(STEP_SZ_ARG); ++i) step_arg[k][i] = 0;
         STEP_FILL_ARGS(step_arg[k], e);

@@ -50,6 +50,7 @@ from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, para
 from ..model.dynamics import DynamicsModel
 from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count,
                     planar_links, vec)
+from .hoist import hoist_parameters
 from .plant import inverse_dynamics as _plant_inverse_dynamics
 
 __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build_functions", "kernel_variants",
@@ -366,10 +367,11 @@ GAIN_NAMES = ("kp", "kv", "w", "c", "phi", "tau_max", "z_max")
 #: a joint saturates (which needs the torque limit).
 PROTECTIONS = ("tau_max", "z_max", "freeze")
 
-#: The step kernel's inputs that change at every call; its one other input ``pk`` holds the
-#: parameters (the model ``p``, then the gains and the protections compiled in, see
-#: ``FunctionSpec.pk_parts``), validated and packed once by ``smcN_setup``, so that the API
-#: passes its packed block as one pointer.
+#: The step kernel's inputs that change at every call; its one other input ``dk`` holds what it
+#: needs of the parameters: ``smcN_setup`` validates and packs them once into ``pk`` (the model
+#: ``p``, then the gains and the protections compiled in, see ``FunctionSpec.pk_parts``) and the
+#: variant's derive kernel computes ``dk`` from ``pk`` (:mod:`~derive.codegen.hoist`), so that
+#: the API passes one pointer and the step repeats no parameter-only arithmetic.
 STEP_CALL_INPUTS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt")
 
 
@@ -477,14 +479,19 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         if step_gains["tau_max"] is not None:
             step_outs.append(u["tau_u"])
             step_out_names.append("tau_unsat")
-        # the parameters as one input pk = [p, gains...] (the layout of smcN_ctrl.pk)
+        # the parameters as one input pk = [p, gains...]; what the step computes from them alone
+        # is hoisted into the derive kernel, run by smcN_setup/smcN_update into smcN_ctrl.dk
+        full = ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd] + ref_in + [z, dt, ca.vertcat(p0, *step_in)],
+                           _cse(step_outs),
+                           ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt", "pk"],
+                           step_out_names)
+        step_fn, derive_fn = hoist_parameters(full, "pk", "dk", f"{prefix}k_derive_{tag}")
+        pk_parts = [("p", np_)] + [(nm, s_.numel()) for nm, s_ in zip(step_names, step_in)]
         specs.append(FunctionSpec(
-            ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd] + ref_in + [z, dt, ca.vertcat(p0, *step_in)],
-                        _cse(step_outs),
-                        ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt", "pk"],
-                        step_out_names),
-            "step", law, reading, f"controller step, {what}",
-            pk_parts=[("p", np_)] + [(nm, s_.numel()) for nm, s_ in zip(step_names, step_in)]))
+            derive_fn, "derive", law, reading,
+            f"the parameter-only part of the controller step ({what}): dk from the packed parameters pk",
+            pk_parts=pk_parts))
+        specs.append(FunctionSpec(step_fn, "step", law, reading, f"controller step, {what}", pk_parts=pk_parts))
 
         specs.append(FunctionSpec(
             sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded),

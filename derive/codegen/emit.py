@@ -448,6 +448,7 @@ def plan(config: GenerateConfig) -> Plan:
     by = {(s.kind, s.law, s.reading): s.name for s in specs}
     variants = [{"law": s.law, "reading": s.reading, "law_enum": _LAW_ENUM[s.law],
                  "reading_enum": _READING_ENUM.get(s.reading), "step": s.name,
+                 "derive": by[("derive", s.law, s.reading)],
                  "sim": by[("sim", s.law, s.reading)]} for s in specs if s.kind == "step"]
     for i, v in enumerate(variants):
         v["index"] = i + 1
@@ -486,6 +487,7 @@ def plan(config: GenerateConfig) -> Plan:
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
         "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
         "chain_rows": chain_rows, "param_rows": param_rows, "folded_values": folded_values,
+        "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
         "friction_width": repr(FRICTION_WIDTH),
