@@ -179,21 +179,18 @@ def _blk_fill(spec, n: int, kept) -> tuple[list, int]:
     return copies, off
 
 
-def _derive_lines(p, spec, n: int, kept) -> list:
-    """BENCH_BLK_LEN / BENCH_FILL_BLK and BENCH_DBLK_LEN / BENCH_FILL_DBLK: the step's packed
-    parameters and its derive kernel run on them (what smcN_setup does), for each table entry."""
+def _derive_lines(p, spec) -> list:
+    """BENCH_DBLK_LEN / BENCH_FILL_DBLK: the step's derive kernel run on its packed parameters
+    blk (what smcN_setup does), for each table entry."""
     derive = next((s for s in p.functions if s.kind == "derive" and s.law == spec.law
                    and s.reading == spec.reading), None)
     if derive is None:
         raise RuntimeError(f"{spec.name}: input 'dk' but no derive kernel in the plan")
-    copies, off = _blk_fill(spec, n, kept)
     d = derive.name
     call = (f"const double *da_[WLEN({d}_SZ_ARG)] = {{ (e)->blk }}; double *dr_[WLEN({d}_SZ_RES)] = {{ (e)->dblk }}; "
             f"casadi_int diw_[WLEN({d}_SZ_IW)]; double dw_[WLEN({d}_SZ_W)]; "
             f"(void){d}(da_, dr_, diw_, dw_, 0);")
-    return [f"#define BENCH_BLK_LEN {off}",
-            f"#define BENCH_FILL_BLK(e) do {{ {' '.join(copies)} }} while (0)",
-            f"#define BENCH_DBLK_LEN {derive.function.numel_out(0)}",
+    return [f"#define BENCH_DBLK_LEN {derive.function.numel_out(0)}",
             f"#define BENCH_FILL_DBLK(e) do {{ {call} }} while (0)"]
 
 
@@ -216,7 +213,7 @@ def args_header(p) -> str:
                                    "benchmarks/c/bench_main.c (entry); add it there")
             expr, size = _ARG_FIELDS[nm]
             if size == "dblk":   # the derive kernel of the step's packed parameters, run once per entry
-                lines += _derive_lines(p, spec, n, kept)
+                lines += _derive_lines(p, spec)
                 want = f.nnz_in(i)
             elif size == "blk":   # one input holding the parameters spec.pk_parts, in order
                 copies, off = _blk_fill(spec, n, kept)

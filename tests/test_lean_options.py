@@ -59,11 +59,14 @@ def test_protections_left_out_cost_nothing_and_are_refused(lean):
     gen = lean["small"]
     h = (gen / "smc2_kernels.h").read_text()
     assert "SMC2_STEP_IN_TAU_MAX" not in h and "SMC2_STEP_IN_Z_MAX" not in h and "SMC2_STEP_IN_FREEZE" not in h
-    # the step kernel's one parameter input pk: the model and kp, kv, w, c, phi; none of the
-    # protections (the full library's also holds tau_max, z_max and freeze)
+    # the step kernel's parameter input pk: the model and kp, kv, w, c, phi; none of the
+    # protections (the full library's also holds tau_max, z_max and freeze); then dk, what the
+    # step computes from them alone (its derive kernel, run by setup)
     np_ = int(re.search(r"#define SMC2_NP (\d+)", (gen / "smc2.h").read_text())[1])
     sig = re.search(r"/\* smc2_k_step_dsmc_lyapunov:\(([^)]*)\)", (gen / "smc2_kernels.c").read_text())[1]
-    assert sig.endswith(f",pk[{np_ + 5 * 2}]"), sig
+    assert re.search(rf",pk\[{np_ + 5 * 2}\],dk\[\d+\]$", sig), sig
+    derive_sig = re.search(r"/\* smc2_k_derive_dsmc_lyapunov:\(([^)]*)\)", (gen / "smc2_kernels.c").read_text())[1]
+    assert derive_sig == f"pk[{np_ + 5 * 2}]", derive_sig
     lib = load_library(gen)
     for field, value in (("tau_max", [1.0, 0.0]), ("z_max", [0.0, 2.0]), ("freeze_on_saturation", 1)):
         with pytest.raises(SmcError) as exc:

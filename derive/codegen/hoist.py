@@ -10,14 +10,14 @@ value meets one that depends on the per-call inputs.  The values at the cut beco
 of a derived block ``dk``:
 
 * ``derive(pk) -> dk`` computes them (called by ``smcN_setup`` and ``smcN_update``);
-* ``step(..., dk)`` is the original kernel with those values read from ``dk``.
+* ``step(..., pk, dk)`` is the original kernel with those values read from ``dk``.
 
 The two compute exactly the operations of the original kernel, on the same operands in the
 same order (each instruction is rebuilt with ``SX.binary``/``SX.unary`` of its own opcode), so
 ``step(x, derive(pk))`` equals ``kernel(x, pk)`` bit for bit wherever the compiler evaluates
 both as written (no contraction into fused multiply-adds), in either floating-point type.
-A parameter entry used directly by the per-call computation is an entry of ``dk`` too, so the
-step reads its parameters from ``dk`` only.
+A parameter entry the per-call computation uses as it is stays in ``pk`` (a copy into ``dk``
+would cost a load and a store per entry in the derive kernel, and the memory).
 """
 from __future__ import annotations
 
@@ -40,16 +40,15 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
     pk_name : str
         Name of its parameter input.
     dk_name : str
-        Name of the derived block, the new last input of the returned step Function (which
-        replaces ``pk_name``).
+        Name of the derived block, the new last input of the returned step Function.
     derive_name : str, optional
         Name of the derive Function (default ``f.name() + "_derive"``).
 
     Returns
     -------
     step : casadi.Function
-        ``f``'s inputs with ``pk_name`` replaced by ``dk_name`` (same position), ``f``'s
-        outputs; its instructions are those of ``f`` that depend on the per-call inputs.
+        ``f``'s inputs, then ``dk_name``; ``f``'s outputs.  Its instructions are those of ``f``
+        that depend on the per-call inputs.
     derive : casadi.Function
         ``derive(pk) -> dk``.
     """
@@ -64,9 +63,9 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
     d_sym, d_expr = [], []
 
     def per_call(v):
-        """The value as an operand of a per-call instruction: a parameter value through dk."""
+        """The value as an operand of a per-call instruction: a computed parameter value through dk."""
         kind, e, k = v
-        if kind not in (_PARAM_INPUT, _PARAM):
+        if kind != _PARAM:
             return e
         if k not in cut:
             cut[k] = ca.SX.sym(f"{dk_name}_{len(d_sym)}")
@@ -94,8 +93,8 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
             e = ca.SX.binary(op, es[0], es[1]) if len(es) == 2 else ca.SX.unary(op, es[0])
             work[o_[0]] = (kind, e, k)
     dk = ca.vertcat(*d_sym) if d_sym else ca.SX(0, 1)
-    step_in = ins[:pk_index] + [dk] + ins[pk_index + 1:]
-    step_names = names[:pk_index] + [dk_name] + names[pk_index + 1:]
+    step_in = ins + [dk]
+    step_names = names + [dk_name]
     out_names = [f.name_out(i) for i in range(f.n_out())]
     step = ca.Function(f.name(), step_in, outs, step_names, out_names)
     derive = ca.Function(derive_name or f"{f.name()}_derive", [ins[pk_index]],
