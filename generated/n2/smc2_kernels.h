@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 6dd197a8cbf0f9b19425a65e3ddb6dd7dacad7c35b629d98427ddc9af83214ca */
+ * inputs sha256: b79b90ff898559683892a29a63141ccb5f8633d82ff61797804d57a36e48b49d */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
