@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: b79b90ff898559683892a29a63141ccb5f8633d82ff61797804d57a36e48b49d */
+ * inputs sha256: c5fb445a982f22ff4758b7feaebfccd59eb99eb3864218b0ea3b101812256718 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -24,7 +24,11 @@
 #define SMC2_FD_IN_P 3
 #define SMC2_FD_OUT_QDD 0
 #define SMC2_FD_OUT_DMIN 1
-#define SMC2_STEP_N_IN 9
+#define SMC2_DERIVE_N_IN 1
+#define SMC2_DERIVE_N_OUT 1
+#define SMC2_DERIVE_IN_PK 0
+#define SMC2_DERIVE_OUT_DK 0
+#define SMC2_STEP_N_IN 10
 #define SMC2_STEP_N_OUT 5
 #define SMC2_STEP_IN_Q 0
 #define SMC2_STEP_IN_QD 1
@@ -35,6 +39,7 @@
 #define SMC2_STEP_IN_Z 6
 #define SMC2_STEP_IN_DT 7
 #define SMC2_STEP_IN_PK 8
+#define SMC2_STEP_IN_DK 9
 #define SMC2_STEP_OUT_Z_NEXT 0
 #define SMC2_STEP_OUT_S 1
 #define SMC2_STEP_OUT_TAU_SW 2
@@ -62,10 +67,10 @@
 #define SMC2_SIM_OUT_S 3
 #define SMC2_SIM_OUT_DMIN 4
 #define SMC2_SIM_OUT_TAU_UNSAT 5
-#define SMC2_H0_N_IN 1
-#define SMC2_H0_N_OUT 1
-#define SMC2_H0_IN_P 0
-#define SMC2_H0_OUT_H 0
+#define SMC2_PIV_N_IN 1
+#define SMC2_PIV_N_OUT 1
+#define SMC2_PIV_IN_P 0
+#define SMC2_PIV_OUT_D 0
 #define SMC2_REG_N_IN 4
 #define SMC2_REG_N_OUT 1
 #define SMC2_REG_IN_Q 0
@@ -139,6 +144,24 @@ int smc2_k_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define smc2_k_forward_dynamics_SZ_RES 2
 #define smc2_k_forward_dynamics_SZ_IW 0
 #define smc2_k_forward_dynamics_SZ_W 0
+int smc2_k_derive_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_dsmc_lyapunov_checkout(void);
+void smc2_k_derive_dsmc_lyapunov_release(int mem);
+void smc2_k_derive_dsmc_lyapunov_incref(void);
+void smc2_k_derive_dsmc_lyapunov_decref(void);
+casadi_int smc2_k_derive_dsmc_lyapunov_n_in(void);
+casadi_int smc2_k_derive_dsmc_lyapunov_n_out(void);
+casadi_real smc2_k_derive_dsmc_lyapunov_default_in(casadi_int i);
+const char* smc2_k_derive_dsmc_lyapunov_name_in(casadi_int i);
+const char* smc2_k_derive_dsmc_lyapunov_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_dsmc_lyapunov_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_dsmc_lyapunov_sparsity_out(casadi_int i);
+int smc2_k_derive_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_dsmc_lyapunov_SZ_ARG 1
+#define smc2_k_derive_dsmc_lyapunov_SZ_RES 1
+#define smc2_k_derive_dsmc_lyapunov_SZ_IW 0
+#define smc2_k_derive_dsmc_lyapunov_SZ_W 0
 int smc2_k_step_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_dsmc_lyapunov_checkout(void);
 void smc2_k_step_dsmc_lyapunov_release(int mem);
@@ -153,7 +176,7 @@ const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_lyapunov_SZ_ARG 9
+#define smc2_k_step_dsmc_lyapunov_SZ_ARG 10
 #define smc2_k_step_dsmc_lyapunov_SZ_RES 5
 #define smc2_k_step_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_step_dsmc_lyapunov_SZ_W 0
@@ -175,6 +198,24 @@ int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define smc2_k_sim_dsmc_lyapunov_SZ_RES 15
 #define smc2_k_sim_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_sim_dsmc_lyapunov_SZ_W 144
+int smc2_k_derive_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_dsmc_paper_literal_checkout(void);
+void smc2_k_derive_dsmc_paper_literal_release(int mem);
+void smc2_k_derive_dsmc_paper_literal_incref(void);
+void smc2_k_derive_dsmc_paper_literal_decref(void);
+casadi_int smc2_k_derive_dsmc_paper_literal_n_in(void);
+casadi_int smc2_k_derive_dsmc_paper_literal_n_out(void);
+casadi_real smc2_k_derive_dsmc_paper_literal_default_in(casadi_int i);
+const char* smc2_k_derive_dsmc_paper_literal_name_in(casadi_int i);
+const char* smc2_k_derive_dsmc_paper_literal_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_dsmc_paper_literal_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_dsmc_paper_literal_sparsity_out(casadi_int i);
+int smc2_k_derive_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_dsmc_paper_literal_SZ_ARG 1
+#define smc2_k_derive_dsmc_paper_literal_SZ_RES 1
+#define smc2_k_derive_dsmc_paper_literal_SZ_IW 0
+#define smc2_k_derive_dsmc_paper_literal_SZ_W 0
 int smc2_k_step_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_dsmc_paper_literal_checkout(void);
 void smc2_k_step_dsmc_paper_literal_release(int mem);
@@ -189,7 +230,7 @@ const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_paper_literal_SZ_ARG 9
+#define smc2_k_step_dsmc_paper_literal_SZ_ARG 10
 #define smc2_k_step_dsmc_paper_literal_SZ_RES 5
 #define smc2_k_step_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_step_dsmc_paper_literal_SZ_W 0
@@ -211,6 +252,24 @@ int smc2_k_sim_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define smc2_k_sim_dsmc_paper_literal_SZ_RES 15
 #define smc2_k_sim_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_sim_dsmc_paper_literal_SZ_W 143
+int smc2_k_derive_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_dsmc_step3_checkout(void);
+void smc2_k_derive_dsmc_step3_release(int mem);
+void smc2_k_derive_dsmc_step3_incref(void);
+void smc2_k_derive_dsmc_step3_decref(void);
+casadi_int smc2_k_derive_dsmc_step3_n_in(void);
+casadi_int smc2_k_derive_dsmc_step3_n_out(void);
+casadi_real smc2_k_derive_dsmc_step3_default_in(casadi_int i);
+const char* smc2_k_derive_dsmc_step3_name_in(casadi_int i);
+const char* smc2_k_derive_dsmc_step3_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_dsmc_step3_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_dsmc_step3_sparsity_out(casadi_int i);
+int smc2_k_derive_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_dsmc_step3_SZ_ARG 1
+#define smc2_k_derive_dsmc_step3_SZ_RES 1
+#define smc2_k_derive_dsmc_step3_SZ_IW 0
+#define smc2_k_derive_dsmc_step3_SZ_W 0
 int smc2_k_step_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_dsmc_step3_checkout(void);
 void smc2_k_step_dsmc_step3_release(int mem);
@@ -225,7 +284,7 @@ const casadi_int* smc2_k_step_dsmc_step3_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_step3_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_step3_SZ_ARG 9
+#define smc2_k_step_dsmc_step3_SZ_ARG 10
 #define smc2_k_step_dsmc_step3_SZ_RES 5
 #define smc2_k_step_dsmc_step3_SZ_IW 0
 #define smc2_k_step_dsmc_step3_SZ_W 0
@@ -247,6 +306,24 @@ int smc2_k_sim_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define smc2_k_sim_dsmc_step3_SZ_RES 15
 #define smc2_k_sim_dsmc_step3_SZ_IW 0
 #define smc2_k_sim_dsmc_step3_SZ_W 142
+int smc2_k_derive_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_smc_sgn_checkout(void);
+void smc2_k_derive_smc_sgn_release(int mem);
+void smc2_k_derive_smc_sgn_incref(void);
+void smc2_k_derive_smc_sgn_decref(void);
+casadi_int smc2_k_derive_smc_sgn_n_in(void);
+casadi_int smc2_k_derive_smc_sgn_n_out(void);
+casadi_real smc2_k_derive_smc_sgn_default_in(casadi_int i);
+const char* smc2_k_derive_smc_sgn_name_in(casadi_int i);
+const char* smc2_k_derive_smc_sgn_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_smc_sgn_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_smc_sgn_sparsity_out(casadi_int i);
+int smc2_k_derive_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_smc_sgn_SZ_ARG 1
+#define smc2_k_derive_smc_sgn_SZ_RES 1
+#define smc2_k_derive_smc_sgn_SZ_IW 0
+#define smc2_k_derive_smc_sgn_SZ_W 0
 int smc2_k_step_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_smc_sgn_checkout(void);
 void smc2_k_step_smc_sgn_release(int mem);
@@ -261,7 +338,7 @@ const casadi_int* smc2_k_step_smc_sgn_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sgn_sparsity_out(casadi_int i);
 int smc2_k_step_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_sgn_SZ_ARG 9
+#define smc2_k_step_smc_sgn_SZ_ARG 10
 #define smc2_k_step_smc_sgn_SZ_RES 5
 #define smc2_k_step_smc_sgn_SZ_IW 0
 #define smc2_k_step_smc_sgn_SZ_W 0
@@ -283,6 +360,24 @@ int smc2_k_sim_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sgn_SZ_RES 16
 #define smc2_k_sim_smc_sgn_SZ_IW 0
 #define smc2_k_sim_smc_sgn_SZ_W 134
+int smc2_k_derive_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_smc_sat_checkout(void);
+void smc2_k_derive_smc_sat_release(int mem);
+void smc2_k_derive_smc_sat_incref(void);
+void smc2_k_derive_smc_sat_decref(void);
+casadi_int smc2_k_derive_smc_sat_n_in(void);
+casadi_int smc2_k_derive_smc_sat_n_out(void);
+casadi_real smc2_k_derive_smc_sat_default_in(casadi_int i);
+const char* smc2_k_derive_smc_sat_name_in(casadi_int i);
+const char* smc2_k_derive_smc_sat_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_smc_sat_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_smc_sat_sparsity_out(casadi_int i);
+int smc2_k_derive_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_smc_sat_SZ_ARG 1
+#define smc2_k_derive_smc_sat_SZ_RES 1
+#define smc2_k_derive_smc_sat_SZ_IW 0
+#define smc2_k_derive_smc_sat_SZ_W 0
 int smc2_k_step_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_smc_sat_checkout(void);
 void smc2_k_step_smc_sat_release(int mem);
@@ -297,7 +392,7 @@ const casadi_int* smc2_k_step_smc_sat_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sat_sparsity_out(casadi_int i);
 int smc2_k_step_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_sat_SZ_ARG 9
+#define smc2_k_step_smc_sat_SZ_ARG 10
 #define smc2_k_step_smc_sat_SZ_RES 5
 #define smc2_k_step_smc_sat_SZ_IW 0
 #define smc2_k_step_smc_sat_SZ_W 0
@@ -319,6 +414,24 @@ int smc2_k_sim_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sat_SZ_RES 16
 #define smc2_k_sim_smc_sat_SZ_IW 0
 #define smc2_k_sim_smc_sat_SZ_W 134
+int smc2_k_derive_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_smc_tanh_checkout(void);
+void smc2_k_derive_smc_tanh_release(int mem);
+void smc2_k_derive_smc_tanh_incref(void);
+void smc2_k_derive_smc_tanh_decref(void);
+casadi_int smc2_k_derive_smc_tanh_n_in(void);
+casadi_int smc2_k_derive_smc_tanh_n_out(void);
+casadi_real smc2_k_derive_smc_tanh_default_in(casadi_int i);
+const char* smc2_k_derive_smc_tanh_name_in(casadi_int i);
+const char* smc2_k_derive_smc_tanh_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_smc_tanh_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_smc_tanh_sparsity_out(casadi_int i);
+int smc2_k_derive_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_smc_tanh_SZ_ARG 1
+#define smc2_k_derive_smc_tanh_SZ_RES 1
+#define smc2_k_derive_smc_tanh_SZ_IW 0
+#define smc2_k_derive_smc_tanh_SZ_W 0
 int smc2_k_step_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_step_smc_tanh_checkout(void);
 void smc2_k_step_smc_tanh_release(int mem);
@@ -333,7 +446,7 @@ const casadi_int* smc2_k_step_smc_tanh_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_tanh_sparsity_out(casadi_int i);
 int smc2_k_step_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_tanh_SZ_ARG 9
+#define smc2_k_step_smc_tanh_SZ_ARG 10
 #define smc2_k_step_smc_tanh_SZ_RES 5
 #define smc2_k_step_smc_tanh_SZ_IW 0
 #define smc2_k_step_smc_tanh_SZ_W 0
@@ -355,24 +468,24 @@ int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
 #define smc2_k_sim_smc_tanh_SZ_W 134
-int smc2_k_inertia0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int smc2_k_inertia0_checkout(void);
-void smc2_k_inertia0_release(int mem);
-void smc2_k_inertia0_incref(void);
-void smc2_k_inertia0_decref(void);
-casadi_int smc2_k_inertia0_n_in(void);
-casadi_int smc2_k_inertia0_n_out(void);
-casadi_real smc2_k_inertia0_default_in(casadi_int i);
-const char* smc2_k_inertia0_name_in(casadi_int i);
-const char* smc2_k_inertia0_name_out(casadi_int i);
-const casadi_int* smc2_k_inertia0_sparsity_in(casadi_int i);
-const casadi_int* smc2_k_inertia0_sparsity_out(casadi_int i);
-int smc2_k_inertia0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_inertia0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_inertia0_SZ_ARG 1
-#define smc2_k_inertia0_SZ_RES 1
-#define smc2_k_inertia0_SZ_IW 0
-#define smc2_k_inertia0_SZ_W 0
+int smc2_k_pivots0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_pivots0_checkout(void);
+void smc2_k_pivots0_release(int mem);
+void smc2_k_pivots0_incref(void);
+void smc2_k_pivots0_decref(void);
+casadi_int smc2_k_pivots0_n_in(void);
+casadi_int smc2_k_pivots0_n_out(void);
+casadi_real smc2_k_pivots0_default_in(casadi_int i);
+const char* smc2_k_pivots0_name_in(casadi_int i);
+const char* smc2_k_pivots0_name_out(casadi_int i);
+const casadi_int* smc2_k_pivots0_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_pivots0_sparsity_out(casadi_int i);
+int smc2_k_pivots0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_pivots0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_pivots0_SZ_ARG 1
+#define smc2_k_pivots0_SZ_RES 1
+#define smc2_k_pivots0_SZ_IW 0
+#define smc2_k_pivots0_SZ_W 0
 int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_regressor_checkout(void);
 void smc2_k_regressor_release(int mem);
