@@ -9,9 +9,12 @@ Prints, in one run:
    closed-form step (``benchmarks/c/hand_ctrl2.c``); target: kernel <= 1.3x the
    hand-written step; and the same kernel and API generated with ``--specialize`` (the
    paper's nominal model baked in: a second executable whose table uses that model); and
-   the same kernel and API generated with ``--protections tau_max`` (a third executable):
-   the hand-written steps limit the torque but have neither the z_max clamp nor the freeze
-   anti-windup that the default library compiles in, so these rows compare like with like;
+   the same kernel and API generated with ``--protections tau_max`` (a third executable).
+   The hand-written steps have exactly the protections of the library they are built with
+   (they read its ``SMC2_HAS_Z_MAX``/``SMC2_HAS_FREEZE``): the default library's rows are
+   measured against hand-written steps with the z_max bound and the freeze anti-windup
+   (a third of the table's entries bounded, a quarter frozen while saturating), the
+   ``--protections tau_max`` rows against hand-written steps that only limit the torque;
 1b. n = 2, 3, 6, 12 (``--quick``: 2, 6) the API ``smcN_step`` (and its kernel) against a
    hand-written controller built on the O(n) recursive Newton-Euler
    (``runtime_c/cortexm/hand_ctrl.c`` with ``-DHAND_RNEA``: set up once from the same
@@ -493,9 +496,10 @@ def main(argv=None) -> int:
     print(f"target smc2_step <= 1.3x the checked hand-written step (paired): all protections {a:.3f}x -> "
           f"{'met' if a <= 1.3 else 'NOT met'}; --protections tau_max (same features) {at:.3f}x -> "
           f"{'met' if at <= 1.3 else 'NOT met'}")
-    print("(the hand-written steps limit the torque but have no z_max clamp and no freeze anti-windup; the\n"
-          " default library compiles both in, --protections tau_max leaves them out: its rows compare like with "
-          "like;\n its ratios are paired with the hand-written step in its own executable)")
+    print("(the hand-written steps have the protections of the library they are paired with: the rows above\n"
+          " 'tau_max' against hand-written steps with the z_max bound and freeze anti-windup (the hand-written rows\n"
+          " shown), the --protections tau_max rows against hand-written steps that only limit the torque, paired in\n"
+          " their own executable)")
     rs = res[SPEC]
     print(f"{'generated kernel, --specialize':<48} {rs['ns']['k_step']:>8.1f}  "
           f"{ratio_str(rs['ratios']['k_step/hand_step']):>24}")

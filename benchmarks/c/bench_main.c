@@ -130,9 +130,18 @@ static void build_table(void)
             e->tau_max[i] = (k & 1) ? (double)INFINITY : urand(1.0, 40.0);
             e->c[i] = urand(1.0, 10.0);
             e->phi[i] = urand(0.05, 0.5);
+#if HAND_Z_MAX
+            /* where the library has the bound: a third of the entries bounded, often at it */
+            e->z_max[i] = (k % 3 == 1) ? urand(0.05, 1.0) : (double)INFINITY;
+#else
             e->z_max[i] = (double)INFINITY;        /* no anti-windup bound */
+#endif
         }
+#if HAND_FREEZE
+        e->freeze = (k % 4 == 2) ? 1.0 : 0.0;      /* a quarter with conditional integration */
+#else
         e->freeze = 0.0;                           /* no conditional integration */
+#endif
         e->p[4 * NQ] = 9.81;
         e->p[4 * NQ + 1] = 0.0;                    /* gx */
 #ifdef BENCH_P_FIXED
@@ -172,11 +181,13 @@ static void build_table(void)
                 pp->kv[i] = e->kv[i];
                 pp->w[i] = e->w[i];
                 pp->tau_max[i] = isinf(e->tau_max[i]) ? 0.0 : e->tau_max[i];  /* 0: no limit */
+                pp->z_max[i] = isinf(e->z_max[i]) ? 0.0 : e->z_max[i];        /* 0: no bound */
                 in->q[i] = e->q[i]; in->qd[i] = e->qd[i]; in->qdd[i] = e->qdd[i];
                 in->q_ref[i] = e->ref[i]; in->qd_ref[i] = e->ref[NQ + i];
                 in->qdd_ref[i] = e->ref[2 * NQ + i];
             }
             pp->model.g = e->p[4 * NQ];
+            pp->freeze_on_saturation = e->freeze > 0.0;
             pp->switching = SMC_SWITCHING_LYAPUNOV;
         }
     }
@@ -273,7 +284,7 @@ static int run_checks(unsigned long long seed0)
             {
                 double h_tau[2], h_zn[2], h_s[2], h_sw[2];
                 hand_ctrl2_step(e->q, e->qd, e->qdd, e->ref, e->z, e->dt, e->p, e->kp, e->kv, e->w,
-                                e->tau_max, h_tau, h_zn, h_s, h_sw);
+                                e->tau_max, e->z_max, e->freeze, h_tau, h_zn, h_s, h_sw);
                 diff_add(&d_tau, tau, h_tau, 2);
                 diff_add(&d_zn, zn, h_zn, 2);
                 diff_add(&d_s, s, h_s, 2);
@@ -382,7 +393,7 @@ static double run_hand_step(long reps)
     for (r = 0; r < reps; ++r) {
         const entry *e = &tab[r & (K - 1)];
         hand_ctrl2_step(e->q, e->qd, e->qdd, e->ref, e->z, e->dt, e->p, e->kp, e->kv, e->w,
-                        e->tau_max, tau, zn, s, sw);
+                        e->tau_max, e->z_max, e->freeze, tau, zn, s, sw);
         acc += tau[0] + zn[1] + s[0] + sw[1];
     }
     return acc;
@@ -395,7 +406,7 @@ static double run_hand_step_checked(long reps)
     for (r = 0; r < reps; ++r) {
         const entry *e = &tab[r & (K - 1)];
         acc += (double)hand_ctrl2_step_checked(e->q, e->qd, e->qdd, e->ref, e->z, e->dt, e->p, e->kp, e->kv,
-                                               e->w, e->tau_max, tau, zn, s, sw);
+                                               e->w, e->tau_max, e->z_max, e->freeze, tau, zn, s, sw);
         acc += tau[0] + zn[1] + s[0] + sw[1];
     }
     return acc;

@@ -12,12 +12,15 @@
  *   tau    = sat(H0(q) a + C(q, qd) qd + G0(q), tau_max)
  *   tau_sw = -H0(q) z
  *   s      = (qdd - qdd_ref) + Kv ed + Kp e       (measured qdd)
- *   z_next = z + dt sgn(s) W
- * ref = [q_ref(2), qd_ref(2), qdd_ref(2)]; tau_max = +inf disables the limit. */
+ *   z_next = clamp(z + dt z', z_max), z' = sgn(s) W, 0 where |z_i| >= z_max_i pushing outwards,
+ *            all 0 while a joint saturates if freeze is 1
+ * ref = [q_ref(2), qd_ref(2), qdd_ref(2)]; tau_max = +inf disables the limit, z_max = +inf the
+ * bound.  z_max and freeze act only where the library measured against compiled them in
+ * (hand_ctrl2.c reads its SMC2_HAS_Z_MAX, SMC2_HAS_FREEZE): like for like. */
 void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
                      const double ref[6], const double z[2], double dt, const double p[9],
                      const double kp[2], const double kv[2], const double w[2],
-                     const double tau_max[2],
+                     const double tau_max[2], const double z_max[2], double freeze,
                      double tau[2], double z_next[2], double s[2], double tau_sw[2]);
 
 /* The same with the checks a shipped step needs: inputs finite and dt > 0 before, outputs
@@ -25,7 +28,7 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
 int hand_ctrl2_step_checked(const double q[2], const double qd[2], const double qdd[2],
                             const double ref[6], const double z[2], double dt, const double p[9],
                             const double kp[2], const double kv[2], const double w[2],
-                            const double tau_max[2],
+                            const double tau_max[2], const double z_max[2], double freeze,
                             double tau[2], double z_next[2], double s[2], double tau_sw[2]);
 
 /* hand_rnea.c (compiled with -DNQ=n): recursive Newton-Euler of the planar n-link chain,

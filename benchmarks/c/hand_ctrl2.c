@@ -12,6 +12,10 @@
 #include <math.h>
 
 #include "hand.h"
+#include SMC_H   /* the library measured against: which protections it compiled in */
+
+#define HAND2_Z_MAX SMC2_HAS_Z_MAX
+#define HAND2_FREEZE SMC2_HAS_FREEZE
 
 static double clamp(double x, double lim)
 {
@@ -26,7 +30,7 @@ static double sgn(double x)
 void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
                      const double ref[6], const double z[2], double dt, const double p[9],
                      const double kp[2], const double kv[2], const double w[2],
-                     const double tau_max[2],
+                     const double tau_max[2], const double z_max[2], double freeze,
                      double tau[2], double z_next[2], double s[2], double tau_sw[2])
 {
     const double l1 = p[0], m1 = p[2], m2 = p[3], lc1 = p[4], lc2 = p[5];
@@ -60,8 +64,33 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
     tau_sw[1] = -(H12 * z[0] + H22 * z[1]);
     s[0] = s_1;
     s[1] = s_2;
+#if HAND2_Z_MAX || HAND2_FREEZE
+    {
+        double zd1 = sgn(s_1) * w[0], zd2 = sgn(s_2) * w[1];
+#if HAND2_FREEZE
+        if (freeze > 0.0 && (fabs(t1) > tau_max[0] || fabs(t2) > tau_max[1])) {
+            zd1 = zd2 = 0.0;
+        }
+#else
+        (void)freeze;
+#endif
+#if HAND2_Z_MAX
+        if (fabs(z[0]) >= z_max[0] && z[0] * zd1 > 0.0) zd1 = 0.0;
+        if (fabs(z[1]) >= z_max[1] && z[1] * zd2 > 0.0) zd2 = 0.0;
+        z_next[0] = clamp(z[0] + dt * zd1, z_max[0]);
+        z_next[1] = clamp(z[1] + dt * zd2, z_max[1]);
+#else
+        (void)z_max;
+        z_next[0] = z[0] + dt * zd1;
+        z_next[1] = z[1] + dt * zd2;
+#endif
+    }
+#else
+    (void)z_max;
+    (void)freeze;
     z_next[0] = z[0] + dt * (sgn(s_1) * w[0]);
     z_next[1] = z[1] + dt * (sgn(s_2) * w[1]);
+#endif
 }
 
 /* The same step as a careful engineer would ship it: every input checked finite (dt > 0), the
@@ -78,13 +107,13 @@ static int all_finite(const double *x, int n)
 int hand_ctrl2_step_checked(const double q[2], const double qd[2], const double qdd[2],
                             const double ref[6], const double z[2], double dt, const double p[9],
                             const double kp[2], const double kv[2], const double w[2],
-                            const double tau_max[2],
+                            const double tau_max[2], const double z_max[2], double freeze,
                             double tau[2], double z_next[2], double s[2], double tau_sw[2])
 {
     if (!(all_finite(q, 2) && all_finite(qd, 2) && all_finite(qdd, 2) && all_finite(ref, 6) &&
           all_finite(z, 2) && isfinite(dt) && dt > 0.0)) {
         return 1;
     }
-    hand_ctrl2_step(q, qd, qdd, ref, z, dt, p, kp, kv, w, tau_max, tau, z_next, s, tau_sw);
+    hand_ctrl2_step(q, qd, qdd, ref, z, dt, p, kp, kv, w, tau_max, z_max, freeze, tau, z_next, s, tau_sw);
     return (all_finite(tau, 2) && all_finite(z_next, 2) && all_finite(s, 2) && all_finite(tau_sw, 2)) ? 0 : 1;
 }

@@ -473,12 +473,14 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         else:
             s = u["s"]
             z_next = z
-        # tau before saturation is an output only where a saturation can hide a NaN in it
-        # in the order of smcN_ctrl's fields z, s, tau_sw, tau
-        step_outs, step_out_names = [z_next, s, u["tau_sw"], u["tau"]], ["z_next", "s", "tau_sw", "tau"]
-        if step_gains["tau_max"] is not None:
+        # tau before saturation is an output only where a saturation can hide a NaN in it;
+        # z_next, s, tau_sw, [tau_unsat,] tau: the API checks all but tau, the clamp of tau_unsat
+        step_outs, step_out_names = [z_next, s, u["tau_sw"]], ["z_next", "s", "tau_sw"]
+        if step_gains["tau_max"] is not None:  # before tau, so that the API checks one run of outputs
             step_outs.append(u["tau_u"])
             step_out_names.append("tau_unsat")
+        step_outs.append(u["tau"])
+        step_out_names.append("tau")
         # the parameters as one input pk = [p, gains...]; what the step computes from them alone
         # is hoisted into the derive kernel, run by smcN_setup/smcN_update into smcN_ctrl.dk
         full = ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd] + ref_in + [z, dt, ca.vertcat(p0, *step_in)],

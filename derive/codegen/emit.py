@@ -455,9 +455,10 @@ def plan(config: GenerateConfig) -> Plan:
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
                 if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
-    # smcN_step's outputs in the order of smcN_ctrl's fields, tau_unsat (when compiled in) last
-    if io["step"]["out_names"][:4] != ["z_next", "s", "tau_sw", "tau"] or len(io["step"]["out_names"]) > 5:
-        raise AssertionError(f"step kernel outputs {io['step']['out_names']}: z_next, s, tau_sw, tau must lead")
+    # smcN_step's outputs: z_next, s, tau_sw, tau_unsat (when compiled in), tau; smcN_step checks
+    # the run before tau (tau is the clamp of tau_unsat, finite when it is) with one sum
+    if io["step"]["out_names"] not in (["z_next", "s", "tau_sw", "tau"], ["z_next", "s", "tau_sw", "tau_unsat", "tau"]):
+        raise AssertionError(f"step kernel outputs {io['step']['out_names']}: z_next, s, tau_sw, [tau_unsat,] tau")
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)

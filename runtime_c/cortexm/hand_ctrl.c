@@ -44,28 +44,44 @@ int hand_setup(hand_ctrl *c, const SMC_FN(params) *p)
     hand_ctrl h;
     int i;
     if (!c || !p) return HAND_E_PARAM;
-    if (p->law != SMC_LAW_DSMC || p->switching != SMC_SWITCHING_LYAPUNOV || p->freeze_on_saturation != 0 ||
-        p->model.gx != SMC_LIT(0.0)) {
+    if (p->law != SMC_LAW_DSMC || p->switching != SMC_SWITCHING_LYAPUNOV || p->model.gx != SMC_LIT(0.0)) {
         return HAND_E_UNSUPPORTED;
     }
+#if HAND_FREEZE
+    if (p->freeze_on_saturation != 0 && p->freeze_on_saturation != 1) {
+        return HAND_E_PARAM;
+    }
+#else
+    if (p->freeze_on_saturation != 0) {
+        return HAND_E_UNSUPPORTED;
+    }
+#endif
     if (!(finite_n(p->model.l, HAND_NQ) && finite_n(p->model.m, HAND_NQ) && finite_n(p->model.lc, HAND_NQ) &&
           finite_n(p->model.I, HAND_NQ) && finite_n(&p->model.g, 1) && finite_n(p->kp, HAND_NQ) &&
-          finite_n(p->kv, HAND_NQ) && finite_n(p->w, HAND_NQ) && finite_n(p->tau_max, HAND_NQ))) {
+          finite_n(p->kv, HAND_NQ) && finite_n(p->w, HAND_NQ) && finite_n(p->tau_max, HAND_NQ) &&
+          finite_n(p->z_max, HAND_NQ))) {
         return HAND_E_PARAM;
     }
     for (i = 0; i < HAND_NQ; ++i) {
         if (p->model.lcy[i] != SMC_LIT(0.0) || p->model.offset[i] != SMC_LIT(0.0) ||
-            p->model.sense[i] != SMC_LIT(1.0) || p->z_max[i] != SMC_LIT(0.0)) {
+            p->model.sense[i] != SMC_LIT(1.0)) {
             return HAND_E_UNSUPPORTED;
         }
         if (!(p->model.l[i] > SMC_LIT(0.0) && p->model.m[i] > SMC_LIT(0.0) && p->model.I[i] >= SMC_LIT(0.0) &&
-              p->w[i] >= SMC_LIT(0.0) && p->tau_max[i] >= SMC_LIT(0.0))) {
+              p->w[i] >= SMC_LIT(0.0) && p->tau_max[i] >= SMC_LIT(0.0) && p->z_max[i] >= SMC_LIT(0.0))) {
             return HAND_E_PARAM;
         }
         h.kp[i] = p->kp[i];
         h.kv[i] = p->kv[i];
         h.w[i] = p->w[i];
         h.tau_max[i] = p->tau_max[i] > SMC_LIT(0.0) ? p->tau_max[i] : SMC_INF;
+#if HAND_Z_MAX
+        h.z_max[i] = p->z_max[i] > SMC_LIT(0.0) ? p->z_max[i] : SMC_INF;
+#else
+        if (p->z_max[i] != SMC_LIT(0.0)) {
+            return HAND_E_UNSUPPORTED;
+        }
+#endif
         h.z[i] = h.s[i] = h.tau_sw[i] = h.tau[i] = SMC_LIT(0.0);
 #if !HAND_CLOSED_FORM
         h.l[i] = p->model.l[i];
@@ -90,6 +106,9 @@ int hand_setup(hand_ctrl *c, const SMC_FN(params) *p)
 #else
     h.g = p->model.g;
 #endif
+#if HAND_FREEZE
+    h.freeze = p->freeze_on_saturation;
+#endif
     h.ready = 1;
     *c = h;
     return HAND_OK;
@@ -98,7 +117,7 @@ int hand_setup(hand_ctrl *c, const SMC_FN(params) *p)
 int hand_step(hand_ctrl *c, const SMC_FN(input) *in, smc_real dt, smc_real tau_out[HAND_NQ])
 {
     smc_real a[HAND_NQ], s[HAND_NQ], t[HAND_NQ], sw[HAND_NQ], zn[HAND_NQ], chk = SMC_LIT(0.0);
-    int i;
+    int i, hold;
     if (!c || !in || !tau_out) {
         if (tau_out) {
             for (i = 0; i < HAND_NQ; ++i) tau_out[i] = SMC_LIT(0.0);
@@ -185,10 +204,30 @@ int hand_step(hand_ctrl *c, const SMC_FN(input) *in, smc_real dt, smc_real tau_o
         }
     }
 #endif
+    /* z' = sgn(s) W, with the library's anti-windup: 0 for a joint at its bound |z| >= z_max
+     * pushing outwards, all 0 while a joint saturates when freeze is on; then z clamped */
+    hold = 0;
+#if HAND_FREEZE
+    if (c->freeze) {
+        for (i = 0; i < HAND_NQ; ++i) {
+            hold |= (t[i] > c->tau_max[i]) | (t[i] < -c->tau_max[i]);
+        }
+    }
+#endif
     chk = SMC_LIT(0.0);
     for (i = 0; i < HAND_NQ; ++i) {
         const smc_real sg = s[i] > SMC_LIT(0.0) ? SMC_LIT(1.0) : (s[i] < SMC_LIT(0.0) ? SMC_LIT(-1.0) : SMC_LIT(0.0));
-        zn[i] = c->z[i] + dt * (sg * c->w[i]);
+        const smc_real zd = sg * c->w[i], zi = c->z[i];
+#if HAND_Z_MAX
+        const smc_real lim = c->z_max[i];
+        smc_real zv = zi;
+        if (!hold && !((zi >= lim || zi <= -lim) && zi * zd > SMC_LIT(0.0))) {
+            zv = zi + dt * zd;
+        }
+        zn[i] = zv > lim ? lim : (zv < -lim ? -lim : zv);
+#else
+        zn[i] = hold ? zi : zi + dt * zd;
+#endif
         chk += t[i] * SMC_LIT(0.0) + sw[i] * SMC_LIT(0.0) + s[i] * SMC_LIT(0.0) + zn[i] * SMC_LIT(0.0);
     }
     if (chk != SMC_LIT(0.0)) {   /* before the clamp, which would turn a NaN into the limit */

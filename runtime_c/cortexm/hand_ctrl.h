@@ -7,7 +7,10 @@
  *   tau    = sat(H0(q) a + C(q, qd) qd + G0(q), tau_max)  = sat(ID(q, qd, a), tau_max)
  *   tau_sw = -H0(q) z
  *   s      = (qdd - qdd_ref) + Kv ed + Kp e       (measured qdd)
- *   z_next = z + dt sgn(s) W
+ *   z_next = clamp(z + dt z', z_max),  z' = sgn(s) W  but 0 where |z_i| >= z_max_i pushing
+ *            outwards, and all 0 while a joint saturates if freeze_on_saturation is 1: the
+ *            generated library's protections, set at run time as there, each compiled in
+ *            exactly when the library has it (HAND_Z_MAX, HAND_FREEZE; else it must be off)
  * Two implementations of ID, chosen at compile time:
  *   - n = 2 (unless HAND_RNEA is defined): the textbook closed form, the link constants folded
  *     once by hand_setup;
@@ -20,8 +23,8 @@
  * Reads the generated library's types (compile with -DSMC_N=n -I<generated>/n<n>) so that
  * both controllers are set up from the same smcN_params and fed the same smcN_input; the
  * general link terms the generated library supports (gx, lcy, offset, sense) must be at the
- * paper's values (0, 0, 0, +1), and the law dsmc with reading lyapunov, without z_max and
- * freeze: hand_setup returns HAND_E_UNSUPPORTED otherwise.  smc_real: float or double.
+ * paper's values (0, 0, 0, +1), and the law dsmc with reading lyapunov: hand_setup returns
+ * HAND_E_UNSUPPORTED otherwise.  smc_real: float or double.
  */
 #ifndef HAND_CTRL_H
 #define HAND_CTRL_H
@@ -29,6 +32,11 @@
 #include "../smc_n.h"
 
 #define HAND_NQ SMC_N
+
+/* The protections of the library it is measured against, as that library compiled them in
+ * (smcgen generate --protections): a protection left out there is left out here too. */
+#define HAND_Z_MAX SMC_MACRO(HAS_Z_MAX)
+#define HAND_FREEZE SMC_MACRO(HAS_FREEZE)
 
 #if HAND_NQ == 2 && !defined(HAND_RNEA)
 #define HAND_CLOSED_FORM 1
@@ -48,6 +56,12 @@ typedef struct {
 #endif
     smc_real kp[HAND_NQ], kv[HAND_NQ], w[HAND_NQ];
     smc_real tau_max[HAND_NQ];     /* +inf: no limit */
+#if HAND_Z_MAX
+    smc_real z_max[HAND_NQ];       /* +inf: no bound */
+#endif
+#if HAND_FREEZE
+    int freeze;                    /* 1: hold z while a joint saturates */
+#endif
     smc_real z[HAND_NQ];           /* switching state */
     smc_real s[HAND_NQ], tau_sw[HAND_NQ], tau[HAND_NQ]; /* outputs of the last good step */
     int ready;
