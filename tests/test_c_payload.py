@@ -18,6 +18,7 @@ import pytest
 from conftest import (SMC_E_FOLDED, SMC_E_NONFINITE, SMC_E_NULL, SMC_E_PARAM, SMC_OK, assert_rel_close, raw,
                       rounded)
 from derive import PlanarChain
+from derive.codegen.clib import SmcError
 from derive.model.chain import PARAM_LAYOUT, compose_payload
 from test_payload import bodies_H_G
 from test_regressor import general_chain
@@ -27,11 +28,9 @@ PAYLOAD_ARGS = ("mass", "x", "y", "I")
 
 
 def add_payload(L):
-    """The raw ``smcN_chain_add_payload`` of library ``L`` (conftest.Lib) with its prototype."""
-    f = L.lib.fn("chain_add_payload")
-    f.restype = ctypes.c_int
-    f.argtypes = [ctypes.POINTER(L.t.chain)] + [L.t.real] * 4
-    return f
+    """The raw ``smcN_chain_add_payload`` of library ``L`` (conftest.Lib; its prototype set by
+    derive.codegen.clib)."""
+    return L.lib.fn("chain_add_payload")
 
 
 def fields(ch) -> dict:
@@ -50,7 +49,8 @@ def chain_fields(c: PlanarChain) -> dict:
 
 
 def merged(L, chain, payload):
-    """(status, the ctypes smcN_chain) of smcN_chain_add_payload on a fresh copy of ``chain``."""
+    """(status, the ctypes smcN_chain) of smcN_chain_add_payload on a fresh copy of ``chain``
+    (the raw call: the error cases need the status and the chain as the call left it)."""
     ch = L.lib.types.make_chain(chain)
     st = add_payload(L)(ch, *(payload[k] for k in PAYLOAD_ARGS))
     return st, ch
@@ -99,6 +99,23 @@ def test_add_payload_matches_compose_payload(smc, n, seed):
     assert st == SMC_OK and add_payload(L)(ch, *(second[k] for k in PAYLOAD_ARGS)) == SMC_OK
     assert_matches_compose(fields(ch), compose_payload(compose_payload(chain, first), second), 1e-12,
                            f"n={n} two payloads")
+
+
+def test_library_wrapper_merges_a_copy_and_raises_on_refusal(smc):
+    """derive.codegen.clib's ``chain_add_payload``: the merged copy equals compose_payload, the
+    chain passed in is not modified, a negative mass raises SmcError with SMC_E_PARAM."""
+    L = smc.lib(2, fold=False)
+    rng = np.random.default_rng(6298)
+    chain = general_chain(rng, 2)
+    pl = random_payload(rng, chain)
+    src = L.lib.types.make_chain(chain)
+    before = bytes(src)
+    got = L.lib.chain_add_payload(src, pl["mass"], pl["x"], pl["y"], pl["I"])
+    assert bytes(src) == before
+    assert_matches_compose(fields(got), compose_payload(chain, pl), 1e-12, "wrapper")
+    with pytest.raises(SmcError) as exc:
+        L.lib.chain_add_payload(chain, -1.0, 0.0, 0.0, 0.0)
+    assert exc.value.code == SMC_E_PARAM
 
 
 def test_add_payload_float(smc):

@@ -261,6 +261,7 @@ class Library:
             "forward_dynamics": (P(t.chain), RP, RP, RP, RP),
             "inverse_dynamics": (P(t.chain), RP, RP, RP, RP),
             "regressor": (P(t.chain), RP, RP, RP, RP),
+            "chain_add_payload": (P(t.chain), R, R, R, R),
             "sim_step": (P(t.params), P(t.chain), P(t.sim_input), R, P(t.sim_state), P(t.sim_output)),
             "params_default": (P(t.params),),
             "plant_default": (P(t.chain),),
@@ -355,6 +356,14 @@ class Library:
         out = (t.real * (self.n * nth))()
         self.check("regressor", self.fn("regressor")(ch, t.vec(q), t.vec(qd), t.vec(qdd), out))
         return _np(out).reshape(self.n, nth)
+
+    def chain_add_payload(self, chain, mass: float, x: float, y: float, inertia: float):
+        """A copy of ``chain`` (PlanarChain or smcN_chain) with a payload merged into its last
+        link by ``smcN_chain_add_payload``; SmcError when the C function refuses it."""
+        t = self.types
+        ch = t.make_chain(chain) if not isinstance(chain, t.chain) else t.chain.from_buffer_copy(chain)
+        self.check("chain_add_payload", self.fn("chain_add_payload")(ch, mass, x, y, inertia))
+        return ch
 
     def forward_dynamics(self, chain, q, qd, tau) -> np.ndarray:
         """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)); SmcError (SMC_E_NOT_PD) when H is singular."""
