@@ -617,6 +617,25 @@ def test_step_rejects_bad_input(libs, case, precision):
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
+@pytest.mark.parametrize("law", ("smc-sat", "smc-tanh"))
+def test_boundary_layer_laws_need_a_positive_phi(libs, law, precision):
+    """sat(S/phi) and tanh(S/phi) need phi > 0 on every joint: setup refuses phi = 0 for them
+    (SMC_E_PARAM) and accepts it for the laws that do not divide by phi."""
+    from derive.codegen.clib import LAWS
+    lib = libs.lib(2, precision)
+    t = lib.t
+    params, _, _, _ = _valid_step_setup(lib, precision)
+    for value, want in ((0.0, SMC_E_PARAM), (0.05, SMC_OK)):
+        p = t.params.from_buffer_copy(params)
+        p.law = LAWS[law]
+        p.phi[:] = [0.05] * t.n
+        p.phi[1] = value
+        assert lib.setup(t.ctrl(), p) == want, (law, value)
+    p = t.params.from_buffer_copy(params)
+    p.phi[1] = 0.0
+    assert p.law == LAWS["dsmc"] and lib.setup(t.ctrl(), p) == SMC_OK
+
+
 @pytest.mark.parametrize("case", PARAM_BAD, ids=[b[0] for b in PARAM_BAD])
 def test_setup_and_update_reject_bad_params(libs, case, precision):
     """setup and update refuse invalid params with the code, leave ctrl as it was (but for
