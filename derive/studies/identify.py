@@ -12,13 +12,28 @@ Pipeline (docs/identification.md)
 3. :func:`estimate_derivatives`: rates and accelerations the log lacks are estimated from q by a
    centred Savitzky-Golay filter (least-squares polynomial of degree 4 over a window of ``w``
    samples, ``w`` odd, evaluated at the centre): zero phase, exact for polynomials of degree
-   <= 4, implemented with numpy only.  The torques are smoothed by the same window (degree-4
-   smoothing) so that both sides of ``tau = Y theta`` see the same filter; the ``(w - 1) / 2``
-   samples at either end are dropped.
-4. :func:`identify`: weighted least squares of the base parameters: ordinary least squares,
-   then each joint's rows weighted by the inverse of its residual variance.  Standard errors
-   from a heteroscedasticity- and autocorrelation-consistent (Newey-West, Bartlett weights,
-   lag ``w``) covariance, because the filtered residuals are correlated over about one window.
+   <= 4, implemented with numpy only (used by :func:`predict`); the ``(w - 1) / 2`` samples at
+   either end are dropped.
+4. :func:`identify`: weighted least squares of the base parameters on *parallel-filtered* data.
+   The regressor is evaluated on every raw sample (rates and accelerations the log lacks from
+   the central first and second differences of q), then one zero-phase low-pass filter ``S``
+   (:func:`smoothing_coefficients`) is applied to the torque and to every regressor column, so
+   that both sides of ``tau = Y theta`` see the same filter even where Y is nonlinear in q, qd,
+   qdd.  ``S`` is the smoother for which ``S`` after the central second difference *is* the
+   degree-4 Savitzky-Golay second derivative of window ``w``: the acceleration columns carry
+   that filter's (small) noise, and ``S[Y]`` is exact through the jumps of qdd at the
+   rate reversals, where the Coulomb torque jumps by ``2 fc``.  The torque is the one a digital
+   controller logs, held over ``[t_k, t_k+1)``: the second difference at ``t_k`` averages qdd
+   over ``[t_k-1, t_k+1]``, i.e. the held torques ``(tau_k-1 + tau_k) / 2`` (``torque_hold``;
+   off for torques sampled from a continuous signal).  Near a rate reversal the Coulomb term
+   ``fc sign(qd)`` is not what the joint feels (stiction, a sign the noise decides), so each
+   joint's rows are left out of the fit wherever the filter's support holds a sample whose rate
+   (a short Savitzky-Golay derivative, about w / 5 samples) is below ``REVERSAL_FRACTION`` of
+   that joint's RMS rate: the standard exclusion of low-velocity samples.  Ordinary least
+   squares, then each joint's rows weighted by the inverse of its residual variance.  Standard
+   errors from a heteroscedasticity- and autocorrelation-consistent (Newey-West, Bartlett
+   weights, lag ``w``) covariance, because the filtered residuals are correlated over one
+   window (measured: conservative, the noise-induced scatter is 0.2 - 0.7 of it).
 5. :func:`consistent_chain`: a physically consistent chain (m > 0, I >= 0, fv, fc, armature >= 0)
    whose base parameters are the identified ones, chosen next to the prior (the robot file's
    masses; the unidentifiable beta_1 (g = 0) and the split of J_1 + ia_1 from the prior).
@@ -36,14 +51,18 @@ from ..model import regressor as rg
 from ..model.chain import PlanarChain, RobotError
 
 __all__ = ["LogError", "Excitation", "Log", "Identification", "fourier", "design_excitation",
-           "savgol_coefficients", "savgol", "estimate_derivatives", "read_log", "identify",
-           "consistent_chain", "predict", "LOG_LIMIT"]
+           "savgol_coefficients", "savgol", "smoothing_coefficients", "estimate_derivatives", "read_log",
+           "identify", "consistent_chain", "predict", "LOG_LIMIT", "REVERSAL_FRACTION"]
 
 #: Largest log accepted [bytes].
 LOG_LIMIT = 256 << 20
 
 #: Default Savitzky-Golay polynomial degree.
 SG_DEGREE = 4
+
+#: A joint's rows are left out of the fit where the filter's support holds a rate below this
+#: fraction of the joint's RMS rate (:func:`identify`: the Coulomb model fails at reversals).
+REVERSAL_FRACTION = 0.05
 
 
 class LogError(ValueError):
@@ -258,6 +277,57 @@ def savgol(x: np.ndarray, window: int, degree: int, deriv: int, dt: float) -> np
     return out
 
 
+def smoothing_coefficients(window: int, degree: int = SG_DEGREE) -> np.ndarray:
+    """The parallel filter of :func:`identify`: the smoother behind the Savitzky-Golay second derivative.
+
+    The centred SG second-derivative weights ``d`` (window w, unit step) annihilate constants and
+    ramps, so they factor as ``d = [1, -2, 1] * k`` (a convolution) with ``k`` of length w - 2:
+    ``k`` is their double cumulative sum.  Applied after the central second difference of the
+    samples, ``k`` *is* the SG second derivative; applied to the torque and to the regressor's
+    columns it is a zero-phase low-pass filter: ``sum k = 1``, first moment 0, second moment
+    -1/6 sample^2 (a signal's curvature moves it by -dt^2/6 times that curvature, the central
+    second difference's own error with the opposite sign), and for long windows its weights
+    fall towards 0 at the ends (w = 101: end weights about 0.6 % of the largest).
+
+    Parameters
+    ----------
+    window : int
+        Odd SG window w (at least degree + 2).
+    degree : int
+        SG polynomial degree.
+
+    Returns
+    -------
+    numpy.ndarray
+        k, shape (w - 2,), symmetric.
+    """
+    d = savgol_coefficients(window, degree, 2, 1.0)
+    return np.cumsum(np.cumsum(d))[:window - 2]
+
+
+def _fir(x: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``sum_j c_j x[k + j]`` along axis 0: the N - len(c) + 1 samples where it is defined."""
+    N, w = x.shape[0], c.size
+    out = np.zeros((N - w + 1,) + x.shape[1:])
+    for j in range(w):
+        out += c[j] * x[j:N - w + 1 + j]
+    return out
+
+
+def _sampling(t, window: int, degree: int) -> float:
+    """The log's step; LogError on a bad window, too few rows or non-uniform sampling."""
+    if window % 2 == 0 or window < degree + 2:
+        raise LogError(f"the filter window must be odd and at least {degree + 2} samples, got {window}")
+    if t.size < window + 1:
+        raise LogError(f"the log has {t.size} rows, fewer than the filter window + 1 = {window + 1}")
+    dts = np.diff(t)
+    dt = float(np.mean(dts))
+    if np.max(np.abs(dts - dt)) > 0.01 * dt:
+        raise LogError("the time steps of the log vary by more than 1 %: the derivative filter needs uniform "
+                       "sampling")
+    return dt
+
+
 def estimate_derivatives(t, q, tau, dq=None, ddq=None, window: int = 101, degree: int = SG_DEGREE):
     """Rates and accelerations from q where the log lacks them, all on the interior samples.
 
@@ -287,15 +357,7 @@ def estimate_derivatives(t, q, tau, dq=None, ddq=None, window: int = 101, degree
     LogError
         On a bad window, too few rows or non-uniform sampling.
     """
-    if window % 2 == 0 or window < degree + 2:
-        raise LogError(f"the filter window must be odd and at least {degree + 2} samples, got {window}")
-    if t.size < window + 1:
-        raise LogError(f"the log has {t.size} rows, fewer than the filter window + 1 = {window + 1}")
-    dts = np.diff(t)
-    dt = float(np.mean(dts))
-    if np.max(np.abs(dts - dt)) > 0.01 * dt:
-        raise LogError("the time steps of the log vary by more than 1 %: the derivative filter needs uniform "
-                       "sampling")
+    dt = _sampling(t, window, degree)
     h = (window - 1) // 2
     sm = lambda x: savgol(x, window, degree, 0, dt)  # noqa: E731
     qd = savgol(q, window, degree, 1, dt) if dq is None else sm(dq)
@@ -446,8 +508,15 @@ class Identification:
         return "\n".join(lines)
 
 
-def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | None = None) -> Identification:
+def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | None = None,
+             torque_hold: bool = True) -> Identification:
     """Weighted least squares of the base parameters of ``chain``'s geometry from ``log``.
+
+    Parallel filtering (module docstring, docs/identification.md): the base regressor on every
+    raw sample (q; rates and accelerations as logged or from central differences of q; the
+    Coulomb columns the sign of a short Savitzky-Golay rate), then the torque and every column
+    filtered by :func:`smoothing_coefficients`; each joint's rows near its rate reversals are
+    left out (:data:`REVERSAL_FRACTION`).
 
     Parameters
     ----------
@@ -457,11 +526,17 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     log : Log
         Must have tau.
     window : int
-        Savitzky-Golay window in samples (odd).
+        Savitzky-Golay window in samples (odd): the acceleration filter is the SG second
+        derivative of this window.
     lateral : bool, optional
         Whether the first moments across the links (gamma = m lcy) are base parameters; default:
         when the prior has some ``lcy != 0`` (a prior with every ``lcy = 0`` asserts the paper's
         link, centres of mass on the joint lines).
+    torque_hold : bool
+        Whether ``tau_k`` is held over ``[t_k, t_k+1)`` (a digital controller's command, the
+        default): then the accelerations estimated from q at ``t_k`` are paired with
+        ``(tau_k-1 + tau_k) / 2``.  False: torques sampled from a continuous signal, used as
+        logged.  Without estimated accelerations (``ddq`` logged) the torques are used as logged.
 
     Returns
     -------
@@ -470,7 +545,8 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     Raises
     ------
     LogError
-        No torques, too few rows, non-uniform sampling.
+        No torques, too few rows, non-uniform sampling, a joint whose rate never leaves the
+        reversal band (its friction cannot be identified).
     """
     if log.tau is None:
         raise LogError("the log has no tau1..taun columns: nothing to identify from")
@@ -478,30 +554,58 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     lateral = rg.is_lateral(chain) if lateral is None else bool(lateral)
     names = rg.base_names(n, rg.has_gravity(chain), lateral)
     nb = len(names)
-    t, q, qd, qdd, tau = estimate_derivatives(log.t, log.q, log.tau, log.dq, log.ddq, window)
-    if (t.size - window) * n < 2 * nb:
-        raise LogError(f"after filtering {t.size} samples remain, too few for {nb} base parameters")
-    Y = _base_regressor(chain, q, qd, qdd, lateral)  # (N, n, nb)
-    # Coulomb columns: tau was smoothed, and the smoothed fc sign(qd) is fc times the smoothed
-    # sign -- not the sign of the smoothed rate; so smooth sign(qd) by the same filter (which
-    # drops another half window at either end of every column)
-    h = (window - 1) // 2
-    dt = float(np.mean(np.diff(log.t)))
-    sgn = savgol(np.sign(qd), window, SG_DEGREE, 0, dt)
-    Y = Y[h:t.size - h].copy()
+    dt = _sampling(log.t, window, SG_DEGREE)
+    Q = log.q
+    N0 = log.t.size
+    # raw samples 1 .. N0 - 2: central differences where the log lacks rates / accelerations
+    q = Q[1:-1]
+    qd = (Q[2:] - Q[:-2]) / (2.0 * dt) if log.dq is None else log.dq[1:-1]
+    if log.ddq is None:
+        qdd = (Q[2:] - 2.0 * Q[1:-1] + Q[:-2]) / (dt * dt)
+        tau = 0.5 * (log.tau[:-2] + log.tau[1:-1]) if torque_hold else log.tau[1:-1]
+    else:
+        qdd, tau = log.ddq[1:-1], log.tau[1:-1]
+    # the rate that decides the Coulomb sign and the reversal band: logged, or a short SG
+    # derivative (about w / 5 samples: little noise, little smearing of the reversal)
+    if log.dq is None:
+        ws = max(SG_DEGREE + 3, (window // 5) | 1)
+        hs = (ws - 1) // 2
+        vs = np.empty_like(q)
+        vs[hs - 1:N0 - 1 - hs] = savgol(Q, ws, SG_DEGREE, 1, dt)
+        vs[:hs - 1], vs[N0 - 1 - hs:] = vs[hs - 1], vs[N0 - 2 - hs]
+    else:
+        vs = qd
+    Y = _base_regressor(chain, q, qd, qdd, lateral)  # (N0 - 2, n, nb)
     fcs = slice(nb - n, nb)
-    Y[:, :, fcs] = np.eye(n)[None] * sgn[:, None, :]
-    t, tau = t[h:t.size - h], tau[h:t.size - h]
+    Y[:, :, fcs] = np.eye(n)[None] * np.sign(vs)[:, None, :]
+    # the parallel filter on torque and columns: samples h .. N0 - 1 - h of the log
+    c = smoothing_coefficients(window)
+    Yf, tauf = _fir(Y, c), _fir(tau, c)
+    h = (window - 1) // 2
+    t = log.t[h:N0 - h]
     N = t.size
-    X = Y.reshape(-1, nb)
-    y = tau.reshape(-1)
-    colscale = np.maximum(np.sqrt(np.mean(X * X, axis=0)), 1e-300)
-    Xs = X / colscale
-    th0 = np.linalg.lstsq(Xs, y, rcond=None)[0] / colscale
-    res0 = (y - X @ th0).reshape(N, n)
-    var = np.maximum(np.mean(res0 * res0, axis=0), 1e-300)
-    wj = np.tile(1.0 / np.sqrt(var), N)  # row weights (sqrt of 1/sigma^2)
-    Xw, yw = Xs * wj[:, None], y * wj
+    # reversal band: joint j's row at sample k is left out when the filter's support holds a
+    # rate of joint j below REVERSAL_FRACTION of its RMS rate
+    vmin = REVERSAL_FRACTION * np.sqrt(np.mean(vs * vs, axis=0))
+    keep = _fir((np.abs(vs) <= vmin).astype(float), np.ones(c.size)) == 0.0  # (N, n)
+    if (t.size - window) * n < 2 * nb or int(np.sum(keep)) < 2 * nb:
+        raise LogError(f"after filtering {t.size} samples remain, too few for {nb} base parameters")
+    for j in range(n):
+        if not np.any(keep[:, j]):
+            raise LogError(f"joint {j + 1}'s rate never leaves the reversal band (|qd| <= {vmin[j]:.3g} "
+                           f"rad/s within every filter window): its friction cannot be identified")
+    X = Yf.reshape(-1, nb)
+    y = tauf.reshape(-1)
+    m = keep.reshape(-1).astype(float)
+    colscale = np.maximum(np.sqrt(np.mean((X * X) * m[:, None], axis=0)), 1e-300)
+    Xs = X / colscale * m[:, None]
+    ym = y * m
+    th0 = np.linalg.lstsq(Xs, ym, rcond=None)[0] / colscale
+    res0 = (ym - (X * m[:, None]) @ th0).reshape(N, n)
+    cnt = np.maximum(np.sum(keep, axis=0), 1)
+    var = np.maximum(np.sum(res0 * res0, axis=0) / cnt, 1e-300)
+    wj = np.tile(1.0 / np.sqrt(var), N)  # row weights (sqrt of 1/sigma^2); left-out rows are 0 in Xs
+    Xw, yw = Xs * wj[:, None], ym * wj
     ths, *_ = np.linalg.lstsq(Xw, yw, rcond=None)
     theta = ths / colscale
     ew = yw - Xw @ ths
@@ -518,8 +622,8 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     se = np.sqrt(np.maximum(np.diag(cov), 0.0)) / colscale
     sv = np.linalg.svd(X, compute_uv=False)
     pred = (X @ theta).reshape(N, n)
-    rms = np.sqrt(np.mean((tau - pred) ** 2, axis=0))
-    return Identification(names=names, theta=theta, se=se, cond=float(sv[0] / sv[-1]), rms=rms, t=t, tau=tau,
+    rms = np.sqrt(np.mean((tauf - pred) ** 2, axis=0))
+    return Identification(names=names, theta=theta, se=se, cond=float(sv[0] / sv[-1]), rms=rms, t=t, tau=tauf,
                           tau_pred=pred, window=window)
 
 
