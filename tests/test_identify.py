@@ -8,6 +8,8 @@ are logged.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -33,8 +35,26 @@ def _prior(g):
     return PlanarChain(l=[1.0, 1.0], m=[1.0, 1.0], lc=[0.5, 0.5], I=[0.0833, 0.0833], g=g)
 
 
-def simulate_log(true, prior, exc, seed):
-    """q (noisy, quantised) and tau (held over each step) of ``true`` tracking ``exc``."""
+def _general(g, gx):
+    """A general-link arm (centres of mass off the joint lines, offsets, a negative sense) and its prior."""
+    geom = dict(l=[1.0, 0.8], g=g, gx=gx, offset=[0.2, 0.3], sense=[1.0, -1.0])
+    true = PlanarChain(m=[1.2, 1.4], lc=[0.6, 0.35], lcy=[0.08, -0.12], I=[0.09, 0.07], fv=[0.3, 0.2],
+                       fc=[0.5, 0.3], armature=[0.05, 0.02], **geom)
+    prior = PlanarChain(m=[1.0, 1.0], lc=[0.5, 0.4], lcy=[0.05, 0.05], I=[0.08, 0.05], **geom)
+    return true, prior
+
+
+def _three(g):
+    """n = 3 with a light last link, and its prior."""
+    true = PlanarChain(l=[1.0, 0.8, 0.5], m=[1.2, 1.0, 0.6], lc=[0.6, 0.45, 0.3], I=[0.1, 0.06, 0.02], g=g,
+                       fv=[0.3, 0.2, 0.1], fc=[0.5, 0.3, 0.2], armature=[0.05, 0.03, 0.01])
+    prior = PlanarChain(l=true.l, m=[1.0, 1.0, 1.0], lc=[0.5, 0.4, 0.25], I=[0.08, 0.05, 0.02], g=g)
+    return true, prior
+
+
+def simulate_log(true, prior, exc, seed, noise=True):
+    """q (noisy, quantised; exact with ``noise=False``) and tau (held over each step) of ``true``
+    tracking ``exc``."""
     n = true.n
     dm = derive_dynamics(n)
     pl, pr = dm.numeric(true), dm.numeric(prior)
@@ -55,8 +75,25 @@ def simulate_log(true, prior, exc, seed):
         k3 = f(x + DT / 2 * k2)
         k4 = f(x + DT * k3)
         x = x + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    if not noise:
+        return qs, taus
     qm = np.round((qs + NOISE * rng.normal(size=qs.shape)) / QUANT) * QUANT
     return qm, taus
+
+
+#: The arms the sweep and the general-link / three-link tests share (key -> (true, prior)).
+ARMS = {"general": _general, "three": _three}
+
+
+@functools.lru_cache(maxsize=None)
+def _log(arm, seed, noise=True):
+    """(true, prior, exc, q, tau): the 8 s, 500 Hz identification log of ``arm = (name, *gravity)``
+    on excitation seed ``seed`` with noise seed ``seed + 100`` (one simulation per process)."""
+    true, prior = ARMS[arm[0]](*arm[1:])
+    lim = ([1.5] * 2, [2.0] * 2) if true.n == 2 else ([1.2] * 3, [1.5] * 3)
+    exc = idf.design_excitation(prior, *lim, T=8.0, dt=DT, seed=seed)
+    q, tau = simulate_log(true, prior, exc, seed + 100, noise=noise)
+    return true, prior, exc, q, tau
 
 
 def write_log(path, t, q, tau):
@@ -236,11 +273,7 @@ def test_identify_three_links(g):
     """n = 3 (a light last link): base parameters within 3 standard errors; the consistent chain
     reproduces them; on a held-out log it predicts the torques within 5 % RMS overall and per
     joint as well as the true parameters do (the rest is the filter's noise on a small tau3)."""
-    true = PlanarChain(l=[1.0, 0.8, 0.5], m=[1.2, 1.0, 0.6], lc=[0.6, 0.45, 0.3], I=[0.1, 0.06, 0.02], g=g,
-                       fv=[0.3, 0.2, 0.1], fc=[0.5, 0.3, 0.2], armature=[0.05, 0.03, 0.01])
-    prior = PlanarChain(l=true.l, m=[1.0, 1.0, 1.0], lc=[0.5, 0.4, 0.25], I=[0.08, 0.05, 0.02], g=g)
-    exc = idf.design_excitation(prior, [1.2] * 3, [1.5] * 3, T=8.0, dt=DT, seed=0)
-    q, tau = simulate_log(true, prior, exc, 100)
+    true, prior, exc, q, tau = _log(("three", g), 0)
     r = idf.identify(prior, idf.Log(exc.t, q, None, None, tau), 101)
     K = rg.base_map(true.l, g != 0.0)
     th = K @ rg.phys_vector(true)
@@ -264,21 +297,18 @@ def test_identify_three_links(g):
 def test_identify_general_link(tmp_path, capsys, g, gx):
     """A general-link arm (centres of mass off the joint lines, an offset, a negative sense, gx)
     is identified, not refused: smcgen identify recovers the base parameters (the gamma = m lcy
-    among them) within 3 standard errors, the friction torque within 10 %; the written robot file keeps the geometry, is
+    and the friction among them) within 3 standard errors, the friction torque within 10 %; the
+    written robot file keeps the geometry, is
     physically consistent, has those base parameters and predicts held-out torques within 5 %
     (the prior, at least twice worse)."""
-    geom = dict(l=[1.0, 0.8], g=g, gx=gx, offset=[0.2, 0.3], sense=[1.0, -1.0])
-    true = PlanarChain(m=[1.2, 1.4], lc=[0.6, 0.35], lcy=[0.08, -0.12], I=[0.09, 0.07], fv=[0.3, 0.2],
-                       fc=[0.5, 0.3], armature=[0.05, 0.02], **geom)
-    prior = PlanarChain(m=[1.0, 1.0], lc=[0.5, 0.4], lcy=[0.05, 0.05], I=[0.08, 0.05], **geom)
+    true, prior = _general(g, gx)
     robot = tmp_path / "general.toml"
     robot.write_text(dump_robot(RobotSpec("general", prior, true, ControllerSpec(alpha=(2.0, 2.0), W=(1.0, 1.0)))))
-    logs = {}
-    for name, seed, T in (("fit", 0, 8.0), ("held", 5, 6.0)):
-        exc = idf.design_excitation(prior, [1.5, 1.5], [2.0, 2.0], T=T, dt=DT, seed=seed)
-        q, tau = simulate_log(true, prior, exc, seed + 100)
+    logs = {"fit": _log(("general", g, gx), 0)[2:]}
+    exc = idf.design_excitation(prior, [1.5, 1.5], [2.0, 2.0], T=6.0, dt=DT, seed=5)
+    logs["held"] = (exc, *simulate_log(true, prior, exc, 105))
+    for name, (exc, q, tau) in logs.items():
         write_log(tmp_path / f"{name}.csv", exc.t, q, tau)
-        logs[name] = (exc, q, tau)
     out = tmp_path / "id.toml"
     assert main(["identify", "--robot", str(robot), "--log", str(tmp_path / "fit.csv"), "--out", str(out)]) == 0
     text = capsys.readouterr().out
@@ -294,13 +324,11 @@ def test_identify_general_link(tmp_path, capsys, g, gx):
     assert len(r.names) == 6 * 2 - (1 if grav else 3)
     K = rg.base_map(true.l, grav, lateral=True)
     th = K @ rg.phys_vector(true)
-    # the rigid-body base parameters (J, beta, gamma, ia) within 3 standard errors; fv and fc of
-    # one joint trade off against each other in these filtered logs (their estimates scatter by
-    # up to ~4 standard errors over seeds): the friction torque they give on the log's rates is
-    # checked instead, within 10 % RMS per joint
-    rigid = np.array([not nm.startswith(("fv", "fc")) for nm in r.names])
+    # every base parameter, friction included, within 3 standard errors (measured worst |z| over
+    # seeds 0..7 of the three gravity settings: 2.2; before the parallel filtering and the
+    # reversal band the friction pair scattered to 4.6)
     z = dict(zip(r.names, np.round((r.theta - th) / r.se, 2)))
-    assert np.all(np.abs(r.theta - th)[rigid] < 3.0 * r.se[rigid]), z
+    assert np.all(np.abs(r.theta - th) < 3.0 * r.se), z
     est = dict(zip(r.names, r.theta))
     for j in range(2):
         fr = lambda fv, fc: fv * exc.qd[:, j] + fc * np.sign(exc.qd[:, j])  # noqa: E731
@@ -319,3 +347,79 @@ def test_identify_general_link(tmp_path, capsys, g, gx):
     # the prior's own prediction is visibly worse (the test can fail)
     _, pred0, _ = idf.predict(prior, idf.Log(exc2.t, q2, None, None, tau2), 101)
     assert np.sqrt(np.mean((pred0 - raw) ** 2)) > 2.0 * err
+
+
+# --- every base parameter within its standard errors, over seeds -----------------------------
+#: The arms of the seed sweep: the general link with both gravity components (the case whose
+#: friction pair scattered most before the estimator's fix) and n = 3 without gravity.
+SWEEP = {"general": ("general", 9.81, 2.0), "three": ("three", 0.0)}
+SEEDS = (0, 1, 2, 3)
+
+
+@functools.lru_cache(maxsize=None)
+def _sweep_z(arm, seed):
+    """Names and z = (estimate - true) / SE of the base parameters on the log of ``seed``."""
+    true, prior, exc, q, tau = _log(SWEEP[arm], seed)
+    r = idf.identify(prior, idf.Log(exc.t, q, None, None, tau), 101)
+    K = rg.base_map(true.l, rg.has_gravity(prior), lateral=rg.is_lateral(prior))
+    return tuple(r.names), (r.theta - K @ rg.phys_vector(true)) / r.se
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("arm", sorted(SWEEP))
+def test_base_parameters_within_standard_errors(arm, seed):
+    """Every base parameter -- J, beta, gamma, ia *and* the friction pair fv, fc of every joint --
+    within k = 3 Newey-West standard errors of the plant's, on logs from the unseen plant
+    (friction, armature, noise, quantisation, no rates or accelerations logged).
+
+    k = 3 is the usual bound for ~10 parameters over several seeds; measured worst |z| over seeds
+    0..7 of seven arms (n = 2 paper and general links, n = 3, with and without gravity): 2.2 (J),
+    1.9 (fc), 1.8 (fv).  The estimator before the parallel filter, the held-torque alignment and
+    the reversal band reached 3.5 (general) and 3.15 (three) on these seeds, 4.6 over all."""
+    names, z = _sweep_z(arm, seed)
+    assert np.all(np.abs(z) < 3.0), dict(zip(names, np.round(z, 2)))
+
+
+@pytest.mark.parametrize("arm", sorted(SWEEP))
+def test_friction_not_biased_over_seeds(arm):
+    """No parameter is off to the same side on every seed: the mean z over the four seeds of each
+    base parameter is within 1.5 (3 / sqrt(4), the bound for unbiased estimates with these
+    standard errors).  Measured: at most 1.1 (J2, general), the friction pair at most 0.8; the
+    previous estimator had general fc1 at -2.3, three fc3 at -2.3 and three fv2, fv3 at +2.2:
+    Coulomb friction read as viscous."""
+    names = _sweep_z(arm, SEEDS[0])[0]
+    zm = np.mean([_sweep_z(arm, s)[1] for s in SEEDS], axis=0)
+    assert np.all(np.abs(zm) < 1.5), dict(zip(names, np.round(zm, 2)))
+
+
+def test_exact_on_noise_free_logs():
+    """On a log without noise or quantisation (the general link, both gravity components) the
+    parallel-filtered fit is exact: every base parameter within 1e-4 of the plant's (measured
+    6e-6; n = 2 paper link and n = 3: 5e-6, 7e-7), where the filter, the held torque or the
+    Coulomb sign would otherwise leave a systematic error (the previous estimator: 1.6e-2 in fc2,
+    1.1e-2 in fv2).
+    Taking the held torques as samples of a continuous torque (``torque_hold=False``) moves them
+    by half a step: measured 1.7e-2, at least ten times the held fit's error."""
+    true, prior, exc, q, tau = _log(SWEEP["general"], 0, noise=False)
+    K = rg.base_map(true.l, rg.has_gravity(prior), lateral=rg.is_lateral(prior))
+    th = K @ rg.phys_vector(true)
+    err = {}
+    for hold in (True, False):
+        r = idf.identify(prior, idf.Log(exc.t, q, None, None, tau), 101, torque_hold=hold)
+        err[hold] = np.abs(r.theta - th)
+    assert np.all(err[True] < 1e-4), dict(zip(r.names, err[True]))
+    assert np.max(err[False]) > 10 * max(np.max(err[True]), 1e-4), (err[True], err[False])
+
+
+def test_reversal_band_and_smoothing_filter():
+    """The smoothing filter is the one behind the SG second derivative ([1, -2, 1] * k = d, sum 1,
+    symmetric); a joint that never leaves the reversal band is refused in one line."""
+    for w in (7, 21, 101):
+        k = idf.smoothing_coefficients(w)
+        d = idf.savgol_coefficients(w, idf.SG_DEGREE, 2, 1.0)
+        np.testing.assert_allclose(np.convolve(k, [1.0, -2.0, 1.0]), d, atol=1e-12)
+        assert k.size == w - 2 and abs(k.sum() - 1.0) < 1e-12 and np.allclose(k, k[::-1])
+    t = np.arange(600) * DT
+    q = np.stack([np.sin(2.0 * t), np.zeros_like(t)], axis=1)
+    with pytest.raises(idf.LogError, match="joint 2's rate never leaves the reversal band"):
+        idf.identify(_prior(0.0), idf.Log(t, q, None, None, np.ones_like(q)), 101)
