@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: c5fb445a982f22ff4758b7feaebfccd59eb99eb3864218b0ea3b101812256718 */
+ * inputs sha256: 13f44dd2f49a33469f924986228ca9cd5d25d600a905d3191bc26212538c0b0e */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -43,8 +43,8 @@
 #define SMC2_STEP_OUT_Z_NEXT 0
 #define SMC2_STEP_OUT_S 1
 #define SMC2_STEP_OUT_TAU_SW 2
-#define SMC2_STEP_OUT_TAU 3
-#define SMC2_STEP_OUT_TAU_UNSAT 4
+#define SMC2_STEP_OUT_TAU_UNSAT 3
+#define SMC2_STEP_OUT_TAU 4
 #define SMC2_SIM_N_IN 14
 #define SMC2_SIM_N_OUT 6
 #define SMC2_SIM_IN_X 0
