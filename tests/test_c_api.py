@@ -636,6 +636,7 @@ def test_boundary_layer_laws_need_a_positive_phi(libs, law, precision):
     assert p.law == LAWS["dsmc"] and lib.setup(t.ctrl(), p) == SMC_OK
 
 
+@pytest.mark.parametrize("precision", PRECISIONS)
 @pytest.mark.parametrize("case", PARAM_BAD, ids=[b[0] for b in PARAM_BAD])
 def test_setup_and_update_reject_bad_params(libs, case, precision):
     """setup and update refuse invalid params with the code, leave ctrl as it was (but for
