@@ -652,7 +652,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     log = _read_log_arg(args.log, robot.n, True)
     window = _window_samples(args.window, log.t)
     try:
-        res = identify(robot.nominal, log, window, lateral={"auto": None, "on": True, "off": False}[args.lateral])
+        res = identify(robot.nominal, log, window, lateral={"auto": None, "on": True, "off": False}[args.lateral],
+                       torque_hold=args.torque == "held")
     except LogError as exc:
         raise UsageError(f"{args.log}: {exc}") from None
     chain, notes = consistent_chain(robot.nominal, res.names, res.theta)
@@ -717,6 +718,10 @@ def _add_identification_parsers(sub) -> None:
     i.add_argument("--out", required=True)
     i.add_argument("--figure", default=None, help="measured vs predicted torque (default: OUT with .png)")
     i.add_argument("--window", default="0.2", help="Savitzky-Golay window [s] (zero-phase derivative filter)")
+    i.add_argument("--torque", choices=("held", "sampled"), default="held",
+                   help="held: each logged torque was applied until the next sample (a digital controller's "
+                        "command, paired with the accelerations between samples); sampled: torques sampled "
+                        "from a continuous signal (a torque sensor), used as logged")
     i.set_defaults(func=_cmd_identify)
     pr = sub.add_parser("predict", help="torques a robot file's [nominal] model predicts on a log")
     pr.add_argument("--robot", required=True)

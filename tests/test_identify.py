@@ -182,6 +182,27 @@ def test_identified_controller_meets_steady_state(setup, capsys):
     assert ss["id"] < req < ss["prior"], ss
 
 
+def test_identify_torque_option(setup, capsys):
+    """--torque sampled takes the logged torques as samples (no half-step pairing): another fit
+    than --torque held, the default, on the same log; a value it does not know is one line, exit 2."""
+    g, d, true, prior, robot, _ = setup
+    out = {}
+    for mode in ("held", "sampled"):
+        f = d / f"id_{mode}.toml"
+        assert main(["identify", "--robot", str(robot), "--log", str(d / "fit.csv"), "--out", str(f),
+                     "--torque", mode]) == 0
+        out[mode] = load_robot(f).nominal
+    assert main(["identify", "--robot", str(robot), "--log", str(d / "fit.csv"), "--out", str(d / "id_dflt.toml")]) == 0
+    capsys.readouterr()
+    assert out["held"] != out["sampled"]
+    assert (d / "id_dflt.toml").read_text() == (d / "id_held.toml").read_text()  # held is the default
+    bad = d / "id_bad.toml"
+    rc = main(["identify", "--robot", str(robot), "--log", str(d / "fit.csv"), "--out", str(bad), "--torque", "zoh"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "--torque" in err, err
+    assert not bad.exists()
+
+
 def test_excite_cli(tmp_path, capsys):
     """smcgen excite: within the limits, rates and accelerations the derivatives of q, and a
     condition number below that of most random coefficient sets of the same limits."""
