@@ -358,6 +358,46 @@ _PACK_KIND = {"p": "chain", "kp": "copy", "kv": "copy", "c": "copy", "phi": "cop
               "tau_max": "limit", "z_max": "limit", "freeze": "flag"}
 
 
+def _chain_runs(chain_fields, PU: str) -> list:
+    """The fields of ``smcN_chain`` that ``chain_to_vector`` copies into p, as runs of fields
+    adjacent in the struct (and so in p): one block copy each (``first``: the run's first
+    field, ``offset`` in p, ``count`` a C expression)."""
+    runs: list = []
+    prev_kept = False
+    for f in chain_fields:
+        if f["folded"]:
+            prev_kept = False
+            continue
+        if prev_kept:
+            runs[-1]["count"] += f" + {f['count']}"
+        else:
+            runs.append({"first": f["name"], "offset": f["offset"], "count": f["count"]})
+        prev_kept = True
+    return runs
+
+
+def _gain_run(pack) -> tuple[list, list]:
+    """``pack_params``' block copy: the longest run of the packed block's gain entries that are
+    consecutive smc_real arrays of ``smcN_params`` in their struct order (kp ... z_max), one
+    ``memcpy`` (the struct asserts them dense); the fix-ups after it (computed torque's W = 0,
+    limits 0 -> +inf) and every other entry are packed one by one.  Returns (run, rest)."""
+    order = [g for g, _ in _GAIN_CHECKS]
+    best: list = []
+    k = 0
+    while k < len(pack):
+        j = k
+        while (j < len(pack) and pack[j]["field"] in order and pack[j]["kind"] != "flag"
+               and (j == k or (order.index(pack[j]["field"]) == order.index(pack[j - 1]["field"]) + 1
+                               and pack[j]["offset"] == pack[j - 1]["offset"] + pack[j - 1]["size"]))):
+            j += 1
+        if j - k > len(best):
+            best = pack[k:j]
+        k = max(j, k + 1)
+    if len(best) < 2:
+        return [], list(pack)
+    return best, [a for a in pack if a not in best]
+
+
 def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
     """The packed parameter block of ``smcN_ctrl``: every parameter input of the step and sim
     kernels (all but the per-call inputs and the plant ``pa``), in the step kernel's order,
@@ -462,6 +502,7 @@ def plan(config: GenerateConfig) -> Plan:
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)
+    gain_run, pack_rest = _gain_run(pack)
     chain_rows, param_rows, folded_values = _check_rows(chain_fields, P, PU, n, config.protections,
                                                           bool(config.specialize))
     defaults = _chain_ctx(config.robot.nominal)
@@ -487,6 +528,7 @@ def plan(config: GenerateConfig) -> Plan:
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
         "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
+        "chain_runs": _chain_runs(chain_fields, PU), "gain_run": gain_run, "pack_rest": pack_rest,
         "chain_rows": chain_rows, "param_rows": param_rows, "folded_values": folded_values,
         "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
