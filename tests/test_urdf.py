@@ -16,6 +16,7 @@ small hand-written files.
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -72,10 +73,13 @@ def _inertial(rng, scale=1.0) -> str:
             f'iyz="{Ic[1][2]!r}" izz="{Ic[2][2]!r}"/></inertial>')
 
 
-def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: bool = False) -> dict:
+def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: bool = False,
+               rotors: bool = False) -> dict:
     """A planar n-joint chain with every feature; returns what was written (joint names...).
-    ``dynamics`` gives each moving joint a ``<dynamics damping friction>`` (drawn after
-    everything else, so the rest of the file is the same as without it)."""
+    ``dynamics`` gives each moving joint a ``<dynamics damping friction>``, ``rotors`` a
+    transmission with Drake's rotor inertia and gear ratio (the first joint's without a gear
+    ratio: 1) next to a ROS transmission without them; both drawn after everything else, so the
+    rest of the file is the same as without them."""
     rng = np.random.default_rng(seed)
     links, joints = [], []
     links.append('<link name="world"/>')
@@ -130,9 +134,24 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: b
         joints.append(f'<joint name="fix_tool" type="fixed"><parent link="flange"/><child link="tool0"/>'
                       f'{_origin(_rot(rng), rng.uniform(0.0, 0.1, 3))}</joint>')
         tip = "tool0"
-    text = f'<?xml version="1.0"?>\n<robot name="test_{n}_{seed}">\n' + "\n".join(links + joints) + "\n</robot>\n"
     drng = np.random.default_rng(1000 + seed)
-    damping, friction = [], []
+    damping, friction, rotor, gear = [], [], [], []
+    trans = []
+    for k in range(n):
+        if rotors:
+            rotor.append(float(drng.uniform(1e-6, 1e-4)))
+            gear.append(1.0 if k == 0 else float(drng.uniform(10.0, 160.0)) * (-1.0 if k == 2 else 1.0))
+            ratio = "" if k == 0 else f'<drake:gear_ratio value="{gear[-1]!r}"/>'
+            trans.append(f'<transmission name="t{k + 1}"><type>transmission_interface/SimpleTransmission</type>'
+                         f'<joint name="{names[k]}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>'
+                         f'<actuator name="m{k + 1}"><mechanicalReduction>{abs(gear[-1])!r}</mechanicalReduction>'
+                         f'<drake:rotor_inertia value="{rotor[-1]!r}"/>{ratio}</actuator></transmission>')
+    if rotors:  # a ROS transmission without Drake's tags: ignored
+        trans.append(f'<transmission name="ros_only"><joint name="{names[-1]}"/><actuator name="extra">'
+                     '<mechanicalReduction>50</mechanicalReduction></actuator></transmission>')
+    ns = ' xmlns:drake="http://drake.mit.edu"' if rotors else ""
+    text = (f'<?xml version="1.0"?>\n<robot name="test_{n}_{seed}"{ns}>\n' + "\n".join(links + joints + trans)
+            + "\n</robot>\n")
     for k in range(n):
         tag = ""
         if dynamics:
@@ -141,7 +160,7 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: b
             tag = f'<dynamics damping="{damping[-1]!r}" friction="{friction[-1]!r}"/>'
         text = text.replace(f"@DYN{k}@", tag)
     path.write_text(text)
-    return {"names": names, "tip": tip, "damping": damping, "friction": friction}
+    return {"names": names, "tip": tip, "damping": damping, "friction": friction, "rotor": rotor, "gear": gear}
 
 
 # ---------------------------------------------------------------------------------------
@@ -213,6 +232,67 @@ def test_joint_dynamics_become_friction(tmp_path, n, seed):
     bad.write_text(urdf.read_text().replace(f'damping="{info["damping"][0]!r}"', 'damping="-1.0"', 1))
     with pytest.raises(UrdfError, match="joint 'joint1' <dynamics damping> must be >= 0"):
         import_urdf(bad)
+
+
+@pytest.mark.parametrize("n,seed", [(1, 4), (3, 5), (4, 6)])
+def test_transmission_rotor_inertia_becomes_armature(tmp_path, n, seed):
+    """Drake's <drake:rotor_inertia> and <drake:gear_ratio> (default 1) in a transmission become
+    the joint's armature gear_ratio^2 * rotor_inertia; H of the import equals Pinocchio's crba on
+    the same URDF with model.armature set to those values (Pinocchio's parser does not read
+    them); a ROS transmission without the tags changes nothing; the rest equals the plain file."""
+    urdf, plain = tmp_path / "a.urdf", tmp_path / "p.urdf"
+    info = write_urdf(urdf, n, seed, rotors=True)
+    write_urdf(plain, n, seed)
+    chain = import_urdf(urdf).chain
+    want = [r * g * g for r, g in zip(info["rotor"], info["gear"])]
+    assert list(chain.armature) == want and all(a > 0 for a in want)
+    rigid = import_urdf(plain).chain
+    assert chain.as_vector()[:-n] == rigid.as_vector()[:-n]
+    model = pin.buildModelFromUrdf(str(urdf))
+    model.armature = np.array(want)
+    data = model.createData()
+    nm = derive_dynamics(n).numeric(chain)
+    rng = np.random.default_rng(200 + seed)
+    for _ in range(3):
+        q = rng.uniform(-math.pi, math.pi, n)
+        cfg = np.zeros(model.nq)
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            if jm.nq == 2:
+                cfg[jm.idx_q], cfg[jm.idx_q + 1] = math.cos(q[jm.idx_v]), math.sin(q[jm.idx_v])
+            else:
+                cfg[jm.idx_q] = q[jm.idx_v]
+        H = pin.crba(model, data, cfg).copy()
+        H = np.triu(H) + np.triu(H, 1).T
+        assert _rel_err(nm.H(q), H) <= RTOL  # the numpy model's H carries the armature
+        assert _rel_err(derive_dynamics(n).numeric(rigid).H(q), H) > 100 * RTOL  # and it is visible
+
+
+@pytest.mark.parametrize("old,new,msg", [
+    ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia value="-1e-5"/>',
+     "transmission 't1' <drake:rotor_inertia value> must be >= 0"),
+    ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia/>', "transmission 't1' <drake:rotor_inertia value> is missing"),
+    ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia value="nan"/>', "must be a finite number"),
+    ('<drake:rotor_inertia value="{r}"/>', '', None),
+    ('<joint name="joint1"><hardwareInterface>', '<joint name="nope"><hardwareInterface>',
+     "transmission 't1' names joint 'nope', which is not defined"),
+    ('<joint name="joint1"><hardwareInterface>', '<joint name="joint2"/><joint name="joint1"><hardwareInterface>',
+     "transmission 't1' carries a rotor inertia but names 2 joints"),
+])
+def test_transmission_errors(tmp_path, old, new, msg):
+    """A negative, missing or non-finite rotor inertia, a transmission naming an unknown joint or
+    several joints: one line naming it (UrdfError); without its rotor inertia a joint has none."""
+    urdf = tmp_path / "a.urdf"
+    info = write_urdf(urdf, 2, 9, rotors=True)
+    text = urdf.read_text()
+    old = old.format(r=repr(info["rotor"][0]))
+    assert old in text
+    urdf.write_text(text.replace(old, new, 1))
+    if msg is None:
+        assert import_urdf(urdf).chain.armature[0] == 0.0
+        return
+    with pytest.raises(UrdfError, match=re.escape(msg)):
+        import_urdf(urdf)
 
 
 @pytest.mark.parametrize("n,seed", [(2, 1), (3, 2), (5, 4)])

@@ -13,7 +13,11 @@ from and are lumped into it:
   :math:`I = \sum_i \hat n^T R_i I_i R_i^T \hat n + m_i \lVert (c_i - c) - ((c_i - c)\cdot\hat n)\hat n\rVert^2`
   with :math:`R_i` the orientation of body i's ``<inertial>`` frame (its rpy applied).
 
-All geometry is evaluated at q = 0 in the base link's frame.
+All geometry is evaluated at q = 0 in the base link's frame.  A moving joint's
+``<dynamics damping friction>`` become its ``fv`` and ``fc``; a ``<transmission>`` whose
+``<actuator>`` carries Drake's ``<drake:rotor_inertia value>`` (and ``<drake:gear_ratio
+value>``, default 1; prefix ``drake:``, namespace :data:`DRAKE_NS`) gives the joint it names the armature
+``gear_ratio^2 * rotor_inertia``, the rotor inertia reflected through the gear.
 
 The plane and the general planar link (derive/model/chain.py, docs/general_link.md)
 ------------------------------------------------------------------------------------
@@ -57,7 +61,8 @@ import numpy as np
 from .chain import ControllerSpec, PlanarChain, RobotError, RobotSpec, dump_robot
 from .safeio import InputError, parse_xml, read_bytes_limited, shown_path
 
-__all__ = ["UrdfError", "AXIS_TOL", "MAX_BYTES", "DEFAULT_GRAVITY", "read_urdf", "import_urdf", "urdf_to_toml"]
+__all__ = ["UrdfError", "AXIS_TOL", "MAX_BYTES", "DEFAULT_GRAVITY", "DRAKE_NS", "read_urdf", "import_urdf",
+           "urdf_to_toml"]
 
 #: Largest URDF accepted [bytes].
 MAX_BYTES = 16 * 1024 * 1024
@@ -147,6 +152,7 @@ class _Joint:
     limit: dict = field(default_factory=dict)
     mimic: bool = False
     dynamics: dict = field(default_factory=dict)
+    armature: float = 0.0
 
 
 @dataclass
@@ -243,7 +249,52 @@ def read_urdf(path: str | Path) -> Urdf:
     for c in set(children):
         if children.count(c) > 1:
             raise UrdfError(f"{p}: link '{c}' is the child of more than one joint")
+    _read_transmissions(root, joints, p)
     return Urdf(name=root.get("name") or p.stem, links=links, joints=joints, source=shown_path(p))
+
+
+#: The namespace of Drake's URDF extensions (``xmlns:drake="http://drake.mit.edu"``).
+DRAKE_NS = "http://drake.mit.edu"
+
+
+def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
+    """Each joint's armature (reflected rotor inertia) from the transmissions that carry Drake's
+    ``<drake:rotor_inertia value>`` and ``<drake:gear_ratio value>`` (default 1) in their
+    ``<actuator>``: armature = rotor_inertia * gear_ratio^2, set on the one joint the
+    transmission names.  Transmissions without them (the usual ROS ones) are ignored."""
+    # the XML is read without namespace processing (derive.model.safeio), so the tags keep their
+    # prefix, ``drake:`` as Drake's own files write it (with xmlns:drake = DRAKE_NS)
+    tags = {"drake:rotor_inertia": "rotor_inertia", "drake:gear_ratio": "gear_ratio",
+            f"{{{DRAKE_NS}}}rotor_inertia": "rotor_inertia", f"{{{DRAKE_NS}}}gear_ratio": "gear_ratio"}
+    seen: dict = {}
+    for k, tr in enumerate(root.findall("transmission")):
+        what = f"transmission '{tr.get('name') or k + 1}'"
+        vals: dict = {}
+        for act in tr.findall("actuator"):
+            for el in act:
+                key = tags.get(el.tag)
+                if key is None:
+                    continue
+                if key in vals:
+                    raise UrdfError(f"{p}: {what} has more than one <drake:{key}>")
+                vals[key] = _floats(el.get("value"), 1, f"{what} <drake:{key} value>")[0]
+        if "rotor_inertia" not in vals:
+            if "gear_ratio" in vals:
+                raise UrdfError(f"{p}: {what} has <drake:gear_ratio> but no <drake:rotor_inertia>")
+            continue
+        if vals["rotor_inertia"] < 0:
+            raise UrdfError(f"{p}: {what} <drake:rotor_inertia value> must be >= 0, got {vals['rotor_inertia']!r}")
+        names = [j.get("name") for j in tr.findall("joint")]
+        if len(names) != 1 or not names[0]:
+            raise UrdfError(f"{p}: {what} carries a rotor inertia but names {len(names)} joints (one is needed)")
+        jname = names[0]
+        if jname not in joints:
+            raise UrdfError(f"{p}: {what} names joint '{jname}', which is not defined")
+        if jname in seen:
+            raise UrdfError(f"{p}: joint '{jname}' has a rotor inertia in {seen[jname]} and in {what}")
+        seen[jname] = what
+        gr = vals.get("gear_ratio", 1.0)
+        joints[jname].armature = float(vals["rotor_inertia"] * gr * gr)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -514,8 +565,10 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             # [N m] friction, smcgen's fv and fc (docs/general_link.md)
             fv = [path_joints[k].dynamics.get("damping", 0.0) for k in idx]
             fc = [path_joints[k].dynamics.get("friction", 0.0) for k in idx]
+            # a transmission's Drake rotor inertia and gear ratio: the reflected inertia gr^2 I_rotor
+            armature = [path_joints[k].armature for k in idx]
             chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=-gy, lcy=lcy_, offset=offset, sense=sense, gx=gx,
-                                fv=fv, fc=fc)
+                                fv=fv, fc=fc, armature=armature)
     except RobotError as exc:
         raise UrdfError(f"{where}: {exc}") from None
     return ImportedChain(chain=chain, joints=tuple(names), base=base, tip=tip, normal=tuple(float(x) for x in nrm),
