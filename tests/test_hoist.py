@@ -50,6 +50,17 @@ def test_hoisting_a_small_function_is_exact_and_complete():
         assert np.array_equal(np.array(f(xv, pv)), np.array(step(xv, pv, derive(pv))))
 
 
+def test_a_function_call_is_refused():
+    """Hoisting replays scalar operations: a call of another Function (OP_CALL) is refused, not
+    rebuilt into something else."""
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    g = ca.Function("g", [a, b], [a * b + 1, a - b], {"never_inline": True})
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("pk", 3)
+    f = ca.Function("f", [x, p], [g(p[0], p[1])[0] * x[0]], ["x", "pk"], ["y"])
+    with pytest.raises(TypeError, match="without calls"):
+        hoist_parameters(f, "pk")
+
+
 def test_a_function_without_parameter_arithmetic_has_an_empty_block():
     x, p = ca.SX.sym("x", 2), ca.SX.sym("pk", 2)
     f = ca.Function("f", [x, p], [x * p], ["x", "pk"], ["y"])

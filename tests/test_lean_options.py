@@ -75,6 +75,25 @@ def test_protections_left_out_cost_nothing_and_are_refused(lean):
     lib.controller(tau_max=[0.0, 0.0])  # the off value is accepted
 
 
+@pytest.mark.parametrize("law", ("smc-sat", "smc-sgn"))
+def test_one_conventional_law_builds_strict_and_steps(tmp_path, law, capsys):
+    """A library of one conventional law (no dsmc reading: step_index's reading is unused)
+    compiles under the strict flags, in both precisions, and steps like the full library."""
+    from derive.cli import main
+    out = tmp_path / "g"
+    assert main(["generate", "--n", "2", "--laws", law, "--law", law, "--out", str(out)]) == 0
+    capsys.readouterr()
+    gen = out / "n2"
+    for extra in ([], ["-DSMC_REAL_FLOAT"]):
+        for src in ("smc2.c", "smc2_kernels.c", "smc_runtime.c"):
+            check(run(["gcc", "-std=c99", *WARN, *extra, "-O2", "-I", str(gen), "-c", str(gen / src),
+                       "-o", str(tmp_path / (src + ".o"))]), f"{law} {src} {extra}")
+    lib = load_library(gen)
+    c = lib.controller()
+    tau = c.step(*_inputs(2, 3), dt=1e-3)
+    assert np.all(np.isfinite(tau)) and np.max(np.abs(tau)) > 0
+
+
 def test_prefix_links_specialized_and_general_into_one_program(lean, smc, tmp_path):
     """Both libraries of n = 2 in one strict -Werror program; smc_runtime.c compiled once."""
     spec, gen = lean["spec"], smc.gen(2)

@@ -278,6 +278,12 @@ def test_transmission_rotor_inertia_becomes_armature(tmp_path, n, seed):
      "transmission 't1' names joint 'nope', which is not defined"),
     ('<joint name="joint1"><hardwareInterface>', '<joint name="joint2"/><joint name="joint1"><hardwareInterface>',
      "transmission 't1' carries a rotor inertia but names 2 joints"),
+    ('<drake:rotor_inertia value="{r}"/>',
+     '<drake:rotor_inertia value="{r}"/><drake:gear_ratio value="2.0"/><drake:gear_ratio value="3.0"/>',
+     "transmission 't1' has more than one <drake:gear_ratio>"),
+    ('<drake:rotor_inertia value="{r}"/></actuator>',
+     '<drake:rotor_inertia value="{r}"/></actuator><actuator name="b"><drake:gear_ratio value="3.0"/></actuator>',
+     "transmission 't1' has Drake rotor terms in 2 actuators"),
 ])
 def test_transmission_errors(tmp_path, old, new, msg):
     """A negative, missing or non-finite rotor inertia, a transmission naming an unknown joint or
@@ -287,12 +293,32 @@ def test_transmission_errors(tmp_path, old, new, msg):
     text = urdf.read_text()
     old = old.format(r=repr(info["rotor"][0]))
     assert old in text
-    urdf.write_text(text.replace(old, new, 1))
+    urdf.write_text(text.replace(old, new.format(r=repr(info["rotor"][0])), 1))
     if msg is None:
         assert import_urdf(urdf).chain.armature[0] == 0.0
         return
     with pytest.raises(UrdfError, match=re.escape(msg)):
         import_urdf(urdf)
+
+
+def test_transmission_overflow_and_joint_off_the_chain(tmp_path):
+    """gear_ratio^2 * rotor_inertia that overflows is one line naming the transmission; a rotor
+    inertia on a joint that is not a moving joint of the chain is ignored with a note."""
+    urdf = tmp_path / "a.urdf"
+    info = write_urdf(urdf, 3, 11, rotors=True)
+    text = urdf.read_text()
+    r1 = f'<drake:rotor_inertia value="{info["rotor"][1]!r}"/>'
+    assert r1 in text
+    urdf.write_text(text.replace(r1, '<drake:rotor_inertia value="1e300"/>', 1).replace(
+        f'<drake:gear_ratio value="{info["gear"][1]!r}"/>', '<drake:gear_ratio value="1e10"/>', 1))
+    with pytest.raises(UrdfError, match=re.escape("transmission 't2': gear_ratio^2 * rotor_inertia is not finite")):
+        import_urdf(urdf)
+    fixed = text.replace('</robot>', '<transmission name="tool"><joint name="fix_tool"/><actuator name="x">'
+                         '<drake:rotor_inertia value="0.5"/></actuator></transmission>\n</robot>')
+    urdf.write_text(fixed)
+    imp = import_urdf(urdf)
+    assert list(imp.chain.armature) == [r * g * g for r, g in zip(info["rotor"], info["gear"])]
+    assert any("joint 'fix_tool' has a rotor inertia" in note for note in imp.notes), imp.notes
 
 
 @pytest.mark.parametrize("n,seed", [(2, 1), (3, 2), (5, 4)])

@@ -84,8 +84,9 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
             outs[o_[0]].nz[o_[1]] = per_call(work[i_[0]])
         else:
             vs = [work[j] for j in i_]
-            if len(vs) not in (1, 2):
-                raise TypeError(f"{f.name()}: instruction {k} (op {op}) has {len(vs)} operands")
+            if op == ca.OP_CALL or len(o_) != 1 or len(vs) not in (1, 2):
+                raise TypeError(f"{f.name()}: instruction {k} (op {op}, {len(vs)} operands, {len(o_)} results) "
+                                "is not a scalar operation: parameter hoisting needs straight-line code without calls")
             if all(v[0] != _CALL for v in vs):
                 kind, es = _PARAM, [v[1] for v in vs]
             else:

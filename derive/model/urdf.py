@@ -270,14 +270,20 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
     for k, tr in enumerate(root.findall("transmission")):
         what = f"transmission '{tr.get('name') or k + 1}'"
         vals: dict = {}
+        carriers = 0
         for act in tr.findall("actuator"):
+            found = False
             for el in act:
                 key = tags.get(el.tag)
                 if key is None:
                     continue
                 if key in vals:
                     raise UrdfError(f"{p}: {what} has more than one <drake:{key}>")
-                vals[key] = _floats(el.get("value"), 1, f"{what} <drake:{key} value>")[0]
+                vals[key] = float(_floats(el.get("value"), 1, f"{what} <drake:{key} value>")[0])
+                found = True
+            carriers += found
+        if carriers > 1:
+            raise UrdfError(f"{p}: {what} has Drake rotor terms in {carriers} actuators (one is needed)")
         if "rotor_inertia" not in vals:
             if "gear_ratio" in vals:
                 raise UrdfError(f"{p}: {what} has <drake:gear_ratio> but no <drake:rotor_inertia>")
@@ -294,7 +300,10 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
             raise UrdfError(f"{p}: joint '{jname}' has a rotor inertia in {seen[jname]} and in {what}")
         seen[jname] = what
         gr = vals.get("gear_ratio", 1.0)
-        joints[jname].armature = float(vals["rotor_inertia"] * gr * gr)
+        arm = vals["rotor_inertia"] * gr * gr   # Python floats: an overflow is inf, refused below
+        if not math.isfinite(arm):
+            raise UrdfError(f"{p}: {what}: gear_ratio^2 * rotor_inertia is not finite")
+        joints[jname].armature = float(arm)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -537,6 +546,11 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         notes.append(f"gravity's component along the plane normal ({gn!r} m/s^2) is carried by the joints' "
                      "bearings and does not enter the planar dynamics")
     lim = [path_joints[k].limit for k in idx]
+    chain_joints = {path_joints[k].name for k in idx}
+    for j in u.joints.values():
+        if j.armature > 0 and j.name not in chain_joints:
+            notes.append(f"joint '{j.name}' has a rotor inertia (transmission) but is not a moving joint of the "
+                         "chain: ignored")
     efforts = [d.get("effort") for d in lim]
     tau_max = tuple(efforts) if all(e is not None and e > 0 for e in efforts) else None
     if tau_max is None:

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: d8c4609ddd009d6482e736c83ddf6651e2aedd9ad51c0dcc6c735f86207ef162 */
+ * inputs sha256: 313573b1873b7d9ef7d117a0d890296d3a48f37a48c410cf91b5b096c96da70e */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

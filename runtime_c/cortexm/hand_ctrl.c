@@ -220,13 +220,11 @@ int hand_step(hand_ctrl *c, const SMC_FN(input) *in, smc_real dt, smc_real tau_o
         const smc_real zd = sg * c->w[i], zi = c->z[i];
 #if HAND_Z_MAX
         const smc_real lim = c->z_max[i];
-        smc_real zv = zi;
-        if (!hold && !((zi >= lim || zi <= -lim) && zi * zd > SMC_LIT(0.0))) {
-            zv = zi + dt * zd;
-        }
+        const int stop = hold || ((zi >= lim || zi <= -lim) && zi * zd > SMC_LIT(0.0));
+        const smc_real zv = zi + dt * (stop ? SMC_LIT(0.0) : zd);   /* z + dt 0 when held, as the library */
         zn[i] = zv > lim ? lim : (zv < -lim ? -lim : zv);
 #else
-        zn[i] = hold ? zi : zi + dt * zd;
+        zn[i] = zi + dt * (hold ? SMC_LIT(0.0) : zd);
 #endif
         chk += t[i] * SMC_LIT(0.0) + sw[i] * SMC_LIT(0.0) + s[i] * SMC_LIT(0.0) + zn[i] * SMC_LIT(0.0);
     }
