@@ -75,8 +75,8 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
         (void)freeze;
 #endif
 #if HAND2_Z_MAX
-        if (fabs(z[0]) >= z_max[0] && z[0] * zd1 > 0.0) zd1 = 0.0;
-        if (fabs(z[1]) >= z_max[1] && z[1] * zd2 > 0.0) zd2 = 0.0;
+        /* the clip alone: at the bound and pushing outwards, z + dt zd lies beyond it and clips
+         * to it, as z itself does (the library's reasoning, controller.sampled_z_next) */
         z_next[0] = clamp(z[0] + dt * zd1, z_max[0]);
         z_next[1] = clamp(z[1] + dt * zd2, z_max[1]);
 #else

@@ -48,7 +48,7 @@ import casadi as ca
 
 from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, param_count
 from ..model.dynamics import DynamicsModel
-from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count,
+from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count, mass_matrix,
                     planar_links, vec)
 from .hoist import hoist_parameters
 from .plant import inverse_dynamics as _plant_inverse_dynamics
@@ -61,6 +61,11 @@ def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0) -> ca.SX:
     """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 qd + fc0 tanh(qd / w)``
     (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`)."""
     return _plant_inverse_dynamics(model, q, qd, v, p0, friction_width=FRICTION_WIDTH)
+
+
+#: up to this n, the lyapunov step forms H0(q) once (n (n + 1) / 2 entries) and multiplies it
+#: by v - z and z, as one writes the two-link controller by hand; above it, two O(n) passes
+DENSE_H_MAX_N = 2
 
 
 def _saturate(tau, tau_max):
@@ -106,7 +111,11 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
     kp, kv, w = gains["kp"], gains["kv"], gains["w"]
     if law == "dsmc":
         v = qr_dd - kv * ed - kp * e
-        if reading == "lyapunov":
+        if reading == "lyapunov" and model.n <= DENSE_H_MAX_N:
+            H0 = mass_matrix(model, q, p0)
+            tau_sw = -ca.mtimes(H0, z)
+            tau = nominal_inverse_dynamics(model, q, qd, ca.SX.zeros(n), p0) + ca.mtimes(H0, v - z)
+        elif reading == "lyapunov":
             tau_sw = -inertia_times(model, q, z, p0)
             tau = nominal_inverse_dynamics(model, q, qd, v - z, p0)
         elif reading in ("paper-literal", "step3"):
@@ -147,15 +156,38 @@ def switching_rate(model: DynamicsModel, reading: str, q, s, p0, w):
 
 def anti_windup(zdot, z, tau_u, gains):
     """Conditional integration: zdot_i = 0 where |z_i| >= z_max_i pushing outwards, and all of
-    zdot = 0 while any joint saturates if ``freeze`` is 1 (both off by default)."""
+    zdot = 0 while any joint saturates if ``freeze`` is 1 (both off by default).  For the
+    continuous-time closed loop (the RK4 stages); the sampled step uses :func:`freeze_hold`
+    alone, its clamp does the rest (:func:`sampled_z_next`)."""
     zmax = gains["z_max"]
     if zmax is not None:
         outward = ca.logic_and(ca.fabs(z) >= zmax, z * zdot > 0)
         zdot = ca.if_else(outward, 0, zdot)
+    return freeze_hold(zdot, tau_u, gains)
+
+
+def freeze_hold(zdot, tau_u, gains):
+    """zdot, or 0 while any joint saturates (|tau_u_i| > tau_max_i) when ``freeze`` is 1.
+
+    One comparison for the whole vector: ``freeze * max_i(|tau_u_i| - tau_max_i) > 0``, which
+    is ``freeze > 0 and max > 0`` for freeze in {0, 1} (freeze = 0 with every limit +inf gives
+    0 * -inf = NaN, and NaN > 0 is false)."""
     if gains.get("freeze") is None or gains["tau_max"] is None:  # not compiled in
         return zdot
-    saturated = ca.mmax(ca.fabs(tau_u) - gains["tau_max"]) > 0
-    return ca.if_else(ca.logic_and(gains["freeze"] > 0, saturated), ca.SX.zeros(zdot.shape[0]), zdot)
+    hold = gains["freeze"] * ca.mmax(ca.fabs(tau_u) - gains["tau_max"]) > 0
+    return ca.if_else(hold, ca.SX.zeros(zdot.shape[0]), zdot)
+
+
+def sampled_z_next(zdot, z, dt, tau_u, gains):
+    """z[k+1] of the sampled step: clip(z + dt zdot, -z_max, z_max) with zdot frozen by
+    :func:`freeze_hold`.
+
+    The outward stop of :func:`anti_windup` is implied by the clip, bit for bit: where
+    |z_i| >= z_max_i and z_i zdot_i > 0, z_i + dt zdot_i lies beyond z_i on the same side, so
+    the clip gives sign(z_i) z_max_i, which is also the clip of z_i + dt 0 = z_i (z_i is not 0,
+    as z_max_i > 0).  Elsewhere the two agree term by term.  Dropping it saves n comparisons
+    and selects per step."""
+    return clamp_state(z + dt * freeze_hold(zdot, tau_u, gains), gains)
 
 
 def clamp_state(z, gains):
@@ -296,7 +328,7 @@ class FunctionSpec:
     """
 
     def __init__(self, function: ca.Function, kind: str, law: str | None, reading: str | None, doc: str,
-                 pk_parts=None):
+                 pk_parts=None, out_blocks=None):
         self.function = function
         self.kind = kind
         self.law = law
@@ -305,6 +337,8 @@ class FunctionSpec:
         #: step kernels: the parameters packed into their one input ``pk``, in order, as
         #: ``(name, size)`` (None for the other kernels)
         self.pk_parts = pk_parts
+        #: step kernels: the names of the n-blocks of their one output ``out``, in order
+        self.out_blocks = list(out_blocks) if out_blocks is not None else None
 
     @property
     def name(self) -> str:
@@ -326,22 +360,19 @@ def _cse(outs):
     return res
 
 
-def pivots_at_zero(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:
+def pivots_at_zero(model: DynamicsModel, p, folded=()) -> ca.SX:
     """The pivots of ``H(q = 0)`` (H with the armature) of the chain ``p``, for the setup's
     check that the nominal inertia is positive definite: the articulated inertias
-    :math:`D_i` of :func:`~derive.codegen.plant.articulated_body` at q = 0, all positive
-    exactly when H(0) is.  O(n) straight-line code (the trigonometry folds away at q = 0), so
-    neither a dense H nor an LDL^T in C, and no n x n work array.  ``p`` holds the entries of
-    the rows not ``folded`` (:func:`~derive.codegen.plant.expand_params`)."""
+    :math:`D_i` of :func:`~derive.codegen.plant.articulated_body` at q = 0 (tip first), all
+    positive exactly when H(0) is.  O(n) straight-line code (the trigonometry folds away at
+    q = 0), so neither a dense H nor an LDL^T in C, and no n x n work array.  ``p`` holds the
+    entries of the rows not ``folded`` (:func:`~derive.codegen.plant.expand_params`).  Each
+    derive kernel returns them beside ``dk`` (one pass: they share the composite inertias)."""
     n = model.n
-    p = ca.SX.sym("p", kept_count(n, folded))
     links, gravity = planar_links(expand_params(p, n, folded), n)
     zero = [ca.SX(0.0)] * n
     _, D = articulated_body(zero, zero, zero, links, gravity)
-    return FunctionSpec(ca.Function(f"{prefix}k_pivots0", [p], _cse([vec(D)]), ["p"], ["d"]),
-                        "piv", None, None,
-                        "the pivots D of H(q = 0) (articulated inertias, tip first), all > 0 exactly when H(0) "
-                        "is positive definite: the setup's check")
+    return vec(D)
 
 
 def kernel_variants(laws, readings):
@@ -367,12 +398,13 @@ GAIN_NAMES = ("kp", "kv", "w", "c", "phi", "tau_max", "z_max")
 #: a joint saturates (which needs the torque limit).
 PROTECTIONS = ("tau_max", "z_max", "freeze")
 
-#: The step kernel's inputs that change at every call; its one other input ``dk`` holds what it
+#: The step kernel's inputs that change at every call (``in``: q, qd, qdd, q_ref, qd_ref, qdd_ref,
+#: the layout of smcN_input); its one other input ``dk`` holds what it
 #: needs of the parameters: ``smcN_setup`` validates and packs them once into ``pk`` (the model
 #: ``p``, then the gains and the protections compiled in, see ``FunctionSpec.pk_parts``) and the
 #: variant's derive kernel computes ``dk`` from ``pk`` (:mod:`~derive.codegen.hoist`), so that
 #: the API passes one pointer and the step repeats no parameter-only arithmetic.
-STEP_CALL_INPUTS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt")
+STEP_CALL_INPUTS = ("in", "z", "dt")
 
 
 def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS,
@@ -468,8 +500,8 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         u = control(model, law, reading, q, qd, ref, z, p_ctl, step_gains)
         if law == "dsmc":
             s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
-            zdot = anti_windup(switching_rate(model, reading, q, s, p_ctl, gains["w"]), z, u["tau_u"], step_gains)
-            z_next = clamp_state(z + dt * zdot, step_gains)
+            z_next = sampled_z_next(switching_rate(model, reading, q, s, p_ctl, gains["w"]), z, dt,
+                                    u["tau_u"], step_gains)
         else:
             s = u["s"]
             z_next = z
@@ -483,17 +515,32 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         step_out_names.append("tau")
         # the parameters as one input pk = [p, gains...]; what the step computes from them alone
         # is hoisted into the derive kernel, run by smcN_setup/smcN_update into smcN_ctrl.dk
-        full = ca.Function(f"{prefix}k_step_{tag}", [q, qd, qdd] + ref_in + [z, dt, ca.vertcat(p0, *step_in)],
-                           _cse(step_outs),
-                           ["q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref", "z", "dt", "pk"],
-                           step_out_names)
+        # the measurements and the reference as one input ``in`` in smcN_input's layout (q, qd,
+        # qdd, q_ref, qd_ref, qdd_ref): the API passes the struct itself, one pointer
+        pk_in = ca.vertcat(p0, *step_in)
+        sep = ca.Function("sep", [q, qd, qdd] + ref_in + [z, dt, pk_in], _cse(step_outs))
+        x_in = sym("in", 6 * n)
+        # and its outputs as one vector ``out``, blocks of n in the order of step_out_names, which
+        # is the order of their fields in smcN_ctrl: the API stores them with one copy
+        full = ca.Function(f"{prefix}k_step_{tag}", [x_in, z, dt, pk_in],
+                           [ca.vertcat(*sep.call([x_in[k * n:(k + 1) * n] for k in range(6)] + [z, dt, pk_in]))],
+                           list(STEP_CALL_INPUTS) + ["pk"], ["out"])
         step_fn, derive_fn = hoist_parameters(full, "pk", "dk", f"{prefix}k_derive_{tag}")
+        if p_fixed is None:  # and the pivots of H0(q = 0), for the setup's positive-definite check
+            pk_sym = ca.SX.sym("pk", derive_fn.numel_in(0))
+            derive_fn = ca.Function(derive_fn.name(), [pk_sym],
+                                    _cse([derive_fn(pk_sym), pivots_at_zero(model, pk_sym[0:np_], folded)]),
+                                    ["pk"], ["dk", "piv"])
         pk_parts = [("p", np_)] + [(nm, s_.numel()) for nm, s_ in zip(step_names, step_in)]
         specs.append(FunctionSpec(
             derive_fn, "derive", law, reading,
-            f"the parameter-only part of the controller step ({what}): dk from the packed parameters pk",
+            f"the parameter-only part of the controller step ({what}): dk from the packed parameters pk"
+            + ("" if p_fixed is not None else "; piv: the pivots of H0(q = 0), all > 0 exactly when it is "
+               "positive definite (the setup's check)"),
             pk_parts=pk_parts))
-        specs.append(FunctionSpec(step_fn, "step", law, reading, f"controller step, {what}", pk_parts=pk_parts))
+        specs.append(FunctionSpec(step_fn, "step", law, reading, f"controller step, {what}; out = "
+                                  + ", ".join(f"{nm}[{n}]" for nm in step_out_names),
+                                  pk_parts=pk_parts, out_blocks=step_out_names))
 
         specs.append(FunctionSpec(
             sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded),

@@ -204,8 +204,9 @@ int hand_step(hand_ctrl *c, const SMC_FN(input) *in, smc_real dt, smc_real tau_o
         }
     }
 #endif
-    /* z' = sgn(s) W, with the library's anti-windup: 0 for a joint at its bound |z| >= z_max
-     * pushing outwards, all 0 while a joint saturates when freeze is on; then z clamped */
+    /* z' = sgn(s) W, with the library's anti-windup: all 0 while a joint saturates when freeze
+     * is on; then z clipped to [-z_max, z_max] (which also stops a joint at its bound pushing
+     * outwards: z + dt z' lies beyond the bound and clips to it, as z itself does) */
     hold = 0;
 #if HAND_FREEZE
     if (c->freeze) {
@@ -218,13 +219,12 @@ int hand_step(hand_ctrl *c, const SMC_FN(input) *in, smc_real dt, smc_real tau_o
     for (i = 0; i < HAND_NQ; ++i) {
         const smc_real sg = s[i] > SMC_LIT(0.0) ? SMC_LIT(1.0) : (s[i] < SMC_LIT(0.0) ? SMC_LIT(-1.0) : SMC_LIT(0.0));
         const smc_real zd = sg * c->w[i], zi = c->z[i];
+        const smc_real zv = zi + dt * (hold ? SMC_LIT(0.0) : zd);   /* z + dt 0 when held, as the library */
 #if HAND_Z_MAX
         const smc_real lim = c->z_max[i];
-        const int stop = hold || ((zi >= lim || zi <= -lim) && zi * zd > SMC_LIT(0.0));
-        const smc_real zv = zi + dt * (stop ? SMC_LIT(0.0) : zd);   /* z + dt 0 when held, as the library */
         zn[i] = zv > lim ? lim : (zv < -lim ? -lim : zv);
 #else
-        zn[i] = zi + dt * (hold ? SMC_LIT(0.0) : zd);
+        zn[i] = zv;
 #endif
         chk += t[i] * SMC_LIT(0.0) + sw[i] * SMC_LIT(0.0) + s[i] * SMC_LIT(0.0) + zn[i] * SMC_LIT(0.0);
     }
