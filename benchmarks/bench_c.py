@@ -130,6 +130,7 @@ def run(cmd, **kw) -> subprocess.CompletedProcess:
 # --------------------------------------------------------------------------------------------
 # kernel input name -> (expression for entry *e in bench_main.c, size as a function of n)
 _ARG_FIELDS = {
+    "in": ("(e)->in", lambda n: 6 * n),   # q, qd, qdd, q_ref, qd_ref, qdd_ref: smcN_input's layout
     "q": ("(e)->q", lambda n: n), "qd": ("(e)->qd", lambda n: n), "qdd": ("(e)->qdd", lambda n: n),
     "v": ("(e)->v", lambda n: n), "ref": ("(e)->ref", lambda n: 3 * n), "z": ("(e)->z", lambda n: n),
     "q_ref": ("(e)->ref", lambda n: n), "qd_ref": ("(e)->ref + NQ", lambda n: n),
@@ -190,7 +191,15 @@ def _derive_lines(p, spec) -> list:
     if derive is None:
         raise RuntimeError(f"{spec.name}: input 'dk' but no derive kernel in the plan")
     d = derive.name
-    call = (f"const double *da_[WLEN({d}_SZ_ARG)] = {{ (e)->blk }}; double *dr_[WLEN({d}_SZ_RES)] = {{ (e)->dblk }}; "
+    f = derive.function
+    # every output gets a buffer (the kernels take no NULL result): dk, and the pivots of H0(0)
+    # where the derive kernel returns them (not read here)
+    extra = [f.name_out(i) for i in range(1, f.n_out())]
+    if extra not in ([], ["piv"]):
+        raise RuntimeError(f"{d}: outputs {[f.name_out(i) for i in range(f.n_out())]}, expected dk[, piv]")
+    piv = f"double dpiv_[{f.numel_out(1)}]; " if extra else ""
+    res = "(e)->dblk" + (", dpiv_" if extra else "")
+    call = (f"const double *da_[WLEN({d}_SZ_ARG)] = {{ (e)->blk }}; {piv}double *dr_[WLEN({d}_SZ_RES)] = {{ {res} }}; "
             f"casadi_int diw_[WLEN({d}_SZ_IW)]; double dw_[WLEN({d}_SZ_W)]; "
             f"(void){d}(da_, dr_, diw_, dw_, 0);")
     return [f"#define BENCH_DBLK_LEN {derive.function.numel_out(0)}",
@@ -229,8 +238,19 @@ def args_header(p) -> str:
                 raise RuntimeError(f"{name}: input '{nm}' has {f.nnz_in(i)} elements, expected {want}")
             fills.append(f"(a)[{i}] = {expr};")
         lines.append(f"#define {T}_FILL_ARGS(a, e) do {{ {' '.join(fills)} }} while (0)")
-        outs = ("tau", "z_next", "s", "tau_sw") if tag == "step" else ("tau",)
         names = [f.name_out(i) for i in range(f.n_out())]
+        if tag == "step":  # one output out: blocks of n (spec.out_blocks), read at their offsets
+            blocks = spec.out_blocks or []
+            if names != ["out"] or f.nnz_out(0) != n * len(blocks):
+                raise RuntimeError(f"{name}: outputs {names}, expected one 'out' of the blocks {blocks}")
+            for o in ("tau", "z_next", "s", "tau_sw"):
+                if o not in blocks:
+                    raise RuntimeError(f"{name}: no block '{o}' in its output (blocks: {blocks})")
+                lines.append(f"#define {T}_OFF_{o.upper()} ({blocks.index(o)} * NQ)")
+            lines.append(f"#define {T}_OUT_LEN {f.nnz_out(0)}")
+            lines.append(f"#define {T}_FILL_RES(r, o) do {{ (r)[0] = (o); }} while (0)")
+            continue
+        outs = ("tau",)
         for o in outs:
             if o not in names or f.nnz_out(names.index(o)) != n:
                 raise RuntimeError(f"{name}: no output '{o}' with {n} elements (outputs: {names})")

@@ -371,9 +371,48 @@ def test_step_tau_max_saturation(libs, n, reading, precision):
         assert got[i] == math.copysign(tmax[i], tau_free[i]), (i, got[i], tmax[i], tau_free[i])
     assert_close(got, expected, sc["tau"], precision, n, "saturated tau")
     assert to_np(state.tau).tolist() == got.tolist()
+    # the torque before the limit is kept beside it (what the limit cut off)
+    assert_close(to_np(state.tau_unsat), tau_free, sc["tau"], precision, n, "tau_unsat (saturated)")
+    assert to_np(state.tau_unsat)[0] != got[0]
     assert_close(to_np(state.z), z_next, sc["z"], precision, n, "z_next (saturated)")
     assert_close(to_np(state.s), S, sc["s"], precision, n, "S (saturated)")
     assert_close(to_np(state.tau_sw), tau_sw, sc["tau_sw"], precision, n, "tau_sw (saturated)")
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+@pytest.mark.parametrize("n", NS)
+def test_step_z_max_holds_at_and_clips_beyond_the_bound(libs, n, precision):
+    """Anti-windup of the sampled step (lyapunov reading, z' = sgn(S) W): a joint at its bound
+    pushing outwards stays exactly at it, one beyond it (z_max lowered by an update) is clipped
+    to it, one at the bound pushing inwards moves by dt W, a joint without a bound (0) moves
+    freely; the step computes this with the clip alone (controller.sampled_z_next)."""
+    lib = libs.lib(n, precision)
+    c = make_case(n, 2, precision, salt=5)
+    S = sliding(c.qdd, c.qrdd, c.q - c.qr, c.qd - c.qrd, c.kp, c.kv)
+    zmax = rounded(np.full(n, 0.375), precision)
+    z0 = np.sign(S) * zmax               # every joint at its bound, pushing outwards
+    z0[0] = np.sign(S[0]) * 2.0 * zmax[0]  # joint 0 beyond its bound
+    want = np.sign(S) * zmax
+    real = np.float32 if precision == "float" else np.float64   # z + dt (sgn(S) W) as the C computes it
+
+    def moved(i):
+        return float(real(z0[i]) + real(c.dt) * (real(np.sign(S[i])) * real(c.w[i])))
+
+    if n > 1:
+        z0[1] = -np.sign(S[1]) * zmax[1]   # joint 1 at its bound, pushing inwards
+        want[1] = moved(1)
+    if n > 2:
+        zmax[2] = 0.0                      # joint 2 unbounded: z + dt W sgn(S)
+        want[2] = moved(2)
+    t = lib.t
+    params = make_params(t, c.chain, c, "lyapunov")
+    params.z_max[:] = zmax.tolist()
+    ctrl = t.ctrl()
+    assert lib.setup(ctrl, params) == SMC_OK
+    ctrl.z[:] = z0.tolist()
+    assert lib.step(ctrl, make_input(t, c), c.dt, t.array()) == SMC_OK
+    got = to_np(ctrl.z)
+    assert got.tolist() == want.tolist(), (got, want, z0, S)
 
 
 # ---------------------------------------------------------------------------------------

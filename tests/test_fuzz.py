@@ -40,8 +40,8 @@ RUNS = [(2, "double", 1.0), (2, "float", 0.25), (3, "double", 0.25)]
 MUTANTS = {
     "safe-torque-zero": ("tau_out[i] = (ctrl && isfinite(ctrl->tau[i])) ? ctrl->tau[i] : SMC_LIT(0.0);",
                          "tau_out[i] = SMC_LIT(0.0);", "error without the safe torque in tau_out"),
-    "no-dt-check": ("        if (isfinite(dt) && dt > SMC_LIT(0.0)) {",
-                    "        if (isfinite(dt)) {", "SMC_OK for a dt that is not finite and > 0"),
+    "no-dt-check": ("    if (st == SMC_OK && !(isfinite(dt) && dt > SMC_LIT(0.0))) {",
+                    "    if (st == SMC_OK && !isfinite(dt)) {", "SMC_OK for a dt that is not finite and > 0"),
 }
 
 

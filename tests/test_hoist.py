@@ -14,7 +14,8 @@ from derive.model.dynamics import derive_dynamics
 
 
 def _param_only_instructions(f: ca.Function, param_inputs) -> int:
-    """Instructions of f that compute (not just load) a value from the inputs param_inputs alone."""
+    """Instructions of f that compute (not just load) a value from the inputs param_inputs alone
+    (but for the negation of a loaded entry, which hoisting leaves where it is used)."""
     dep = {}
     count = 0
     for k in range(f.n_instructions()):
@@ -22,12 +23,15 @@ def _param_only_instructions(f: ca.Function, param_inputs) -> int:
         if op == ca.OP_CONST:
             dep[o_[0]] = "c"
         elif op == ca.OP_INPUT:
-            dep[o_[0]] = "p" if i_[0] in param_inputs else "x"
+            dep[o_[0]] = "l" if i_[0] in param_inputs else "x"  # a loaded parameter entry
         elif op == ca.OP_OUTPUT:
             continue
         else:
             kinds = {dep[j] for j in i_}
-            only_params = "x" not in kinds and "p" in kinds
+            only_params = "x" not in kinds and ("p" in kinds or "l" in kinds)
+            if op == ca.OP_NEG and kinds == {"l"}:
+                dep[o_[0]] = "p"
+                continue
             dep[o_[0]] = "p" if only_params else ("c" if kinds == {"c"} else "x")
             count += only_params
     return count
@@ -42,8 +46,8 @@ def test_hoisting_a_small_function_is_exact_and_complete():
     assert [step.name_in(i) for i in range(step.n_in())] == ["x", "pk", "dk"]
     assert _param_only_instructions(f, {1}) > 0
     assert _param_only_instructions(step, {1, 2}) == 0
-    # j, p0 p0 and -p2 are computed once; p1 stays in pk
-    assert derive.numel_out(0) == 3
+    # j and p0 p0 are computed once; p1 and -p2 (a negated entry) stay in pk
+    assert derive.numel_out(0) == 2
     rng = np.random.default_rng(1)
     for _ in range(20):
         xv, pv = rng.normal(size=2), rng.normal(size=3)
@@ -96,7 +100,9 @@ def test_step_kernels_repeat_no_parameter_arithmetic_and_equal_the_unsplit_kerne
         assert _param_only_instructions(step2, {ipk, idk}) == 0, key
         for _ in range(3):
             args = [rng.uniform(0.2, 1.5, f.size1_in(i)) for i in range(f.n_in() - 1)]
-            for got, want in ((f(*args, d(args[ipk])), whole(*args)), (step2(*args, derive2(args[ipk])), whole(*args))):
+            dk = d(args[ipk])
+            dk = dk[0] if isinstance(dk, tuple) else dk  # (dk, piv): the pivots of H0(0) beside it
+            for got, want in ((f(*args, dk), whole(*args)), (step2(*args, derive2(args[ipk])), whole(*args))):
                 got = got if isinstance(got, tuple) else (got,)
                 want = want if isinstance(want, tuple) else (want,)
                 assert all(np.array_equal(np.array(a), np.array(b)) for a, b in zip(got, want)), key

@@ -52,6 +52,8 @@ def test_one_law_one_reading_holds_one_step_kernel(lean, smc):
         ta, tb = a.step(*ins, dt=1e-3), b.step(*ins, dt=1e-3)
         assert np.max(np.abs(ta - tb)) <= 1e-12 * max(1.0, np.max(np.abs(tb)))
         assert np.max(np.abs(a.z - b.z)) <= 1e-12
+        # the torque before the limit: kept where the limit is compiled in (no limit set: = tau)
+        assert a.tau_unsat is None and np.array_equal(b.tau_unsat, b.tau)
     assert np.max(np.abs(a.z)) > 0
 
 

@@ -163,8 +163,9 @@ def test_specialized_kernels_are_smaller(n):
     robot = default_robot(n)
     gen = {s.name: instructions(s.function) for s in plan(GenerateConfig(n, robot)).functions}
     spec = {s.name: instructions(s.function) for s in plan(GenerateConfig(n, robot, specialize=True)).functions}
-    # the general library's setup checks H0(q = 0) with a kernel the specialized one does not need
-    assert gen.keys() - spec.keys() == {f"smc{n}_k_pivots0"} and not spec.keys() - gen.keys()
+    # the same kernels; the general library's derive kernels also return the pivots of H0(q = 0)
+    # for the setup's check, which the specialized one does not need (its model was checked once)
+    assert gen.keys() == spec.keys()
     for name in spec:
         if "_k_step_" in name or "_k_sim_" in name or "_k_derive_" in name:
             assert spec[name] < gen[name], (name, spec[name], gen[name])

@@ -56,12 +56,14 @@
 #define WLEN(sz) ((sz) > 0 ? (sz) : 1)
 /* bench_args.h, written by bench_c.py from the kernels' casadi.Function signatures:
  * STEP_K / ID_K (kernel names), STEP_SZ_* / ID_SZ_* (their work sizes), and
- * STEP_FILL_ARGS(a, e), ID_FILL_ARGS(a, e), STEP_FILL_RES(r, tau, z_next, s, tau_sw),
- * ID_FILL_RES(r, tau): the kernels' arguments by name, in the kernels' order. */
+ * STEP_FILL_ARGS(a, e), ID_FILL_ARGS(a, e), STEP_FILL_RES(r, o) (the step's one output o of
+ * STEP_OUT_LEN: its blocks tau, z_next, s, tau_sw at STEP_OFF_*), ID_FILL_RES(r, tau): the
+ * kernels' arguments by name, in the kernels' order. */
 #include "bench_args.h"
 
 typedef struct {
     double q[NQ], qd[NQ], qdd[NQ], ref[3 * NQ], z[NQ], dt, p[NPF], pk[NP];
+    double in[6 * NQ];                          /* q, qd, qdd, ref: the step kernel's input in */
     double kp[NQ], kv[NQ], w[NQ], tau_max[NQ], v[NQ];
     double c[NQ], phi[NQ], z_max[NQ], freeze;   /* inputs of other laws / protections: off */
 #ifdef BENCH_BLK_LEN
@@ -155,6 +157,10 @@ static void build_table(void)
             for (i = 0; i < NP; ++i) e->pk[i] = e->p[kept[i]];
         }
         e->dt = urand(1e-4, 1e-2);
+        memcpy(e->in, e->q, sizeof(e->q));
+        memcpy(e->in + NQ, e->qd, sizeof(e->qd));
+        memcpy(e->in + 2 * NQ, e->qdd, sizeof(e->qdd));
+        memcpy(e->in + 3 * NQ, e->ref, sizeof(e->ref));
 
 #ifdef BENCH_FILL_BLK
         BENCH_FILL_BLK(e);                      /* after every field it packs */
@@ -257,11 +263,15 @@ static int run_checks(unsigned long long seed0)
         }
         for (k = 0; k < K; ++k) {
             const entry *e = &tab[k];
-            double tau[NQ], zn[NQ], s[NQ], sw[NQ], t_id[NQ], h_id[NQ], t_api[NQ], t_hand[NQ];
+            double so[STEP_OUT_LEN], t_id[NQ], h_id[NQ], t_api[NQ], t_hand[NQ];
+            const double *tau = so + STEP_OFF_TAU, *zn = so + STEP_OFF_Z_NEXT;
             double *res[WLEN(STEP_SZ_RES)], *res_id[WLEN(ID_SZ_RES)];
             int i;
+#if NQ == 2
+            const double *s = so + STEP_OFF_S, *sw = so + STEP_OFF_TAU_SW;
+#endif
             for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
-            STEP_FILL_RES(res, tau, zn, s, sw);
+            STEP_FILL_RES(res, so);
             STEP_K(step_arg[k], res, iw, wk, 0);
             for (i = 0; i < WLEN(ID_SZ_RES); ++i) res_id[i] = spare;
             ID_FILL_RES(res_id, t_id);
@@ -317,14 +327,16 @@ static int run_checks(unsigned long long seed0)
 /* ---------------------------------------------------------------- timed variants */
 static double run_k_step(long reps)
 {
-    double tau[NQ], zn[NQ], s[NQ], sw[NQ], acc = 0.0;
+    double so[STEP_OUT_LEN], acc = 0.0;
+    const double *tau = so + STEP_OFF_TAU, *zn = so + STEP_OFF_Z_NEXT, *s = so + STEP_OFF_S;
+    const double *sw = so + STEP_OFF_TAU_SW;
     double *res[WLEN(STEP_SZ_RES)];
     int iw[WLEN(STEP_SZ_IW)];
     double wk[WLEN(STEP_SZ_W)];
     long r;
     int i;
     for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
-    STEP_FILL_RES(res, tau, zn, s, sw);
+    STEP_FILL_RES(res, so);
     for (r = 0; r < reps; ++r) {
         STEP_K(step_arg[r & (K - 1)], res, iw, wk, 0);
         acc += tau[0] + zn[NQ - 1] + s[0] + sw[NQ - 1];

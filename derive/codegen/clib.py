@@ -416,8 +416,9 @@ class Library:
 class Controller:
     """A ``smcN_ctrl`` owned by Python: set up at construction.
 
-    Attributes ``z``, ``s``, ``tau_sw``, ``tau`` (ndarrays) and ``status`` read the struct;
-    ``ctrl`` is the ctypes struct itself.
+    Attributes ``z``, ``s``, ``tau_sw``, ``tau`` (ndarrays) and ``status`` read the struct, and
+    ``tau_unsat`` (the torque before the limit) where the library has the torque limit compiled
+    in (None otherwise); ``ctrl`` is the ctypes struct itself.
     """
 
     def __init__(self, lib: Library, params):
@@ -452,6 +453,7 @@ class Controller:
     s = property(lambda self: _np(self.ctrl.s))
     tau_sw = property(lambda self: _np(self.ctrl.tau_sw))
     tau = property(lambda self: _np(self.ctrl.tau))
+    tau_unsat = property(lambda self: _np(self.ctrl.tau_unsat) if hasattr(self.ctrl, "tau_unsat") else None)
     status = property(lambda self: int(self.ctrl.status))
 
 

@@ -28,7 +28,7 @@ from ..atomic import write_files
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec,
                            PlanarChain, RobotSpec, param_count)
-from .controller import PROTECTIONS, FunctionSpec, build_functions, pivots_at_zero
+from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
 from ..model.dynamics import derive_dynamics
@@ -294,17 +294,30 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
 _GAIN_POS = {g: k for k, (g, _) in enumerate(_GAIN_CHECKS)}
 
 
+def _runs(items: list, joins, limit: int | None = None) -> list:
+    """Items as runs: each item joins the run before it when ``joins(last, item)`` holds (and the
+    run's ``size`` stays within ``limit``); a run is a copy of its first item whose ``count`` (a
+    C expression) and ``size`` add up those of its items.  The one run builder of the emitted C:
+    validation rows of one rule over adjacent fields (:func:`_merged`) and the block copies of
+    adjacent chain fields (:func:`_chain_runs`)."""
+    out: list = []
+    for it in items:
+        last = out[-1] if out else None
+        if (last is not None and joins(last, it)
+                and (limit is None or last["size"] + it["size"] <= limit)):
+            last["count"] = f"{last['count']} + {it['count']}"
+            last["size"] += it["size"]
+            last["end"] = it["end"]
+        else:
+            out.append(dict(it))
+    return out
+
+
 def _merged(rows: list) -> list:
     """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255)."""
-    out: list = []
-    for r in rows:
-        last = out[-1] if out else None
-        if (last is not None and last["rule"] == r["rule"] and last["block"] == r["block"]
-                and last["pos"] + last["size"] == r["pos"] and last["size"] + r["size"] <= 255):
-            last["count"] = f"{last['count']} + {r['count']}"
-            last["size"] += r["size"]
-        else:
-            out.append(dict(r))
+    rows = [dict(r, end=r["pos"] + r["size"]) for r in rows]
+    out = _runs(rows, lambda last, r: (last["rule"] == r["rule"] and last["block"] == r["block"]
+                                       and last["end"] == r["pos"]), limit=255)
     if any(r["size"] > 255 for r in out):
         raise AssertionError("a validation row holds more than 255 elements")
     return out
@@ -358,29 +371,29 @@ _PACK_KIND = {"p": "chain", "kp": "copy", "kv": "copy", "c": "copy", "phi": "cop
               "tau_max": "limit", "z_max": "limit", "freeze": "flag"}
 
 
-def _chain_runs(chain_fields, PU: str) -> list:
+def _chain_runs(chain_fields) -> list:
     """The fields of ``smcN_chain`` that ``chain_to_vector`` copies into p, as runs of fields
-    adjacent in the struct (and so in p): one block copy each (``first``: the run's first
+    adjacent in the struct (and so in p): one block copy each (``name``: the run's first
     field, ``offset`` in p, ``count`` a C expression)."""
-    runs: list = []
-    prev_kept = False
+    kept, pos = [], 0
     for f in chain_fields:
-        if f["folded"]:
-            prev_kept = False
-            continue
-        if prev_kept:
-            runs[-1]["count"] += f" + {f['count']}"
-        else:
-            runs.append({"first": f["name"], "offset": f["offset"], "count": f["count"]})
-        prev_kept = True
-    return runs
+        if not f["folded"]:
+            kept.append({"name": f["name"], "offset": f["offset"], "count": f["count"], "size": f["size"],
+                         "pos": pos, "end": pos + f["size"]})
+        pos += f["size"]
+    return _runs(kept, lambda last, f: last["end"] == f["pos"])
 
 
-def _gain_run(pack) -> tuple[list, list]:
-    """``pack_params``' block copy: the longest run of the packed block's gain entries that are
-    consecutive smc_real arrays of ``smcN_params`` in their struct order (kp ... z_max), one
-    ``memcpy`` (the struct asserts them dense); the fix-ups after it (computed torque's W = 0,
-    limits 0 -> +inf) and every other entry are packed one by one.  Returns (run, rest)."""
+def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
+    """How ``pack_params`` fills the packed block: copies, then fix-ups in place.
+
+    * ``run``: the longest run of the block's gain entries that are consecutive smc_real arrays
+      of ``smcN_params`` in their struct order (kp ... z_max): one ``memcpy`` (the struct
+      asserts them dense); ``rest``: every other entry, copied one by one;
+    * ``fixups``, applied to pk after the copies: each run of limit entries adjacent in pk
+      (tau_max, z_max: 0 -> +inf) as one loop, and computed torque's W = 0.
+
+    Returns (run, rest, fixups)."""
     order = [g for g, _ in _GAIN_CHECKS]
     best: list = []
     k = 0
@@ -394,8 +407,23 @@ def _gain_run(pack) -> tuple[list, list]:
             best = pack[k:j]
         k = max(j, k + 1)
     if len(best) < 2:
-        return [], list(pack)
-    return best, [a for a in pack if a not in best]
+        best = []
+    rest = [a for a in pack if a not in best]
+    fixups: list = []
+    for a in pack:
+        if a["kind"] == "limit":
+            last = fixups[-1] if fixups else None
+            if last is not None and last["kind"] == "limit" and last["end"] == a["offset"]:
+                last["fields"].append(a["field"])
+                last["end"] += a["size"]
+            else:
+                fixups.append({"kind": "limit", "macro": a["macro"], "fields": [a["field"]],
+                               "end": a["offset"] + a["size"]})
+        elif a["kind"] == "w":
+            fixups.append({"kind": "w", "macro": a["macro"], "fields": ["w"]})
+    for f in fixups:
+        f["count"] = " + ".join([f"{PU}NQ"] * len(f["fields"]))
+    return best, rest, fixups
 
 
 def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
@@ -474,8 +502,6 @@ def plan(config: GenerateConfig) -> Plan:
     folded = config.folded
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
                                                 protections=tuple(config.protections), folded=folded)
-    if not config.specialize:  # setup checks H0(q = 0) positive definite with this small kernel
-        specs.append(pivots_at_zero(model, config.prefix, folded))
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
@@ -495,14 +521,19 @@ def plan(config: GenerateConfig) -> Plan:
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
                 if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
-    # smcN_step's outputs: z_next, s, tau_sw, tau_unsat (when compiled in), tau; smcN_step checks
-    # the run before tau (tau is the clamp of tau_unsat, finite when it is) with one sum
-    if io["step"]["out_names"] not in (["z_next", "s", "tau_sw", "tau"], ["z_next", "s", "tau_sw", "tau_unsat", "tau"]):
-        raise AssertionError(f"step kernel outputs {io['step']['out_names']}: z_next, s, tau_sw, [tau_unsat,] tau")
+    # smcN_step's one output, blocks of n: z_next, s, tau_sw, tau_unsat (when compiled in), tau
+    # (the order of smcN_ctrl's fields z ... tau); smcN_step checks the run before tau (tau is
+    # the clamp of tau_unsat, finite when it is) with one sum
+    blocks = {tuple(s.out_blocks) for s in specs if s.kind == "step"}
+    if io["step"]["out_names"] != ["out"] or len(blocks) != 1 or next(iter(blocks)) not in (
+            ("z_next", "s", "tau_sw", "tau"), ("z_next", "s", "tau_sw", "tau_unsat", "tau")):
+        raise AssertionError(f"step kernel outputs {io['step']['out_names']} {blocks}: "
+                             "out = z_next, s, tau_sw, [tau_unsat,] tau")
+    io["step"]["blocks"] = {nm: k for k, nm in enumerate(next(iter(blocks)))}
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)
-    gain_run, pack_rest = _gain_run(pack)
+    gain_run, pack_rest, pack_fixups = _pack_plan(pack, PU)
     chain_rows, param_rows, folded_values = _check_rows(chain_fields, P, PU, n, config.protections,
                                                           bool(config.specialize))
     defaults = _chain_ctx(config.robot.nominal)
@@ -523,13 +554,15 @@ def plan(config: GenerateConfig) -> Plan:
         "laws": [lw for lw in config.laws], "default_law": ctl.law, "law_enums": law_enums,
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
-        "piv_kernel": by.get(("piv", None, None)), "reg_kernel": by[("reg", None, None)],
+        "reg_kernel": by[("reg", None, None)],
         "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
         "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
-        "chain_runs": _chain_runs(chain_fields, PU), "gain_run": gain_run, "pack_rest": pack_rest,
+        "chain_runs": _chain_runs(chain_fields), "gain_run": gain_run, "pack_rest": pack_rest,
+        "pack_fixups": pack_fixups,
         "chain_rows": chain_rows, "param_rows": param_rows, "folded_values": folded_values,
+        "check_rules": sorted({r["rule"] for r in chain_rows + param_rows}),
         "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
@@ -583,7 +616,7 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
     * math calls become ``SMC_SIN(...)`` etc. (``sinf`` in float mode);
     * CasADi's helper functions become ``static``, its unprefixed version/size queries get
       the library prefix (two generated libraries can be linked together);
-    * unused parameters (``iw``, ``w``, ``mem``) are cast to void;
+    * unused parameters (``iw``, ``w``, ``mem``; ``arg``, ``res`` of an empty kernel) are cast to void;
     * CasADi's NULL checks on every argument and result pointer (``arg[i]? arg[i][j] : 0``,
       ``if (res[i]!=0) ...``) are dropped: the API always passes every pointer, and the
       branches stop the compiler from pairing sin/cos of one angle into sincos;
@@ -604,7 +637,7 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
         out.append(line)
         if re.match(r"static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
                     r"casadi_real\* w, int mem\) \{$", line):
-            out.append("  (void)iw; (void)w; (void)mem;")
+            out.append("  (void)arg; (void)res; (void)iw; (void)w; (void)mem;")
         elif re.match(r"void \w+_release\(int mem\) \{$", line):
             out.append("  (void)mem;")
     text = "\n".join(out) + "\n"

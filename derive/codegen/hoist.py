@@ -2,8 +2,7 @@
 
 A controller step recomputes, at every call, quantities that depend only on its parameters:
 the composite inertias and first moments of the nominal model (``J_a = I_a + m_a lc_a^2 +
-l_a^2 sum m``, ``beta_a``), products of gains, the negated torque limits, the freeze flag's
-comparison.  A hand-written controller computes them once, when its parameters are set.
+l_a^2 sum m``, ``beta_a``), products of gains and masses.  A hand-written controller computes them once, when its parameters are set.
 :func:`hoist_parameters` does the same to any SX kernel: it walks the kernel's instructions,
 marks every value that depends on the parameter input alone, and cuts the graph where such a
 value meets one that depends on the per-call inputs.  The values at the cut become the entries
@@ -17,7 +16,10 @@ same order (each instruction is rebuilt with ``SX.binary``/``SX.unary`` of its o
 ``step(x, derive(pk))`` equals ``kernel(x, pk)`` bit for bit wherever the compiler evaluates
 both as written (no contraction into fused multiply-adds), in either floating-point type.
 A parameter entry the per-call computation uses as it is stays in ``pk`` (a copy into ``dk``
-would cost a load and a store per entry in the derive kernel, and the memory).
+would cost a load and a store per entry in the derive kernel, and the memory), and so does a
+negated entry (``-tau_max`` of a clamp): one negation of a value the step loads anyway costs
+less there than a load, a negation and a store per entry in the derive kernel and a load in
+the step.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ __all__ = ["hoist_parameters"]
 
 # kinds of a work-vector value while the instructions are replayed
 _CONST, _PARAM_INPUT, _PARAM, _CALL = "c", "i", "p", "s"
+_NEG_INPUT = "n"   # the negation of a parameter entry: recomputed where it is used
 
 
 def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
@@ -87,7 +90,9 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
             if op == ca.OP_CALL or len(o_) != 1 or len(vs) not in (1, 2):
                 raise TypeError(f"{f.name()}: instruction {k} (op {op}, {len(vs)} operands, {len(o_)} results) "
                                 "is not a scalar operation: parameter hoisting needs straight-line code without calls")
-            if all(v[0] != _CALL for v in vs):
+            if op == ca.OP_NEG and vs[0][0] == _PARAM_INPUT:
+                kind, es = _NEG_INPUT, [vs[0][1]]
+            elif all(v[0] != _CALL for v in vs):
                 kind, es = _PARAM, [v[1] for v in vs]
             else:
                 kind, es = _CALL, [per_call(v) for v in vs]

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 313573b1873b7d9ef7d117a0d890296d3a48f37a48c410cf91b5b096c96da70e */
+ * inputs sha256: e9c2395095538ae75a393d24889067856bd36012c2a14e008226fa0ee91f5728 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -25,26 +25,18 @@
 #define SMC2_FD_OUT_QDD 0
 #define SMC2_FD_OUT_DMIN 1
 #define SMC2_DERIVE_N_IN 1
-#define SMC2_DERIVE_N_OUT 1
+#define SMC2_DERIVE_N_OUT 2
 #define SMC2_DERIVE_IN_PK 0
 #define SMC2_DERIVE_OUT_DK 0
-#define SMC2_STEP_N_IN 10
-#define SMC2_STEP_N_OUT 5
-#define SMC2_STEP_IN_Q 0
-#define SMC2_STEP_IN_QD 1
-#define SMC2_STEP_IN_QDD 2
-#define SMC2_STEP_IN_Q_REF 3
-#define SMC2_STEP_IN_QD_REF 4
-#define SMC2_STEP_IN_QDD_REF 5
-#define SMC2_STEP_IN_Z 6
-#define SMC2_STEP_IN_DT 7
-#define SMC2_STEP_IN_PK 8
-#define SMC2_STEP_IN_DK 9
-#define SMC2_STEP_OUT_Z_NEXT 0
-#define SMC2_STEP_OUT_S 1
-#define SMC2_STEP_OUT_TAU_SW 2
-#define SMC2_STEP_OUT_TAU_UNSAT 3
-#define SMC2_STEP_OUT_TAU 4
+#define SMC2_DERIVE_OUT_PIV 1
+#define SMC2_STEP_N_IN 5
+#define SMC2_STEP_N_OUT 1
+#define SMC2_STEP_IN_IN 0
+#define SMC2_STEP_IN_Z 1
+#define SMC2_STEP_IN_DT 2
+#define SMC2_STEP_IN_PK 3
+#define SMC2_STEP_IN_DK 4
+#define SMC2_STEP_OUT_OUT 0
 #define SMC2_SIM_N_IN 14
 #define SMC2_SIM_N_OUT 6
 #define SMC2_SIM_IN_X 0
@@ -67,10 +59,6 @@
 #define SMC2_SIM_OUT_S 3
 #define SMC2_SIM_OUT_DMIN 4
 #define SMC2_SIM_OUT_TAU_UNSAT 5
-#define SMC2_PIV_N_IN 1
-#define SMC2_PIV_N_OUT 1
-#define SMC2_PIV_IN_P 0
-#define SMC2_PIV_OUT_D 0
 #define SMC2_REG_N_IN 4
 #define SMC2_REG_N_OUT 1
 #define SMC2_REG_IN_Q 0
@@ -159,7 +147,7 @@ const casadi_int* smc2_k_derive_dsmc_lyapunov_sparsity_out(casadi_int i);
 int smc2_k_derive_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_derive_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_dsmc_lyapunov_SZ_ARG 1
-#define smc2_k_derive_dsmc_lyapunov_SZ_RES 1
+#define smc2_k_derive_dsmc_lyapunov_SZ_RES 2
 #define smc2_k_derive_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_derive_dsmc_lyapunov_SZ_W 0
 int smc2_k_step_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -176,8 +164,8 @@ const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_lyapunov_SZ_ARG 10
-#define smc2_k_step_dsmc_lyapunov_SZ_RES 5
+#define smc2_k_step_dsmc_lyapunov_SZ_ARG 5
+#define smc2_k_step_dsmc_lyapunov_SZ_RES 1
 #define smc2_k_step_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_step_dsmc_lyapunov_SZ_W 0
 int smc2_k_sim_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -197,7 +185,7 @@ int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define smc2_k_sim_dsmc_lyapunov_SZ_ARG 40
 #define smc2_k_sim_dsmc_lyapunov_SZ_RES 15
 #define smc2_k_sim_dsmc_lyapunov_SZ_IW 0
-#define smc2_k_sim_dsmc_lyapunov_SZ_W 144
+#define smc2_k_sim_dsmc_lyapunov_SZ_W 142
 int smc2_k_derive_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_dsmc_paper_literal_checkout(void);
 void smc2_k_derive_dsmc_paper_literal_release(int mem);
@@ -213,7 +201,7 @@ const casadi_int* smc2_k_derive_dsmc_paper_literal_sparsity_out(casadi_int i);
 int smc2_k_derive_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_derive_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_dsmc_paper_literal_SZ_ARG 1
-#define smc2_k_derive_dsmc_paper_literal_SZ_RES 1
+#define smc2_k_derive_dsmc_paper_literal_SZ_RES 2
 #define smc2_k_derive_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_derive_dsmc_paper_literal_SZ_W 0
 int smc2_k_step_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -230,8 +218,8 @@ const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_paper_literal_SZ_ARG 10
-#define smc2_k_step_dsmc_paper_literal_SZ_RES 5
+#define smc2_k_step_dsmc_paper_literal_SZ_ARG 5
+#define smc2_k_step_dsmc_paper_literal_SZ_RES 1
 #define smc2_k_step_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_step_dsmc_paper_literal_SZ_W 0
 int smc2_k_sim_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -267,7 +255,7 @@ const casadi_int* smc2_k_derive_dsmc_step3_sparsity_out(casadi_int i);
 int smc2_k_derive_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_derive_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_dsmc_step3_SZ_ARG 1
-#define smc2_k_derive_dsmc_step3_SZ_RES 1
+#define smc2_k_derive_dsmc_step3_SZ_RES 2
 #define smc2_k_derive_dsmc_step3_SZ_IW 0
 #define smc2_k_derive_dsmc_step3_SZ_W 0
 int smc2_k_step_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -284,8 +272,8 @@ const casadi_int* smc2_k_step_dsmc_step3_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_step3_sparsity_out(casadi_int i);
 int smc2_k_step_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_dsmc_step3_SZ_ARG 10
-#define smc2_k_step_dsmc_step3_SZ_RES 5
+#define smc2_k_step_dsmc_step3_SZ_ARG 5
+#define smc2_k_step_dsmc_step3_SZ_RES 1
 #define smc2_k_step_dsmc_step3_SZ_IW 0
 #define smc2_k_step_dsmc_step3_SZ_W 0
 int smc2_k_sim_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -321,7 +309,7 @@ const casadi_int* smc2_k_derive_smc_sgn_sparsity_out(casadi_int i);
 int smc2_k_derive_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_derive_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_smc_sgn_SZ_ARG 1
-#define smc2_k_derive_smc_sgn_SZ_RES 1
+#define smc2_k_derive_smc_sgn_SZ_RES 2
 #define smc2_k_derive_smc_sgn_SZ_IW 0
 #define smc2_k_derive_smc_sgn_SZ_W 0
 int smc2_k_step_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -338,8 +326,8 @@ const casadi_int* smc2_k_step_smc_sgn_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sgn_sparsity_out(casadi_int i);
 int smc2_k_step_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_sgn_SZ_ARG 10
-#define smc2_k_step_smc_sgn_SZ_RES 5
+#define smc2_k_step_smc_sgn_SZ_ARG 5
+#define smc2_k_step_smc_sgn_SZ_RES 1
 #define smc2_k_step_smc_sgn_SZ_IW 0
 #define smc2_k_step_smc_sgn_SZ_W 0
 int smc2_k_sim_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -375,7 +363,7 @@ const casadi_int* smc2_k_derive_smc_sat_sparsity_out(casadi_int i);
 int smc2_k_derive_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_derive_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_smc_sat_SZ_ARG 1
-#define smc2_k_derive_smc_sat_SZ_RES 1
+#define smc2_k_derive_smc_sat_SZ_RES 2
 #define smc2_k_derive_smc_sat_SZ_IW 0
 #define smc2_k_derive_smc_sat_SZ_W 0
 int smc2_k_step_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -392,8 +380,8 @@ const casadi_int* smc2_k_step_smc_sat_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sat_sparsity_out(casadi_int i);
 int smc2_k_step_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_sat_SZ_ARG 10
-#define smc2_k_step_smc_sat_SZ_RES 5
+#define smc2_k_step_smc_sat_SZ_ARG 5
+#define smc2_k_step_smc_sat_SZ_RES 1
 #define smc2_k_step_smc_sat_SZ_IW 0
 #define smc2_k_step_smc_sat_SZ_W 0
 int smc2_k_sim_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -429,7 +417,7 @@ const casadi_int* smc2_k_derive_smc_tanh_sparsity_out(casadi_int i);
 int smc2_k_derive_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_derive_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_smc_tanh_SZ_ARG 1
-#define smc2_k_derive_smc_tanh_SZ_RES 1
+#define smc2_k_derive_smc_tanh_SZ_RES 2
 #define smc2_k_derive_smc_tanh_SZ_IW 0
 #define smc2_k_derive_smc_tanh_SZ_W 0
 int smc2_k_step_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -446,8 +434,8 @@ const casadi_int* smc2_k_step_smc_tanh_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_tanh_sparsity_out(casadi_int i);
 int smc2_k_step_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_step_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_step_smc_tanh_SZ_ARG 10
-#define smc2_k_step_smc_tanh_SZ_RES 5
+#define smc2_k_step_smc_tanh_SZ_ARG 5
+#define smc2_k_step_smc_tanh_SZ_RES 1
 #define smc2_k_step_smc_tanh_SZ_IW 0
 #define smc2_k_step_smc_tanh_SZ_W 0
 int smc2_k_sim_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -468,24 +456,6 @@ int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
 #define smc2_k_sim_smc_tanh_SZ_W 134
-int smc2_k_pivots0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int smc2_k_pivots0_checkout(void);
-void smc2_k_pivots0_release(int mem);
-void smc2_k_pivots0_incref(void);
-void smc2_k_pivots0_decref(void);
-casadi_int smc2_k_pivots0_n_in(void);
-casadi_int smc2_k_pivots0_n_out(void);
-casadi_real smc2_k_pivots0_default_in(casadi_int i);
-const char* smc2_k_pivots0_name_in(casadi_int i);
-const char* smc2_k_pivots0_name_out(casadi_int i);
-const casadi_int* smc2_k_pivots0_sparsity_in(casadi_int i);
-const casadi_int* smc2_k_pivots0_sparsity_out(casadi_int i);
-int smc2_k_pivots0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_pivots0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_pivots0_SZ_ARG 1
-#define smc2_k_pivots0_SZ_RES 1
-#define smc2_k_pivots0_SZ_IW 0
-#define smc2_k_pivots0_SZ_W 0
 int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_regressor_checkout(void);
 void smc2_k_regressor_release(int mem);
