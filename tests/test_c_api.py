@@ -853,6 +853,28 @@ def test_update_refuses_another_law_or_reading(libs, precision):
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
+@pytest.mark.parametrize("bad", ["m-zero", "not-pd"])
+def test_update_validates_params_like_setup_before_comparing_law_and_reading(libs, bad, precision):
+    """update validates params like setup first: params that are invalid (a bad field, or an
+    H0(q = 0) that is not positive definite) and also of another law or reading give setup's
+    code for them, not SMC_E_LAW / SMC_E_SWITCHING; ctrl untouched but for status."""
+    _, what, idx, value, code = next(b for b in PARAM_BAD if b[0] == bad)
+    lib = libs.lib(2, precision)
+    t = lib.t
+    params, ctrl, inp, dt = _valid_step_setup(lib, precision)
+    off = type(ctrl).status.offset
+    for field, value_other in (("switching", SWITCHING["step3"]), ("law", 1), ("law", 4)):
+        other = t.params.from_buffer_copy(params)
+        setattr(other, field, value_other)
+        _apply({"params": other}, what, idx, value)
+        assert lib.setup(t.ctrl(), other) == code, (bad, field)
+        before = raw(ctrl)
+        st = lib.update(ctrl, other)
+        assert st == code, (bad, field, value_other, st, lib.status_str(st))
+        assert raw(ctrl)[:off] == before[:off] and ctrl.status == code
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
 def test_reset(libs, precision):
     """reset zeroes z and the last outputs and keeps the parameters: the next step equals the
     first step after setup; a controller never set up is refused."""

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: d871b5625a6aa9e18f9243a161e93472f523ed77acb573cf67c34614c0184278 */
+ * inputs sha256: 0224137403b46d4ba811cf3d845f07d48abc1323da6580dd434068c7e13f8a8c */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
