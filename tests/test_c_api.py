@@ -380,6 +380,22 @@ def test_step_tau_max_saturation(libs, n, reading, precision):
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
+def test_step_may_write_its_torque_into_the_controller(libs, precision):
+    """tau_out may be ctrl.tau itself (a firmware reading the torque where the controller keeps
+    it): the same torque and state as with a separate array."""
+    lib = libs.lib(2, precision)
+    c = make_case(2, 4, precision)
+    st, tau, ref = call_step(lib, c, "lyapunov")
+    assert st == SMC_OK
+    t = lib.t
+    ctrl = t.ctrl()
+    assert lib.setup(ctrl, make_params(t, c.chain, c, "lyapunov")) == SMC_OK
+    ctrl.z[:] = c.z.tolist()
+    assert lib.step(ctrl, make_input(t, c), c.dt, ctrl.tau) == SMC_OK
+    assert to_np(ctrl.tau).tolist() == to_np(tau).tolist() and to_np(ctrl.z).tolist() == to_np(ref.z).tolist()
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
 @pytest.mark.parametrize("n", NS)
 def test_step_z_max_holds_at_and_clips_beyond_the_bound(libs, n, precision):
     """Anti-windup of the sampled step (lyapunov reading, z' = sgn(S) W): a joint at its bound
