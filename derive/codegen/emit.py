@@ -295,29 +295,31 @@ _GAIN_POS = {g: k for k, (g, _) in enumerate(_GAIN_CHECKS)}
 
 
 def _runs(items: list, joins, limit: int | None = None) -> list:
-    """Items as runs: each item joins the run before it when ``joins(last, item)`` holds (and the
-    run's ``size`` stays within ``limit``); a run is a copy of its first item whose ``count`` (a
-    C expression) and ``size`` add up those of its items.  The one run builder of the emitted C:
-    validation rows of one rule over adjacent fields (:func:`_merged`) and the block copies of
-    adjacent chain fields (:func:`_chain_runs`)."""
+    """Items as runs: each item joins the run before it when ``joins(prev, item)`` holds for the
+    run's last item ``prev`` (and the run's ``size`` stays within ``limit``).  A run is a copy of
+    its first item with ``members`` (its items, in order) and, where the items have them,
+    ``count`` (a C expression) and ``size`` summed over its items.  The one run builder of the
+    emitted C: validation rows of one rule over adjacent fields (:func:`_merged`), the block
+    copies of adjacent chain fields (:func:`_chain_runs`), and the block copy and the fix-up
+    loops of ``pack_params`` (:func:`_pack_plan`)."""
     out: list = []
     for it in items:
         last = out[-1] if out else None
-        if (last is not None and joins(last, it)
+        if (last is not None and joins(last["members"][-1], it)
                 and (limit is None or last["size"] + it["size"] <= limit)):
-            last["count"] = f"{last['count']} + {it['count']}"
+            last["members"].append(it)
+            if "count" in it:
+                last["count"] = f"{last['count']} + {it['count']}"
             last["size"] += it["size"]
-            last["end"] = it["end"]
         else:
-            out.append(dict(it))
+            out.append(dict(it, members=[it]))
     return out
 
 
 def _merged(rows: list) -> list:
     """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255)."""
-    rows = [dict(r, end=r["pos"] + r["size"]) for r in rows]
-    out = _runs(rows, lambda last, r: (last["rule"] == r["rule"] and last["block"] == r["block"]
-                                       and last["end"] == r["pos"]), limit=255)
+    out = _runs(rows, lambda prev, r: (prev["rule"] == r["rule"] and prev["block"] == r["block"]
+                                       and prev["pos"] + prev["size"] == r["pos"]), limit=255)
     if any(r["size"] > 255 for r in out):
         raise AssertionError("a validation row holds more than 255 elements")
     return out
@@ -379,51 +381,41 @@ def _chain_runs(chain_fields) -> list:
     for f in chain_fields:
         if not f["folded"]:
             kept.append({"name": f["name"], "offset": f["offset"], "count": f["count"], "size": f["size"],
-                         "pos": pos, "end": pos + f["size"]})
+                         "pos": pos})
         pos += f["size"]
-    return _runs(kept, lambda last, f: last["end"] == f["pos"])
+    return _runs(kept, lambda prev, f: prev["pos"] + prev["size"] == f["pos"])
 
 
 def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
     """How ``pack_params`` fills the packed block: copies, then fix-ups in place.
 
     * ``run``: the longest run of the block's gain entries that are consecutive smc_real arrays
-      of ``smcN_params`` in their struct order (kp ... z_max): one ``memcpy`` (the struct
-      asserts them dense); ``rest``: every other entry, copied one by one;
+      of ``smcN_params`` in their struct order (kp ... z_max) and adjacent in pk: one ``memcpy``
+      (the struct asserts them dense); ``rest``: every other entry, copied one by one;
     * ``fixups``, applied to pk after the copies: each run of limit entries adjacent in pk
       (tau_max, z_max: 0 -> +inf) as one loop, and computed torque's W = 0.
 
     Returns (run, rest, fixups)."""
     order = [g for g, _ in _GAIN_CHECKS]
-    best: list = []
-    k = 0
-    while k < len(pack):
-        j = k
-        while (j < len(pack) and pack[j]["field"] in order and pack[j]["kind"] != "flag"
-               and (j == k or (order.index(pack[j]["field"]) == order.index(pack[j - 1]["field"]) + 1
-                               and pack[j]["offset"] == pack[j - 1]["offset"] + pack[j - 1]["size"]))):
-            j += 1
-        if j - k > len(best):
-            best = pack[k:j]
-        k = max(j, k + 1)
+
+    def adjacent(prev, a):
+        return prev["offset"] + prev["size"] == a["offset"]
+
+    def gain(a):
+        return a["field"] in order and a["kind"] != "flag"
+
+    runs = _runs(pack, lambda prev, a: (gain(prev) and gain(a) and adjacent(prev, a)
+                                        and order.index(a["field"]) == order.index(prev["field"]) + 1))
+    best = max((r["members"] for r in runs if gain(r)), key=len, default=[])
     if len(best) < 2:
         best = []
     rest = [a for a in pack if a not in best]
-    fixups: list = []
-    for a in pack:
-        if a["kind"] == "limit":
-            last = fixups[-1] if fixups else None
-            if last is not None and last["kind"] == "limit" and last["end"] == a["offset"]:
-                last["fields"].append(a["field"])
-                last["end"] += a["size"]
-            else:
-                fixups.append({"kind": "limit", "macro": a["macro"], "fields": [a["field"]],
-                               "end": a["offset"] + a["size"]})
-        elif a["kind"] == "w":
-            fixups.append({"kind": "w", "macro": a["macro"], "fields": ["w"]})
-    for f in fixups:
-        f["count"] = " + ".join([f"{PU}NQ"] * len(f["fields"]))
-    return best, rest, fixups
+    fixups = [{"kind": "limit", "macro": r["macro"], "offset": r["offset"], "fields": [m["field"] for m in r["members"]],
+               "count": " + ".join([f"{PU}NQ"] * len(r["members"]))}
+              for r in _runs([a for a in pack if a["kind"] == "limit"], adjacent)]
+    fixups += [{"kind": "w", "macro": a["macro"], "offset": a["offset"], "fields": ["w"]}
+               for a in pack if a["kind"] == "w"]
+    return best, rest, sorted(fixups, key=lambda f: f["offset"])  # in pk's order
 
 
 def _pack_layout(specs, PU: str, np_: int, n: int) -> list:

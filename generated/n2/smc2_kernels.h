@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 2a96187b7c6fe77690b657969eb892136dbe359643ad43fb1d2cfd87e94159b7 */
+ * inputs sha256: c215a95ac01ab929f22aa00c875c7047fb96a975816f01f939086d7e252abbfb */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
