@@ -494,13 +494,14 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     for law, reading in kernel_variants(laws_emitted, readings):
         tag = kernel_tag(law, reading)
         what = f"law '{law}'" + (f", switching reading '{reading}'" if reading else "")
-        # the reference as three inputs, so that the API passes smcN_input's arrays without a copy
-        ref_in = [sym("q_ref", n), sym("qd_ref", n), sym("qdd_ref", n)]
-        ref = ca.vertcat(*ref_in)
-        u = control(model, law, reading, q, qd, ref, z, p_ctl, step_gains)
+        # the measurements and the reference as one input ``in`` in smcN_input's layout (q, qd,
+        # qdd, q_ref, qd_ref, qdd_ref): the API passes the struct itself, one pointer
+        x_in = sym("in", 6 * n)
+        xq, xqd, xqdd, ref = x_in[0:n], x_in[n:2 * n], x_in[2 * n:3 * n], x_in[3 * n:6 * n]
+        u = control(model, law, reading, xq, xqd, ref, z, p_ctl, step_gains)
         if law == "dsmc":
-            s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
-            z_next = sampled_z_next(switching_rate(model, reading, q, s, p_ctl, gains["w"]), z, dt,
+            s = sliding_variable(xqdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
+            z_next = sampled_z_next(switching_rate(model, reading, xq, s, p_ctl, gains["w"]), z, dt,
                                     u["tau_u"], step_gains)
         else:
             s = u["s"]
@@ -514,16 +515,11 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         step_outs.append(u["tau"])
         step_out_names.append("tau")
         # the parameters as one input pk = [p, gains...]; what the step computes from them alone
-        # is hoisted into the derive kernel, run by smcN_setup/smcN_update into smcN_ctrl.dk
-        # the measurements and the reference as one input ``in`` in smcN_input's layout (q, qd,
-        # qdd, q_ref, qd_ref, qdd_ref): the API passes the struct itself, one pointer
+        # is hoisted into the derive kernel, run by smcN_setup/smcN_update into smcN_ctrl.dk.
+        # The outputs as one vector ``out``, blocks of n in the order of step_out_names, which is
+        # the order of their fields in smcN_ctrl: the API stores them with one copy
         pk_in = ca.vertcat(p0, *step_in)
-        sep = ca.Function("sep", [q, qd, qdd] + ref_in + [z, dt, pk_in], _cse(step_outs))
-        x_in = sym("in", 6 * n)
-        # and its outputs as one vector ``out``, blocks of n in the order of step_out_names, which
-        # is the order of their fields in smcN_ctrl: the API stores them with one copy
-        full = ca.Function(f"{prefix}k_step_{tag}", [x_in, z, dt, pk_in],
-                           [ca.vertcat(*sep.call([x_in[k * n:(k + 1) * n] for k in range(6)] + [z, dt, pk_in]))],
+        full = ca.Function(f"{prefix}k_step_{tag}", [x_in, z, dt, pk_in], [ca.vertcat(*_cse(step_outs))],
                            list(STEP_CALL_INPUTS) + ["pk"], ["out"])
         step_fn, derive_fn = hoist_parameters(full, "pk", "dk", f"{prefix}k_derive_{tag}")
         if p_fixed is None:  # and the pivots of H0(q = 0), for the setup's positive-definite check
