@@ -12,8 +12,8 @@
  *   tau    = sat(H0(q) a + C(q, qd) qd + G0(q), tau_max)
  *   tau_sw = -H0(q) z
  *   s      = (qdd - qdd_ref) + Kv ed + Kp e       (measured qdd)
- *   z_next = clamp(z + dt z', z_max), z' = sgn(s) W, 0 where |z_i| >= z_max_i pushing outwards,
- *            all 0 while a joint saturates if freeze is 1
+ *   z_next = clamp(z + dt z', z_max), z' = sgn(s) W, all 0 while a joint saturates if freeze is
+ *            1 (the clip also holds a joint at its bound pushing outwards there)
  * ref = [q_ref(2), qd_ref(2), qdd_ref(2)]; tau_max = +inf disables the limit, z_max = +inf the
  * bound.  z_max and freeze act only where the library measured against compiled them in
  * (hand_ctrl2.c reads its SMC2_HAS_Z_MAX, SMC2_HAS_FREEZE): like for like. */

@@ -64,7 +64,6 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
     tau_sw[1] = -(H12 * z[0] + H22 * z[1]);
     s[0] = s_1;
     s[1] = s_2;
-#if HAND2_Z_MAX || HAND2_FREEZE
     {
         double zd1 = sgn(s_1) * w[0], zd2 = sgn(s_2) * w[1];
 #if HAND2_FREEZE
@@ -85,12 +84,6 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
         z_next[1] = z[1] + dt * zd2;
 #endif
     }
-#else
-    (void)z_max;
-    (void)freeze;
-    z_next[0] = z[0] + dt * (sgn(s_1) * w[0]);
-    z_next[1] = z[1] + dt * (sgn(s_2) * w[1]);
-#endif
 }
 
 /* The same step as a careful engineer would ship it: every input checked finite (dt > 0), the

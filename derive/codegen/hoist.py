@@ -2,10 +2,11 @@
 
 A controller step recomputes, at every call, quantities that depend only on its parameters:
 the composite inertias and first moments of the nominal model (``J_a = I_a + m_a lc_a^2 +
-l_a^2 sum m``, ``beta_a``), products of gains and masses.  A hand-written controller computes them once, when its parameters are set.
-:func:`hoist_parameters` does the same to any SX kernel: it walks the kernel's instructions,
-marks every value that depends on the parameter input alone, and cuts the graph where such a
-value meets one that depends on the per-call inputs.  The values at the cut become the entries
+l_a^2 sum m``, ``beta_a``), products of gains and masses.  A hand-written controller computes
+them once, when its parameters are set.  :func:`hoist_parameters` does the same to any SX
+kernel: it walks the kernel's instructions, marks every value that depends on the parameter
+input alone, and cuts the graph where such a value meets one that depends on the per-call
+inputs.  The values at the cut become the entries
 of a derived block ``dk``:
 
 * ``derive(pk) -> dk`` computes them (called by ``smcN_setup`` and ``smcN_update``);

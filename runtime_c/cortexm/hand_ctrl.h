@@ -7,8 +7,8 @@
  *   tau    = sat(H0(q) a + C(q, qd) qd + G0(q), tau_max)  = sat(ID(q, qd, a), tau_max)
  *   tau_sw = -H0(q) z
  *   s      = (qdd - qdd_ref) + Kv ed + Kp e       (measured qdd)
- *   z_next = clamp(z + dt z', z_max),  z' = sgn(s) W  but 0 where |z_i| >= z_max_i pushing
- *            outwards, and all 0 while a joint saturates if freeze_on_saturation is 1: the
+ *   z_next = clamp(z + dt z', z_max),  z' = sgn(s) W  but all 0 while a joint saturates if
+ *            freeze_on_saturation is 1 (the clip holds a joint at its bound pushing outwards): the
  *            generated library's protections, set at run time as there, each compiled in
  *            exactly when the library has it (HAND_Z_MAX, HAND_FREEZE; else it must be off)
  * Two implementations of ID, chosen at compile time:
