@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 113d962ad08034c6d334a1ee5f6f3e805069ea561800cb71547e128ad48b9918 */
+ * inputs sha256: 7132a2a70e73df4051849fb8bee9b88afa0d5a804e62b50875f97b98a7fd05bc */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
