@@ -19,6 +19,7 @@ import datetime as _dt
 import fnmatch
 import os
 import re
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -130,6 +131,37 @@ def test_input_hash_follows_the_inputs():
     assert input_hash(base) == input_hash(GenerateConfig(2, default_robot(2)))
     assert input_hash(base) != input_hash(GenerateConfig(2, default_robot(2), readings=("lyapunov",)))
     assert input_hash(GenerateConfig(3, default_robot(3))) != input_hash(base)
+
+
+def test_provenance_covers_every_file_that_was_read(tmp_path, monkeypatch):
+    """The inputs hash is collected from what the generator reads: every module of the package,
+    every template and every runtime C file -- and a one-byte edit of any of them changes it."""
+    from derive.codegen import emit
+
+    expected = ({f"derive/{p.relative_to(REPO / 'derive').as_posix()}" for p in (REPO / "derive").rglob("*.py")}
+                | {f"templates/{p.name}" for p in (REPO / "templates").glob("*.j2")}
+                | {f"runtime_c/{p.name}" for p in (REPO / "runtime_c").iterdir() if p.suffix in (".c", ".h")})
+    names = [name for name, _ in emit.provenance_files()]
+    assert len(names) == len(set(names))
+    assert set(names) == expected
+    assert "derive/codegen/hoist.py" in names  # the module the old hand-kept list missed
+    # a private copy of the three trees, so that edits cannot touch the checkout
+    for folder in ("derive", "templates", "runtime_c"):
+        shutil.copytree(REPO / folder, tmp_path / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(emit, "PACKAGE", tmp_path / "derive")
+    monkeypatch.setattr(emit, "TEMPLATES", tmp_path / "templates")
+    monkeypatch.setattr(emit, "RUNTIME", tmp_path / "runtime_c")
+    config = GenerateConfig(2, default_robot(2))
+    base = input_hash(config)
+    assert base == input_hash(GenerateConfig(2, default_robot(2)))
+    for name, path in emit.provenance_files():
+        original = path.read_bytes()
+        path.write_bytes(original + b" ")
+        try:
+            assert input_hash(config) != base, f"editing {name} left the inputs hash unchanged"
+        finally:
+            path.write_bytes(original)
+    assert input_hash(config) == base
 
 
 # ---------------------------------------------------------------------------------------

@@ -39,10 +39,6 @@ __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generat
 RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
 MAX_N = 30
 # the modules whose code determines the emitted files (hashed into the provenance)
-_PIPELINE_MODULES = ("__init__.py", "model/chain.py", "model/dynamics.py", "codegen/translate.py",
-                     "codegen/plant.py", "codegen/controller.py", "codegen/emit.py",
-                     "codegen/regressor.py", "model/regressor.py")
-
 _LAW_ENUM = {
     "dsmc": "SMC_LAW_DSMC",
     "smc-sgn": "SMC_LAW_SMC_SGN",
@@ -194,8 +190,27 @@ def _io_doc(f: ca.Function, which: str) -> str:
     return ", ".join(items)
 
 
+def provenance_files() -> list:
+    """Every file whose content can change what ``generate`` writes, collected (never listed by
+    hand): each Python module of the installed package, each template, each runtime file.
+
+    Returns
+    -------
+    list of (str, pathlib.Path)
+        ``(name, path)`` in a stable order; ``name`` is the path relative to its root with the
+        root's tag (``derive/``, ``templates/``, ``runtime_c/``), so no two entries share one.
+    """
+    out = [(f"derive/{p.relative_to(PACKAGE).as_posix()}", p) for p in sorted(PACKAGE.rglob("*.py"))
+           if p.relative_to(PACKAGE).parts[0] != "_data"]
+    out += [(f"templates/{p.name}", p) for p in sorted(TEMPLATES.glob("*.j2"))]
+    # the runtime as it ships (the top-level C files; the wheel carries no more)
+    out += [(f"runtime_c/{p.name}", p) for p in sorted(RUNTIME.glob("*")) if p.suffix in (".c", ".h")]
+    return out
+
+
 def input_hash(config: GenerateConfig) -> str:
-    """sha256 over everything that determines the output (no paths, no times)."""
+    """sha256 over everything that determines the output (no paths, no times): the configuration
+    and the content of every file of :func:`provenance_files`."""
     h = hashlib.sha256()
     blob = {
         "generator": __version__,
@@ -211,11 +226,10 @@ def input_hash(config: GenerateConfig) -> str:
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
     h.update(json.dumps(blob, sort_keys=True).encode())
-    sources = sorted(TEMPLATES.glob("*.j2")) + [RUNTIME / f for f in RUNTIME_FILES] + [
-        PACKAGE / f for f in _PIPELINE_MODULES]
-    for path in sources:
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
+    for name, path in provenance_files():
+        data = path.read_bytes()
+        h.update(f"{name}\0{len(data)}\0".encode())
+        h.update(data)
     return h.hexdigest()
 
 
