@@ -5,6 +5,7 @@ Exit status 0 on success, 2 on bad input (one line on stderr, never a traceback)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -529,6 +530,25 @@ def _pair(text: str, what: str) -> tuple:
     return tuple(vals)
 
 
+@contextlib.contextmanager
+def _scheduler(args: argparse.Namespace):
+    """The Dask client of ``--scheduler`` (None without it), connected before any work;
+    a missing extra or an unreachable scheduler is a usage error."""
+    if getattr(args, "scheduler", None) is None:
+        yield None
+        return
+    from .studies.cluster import ClusterError, connect
+
+    try:
+        client = connect(args.scheduler)
+    except ClusterError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        yield client
+    finally:
+        client.close()
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
     from .studies.design import UncertaintyBox
@@ -547,11 +567,14 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     T = _finite(args.T, "--T", positive=True)
     box = UncertaintyBox(robot.nominal, rel=rel, abs=ab)
     show = runs >= 200 and not args.quiet
-    res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs, progress=stderr_progress if show else None)
+    with _scheduler(args) as client:
+        res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs,
+                         progress=stderr_progress if show else None, scheduler=client)
     out = write_report(res, robot, args.out)
     sm = res["summary"]
+    where = f"{sm['cluster_threads']} worker threads at {args.scheduler}" if client else f"{jobs} processes"
     print(f"smcgen montecarlo: {runs} runs in {sm['wall_seconds']:.1f} s ({sm['runs_per_minute']:.0f} runs/min, "
-          f"{jobs} processes); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
+          f"{where}); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
           f"worst max |e| = {max(sm['worst'][0]['max_ss_e']):.3g} rad ({sm['worst'][0]['label']})")
     print(f"smcgen: wrote {out}/ (summary.md, summary.json, runs.csv, histograms, worst_*.toml)")
     return 0
@@ -585,7 +608,8 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
         ctl = robot.controller
         wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
         W = list(wb.propose(1.2))
-    out = write_sampled_report(args.out, robot, W)
+    with _scheduler(args) as client:
+        out = write_sampled_report(args.out, robot, W, scheduler=client)
     print(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
     return 0
 
@@ -842,6 +866,9 @@ def _build_parser() -> _Parser:
     mc.add_argument("--jobs", default=str(_cpus()), help="processes (default: the CPUs this process may use, "
                     "%(default)s here)")
     mc.add_argument("--quiet", action="store_true", help="no progress line")
+    mc.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; needs "
+                    "smcgen[dask]) instead of --jobs processes: the same results as a local run")
     mc.add_argument("--out", default="reports/montecarlo", help="report folder (created or replaced)")
     mc.set_defaults(func=_cmd_montecarlo)
 
@@ -855,6 +882,9 @@ def _build_parser() -> _Parser:
     sp.add_argument("--robot", help="robot TOML file (default: Table A)")
     sp.add_argument("--W", help="switching weights (default: 1.2 x the sliding condition for the robot)")
     sp.add_argument("--out", default="reports/sampled", help="report folder (created or replaced)")
+    sp.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run the grid on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; "
+                    "needs smcgen[dask]): the same results as a local run")
     sp.set_defaults(func=_cmd_sampled)
 
     r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")

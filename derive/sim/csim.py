@@ -25,7 +25,7 @@ from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
 
-__all__ = ["build_sim_program", "simulate_c", "CEngineError"]
+__all__ = ["build_sim_program", "sim_program_path", "simulate_c", "CEngineError"]
 
 BUILD = cache_dir("engine")
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
@@ -49,17 +49,9 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
     extra_flags : sequence of str
         More compiler flags (e.g. sanitizers); ``tag`` names that variant in the cache.
     """
-    if precision not in ("double", "float"):
-        raise ValueError(f"precision must be double or float, got {precision!r}")
-    cc = cc or os.environ.get("CC", "cc")
-    # every term a runtime input: the engine runs any chain (general links included)
-    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
-    digest = input_hash(config)[:16]
+    config, exe, cc = _program(n, precision, cc, extra_flags, tag)
     sim_src = RUNTIME / "smc_sim.c"
-    sim_text = sim_src.read_text() + (RUNTIME / "smc_n.h").read_text()
-    key = hashlib.sha256((digest + precision + cc + " ".join(extra_flags) + sim_text).encode())
-    base = BUILD / f"n{n}-{digest}"
-    exe = base / f"smc_sim_{precision}{tag}-{key.hexdigest()[:8]}"
+    base = exe.parent
     if exe.exists():
         return exe
     base.mkdir(parents=True, exist_ok=True)
@@ -68,6 +60,29 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
         if exe.exists():
             return exe
         return _compile(config, base, exe, cc, precision, extra_flags, sim_src, n)
+
+
+def sim_program_path(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
+                     tag: str = "") -> Path:
+    """Where :func:`build_sim_program` puts (or finds) the program, without building it.
+
+    The file name holds a hash of the generator's inputs, the simulation program's source,
+    the compiler and the flags, so two machines with the same smcgen and compiler agree on it
+    (a cluster worker checks its own build against the client's name).
+    """
+    return _program(n, precision, cc, extra_flags, tag)[1]
+
+
+def _program(n: int, precision: str, cc: str | None, extra_flags: Sequence[str], tag: str):
+    if precision not in ("double", "float"):
+        raise ValueError(f"precision must be double or float, got {precision!r}")
+    cc = cc or os.environ.get("CC", "cc")
+    # every term a runtime input: the engine runs any chain (general links included)
+    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
+    digest = input_hash(config)[:16]
+    sim_text = (RUNTIME / "smc_sim.c").read_text() + (RUNTIME / "smc_n.h").read_text()
+    key = hashlib.sha256((digest + precision + cc + " ".join(extra_flags) + sim_text).encode())
+    return config, BUILD / f"n{n}-{digest}" / f"smc_sim_{precision}{tag}-{key.hexdigest()[:8]}", cc
 
 
 def _compile(config, base: Path, exe: Path, cc: str, precision: str, extra_flags, sim_src: Path, n: int) -> Path:

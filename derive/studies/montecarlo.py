@@ -5,8 +5,11 @@ Each run samples an actual plant from the uncertainty box around the nominal mod
 ``d_i(t) = D_i sin(omega_d t) + step_i [t >= t_step]`` (amplitude, frequency and a step), and
 runs the paper's case with the compiled generated library through the simulation program's
 batch mode, which returns per-run summaries computed in C with the definitions of
-:mod:`derive.metrics`.  All samples are drawn up front from one ``numpy`` generator seeded by
-``seed``, so a study is reproducible; the runs are split over ``jobs`` processes.
+:mod:`derive.metrics`.  Sample ``k`` is drawn from its own ``numpy`` generator, the ``k``-th
+child of ``SeedSequence(seed).spawn(runs)``, so a study is reproducible and a sample does not
+depend on how many runs there are or where they run; the runs are split over ``jobs``
+processes, or, with ``scheduler``, over the workers of a Dask cluster
+(:mod:`derive.studies.cluster`) with the same results.
 
 ``smcgen montecarlo`` writes ``reports/montecarlo/``: ``runs.csv`` (every sample and its
 metrics), ``summary.json`` / ``summary.md`` (share meeting the requirement, worst cases),
@@ -32,12 +35,12 @@ import numpy as np
 from ..atomic import atomic_dir
 from .figures import pyplot, save_png
 from ..model.chain import PlanarChain, RobotSpec, derived_name, dump_robot
-from ..sim.csim import CEngineError, build_sim_program, sim_command
+from ..sim.csim import CEngineError, build_sim_program, sim_command, sim_program_path
 from .design import UncertaintyBox
 from ..sim.metrics import PAPER_REQUIREMENTS
 from ..sim.reference import Case
 
-__all__ = ["DisturbanceBox", "Sample", "sample_runs", "run_batch", "montecarlo", "write_report", "METRICS"]
+__all__ = ["DisturbanceBox", "Sample", "sample_runs", "run_batch", "batch_task", "montecarlo", "write_report", "METRICS"]
 
 #: per-joint metrics returned by the C batch mode, in its column order
 METRICS = ("ss_e", "ss_ed", "settle_abs", "settle_pct5", "max_tau", "max_s", "tv_tau")
@@ -88,13 +91,14 @@ class Sample:
 
 
 def sample_runs(box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int) -> list:
-    """``runs`` samples drawn from one generator seeded by ``seed`` (reproducible)."""
-    rng = np.random.default_rng(seed)
+    """``runs`` samples, sample ``k`` drawn from the ``k``-th of ``SeedSequence(seed).spawn(runs)``
+    (reproducible; the first ``k`` samples of a study are those of a ``k``-run study)."""
     iv = box.intervals()
     keys = sorted(iv)
     n = box.nominal.n
     out = []
-    for k in range(runs):
+    for k, child in enumerate(np.random.SeedSequence(seed).spawn(runs)):
+        rng = np.random.default_rng(child)
         vals = {key: float(rng.uniform(*iv[key])) for key in keys}
         plant = box._chain(vals) if keys else box.nominal
         D = tuple(float(x) for x in rng.uniform(0.0, dist.d_max, n))
@@ -117,9 +121,38 @@ def _parse_batch_output(text: str, n: int) -> list:
     return rows
 
 
+def _run_lines(exe: Path, args: Sequence[str], lines: Sequence[str]) -> str:
+    """The simulation program's batch output for ``lines`` (one sample a line)."""
+    proc = subprocess.run([str(exe), *args], input="\n".join(lines) + "\n", capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise CEngineError(proc.stderr.strip() or f"batch run exited with {proc.returncode}")
+    return proc.stdout
+
+
+def batch_task(n: int, program: str, args: Sequence[str], lines: Sequence[str]) -> str:
+    """One chunk of samples on a cluster worker: plain data in, the batch output text out.
+
+    The worker builds (or finds in its own cache) the simulation program for ``n`` links and
+    refuses to run when its file name differs from ``program``, the client's: a different
+    smcgen or C compiler on the worker could give different numbers.
+    """
+    exe = build_sim_program(n)
+    if exe.name != program:
+        import socket
+
+        raise CEngineError(f"the worker on {socket.gethostname()} built the simulation program {exe.name}, the "
+                           f"client expects {program}: smcgen or the C compiler differ between them")
+    return _run_lines(exe, args, lines)
+
+
 def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float, T: float, t0: float = 0.0,
-              jobs: int = 2, chunks: int = 20, progress=None) -> list:
-    """Run every sample through the C batch mode; returns one metrics dict per sample."""
+              jobs: int = 2, chunks: int = 20, progress=None, client=None) -> list:
+    """Run every sample through the C batch mode; returns one metrics dict per sample.
+
+    With a ``dask.distributed`` ``client`` the chunks run on its workers
+    (:func:`batch_task`, which builds its own program; ``exe`` only names it) instead of
+    ``jobs`` local processes; the rows are the same.
+    """
     n = robot.n
     ctl = robot.controller
     base = Case.paper(n)
@@ -129,16 +162,20 @@ def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float,
     out_i = cmd.index("--out")
     del cmd[out_i:out_i + 2]
     cmd += ["--batch", "-"]
+    if client is not None:
+        from .cluster import chunk_size, run_chunks, worker_threads
+
+        size = chunk_size(len(samples), worker_threads(client), chunks)
+        parts = [[s.line() for s in samples[i:i + size]] for i in range(0, len(samples), size)]
+        texts = run_chunks(client, batch_task, parts, n, exe.name, cmd[1:], progress=progress)
+        return [r for text in texts for r in _parse_batch_output(text, n)]
     size = max(1, math.ceil(len(samples) / max(1, chunks)))
     parts = [samples[i:i + size] for i in range(0, len(samples), size)]
     done = [0]
     lock = threading.Lock()
 
     def work(part):
-        proc = subprocess.run(cmd, input="\n".join(s.line() for s in part) + "\n", capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise CEngineError(proc.stderr.strip() or f"batch run exited with {proc.returncode}")
-        rows = _parse_batch_output(proc.stdout, n)
+        rows = _parse_batch_output(_run_lines(exe, cmd[1:], [s.line() for s in part]), n)
         with lock:  # the workers finish concurrently: one count, one progress line at a time
             done[0] += len(part)
             if progress:
@@ -156,13 +193,29 @@ def _meets(row: dict, req: dict) -> bool:
 
 
 def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int,
-               dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None) -> dict:
-    """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``."""
-    exe = build_sim_program(robot.n)
-    samples = sample_runs(box, dist, runs, seed)
-    t_start = time.perf_counter()
-    rows = run_batch(exe, robot, samples, dt, T, jobs=jobs, progress=progress)
-    wall = time.perf_counter() - t_start
+               dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None, scheduler=None) -> dict:
+    """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``.
+
+    ``scheduler``: a Dask scheduler address or a ``dask.distributed.Client``; the runs then go
+    to the cluster's workers (``jobs`` is not used) and give the same rows as a local study.
+    """
+    client = threads = None
+    if scheduler is not None:
+        from .cluster import connect, worker_threads
+
+        client = connect(scheduler)
+    try:
+        # a cluster's workers build their own program: the client only needs its name
+        exe = build_sim_program(robot.n) if client is None else sim_program_path(robot.n)
+        samples = sample_runs(box, dist, runs, seed)
+        t_start = time.perf_counter()
+        rows = run_batch(exe, robot, samples, dt, T, jobs=jobs, progress=progress, client=client)
+        wall = time.perf_counter() - t_start
+        if client is not None:
+            threads = worker_threads(client)
+    finally:
+        if client is not None and client is not scheduler:
+            client.close()
     req = dict(PAPER_REQUIREMENTS)
     meets = [_meets(r, req) for r in rows]
     ss = np.array([r["ss_e"] for r in rows])
@@ -181,6 +234,7 @@ def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs
         "failed_runs": int(sum(r["status"] != 0 for r in rows)),
         "wall_seconds": wall,
         "runs_per_minute": runs / wall * 60.0 if wall > 0 else float("inf"),
+        **({"cluster_threads": threads} if threads is not None else {}),
         "worst": [{"label": samples[i].label, "max_ss_e": [float(x) for x in rows[i]["ss_e"]],
                    "max_ss_ed": [float(x) for x in rows[i]["ss_ed"]], "status": rows[i]["status"]}
                   for i in worst_idx],
@@ -247,8 +301,8 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
         sm = summary
         md = [f"# Monte Carlo robustness study: {sm['robot']}", "",
               f"{sm['runs']} runs (seed {sm['seed']}), dt = {sm['dt']} s, T = {sm['T']} s, law {sm['law']}"
-              f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, compiled C engine, {sm['jobs']} "
-              f"processes: {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute.", "",
+              f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, compiled C engine, {_where(sm)}: "
+              f"{sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute.", "",
               f"Uncertainty: relative {sm['uncertainty']['rel']}, absolute {sm['uncertainty']['abs']}; "
               f"disturbance: {sm['disturbance']}.", "",
               f"Requirement: {sm['requirement']}.", "",
@@ -262,6 +316,12 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
         md += ["", "Figures: " + ", ".join(f"`{f}`" for f in sm["figures"]), ""]
         (tmp / "summary.md").write_text("\n".join(md))
     return out_dir
+
+
+def _where(sm: dict) -> str:
+    if "cluster_threads" in sm:
+        return f"a Dask cluster of {sm['cluster_threads']} worker threads"
+    return f"{sm['jobs']} processes"
 
 
 def stderr_progress(done: int, total: int) -> None:

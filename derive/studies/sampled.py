@@ -81,22 +81,42 @@ def _summary(res: SimResult, case: Case) -> dict:
             "steady_met": bool(m["all_met"]["steady_abs_e"] and m["all_met"]["steady_abs_ed"])}
 
 
-def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0) -> dict:
-    """The ideal loop and every sampled variant; returns plain data."""
+def _ideal(robot: RobotSpec, W, T: float) -> dict:
     case = Case.paper(robot.n)
     ctl = robot.controller
     ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
                        law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff)
-    out = {"W": [float(w) for w in W], "ideal": _summary(ideal, case), "runs": []}
-    for sensor in sensors:
-        for rate in rates:
-            for fc in filters:
-                if fc >= rate / 2:
-                    continue
-                res = simulate_sampled(robot, W, rate, fc, sensor, T=T)
-                out["runs"].append({"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
-                                    **_summary(res, case)})
-    return out
+    return _summary(ideal, case)
+
+
+def grid_task(robot: RobotSpec, W, T: float, points) -> list:
+    """The rows of grid points ``(sensor, sample_hz, filter_hz)``: plain data in and out, so a
+    cluster worker runs it as well (the simulation program is built where the task runs)."""
+    case = Case.paper(robot.n)
+    return [{"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
+             **_summary(simulate_sampled(robot, W, rate, fc, sensor, T=T), case)} for sensor, rate, fc in points]
+
+
+def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0,
+              scheduler=None) -> dict:
+    """The ideal loop and every sampled variant; returns plain data.
+
+    ``scheduler`` (a ``dask.distributed`` Client or a scheduler address): the runs go to the
+    cluster's workers, one grid point a task, with the same results as here.
+    """
+    points = [(sensor, rate, fc) for sensor in sensors for rate in rates for fc in filters if fc < rate / 2]
+    if scheduler is None:
+        return {"W": [float(w) for w in W], "ideal": _ideal(robot, W, T), "runs": grid_task(robot, W, T, points)}
+    from .cluster import connect, run_chunks
+
+    client = connect(scheduler)
+    try:
+        ideal = client.submit(_ideal, robot, W, T, pure=False)
+        rows = run_chunks(client, grid_task, [[p] for p in points], robot, W, T)
+        return {"W": [float(w) for w in W], "ideal": ideal.result(), "runs": [r for part in rows for r in part]}
+    finally:
+        if client is not scheduler:
+            client.close()
 
 
 def recommend(data: dict) -> dict:
