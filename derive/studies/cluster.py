@@ -40,7 +40,7 @@ def _distributed():
     return distributed
 
 
-def connect(address: Any, timeout: float = CONNECT_TIMEOUT):
+def connect(address: Any, timeout: float | None = None):
     """A ``dask.distributed.Client`` for ``address`` (a scheduler address such as
     ``tcp://host:8786``, or a Client, which is returned as is).
 
@@ -48,9 +48,10 @@ def connect(address: Any, timeout: float = CONNECT_TIMEOUT):
     ------
     ClusterError
         When ``dask.distributed`` is not installed, or the scheduler cannot be reached within
-        ``timeout`` seconds (the message names the address).
+        ``timeout`` seconds (default :data:`CONNECT_TIMEOUT`; the message names the address).
     """
     distributed = _distributed()
+    timeout = CONNECT_TIMEOUT if timeout is None else timeout
     if isinstance(address, distributed.Client):
         return address
     if not isinstance(address, str) or not address.strip():
