@@ -33,7 +33,7 @@ GEN_OPTS = $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') $(if $(
            $(if $(SPECIALIZE),--specialize '$(SPECIALIZE)') $(if $(NO_FOLD),--no-fold) \
            $(if $(PROTECTIONS),--protections '$(PROTECTIONS)')
 
-.PHONY: help venv generate simulate paper compare sampled montecarlo test bench size clean
+.PHONY: help venv generate simulate paper compare sampled montecarlo test bench bench-cluster size clean
 
 help:
 	@sed -n '2,6p' Makefile
@@ -89,10 +89,12 @@ sampled: $(STAMP)
 	$(BIN)/smcgen sampled --out reports/sampled
 
 # robustness study (compiled C): make montecarlo RUNS=1000 SEED=0 [ROBOT=design.toml]
+# [SCHEDULER=tcp://host:8786: on a Dask cluster, docs/distributed.md]
 RUNS ?= 1000
 SEED ?= 0
 montecarlo: $(STAMP)
-	$(BIN)/smcgen montecarlo $(if $(ROBOT),--robot '$(ROBOT)') --runs '$(RUNS)' --seed '$(SEED)' --out reports/montecarlo
+	$(BIN)/smcgen montecarlo $(if $(ROBOT),--robot '$(ROBOT)') --runs '$(RUNS)' --seed '$(SEED)' \
+		$(if $(SCHEDULER),--scheduler '$(SCHEDULER)') --out reports/montecarlo
 
 # the suite on TEST_WORKERS processes, each test file on one of them (its module fixtures built
 # once); make test TEST_WORKERS=1 runs it in this process
@@ -104,6 +106,10 @@ bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_derive.py
 	$(BIN)/python benchmarks/bench_c.py
 	$(BIN)/python benchmarks/bench_growth.py
+
+# the Monte Carlo study on a Dask cluster vs local processes [SCHEDULER=tcp://host:8786]
+bench-cluster: $(TEST_STAMP)
+	$(BIN)/python benchmarks/bench_cluster.py $(if $(SCHEDULER),--scheduler '$(SCHEDULER)')
 
 clean:
 	rm -rf build reports .pytest_cache
