@@ -166,8 +166,8 @@ def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float,
         from .cluster import chunk_size, run_chunks, worker_threads
 
         size = chunk_size(len(samples), worker_threads(client), chunks)
-        parts = [[s.line() for s in samples[i:i + size]] for i in range(0, len(samples), size)]
-        texts = run_chunks(client, batch_task, parts, n, exe.name, cmd[1:], progress=progress)
+        chunks_of_lines = [[s.line() for s in samples[i:i + size]] for i in range(0, len(samples), size)]
+        texts = run_chunks(client, batch_task, chunks_of_lines, n, exe.name, cmd[1:], progress=progress)
         return [r for text in texts for r in _parse_batch_output(text, n)]
     size = max(1, math.ceil(len(samples) / max(1, chunks)))
     parts = [samples[i:i + size] for i in range(0, len(samples), size)]
