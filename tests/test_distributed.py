@@ -80,6 +80,16 @@ def test_a_worker_with_another_program_refuses():
     assert build_sim_program(2).name == sim_program_path(2).name
 
 
+def test_a_failing_task_stops_the_study_with_its_message(monkeypatch):
+    """A worker whose build differs (faked in-process) stops the study with that task's error."""
+    import derive.studies.montecarlo as mc
+
+    monkeypatch.setattr(mc, "build_sim_program", lambda n: sim_program_path(n).with_name("smc_sim_double-ffffffff"))
+    with _cluster(2) as cl, Client(cl, set_as_default=False) as client:
+        with pytest.raises(CEngineError, match="smc_sim_double-ffffffff"):
+            montecarlo(RobotSpec.paper(), BOX, DIST, runs=RUNS, seed=0, T=T, scheduler=client)
+
+
 def test_sampled_grid_on_a_cluster_equals_the_local_run():
     robot = RobotSpec.paper()
     kw = {"rates": (500.0, 1000.0), "filters": (0.0, 50.0), "sensors": SENSORS, "T": 1.5}
