@@ -458,8 +458,9 @@ class NumericModel:
         self.chain = chain
         self.n = model.n
         self._p = np.asarray(chain.as_vector(), dtype=float)
-        fH, fM, fG = _lambdified(model)
-        self._fH, self._fM, self._fG = fH, fM, fG
+        self._p_col = self._p.reshape(-1, 1)
+        fH, fM, fG, fHMG = _lambdified(model)
+        self._fH, self._fM, self._fG, self._fHMG = fH, fM, fG, fHMG
         # joint terms (chain.JOINT_TERMS): armature on H's diagonal, friction in friction()
         self._arm = np.diag(np.asarray(chain.armature, float))
         self._fv = np.asarray(chain.fv, float)
@@ -476,6 +477,21 @@ class NumericModel:
         """Inertia matrix, shape (n, n), with the chain's armature on the diagonal."""
         H = np.asarray(self._fH(self._q(q), self._p), dtype=float).reshape(self.n, self.n)
         return H + self._arm if self.has_joint_terms else H
+
+    def hmg(self, q, qd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(H(q), M(q, qd), G(q))`` in one evaluation (their common subexpressions once): what a
+        simulation loop needs at every stage.  H carries the armature as :meth:`H` does.
+
+        Parameters
+        ----------
+        q, qd : numpy.ndarray, shape (n,)
+            Joint angles and rates (float arrays; not checked, for speed).
+        """
+        H, M, G = self._fHMG(q.reshape(-1, 1), qd.reshape(-1, 1), self._p_col)
+        H = np.asarray(H, dtype=float)
+        if self.has_joint_terms:
+            H = H + self._arm
+        return H, np.asarray(M, dtype=float), np.asarray(G, dtype=float).reshape(self.n)
 
     def friction(self, qd, width: float = 0.0) -> np.ndarray:
         """Joint friction ``fv qd + fc sgn(qd)``, shape (n,).
@@ -531,7 +547,7 @@ class NumericModel:
 
 
 @functools.lru_cache(maxsize=None)
-def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable]:
+def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable, Callable]:
     qv = sp.MatrixSymbol("qv", model.n, 1)
     qdv = sp.MatrixSymbol("qdv", model.n, 1)
     pv = sp.MatrixSymbol("pv", param_count(model.n), 1)
@@ -543,10 +559,11 @@ def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable]:
     fH = sp.lambdify((qv, pv), Hs, modules=mods, cse=True)
     fM = sp.lambdify((qv, qdv, pv), Ms, modules=mods, cse=True)
     fG = sp.lambdify((qv, pv), Gs, modules=mods, cse=True)
+    fHMG = sp.lambdify((qv, qdv, pv), (Hs, Ms, Gs), modules=mods, cse=True)
 
     def col(f):
         def g(*args):
             return f(*[np.asarray(a, float).reshape(-1, 1) for a in args])
         return g
 
-    return col(fH), col(fM), col(fG)
+    return col(fH), col(fM), col(fG), fHMG

@@ -462,13 +462,9 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
     N = int(round(T / dt))
     model = derive_dynamics(n)
     nom = model.numeric(nominal)
-    H0f, M0f, G0f = nom.H, nom.M, nom.G
-    if actual == nominal:  # identical numbers: evaluate once, reuse for the plant
-        act = None
-        Hf = Mf = Gf = None
-    else:
-        act = model.numeric(actual)
-        Hf, Mf, Gf = act.H, act.M, act.G
+    nom_hmg = nom.hmg
+    # identical numbers: evaluate once, reuse for the plant
+    act = None if actual == nominal else model.numeric(actual)
     # joint terms (friction): the controller compensates with its nominal model's smooth sign,
     # the plant feels the sign of the actual chain's
     if not (isinstance(friction_width, (int, float)) and math.isfinite(friction_width) and friction_width > 0):
@@ -502,9 +498,7 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         z = x[2 * n:]
         e = q - qr
         ed = qd - qr_d
-        H0 = H0f(q)
-        M0 = M0f(q, qd)
-        G0 = G0f(q)
+        H0, M0, G0 = nom_hmg(q, qd)
         if conventional:
             Sc = ed + c_gain * e
             if sigma_kind == "sgn":
@@ -530,7 +524,7 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         if act is None:
             H, M, G = H0, M0, G0
         else:
-            H, M, G = Hf(q), Mf(q, qd), Gf(q)
+            H, M, G = act.hmg(q, qd)
         rhs = tau + d - M @ qd - G
         if frp is not None:
             rhs = rhs - frp(qd)
