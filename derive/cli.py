@@ -205,9 +205,11 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     from .model.chain import CONTROL_LAWS
 
-    from .codegen.emit import MAX_N, ConfigError, GenerateConfig, default_robot, generate
+    from .codegen.limits import MAX_N
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
+    from .codegen.emit import ConfigError, GenerateConfig, default_robot, generate
+
     if args.specialize is not None and args.robot is not None:
         raise UsageError("--specialize FILE is also the robot file: give it alone, without --robot")
     robot = _load_robot_arg(args.specialize if args.specialize is not None else args.robot, n)
@@ -319,7 +321,8 @@ def _print_tracking(res, case) -> None:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .model.chain import ControllerSpec
-    from .codegen.emit import MAX_N, default_robot
+    from .codegen.emit import default_robot
+    from .codegen.limits import MAX_N
 
     _check_out(args.out, "file")
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
@@ -766,7 +769,7 @@ def _cpus() -> int:
 def _build_parser() -> _Parser:
     p = _Parser(prog="smcgen", description="Dynamic sliding mode controller generator for planar n-link arms.")
     from . import __version__
-    from .codegen.emit import MAX_N
+    from .codegen.limits import MAX_N
 
     p.add_argument("--version", action="version", version=f"smcgen {__version__}")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)

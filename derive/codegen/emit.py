@@ -26,6 +26,7 @@ import numpy as np
 from .. import __version__
 from ..atomic import write_files
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
+from .limits import MAX_N
 from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec,
                            PlanarChain, RobotSpec, param_count)
 from .controller import PROTECTIONS, FunctionSpec, build_functions
@@ -37,8 +38,6 @@ __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generat
            "MAX_N", "valid_prefix", "PROTECTIONS"]
 
 RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
-MAX_N = 30
-# the modules whose code determines the emitted files (hashed into the provenance)
 _LAW_ENUM = {
     "dsmc": "SMC_LAW_DSMC",
     "smc-sgn": "SMC_LAW_SMC_SGN",
