@@ -712,6 +712,23 @@ def validate_limits(d: Mapping[str, Any], n: int) -> dict:
     return out
 
 
+def validate_joint_names(names: Any, n: int) -> tuple:
+    """Check a robot file's ``joints``: n distinct names, each 1 to 64 printable ASCII characters."""
+    if isinstance(names, (str, bytes)) or not isinstance(names, Iterable):
+        raise RobotError(f"'joints' must be a list of names, got {names!r}")
+    out = tuple(names)
+    if len(out) != n:
+        raise RobotError(f"'joints' has {len(out)} entries but the chain has n = {n} links")
+    for k, v in enumerate(out):
+        if not (isinstance(v, str) and 1 <= len(v) <= 64 and v.isascii() and v.isprintable() and '"' not in v
+                and "\\" not in v):
+            raise RobotError(f"'joints[{k + 1}]' must be 1 to 64 printable ASCII characters (no quote or backslash), "
+                             f"got {ascii(v)[:80]}")
+    if len(set(out)) != n:
+        raise RobotError(f"'joints' names a joint twice: {list(out)}")
+    return out
+
+
 @dataclass(frozen=True)
 class RobotSpec:
     """A robot file's content: nominal model, actual plant, controller settings, and
@@ -724,9 +741,14 @@ class RobotSpec:
     source: str = field(default="<builtin>", compare=False)
     case: dict | None = None
     limits: dict | None = None
+    #: the joints' names in chain order (optional; ``import-mjcf`` writes them, the MuJoCo engine
+    #: checks a ``--plant`` file's joints against them)
+    joints: tuple | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name)
+        if self.joints is not None:
+            object.__setattr__(self, "joints", validate_joint_names(self.joints, self.nominal.n))
 
     @property
     def n(self) -> int:
@@ -806,10 +828,10 @@ def load_robot(path: str | Path) -> RobotSpec:
         where = f"{ps}:{lineno}" if lineno else f"{ps}"
         return RobotError(f"{where}: {exc_msg}")
 
-    known = {"name", "nominal", "actual", "controller", "case", "limits"}
+    known = {"name", "joints", "nominal", "actual", "controller", "case", "limits"}
     for k in data:
         if k not in known:
-            raise fail(None, f"unknown top-level key {k!r} (expected name, [nominal], [actual], [controller], [case], "
+            raise fail(None, f"unknown top-level key {k!r} (expected name, joints, [nominal], [actual], [controller], [case], "
                        "[limits])", k)
     if "nominal" not in data:
         raise RobotError(f"{ps}:1: missing [nominal] table (the controller's model)")
@@ -889,8 +911,14 @@ def load_robot(path: str | Path) -> RobotSpec:
             limits = validate_limits(data["limits"], nominal.n)
         except RobotError as exc:
             raise fail("limits", f"[limits] {exc}") from None
+    joints = None
+    if "joints" in data:
+        try:
+            joints = validate_joint_names(data["joints"], nominal.n)
+        except RobotError as exc:
+            raise fail(None, str(exc), "joints") from None
     return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=ps, case=case,
-                     limits=limits)
+                     limits=limits, joints=joints)
 
 
 def _toml_string(v: str) -> str:
@@ -923,7 +951,7 @@ def dump_robot(spec: RobotSpec) -> str:
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         return repr(float(v))
 
-    lines = [f"name = {fmt(spec.name)}", ""]
+    lines = [f"name = {fmt(spec.name)}"] + ([f"joints = {fmt(list(spec.joints))}"] if spec.joints else []) + [""]
     for table, chain in (("nominal", spec.nominal), ("actual", spec.actual)):
         lines.append(f"[{table}]")
         for k, v in chain.as_dict().items():

@@ -25,7 +25,7 @@ from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
 
-__all__ = ["build_sim_program", "simulate_c", "CEngineError"]
+__all__ = ["build_sim_program", "simulate_c", "CEngineError", "engine_folder"]
 
 BUILD = cache_dir("engine")
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
@@ -68,6 +68,22 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
         if exe.exists():
             return exe
         return _compile(config, base, exe, cc, precision, extra_flags, sim_src, n)
+
+
+def engine_folder(n: int) -> Path:
+    """The generated folder ``n{N}/`` of the engines' library (every chain term a runtime input),
+    generated once into the same cache as :func:`build_sim_program`'s builds."""
+    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
+    base = BUILD / f"n{n}-{input_hash(config)[:16]}"
+    gen = base / f"n{n}"
+    if (gen / f"smc{n}.h").exists():
+        return gen
+    base.mkdir(parents=True, exist_ok=True)
+    with open(base / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (gen / f"smc{n}.h").exists():
+            generate(config, base)
+    return gen
 
 
 def _compile(config, base: Path, exe: Path, cc: str, precision: str, extra_flags, sim_src: Path, n: int) -> Path:

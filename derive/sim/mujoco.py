@@ -1,0 +1,324 @@
+r"""The MuJoCo engine: the generated C controller closed on MuJoCo's simulation of the plant.
+
+``smcgen simulate --engine mujoco`` (docs/mujoco.md).  MuJoCo is the optional extra
+``smcgen[mujoco]``.
+
+Semantics
+---------
+The controller is the generated library for n links (every chain term a runtime input, the
+same generation as the C engine's, :func:`derive.sim.csim.engine_folder`), loaded with
+:func:`derive.load_library`, set up with the robot file's nominal model and gains.  At every
+sample ``t_k = t0 + k dt``, ``k = 0 .. N``:
+
+1. the plant's joint angles go through the sensor model (:mod:`derive.sim.sensors`: ideal or
+   encoder, delay; q' and q'' by backward differences of the measured q, or an estimator);
+2. ``smcN_step`` computes tau[k] from them and the reference at t_k (its switching state z
+   advances by one Euler step of dt);
+3. tau[k] is held for the interval (zero-order hold) while MuJoCo integrates the plant with
+   its RK4 integrator in ``substeps`` steps of dt / substeps; the disturbance d(t) of the case
+   enters as generalised forces (``qfrc_applied``), held over each sub-step at its midpoint.
+
+The torque reaches the plant through its motors when it has one joint motor per joint
+(``ctrl = tau / gear``, so the motor's force range clips it as MuJoCo models it; the exported
+model has such motors), and as ``qfrc_applied`` when the plant has no actuators (a URDF).
+
+Row k of the :class:`~derive.sim.reference.SimResult` holds the plant's true q, q' at t_k and
+tau[k], tau_sw and S of the step at t_k (the C engine's sampled mode records the same), so the
+CSV columns and the tracking summary are those of the other engines.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..model.chain import PlanarChain, RobotError, RobotSpec
+from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_mujoco
+from .reference import Case, SimResult
+from .sensors import SensorModel
+
+__all__ = ["simulate_mujoco", "MujocoEngineError", "plant_model", "Plant", "DEFAULT_SUBSTEPS"]
+
+#: MuJoCo RK4 steps per control sample by default (the torque is held over the sample, so one RK4
+#: step of dt integrates the interval; docs/mujoco.md has the measured effect of more)
+DEFAULT_SUBSTEPS = 1
+
+
+class MujocoEngineError(RobotError):
+    """The MuJoCo closed loop cannot run (a plant that does not match, a diverged simulation)."""
+
+
+def _doubles(struct, offset: int, count: int) -> np.ndarray:
+    """A float64 numpy view of ``count`` doubles at byte ``offset`` of a ctypes struct."""
+    ptr = ctypes.cast(ctypes.addressof(struct) + offset, ctypes.POINTER(ctypes.c_double))
+    return np.ctypeslib.as_array(ptr, shape=(count,))
+
+
+def _engine_library(n: int):
+    from ..codegen.clib import load_library
+    from .csim import engine_folder
+
+    return load_library(engine_folder(n))
+
+
+class Plant:
+    """A MuJoCo model as the plant of an n-joint robot: which qpos/qvel/dof entries are the
+    robot's joints, and how the torque reaches them."""
+
+    def __init__(self, model, n: int, where: str, names: Sequence[str] | None = None):
+        mj = require_mujoco()
+        self.model, self.where = model, where
+        if model.nu > 0:
+            ids, got, _notes = arm_joints(model, where)
+        else:
+            ids = list(range(model.njnt))
+            for j in ids:
+                if int(model.jnt_type[j]) != int(mj.mjtJoint.mjJNT_HINGE):
+                    nm = mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+                    raise MujocoEngineError(f"{where}: joint '{nm}' is not a hinge: the plant must be a chain of hinges")
+            got = [mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) or f"#{j}" for j in ids]
+            for k in range(1, len(ids)):  # joint k must hang from joint k-1
+                b, prev = int(model.jnt_bodyid[ids[k]]), int(model.jnt_bodyid[ids[k - 1]])
+                while b not in (0, prev):
+                    b = int(model.body_parentid[b])
+                if b != prev:
+                    raise MujocoEngineError(f"{where}: joint '{got[k]}' does not hang from joint '{got[k - 1]}': the "
+                                            "plant's joints must be one chain in the robot file's order")
+        if len(ids) != n:
+            raise MujocoEngineError(f"{where}: the plant has {len(ids)} joints ({', '.join(got)}) but the robot file "
+                                    f"has n = {n}")
+        if names is not None:
+            for k, (a, b) in enumerate(zip(got, names)):
+                if a != b:
+                    raise MujocoEngineError(f"{where}: joint {k + 1} is '{a}' but the robot file's joint {k + 1} is "
+                                            f"'{b}' (joints = {list(names)})")
+        self.names = got
+        self.qadr = np.array([model.jnt_qposadr[j] for j in ids])
+        self.dadr = np.array([model.jnt_dofadr[j] for j in ids])
+        self.direct = bool(model.nq == n and model.nv == n and np.array_equal(self.qadr, np.arange(n))
+                           and np.array_equal(self.dadr, np.arange(n)))
+        self.act = None
+        if model.nu > 0:
+            act = np.empty(n, dtype=int)
+            scale = np.empty(n)
+            for a in range(model.nu):
+                j = int(model.actuator_trnid[a, 0])
+                k = ids.index(j) if j in ids else None
+                if k is None:
+                    continue
+                act[k] = a
+                gain = float(model.actuator_gainprm[a, 0]) * float(model.actuator_gear[a, 0])
+                if gain == 0.0 or int(model.actuator_gaintype[a]) != int(mj.mjtGain.mjGAIN_FIXED) \
+                        or int(model.actuator_biastype[a]) != int(mj.mjtBias.mjBIAS_NONE) \
+                        or int(model.actuator_dyntype[a]) != int(mj.mjtDyn.mjDYN_NONE):
+                    raise MujocoEngineError(f"{where}: the actuator of joint '{got[k]}' is not a motor: a torque "
+                                            "source is needed")
+                scale[k] = 1.0 / gain
+            self.act, self.scale = act, scale
+            self.direct_act = bool(model.nu == n and np.array_equal(act, np.arange(n)))
+            if any(model.actuator_ctrllimited[a] for a in act):
+                # a control range clips ctrl = tau / gear: the torque limit as MuJoCo models it
+                pass
+
+    def describe(self) -> str:
+        how = "its motors (ctrl = tau / gear)" if self.act is not None else "qfrc_applied"
+        return f"{self.where} (joints {', '.join(self.names)}; torque through {how})"
+
+
+def plant_model(robot: RobotSpec, plant: str | Path | None = None):
+    """The MuJoCo plant: ``plant`` (an MJCF or URDF file, loaded by MuJoCo) or the robot file's
+    ``[actual]`` chain exported (:func:`derive.model.mjcf.chain_spec`).  Returns a :class:`Plant`."""
+    from ..model.mjcf import joint_names
+
+    if plant is not None:
+        model = load_model(plant)
+        from ..model.safeio import shown_path
+
+        return Plant(model, robot.n, shown_path(plant), robot.joints)
+    limits = robot.limits or {}
+    s, _ = chain_spec(robot.actual, robot.name, joint_names(robot), robot.controller.tau_max, limits.get("lower"),
+                      limits.get("upper"))
+    try:
+        model = s.compile()
+    except ValueError as exc:
+        raise MjcfError(f"{robot.source}: MuJoCo refuses the exported [actual] chain: {' '.join(str(exc).split())}") \
+            from None
+    return Plant(model, robot.n, f"{robot.source} [actual] exported", None)
+
+
+def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None = None, dt: float = 1e-3,
+                    T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
+                    law: str | None = None, c=None, phi=None, tau_max=None, z_max=None, freeze: bool | None = None,
+                    plant: Any = None, substeps: int = DEFAULT_SUBSTEPS, sensor: SensorModel | None = None,
+                    estimator: Any = None) -> SimResult:
+    """Closed loop of the generated C controller on MuJoCo's plant (module docstring).
+
+    Parameters
+    ----------
+    robot : RobotSpec
+        Nominal model and controller settings (alpha, W, ... default to its ``[controller]``);
+        its ``[actual]`` chain is the plant unless ``plant`` is given.
+    plant : str, Path or Plant, optional
+        An MJCF or URDF file MuJoCo loads (its joints must match the robot's: count, chain
+        order, and the names of the robot file's ``joints`` when it has them).
+    substeps : int
+        MuJoCo RK4 steps per control sample (>= 1).
+    sensor : SensorModel, optional
+        What the controller sees (default: ideal angles, differenced rates).
+    estimator : object, optional
+        ``reset()`` / ``estimate(q_meas, tau_applied, dt) -> (q, qd, qdd)``; replaces the
+        differencing.
+
+    Returns
+    -------
+    SimResult
+        ``meta`` has ``engine = "mujoco"``, ``signal`` (what the controller saw), ``plant``,
+        ``substeps`` and the wall time.
+
+    Raises
+    ------
+    MujocoEngineError, MjcfError, SensorError
+        One line (a plant that does not match, a model MuJoCo refuses, a diverged run).
+    """
+    mj = require_mujoco()
+    n = robot.n
+    ctl = robot.controller
+    alpha = np.asarray(ctl.alpha if alpha is None else alpha, float)
+    W = np.asarray(ctl.W if W is None else W, float)
+    switching = switching or ctl.switching
+    law = law or ctl.law
+    c = ctl.c_eff if c is None else c
+    phi = ctl.phi_eff if phi is None else phi
+    tau_max = ctl.tau_max if tau_max is None else tau_max
+    z_max = ctl.z_max if z_max is None else z_max
+    freeze = ctl.freeze_on_saturation if freeze is None else freeze
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise MujocoEngineError(f"--substeps must be a whole number >= 1, got {substeps!r}")
+    if not (math.isfinite(dt) and dt > 0 and math.isfinite(T) and T >= 0):
+        raise MujocoEngineError(f"dt must be > 0 and T >= 0, got dt = {dt!r}, T = {T!r}")
+    case = case or Case.paper(n)
+    sensor = (sensor or SensorModel()).validate(n)
+    pl = plant if isinstance(plant, Plant) else plant_model(robot, plant)
+    model = pl.model
+    model.opt.integrator = int(mj.mjtIntegrator.mjINT_RK4)
+    h = dt / substeps
+    model.opt.timestep = h
+    data = mj.MjData(model)
+    q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
+    qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
+    data.qpos[pl.qadr] = q0
+    data.qvel[pl.dadr] = qd0
+    mj.mj_forward(model, data)
+
+    lib = _engine_library(n)
+    zero = np.zeros(n)
+    params = lib.params(model=robot.nominal, law=law, switching=switching, kp=alpha * alpha, kv=2.0 * alpha, w=W,
+                        c=c, phi=phi, tau_max=zero if tau_max is None else tau_max,
+                        z_max=zero if z_max is None else z_max, freeze_on_saturation=int(bool(freeze)))
+    controller = lib.controller(params)
+    t_ = lib.types
+    inp = t_.input()
+    cs = controller.ctrl
+    # numpy views on the ctypes structs (no allocation in the loop): the input's six arrays and the
+    # controller's s, tau_sw, tau_unsat, tau are contiguous in the generated header
+    in_all = _doubles(inp, 0, 6 * n)
+    in_q, in_qd, in_qdd, in_ref = in_all[:n], in_all[n:2 * n], in_all[2 * n:3 * n], in_all[3 * n:]
+    S_OFF = type(cs).s.offset
+    if type(cs).tau.offset - S_OFF != 3 * n * 8 or type(inp).qdd_ref.offset != 5 * n * 8:
+        raise MujocoEngineError("internal: the generated structs' layout is not the one the engine reads")
+    c_out = _doubles(cs, S_OFF, 4 * n)  # s, tau_sw, tau_unsat, tau
+    tau_buf = t_.array()
+    tau_np = np.ctypeslib.as_array(tau_buf)
+    tau_np[:] = 0.0
+    step = lib.fn("step")
+    ctrl_ref, inp_ref = ctypes.byref(cs), ctypes.byref(inp)
+
+    N = int(round(T / dt))
+    tt = t0 + np.arange(N + 1) * dt
+    qr, qrd, qrdd = case.reference(tt)
+    REF = np.ascontiguousarray(np.hstack([np.asarray(x, float).reshape(N + 1, n) for x in (qr, qrd, qrdd)]))
+    ts = t0 + (np.arange(N * substeps) + 0.5) * h
+    dist = np.ascontiguousarray(np.asarray(case.disturbance(ts)).reshape(N * substeps, n)) if N else np.zeros((0, n))
+    Q = np.empty((N + 1, n))
+    QD = np.empty((N + 1, n))
+    SEEN = np.empty((N + 1, 2 * n))
+    OUT = np.empty((N + 1, 4 * n))
+    meas = sensor.measurement(n, q0, dt, estimator)
+    qpos, qvel, qacc, qfrc, ctrl = data.qpos, data.qvel, data.qacc, data.qfrc_applied, data.ctrl
+    direct = pl.direct
+    qadr, dadr = pl.qadr, pl.dadr
+    q_true = np.empty(n)
+    use_act = pl.act is not None
+    direct_act = use_act and pl.direct_act
+    act, scale = (pl.act, pl.scale) if use_act else (None, None)
+    mj_step, mj_forward = mj.mj_step, mj.mj_forward
+    exact = sensor.signal == "exact" and estimator is None
+    # the ideal sensor without delay or noise hands MuJoCo's arrays straight to the controller
+    fast = exact and direct and sensor.kind == "ideal" and not sensor.delay and not meas.noisy
+    multiply, add, isfinite = np.multiply, np.add, math.isfinite
+    wall = time.perf_counter()
+    for k in range(N + 1):
+        if exact and k:
+            mj_forward(model, data)  # qacc at t_k under the torque held over the last interval
+        if fast:
+            in_q[:] = qpos
+            in_qd[:] = qvel
+            in_qdd[:] = qacc
+            SEEN[k] = in_all[:2 * n]  # = the true q, q'
+        else:
+            if direct:
+                q_true[:] = qpos
+                QD[k] = qvel
+                qd_true, qdd_true = qvel, qacc
+            else:
+                np.take(qpos, qadr, out=q_true)
+                QD[k] = qvel[dadr]
+                qd_true, qdd_true = qvel[dadr], qacc[dadr]
+            Q[k] = q_true
+            qm, qdm, qddm = meas.read(q_true, tau_np, qd_true, qdd_true)
+            in_q[:] = qm
+            in_qd[:] = qdm
+            in_qdd[:] = qddm
+        in_ref[:] = REF[k]
+        st = step(ctrl_ref, inp_ref, dt, tau_buf)
+        if st:
+            raise MujocoEngineError(f"the controller step failed at t = {tt[k]!r} s: status {st}: "
+                                    f"{lib.status_str(st)}")
+        OUT[k] = c_out
+        if k == N:
+            break
+        if use_act:
+            if direct_act:
+                multiply(tau_np, scale, out=ctrl)
+            else:
+                ctrl[act] = tau_np * scale
+        base = k * substeps
+        for m in range(substeps):
+            if direct:
+                if use_act:
+                    qfrc[:] = dist[base + m]
+                else:
+                    add(tau_np, dist[base + m], out=qfrc)
+            else:
+                qfrc[dadr] = dist[base + m] + (0.0 if use_act else tau_np)
+            mj_step(model, data)
+        if not isfinite(qvel[0]):
+            break
+    bad = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]
+    if bad.number or not np.all(np.isfinite(qvel)):
+        t_bad = bad.time if bad.number else tt[min(k + 1, N)]
+        raise MujocoEngineError(f"{pl.where}: MuJoCo's simulation diverged (bad acceleration at t = {t_bad:.6g} "
+                                "s); try more --substeps or a smaller --dt")
+    if fast:
+        Q[:], QD[:] = SEEN[:, :n], SEEN[:, n:]
+    S, TSW, TAU = OUT[:, :n], OUT[:, n:2 * n], OUT[:, 3 * n:]
+    wall = time.perf_counter() - wall
+    signal = sensor.describe(estimator)
+    meta = {"engine": "mujoco", "law": law, "switching": switching, "dt": dt, "T": T, "t0": t0, "N": N,
+            "alpha": alpha.tolist(), "W": W.tolist(), "substeps": int(substeps), "plant": pl.describe(),
+            "signal": signal, "wall_seconds": wall, "realtime_factor": (N * dt / wall) if wall > 0 else math.inf}
+    return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=None, meta=meta)
