@@ -354,10 +354,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         opts["case"] = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
     except ValueError as exc:
         raise UsageError(f"{robot.source}: [case] {exc}") from None
+    mujoco_opts = _mujoco_options(args, n)
     if args.engine == "python":
         from .sim.reference import simulate
 
         res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, **opts)
+    elif args.engine == "mujoco":
+        from .sim.mujoco import simulate_mujoco
+
+        res = simulate_mujoco(robot, alpha, W, switching, dt=dt, T=T, t0=t0, **opts, **mujoco_opts)
     else:
         from .sim.csim import CEngineError, simulate_c
 
@@ -369,8 +374,91 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _atomic_write_result(res, args.out, opts["case"])
     print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
           f"switching {switching}, law {law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
+    if args.engine == "mujoco":
+        m = res.meta
+        print(f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
+              f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
+              f"{m['realtime_factor']:.3g}x real time")
     _print_tracking(res, opts["case"])
     return 0
+
+
+_MUJOCO_ONLY = ("plant", "substeps", "sensor", "counts_per_rev", "delay", "noise_qd", "noise_qdd", "signal", "seed")
+
+
+def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
+    """The MuJoCo engine's keyword arguments from simulate's options (refused with another engine)."""
+    given = [k for k in _MUJOCO_ONLY if getattr(args, k, None) is not None]
+    if args.engine != "mujoco":
+        if given:
+            raise UsageError(f"--{given[0].replace('_', '-')} needs --engine mujoco")
+        return {}
+    from .model.mjcf import require_mujoco
+    from .sim.sensors import SensorModel
+
+    require_mujoco()
+    substeps = _positive_int(args.substeps, 1, 10 ** 6, "--substeps") if args.substeps is not None else None
+    cpr = None
+    if args.counts_per_rev is not None:
+        cpr = _float_list(args.counts_per_rev, n, "--counts-per-rev")
+    delay = _positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None else 0
+    sensor = SensorModel(kind=args.sensor or "ideal", counts_per_rev=tuple(cpr) if cpr else None, delay=delay,
+                         noise_qd=_finite(args.noise_qd, "--noise-qd", nonneg=True) if args.noise_qd else 0.0,
+                         noise_qdd=_finite(args.noise_qdd, "--noise-qdd", nonneg=True) if args.noise_qdd else 0.0,
+                         signal=args.signal,
+                         seed=_positive_int(args.seed, 0, 2 ** 63 - 1, "--seed") if args.seed is not None else 0
+                         ).validate(n)
+    out = {"sensor": sensor, "plant": args.plant}
+    if substeps is not None:
+        out["substeps"] = substeps
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# smcgen export-mjcf / import-mjcf (derive.model.mjcf, docs/mujoco.md)
+# ---------------------------------------------------------------------------------------
+def _cmd_export_mjcf(args: argparse.Namespace) -> int:
+    from .atomic import atomic_file
+    from .model.mjcf import export_mjcf
+
+    _check_out(args.out, "file")
+    robot = _load_robot_arg(args.robot, None)
+    dt = _finite(args.timestep, "--timestep", positive=True)
+    text = export_mjcf(robot, args.table, timestep=dt)
+    with atomic_file(args.out) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    print(f"smcgen: wrote {args.out} (MJCF of [{args.table}], n = {robot.n}, robot '{robot.name}')")
+    return 0
+
+
+def _cmd_import_mjcf(args: argparse.Namespace) -> int:
+    from .atomic import atomic_file
+    from .model.mjcf import mjcf_to_toml
+
+    _check_out(args.out, "file")
+    tol = _finite(args.axis_tol, "--axis-tol", positive=True)
+    text = mjcf_to_toml(args.file, name=args.name, axis_tol=tol)
+    with atomic_file(args.out) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    print(f"smcgen: wrote {args.out}")
+    return 0
+
+
+def _add_mjcf_parsers(sub) -> None:
+    e = sub.add_parser("export-mjcf", help="the robot file's chain as a MuJoCo MJCF model (needs smcgen[mujoco])")
+    e.add_argument("--robot", required=True, metavar="R.toml", help="robot file")
+    e.add_argument("--table", choices=("actual", "nominal"), default="actual", help="which chain to export")
+    e.add_argument("--timestep", default="0.001", help="the model's option timestep [s]")
+    e.add_argument("--out", required=True, metavar="R.xml", help="MJCF file to write")
+    e.set_defaults(func=_cmd_export_mjcf)
+    i = sub.add_parser("import-mjcf", help="robot file (TOML) of an MJCF file's planar chain of actuated hinges "
+                       "(needs smcgen[mujoco])")
+    i.add_argument("file", metavar="FILE.xml")
+    i.add_argument("--out", required=True, metavar="R.toml", help="robot file to write")
+    i.add_argument("--name", help="robot name (default: the MJCF model's name, made a valid one)")
+    i.add_argument("--axis-tol", default="1e-06",
+                   help="largest sine of the angle between joint axes that counts as parallel")
+    i.set_defaults(func=_cmd_import_mjcf)
 
 
 # ---------------------------------------------------------------------------------------
@@ -785,8 +873,9 @@ def _build_parser() -> _Parser:
     from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
-    s.add_argument("--engine", choices=("c", "python"), default="c",
-                   help="c: the compiled generated library; python: the independent reference")
+    s.add_argument("--engine", choices=("c", "python", "mujoco"), default="c",
+                   help="c: the compiled generated library; python: the independent reference; mujoco: the "
+                        "compiled controller step at 1/dt on MuJoCo's plant (smcgen[mujoco])")
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
@@ -803,6 +892,18 @@ def _build_parser() -> _Parser:
     s.add_argument("--t0", default="0", help="start time [s] (default 0; the paper's first sample is 0.01)")
     s.add_argument("--precision", choices=("double", "float"), default="double", help="C engine scalar type")
     s.add_argument("--out", required=True, help="CSV file to write")
+    s.add_argument("--plant", metavar="FILE.xml|FILE.urdf",
+                   help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported)")
+    s.add_argument("--substeps", help="mujoco: RK4 steps per control sample (default 1)")
+    s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")
+    s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all")
+    s.add_argument("--delay", help="mujoco: measurement delay in samples (default 0)")
+    s.add_argument("--signal", choices=("exact", "difference"),
+                   help="mujoco: q' and q'' exact from the plant or backward differences of the measured q "
+                        "(default: exact for the ideal sensor, difference for the encoder)")
+    s.add_argument("--noise-qd", help="mujoco: standard deviation of the velocity noise [rad/s] (default 0)")
+    s.add_argument("--noise-qdd", help="mujoco: standard deviation of the acceleration noise [rad/s^2] (default 0)")
+    s.add_argument("--seed", help="mujoco: seed of the sensor noise (default 0)")
     s.set_defaults(func=_cmd_simulate)
 
     dz = sub.add_parser("design", help="gains from a settling requirement, W from the sliding condition (22)")
@@ -869,6 +970,7 @@ def _build_parser() -> _Parser:
     r.set_defaults(func=_cmd_paper)
     _add_identification_parsers(sub)
     _add_import_urdf(sub)
+    _add_mjcf_parsers(sub)
     return p
 
 

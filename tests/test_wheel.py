@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: what the wheel's metadata must require at run time, and what only the test extra adds
 RUNTIME_DEPS = {"sympy", "casadi", "numpy", "jinja2", "matplotlib", "tomli"}
-TEST_EXTRA = {"pytest", "pin", "hypothesis", "pytest-xdist"}
+TEST_EXTRA = {"pytest", "pin", "hypothesis", "pytest-xdist", "mujoco"}
 
 
 def _run(cmd, **kw) -> subprocess.CompletedProcess:
@@ -84,6 +84,7 @@ def test_wheel_holds_the_package_and_its_data(wheel):
     test = {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if "extra == \"test\"" in r}
     assert runtime == RUNTIME_DEPS, reqs
     assert test == TEST_EXTRA, reqs
+    assert {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if "extra == \"mujoco\"" in r} == {"mujoco"}
 
 
 def _tree(path: Path) -> dict:

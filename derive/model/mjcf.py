@@ -127,7 +127,10 @@ def chain_spec(chain: PlanarChain, name: str = "smcgen", joints: Sequence[str] |
         nums[("inertial", b.name)] = {"pos": list(b.ipos), "mass": [b.mass], "diaginertia": [inertia] * 3}
         j = b.add_joint(name=joints[k], type=mj.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, float(chain.sense[k])])
         j.armature = float(chain.armature[k])
-        j.damping = [float(chain.fv[k]), 0.0, 0.0]  # [linear, polynomial terms] in MuJoCo 4
+        try:
+            j.damping = [float(chain.fv[k]), 0.0, 0.0]  # MuJoCo 4: [linear, polynomial terms]
+        except TypeError:
+            j.damping = float(chain.fv[k])
         j.frictionloss = float(chain.fc[k])
         jn = {"armature": [j.armature], "damping": [float(chain.fv[k])], "frictionloss": [j.frictionloss]}
         lo = -math.inf if lower is None else float(lower[k])
@@ -449,7 +452,7 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
     if gn != 0.0:
         notes.append(f"gravity's component along the plane normal ({gn!r} m/s^2) is carried by the joints' bearings")
     try:
-        chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=-gy, gx=gx, lcy=lcy_, offset=offset, sense=sense,
+        chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=0.0 - gy, gx=gx + 0.0, lcy=lcy_, offset=offset, sense=sense,
                             fv=[float(model.dof_damping[d]) for d in dofs],
                             fc=[float(model.dof_frictionloss[d]) for d in dofs],
                             armature=[float(model.dof_armature[d]) for d in dofs])

@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import PlanarChain, RobotError, RobotSpec
+from ..model.chain import RobotError, RobotSpec
 from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_mujoco
 from .reference import Case, SimResult
 from .sensors import SensorModel

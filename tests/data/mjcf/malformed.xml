@@ -1,0 +1,6 @@
+<mujoco model="broken">
+  <worldbody>
+    <body name="a">
+      <joint name="j" type="hinge"/>
+  </worldbody>
+</mujoco>

@@ -1,0 +1,293 @@
+"""MuJoCo as the independent plant (docs/mujoco.md): MJCF export and import, the sensor model,
+and the MuJoCo closed loop against the built-in engine.
+
+* export: MuJoCo's mass matrix (``mj_fullM``) and bias forces (``qfrc_bias``) of the written
+  MJCF equal smcgen's H(q) and M(q, qd) qd + G(q) (the O(n) tau program of the sympy model plus
+  the armature) to 1e-12 relative, for random chains with every general-link field;
+* import: a reacher-like arm (capsule inertia, a fixed tip body, geared motors) gives a chain
+  whose H (chain.mass_matrix, numpy) equals MuJoCo's of the original file; underactuated,
+  sliding, non-planar and malformed files are refused with one line naming the joint;
+* the closed loop on the paper's case agrees with the built-in C engine within 2 % (paper's W)
+  and stays below 1e-3 rad with the designed W.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import sys
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive.cli import main
+from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec, load_robot, mass_matrix
+from derive.model.dynamics import derive_dynamics
+from derive.sim.reference import Case
+from derive.sim.sensors import SensorError, SensorModel
+
+from conftest import REPO
+
+import mujoco  # noqa: E402  (the test extra installs it: no skip)
+
+pytestmark = pytest.mark.mujoco
+DATA = REPO / "tests" / "data" / "mjcf"
+
+
+@functools.lru_cache(maxsize=None)
+def _tau_program(n: int):
+    prog = derive_dynamics(n).tau_program()
+    args = [prog.inputs["q"], prog.inputs["qd"], prog.inputs["v"], prog.inputs["p"]]
+    f = sp.lambdify(args, list(prog.inline()), modules="numpy", cse=True)
+    return lambda q, qd, v, p: np.array(f(list(q), list(qd), list(v), list(p)), dtype=float).reshape(n)
+
+
+def smcgen_H_bias(chain: PlanarChain, q, qd):
+    """smcgen's H(q) and M(q, qd) qd + G(q): columns of the rigid-body tau program, + armature."""
+    n = chain.n
+    tau = _tau_program(n)
+    p = chain.as_vector()
+    z = np.zeros(n)
+    g0 = tau(q, z, z, p)
+    H = np.column_stack([tau(q, z, e, p) - g0 for e in np.eye(n)]) + np.diag(chain.armature)
+    return H, tau(q, qd, z, p)
+
+
+def random_robot(rng, n: int) -> RobotSpec:
+    l = rng.uniform(0.3, 1.5, n)
+    m = rng.uniform(0.2, 3.0, n)
+    ch = PlanarChain(l=l, m=m, lc=rng.uniform(-0.2, 1.0, n) * l, I=rng.uniform(0.01, 0.3, n) * m * l * l,
+                     g=float(rng.uniform(-12, 12)), gx=float(rng.uniform(-5, 5)), lcy=rng.uniform(-0.2, 0.2, n),
+                     offset=rng.uniform(-3, 3, n), sense=rng.choice([-1.0, 1.0], n), fv=rng.uniform(0, 1, n),
+                     fc=rng.uniform(0, 1, n), armature=rng.uniform(0, 0.5, n))
+    ctl = ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n, tau_max=tuple(rng.uniform(1, 10, n)))
+    return RobotSpec("r", ch, ch, ctl, limits={"lower": list(-rng.uniform(1, 3, n)), "upper": list(rng.uniform(1, 3, n))})
+
+
+def full_M(model, data) -> np.ndarray:
+    H = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, H)
+    return H
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 12])
+def test_export_matches_smcgen_dynamics(n):
+    from derive.model.mjcf import export_mjcf
+
+    rng = np.random.default_rng(100 + n)
+    robot = random_robot(rng, n)
+    model = mujoco.MjModel.from_xml_string(export_mjcf(robot))
+    ch = robot.actual
+    # the mapped fields, as MuJoCo compiled them from the written text
+    assert np.array_equal(model.opt.gravity, [ch.gx, -ch.g, 0.0])
+    assert np.array_equal(model.dof_damping, ch.fv) and np.array_equal(model.dof_frictionloss, ch.fc)
+    assert np.array_equal(model.dof_armature, ch.armature)
+    assert np.array_equal(model.jnt_range, np.column_stack([robot.limits["lower"], robot.limits["upper"]]))
+    tm = np.asarray(robot.controller.tau_max)
+    assert np.array_equal(model.actuator_forcerange, np.column_stack([-tm, tm]))
+    assert model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    data = mujoco.MjData(model)
+    for _ in range(3):
+        q, qd = rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n)
+        data.qpos[:], data.qvel[:] = q, qd
+        mujoco.mj_forward(model, data)
+        H, bias = smcgen_H_bias(ch, q, qd)
+        assert np.max(np.abs(full_M(model, data) - H)) <= 1e-12 * np.max(np.abs(H))
+        assert np.max(np.abs(data.qfrc_bias - bias)) <= 1e-12 * np.max(np.abs(bias))
+
+
+def test_import_reacher_as_mujoco_sees_it(tmp_path):
+    out = tmp_path / "reacher.toml"
+    assert main(["import-mjcf", str(DATA / "reacher_like.xml"), "--out", str(out)]) == 0
+    robot = load_robot(out)
+    assert robot.joints == ("shoulder", "elbow")
+    model = mujoco.MjModel.from_xml_path(str(DATA / "reacher_like.xml"))
+    # gear x ctrlrange: 0.05 x 1 N m; the elbow's range in radians
+    assert robot.controller.tau_max == (0.05, 0.05)
+    assert robot.limits["upper"][1] == pytest.approx(math.radians(150), rel=1e-15)
+    assert robot.limits["lower"][0] == -math.inf
+    arm = [int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)]) for j in robot.joints]
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        q = rng.uniform(-2.5, 2.5, 2)
+        data.qpos[:] = 0.0
+        data.qpos[[model.jnt_qposadr[model.dof_jntid[d]] for d in arm]] = q
+        mujoco.mj_forward(model, data)
+        Hm = full_M(model, data)[np.ix_(arm, arm)]
+        H = mass_matrix(robot.actual, q)
+        assert np.max(np.abs(Hm - H)) <= 1e-12 * np.max(np.abs(H))
+    # the fixed tip body is part of the last link: its mass is the fore capsule's plus the sphere's
+    fore = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in ("fore", "tip")]
+    assert robot.actual.m[1] == pytest.approx(float(sum(model.body_mass[b] for b in fore)), rel=1e-14)
+
+
+@pytest.mark.parametrize("name, needle", [
+    ("acrobot_like", "joint 'shoulder' has no actuator"),
+    ("cartpole_like", "joint 'slider' is a slide joint"),
+    ("nonplanar", "joint 'pitch' axis is not parallel"),
+    ("malformed", "MuJoCo cannot load it"),
+])
+def test_import_refuses(tmp_path, capsys, name, needle):
+    out = tmp_path / "x.toml"
+    assert main(["import-mjcf", str(DATA / f"{name}.xml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle in err and f"{name}.xml" in err
+    assert not out.exists()
+
+
+def test_sensor_quantises_delays_and_differences():
+    dt, cpr, d = 1e-3, (4096.0, 1000.0), 2
+    meas = SensorModel("encoder", counts_per_rev=cpr, delay=d).measurement(2, np.zeros(2), dt)
+    step = 2 * np.pi / np.asarray(cpr)
+    rng = np.random.default_rng(3)
+    qs = np.cumsum(rng.uniform(-0.01, 0.02, (20, 2)), axis=0)
+    seen = []
+    for q in qs:
+        got = meas.read(q, np.zeros(2))
+        seen.append([x.copy() for x in got])
+    qm = step * np.floor(qs / step)
+    for k in range(20):
+        want_q = qm[max(k - d, 0)]
+        assert np.array_equal(seen[k][0], want_q)
+        want_v = (want_q - qm[max(k - 1 - d, 0)]) / dt if k else np.zeros(2)
+        assert np.allclose(seen[k][1], want_v, rtol=0, atol=1e-9)
+        prev_v = seen[k - 1][1] if k else np.zeros(2)
+        assert np.allclose(seen[k][2], (seen[k][1] - prev_v) / dt, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("bad", [dict(kind="encoder", counts_per_rev=(0.0,)), dict(kind="encoder", counts_per_rev=(-5.0,)),
+                                 dict(kind="encoder"), dict(delay=-1), dict(kind="encoder", counts_per_rev=(10.0,),
+                                                                              signal="exact")])
+def test_sensor_refuses(bad):
+    with pytest.raises(SensorError):
+        SensorModel(**bad).validate(2)
+
+
+class Recorder:
+    """An estimator that returns the measured angle with zero rates and records its inputs."""
+
+    def __init__(self):
+        self.calls = []
+
+    def reset(self):
+        self.calls.clear()
+
+    def estimate(self, q_meas, tau_applied, dt):
+        self.calls.append((np.array(q_meas), np.array(tau_applied), dt))
+        return q_meas, np.zeros_like(q_meas), np.zeros_like(q_meas)
+
+
+def test_estimator_sees_quantised_q_and_held_torque():
+    from derive.sim.mujoco import simulate_mujoco
+
+    robot = load_robot(REPO / "robots" / "paper_2link.toml")
+    est = Recorder()
+    res = simulate_mujoco(robot, T=0.2, sensor=SensorModel("encoder", counts_per_rev=(1024.0,)), estimator=est)
+    assert len(est.calls) == len(res.t)
+    step = 2 * np.pi / 1024
+    for k, (qm, tau, dt) in enumerate(est.calls):
+        assert np.array_equal(qm, step * np.floor(res.q[k] / step))
+        assert np.array_equal(tau, res.tau[k - 1] if k else np.zeros(2)) and dt == 1e-3
+
+
+def _steady(res, case):
+    from derive.sim.metrics import tracking_summary
+
+    return np.array([j["steady_max_abs_e"] for j in tracking_summary(res, case)["joints"]])
+
+
+@pytest.mark.slow
+def test_agrees_with_builtin_engine_on_the_paper_case():
+    from derive.sim.csim import simulate_c
+    from derive.sim.mujoco import simulate_mujoco
+    from derive.studies.design import condition_bound
+
+    robot = load_robot(REPO / "robots" / "paper_2link.toml")
+    ctl = robot.controller
+    case = Case.paper(2)
+    designed = condition_bound(robot.nominal, [("actual", robot.actual)], case, ctl.alpha, ctl.switching).propose(1.2)
+    for W in (ctl.W, tuple(designed)):
+        ref = _steady(simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, T=10.0, case=case), case)
+        mj = _steady(simulate_mujoco(robot, W=W, T=10.0, case=case), case)
+        if W == ctl.W:  # the paper's W = [1, 3]: about 0.054 and 0.195 rad, the same within 2 %
+            assert np.all(np.abs(mj - ref) <= 0.02 * ref), (mj, ref)
+            assert 0.04 < ref[0] < 0.07 and 0.15 < ref[1] < 0.25
+        else:
+            assert np.all(mj < 1e-3) and np.all(ref < 1e-3), (W, mj, ref)
+
+
+def _paper_toml(tmp_path, joints=None):
+    text = (REPO / "robots" / "paper_2link.toml").read_text()
+    if joints:
+        text = text.replace('name = "paper_2link"', 'name = "paper_2link"\njoints = ' + str(list(joints)).replace("'", '"'))
+    p = tmp_path / "paper.toml"
+    p.write_text(text)
+    return p
+
+
+def test_plant_file_must_match_the_robot(tmp_path, capsys):
+    robot = _paper_toml(tmp_path, joints=("shoulder", "elbow"))
+    xml = tmp_path / "paper.xml"
+    assert main(["export-mjcf", "--robot", str(REPO / "robots" / "paper_2link.toml"), "--out", str(xml)]) == 0
+    out = tmp_path / "run.csv"
+    # names: the exported file calls them joint1, joint2
+    assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--plant", str(xml), "--T", "0.01",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "'joint1'" in err and "'shoulder'" in err and not out.exists()
+    # count: a 3-link plant for a 2-link robot
+    three = tmp_path / "three.xml"
+    assert main(["export-mjcf", "--robot", str(_three_link(tmp_path)), "--out", str(three)]) == 0
+    assert main(["simulate", "--engine", "mujoco", "--robot", str(REPO / "robots" / "paper_2link.toml"), "--plant",
+                 str(three), "--T", "0.01", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "3 joints" in err and not out.exists()
+    # zero resolution
+    assert main(["simulate", "--engine", "mujoco", "--sensor", "encoder", "--counts-per-rev", "0", "--T", "0.01",
+                 "--out", str(out)]) == 2
+    assert "resolution" in capsys.readouterr().err and not out.exists()
+
+
+def _three_link(tmp_path):
+    p = tmp_path / "three.toml"
+    p.write_text("[nominal]\nl = [1.0, 1.0, 1.0]\nm = [1.0, 1.0, 1.0]\nlc = [0.5, 0.5, 0.5]\nI = [0.1, 0.1, 0.1]\n"
+                 "g = 9.81\n")
+    return p
+
+
+URDF = """<?xml version="1.0"?>
+<robot name="arm2">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="{lc1} 0 0"/><mass value="{m1}"/>
+    <inertia ixx="{I1}" iyy="{I1}" izz="{I1}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="{lc2} 0 0"/><mass value="{m2}"/>
+    <inertia ixx="{I2}" iyy="{I2}" izz="{I2}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>
+  <joint name="j2" type="continuous"><parent link="l1"/><child link="l2"/><origin xyz="{l1} 0 0"/>
+    <axis xyz="0 0 1"/></joint>
+</robot>
+"""
+
+
+def test_urdf_plant_loaded_by_mujoco_runs_the_same_loop(tmp_path, capsys):
+    """The paper's actual arm as a URDF that MuJoCo loads itself (torque through qfrc_applied)
+    gives the closed loop of the exported plant (torque through the motors)."""
+    from derive.sim.mujoco import simulate_mujoco
+
+    robot = load_robot(REPO / "robots" / "paper_2link.toml")
+    a = robot.actual
+    urdf = tmp_path / "arm2.urdf"
+    urdf.write_text(URDF.format(lc1=a.lc[0], lc2=a.lc[1], m1=a.m[0], m2=a.m[1], I1=a.I[0], I2=a.I[1], l1=a.l[0]))
+    ref = simulate_mujoco(robot, T=1.0)
+    got = simulate_mujoco(robot, T=1.0, plant=urdf)
+    assert "qfrc_applied" in got.meta["plant"] and "motors" in ref.meta["plant"]
+    assert np.max(np.abs(got.q - ref.q)) <= 1e-9
+
+
+def test_missing_extra_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco now raises ImportError
+    out = tmp_path / "run.csv"
+    assert main(["simulate", "--engine", "mujoco", "--T", "0.01", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "smcgen[mujoco]" in err and not out.exists()
