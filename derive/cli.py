@@ -654,7 +654,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     margin = _finite(args.margin, "--margin", positive=True)
     if margin < 1:
         raise UsageError(f"--margin must be >= 1, got {args.margin!r}")
-    out = write_compare_report(args.out, robot, margin)
+    if args.engine == "mujoco":
+        from .model.mjcf import require_mujoco
+
+        require_mujoco()
+    out = write_compare_report(args.out, robot, margin, engine=args.engine)
     print(f"smcgen: wrote {out}/ (compare.md, compare.json, figures)")
     return 0
 
@@ -949,6 +953,9 @@ def _build_parser() -> _Parser:
     cp = sub.add_parser("compare", help="the controller family on the paper case, published vs designed W")
     cp.add_argument("--robot", help="robot TOML file (default: Table A)")
     cp.add_argument("--margin", default="1.2", help="designed W = margin x the sliding condition")
+    cp.add_argument("--engine", choices=("c", "mujoco"), default="c",
+                    help="c: the compiled library's continuous loop; mujoco: its step sampled at 1/dt on MuJoCo's "
+                         "plant (smcgen[mujoco])")
     cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced)")
     cp.set_defaults(func=_cmd_compare)
 

@@ -94,9 +94,31 @@ def _entry(runs: dict, case: Case, law: str, alpha, c, W) -> dict:
     }
 
 
-def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0) -> dict:
-    """Every controller at both W sets and both step sizes; returns results and the runs."""
+ENGINE_TEXT = {"c": "compiled C engine, RK4",
+               "mujoco": "MuJoCo engine (the generated step sampled at 1/dt with a zero-order hold on MuJoCo's "
+                         "exported [actual] plant, ideal sensor, MuJoCo RK4)"}
+
+
+def _engine_run(engine: str, robot: RobotSpec):
+    """``simulate_c``'s signature for the chosen engine (``c`` or ``mujoco``)."""
+    if engine == "c":
+        return simulate_c
+    if engine != "mujoco":
+        raise ValueError(f"unknown engine {engine!r} (c or mujoco)")
+    from ..sim.mujoco import plant_model, simulate_mujoco
+
+    plant = plant_model(robot)
+
+    def run(nominal, actual, alpha, W, reading, **kw):
+        return simulate_mujoco(robot, alpha, W, reading, plant=plant, **kw)
+    return run
+
+
+def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: str = "c") -> dict:
+    """Every controller at both W sets and both step sizes; returns results and the runs.
+    ``engine``: ``c`` (the continuous loop of the compiled library) or ``mujoco``."""
     n = robot.n
+    sim = _engine_run(engine, robot)
     case = Case.paper(n)
     alpha = list(robot.controller.alpha)
     c = list(robot.controller.c_eff)
@@ -109,13 +131,13 @@ def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0) -> dict:
             if W is None and wname == "designed":
                 continue
             Wr = published if W is None else W
-            runs = {dt: simulate_c(robot.nominal, robot.actual, alpha, Wr, reading, dt=dt, T=T, case=case,
+            runs = {dt: sim(robot.nominal, robot.actual, alpha, Wr, reading, dt=dt, T=T, case=case,
                                    law=law, c=c, phi=phi) for dt in (DT_COARSE, DT_FINE)}
             key = f"{label} @ {wname} W"
             results[key] = {"controller": label, "law": law, "reading": reading, "W_set": wname,
                             **_entry(runs, case, law, alpha, c, Wr if law != "ct" else None)}
             runs_all[key] = runs
-    return {"results": results, "runs": runs_all, "case": case, "alpha": alpha}
+    return {"results": results, "runs": runs_all, "case": case, "alpha": alpha, "engine": engine}
 
 
 def _claims(results: dict) -> list:
@@ -225,7 +247,7 @@ def _markdown(data: dict) -> str:
     R = data["results"]
     lines = ["# Controller family on the paper's case", "",
              f"Table A plant, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
-             f"phi = {data['phi']}), disturbance 0.5 sin(pi t), compiled C engine, RK4 at dt = {DT_COARSE} s "
+             f"phi = {data['phi']}), disturbance 0.5 sin(pi t), {ENGINE_TEXT[data.get('engine', 'c')]} at dt = {DT_COARSE} s "
              f"(accuracy, effort, invariance) and {DT_FINE} s (chattering, second column). Designed W: "
              f"{data['margin']} x the sliding condition of each law for Table A with a worst-case disturbance "
              "(`smcgen design`).", "",
@@ -249,11 +271,11 @@ def _markdown(data: dict) -> str:
     return "\n".join(lines)
 
 
-def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2) -> Path:
+def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2, engine: str = "c") -> Path:
     """Run everything and write ``out_dir`` atomically."""
-    res = run_compare(robot, margin)
+    res = run_compare(robot, margin, engine=engine)
     data = {"robot": robot.name, "alpha": res["alpha"], "phi": list(robot.controller.phi_eff), "margin": margin,
-            "dt": [DT_COARSE, DT_FINE], "results": res["results"]}
+            "dt": [DT_COARSE, DT_FINE], "engine": engine, "results": res["results"]}
     data["claims"] = _claims(res["results"])
     with atomic_dir(out_dir) as tmp:
         data["figures"] = _figures(res, tmp)
