@@ -243,6 +243,11 @@ def test_plant_file_must_match_the_robot(tmp_path, capsys):
                  str(three), "--T", "0.01", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "3 joints" in err and not out.exists()
+    # a file MuJoCo cannot load: its error in one line with the file name
+    assert main(["simulate", "--engine", "mujoco", "--plant", str(DATA / "malformed.xml"), "--T", "0.01",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "malformed.xml" in err and not out.exists()
     # zero resolution
     assert main(["simulate", "--engine", "mujoco", "--sensor", "encoder", "--counts-per-rev", "0", "--T", "0.01",
                  "--out", str(out)]) == 2

@@ -23,7 +23,7 @@ The torque reaches the plant through its motors when it has one joint motor per 
 model has such motors), and as ``qfrc_applied`` when the plant has no actuators (a URDF).
 
 Row k of the :class:`~derive.sim.reference.SimResult` holds the plant's true q, q' at t_k and
-tau[k], tau_sw and S of the step at t_k (the C engine's sampled mode records the same), so the
+tau[k], tau_sw, S of the step at t_k and the switching state z[k] it started from (the C engine's sampled mode records the same), so the
 CSV columns and the tracking summary are those of the other engines.
 """
 from __future__ import annotations
@@ -227,10 +227,10 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     # controller's s, tau_sw, tau_unsat, tau are contiguous in the generated header
     in_all = _doubles(inp, 0, 6 * n)
     in_q, in_qd, in_qdd, in_ref = in_all[:n], in_all[n:2 * n], in_all[2 * n:3 * n], in_all[3 * n:]
-    S_OFF = type(cs).s.offset
-    if type(cs).tau.offset - S_OFF != 3 * n * 8 or type(inp).qdd_ref.offset != 5 * n * 8:
+    Z_OFF = type(cs).z.offset
+    if type(cs).tau.offset - Z_OFF != 4 * n * 8 or type(inp).qdd_ref.offset != 5 * n * 8:
         raise MujocoEngineError("internal: the generated structs' layout is not the one the engine reads")
-    c_out = _doubles(cs, S_OFF, 4 * n)  # s, tau_sw, tau_unsat, tau
+    c_out = _doubles(cs, Z_OFF, 5 * n)  # z, s, tau_sw, tau_unsat, tau
     tau_buf = t_.array()
     tau_np = np.ctypeslib.as_array(tau_buf)
     tau_np[:] = 0.0
@@ -246,7 +246,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     Q = np.empty((N + 1, n))
     QD = np.empty((N + 1, n))
     SEEN = np.empty((N + 1, 2 * n))
-    OUT = np.empty((N + 1, 4 * n))
+    OUT = np.empty((N + 1, 5 * n))
     meas = sensor.measurement(n, q0, dt, estimator)
     qpos, qvel, qacc, qfrc, ctrl = data.qpos, data.qvel, data.qacc, data.qfrc_applied, data.ctrl
     direct = pl.direct
@@ -315,10 +315,11 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
                                 "s); try more --substeps or a smaller --dt")
     if fast:
         Q[:], QD[:] = SEEN[:, :n], SEEN[:, n:]
-    S, TSW, TAU = OUT[:, :n], OUT[:, n:2 * n], OUT[:, 3 * n:]
+    S, TSW, TAU = OUT[:, n:2 * n], OUT[:, 2 * n:3 * n], OUT[:, 4 * n:]
+    Z = np.vstack([np.zeros((1, n)), OUT[:-1, :n]])  # the step at t_k leaves z[k+1]: row k holds z[k]
     wall = time.perf_counter() - wall
     signal = sensor.describe(estimator)
     meta = {"engine": "mujoco", "law": law, "switching": switching, "dt": dt, "T": T, "t0": t0, "N": N,
             "alpha": alpha.tolist(), "W": W.tolist(), "substeps": int(substeps), "plant": pl.describe(),
             "signal": signal, "wall_seconds": wall, "realtime_factor": (N * dt / wall) if wall > 0 else math.inf}
-    return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=None, meta=meta)
+    return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=Z, meta=meta)
