@@ -635,11 +635,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     T = _finite(args.T, "--T", positive=True)
     box = UncertaintyBox(robot.nominal, rel=rel, abs=ab)
     show = runs >= 200 and not args.quiet
-    res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs, progress=stderr_progress if show else None)
+    if args.engine == "mujoco":
+        from .model.mjcf import require_mujoco
+
+        require_mujoco()
+    res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs, progress=stderr_progress if show else None,
+                     **({"engine": "mujoco"} if args.engine == "mujoco" else {}))
     out = write_report(res, robot, args.out)
     sm = res["summary"]
     print(f"smcgen montecarlo: {runs} runs in {sm['wall_seconds']:.1f} s ({sm['runs_per_minute']:.0f} runs/min, "
-          f"{jobs} processes); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
+          f"{jobs if args.engine == 'c' else 1} processes); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
           f"worst max |e| = {max(sm['worst'][0]['max_ss_e']):.3g} rad ({sm['worst'][0]['label']})")
     print(f"smcgen: wrote {out}/ (summary.md, summary.json, runs.csv, histograms, worst_*.toml)")
     return 0
@@ -947,6 +952,8 @@ def _build_parser() -> _Parser:
     mc.add_argument("--jobs", default=str(_cpus()), help="processes (default: the CPUs this process may use, "
                     "%(default)s here)")
     mc.add_argument("--quiet", action="store_true", help="no progress line")
+    mc.add_argument("--engine", choices=("c", "mujoco"), default="c",
+                    help="c: the C batch mode; mujoco: each sample on MuJoCo (serial, smcgen[mujoco])")
     mc.add_argument("--out", default="reports/montecarlo", help="report folder (created or replaced)")
     mc.set_defaults(func=_cmd_montecarlo)
 

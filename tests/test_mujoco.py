@@ -296,3 +296,30 @@ def test_missing_extra_is_one_line(tmp_path, capsys, monkeypatch):
     assert main(["simulate", "--engine", "mujoco", "--T", "0.01", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "smcgen[mujoco]" in err and not out.exists()
+
+
+@pytest.mark.slow
+def test_montecarlo_on_mujoco_matches_the_c_batch():
+    """batch_metrics (the MuJoCo engine's rows) has the C batch mode's definitions exactly (on a
+    C-engine run of the same sample), and montecarlo(engine="mujoco") agrees with the C batch on
+    perturbed plants (paper W, steady max |e| within 5 %)."""
+    from derive.sim.csim import build_sim_program, simulate_c
+    from derive.sim.mujoco import batch_metrics
+    from derive.studies.design import UncertaintyBox
+    from derive.studies.montecarlo import DisturbanceBox, montecarlo, run_batch, sample_runs
+
+    robot = RobotSpec.paper()
+    ctl = robot.controller
+    box = UncertaintyBox(robot.nominal, rel={"m": 0.3, "I": 0.3}, abs={"lc": 0.1})
+    dist = DisturbanceBox()
+    samples = sample_runs(box, dist, 2, 0)
+    rows_c = run_batch(build_sim_program(2), robot, samples, 1e-3, 10.0)
+    for s, row in zip(samples, rows_c):
+        res = simulate_c(robot.nominal, s.plant, ctl.alpha, ctl.W, ctl.switching, T=10.0, case=s.case(2))
+        got = batch_metrics(res, s.case(2))
+        for m, v in got.items():
+            assert np.array_equal(v, row[m]), (m, v, row[m])
+    mj = montecarlo(robot, box, dist, 2, 0, engine="mujoco")
+    assert mj["summary"]["engine"] == "mujoco"
+    for row, ref in zip(mj["rows"], rows_c):
+        assert row["status"] == 0 and np.all(np.abs(row["ss_e"] - ref["ss_e"]) <= 0.05 * ref["ss_e"]), (row, ref)

@@ -323,3 +323,55 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
             "alpha": alpha.tolist(), "W": W.tolist(), "substeps": int(substeps), "plant": pl.describe(),
             "signal": signal, "wall_seconds": wall, "realtime_factor": (N * dt / wall) if wall > 0 else math.inf}
     return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=Z, meta=meta)
+
+
+def batch_metrics(res: SimResult, case: Case, ss=(5.0, 10.0), s_window=(3.0, 10.0), band: float = 0.005,
+                  band_pct: float = 5.0) -> dict:
+    """The per-joint summary of the C engine's batch mode (``runtime_c/smc_sim.c``, the same
+    definitions) of a run: ``ss_e``, ``ss_ed`` (max |e|, |e'| on the closed window ``ss``, 1e-6 dt
+    tolerance), ``settle_abs``, ``settle_pct5`` (t of the last sample outside +-band, +-band_pct %
+    of |e(t0)|, plus dt; 0 if never outside, inf if the last is), ``max_tau``, ``max_s`` (on
+    ``s_window``), ``tv_tau`` (total variation of tau per second)."""
+    t = np.asarray(res.t, float)
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    tol = 1e-6 * dt
+    e, ed = res.errors(case)
+    ae = np.abs(e)
+    steps = t.size - 1
+
+    def window(x, lo, hi):
+        sel = (t >= lo - tol) & (t <= hi + tol)
+        return np.max(np.abs(x[sel]), axis=0) if np.any(sel) else np.zeros(x.shape[1])
+
+    def settle(limit):
+        out = np.empty(e.shape[1])
+        for i in range(e.shape[1]):
+            bad = np.flatnonzero(~(ae[:, i] <= limit[i]))
+            out[i] = 0.0 if bad.size == 0 else (math.inf if bad[-1] == steps else (bad[-1] + 1) * dt)
+        return out
+    n = e.shape[1]
+    tv = np.sum(np.abs(np.diff(res.tau, axis=0)), axis=0) / (steps * dt) if steps > 0 else np.zeros(n)
+    return {"ss_e": window(e, *ss), "ss_ed": window(ed, *ss), "settle_abs": settle(np.full(n, band)),
+            "settle_pct5": settle(band_pct / 100.0 * ae[0]), "max_tau": np.max(np.abs(res.tau), axis=0),
+            "max_s": window(res.s, *s_window), "tv_tau": tv}
+
+
+def run_samples(robot: RobotSpec, samples: Sequence, dt: float, T: float, progress=None, **kw) -> list:
+    """The Monte Carlo samples (``derive.studies.montecarlo.Sample``: plant and disturbance) on
+    MuJoCo, one after the other; one :func:`batch_metrics` row per sample, with ``status`` 0,
+    or 1 (metrics NaN) when the run diverged or the controller failed."""
+    import dataclasses
+
+    rows = []
+    n = robot.n
+    for k, s in enumerate(samples):
+        case = s.case(n)
+        try:
+            res = simulate_mujoco(dataclasses.replace(robot, actual=s.plant), dt=dt, T=T, case=case, **kw)
+            rows.append({"status": 0, **batch_metrics(res, case)})
+        except MujocoEngineError:
+            rows.append({"status": 1, **{m: np.full(n, np.nan) for m in ("ss_e", "ss_ed", "settle_abs", "settle_pct5",
+                                                                           "max_tau", "max_s", "tv_tau")}})
+        if progress:
+            progress(k + 1, len(samples))
+    return rows

@@ -156,19 +156,25 @@ def _meets(row: dict, req: dict) -> bool:
 
 
 def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int,
-               dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None) -> dict:
-    """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``."""
-    exe = build_sim_program(robot.n)
+               dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None, engine: str = "c") -> dict:
+    """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``.
+    ``engine``: ``c`` (the C batch mode) or ``mujoco`` (derive.sim.mujoco.run_samples, serial)."""
+    exe = build_sim_program(robot.n) if engine == "c" else None
     samples = sample_runs(box, dist, runs, seed)
     t_start = time.perf_counter()
-    rows = run_batch(exe, robot, samples, dt, T, jobs=jobs, progress=progress)
+    if engine == "mujoco":
+        from ..sim.mujoco import run_samples
+
+        rows = run_samples(robot, samples, dt, T, progress=progress)
+    else:
+        rows = run_batch(exe, robot, samples, dt, T, jobs=jobs, progress=progress)
     wall = time.perf_counter() - t_start
     req = dict(PAPER_REQUIREMENTS)
     meets = [_meets(r, req) for r in rows]
     ss = np.array([r["ss_e"] for r in rows])
     worst_idx = list(np.argsort(-np.nan_to_num(ss.max(axis=1), nan=np.inf))[:5])
     summary = {
-        "robot": robot.name, "n": robot.n, "runs": runs, "seed": seed, "dt": dt, "T": T, "jobs": jobs,
+        "robot": robot.name, "n": robot.n, "runs": runs, "seed": seed, "dt": dt, "T": T, "jobs": jobs, "engine": engine,
         "law": robot.controller.law, "switching": robot.controller.switching,
         "alpha": list(robot.controller.alpha), "W": list(robot.controller.W),
         "uncertainty": {"rel": box.rel, "abs": box.abs},
@@ -247,8 +253,10 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
         sm = summary
         md = [f"# Monte Carlo robustness study: {sm['robot']}", "",
               f"{sm['runs']} runs (seed {sm['seed']}), dt = {sm['dt']} s, T = {sm['T']} s, law {sm['law']}"
-              f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, compiled C engine, {sm['jobs']} "
-              f"processes: {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute.", "",
+              f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, "
+              + ("MuJoCo engine (each sample's plant exported to MuJoCo), one process" if sm.get("engine") == "mujoco"
+                 else f"compiled C engine, {sm['jobs']} processes")
+              + f": {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute.", "",
               f"Uncertainty: relative {sm['uncertainty']['rel']}, absolute {sm['uncertainty']['abs']}; "
               f"disturbance: {sm['disturbance']}.", "",
               f"Requirement: {sm['requirement']}.", "",
