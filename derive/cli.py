@@ -396,6 +396,8 @@ def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
     from .model.mjcf import require_mujoco
     from .sim.sensors import SensorModel
 
+    if args.precision != "double":
+        raise UsageError("--precision float is for --engine c (the MuJoCo engine runs the double library)")
     require_mujoco()
     substeps = _positive_int(args.substeps, 1, 10 ** 6, "--substeps") if args.substeps is not None else None
     cpr = None
