@@ -41,7 +41,7 @@ from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_
 from .reference import Case, SimResult
 from .sensors import SensorModel
 
-__all__ = ["simulate_mujoco", "MujocoEngineError", "plant_model", "Plant", "DEFAULT_SUBSTEPS"]
+__all__ = ["simulate_mujoco", "MujocoEngineError", "plant_model", "Plant", "DEFAULT_SUBSTEPS", "batch_metrics", "run_samples"]
 
 #: MuJoCo RK4 steps per control sample by default (the torque is held over the sample, so one RK4
 #: step of dt integrates the interval; docs/mujoco.md has the measured effect of more)
@@ -73,7 +73,7 @@ class Plant:
         mj = require_mujoco()
         self.model, self.where = model, where
         if model.nu > 0:
-            ids, got, _notes = arm_joints(model, where)
+            ids, got, _ = arm_joints(model, where)
         else:
             ids = list(range(model.njnt))
             for j in ids:
@@ -119,10 +119,8 @@ class Plant:
                                             "source is needed")
                 scale[k] = 1.0 / gain
             self.act, self.scale = act, scale
+            # a control or force range clips ctrl = tau / gear: the torque limit as MuJoCo models it
             self.direct_act = bool(model.nu == n and np.array_equal(act, np.arange(n)))
-            if any(model.actuator_ctrllimited[a] for a in act):
-                # a control range clips ctrl = tau / gear: the torque limit as MuJoCo models it
-                pass
 
     def describe(self) -> str:
         how = "its motors (ctrl = tau / gear)" if self.act is not None else "qfrc_applied"
