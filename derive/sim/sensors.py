@@ -17,13 +17,14 @@ sample k (period dt) the plant's true joint angles q(t_k) go through
        qd_k  = (q_m[k] - q_m[k-1]) / dt,      qdd_k = (qd_k - qd_{k-1}) / dt
 
    (zero at the first sample(s): the run starts at rest), so the velocity lags by dt/2 and the
-   acceleration by dt; then Gaussian noise of standard deviation ``noise_qd`` [rad/s] and
+   acceleration by dt; then (after the differencing) Gaussian noise of standard deviation ``noise_qd`` [rad/s] and
    ``noise_qdd`` [rad/s^2] is added to each (seeded by ``seed``, one stream per run).
 
 An **estimator** replaces step 3: any object with ``reset()`` and
 ``estimate(q_meas, tau_applied, dt) -> (q, qd, qdd)`` (``q_meas`` the quantised, delayed angles,
 ``tau_applied`` the torque held over the last sample interval); its outputs go to the
-controller unchanged (the noise options apply to the differenced signals only).
+controller unchanged (the noise options apply to the exact and differenced signals, not to an
+estimator's).
 
 ``kind="ideal"`` is exact angles (no quantisation); delay and noise still apply if given (the
 exact signal is delayed with the angles).
