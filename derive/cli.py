@@ -684,7 +684,11 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
         ctl = robot.controller
         wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
         W = list(wb.propose(1.2))
-    out = write_sampled_report(args.out, robot, W)
+    if args.engine == "mujoco":
+        from .model.mjcf import require_mujoco
+
+        require_mujoco()
+    out = write_sampled_report(args.out, robot, W, **({"engine": "mujoco"} if args.engine == "mujoco" else {}))
     print(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
     return 0
 
@@ -971,6 +975,9 @@ def _build_parser() -> _Parser:
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")
     sp.add_argument("--robot", help="robot TOML file (default: Table A)")
     sp.add_argument("--W", help="switching weights (default: 1.2 x the sliding condition for the robot)")
+    sp.add_argument("--engine", choices=("c", "mujoco"), default="c",
+                    help="c: the simulation program's sampled mode; mujoco: the same sensors on MuJoCo's plant "
+                         "(smcgen[mujoco])")
     sp.add_argument("--out", default="reports/sampled", help="report folder (created or replaced)")
     sp.set_defaults(func=_cmd_sampled)
 

@@ -158,7 +158,8 @@ def test_sensor_quantises_delays_and_differences():
 
 @pytest.mark.parametrize("bad", [dict(kind="encoder", counts_per_rev=(0.0,)), dict(kind="encoder", counts_per_rev=(-5.0,)),
                                  dict(kind="encoder"), dict(delay=-1), dict(kind="encoder", counts_per_rev=(10.0,),
-                                                                              signal="exact")])
+                                                                              signal="exact"),
+                                 dict(filter_hz=50.0), dict(signal="velocity", quant_q=-1.0)])
 def test_sensor_refuses(bad):
     with pytest.raises(SensorError):
         SensorModel(**bad).validate(2)
@@ -323,3 +324,21 @@ def test_montecarlo_on_mujoco_matches_the_c_batch():
     assert mj["summary"]["engine"] == "mujoco"
     for row, ref in zip(mj["rows"], rows_c):
         assert row["status"] == 0 and np.all(np.abs(row["ss_e"] - ref["ss_e"]) <= 0.05 * ref["ss_e"]), (row, ref)
+
+
+@pytest.mark.slow
+def test_sampled_study_on_mujoco_matches_the_c_sampled_mode():
+    """The velocity signal (a velocity sensor, the acceleration a filtered difference of it)
+    reproduces the C simulation program's sampled mode: with clean sensors the two plants --
+    MuJoCo's RK4 (1 sub-step) and smcgen's (10 sub-steps) -- give the same steady max |e|."""
+    from derive.studies.sampled import SENSORS, _summary, simulate_sampled
+
+    robot = RobotSpec.paper()
+    case = Case.paper(2)
+    W = (34.93, 215.58)
+    clean = SENSORS[0]
+    assert clean.name == "clean"
+    c = np.array(_summary(simulate_sampled(robot, W, 1000.0, 50.0, clean), case)["steady_max_abs_e_rad"])
+    m = np.array(_summary(simulate_sampled(robot, W, 1000.0, 50.0, clean, engine="mujoco"), case)
+                 ["steady_max_abs_e_rad"])
+    assert np.all(np.abs(m - c) <= 0.01 * c), (m, c)

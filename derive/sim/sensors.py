@@ -28,6 +28,12 @@ estimator's).
 
 ``kind="ideal"`` is exact angles (no quantisation); delay and noise still apply if given (the
 exact signal is delayed with the angles).
+
+A third signal models a velocity sensor, as the C engine's sampled mode (``smcgen sampled``)
+does: ``signal = "velocity"``: q gets Gaussian noise ``noise_q`` and is rounded to a multiple of
+``quant_q`` (0: not); q' is the plant's velocity with noise ``noise_qd`` rounded to
+``quant_qd``; q'' is a first-order low-pass (cutoff ``filter_hz``, 0: none) of the difference of
+that measured velocity, ``a += (1 - exp(-2 pi f dt)) ((v_k - v_{k-1}) / dt - a)``.
 """
 from __future__ import annotations
 
@@ -42,7 +48,7 @@ from ..model.chain import RobotError
 __all__ = ["SensorModel", "SensorError", "Estimator", "Measurement", "SENSOR_KINDS", "SIGNALS"]
 
 SENSOR_KINDS = ("ideal", "encoder")
-SIGNALS = ("exact", "difference")
+SIGNALS = ("exact", "difference", "velocity")
 
 
 class SensorError(RobotError):
@@ -83,6 +89,10 @@ class SensorModel:
     noise_qdd: float = 0.0
     seed: int = 0
     signal: str | None = None
+    noise_q: float = 0.0
+    quant_q: float = 0.0
+    quant_qd: float = 0.0
+    filter_hz: float = 0.0
 
     def validate(self, n: int) -> "SensorModel":
         """Check against an n-joint robot; return self (SensorError, one line, otherwise)."""
@@ -109,7 +119,11 @@ class SensorModel:
         object.__setattr__(self, "signal", sig)
         if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) or self.delay < 0:
             raise SensorError(f"the delay must be a whole number of samples >= 0, got {self.delay!r}")
-        for name in ("noise_qd", "noise_qdd"):
+        if sig != "velocity" and (self.noise_q or self.quant_q or self.quant_qd or self.filter_hz):
+            raise SensorError("noise_q, quant_q, quant_qd and filter_hz belong to the velocity signal")
+        if sig == "velocity" and self.kind == "encoder":
+            raise SensorError("the velocity signal quantises q by quant_q: use it with the ideal sensor")
+        for name in ("noise_qd", "noise_qdd", "noise_q", "quant_q", "quant_qd", "filter_hz"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise SensorError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -123,6 +137,11 @@ class SensorModel:
             q += f" delayed {self.delay} samples"
         if estimator is not None:
             return f"{q}; q, q', q'' from the estimator {type(estimator).__name__}"
+        if self.signal == "velocity":
+            return (f"q with noise sd {self.noise_q:g} rounded to {self.quant_q:g} rad, q' the plant's velocity with "
+                    f"noise sd {self.noise_qd:g} rounded to {self.quant_qd:g} rad/s, q'' its difference through a "
+                    + (f"{self.filter_hz:g} Hz first-order low-pass" if self.filter_hz else "no filter")
+                    + (f", delayed {self.delay} samples" if self.delay else ""))
         sig = ("q' and q'' exact (the plant's velocity and its acceleration at the sample under the held torque)"
                if self.signal == "exact" else "q' and q'' by backward differences of the measured q")
         noise = [f"{name} noise sd {v:g}" for name, v in (("q'", self.noise_qd), ("q''", self.noise_qdd)) if v]
@@ -159,6 +178,27 @@ class Measurement:
         if estimator is not None:
             estimator.reset()
 
+    def _velocity(self, q_true: np.ndarray, qd_true: np.ndarray):
+        m, d = self.model, self.model.delay
+        q = q_true + m.noise_q * self.rng.standard_normal(self.n) if m.noise_q else np.array(q_true)
+        v = qd_true + m.noise_qd * self.rng.standard_normal(self.n) if m.noise_qd else np.array(qd_true)
+        if m.quant_q:
+            q = m.quant_q * np.floor(q / m.quant_q + 0.5)
+        if m.quant_qd:
+            v = m.quant_qd * np.floor(v / m.quant_qd + 0.5)
+        slot, old = self.k % (d + 1), max(self.k - d, 0) % (d + 1)
+        self.ring[slot] = q
+        self.ring_v[slot] = v
+        q, v = self.ring[old], self.ring_v[old]
+        if self.k:
+            a = 1.0 - math.exp(-2.0 * math.pi * m.filter_hz * self.dt) if m.filter_hz > 0 else 1.0
+            self.qdd += a * ((v - self._v_prev) / self.dt - self.qdd)
+        self._v_prev[:] = v
+        self.q[:] = q
+        self.qd[:] = v
+        self.k += 1
+        return self.q, self.qd, self.qdd
+
     def _quantised(self, q_true: np.ndarray) -> np.ndarray:
         if self.step is None:
             return q_true
@@ -172,6 +212,8 @@ class Measurement:
         slot, old = self.k % (d + 1), max(self.k - d, 0) % (d + 1)
         self.ring[slot] = qm  # slot of sample j lives until sample j + d + 1 overwrites it
         seen = self.ring[old]
+        if self.model.signal == "velocity" and self.estimator is None:
+            return self._velocity(q_true, qd_true)
         if self.exact and self.estimator is None:
             if d:
                 self.ring_v[slot] = qd_true

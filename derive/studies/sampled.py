@@ -51,11 +51,21 @@ FILTERS_HZ = (0.0, 20.0, 50.0, 100.0, 200.0)
 
 
 def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, sensor: Sensor, T: float = 10.0,
-                     substeps: int = 10, seed: int = 1, case: Case | None = None) -> SimResult:
-    """One sampled run of the generated controller step; rows at the sample times."""
+                     substeps: int = 10, seed: int = 1, case: Case | None = None, engine: str = "c") -> SimResult:
+    """One sampled run of the generated controller step; rows at the sample times.  ``engine``:
+    ``c`` (the simulation program's sampled mode, ``substeps`` RK4 steps per sample) or ``mujoco``
+    (derive.sim.mujoco with the same sensor as its velocity signal, MuJoCo's RK4, its default
+    sub-steps)."""
     n = robot.n
     ctl = robot.controller
     case = case or Case.paper(n)
+    if engine == "mujoco":
+        from ..sim.mujoco import simulate_mujoco
+        from ..sim.sensors import SensorModel
+
+        sm = SensorModel(signal="velocity", noise_q=sensor.noise_q, quant_q=sensor.quant_q, noise_qd=sensor.noise_qd,
+                         quant_qd=sensor.quant_qd, filter_hz=float(filter_hz), seed=int(seed))
+        return simulate_mujoco(robot, W=W, dt=1.0 / sample_hz, T=T, case=case, sensor=sm)
     exe = build_sim_program(n)
     with tempfile.TemporaryDirectory(prefix="smcgen-sampled-") as tmp:
         out = Path(tmp) / "s.csv"
@@ -81,19 +91,20 @@ def _summary(res: SimResult, case: Case) -> dict:
             "steady_met": bool(m["all_met"]["steady_abs_e"] and m["all_met"]["steady_abs_ed"])}
 
 
-def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0) -> dict:
-    """The ideal loop and every sampled variant; returns plain data."""
+def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0,
+              engine: str = "c") -> dict:
+    """The ideal loop and every sampled variant (on ``engine``: c or mujoco); returns plain data."""
     case = Case.paper(robot.n)
     ctl = robot.controller
     ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
                        law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff)
-    out = {"W": [float(w) for w in W], "ideal": _summary(ideal, case), "runs": []}
+    out = {"W": [float(w) for w in W], "engine": engine, "ideal": _summary(ideal, case), "runs": []}
     for sensor in sensors:
         for rate in rates:
             for fc in filters:
                 if fc >= rate / 2:
                     continue
-                res = simulate_sampled(robot, W, rate, fc, sensor, T=T)
+                res = simulate_sampled(robot, W, rate, fc, sensor, T=T, engine=engine)
                 out["runs"].append({"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
                                     **_summary(res, case)})
     return out
@@ -183,7 +194,9 @@ def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path
               f"Table A plant, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
               f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
               "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
-              "plant RK4 with 10 substeps, acceleration = first-order low-pass (cutoff below) of the difference of "
+              + ("plant MuJoCo (the exported [actual] chain, its RK4, one sub-step per sample)"
+                 if data.get("engine") == "mujoco" else "plant RK4 with 10 substeps")
+              + ", acceleration = first-order low-pass (cutoff below) of the difference of "
               "the measured velocity. Sensors: `clean`; `encoder16`: q quantised to 2 pi / 2^16 rad, q' with "
               "1e-3 rad/s Gaussian noise quantised to 1e-4 rad/s.", "",
               f"Ideal loop: steady max |e| = [{f(data['ideal']['steady_max_abs_e_rad'])}] rad, TV(tau)/s = "
