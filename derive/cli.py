@@ -383,7 +383,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-_MUJOCO_ONLY = ("plant", "substeps", "sensor", "counts_per_rev", "delay", "noise_qd", "noise_qdd", "signal", "seed")
+_MUJOCO_ONLY = ("plant", "substeps", "sensor", "counts_per_rev", "delay", "noise_qd", "noise_qdd", "signal", "seed",
+                "filter_hz")
 
 
 def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
@@ -408,6 +409,7 @@ def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
                          noise_qd=_finite(args.noise_qd, "--noise-qd", nonneg=True) if args.noise_qd else 0.0,
                          noise_qdd=_finite(args.noise_qdd, "--noise-qdd", nonneg=True) if args.noise_qdd else 0.0,
                          signal=args.signal,
+                         filter_hz=_finite(args.filter_hz, "--filter-hz", nonneg=True) if args.filter_hz else 0.0,
                          seed=_positive_int(args.seed, 0, 2 ** 63 - 1, "--seed") if args.seed is not None else 0
                          ).validate(n)
     out = {"sensor": sensor, "plant": args.plant}
@@ -913,9 +915,12 @@ def _build_parser() -> _Parser:
     s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")
     s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all")
     s.add_argument("--delay", help="mujoco: measurement delay in samples (default 0)")
-    s.add_argument("--signal", choices=("exact", "difference"),
-                   help="mujoco: q' and q'' exact from the plant or backward differences of the measured q "
-                        "(default: exact for the ideal sensor, difference for the encoder)")
+    s.add_argument("--signal", choices=("exact", "difference", "velocity"),
+                   help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
+                        "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
+                        "ideal sensor, difference for the encoder)")
+    s.add_argument("--filter-hz", help="mujoco, --signal velocity: cutoff of the acceleration's first-order "
+                                       "low-pass [Hz] (default 0: none)")
     s.add_argument("--noise-qd", help="mujoco: standard deviation of the velocity noise [rad/s] (default 0)")
     s.add_argument("--noise-qdd", help="mujoco: standard deviation of the acceleration noise [rad/s^2] (default 0)")
     s.add_argument("--seed", help="mujoco: seed of the sensor noise (default 0)")

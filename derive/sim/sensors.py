@@ -138,10 +138,13 @@ class SensorModel:
         if estimator is not None:
             return f"{q}; q, q', q'' from the estimator {type(estimator).__name__}"
         if self.signal == "velocity":
-            return (f"q with noise sd {self.noise_q:g} rounded to {self.quant_q:g} rad, q' the plant's velocity with "
-                    f"noise sd {self.noise_qd:g} rounded to {self.quant_qd:g} rad/s, q'' its difference through a "
-                    + (f"{self.filter_hz:g} Hz first-order low-pass" if self.filter_hz else "no filter")
-                    + (f", delayed {self.delay} samples" if self.delay else ""))
+            def extra(sd, step, unit):
+                parts = ([f"noise sd {sd:g}"] if sd else []) + ([f"rounded to {step:g} {unit}"] if step else [])
+                return (" with " + ", ".join(parts)) if parts else ""
+            return (f"q{extra(self.noise_q, self.quant_q, 'rad')}; q' the plant's velocity"
+                    f"{extra(self.noise_qd, self.quant_qd, 'rad/s')}; q'' the backward difference of that q' through "
+                    + (f"a {self.filter_hz:g} Hz first-order low-pass" if self.filter_hz else "no filter")
+                    + (f"; delayed {self.delay} samples" if self.delay else ""))
         sig = ("q' and q'' exact (the plant's velocity and its acceleration at the sample under the held torque)"
                if self.signal == "exact" else "q' and q'' by backward differences of the measured q")
         noise = [f"{name} noise sd {v:g}" for name, v in (("q'", self.noise_qd), ("q''", self.noise_qdd)) if v]
