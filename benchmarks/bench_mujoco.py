@@ -68,10 +68,12 @@ def bench(n: int, T: float, repeat: int) -> dict:
     inp, tau = lib.types.input(), lib.types.array()
     for k in range(n):
         inp.q[k], inp.q_ref[k] = 0.1 * k, 0.2
-    step, cr, ir = lib.fn("step"), ctypes.byref(ctl.ctrl), ctypes.byref(inp)
+    # the call as the engine makes it: a bare function pointer with prebuilt arguments
+    step = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.fn("step"), ctypes.c_void_p).value)
+    cr, ir, dtc = ctypes.byref(ctl.ctrl), ctypes.byref(inp), ctypes.c_double(1e-3)
     parts = {"mj_step_us": _per_call(lambda: mujoco.mj_step(model, data)),
              "mj_forward_us": _per_call(lambda: mujoco.mj_forward(model, data)),
-             "smc_step_ctypes_us": _per_call(lambda: step(cr, ir, 1e-3, tau))}
+             "smc_step_ctypes_us": _per_call(lambda: step(cr, ir, dtc, tau))}
     per_sample = wall / (round(T / 1e-3) + 1) * 1e6
     parts["python_loop_us"] = per_sample - sum(parts.values())
     return {"n": n, "T": T, "dt": 1e-3, "substeps": res.meta["substeps"], "walls_s": walls,

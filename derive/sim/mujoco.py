@@ -232,8 +232,11 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     tau_buf = t_.array()
     tau_np = np.ctypeslib.as_array(tau_buf)
     tau_np[:] = 0.0
-    step = lib.fn("step")
+    # smcN_step through a bare function pointer with prebuilt arguments: the prototype's per-call
+    # argument conversion costs more than the step itself at n = 2 (the types are those of smcN_step)
+    step = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.fn("step"), ctypes.c_void_p).value)
     ctrl_ref, inp_ref = ctypes.byref(cs), ctypes.byref(inp)
+    dt_c = ctypes.c_double(dt)
 
     N = int(round(T / dt))
     tt = t0 + np.arange(N + 1) * dt
@@ -282,7 +285,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
             in_qd[:] = qdm
             in_qdd[:] = qddm
         in_ref[:] = REF[k]
-        st = step(ctrl_ref, inp_ref, dt, tau_buf)
+        st = step(ctrl_ref, inp_ref, dt_c, tau_buf)
         if st:
             raise MujocoEngineError(f"the controller step failed at t = {tt[k]!r} s: status {st}: "
                                     f"{lib.status_str(st)}")
