@@ -233,7 +233,7 @@ class Measurement:
             self.k += 1
             return self.q, self.qd, self.qdd
         if self.estimator is not None:
-            q, qd, qdd = self.estimator.estimate(np.array(seen), np.asarray(tau_applied, float), self.dt)
+            q, qd, qdd = self.estimator.estimate(np.array(seen), np.array(tau_applied, dtype=float), self.dt)
             self.q[:], self.qd[:], self.qdd[:] = q, qd, qdd
             self.k += 1
             return self.q, self.qd, self.qdd
