@@ -342,3 +342,15 @@ def test_sampled_study_on_mujoco_matches_the_c_sampled_mode():
     m = np.array(_summary(simulate_sampled(robot, W, 1000.0, 50.0, clean, engine="mujoco"), case)
                  ["steady_max_abs_e_rad"])
     assert np.all(np.abs(m - c) <= 0.01 * c), (m, c)
+
+
+def test_exported_file_is_the_plant_bit_for_bit(tmp_path):
+    """export-mjcf's file, loaded by MuJoCo as --plant, runs exactly the loop of the plant the
+    engine exports in memory (the written numbers reload to the same doubles)."""
+    robot = REPO / "robots" / "paper_2link.toml"
+    xml, a, b = tmp_path / "paper.xml", tmp_path / "a.csv", tmp_path / "b.csv"
+    assert main(["export-mjcf", "--robot", str(robot), "--out", str(xml)]) == 0
+    assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--T", "0.5", "--out", str(a)]) == 0
+    assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--T", "0.5", "--plant", str(xml),
+                 "--out", str(b)]) == 0
+    assert a.read_bytes() == b.read_bytes()
