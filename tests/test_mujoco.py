@@ -8,7 +8,15 @@ and the MuJoCo closed loop against the built-in engine.
   whose H (chain.mass_matrix, numpy) equals MuJoCo's of the original file; underactuated,
   sliding, non-planar and malformed files are refused with one line naming the joint;
 * the closed loop on the paper's case agrees with the built-in C engine within 2 % (paper's W)
-  and stays below 1e-3 rad with the designed W.
+  and stays below 1e-3 rad with the designed W; the sampled study's clean sensor on MuJoCo
+  reproduces the C sampled mode within 1 %; Monte Carlo rows have the C batch's definitions and
+  agree with it within 5 % on perturbed plants;
+* plants: the exported file as --plant runs the in-memory plant's loop bit for bit, a URDF that
+  MuJoCo loads (torque through qfrc_applied) the same loop to 1e-9 rad; plants whose joints do
+  not match, files MuJoCo cannot load, a zero encoder resolution and a missing extra are one
+  line, exit 2, nothing written;
+* the sensor model: quantisation, delay and differences as defined; an estimator sees the
+  quantised angle and the held torque.
 """
 from __future__ import annotations
 
