@@ -96,11 +96,11 @@ montecarlo: $(STAMP)
 	$(BIN)/smcgen montecarlo $(if $(ROBOT),--robot '$(ROBOT)') --runs '$(RUNS)' --seed '$(SEED)' \
 		$(if $(SCHEDULER),--scheduler '$(SCHEDULER)') --out reports/montecarlo
 
-# the suite on TEST_WORKERS processes, each test file on one of them (its module fixtures built
-# once); make test TEST_WORKERS=1 runs it in this process
+# the suite on TEST_WORKERS processes: the tests of a file that share a module fixture on one of them (it is
+# built once), every other test wherever a worker is free; make test TEST_WORKERS=1 runs it in this process
 TEST_WORKERS ?= 2
 test: $(TEST_STAMP)
-	$(BIN)/python -m pytest $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadfile)
+	$(BIN)/python -m pytest $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
 
 bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_derive.py

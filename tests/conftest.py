@@ -268,3 +268,20 @@ def smc(tmp_path_factory) -> Builder:
 def rounded(x, precision: str) -> np.ndarray:
     """x rounded to the library's precision, back in float64."""
     return np.asarray(np.asarray(x, dtype=float).astype(NP_REAL[precision]), dtype=float)
+
+
+# ---------------------------------------------------------------------------------------
+# distribution over xdist workers (make test: --dist loadgroup)
+# ---------------------------------------------------------------------------------------
+def pytest_collection_modifyitems(config, items):
+    """Keep on one worker the tests of a module that share a module- or class-scoped fixture
+    (a build, a report, a study: made once per worker that runs them), and let every other test
+    go to whichever worker is free, so that no worker is left with one long file at the end."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        shared = [d for defs in info.name2fixturedefs.values() for d in defs
+                  if d.scope in ("module", "class") and d.baseid]
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
