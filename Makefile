@@ -1,6 +1,6 @@
 # smcgen front door.  Every target bootstraps its own virtual environment (.venv/).
 #   make generate N=2     emit generated/n2/ (the paper case; N = 1 ... 30)
-#   make test             run the whole test suite
+#   make test             run the whole test suite (make test-fast: without the slow, cross and fuzz tests)
 #   make bench            derivation and generated-code benchmarks
 #   make simulate | paper | compare | sampled | montecarlo     closed loop and reports (README)
 #   make size | qemu | target-report | fuzz                    Cortex-M4F size, QEMU run, fuzzing
@@ -101,6 +101,10 @@ montecarlo: $(STAMP)
 TEST_WORKERS ?= 2
 test: $(TEST_STAMP)
 	$(BIN)/python -m pytest $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
+
+# the edit loop: the suite without the tests marked slow, cross or fuzz (pyproject.toml's markers)
+test-fast: $(TEST_STAMP)
+	$(BIN)/python -m pytest -m 'not slow and not cross and not fuzz' $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
 
 bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_derive.py
