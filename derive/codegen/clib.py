@@ -33,13 +33,16 @@ import numpy as np
 from ..model.chain import PARAM_LAYOUT, PlanarChain
 from ..resources import cache_dir
 
-__all__ = ["load_library", "Library", "Controller", "SmcError", "parse_header", "LAWS", "READINGS"]
+__all__ = ["load_library", "Library", "Controller", "Estimator", "SmcError", "parse_header", "LAWS", "READINGS",
+           "ESTIMATOR_METHODS"]
 
 PRECISIONS = ("double", "float")
 FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99")
 #: smc_law and smc_switching of smc_runtime.h, by the names the CLI uses
 LAWS = {"dsmc": 0, "smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4}
 READINGS = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
+#: smc_estimator_method of smc_runtime.h
+ESTIMATOR_METHODS = {"eso": 0, "red": 1}
 
 
 class SmcError(RuntimeError):
@@ -266,6 +269,14 @@ class Library:
             "params_default": (P(t.params),),
             "plant_default": (P(t.chain),),
         }
+        self.has_estimator = "estimator" in t.decl
+        if self.has_estimator:
+            protos.update({
+                "estimator_params_default": (P(t.estimator_params),),
+                "estimator_setup": (P(t.estimator), P(t.estimator_params)),
+                "estimate": (P(t.estimator), RP, RP, R, P(t.input)),
+                "estimator_reset": (P(t.estimator),),
+            })
         for name, args in protos.items():
             f = getattr(dll, self.prefix + name)
             f.restype, f.argtypes = ctypes.c_int, list(args)
@@ -373,6 +384,37 @@ class Library:
         """A set-up controller (``smcN_setup``) with ``self.params(params, **fields)``."""
         return Controller(self, self.params(params, **fields))
 
+    def estimator_params(self, base=None, **fields):
+        """``smcN_estimator_params``: ``base`` (the library's defaults when None) with ``fields``
+        replaced: ``model=PlanarChain``, ``method`` as a name (``"eso"``, ``"red"``) or int,
+        ``use_model`` 0/1, arrays (or one value for every joint) for ``omega, lipschitz,
+        resolution, qd_max``."""
+        if not self.has_estimator:
+            raise RuntimeError(f"{self.folder}: generated without an estimator (--estimators none)")
+        t = self.types
+        p = t.estimator_params()
+        if base is None:
+            self.check("estimator_params_default", self.fn("estimator_params_default")(p))
+        else:
+            ctypes.memmove(ctypes.addressof(p), ctypes.addressof(base), ctypes.sizeof(p))
+        for k, v in fields.items():
+            if k == "model":
+                p.model = v if isinstance(v, t.chain) else t.make_chain(v)
+            elif k == "method":
+                p.method = ESTIMATOR_METHODS[v] if isinstance(v, str) else int(v)
+            elif k == "use_model":
+                p.use_model = int(v)
+            elif k in ("omega", "lipschitz", "resolution", "qd_max"):
+                getattr(p, k)[:] = np.broadcast_to(np.asarray(v, dtype=float), (self.n,)).tolist()
+            else:
+                raise TypeError(f"smcN_estimator_params has no field {k!r}")
+        return p
+
+    def estimator(self, params=None, **fields) -> "Estimator":
+        """A set-up state estimator (``smcN_estimator_setup``) with
+        ``self.estimator_params(params, **fields)``."""
+        return Estimator(self, self.estimator_params(params, **fields))
+
     def sim_step(self, params, plant, x, refs, ds, dt: float):
         """One RK4 step of the closed loop (``smcN_sim_step``).
 
@@ -455,6 +497,37 @@ class Controller:
     tau = property(lambda self: _np(self.ctrl.tau))
     tau_unsat = property(lambda self: _np(self.ctrl.tau_unsat) if hasattr(self.ctrl, "tau_unsat") else None)
     status = property(lambda self: int(self.ctrl.status))
+
+
+class Estimator:
+    """A ``smcN_estimator`` owned by Python, set up at construction (see :meth:`Library.estimator`).
+
+    ``estimate(q_meas, tau_applied, dt)`` returns ``(q, qd, qdd)``; ``x`` (the state blocks q,
+    qd, sigma, sigma' as one array), ``status`` and ``est`` (the ctypes struct) read it.
+    """
+
+    def __init__(self, lib: Library, params):
+        self.lib = lib
+        self.est = lib.types.estimator()
+        self.setup(params)
+
+    def setup(self, params) -> None:
+        """``smcN_estimator_setup``: validate, pack, restart."""
+        self.lib.check("estimator_setup", self.lib.fn("estimator_setup")(self.est, params))
+
+    def reset(self) -> None:
+        """``smcN_estimator_reset``: the next measurement restarts the estimate."""
+        self.lib.check("estimator_reset", self.lib.fn("estimator_reset")(self.est))
+
+    def estimate(self, q_meas, tau_applied, dt: float):
+        """One sample: ``(q, qd, qdd)`` as arrays; SmcError on an error (the state unchanged)."""
+        t = self.lib.types
+        inp = t.input()
+        self.lib.check("estimate", self.lib.fn("estimate")(self.est, t.vec(q_meas), t.vec(tau_applied), dt, inp))
+        return _np(inp.q), _np(inp.qd), _np(inp.qdd)
+
+    x = property(lambda self: _np(self.est.x))
+    status = property(lambda self: int(self.est.status))
 
 
 _LOADED: dict = {}

@@ -31,6 +31,7 @@ from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING
 from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
+from .estimator import ESTIMATORS, estimator_context, estimator_kernels
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
@@ -41,7 +42,7 @@ MAX_N = 30
 # the modules whose code determines the emitted files (hashed into the provenance)
 _PIPELINE_MODULES = ("__init__.py", "model/chain.py", "model/dynamics.py", "codegen/translate.py",
                      "codegen/plant.py", "codegen/controller.py", "codegen/emit.py",
-                     "codegen/regressor.py", "model/regressor.py")
+                     "codegen/regressor.py", "model/regressor.py", "codegen/estimator.py", "model/sensors.py")
 
 _LAW_ENUM = {
     "dsmc": "SMC_LAW_DSMC",
@@ -97,6 +98,9 @@ class GenerateConfig:
     protections : tuple of str
         The protections (:data:`~derive.codegen.controller.PROTECTIONS`) compiled into the
         controller step; one left out costs nothing at run time and its parameter must be 0.
+    estimators : tuple of str
+        The state estimators of :data:`~derive.codegen.estimator.ESTIMATORS` compiled in
+        (``smcN_estimate``; none: no estimator API).
     fold : bool
         Fold defaulted terms (``smcgen generate`` without ``--no-fold``): every row of
         :data:`~derive.model.chain.PARAM_LAYOUT` with a default that the robot's nominal and
@@ -114,6 +118,7 @@ class GenerateConfig:
     name: str | None = None
     protections: tuple = PROTECTIONS
     fold: bool = True
+    estimators: tuple = ESTIMATORS
 
     @property
     def folded(self) -> tuple:
@@ -207,6 +212,8 @@ def input_hash(config: GenerateConfig) -> str:
         "name": config.stem,
         "protections": list(config.protections),
         "fold": config.fold,
+        "estimators": list(config.estimators),
+        "sensors": None if config.robot.sensors is None else config.robot.sensors.as_dict(),
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -495,6 +502,7 @@ def plan(config: GenerateConfig) -> Plan:
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
                                                 protections=tuple(config.protections), folded=folded)
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
+    specs += estimator_kernels(model, config.prefix, config.estimators, folded)  # smcN_estimate
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -564,6 +572,7 @@ def plan(config: GenerateConfig) -> Plan:
         "robot_name": config.robot.name, "default_reading": ctl.switching,
         "runtime_files": list(RUNTIME_FILES), "specialized": config.specialize,
         "regen": regenerate_hint(config),
+        "est": estimator_context(config, specs, _fmt),
     }
     return Plan(config=config, functions=specs, context=context)
 
@@ -585,6 +594,8 @@ def regenerate_hint(config: GenerateConfig) -> str:
         parts.append(f"--protections {','.join(config.protections) or 'none'}")
     if not config.fold:
         parts.append("--no-fold")
+    if tuple(config.estimators) != ESTIMATORS:
+        parts.append(f"--estimators {','.join(config.estimators) or 'none'}")
     if not parts:
         return f"`make generate N={config.n}`"
     return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"

@@ -724,6 +724,8 @@ class RobotSpec:
     source: str = field(default="<builtin>", compare=False)
     case: dict | None = None
     limits: dict | None = None
+    #: the [sensors] table (derive.model.sensors.SensorSpec), None when the file has none
+    sensors: Any = None
 
     def __post_init__(self) -> None:
         check_name(self.name)
@@ -806,11 +808,11 @@ def load_robot(path: str | Path) -> RobotSpec:
         where = f"{ps}:{lineno}" if lineno else f"{ps}"
         return RobotError(f"{where}: {exc_msg}")
 
-    known = {"name", "nominal", "actual", "controller", "case", "limits"}
+    known = {"name", "nominal", "actual", "controller", "case", "limits", "sensors"}
     for k in data:
         if k not in known:
             raise fail(None, f"unknown top-level key {k!r} (expected name, [nominal], [actual], [controller], [case], "
-                       "[limits])", k)
+                       "[limits], [sensors])", k)
     if "nominal" not in data:
         raise RobotError(f"{ps}:1: missing [nominal] table (the controller's model)")
     if not isinstance(data["nominal"], dict):
@@ -889,8 +891,17 @@ def load_robot(path: str | Path) -> RobotSpec:
             limits = validate_limits(data["limits"], nominal.n)
         except RobotError as exc:
             raise fail("limits", f"[limits] {exc}") from None
+    sensors = None
+    if "sensors" in data:
+        from .sensors import validate_sensors
+        if not isinstance(data["sensors"], dict):
+            raise fail(None, "'sensors' must be a table", "sensors")
+        try:
+            sensors = validate_sensors(data["sensors"], nominal.n)
+        except ValueError as exc:
+            raise fail("sensors", f"[sensors] {exc}") from None
     return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=ps, case=case,
-                     limits=limits)
+                     limits=limits, sensors=sensors)
 
 
 def _toml_string(v: str) -> str:

@@ -1,0 +1,200 @@
+r"""The state estimators of the generated C (``smcN_estimate``), as CasADi Functions.
+
+From encoder angles alone (``y = q`` quantised) and the torque applied over the last sample,
+each estimator gives :math:`\hat q, \hat{\dot q}, \hat{\ddot q}` for the controller step.  Both
+use the nominal model's forward dynamics :math:`f_0(q, \dot q, \tau) = H_0^{-1}(\tau - M_0\dot q
+- G_0 - F_0)` (the plant's O(n) articulated-body program of :mod:`~derive.codegen.plant`, built
+on the estimator's chain) as the known part of the acceleration, and estimate the rest,
+:math:`\sigma = \ddot q - f_0` (model error, disturbance, friction), per joint.  With
+``use_model = 0`` they drop :math:`f_0` and become purely kinematic.
+
+Every kernel has one signature, ``(x[4n], y[n], tau[n], dt, pk) -> (x_next[4n], out[3n],
+dmin)``: the state blocks of n (``q, qd, sigma, sigma_dot``; the differentiator leaves the
+last block 0), the new sample, the torque held over the sample, the sample time, the packed
+parameters ``pk = [p, g, use_model]`` (the chain without its folded rows, the estimator's gain
+per joint, the flag); the new state, ``out = [q, qd, qdd]`` and the smallest articulated
+inertia of the model at the prior state (> 0 exactly when :math:`H_0` is positive definite).
+
+Order of one call (both estimators): predict the state over the sample from the prior with
+the nominal acceleration :math:`a = f_0(\hat q_{k-1}, \hat{\dot q}_{k-1}, \tau_{k-1}) +
+\hat\sigma_{k-1}` held over the sample (zero-order hold of the torque, the Taylor terms of the
+integrator chain exact), then correct with the innovation :math:`r = y_k - \hat q^-_k`; the
+output acceleration is :math:`a + \hat\sigma_k` (the one forward-dynamics evaluation per call;
+:math:`\hat\sigma` absorbs its one-sample staleness).
+
+``eso`` -- extended-state observer (linear).  Model :math:`\ddot q = f_0 + \sigma`,
+:math:`\dot\sigma = \sigma_1`, :math:`\dot\sigma_1 = 0`: a 4th-order integrator chain per joint.
+In the scaled coordinates :math:`\tilde x = [q, \Delta t\,\dot q, \Delta t^2\sigma, \Delta t^3
+\sigma_1]` its transition matrix is the constant Taylor matrix :math:`\Phi_{ij} = 1/(j-i)!`,
+whatever :math:`\Delta t`; the gain :math:`\tilde K` of the current-estimator form
+:math:`\tilde x_k = \tilde x^-_k + \tilde K r` places all four poles of the error dynamics
+:math:`(I - \tilde K C)\Phi` at :math:`p = e^{-\omega\Delta t}`, the exact image of
+continuous poles at :math:`-\omega` (Ackermann's formula, solved here once with SymPy as
+polynomials in p; no Euler step, no bias at any :math:`\omega\Delta t`).  The gain per joint
+is :math:`\omega` [rad/s].
+
+``red`` -- Levant's robust exact differentiator of order 2 on the same model (states
+:math:`z_0 = \hat q, z_1 = \hat{\dot q}, z_2 = \hat\sigma`), in the form of Livne & Levant
+(2014): the Taylor terms of the chain exact, the homogeneous output injections times
+:math:`\Delta t`,
+
+.. math::
+    z_0 \mathrel{-}= \Delta t\,\lambda_2 L^{1/3}|e|^{2/3}\mathrm{sgn}(e),\quad
+    z_1 \mathrel{-}= \Delta t\,\lambda_1 L^{2/3}|e|^{1/3}\mathrm{sgn}(e),\quad
+    z_2 \mathrel{-}= \Delta t\,\lambda_0 L\,\mathrm{sgn}(e),
+
+with :math:`e = z^-_0 - y` and Levant's :math:`(\lambda_2, \lambda_1, \lambda_0) = (2, 2.12,
+1.1)`.  The gain per joint is :math:`L` [rad/s^3], a bound on :math:`|\dot\sigma|`.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import sympy as sp
+
+from ..model.dynamics import DynamicsModel
+from .controller import FunctionSpec, _cse
+from .plant import expand_params, forward_dynamics, kept_count
+
+__all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels",
+           "ESTIMATOR_GAIN"]
+
+#: the estimators the C API offers, in the order of smc_estimator_method (0, 1, ...)
+ESTIMATORS = ("eso", "red")
+#: states per joint of each estimator
+ESTIMATOR_ORDER = {"eso": 4, "red": 3}
+#: the name and unit of each estimator's gain per joint
+ESTIMATOR_GAIN = {"eso": ("omega", "rad/s"), "red": ("lipschitz", "rad/s^3")}
+#: Levant's coefficients of the 2nd-order differentiator (non-recursive form), first injection first
+RED_LAMBDA = (2.0, 2.12, 1.1)
+
+
+@lru_cache(maxsize=None)
+def eso_gain_polynomials(order: int = 4) -> tuple:
+    """The scaled current-estimator gain :math:`\\tilde K(p)` of an integrator chain of ``order``
+    states, as polynomials in :math:`a = 1 - p`: a tuple of coefficient tuples (highest power
+    first), one per state.  Ackermann's formula :math:`\\tilde K = (\\Phi - pI)^m O^{-1} e_m`,
+    :math:`O = [C\\Phi; \\dots; C\\Phi^m]`, with the constant Taylor matrix :math:`\\Phi`."""
+    p, a = sp.symbols("p a")
+    m = order
+    Phi = sp.Matrix(m, m, lambda i, j: sp.Rational(1, sp.factorial(j - i)) if j >= i else 0)
+    C = sp.Matrix([[1] + [0] * (m - 1)])
+    O = sp.Matrix.vstack(*[C * Phi ** (k + 1) for k in range(m)])
+    K = ((Phi - p * sp.eye(m)) ** m) * O.inv() * sp.Matrix([0] * (m - 1) + [1])
+    out = []
+    for k in K:
+        poly = sp.Poly(sp.expand(k.subs(p, 1 - a)), a)
+        out.append(tuple(float(c) for c in poly.all_coeffs()))
+    return tuple(out)
+
+
+def _horner(coeffs, a):
+    r = ca.SX(0.0)
+    for c in coeffs:
+        r = r * a + c
+    return r
+
+
+def _split(x, n, k):
+    return [x[j * n:(j + 1) * n] for j in range(k)]
+
+
+def _eso(n, x, y, f0, dt, omega):
+    q, v, s, s1 = _split(x, n, 4)
+    a_ = f0 + s
+    # prediction over the sample (exact for a held a and sigma_1)
+    qm = q + dt * v + dt * dt / 2 * a_ + dt ** 3 / 6 * s1
+    vm = v + dt * a_ + dt * dt / 2 * s1
+    sm = s + dt * s1
+    s1m = s1
+    r = y - qm
+    a = 1 - ca.exp(-omega * dt)
+    K = [_horner(c, a) for c in eso_gain_polynomials(4)]
+    qn = qm + K[0] * r
+    vn = vm + K[1] * r / dt
+    sn = sm + K[2] * r / (dt * dt)
+    s1n = s1m + K[3] * r / (dt ** 3)
+    return ca.vertcat(qn, vn, sn, s1n), ca.vertcat(qn, vn, f0 + sn)
+
+
+def _red(n, x, y, f0, dt, L):
+    q, v, s, _ = _split(x, n, 4)
+    a_ = f0 + s
+    qm = q + dt * v + dt * dt / 2 * a_
+    vm = v + dt * a_
+    e = qm - y
+    sg = ca.sign(e)
+    c = ca.fabs(e) ** (1.0 / 3.0)  # |e|^(1/3); |e|^(2/3) = c c
+    l3 = L ** (1.0 / 3.0)
+    l2, l1, l0 = RED_LAMBDA
+    qn = qm - dt * l2 * l3 * c * c * sg
+    vn = vm - dt * l1 * l3 * l3 * c * sg
+    sn = s - dt * l0 * L * sg
+    return ca.vertcat(qn, vn, sn, ca.SX.zeros(n)), ca.vertcat(qn, vn, f0 + sn)
+
+
+def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, folded=()) -> list:
+    """The estimator kernels ``{prefix}k_estimate_{name}`` (kind ``est``, ``reading`` = the name)
+    of ``estimators``, in :data:`ESTIMATORS` order."""
+    unknown = sorted(set(estimators) - set(ESTIMATORS))
+    if unknown:
+        raise ValueError(f"unknown estimator {unknown[0]!r}")
+    n = model.n
+    np_ = kept_count(n, folded)
+    sym = ca.SX.sym
+    x, y, tau, dt, pk = sym("x", 4 * n), sym("y", n), sym("tau", n), sym("dt"), sym("pk", np_ + n + 1)
+    p, g, um = pk[0:np_], pk[np_:np_ + n], pk[np_ + n]
+    q, v = x[0:n], x[n:2 * n]
+    qdd, dmin = forward_dynamics(model, q, v, tau, expand_params(p, n, folded))
+    f0 = ca.if_else(um != 0, qdd, ca.SX.zeros(n))
+    specs = []
+    for name in ESTIMATORS:
+        if name not in estimators:
+            continue
+        x_next, out = (_eso if name == "eso" else _red)(n, x, y, f0, dt, g)
+        fn = ca.Function(f"{prefix}k_estimate_{name}", [x, y, tau, dt, pk],
+                         _cse([x_next, out, dmin]), ["x", "y", "tau", "dt", "pk"],
+                         ["x_next", "out", "dmin"])
+        gname, unit = ESTIMATOR_GAIN[name]
+        specs.append(FunctionSpec(fn, "est", None, name,
+                                  f"state estimator '{name}' ({gname} [{unit}] per joint): one sample"))
+    return specs
+
+
+_METHOD_ENUM = {"eso": "SMC_ESTIMATOR_ESO", "red": "SMC_ESTIMATOR_RED"}
+
+
+def estimator_context(config, specs, fmt) -> dict | None:
+    """The templates' data of the estimator API (None when no estimator is compiled in):
+    the methods compiled in (name, C enum, kernel) and the defaults of
+    ``smcN_estimator_params`` from the robot's ``[sensors]`` table (16-bit encoders and the
+    default estimator without one) and its ``[limits]`` velocity (the jump check's speed
+    limit; 0, no check, without one).  ``fmt`` formats a C literal."""
+    from ..model.sensors import DEFAULT_GAIN, SensorSpec
+
+    if not config.estimators:
+        return None
+    n = config.n
+    by = {s.reading: s.name for s in specs if s.kind == "est"}
+    methods = [{"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "index": i + 1}
+               for i, m in enumerate(x for x in ESTIMATORS if x in config.estimators)]
+    sens = config.robot.sensors if config.robot.sensors is not None else SensorSpec.default(n)
+    default = sens.estimator
+    if default not in config.estimators:
+        if config.robot.sensors is not None:
+            raise ValueError(f"the robot's [sensors] estimator {default!r} is not among the estimators compiled in "
+                             f"({', '.join(config.estimators)})")
+        default = methods[0]["name"]
+    gains = {m: (sens.gain if m == sens.estimator else (DEFAULT_GAIN[m],) * n) for m in ESTIMATORS}
+    vel = (config.robot.limits or {}).get("velocity")
+    qd_max = [v if v < float("inf") else 0.0 for v in vel] if vel else [0.0] * n
+
+    def join(xs):
+        return ", ".join(fmt(x) for x in xs)
+
+    return {"methods": methods, "default": _METHOD_ENUM[default], "default_name": default,
+            "has_sensors": config.robot.sensors is not None,
+            "use_model": 1 if sens.use_model else 0, "omega": join(gains["eso"]), "lipschitz": join(gains["red"]),
+            "resolution": join(sens.resolution), "qd_max": join(qd_max),
+            "counts_per_rev": ", ".join(repr(float(c)) for c in sens.counts_per_rev)}
