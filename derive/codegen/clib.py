@@ -387,7 +387,7 @@ class Library:
     def estimator_params(self, base=None, **fields):
         """``smcN_estimator_params``: ``base`` (the library's defaults when None) with ``fields``
         replaced: ``model=PlanarChain``, ``method`` as a name (``"eso"``, ``"red"``) or int,
-        ``use_model`` 0/1, arrays (or one value for every joint) for ``omega, lipschitz,
+        ``use_model`` 0/1, ``lead`` (samples), arrays (or one value for every joint) for ``omega, lipschitz,
         resolution, qd_max``."""
         if not self.has_estimator:
             raise RuntimeError(f"{self.folder}: generated without an estimator (--estimators none)")
@@ -404,6 +404,8 @@ class Library:
                 p.method = ESTIMATOR_METHODS[v] if isinstance(v, str) else int(v)
             elif k == "use_model":
                 p.use_model = int(v)
+            elif k == "lead":
+                p.lead = float(v)
             elif k in ("omega", "lipschitz", "resolution", "qd_max"):
                 getattr(p, k)[:] = np.broadcast_to(np.asarray(v, dtype=float), (self.n,)).tolist()
             else:

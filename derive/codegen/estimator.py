@@ -11,8 +11,8 @@ on the estimator's chain) as the known part of the acceleration, and estimate th
 Every kernel has one signature, ``(x[4n], y[n], tau[n], dt, pk) -> (x_next[4n], out[3n],
 dmin)``: the state blocks of n (``q, qd, sigma, sigma_dot``; the differentiator leaves the
 last block 0), the new sample, the torque held over the sample, the sample time, the packed
-parameters ``pk = [p, g, use_model]`` (the chain without its folded rows, the estimator's gain
-per joint, the flag); the new state, ``out = [q, qd, qdd]`` and the smallest articulated
+parameters ``pk = [p, g, use_model, lead]`` (the chain without its folded rows, the estimator's
+gain per joint, the flag, the eso's lead in samples); the new state, ``out = [q, qd, qdd]`` and the smallest articulated
 inertia of the model at the prior state (> 0 exactly when :math:`H_0` is positive definite).
 
 Order of one call (both estimators): predict the state over the sample from the prior with
@@ -31,7 +31,10 @@ whatever :math:`\Delta t`; the gain :math:`\tilde K` of the current-estimator fo
 :math:`(I - \tilde K C)\Phi` at :math:`p = e^{-\omega\Delta t}`, the exact image of
 continuous poles at :math:`-\omega` (Ackermann's formula, solved here once with SymPy as
 polynomials in p; no Euler step, no bias at any :math:`\omega\Delta t`).  The gain per joint
-is :math:`\omega` [rad/s].
+is :math:`\omega` [rad/s].  Its output acceleration is the one-sample-ahead prediction
+:math:`f_0 + \hat\sigma + \ell\,\Delta t\,\hat{\dot\sigma}` with the lead :math:`\ell`
+(samples, default 1): the torque the controller computes from it is held over the next sample,
+and the estimate of :math:`\sigma` lags (docs/estimator.md has the figures).
 
 ``red`` -- Levant's robust exact differentiator of order 2 on the same model (states
 :math:`z_0 = \hat q, z_1 = \hat{\dot q}, z_2 = \hat\sigma`), in the form of Livne & Levant
@@ -100,7 +103,7 @@ def _split(x, n, k):
     return [x[j * n:(j + 1) * n] for j in range(k)]
 
 
-def _eso(n, x, y, f0, dt, omega):
+def _eso(n, x, y, f0, dt, omega, lead):
     q, v, s, s1 = _split(x, n, 4)
     a_ = f0 + s
     # prediction over the sample (exact for a held a and sigma_1)
@@ -115,10 +118,10 @@ def _eso(n, x, y, f0, dt, omega):
     vn = vm + K[1] * r / dt
     sn = sm + K[2] * r / (dt * dt)
     s1n = s1m + K[3] * r / (dt ** 3)
-    return ca.vertcat(qn, vn, sn, s1n), ca.vertcat(qn, vn, f0 + sn)
+    return ca.vertcat(qn, vn, sn, s1n), ca.vertcat(qn, vn, f0 + (sn + (lead * dt) * s1n))
 
 
-def _red(n, x, y, f0, dt, L):
+def _red(n, x, y, f0, dt, L, lead):
     q, v, s, _ = _split(x, n, 4)
     a_ = f0 + s
     qm = q + dt * v + dt * dt / 2 * a_
@@ -143,8 +146,8 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     n = model.n
     np_ = kept_count(n, folded)
     sym = ca.SX.sym
-    x, y, tau, dt, pk = sym("x", 4 * n), sym("y", n), sym("tau", n), sym("dt"), sym("pk", np_ + n + 1)
-    p, g, um = pk[0:np_], pk[np_:np_ + n], pk[np_ + n]
+    x, y, tau, dt, pk = sym("x", 4 * n), sym("y", n), sym("tau", n), sym("dt"), sym("pk", np_ + n + 2)
+    p, g, um, lead = pk[0:np_], pk[np_:np_ + n], pk[np_ + n], pk[np_ + n + 1]
     q, v = x[0:n], x[n:2 * n]
     qdd, dmin = forward_dynamics(model, q, v, tau, expand_params(p, n, folded))
     f0 = ca.if_else(um != 0, qdd, ca.SX.zeros(n))
@@ -152,7 +155,7 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     for name in ESTIMATORS:
         if name not in estimators:
             continue
-        x_next, out = (_eso if name == "eso" else _red)(n, x, y, f0, dt, g)
+        x_next, out = (_eso if name == "eso" else _red)(n, x, y, f0, dt, g, lead)
         fn = ca.Function(f"{prefix}k_estimate_{name}", [x, y, tau, dt, pk],
                          _cse([x_next, out, dmin]), ["x", "y", "tau", "dt", "pk"],
                          ["x_next", "out", "dmin"])
@@ -195,6 +198,6 @@ def estimator_context(config, specs, fmt) -> dict | None:
 
     return {"methods": methods, "default": _METHOD_ENUM[default], "default_name": default,
             "has_sensors": config.robot.sensors is not None,
-            "use_model": 1 if sens.use_model else 0, "omega": join(gains["eso"]), "lipschitz": join(gains["red"]),
+            "use_model": 1 if sens.use_model else 0, "lead": fmt(sens.lead), "omega": join(gains["eso"]), "lipschitz": join(gains["red"]),
             "resolution": join(sens.resolution), "qd_max": join(qd_max),
             "counts_per_rev": ", ".join(repr(float(c)) for c in sens.counts_per_rev)}

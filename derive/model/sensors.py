@@ -10,6 +10,7 @@
     estimator = "eso"                 # smcN_estimate's method: "eso" or "red"
     gains = [100.0, 100.0]            # optional: its gain per joint (eso: omega [rad/s]; red: L [rad/s^3])
     use_model = true                  # optional: the nominal forward dynamics as known acceleration
+    lead = 1.0                        # optional: eso's output acceleration leads by this many samples
 
 Everything but ``counts_per_rev`` has a default.  ``smcgen generate`` writes the estimator's
 defaults into ``smcN_estimator_params`` (``{PU}ESTIMATOR_PARAMS_DEFAULT``), ``smcgen design``
@@ -33,7 +34,7 @@ DEFAULT_GAIN = {"eso": 100.0, "red": 200.0}
 #: the largest delay_samples accepted
 MAX_DELAY_SAMPLES = 100
 
-_KEYS = ("counts_per_rev", "rate_hz", "delay_samples", "velocity_noise", "estimator", "gains", "use_model")
+_KEYS = ("counts_per_rev", "rate_hz", "delay_samples", "velocity_noise", "estimator", "gains", "use_model", "lead")
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ class SensorSpec:
         :data:`DEFAULT_GAIN`).
     use_model : bool
         Use the nominal forward dynamics (True) or estimate kinematically.
+    lead : float
+        eso: samples by which the output acceleration leads (f0 + sigma + lead dt sigma').
     """
 
     counts_per_rev: tuple
@@ -66,6 +69,7 @@ class SensorSpec:
     estimator: str = DEFAULT_ESTIMATOR
     gains: tuple | None = None
     use_model: bool = True
+    lead: float = 1.0
 
     @property
     def n(self) -> int:
@@ -90,7 +94,7 @@ class SensorSpec:
         return {"counts_per_rev": list(self.counts_per_rev), "rate_hz": self.rate_hz,
                 "delay_samples": self.delay_samples, "velocity_noise": self.velocity_noise,
                 "estimator": self.estimator, "gains": None if self.gains is None else list(self.gains),
-                "use_model": self.use_model}
+                "use_model": self.use_model, "lead": self.lead}
 
 
 def _number(k: str, v: Any) -> float:
@@ -144,4 +148,8 @@ def validate_sensors(d: Mapping[str, Any], n: int) -> SensorSpec:
         if not isinstance(d["use_model"], bool):
             raise ValueError(f"'use_model' must be true or false, got {d['use_model']!r}")
         out["use_model"] = d["use_model"]
+    if "lead" in d:
+        out["lead"] = _number("lead", d["lead"])
+        if not 0 <= out["lead"] <= MAX_DELAY_SAMPLES + 1:
+            raise ValueError(f"'lead' must be in 0 ... {MAX_DELAY_SAMPLES + 1} samples, got {d['lead']!r}")
     return SensorSpec(**out)

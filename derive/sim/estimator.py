@@ -46,7 +46,8 @@ def eso_gain(p: float, order: int = 4) -> np.ndarray:
 
 
 class _Base:
-    def __init__(self, nominal: PlanarChain, gain, use_model: bool = True):
+    def __init__(self, nominal: PlanarChain, gain, use_model: bool = True, lead: float = 1.0):
+        self.lead = float(lead)
         self.n = nominal.n
         self.model = derive_dynamics(self.n).numeric(nominal)
         self.gain = np.broadcast_to(np.asarray(gain, dtype=float), (self.n,)).copy()
@@ -74,7 +75,8 @@ class _Base:
 
 
 class EsoReference(_Base):
-    """Extended-state observer: q'' = f0 + sigma, sigma'' = 0, poles at exp(-omega dt)."""
+    """Extended-state observer: q'' = f0 + sigma, sigma'' = 0, poles at exp(-omega dt); the
+    output acceleration f0 + sigma + lead dt sigma' (``lead`` samples ahead)."""
 
     def _step(self, x, y, tau, dt):
         q, v, s, s1 = x
@@ -86,7 +88,7 @@ class EsoReference(_Base):
         r = y - qm
         K = np.array([eso_gain(math.exp(-w * dt)) for w in self.gain]).T  # (4, n)
         xn = np.array([qm + K[0] * r, vm + K[1] * r / dt, sm + K[2] * r / dt ** 2, s1 + K[3] * r / dt ** 3])
-        return xn, (xn[0].copy(), xn[1].copy(), f0 + xn[2])
+        return xn, (xn[0].copy(), xn[1].copy(), f0 + (xn[2] + (self.lead * dt) * xn[3]))
 
 
 class RedReference(_Base):
@@ -129,10 +131,10 @@ class Differencing:
         return y, v, a
 
 
-def reference_estimator(name: str, nominal: PlanarChain, gain, use_model: bool = True):
+def reference_estimator(name: str, nominal: PlanarChain, gain, use_model: bool = True, lead: float = 1.0):
     """The reference of estimator ``name`` (``eso``, ``red``; ``diff`` for :class:`Differencing`)."""
     if name == "eso":
-        return EsoReference(nominal, gain, use_model)
+        return EsoReference(nominal, gain, use_model, lead)
     if name == "red":
         return RedReference(nominal, gain, use_model)
     if name == "diff":

@@ -13,6 +13,9 @@
  *   bits 0-2  op: 0 update + step, 1 forward_dynamics, 2 inverse_dynamics, 3 sim_step,
  *                 4 setup, 5 setup + a sequence of steps (and updates), 6 a sequence of sim_steps,
  *                 7 smc_status_str / smc_law_str / smc_switching_str of a raw int
+ *   bits 3-5  001: the state estimator instead (smcN_estimator_setup, then up to 64 smcN_estimate;
+ *             RAW: estimator params and each sample's q, tau, dt from the bytes; PERTURB: the
+ *             default params and samples stepping by small byte-sized increments)
  *   bit 6     one required pointer argument is NULL (which: the next byte)
  *   bit 7     mode: 0 RAW -- the following bytes are memcpy'd into the structs the op uses
  *                   (smcN_params, smcN_ctrl, smcN_input, smcN_chain, smcN_sim_input,
@@ -82,9 +85,9 @@ typedef SMC_FN(sim_output) sim_output_t;
 /* ---------------------------------------------------------------------------------------- */
 /* contract violations                                                                       */
 /* ---------------------------------------------------------------------------------------- */
-enum { OP_STEP, OP_FD, OP_ID, OP_SIM, OP_INIT, OP_UPDATE, OP_STRINGS, OP_COUNT };
+enum { OP_STEP, OP_FD, OP_ID, OP_SIM, OP_INIT, OP_UPDATE, OP_STRINGS, OP_ESTIMATE, OP_COUNT };
 static const char *const g_op_names[OP_COUNT] = {
-    "step", "forward_dynamics", "inverse_dynamics", "sim_step", "setup", "update", "strings"
+    "step", "forward_dynamics", "inverse_dynamics", "sim_step", "setup", "update", "strings", "estimate"
 };
 static const char *g_op = "?";
 static int g_op_id = OP_STRINGS;
@@ -650,6 +653,89 @@ static void checked_strings(int v)
     }
 }
 
+#if SMC_MACRO(HAS_ESTIMATOR)
+typedef SMC_FN(estimator_params) est_params_t;
+typedef SMC_FN(estimator) est_t;
+
+/* everything but the status field of two estimators is equal */
+static int est_same_but_status(const est_t *a, const est_t *b)
+{
+    size_t off = offsetof(est_t, status);
+    return memcmp(a, b, off) == 0 &&
+           memcmp((const char *)a + off + sizeof(int), (const char *)b + off + sizeof(int),
+                  sizeof(est_t) - off - sizeof(int)) == 0;
+}
+
+/* setup, then a sequence of estimates; the contract of smcN_estimator_setup / smcN_estimate */
+static void checked_estimator(reader_t *r, int raw, int null_arg)
+{
+    static const est_params_t p0 = SMC_MACRO(ESTIMATOR_PARAMS_DEFAULT);
+    est_params_t p = p0, pc;
+    est_t e, before;
+    input_t in, in_before;
+    smc_real q[NQ], tau[NQ], qc[NQ], tc[NQ], dt = (smc_real)1e-3;
+    int st, k, i, set_up;
+    set_op(OP_ESTIMATE);
+    memset(&e, 0, sizeof(e));
+    memset(&in, 0, sizeof(in));
+    if (raw) take(r, &p, sizeof(p));
+    pc = p;
+    before = e;
+    st = SMC_FN(estimator_setup)(&e, &p);
+    check_status(st);
+    REQUIRE(memcmp(&p, &pc, sizeof(p)) == 0, "estimator_setup modified its params", st);
+    REQUIRE(e.status == st, "est.status is not the status returned", st);
+    if (st != SMC_OK) {
+        REQUIRE(est_same_but_status(&e, &before), "a failed estimator_setup changed the estimator", st);
+    }
+    REQUIRE(raw || st == SMC_OK, "estimator_setup refused the default params", st);
+    set_up = st == SMC_OK;
+    for (i = 0; i < NQ; ++i) {
+        q[i] = (smc_real)0.5;
+        tau[i] = (smc_real)0.0;
+    }
+    for (k = 0; k < MAX_SEQ_STEPS && left(r); ++k) {
+        int nul = k == 0 ? null_arg : -1, args_ok;
+        if (raw) {
+            take(r, q, sizeof(q));
+            take(r, tau, sizeof(tau));
+            take(r, &dt, sizeof(dt));
+        } else {
+            for (i = 0; i < NQ; ++i) {
+                q[i] += (smc_real)((signed char)take_byte(r)) * (smc_real)1e-5;
+                tau[i] = (smc_real)((signed char)take_byte(r)) * (smc_real)0.05;
+            }
+        }
+        memcpy(qc, q, sizeof(q));
+        memcpy(tc, tau, sizeof(tau));
+        before = e;
+        in_before = in;
+        st = SMC_FN(estimate)(nul == 0 ? NULL : &e, nul == 1 ? NULL : q, nul == 2 ? NULL : tau, dt,
+                              nul == 3 ? NULL : &in);
+        check_status(st);
+        REQUIRE(memcmp(q, qc, sizeof(q)) == 0 && memcmp(tau, tc, sizeof(tau)) == 0,
+                "estimate modified its inputs", st);
+        if (nul >= 0) {
+            REQUIRE(st == SMC_E_NULL, "a NULL argument did not give SMC_E_NULL", st);
+        }
+        if (nul != 0) {
+            REQUIRE(e.status == st, "est.status is not the status returned", st);
+        }
+        args_ok = finite_n(q, NQ) && finite_n(tau, NQ) && dt_ok(dt);
+        if (st == SMC_OK) {
+            REQUIRE(set_up && args_ok, "SMC_OK for an estimator not set up or invalid arguments", st);
+            REQUIRE(finite_n(in.q, NQ) && finite_n(in.qd, NQ) && finite_n(in.qdd, NQ), "non-finite estimate", st);
+            REQUIRE(memcmp(in.q, e.q, sizeof(in.q)) == 0 && memcmp(in.qd, e.qd, sizeof(in.qd)) == 0 &&
+                    memcmp(in.qdd, e.qdd, sizeof(in.qdd)) == 0, "in->q, qd, qdd differ from est's", st);
+            REQUIRE(memcmp(in.q_ref, in_before.q_ref, 3 * sizeof(in.q_ref)) == 0, "estimate touched the reference", st);
+        } else {
+            REQUIRE(est_same_but_status(&e, &before), "a failed estimate changed the estimator", st);
+            REQUIRE(memcmp(&in, &in_before, sizeof(in)) == 0, "a failed estimate changed the input", st);
+        }
+    }
+}
+#endif
+
 /* ---------------------------------------------------------------------------------------- */
 /* entry point                                                                               */
 /* ---------------------------------------------------------------------------------------- */
@@ -671,6 +757,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         int nargs = op == 0 ? 3 : (op == 1 || op == 2) ? 5 : op == 3 ? 4 : 2;
         null_arg = (b < 0 ? 0 : b) % nargs;
     }
+#if SMC_MACRO(HAS_ESTIMATOR)
+    if ((sel & 0x38) == 0x08) {
+        checked_estimator(&r, raw, null_arg < 0 ? -1 : null_arg % 4);
+        return 0;
+    }
+#endif
     world_defaults(&w);
     build_fields(&w);
 

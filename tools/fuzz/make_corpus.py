@@ -117,6 +117,12 @@ def seeds() -> dict:
     s["raw_sim_zero"] = op("sim", perturb=False)
     s["raw_fd_ramp"] = op("fd", perturb=False) + bytes(range(64))
     s["raw_seq_step_ramp"] = op("seq_step", perturb=False) + bytes(range(256))
+    # the state estimator (bits 3-5 = 001): default params and 20 samples stepping by byte increments;
+    # a NULL argument; raw params (mostly refused) and raw samples
+    EST = 0x08
+    s["estimate_default"] = bytes([EST | PERTURB]) + bytes([3, 10, 0xFD, 0xF6] * 20)
+    s["estimate_null2"] = bytes([EST | PERTURB | NULL, 2]) + bytes([3, 10, 0xFD, 0xF6] * 3)
+    s["estimate_raw"] = bytes([EST]) + bytes(range(1, 200))
     return s
 
 
