@@ -235,6 +235,16 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         protections = ()
     else:
         protections = _choice_list(args.protections, PROTECTIONS, "--protections")
+    from .codegen.estimator import ESTIMATORS
+    if args.estimators is None:
+        estimators = ESTIMATORS
+    elif args.estimators.strip() == "none":
+        estimators = ()
+    else:
+        estimators = _choice_list(args.estimators, ESTIMATORS, "--estimators")
+    if robot.sensors is not None and estimators and robot.sensors.estimator not in estimators:
+        raise UsageError(f"the robot's [sensors] estimator {robot.sensors.estimator!r} is not among --estimators "
+                         f"{','.join(estimators)}")
     special = args.specialize is not None
     _check_out(args.out, "folder")
     _check_out(os.path.join(args.out, f"n{n}"), "folder")
@@ -243,7 +253,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     config = GenerateConfig(n=n, robot=robot, laws=laws, specialize=special, readings=readings, name=name,
-                            protections=protections, fold=not args.no_fold)
+                            protections=protections, fold=not args.no_fold, estimators=estimators)
     try:
         target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
     except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
@@ -506,8 +516,13 @@ def _cmd_design(args: argparse.Namespace) -> int:
     print(f"the robot file's W = {fmt(W_pub)} {verdict} the condition"
           + ("" if ok.all() else " (joints " + ", ".join(str(j + 1) for j in range(n) if not ok[j]) + " fall short)"))
     print(f"proposed W = {fmt(W_new)} (margin {margin:g})")
+    from .model.sensors import SensorSpec
+    from .studies.encoder import design_estimator
+    sensors, why = design_estimator(robot.sensors or SensorSpec.default(n), alpha)
+    print("\n".join(why))
     new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
-        ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new), switching=reading))
+        ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new), switching=reading),
+        sensors=sensors)
     from .atomic import atomic_file
 
     with atomic_file(args.out) as tmp:
@@ -769,6 +784,8 @@ def _build_parser() -> _Parser:
     g.add_argument("--protections", help="protections compiled into the step, comma-separated: tau_max, "
                                          "z_max, freeze, or 'none' (default: all); one left out costs nothing "
                                          "at run time and its parameter must be 0")
+    g.add_argument("--estimators", help="state estimators compiled in (smcN_estimate), comma-separated: eso, "
+                                        "red, or 'none' (default: all; docs/estimator.md)")
     g.add_argument("--prefix", metavar="NAME",
                    help="library name: files NAME.h/.c, symbols NAME_*, macros NAME_* (default: smcN); "
                         "two libraries of one n with different names link into one program")

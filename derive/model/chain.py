@@ -951,4 +951,9 @@ def dump_robot(spec: RobotSpec) -> str:
         lines += ["", "[limits]"]
         for k, v in spec.limits.items():
             lines.append(f"{k} = {fmt(v)}")
+    if spec.sensors is not None:
+        lines += ["", "[sensors]"]
+        for k, v in spec.sensors.as_dict().items():
+            if v is not None:
+                lines.append(f"{k} = {v if isinstance(v, int) and not isinstance(v, bool) else fmt(v)}")
     return "\n".join(lines) + "\n"

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..sim.reference import Case
 
-__all__ = ["EncoderRun", "run_encoder_loop", "quantise"]
+__all__ = ["EncoderRun", "run_encoder_loop", "quantise", "design_estimator", "OMEGA_16BIT"]
 
 
 def quantise(q, resolution) -> np.ndarray:
@@ -111,3 +111,49 @@ def run_encoder_loop(lib, params, plant, case: Case | None = None, estimator=Non
             q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
             qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
     return EncoderRun(np.array(ts), np.array(qs), np.array(taus), np.array(es))
+
+
+#: the eso's bandwidth at 16-bit encoders and 1 kHz that the benchmark found best on the paper's
+#: arm (benchmarks/bench_estimator.py; docs/estimator.md)
+OMEGA_16BIT = 100.0
+#: the red's L at that bandwidth (L scales as omega^3: the differentiator's gains are L^(1/3), L^(2/3), L)
+L_AT_OMEGA_16BIT = 50.0
+
+
+def design_estimator(sensors, alpha) -> tuple:
+    """The estimator's gains for ``sensors`` (a :class:`~derive.model.sensors.SensorSpec`) and a
+    closed loop of error dynamics ``alpha`` (rad/s per joint), with the reasons as lines.
+
+    eso: quantisation noise reaches q'' through the observer about as omega^2 times a count,
+    while the lag of the estimate costs about as 1/omega^2, so the best omega grows as
+    counts^(1/4): omega = 100 rad/s x (counts / 65536)^(1/4), the benchmark's best at 16 bits
+    (and its best at 12 bits, 50 rad/s, is what the rule gives); kept within [10 max(alpha),
+    0.2 rate] (faster than the error dynamics it serves; omega dt <= 0.2, so that the discrete
+    poles stay near 1, where the observer still averages over several counts).  red: L = 50 (omega / 100)^3 rad/s^3, the same scaling.  Returns
+    (new SensorSpec with ``gains`` set, lines)."""
+    import dataclasses
+
+    counts = np.asarray(sensors.counts_per_rev, dtype=float)
+    a_max = float(np.max(alpha))
+    lo, hi = 10.0 * a_max, 0.2 * sensors.rate_hz  # 0.2 / dt
+    raw = OMEGA_16BIT * (counts / 65536.0) ** 0.25
+    omega = np.clip(raw, lo, hi)
+    lines = [f"estimator '{sensors.estimator}' for {', '.join(f'{c:.0f}' for c in counts)} counts per rev at "
+             f"{sensors.rate_hz:g} Hz (delay {sensors.delay_samples} samples):",
+             f"  omega = {OMEGA_16BIT:g} rad/s x (counts / 65536)^(1/4) = "
+             f"[{', '.join(f'{w:.4g}' for w in raw)}] (noise through the observer ~ omega^2 x a count, "
+             "lag ~ 1 / omega^2; 100 rad/s is the benchmark's best at 16 bits on the paper arm)"]
+    if np.any(omega != raw):
+        lines.append(f"  kept within [10 max(alpha), 0.2 / dt] = [{lo:.4g}, {hi:.4g}] rad/s: "
+                     f"[{', '.join(f'{w:.4g}' for w in omega)}]")
+    if sensors.estimator == "eso":
+        gains = tuple(float(w) for w in omega)
+        lines.append(f"  eso gains (omega, rad/s) = [{', '.join(f'{g:.4g}' for g in gains)}], lead "
+                     f"{sensors.lead:g} sample(s)")
+    else:
+        gains = tuple(float(L_AT_OMEGA_16BIT * (w / OMEGA_16BIT) ** 3) for w in omega)
+        lines.append(f"  red gains (L = 50 (omega / 100)^3, rad/s^3) = [{', '.join(f'{g:.4g}' for g in gains)}]")
+    if sensors.delay_samples:
+        lines.append(f"  the {sensors.delay_samples}-sample delay is not compensated: the benchmark's 16-bit "
+                     "loop with one sample stays within its target (docs/estimator.md)")
+    return dataclasses.replace(sensors, gains=gains), lines

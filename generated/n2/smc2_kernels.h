@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 7132a2a70e73df4051849fb8bee9b88afa0d5a804e62b50875f97b98a7fd05bc */
+ * inputs sha256: 0fd2fdff8febe04ebb6f5647be45b7030b4a32946e1017d8a38f82440fb1f9a4 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -66,6 +66,16 @@
 #define SMC2_REG_IN_QDD 2
 #define SMC2_REG_IN_P 3
 #define SMC2_REG_OUT_Y 0
+#define SMC2_EST_N_IN 5
+#define SMC2_EST_N_OUT 3
+#define SMC2_EST_IN_X 0
+#define SMC2_EST_IN_Y 1
+#define SMC2_EST_IN_TAU 2
+#define SMC2_EST_IN_DT 3
+#define SMC2_EST_IN_PK 4
+#define SMC2_EST_OUT_X_NEXT 0
+#define SMC2_EST_OUT_OUT 1
+#define SMC2_EST_OUT_DMIN 2
 /* Offsets of the kernels' parameter inputs in the packed block smcN_ctrl.pk. */
 #define SMC2_PK_P 0
 #define SMC2_PK_KP 9
@@ -474,6 +484,42 @@ int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define smc2_k_regressor_SZ_RES 1
 #define smc2_k_regressor_SZ_IW 0
 #define smc2_k_regressor_SZ_W 0
+int smc2_k_estimate_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_eso_checkout(void);
+void smc2_k_estimate_eso_release(int mem);
+void smc2_k_estimate_eso_incref(void);
+void smc2_k_estimate_eso_decref(void);
+casadi_int smc2_k_estimate_eso_n_in(void);
+casadi_int smc2_k_estimate_eso_n_out(void);
+casadi_real smc2_k_estimate_eso_default_in(casadi_int i);
+const char* smc2_k_estimate_eso_name_in(casadi_int i);
+const char* smc2_k_estimate_eso_name_out(casadi_int i);
+const casadi_int* smc2_k_estimate_eso_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimate_eso_sparsity_out(casadi_int i);
+int smc2_k_estimate_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimate_eso_SZ_ARG 5
+#define smc2_k_estimate_eso_SZ_RES 3
+#define smc2_k_estimate_eso_SZ_IW 0
+#define smc2_k_estimate_eso_SZ_W 0
+int smc2_k_estimate_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_red_checkout(void);
+void smc2_k_estimate_red_release(int mem);
+void smc2_k_estimate_red_incref(void);
+void smc2_k_estimate_red_decref(void);
+casadi_int smc2_k_estimate_red_n_in(void);
+casadi_int smc2_k_estimate_red_n_out(void);
+casadi_real smc2_k_estimate_red_default_in(casadi_int i);
+const char* smc2_k_estimate_red_name_in(casadi_int i);
+const char* smc2_k_estimate_red_name_out(casadi_int i);
+const casadi_int* smc2_k_estimate_red_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimate_red_sparsity_out(casadi_int i);
+int smc2_k_estimate_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimate_red_SZ_ARG 5
+#define smc2_k_estimate_red_SZ_RES 3
+#define smc2_k_estimate_red_SZ_IW 0
+#define smc2_k_estimate_red_SZ_W 0
 void smc2_kernels_casadi_version(int* major, int* minor, int* patch);
 int smc2_kernels_casadi_int_size(void);
 int smc2_kernels_casadi_real_size(void);

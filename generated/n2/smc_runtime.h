@@ -68,10 +68,11 @@ typedef enum {
     SMC_E_NONFINITE = 8,     /* a computed result is not finite (overflow) */
     SMC_E_LAW = 9,           /* unknown control law, or not compiled in */
     SMC_E_SPECIALIZED = 10,  /* params.model is not the model baked in (--specialize) */
-    SMC_E_FOLDED = 11        /* a chain field folded into constants at generation is not its default */
+    SMC_E_FOLDED = 11,       /* a chain field folded into constants at generation is not its default */
+    SMC_E_JUMP = 12          /* an encoder angle moved further in one sample than the speed limit allows */
 } smc_status;
 
-#define SMC_STATUS_COUNT 12
+#define SMC_STATUS_COUNT 13
 
 /* Control laws (params.law). */
 typedef enum {
@@ -90,6 +91,12 @@ typedef enum {
     SMC_SWITCHING_PAPER_LITERAL = 1, /* tau_sw = -z,        z' = sgn(S) (H0(q) W) */
     SMC_SWITCHING_STEP3 = 2          /* tau_sw = -z,        z' = H0(q) (sgn(S) W) */
 } smc_switching;
+
+/* State estimators (smcN_estimator_params.method; smcN_estimate, docs/estimator.md). */
+typedef enum {
+    SMC_ESTIMATOR_ESO = 0,   /* extended-state observer on the nominal model, exact discrete poles */
+    SMC_ESTIMATOR_RED = 1    /* Levant's robust exact differentiator (order 2) on the nominal model */
+} smc_estimator_method;
 
 /* Text of a status code, for logs; never NULL. */
 const char *smc_status_str(int status);

@@ -1,0 +1,132 @@
+#!/usr/bin/env python
+"""Encoder-only closed loop: the generated estimators against ideal sensors and differencing.
+
+The paper's arm (Table A: nominal model in the controller and the estimator, the actual plant
+simulated), the designed W (``smcgen design``: [34.93, 215.6]), the paper's reference and
+disturbance, 1 kHz control with a zero-order hold, 10 s from rest at q = 0.  The plant is the
+generated library's own forward dynamics of the actual chain, integrated by RK4 with 4
+sub-steps per sample (``derive.studies.encoder.run_encoder_loop``); q comes from an
+incremental encoder of 16 or 12 bits (floor of q over one count), with 0 or 1 sample of
+delay.  Estimators: the generated ``smc2_estimate`` with ``eso`` and ``red`` (gains from
+``smcgen design``'s rule, ``derive.studies.encoder.design_estimator``), each also without the
+model (``use_model = 0``, kinematic), and plain backward differencing of the samples.
+
+Per run it prints the steady-state (second half) max |e| per joint and the torque chatter,
+the RMS of the torque change per sample, as a ratio to the ideal loop's; then the targets of
+issue 20 (16 bits: max |e| <= 3e-3 rad every joint; 12 bits: <= 1.5e-2; one sample of delay
+within 2x of no delay; chatter <= 2x ideal) for the default estimator, and which estimator
+is best by the figures.  A missed target is reported, not an error.
+
+Usage::
+
+    python benchmarks/bench_estimator.py [--T 10] [--json PATH] [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from derive import PlanarChain, load_library  # noqa: E402
+from derive.codegen.emit import GenerateConfig, generate  # noqa: E402
+from derive.model.chain import RobotSpec  # noqa: E402
+from derive.model.sensors import DEFAULT_ESTIMATOR, SensorSpec  # noqa: E402
+from derive.sim.estimator import Differencing  # noqa: E402
+from derive.studies.encoder import design_estimator, run_encoder_loop  # noqa: E402
+
+W_DESIGNED = (34.92673975177147, 215.5827156087334)  # smcgen design on the paper's robot (margin 1.2)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--T", type=float, default=10.0, help="seconds simulated (steady state: the second half)")
+    ap.add_argument("--json", help="also write the figures as JSON")
+    ap.add_argument("--quick", action="store_true", help="the default estimator and differencing only")
+    args = ap.parse_args(argv)
+    robot = RobotSpec.paper()
+    with tempfile.TemporaryDirectory(prefix="smcgen-bench-est-") as tmp:
+        lib = load_library(generate(GenerateConfig(2, robot, laws=("dsmc",), readings=("lyapunov",)), tmp))
+    par = lib.params(w=list(W_DESIGNED))
+    act, nom = robot.actual, robot.nominal
+    alpha = robot.controller.alpha
+    rows = []
+
+    def run(label, est_factory, bits, delay):
+        t0 = time.perf_counter()
+        r = run_encoder_loop(lib, par, act, estimator=None if est_factory is None else est_factory(bits),
+                             bits=bits, delay=delay, T=args.T)
+        row = {"estimator": label, "bits": bits, "delay": delay, "max_e": r.steady_max_error().tolist(),
+               "chatter": r.chatter().tolist(), "seconds": time.perf_counter() - t0}
+        rows.append(row)
+        return row
+
+    def c_est(method, use_model):
+        def make(bits):
+            sens = SensorSpec(counts_per_rev=(2.0 ** bits,) * 2, estimator=method, use_model=use_model)
+            sens, _ = design_estimator(sens, alpha)
+            return lib.estimator(method=method, use_model=int(use_model), model=nom, omega=sens.gain,
+                                 lipschitz=sens.gain, resolution=sens.resolution)
+        return make
+
+    ideal = run("ideal sensors", None, 16, 0)
+    ests = [(f"{DEFAULT_ESTIMATOR} (model)", c_est(DEFAULT_ESTIMATOR, True))]
+    if not args.quick:
+        other = "red" if DEFAULT_ESTIMATOR == "eso" else "eso"
+        ests += [(f"{other} (model)", c_est(other, True)), (f"{DEFAULT_ESTIMATOR} (kinematic)",
+                                                              c_est(DEFAULT_ESTIMATOR, False)),
+                 (f"{other} (kinematic)", c_est(other, False))]
+    ests.append(("differencing", lambda bits: Differencing(2)))
+    for label, make in ests:
+        for bits, delay in ((16, 0), (12, 0), (16, 1), (12, 1)):
+            if args.quick and delay and label == "differencing":
+                continue
+            run(label, make, bits, delay)
+    ic = np.asarray(ideal["chatter"])
+    print(f"paper arm, designed W = [{W_DESIGNED[0]:.4g}, {W_DESIGNED[1]:.4g}], 1 kHz ZOH, T = {args.T:g} s; "
+          "steady state = second half")
+    print(f"{'estimator':<22} {'bits':>4} {'delay':>5}  {'max|e1|':>9} {'max|e2|':>9}  {'chatter/ideal':>14}  s")
+    for r in rows:
+        ch = np.asarray(r["chatter"]) / ic
+        print(f"{r['estimator']:<22} {r['bits']:>4} {r['delay']:>5}  {r['max_e'][0]:9.3g} {r['max_e'][1]:9.3g}  "
+              f"{ch[0]:6.2f} {ch[1]:6.2f}  {r['seconds']:.0f}")
+    print(f"ideal chatter (RMS of the torque change per sample): [{ic[0]:.4g}, {ic[1]:.4g}] N m")
+
+    def get(label, bits, delay):
+        return next(r for r in rows if r["estimator"] == label and r["bits"] == bits and r["delay"] == delay)
+
+    d = f"{DEFAULT_ESTIMATOR} (model)"
+    checks = []
+    for bits, bound in ((16, 3e-3), (12, 1.5e-2)):
+        e = np.asarray(get(d, bits, 0)["max_e"])
+        checks.append((f"{bits}-bit steady max|e| <= {bound:g} every joint", bool(np.all(e <= bound)), e))
+        e1 = np.asarray(get(d, bits, 1)["max_e"])
+        checks.append((f"{bits}-bit, 1 sample delay, within 2x the target", bool(np.all(e1 <= 2 * bound)), e1))
+        ch = np.asarray(get(d, bits, 0)["chatter"]) / ic
+        checks.append((f"{bits}-bit torque chatter <= 2x ideal", bool(np.all(ch <= 2.0)), ch))
+    print(f"targets (issue 20) for the default estimator '{d}':")
+    for what, ok, v in checks:
+        print(f"  {'met   ' if ok else 'MISSED'} {what}: [{', '.join(f'{x:.3g}' for x in v)}]")
+    score = {}
+    for label, _ in ests:
+        score[label] = max(max(get(label, b, dl)["max_e"]) / (3e-3 if b == 16 else 1.5e-2)
+                           for b in (16, 12) for dl in (0, 1) if any(r["estimator"] == label and r["bits"] == b
+                                                                    and r["delay"] == dl for r in rows))
+    best = min(score, key=score.get)
+    print("worst max|e| over the runs as a fraction of its target: "
+          + ", ".join(f"{k} {v:.3g}" for k, v in score.items()) + f"; best: {best}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "checks": [(w, ok) for w, ok, _ in checks],
+                                               "best": best}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
