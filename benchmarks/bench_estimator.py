@@ -9,7 +9,8 @@ sub-steps per sample (``derive.studies.encoder.run_encoder_loop``); q comes from
 incremental encoder of 16 or 12 bits (floor of q over one count), with 0 or 1 sample of
 delay.  Estimators: the generated ``smc2_estimate`` with ``eso`` and ``red`` (gains from
 ``smcgen design``'s rule, ``derive.studies.encoder.design_estimator``), each also without the
-model (``use_model = 0``, kinematic), and plain backward differencing of the samples.
+model (the eso also with ``use_model = 0``, kinematic), and plain backward differencing of the
+samples.
 
 Per run it prints the steady-state (second half) max |e| per joint and the torque chatter,
 the RMS of the torque change per sample, as a ratio to the ideal loop's; then the targets of
@@ -80,9 +81,10 @@ def main(argv=None) -> int:
     ests = [(f"{DEFAULT_ESTIMATOR} (model)", c_est(DEFAULT_ESTIMATOR, True))]
     if not args.quick:
         other = "red" if DEFAULT_ESTIMATOR == "eso" else "eso"
+        # (the kinematic red is left out: its L must bound |q'''| through the transient from rest,
+        # which the design rule for sigma' does not give; with it the loop diverges)
         ests += [(f"{other} (model)", c_est(other, True)), (f"{DEFAULT_ESTIMATOR} (kinematic)",
-                                                              c_est(DEFAULT_ESTIMATOR, False)),
-                 (f"{other} (kinematic)", c_est(other, False))]
+                                                              c_est(DEFAULT_ESTIMATOR, False))]
     ests.append(("differencing", lambda bits: Differencing(2)))
     for label, make in ests:
         for bits, delay in ((16, 0), (12, 0), (16, 1), (12, 1)):

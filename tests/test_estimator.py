@@ -223,17 +223,17 @@ def test_sensors_table_refused_cli(tmp_path):
 
 
 def test_encoder_closed_loop_reduced(smc):
-    """2 s of the paper's arm (designed W) from 16-bit encoder angles through the default
-    estimator: the tracking error over the last second stays within 5e-2 rad (the ideal loop's
-    is about 2e-2 there; plain differencing loses the reference), and its torque chatter
-    within 3x the ideal loop's."""
+    """1.5 s of the paper's arm (designed W, started on the reference) from 16-bit encoder
+    angles through the default estimator and its default gains: max |e| over the last 0.75 s
+    within 1e-2 rad (about 3x the benchmark's 10 s target; the benchmark's 16-bit figure is
+    2.6e-3), and its torque chatter within 3x the ideal loop's."""
     from derive.studies.encoder import run_encoder_loop
     lib = smc.lib(2, "double").lib
     par = lib.params(w=[34.9, 215.6])
     act = PlanarChain.paper_actual()
-    ideal = run_encoder_loop(lib, par, act, T=2.0)
+    ideal = run_encoder_loop(lib, par, act, T=1.5, start_on_reference=True)
     est = lib.estimator()
-    enc = run_encoder_loop(lib, par, act, estimator=est, bits=16, T=2.0)
+    enc = run_encoder_loop(lib, par, act, estimator=est, bits=16, T=1.5, start_on_reference=True)
     e = enc.steady_max_error()
-    assert np.all(e <= 5e-2), e
+    assert np.all(e <= 1e-2), e
     assert np.all(enc.chatter() <= 3 * ideal.chatter()), (enc.chatter(), ideal.chatter())

@@ -50,7 +50,8 @@ class EncoderRun:
 
 
 def run_encoder_loop(lib, params, plant, case: Case | None = None, estimator=None, bits: float = 16,
-                     delay: int = 0, T: float = 10.0, dt: float = 1e-3, substeps: int = 4) -> EncoderRun:
+                     delay: int = 0, T: float = 10.0, dt: float = 1e-3, substeps: int = 4,
+                     start_on_reference: bool = False) -> EncoderRun:
     """Run the sampled loop.
 
     Parameters
@@ -69,6 +70,8 @@ def run_encoder_loop(lib, params, plant, case: Case | None = None, estimator=Non
         Encoder resolution, 2 pi / 2**bits rad per count.
     delay : int
         Samples between reading the encoder and the controller using it.
+    start_on_reference : bool
+        Start at q_d(0), q_d'(0) (no transient) instead of at rest at q = 0 (the paper's runs).
     """
     n = lib.n
     case = case or Case.paper(n)
@@ -78,6 +81,8 @@ def run_encoder_loop(lib, params, plant, case: Case | None = None, estimator=Non
     N = int(round(T / dt))
     h = dt / substeps
     q, qd = np.zeros(n), np.zeros(n)  # at rest at q = 0, as the paper's runs
+    if start_on_reference:
+        q, qd = (np.asarray(v, dtype=float).reshape(n).copy() for v in case.reference(0.0)[:2])
     tau = np.zeros(n)
     hist = [quantise(q, res)] * (delay + 1)
     if estimator is not None:
