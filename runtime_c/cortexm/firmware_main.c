@@ -41,6 +41,8 @@
  *       max |difference| and max |smcN_step value| per group: loop_tau (every step),
  *       probe_tau, probe_tau_sw, probe_s, probe_z (z_next; where both took the same sgn(S)
  *       decision), probe_sgn_differ (decisions that differed)
+ *   estimator,calls=..,errors=..        smcN_estimate (where compiled in) on the simulated q and the
+ *                                       torque of the last step: exercised and timed, not acting
  *   calibration,... / instructions: ... / stack: ...   target only (instructions, NOT cycles)
  *   done,status=0
  * Numbers are printed with %.9g (enough to round-trip a float; %.17g in a host double build,
@@ -368,7 +370,14 @@ int main(void)
     smc_real m_q = SMC_LIT(0.0), m_tau = SMC_LIT(0.0), m_step = SMC_LIT(0.0);
     long k;
     int i, st;
+#if SMC_MACRO(HAS_ESTIMATOR)
+    SMC_FN(estimator) est;
+    SMC_FN(estimator_params) est_params = SMC_MACRO(ESTIMATOR_PARAMS_DEFAULT);
+    smc_real tau_prev[NQ];
+    long est_calls = 0, est_errors = 0;
+#endif
 #if FW_TARGET
+    fw_count c_est = {0u, 0u, 0u, 0L};
     fw_count c_sim = {0u, 0u, 0u, 0L}, c_step = {0u, 0u, 0u, 0L}, c_hand = {0u, 0u, 0u, 0L};
     uint64_t overhead = ~(uint64_t)0, cal_ticks, cal_insn;
     uint32_t stack_sim = 0u, stack_step = 0u, used;
@@ -390,6 +399,14 @@ int main(void)
         printf("error,%s,status=%d,%s\n", SMC_NAME(setup), st, smc_status_str(st));
         return 3;
     }
+#if SMC_MACRO(HAS_ESTIMATOR)
+    memset(tau_prev, 0, sizeof(tau_prev));
+    st = SMC_FN(estimator_setup)(&est, &est_params);
+    if (st != SMC_OK) {
+        printf("error,%s,status=%d,%s\n", SMC_NAME(estimator_setup), st, smc_status_str(st));
+        return 3;
+    }
+#endif
     printf("smcfw,n=%d,dt=%.9g,steps=%ld,every=%ld,build=%s\n", NQ, (double)fw_dt, (long)FW_STEPS,
            (long)FW_EVERY, FW_TARGET ? "cortex-m4f" : "host");
     printf("columns,k,t");
@@ -487,6 +504,23 @@ int main(void)
                    (double)t, st > 0 ? st : -st, smc_status_str(st > 0 ? st : -st));
             return 3;
         }
+#if SMC_MACRO(HAS_ESTIMATOR)
+        {   /* the estimator on the simulated angles and the torque held over the last step */
+            input_t ce;
+            int est_st;
+#if FW_TARGET
+            uint64_t t4 = cm_ticks(), t5;
+            est_st = SMC_FN(estimate)(&est, x0.q, tau_prev, fw_dt, &ce);
+            t5 = cm_ticks();
+            if (!measure_stack && est_st == SMC_OK) count_add(&c_est, sub_floor(t5 - t4, overhead));
+#else
+            est_st = SMC_FN(estimate)(&est, x0.q, tau_prev, fw_dt, &ce);
+#endif
+            est_calls += 1;
+            if (est_st != SMC_OK) est_errors += 1;
+            memcpy(tau_prev, o.tau, sizeof(tau_prev));
+        }
+#endif
         if (hc.setup == HAND_OK) {   /* the same inputs and z as smcN_step's call */
             int hst;
             memcpy(hand.z, z_step0, sizeof(hand.z));
@@ -551,9 +585,15 @@ int main(void)
            hc.setup, hc.calls, hc.errors, (double)hc.loop_tau_dev, (double)hc.loop_tau_scale, (double)hc.tau_dev,
            (double)hc.tau_scale, (double)hc.sw_dev, (double)hc.sw_scale, (double)hc.s_dev, (double)hc.s_scale,
            (double)hc.z_dev, (double)hc.z_scale, hc.sgn_differ);
+#if SMC_MACRO(HAS_ESTIMATOR)
+    printf("estimator,calls=%ld,errors=%ld\n", est_calls, est_errors);
+#endif
 #if FW_TARGET
     printf("instructions: per call, SysTick under -icount shift=10, instructions not cycles:");
     print_count(SMC_NAME(step), &c_step, ticks_per_insn);
+#if SMC_MACRO(HAS_ESTIMATOR)
+    print_count(SMC_NAME(estimate), &c_est, ticks_per_insn);
+#endif
     print_count(SMC_NAME(sim_step), &c_sim, ticks_per_insn);
     if (c_hand.calls > 0) print_count("hand_step", &c_hand, ticks_per_insn);
     printf("\n");

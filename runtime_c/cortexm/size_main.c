@@ -7,7 +7,9 @@
  * also smcN_sim_step (software-in-the-loop on the target); the linker keeps only what these
  * reach, so the two builds show what the controller costs and what the simulator adds.  With
  * SIZE_HAND it calls the hand-written hand_setup + hand_step (hand_ctrl.c, linked instead of
- * the library; only the generated header's types are used) for the comparison.  It is
+ * the library; only the generated header's types are used) for the comparison.  With
+ * SIZE_WITH_ESTIMATOR it also calls smcN_estimator_setup + smcN_estimate (encoder-only
+ * sensing: what the estimator adds to the controller).  It is
  * linked, never run: the inputs are volatile so nothing is folded away.
  */
 #include "../smc_n.h"
@@ -46,6 +48,19 @@ int main(void)
 #else
     st = SMC_FN(setup)(&ctl, &params);
     st |= SMC_FN(step)(&ctl, &in, SMC_LIT(1e-3), tau);
+#endif
+#ifdef SIZE_WITH_ESTIMATOR
+    {
+        SMC_FN(estimator) est;
+        SMC_FN(estimator_params) ep = SMC_MACRO(ESTIMATOR_PARAMS_DEFAULT);
+        smc_real qm[SMC_N];
+        for (i = 0; i < SMC_N; ++i) {
+            qm[i] = sensor;
+        }
+        st |= SMC_FN(estimator_setup)(&est, &ep);
+        st |= SMC_FN(estimate)(&est, qm, tau, SMC_LIT(1e-3), &in);
+        st |= SMC_FN(step)(&ctl, &in, SMC_LIT(1e-3), tau);
+    }
 #endif
 #ifdef SIZE_WITH_SIM
     {

@@ -624,17 +624,18 @@ def linked_library_size(map_file: Path, lib_dir: Path) -> dict:
     return out
 
 
-def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool) -> dict:
+def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool, with_estimator: bool = False) -> dict:
     """Link size_main.c (smcN_setup + smcN_step, with_sim: + smcN_sim_step) against the library
     objects with --gc-sections (newlib's nosys stubs: linked, never run).
 
     Returns the library's share that the linker kept (``library``), the whole ELF (``elf``,
     newlib and libm included) and the kernels kept (``kernels``, from the ELF's symbols)."""
     out = Path(out)
-    tag = "step_sim" if with_sim else "step"
+    tag = ("step_sim" if with_sim else "step") + ("_est" if with_estimator else "")
     elf = out / f"size_{tag}.elf"
     mapf = out / f"size_{tag}.map"
-    flags = _target_flags(gen, n) + (["-DSIZE_WITH_SIM"] if with_sim else [])
+    flags = (_target_flags(gen, n) + (["-DSIZE_WITH_SIM"] if with_sim else [])
+             + (["-DSIZE_WITH_ESTIMATOR"] if with_estimator else []))
     _check(_run([ARM_CC, *flags, HERE / "size_main.c", *lib_objects, "--specs=nosys.specs",
                  "-Wl,--gc-sections", f"-Wl,-Map={mapf}", "-lm", "-o", elf]), f"link {elf.name}")
     declared = re.findall(rf"^int (smc{n}_k_\w+)\(const casadi_real\*\* arg,",

@@ -9,8 +9,10 @@ prints .text/.data/.bss of
 
 * the three library objects (``smcN.c``, ``smcN_kernels.c``, ``smc_runtime.c``): everything
   compiled in, every law and switching reading, the simulator included;
-* two minimal firmwares linked with ``--gc-sections`` (``size_main.c``): one calling
-  ``smcN_setup`` + ``smcN_step`` (a controller), one also calling ``smcN_sim_step``; for each
+* minimal firmwares linked with ``--gc-sections`` (``size_main.c``): one calling
+  ``smcN_setup`` + ``smcN_step`` (a controller), one also calling ``smcN_sim_step``, and where
+  the library has the estimator one calling ``smcN_estimator_setup`` + ``smcN_estimate``
+  besides setup + step (encoder-only sensing); for each
   the library's share that the linker kept and the whole ELF with newlib and libm;
 * for comparison, the same firmware calling the hand-written ``hand_setup`` + ``hand_step`` of
   ``runtime_c/cortexm/hand_ctrl.c`` instead (closed form at n = 2, recursive Newton-Euler
@@ -35,13 +37,18 @@ def measure(gen: Path, n: int, out: Path) -> dict:
     return {"n": n, "objects": F.sizes(objs),
             "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
             "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True),
+            **({"step_est": F.link_size_firmware(gen, n, objs, out, with_sim=False, with_estimator=True)}
+               if "estimator_setup" in (Path(gen) / f"smc{n}.h").read_text() else {}),
             "hand": F.link_size_hand(gen, n, out)}
 
 
 def table(r: dict) -> str:
     n = r["n"]
     rows = [(f"library objects (smc{n}.c, smc{n}_kernels.c, smc_runtime.c)", r["objects"])]
-    for key, what in (("step", f"smc{n}_setup + smc{n}_step"), ("step_sim", f"+ smc{n}_sim_step")):
+    for key, what in (("step", f"smc{n}_setup + smc{n}_step"), ("step_sim", f"+ smc{n}_sim_step"),
+                      ("step_est", f"setup + step + smc{n}_estimator_setup + smc{n}_estimate")):
+        if key not in r:
+            continue
         rows.append((f"firmware {what}: library part kept", r[key]["library"]))
         rows.append((f"firmware {what}: whole ELF (newlib, libm)", r[key]["elf"]))
     if "hand" in r:
@@ -69,6 +76,9 @@ def summary(paths) -> str:
             h = r["hand"]["library"]
             line += (f"; hand-written ({r['hand']['kind']}) {h['text']:,} B .text, {h['data']} B .data, "
                      f"{h['bss']} B .bss: generated/hand {lib['text'] / h['text']:.1f}x")
+        if "step_est" in r:
+            e = r["step_est"]["library"]
+            line += f"; with the estimator {e['text']:,} B .text (+{e['text'] - lib['text']:,} B)"
         lines.append(line)
     return "\n".join(lines)
 
