@@ -36,7 +36,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from derive import PlanarChain, load_library  # noqa: E402
+from derive import load_library  # noqa: E402
 from derive.codegen.emit import GenerateConfig, generate  # noqa: E402
 from derive.model.chain import RobotSpec  # noqa: E402
 from derive.model.sensors import DEFAULT_ESTIMATOR, SensorSpec  # noqa: E402

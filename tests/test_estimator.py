@@ -2,7 +2,6 @@
 statuses with the state kept, the [sensors] table, and a reduced encoder-only closed loop."""
 from __future__ import annotations
 
-import ctypes
 import math
 
 import numpy as np

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 0fd2fdff8febe04ebb6f5647be45b7030b4a32946e1017d8a38f82440fb1f9a4 */
+ * inputs sha256: f12f9ff7555f738cf03462df4090001c70ef94812b6d67fafa57309f2a0a4066 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
