@@ -44,14 +44,14 @@ def _run_pair(lib, ref, y, tau, dt, bandwidth):
                                                                    bandwidth ** i * qmax) for i in range(3)])
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 6])
+@pytest.mark.parametrize("n, seed", [(1, 0), (2, 0), (2, 1), (3, 0), (6, 0)])
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("use_model", [1, 0])
-def test_c_matches_reference_double(smc, n, method, use_model):
+def test_c_matches_reference_double(smc, n, seed, method, use_model):
     """q, q', q'' of 200 samples agree with the numpy reference to 1e-12 (relative to the
-    larger of 1 and the signal), on a random nominal chain, random gains and torques."""
+    scale of _run_pair), on a random nominal chain, random gains, angles and torques."""
     lib = smc.lib(n, "double").lib
-    rng = np.random.default_rng(100 * n + 7 * use_model + METHODS.index(method))
+    rng = np.random.default_rng(1000 * seed + 100 * n + 7 * use_model + METHODS.index(method))
     nominal = make_random_chain(rng, n)
     gain = rng.uniform(50, 200, n) if method == "eso" else rng.uniform(100, 2000, n)
     dt, res = 1e-3, 2 * math.pi / 2 ** 16
@@ -236,3 +236,20 @@ def test_encoder_closed_loop_reduced(smc):
     e = enc.steady_max_error()
     assert np.all(e <= 1e-2), e
     assert np.all(enc.chatter() <= 3 * ideal.chatter()), (enc.chatter(), ideal.chatter())
+
+
+def test_estimators_compiled_in(tmp_path):
+    """generate --estimators eso: the red method is refused (SMC_E_PARAM), the eso runs;
+    --estimators none: no estimator API in the library."""
+    from derive import load_library
+    from derive.codegen.emit import GenerateConfig, default_robot, generate
+    eso = load_library(generate(GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",),
+                                               estimators=("eso",)), tmp_path / "eso"))
+    with pytest.raises(SmcError) as exc:
+        eso.estimator(method="red")
+    assert exc.value.code == SMC_E_PARAM
+    q, qd, qdd = eso.estimator(method="eso").estimate([0.5], [0.0], 1e-3)
+    assert q[0] == 0.5 and qd[0] == 0.0
+    none = load_library(generate(GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",),
+                                                estimators=()), tmp_path / "none"))
+    assert not none.has_estimator and not hasattr(none.c, "smc1_estimate")
