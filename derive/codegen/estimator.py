@@ -8,8 +8,9 @@ on the estimator's chain) as the known part of the acceleration, and estimate th
 :math:`\sigma = \ddot q - f_0` (model error, disturbance, friction), per joint.  With
 ``use_model = 0`` they drop :math:`f_0` and become purely kinematic.
 
-Every kernel has one signature, ``(x[4n], y[n], tau[n], dt, pk) -> (x_next[4n], out[3n],
-dmin)``: the state blocks of n (``q, qd, sigma, sigma_dot``; the differentiator leaves the
+Every kernel has one signature, ``(x[4n], y[n], tau[n], dt, pk, kg) -> (x_next[4n], out[3n],
+dmin)``, with ``kg[4n]`` the gains for this dt from the method's gains kernel
+``{prefix}k_estimator_gains_{name}(dt, pk)`` (kind ``estg``; the C API caches them per dt): the state blocks of n (``q, qd, sigma, sigma_dot``; the differentiator leaves the
 last block 0), the new sample, the torque held over the sample, the sample time, the packed
 parameters ``pk = [p, g, use_model, lead]`` (the chain without its folded rows, the estimator's
 gain per joint, the flag, the eso's lead in samples); the new state, ``out = [q, qd, qdd]`` and the smallest articulated
@@ -103,8 +104,23 @@ def _split(x, n, k):
     return [x[j * n:(j + 1) * n] for j in range(k)]
 
 
-def _eso(n, x, y, f0, dt, omega, lead):
+def _eso_gains(n, dt, omega):
+    """The eso's correction gains for one dt: K0, K1 / dt, K2 / dt^2, K3 / dt^3 per joint."""
+    a = 1 - ca.exp(-omega * dt)
+    K = [_horner(c, a) for c in eso_gain_polynomials(4)]
+    return ca.vertcat(K[0], K[1] / dt, K[2] / (dt * dt), K[3] / (dt ** 3))
+
+
+def _red_gains(n, dt, L):
+    """The red's injection gains for one dt: dt l2 L^(1/3), dt l1 L^(2/3), dt l0 L per joint (and 0)."""
+    l3 = L ** (1.0 / 3.0)
+    l2, l1, l0 = RED_LAMBDA
+    return ca.vertcat(dt * l2 * l3, dt * l1 * (l3 * l3), dt * l0 * L, ca.SX.zeros(n))
+
+
+def _eso(n, x, y, f0, dt, kg, lead):
     q, v, s, s1 = _split(x, n, 4)
+    k0, k1, k2, k3 = _split(kg, n, 4)
     a_ = f0 + s
     # prediction over the sample (exact for a held a and sigma_1)
     qm = q + dt * v + dt * dt / 2 * a_ + dt ** 3 / 6 * s1
@@ -112,28 +128,25 @@ def _eso(n, x, y, f0, dt, omega, lead):
     sm = s + dt * s1
     s1m = s1
     r = y - qm
-    a = 1 - ca.exp(-omega * dt)
-    K = [_horner(c, a) for c in eso_gain_polynomials(4)]
-    qn = qm + K[0] * r
-    vn = vm + K[1] * r / dt
-    sn = sm + K[2] * r / (dt * dt)
-    s1n = s1m + K[3] * r / (dt ** 3)
+    qn = qm + k0 * r
+    vn = vm + k1 * r
+    sn = sm + k2 * r
+    s1n = s1m + k3 * r
     return ca.vertcat(qn, vn, sn, s1n), ca.vertcat(qn, vn, f0 + (sn + (lead * dt) * s1n))
 
 
-def _red(n, x, y, f0, dt, L, lead):
+def _red(n, x, y, f0, dt, kg, lead):
     q, v, s, _ = _split(x, n, 4)
+    k0, k1, k2, _ = _split(kg, n, 4)
     a_ = f0 + s
     qm = q + dt * v + dt * dt / 2 * a_
     vm = v + dt * a_
     e = qm - y
     sg = ca.sign(e)
     c = ca.fabs(e) ** (1.0 / 3.0)  # |e|^(1/3); |e|^(2/3) = c c
-    l3 = L ** (1.0 / 3.0)
-    l2, l1, l0 = RED_LAMBDA
-    qn = qm - dt * l2 * l3 * c * c * sg
-    vn = vm - dt * l1 * l3 * l3 * c * sg
-    sn = s - dt * l0 * L * sg
+    qn = qm - k0 * (c * c) * sg
+    vn = vm - k1 * c * sg
+    sn = s - k2 * sg
     return ca.vertcat(qn, vn, sn, ca.SX.zeros(n)), ca.vertcat(qn, vn, f0 + sn)
 
 
@@ -147,6 +160,7 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     np_ = kept_count(n, folded)
     sym = ca.SX.sym
     x, y, tau, dt, pk = sym("x", 4 * n), sym("y", n), sym("tau", n), sym("dt"), sym("pk", np_ + n + 2)
+    kg = sym("kg", 4 * n)
     p, g, um, lead = pk[0:np_], pk[np_:np_ + n], pk[np_ + n], pk[np_ + n + 1]
     q, v = x[0:n], x[n:2 * n]
     qdd, dmin = forward_dynamics(model, q, v, tau, expand_params(p, n, folded))
@@ -155,11 +169,15 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     for name in ESTIMATORS:
         if name not in estimators:
             continue
-        x_next, out = (_eso if name == "eso" else _red)(n, x, y, f0, dt, g, lead)
-        fn = ca.Function(f"{prefix}k_estimate_{name}", [x, y, tau, dt, pk],
-                         _cse([x_next, out, dmin]), ["x", "y", "tau", "dt", "pk"],
-                         ["x_next", "out", "dmin"])
         gname, unit = ESTIMATOR_GAIN[name]
+        gains = ca.Function(f"{prefix}k_estimator_gains_{name}", [dt, pk],
+                            _cse([(_eso_gains if name == "eso" else _red_gains)(n, dt, g)]), ["dt", "pk"], ["kg"])
+        specs.append(FunctionSpec(gains, "estg", None, name,
+                                  f"the gains of estimator '{name}' for one sample time (cached per dt)"))
+        x_next, out = (_eso if name == "eso" else _red)(n, x, y, f0, dt, kg, lead)
+        fn = ca.Function(f"{prefix}k_estimate_{name}", [x, y, tau, dt, pk, kg],
+                         _cse([x_next, out, dmin]), ["x", "y", "tau", "dt", "pk", "kg"],
+                         ["x_next", "out", "dmin"])
         specs.append(FunctionSpec(fn, "est", None, name,
                                   f"state estimator '{name}' ({gname} [{unit}] per joint): one sample"))
     return specs
@@ -180,7 +198,8 @@ def estimator_context(config, specs, fmt) -> dict | None:
         return None
     n = config.n
     by = {s.reading: s.name for s in specs if s.kind == "est"}
-    methods = [{"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "index": i + 1}
+    byg = {s.reading: s.name for s in specs if s.kind == "estg"}
+    methods = [{"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "gains": byg[m], "index": i + 1}
                for i, m in enumerate(x for x in ESTIMATORS if x in config.estimators)]
     sens = config.robot.sensors if config.robot.sensors is not None else SensorSpec.default(n)
     default = sens.estimator

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: f12f9ff7555f738cf03462df4090001c70ef94812b6d67fafa57309f2a0a4066 */
+ * inputs sha256: c7b43260a15985934fffa5a4d5cb7c68529a6e24a211533d2ab3e02ae13b5b40 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -66,13 +66,19 @@
 #define SMC2_REG_IN_QDD 2
 #define SMC2_REG_IN_P 3
 #define SMC2_REG_OUT_Y 0
-#define SMC2_EST_N_IN 5
+#define SMC2_ESTG_N_IN 2
+#define SMC2_ESTG_N_OUT 1
+#define SMC2_ESTG_IN_DT 0
+#define SMC2_ESTG_IN_PK 1
+#define SMC2_ESTG_OUT_KG 0
+#define SMC2_EST_N_IN 6
 #define SMC2_EST_N_OUT 3
 #define SMC2_EST_IN_X 0
 #define SMC2_EST_IN_Y 1
 #define SMC2_EST_IN_TAU 2
 #define SMC2_EST_IN_DT 3
 #define SMC2_EST_IN_PK 4
+#define SMC2_EST_IN_KG 5
 #define SMC2_EST_OUT_X_NEXT 0
 #define SMC2_EST_OUT_OUT 1
 #define SMC2_EST_OUT_DMIN 2
@@ -484,6 +490,24 @@ int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define smc2_k_regressor_SZ_RES 1
 #define smc2_k_regressor_SZ_IW 0
 #define smc2_k_regressor_SZ_W 0
+int smc2_k_estimator_gains_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimator_gains_eso_checkout(void);
+void smc2_k_estimator_gains_eso_release(int mem);
+void smc2_k_estimator_gains_eso_incref(void);
+void smc2_k_estimator_gains_eso_decref(void);
+casadi_int smc2_k_estimator_gains_eso_n_in(void);
+casadi_int smc2_k_estimator_gains_eso_n_out(void);
+casadi_real smc2_k_estimator_gains_eso_default_in(casadi_int i);
+const char* smc2_k_estimator_gains_eso_name_in(casadi_int i);
+const char* smc2_k_estimator_gains_eso_name_out(casadi_int i);
+const casadi_int* smc2_k_estimator_gains_eso_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimator_gains_eso_sparsity_out(casadi_int i);
+int smc2_k_estimator_gains_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimator_gains_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimator_gains_eso_SZ_ARG 2
+#define smc2_k_estimator_gains_eso_SZ_RES 1
+#define smc2_k_estimator_gains_eso_SZ_IW 0
+#define smc2_k_estimator_gains_eso_SZ_W 0
 int smc2_k_estimate_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_estimate_eso_checkout(void);
 void smc2_k_estimate_eso_release(int mem);
@@ -498,10 +522,28 @@ const casadi_int* smc2_k_estimate_eso_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimate_eso_sparsity_out(casadi_int i);
 int smc2_k_estimate_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_estimate_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_estimate_eso_SZ_ARG 5
+#define smc2_k_estimate_eso_SZ_ARG 6
 #define smc2_k_estimate_eso_SZ_RES 3
 #define smc2_k_estimate_eso_SZ_IW 0
 #define smc2_k_estimate_eso_SZ_W 0
+int smc2_k_estimator_gains_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimator_gains_red_checkout(void);
+void smc2_k_estimator_gains_red_release(int mem);
+void smc2_k_estimator_gains_red_incref(void);
+void smc2_k_estimator_gains_red_decref(void);
+casadi_int smc2_k_estimator_gains_red_n_in(void);
+casadi_int smc2_k_estimator_gains_red_n_out(void);
+casadi_real smc2_k_estimator_gains_red_default_in(casadi_int i);
+const char* smc2_k_estimator_gains_red_name_in(casadi_int i);
+const char* smc2_k_estimator_gains_red_name_out(casadi_int i);
+const casadi_int* smc2_k_estimator_gains_red_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimator_gains_red_sparsity_out(casadi_int i);
+int smc2_k_estimator_gains_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimator_gains_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimator_gains_red_SZ_ARG 2
+#define smc2_k_estimator_gains_red_SZ_RES 1
+#define smc2_k_estimator_gains_red_SZ_IW 0
+#define smc2_k_estimator_gains_red_SZ_W 0
 int smc2_k_estimate_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_estimate_red_checkout(void);
 void smc2_k_estimate_red_release(int mem);
@@ -516,7 +558,7 @@ const casadi_int* smc2_k_estimate_red_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimate_red_sparsity_out(casadi_int i);
 int smc2_k_estimate_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int smc2_k_estimate_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define smc2_k_estimate_red_SZ_ARG 5
+#define smc2_k_estimate_red_SZ_ARG 6
 #define smc2_k_estimate_red_SZ_RES 3
 #define smc2_k_estimate_red_SZ_IW 0
 #define smc2_k_estimate_red_SZ_W 0
