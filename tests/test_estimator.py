@@ -253,3 +253,24 @@ def test_estimators_compiled_in(tmp_path):
     none = load_library(generate(GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",),
                                                 estimators=()), tmp_path / "none"))
     assert not none.has_estimator and not hasattr(none.c, "smc1_estimate")
+
+
+@pytest.mark.parametrize("bits, rate, alpha, omega", [(16, 1000.0, 2.0, 100.0), (12, 1000.0, 2.0, 50.0),
+                                                      (20, 1000.0, 2.0, 200.0), (16, 250.0, 2.0, 50.0),
+                                                      (8, 1000.0, 4.0, 40.0)])
+def test_design_rule_and_round_trip(tmp_path, bits, rate, alpha, omega):
+    """design's eso gain: 100 rad/s x (counts / 2^16)^(1/4), within [10 max(alpha), 0.2 rate];
+    the red's L = 50 (omega / 100)^3; the [sensors] table it writes reads back the same."""
+    import dataclasses
+    from derive.model.chain import RobotSpec, dump_robot, load_robot
+    from derive.model.sensors import SensorSpec
+    from derive.studies.encoder import design_estimator
+    s = SensorSpec(counts_per_rev=(2.0 ** bits,) * 2, rate_hz=rate)
+    eso, why = design_estimator(s, [alpha, 1.0])
+    assert eso.gains == pytest.approx((omega, omega), rel=1e-12) and why
+    red, _ = design_estimator(dataclasses.replace(s, estimator="red"), [alpha, 1.0])
+    assert red.gains == pytest.approx((50 * (omega / 100) ** 3,) * 2, rel=1e-12)
+    robot = dataclasses.replace(RobotSpec.paper(), sensors=eso)
+    path = tmp_path / "r.toml"
+    path.write_text(dump_robot(robot))
+    assert load_robot(path).sensors == eso
