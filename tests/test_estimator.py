@@ -274,3 +274,20 @@ def test_design_rule_and_round_trip(tmp_path, bits, rate, alpha, omega):
     path = tmp_path / "r.toml"
     path.write_text(dump_robot(robot))
     assert load_robot(path).sensors == eso
+
+
+def test_measurement_in_place(smc):
+    """q_meas may be in->q: the estimate in place equals the one from a separate array."""
+    L = smc.lib(2, "double")
+    lib, t = L.lib, L.t
+    a, b = lib.estimator(), lib.estimator()
+    fn = lib.fn("estimate")
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        q = rng.uniform(-1e-3, 1e-3, 2) + 0.3
+        tau = rng.normal(size=2)
+        ia, ib = t.input(), t.input()
+        ib.q[:] = q.tolist()
+        assert fn(a.est, t.vec(q), t.vec(tau), 1e-3, ia) == 0
+        assert fn(b.est, ib.q, t.vec(tau), 1e-3, ib) == 0
+        assert raw(ia) == raw(ib) and raw(a.est) == raw(b.est)

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: c7b43260a15985934fffa5a4d5cb7c68529a6e24a211533d2ab3e02ae13b5b40 */
+ * inputs sha256: a2014de0aed507612c69fcc6fef0bf765af96fb6ded93e02ba5e55404ce9f029 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
