@@ -32,6 +32,7 @@ from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING
 from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
+from .estimator import ESTIMATORS, estimator_context, estimator_kernels
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
@@ -92,6 +93,9 @@ class GenerateConfig:
     protections : tuple of str
         The protections (:data:`~derive.codegen.controller.PROTECTIONS`) compiled into the
         controller step; one left out costs nothing at run time and its parameter must be 0.
+    estimators : tuple of str
+        The state estimators of :data:`~derive.codegen.estimator.ESTIMATORS` compiled in
+        (``smcN_estimate``; none: no estimator API).
     fold : bool
         Fold defaulted terms (``smcgen generate`` without ``--no-fold``): every row of
         :data:`~derive.model.chain.PARAM_LAYOUT` with a default that the robot's nominal and
@@ -109,6 +113,7 @@ class GenerateConfig:
     name: str | None = None
     protections: tuple = PROTECTIONS
     fold: bool = True
+    estimators: tuple = ESTIMATORS
 
     @property
     def folded(self) -> tuple:
@@ -221,6 +226,8 @@ def input_hash(config: GenerateConfig) -> str:
         "name": config.stem,
         "protections": list(config.protections),
         "fold": config.fold,
+        "estimators": list(config.estimators),
+        "sensors": None if config.robot.sensors is None else config.robot.sensors.as_dict(),
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -508,6 +515,7 @@ def plan(config: GenerateConfig) -> Plan:
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
                                                 protections=tuple(config.protections), folded=folded)
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
+    specs += estimator_kernels(model, config.prefix, config.estimators, folded)  # smcN_estimate
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -577,6 +585,7 @@ def plan(config: GenerateConfig) -> Plan:
         "robot_name": config.robot.name, "default_reading": ctl.switching,
         "runtime_files": list(RUNTIME_FILES), "specialized": config.specialize,
         "regen": regenerate_hint(config),
+        "est": estimator_context(config, specs, _fmt),
     }
     return Plan(config=config, functions=specs, context=context)
 
@@ -598,6 +607,8 @@ def regenerate_hint(config: GenerateConfig) -> str:
         parts.append(f"--protections {','.join(config.protections) or 'none'}")
     if not config.fold:
         parts.append("--no-fold")
+    if tuple(config.estimators) != ESTIMATORS:
+        parts.append(f"--estimators {','.join(config.estimators) or 'none'}")
     if not parts:
         return f"`make generate N={config.n}`"
     return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"

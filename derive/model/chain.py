@@ -744,6 +744,8 @@ class RobotSpec:
     #: the joints' names in chain order (optional; ``import-mjcf`` writes them, the MuJoCo engine
     #: checks a ``--plant`` file's joints against them)
     joints: tuple | None = None
+    #: the [sensors] table (derive.model.sensors.SensorSpec), None when the file has none
+    sensors: Any = None
 
     def __post_init__(self) -> None:
         check_name(self.name)
@@ -828,11 +830,11 @@ def load_robot(path: str | Path) -> RobotSpec:
         where = f"{ps}:{lineno}" if lineno else f"{ps}"
         return RobotError(f"{where}: {exc_msg}")
 
-    known = {"name", "joints", "nominal", "actual", "controller", "case", "limits"}
+    known = {"name", "joints", "nominal", "actual", "controller", "case", "limits", "sensors"}
     for k in data:
         if k not in known:
             raise fail(None, f"unknown top-level key {k!r} (expected name, joints, [nominal], [actual], [controller], [case], "
-                       "[limits])", k)
+                       "[limits], [sensors])", k)
     if "nominal" not in data:
         raise RobotError(f"{ps}:1: missing [nominal] table (the controller's model)")
     if not isinstance(data["nominal"], dict):
@@ -917,8 +919,17 @@ def load_robot(path: str | Path) -> RobotSpec:
             joints = validate_joint_names(data["joints"], nominal.n)
         except RobotError as exc:
             raise fail(None, str(exc), "joints") from None
+    sensors = None
+    if "sensors" in data:
+        from .sensors import validate_sensors
+        if not isinstance(data["sensors"], dict):
+            raise fail(None, "'sensors' must be a table", "sensors")
+        try:
+            sensors = validate_sensors(data["sensors"], nominal.n)
+        except ValueError as exc:
+            raise fail("sensors", f"[sensors] {exc}") from None
     return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=ps, case=case,
-                     limits=limits, joints=joints)
+                     limits=limits, joints=joints, sensors=sensors)
 
 
 def _toml_string(v: str) -> str:
@@ -968,4 +979,9 @@ def dump_robot(spec: RobotSpec) -> str:
         lines += ["", "[limits]"]
         for k, v in spec.limits.items():
             lines.append(f"{k} = {fmt(v)}")
+    if spec.sensors is not None:
+        lines += ["", "[sensors]"]
+        for k, v in spec.sensors.as_dict().items():
+            if v is not None:
+                lines.append(f"{k} = {v if isinstance(v, int) and not isinstance(v, bool) else fmt(v)}")
     return "\n".join(lines) + "\n"
