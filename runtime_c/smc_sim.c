@@ -13,7 +13,8 @@
  *   --nominal l..,m..,lc..,I..,g,gx,lcy..,offset..,sense..,fv..,fc..,armature..   (the
  *             smcN_chain layout, 10n+2 values)   --actual (same layout)
  *   --kp --kv --w --tau-max --c --phi --z-max
- *   --law dsmc|smc-sgn|smc-sat|smc-tanh|ct   --switching lyapunov|paper-literal|step3
+ *   --law dsmc|smc-sgn|smc-sat|smc-tanh|ct|sta   --switching lyapunov|paper-literal|step3
+ *             (sta: k1 in --kv, k2 in --w, k3 in --kp)
  *   --freeze 0|1 (hold z while a joint saturates)
  *   --dt S --T S --t0 S            --q0 --qd0
  *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X  --dist-step --t-step X

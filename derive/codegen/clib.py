@@ -38,7 +38,7 @@ __all__ = ["load_library", "Library", "Controller", "SmcError", "parse_header", 
 PRECISIONS = ("double", "float")
 FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99")
 #: smc_law and smc_switching of smc_runtime.h, by the names the CLI uses
-LAWS = {"dsmc": 0, "smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4}
+LAWS = {"dsmc": 0, "smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4, "sta": 5}
 READINGS = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
 
 

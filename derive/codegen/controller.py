@@ -51,6 +51,7 @@ from ..model.dynamics import DynamicsModel
 from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count, mass_matrix,
                     planar_links, vec)
 from .hoist import hoist_parameters
+from . import laws_sta
 from .plant import inverse_dynamics as _plant_inverse_dynamics
 
 __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build_functions", "kernel_variants",
@@ -131,6 +132,12 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
         tau_sw = -inertia_times(model, q, sig * w, p0)
         tau = nominal_inverse_dynamics(model, q, qd, v - sig * w, p0)
         out["s"] = s
+    elif law == "sta":  # super-twisting (laws_sta): z = -v, tau_sw = H0 u
+        s = laws_sta.sta_surface(e, ed, gains)
+        u_sta = laws_sta.sta_u(s, z, gains)
+        tau_sw = inertia_times(model, q, u_sta, p0)
+        tau = nominal_inverse_dynamics(model, q, qd, qr_dd - gains["c"] * ed + u_sta, p0)
+        out["s"] = s
     else:
         raise ValueError(f"unknown control law {law!r}")
     out.update(tau=_saturate(tau, gains["tau_max"]), tau_u=tau, tau_sw=tau_sw)
@@ -207,6 +214,9 @@ def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains):
     if law == "dsmc":
         s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
         zdot = anti_windup(switching_rate(model, reading, q, s, p0, gains["w"]), z, u["tau_u"], gains)
+    elif law == "sta":
+        s = u["s"]
+        zdot = anti_windup(laws_sta.sta_rate(s, gains), z, u["tau_u"], gains)
     else:
         s = u["s"]
         zdot = ca.SX.zeros(n)
@@ -250,6 +260,8 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
     q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
     u = control(model, law, reading, q, qd, ref, z, p_ctl, gains)
     ctrl_out = [u["tau"], u["tau_sw"], u["tau_u"]] + ([u["s"]] if law != "dsmc" else [])
+    if law == "sta":  # its rate needs no acceleration: part of the controller Function
+        ctrl_out.append(anti_windup(laws_sta.sta_rate(u["s"], gains), z, u["tau_u"], gains))
     ctrl = ca.Function(f"{prefix}stage_ctrl_{tag}", [x, ref, p0] + g_in, _cse(ctrl_out))
     if law == "dsmc":
         tau_u = sx("tau_u", n)
@@ -265,6 +277,8 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
     QDD, DMIN = fd(Q, QD, tau + Dst, PA)
     if law == "dsmc":
         ZDOT, S = rate(X, R, QDD, tau_u, P0, *G_in)
+    elif law == "sta":
+        ZDOT, S = c_out[4], c_out[3]
     else:
         ZDOT, S = ca.MX.zeros(n), c_out[3]
     return ca.Function(f"{prefix}stage_{tag}", [X, R, Dst, P0, PA] + G_in,
@@ -503,6 +517,9 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             s = sliding_variable(xqdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
             z_next = sampled_z_next(switching_rate(model, reading, xq, s, p_ctl, gains["w"]), z, dt,
                                     u["tau_u"], step_gains)
+        elif law == "sta":  # forward Euler of z' = k2 sgn(S) at the sample time, as dsmc's z
+            s = u["s"]
+            z_next = sampled_z_next(laws_sta.sta_rate(s, gains), z, dt, u["tau_u"], step_gains)
         else:
             s = u["s"]
             z_next = z

@@ -41,7 +41,7 @@ MAX_N = 30
 # the modules whose code determines the emitted files (hashed into the provenance)
 _PIPELINE_MODULES = ("__init__.py", "model/chain.py", "model/dynamics.py", "codegen/translate.py",
                      "codegen/plant.py", "codegen/controller.py", "codegen/emit.py",
-                     "codegen/regressor.py", "model/regressor.py")
+                     "codegen/regressor.py", "model/regressor.py", "codegen/laws_sta.py")
 
 _LAW_ENUM = {
     "dsmc": "SMC_LAW_DSMC",
@@ -49,6 +49,7 @@ _LAW_ENUM = {
     "smc-sat": "SMC_LAW_SMC_SAT",
     "smc-tanh": "SMC_LAW_SMC_TANH",
     "ct": "SMC_LAW_CT",
+    "sta": "SMC_LAW_STA",
 }
 
 _READING_ENUM = {
@@ -531,7 +532,9 @@ def plan(config: GenerateConfig) -> Plan:
     defaults = _chain_ctx(config.robot.nominal)
     zeros = [0.0] * n
     defaults.update({
-        "kp": _join(ctl.Kp), "kv": _join(ctl.Kv), "w": _join(ctl.W), "c": _join(ctl.c_eff),
+        # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
+        "kp": _join(ctl.k3_eff if ctl.law == "sta" else ctl.Kp),
+        "kv": _join(ctl.k1_eff if ctl.law == "sta" else ctl.Kv), "w": _join(ctl.W), "c": _join(ctl.c_eff),
         "phi": _join(ctl.phi_eff), "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else zeros),
         "z_max": _join(ctl.z_max if ctl.z_max is not None else zeros),
         "freeze": 1 if ctl.freeze_on_saturation else 0,

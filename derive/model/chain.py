@@ -70,8 +70,14 @@ SWITCHING_READINGS = ("lyapunov", "paper-literal", "step3")
 #: The control laws smcgen can build: ``dsmc`` the paper's dynamic sliding mode (eqs. 13-15);
 #: ``smc-sgn`` the conventional sliding mode (eqs. 5-6, S = e' + c e) with sgn; ``smc-sat`` and
 #: ``smc-tanh`` the same with a boundary layer sat(S/phi) or tanh(S/phi); ``ct`` computed
-#: torque alone (W = 0).
-CONTROL_LAWS = ("dsmc", "smc-sgn", "smc-sat", "smc-tanh", "ct")
+#: torque alone (W = 0); ``sta`` the super-twisting algorithm on S = e' + c e (docs/laws.md).
+CONTROL_LAWS = ("dsmc", "smc-sgn", "smc-sat", "smc-tanh", "ct", "sta")
+
+
+def sta_k1_default(W: Iterable[float]) -> tuple[float, ...]:
+    """k1 of the super-twisting law when a robot file gives none: Levant's classic pair
+    k1 = 1.5 sqrt(L), k2 = 1.1 L read backwards from k2 = W (so L = W / 1.1)."""
+    return tuple(1.5 * math.sqrt(max(float(w), 0.0) / 1.1) for w in W)
 
 _FIELDS = ("l", "m", "lc", "I")
 #: Per-link fields of the general planar link that a file may omit, with their defaults (the
@@ -189,7 +195,7 @@ def derived_name(base: str, suffix: str) -> str:
 BAND = (1e-6, 1e6)
 _TINY = float(np.finfo(np.float32).tiny)
 _BANDS = {"I": (_TINY, 1e18), "tau_max": (1e-18, 1e18), "lc": (_TINY, 1e6), "g": (_TINY, 1e6),
-          "W": (_TINY, 1e6), "case": (_TINY, 1e6), "lcy": (_TINY, 1e6), "gx": (_TINY, 1e6),
+          "W": (_TINY, 1e6), "k3": (_TINY, 1e6), "case": (_TINY, 1e6), "lcy": (_TINY, 1e6), "gx": (_TINY, 1e6),
           "offset": (_TINY, 1e6), "fv": (_TINY, 1e18), "fc": (_TINY, 1e18), "armature": (_TINY, 1e18)}
 _EPS = {"double": 2.0 ** -52, "float": 2.0 ** -23}
 _WHY_BAND = "so that H, tau and the gains stay finite and normal in single precision"
@@ -580,6 +586,11 @@ class ControllerSpec:
         Anti-windup bound on |z_i| (> 0); None: no bound.
     freeze_on_saturation : bool
         Hold the switching state while any joint's torque saturates.
+    k1 : tuple of float or None
+        Super-twisting (``law = "sta"``): gain of the -k1 |S|^(1/2) sgn(S) term (> 0); None:
+        :func:`sta_k1_default` of W.  W is k2, the rate of the integral term v' = -k2 sgn(S).
+    k3 : tuple of float or None
+        Super-twisting: gain of the linear term -k3 S of the generalised form (>= 0); None: 0.
     """
 
     alpha: tuple[float, ...]
@@ -591,8 +602,20 @@ class ControllerSpec:
     phi: tuple[float, ...] | None = None
     z_max: tuple[float, ...] | None = None
     freeze_on_saturation: bool = False
+    k1: tuple[float, ...] | None = None
+    k3: tuple[float, ...] | None = None
 
     DEFAULT_PHI = 0.05
+
+    @property
+    def k1_eff(self) -> tuple[float, ...]:
+        """k1 of the super-twisting law (:func:`sta_k1_default` of W when not given)."""
+        return self.k1 if self.k1 is not None else sta_k1_default(self.W)
+
+    @property
+    def k3_eff(self) -> tuple[float, ...]:
+        """k3 of the generalised super-twisting law (0 when not given)."""
+        return self.k3 if self.k3 is not None else (0.0,) * len(self.alpha)
 
     @property
     def c_eff(self) -> tuple[float, ...]:
@@ -614,7 +637,7 @@ class ControllerSpec:
 
     def validate(self, n: int) -> "ControllerSpec":
         """Check lengths and ranges against an n-link chain; return self."""
-        optional = tuple(k for k in ("tau_max", "c", "phi", "z_max") if getattr(self, k) is not None)
+        optional = tuple(k for k in ("tau_max", "c", "phi", "z_max", "k1", "k3") if getattr(self, k) is not None)
         for name in ("alpha", "W") + optional:
             vals = _as_floats(name, getattr(self, name))
             object.__setattr__(self, name, vals)
@@ -632,6 +655,10 @@ class ControllerSpec:
                 raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
         if self.c is not None and any(v <= 0 for v in self.c):
             raise RobotError(f"'c' entries must be > 0, got {list(self.c)}")
+        if self.k1 is not None and any(v <= 0 for v in self.k1):
+            raise RobotError(f"'k1' entries must be > 0, got {list(self.k1)}")
+        if self.k3 is not None and any(v < 0 for v in self.k3):
+            raise RobotError(f"'k3' entries must be >= 0, got {list(self.k3)}")
         if not isinstance(self.freeze_on_saturation, bool):
             raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
         if self.switching not in SWITCHING_READINGS:
@@ -650,7 +677,7 @@ class ControllerSpec:
     def as_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"alpha": list(self.alpha), "W": list(self.W), "switching": self.switching,
                              "law": self.law}
-        for k in ("tau_max", "c", "phi", "z_max"):
+        for k in ("tau_max", "c", "phi", "z_max", "k1", "k3"):
             if getattr(self, k) is not None:
                 d[k] = list(getattr(self, k))
         if self.freeze_on_saturation:
@@ -843,7 +870,7 @@ def load_robot(path: str | Path) -> RobotSpec:
     ctl = data.get("controller", {})
     if not isinstance(ctl, dict):
         raise fail(None, "'controller' must be a table", "controller")
-    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation"}
+    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation", "k1", "k3"}
     for k in ctl:
         if k not in allowed:
             raise fail("controller", f"[controller] unknown key {k!r} (expected {', '.join(sorted(allowed))})", k)
@@ -860,6 +887,8 @@ def load_robot(path: str | Path) -> RobotSpec:
             phi=ctl.get("phi"),
             z_max=ctl.get("z_max"),
             freeze_on_saturation=ctl.get("freeze_on_saturation", False),
+            k1=ctl.get("k1"),
+            k3=ctl.get("k3"),
         ).validate(nominal.n)
     except RobotError as exc:
         key = _key_of_error(str(exc))

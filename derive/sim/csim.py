@@ -93,13 +93,18 @@ def _csv(xs) -> str:
 
 def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str, dt: float,
                 T: float, t0: float, case: Case, q0, qd0, out: Path, law: str = "dsmc", c=None, phi=None,
-                tau_max=None, z_max=None, freeze: bool = False) -> list:
-    """The command line of the simulation program for one run."""
+                tau_max=None, z_max=None, freeze: bool = False, k1=None, k3=None) -> list:
+    """The command line of the simulation program for one run (``law="sta"``: k3 in --kp, k1 in
+    --kv, the fields of smcN_params that carry them)."""
     alpha = np.asarray(alpha, float)
     n = len(alpha)
     W = np.zeros(n) if W is None else W
+    kp, kv = alpha * alpha, 2.0 * alpha
+    if law == "sta":
+        kp = np.zeros(n) if k3 is None else np.asarray(k3, float)
+        kv = 1.5 * np.sqrt(np.asarray(W, float) / 1.1) if k1 is None else np.asarray(k1, float)
     cmd = [str(exe), "--nominal", _csv(nominal.as_vector()), "--actual", _csv(actual.as_vector()),
-           "--kp", _csv(alpha * alpha), "--kv", _csv(2.0 * alpha), "--w", _csv(W),
+           "--kp", _csv(kp), "--kv", _csv(kv), "--w", _csv(W),
            "--switching", switching, "--dt", repr(float(dt)), "--T", repr(float(T)), "--t0", repr(float(t0)),
            "--q0", _csv(q0), "--qd0", _csv(qd0),
            "--ref-c", _csv(case.c), "--ref-a", _csv(case.a), "--ref-omega", repr(case.omega),
@@ -118,7 +123,7 @@ def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, 
 def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
                dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
                law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None, freeze: bool = False,
-               precision: str = "double", exe: Path | None = None) -> SimResult:
+               precision: str = "double", exe: Path | None = None, k1=None, k3=None) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
     :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``).
 
@@ -137,7 +142,7 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
     with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
         out = Path(tmp) / "sim.csv"
         cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, out, law=law, c=c,
-                          phi=phi, tau_max=tau_max, z_max=z_max, freeze=freeze)
+                          phi=phi, tau_max=tau_max, z_max=z_max, freeze=freeze, k1=k1, k3=k3)
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise CEngineError(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip()

@@ -36,6 +36,11 @@ The conventional sliding mode (paper eqs. 5-6), ``law="smc-sgn" | "smc-sat" | "s
 
 with sigma = sgn, clip(S / phi, -1, 1) or tanh(S / phi); it has no switching state.
 
+The super-twisting algorithm, ``law="sta"`` (W is k2; k1, k3 given or their defaults)::
+
+    S = ed + c e,   u = -k1 |S|^(1/2) sgn(S) - k3 S - z,   zdot = k2 sgn(S)   (z = -v)
+    tau = H0(q) (q_d'' - c ed + u) + M0 qd + G0,   tau_sw = H0 u
+
 Protections (all off by default): ``tau_max`` clips each joint's torque; ``z_max`` bounds
 ``|z_i|`` -- zdot_i is zeroed where ``|z_i| >= z_max_i`` and ``z_i zdot_i > 0``, and z is
 clipped after each RK4 step; ``freeze=True`` zeroes all of zdot while any joint's unclipped
@@ -364,7 +369,7 @@ class SimResult:
 def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
              dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None,
              q0=None, qd0=None, law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None,
-             freeze: bool = False, friction_width: float = FRICTION_WIDTH) -> SimResult:
+             freeze: bool = False, friction_width: float = FRICTION_WIDTH, k1=None, k3=None) -> SimResult:
     """Simulate the closed loop (controller on ``nominal``, plant ``actual``) with RK4.
 
     Parameters
@@ -404,6 +409,9 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         Width [rad/s] of the smooth sign tanh(qd / width) in the controller's friction
         compensation (> 0; used only when the nominal chain has Coulomb friction; default
         FRICTION_WIDTH, as the generated C).
+    k1, k3 : sequence of float, optional
+        Super-twisting (``law="sta"``) gains of the square-root term (> 0; default
+        1.5 sqrt(W / 1.1), Levant's pair read from k2 = W) and of the linear term (>= 0; default 0).
 
     Returns
     -------
@@ -458,6 +466,11 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         raise ValueError("tau_max and z_max entries must be > 0")
     q0 = np.zeros(n) if q0 is None else _vector("q0", q0, n)
     qd0 = np.zeros(n) if qd0 is None else _vector("qd0", qd0, n)
+    sta = law == "sta"
+    k1_v = 1.5 * np.sqrt(W / 1.1) if k1 is None else _vector("k1", k1, n)
+    k3_v = np.zeros(n) if k3 is None else _vector("k3", k3, n)
+    if sta and (np.any(k1_v <= 0) or np.any(k3_v < 0)):
+        raise ValueError("k1 entries must be > 0 and k3 entries >= 0")
 
     N = int(round(T / dt))
     model = derive_dynamics(n)
@@ -515,6 +528,11 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
                 sig = np.tanh(Sc / phi_v)
             tau_eq = H0 @ (qr_dd - c_gain * ed) + M0 @ qd + G0
             tau_sw = -(H0 @ (sig * W))
+        elif sta:
+            Sc = ed + c_gain * e
+            u_sta = -(k1_v * (sign(Sc) * np.sqrt(np.abs(Sc))) + k3_v * Sc + z)
+            tau_eq = H0 @ (qr_dd - c_gain * ed) + M0 @ qd + G0
+            tau_sw = H0 @ u_sta
         else:
             tau_eq = H0 @ (qr_dd - Kv * ed - Kp * e) + M0 @ qd + G0
             if not dsmc:
@@ -537,12 +555,17 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         qdd = solve(H, rhs)
         if conventional:
             return np.concatenate((qd, qdd, zeros_n)), tau, tau_sw, Sc
-        S = (qdd - qr_dd) + Kv * ed + Kp * e
-        if not dsmc:
+        if sta:
+            S = Sc
+        else:
+            S = (qdd - qr_dd) + Kv * ed + Kp * e
+        if not (dsmc or sta):
             zdot = zeros_n
         else:
             sg = sign(S)
-            if reading == "lyapunov":
+            if sta:
+                zdot = sg * W
+            elif reading == "lyapunov":
                 zdot = sg * W
             elif reading == "step3":
                 zdot = H0 @ (sg * W)
@@ -576,6 +599,7 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
     meta = {"law": law, "switching": switching if dsmc else None, "dt": dt, "T": T, "t0": t0, "N": N,
             "alpha": alpha.tolist(), "W": W.tolist(), "c": c_gain.tolist(), "phi": phi_v.tolist(),
             "tau_max": tmax.tolist(), "z_max": zmax.tolist(), "freeze": bool(freeze), "case": case.as_dict(),
+            **({"k1": k1_v.tolist(), "k3": k3_v.tolist()} if sta else {}),
             "nominal": nominal.as_dict(), "actual": actual.as_dict()}
     return SimResult(t=t, q=X[:, :n].copy(), qd=X[:, n:2 * n].copy(), tau=tau_out, tausw=tausw_out,
                      s=s_out, z=X[:, 2 * n:].copy(), meta=meta)
