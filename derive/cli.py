@@ -340,9 +340,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     law = args.law or ctl.law
     c = _float_list(args.c, n, "--c") or list(ctl.c_eff)
     phi = _float_list(args.phi, n, "--phi") or list(ctl.phi_eff)
-    ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
-                   tau_max=ctl.tau_max, z_max=ctl.z_max).validate(n)
+    k1 = _float_list(args.k1, n, "--k1") or (list(ctl.k1) if ctl.k1 is not None else None)
+    k3 = _float_list(args.k3, n, "--k3") or (list(ctl.k3) if ctl.k3 is not None else None)
+    spec = ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
+                          tau_max=ctl.tau_max, z_max=ctl.z_max, k1=None if k1 is None else tuple(k1),
+                          k3=None if k3 is None else tuple(k3)).validate(n)
     opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+    if law == "sta":
+        opts.update(k1=list(spec.k1_eff), k3=list(spec.k3_eff))
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
     t0 = _finite(args.t0, "--t0")
@@ -478,6 +483,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
     d_max = _float_list(args.d_max, n, "--d-max")
     d_rate = _float_list(args.d_rate, n, "--d-rate")
+    if args.law == "sta":
+        return _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src)
     wb = condition_bound(robot.nominal, samples, case, alpha, reading, T=T, dt_eval=dt_eval,
                          disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
     W_new = wb.propose(margin)
@@ -513,6 +520,53 @@ def _cmd_design(args: argparse.Namespace) -> int:
     with atomic_file(args.out) as tmp:
         tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
                        f"with margin {margin:g}\n" + dump_robot(new), encoding="utf-8")
+    print(f"smcgen: wrote {args.out}")
+    return 0
+
+
+def _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src) -> int:
+    """``design --law sta``: k1, k2 from the bound L on the perturbation's rate (design_sta)."""
+    import dataclasses
+
+    import numpy as np
+
+    from .atomic import atomic_file
+    from .model.chain import derived_name, dump_robot
+    from .studies.design import condition_bound
+    from .studies.design_sta import sta_check, sta_propose
+
+    n = robot.n
+    ctl = robot.controller
+    rule = args.sta_rule
+    c = list(ctl.c) if (ctl.c is not None and args.settling is None) else list(alpha)
+    wb = condition_bound(robot.nominal, samples, case, c, "sta", T=T, dt_eval=dt_eval,
+                         disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
+    L = wb.bound
+    fmt = lambda xs: "[" + ", ".join(f"{x:.4g}" for x in xs) + "]"  # noqa: E731
+    print(f"smcgen design: robot '{robot.name}' (n = {n}), law 'sta' (super-twisting), rule '{rule}'")
+    print(f"surface S = e' + c e with c = {fmt(c)} ({gains_src})")
+    print(f"perturbation rate bound L_i >= |d/dt (H0^-1 phi)_i| along e = e0 exp(-c t), t in [0, {T:g}] s, "
+          f"over {len(samples)} actual plants:")
+    for j in range(n):
+        lb, tb = wb.where[j]
+        print(f"  joint {j + 1}: L = {L[j]:.6g}, binds at t = {tb:.3g} s (plant: {lb})")
+    t_ss = min(3.0, T)
+    print(f"  after the initial transient (t >= {t_ss:g} s) the bound is {fmt(wb.bound_after(t_ss))}")
+    k1_file, k2_file = np.asarray(ctl.k1_eff), np.asarray(ctl.W)
+    for r in ("moreno-osorio", "levant"):
+        chk = sta_check(k1_file, k2_file, L, r)
+        verdict = "satisfy" if chk.ok.all() else "do NOT satisfy"
+        print(f"the robot file's k1 = {fmt(k1_file)}, k2 = W = {fmt(k2_file)} {verdict} the {r} condition")
+        for j in range(n):
+            print("  " + chk.text(j))
+    k1, k2 = sta_propose(L, margin, rule)
+    print(f"proposed k1 = {fmt(k1)}, k2 = {fmt(k2)} ({rule}, margin {margin:g} on L)")
+    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
+        ctl, law="sta", c=tuple(float(x) for x in c), W=tuple(float(x) for x in k2),
+        k1=tuple(float(x) for x in k1), alpha=tuple(float(a) for a in alpha)))
+    with atomic_file(args.out) as tmp:
+        tmp.write_text(f"# written by smcgen design --law sta: c {gains_src}, k1 and k2 = W from the '{rule}' "
+                       f"condition with margin {margin:g} on L\n" + dump_robot(new), encoding="utf-8")
     print(f"smcgen: wrote {args.out}")
     return 0
 
@@ -791,10 +845,13 @@ def _build_parser() -> _Parser:
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
     s.add_argument("--law", choices=CONTROL_LAWS,
-                   help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque);"
-                        " default: the robot file's")
+                   help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
+                        " sta (super-twisting); default: the robot file's")
     s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
     s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
+    s.add_argument("--k1", help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else "
+                   "1.5 sqrt(W / 1.1)); W is k2")
+    s.add_argument("--k3", help="super-twisting linear gain k3 of -k3 S (generalised form; default 0)")
     s.add_argument("--W", help="switching weights w1,w2,... or one value for every joint (default: the robot file's)")
     s.add_argument("--alpha", help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2 "
                    "(default: the robot file's)")
@@ -812,6 +869,11 @@ def _build_parser() -> _Parser:
     dz.add_argument("--band", help="settling band [rad] (default 0.005)")
     dz.add_argument("--band-pct", help="settling band as a percentage of |e(t0)|")
     dz.add_argument("--switching", choices=SWITCHING_READINGS, help="reading whose condition is evaluated (default: the robot file's)")
+    dz.add_argument("--law", choices=("dsmc", "sta"), default="dsmc",
+                    help="dsmc: W from the reading's sliding condition; sta: super-twisting k1, k2 (= W) and c "
+                         "from the bound on the perturbation's rate (docs/laws.md)")
+    dz.add_argument("--sta-rule", choices=("moreno-osorio", "levant"), default="moreno-osorio",
+                    help="the super-twisting gain condition --law sta designs for (default moreno-osorio)")
     dz.add_argument("--uncertainty", help="intervals of l, m, lc, I, fv, fc, armature, e.g. m=30%%,I=30%%,lc=0.1,fc=0.2 "
                          "(relative %% or absolute; default: none, only the file's [actual] plant)")
     dz.add_argument("--explicit-actual", action="store_true",

@@ -344,19 +344,21 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
         Reference and disturbance signal.
     alpha : sequence of float
     reading : {"lyapunov", "step3", "paper-literal", "conventional"}
-        ``conventional`` is the condition of the laws ``smc-*`` (``alpha`` is then c).
+        ``conventional`` is the condition of the laws ``smc-*`` (``alpha`` is then c); ``sta`` the
+        bound L on |d/dt (H0^-1 phi)_i| of the super-twisting law, along the first-order sliding
+        motion of S = e' + c e (``alpha`` is c; :mod:`~derive.studies.design_sta`).
     disturbance : {"bound", "case"}
         ``bound``: worst case over |d| <= d_max, |d'| <= d_rate (default: the case's
         amplitude D and D omega_d); ``case``: the case's own d(t).
     """
-    if reading not in ("lyapunov", "step3", "paper-literal", "conventional"):
+    if reading not in ("lyapunov", "step3", "paper-literal", "conventional", "sta"):
         raise ValueError(f"unknown switching reading {reading!r}")
     if disturbance not in ("bound", "case"):
         raise ValueError(f"disturbance must be 'bound' or 'case', got {disturbance!r}")
     n = nominal.n
     N = int(round(T / dt_eval)) + 1
     t = t0 + dt_eval * np.arange(N)
-    if reading == "conventional":
+    if reading in ("conventional", "sta"):
         q, qd, qdd, qddd = first_order_trajectory(case, alpha, t, q0, qd0)
     else:
         q, qd, qdd, qddd = sliding_trajectory(case, alpha, t, q0, qd0)
@@ -381,13 +383,13 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
                 req = np.abs(psi.T) + np.abs(B) @ Dbar
         elif disturbance == "case":
             Bd = np.einsum("kij,kj->ki", B, ddot)
-            if reading == "lyapunov":
+            if reading in ("lyapunov", "sta"):
                 req = np.abs(psidot.T + np.einsum("kij,kj->ki", A, d) + Bd)
             else:
                 req = np.abs(binv_phidot.T + Bd)
         else:
             Bd = np.abs(B) @ Drate
-            if reading == "lyapunov":
+            if reading in ("lyapunov", "sta"):
                 req = np.abs(psidot.T) + np.abs(A) @ Dbar + Bd
             else:
                 req = np.abs(binv_phidot.T) + Bd
