@@ -170,6 +170,7 @@ static int params_ok(const params_t *p)
     if (p->law < 0 || p->law >= SMC_LAW_COUNT) return 0;
     if (p->law == SMC_LAW_DSMC && (p->switching < 0 || p->switching > SMC_SWITCHING_STEP3)) return 0;
     if ((p->law == SMC_LAW_SMC_SAT || p->law == SMC_LAW_SMC_TANH) && !positive_n(p->phi, NQ)) return 0;
+    if (p->law == SMC_LAW_STA && !(positive_n(p->kv, NQ) && nonneg_n(p->kp, NQ))) return 0;  /* k1 > 0, k3 >= 0 */
     return p->freeze_on_saturation == 0 || p->freeze_on_saturation == 1;
 }
 
@@ -501,7 +502,7 @@ static int checked_step(world_t *w, int null_arg)
         REQUIRE(finite_n(w->state.tau, NQ), "SMC_OK with non-finite ctrl.tau", st);
         REQUIRE(memcmp(tau_out, w->state.tau, sizeof(tau_out)) == 0, "SMC_OK but tau_out != ctrl.tau", st);
         REQUIRE(bounded_n(tau_out, ap->tau_max, NQ), "SMC_OK but |tau_out_i| > tau_max_i", st);
-        if (ap->law == SMC_LAW_DSMC || ap->law == SMC_LAW_CT) {  /* other laws carry z over */
+        if (ap->law == SMC_LAW_DSMC || ap->law == SMC_LAW_CT || ap->law == SMC_LAW_STA) {  /* other laws carry z over */
             REQUIRE(bounded_n(w->state.z, ap->z_max, NQ), "SMC_OK but |z_i| > z_max_i", st);
         }
     } else {
