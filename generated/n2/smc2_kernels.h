@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 7132a2a70e73df4051849fb8bee9b88afa0d5a804e62b50875f97b98a7fd05bc */
+ * inputs sha256: e365153487c4961723e3c16f56509c9ac5a5c8add7b018663ae1cf75a16cfbcb */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -456,6 +456,60 @@ int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
 #define smc2_k_sim_smc_tanh_SZ_W 134
+int smc2_k_derive_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_sta_checkout(void);
+void smc2_k_derive_sta_release(int mem);
+void smc2_k_derive_sta_incref(void);
+void smc2_k_derive_sta_decref(void);
+casadi_int smc2_k_derive_sta_n_in(void);
+casadi_int smc2_k_derive_sta_n_out(void);
+casadi_real smc2_k_derive_sta_default_in(casadi_int i);
+const char* smc2_k_derive_sta_name_in(casadi_int i);
+const char* smc2_k_derive_sta_name_out(casadi_int i);
+const casadi_int* smc2_k_derive_sta_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_derive_sta_sparsity_out(casadi_int i);
+int smc2_k_derive_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_derive_sta_SZ_ARG 1
+#define smc2_k_derive_sta_SZ_RES 2
+#define smc2_k_derive_sta_SZ_IW 0
+#define smc2_k_derive_sta_SZ_W 0
+int smc2_k_step_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_sta_checkout(void);
+void smc2_k_step_sta_release(int mem);
+void smc2_k_step_sta_incref(void);
+void smc2_k_step_sta_decref(void);
+casadi_int smc2_k_step_sta_n_in(void);
+casadi_int smc2_k_step_sta_n_out(void);
+casadi_real smc2_k_step_sta_default_in(casadi_int i);
+const char* smc2_k_step_sta_name_in(casadi_int i);
+const char* smc2_k_step_sta_name_out(casadi_int i);
+const casadi_int* smc2_k_step_sta_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_step_sta_sparsity_out(casadi_int i);
+int smc2_k_step_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_step_sta_SZ_ARG 5
+#define smc2_k_step_sta_SZ_RES 1
+#define smc2_k_step_sta_SZ_IW 0
+#define smc2_k_step_sta_SZ_W 0
+int smc2_k_sim_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_sta_checkout(void);
+void smc2_k_sim_sta_release(int mem);
+void smc2_k_sim_sta_incref(void);
+void smc2_k_sim_sta_decref(void);
+casadi_int smc2_k_sim_sta_n_in(void);
+casadi_int smc2_k_sim_sta_n_out(void);
+casadi_real smc2_k_sim_sta_default_in(casadi_int i);
+const char* smc2_k_sim_sta_name_in(casadi_int i);
+const char* smc2_k_sim_sta_name_out(casadi_int i);
+const casadi_int* smc2_k_sim_sta_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_sim_sta_sparsity_out(casadi_int i);
+int smc2_k_sim_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_sim_sta_SZ_ARG 38
+#define smc2_k_sim_sta_SZ_RES 17
+#define smc2_k_sim_sta_SZ_IW 0
+#define smc2_k_sim_sta_SZ_W 140
 int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_regressor_checkout(void);
 void smc2_k_regressor_release(int mem);

@@ -42,6 +42,7 @@ const char *smc_law_str(int law)
     case SMC_LAW_SMC_SAT: return "smc-sat";
     case SMC_LAW_SMC_TANH: return "smc-tanh";
     case SMC_LAW_CT: return "ct";
+    case SMC_LAW_STA: return "sta";
     default: return "unknown";
     }
 }

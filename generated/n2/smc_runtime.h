@@ -79,10 +79,11 @@ typedef enum {
     SMC_LAW_SMC_SGN = 1,     /* conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S) */
     SMC_LAW_SMC_SAT = 2,     /* the same with a boundary layer sat(S / phi) */
     SMC_LAW_SMC_TANH = 3,    /* the same with tanh(S / phi) */
-    SMC_LAW_CT = 4           /* computed torque alone (tau_sw = 0) */
+    SMC_LAW_CT = 4,          /* computed torque alone (tau_sw = 0) */
+    SMC_LAW_STA = 5          /* super-twisting on S = e' + c e: k1 in kv, k2 in w, k3 in kp (docs/laws.md) */
 } smc_law;
 
-#define SMC_LAW_COUNT 5
+#define SMC_LAW_COUNT 6
 
 /* Switching readings of the paper's tau_sw (smcgen's docs/conventions.md). */
 typedef enum {
