@@ -615,6 +615,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
     from .studies.compare import write_compare_report
 
+    if args.benchmark == "chattering":
+        from .studies.chattering import write_chattering_report
+
+        out_dir = args.out if args.out != "reports/compare" else "reports/chattering"
+        _check_out(out_dir, "folder")
+        lag = _finite(args.lag, "--lag", positive=True)
+        if not 1e-4 <= lag <= 0.1:
+            raise UsageError(f"--lag must be in [1e-4, 0.1] s, got {args.lag!r}")
+        T = _finite(args.T, "--T", positive=True)
+        if T < 6:
+            raise UsageError(f"--T must be >= 6 s (the steady window starts at 5 s), got {args.T!r}")
+        out = write_chattering_report(out_dir, lag=lag, T=T)
+        print(f"smcgen: wrote {out}/ (chattering.md, chattering.json)")
+        return 0
     _check_out(args.out, "folder")
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
     margin = _finite(args.margin, "--margin", positive=True)
@@ -910,7 +924,13 @@ def _build_parser() -> _Parser:
     cp = sub.add_parser("compare", help="the controller family on the paper case, published vs designed W")
     cp.add_argument("--robot", help="robot TOML file (default: Table A)")
     cp.add_argument("--margin", default="1.2", help="designed W = margin x the sliding condition")
-    cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced)")
+    cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced; "
+                    "reports/chattering for --benchmark chattering)")
+    cp.add_argument("--benchmark", choices=("chattering",),
+                    help="chattering: every law with an actuator lag and a torque limit, on the paper's arm and "
+                         "a 6-link arm (docs/laws.md)")
+    cp.add_argument("--lag", default="0.002", help="--benchmark chattering: actuator time constant [s] (default 0.002)")
+    cp.add_argument("--T", default="10", help="--benchmark chattering: duration of each run [s] (default 10)")
     cp.set_defaults(func=_cmd_compare)
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")
