@@ -172,8 +172,9 @@ def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
             try:
                 out = run_loop(lib, nom, act, case, law, rd, gains, Ts=Ts, T=T, lag=lag, tau_limit=row["tau_limit"])
                 m = metrics(*out, case)
-                row.update(m, status="ok" if all(math.isfinite(v) for v in (m["ss_max_e"], m["tv_per_s"]))
-                           else "diverged")
+                fin = all(math.isfinite(v) for v in (m["ss_max_e"], m["tv_per_s"]))
+                row.update(m, status="ok" if fin and m["ss_max_e"] < 0.5 else
+                           ("lost tracking (steady max|e| >= 0.5 rad)" if fin else "diverged"))
             except SmcError as exc:
                 row.update(status=f"error: {exc}")
             rows.append(row)
