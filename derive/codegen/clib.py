@@ -266,6 +266,11 @@ class Library:
             "params_default": (P(t.params),),
             "plant_default": (P(t.chain),),
         }
+        if "adaptive" in t.decl:  # the adaptive law's own controller object (docs/laws.md)
+            protos.update({"adaptive_setup": (P(t.adaptive), P(t.chain), P(t.adaptive_params)),
+                           "adaptive_step": (P(t.adaptive), P(t.input), R, RP),
+                           "adaptive_reset": (P(t.adaptive),), "adaptive_set_theta": (P(t.adaptive), RP),
+                           "regressor2": (P(t.chain), RP, RP, RP, RP, RP)})
         for name, args in protos.items():
             f = getattr(dll, self.prefix + name)
             f.restype, f.argtypes = ctypes.c_int, list(args)

@@ -31,6 +31,7 @@ from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING
 from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
+from . import laws_adaptive
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
@@ -41,7 +42,8 @@ MAX_N = 30
 # the modules whose code determines the emitted files (hashed into the provenance)
 _PIPELINE_MODULES = ("__init__.py", "model/chain.py", "model/dynamics.py", "codegen/translate.py",
                      "codegen/plant.py", "codegen/controller.py", "codegen/emit.py",
-                     "codegen/regressor.py", "model/regressor.py", "codegen/laws_sta.py")
+                     "codegen/regressor.py", "model/regressor.py", "codegen/laws_sta.py",
+                     "codegen/laws_adaptive.py")
 
 _LAW_ENUM = {
     "dsmc": "SMC_LAW_DSMC",
@@ -496,6 +498,10 @@ def plan(config: GenerateConfig) -> Plan:
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
                                                 protections=tuple(config.protections), folded=folded)
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
+    # the adaptive law's kernels (smcN_regressor2, smcN_adaptive_*): base set from the nominal chain
+    ad_flags = laws_adaptive.base_flags(config.robot.nominal)
+    specs.append(laws_adaptive.regressor2_kernel(model, config.prefix, *ad_flags, folded=folded))
+    specs.append(laws_adaptive.adaptive_kernel(model, config.prefix, *ad_flags, folded=folded))
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -550,6 +556,9 @@ def plan(config: GenerateConfig) -> Plan:
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
         "reg_kernel": by[("reg", None, None)],
+        "reg2_kernel": by[("reg2", None, None)], "adapt_kernel": by[("adapt", None, None)],
+        "adaptive": {"count": laws_adaptive.base_count(n, *ad_flags),
+                     "names": laws_adaptive.base_theta_names(n, *ad_flags)},
         "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: e365153487c4961723e3c16f56509c9ac5a5c8add7b018663ae1cf75a16cfbcb */
+ * inputs sha256: 420e093de96c2c66e3c749a70145e219e6986ca54588dcd95812f7d7101e3e51 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -66,6 +66,31 @@
 #define SMC2_REG_IN_QDD 2
 #define SMC2_REG_IN_P 3
 #define SMC2_REG_OUT_Y 0
+#define SMC2_REG2_N_IN 5
+#define SMC2_REG2_N_OUT 1
+#define SMC2_REG2_IN_Q 0
+#define SMC2_REG2_IN_QD 1
+#define SMC2_REG2_IN_QDR 2
+#define SMC2_REG2_IN_QDDR 3
+#define SMC2_REG2_IN_P 4
+#define SMC2_REG2_OUT_Y 0
+#define SMC2_ADAPT_N_IN 12
+#define SMC2_ADAPT_N_OUT 3
+#define SMC2_ADAPT_IN_IN 0
+#define SMC2_ADAPT_IN_THETA 1
+#define SMC2_ADAPT_IN_DT 2
+#define SMC2_ADAPT_IN_P 3
+#define SMC2_ADAPT_IN_C 4
+#define SMC2_ADAPT_IN_K 5
+#define SMC2_ADAPT_IN_KS 6
+#define SMC2_ADAPT_IN_PHI 7
+#define SMC2_ADAPT_IN_GAMMA 8
+#define SMC2_ADAPT_IN_LO 9
+#define SMC2_ADAPT_IN_HI 10
+#define SMC2_ADAPT_IN_TAU_MAX 11
+#define SMC2_ADAPT_OUT_THETA_NEXT 0
+#define SMC2_ADAPT_OUT_S 1
+#define SMC2_ADAPT_OUT_TAU 2
 /* Offsets of the kernels' parameter inputs in the packed block smcN_ctrl.pk. */
 #define SMC2_PK_P 0
 #define SMC2_PK_KP 9
@@ -528,6 +553,42 @@ int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define smc2_k_regressor_SZ_RES 1
 #define smc2_k_regressor_SZ_IW 0
 #define smc2_k_regressor_SZ_W 0
+int smc2_k_regressor2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_regressor2_checkout(void);
+void smc2_k_regressor2_release(int mem);
+void smc2_k_regressor2_incref(void);
+void smc2_k_regressor2_decref(void);
+casadi_int smc2_k_regressor2_n_in(void);
+casadi_int smc2_k_regressor2_n_out(void);
+casadi_real smc2_k_regressor2_default_in(casadi_int i);
+const char* smc2_k_regressor2_name_in(casadi_int i);
+const char* smc2_k_regressor2_name_out(casadi_int i);
+const casadi_int* smc2_k_regressor2_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_regressor2_sparsity_out(casadi_int i);
+int smc2_k_regressor2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_regressor2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_regressor2_SZ_ARG 5
+#define smc2_k_regressor2_SZ_RES 1
+#define smc2_k_regressor2_SZ_IW 0
+#define smc2_k_regressor2_SZ_W 0
+int smc2_k_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_adapt_checkout(void);
+void smc2_k_adapt_release(int mem);
+void smc2_k_adapt_incref(void);
+void smc2_k_adapt_decref(void);
+casadi_int smc2_k_adapt_n_in(void);
+casadi_int smc2_k_adapt_n_out(void);
+casadi_real smc2_k_adapt_default_in(casadi_int i);
+const char* smc2_k_adapt_name_in(casadi_int i);
+const char* smc2_k_adapt_name_out(casadi_int i);
+const casadi_int* smc2_k_adapt_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_adapt_sparsity_out(casadi_int i);
+int smc2_k_adapt_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_adapt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_adapt_SZ_ARG 12
+#define smc2_k_adapt_SZ_RES 3
+#define smc2_k_adapt_SZ_IW 0
+#define smc2_k_adapt_SZ_W 0
 void smc2_kernels_casadi_version(int* major, int* minor, int* patch);
 int smc2_kernels_casadi_int_size(void);
 int smc2_kernels_casadi_real_size(void);

@@ -1,0 +1,126 @@
+r"""Adaptive sliding mode on the regressor (Slotine–Li) as CasADi kernels, for the C API's
+``smcN_regressor2`` and ``smcN_adaptive_*`` (docs/laws.md; the numpy reference is
+:mod:`derive.sim.adaptive`).
+
+theta are the *rigid base parameters* of :mod:`derive.model.regressor` (``J_1 + ia_1, J_2 ..
+J_n``, then ``beta_1`` (with gravity) / ``beta_2 .. beta_n``, then the gamma when the centres of
+mass may lie off the links), chosen at generation from the robot's nominal chain (gravity and
+lateral offsets on or off).  Their columns are those of the composite regressor, which
+:func:`~derive.codegen.regressor.regressor_entries` already forms (the ``Ibar``, ``h`` and ``hy``
+columns of the physical regressor are dtau/dJ, dtau/dbeta and dtau/dgamma).
+
+The two-velocity regressor :math:`Y(q,\dot q,\dot q_r,\ddot q_r)` of
+:math:`H\ddot q_r + C(q,\dot q)\dot q_r + G` (C the Christoffel form) is the polarisation of the
+one-velocity one, ``R(q, 0, qddr) + (R(q, qd + qdr, 0) - R(q, qd - qdr, 0)) / 4``.
+
+The sampled adaptive step (``k_adapt``), with ``s = e' + c e``, ``qr' = q_d' - c e``,
+``qr'' = q_d'' - c e'``::
+
+    tau          = Y theta[k] + F0(q') - K s - ks sat(s / phi)      (then clipped to tau_max)
+    theta[k+1]   = clip(theta[k] - dt Gamma Y^T s, lo, hi)             (projected forward Euler)
+
+``F0`` is the nominal chain's friction compensation ``fv0 q' + fc0 tanh(q' / w)`` (fixed).
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from ..model.chain import FRICTION_WIDTH
+from ..model.dynamics import DynamicsModel
+from ..model.regressor import PHYS_PER_JOINT
+from .controller import FunctionSpec
+from .plant import expand_params, kept_count
+from .regressor import GEOMETRY, _fields, regressor_entries
+
+__all__ = ["base_flags", "base_count", "base_theta_names", "rigid_rows", "regressor2_rows", "regressor2_kernel",
+           "adaptive_kernel"]
+
+_NP = len(PHYS_PER_JOINT)
+_IH, _IHY, _IB = (PHYS_PER_JOINT.index(k) for k in ("h", "hy", "Ibar"))
+
+
+def base_flags(chain) -> tuple[bool, bool]:
+    """(gravity, lateral) of a chain: which base columns exist."""
+    gravity = float(chain.g) != 0.0 or float(chain.gx) != 0.0
+    lateral = any(float(v) != 0.0 for v in chain.lcy)
+    return gravity, lateral
+
+
+def base_theta_names(n: int, gravity: bool, lateral: bool) -> list[str]:
+    """Names of the adapted parameters, in order."""
+    s0 = 1 if gravity else 2
+    out = ["J1+ia1"] + [f"J{a}" for a in range(2, n + 1)] + [f"beta{a}" for a in range(s0, n + 1)]
+    return out + ([f"gamma{a}" for a in range(s0, n + 1)] if lateral else [])
+
+
+def base_count(n: int, gravity: bool, lateral: bool) -> int:
+    """Number of adapted parameters."""
+    return len(base_theta_names(n, gravity, lateral))
+
+
+def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool) -> list:
+    """The rigid base regressor's rows at (q, qd, qdd)."""
+    s0 = 0 if gravity else 1
+    out = []
+    for row in regressor_entries(q, qd, qdd, geom, n):
+        cols = [row[_NP * b + _IB] for b in range(n)] + [row[_NP * b + _IH] for b in range(s0, n)]
+        if lateral:
+            cols += [row[_NP * b + _IHY] for b in range(s0, n)]
+        out.append(cols)
+    return out
+
+
+def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool) -> ca.SX:
+    """Y(q, qd, qdr, qddr) as an n x n_theta SX matrix (module docstring)."""
+    zero = ca.SX.zeros(n)
+
+    def mat(rows):
+        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+    a = mat(rigid_rows(q, zero, qddr, geom, n, gravity, lateral))
+    b = mat(rigid_rows(q, qd + qdr, zero, geom, n, gravity, lateral))
+    c = mat(rigid_rows(q, qd - qdr, zero, geom, n, gravity, lateral))
+    return a + 0.25 * (b - c)
+
+
+def regressor2_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded=()) -> FunctionSpec:
+    """``{prefix}k_regressor2(q, qd, qdr, qddr, p) -> y``, y row-major n x n_theta."""
+    n = model.n
+    sym = ca.SX.sym
+    q, qd, qdr, qddr, p = sym("q", n), sym("qd", n), sym("qdr", n), sym("qddr", n), sym("p", kept_count(n, folded))
+    fields = _fields(expand_params(p, n, folded), n)
+    Y = regressor2_rows(q, qd, qdr, qddr, {k: fields[k] for k in GEOMETRY}, n, gravity, lateral)
+    f = ca.Function(f"{prefix}k_regressor2", [q, qd, qdr, qddr, p], [ca.cse(ca.vec(Y.T))],
+                    ["q", "qd", "qdr", "qddr", "p"], ["y"])
+    return FunctionSpec(f, "reg2", None, None,
+                        f"two-velocity regressor (row-major {n} x {base_count(n, gravity, lateral)}): "
+                        "H(q) qddr + C(q, qd) qdr + G(q) = Y theta, theta the rigid base parameters")
+
+
+def adaptive_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded=()) -> FunctionSpec:
+    """``{prefix}k_adapt(in, theta, dt, p, c, k, ks, phi, gamma, lo, hi, tau_max) -> (theta_next, s, tau)``."""
+    n = model.n
+    nt = base_count(n, gravity, lateral)
+    sym = ca.SX.sym
+    x_in, theta, dt = sym("in", 6 * n), sym("theta", nt), sym("dt")
+    p = sym("p", kept_count(n, folded))
+    c, k, ks, phi, tmax = sym("c", n), sym("k", n), sym("ks", n), sym("phi", n), sym("tau_max", n)
+    gam, lo, hi = sym("gamma", nt), sym("lo", nt), sym("hi", nt)
+    q, qd, qr, qrd, qrdd = x_in[0:n], x_in[n:2 * n], x_in[3 * n:4 * n], x_in[4 * n:5 * n], x_in[5 * n:6 * n]
+    fields = _fields(expand_params(p, n, folded), n)
+    e, ed = q - qr, qd - qrd
+    s = ed + c * e
+    Y = regressor2_rows(q, qd, qrd - c * e, qrdd - c * ed, {kk: fields[kk] for kk in GEOMETRY}, n, gravity, lateral)
+    fv, fc = ca.vertcat(*fields["fv"]), ca.vertcat(*fields["fc"])
+    f0 = fv * qd + fc * ca.tanh(qd / FRICTION_WIDTH)
+    tau_u = ca.mtimes(Y, theta) + f0 - k * s - ks * ca.fmin(ca.fmax(s / phi, -1), 1)
+    tau = ca.fmin(ca.fmax(tau_u, -tmax), tmax)
+    th_next = ca.fmin(ca.fmax(theta - dt * gam * ca.mtimes(Y.T, s), lo), hi)
+    outs = ca.cse(ca.vertcat(th_next, s, tau))
+    f = ca.Function(f"{prefix}k_adapt", [x_in, theta, dt, p, c, k, ks, phi, gam, lo, hi, tmax],
+                    [outs[0:nt], outs[nt:nt + n], outs[nt + n:nt + 2 * n]],
+                    ["in", "theta", "dt", "p", "c", "k", "ks", "phi", "gamma", "lo", "hi", "tau_max"],
+                    ["theta_next", "s", "tau"])
+    return FunctionSpec(f, "adapt", None, None,
+                        "adaptive step (Slotine-Li): tau = Y theta + F0 - K s - ks sat(s / phi), clipped; "
+                        "theta_next = clip(theta - dt Gamma Y^T s, lo, hi)")

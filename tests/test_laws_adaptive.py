@@ -1,0 +1,161 @@
+"""The adaptive sliding mode on the regressor (Slotine-Li): the generated two-velocity regressor
+and adaptive step against the numpy reference (derive.sim.adaptive), the setup's refusals,
+and (slow) the closed-loop targets of the law on the paper's arm."""
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+
+import numpy as np
+import pytest
+
+from derive import PlanarChain
+from derive.model.dynamics import derive_dynamics
+from derive.sim.adaptive import default_bounds, regressor2, rigid_base, rigid_base_names, simulate_adaptive
+from derive.sim.reference import Case
+
+E_PARAM, E_STATE = 4, 7
+
+
+def _chain(n):
+    return PlanarChain.paper_nominal() if n == 2 else PlanarChain.uniform(n)
+
+
+def _vec(t, x):
+    return (t.real * len(x))(*[float(v) for v in x])
+
+
+@pytest.mark.parametrize("n,seed", [(2, 0), (2, 1), (3, 2), (3, 3)])
+def test_regressor2_c_matches_numpy(smc, n, seed):
+    """smcN_regressor2 = the numpy polarised regressor (1e-12), and with qdr = qd its torque is
+    the rigid inverse dynamics of smcN_inverse_dynamics."""
+    L = smc.lib(n).lib
+    t = L.types
+    rng = np.random.default_rng(seed)
+    chain = _chain(n)
+    names = rigid_base_names(chain)
+    nb = len(names)
+    for _ in range(3):
+        q, qd, qdr, qddr = (rng.uniform(-2, 2, n) for _ in range(4))
+        out = (t.real * (n * nb))()
+        assert L.fn("regressor2")(t.make_chain(chain), t.vec(q), t.vec(qd), t.vec(qdr), t.vec(qddr), out) == 0
+        Y = np.frombuffer(out, float).reshape(n, nb)
+        Yn = regressor2(chain, q, qd, qdr, qddr)
+        assert np.abs(Y - Yn).max() <= 1e-12 * max(1.0, np.abs(Yn).max())
+        tau_c = L.inverse_dynamics(chain, q, qd, qddr)
+        Y1 = (t.real * (n * nb))()
+        L.fn("regressor2")(t.make_chain(chain), t.vec(q), t.vec(qd), t.vec(qd), t.vec(qddr), Y1)
+        tau_y = np.frombuffer(Y1, float).reshape(n, nb) @ rigid_base(chain)
+        assert np.abs(tau_y - tau_c).max() <= 1e-12 * max(1.0, np.abs(tau_c).max())
+
+
+def _ap(t, n, nb, rng, theta0):
+    ap = t.adaptive_params()
+    lo, hi = default_bounds(theta0)
+    for name, v in (("c", rng.uniform(1, 5, n)), ("k", rng.uniform(1, 20, n)), ("ks", rng.uniform(0, 1, n)),
+                    ("phi", rng.uniform(0.01, 0.1, n)), ("tau_max", np.zeros(n)), ("gamma", rng.uniform(1, 20, nb)),
+                    ("lo", lo), ("hi", hi), ("theta0", theta0)):
+        getattr(ap, name)[:] = [float(x) for x in v]
+    return ap
+
+
+@pytest.mark.parametrize("n,seed", [(2, 0), (2, 1), (3, 2)])
+def test_adaptive_step_c_matches_numpy(smc, n, seed):
+    """smcN_adaptive_step: tau, s and the projected theta[k+1] against the numpy formula over a
+    few random samples; reset returns theta to theta0; set_theta refuses an estimate outside the
+    box; setup refuses bad gamma, bounds and theta0 with the object unchanged."""
+    L = smc.lib(n).lib
+    t = L.types
+    rng = np.random.default_rng(seed)
+    chain = _chain(n)
+    num = derive_dynamics(n).numeric(chain)
+    th0 = rigid_base(chain)
+    nb = th0.size
+    ap = _ap(t, n, nb, rng, th0)
+    a = t.adaptive()
+    assert L.fn("adaptive_setup")(a, t.make_chain(chain), ap) == 0
+    P = {k: np.array(getattr(ap, k)[:]) for k in ("c", "k", "ks", "phi", "gamma", "lo", "hi")}
+    th = th0.copy()
+    dt = 1e-3
+    for _ in range(5):
+        inp = t.input()
+        vals = [rng.uniform(-1, 1, n) for _ in range(6)]
+        for name, v in zip(("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref"), vals):
+            getattr(inp, name)[:] = v.tolist()
+        tau = t.array()
+        assert L.fn("adaptive_step")(a, inp, dt, tau) == 0
+        q, qd, _, qr, qrd, qrdd = vals
+        e, ed = q - qr, qd - qrd
+        s = ed + P["c"] * e
+        Y = regressor2(chain, q, qd, qrd - P["c"] * e, qrdd - P["c"] * ed)
+        tau_n = Y @ th - P["k"] * s - P["ks"] * np.clip(s / P["phi"], -1, 1)
+        th = np.clip(th - dt * P["gamma"] * (Y.T @ s), P["lo"], P["hi"])
+        assert np.abs(np.array(tau[:]) - tau_n).max() <= 1e-12 * max(1.0, np.abs(tau_n).max())
+        assert np.abs(np.array(a.theta[:]) - th).max() <= 1e-13 and np.abs(np.array(a.s[:]) - s).max() <= 1e-14
+    assert not np.array_equal(th, th0)
+    # the rigid model of the regressor is the numeric one's (an independent derivation)
+    q = rng.uniform(-1, 1, n)
+    assert np.abs(regressor2(chain, q, 0 * q, 0 * q, q) @ th0 - num.H(q) @ q - num.G(q)).max() <= 1e-12
+    before = bytes(a)
+    bad_th = np.array(a.ap.hi[:]) * 2.0
+    assert L.fn("adaptive_set_theta")(a, _vec(t, bad_th)) == E_PARAM
+    a.status = 0
+    assert bytes(a) == before
+    for field, value in (("gamma", -1.0), ("lo", 0.0), ("hi", -1e9), ("theta0", 1e9), ("k", 0.0)):
+        bad = t.adaptive_params.from_buffer_copy(ap)
+        getattr(bad, field)[0] = value
+        assert L.fn("adaptive_setup")(a, t.make_chain(chain), bad) == E_PARAM, field
+        a.status = 0
+        assert bytes(a) == before, field
+    assert L.fn("adaptive_reset")(a) == 0 and np.array_equal(np.array(a.theta[:]), th0)
+    fresh = t.adaptive()
+    assert L.fn("adaptive_reset")(fresh) == E_STATE
+
+
+class _MultiSine:
+    """q_d = c0 + sum_k A_k sin(w_k t) per joint, no disturbance: a persistently exciting reference."""
+
+    def __init__(self, amps, freqs, c0):
+        self.A, self.w, self.c0 = (np.asarray(x, float) for x in (amps, freqs, c0))
+        self.n = self.c0.size
+
+    def reference(self, t):
+        ph = self.w[None] * np.asarray(t, float).reshape(-1, 1, 1)
+        return (self.c0 + (self.A * np.sin(ph)).sum(-1), (self.A * self.w * np.cos(ph)).sum(-1),
+                -(self.A * self.w ** 2 * np.sin(ph)).sum(-1))
+
+    def disturbance(self, t):
+        return np.zeros((np.size(t), self.n))
+
+
+def _payload_plant():
+    nom = PlanarChain.paper_nominal()
+    m = list(nom.m)
+    m[-1] *= 1.5
+    return nom, dataclasses.replace(nom, m=tuple(m))
+
+
+@pytest.mark.slow
+def test_adaptive_payload_steady_error_within_1p5_of_true_parameters():
+    """Last link's mass 1.5x the nominal (the paper case's reference and disturbance): steady max|e|
+    starting from the nominal estimate is within 1.5x of the same law started at the truth."""
+    nom, act = _payload_plant()
+    case = Case.paper(2)
+    kw = dict(c=[5, 5], K=[10, 10], Gamma=[5, 5, 5], T=8.0, dt=2e-3, case=case)
+    ss = lambda r: np.abs(r.q - case.reference(r.t)[0])[r.t >= 5].max()  # noqa: E731
+    wrong = ss(simulate_adaptive(nom, act, **kw))
+    true = ss(simulate_adaptive(nom, act, theta0=rigid_base(act), **kw))
+    print(f"steady max|e|: nominal start {wrong:.4g}, true start {true:.4g}, ratio {wrong / true:.3f}")
+    assert wrong <= 1.5 * true
+
+
+@pytest.mark.slow
+def test_adaptive_estimate_converges_on_exciting_reference():
+    """Multi-sine reference, no disturbance: theta_hat within 10 % of the true base parameters."""
+    nom, act = _payload_plant()
+    case = _MultiSine([[0.5, 0.3, 0.2], [0.4, 0.3, 0.3]], [[1.0, 2.3, 3.7], [1.4, 2.9, 4.3]], [1.0, -0.5])
+    r = simulate_adaptive(nom, act, c=[5, 5], K=[10, 10], Gamma=[20, 20, 20], T=10.0, dt=5e-3, case=case)
+    rel = np.abs(r.theta[-1] - rigid_base(act)) / np.abs(rigid_base(act))
+    print("relative error of theta_hat:", rel)
+    assert np.all(rel < 0.1)
+    assert np.abs(r.theta[0] - rigid_base(act)).max() / np.abs(rigid_base(act)).max() > 0.2  # it had to move
