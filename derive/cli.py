@@ -483,6 +483,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
     d_max = _float_list(args.d_max, n, "--d-max")
     d_rate = _float_list(args.d_rate, n, "--d-rate")
+    if args.law == "adaptive":
+        return _design_adaptive(args, robot, samples, margin)
     if args.law == "sta":
         return _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src)
     wb = condition_bound(robot.nominal, samples, case, alpha, reading, T=T, dt_eval=dt_eval,
@@ -520,6 +522,52 @@ def _cmd_design(args: argparse.Namespace) -> int:
     with atomic_file(args.out) as tmp:
         tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
                        f"with margin {margin:g}\n" + dump_robot(new), encoding="utf-8")
+    print(f"smcgen: wrote {args.out}")
+    return 0
+
+
+def _design_adaptive(args, robot, samples, margin) -> int:
+    """``design --law adaptive``: K, Gamma and the projection box of the rigid base parameters
+    over the plants evaluated (the box widened by 2 x margin on each side)."""
+    import dataclasses
+
+    import numpy as np
+
+    from .atomic import atomic_file
+    from .codegen.laws_adaptive import adaptive_defaults, base_flags, base_theta_names, rigid_base_values
+    from .model.chain import derived_name, dump_robot
+
+    n = robot.n
+    flags = base_flags(robot.nominal)
+    names = base_theta_names(n, *flags)
+    th0 = np.asarray(rigid_base_values(robot.nominal))
+    allv = np.stack([th0] + [np.asarray(rigid_base_values(ch)) for _, ch in samples
+                             if base_flags(ch) == flags])
+    f = 2.0 * margin
+    lo = np.where(allv.min(axis=0) > 0, allv.min(axis=0) / f, allv.min(axis=0) * f - 1e-3)
+    hi = np.where(allv.max(axis=0) > 0, allv.max(axis=0) * f, allv.max(axis=0) / f + 1e-3)
+    lo = np.where((th0 <= 0) & (allv.max(axis=0) <= 0), -np.abs(allv).max(axis=0) * f - 1e-3, lo)
+    hi = np.where(hi <= lo, lo + np.abs(lo) + 1e-3, hi)
+    k = _float_list(args.adaptive_k, n, "--adaptive-k") or [10.0] * n
+    gamma = [_finite(args.gamma, "--gamma", positive=True)] * len(names)
+    if any(v <= 0 for v in k):
+        raise UsageError(f"--adaptive-k entries must be > 0, got {args.adaptive_k!r}")
+    print(f"smcgen design: robot '{robot.name}' (n = {n}), law 'adaptive' (Slotine-Li on the rigid base parameters)")
+    print(f"over {len(samples)} plants; box = [min / {f:g}, max x {f:g}] of each parameter (margin {margin:g})")
+    for j, nm in enumerate(names):
+        print(f"  {nm}: nominal {th0[j]:.6g}, plants [{allv[:, j].min():.6g}, {allv[:, j].max():.6g}] -> "
+              f"[{lo[j]:.6g}, {hi[j]:.6g}]")
+    print(f"K = {k}, Gamma = {gamma[0]:g} on every parameter, c = {list(robot.controller.c_eff)}")
+    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
+        robot.controller, adaptive_k=tuple(float(x) for x in k), adaptive_gamma=tuple(gamma),
+        theta_lo=tuple(float(x) for x in lo), theta_hi=tuple(float(x) for x in hi)))
+    try:
+        adaptive_defaults(new)
+    except ValueError as exc:
+        raise UsageError(f"design --law adaptive: {exc}") from None
+    with atomic_file(args.out) as tmp:
+        tmp.write_text(f"# written by smcgen design --law adaptive: K, Gamma and the box of "
+                       f"{', '.join(names)} (margin {margin:g})\n" + dump_robot(new), encoding="utf-8")
     print(f"smcgen: wrote {args.out}")
     return 0
 
@@ -883,9 +931,12 @@ def _build_parser() -> _Parser:
     dz.add_argument("--band", help="settling band [rad] (default 0.005)")
     dz.add_argument("--band-pct", help="settling band as a percentage of |e(t0)|")
     dz.add_argument("--switching", choices=SWITCHING_READINGS, help="reading whose condition is evaluated (default: the robot file's)")
-    dz.add_argument("--law", choices=("dsmc", "sta"), default="dsmc",
+    dz.add_argument("--law", choices=("dsmc", "sta", "adaptive"), default="dsmc",
                     help="dsmc: W from the reading's sliding condition; sta: super-twisting k1, k2 (= W) and c "
-                         "from the bound on the perturbation's rate (docs/laws.md)")
+                         "from the bound on the perturbation's rate; adaptive: K, Gamma and the box of the "
+                         "rigid base parameters (docs/laws.md)")
+    dz.add_argument("--adaptive-k", help="--law adaptive: the gain K of -K s per joint (default 10)")
+    dz.add_argument("--gamma", default="5", help="--law adaptive: the adaptation gain (default 5)")
     dz.add_argument("--sta-rule", choices=("moreno-osorio", "levant"), default="moreno-osorio",
                     help="the super-twisting gain condition --law sta designs for (default moreno-osorio)")
     dz.add_argument("--uncertainty", help="intervals of l, m, lc, I, fv, fc, armature, e.g. m=30%%,I=30%%,lc=0.1,fc=0.2 "

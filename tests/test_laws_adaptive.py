@@ -159,3 +159,40 @@ def test_adaptive_estimate_converges_on_exciting_reference():
     print("relative error of theta_hat:", rel)
     assert np.all(rel < 0.1)
     assert np.abs(r.theta[0] - rigid_base(act)).max() / np.abs(rigid_base(act)).max() > 0.2  # it had to move
+
+
+def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
+    """``design --law adaptive`` writes K, Gamma and a box around the plants' base parameters;
+    ``generate`` from that file puts them into smcN_adaptive_params_default, which sets up."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+    from derive.codegen.clib import load_library
+    from derive.codegen.emit import GenerateConfig, generate
+    from derive.model.chain import load_robot
+
+    out = tmp_path / "ad.toml"
+    p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--law", "adaptive", "--uncertainty", "m=50%",
+                        "--samples", "10", "--gamma", "7", "--out", str(out)], cwd=REPO, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    robot = load_robot(out)
+    ctl = robot.controller
+    th0 = rigid_base(robot.nominal)
+    assert np.all(np.asarray(ctl.theta_lo) < th0) and np.all(th0 < np.asarray(ctl.theta_hi))
+    assert np.all(np.asarray(ctl.theta_lo)[:2] > 0) and ctl.adaptive_gamma == (7.0, 7.0, 7.0)
+    # the heaviest plant of the box (m = 1.5 x) lies inside it
+    heavy = dataclasses.replace(robot.nominal, m=tuple(1.5 * m for m in robot.nominal.m))
+    assert np.all(np.asarray(ctl.theta_lo) <= rigid_base(heavy)) and np.all(rigid_base(heavy) <= ctl.theta_hi)
+    folder = generate(GenerateConfig(2, robot), tmp_path / "gen")
+    L = load_library(folder)
+    t = L.types
+    ap = t.adaptive_params()
+    assert L.fn("adaptive_params_default")(ap) == 0
+    assert np.array_equal(np.array(ap.lo[:]), ctl.theta_lo) and np.array_equal(np.array(ap.gamma[:]), [7.0] * 3)
+    assert np.allclose(np.array(ap.theta0[:]), th0, rtol=0, atol=1e-15)
+    a = t.adaptive()
+    assert L.fn("adaptive_setup")(a, t.make_chain(robot.nominal), ap) == 0
+    bad = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--law", "adaptive", "--gamma", "0",
+                          "--out", str(tmp_path / "no.toml")], cwd=REPO, capture_output=True, text=True)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "no.toml").exists()

@@ -270,6 +270,7 @@ class Library:
             protos.update({"adaptive_setup": (P(t.adaptive), P(t.chain), P(t.adaptive_params)),
                            "adaptive_step": (P(t.adaptive), P(t.input), R, RP),
                            "adaptive_reset": (P(t.adaptive),), "adaptive_set_theta": (P(t.adaptive), RP),
+                           "adaptive_params_default": (P(t.adaptive_params),),
                            "regressor2": (P(t.chain), RP, RP, RP, RP, RP)})
         for name, args in protos.items():
             f = getattr(dll, self.prefix + name)

@@ -500,6 +500,10 @@ def plan(config: GenerateConfig) -> Plan:
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     # the adaptive law's kernels (smcN_regressor2, smcN_adaptive_*): base set from the nominal chain
     ad_flags = laws_adaptive.base_flags(config.robot.nominal)
+    try:
+        ad_defaults = laws_adaptive.adaptive_defaults(config.robot)
+    except ValueError as exc:
+        raise ConfigError(f"the adaptive law's defaults: {exc}") from None
     specs.append(laws_adaptive.regressor2_kernel(model, config.prefix, *ad_flags, folded=folded))
     specs.append(laws_adaptive.adaptive_kernel(model, config.prefix, *ad_flags, folded=folded))
     P, PU = config.prefix, config.prefix.upper()
@@ -558,7 +562,8 @@ def plan(config: GenerateConfig) -> Plan:
         "reg_kernel": by[("reg", None, None)],
         "reg2_kernel": by[("reg2", None, None)], "adapt_kernel": by[("adapt", None, None)],
         "adaptive": {"count": laws_adaptive.base_count(n, *ad_flags),
-                     "names": laws_adaptive.base_theta_names(n, *ad_flags)},
+                     "names": laws_adaptive.base_theta_names(n, *ad_flags),
+                     "defaults": {k: _join(v) for k, v in ad_defaults.items()}},
         "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),

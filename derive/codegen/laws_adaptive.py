@@ -32,7 +32,7 @@ from .controller import FunctionSpec
 from .plant import expand_params, kept_count
 from .regressor import GEOMETRY, _fields, regressor_entries
 
-__all__ = ["base_flags", "base_count", "base_theta_names", "rigid_rows", "regressor2_rows", "regressor2_kernel",
+__all__ = ["base_flags", "base_count", "rigid_base_values", "adaptive_defaults", "base_theta_names", "rigid_rows", "regressor2_rows", "regressor2_kernel",
            "adaptive_kernel"]
 
 _NP = len(PHYS_PER_JOINT)
@@ -56,6 +56,41 @@ def base_theta_names(n: int, gravity: bool, lateral: bool) -> list[str]:
 def base_count(n: int, gravity: bool, lateral: bool) -> int:
     """Number of adapted parameters."""
     return len(base_theta_names(n, gravity, lateral))
+
+
+def rigid_base_values(chain) -> list[float]:
+    """The rigid base parameters of ``chain`` (its J, beta and gamma, in order)."""
+    from ..model.regressor import base_map, phys_vector
+
+    gravity, lateral = base_flags(chain)
+    K = base_map(chain.l, gravity, lateral)
+    return [float(v) for v in (K @ phys_vector(chain))[:base_count(chain.n, gravity, lateral)]]
+
+
+def adaptive_defaults(robot) -> dict:
+    """The adaptive law's defaults of a robot (``smcN_ADAPTIVE_PARAMS_DEFAULT``): c = the robot's
+    c (alpha when none), K = adaptive_k or 10, ks = 0, phi = 0.05, no torque limit, gamma =
+    adaptive_gamma or 5, the box theta_lo/theta_hi or, around the nominal estimate theta0,
+    [0.1 theta0, 4.6 theta0] for a positive entry and +/- (1.9 |theta0| + 1e-3) otherwise."""
+    ctl, nom = robot.controller, robot.nominal
+    n = nom.n
+    th0 = rigid_base_values(nom)
+    nb = len(th0)
+    if ctl.theta_lo is not None:
+        lo, hi = list(ctl.theta_lo), list(ctl.theta_hi)
+    else:
+        lo = [0.1 * t if t > 0 else -1.9 * abs(t) - 1e-3 for t in th0]
+        hi = [4.6 * t if t > 0 else 1.9 * abs(t) + 1e-3 for t in th0]
+    gamma = list(ctl.adaptive_gamma) if ctl.adaptive_gamma is not None else [5.0] * nb
+    for name, v in (("adaptive_gamma", gamma), ("theta_lo", lo), ("theta_hi", hi)):
+        if len(v) != nb:
+            raise ValueError(f"'{name}' needs {nb} entries (the rigid base parameters "
+                             f"{', '.join(base_theta_names(n, *base_flags(nom)))}), got {len(v)}")
+    if any(not (a <= t <= b) for a, t, b in zip(lo, th0, hi)) or any(a <= 0 for a in lo[:n]):
+        raise ValueError("the nominal estimate must lie inside [theta_lo, theta_hi] and theta_lo > 0 on the J")
+    return {"c": list(ctl.c_eff), "k": list(ctl.adaptive_k) if ctl.adaptive_k is not None else [10.0] * n,
+            "ks": [0.0] * n, "phi": [0.05] * n, "tau_max": [0.0] * n, "gamma": gamma, "lo": lo, "hi": hi,
+            "theta0": th0}
 
 
 def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool) -> list:

@@ -591,6 +591,12 @@ class ControllerSpec:
         :func:`sta_k1_default` of W.  W is k2, the rate of the integral term v' = -k2 sgn(S).
     k3 : tuple of float or None
         Super-twisting: gain of the linear term -k3 S of the generalised form (>= 0); None: 0.
+    adaptive_k : tuple of float or None
+        Adaptive law (``smcN_adaptive_*``, docs/laws.md): gain of -K s per joint (> 0); None: 10.
+    adaptive_gamma, theta_lo, theta_hi : tuple of float or None
+        Adaptive law: adaptation gain (> 0) and projection box of the rigid base parameters (one
+        entry per base parameter; their number is checked by ``generate``); None: the defaults of
+        :func:`~derive.codegen.laws_adaptive.adaptive_defaults`.
     """
 
     alpha: tuple[float, ...]
@@ -604,6 +610,10 @@ class ControllerSpec:
     freeze_on_saturation: bool = False
     k1: tuple[float, ...] | None = None
     k3: tuple[float, ...] | None = None
+    adaptive_k: tuple[float, ...] | None = None
+    adaptive_gamma: tuple[float, ...] | None = None
+    theta_lo: tuple[float, ...] | None = None
+    theta_hi: tuple[float, ...] | None = None
 
     DEFAULT_PHI = 0.05
 
@@ -659,6 +669,21 @@ class ControllerSpec:
             raise RobotError(f"'k1' entries must be > 0, got {list(self.k1)}")
         if self.k3 is not None and any(v < 0 for v in self.k3):
             raise RobotError(f"'k3' entries must be >= 0, got {list(self.k3)}")
+        for name in ("adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi"):
+            vals = getattr(self, name)
+            if vals is None:
+                continue
+            vals = _as_floats(name, vals)
+            object.__setattr__(self, name, vals)
+            if name == "adaptive_k" and len(vals) != n:
+                raise RobotError(f"'{name}' has {len(vals)} entries but the chain has n = {n} links")
+            if name in ("adaptive_k", "adaptive_gamma") and any(v <= 0 for v in vals):
+                raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
+        if (self.theta_lo is None) != (self.theta_hi is None):
+            raise RobotError("'theta_lo' and 'theta_hi' go together")
+        if self.theta_lo is not None and (len(self.theta_lo) != len(self.theta_hi) or
+                                          any(a >= b for a, b in zip(self.theta_lo, self.theta_hi))):
+            raise RobotError("'theta_lo' and 'theta_hi' need as many entries and theta_lo < theta_hi")
         if not isinstance(self.freeze_on_saturation, bool):
             raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
         if self.switching not in SWITCHING_READINGS:
@@ -677,7 +702,8 @@ class ControllerSpec:
     def as_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"alpha": list(self.alpha), "W": list(self.W), "switching": self.switching,
                              "law": self.law}
-        for k in ("tau_max", "c", "phi", "z_max", "k1", "k3"):
+        for k in ("tau_max", "c", "phi", "z_max", "k1", "k3", "adaptive_k", "adaptive_gamma", "theta_lo",
+                  "theta_hi"):
             if getattr(self, k) is not None:
                 d[k] = list(getattr(self, k))
         if self.freeze_on_saturation:
@@ -870,7 +896,8 @@ def load_robot(path: str | Path) -> RobotSpec:
     ctl = data.get("controller", {})
     if not isinstance(ctl, dict):
         raise fail(None, "'controller' must be a table", "controller")
-    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation", "k1", "k3"}
+    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation", "k1", "k3",
+               "adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi"}
     for k in ctl:
         if k not in allowed:
             raise fail("controller", f"[controller] unknown key {k!r} (expected {', '.join(sorted(allowed))})", k)
@@ -889,6 +916,10 @@ def load_robot(path: str | Path) -> RobotSpec:
             freeze_on_saturation=ctl.get("freeze_on_saturation", False),
             k1=ctl.get("k1"),
             k3=ctl.get("k3"),
+            adaptive_k=ctl.get("adaptive_k"),
+            adaptive_gamma=ctl.get("adaptive_gamma"),
+            theta_lo=ctl.get("theta_lo"),
+            theta_hi=ctl.get("theta_hi"),
         ).validate(nominal.n)
     except RobotError as exc:
         key = _key_of_error(str(exc))

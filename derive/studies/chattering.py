@@ -19,8 +19,11 @@ reference and disturbance generalised to six joints):
 Gains are designed by one rule for every law: the law's own sliding condition evaluated along
 its ideal sliding motion over the whole run (:func:`~derive.studies.design.condition_bound`,
 margin 1.2): W for dsmc (reading lyapunov's bound, used for all three readings, as the paper
-uses one W) and smc-sat; k1, k2 (Moreno–Osorio) for sta; the paper's published W = [1, 3] is
-run as well on the paper's arm.  ``ct`` is computed torque (W = 0).
+uses one W) and smc-sat; k1, k2 (Moreno–Osorio) for sta, once from the bound over the whole run
+and once from the bound after the first 3 s; the paper's published W = [1, 3] is run as well on
+the paper's arm.  ``ct`` is computed torque (W = 0).  ``adaptive`` is the Slotine–Li law
+(``smcN_adaptive_*``) with c = 2, K = 10, Gamma = 5, started from the nominal chain's rigid base
+parameters inside the box of :func:`~derive.sim.adaptive.default_bounds`.
 
 Metrics over the steady window (t >= ``t_ss``): max |e| per joint (the worst joint is reported),
 the total variation of the commanded torque per second :math:`\sum_k |\tau_{k+1} - \tau_k| / T`
@@ -43,17 +46,20 @@ from ..resources import cache_dir
 from ..sim.reference import Case
 from .design import condition_bound
 from .design_sta import sta_propose
+from ..sim.adaptive import default_bounds, rigid_base
 
 __all__ = ["run_loop", "benchmark", "write_chattering_report", "LAW_ROWS"]
 
 #: (row label, law, reading) of the benchmark, in table order
 LAW_ROWS = (("dsmc lyapunov", "dsmc", "lyapunov"), ("dsmc paper-literal", "dsmc", "paper-literal"),
             ("dsmc step3", "dsmc", "step3"), ("smc-sat", "smc-sat", None), ("sta", "sta", None),
-            ("ct", "ct", None))
+            ("ct", "ct", None), ("adaptive", "adaptive", None))
 
 
-def _library(n: int):
-    robot = RobotSpec(f"bench_{n}link", PlanarChain.uniform(n), PlanarChain.uniform(n),
+def _library(nominal: PlanarChain):
+    """The generated library of the benchmark robot (its nominal chain fixes the adaptive law's base set)."""
+    n = nominal.n
+    robot = RobotSpec(f"bench_{n}link", nominal, nominal,
                       ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n)) if n != 2 else RobotSpec.paper()
     config = GenerateConfig(n=n, robot=robot, fold=False)
     base = cache_dir("chattering", f"n{n}-{input_hash(config)[:16]}")
@@ -76,10 +82,13 @@ def run_loop(lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, l
              substeps=2):
     """One sampled closed loop with the actuator lag; returns (t, q, qd, tau_cmd, tau_a) arrays."""
     n = nominal.n
-    fields = dict(model=nominal, law=law, tau_max=[0.0] * n, z_max=[0.0] * n, **gains)
-    if reading is not None:
-        fields["switching"] = reading
-    ctl = lib.controller(**fields)
+    if law == "adaptive":
+        ctl = _AdaptiveStep(lib, nominal, gains)
+    else:
+        fields = dict(model=nominal, law=law, tau_max=[0.0] * n, z_max=[0.0] * n, **gains)
+        if reading is not None:
+            fields["switching"] = reading
+        ctl = lib.controller(**fields)
     plant = lib.types.make_chain(actual)
     N = int(round(T / Ts))
     t = Ts * np.arange(N + 1)
@@ -115,6 +124,28 @@ def run_loop(lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, l
     return t, Q, QD, TC, TA
 
 
+class _AdaptiveStep:
+    """The generated ``smcN_adaptive_*`` object behind the interface of clib's Controller.step."""
+
+    def __init__(self, lib, nominal, gains):
+        t = self.t = lib.types
+        self.lib = lib
+        ap = t.adaptive_params()
+        for k, v in gains.items():
+            getattr(ap, k)[:] = [float(x) for x in v]
+        self.a = t.adaptive()
+        lib.check("adaptive_setup", lib.fn("adaptive_setup")(self.a, t.make_chain(nominal), ap))
+
+    def step(self, q, qd, qdd, q_ref, qd_ref, qdd_ref, dt):
+        inp = self.t.input()
+        for name, v in (("q", q), ("qd", qd), ("qdd", qdd), ("q_ref", q_ref), ("qd_ref", qd_ref),
+                        ("qdd_ref", qdd_ref)):
+            getattr(inp, name)[:] = np.asarray(v, float).tolist()
+        tau = self.t.array()
+        self.lib.check("adaptive_step", self.lib.fn("adaptive_step")(self.a, inp, dt, tau))
+        return np.array(tau[:])
+
+
 def metrics(t, Q, QD, TC, TA, case, t_ss=5.0) -> dict:
     """The benchmark's metrics of one run (module docstring)."""
     qr, _, _ = case.reference(t)
@@ -145,10 +176,14 @@ def designed_gains(nominal, actual, case, margin=1.2, T=10.0) -> dict:
     k1, k2 = sta_propose(sb.bound, margin, "moreno-osorio")
     k1s, k2s = sta_propose(sb.bound_after(min(3.0, T)), margin, "moreno-osorio")
     kp, kv = [a * a for a in alpha], [2 * a for a in alpha]
+    th0 = rigid_base(nominal)
+    lo, hi = default_bounds(th0)
+    adaptive = dict(c=alpha, k=[10.0] * n, ks=[0.0] * n, phi=[0.05] * n, tau_max=[0.0] * n,
+                    gamma=[5.0] * th0.size, lo=list(lo), hi=list(hi), theta0=list(th0))
     dsmc = dict(kp=kp, kv=kv, w=list(wl))
     return {"dsmc": dsmc, "smc-sat": dict(c=alpha, w=list(wc), phi=[0.05] * n), "sta": dict(c=alpha, kv=list(k1),
             w=list(k2), kp=[0.0] * n), "sta-ss": dict(c=alpha, kv=list(k1s), w=list(k2s), kp=[0.0] * n),
-            "ct": dict(kp=kp, kv=kv, w=[0.0] * n)}
+            "ct": dict(kp=kp, kv=kv, w=[0.0] * n), "adaptive": adaptive}
 
 
 def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
@@ -157,7 +192,7 @@ def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
     for rname, (nom, act, case, tlim) in robots().items():
         if which is not None and rname not in which:
             continue
-        lib = _library(nom.n)
+        lib = _library(nom)
         g = designed_gains(nom, act, case, T=T)
         runs = [(lbl, law, rd, g["dsmc" if law == "dsmc" else law], "designed") for lbl, law, rd in LAW_ROWS]
         i_sta = next(i for i, r in enumerate(runs) if r[1] == "sta")
@@ -224,7 +259,7 @@ def write_chattering_report(out, lag=2e-3, Ts=1e-3, T=10.0) -> Path:
                    f"{_fmt(r.get('work', '-'))} | {r['status']} |\n" for r in rows)
     md = (f"# Chattering benchmark\n\nSampled generated C controller (Ts = {Ts:g} s), actuator first-order lag "
           f"{lag * 1e3:g} ms and torque limit, {T:g} s, steady window t >= 5 s (derive/studies/chattering.py, "
-          "docs/laws.md).  Adaptive control on the regressor is not in this table: it is not implemented yet.\n\n"
+          "docs/laws.md).\n\n"
           + head + body + "\n## Who wins on what\n\n" + "\n".join(_verdicts(rows)) + "\n")
     with atomic_file(out / "chattering.md") as tmp:
         tmp.write_text(md, encoding="utf-8")

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 420e093de96c2c66e3c749a70145e219e6986ca54588dcd95812f7d7101e3e51 */
+ * inputs sha256: 2f57eff02360530ed2f961fc7328837cafb8a3653a4ec54931ab63499b2f0481 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
