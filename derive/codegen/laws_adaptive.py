@@ -78,9 +78,10 @@ def adaptive_defaults(robot) -> dict:
     nb = len(th0)
     if ctl.theta_lo is not None:
         lo, hi = list(ctl.theta_lo), list(ctl.theta_hi)
-    else:
-        lo = [0.1 * t if t > 0 else -1.9 * abs(t) - 1e-3 for t in th0]
+    else:  # a nominal J of 0 (a point mass at the joint) gets a tiny positive floor, and theta0 that
+        lo = [0.1 * t if t > 0 else (1e-9 if j < n else -1.9 * abs(t) - 1e-3) for j, t in enumerate(th0)]
         hi = [4.6 * t if t > 0 else 1.9 * abs(t) + 1e-3 for t in th0]
+        th0 = [min(max(t, a), b) for t, a, b in zip(th0, lo, hi)]
     gamma = list(ctl.adaptive_gamma) if ctl.adaptive_gamma is not None else [5.0] * nb
     for name, v in (("adaptive_gamma", gamma), ("theta_lo", lo), ("theta_hi", hi)):
         if len(v) != nb:

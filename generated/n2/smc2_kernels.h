@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 2f57eff02360530ed2f961fc7328837cafb8a3653a4ec54931ab63499b2f0481 */
+ * inputs sha256: 61a6fdfde05abf59bec08587d76cc4000d86b1c058509c71fda4e9591af79403 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
