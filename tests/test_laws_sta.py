@@ -138,3 +138,24 @@ def test_design_sta_closes_the_loop_on_the_paper_case(tmp_path):
     e_ss = np.abs(res.q - qr)[ss].max(axis=0)
     print("steady max|e|", e_ss)
     assert np.all(e_ss < 0.005)
+
+
+def test_hand_written_references_match_the_generated_steps(smc, tmp_path):
+    """runtime_c/cortexm/hand_laws.c (the hand-written super-twisting and adaptive steps the
+    Cortex-M4F counts compare against) computes what the generated library computes: the host
+    double build of laws_count_main.c, 2000 random samples, to 1e-12 of the torque scale."""
+    gen = smc.gen(2)
+    exe = tmp_path / "laws_count"
+    here = REPO / "runtime_c" / "cortexm"
+    cmd = ["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
+           "-Wfloat-conversion", "-DSMC_N=2", f"-I{gen}", str(here / "laws_count_main.c"), str(here / "hand_laws.c"),
+           str(gen / "smc2.c"), str(gen / "smc2_kernels.c"), str(gen / "smc_runtime.c"), "-lm", "-o", str(exe)]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    r = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("dev,"))
+    d = {k: float(v) for k, v in (kv.split("=") for kv in line.split(",")[1:])}
+    assert d["tau_scale"] > 1.0
+    assert max(d["sta_tau"], d["ad_tau"]) <= 1e-12 * d["tau_scale"]
+    assert d["sta_z"] <= 1e-15 and d["ad_theta"] <= 1e-12

@@ -11,7 +11,9 @@ columns of the physical regressor are dtau/dJ, dtau/dbeta and dtau/dgamma).
 
 The two-velocity regressor :math:`Y(q,\dot q,\dot q_r,\ddot q_r)` of
 :math:`H\ddot q_r + C(q,\dot q)\dot q_r + G` (C the Christoffel form) is the polarisation of the
-one-velocity one, ``R(q, 0, qddr) + (R(q, qd + qdr, 0) - R(q, qd - qdr, 0)) / 4``.
+one-velocity one, ``R(q, 0, qddr) + (R(q, qd + qdr, 0) - R(q, qd - qdr, 0)) / 4``, formed in one
+pass: the velocities enter the rigid part only through the products w_a^2 of the absolute
+rates, which become w_a w_r,a (:func:`regressor2_rows`).
 
 The sampled adaptive step (``k_adapt``), with ``s = e' + c e``, ``qr' = q_d' - c e``,
 ``qr'' = q_d'' - c e'``::
@@ -94,11 +96,11 @@ def adaptive_defaults(robot) -> dict:
             "theta0": th0}
 
 
-def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool) -> list:
-    """The rigid base regressor's rows at (q, qd, qdd)."""
+def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool, qd_r=None) -> list:
+    """The rigid base regressor's rows at (q, qd, qdd) (velocity products qd x qd_r with qd_r)."""
     s0 = 0 if gravity else 1
     out = []
-    for row in regressor_entries(q, qd, qdd, geom, n):
+    for row in regressor_entries(q, qd, qdd, geom, n, qd_r=qd_r):
         cols = [row[_NP * b + _IB] for b in range(n)] + [row[_NP * b + _IH] for b in range(s0, n)]
         if lateral:
             cols += [row[_NP * b + _IHY] for b in range(s0, n)]
@@ -107,16 +109,12 @@ def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool) -> list:
 
 
 def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool) -> ca.SX:
-    """Y(q, qd, qdr, qddr) as an n x n_theta SX matrix (module docstring)."""
-    zero = ca.SX.zeros(n)
-
-    def mat(rows):
-        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
-
-    a = mat(rigid_rows(q, zero, qddr, geom, n, gravity, lateral))
-    b = mat(rigid_rows(q, qd + qdr, zero, geom, n, gravity, lateral))
-    c = mat(rigid_rows(q, qd - qdr, zero, geom, n, gravity, lateral))
-    return a + 0.25 * (b - c)
+    """Y(q, qd, qdr, qddr) as an n x n_theta SX matrix (module docstring): one pass of the
+    regressor with the velocity products w_a^2 replaced by w_a w_r,a, which is the polarisation
+    (w + w_r)^2 / 4 - (w - w_r)^2 / 4 done by hand (the velocities enter the rigid part only
+    through these squares)."""
+    rows = rigid_rows(q, qd, qddr, geom, n, gravity, lateral, qd_r=qdr)
+    return ca.vertcat(*[ca.horzcat(*r) for r in rows])
 
 
 def regressor2_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded=()) -> FunctionSpec:
@@ -131,6 +129,11 @@ def regressor2_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral:
     return FunctionSpec(f, "reg2", None, None,
                         f"two-velocity regressor (row-major {n} x {base_count(n, gravity, lateral)}): "
                         "H(q) qddr + C(q, qd) qdr + G(q) = Y theta, theta the rigid base parameters")
+
+
+def _clip(x, lo, hi):
+    """x clipped to [lo, hi]."""
+    return ca.fmin(ca.fmax(x, lo), hi)
 
 
 def adaptive_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded=()) -> FunctionSpec:
@@ -149,9 +152,9 @@ def adaptive_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: b
     Y = regressor2_rows(q, qd, qrd - c * e, qrdd - c * ed, {kk: fields[kk] for kk in GEOMETRY}, n, gravity, lateral)
     fv, fc = ca.vertcat(*fields["fv"]), ca.vertcat(*fields["fc"])
     f0 = fv * qd + fc * ca.tanh(qd / FRICTION_WIDTH)
-    tau_u = ca.mtimes(Y, theta) + f0 - k * s - ks * ca.fmin(ca.fmax(s / phi, -1), 1)
-    tau = ca.fmin(ca.fmax(tau_u, -tmax), tmax)
-    th_next = ca.fmin(ca.fmax(theta - dt * gam * ca.mtimes(Y.T, s), lo), hi)
+    tau_u = ca.mtimes(Y, theta) + f0 - k * s - ks * _clip(s / phi, -1, 1)
+    tau = _clip(tau_u, -tmax, tmax)
+    th_next = _clip(theta - dt * gam * ca.mtimes(Y.T, s), lo, hi)
     outs = ca.cse(ca.vertcat(th_next, s, tau))
     f = ca.Function(f"{prefix}k_adapt", [x_in, theta, dt, p, c, k, ks, phi, gam, lo, hi, tmax],
                     [outs[0:nt], outs[nt:nt + n], outs[nt + n:nt + 2 * n]],

@@ -64,7 +64,7 @@ def _fields(p, n: int) -> dict:
     return out
 
 
-def regressor_entries(q, qd, qdd, geom: dict, n: int) -> list:
+def regressor_entries(q, qd, qdd, geom: dict, n: int, qd_r=None) -> list:
     """Y as a list of rows (each ``7 n`` expressions), for CasADi SX inputs.
 
     Parameters
@@ -75,15 +75,21 @@ def regressor_entries(q, qd, qdd, geom: dict, n: int) -> list:
         ``l, offset, sense`` (lists of n) and ``g, gx`` (scalars), as CasADi expressions.
     n : int
         Number of joints.
+    qd_r : casadi.SX, optional
+        A second velocity: the velocity products w_a^2 become w_a w_r,a (the symmetric bilinear
+        form of the Coriolis terms, Christoffel's C(q, qd) qd_r), for the adaptive law's
+        two-velocity regressor (:mod:`~derive.codegen.laws_adaptive`); the joint columns keep qd.
     """
     l, off, sen, g, gx = (geom[k] for k in GEOMETRY)
     c, s, u, y, al = [], [], [], [], []
-    phi, w, a = 0, 0, 0
+    phi, w, a, wr = 0, 0, 0, 0
     for k in range(n):
         phi = phi + sen[k] * q[k] + off[k]
         w = w + sen[k] * qd[k]
         a = a + sen[k] * qdd[k]
-        ck, sk, w2 = ca.cos(phi), ca.sin(phi), w * w
+        if qd_r is not None:
+            wr = wr + sen[k] * qd_r[k]
+        ck, sk, w2 = ca.cos(phi), ca.sin(phi), (w * w if qd_r is None else w * wr)
         c.append(ck)
         s.append(sk)
         al.append(a)

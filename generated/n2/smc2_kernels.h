@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 61a6fdfde05abf59bec08587d76cc4000d86b1c058509c71fda4e9591af79403 */
+ * inputs sha256: 908be3aeffe4140462c99ecc5fab2b12d664b9d455ffff70686dac63e686f12c */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
