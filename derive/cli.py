@@ -697,6 +697,8 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
     if args.W:
         W = _float_list(args.W, robot.n, "--W")
+    elif robot.controller.law == "sta":  # W is k2, designed with k1 (design --law sta): the file's
+        W = list(robot.controller.W)
     else:
         ctl = robot.controller
         wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)

@@ -125,7 +125,7 @@ def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float,
     base = Case.paper(n)
     cmd = sim_command(exe, robot.nominal, robot.nominal, ctl.alpha, ctl.W, ctl.switching, dt, T, t0, base,
                       np.zeros(n), np.zeros(n), Path("-"), law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff,
-                      tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+                      tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation, k1=ctl.k1_eff, k3=ctl.k3_eff)
     out_i = cmd.index("--out")
     del cmd[out_i:out_i + 2]
     cmd += ["--batch", "-"]

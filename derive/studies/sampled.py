@@ -61,7 +61,7 @@ def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, se
         out = Path(tmp) / "s.csv"
         cmd = sim_command(exe, robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, 1.0 / sample_hz, T, 0.0,
                           case, np.zeros(n), np.zeros(n), out, law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff,
-                          tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+                          tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation, k1=ctl.k1_eff, k3=ctl.k3_eff)
         cmd += ["--sample-period", repr(1.0 / sample_hz), "--filter-hz", repr(float(filter_hz)),
                 "--noise-q", repr(sensor.noise_q), "--noise-qd", repr(sensor.noise_qd),
                 "--quant-q", repr(sensor.quant_q), "--quant-qd", repr(sensor.quant_qd),
@@ -86,7 +86,7 @@ def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=S
     case = Case.paper(robot.n)
     ctl = robot.controller
     ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
-                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff)
+                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff, k1=ctl.k1_eff, k3=ctl.k3_eff)
     out = {"W": [float(w) for w in W], "ideal": _summary(ideal, case), "runs": []}
     for sensor in sensors:
         for rate in rates:
