@@ -3,7 +3,6 @@ and adaptive step against the numpy reference (derive.sim.adaptive), the setup's
 and (slow) the closed-loop targets of the law on the paper's arm."""
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 
 import numpy as np
@@ -11,7 +10,13 @@ import pytest
 
 from derive import PlanarChain
 from derive.model.dynamics import derive_dynamics
-from derive.sim.adaptive import default_bounds, regressor2, rigid_base, rigid_base_names, simulate_adaptive
+from derive.sim.adaptive import (
+    default_bounds,
+    regressor2,
+    rigid_base,
+    rigid_base_names,
+    simulate_adaptive,
+)
 from derive.sim.reference import Case
 
 E_PARAM, E_STATE = 4, 7
@@ -142,7 +147,7 @@ def test_adaptive_payload_steady_error_within_1p5_of_true_parameters():
     nom, act = _payload_plant()
     case = Case.paper(2)
     kw = dict(c=[5, 5], K=[10, 10], Gamma=[5, 5, 5], T=8.0, dt=2e-3, case=case)
-    ss = lambda r: np.abs(r.q - case.reference(r.t)[0])[r.t >= 5].max()  # noqa: E731
+    ss = lambda r: np.abs(r.q - case.reference(r.t)[0])[r.t >= 5].max()
     wrong = ss(simulate_adaptive(nom, act, **kw))
     true = ss(simulate_adaptive(nom, act, theta0=rigid_base(act), **kw))
     print(f"steady max|e|: nominal start {wrong:.4g}, true start {true:.4g}, ratio {wrong / true:.3f}")
@@ -168,6 +173,7 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
     import sys
 
     from conftest import REPO
+
     from derive.codegen.clib import load_library
     from derive.codegen.emit import GenerateConfig, generate
     from derive.model.chain import load_robot

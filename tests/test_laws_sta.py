@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO
+
 from derive import PlanarChain
 from derive.codegen.clib import SmcError
 from derive.model.chain import load_robot

@@ -34,8 +34,17 @@ from .controller import FunctionSpec
 from .plant import expand_params, kept_count
 from .regressor import GEOMETRY, _fields, regressor_entries
 
-__all__ = ["base_flags", "base_count", "rigid_base_values", "adaptive_defaults", "base_theta_names", "rigid_rows", "regressor2_rows", "regressor2_kernel",
-           "adaptive_kernel"]
+__all__ = [
+    "adaptive_defaults",
+    "adaptive_kernel",
+    "base_count",
+    "base_flags",
+    "base_theta_names",
+    "regressor2_kernel",
+    "regressor2_rows",
+    "rigid_base_values",
+    "rigid_rows",
+]
 
 _NP = len(PHYS_PER_JOINT)
 _IH, _IHY, _IB = (PHYS_PER_JOINT.index(k) for k in ("h", "hy", "Ibar"))

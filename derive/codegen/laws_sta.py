@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-__all__ = ["sta_surface", "sta_u", "sta_rate", "sta_gains"]
+__all__ = ["sta_gains", "sta_rate", "sta_surface", "sta_u"]
 
 
 def sta_gains(gains: dict) -> tuple:

@@ -37,8 +37,14 @@ from ..model.dynamics import derive_dynamics
 from ..model.regressor import base_map, base_names, composite_regressor, phys_vector
 from .reference import Case
 
-__all__ = ["rigid_base_names", "rigid_base", "regressor2", "AdaptiveResult", "simulate_adaptive",
-           "default_bounds"]
+__all__ = [
+    "AdaptiveResult",
+    "default_bounds",
+    "regressor2",
+    "rigid_base",
+    "rigid_base_names",
+    "simulate_adaptive",
+]
 
 
 def _flags(chain: PlanarChain):

@@ -43,12 +43,12 @@ from ..codegen.clib import SmcError, load_library
 from ..codegen.emit import GenerateConfig, generate, input_hash
 from ..model.chain import ControllerSpec, PlanarChain, RobotSpec
 from ..resources import cache_dir
+from ..sim.adaptive import default_bounds, rigid_base
 from ..sim.reference import Case
 from .design import condition_bound
 from .design_sta import sta_propose
-from ..sim.adaptive import default_bounds, rigid_base
 
-__all__ = ["run_loop", "benchmark", "write_chattering_report", "LAW_ROWS"]
+__all__ = ["LAW_ROWS", "benchmark", "run_loop", "write_chattering_report"]
 
 #: (row label, law, reading) of the benchmark, in table order
 LAW_ROWS = (("dsmc lyapunov", "dsmc", "lyapunov"), ("dsmc paper-literal", "dsmc", "paper-literal"),

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import fwtools as F  # noqa: E402
+import fwtools as F
 
 
 def measure(gen: Path, out: Path) -> dict:
