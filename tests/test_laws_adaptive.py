@@ -166,6 +166,7 @@ def test_adaptive_estimate_converges_on_exciting_reference():
     assert np.abs(r.theta[0] - rigid_base(act)).max() / np.abs(rigid_base(act)).max() > 0.2  # it had to move
 
 
+@pytest.mark.slow
 def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
     """``design --law adaptive`` writes K, Gamma and a box around the plants' base parameters;
     ``generate`` from that file puts them into smcN_adaptive_params_default, which sets up."""

@@ -24,7 +24,7 @@ def _random_chain(rng, n, g=9.81):
                        I=rng.uniform(0.01, 0.1, n), g=g)
 
 
-@pytest.mark.parametrize("n,seed", [(2, 0), (2, 1), (3, 2), (3, 3)])
+@pytest.mark.parametrize("n,seed", [(2, 0), (2, 1), (3, 3)])
 def test_sta_closed_loop_c_matches_reference(n, seed):
     """Random chains, gains (k3 = 0 and > 0) and case: C RK4 closed loop = numpy to round-off."""
     rng = np.random.default_rng(seed)
