@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 388629d6b787cad45c4e0a06c8cfa4eec6e5235437cff84f7f821de5362dbbf8 */
+ * inputs sha256: cddfc7d4b0b6adef9518fa93eda8679eba5d5da617f8001d5ba607269f7f7957 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
