@@ -334,6 +334,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for which in ("nominal", "actual"):
             check_usable(getattr(robot, which), "float", f"{robot.source}: [{which}] ")
     ctl = robot.controller
+    if args.law == "adaptive":
+        return _simulate_adaptive(args, robot)
     alpha = _float_list(args.alpha, n, "--alpha") or list(ctl.alpha)
     W = _float_list(args.W, n, "--W") or list(ctl.W)
     switching = args.switching or ctl.switching
@@ -375,6 +377,46 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
           f"switching {switching}, law {law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
     _print_tracking(res, opts["case"])
+    return 0
+
+
+def _simulate_adaptive(args, robot) -> int:
+    """``simulate --law adaptive``: the numpy reference of the adaptive law (derive.sim.adaptive)
+    with the robot file's adaptive gains (their defaults as ``generate`` writes them)."""
+    import numpy as np
+
+    from .codegen.laws_adaptive import adaptive_defaults
+    from .sim.adaptive import simulate_adaptive
+    from .sim.reference import Case, SimResult
+
+    if args.engine != "python":
+        raise UsageError("--law adaptive runs on --engine python (the C engine's state has no room for theta)")
+    n = robot.n
+    try:
+        d = adaptive_defaults(robot)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: {exc}") from None
+    c = _float_list(args.c, n, "--c") or d["c"]
+    if any(v <= 0 for v in c):
+        raise UsageError(f"--c entries must be > 0, got {args.c!r}")
+    dt = _finite(args.dt, "--dt", positive=True)
+    T = _finite(args.T, "--T", nonneg=True)
+    if T / dt > 5e6:
+        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many for the python engine (at most 5e6)")
+    try:
+        case = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: [case] {exc}") from None
+    tmax = robot.controller.tau_max
+    r = simulate_adaptive(robot.nominal, robot.actual, c, d["k"], d["gamma"], d["lo"], d["hi"], d["theta0"],
+                          dt=dt, T=T, case=case, tau_max=tmax)
+    res = SimResult(t=r.t, q=r.q, qd=r.qd, tau=r.tau, tausw=-np.asarray(d["k"]) * r.s, s=r.s, z=None,
+                    meta={"engine": "python", "law": "adaptive", "dt": dt, "T": T})
+    _atomic_write_result(res, args.out, case)
+    th = ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(r.names, r.theta[-1]))
+    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine python, robot '{robot.name}', law adaptive, "
+          f"c = {list(c)}, K = {d['k']}, Gamma = {d['gamma']}, dt = {dt!r}, T = {T!r}); final estimate {th}")
+    _print_tracking(res, case)
     return 0
 
 
@@ -908,9 +950,9 @@ def _build_parser() -> _Parser:
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
-    s.add_argument("--law", choices=CONTROL_LAWS,
+    s.add_argument("--law", choices=CONTROL_LAWS + ("adaptive",),
                    help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
-                        " sta (super-twisting); default: the robot file's")
+                        " sta (super-twisting), adaptive (Slotine-Li, --engine python); default: the robot file's")
     s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
     s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
     s.add_argument("--k1", help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else "

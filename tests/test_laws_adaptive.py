@@ -203,3 +203,30 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--law", "adaptive", "--gamma", "0",
                           "--out", str(tmp_path / "no.toml")], cwd=REPO, capture_output=True, text=True)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "no.toml").exists()
+
+
+@pytest.mark.slow
+def test_simulate_cli_adaptive_is_the_reference(tmp_path):
+    """``simulate --law adaptive --engine python`` writes the reference's run with the robot's
+    adaptive defaults; the C engine refuses it with one line and writes nothing."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+    from derive.sim.reference import SimResult
+
+    out = tmp_path / "ad.csv"
+    p = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--engine", "python",
+                        "--T", "0.2", "--dt", "0.002", "--out", str(out)], cwd=REPO, capture_output=True, text=True)
+    assert p.returncode in (0, 2) and "final estimate" in p.stdout, p.stderr
+    res = SimResult.from_csv(out)
+    nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
+    th0 = rigid_base(nom)
+    lo, hi = [0.1 * t for t in th0], [4.6 * t for t in th0]
+    ref = simulate_adaptive(nom, act, [2.0, 2.0], [10.0, 10.0], [5.0] * 3, lo, hi, th0, dt=0.002, T=0.2,
+                            case=Case.paper(2))
+    assert np.abs(res.q - ref.q).max() <= 1e-15 and np.abs(res.tau - ref.tau).max() <= 1e-12
+    bad = tmp_path / "no.csv"
+    q = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--out", str(bad)],
+                       cwd=REPO, capture_output=True, text=True)
+    assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1 and not bad.exists()
