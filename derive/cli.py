@@ -348,15 +348,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for which in ("nominal", "actual"):
             check_usable(getattr(robot, which), "float", f"{robot.source}: [{which}] ")
     ctl = robot.controller
+    if args.law == "adaptive":
+        return _simulate_adaptive(args, robot)
     alpha = _float_list(args.alpha, n, "--alpha") or list(ctl.alpha)
     W = _float_list(args.W, n, "--W") or list(ctl.W)
     switching = args.switching or ctl.switching
     law = args.law or ctl.law
     c = _float_list(args.c, n, "--c") or list(ctl.c_eff)
     phi = _float_list(args.phi, n, "--phi") or list(ctl.phi_eff)
-    ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
-                   tau_max=ctl.tau_max, z_max=ctl.z_max).validate(n)
+    k1 = _float_list(args.k1, n, "--k1") or (list(ctl.k1) if ctl.k1 is not None else None)
+    k3 = _float_list(args.k3, n, "--k3") or (list(ctl.k3) if ctl.k3 is not None else None)
+    spec = ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
+                          tau_max=ctl.tau_max, z_max=ctl.z_max, k1=None if k1 is None else tuple(k1),
+                          k3=None if k3 is None else tuple(k3)).validate(n)
     opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+    if law == "sta":
+        opts.update(k1=list(spec.k1_eff), k3=list(spec.k3_eff))
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
     t0 = _finite(args.t0, "--t0")
@@ -479,6 +486,46 @@ def _add_mjcf_parsers(sub) -> None:
     i.set_defaults(func=_cmd_import_mjcf)
 
 
+def _simulate_adaptive(args, robot) -> int:
+    """``simulate --law adaptive``: the numpy reference of the adaptive law (derive.sim.adaptive)
+    with the robot file's adaptive gains (their defaults as ``generate`` writes them)."""
+    import numpy as np
+
+    from .codegen.laws_adaptive import adaptive_defaults
+    from .sim.adaptive import simulate_adaptive
+    from .sim.reference import Case, SimResult
+
+    if args.engine != "python":
+        raise UsageError("--law adaptive runs on --engine python (the C engine's state has no room for theta)")
+    n = robot.n
+    try:
+        d = adaptive_defaults(robot)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: {exc}") from None
+    c = _float_list(args.c, n, "--c") or d["c"]
+    if any(v <= 0 for v in c):
+        raise UsageError(f"--c entries must be > 0, got {args.c!r}")
+    dt = _finite(args.dt, "--dt", positive=True)
+    T = _finite(args.T, "--T", nonneg=True)
+    if T / dt > 5e6:
+        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many for the python engine (at most 5e6)")
+    try:
+        case = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: [case] {exc}") from None
+    tmax = robot.controller.tau_max
+    r = simulate_adaptive(robot.nominal, robot.actual, c, d["k"], d["gamma"], d["lo"], d["hi"], d["theta0"],
+                          dt=dt, T=T, case=case, tau_max=tmax)
+    res = SimResult(t=r.t, q=r.q, qd=r.qd, tau=r.tau, tausw=-np.asarray(d["k"]) * r.s, s=r.s, z=None,
+                    meta={"engine": "python", "law": "adaptive", "dt": dt, "T": T})
+    _atomic_write_result(res, args.out, case)
+    th = ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(r.names, r.theta[-1]))
+    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine python, robot '{robot.name}', law adaptive, "
+          f"c = {list(c)}, K = {d['k']}, Gamma = {d['gamma']}, dt = {dt!r}, T = {T!r}); final estimate {th}")
+    _print_tracking(res, case)
+    return 0
+
+
 # ---------------------------------------------------------------------------------------
 # smcgen paper
 # ---------------------------------------------------------------------------------------
@@ -584,6 +631,10 @@ def _cmd_design(args: argparse.Namespace) -> int:
     samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
     d_max = _float_list(args.d_max, n, "--d-max")
     d_rate = _float_list(args.d_rate, n, "--d-rate")
+    if args.law == "adaptive":
+        return _design_adaptive(args, robot, samples, margin)
+    if args.law == "sta":
+        return _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src)
     wb = condition_bound(robot.nominal, samples, case, alpha, reading, T=T, dt_eval=dt_eval,
                          disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
     W_new = wb.propose(margin)
@@ -624,6 +675,99 @@ def _cmd_design(args: argparse.Namespace) -> int:
     with atomic_file(args.out) as tmp:
         tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
                        f"with margin {margin:g}\n" + dump_robot(new), encoding="utf-8")
+    print(f"smcgen: wrote {args.out}")
+    return 0
+
+
+def _design_adaptive(args, robot, samples, margin) -> int:
+    """``design --law adaptive``: K, Gamma and the projection box of the rigid base parameters
+    over the plants evaluated (the box widened by 2 x margin on each side)."""
+    import dataclasses
+
+    import numpy as np
+
+    from .atomic import atomic_file
+    from .codegen.laws_adaptive import adaptive_defaults, base_flags, base_theta_names, rigid_base_values
+    from .model.chain import derived_name, dump_robot
+
+    n = robot.n
+    flags = base_flags(robot.nominal)
+    names = base_theta_names(n, *flags)
+    th0 = np.asarray(rigid_base_values(robot.nominal))
+    allv = np.stack([th0] + [np.asarray(rigid_base_values(ch)) for _, ch in samples
+                             if base_flags(ch) == flags])
+    f = 2.0 * margin
+    lo = np.where(allv.min(axis=0) > 0, allv.min(axis=0) / f, allv.min(axis=0) * f - 1e-3)
+    hi = np.where(allv.max(axis=0) > 0, allv.max(axis=0) * f, allv.max(axis=0) / f + 1e-3)
+    lo = np.where((th0 <= 0) & (allv.max(axis=0) <= 0), -np.abs(allv).max(axis=0) * f - 1e-3, lo)
+    hi = np.where(hi <= lo, lo + np.abs(lo) + 1e-3, hi)
+    k = _float_list(args.adaptive_k, n, "--adaptive-k") or [10.0] * n
+    gamma = [_finite(args.gamma, "--gamma", positive=True)] * len(names)
+    if any(v <= 0 for v in k):
+        raise UsageError(f"--adaptive-k entries must be > 0, got {args.adaptive_k!r}")
+    print(f"smcgen design: robot '{robot.name}' (n = {n}), law 'adaptive' (Slotine-Li on the rigid base parameters)")
+    print(f"over {len(samples)} plants; box = [min / {f:g}, max x {f:g}] of each parameter (margin {margin:g})")
+    for j, nm in enumerate(names):
+        print(f"  {nm}: nominal {th0[j]:.6g}, plants [{allv[:, j].min():.6g}, {allv[:, j].max():.6g}] -> "
+              f"[{lo[j]:.6g}, {hi[j]:.6g}]")
+    print(f"K = {k}, Gamma = {gamma[0]:g} on every parameter, c = {list(robot.controller.c_eff)}")
+    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
+        robot.controller, adaptive_k=tuple(float(x) for x in k), adaptive_gamma=tuple(gamma),
+        theta_lo=tuple(float(x) for x in lo), theta_hi=tuple(float(x) for x in hi)))
+    try:
+        adaptive_defaults(new)
+    except ValueError as exc:
+        raise UsageError(f"design --law adaptive: {exc}") from None
+    with atomic_file(args.out) as tmp:
+        tmp.write_text(f"# written by smcgen design --law adaptive: K, Gamma and the box of "
+                       f"{', '.join(names)} (margin {margin:g})\n" + dump_robot(new), encoding="utf-8")
+    print(f"smcgen: wrote {args.out}")
+    return 0
+
+
+def _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src) -> int:
+    """``design --law sta``: k1, k2 from the bound L on the perturbation's rate (design_sta)."""
+    import dataclasses
+
+    import numpy as np
+
+    from .atomic import atomic_file
+    from .model.chain import derived_name, dump_robot
+    from .studies.design import condition_bound
+    from .studies.design_sta import sta_check, sta_propose
+
+    n = robot.n
+    ctl = robot.controller
+    rule = args.sta_rule
+    c = list(ctl.c) if (ctl.c is not None and args.settling is None) else list(alpha)
+    wb = condition_bound(robot.nominal, samples, case, c, "sta", T=T, dt_eval=dt_eval,
+                         disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
+    L = wb.bound
+    fmt = lambda xs: "[" + ", ".join(f"{x:.4g}" for x in xs) + "]"  # noqa: E731
+    print(f"smcgen design: robot '{robot.name}' (n = {n}), law 'sta' (super-twisting), rule '{rule}'")
+    print(f"surface S = e' + c e with c = {fmt(c)} ({gains_src})")
+    print(f"perturbation rate bound L_i >= |d/dt (H0^-1 phi)_i| along e = e0 exp(-c t), t in [0, {T:g}] s, "
+          f"over {len(samples)} actual plants:")
+    for j in range(n):
+        lb, tb = wb.where[j]
+        print(f"  joint {j + 1}: L = {L[j]:.6g}, binds at t = {tb:.3g} s (plant: {lb})")
+    t_ss = min(3.0, T)
+    print(f"  after the initial transient (t >= {t_ss:g} s) the bound is {fmt(wb.bound_after(t_ss))}")
+    k1_file, k2_file = np.asarray(ctl.k1_eff), np.asarray(ctl.W)
+    for r in ("moreno-osorio", "levant"):
+        chk = sta_check(k1_file, k2_file, L, r)
+        verdict = "satisfy" if chk.ok.all() else "do NOT satisfy"
+        print(f"the robot file's k1 = {fmt(k1_file)}, k2 = W = {fmt(k2_file)} {verdict} the {r} condition")
+        for j in range(n):
+            print("  " + chk.text(j))
+    k1, k2 = sta_propose(L, margin, rule)
+    print(f"proposed k1 = {fmt(k1)}, k2 = {fmt(k2)} ({rule}, margin {margin:g} on L)")
+    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
+        ctl, law="sta", c=tuple(float(x) for x in c), W=tuple(float(x) for x in k2),
+        k1=tuple(float(x) for x in k1), alpha=tuple(float(a) for a in alpha)))
+    with atomic_file(args.out) as tmp:
+        tmp.write_text(f"# written by smcgen design --law sta: c {gains_src}, k1 and k2 = W from the '{rule}' "
+                       f"condition with margin {margin:g} on L\n" + dump_robot(new), encoding="utf-8")
     print(f"smcgen: wrote {args.out}")
     return 0
 
@@ -701,6 +845,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
     from .studies.compare import write_compare_report
 
+    if args.benchmark == "chattering":
+        from .studies.chattering import write_chattering_report
+
+        out_dir = args.out if args.out != "reports/compare" else "reports/chattering"
+        _check_out(out_dir, "folder")
+        lag = _finite(args.lag, "--lag", positive=True)
+        if not 1e-4 <= lag <= 0.1:
+            raise UsageError(f"--lag must be in [1e-4, 0.1] s, got {args.lag!r}")
+        T = _finite(args.T, "--T", positive=True)
+        if T < 6:
+            raise UsageError(f"--T must be >= 6 s (the steady window starts at 5 s), got {args.T!r}")
+        out = write_chattering_report(out_dir, lag=lag, T=T)
+        print(f"smcgen: wrote {out}/ (chattering.md, chattering.json)")
+        return 0
     _check_out(args.out, "folder")
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
     margin = _finite(args.margin, "--margin", positive=True)
@@ -725,6 +883,8 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
     if args.W:
         W = _float_list(args.W, robot.n, "--W")
+    elif robot.controller.law == "sta":  # W is k2, designed with k1 (design --law sta): the file's
+        W = list(robot.controller.W)
     else:
         ctl = robot.controller
         wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
@@ -942,11 +1102,14 @@ def _build_parser() -> _Parser:
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
-    s.add_argument("--law", choices=CONTROL_LAWS,
-                   help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque);"
-                        " default: the robot file's")
+    s.add_argument("--law", choices=CONTROL_LAWS + ("adaptive",),
+                   help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
+                        " sta (super-twisting), adaptive (Slotine-Li, --engine python); default: the robot file's")
     s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
     s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
+    s.add_argument("--k1", help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else "
+                   "1.5 sqrt(W / 1.1)); W is k2")
+    s.add_argument("--k3", help="super-twisting linear gain k3 of -k3 S (generalised form; default 0)")
     s.add_argument("--W", help="switching weights w1,w2,... or one value for every joint (default: the robot file's)")
     s.add_argument("--alpha", help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2 "
                    "(default: the robot file's)")
@@ -979,6 +1142,14 @@ def _build_parser() -> _Parser:
     dz.add_argument("--band", help="settling band [rad] (default 0.005)")
     dz.add_argument("--band-pct", help="settling band as a percentage of |e(t0)|")
     dz.add_argument("--switching", choices=SWITCHING_READINGS, help="reading whose condition is evaluated (default: the robot file's)")
+    dz.add_argument("--law", choices=("dsmc", "sta", "adaptive"), default="dsmc",
+                    help="dsmc: W from the reading's sliding condition; sta: super-twisting k1, k2 (= W) and c "
+                         "from the bound on the perturbation's rate; adaptive: K, Gamma and the box of the "
+                         "rigid base parameters (docs/laws.md)")
+    dz.add_argument("--adaptive-k", help="--law adaptive: the gain K of -K s per joint (default 10)")
+    dz.add_argument("--gamma", default="5", help="--law adaptive: the adaptation gain (default 5)")
+    dz.add_argument("--sta-rule", choices=("moreno-osorio", "levant"), default="moreno-osorio",
+                    help="the super-twisting gain condition --law sta designs for (default moreno-osorio)")
     dz.add_argument("--uncertainty", help="intervals of l, m, lc, I, fv, fc, armature, e.g. m=30%%,I=30%%,lc=0.1,fc=0.2 "
                          "(relative %% or absolute; default: none, only the file's [actual] plant)")
     dz.add_argument("--explicit-actual", action="store_true",
@@ -1023,7 +1194,13 @@ def _build_parser() -> _Parser:
     cp.add_argument("--engine", choices=("c", "mujoco"), default="c",
                     help="c: the compiled library's continuous loop; mujoco: its step sampled at 1/dt on MuJoCo's "
                          "plant (smcgen[mujoco])")
-    cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced)")
+    cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced; "
+                    "reports/chattering for --benchmark chattering)")
+    cp.add_argument("--benchmark", choices=("chattering",),
+                    help="chattering: every law with an actuator lag and a torque limit, on the paper's arm and "
+                         "a 6-link arm (docs/laws.md)")
+    cp.add_argument("--lag", default="0.002", help="--benchmark chattering: actuator time constant [s] (default 0.002)")
+    cp.add_argument("--T", default="10", help="--benchmark chattering: duration of each run [s] (default 10)")
     cp.set_defaults(func=_cmd_compare)
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")

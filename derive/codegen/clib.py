@@ -39,7 +39,7 @@ __all__ = ["load_library", "Library", "Controller", "Estimator", "SmcError", "pa
 PRECISIONS = ("double", "float")
 FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99")
 #: smc_law and smc_switching of smc_runtime.h, by the names the CLI uses
-LAWS = {"dsmc": 0, "smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4}
+LAWS = {"dsmc": 0, "smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4, "sta": 5}
 READINGS = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
 #: smc_estimator_method of smc_runtime.h
 ESTIMATOR_METHODS = {"eso": 0, "red": 1}
@@ -277,6 +277,12 @@ class Library:
                 "estimate": (P(t.estimator), RP, RP, R, P(t.input)),
                 "estimator_reset": (P(t.estimator),),
             })
+        if "adaptive" in t.decl:  # the adaptive law's own controller object (docs/laws.md)
+            protos.update({"adaptive_setup": (P(t.adaptive), P(t.chain), P(t.adaptive_params)),
+                           "adaptive_step": (P(t.adaptive), P(t.input), R, RP),
+                           "adaptive_reset": (P(t.adaptive),), "adaptive_set_theta": (P(t.adaptive), RP),
+                           "adaptive_params_default": (P(t.adaptive_params),),
+                           "regressor2": (P(t.chain), RP, RP, RP, RP, RP)})
         for name, args in protos.items():
             f = getattr(dll, self.prefix + name)
             f.restype, f.argtypes = ctypes.c_int, list(args)

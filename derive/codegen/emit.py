@@ -33,6 +33,7 @@ from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
 from .estimator import ESTIMATORS, estimator_context, estimator_kernels
+from . import laws_adaptive
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
@@ -45,6 +46,7 @@ _LAW_ENUM = {
     "smc-sat": "SMC_LAW_SMC_SAT",
     "smc-tanh": "SMC_LAW_SMC_TANH",
     "ct": "SMC_LAW_CT",
+    "sta": "SMC_LAW_STA",
 }
 
 _READING_ENUM = {
@@ -516,6 +518,14 @@ def plan(config: GenerateConfig) -> Plan:
                                                 protections=tuple(config.protections), folded=folded)
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     specs += estimator_kernels(model, config.prefix, config.estimators, folded)  # smcN_estimate
+    # the adaptive law's kernels (smcN_regressor2, smcN_adaptive_*): base set from the nominal chain
+    ad_flags = laws_adaptive.base_flags(config.robot.nominal)
+    try:
+        ad_defaults = laws_adaptive.adaptive_defaults(config.robot)
+    except ValueError as exc:
+        raise ConfigError(f"the adaptive law's defaults: {exc}") from None
+    specs.append(laws_adaptive.regressor2_kernel(model, config.prefix, *ad_flags, folded=folded))
+    specs.append(laws_adaptive.adaptive_kernel(model, config.prefix, *ad_flags, folded=folded))
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
     kernels = []
@@ -552,7 +562,9 @@ def plan(config: GenerateConfig) -> Plan:
     defaults = _chain_ctx(config.robot.nominal)
     zeros = [0.0] * n
     defaults.update({
-        "kp": _join(ctl.Kp), "kv": _join(ctl.Kv), "w": _join(ctl.W), "c": _join(ctl.c_eff),
+        # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
+        "kp": _join(ctl.k3_eff if ctl.law == "sta" else ctl.Kp),
+        "kv": _join(ctl.k1_eff if ctl.law == "sta" else ctl.Kv), "w": _join(ctl.W), "c": _join(ctl.c_eff),
         "phi": _join(ctl.phi_eff), "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else zeros),
         "z_max": _join(ctl.z_max if ctl.z_max is not None else zeros),
         "freeze": 1 if ctl.freeze_on_saturation else 0,
@@ -568,6 +580,10 @@ def plan(config: GenerateConfig) -> Plan:
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
         "reg_kernel": by[("reg", None, None)],
+        "reg2_kernel": by[("reg2", None, None)], "adapt_kernel": by[("adapt", None, None)],
+        "adaptive": {"count": laws_adaptive.base_count(n, *ad_flags),
+                     "names": laws_adaptive.base_theta_names(n, *ad_flags),
+                     "defaults": {k: _join(v) for k, v in ad_defaults.items()}},
         "theta": regressor_theta(n),
         "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
         "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
