@@ -30,6 +30,7 @@ def _bench_module():
     return mod
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n,specialize", [(2, False), (3, False), (6, False), (12, False), (2, True)])
 def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp_path):
     bench = _bench_module()
@@ -54,6 +55,7 @@ def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp
     assert "hand_rnea_step" in data["variants"]
 
 
+@pytest.mark.slow
 def test_harness_fails_loudly_when_the_hand_written_step_disagrees(tmp_path, monkeypatch):
     """The agreement check is live: the hand-written RNEA controller with one inertia off by
     1e-6 (relative) is caught (exit status 3, ChecksFailed) before anything is timed."""

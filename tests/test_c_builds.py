@@ -169,6 +169,7 @@ def examples(smc) -> dict:
     return _EXAMPLES
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("precision", PRECISIONS)
 @pytest.mark.parametrize("n", EXAMPLE_NS)
 def test_make_example(smc, n, precision):

@@ -28,6 +28,7 @@ def _max_diffs(a: SimResult, b: SimResult) -> tuple[float, float, float]:
             float(np.abs(a.tau - b.tau).max()))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("switching", SWITCHING_READINGS)
 def test_paper_case_c_matches_reference(switching):
     """Table A, alpha = 2, W = [1, 3], dt = 1e-3, 10 s: max |dq|, |dqd|, |dtau| within bounds."""
@@ -47,6 +48,7 @@ def _random_chain(rng, n, g=9.81):
                        I=rng.uniform(0.01, 0.1, n), g=g)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n,seed", [(3, 0), (3, 1), (5, 2)])
 def test_random_chain_c_matches_reference(n, seed):
     """Random nominal and actual chains with gravity, each reading in turn, 10 s."""
@@ -111,6 +113,7 @@ def test_simulate_cli_bad_input(tmp_path, args):
     assert out.read_text() == "previous\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kw", [
     dict(law="smc-sgn", W=[5.0, 5.0]),
     dict(law="smc-sat", W=[5.0, 5.0], phi=[0.1, 0.2]),

@@ -139,6 +139,7 @@ def _tree_digest(d: Path) -> dict:
             if p.is_file()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.5, 1.5, 3.0])
 def test_killed_make_generate_leaves_previous_output_intact(tmp_path, delay):
     out = tmp_path / "gen"

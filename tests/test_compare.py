@@ -12,6 +12,8 @@ from derive.sim.csim import simulate_c
 from derive.sim.metrics import case_metrics, hf_power_share
 from derive.sim.reference import Case
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):

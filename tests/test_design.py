@@ -125,6 +125,7 @@ def _cli(*args):
     return subprocess.run([sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_design_cli_reports_verdict_and_writes_usable_toml(tmp_path):
     out = tmp_path / "design.toml"
     p = _cli("design", "--out", str(out), "--settling", "3", "--band-pct", "5")

@@ -136,6 +136,7 @@ def _summary_rows(stdout: str) -> dict:
     return rows
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("W, tracking", [("40,220", [True, True]), ("1,3", [False, False]), ("40,0", [True, False])])
 def test_simulate_summary_matches_the_csv(tmp_path, W, tracking):
     """The printed per-joint numbers are those of the CSV (steady window = second half of the
@@ -171,6 +172,7 @@ def test_simulate_summary_matches_the_csv(tmp_path, W, tracking):
         assert (sentence in proc.stdout) == (not tracking[j]), proc.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["python", "c"])
 def test_simulate_csv_carries_the_reference(tmp_path, arm3, engine):
     """The CSV keeps its columns and appends q_d, q_d' of the case; SimResult.from_csv reads it."""
@@ -203,6 +205,7 @@ def _cmake(src: Path, build: Path, *defs: str) -> None:
         assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+@pytest.mark.slow
 def test_cmake_alias_target_and_libm_on_the_host(gen2, tmp_path):
     """A parent project links the namespaced alias smc2::smc2 and runs a step in float."""
     (tmp_path / "CMakeLists.txt").write_text(
@@ -227,6 +230,7 @@ set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE ONLY)
 """
 
 
+@pytest.mark.cross
 def test_cmake_bare_metal_toolchain_links_libm(gen2, tmp_path):
     """Cross-built with a bare-metal toolchain file (where find_library(m) finds nothing), the
     example links: newlib's libm provides sinf/cosf (undefined references before)."""
@@ -326,6 +330,7 @@ def test_jobs_default_is_the_cpus_available():
     assert int(args.jobs) == len(os.sched_getaffinity(0))
 
 
+@pytest.mark.slow
 def test_long_generation_prints_stages_as_lines_and_writes_the_same(tmp_path):
     """n = 4: stage lines on stderr (no carriage returns), stdout unchanged, and the output is
     byte-identical to a plain generate(); n = 2 stays silent on stderr."""
@@ -344,6 +349,7 @@ def test_long_generation_prints_stages_as_lines_and_writes_the_same(tmp_path):
     assert quiet.returncode == 0 and quiet.stderr == ""
 
 
+@pytest.mark.slow
 def test_montecarlo_progress_is_lines_when_not_a_terminal(tmp_path):
     proc = _cli("montecarlo", "--runs", "200", "--T", "0.05", "--jobs", "2", "--out", tmp_path / "mc")
     assert proc.returncode == 0, proc.stderr

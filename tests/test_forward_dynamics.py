@@ -61,6 +61,7 @@ def pin_aba(chain: PlanarChain, q, qd, tau) -> np.ndarray:
                    np.asarray(tau, float)).copy()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", (0, 1, 2))
 @pytest.mark.parametrize("n", tuple(range(1, 13)))
 def test_forward_dynamics_matches_sympy_and_pinocchio(n, seed):
@@ -83,6 +84,7 @@ def test_forward_dynamics_matches_sympy_and_pinocchio(n, seed):
         assert dmin[0] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", (16, 20, 30))
 def test_forward_dynamics_long_chains_match_pinocchio(n):
     """Up to MAX_N links the O(n) recursion agrees with Pinocchio (the sympy matrices are not
@@ -190,6 +192,7 @@ def call_kernel(lib, name: str, args, n_out_sizes):
     return outs
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", (0, 1, 2))
 def test_n30_c_kernels_match_pinocchio(big_lib, seed):
     """smc30_k_inverse_dynamics = pin.rnea and smc30_k_forward_dynamics = pin.aba (<= 1e-9

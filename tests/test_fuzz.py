@@ -26,6 +26,8 @@ if str(REPO) not in sys.path:
 
 from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
 
+pytestmark = pytest.mark.fuzz
+
 FUZZ_SRC = REPO / "runtime_c" / "fuzz"
 CORPUS = FUZZ_SRC / "corpus"
 CLANG = os.environ.get("SMC_FUZZ_CC", "clang")

@@ -70,6 +70,7 @@ def plain(tmp_path_factory):
             "cmake": _cmake_trace(gen, base / "cmake")}
 
 
+@pytest.mark.slow
 @settings(max_examples=1, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(name=st.from_regex(NAME_RE, fullmatch=True))
 @example(name="Z" * 64)

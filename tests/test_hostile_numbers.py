@@ -220,6 +220,7 @@ def san_exes():
     return {p: build_sim_program(2, p, cc="gcc", extra_flags=SAN, tag="-asan") for p in ("double", "float")}
 
 
+@pytest.mark.fuzz
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("edge", list(EDGE))
 def test_edge_robots_give_status_codes_not_undefined_behaviour(san_exes, tmp_path, monkeypatch, edge, precision):

@@ -75,6 +75,7 @@ def _robot_file(d: Path, top: str = "", controller: str = "", fname: str = "robo
     return p
 
 
+@pytest.mark.slow
 @FAST
 @given(name=st.text(max_size=80))
 @example(name="paper_2link")

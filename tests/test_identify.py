@@ -21,6 +21,8 @@ from derive.sim import metrics
 from derive.sim.reference import Case, simulate
 from derive.studies import identify as idf
 
+pytestmark = pytest.mark.slow
+
 DT = 2e-3
 NOISE = 5e-5
 QUANT = 2 * np.pi / 2 ** 16

@@ -120,6 +120,7 @@ def _chain_with_terms(rng, n, general=True):
 CASES = [(n, seed) for n in (2, 3, 6) for seed in (0, 1)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n,seed", CASES)
 def test_c_dynamics_with_joint_terms(smc, n, seed):
     """smcN_inverse_dynamics = (H + diag(armature)) qdd + M qd + G + fv qd + fc sgn(qd) (the sign,
@@ -230,6 +231,7 @@ W = [1.0, 3.0]
 """
 
 
+@pytest.mark.slow
 def test_simulate_engines_agree_with_friction(tmp_path):
     """``smcgen simulate --engine c`` and ``--engine python`` on a robot with friction and armature
     (nominal and actual): the same run to round-off, and no warning that C ignores the terms.
@@ -296,6 +298,7 @@ def test_design_bound_with_joint_terms(reading):
     assert np.max(np.abs(rigid.bound - wb.bound)) > 1e-3
 
 
+@pytest.mark.slow
 def test_design_cli_with_joint_terms(tmp_path):
     """``smcgen design`` on a robot with friction and armature keeps them in the file it writes
     (which generate accepts without a warning), and an interval on fc raises the proposed W."""

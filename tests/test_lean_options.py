@@ -38,6 +38,7 @@ def _inputs(n, seed):
     return [rng.uniform(-1, 1, n) for _ in range(6)]
 
 
+@pytest.mark.slow
 def test_one_law_one_reading_holds_one_step_kernel(lean, smc):
     gen = lean["small"]
     text = (gen / "smc2.c").read_text()
@@ -96,6 +97,7 @@ def test_one_conventional_law_builds_strict_and_steps(tmp_path, law, capsys):
     assert np.all(np.isfinite(tau)) and np.max(np.abs(tau)) > 0
 
 
+@pytest.mark.slow
 def test_prefix_links_specialized_and_general_into_one_program(lean, smc, tmp_path):
     """Both libraries of n = 2 in one strict -Werror program; smc_runtime.c compiled once."""
     spec, gen = lean["spec"], smc.gen(2)
@@ -142,6 +144,7 @@ int main(void)
     assert np.max(np.abs(tg - ts)) <= 1e-10 * np.max(np.abs(tg)) and np.max(np.abs(tg)) > 0.1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", (2, 3))
 def test_load_library_numpy_api(smc, n):
     """inverse/forward dynamics with PlanarChain and arrays against the sympy model; SmcError

@@ -31,6 +31,7 @@ def test_same_seed_same_study():
     assert [s.line() for s in c] != [s.line() for s in a["samples"]]
 
 
+@pytest.mark.slow
 def test_batch_metrics_equal_python_metrics_of_the_same_run():
     """The C batch summaries equal derive.sim.metrics on the full C trajectory, and on the
     independent reference's trajectory of the same sampled plant and disturbance."""

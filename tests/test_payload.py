@@ -137,6 +137,7 @@ def test_payload_robot_file(tmp_path, capsys):
         assert len(err) == 1 and msg.strip("'") in err[0] and "bad.toml:11:" in err[0], err
 
 
+@pytest.mark.slow
 def test_payload_robot_generates_and_simulates(tmp_path, capsys):
     """smcgen generate bakes the composed chains into the defaults; smcgen simulate with the
     payload file equals (python engine, byte for byte) the run of a file holding the composed

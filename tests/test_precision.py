@@ -269,6 +269,7 @@ def _check(a: Analysis) -> None:
     assert a.dtau <= a.bounds["tau_b"], a.summary()
 
 
+@pytest.mark.slow
 def test_paper_case_float_vs_double():
     """Table A, lyapunov reading, 10 s: the largest float-double deviation of q and tau (printed)
     within the derived bound (a) and the estimate (b) of the module docstring."""
@@ -278,6 +279,7 @@ def test_paper_case_float_vs_double():
     assert a.dq < 1e-4 and a.dtau < 1e-2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("switching", SWITCHING_READINGS)
 def test_each_reading_float_vs_double(switching):
     _check(analyse(switching))
@@ -358,6 +360,7 @@ def _random_chain(rng, n: int) -> PlanarChain:
                        g=float(np.float32(9.81)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", KERNEL_NS)
 def test_kernels_float_vs_double(kernel_libs, n):
     rng = np.random.default_rng(1000 + n)

@@ -355,6 +355,7 @@ def closed_loop_runs(draw, n: int):
     return kw
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", C_NS)
 def test_c_engine_matches_reference_random_runs(n):
     @ENGINE

@@ -24,6 +24,8 @@ sys.path.insert(0, str(REPO / "tools" / "cortexm"))
 
 import fwtools as F  # noqa: E402
 
+pytestmark = pytest.mark.cross
+
 NS = (2, 3)
 _CASES: dict = {}
 

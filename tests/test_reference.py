@@ -66,6 +66,7 @@ def test_reference_never_imports_the_casadi_path():
 
 
 # --- (a) plant = nominal model, no disturbance --------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", [1e-3, 5e-4])
 def test_exact_model_stays_on_the_sliding_surface(dt):
     """Plant = nominal model, d = 0, 'lyapunov' reading.
@@ -112,6 +113,7 @@ def test_exact_model_with_gravity_n3_follows_the_surface():
 
 
 # --- (b) W = 0 is computed torque ---------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("switching", READINGS)
 def test_zero_weight_is_computed_torque(switching):
     nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
@@ -144,6 +146,7 @@ def paper_runs():
     return runs
 
 
+@pytest.mark.slow
 def test_paper_case_runs_and_reports(paper_runs):
     """Table A, alpha = [2, 2], W = [1, 3], dt = 1e-3, T = 10 s, q(0) = qd(0) = 0.
 
@@ -216,6 +219,7 @@ def test_csv_round_trip_is_exact(paper_runs, tmp_path):
 
 
 # --- (e) convergence ----------------------------------------------------------------------
+@pytest.mark.slow
 def test_convergence_order_on_the_discontinuous_rhs():
     """Paper case, 'lyapunov' reading, T = 3 s, dt = 2e-3, 1e-3, 5e-4 (and 1.25e-4 as a
     fine reference); q compared on the common 2e-3 grid, max over time and joints.
@@ -255,6 +259,7 @@ def test_convergence_order_on_the_discontinuous_rhs():
 
 
 # --- (f) n = 3, random links --------------------------------------------------------------
+@pytest.mark.slow
 def test_random_three_link_chain_runs(tmp_path):
     rng = np.random.default_rng(20260101)
     n = 3

@@ -12,6 +12,8 @@ from derive.sim.metrics import case_metrics
 from derive.sim.reference import Case, SimResult
 from derive.studies.report import ideal_sliding_trajectory, write_paper_report
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
