@@ -13,7 +13,8 @@ import pytest
 from conftest import REPO, assert_rel_close, make_random_chain
 from derive import PlanarChain, RobotError, derive_dynamics, load_robot
 from derive.model import regressor as rg
-from derive.model.chain import FRICTION_WIDTH, PARAM_LAYOUT, RobotSpec, dump_robot, param_count
+from derive.model.chain import FRICTION_MODES, FRICTION_WIDTH, PARAM_LAYOUT, RobotSpec, dump_robot, param_count
+from derive.sim.csim import simulate_c
 from derive.sim.reference import Case, SimResult, simulate
 from derive.studies.design import condition_bound, sliding_trajectory
 
@@ -147,7 +148,8 @@ def test_c_dynamics_with_joint_terms(smc, n, seed):
 @pytest.mark.parametrize("n,seed", CASES)
 def test_c_step_with_joint_terms(smc, n, seed, reading):
     """Two controller steps (z = 0, then z != 0): tau = H0 (qdd_ref - Kv ed - Kp e) + M0 qd + G0 +
-    fv0 qd + fc0 tanh(qd / FRICTION_WIDTH) + tau_sw, H0 with the nominal armature, in numpy."""
+    fv0 qd_ref + fc0 tanh(qd_ref / FRICTION_WIDTH) + tau_sw (the compensation fed forward from
+    the reference velocity, the default), H0 with the nominal armature, in numpy."""
     lib = smc.lib(n, fold=False).lib
     rng = np.random.default_rng([n, seed, 13])
     nom = _chain_with_terms(rng, n)
@@ -157,12 +159,12 @@ def test_c_step_with_joint_terms(smc, n, seed, reading):
     z, dt = np.zeros(n), 1e-3
     for k in range(2):
         q, qd, qdd, qr, qr_d, qr_dd = rng.uniform(-1, 1, (6, n))
-        qd[-1] = 0.003  # inside the smooth sign's width: tanh, not sgn
+        qr_d[-1] = 0.003  # inside the smooth sign's width: tanh, not sgn
         tau = ctrl.step(q, qd, qdd, qr, qr_d, qr_dd, dt)
         e, ed = q - qr, qd - qr_d
         H0 = num.H(q)
         sw = -(H0 @ z) if reading == "lyapunov" else -z
-        ref = H0 @ (qr_dd - kv * ed - kp * e) + num.M(q, qd) @ qd + num.G(q) + num.friction(qd, FRICTION_WIDTH) + sw
+        ref = H0 @ (qr_dd - kv * ed - kp * e) + num.M(q, qd) @ qd + num.G(q) + num.friction(qr_d, FRICTION_WIDTH) + sw
         assert_rel_close(tau, ref, 1e-9, f"step {k}")
         S = (qdd - qr_dd) + kv * ed + kp * e
         zdot = np.sign(S) * w if reading == "lyapunov" else H0 @ (np.sign(S) * w)
@@ -314,3 +316,21 @@ def test_design_cli_with_joint_terms(tmp_path):
     g = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--robot", str(tmp_path / "fc.toml"),
                         "--out", str(tmp_path / "gen")], capture_output=True, text=True, cwd=REPO)
     assert g.returncode == 0 and "fv, fc, armature" not in g.stderr, g.stderr
+
+
+@pytest.mark.parametrize("friction", FRICTION_MODES)
+def test_friction_modes_c_engine_vs_reference(friction):
+    """Both friction compensations (fed forward from q_d', or from the measured qd) compiled
+    into the C engine: 500 RK4 steps against the numpy reference with the same mode, to 1e-9,
+    and the two modes give different runs (the option reaches the kernels)."""
+    rng = np.random.default_rng([2, 7, 15])
+    nom = _chain_with_terms(rng, 2)
+    act = dataclasses.replace(nom, fc=[1.5 * v for v in nom.fc], fv=[0.5 * v for v in nom.fv])
+    case = _case(rng, 2)
+    kw = dict(dt=1e-3, T=0.5, case=case, law="ct")
+    c = simulate_c(nom, act, [3.0, 3.0], None, friction=friction, **kw)
+    py = simulate(nom, act, [3.0, 3.0], None, friction=friction, **kw)
+    other = simulate(nom, act, [3.0, 3.0], None, friction=[m for m in FRICTION_MODES if m != friction][0], **kw)
+    assert_rel_close(c.q, py.q, 1e-9, f"q ({friction})")
+    assert_rel_close(c.tau, py.tau, 1e-9, f"tau ({friction})")
+    assert np.max(np.abs(other.tau - py.tau)) > 1e-3

@@ -33,7 +33,8 @@ stops the whole switching state while any joint saturates (conditional integrati
 
 Joint terms: the nominal model :math:`H_0, M_0, G_0` is the chain ``p``'s with its armature on
 :math:`H_0`'s diagonal, and :math:`\tau_{eq}` also compensates its friction,
-:math:`f_{v0}\dot q + f_{c0}\tanh(\dot q / w)` with the smooth sign's width
+:math:`f_{v0}u + f_{c0}\tanh(u / w)` with u the reference velocity :math:`\dot q_d` (fed
+forward, the default) or the measured :math:`\dot q` (``friction="measured"``), with the smooth sign's width
 :math:`w` = :data:`~derive.model.chain.FRICTION_WIDTH` (:func:`nominal_inverse_dynamics`, as
 in the numpy reference); the plant (``pa``) feels :math:`f_v\dot q + f_c\,\mathrm{sgn}(\dot q)`.
 
@@ -46,7 +47,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, param_count
+from ..model.chain import (CONTROL_LAWS, FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, SWITCHING_READINGS,
+                           param_count)
 from ..model.dynamics import DynamicsModel
 from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count, mass_matrix,
                     planar_links, vec)
@@ -57,11 +59,14 @@ __all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build
            "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "pivots_at_zero"]
 
 
-def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0) -> ca.SX:
-    """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 qd + fc0 tanh(qd / w)``
-    (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`)."""
-    return _plant_inverse_dynamics(model, q, qd, v, p0, friction_width=FRICTION_WIDTH)
+def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0, friction_qd=None) -> ca.SX:
+    """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 u + fc0 tanh(u / w)``
+    (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`), with u = ``friction_qd``
+    (the reference velocity when the compensation is fed forward), qd when None."""
+    return _plant_inverse_dynamics(model, q, qd, v, p0, friction_width=FRICTION_WIDTH, friction_qd=friction_qd)
 
+
+_nominal_id = nominal_inverse_dynamics
 
 #: up to this n, the lyapunov step forms H0(q) once (n (n + 1) / 2 entries) and multiplies it
 #: by v - z and z, as one writes the two-link controller by hand; above it, two O(n) passes
@@ -85,7 +90,8 @@ def _sigma(s, phi, mode: str):
     raise ValueError(f"unknown switching function {mode!r}")
 
 
-def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gains):
+def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gains,
+            friction: str = FRICTION_COMPENSATION):
     """Torque at one instant, before the switching state is advanced.
 
     Parameters
@@ -96,6 +102,8 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
         Switching reading (``dsmc`` only).
     gains : dict of casadi.SX
         ``kp, kv, w, c, phi, tau_max`` (n each).
+    friction : {"reference", "measured"}
+        The velocity of the friction compensation: the reference's q_d' (fed forward) or qd.
 
     Returns
     -------
@@ -109,6 +117,13 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
     ed = qd - qr_d
     out = {"e": e, "ed": ed}
     kp, kv, w = gains["kp"], gains["kv"], gains["w"]
+    if friction not in FRICTION_MODES:
+        raise ValueError(f"unknown friction compensation {friction!r}")
+    fq = qr_d if friction == "reference" else None
+
+    def nominal_inverse_dynamics(model_, q_, qd_, v_, p_):
+        return _nominal_id(model_, q_, qd_, v_, p_, friction_qd=fq)
+
     if law == "dsmc":
         v = qr_dd - kv * ed - kp * e
         if reading == "lyapunov" and model.n <= DENSE_H_MAX_N:
@@ -197,12 +212,12 @@ def clamp_state(z, gains):
     return ca.fmin(ca.fmax(z, -gains["z_max"]), gains["z_max"])
 
 
-def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains):
+def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains, friction=FRICTION_COMPENSATION):
     """f(x) = [qd, qdd, zdot] of the closed loop, with the controller's outputs (inline SX;
     the simulation kernels use :func:`stage_functions` instead, which shares the pieces)."""
     n = model.n
     q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
-    u = control(model, law, reading, q, qd, ref, z, p0, gains)
+    u = control(model, law, reading, q, qd, ref, z, p0, gains, friction)
     qdd, dmin = forward_dynamics(model, q, qd, u["tau"] + d, pa)
     if law == "dsmc":
         s = sliding_variable(qdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
@@ -221,7 +236,7 @@ def _gain_symbols(n: int, kind=ca.SX):
 
 
 def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | None, fd: ca.Function,
-                    p_fixed=None, folded=()) -> ca.Function:
+                    p_fixed=None, folded=(), friction=FRICTION_COMPENSATION) -> ca.Function:
     """The closed loop's right-hand side at one integrator stage, as one MX Function that
     calls three shared ones: the controller (SX), the plant's forward dynamics ``fd`` (the
     ``k_forward_dynamics`` kernel itself) and, for ``dsmc``, the switching rate (SX).
@@ -248,7 +263,7 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
     g_in, gains = _gain_symbols(n)
     p_ctl = expand_params(p0, n, folded) if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
     q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
-    u = control(model, law, reading, q, qd, ref, z, p_ctl, gains)
+    u = control(model, law, reading, q, qd, ref, z, p_ctl, gains, friction)
     ctrl_out = [u["tau"], u["tau_sw"], u["tau_u"]] + ([u["s"]] if law != "dsmc" else [])
     ctrl = ca.Function(f"{prefix}stage_ctrl_{tag}", [x, ref, p0] + g_in, _cse(ctrl_out))
     if law == "dsmc":
@@ -274,7 +289,7 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
 
 
 def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None, fd: ca.Function,
-               p_fixed=None, folded=()) -> ca.Function:
+               p_fixed=None, folded=(), friction=FRICTION_COMPENSATION) -> ca.Function:
     """One classic RK4 step of the closed loop: four calls of one stage Function
     (:func:`stage_functions`), so that the emitted C holds the controller and the forward
     dynamics once, not four times.
@@ -289,7 +304,7 @@ def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None,
     """
     n = model.n
     np_ = kept_count(n, folded)
-    stage = stage_functions(model, prefix, law, reading, fd, p_fixed, folded)
+    stage = stage_functions(model, prefix, law, reading, fd, p_fixed, folded, friction)
     mx = ca.MX.sym
     x, refs, ds, dt = mx("x", 3 * n), mx("refs", 9 * n), mx("ds", 3 * n), mx("dt")
     p0, pa = mx("p", np_), mx("pa", np_)
@@ -408,7 +423,7 @@ STEP_CALL_INPUTS = ("in", "z", "dt")
 
 
 def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS,
-                    p_fixed=None, protections=PROTECTIONS, folded=()) -> list:
+                    p_fixed=None, protections=PROTECTIONS, folded=(), friction=FRICTION_COMPENSATION) -> list:
     """Register every kernel the C API needs, for one n.
 
     Parameters
@@ -435,6 +450,10 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         constants in every kernel (:func:`~derive.codegen.plant.foldable_rows`): the inputs
         ``p`` and ``pa`` then hold only the other rows' entries, in layout order, and CasADi
         folds the terms that vanish.
+    friction : {"reference", "measured"}
+        The velocity the controller's friction compensation is computed from
+        (:data:`~derive.model.chain.FRICTION_MODES`): the reference velocity q_d' (fed
+        forward) or the measured qd.
 
     Returns
     -------
@@ -498,7 +517,7 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         # qdd, q_ref, qd_ref, qdd_ref): the API passes the struct itself, one pointer
         x_in = sym("in", 6 * n)
         xq, xqd, xqdd, ref = x_in[0:n], x_in[n:2 * n], x_in[2 * n:3 * n], x_in[3 * n:6 * n]
-        u = control(model, law, reading, xq, xqd, ref, z, p_ctl, step_gains)
+        u = control(model, law, reading, xq, xqd, ref, z, p_ctl, step_gains, friction)
         if law == "dsmc":
             s = sliding_variable(xqdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
             z_next = sampled_z_next(switching_rate(model, reading, xq, s, p_ctl, gains["w"]), z, dt,
@@ -539,6 +558,6 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
                                   pk_parts=pk_parts, out_blocks=step_out_names))
 
         specs.append(FunctionSpec(
-            sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded),
+            sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded, friction),
             "sim", law, reading, f"closed-loop RK4 step, {what}"))
     return specs

@@ -493,7 +493,8 @@ def plan(config: GenerateConfig) -> Plan:
             raise ConfigError(f"the default controller sets {field_!r} but that protection is not compiled in")
     folded = config.folded
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
-                                                protections=tuple(config.protections), folded=folded)
+                                                protections=tuple(config.protections), folded=folded,
+                                                friction=ctl.friction_compensation)
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     P, PU = config.prefix, config.prefix.upper()
     digest = input_hash(config)
@@ -558,7 +559,7 @@ def plan(config: GenerateConfig) -> Plan:
         "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
-        "friction_width": repr(FRICTION_WIDTH),
+        "friction_width": repr(FRICTION_WIDTH), "friction_compensation": ctl.friction_compensation,
         "protections": list(config.protections),
         "protections_off": [x for x in PROTECTIONS if x not in config.protections],
         "robot_name": config.robot.name, "default_reading": ctl.switching,

@@ -151,11 +151,13 @@ def joint_friction(qd, p, n: int, width: float = 0.0) -> ca.SX:
 
 
 def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = True,
-                     friction_width: float = 0.0) -> ca.SX:
-    """tau = (H(q) + diag(armature)) v + M(q, qd) qd + G(q) + fv qd + fc sigma(qd).
+                     friction_width: float = 0.0, friction_qd=None) -> ca.SX:
+    """tau = (H(q) + diag(armature)) v + M(q, qd) qd + G(q) + fv u + fc sigma(u), u = qd.
 
     ``qd=None`` drops the velocity terms (the friction with them); ``friction_width`` chooses
-    sigma (:func:`joint_friction`: 0 the sign, > 0 the controller's smooth sign).
+    sigma (:func:`joint_friction`: 0 the sign, > 0 the controller's smooth sign);
+    ``friction_qd`` is the velocity u the friction is computed from, when not qd (a
+    controller's compensation fed forward from the reference velocity).
     """
     n = model.n
     if qd is None:
@@ -167,7 +169,7 @@ def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = Tru
     arm = layout_slices(p, n)["armature"]
     tau = vec(program_to_casadi(prog, ins)) + vec([arm[j] * v[j] for j in range(n)])
     if qd is not None:
-        tau = tau + joint_friction(qd, p, n, friction_width)
+        tau = tau + joint_friction(qd if friction_qd is None else friction_qd, p, n, friction_width)
     return tau
 
 

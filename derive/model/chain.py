@@ -58,6 +58,8 @@ __all__ = [
     "check_usable",
     "JOINT_TERMS",
     "FRICTION_WIDTH",
+    "FRICTION_MODES",
+    "FRICTION_COMPENSATION",
     "PARAM_RULES",
     "param_count",
     "PAYLOAD_KEYS",
@@ -133,6 +135,14 @@ JOINT_TERMS = tuple((name, unit, meaning) for name, _pj, unit, meaning, *_ in PA
 #: alike): below about this rate the compensation fades, so that it does not chatter at rest.
 #: The plant, the inverse dynamics and the forward dynamics use the sign itself.
 FRICTION_WIDTH = 0.01
+
+#: The velocity a controller's friction compensation ``fv0 v + fc0 tanh(v / FRICTION_WIDTH)``
+#: is computed from (``[controller] friction_compensation``): ``reference``, the reference
+#: velocity q_d' fed forward (the default: the Coulomb term is already there when the joint
+#: is at rest or reverses, where the friction is largest and the measured velocity, hence a
+#: measured-velocity compensation, is zero), or ``measured``, the measured velocity qd.
+FRICTION_MODES = ("reference", "measured")
+FRICTION_COMPENSATION = "reference"
 
 
 # --- payload at the tip -------------------------------------------------------------------
@@ -580,6 +590,9 @@ class ControllerSpec:
         Anti-windup bound on |z_i| (> 0); None: no bound.
     freeze_on_saturation : bool
         Hold the switching state while any joint's torque saturates.
+    friction_compensation : str
+        The velocity of the friction compensation, one of :data:`FRICTION_MODES`
+        (default ``reference``: fed forward from q_d'); a compile-time choice of the generated C.
     """
 
     alpha: tuple[float, ...]
@@ -591,6 +604,7 @@ class ControllerSpec:
     phi: tuple[float, ...] | None = None
     z_max: tuple[float, ...] | None = None
     freeze_on_saturation: bool = False
+    friction_compensation: str = FRICTION_COMPENSATION
 
     DEFAULT_PHI = 0.05
 
@@ -634,6 +648,9 @@ class ControllerSpec:
             raise RobotError(f"'c' entries must be > 0, got {list(self.c)}")
         if not isinstance(self.freeze_on_saturation, bool):
             raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
+        if self.friction_compensation not in FRICTION_MODES:
+            raise RobotError(f"'friction_compensation' must be one of {', '.join(FRICTION_MODES)}, got "
+                             f"{self.friction_compensation!r}")
         if self.switching not in SWITCHING_READINGS:
             raise RobotError(
                 f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
@@ -655,6 +672,8 @@ class ControllerSpec:
                 d[k] = list(getattr(self, k))
         if self.freeze_on_saturation:
             d["freeze_on_saturation"] = True
+        if self.friction_compensation != FRICTION_COMPENSATION:
+            d["friction_compensation"] = self.friction_compensation
         return d
 
 
@@ -843,7 +862,8 @@ def load_robot(path: str | Path) -> RobotSpec:
     ctl = data.get("controller", {})
     if not isinstance(ctl, dict):
         raise fail(None, "'controller' must be a table", "controller")
-    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation"}
+    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation",
+               "friction_compensation"}
     for k in ctl:
         if k not in allowed:
             raise fail("controller", f"[controller] unknown key {k!r} (expected {', '.join(sorted(allowed))})", k)
@@ -860,6 +880,7 @@ def load_robot(path: str | Path) -> RobotSpec:
             phi=ctl.get("phi"),
             z_max=ctl.get("z_max"),
             freeze_on_saturation=ctl.get("freeze_on_saturation", False),
+            friction_compensation=ctl.get("friction_compensation", FRICTION_COMPENSATION),
         ).validate(nominal.n)
     except RobotError as exc:
         key = _key_of_error(str(exc))

@@ -8,6 +8,7 @@ cached by the generator's input hash, so a second run costs only the simulation.
 """
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import hashlib
 import math
@@ -20,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..model.chain import PlanarChain
+from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
@@ -37,7 +38,7 @@ class CEngineError(RuntimeError):
 
 
 def build_sim_program(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
-                      tag: str = "") -> Path:
+                      tag: str = "", friction: str = FRICTION_COMPENSATION) -> Path:
     """Generate the n-link library and compile the simulation program; returns its path.
 
     Parameters
@@ -48,12 +49,18 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
         C compiler (default: ``$CC`` or ``cc``).
     extra_flags : sequence of str
         More compiler flags (e.g. sanitizers); ``tag`` names that variant in the cache.
+    friction : {"reference", "measured"}
+        The velocity the controller's friction compensation is compiled to use.
     """
     if precision not in ("double", "float"):
         raise ValueError(f"precision must be double or float, got {precision!r}")
     cc = cc or os.environ.get("CC", "cc")
     # every term a runtime input: the engine runs any chain (general links included)
-    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
+    robot = default_robot(n)
+    if friction != robot.controller.friction_compensation:
+        robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller,
+                                                                          friction_compensation=friction))
+    config = GenerateConfig(n=n, robot=robot, fold=False)
     digest = input_hash(config)[:16]
     sim_src = RUNTIME / "smc_sim.c"
     sim_text = sim_src.read_text() + (RUNTIME / "smc_n.h").read_text()
@@ -118,9 +125,11 @@ def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, 
 def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
                dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
                law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None, freeze: bool = False,
-               precision: str = "double", exe: Path | None = None) -> SimResult:
+               precision: str = "double", exe: Path | None = None,
+               friction: str = FRICTION_COMPENSATION) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
-    :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``).
+    :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``; ``friction``
+    chooses the library built, when ``exe`` is not given).
 
     Raises
     ------
@@ -133,7 +142,7 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
     case = case or Case.paper(n)
     q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
     qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
-    exe = exe or build_sim_program(n, precision)
+    exe = exe or build_sim_program(n, precision, friction=friction)
     with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
         out = Path(tmp) / "sim.csv"
         cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, out, law=law, c=c,
@@ -144,7 +153,8 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
                                else f"simulation program exited with {proc.returncode}")
         res = SimResult.from_csv(out)
     res.meta = {"engine": "c", "precision": precision, "law": law, "switching": switching, "dt": dt, "T": T,
-                "t0": t0, "alpha": list(map(float, alpha)), "W": None if W is None else list(map(float, W))}
+                "t0": t0, "alpha": list(map(float, alpha)), "W": None if W is None else list(map(float, W)),
+                "friction": friction}
     return res
 
 

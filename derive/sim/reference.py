@@ -48,7 +48,9 @@ Plant, with the *actual* parameters and the disturbance::
 Joint terms (``PlanarChain.fv``, ``fc``, ``armature``; all 0 in the paper's case): the armature
 is on the diagonal of H and H0; the plant's friction ``fv qd + fc sgn(qd)`` is subtracted from
 its right-hand side, and the controller adds its nominal model's compensation
-``fv0 qd + fc0 tanh(qd / friction_width)`` to tau_eq -- a smooth sign of width
+``fv0 v + fc0 tanh(v / friction_width)`` to tau_eq, with ``v`` the reference velocity q_d'
+(``friction="reference"``, the default: fed forward, so that it is already there at rest and
+at a reversal) or the measured qd (``friction="measured"``) -- a smooth sign of width
 ``friction_width`` (default ``derive.model.chain.FRICTION_WIDTH`` = 0.01 rad/s, the width the
 generated C uses too), so that the compensation does not chatter at rest.
 
@@ -87,7 +89,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import CONTROL_LAWS, FRICTION_WIDTH, SWITCHING_READINGS, PlanarChain
+from ..model.chain import (CONTROL_LAWS, FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, SWITCHING_READINGS,
+                           PlanarChain)
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header", "reference_header"]
@@ -364,7 +367,8 @@ class SimResult:
 def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
              dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None,
              q0=None, qd0=None, law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None,
-             freeze: bool = False, friction_width: float = FRICTION_WIDTH) -> SimResult:
+             freeze: bool = False, friction_width: float = FRICTION_WIDTH,
+             friction: str = FRICTION_COMPENSATION) -> SimResult:
     """Simulate the closed loop (controller on ``nominal``, plant ``actual``) with RK4.
 
     Parameters
@@ -404,6 +408,9 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         Width [rad/s] of the smooth sign tanh(qd / width) in the controller's friction
         compensation (> 0; used only when the nominal chain has Coulomb friction; default
         FRICTION_WIDTH, as the generated C).
+    friction : {"reference", "measured"}
+        The velocity the controller's friction compensation is computed from: the reference
+        velocity q_d' (default; fed forward) or the measured qd.
 
     Returns
     -------
@@ -473,7 +480,10 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
     # the plant feels the sign of the actual chain's
     if not (isinstance(friction_width, (int, float)) and math.isfinite(friction_width) and friction_width > 0):
         raise ValueError(f"friction_width must be a finite number > 0, got {friction_width!r}")
+    if friction not in FRICTION_MODES:
+        raise ValueError(f"friction must be one of {', '.join(FRICTION_MODES)}, got {friction!r}")
     fr0 = (lambda qd_: nom.friction(qd_, friction_width)) if nom.has_joint_terms else None
+    ff_ref = friction == "reference"
     plant_num = nom if act is None else act
     frp = plant_num.friction if plant_num.has_joint_terms else None
     Kv = 2.0 * alpha
@@ -524,7 +534,7 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
             else:
                 tau_sw = -z
         if fr0 is not None:
-            tau_eq = tau_eq + fr0(qd)
+            tau_eq = tau_eq + fr0(qr_d if ff_ref else qd)
         tau_u = tau_eq + tau_sw
         tau = np.clip(tau_u, -tmax, tmax)
         if act is None:
@@ -575,7 +585,8 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
 
     meta = {"law": law, "switching": switching if dsmc else None, "dt": dt, "T": T, "t0": t0, "N": N,
             "alpha": alpha.tolist(), "W": W.tolist(), "c": c_gain.tolist(), "phi": phi_v.tolist(),
-            "tau_max": tmax.tolist(), "z_max": zmax.tolist(), "freeze": bool(freeze), "case": case.as_dict(),
+            "tau_max": tmax.tolist(), "z_max": zmax.tolist(), "freeze": bool(freeze), "friction": friction,
+            "case": case.as_dict(),
             "nominal": nominal.as_dict(), "actual": actual.as_dict()}
     return SimResult(t=t, q=X[:, :n].copy(), qd=X[:, n:2 * n].copy(), tau=tau_out, tausw=tausw_out,
                      s=s_out, z=X[:, 2 * n:].copy(), meta=meta)

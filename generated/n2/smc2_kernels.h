@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 7132a2a70e73df4051849fb8bee9b88afa0d5a804e62b50875f97b98a7fd05bc */
+ * inputs sha256: 6277d7ff269dca77afe6c1ba8b433f3b06ac78805ac10be8e8797585118280b9 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
