@@ -288,6 +288,11 @@ def _finite(text: str, what: str, positive: bool = False, nonneg: bool = False) 
     return v
 
 
+def _plain(xs) -> str:
+    """A list of numbers as plain text: [0.25, 1.0], never np.float64(0.25)."""
+    return "[" + ", ".join(repr(float(x)) for x in xs) + "]"
+
+
 def _atomic_write_result(res, out: str, case=None) -> None:
     from .atomic import atomic_file
 
@@ -295,8 +300,9 @@ def _atomic_write_result(res, out: str, case=None) -> None:
         res.to_csv(tmp, reference=case)
 
 
-def _print_tracking(res, case) -> None:
-    """The per-joint summary of a run, and a plain sentence for every joint that does not track."""
+def _print_tracking(res, case, advice=None) -> None:
+    """The per-joint summary of a run, and a plain sentence for every joint that does not track,
+    with what to change (``advice(joint_index, row)`` -> str, when given)."""
     from .sim.metrics import tracking_summary
 
     sm = tracking_summary(res, case)
@@ -312,8 +318,48 @@ def _print_tracking(res, case) -> None:
               f"{jt['max_abs_tau']:>10.4g}  {'tracks' if jt['tracks'] else 'does NOT track'}")
     bad = [jt for jt in sm["joints"] if not jt["tracks"]]
     for jt in bad:
+        hint = advice(jt["joint"] - 1, jt) if advice is not None else ""
         print(f"smcgen: joint {jt['joint']} does not track: steady max |e| = {jt['steady_max_abs_e']:.3g} rad, "
-              f"max |e'| = {jt['steady_max_abs_ed']:.3g} rad/s ('smcgen design' proposes a W for the sliding condition)")
+              f"max |e'| = {jt['steady_max_abs_ed']:.3g} rad/s" + (f"; {hint}" if hint else ""))
+
+
+def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
+    """What to change when a joint does not track: checked against the run's own numbers, never
+    'run design' for the W design proposed.  Returns ``advice(j, row) -> str``."""
+    import numpy as np
+
+    cache = {}
+
+    def bound():
+        if "wb" not in cache:
+            from .studies.design import condition_bound
+
+            reading = {"dsmc": switching, "ct": None}.get(law, "conventional")
+            cache["wb"] = None if reading is None else condition_bound(
+                robot.nominal, [("actual", robot.actual)], case, alpha, reading, friction=friction)
+        return cache["wb"]
+
+    def advice(j, row):
+        if tau_max is not None and row["max_abs_tau"] >= 0.999 * tau_max[j]:
+            return (f"its torque reaches the limit tau_max = {tau_max[j]:.4g} N m: the reference asks for more "
+                    "than the actuator gives (slow or shrink the reference in [case], or raise tau_max)")
+        if law == "ct":
+            return ("computed torque has no switching term to reject a model mismatch or a disturbance: use law dsmc, or "
+                    "raise alpha "
+                    f"(now {alpha[j]:.4g}; the steady error of a model mismatch falls as 1/alpha^2)")
+        wb = bound()
+        if wb is not None and W is not None and W[j] < wb.bound[j]:
+            return (f"W[{j + 1}] = {W[j]:.4g} is below this plant's sliding condition {wb.bound[j]:.4g} "
+                    f"(binding term: {max(wb.terms[j], key=wb.terms[j].get)}): raise W[{j + 1}] to at least "
+                    f"{1.2 * wb.bound[j]:.4g}")
+        what = (f"W[{j + 1}] = {W[j]:.4g} meets this plant's sliding condition ({wb.bound[j]:.4g}), so W is not "
+                "what limits it: " if wb is not None and W is not None else "")
+        extra = ("; the friction compensation uses the measured velocity: friction_compensation = "
+                 "\"reference\" feeds it forward" if friction == "measured" and any(robot.actual.fc) else "")
+        return (what + f"raise alpha[{j + 1}] (now {alpha[j]:.4g}: a stiffer surface shrinks the error of the "
+                "pulses the condition does not cover, velocity reversals and sampling) or reduce dt" + extra)
+
+    return advice
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -342,18 +388,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     phi = _float_list(args.phi, n, "--phi") or list(ctl.phi_eff)
     ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
                    tau_max=ctl.tau_max, z_max=ctl.z_max).validate(n)
-    opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+    friction = ctl.friction_compensation
+    opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation,
+                friction=friction)
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
     t0 = _finite(args.t0, "--t0")
     if T / dt > 5e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
-    from .sim.reference import Case
+    from .studies.defaults import describe_case, robot_case
 
     try:
-        opts["case"] = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
+        dcase = robot_case(robot)
     except ValueError as exc:
         raise UsageError(f"{robot.source}: [case] {exc}") from None
+    opts["case"] = dcase.case
     if args.engine == "python":
         from .sim.reference import simulate
 
@@ -368,8 +417,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out, opts["case"])
     print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
-          f"switching {switching}, law {law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
-    _print_tracking(res, opts["case"])
+          f"switching {switching}, law {law}, W = {_plain(W)}, alpha = {_plain(alpha)}, dt = {dt!r}, T = {T!r}, "
+          f"friction compensation from the {'reference' if friction == 'reference' else 'measured'} velocity)")
+    for line in describe_case(dcase, robot):
+        print(line)
+    _print_tracking(res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max,
+                                                        friction))
     return 0
 
 
@@ -399,11 +452,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------
 # smcgen design
 # ---------------------------------------------------------------------------------------
-_CONDITION_TEXT = {
-    "lyapunov": "W_i >= |d/dt (H0^-1 phi)_i|  (design step 1; eq. 19 makes S = H0^-1 phi - z exact)",
-    "step3": "W_i >= |(H0^-1 d/dt phi)_i|  (eq. 22 as printed)",
-    "paper-literal": "(H0 W)_i >= |(H0^-1 d/dt phi)_i| / (H0^-1)_ii  (eqs. 14/15: sgn(S) and H0 do not commute)",
-}
 
 
 def _parse_uncertainty(text: str) -> tuple[dict, dict]:
@@ -426,20 +474,12 @@ def _parse_uncertainty(text: str) -> tuple[dict, dict]:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    import numpy as np
-
-    from .model.chain import RobotSpec, derived_name, dump_robot
-    from .studies.design import UncertaintyBox, alpha_for_settling, condition_bound, settling_time_ideal
-    from .sim.reference import Case
+    from .model.chain import RobotSpec, dump_robot
+    from .studies.designer import run_design
 
     _check_out(args.out, "file")
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
     n = robot.n
-    ctl = robot.controller
-    reading = args.switching or ctl.switching
-    case = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
     T = _finite(args.T, "--T", positive=True)
     dt_eval = _finite(args.dt_eval, "--dt-eval", positive=True)
     margin = _finite(args.margin, "--margin", positive=True)
@@ -447,72 +487,28 @@ def _cmd_design(args: argparse.Namespace) -> int:
         raise UsageError(f"--margin must be >= 1, got {args.margin!r}")
     samples_n = _positive_int(args.samples, 0, 100000, "--samples")
     seed = _positive_int(args.seed, 0, 2 ** 31, "--seed")
-    t0 = 0.0
-    qr0, qrd0, _ = case.reference(t0)
-    e0, ed0 = -qr0, -qrd0
     if args.band is not None and args.band_pct is not None:
         raise UsageError("give --band or --band-pct, not both")
-    if args.settling is not None:
-        Ts = _finite(args.settling, "--settling", positive=True)
-        if args.band_pct is not None:
-            pct = _finite(args.band_pct, "--band-pct", positive=True)
-            bands = np.abs(e0) * pct / 100.0
-            band_text = f"{pct:g} % of |e(t0)|"  # the number, not the option's text: it lands in the file
-        else:
-            b = _finite(args.band if args.band is not None else "0.005", "--band", positive=True)
-            bands = np.full(n, b)
-            band_text = f"±{b:g} rad"
-        alpha = [alpha_for_settling(e0[i], ed0[i], Ts, bands[i]) for i in range(n)]
-        gains_src = f"from settling time {Ts:g} s into {band_text}, critically damped"
-    else:
-        if args.band is not None or args.band_pct is not None:
-            raise UsageError("--band / --band-pct need --settling")
-        alpha = list(ctl.alpha)
-        bands = np.full(n, 0.005)
-        band_text = "±0.005 rad"
-        gains_src = "from the robot file"
-    ts_ideal = [settling_time_ideal(e0[i], ed0[i], alpha[i], bands[i]) for i in range(n)]
+    if args.settling is None and (args.band is not None or args.band_pct is not None):
+        raise UsageError("--band / --band-pct need --settling")
+    Ts = _finite(args.settling, "--settling", positive=True) if args.settling is not None else None
+    band = _finite(args.band, "--band", positive=True) if args.band is not None else None
+    band_pct = _finite(args.band_pct, "--band-pct", positive=True) if args.band_pct is not None else None
     rel, ab = _parse_uncertainty(args.uncertainty) if args.uncertainty else ({}, {})
-    explicit = (robot.actual,) if (args.explicit_actual or not (rel or ab)) else ()
-    box = UncertaintyBox(robot.nominal, rel=rel, abs=ab, explicit=explicit)
-    samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
-    d_max = _float_list(args.d_max, n, "--d-max")
-    d_rate = _float_list(args.d_rate, n, "--d-rate")
-    wb = condition_bound(robot.nominal, samples, case, alpha, reading, T=T, dt_eval=dt_eval,
-                         disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
-    W_new = wb.propose(margin)
-    fmt = lambda xs: "[" + ", ".join(f"{x:.4g}" for x in xs) + "]"  # noqa: E731
-    print(f"smcgen design: robot '{robot.name}' (n = {n}), switching reading '{reading}'")
-    print(f"gains ({gains_src}): alpha = {fmt(alpha)}, Kp = alpha^2 = {fmt(np.square(alpha))}, "
-          f"Kv = 2 alpha = {fmt(2 * np.asarray(alpha))}")
-    print(f"ideal sliding motion from e(t0) = {fmt(e0)}, e'(t0) = {fmt(ed0)}: settles into {band_text} "
-          f"at {fmt(ts_ideal)} s")
-    print(f"condition: {_CONDITION_TEXT[reading]}, phi = dH q'' + dM q' + dG + d,")
-    print(f"  evaluated along the ideal sliding motion (q'' = the commanded acceleration) for t in [0, {T:g}] s "
-          f"every {dt_eval:g} s, time derivatives by CasADi AD,")
-    dist = ("the case's d(t) = D sin(w_d t)" if args.disturbance == "case" else
-            f"worst case |d| <= {fmt(d_max if d_max else np.abs(case.D))}, "
-            f"|d'| <= {fmt(d_rate if d_rate else np.abs(case.D) * case.omega_d)}")
-    print(f"  over {len(samples)} actual plants ({'explicit [actual]' if explicit else 'no explicit plant'}"
-          f"{', box corners and ' + str(samples_n) + ' random samples' if (rel or ab) else ''}); disturbance: {dist}")
-    for j in range(n):
-        lb, tb = wb.where[j]
-        print(f"  joint {j + 1}: bound {wb.bound[j]:.4g}, binds at t = {tb:.3g} s (plant: {lb})")
-    t_ss = min(3.0, T)
-    print(f"  after the initial transient (t >= {t_ss:g} s) the bound is {fmt(wb.bound_after(t_ss))}")
-    W_pub = list(ctl.W)
-    ok = wb.satisfied_by(W_pub)
-    verdict = "satisfies" if ok.all() else "does NOT satisfy"
-    print(f"the robot file's W = {fmt(W_pub)} {verdict} the condition"
-          + ("" if ok.all() else " (joints " + ", ".join(str(j + 1) for j in range(n) if not ok[j]) + " fall short)"))
-    print(f"proposed W = {fmt(W_new)} (margin {margin:g})")
-    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
-        ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new), switching=reading))
+    try:
+        res = run_design(robot, settling=Ts, band=band, band_pct=band_pct, reading=args.switching, rel=rel, ab=ab,
+                         explicit_actual=args.explicit_actual, disturbance=args.disturbance,
+                         d_max=_float_list(args.d_max, n, "--d-max"), d_rate=_float_list(args.d_rate, n, "--d-rate"),
+                         margin=margin, samples=samples_n, seed=seed, T=T, dt_eval=dt_eval,
+                         anti_windup=not args.no_anti_windup)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: {exc}") from None
+    for line in res.lines:
+        print(line)
     from .atomic import atomic_file
 
     with atomic_file(args.out) as tmp:
-        tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
-                       f"with margin {margin:g}\n" + dump_robot(new), encoding="utf-8")
+        tmp.write_text("".join(f"# {c}\n" for c in res.comment) + dump_robot(res.robot), encoding="utf-8")
     print(f"smcgen: wrote {args.out}")
     return 0
 
@@ -825,6 +821,8 @@ def _build_parser() -> _Parser:
     dz.add_argument("--seed", default="0", help="seed of the random samples")
     dz.add_argument("--T", default="10", help="horizon [s] of the evaluation (default 10)")
     dz.add_argument("--dt-eval", default="0.01", help="evaluation step [s] (default 0.01)")
+    dz.add_argument("--no-anti-windup", action="store_true",
+                    help="do not propose z_max from the torque limit (default: proposed where tau_max is set)")
     dz.set_defaults(func=_cmd_design)
 
     mc = sub.add_parser("montecarlo", help="robustness study over sampled plants and disturbances (compiled C)")

@@ -173,7 +173,8 @@ def test_simulate_summary_matches_the_csv(tmp_path, W, tracking):
 
 @pytest.mark.parametrize("engine", ["python", "c"])
 def test_simulate_csv_carries_the_reference(tmp_path, arm3, engine):
-    """The CSV keeps its columns and appends q_d, q_d' of the case; SimResult.from_csv reads it."""
+    """The CSV keeps its columns and appends q_d, q_d' of the case (for a robot file without a
+    [case], the one scaled to the robot); SimResult.from_csv reads it."""
     out = tmp_path / "run.csv"
     proc = _cli("simulate", "--engine", engine, "--robot", arm3, "--T", "0.5", "--out", out)
     assert proc.returncode == 0, proc.stderr
@@ -181,7 +182,10 @@ def test_simulate_csv_carries_the_reference(tmp_path, arm3, engine):
     assert header == csv_header(3) + reference_header(3)
     assert reference_header(3) == ["q_d1", "q_d2", "q_d3", "dq_d1", "dq_d2", "dq_d3"]
     data = np.loadtxt(out, delimiter=",", skiprows=1)
-    qr, qr_d, _ = Case.paper(3).reference(data[:, 0])
+    from derive import load_robot
+    from derive.studies.defaults import robot_case
+
+    qr, qr_d, _ = robot_case(load_robot(arm3)).case.reference(data[:, 0])
     np.testing.assert_array_equal(data[:, 16:19], qr)
     np.testing.assert_array_equal(data[:, 19:22], qr_d)
     back = SimResult.from_csv(out)

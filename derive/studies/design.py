@@ -29,13 +29,26 @@ sliding motion :math:`q = q_d + e`.  The condition for the sliding mode to exist
   the step3 bound until this holds.
 
 Joint terms (friction and armature): :math:`H_0, H` carry their chains' armature on the
-diagonal, and :math:`\varphi` holds the friction mismatch between the controller's compensation
-and the plant, :math:`f_{v0}\dot q + f_{c0}\tanh(\dot q/w) - f_v\dot q - f_c\,\mathrm{sgn}(\dot q)`
-(:math:`w` = ``FRICTION_WIDTH``).  The plant's sign jumps at every velocity reversal: its
-derivative there (a Dirac impulse) is not in the bound, which holds between reversals only;
-the smooth compensation's derivative :math:`f_{c0}\,\ddot q/w` at :math:`\dot q \approx 0` is,
-so a nominal Coulomb term raises W sharply near reversals (the evaluation grid ``dt_eval`` must
-resolve the time :math:`w / |\ddot q|` it takes to cross the smooth sign's width).
+diagonal, and :math:`\varphi` holds the friction mismatch between the compensation compiled
+into the controller and the plant, :math:`f_{v0}u + f_{c0}\tanh(u/w) - f_v\dot q -
+f_c\,\mathrm{sgn}(\dot q)` (:math:`w` = ``FRICTION_WIDTH``), where u is the velocity the
+compensation uses (``[controller] friction_compensation``): the reference velocity
+:math:`\dot q_d` (``reference``, the default) or the measured :math:`\dot q` (``measured``).
+The bound is evaluated with the compensation actually compiled in, because the two differ
+exactly where friction sets W.  The plant's sign jumps at every velocity reversal: its
+derivative there (a Dirac impulse) is not in the bound, which holds between reversals only.
+The smooth compensation's derivative :math:`f_{c0}\dot u/w` near :math:`u = 0` is its mirror
+image: along the sliding motion :math:`\dot q = \dot q_d`, so with ``reference`` the
+compensation and the plant's sign switch together and their difference is one pulse of
+height at most :math:`f_c` and width about :math:`6w/|\ddot q_d|` per reversal, which the
+feedback absorbs; counting its slope and not the jump it mirrors would make W a multiple of
+:math:`f_{c0}/w` (thousands for a geared joint) for nothing.  With ``reference`` the slope is
+therefore reported apart (``WBound.excluded``) and not part of W.  With ``measured`` the
+compensation's velocity is the plant's own, which lags the reference at a reversal, and the
+slope stays in the bound, as before (the evaluation grid ``dt_eval`` must then resolve the
+time :math:`w / |\ddot q|` it takes to cross the smooth sign's width).  Each joint's
+requirement where it binds is split into the terms of :data:`TERMS` (``WBound.terms``,
+``WBound.shares``): rigid-body mismatch, friction, disturbance, compensation slope.
 
 The time derivatives come from CasADi's forward-mode AD (``jtimes``) along the trajectory,
 not from finite differences.  The disturbance enters either as the case's own signal or as
@@ -53,7 +66,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from ..model.chain import FRICTION_WIDTH, PlanarChain, RobotError, param_count
+from ..model.chain import FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, PlanarChain, RobotError, param_count
 from ..model.dynamics import derive_dynamics
 from ..codegen.plant import inverse_dynamics, mass_matrix
 from .sliding import ideal_error, ideal_error_scalar
@@ -228,32 +241,58 @@ def first_order_trajectory(case, c, t, q0=None, qd0=None):
 
 _BOUND_CACHE: dict = {}
 
+#: The terms of the lumped uncertainty a W requirement is split into (:attr:`WBound.terms`):
+#: the rigid-body mismatch dH q'' + dM q' + dG (armature included), the friction mismatch
+#: between the compensation and the plant (but the compensation's slope), the disturbance, and
+#: the slope of the compensation's smooth sign, fc0 d/dt tanh(u / w).
+TERMS = ("mismatch", "friction", "disturbance", "compensation slope")
+
 
 def _bound_function(n: int) -> ca.Function:
-    """CasADi Function of the terms the conditions need, for n links (cached)."""
+    """CasADi Function of the terms the conditions need, for n links (cached).
+
+    Inputs: the motion q and its first three derivatives, the velocity u of the friction
+    compensation and its rate (the reference velocity and acceleration when the compensation
+    is fed forward, q' and q'' when it is measured), the nominal and the actual chain.
+    Outputs: for the rigid-body mismatch, the friction mismatch and the compensation's slope,
+    d/dt(H0^-1 phi) (``dpsi_*``) and H0^-1 d/dt phi (``bphid_*``); H0^-1 phi of the first two
+    (``psi_*``); A = d/dt H0^-1, B = H0^-1 and H0."""
     if n in _BOUND_CACHE:
         return _BOUND_CACHE[n]
+    from ..codegen.plant import joint_friction, layout_slices
+
     model = derive_dynamics(n)
     sym = ca.SX.sym
     q, qd, qdd, qddd = sym("q", n), sym("qd", n), sym("qdd", n), sym("qddd", n)
+    u, ud = sym("u", n), sym("ud", n)
     p0, pa = sym("p0", param_count(n)), sym("pa", param_count(n))
-    # the controller's nominal model (smooth friction compensation) minus the plant (sign)
-    phi_m = (inverse_dynamics(model, q, qd, qdd, p0, friction_width=FRICTION_WIDTH)
-             - inverse_dynamics(model, q, qd, qdd, pa))
+    zero = ca.SX.zeros(n)
+    # the rigid-body mismatch: friction evaluated at zero velocity vanishes (tanh(0) = sgn(0) = 0)
+    phi_r = (inverse_dynamics(model, q, qd, qdd, p0, friction_width=FRICTION_WIDTH, friction_qd=zero)
+             - inverse_dynamics(model, q, qd, qdd, pa, friction_qd=zero))
+    # the controller's compensation (smooth sign, at u) minus the plant's friction (sign, at q')
+    phi_f = joint_friction(u, p0, n, FRICTION_WIDTH) - joint_friction(qd, pa, n, 0.0)
+    fc0 = layout_slices(p0, n)["fc"]
+    comp_c = ca.vertcat(*[fc0[j] * ca.tanh(u[j] / FRICTION_WIDTH) for j in range(n)])
     H0 = mass_matrix(model, q, p0)
     B = ldl_inverse(H0)
-    x = ca.vertcat(q, qd, qdd)
-    xdot = ca.vertcat(qd, qdd, qddd)
-    psi_m = ca.mtimes(B, phi_m)
-    psidot_m = ca.jtimes(psi_m, x, xdot)
-    phidot_m = ca.jtimes(phi_m, x, xdot)
-    H0dot = ca.jtimes(ca.vec(H0), q, qd)
-    H0dot = ca.reshape(H0dot, n, n)
+    x = ca.vertcat(q, qd, qdd, u)
+    xdot = ca.vertcat(qd, qdd, qddd, ud)
+    slope = ca.mtimes(B, ca.jtimes(comp_c, x, xdot))  # the compensation's slope, its own term
+    outs = {"dpsi_slope": slope, "bphid_slope": slope}
+    for tag, phi in (("mismatch", phi_r), ("friction", phi_f)):
+        psi = ca.mtimes(B, phi)
+        off = slope if tag == "friction" else 0
+        outs[f"dpsi_{tag}"] = ca.jtimes(psi, x, xdot) - off
+        outs[f"bphid_{tag}"] = ca.mtimes(B, ca.jtimes(phi, x, xdot)) - off
+        outs[f"psi_{tag}"] = psi
+    H0dot = ca.reshape(ca.jtimes(ca.vec(H0), q, qd), n, n)
     A = -ca.mtimes(ca.mtimes(B, H0dot), B)
-    f = ca.Function("condition_terms", [q, qd, qdd, qddd, p0, pa],
-                    [ca.cse(psidot_m), ca.cse(ca.mtimes(B, phidot_m)), ca.cse(A), ca.cse(B), ca.cse(H0),
-                     ca.cse(psi_m)],
-                    ["q", "qd", "qdd", "qddd", "p0", "pa"], ["psidot_m", "Binv_phidot_m", "A", "B", "H0", "psi_m"])
+    names = ["dpsi_mismatch", "dpsi_friction", "dpsi_slope", "bphid_mismatch", "bphid_friction", "bphid_slope",
+             "psi_mismatch", "psi_friction"]
+    f = ca.Function("condition_terms", [q, qd, qdd, qddd, u, ud, p0, pa],
+                    [ca.cse(outs[k]) for k in names] + [ca.cse(A), ca.cse(B), ca.cse(H0)],
+                    ["q", "qd", "qdd", "qddd", "u", "ud", "p0", "pa"], names + ["A", "B", "H0"])
     _BOUND_CACHE[n] = f
     return f
 
@@ -288,6 +327,13 @@ class WBound:
         For ``paper-literal``: H0(q(t)) along the trajectory (for checking a W).
     r_all : numpy.ndarray
         For ``paper-literal``: max over samples of r_i(t), shape (N, n).
+    terms : list of dict
+        Per joint, the magnitude of each of :data:`TERMS` where the bound binds.
+    friction : str
+        The friction compensation evaluated (``reference`` or ``measured``).
+    excluded : dict
+        Terms left out of the bound (the compensation's slope, per joint max, when the
+        compensation is fed forward).
     """
 
     reading: str
@@ -299,6 +345,16 @@ class WBound:
     h0: list | None = None
     r_all: np.ndarray | None = None
     series: dict = field(default_factory=dict)
+    terms: list = field(default_factory=list)
+    friction: str = FRICTION_COMPENSATION
+    excluded: dict = field(default_factory=dict)
+
+    def shares(self, j: int) -> dict:
+        """Joint j's requirement where it binds, split into :data:`TERMS`: each term's share of
+        the sum of their magnitudes (the requirement is at most that sum, equal to it in the
+        worst-case disturbance)."""
+        tot = sum(self.terms[j].values())
+        return {k: (v / tot if tot > 0 else 0.0) for k, v in self.terms[j].items()}
 
     def bound_after(self, t_from: float) -> np.ndarray:
         """The bound over t >= t_from only (e.g. after the initial transient)."""
@@ -331,7 +387,7 @@ class WBound:
 
 def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, reading: str = "lyapunov",
                     T: float = 10.0, dt_eval: float = 0.01, t0: float = 0.0, disturbance: str = "bound",
-                    d_max=None, d_rate=None, q0=None, qd0=None) -> WBound:
+                    d_max=None, d_rate=None, q0=None, qd0=None, friction: str = FRICTION_COMPENSATION) -> WBound:
     """Evaluate the sliding condition of ``reading`` along the ideal sliding motion.
 
     Parameters
@@ -348,11 +404,19 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
     disturbance : {"bound", "case"}
         ``bound``: worst case over |d| <= d_max, |d'| <= d_rate (default: the case's
         amplitude D and D omega_d); ``case``: the case's own d(t).
+    friction : {"reference", "measured"}
+        The friction compensation compiled into the controller
+        (``[controller] friction_compensation``): its velocity u is the reference's q_d'
+        (``reference``) or the motion's q' (``measured``).  With ``reference`` the slope of
+        the compensation's smooth sign is not part of the bound (module docstring: it is the
+        reversal pulse, like the plant's jump); it is reported in :attr:`WBound.excluded`.
     """
     if reading not in ("lyapunov", "step3", "paper-literal", "conventional"):
         raise ValueError(f"unknown switching reading {reading!r}")
     if disturbance not in ("bound", "case"):
         raise ValueError(f"disturbance must be 'bound' or 'case', got {disturbance!r}")
+    if friction not in FRICTION_MODES:
+        raise ValueError(f"friction must be one of {', '.join(FRICTION_MODES)}, got {friction!r}")
     n = nominal.n
     N = int(round(T / dt_eval)) + 1
     t = t0 + dt_eval * np.arange(N)
@@ -360,59 +424,71 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
         q, qd, qdd, qddd = first_order_trajectory(case, alpha, t, q0, qd0)
     else:
         q, qd, qdd, qddd = sliding_trajectory(case, alpha, t, q0, qd0)
+    if friction == "reference":
+        _, u, ud = case.reference(t)
+    else:
+        u, ud = qd, qdd
+    with_slope = friction == "measured"
     f = _bound_function(n).map(N)
     p0 = np.tile(np.asarray(nominal.as_vector()).reshape(-1, 1), (1, N))
     Dbar = np.abs(np.asarray(case.D, float)) if d_max is None else np.asarray(d_max, float)
     Drate = np.abs(np.asarray(case.D, float)) * abs(case.omega_d) if d_rate is None else np.asarray(d_rate, float)
     d = case.disturbance(t)
     ddot = np.asarray(case.D) * case.omega_d * np.cos(case.omega_d * t.reshape(-1, 1))
-    per_sample, series = {}, {}
+    per_sample, series, parts = {}, {}, {}
     h0_list = None
     r_all = None
+    slope_max = np.zeros(n)
     for label, chain in samples:
         pa = np.tile(np.asarray(chain.as_vector()).reshape(-1, 1), (1, N))
-        psidot, binv_phidot, A, B, H0, psi = (np.asarray(o) for o in f(q.T, qd.T, qdd.T, qddd.T, p0, pa))
+        o = [np.asarray(v) for v in f(q.T, qd.T, qdd.T, qddd.T, np.asarray(u).T, np.asarray(ud).T, p0, pa)]
+        dpsi_m, dpsi_f, dpsi_s, bphid_m, bphid_f, bphid_s, psi_m, psi_f, A, B, H0 = o
         A = A.reshape(n, N, n).transpose(1, 0, 2)  # (N, n, n)
         B = B.reshape(n, N, n).transpose(1, 0, 2)
         if reading == "conventional":
-            if disturbance == "case":
-                req = np.abs(psi.T + np.einsum("kij,kj->ki", B, d))
-            else:
-                req = np.abs(psi.T) + np.abs(B) @ Dbar
-        elif disturbance == "case":
-            Bd = np.einsum("kij,kj->ki", B, ddot)
-            if reading == "lyapunov":
-                req = np.abs(psidot.T + np.einsum("kij,kj->ki", A, d) + Bd)
-            else:
-                req = np.abs(binv_phidot.T + Bd)
+            mis, fri, slo = psi_m.T, psi_f.T, np.zeros((N, n))
+            dist = np.einsum("kij,kj->ki", B, d) if disturbance == "case" else None
+            dist_abs = np.abs(B) @ Dbar
         else:
-            Bd = np.abs(B) @ Drate
-            if reading == "lyapunov":
-                req = np.abs(psidot.T) + np.abs(A) @ Dbar + Bd
+            lyap = reading == "lyapunov"
+            mis, fri, slo = ((dpsi_m.T, dpsi_f.T, dpsi_s.T) if lyap else (bphid_m.T, bphid_f.T, bphid_s.T))
+            if disturbance == "case":
+                dist = np.einsum("kij,kj->ki", B, ddot) + (np.einsum("kij,kj->ki", A, d) if lyap else 0)
             else:
-                req = np.abs(binv_phidot.T) + Bd
+                dist = None
+                dist_abs = np.abs(B) @ Drate + (np.abs(A) @ Dbar if lyap else 0)
+        slope_max = np.maximum(slope_max, np.abs(slo).max(axis=0))
+        signed = mis + fri + (slo if with_slope else 0)
+        req = np.abs(signed + dist) if dist is not None else np.abs(signed) + dist_abs
+        comp = {"mismatch": np.abs(mis), "friction": np.abs(fri),
+                "disturbance": np.abs(dist) if dist is not None else dist_abs,
+                "compensation slope": np.abs(slo) if with_slope else np.zeros((N, n))}
         if reading == "paper-literal":
             diag = np.einsum("kii->ki", B)
             req = req / diag
+            comp = {k: v / diag for k, v in comp.items()}
             if h0_list is None:
                 H0 = H0.reshape(n, N, n).transpose(1, 0, 2)
                 h0_list = list(H0)
             r_all = req if r_all is None else np.maximum(r_all, req)
         per_sample[label] = req.max(axis=0)
         series[label] = req
+        parts[label] = comp
     labels = list(per_sample)
     mat = np.stack([per_sample[lb] for lb in labels])  # (S, n)
     worst = mat.argmax(axis=0)
     bound = mat.max(axis=0)
-    where = []
+    where, terms = [], []
     worst_series = np.empty((N, n))
     for j in range(n):
         lb = labels[worst[j]]
         k = int(np.argmax(series[lb][:, j]))
         where.append((lb, float(t[k])))
         worst_series[:, j] = series[lb][:, j]
+        terms.append({name: float(parts[lb][name][k, j]) for name in TERMS})
     return WBound(reading=reading, bound=bound, where=where, per_sample=per_sample, t=t,
-                  worst_series=worst_series, h0=h0_list, r_all=r_all, series=series)
+                  worst_series=worst_series, h0=h0_list, r_all=r_all, series=series, terms=terms,
+                  friction=friction, excluded={} if with_slope else {"compensation slope": slope_max})
 
 
 def design_W(nominal: PlanarChain, box: UncertaintyBox, case, alpha, reading: str = "lyapunov",
