@@ -885,16 +885,53 @@ def _add_import_urdf(sub) -> None:
                    help="gravity in the URDF root frame [m/s^2] (default 0,0,-9.81)")
     u.add_argument("--axis-tol", default=repr(AXIS_TOL),
                    help=f"largest sine of the angle between joint axes that counts as parallel (default {AXIS_TOL:g})")
+    u.add_argument("--name", help="robot name (default: the URDF's, made a valid name if it is not one)")
+    u.add_argument("--settling", default="1", help="settling time [s] the gains are designed for (default 1)")
+    u.add_argument("--uncertainty", default="m=20%,I=20%",
+                   help="uncertainty W is designed for, as for smcgen design (default m=20%%,I=20%%)")
+    u.add_argument("--disturbance-fraction", default="0.1",
+                   help="disturbance bound as a fraction of each joint's gravity (else effort-limit) torque "
+                        "(default 0.1)")
+    u.add_argument("--no-design", action="store_true",
+                   help="write placeholder gains (alpha = 2, W = 1) and no [case] instead of designing them")
     u.set_defaults(func=_cmd_import_urdf)
 
 
 def _cmd_import_urdf(args: argparse.Namespace) -> int:
-    from .atomic import atomic_file
-    from .model.urdf import urdf_to_toml
+    import dataclasses
 
+    from .atomic import atomic_file
+    from .model.chain import dump_robot
+    from .model.urdf import urdf_to_robot, urdf_to_toml
+
+    _check_out(args.out, "file")
     grav = _float_list(args.gravity, 3, "--gravity")
     tol = _finite(args.axis_tol, "--axis-tol", positive=True)
-    text = urdf_to_toml(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol)
+    if args.no_design:
+        text = urdf_to_toml(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol, name=args.name)
+    else:
+        from .studies.defaults import describe_case, robot_case
+        from .studies.designer import run_design
+
+        Ts = _finite(args.settling, "--settling", positive=True)
+        frac = _finite(args.disturbance_fraction, "--disturbance-fraction", nonneg=True)
+        rel, ab = _parse_uncertainty(args.uncertainty)
+        spec, head = urdf_to_robot(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol,
+                                   name=args.name)
+        dc = robot_case(spec, frac)
+        case_lines = describe_case(dc, spec)
+        spec = dataclasses.replace(spec, case=dc.case.as_dict())
+        res = run_design(spec, settling=Ts, rel=rel, ab=ab, name_suffix="")
+        for line in res.lines:
+            print(line)
+        unc = args.uncertainty
+        head += [f"[controller] designed by import-urdf (smcgen design, the same options): alpha for a settling "
+                 f"time of {Ts:g} s (--settling), W for the uncertainty {unc} (--uncertainty) with margin 1.2,",
+                 f"  z_max from the torque limit where one is set; [case] scaled to the robot, its disturbance "
+                 f"{frac:g} x each joint's torque scale (--disturbance-fraction):"]
+        head += ["  " + ln.strip() for ln in case_lines]
+        head += [f"  {c}" for c in res.comment]
+        text = "".join(f"# {h}\n" for h in head) + dump_robot(res.robot)
     with atomic_file(args.out) as tmp:
         tmp.write_text(text, encoding="utf-8")
     print(f"smcgen: wrote {args.out}")

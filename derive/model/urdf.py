@@ -58,7 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .chain import ControllerSpec, PlanarChain, RobotError, RobotSpec, dump_robot
+from .chain import NAME_RULE, ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
 from .safeio import InputError, parse_xml, read_bytes_limited, shown_path
 
 __all__ = ["UrdfError", "AXIS_TOL", "MAX_BYTES", "DEFAULT_GRAVITY", "DRAKE_NS", "read_urdf", "import_urdf",
@@ -177,7 +177,7 @@ def _body(link: ET.Element, lname: str) -> _Body | None:
         raise UrdfError(f"{what} has no <mass>")
     mass = _floats(mass_el.get("value"), 1, f"{what} <mass value>")[0]
     if mass < 0:
-        raise UrdfError(f"{what} <mass value> must be >= 0, got {mass!r}")
+        raise UrdfError(f"{what} <mass value> must be >= 0, got {float(mass)!r}")
     R, t = _origin(inert.find("origin"), what)
     iel = inert.find("inertia")
     if iel is None:
@@ -242,7 +242,7 @@ def read_urdf(path: str | Path) -> Urdf:
                 if dyn_el.get(k) is not None:
                     dyn[k] = _floats(dyn_el.get(k), 1, f"{what} <dynamics {k}>")[0]
                     if dyn[k] < 0:
-                        raise UrdfError(f"{p}: {what} <dynamics {k}> must be >= 0, got {dyn[k]!r}")
+                        raise UrdfError(f"{p}: {what} <dynamics {k}> must be >= 0, got {float(dyn[k])!r}")
         joints[jname] = _Joint(jname, jtype or "", par.get("link"), chi.get("link"), R, t, axis, limit,
                                el.find("mimic") is not None, dyn)
     children = [j.child for j in joints.values()]
@@ -581,8 +581,9 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             fc = [path_joints[k].dynamics.get("friction", 0.0) for k in idx]
             # a transmission's Drake rotor inertia and gear ratio: the reflected inertia gr^2 I_rotor
             armature = [path_joints[k].armature for k in idx]
-            chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=-gy, lcy=lcy_, offset=offset, sense=sense, gx=gx,
-                                fv=fv, fc=fc, armature=armature)
+            c = _decimal_clean
+            chain = PlanarChain(l=c(lengths), m=c(m_), lc=c(lc_), I=c(I_), g=c(-gy), lcy=c(lcy_), offset=c(offset),
+                                sense=sense, gx=c(gx), fv=c(fv), fc=c(fc), armature=c(armature))
     except RobotError as exc:
         raise UrdfError(f"{where}: {exc}") from None
     return ImportedChain(chain=chain, joints=tuple(names), base=base, tip=tip, normal=tuple(float(x) for x in nrm),
@@ -590,25 +591,85 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
                          notes=tuple(notes))
 
 
-def _name(text: str) -> str:
-    out = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in text)
-    return out or "robot"
+#: How far (in units in the last place) a computed number may lie from a shorter decimal and
+#: still be taken as that decimal's round-off (:func:`_decimal_clean`).
+CLEAN_ULPS = 8
+
+
+def _decimal_clean(x):
+    """The shortest decimal within :data:`CLEAN_ULPS` units in the last place of ``x`` (a number
+    or a list of them): the URDF's own decimals back where the import's arithmetic left
+    round-off (0.25000000000000006 -> 0.25, 0.07499999999999996 -> 0.075), while a number
+    that genuinely needs 17 digits keeps them."""
+    if isinstance(x, (list, tuple)):
+        return [_decimal_clean(v) for v in x]
+    v = float(x)
+    if v == 0.0 or not math.isfinite(v):
+        return v
+    tol = CLEAN_ULPS * math.ulp(v)
+    for digits in range(1, 17):
+        r = float(f"{v:.{digits}g}")
+        if abs(r - v) <= tol:
+            return r
+    return v
+
+
+def _name(text: str) -> tuple[str, str | None]:
+    """A robot name obeying NAME_RULE made from the URDF's, and a note when it had to change.
+
+    Characters outside letters, digits, '_' and '-' become '_'; a name that does not start with
+    a letter (example-robot-data's "2dof_planar") gets the prefix ``robot_``; at most 64
+    characters."""
+    out = "".join(ch if (ch.isascii() and ch.isalnum()) or ch in "_-" else "_" for ch in text)
+    if not out:
+        out = "robot"
+    if not out[0].isalpha():
+        out = "robot_" + out
+    out = out[:64]
+    note = None if out == text else (f"robot name {text!r} is not a valid robot-file name ({NAME_RULE}): "
+                                      f"written as '{out}' (import-urdf --name to choose)")
+    return out, note
+
+
+def urdf_to_robot(path: str | Path, base: str | None = None, tip: str | None = None, gravity=DEFAULT_GRAVITY,
+                  axis_tol: float = AXIS_TOL, name: str | None = None) -> tuple[RobotSpec, list]:
+    """The URDF's planar chain as a RobotSpec (placeholder gains alpha = 2, W = 1) and the
+    header lines (comments, without '#') saying how it was made.
+
+    ``name`` overrides the robot name (checked against NAME_RULE); without it the URDF's name
+    is made valid (:func:`_name`) and a note says so when it changed."""
+    imp = import_urdf(path, base, tip, gravity, axis_tol)
+    n = imp.chain.n
+    notes = list(imp.notes)
+    if name is not None:
+        try:
+            rname = check_name(name, "--name")
+        except RobotError as exc:
+            raise UrdfError(str(exc)) from None
+    else:
+        rname, note = _name(read_urdf(path).name)
+        if note:
+            notes.insert(0, note)
+    ctl = ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n, tau_max=imp.tau_max).validate(n)
+    spec = RobotSpec(name=rname, nominal=imp.chain, actual=imp.chain, controller=ctl,
+                     limits={"lower": list(imp.lower), "upper": list(imp.upper), "velocity": list(imp.velocity)})
+    gplane = imp.chain.g
+    head = [f"Imported from {Path(path).name} by smcgen import-urdf (docs/general_link.md).",
+            f"Chain: base link '{imp.base}', tip link '{imp.tip}'; joints (q = the URDF joint positions): "
+            f"{', '.join(imp.joints)}.",
+            f"Plane normal (base frame) = joint '{imp.joints[0]}' axis = {list(imp.normal)}; gravity "
+            f"{list(map(float, gravity))} (root frame) projected on the plane.",
+            f"Sign of g: the gravity vector in the plane is (gx, -g), so g > 0 pulls along the plane's -y axis; "
+            f"here g = {gplane!r}" + (": the plane's y axis (normal x x-axis) points down, along gravity."
+                                      if gplane < 0 else ".")]
+    head += [f"Note: {note}" for note in notes]
+    return spec, head
 
 
 def urdf_to_toml(path: str | Path, base: str | None = None, tip: str | None = None, gravity=DEFAULT_GRAVITY,
-                 axis_tol: float = AXIS_TOL) -> str:
-    """Robot-file text (TOML) of the URDF's planar chain, with a header saying how it was made."""
-    imp = import_urdf(path, base, tip, gravity, axis_tol)
-    n = imp.chain.n
-    u_name = read_urdf(path).name
-    ctl = ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n, tau_max=imp.tau_max).validate(n)
-    spec = RobotSpec(name=_name(u_name), nominal=imp.chain, actual=imp.chain, controller=ctl,
-                     limits={"lower": list(imp.lower), "upper": list(imp.upper), "velocity": list(imp.velocity)})
-    head = [f"# Imported from {Path(path).name} by smcgen import-urdf (docs/general_link.md).",
-            f"# Chain: base link '{imp.base}', tip link '{imp.tip}'; joints (q = the URDF joint positions): "
-            f"{', '.join(imp.joints)}.",
-            f"# Plane normal (base frame) = joint '{imp.joints[0]}' axis = {list(imp.normal)}; gravity "
-            f"{list(map(float, gravity))} (root frame) projected on the plane.",
-            "# [controller] alpha and W are placeholders: design them (smcgen design)."]
-    head += [f"# Note: {note}" for note in imp.notes]
-    return "\n".join(head) + "\n" + dump_robot(spec)
+                 axis_tol: float = AXIS_TOL, name: str | None = None) -> str:
+    """Robot-file text (TOML) of the URDF's planar chain with placeholder gains, with a header
+    saying how it was made (``smcgen import-urdf --no-design``; the command designs by default)."""
+    spec, head = urdf_to_robot(path, base, tip, gravity, axis_tol, name)
+    head.append("[controller] alpha and W are placeholders: design them (smcgen design).")
+    return "".join(f"# {h}\n" for h in head) + dump_robot(spec)

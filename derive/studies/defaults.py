@@ -62,6 +62,7 @@ class DefaultCase:
     scale: np.ndarray | None = None
     scale_kind: tuple = ()
     hold: np.ndarray | None = None
+    fraction: float = DISTURBANCE_FRACTION
 
 
 def is_paper_robot(robot: RobotSpec) -> bool:
@@ -123,8 +124,9 @@ def torque_scale(robot: RobotSpec, case: Case | None = None) -> tuple[np.ndarray
     return scale, tuple(kind)
 
 
-def robot_case(robot: RobotSpec) -> DefaultCase:
-    """The robot file's ``[case]``, the paper's case for the paper's robot, else the scaled one."""
+def robot_case(robot: RobotSpec, fraction: float = DISTURBANCE_FRACTION) -> DefaultCase:
+    """The robot file's ``[case]``, the paper's case for the paper's robot, else the scaled one
+    (disturbance bound ``fraction`` x each joint's torque scale)."""
     n = robot.n
     if robot.case:
         return DefaultCase(Case.from_dict(robot.case, n), "file")
@@ -140,10 +142,13 @@ def robot_case(robot: RobotSpec) -> DefaultCase:
     base = Case(c=tuple(float(v) for v in c), a=tuple(float(v) for v in a), D=(0.0,) * n, omega=omega,
                 omega_d=omega)
     scale, kind = torque_scale(robot, base)
-    D = DISTURBANCE_FRACTION * scale
+    from ..model.urdf import _decimal_clean
+
+    D = np.array(_decimal_clean([float(v) for v in fraction * scale]))
     num = derive_dynamics(n).numeric(robot.nominal)
     hold = np.abs(num.G(c))
-    return DefaultCase(base.with_disturbance(tuple(float(v) for v in D)), "scaled", scale, kind, hold)
+    hold = np.where(hold <= 1e-12 * max(1.0, float(np.max(scale))), 0.0, hold)  # round-off of a zero torque
+    return DefaultCase(base.with_disturbance(tuple(float(v) for v in D)), "scaled", scale, kind, hold, fraction)
 
 
 def _fmt(xs) -> str:
@@ -165,6 +170,9 @@ def describe_case(dc: DefaultCase, robot: RobotSpec) -> list[str]:
              + (f" (effort limits {_fmt(robot.controller.tau_max)} N m)" if robot.controller.tau_max else "")]
     kinds = sorted(set(dc.scale_kind))
     what = " / ".join(kinds)
-    lines.append(f"  disturbance d = D sin({c.omega_d:.4g} t), D = {DISTURBANCE_FRACTION:g} x the joint's "
+    if robot.controller.tau_max is not None and np.any(dc.hold > np.asarray(robot.controller.tau_max)):
+        lines.append("  warning: the gravity torque at the centre exceeds an effort limit: give a [case] around a "
+                     "pose the arm can hold")
+    lines.append(f"  disturbance d = D sin({c.omega_d:.4g} t), D = {dc.fraction:g} x the joint's "
                  f"{what} torque {_fmt(dc.scale)} N m = {_fmt(c.D)} N m (give a [case] to choose another)")
     return lines

@@ -103,7 +103,7 @@ def run_design(robot: RobotSpec, *, settling: float | None = None, band: float |
     dcase = robot_case(robot)
     case = dcase.case
     qr0, qrd0, _ = case.reference(0.0)
-    e0, ed0 = -qr0, -qrd0
+    e0, ed0 = 0.0 - qr0, 0.0 - qrd0  # no -0 printed
     lines = [f"smcgen design: robot '{robot.name}' (n = {n}), switching reading '{reading}'"]
     lines += describe_case(dcase, robot)
     if settling is not None:
