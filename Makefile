@@ -104,6 +104,7 @@ bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_derive.py
 	$(BIN)/python benchmarks/bench_c.py
 	$(BIN)/python benchmarks/bench_growth.py
+	$(BIN)/python benchmarks/bench_friction.py --json build/bench/friction.json
 
 clean:
 	rm -rf build reports .pytest_cache
