@@ -397,7 +397,7 @@ def test_cli_writes_a_robot_file_that_loads(tmp_path, capsys):
     urdf = tmp_path / "r.urdf"
     write_urdf(urdf, 3, 2)
     out = tmp_path / "r.toml"
-    assert main(["import-urdf", str(urdf), "--out", str(out)]) == 0
+    assert main(["import-urdf", str(urdf), "--out", str(out), "--no-design"]) == 0
     spec = load_robot(out)
     imp = import_urdf(urdf)
     assert spec.nominal.as_vector() == imp.chain.as_vector() and spec.actual == spec.nominal
@@ -408,7 +408,7 @@ def test_cli_writes_a_robot_file_that_loads(tmp_path, capsys):
     assert text.startswith("# Imported from r.urdf") and "joint1, joint2, joint3" in text
     # deterministic: a second import writes the same bytes
     out2 = tmp_path / "r2.toml"
-    assert main(["import-urdf", str(urdf), "--out", str(out2)]) == 0
+    assert main(["import-urdf", str(urdf), "--out", str(out2), "--no-design"]) == 0
     assert out2.read_bytes() == out.read_bytes()
 
 

@@ -591,23 +591,25 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
                          notes=tuple(notes))
 
 
-#: How far (in units in the last place) a computed number may lie from a shorter decimal and
-#: still be taken as that decimal's round-off (:func:`_decimal_clean`).
-CLEAN_ULPS = 8
+#: How far (in units in the last place) a computed number may lie from a decimal of at most
+#: :data:`CLEAN_DIGITS` significant digits and still be taken as that decimal's round-off
+#: (:func:`_decimal_clean`; a random double is that close to one with odds of about 1e-3).
+CLEAN_ULPS = 4
+CLEAN_DIGITS = 12
 
 
 def _decimal_clean(x):
-    """The shortest decimal within :data:`CLEAN_ULPS` units in the last place of ``x`` (a number
-    or a list of them): the URDF's own decimals back where the import's arithmetic left
-    round-off (0.25000000000000006 -> 0.25, 0.07499999999999996 -> 0.075), while a number
-    that genuinely needs 17 digits keeps them."""
+    """The shortest decimal of at most :data:`CLEAN_DIGITS` digits within :data:`CLEAN_ULPS`
+    units in the last place of ``x`` (a number or a list of them), else ``x``: the URDF's own
+    decimals back where the import's arithmetic left round-off (0.25000000000000006 -> 0.25,
+    0.07499999999999996 -> 0.075), while a number that needs its 17 digits (1/3) keeps them."""
     if isinstance(x, (list, tuple)):
         return [_decimal_clean(v) for v in x]
     v = float(x)
     if v == 0.0 or not math.isfinite(v):
         return v
     tol = CLEAN_ULPS * math.ulp(v)
-    for digits in range(1, 17):
+    for digits in range(1, CLEAN_DIGITS + 1):
         r = float(f"{v:.{digits}g}")
         if abs(r - v) <= tol:
             return r

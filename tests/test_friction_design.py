@@ -1,0 +1,204 @@
+"""Issue 24 / issue 19 item 5: a geared arm tracks out of the box.
+
+* the sliding condition with the friction compensation compiled in, split into its terms,
+  against a finite difference of H0^-1 phi computed in numpy (independent of CasADi's AD);
+* defaults scaled to the robot (reference inside the limits, disturbance = 10 % of the
+  gravity torque) and the paper's case only for the paper's robot;
+* anti-windup from the torque limit: z_max = tau_max / min H0_ii, and z stays inside it in a
+  saturated closed loop;
+* import-urdf: a robot name that is not valid made valid (and said so), ``--name``, the
+  design written into the file so that the imported double pendulum tracks in the C engine
+  with 20 % more mass and its disturbance, decimal-clean numbers, plain numbers in messages;
+* simulate's advice for a joint that does not track names the W to use, not 'run design'.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from derive import derive_dynamics, load_robot
+from derive.model.chain import FRICTION_WIDTH, PlanarChain, RobotSpec, ControllerSpec
+from derive.model.urdf import _decimal_clean, urdf_to_toml
+from derive.sim.reference import Case, simulate
+from derive.studies.defaults import DISTURBANCE_FRACTION, is_paper_robot, robot_case
+from derive.studies.design import TERMS, condition_bound, sliding_trajectory
+from derive.studies.designer import z_max_from_limit
+
+SMCGEN = [sys.executable, "-m", "derive.cli"]
+PENDULUM = REPO / "tests" / "data" / "double_pendulum_simple.urdf"
+ARM3 = REPO / "robots" / "geared_3link.urdf"
+
+
+def _cli(*args):
+    return subprocess.run([*SMCGEN, *map(str, args)], capture_output=True, text=True, cwd=REPO, timeout=600)
+
+
+def _geared(n: int, rng) -> PlanarChain:
+    l = rng.uniform(0.2, 0.5, n)
+    m = rng.uniform(0.5, 2.0, n)
+    return PlanarChain(l=l.tolist(), m=m.tolist(), lc=(0.5 * l).tolist(), I=(m * l * l / 12).tolist(), g=9.81,
+                       fv=rng.uniform(0.1, 0.8, n).tolist(), fc=rng.uniform(0.1, 0.5, n).tolist(),
+                       armature=rng.uniform(0.005, 0.05, n).tolist())
+
+
+@pytest.mark.parametrize("friction", ["reference", "measured"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_condition_terms_match_finite_difference(seed, friction):
+    """lyapunov condition with the case's own disturbance 0: the signed terms mismatch +
+    friction (+ compensation slope, measured) equal d/dt (H0^-1 phi) by a central difference of
+    phi computed with the numpy models, away from velocity reversals (where the plant's sign
+    jumps); with the reference-fed compensation the slope H0^-1 fc0 sech^2(u/w) u'/w (in
+    numpy) is reported, not in the bound."""
+    rng = np.random.default_rng([24, seed])
+    n = 2
+    nom = _geared(n, rng)
+    act = dataclasses.replace(nom, m=[1.2 * v for v in nom.m], fc=[0.7 * v for v in nom.fc],
+                              fv=[1.3 * v for v in nom.fv])
+    case = Case(c=(0.3, -0.2), a=(0.2, -0.15), D=(0.0, 0.0))
+    alpha = [4.0, 4.0]
+    wb = condition_bound(nom, [("a", act)], case, alpha, "lyapunov", T=2.0, dt_eval=0.01, disturbance="case",
+                         friction=friction)
+    t = wb.t
+    h = 1e-6
+    fn, fa = derive_dynamics(n).numeric(nom), derive_dynamics(n).numeric(act)
+
+    def psi(tt):
+        q, qd, qdd, _ = sliding_trajectory(case, alpha, np.array([0.0, tt]))
+        q, qd, qdd = q[1], qd[1], qdd[1]
+        u = case.reference(tt)[1] if friction == "reference" else qd
+        phi = (fn.H(q) @ qdd + fn.M(q, qd) @ qd + fn.G(q) + np.asarray(nom.fv) * u
+               + np.asarray(nom.fc) * np.tanh(u / FRICTION_WIDTH)) - fa.inverse_dynamics(q, qd, qdd)
+        ud = case.reference(tt)[2] if friction == "reference" else qdd
+        slope = np.asarray(nom.fc) * (1 - np.tanh(u / FRICTION_WIDTH) ** 2) / FRICTION_WIDTH * ud
+        return np.linalg.solve(fn.H(q), phi), qd, u, np.linalg.solve(fn.H(q), slope)
+
+    checked = 0
+    for k in range(5, len(t) - 5, 7):
+        _, qd, u, slope = psi(t[k])
+        if np.min(np.abs(qd)) < 0.05 or np.min(np.abs(u)) < 0.05:
+            continue  # a reversal nearby: the sign jumps, the tanh is steep
+        fd = (psi(t[k] + h)[0] - psi(t[k] - h)[0]) / (2 * h)
+        if friction == "reference":  # the slope is reported apart, not in the bound
+            fd = fd - slope
+        np.testing.assert_allclose(wb.series["a"][k], np.abs(fd), rtol=1e-5, atol=1e-6)
+        checked += 1
+    assert checked >= 10
+    for j in range(n):
+        assert set(wb.terms[j]) == set(TERMS)
+        assert sum(wb.shares(j).values()) == pytest.approx(1.0)
+    if friction == "reference":
+        assert wb.terms[0]["compensation slope"] == 0.0 and np.all(wb.excluded["compensation slope"] > 100)
+    else:
+        assert wb.excluded == {} and max(wb.terms[j]["compensation slope"] for j in range(n)) > 0
+
+
+def test_defaults_scaled_to_the_robot():
+    """Without [case]: the reference lies inside the joint limits and below half the speed
+    limit, the disturbance is 10 % of each joint's largest gravity torque (checked against a
+    fine grid of poses); the paper's robot keeps the paper's case."""
+    paper = RobotSpec.paper()
+    assert is_paper_robot(paper) and robot_case(paper).case == Case.paper(2)
+    rng = np.random.default_rng(3)
+    chain = _geared(2, rng)
+    lim = {"lower": [-0.5, 0.2], "upper": [1.5, 0.6], "velocity": [0.3, 5.0]}
+    robot = RobotSpec("arm", chain, chain, ControllerSpec(alpha=(2.0, 2.0), W=(1.0, 1.0)), limits=lim)
+    dc = robot_case(robot)
+    assert dc.source == "scaled"
+    t = np.linspace(0, 2, 401)
+    qr, qrd, _ = dc.case.reference(t)
+    assert np.all(qr > np.array(lim["lower"])) and np.all(qr < np.array(lim["upper"]))
+    assert np.all(np.abs(qrd) <= 0.5 * np.array(lim["velocity"]) + 1e-12)
+    num = derive_dynamics(2).numeric(chain)
+    grid = [np.array([a, b]) for a in np.linspace(-0.5, 1.5, 81) for b in np.linspace(0.2, 0.6, 21)]
+    gmax = np.abs(np.array([num.G(q) for q in grid])).max(axis=0)
+    np.testing.assert_allclose(np.asarray(dc.case.D), DISTURBANCE_FRACTION * gmax, rtol=2e-2)
+
+
+def test_anti_windup_from_the_torque_limit():
+    """z_max = tau_max / min H0_ii along the sliding motion, and with the torque saturated the
+    closed loop keeps |z| <= z_max (without the bound z winds up far beyond it)."""
+    rng = np.random.default_rng(5)
+    chain = _geared(2, rng)
+    tau_max = (0.3, 0.2)  # far below what gravity needs: saturated all the time
+    robot = RobotSpec("arm", chain, chain, ControllerSpec(alpha=(4.0, 4.0), W=(50.0, 50.0), tau_max=tau_max))
+    case = Case(c=(0.0, 0.0), a=(0.2, -0.2), D=(0.0, 0.0))
+    zmax = z_max_from_limit(robot, case, [4.0, 4.0], "lyapunov", T=2.0)
+    H = derive_dynamics(2).numeric(chain).H
+    q = sliding_trajectory(case, [4.0, 4.0], np.arange(0, 2.005, 0.01))[0]
+    np.testing.assert_allclose(zmax, np.asarray(tau_max) / np.min([np.diag(H(x)) for x in q], axis=0), rtol=1e-12)
+    kw = dict(case=case, T=1.0, tau_max=tau_max)
+    on = simulate(chain, chain, [4.0, 4.0], [50.0, 50.0], z_max=zmax, **kw)
+    off = simulate(chain, chain, [4.0, 4.0], [50.0, 50.0], **kw)
+    assert np.all(np.abs(on.z) <= zmax + 1e-12)
+    assert np.max(np.abs(off.z[-1]) / zmax) > 1.0
+
+
+def test_decimal_clean():
+    assert _decimal_clean(0.25000000000000006) == 0.25
+    assert _decimal_clean(0.07499999999999996) == 0.075
+    assert _decimal_clean([0.030000000000000002, 1 / 3]) == [0.03, 1 / 3]  # 1/3 needs its digits
+    assert _decimal_clean(math.pi) == math.pi
+    text = urdf_to_toml(ARM3)
+    assert "l = [0.3, 0.25, 1.0]" in text and "armature = [0.05, 0.03, 0.0045]" in text
+    assert "Sign of g" in text and "g = -9.81" in text
+
+
+def test_import_names_and_designs_the_pendulum(tmp_path):
+    """'2dof_planar' becomes 'robot_2dof_planar' (said on stdout's file comment), --name chooses,
+    a bad --name is one line, exit 2, nothing written; the written file carries the design
+    (alpha for 1 s, z_max, [case] with D = 10 % of gravity) and tracks in the C engine with
+    the last link 20 % heavier and the file's disturbance."""
+    bad = tmp_path / "bad.toml"
+    proc = _cli("import-urdf", PENDULUM, "--name", "2dof", "--no-design", "--out", bad)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and "--name" in proc.stderr
+    assert not bad.exists()
+    named = tmp_path / "named.toml"
+    assert _cli("import-urdf", PENDULUM, "--name", "pend", "--no-design", "--out", named).returncode == 0
+    assert load_robot(named).name == "pend"
+    out = tmp_path / "dp.toml"
+    proc = _cli("import-urdf", PENDULUM, "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    text = out.read_text()
+    assert "'2dof_planar' is not a valid robot-file name" in text and "robot_2dof_planar" in text
+    robot = load_robot(out)
+    assert robot.name == "robot_2dof_planar"
+    ctl = robot.controller
+    assert ctl.z_max is not None and ctl.tau_max == (2.0, 1.0)
+    case = Case.from_dict(robot.case, 2)
+    num = derive_dynamics(2).numeric(robot.nominal)
+    g1 = 9.81 * (0.2 * 0.1 + 0.1 * 0.3)  # both links horizontal
+    assert case.D[0] == pytest.approx(0.1 * g1, rel=1e-3)
+    assert np.all(np.abs(num.G(np.asarray(case.c))) <= np.asarray(ctl.tau_max))
+    from derive.sim.csim import simulate_c
+
+    heavy = dataclasses.replace(robot.actual, m=[robot.actual.m[0], 1.2 * robot.actual.m[1]],
+                                I=[robot.actual.I[0], 1.2 * robot.actual.I[1]])
+    res = simulate_c(robot.nominal, heavy, ctl.alpha, ctl.W, case=case, T=6.0, tau_max=ctl.tau_max, z_max=ctl.z_max)
+    e, _ = res.errors(case)
+    assert np.abs(e[res.t >= 3.0]).max() <= 2e-3
+
+
+def test_plain_numbers_in_messages(tmp_path):
+    urdf = tmp_path / "neg.urdf"
+    urdf.write_text(PENDULUM.read_text().replace('<mass value="0.1"/>', '<mass value="-1.2"/>'))
+    proc = _cli("import-urdf", urdf, "--out", tmp_path / "x.toml")
+    assert proc.returncode == 2 and "got -1.2" in proc.stderr and "np.float64" not in proc.stderr
+
+
+def test_simulate_advice_names_the_w(tmp_path):
+    """The paper's W = [1, 3] on the paper's arm: joint 2 does not track, and the sentence says
+    W[2] is below this plant's sliding condition and names a W that meets it."""
+    proc = _cli("simulate", "--out", tmp_path / "run.csv")
+    assert proc.returncode == 0, proc.stderr
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("smcgen: joint 2 does not track")][0]
+    assert "is below this plant's sliding condition" in line and "design" not in line
+    proposed = float(line.rsplit("at least ", 1)[1])
+    robot = RobotSpec.paper()
+    wb = condition_bound(robot.nominal, [("a", robot.actual)], Case.paper(2), [2.0, 2.0])
+    assert proposed >= wb.bound[1]
