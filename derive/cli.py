@@ -326,8 +326,6 @@ def _print_tracking(res, case, advice=None) -> None:
 def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
     """What to change when a joint does not track: checked against the run's own numbers, never
     'run design' for the W design proposed.  Returns ``advice(j, row) -> str``."""
-    import numpy as np
-
     cache = {}
 
     def bound():
@@ -574,13 +572,21 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
     from .studies.sampled import write_sampled_report
 
     _check_out(args.out, "folder")
-    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
+    robot = _load_robot_arg(args.robot, None)
     if args.W:
-        W = _float_list(args.W, robot.n, "--W")
-    else:
+        W = _float_list(args.W, (robot or RobotSpec.paper()).n, "--W")
+        src = "--W"
+    elif robot is not None:  # the file's W: what the user designed and will run
+        W = list(robot.controller.W)
+        src = "the robot file's W (--W to give another)"
+    else:  # the built-in paper arm (make sampled): the designed W, as the study has always run
+        robot = RobotSpec.paper()
         ctl = robot.controller
         wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
         W = list(wb.propose(1.2))
+        src = "1.2 x the sliding condition for the paper's arm (no --robot)"
+    robot = robot or RobotSpec.paper()
+    print(f"smcgen sampled: robot '{robot.name}', W = {_plain(W)} ({src})")
     out = write_sampled_report(args.out, robot, W)
     print(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
     return 0
@@ -851,7 +857,8 @@ def _build_parser() -> _Parser:
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")
     sp.add_argument("--robot", help="robot TOML file (default: Table A)")
-    sp.add_argument("--W", help="switching weights (default: 1.2 x the sliding condition for the robot)")
+    sp.add_argument("--W", help="switching weights (default: the robot file's W; without --robot, 1.2 x the sliding "
+                               "condition for the paper's arm)")
     sp.add_argument("--out", default="reports/sampled", help="report folder (created or replaced)")
     sp.set_defaults(func=_cmd_sampled)
 

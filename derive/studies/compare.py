@@ -23,6 +23,7 @@ from ..sim.csim import simulate_c
 from .design import condition_bound
 from ..sim.metrics import case_metrics, hf_power_share, total_variation_per_second
 from ..sim.reference import Case, SimResult
+from .defaults import describe_case, plant_label, robot_case
 from .sliding import ideal_sliding_trajectory
 
 __all__ = ["CONTROLLERS", "run_compare", "write_compare_report"]
@@ -43,12 +44,13 @@ ZOOM = (6.0, 6.1)
 
 
 def designed_W(robot: RobotSpec, law: str, reading: str, margin: float = 1.2) -> list | None:
-    """W from the sliding condition for Table A (worst-case disturbance), or None for ct."""
+    """W from the sliding condition for the robot and its case (worst-case disturbance), or None for ct."""
     if law == "ct":
         return None
     cond = "conventional" if law.startswith("smc-") else reading
     gain = robot.controller.c_eff if law.startswith("smc-") else robot.controller.alpha
-    wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), gain, cond)
+    wb = condition_bound(robot.nominal, [("actual", robot.actual)], robot_case(robot).case, gain, cond,
+                         friction=robot.controller.friction_compensation)
     return [float(w) for w in wb.propose(margin)]
 
 
@@ -96,8 +98,7 @@ def _entry(runs: dict, case: Case, law: str, alpha, c, W) -> dict:
 
 def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0) -> dict:
     """Every controller at both W sets and both step sizes; returns results and the runs."""
-    n = robot.n
-    case = Case.paper(n)
+    case = robot_case(robot).case
     alpha = list(robot.controller.alpha)
     c = list(robot.controller.c_eff)
     phi = list(robot.controller.phi_eff)
@@ -110,7 +111,8 @@ def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0) -> dict:
                 continue
             Wr = published if W is None else W
             runs = {dt: simulate_c(robot.nominal, robot.actual, alpha, Wr, reading, dt=dt, T=T, case=case,
-                                   law=law, c=c, phi=phi) for dt in (DT_COARSE, DT_FINE)}
+                                   law=law, c=c, phi=phi, friction=robot.controller.friction_compensation)
+                    for dt in (DT_COARSE, DT_FINE)}
             key = f"{label} @ {wname} W"
             results[key] = {"controller": label, "law": law, "reading": reading, "W_set": wname,
                             **_entry(runs, case, law, alpha, c, Wr if law != "ct" else None)}
@@ -223,12 +225,12 @@ def _f(v, d=3):
 
 def _markdown(data: dict) -> str:
     R = data["results"]
-    lines = ["# Controller family on the paper's case", "",
-             f"Table A plant, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
-             f"phi = {data['phi']}), disturbance 0.5 sin(pi t), compiled C engine, RK4 at dt = {DT_COARSE} s "
+    lines = [f"# Controller family on {data['plant']}", "",
+             f"{data['plant']}, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
+             f"phi = {data['phi']}), {data['case_text']}, compiled C engine, RK4 at dt = {DT_COARSE} s "
              f"(accuracy, effort, invariance) and {DT_FINE} s (chattering, second column). Designed W: "
-             f"{data['margin']} x the sliding condition of each law for Table A with a worst-case disturbance "
-             "(`smcgen design`).", "",
+             f"{data['margin']} x the sliding condition of each law for this robot and case with a worst-case "
+             "disturbance (`smcgen design`).", "",
              "| controller | W | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | settling 5 % [s] | "
              f"TV(tau)/s dt={DT_COARSE} | TV(tau)/s dt={DT_FINE} | HF share dt={DT_COARSE} | HF share dt={DT_FINE} | "
              "RMS tau [N m] | max \\|e − e_ideal\\| [rad] |",
@@ -252,7 +254,9 @@ def _markdown(data: dict) -> str:
 def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2) -> Path:
     """Run everything and write ``out_dir`` atomically."""
     res = run_compare(robot, margin)
-    data = {"robot": robot.name, "alpha": res["alpha"], "phi": list(robot.controller.phi_eff), "margin": margin,
+    dc = robot_case(robot)
+    data = {"robot": robot.name, "plant": plant_label(robot),
+            "case_text": "; ".join(ln.strip() for ln in describe_case(dc, robot)), "alpha": res["alpha"], "phi": list(robot.controller.phi_eff), "margin": margin,
             "dt": [DT_COARSE, DT_FINE], "results": res["results"]}
     data["claims"] = _claims(res["results"])
     with atomic_dir(out_dir) as tmp:

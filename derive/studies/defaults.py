@@ -30,7 +30,7 @@ from ..model.dynamics import derive_dynamics
 from ..sim.reference import Case
 
 __all__ = ["DISTURBANCE_FRACTION", "LIMIT_MARGIN", "DefaultCase", "is_paper_robot", "robot_case",
-           "torque_scale", "describe_case"]
+           "torque_scale", "describe_case", "plant_label"]
 
 #: The default disturbance bound as a fraction of each joint's torque scale (:func:`torque_scale`).
 DISTURBANCE_FRACTION = 0.1
@@ -149,6 +149,12 @@ def robot_case(robot: RobotSpec, fraction: float = DISTURBANCE_FRACTION) -> Defa
     hold = np.abs(num.G(c))
     hold = np.where(hold <= 1e-12 * max(1.0, float(np.max(scale))), 0.0, hold)  # round-off of a zero torque
     return DefaultCase(base.with_disturbance(tuple(float(v) for v in D)), "scaled", scale, kind, hold, fraction)
+
+
+def plant_label(robot: RobotSpec) -> str:
+    """How reports name the robot they ran: ``robot 'NAME'``, with "(the paper's Table A)" for
+    the paper's arm."""
+    return f"robot '{robot.name}'" + (" (the paper's Table A)" if is_paper_robot(robot) else "")
 
 
 def _fmt(xs) -> str:

@@ -27,6 +27,7 @@ from ..model.chain import RobotSpec
 from ..sim.csim import CEngineError, build_sim_program, sim_command, simulate_c
 from ..sim.metrics import case_metrics
 from ..sim.reference import Case, SimResult
+from .defaults import plant_label, robot_case
 
 __all__ = ["Sensor", "simulate_sampled", "run_study", "write_sampled_report"]
 
@@ -55,8 +56,8 @@ def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, se
     """One sampled run of the generated controller step; rows at the sample times."""
     n = robot.n
     ctl = robot.controller
-    case = case or Case.paper(n)
-    exe = build_sim_program(n)
+    case = case or robot_case(robot).case
+    exe = build_sim_program(n, friction=ctl.friction_compensation)
     with tempfile.TemporaryDirectory(prefix="smcgen-sampled-") as tmp:
         out = Path(tmp) / "s.csv"
         cmd = sim_command(exe, robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, 1.0 / sample_hz, T, 0.0,
@@ -83,17 +84,19 @@ def _summary(res: SimResult, case: Case) -> dict:
 
 def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0) -> dict:
     """The ideal loop and every sampled variant; returns plain data."""
-    case = Case.paper(robot.n)
+    case = robot_case(robot).case
     ctl = robot.controller
     ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
-                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff)
-    out = {"W": [float(w) for w in W], "ideal": _summary(ideal, case), "runs": []}
+                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff, tau_max=ctl.tau_max, z_max=ctl.z_max,
+                       freeze=ctl.freeze_on_saturation, friction=ctl.friction_compensation)
+    out = {"robot": robot.name, "plant": plant_label(robot), "W": [float(w) for w in W],
+           "ideal": _summary(ideal, case), "runs": []}
     for sensor in sensors:
         for rate in rates:
             for fc in filters:
                 if fc >= rate / 2:
                     continue
-                res = simulate_sampled(robot, W, rate, fc, sensor, T=T)
+                res = simulate_sampled(robot, W, rate, fc, sensor, T=T, case=case)
                 out["runs"].append({"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
                                     **_summary(res, case)})
     return out
@@ -180,7 +183,7 @@ def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path
         (tmp / "sampled.json").write_text(json.dumps(data, indent=1) + "\n")
         f = lambda xs: ", ".join(f"{x:.3g}" for x in xs)  # noqa: E731
         md = ["# The sampled controller step versus the ideal continuous loop", "",
-              f"Table A plant, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
+              f"{data['plant']}, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
               f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
               "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
               "plant RK4 with 10 substeps, acceleration = first-order low-pass (cutoff below) of the difference of "
