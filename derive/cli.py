@@ -198,6 +198,30 @@ def _stage_printer():
     return stage
 
 
+def _shown(path: str) -> str:
+    """A path for a generated file's text: as given when relative, else its name (no absolute
+    paths in generated output)."""
+    return path if not os.path.isabs(path) else os.path.basename(path)
+
+
+def _generate_command(args: argparse.Namespace, n: int) -> str:
+    """The exact ``smcgen generate`` command of these options (recorded in the generated README)."""
+    import shlex
+
+    parts = ["smcgen", "generate", "--n", str(n)]
+    for opt, val in (("--robot", args.robot), ("--specialize", args.specialize)):
+        if val is not None:
+            parts += [opt, _shown(val)]
+    for opt, val in (("--law", args.law), ("--laws", args.laws), ("--readings", args.readings),
+                     ("--protections", args.protections), ("--prefix", args.prefix)):
+        if val is not None:
+            parts += [opt, val]
+    if args.no_fold:
+        parts.append("--no-fold")
+    parts += ["--out", _shown(args.out)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
 def _cmd_generate(args: argparse.Namespace) -> int:
     import dataclasses
     from pathlib import Path
@@ -243,7 +267,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     config = GenerateConfig(n=n, robot=robot, laws=laws, specialize=special, readings=readings, name=name,
-                            protections=protections, fold=not args.no_fold)
+                            protections=protections, fold=not args.no_fold, command=_generate_command(args, n))
     try:
         target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
     except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)

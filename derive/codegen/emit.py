@@ -114,6 +114,9 @@ class GenerateConfig:
     name: str | None = None
     protections: tuple = PROTECTIONS
     fold: bool = True
+    #: the exact command that made this output (``smcgen generate`` records it), written into the
+    #: generated README and banners as the way to regenerate; None: described from the options
+    command: str | None = None
 
     @property
     def folded(self) -> tuple:
@@ -207,6 +210,7 @@ def input_hash(config: GenerateConfig) -> str:
         "name": config.stem,
         "protections": list(config.protections),
         "fold": config.fold,
+        **({"command": config.command} if config.command else {}),
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -588,6 +592,8 @@ def regenerate_hint(config: GenerateConfig) -> str:
         parts.append("--no-fold")
     if not parts:
         return f"`make generate N={config.n}`"
+    if config.command and "*/" not in config.command and "-->" not in config.command and "`" not in config.command:
+        return f"`{config.command}`"  # (a command that would end a C or HTML comment is described instead)
     return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"
 
 

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 6277d7ff269dca77afe6c1ba8b433f3b06ac78805ac10be8e8797585118280b9 */
+ * inputs sha256: eb4caf759299293d2ea0bf5fd2d7f14b06df5bdbafc21dc02f88fc6497b5e938 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
