@@ -202,3 +202,23 @@ def test_simulate_advice_names_the_w(tmp_path):
     robot = RobotSpec.paper()
     wb = condition_bound(robot.nominal, [("a", robot.actual)], Case.paper(2), [2.0, 2.0])
     assert proposed >= wb.bound[1]
+
+
+def test_generated_readme_records_the_command(tmp_path):
+    """The README of a non-default generation records the exact command; run again from the same
+    folder, that command writes the same bytes."""
+    import re
+    import shlex
+
+    assert _cli("import-urdf", PENDULUM, "--no-design", "--out", tmp_path / "p.toml").returncode == 0
+    cmd = [*SMCGEN, "generate", "--robot", "p.toml", "--laws", "dsmc,ct", "--out", "gen"]
+    env = {"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"}
+    assert subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=env).returncode == 0
+    readme = (tmp_path / "gen" / "n2" / "README.md").read_text()
+    m = re.search(r"\| regenerate with \| `([^`]+)` \|", readme)
+    assert m and m.group(1) == "smcgen generate --n 2 --robot p.toml --laws dsmc,ct --out gen"
+    first = {p.name: p.read_bytes() for p in (tmp_path / "gen" / "n2").iterdir()}
+    args = shlex.split(m.group(1))[1:]
+    proc = subprocess.run([*SMCGEN, *args], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert {p.name: p.read_bytes() for p in (tmp_path / "gen" / "n2").iterdir()} == first

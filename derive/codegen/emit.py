@@ -210,7 +210,7 @@ def input_hash(config: GenerateConfig) -> str:
         "name": config.stem,
         "protections": list(config.protections),
         "fold": config.fold,
-        **({"command": config.command} if config.command else {}),
+        **({"command": config.command} if config.command and _option_parts(config) else {}),
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -574,7 +574,18 @@ def plan(config: GenerateConfig) -> Plan:
 
 
 def regenerate_hint(config: GenerateConfig) -> str:
-    """How to regenerate this output: ``make generate N=n`` for the defaults, else the options."""
+    """How to regenerate this output: ``make generate N=n`` for the defaults, else the command
+    that made it (``config.command``) or, without one, the options."""
+    parts = _option_parts(config)
+    if not parts:
+        return f"`make generate N={config.n}`"
+    if config.command and "*/" not in config.command and "-->" not in config.command and "`" not in config.command:
+        return f"`{config.command}`"  # (a command that would end a C or HTML comment is described instead)
+    return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"
+
+
+def _option_parts(config: GenerateConfig) -> list:
+    """What differs from ``make generate N=n``'s defaults, in words (empty: nothing)."""
     parts = []
     if config.robot != default_robot(config.n):
         parts.append(f"robot '{config.robot.name}'")
@@ -590,11 +601,7 @@ def regenerate_hint(config: GenerateConfig) -> str:
         parts.append(f"--protections {','.join(config.protections) or 'none'}")
     if not config.fold:
         parts.append("--no-fold")
-    if not parts:
-        return f"`make generate N={config.n}`"
-    if config.command and "*/" not in config.command and "-->" not in config.command and "`" not in config.command:
-        return f"`{config.command}`"  # (a command that would end a C or HTML comment is described instead)
-    return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"
+    return parts
 
 
 def banner(version: str, digest: str, what: str, regen: str) -> str:

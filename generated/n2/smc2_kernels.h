@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: eb4caf759299293d2ea0bf5fd2d7f14b06df5bdbafc21dc02f88fc6497b5e938 */
+ * inputs sha256: 6c5b501d9913f16eed261e35d418b15ef465152c6ee8086807c18f85cd44dc5c */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
