@@ -706,7 +706,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     log = _read_log_arg(args.log, robot.n, False)
     window = _window_samples(args.window, log.t)
     try:
-        t, pred, raw = predict(robot.nominal, log, window)
+        t, pred, raw = predict(robot.nominal, log, window, torque_hold=args.torque == "held")
     except LogError as exc:
         raise UsageError(f"{args.log}: {exc}") from None
     n = robot.n
@@ -754,6 +754,8 @@ def _add_identification_parsers(sub) -> None:
     pr.add_argument("--log", required=True, help="CSV: t, q1..qn [, dq, ddq] [, tau1..taun for the RMS error]")
     pr.add_argument("--out", required=True)
     pr.add_argument("--window", default="0.2", help="Savitzky-Golay window [s]")
+    pr.add_argument("--torque", choices=("held", "sampled"), default="held",
+                    help="how the log's torques pair with its samples, as for identify (default held)")
     pr.set_defaults(func=_cmd_predict)
 
 

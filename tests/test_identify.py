@@ -165,6 +165,24 @@ def test_predict_held_out(setup, capsys):
     assert np.all(rel["prior"] > 2 * rel["id"]), rel
 
 
+@pytest.mark.parametrize("torque", ["held", "sampled"])
+def test_predict_on_the_training_log_reproduces_identify(setup, torque):
+    """predict pairs torques and samples as identify does (same --torque): on the training log,
+    the identified chain's prediction error is identify's residual RMS, per joint."""
+    g, d, true, prior, robot, out = setup
+    log = idf.read_log(d / "fit.csv", 2)
+    res = idf.identify(prior, log, 101, torque_hold=torque == "held")
+    ch, _ = idf.consistent_chain(prior, res.names, res.theta)
+    K = rg.base_map(prior.l, g != 0.0)
+    if not np.allclose(K @ rg.phys_vector(ch), res.theta, rtol=1e-9, atol=1e-12):
+        pytest.fail("the consistent chain does not reproduce the identified base parameters")
+    t, pred, raw = idf.predict(ch, log, 101, torque_hold=torque == "held")
+    np.testing.assert_array_equal(t, res.t)
+    np.testing.assert_allclose(raw, res.tau, rtol=0, atol=1e-12)
+    rms = np.sqrt(np.mean((raw - pred) ** 2, axis=0))
+    np.testing.assert_allclose(rms, res.rms, rtol=1e-7)
+
+
 def test_identified_controller_meets_steady_state(setup, capsys):
     """Computed torque on the nominal model, plant = the true chain, the paper's reference:
     built from the identified file it meets the steady-state requirement |e| < 0.005 rad over

@@ -508,6 +508,37 @@ class Identification:
         return "\n".join(lines)
 
 
+def _raw_samples(log: Log, window: int, torque_hold: bool):
+    """The raw samples 1 .. N0 - 2 that :func:`identify` and :func:`predict` both evaluate the
+    model on, paired with the torques the same way: q; rates and accelerations as logged or by
+    central differences of q; the torque, averaged over the two samples the second difference
+    spans when it is held (``torque_hold``; not when accelerations are logged), None without
+    torques; and the rate that decides the Coulomb sign (logged, or a short Savitzky-Golay
+    derivative, about w / 5 samples: little noise, little smearing of the reversal)."""
+    dt = _sampling(log.t, window, SG_DEGREE)
+    Q = log.q
+    N0 = log.t.size
+    q = Q[1:-1]
+    qd = (Q[2:] - Q[:-2]) / (2.0 * dt) if log.dq is None else log.dq[1:-1]
+    tau = None
+    if log.ddq is None:
+        qdd = (Q[2:] - 2.0 * Q[1:-1] + Q[:-2]) / (dt * dt)
+        if log.tau is not None:
+            tau = 0.5 * (log.tau[:-2] + log.tau[1:-1]) if torque_hold else log.tau[1:-1]
+    else:
+        qdd = log.ddq[1:-1]
+        tau = None if log.tau is None else log.tau[1:-1]
+    if log.dq is None:
+        ws = max(SG_DEGREE + 3, (window // 5) | 1)
+        hs = (ws - 1) // 2
+        vs = np.empty_like(q)
+        vs[hs - 1:N0 - 1 - hs] = savgol(Q, ws, SG_DEGREE, 1, dt)
+        vs[:hs - 1], vs[N0 - 1 - hs:] = vs[hs - 1], vs[N0 - 2 - hs]
+    else:
+        vs = qd
+    return q, qd, qdd, tau, vs
+
+
 def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | None = None,
              torque_hold: bool = True) -> Identification:
     """Weighted least squares of the base parameters of ``chain``'s geometry from ``log``.
@@ -554,27 +585,9 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     lateral = rg.is_lateral(chain) if lateral is None else bool(lateral)
     names = rg.base_names(n, rg.has_gravity(chain), lateral)
     nb = len(names)
-    dt = _sampling(log.t, window, SG_DEGREE)
     Q = log.q
     N0 = log.t.size
-    # raw samples 1 .. N0 - 2: central differences where the log lacks rates / accelerations
-    q = Q[1:-1]
-    qd = (Q[2:] - Q[:-2]) / (2.0 * dt) if log.dq is None else log.dq[1:-1]
-    if log.ddq is None:
-        qdd = (Q[2:] - 2.0 * Q[1:-1] + Q[:-2]) / (dt * dt)
-        tau = 0.5 * (log.tau[:-2] + log.tau[1:-1]) if torque_hold else log.tau[1:-1]
-    else:
-        qdd, tau = log.ddq[1:-1], log.tau[1:-1]
-    # the rate that decides the Coulomb sign and the reversal band: logged, or a short SG
-    # derivative (about w / 5 samples: little noise, little smearing of the reversal)
-    if log.dq is None:
-        ws = max(SG_DEGREE + 3, (window // 5) | 1)
-        hs = (ws - 1) // 2
-        vs = np.empty_like(q)
-        vs[hs - 1:N0 - 1 - hs] = savgol(Q, ws, SG_DEGREE, 1, dt)
-        vs[:hs - 1], vs[N0 - 1 - hs:] = vs[hs - 1], vs[N0 - 2 - hs]
-    else:
-        vs = qd
+    q, qd, qdd, tau, vs = _raw_samples(log, window, torque_hold)
     Y = _base_regressor(chain, q, qd, qdd, lateral)  # (N0 - 2, n, nb)
     fcs = slice(nb - n, nb)
     Y[:, :, fcs] = np.eye(n)[None] * np.sign(vs)[:, None, :]
@@ -742,8 +755,16 @@ def write_figure(res: Identification, path) -> None:
     plt.close(fig)
 
 
-def predict(chain: PlanarChain, log: Log, window: int = 101):
-    """Torques ``chain`` (with its joint terms) predicts on a log.
+def predict(chain: PlanarChain, log: Log, window: int = 101, torque_hold: bool = True):
+    """Torques ``chain`` (with its joint terms) predicts on a log, paired with the logged
+    torques exactly as :func:`identify` pairs them.
+
+    The model torque is evaluated on the same raw samples as :func:`identify`'s regressor
+    (:func:`_raw_samples`: central differences where the log lacks rates or accelerations, the
+    Coulomb sign of the short Savitzky-Golay rate), and the same zero-phase filter S
+    (:func:`smoothing_coefficients`) is applied to it and to the logged torque, held-averaged
+    when ``torque_hold``.  So the RMS of ``tau_logged - tau_pred`` of the chain ``identify``
+    returns, on its training log, is ``identify``'s residual RMS.
 
     Parameters
     ----------
@@ -753,15 +774,19 @@ def predict(chain: PlanarChain, log: Log, window: int = 101):
         Angles (and rates, accelerations if logged); torques optional.
     window : int
         Savitzky-Golay window in samples, as in :func:`identify`.
+    torque_hold : bool
+        As in :func:`identify` (``--torque held`` / ``sampled``).
 
     Returns
     -------
     (t, tau_pred, tau_logged)
-        On the interior samples; ``tau_logged`` is the raw logged torque there, or None.
+        On the samples the filter leaves (``(window - 1) / 2`` dropped at either end);
+        ``tau_logged`` is the filtered logged torque there, or None.
     """
-    tau = log.tau if log.tau is not None else np.zeros_like(log.q)
-    t, q, qd, qdd, tau_s = estimate_derivatives(log.t, log.q, tau, log.dq, log.ddq, window)
-    pred = rg.torque(chain, q, qd, qdd)
+    q, qd, qdd, tau, vs = _raw_samples(log, window, torque_hold)
+    fc = np.asarray(getattr(chain, "fc", None) or np.zeros(chain.n), float)
+    model = rg.torque(chain, q, qd, qdd, fc=np.zeros(chain.n)) + fc * np.sign(vs)
+    c = smoothing_coefficients(window)
     h = (window - 1) // 2
-    raw = None if log.tau is None else log.tau[h:log.t.size - h]
-    return t, pred, raw
+    t = log.t[h:log.t.size - h]
+    return t, _fir(model, c), None if tau is None else _fir(tau, c)
