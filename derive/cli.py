@@ -416,16 +416,35 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
     t0 = _finite(args.t0, "--t0")
-    if T / dt > 5e7:
-        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
     from .studies.defaults import describe_case, robot_case
 
-    try:
-        dcase = robot_case(robot)
-    except ValueError as exc:
-        raise UsageError(f"{robot.source}: [case] {exc}") from None
-    opts["case"] = dcase.case
-    if args.engine == "python":
+    engine = args.engine or ("python" if args.reference else "c")
+    if args.reference:
+        from .sim.tabulated import ReferenceError, read_reference
+
+        if engine != "python":
+            raise UsageError("--reference runs the python engine (the C engine takes the [case] reference only): "
+                             "leave out --engine c")
+        vel = (robot.limits or {}).get("velocity")
+        try:
+            tab = read_reference(args.reference, n, vel)
+        except ReferenceError as exc:
+            raise UsageError(str(exc)) from None
+        t0, t_end = tab.t_range
+        dt = float(tab._t[1] - tab._t[0])
+        T = t_end - t0
+        opts["case"] = tab
+        opts["q0"], opts["qd0"] = tab._q[0].tolist(), tab._qd[0].tolist()
+        dcase = None
+    else:
+        try:
+            dcase = robot_case(robot)
+        except ValueError as exc:
+            raise UsageError(f"{robot.source}: [case] {exc}") from None
+        opts["case"] = dcase.case
+    if T / dt > 5e7:
+        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
+    if engine == "python":
         from .sim.reference import simulate
 
         res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, **opts)
@@ -438,11 +457,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         except CEngineError as exc:
             raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out, opts["case"])
-    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
+    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {engine}, robot '{robot.name}', "
           f"switching {switching}, law {law}, W = {_plain(W)}, alpha = {_plain(alpha)}, dt = {dt!r}, T = {T!r}, "
           f"friction compensation from the {'reference' if friction == 'reference' else 'measured'} velocity)")
-    for line in describe_case(dcase, robot):
-        print(line)
+    if dcase is None:
+        print(f"reference: {args.reference} ({len(tab._t)} rows at dt = {dt!r} s, followed from its first pose; "
+              "no disturbance); the CSV is a log smcgen identify reads (torques sampled at the rows: "
+              "identify --torque sampled)")
+    else:
+        for line in describe_case(dcase, robot):
+            print(line)
     _print_tracking(res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max,
                                                         friction))
     return 0
@@ -813,8 +837,12 @@ def _build_parser() -> _Parser:
     from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
-    s.add_argument("--engine", choices=("c", "python"), default="c",
-                   help="c: the compiled generated library; python: the independent reference")
+    s.add_argument("--reference", metavar="FILE.csv",
+                   help="follow this trajectory (smcgen excite's t, q, dq, ddq) from its first pose, at its step, "
+                        "instead of the [case] reference (python engine)")
+    s.add_argument("--engine", choices=("c", "python"), default=None,
+                   help="c: the compiled generated library; python: the independent reference (default: c; "
+                        "python with --reference)")
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
@@ -895,7 +923,8 @@ def _build_parser() -> _Parser:
     r.add_argument("--T", default="10", help="duration [s]")
     r.add_argument("--t0", default="0", help="start time [s] (default 0; the paper's first sample is 0.01)")
     r.add_argument("--engine", choices=("c", "python"), default="c",
-                   help="c: the compiled generated library; python: the independent reference")
+                   help="c: the compiled generated library; python: the independent reference (default: c; "
+                        "python with --reference)")
     r.add_argument("--out", default="reports/paper_case", help="report folder (created or replaced)")
     r.set_defaults(func=_cmd_paper)
     _add_identification_parsers(sub)

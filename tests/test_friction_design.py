@@ -222,3 +222,72 @@ def test_generated_readme_records_the_command(tmp_path):
     proc = subprocess.run([*SMCGEN, *args], cwd=tmp_path, capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr
     assert {p.name: p.read_bytes() for p in (tmp_path / "gen" / "n2").iterdir()} == first
+
+
+ARM2 = """name = "arm2f"
+[nominal]
+l = [0.4, 0.3]
+m = [1.5, 0.8]
+lc = [0.2, 0.15]
+I = [0.02, 0.006]
+g = 9.81
+fv = [0.4, 0.2]
+fc = [0.3, 0.15]
+armature = [0.03, 0.01]
+[controller]
+alpha = [8.0, 8.0]
+W = [50.0, 50.0]
+[limits]
+velocity = [2.5, 2.5]
+"""
+
+
+@pytest.fixture(scope="module")
+def excitation(tmp_path_factory):
+    d = tmp_path_factory.mktemp("excite")
+    (d / "arm.toml").write_text(ARM2)
+    proc = _cli("excite", "--robot", d / "arm.toml", "--T", "4", "--dt", "0.002", "--qlim", "1", "--qd-max", "1.5",
+                "--out", d / "exc.csv")
+    assert proc.returncode == 0, proc.stderr
+    return d
+
+
+def test_excite_simulate_identify_predict(excitation):
+    """excite -> simulate --reference -> identify --torque sampled -> predict is one path: the
+    arm follows the trajectory, identify gets the friction back within 2 % and predict on the
+    training log gives identify's residual."""
+    d = excitation
+    proc = _cli("simulate", "--robot", d / "arm.toml", "--reference", d / "exc.csv", "--out", d / "log.csv")
+    assert proc.returncode == 0, proc.stderr
+    exc = np.loadtxt(d / "exc.csv", delimiter=",", skiprows=1)
+    log = np.loadtxt(d / "log.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(log[:, 0], exc[:, 0])
+    assert np.abs(log[:, 1:3] - exc[:, 1:3]).max() < 5e-3
+    proc = _cli("identify", "--robot", d / "arm.toml", "--log", d / "log.csv", "--torque", "sampled", "--window", "0.1",
+                "--out", d / "id.toml")
+    assert proc.returncode == 0, proc.stderr
+    ch = load_robot(d / "id.toml").nominal
+    np.testing.assert_allclose(ch.fv, [0.4, 0.2], rtol=2e-2)
+    np.testing.assert_allclose(ch.fc, [0.3, 0.15], rtol=2e-2)
+    rms_id = [float(x) for x in proc.stdout.split("residual RMS per joint [N m]: ")[1].splitlines()[0].split(", ")]
+    proc = _cli("predict", "--robot", d / "id.toml", "--log", d / "log.csv", "--torque", "sampled", "--window", "0.1",
+                "--out", d / "pred.csv")
+    assert proc.returncode == 0, proc.stderr
+    rms_pr = [float(part.split(" ")[0]) for part in proc.stdout.split("[N m]: ")[1].split(", ")]
+    np.testing.assert_allclose(rms_pr, rms_id, rtol=1e-3)
+
+
+@pytest.mark.parametrize("edit,expect", [
+    (lambda rows: [rows[0].replace(",ddq2", "")] + [",".join(r.split(",")[:-1]) for r in rows[1:]], "missing column 'ddq2'"),
+    (lambda rows: rows[:5] + [rows[6], rows[5]] + rows[7:], "time does not increase"),
+    (lambda rows: rows[:10] + [",".join([rows[10].split(",")[0], "0.9"] + rows[10].split(",")[2:])] + rows[11:],
+     "more than its speed limit"),
+])
+def test_bad_reference_is_one_line(excitation, tmp_path, edit, expect):
+    rows = (excitation / "exc.csv").read_text().splitlines()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(edit(rows)) + "\n")
+    out = tmp_path / "out.csv"
+    proc = _cli("simulate", "--robot", excitation / "arm.toml", "--reference", bad, "--out", out)
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and expect in proc.stderr, proc.stderr
+    assert not out.exists()
