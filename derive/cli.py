@@ -366,8 +366,8 @@ def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
             return (f"its torque reaches the limit tau_max = {tau_max[j]:.4g} N m: the reference asks for more "
                     "than the actuator gives (slow or shrink the reference in [case], or raise tau_max)")
         if law == "ct":
-            return ("computed torque has no switching term to reject a model mismatch or a disturbance: use law dsmc, or "
-                    "raise alpha "
+            return ("computed torque has no switching term to reject a model mismatch or a disturbance: use law "
+                    "dsmc, or raise alpha "
                     f"(now {alpha[j]:.4g}; the steady error of a model mismatch falls as 1/alpha^2)")
         wb = bound()
         if wb is not None and W is not None and W[j] < wb.bound[j]:

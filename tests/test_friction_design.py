@@ -278,7 +278,8 @@ def test_excite_simulate_identify_predict(excitation):
 
 
 @pytest.mark.parametrize("edit,expect", [
-    (lambda rows: [rows[0].replace(",ddq2", "")] + [",".join(r.split(",")[:-1]) for r in rows[1:]], "missing column 'ddq2'"),
+    (lambda rows: [rows[0].replace(",ddq2", "")] + [",".join(r.split(",")[:-1]) for r in rows[1:]],
+     "missing column 'ddq2'"),
     (lambda rows: rows[:5] + [rows[6], rows[5]] + rows[7:], "time does not increase"),
     (lambda rows: rows[:10] + [",".join([rows[10].split(",")[0], "0.9"] + rows[10].split(",")[2:])] + rows[11:],
      "more than its speed limit"),

@@ -66,7 +66,8 @@ class TabulatedCase(Case):
 
         def hermite(y, dy):
             y0, y1, d0, d1 = y[k], y[k + 1], dy[k], dy[k + 1]
-            h00, h10, h01, h11 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+            h00, h10 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s
+            h01, h11 = -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
             val = h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
             der = ((6 * s ** 2 - 6 * s) * y0 + (3 * s ** 2 - 4 * s + 1) * h * d0 + (-6 * s ** 2 + 6 * s) * y1
                    + (3 * s ** 2 - 2 * s) * h * d1) / h

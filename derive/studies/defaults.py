@@ -118,7 +118,8 @@ def torque_scale(robot: RobotSpec, case: Case | None = None) -> tuple[np.ndarray
             if ref_tau is None:
                 t = np.linspace(0.0, 2.0, 201)
                 qr, qrd, qrdd = (case or Case.paper(n)).reference(t)
-                ref_tau = np.abs(np.array([num.inverse_dynamics(q, v, w) for q, v, w in zip(qr, qrd, qrdd)])).max(axis=0)
+                taus = [num.inverse_dynamics(q, v, w) for q, v, w in zip(qr, qrd, qrdd)]
+                ref_tau = np.abs(np.array(taus)).max(axis=0)
             scale[k], what = ref_tau[k], "reference torque"
         kind.append(what)
     return scale, tuple(kind)
