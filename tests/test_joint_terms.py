@@ -267,11 +267,13 @@ def test_simulate_engines_agree_with_friction(tmp_path):
 def test_design_bound_with_joint_terms(reading):
     """The W bound's AD terms with friction and armature equal a central difference in time of
     phi = [nominal model with tanh compensation] - [plant with sgn] + d (numpy), away from the
-    velocity reversals where the plant's sign jumps."""
+    velocity reversals where the plant's sign jumps (the measured-velocity compensation, whose
+    slope is in the bound; the reference-fed one: tests/test_friction_design.py)."""
     rng = np.random.default_rng(7)
     nom, act = _chain_with_terms(rng, 2, general=False), _chain_with_terms(rng, 2, general=False)
     case, alpha = Case.paper(2), [2.0, 2.0]
-    wb = condition_bound(nom, [("A", act)], case, alpha, reading, T=2.0, dt_eval=0.01, disturbance="case")
+    wb = condition_bound(nom, [("A", act)], case, alpha, reading, T=2.0, dt_eval=0.01, disturbance="case",
+                         friction="measured")
     m0, ma = derive_dynamics(2).numeric(nom), derive_dynamics(2).numeric(act)
     h, checked = 1e-5, 0
     for k in range(5, 200, 7):
@@ -294,26 +296,37 @@ def test_design_bound_with_joint_terms(reading):
     assert checked >= 15
     rigid = condition_bound(PlanarChain(l=nom.l, m=nom.m, lc=nom.lc, I=nom.I, g=nom.g),
                             [("A", PlanarChain(l=act.l, m=act.m, lc=act.lc, I=act.I, g=act.g))], case, alpha,
-                            reading, T=2.0, dt_eval=0.01, disturbance="case")
+                            reading, T=2.0, dt_eval=0.01, disturbance="case", friction="measured")
     assert np.max(np.abs(rigid.bound - wb.bound)) > 1e-3
 
 
 def test_design_cli_with_joint_terms(tmp_path):
     """``smcgen design`` on a robot with friction and armature keeps them in the file it writes
-    (which generate accepts without a warning), and an interval on fc raises the proposed W."""
-    robot = tmp_path / "fr.toml"
-    robot.write_text(ROBOT)
+    (which generate accepts without a warning).  With the measured-velocity compensation an
+    interval on fc around the nominal, beside the explicit [actual], raises the proposed W (the
+    slope fc0 / w of its tanh is in the bound); fed forward from the reference velocity, the
+    Coulomb magnitude enters W only through d/dt H0^-1 times a bounded step, and the same
+    interval leaves W within 10 %."""
     W = {}
-    for tag, extra in (("plain", []), ("fc", ["--uncertainty", "fc=0.2"])):
-        out = tmp_path / f"{tag}.toml"
-        p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--robot", str(robot), "--out", str(out),
-                            "--samples", "20", "--T", "4", *extra], capture_output=True, text=True, cwd=REPO)
-        assert p.returncode == 0, p.stderr
-        spec = load_robot(out)
-        assert spec.actual.fc == (0.5, 0.4) and spec.nominal.armature == (0.04, 0.01)
-        W[tag] = np.asarray(spec.controller.W)
-    assert np.all(W["fc"] >= W["plain"]) and np.any(W["fc"] > 1.01 * W["plain"]), W
-    g = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--robot", str(tmp_path / "fc.toml"),
+    for mode in ("measured", "reference"):
+        robot = tmp_path / f"fr_{mode}.toml"
+        robot.write_text(ROBOT + f'friction_compensation = "{mode}"\n')
+        for tag, extra in (("plain", []), ("fc", ["--uncertainty", "fc=0.2", "--explicit-actual"])):
+            out = tmp_path / f"{mode}_{tag}.toml"
+            p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--robot", str(robot), "--out",
+                                str(out), "--samples", "20", "--T", "4", *extra], capture_output=True, text=True,
+                               cwd=REPO)
+            assert p.returncode == 0, p.stderr
+            spec = load_robot(out)
+            assert spec.actual.fc == (0.5, 0.4) and spec.nominal.armature == (0.04, 0.01)
+            assert spec.controller.friction_compensation == mode
+            W[mode, tag] = np.asarray(spec.controller.W)
+    m_plain, m_fc = W["measured", "plain"], W["measured", "fc"]
+    assert np.all(m_fc >= m_plain) and np.any(m_fc > 1.01 * m_plain), W
+    r_plain, r_fc = W["reference", "plain"], W["reference", "fc"]
+    assert np.all(r_fc >= r_plain) and np.all(r_fc <= 1.1 * r_plain), W
+    assert np.all(r_plain < m_plain), W
+    g = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--robot", str(tmp_path / "reference_fc.toml"),
                         "--out", str(tmp_path / "gen")], capture_output=True, text=True, cwd=REPO)
     assert g.returncode == 0 and "fv, fc, armature" not in g.stderr, g.stderr
 
