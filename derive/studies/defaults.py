@@ -52,7 +52,8 @@ class DefaultCase:
     scale : numpy.ndarray or None
         Per joint torque scale [N m] the disturbance is a fraction of (``scaled`` only).
     scale_kind : list of str
-        Per joint what the scale is: ``gravity``, ``effort limit`` or ``reference torque``.
+        Per joint what the scale is: ``gravity``, ``effort limit`` or ``reference`` (the largest
+        torque the reference needs).
     hold : numpy.ndarray or None
         |G(c)| [N m], the gravity torque at the reference's centre.
     """
@@ -120,7 +121,7 @@ def torque_scale(robot: RobotSpec, case: Case | None = None) -> tuple[np.ndarray
                 qr, qrd, qrdd = (case or Case.paper(n)).reference(t)
                 taus = [num.inverse_dynamics(q, v, w) for q, v, w in zip(qr, qrd, qrdd)]
                 ref_tau = np.abs(np.array(taus)).max(axis=0)
-            scale[k], what = ref_tau[k], "reference torque"
+            scale[k], what = ref_tau[k], "reference"
         kind.append(what)
     return scale, tuple(kind)
 
@@ -172,8 +173,9 @@ def describe_case(dc: DefaultCase, robot: RobotSpec) -> list[str]:
         return ["case: the paper's (q_d = [1, 1] + [0.2, -0.2] sin(pi t) rad, disturbance 0.5 sin(pi t) N m "
                 "on every joint)"]
     lines = [f"case (no [case] in the robot file; scaled to robot '{robot.name}'): q_d = {_fmt(c.c)} + "
-             f"{_fmt(c.a)} sin({c.omega:.4g} t) rad, inside the joint limits; gravity torque at its centre "
-             f"|G| = {_fmt(dc.hold)} N m"
+             f"{_fmt(c.a)} sin({c.omega:.4g} t) rad, "
+             f"{'inside the joint limits' if robot.limits else 'around q = 0 (no [limits])'}; "
+             f"gravity torque at its centre |G| = {_fmt(dc.hold)} N m"
              + (f" (effort limits {_fmt(robot.controller.tau_max)} N m)" if robot.controller.tau_max else "")]
     kinds = sorted(set(dc.scale_kind))
     what = " / ".join(kinds)
