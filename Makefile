@@ -112,6 +112,7 @@ bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_growth.py
 	$(BIN)/python benchmarks/bench_mujoco.py
 	$(BIN)/python benchmarks/bench_estimator.py
+	$(BIN)/python benchmarks/bench_friction.py --json build/bench/friction.json
 
 # the Monte Carlo study on a Dask cluster vs local processes [SCHEDULER=tcp://host:8786]
 bench-cluster: $(TEST_STAMP)

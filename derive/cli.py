@@ -199,6 +199,30 @@ def _stage_printer():
     return stage
 
 
+def _shown(path: str) -> str:
+    """A path for a generated file's text: as given when relative, else its name (no absolute
+    paths in generated output)."""
+    return path if not os.path.isabs(path) else os.path.basename(path)
+
+
+def _generate_command(args: argparse.Namespace, n: int) -> str:
+    """The exact ``smcgen generate`` command of these options (recorded in the generated README)."""
+    import shlex
+
+    parts = ["smcgen", "generate", "--n", str(n)]
+    for opt, val in (("--robot", args.robot), ("--specialize", args.specialize)):
+        if val is not None:
+            parts += [opt, _shown(val)]
+    for opt, val in (("--law", args.law), ("--laws", args.laws), ("--readings", args.readings),
+                     ("--protections", args.protections), ("--prefix", args.prefix)):
+        if val is not None:
+            parts += [opt, val]
+    if args.no_fold:
+        parts.append("--no-fold")
+    parts += ["--out", _shown(args.out)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
 def _cmd_generate(args: argparse.Namespace) -> int:
     import dataclasses
     from pathlib import Path
@@ -256,7 +280,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     config = GenerateConfig(n=n, robot=robot, laws=laws, specialize=special, readings=readings, name=name,
-                            protections=protections, fold=not args.no_fold, estimators=estimators)
+                            protections=protections, fold=not args.no_fold, estimators=estimators,
+                            command=_generate_command(args, n))
     try:
         target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
     except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
@@ -301,6 +326,11 @@ def _finite(text: str, what: str, positive: bool = False, nonneg: bool = False) 
     return v
 
 
+def _plain(xs) -> str:
+    """A list of numbers as plain text: [0.25, 1.0], never np.float64(0.25)."""
+    return "[" + ", ".join(repr(float(x)) for x in xs) + "]"
+
+
 def _atomic_write_result(res, out: str, case=None) -> None:
     from .atomic import atomic_file
 
@@ -308,8 +338,9 @@ def _atomic_write_result(res, out: str, case=None) -> None:
         res.to_csv(tmp, reference=case)
 
 
-def _print_tracking(res, case) -> None:
-    """The per-joint summary of a run, and a plain sentence for every joint that does not track."""
+def _print_tracking(res, case, advice=None) -> None:
+    """The per-joint summary of a run, and a plain sentence for every joint that does not track,
+    with what to change (``advice(joint_index, row)`` -> str, when given)."""
     from .sim.metrics import tracking_summary
 
     sm = tracking_summary(res, case)
@@ -325,8 +356,46 @@ def _print_tracking(res, case) -> None:
               f"{jt['max_abs_tau']:>10.4g}  {'tracks' if jt['tracks'] else 'does NOT track'}")
     bad = [jt for jt in sm["joints"] if not jt["tracks"]]
     for jt in bad:
+        hint = advice(jt["joint"] - 1, jt) if advice is not None else ""
         print(f"smcgen: joint {jt['joint']} does not track: steady max |e| = {jt['steady_max_abs_e']:.3g} rad, "
-              f"max |e'| = {jt['steady_max_abs_ed']:.3g} rad/s ('smcgen design' proposes a W for the sliding condition)")
+              f"max |e'| = {jt['steady_max_abs_ed']:.3g} rad/s" + (f"; {hint}" if hint else ""))
+
+
+def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
+    """What to change when a joint does not track: checked against the run's own numbers, never
+    'run design' for the W design proposed.  Returns ``advice(j, row) -> str``."""
+    cache = {}
+
+    def bound():
+        if "wb" not in cache:
+            from .studies.design import condition_bound
+
+            reading = {"dsmc": switching, "ct": None}.get(law, "conventional")
+            cache["wb"] = None if reading is None else condition_bound(
+                robot.nominal, [("actual", robot.actual)], case, alpha, reading, friction=friction)
+        return cache["wb"]
+
+    def advice(j, row):
+        if tau_max is not None and row["max_abs_tau"] >= 0.999 * tau_max[j]:
+            return (f"its torque reaches the limit tau_max = {tau_max[j]:.4g} N m: the reference asks for more "
+                    "than the actuator gives (slow or shrink the reference in [case], or raise tau_max)")
+        if law == "ct":
+            return ("computed torque has no switching term to reject a model mismatch or a disturbance: use law "
+                    "dsmc, or raise alpha "
+                    f"(now {alpha[j]:.4g}; the steady error of a model mismatch falls as 1/alpha^2)")
+        wb = bound()
+        if wb is not None and W is not None and W[j] < wb.bound[j]:
+            return (f"W[{j + 1}] = {W[j]:.4g} is below this plant's sliding condition {wb.bound[j]:.4g} "
+                    f"(binding term: {max(wb.terms[j], key=wb.terms[j].get)}): raise W[{j + 1}] to at least "
+                    f"{1.2 * wb.bound[j]:.4g}")
+        what = (f"W[{j + 1}] = {W[j]:.4g} meets this plant's sliding condition ({wb.bound[j]:.4g}), so W is not "
+                "what limits it: " if wb is not None and W is not None else "")
+        extra = ("; the friction compensation uses the measured velocity: friction_compensation = "
+                 "\"reference\" feeds it forward" if friction == "measured" and any(robot.actual.fc) else "")
+        return (what + f"raise alpha[{j + 1}] (now {alpha[j]:.4g}: a stiffer surface shrinks the error of the "
+                "pulses the condition does not cover, velocity reversals and sampling) or reduce dt" + extra)
+
+    return advice
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -361,29 +430,53 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     spec = ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
                           tau_max=ctl.tau_max, z_max=ctl.z_max, k1=None if k1 is None else tuple(k1),
                           k3=None if k3 is None else tuple(k3)).validate(n)
-    opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation)
+    friction = ctl.friction_compensation
+    opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation,
+                friction=friction)
     if law == "sta":
         opts.update(k1=list(spec.k1_eff), k3=list(spec.k3_eff))
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
     t0 = _finite(args.t0, "--t0")
+    from .studies.defaults import describe_case, robot_case
+
+    engine = args.engine or ("python" if args.reference else "c")
+    if args.reference:
+        from .sim.tabulated import ReferenceError, read_reference
+
+        if engine != "python":
+            raise UsageError("--reference runs the python engine (the C engine takes the [case] reference only): "
+                             "leave out --engine c")
+        vel = (robot.limits or {}).get("velocity")
+        try:
+            tab = read_reference(args.reference, n, vel)
+        except ReferenceError as exc:
+            raise UsageError(str(exc)) from None
+        t0, t_end = tab.t_range
+        dt = float(tab._t[1] - tab._t[0])
+        T = t_end - t0
+        opts["case"] = tab
+        opts["q0"], opts["qd0"] = tab._q[0].tolist(), tab._qd[0].tolist()
+        dcase = None
+    else:
+        try:
+            dcase = robot_case(robot)
+        except ValueError as exc:
+            raise UsageError(f"{robot.source}: [case] {exc}") from None
+        opts["case"] = dcase.case
     if T / dt > 5e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
-    from .sim.reference import Case
-
-    try:
-        opts["case"] = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
-    except ValueError as exc:
-        raise UsageError(f"{robot.source}: [case] {exc}") from None
     mujoco_opts = _mujoco_options(args, n)
-    if args.engine == "python":
+    if engine == "python":
         from .sim.reference import simulate
 
         res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, **opts)
-    elif args.engine == "mujoco":
+    elif engine == "mujoco":
         from .sim.mujoco import simulate_mujoco
 
-        res = simulate_mujoco(robot, alpha, W, switching, dt=dt, T=T, t0=t0, **opts, **mujoco_opts)
+        # the friction compensation is the robot file's, compiled into the engine's library
+        res = simulate_mujoco(robot, alpha, W, switching, dt=dt, T=T, t0=t0,
+                              **{k: v for k, v in opts.items() if k != "friction"}, **mujoco_opts)
     else:
         from .sim.csim import CEngineError, simulate_c
 
@@ -393,14 +486,23 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         except CEngineError as exc:
             raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out, opts["case"])
-    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {args.engine}, robot '{robot.name}', "
-          f"switching {switching}, law {law}, W = {W}, alpha = {alpha}, dt = {dt!r}, T = {T!r})")
-    if args.engine == "mujoco":
+    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {engine}, robot '{robot.name}', "
+          f"switching {switching}, law {law}, W = {_plain(W)}, alpha = {_plain(alpha)}, dt = {dt!r}, T = {T!r}, "
+          f"friction compensation from the {'reference' if friction == 'reference' else 'measured'} velocity)")
+    if dcase is None:
+        print(f"reference: {args.reference} ({len(tab._t)} rows at dt = {dt!r} s, followed from its first pose; "
+              "no disturbance); the CSV is a log smcgen identify reads (torques sampled at the rows: "
+              "identify --torque sampled)")
+    else:
+        for line in describe_case(dcase, robot):
+            print(line)
+    if engine == "mujoco":
         m = res.meta
         print(f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
               f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
               f"{m['realtime_factor']:.3g}x real time")
-    _print_tracking(res, opts["case"])
+    _print_tracking(res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max,
+                                                        friction))
     return 0
 
 
@@ -552,11 +654,6 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------
 # smcgen design
 # ---------------------------------------------------------------------------------------
-_CONDITION_TEXT = {
-    "lyapunov": "W_i >= |d/dt (H0^-1 phi)_i|  (design step 1; eq. 19 makes S = H0^-1 phi - z exact)",
-    "step3": "W_i >= |(H0^-1 d/dt phi)_i|  (eq. 22 as printed)",
-    "paper-literal": "(H0 W)_i >= |(H0^-1 d/dt phi)_i| / (H0^-1)_ii  (eqs. 14/15: sgn(S) and H0 do not commute)",
-}
 
 
 def _parse_uncertainty(text: str) -> tuple[dict, dict]:
@@ -579,20 +676,12 @@ def _parse_uncertainty(text: str) -> tuple[dict, dict]:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    import numpy as np
-
-    from .model.chain import RobotSpec, derived_name, dump_robot
-    from .studies.design import UncertaintyBox, alpha_for_settling, condition_bound, settling_time_ideal
-    from .sim.reference import Case
+    from .model.chain import RobotSpec, dump_robot
+    from .studies.designer import run_design
 
     _check_out(args.out, "file")
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
     n = robot.n
-    ctl = robot.controller
-    reading = args.switching or ctl.switching
-    case = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
     T = _finite(args.T, "--T", positive=True)
     dt_eval = _finite(args.dt_eval, "--dt-eval", positive=True)
     margin = _finite(args.margin, "--margin", positive=True)
@@ -600,83 +689,70 @@ def _cmd_design(args: argparse.Namespace) -> int:
         raise UsageError(f"--margin must be >= 1, got {args.margin!r}")
     samples_n = _positive_int(args.samples, 0, 100000, "--samples")
     seed = _positive_int(args.seed, 0, 2 ** 31, "--seed")
-    t0 = 0.0
-    qr0, qrd0, _ = case.reference(t0)
-    e0, ed0 = -qr0, -qrd0
     if args.band is not None and args.band_pct is not None:
         raise UsageError("give --band or --band-pct, not both")
-    if args.settling is not None:
-        Ts = _finite(args.settling, "--settling", positive=True)
-        if args.band_pct is not None:
-            pct = _finite(args.band_pct, "--band-pct", positive=True)
-            bands = np.abs(e0) * pct / 100.0
-            band_text = f"{pct:g} % of |e(t0)|"  # the number, not the option's text: it lands in the file
-        else:
-            b = _finite(args.band if args.band is not None else "0.005", "--band", positive=True)
-            bands = np.full(n, b)
-            band_text = f"±{b:g} rad"
-        alpha = [alpha_for_settling(e0[i], ed0[i], Ts, bands[i]) for i in range(n)]
-        gains_src = f"from settling time {Ts:g} s into {band_text}, critically damped"
-    else:
-        if args.band is not None or args.band_pct is not None:
-            raise UsageError("--band / --band-pct need --settling")
-        alpha = list(ctl.alpha)
-        bands = np.full(n, 0.005)
-        band_text = "±0.005 rad"
-        gains_src = "from the robot file"
-    ts_ideal = [settling_time_ideal(e0[i], ed0[i], alpha[i], bands[i]) for i in range(n)]
+    if args.settling is None and (args.band is not None or args.band_pct is not None):
+        raise UsageError("--band / --band-pct need --settling")
+    Ts = _finite(args.settling, "--settling", positive=True) if args.settling is not None else None
+    band = _finite(args.band, "--band", positive=True) if args.band is not None else None
+    band_pct = _finite(args.band_pct, "--band-pct", positive=True) if args.band_pct is not None else None
     rel, ab = _parse_uncertainty(args.uncertainty) if args.uncertainty else ({}, {})
-    explicit = (robot.actual,) if (args.explicit_actual or not (rel or ab)) else ()
-    box = UncertaintyBox(robot.nominal, rel=rel, abs=ab, explicit=explicit)
-    samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
-    d_max = _float_list(args.d_max, n, "--d-max")
-    d_rate = _float_list(args.d_rate, n, "--d-rate")
-    if args.law == "adaptive":
-        return _design_adaptive(args, robot, samples, margin)
-    if args.law == "sta":
-        return _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src)
-    wb = condition_bound(robot.nominal, samples, case, alpha, reading, T=T, dt_eval=dt_eval,
-                         disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
-    W_new = wb.propose(margin)
-    fmt = lambda xs: "[" + ", ".join(f"{x:.4g}" for x in xs) + "]"  # noqa: E731
-    print(f"smcgen design: robot '{robot.name}' (n = {n}), switching reading '{reading}'")
-    print(f"gains ({gains_src}): alpha = {fmt(alpha)}, Kp = alpha^2 = {fmt(np.square(alpha))}, "
-          f"Kv = 2 alpha = {fmt(2 * np.asarray(alpha))}")
-    print(f"ideal sliding motion from e(t0) = {fmt(e0)}, e'(t0) = {fmt(ed0)}: settles into {band_text} "
-          f"at {fmt(ts_ideal)} s")
-    print(f"condition: {_CONDITION_TEXT[reading]}, phi = dH q'' + dM q' + dG + d,")
-    print(f"  evaluated along the ideal sliding motion (q'' = the commanded acceleration) for t in [0, {T:g}] s "
-          f"every {dt_eval:g} s, time derivatives by CasADi AD,")
-    dist = ("the case's d(t) = D sin(w_d t)" if args.disturbance == "case" else
-            f"worst case |d| <= {fmt(d_max if d_max else np.abs(case.D))}, "
-            f"|d'| <= {fmt(d_rate if d_rate else np.abs(case.D) * case.omega_d)}")
-    print(f"  over {len(samples)} actual plants ({'explicit [actual]' if explicit else 'no explicit plant'}"
-          f"{', box corners and ' + str(samples_n) + ' random samples' if (rel or ab) else ''}); disturbance: {dist}")
-    for j in range(n):
-        lb, tb = wb.where[j]
-        print(f"  joint {j + 1}: bound {wb.bound[j]:.4g}, binds at t = {tb:.3g} s (plant: {lb})")
-    t_ss = min(3.0, T)
-    print(f"  after the initial transient (t >= {t_ss:g} s) the bound is {fmt(wb.bound_after(t_ss))}")
-    W_pub = list(ctl.W)
-    ok = wb.satisfied_by(W_pub)
-    verdict = "satisfies" if ok.all() else "does NOT satisfy"
-    print(f"the robot file's W = {fmt(W_pub)} {verdict} the condition"
-          + ("" if ok.all() else " (joints " + ", ".join(str(j + 1) for j in range(n) if not ok[j]) + " fall short)"))
-    print(f"proposed W = {fmt(W_new)} (margin {margin:g})")
+    if args.law in ("sta", "adaptive"):
+        return _design_law(args, robot, Ts, band, band_pct, rel, ab, samples_n, seed, margin, T, dt_eval)
+    try:
+        res = run_design(robot, settling=Ts, band=band, band_pct=band_pct, reading=args.switching, rel=rel, ab=ab,
+                         explicit_actual=args.explicit_actual, disturbance=args.disturbance,
+                         d_max=_float_list(args.d_max, n, "--d-max"), d_rate=_float_list(args.d_rate, n, "--d-rate"),
+                         margin=margin, samples=samples_n, seed=seed, T=T, dt_eval=dt_eval,
+                         anti_windup=not args.no_anti_windup)
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: {exc}") from None
+    for line in res.lines:
+        print(line)
+    # the state estimator's gains for the closed loop just designed (docs/estimator.md)
+    import dataclasses
+
     from .model.sensors import SensorSpec
     from .studies.encoder import design_estimator
-    sensors, why = design_estimator(robot.sensors or SensorSpec.default(n), alpha)
+
+    sensors, why = design_estimator(robot.sensors or SensorSpec.default(n), list(res.robot.controller.alpha))
     print("\n".join(why))
-    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
-        ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new), switching=reading),
-        sensors=sensors)
+    designed = dataclasses.replace(res.robot, sensors=sensors)
     from .atomic import atomic_file
 
     with atomic_file(args.out) as tmp:
-        tmp.write_text("# written by smcgen design: gains " + gains_src + f", W from the '{reading}' condition "
-                       f"with margin {margin:g}\n" + dump_robot(new), encoding="utf-8")
+        tmp.write_text("".join(f"# {c}\n" for c in res.comment) + dump_robot(designed), encoding="utf-8")
     print(f"smcgen: wrote {args.out}")
     return 0
+
+
+def _design_law(args, robot, Ts, band, band_pct, rel, ab, samples_n, seed, margin, T, dt_eval) -> int:
+    """``design --law sta|adaptive``: the case (the robot's own, or the default scaled to it), alpha
+    (from --settling or the file), the plants of the uncertainty box; then the law's design."""
+    import numpy as np
+
+    from .studies.defaults import robot_case
+    from .studies.design import UncertaintyBox, alpha_for_settling
+
+    n = robot.n
+    case = robot_case(robot).case
+    qr0, qrd0, _ = case.reference(0.0)
+    e0, ed0 = 0.0 - qr0, 0.0 - qrd0
+    if Ts is not None:
+        bands = np.abs(e0) * band_pct / 100.0 if band_pct is not None else np.full(n, 0.005 if band is None else band)
+        alpha = [alpha_for_settling(e0[i], ed0[i], Ts, max(bands[i], 1e-12)) for i in range(n)]
+        gains_src = f"from settling time {Ts:g} s, critically damped"
+    else:
+        alpha = list(robot.controller.alpha)
+        gains_src = "from the robot file"
+    explicit = (robot.actual,) if (args.explicit_actual or not (rel or ab)) else ()
+    box = UncertaintyBox(robot.nominal, rel=rel, abs=ab, explicit=explicit)
+    samples = box.samples(n_random=samples_n if (rel or ab) else 0, seed=seed)
+    if args.law == "adaptive":
+        return _design_adaptive(args, robot, samples, margin)
+    d_max = _float_list(args.d_max, n, "--d-max")
+    d_rate = _float_list(args.d_rate, n, "--d-rate")
+    return _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_rate, gains_src)
 
 
 def _design_adaptive(args, robot, samples, margin) -> int:
@@ -880,15 +956,21 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
     from .studies.sampled import write_sampled_report
 
     _check_out(args.out, "folder")
-    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
+    robot = _load_robot_arg(args.robot, None)
     if args.W:
-        W = _float_list(args.W, robot.n, "--W")
-    elif robot.controller.law == "sta":  # W is k2, designed with k1 (design --law sta): the file's
+        W = _float_list(args.W, (robot or RobotSpec.paper()).n, "--W")
+        src = "--W"
+    elif robot is not None:  # the file's W: what the user designed and will run
         W = list(robot.controller.W)
-    else:
+        src = "the robot file's W (--W to give another)"
+    else:  # the built-in paper arm (make sampled): the designed W, as the study has always run
+        robot = RobotSpec.paper()
         ctl = robot.controller
         wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
         W = list(wb.propose(1.2))
+        src = "1.2 x the sliding condition for the paper's arm (no --robot)"
+    robot = robot or RobotSpec.paper()
+    print(f"smcgen sampled: robot '{robot.name}', W = {_plain(W)} ({src})")
     if args.engine == "mujoco":
         from .model.mjcf import require_mujoco
 
@@ -989,7 +1071,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     log = _read_log_arg(args.log, robot.n, False)
     window = _window_samples(args.window, log.t)
     try:
-        t, pred, raw = predict(robot.nominal, log, window)
+        t, pred, raw = predict(robot.nominal, log, window, torque_hold=args.torque == "held")
     except LogError as exc:
         raise UsageError(f"{args.log}: {exc}") from None
     n = robot.n
@@ -1037,6 +1119,8 @@ def _add_identification_parsers(sub) -> None:
     pr.add_argument("--log", required=True, help="CSV: t, q1..qn [, dq, ddq] [, tau1..taun for the RMS error]")
     pr.add_argument("--out", required=True)
     pr.add_argument("--window", default="0.2", help="Savitzky-Golay window [s]")
+    pr.add_argument("--torque", choices=("held", "sampled"), default="held",
+                    help="how the log's torques pair with its samples, as for identify (default held)")
     pr.set_defaults(func=_cmd_predict)
 
 
@@ -1096,9 +1180,13 @@ def _build_parser() -> _Parser:
     from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
-    s.add_argument("--engine", choices=("c", "python", "mujoco"), default="c",
+    s.add_argument("--reference", metavar="FILE.csv",
+                   help="follow this trajectory (smcgen excite's t, q, dq, ddq) from its first pose, at its step, "
+                        "instead of the [case] reference (python engine)")
+    s.add_argument("--engine", choices=("c", "python", "mujoco"), default=None,
                    help="c: the compiled generated library; python: the independent reference; mujoco: the "
-                        "compiled controller step at 1/dt on MuJoCo's plant (smcgen[mujoco])")
+                        "compiled controller step at 1/dt on MuJoCo's plant (smcgen[mujoco]) (default: c; "
+                        "python with --reference)")
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
     s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
@@ -1163,6 +1251,8 @@ def _build_parser() -> _Parser:
     dz.add_argument("--seed", default="0", help="seed of the random samples")
     dz.add_argument("--T", default="10", help="horizon [s] of the evaluation (default 10)")
     dz.add_argument("--dt-eval", default="0.01", help="evaluation step [s] (default 0.01)")
+    dz.add_argument("--no-anti-windup", action="store_true",
+                    help="do not propose z_max from the torque limit (default: proposed where tau_max is set)")
     dz.set_defaults(func=_cmd_design)
 
     mc = sub.add_parser("montecarlo", help="robustness study over sampled plants and disturbances (compiled C)")
@@ -1205,7 +1295,8 @@ def _build_parser() -> _Parser:
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")
     sp.add_argument("--robot", help="robot TOML file (default: Table A)")
-    sp.add_argument("--W", help="switching weights (default: 1.2 x the sliding condition for the robot)")
+    sp.add_argument("--W", help="switching weights (default: the robot file's W; without --robot, 1.2 x the sliding "
+                               "condition for the paper's arm)")
     sp.add_argument("--engine", choices=("c", "mujoco"), default="c",
                     help="c: the simulation program's sampled mode; mujoco: the same sensors on MuJoCo's plant "
                          "(smcgen[mujoco])")
@@ -1246,16 +1337,53 @@ def _add_import_urdf(sub) -> None:
                    help="gravity in the URDF root frame [m/s^2] (default 0,0,-9.81)")
     u.add_argument("--axis-tol", default=repr(AXIS_TOL),
                    help=f"largest sine of the angle between joint axes that counts as parallel (default {AXIS_TOL:g})")
+    u.add_argument("--name", help="robot name (default: the URDF's, made a valid name if it is not one)")
+    u.add_argument("--settling", default="1", help="settling time [s] the gains are designed for (default 1)")
+    u.add_argument("--uncertainty", default="m=20%,I=20%",
+                   help="uncertainty W is designed for, as for smcgen design (default m=20%%,I=20%%)")
+    u.add_argument("--disturbance-fraction", default="0.1",
+                   help="disturbance bound as a fraction of each joint's gravity (else effort-limit) torque "
+                        "(default 0.1)")
+    u.add_argument("--no-design", action="store_true",
+                   help="write placeholder gains (alpha = 2, W = 1) and no [case] instead of designing them")
     u.set_defaults(func=_cmd_import_urdf)
 
 
 def _cmd_import_urdf(args: argparse.Namespace) -> int:
-    from .atomic import atomic_file
-    from .model.urdf import urdf_to_toml
+    import dataclasses
 
+    from .atomic import atomic_file
+    from .model.chain import dump_robot
+    from .model.urdf import urdf_to_robot, urdf_to_toml
+
+    _check_out(args.out, "file")
     grav = _float_list(args.gravity, 3, "--gravity")
     tol = _finite(args.axis_tol, "--axis-tol", positive=True)
-    text = urdf_to_toml(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol)
+    if args.no_design:
+        text = urdf_to_toml(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol, name=args.name)
+    else:
+        from .studies.defaults import describe_case, robot_case
+        from .studies.designer import run_design
+
+        Ts = _finite(args.settling, "--settling", positive=True)
+        frac = _finite(args.disturbance_fraction, "--disturbance-fraction", nonneg=True)
+        rel, ab = _parse_uncertainty(args.uncertainty)
+        spec, head = urdf_to_robot(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol,
+                                   name=args.name)
+        dc = robot_case(spec, frac)
+        case_lines = describe_case(dc, spec)
+        spec = dataclasses.replace(spec, case=dc.case.as_dict())
+        res = run_design(spec, settling=Ts, rel=rel, ab=ab, name_suffix="")
+        for line in res.lines:
+            print(line)
+        unc = args.uncertainty
+        head += [f"[controller] designed by import-urdf (smcgen design, the same options): alpha for a settling "
+                 f"time of {Ts:g} s (--settling), W for the uncertainty {unc} (--uncertainty) with margin 1.2,",
+                 f"  z_max from the torque limit where one is set; [case] scaled to the robot, its disturbance "
+                 f"{frac:g} x each joint's torque scale (--disturbance-fraction):"]
+        head += ["  " + ln.strip() for ln in case_lines]
+        head += [f"  {c}" for c in res.comment]
+        text = "".join(f"# {h}\n" for h in head) + dump_robot(res.robot)
     with atomic_file(args.out) as tmp:
         tmp.write_text(text, encoding="utf-8")
     print(f"smcgen: wrote {args.out}")

@@ -116,6 +116,9 @@ class GenerateConfig:
     protections: tuple = PROTECTIONS
     fold: bool = True
     estimators: tuple = ESTIMATORS
+    #: the exact command that made this output (``smcgen generate`` records it), written into the
+    #: generated README and banners as the way to regenerate; None: described from the options
+    command: str | None = None
 
     @property
     def folded(self) -> tuple:
@@ -230,6 +233,7 @@ def input_hash(config: GenerateConfig) -> str:
         "fold": config.fold,
         "estimators": list(config.estimators),
         "sensors": None if config.robot.sensors is None else config.robot.sensors.as_dict(),
+        **({"command": config.command} if config.command and _option_parts(config) else {}),
         "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
                   "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
     }
@@ -515,7 +519,8 @@ def plan(config: GenerateConfig) -> Plan:
             raise ConfigError(f"the default controller sets {field_!r} but that protection is not compiled in")
     folded = config.folded
     specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
-                                                protections=tuple(config.protections), folded=folded)
+                                                protections=tuple(config.protections), folded=folded,
+                                                friction=ctl.friction_compensation)
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     specs += estimator_kernels(model, config.prefix, config.estimators, folded)  # smcN_estimate
     # the adaptive law's kernels (smcN_regressor2, smcN_adaptive_*): base set from the nominal chain
@@ -595,7 +600,7 @@ def plan(config: GenerateConfig) -> Plan:
         "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
         "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
-        "friction_width": repr(FRICTION_WIDTH),
+        "friction_width": repr(FRICTION_WIDTH), "friction_compensation": ctl.friction_compensation,
         "protections": list(config.protections),
         "protections_off": [x for x in PROTECTIONS if x not in config.protections],
         "robot_name": config.robot.name, "default_reading": ctl.switching,
@@ -607,7 +612,18 @@ def plan(config: GenerateConfig) -> Plan:
 
 
 def regenerate_hint(config: GenerateConfig) -> str:
-    """How to regenerate this output: ``make generate N=n`` for the defaults, else the options."""
+    """How to regenerate this output: ``make generate N=n`` for the defaults, else the command
+    that made it (``config.command``) or, without one, the options."""
+    parts = _option_parts(config)
+    if not parts:
+        return f"`make generate N={config.n}`"
+    if config.command and "*/" not in config.command and "-->" not in config.command and "`" not in config.command:
+        return f"`{config.command}`"  # (a command that would end a C or HTML comment is described instead)
+    return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"
+
+
+def _option_parts(config: GenerateConfig) -> list:
+    """What differs from ``make generate N=n``'s defaults, in words (empty: nothing)."""
     parts = []
     if config.robot != default_robot(config.n):
         parts.append(f"robot '{config.robot.name}'")
@@ -625,9 +641,7 @@ def regenerate_hint(config: GenerateConfig) -> str:
         parts.append("--no-fold")
     if tuple(config.estimators) != ESTIMATORS:
         parts.append(f"--estimators {','.join(config.estimators) or 'none'}")
-    if not parts:
-        return f"`make generate N={config.n}`"
-    return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"
+    return parts
 
 
 def banner(version: str, digest: str, what: str, regen: str) -> str:

@@ -58,6 +58,8 @@ __all__ = [
     "check_usable",
     "JOINT_TERMS",
     "FRICTION_WIDTH",
+    "FRICTION_MODES",
+    "FRICTION_COMPENSATION",
     "PARAM_RULES",
     "param_count",
     "PAYLOAD_KEYS",
@@ -139,6 +141,14 @@ JOINT_TERMS = tuple((name, unit, meaning) for name, _pj, unit, meaning, *_ in PA
 #: alike): below about this rate the compensation fades, so that it does not chatter at rest.
 #: The plant, the inverse dynamics and the forward dynamics use the sign itself.
 FRICTION_WIDTH = 0.01
+
+#: The velocity a controller's friction compensation ``fv0 v + fc0 tanh(v / FRICTION_WIDTH)``
+#: is computed from (``[controller] friction_compensation``): ``reference``, the reference
+#: velocity q_d' fed forward (the default: the Coulomb term is already there when the joint
+#: is at rest or reverses, where the friction is largest and the measured velocity, hence a
+#: measured-velocity compensation, is zero), or ``measured``, the measured velocity qd.
+FRICTION_MODES = ("reference", "measured")
+FRICTION_COMPENSATION = "reference"
 
 
 # --- payload at the tip -------------------------------------------------------------------
@@ -597,6 +607,9 @@ class ControllerSpec:
         Adaptive law: adaptation gain (> 0) and projection box of the rigid base parameters (one
         entry per base parameter; their number is checked by ``generate``); None: the defaults of
         :func:`~derive.codegen.laws_adaptive.adaptive_defaults`.
+    friction_compensation : str
+        The velocity of the friction compensation, one of :data:`FRICTION_MODES`
+        (default ``reference``: fed forward from q_d'); a compile-time choice of the generated C.
     """
 
     alpha: tuple[float, ...]
@@ -614,6 +627,7 @@ class ControllerSpec:
     adaptive_gamma: tuple[float, ...] | None = None
     theta_lo: tuple[float, ...] | None = None
     theta_hi: tuple[float, ...] | None = None
+    friction_compensation: str = FRICTION_COMPENSATION
 
     DEFAULT_PHI = 0.05
 
@@ -686,6 +700,9 @@ class ControllerSpec:
             raise RobotError("'theta_lo' and 'theta_hi' need as many entries and theta_lo < theta_hi")
         if not isinstance(self.freeze_on_saturation, bool):
             raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
+        if self.friction_compensation not in FRICTION_MODES:
+            raise RobotError(f"'friction_compensation' must be one of {', '.join(FRICTION_MODES)}, got "
+                             f"{self.friction_compensation!r}")
         if self.switching not in SWITCHING_READINGS:
             raise RobotError(
                 f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
@@ -708,6 +725,8 @@ class ControllerSpec:
                 d[k] = list(getattr(self, k))
         if self.freeze_on_saturation:
             d["freeze_on_saturation"] = True
+        if self.friction_compensation != FRICTION_COMPENSATION:
+            d["friction_compensation"] = self.friction_compensation
         return d
 
 
@@ -921,7 +940,7 @@ def load_robot(path: str | Path) -> RobotSpec:
     if not isinstance(ctl, dict):
         raise fail(None, "'controller' must be a table", "controller")
     allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation", "k1", "k3",
-               "adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi"}
+               "adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi", "friction_compensation"}
     for k in ctl:
         if k not in allowed:
             raise fail("controller", f"[controller] unknown key {k!r} (expected {', '.join(sorted(allowed))})", k)
@@ -944,6 +963,7 @@ def load_robot(path: str | Path) -> RobotSpec:
             adaptive_gamma=ctl.get("adaptive_gamma"),
             theta_lo=ctl.get("theta_lo"),
             theta_hi=ctl.get("theta_hi"),
+            friction_compensation=ctl.get("friction_compensation", FRICTION_COMPENSATION),
         ).validate(nominal.n)
     except RobotError as exc:
         key = _key_of_error(str(exc))

@@ -8,6 +8,7 @@ cached by the generator's input hash, so a second run costs only the simulation.
 """
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import hashlib
 import math
@@ -20,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..model.chain import PlanarChain
+from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
@@ -37,7 +38,7 @@ class CEngineError(RuntimeError):
 
 
 def build_sim_program(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
-                      tag: str = "") -> Path:
+                      tag: str = "", friction: str = FRICTION_COMPENSATION) -> Path:
     """Generate the n-link library and compile the simulation program; returns its path.
 
     Parameters
@@ -48,8 +49,10 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
         C compiler (default: ``$CC`` or ``cc``).
     extra_flags : sequence of str
         More compiler flags (e.g. sanitizers); ``tag`` names that variant in the cache.
+    friction : {"reference", "measured"}
+        The velocity the controller's friction compensation is compiled to use.
     """
-    config, exe, cc = _program(n, precision, cc, extra_flags, tag)
+    config, exe, cc = _program(n, precision, cc, extra_flags, tag, friction)
     sim_src = RUNTIME / "smc_sim.c"
     base = exe.parent
     if exe.exists():
@@ -63,32 +66,42 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
 
 
 def sim_program_path(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
-                     tag: str = "") -> Path:
+                     tag: str = "", friction: str = FRICTION_COMPENSATION) -> Path:
     """Where :func:`build_sim_program` puts (or finds) the program, without building it.
 
     The file name holds a hash of the generator's inputs, the simulation program's source,
     the compiler and the flags, so two machines with the same smcgen and compiler agree on it
     (a cluster worker checks its own build against the client's name).
     """
-    return _program(n, precision, cc, extra_flags, tag)[1]
+    return _program(n, precision, cc, extra_flags, tag, friction)[1]
 
 
-def _program(n: int, precision: str, cc: str | None, extra_flags: Sequence[str], tag: str):
+def _engine_config(n: int, friction: str = FRICTION_COMPENSATION) -> GenerateConfig:
+    """The engines' library: every chain term a runtime input (the engines run any chain, general
+    links included), the friction compensation ``friction`` compiled in."""
+    robot = default_robot(n)
+    if friction != robot.controller.friction_compensation:
+        robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller,
+                                                                          friction_compensation=friction))
+    return GenerateConfig(n=n, robot=robot, fold=False)
+
+
+def _program(n: int, precision: str, cc: str | None, extra_flags: Sequence[str], tag: str,
+             friction: str = FRICTION_COMPENSATION):
     if precision not in ("double", "float"):
         raise ValueError(f"precision must be double or float, got {precision!r}")
     cc = cc or os.environ.get("CC", "cc")
-    # every term a runtime input: the engine runs any chain (general links included)
-    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
+    config = _engine_config(n, friction)
     digest = input_hash(config)[:16]
     sim_text = (RUNTIME / "smc_sim.c").read_text() + (RUNTIME / "smc_n.h").read_text()
     key = hashlib.sha256((digest + precision + cc + " ".join(extra_flags) + sim_text).encode())
     return config, BUILD / f"n{n}-{digest}" / f"smc_sim_{precision}{tag}-{key.hexdigest()[:8]}", cc
 
 
-def engine_folder(n: int) -> Path:
-    """The generated folder ``n{N}/`` of the engines' library (every chain term a runtime input),
+def engine_folder(n: int, friction: str = FRICTION_COMPENSATION) -> Path:
+    """The generated folder ``n{N}/`` of the engines' library (:func:`_engine_config`),
     generated once into the same cache as :func:`build_sim_program`'s builds."""
-    config = GenerateConfig(n=n, robot=default_robot(n), fold=False)
+    config = _engine_config(n, friction)
     base = BUILD / f"n{n}-{input_hash(config)[:16]}"
     gen = base / f"n{n}"
     if (gen / f"smc{n}.h").exists():
@@ -154,9 +167,11 @@ def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, 
 def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
                dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
                law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None, freeze: bool = False,
-               precision: str = "double", exe: Path | None = None, k1=None, k3=None) -> SimResult:
+               precision: str = "double", exe: Path | None = None, k1=None, k3=None,
+               friction: str = FRICTION_COMPENSATION) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
-    :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``).
+    :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``; ``friction``
+    chooses the library built, when ``exe`` is not given).
 
     Raises
     ------
@@ -169,7 +184,7 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
     case = case or Case.paper(n)
     q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
     qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
-    exe = exe or build_sim_program(n, precision)
+    exe = exe or build_sim_program(n, precision, friction=friction)
     with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
         out = Path(tmp) / "sim.csv"
         cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, out, law=law, c=c,
@@ -180,7 +195,8 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
                                else f"simulation program exited with {proc.returncode}")
         res = SimResult.from_csv(out)
     res.meta = {"engine": "c", "precision": precision, "law": law, "switching": switching, "dt": dt, "T": T,
-                "t0": t0, "alpha": list(map(float, alpha)), "W": None if W is None else list(map(float, W))}
+                "t0": t0, "alpha": list(map(float, alpha)), "W": None if W is None else list(map(float, W)),
+                "friction": friction}
     return res
 
 

@@ -36,7 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import RobotError, RobotSpec
+from ..model.chain import FRICTION_COMPENSATION, RobotError, RobotSpec
 from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_mujoco
 from .reference import Case, SimResult
 from .sensors import SensorModel
@@ -58,11 +58,11 @@ def _doubles(struct, offset: int, count: int) -> np.ndarray:
     return np.ctypeslib.as_array(ptr, shape=(count,))
 
 
-def _engine_library(n: int):
+def _engine_library(n: int, friction: str = FRICTION_COMPENSATION):
     from ..codegen.clib import load_library
     from .csim import engine_folder
 
-    return load_library(engine_folder(n))
+    return load_library(engine_folder(n, friction))
 
 
 class Plant:
@@ -152,7 +152,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
                     T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
                     law: str | None = None, c=None, phi=None, tau_max=None, z_max=None, freeze: bool | None = None,
                     plant: Any = None, substeps: int = DEFAULT_SUBSTEPS, sensor: SensorModel | None = None,
-                    estimator: Any = None) -> SimResult:
+                    estimator: Any = None, k1=None, k3=None) -> SimResult:
     """Closed loop of the generated C controller on MuJoCo's plant (module docstring).
 
     Parameters
@@ -170,6 +170,8 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     estimator : object, optional
         ``reset()`` / ``estimate(q_meas, tau_applied, dt) -> (q, qd, qdd)``; replaces the
         differencing.
+    k1, k3 : sequence of float, optional
+        Super-twisting gains (``law="sta"``; default the robot file's ``k1_eff``, ``k3_eff``).
 
     Returns
     -------
@@ -212,9 +214,14 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     data.qvel[pl.dadr] = qd0
     mj.mj_forward(model, data)
 
-    lib = _engine_library(n)
+    # the friction compensation is compiled in: the library of the robot's form
+    lib = _engine_library(n, robot.controller.friction_compensation)
     zero = np.zeros(n)
-    params = lib.params(model=robot.nominal, law=law, switching=switching, kp=alpha * alpha, kv=2.0 * alpha, w=W,
+    if law == "sta":  # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
+        kp, kv = np.asarray(ctl.k3_eff if k3 is None else k3, float), np.asarray(ctl.k1_eff if k1 is None else k1, float)
+    else:
+        kp, kv = alpha * alpha, 2.0 * alpha
+    params = lib.params(model=robot.nominal, law=law, switching=switching, kp=kp, kv=kv, w=W,
                         c=c, phi=phi, tau_max=zero if tau_max is None else tau_max,
                         z_max=zero if z_max is None else z_max, freeze_on_saturation=int(bool(freeze)))
     controller = lib.controller(params)

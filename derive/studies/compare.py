@@ -23,6 +23,7 @@ from ..sim.csim import simulate_c
 from .design import condition_bound
 from ..sim.metrics import case_metrics, hf_power_share, total_variation_per_second
 from ..sim.reference import Case, SimResult
+from .defaults import describe_case, plant_label, robot_case
 from .sliding import ideal_sliding_trajectory
 
 __all__ = ["CONTROLLERS", "run_compare", "write_compare_report"]
@@ -43,12 +44,13 @@ ZOOM = (6.0, 6.1)
 
 
 def designed_W(robot: RobotSpec, law: str, reading: str, margin: float = 1.2) -> list | None:
-    """W from the sliding condition for Table A (worst-case disturbance), or None for ct."""
+    """W from the sliding condition for the robot and its case (worst-case disturbance), or None for ct."""
     if law == "ct":
         return None
     cond = "conventional" if law.startswith("smc-") else reading
     gain = robot.controller.c_eff if law.startswith("smc-") else robot.controller.alpha
-    wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), gain, cond)
+    wb = condition_bound(robot.nominal, [("actual", robot.actual)], robot_case(robot).case, gain, cond,
+                         friction=robot.controller.friction_compensation)
     return [float(w) for w in wb.propose(margin)]
 
 
@@ -100,9 +102,13 @@ ENGINE_TEXT = {"c": "compiled C engine, RK4",
 
 
 def _engine_run(engine: str, robot: RobotSpec):
-    """``simulate_c``'s signature for the chosen engine (``c`` or ``mujoco``)."""
+    """``simulate_c``'s signature for the chosen engine (``c`` or ``mujoco``), with the robot's
+    friction compensation."""
     if engine == "c":
-        return simulate_c
+        def run_c(nominal, actual, alpha, W, reading, **kw):
+            return simulate_c(nominal, actual, alpha, W, reading, friction=robot.controller.friction_compensation,
+                              **kw)
+        return run_c
     if engine != "mujoco":
         raise ValueError(f"unknown engine {engine!r} (c or mujoco)")
     from ..sim.mujoco import plant_model, simulate_mujoco
@@ -117,9 +123,8 @@ def _engine_run(engine: str, robot: RobotSpec):
 def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: str = "c") -> dict:
     """Every controller at both W sets and both step sizes; returns results and the runs.
     ``engine``: ``c`` (the continuous loop of the compiled library) or ``mujoco``."""
-    n = robot.n
     sim = _engine_run(engine, robot)
-    case = Case.paper(n)
+    case = robot_case(robot).case
     alpha = list(robot.controller.alpha)
     c = list(robot.controller.c_eff)
     phi = list(robot.controller.phi_eff)
@@ -245,12 +250,12 @@ def _f(v, d=3):
 
 def _markdown(data: dict) -> str:
     R = data["results"]
-    lines = ["# Controller family on the paper's case", "",
-             f"Table A plant, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
-             f"phi = {data['phi']}), disturbance 0.5 sin(pi t), {ENGINE_TEXT[data.get('engine', 'c')]} at dt = {DT_COARSE} s "
+    lines = [f"# Controller family on {data['plant']}", "",
+             f"{data['plant']}, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
+             f"phi = {data['phi']}), {data['case_text']}, {ENGINE_TEXT[data.get('engine', 'c')]} at dt = {DT_COARSE} s "
              f"(accuracy, effort, invariance) and {DT_FINE} s (chattering, second column). Designed W: "
-             f"{data['margin']} x the sliding condition of each law for Table A with a worst-case disturbance "
-             "(`smcgen design`).", "",
+             f"{data['margin']} x the sliding condition of each law for this robot and case with a worst-case "
+             "disturbance (`smcgen design`).", "",
              "| controller | W | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | settling 5 % [s] | "
              f"TV(tau)/s dt={DT_COARSE} | TV(tau)/s dt={DT_FINE} | HF share dt={DT_COARSE} | HF share dt={DT_FINE} | "
              "RMS tau [N m] | max \\|e − e_ideal\\| [rad] |",
@@ -274,8 +279,11 @@ def _markdown(data: dict) -> str:
 def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2, engine: str = "c") -> Path:
     """Run everything and write ``out_dir`` atomically."""
     res = run_compare(robot, margin, engine=engine)
-    data = {"robot": robot.name, "alpha": res["alpha"], "phi": list(robot.controller.phi_eff), "margin": margin,
-            "dt": [DT_COARSE, DT_FINE], "engine": engine, "results": res["results"]}
+    dc = robot_case(robot)
+    data = {"robot": robot.name, "plant": plant_label(robot),
+            "case_text": "; ".join(ln.strip() for ln in describe_case(dc, robot)), "alpha": res["alpha"],
+            "phi": list(robot.controller.phi_eff), "margin": margin, "dt": [DT_COARSE, DT_FINE], "engine": engine,
+            "results": res["results"]}
     data["claims"] = _claims(res["results"])
     with atomic_dir(out_dir) as tmp:
         data["figures"] = _figures(res, tmp)

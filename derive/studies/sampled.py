@@ -27,6 +27,7 @@ from ..model.chain import RobotSpec
 from ..sim.csim import CEngineError, build_sim_program, sim_command, simulate_c
 from ..sim.metrics import case_metrics
 from ..sim.reference import Case, SimResult
+from .defaults import plant_label, robot_case
 
 __all__ = ["Sensor", "simulate_sampled", "run_study", "write_sampled_report"]
 
@@ -58,7 +59,7 @@ def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, se
     sub-steps)."""
     n = robot.n
     ctl = robot.controller
-    case = case or Case.paper(n)
+    case = case or robot_case(robot).case
     if engine == "mujoco":
         from ..sim.mujoco import simulate_mujoco
         from ..sim.sensors import SensorModel
@@ -66,7 +67,7 @@ def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, se
         sm = SensorModel(signal="velocity", noise_q=sensor.noise_q, quant_q=sensor.quant_q, noise_qd=sensor.noise_qd,
                          quant_qd=sensor.quant_qd, filter_hz=float(filter_hz), seed=int(seed))
         return simulate_mujoco(robot, W=W, dt=1.0 / sample_hz, T=T, case=case, sensor=sm)
-    exe = build_sim_program(n)
+    exe = build_sim_program(n, friction=ctl.friction_compensation)
     with tempfile.TemporaryDirectory(prefix="smcgen-sampled-") as tmp:
         out = Path(tmp) / "s.csv"
         cmd = sim_command(exe, robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, 1.0 / sample_hz, T, 0.0,
@@ -92,19 +93,21 @@ def _summary(res: SimResult, case: Case) -> dict:
 
 
 def _ideal(robot: RobotSpec, W, T: float) -> dict:
-    case = Case.paper(robot.n)
+    case = robot_case(robot).case
     ctl = robot.controller
     ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
-                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff, k1=ctl.k1_eff, k3=ctl.k3_eff)
+                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff, tau_max=ctl.tau_max, z_max=ctl.z_max,
+                       freeze=ctl.freeze_on_saturation, friction=ctl.friction_compensation, k1=ctl.k1_eff,
+                       k3=ctl.k3_eff)
     return _summary(ideal, case)
 
 
 def grid_task(robot: RobotSpec, W, T: float, engine: str, points) -> list:
     """The rows of grid points ``(sensor, sample_hz, filter_hz)``: plain data in and out, so a
     cluster worker runs it as well (the simulation program is built where the task runs)."""
-    case = Case.paper(robot.n)
+    case = robot_case(robot).case
     return [{"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
-             **_summary(simulate_sampled(robot, W, rate, fc, sensor, T=T, engine=engine), case)}
+             **_summary(simulate_sampled(robot, W, rate, fc, sensor, T=T, case=case, engine=engine), case)}
             for sensor, rate, fc in points]
 
 
@@ -116,17 +119,16 @@ def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=S
     cluster's workers, one grid point a task, with the same results as here.
     """
     points = [(sensor, rate, fc) for sensor in sensors for rate in rates for fc in filters if fc < rate / 2]
+    head = {"robot": robot.name, "plant": plant_label(robot), "W": [float(w) for w in W], "engine": engine}
     if scheduler is None:
-        return {"W": [float(w) for w in W], "engine": engine, "ideal": _ideal(robot, W, T),
-                "runs": grid_task(robot, W, T, engine, points)}
+        return {**head, "ideal": _ideal(robot, W, T), "runs": grid_task(robot, W, T, engine, points)}
     from .cluster import connect, run_chunks
 
     client = connect(scheduler)
     try:
         ideal = client.submit(_ideal, robot, W, T, pure=False)
         rows = run_chunks(client, grid_task, [[p] for p in points], robot, W, T, engine)
-        return {"W": [float(w) for w in W], "engine": engine, "ideal": ideal.result(),
-                "runs": [r for part in rows for r in part]}
+        return {**head, "ideal": ideal.result(), "runs": [r for part in rows for r in part]}
     finally:
         if client is not scheduler:
             client.close()
@@ -213,7 +215,7 @@ def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path
         (tmp / "sampled.json").write_text(json.dumps(data, indent=1) + "\n")
         f = lambda xs: ", ".join(f"{x:.3g}" for x in xs)  # noqa: E731
         md = ["# The sampled controller step versus the ideal continuous loop", "",
-              f"Table A plant, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
+              f"{data['plant']}, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
               f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
               "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
               + ("plant MuJoCo (the exported [actual] chain, its RK4, one sub-step per sample)"
