@@ -41,7 +41,7 @@ from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_
 from .reference import Case, SimResult
 from .sensors import SensorModel
 
-__all__ = ["simulate_mujoco", "MujocoEngineError", "plant_model", "Plant", "DEFAULT_SUBSTEPS", "batch_metrics", "run_samples"]
+__all__ = ["simulate_mujoco", "c_estimator", "MujocoEngineError", "plant_model", "Plant", "DEFAULT_SUBSTEPS", "batch_metrics", "run_samples"]
 
 #: MuJoCo RK4 steps per control sample by default (the torque is held over the sample, so one RK4
 #: step of dt integrates the interval; docs/mujoco.md has the measured effect of more)
@@ -148,6 +148,31 @@ def plant_model(robot: RobotSpec, plant: str | Path | None = None):
     return Plant(model, robot.n, f"{robot.source} [actual] exported", None)
 
 
+def c_estimator(lib, robot: RobotSpec, sensor: SensorModel | None = None, method: str = "eso", **fields):
+    """The generated C estimator of ``lib`` (``lib.estimator``, ``smcN_estimate``) for the engine:
+    ``method`` and any other ``smcN_estimator_params`` field in ``fields``; the chain defaults to
+    the robot's nominal one, ``resolution`` to the encoder's count (2 pi / counts_per_rev) and
+    ``qd_max`` to the robot file's ``[limits] velocity`` (0, the jump check off, without one).
+    Returns ``(estimator, label)``, the label naming the method and its gains for the summary."""
+    from ..codegen.clib import ESTIMATOR_METHODS
+
+    if method not in ESTIMATOR_METHODS:
+        raise MujocoEngineError(f"unknown estimator {method!r} (choose from {', '.join(ESTIMATOR_METHODS)}, or none)")
+    n = robot.n
+    fields.setdefault("model", robot.nominal)
+    if sensor is not None and sensor.kind == "encoder" and sensor.counts_per_rev is not None:
+        fields.setdefault("resolution", [2.0 * math.pi / c for c in sensor.counts_per_rev])
+    vel = (robot.limits or {}).get("velocity")
+    if vel is not None and "qd_max" not in fields:
+        fields["qd_max"] = [v if math.isfinite(v) else 0.0 for v in np.broadcast_to(np.asarray(vel, float), (n,))]
+    p = lib.estimator_params(method=method, **fields)
+    est = lib.estimator(p)
+    gain_name, unit = ("omega", "rad/s") if method == "eso" else ("lipschitz", "rad/s^3")
+    gains = ", ".join(f"{x:g}" for x in getattr(p, gain_name))
+    model = "model-based" if int(p.use_model) else "kinematic"
+    return est, f"{method} ({model}, {gain_name} = [{gains}] {unit}; smc{n}_estimate of the controller's library)"
+
+
 def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None = None, dt: float = 1e-3,
                     T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
                     law: str | None = None, c=None, phi=None, tau_max=None, z_max=None, freeze: bool | None = None,
@@ -167,15 +192,22 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
         MuJoCo RK4 steps per control sample (>= 1).
     sensor : SensorModel, optional
         What the controller sees (default: ideal angles, differenced rates).
-    estimator : object, optional
-        ``reset()`` / ``estimate(q_meas, tau_applied, dt) -> (q, qd, qdd)``; replaces the
-        differencing.
+    estimator : object or mapping, optional
+        Replaces the differencing.  An object with ``reset()`` / ``estimate(q_meas,
+        tau_applied, dt) -> (q, qd, qdd)`` (the hook), or a mapping of
+        ``smcN_estimator_params`` fields (``method="eso"`` or ``"red"``, ``omega``,
+        ``lipschitz``, ``use_model``, ``lead``, ...): the generated C estimator of the engine's
+        own library (the controller's), set up with the robot's nominal chain and, for an
+        encoder, its resolution (:func:`c_estimator`).  ``tau_applied`` is the torque the plant
+        got over the last sample: the step's (saturated) torque as held, after the plant's own
+        motor limits (MuJoCo's ``qfrc_actuator``).
 
     Returns
     -------
     SimResult
-        ``meta`` has ``engine = "mujoco"``, ``signal`` (what the controller saw), ``plant``,
-        ``substeps`` and the wall time.
+        ``meta`` has ``engine = "mujoco"``, ``signal`` (what the controller saw), ``sensor``,
+        ``estimator`` (its name, or ``"none"``), ``acceleration`` (where q'' came from),
+        ``plant``, ``substeps`` and the wall time.
 
     Raises
     ------
@@ -213,6 +245,11 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     mj.mj_forward(model, data)
 
     lib = _engine_library(n)
+    est_label = None
+    if isinstance(estimator, dict):
+        estimator, est_label = c_estimator(lib, robot, sensor, **estimator)
+    elif estimator is not None:
+        est_label = type(estimator).__name__
     zero = np.zeros(n)
     params = lib.params(model=robot.nominal, law=law, switching=switching, kp=alpha * alpha, kv=2.0 * alpha, w=W,
                         c=c, phi=phi, tau_max=zero if tau_max is None else tau_max,
@@ -232,6 +269,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     tau_buf = t_.array()
     tau_np = np.ctypeslib.as_array(tau_buf)
     tau_np[:] = 0.0
+    tau_held = np.zeros(n)  # the torque the plant got over the last sample (what an estimator is told)
     # smcN_step through a bare function pointer with prebuilt arguments: the prototype's per-call
     # argument conversion costs more than the step itself at n = 2 (the types are those of smcN_step)
     step = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.fn("step"), ctypes.c_void_p).value)
@@ -250,6 +288,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     OUT = np.empty((N + 1, 5 * n))
     meas = sensor.measurement(n, q0, dt, estimator)
     qpos, qvel, qacc, qfrc, ctrl = data.qpos, data.qvel, data.qacc, data.qfrc_applied, data.ctrl
+    qfrc_act = data.qfrc_actuator
     direct = pl.direct
     qadr, dadr = pl.qadr, pl.dadr
     q_true = np.empty(n)
@@ -280,7 +319,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
                 QD[k] = qvel[dadr]
                 qd_true, qdd_true = qvel[dadr], qacc[dadr]
             Q[k] = q_true
-            qm, qdm, qddm = meas.read(q_true, tau_np, qd_true, qdd_true)
+            qm, qdm, qddm = meas.read(q_true, tau_held, qd_true, qdd_true)
             in_q[:] = qm
             in_qd[:] = qdm
             in_qdd[:] = qddm
@@ -307,6 +346,10 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
             else:
                 qfrc[dadr] = dist[base + m] + (0.0 if use_act else tau_np)
             mj_step(model, data)
+        if use_act:  # the held ctrl through the motors, after their force / control range (constant over the hold)
+            np.take(qfrc_act, dadr, out=tau_held)
+        else:
+            tau_held[:] = tau_np
         if not isfinite(qvel[0]):
             break
     bad = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]
@@ -319,10 +362,12 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     S, TSW, TAU = OUT[:, n:2 * n], OUT[:, 2 * n:3 * n], OUT[:, 4 * n:]
     Z = np.vstack([np.zeros((1, n)), OUT[:-1, :n]])  # the step at t_k leaves z[k+1]: row k holds z[k]
     wall = time.perf_counter() - wall
-    signal = sensor.describe(estimator)
+    signal = sensor.describe(estimator, est_label)
     meta = {"engine": "mujoco", "law": law, "switching": switching, "dt": dt, "T": T, "t0": t0, "N": N,
             "alpha": alpha.tolist(), "W": W.tolist(), "substeps": int(substeps), "plant": pl.describe(),
-            "signal": signal, "wall_seconds": wall, "realtime_factor": (N * dt / wall) if wall > 0 else math.inf}
+            "signal": signal, "sensor": sensor.describe_q(), "estimator": est_label or "none",
+            "acceleration": sensor.acceleration(est_label),
+            "wall_seconds": wall, "realtime_factor": (N * dt / wall) if wall > 0 else math.inf}
     return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=Z, meta=meta)
 
 

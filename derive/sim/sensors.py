@@ -129,14 +129,29 @@ class SensorModel:
                 raise SensorError(f"{name} must be a finite number >= 0, got {v!r}")
         return self
 
-    def describe(self, estimator: Any = None) -> str:
-        """One phrase for the summary: what the controller's q, q' and q'' are."""
+    def describe_q(self) -> str:
+        """What the controller's q is (the sensor, its resolution and delay)."""
         q = ("exact q" if self.kind == "ideal" else
              "encoder q (" + ", ".join(f"{c:g}" for c in self.counts_per_rev) + " counts/rev)")
         if self.delay:
             q += f" delayed {self.delay} samples"
+        return q
+
+    def acceleration(self, estimator_label: str | None = None) -> str:
+        """Where the controller's q'' comes from (one phrase)."""
+        if estimator_label is not None:
+            return f"the estimator {estimator_label.split(' ')[0]}'s q''"
+        if self.signal == "velocity":
+            return "the low-passed difference of the measured velocity"
+        if self.signal == "exact":
+            return "the plant's acceleration at the sample (exact)"
+        return "the second backward difference of the measured q"
+
+    def describe(self, estimator: Any = None, label: str | None = None) -> str:
+        """One phrase for the summary: what the controller's q, q' and q'' are."""
+        q = self.describe_q()
         if estimator is not None:
-            return f"{q}; q, q', q'' from the estimator {type(estimator).__name__}"
+            return f"{q}; q, q', q'' from the estimator {label or type(estimator).__name__}"
         if self.signal == "velocity":
             def extra(sd, step, unit):
                 parts = ([f"noise sd {sd:g}"] if sd else []) + ([f"rounded to {step:g} {unit}"] if step else [])
