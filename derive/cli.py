@@ -368,7 +368,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         opts["case"] = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
     except ValueError as exc:
         raise UsageError(f"{robot.source}: [case] {exc}") from None
-    mujoco_opts = _mujoco_options(args, n)
+    mujoco_opts = _mujoco_options(args, n, robot, alpha, dt)
     if args.engine == "python":
         from .sim.reference import simulate
 
@@ -393,16 +393,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
               f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
               f"{m['realtime_factor']:.3g}x real time")
+        print(f"sensor: {m['sensor']}; estimator: {m['estimator']}; acceleration: {m['acceleration']}")
     _print_tracking(res, opts["case"])
     return 0
 
 
 _MUJOCO_ONLY = ("plant", "substeps", "sensor", "counts_per_rev", "delay", "noise_qd", "noise_qdd", "signal", "seed",
-                "filter_hz")
+                "filter_hz", "estimator")
 
 
-def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
-    """The MuJoCo engine's keyword arguments from simulate's options (refused with another engine)."""
+def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt: float = 1e-3) -> dict:
+    """The MuJoCo engine's keyword arguments from simulate's options (refused with another engine);
+    ``--sensor encoder`` takes counts, delay and the estimator from the robot's [sensors] table
+    where the options do not give them (:func:`_encoder_estimator`)."""
     given = [k for k in _MUJOCO_ONLY if getattr(args, k, None) is not None]
     if args.engine != "mujoco":
         if given:
@@ -416,9 +419,13 @@ def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
     require_mujoco()
     substeps = _positive_int(args.substeps, 1, 10 ** 6, "--substeps") if args.substeps is not None else None
     cpr = None
+    table = robot.sensors if robot is not None and args.sensor == "encoder" else None
     if args.counts_per_rev is not None:
         cpr = _float_list(args.counts_per_rev, n, "--counts-per-rev")
-    delay = _positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None else 0
+    elif table is not None:
+        cpr = list(table.counts_per_rev)
+    delay = _positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None else (
+        table.delay_samples if table is not None else 0)
     sensor = SensorModel(kind=args.sensor or "ideal", counts_per_rev=tuple(cpr) if cpr else None, delay=delay,
                          noise_qd=_finite(args.noise_qd, "--noise-qd", nonneg=True) if args.noise_qd else 0.0,
                          noise_qdd=_finite(args.noise_qdd, "--noise-qdd", nonneg=True) if args.noise_qdd else 0.0,
@@ -427,9 +434,44 @@ def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
                          seed=_positive_int(args.seed, 0, 2 ** 63 - 1, "--seed") if args.seed is not None else 0
                          ).validate(n)
     out = {"sensor": sensor, "plant": args.plant}
+    est = _encoder_estimator(args, sensor, table, alpha, dt)
+    if est is not None:
+        out["estimator"] = est
     if substeps is not None:
         out["substeps"] = substeps
     return out
+
+
+def _encoder_estimator(args: argparse.Namespace, sensor, table, alpha, dt: float) -> dict | None:
+    """--estimator eso|red|none for --sensor encoder (default: the [sensors] table's, else eso):
+    the generated C estimator's fields for the MuJoCo engine (None: differencing).  Gains: the
+    table's when it names the same estimator, else design's rule for these counts and 1/dt."""
+    import dataclasses
+
+    from .model.sensors import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, SensorSpec
+
+    name = args.estimator.strip() if args.estimator is not None else None
+    if name is not None and name not in ESTIMATOR_NAMES + ("none",):
+        raise UsageError(f"unknown --estimator {name!r} (choose from {', '.join(ESTIMATOR_NAMES)}, none)")
+    if sensor.kind != "encoder":
+        if name is not None:
+            raise UsageError("--estimator needs --sensor encoder (it estimates q', q'' from encoder angles)")
+        return None
+    if name is None:
+        name = table.estimator if table is not None else DEFAULT_ESTIMATOR
+    if name == "none":
+        return None
+    spec = SensorSpec(counts_per_rev=tuple(sensor.counts_per_rev), rate_hz=1.0 / dt, delay_samples=sensor.delay,
+                      estimator=name)
+    if table is not None:
+        spec = dataclasses.replace(spec, use_model=table.use_model, lead=table.lead,
+                                   gains=table.gains if table.estimator == name else None)
+    if spec.gains is None:
+        from .studies.encoder import design_estimator
+
+        spec, _ = design_estimator(spec, alpha)
+    return {"method": name, ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
+            "use_model": int(spec.use_model), "lead": spec.lead}
 
 
 # ---------------------------------------------------------------------------------------
@@ -959,8 +1001,14 @@ def _build_parser() -> _Parser:
                    help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported)")
     s.add_argument("--substeps", help="mujoco: RK4 steps per control sample (default 1)")
     s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")
-    s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all")
-    s.add_argument("--delay", help="mujoco: measurement delay in samples (default 0)")
+    s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all "
+                                            "(default: the robot's [sensors] counts_per_rev)")
+    s.add_argument("--delay", help="mujoco: measurement delay in samples (default: the robot's [sensors] "
+                                   "delay_samples with --sensor encoder, else 0)")
+    s.add_argument("--estimator", help="mujoco, --sensor encoder: q', q'' from the generated C estimator eso or "
+                                       "red (smcN_estimate), or none (backward differences); default: the robot's "
+                                       "[sensors] estimator and gains, else eso with design's gains "
+                                       "(docs/estimator.md)")
     s.add_argument("--signal", choices=("exact", "difference", "velocity"),
                    help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
                         "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
