@@ -1,16 +1,17 @@
 #!/usr/bin/env python
-"""Encoder-only closed loop: the generated estimators against ideal sensors and differencing.
+"""Encoder-only closed loop on MuJoCo: the generated estimators against ideal sensors and differencing.
 
-The paper's arm (Table A: nominal model in the controller and the estimator, the actual plant
-simulated), the designed W (``smcgen design``: [34.93, 215.6]), the paper's reference and
-disturbance, 1 kHz control with a zero-order hold, 10 s from rest at q = 0.  The plant is the
-generated library's own forward dynamics of the actual chain, integrated by RK4 with 4
-sub-steps per sample (``derive.studies.encoder.run_encoder_loop``); q comes from an
-incremental encoder of 16 or 12 bits (floor of q over one count), with 0 or 1 sample of
-delay.  Estimators: the generated ``smc2_estimate`` with ``eso`` and ``red`` (gains from
-``smcgen design``'s rule, ``derive.studies.encoder.design_estimator``), each also without the
-model (the eso also with ``use_model = 0``, kinematic), and plain backward differencing of the
-samples.
+The paper's arm (Table A: nominal model in the controller and the estimator), the designed W
+(``smcgen design``'s module: [34.93, 215.6]), the paper's reference and disturbance, 1 kHz
+control with a zero-order hold, 10 s from rest at q = 0.  The plant is MuJoCo's model of the
+actual chain (the exported [actual] table, MuJoCo's RK4, one sub-step per sample): the MuJoCo
+engine of ``smcgen simulate --engine mujoco`` (``derive.studies.encoder.run_encoder``).  q comes
+only from an incremental encoder of 16 or 12 bits (floor of q over one count), with 0 or 1
+sample of delay.  Estimators: the generated ``smc2_estimate`` of the controller's own library
+with ``eso`` and ``red`` (gains from ``smcgen design``'s rule,
+``derive.studies.encoder.design_estimator``), the eso also with ``use_model = 0``
+(kinematic), and plain backward differencing of the samples.  The ideal-sensor loop: exact q,
+q' and the plant's q'' at the sample (under the torque held over the last sample).
 
 Per run it prints the steady-state (second half) max |e| per joint and the torque chatter,
 the RMS of the torque change per sample, as a ratio to the ideal loop's; then the targets of
@@ -27,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -36,14 +36,18 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from derive import load_library  # noqa: E402
-from derive.codegen.emit import GenerateConfig, generate  # noqa: E402
 from derive.model.chain import RobotSpec  # noqa: E402
-from derive.model.sensors import DEFAULT_ESTIMATOR, SensorSpec  # noqa: E402
-from derive.sim.estimator import Differencing  # noqa: E402
-from derive.studies.encoder import design_estimator, run_encoder_loop  # noqa: E402
+from derive.model.sensors import DEFAULT_ESTIMATOR  # noqa: E402
+from derive.sim.reference import Case  # noqa: E402
+from derive.studies.design import condition_bound  # noqa: E402
+from derive.studies.encoder import chatter, estimator_fields, run_encoder, steady_max_error  # noqa: E402
 
-W_DESIGNED = (34.92673975177147, 215.5827156087334)  # smcgen design on the paper's robot (margin 1.2)
+
+def designed_W(robot) -> list:
+    """W as ``smcgen design`` proposes it for the robot (margin 1.2 over the sliding condition)."""
+    ctl = robot.controller
+    wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
+    return [float(w) for w in wb.propose(1.2)]
 
 
 def main(argv=None) -> int:
@@ -53,28 +57,24 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="the default estimator and differencing only")
     args = ap.parse_args(argv)
     robot = RobotSpec.paper()
-    with tempfile.TemporaryDirectory(prefix="smcgen-bench-est-") as tmp:
-        lib = load_library(generate(GenerateConfig(2, robot, laws=("dsmc",), readings=("lyapunov",)), tmp))
-    par = lib.params(w=list(W_DESIGNED))
-    act, nom = robot.actual, robot.nominal
+    W = designed_W(robot)
     alpha = robot.controller.alpha
+    case = Case.paper(robot.n)
     rows = []
 
     def run(label, est_factory, bits, delay):
         t0 = time.perf_counter()
-        r = run_encoder_loop(lib, par, act, estimator=None if est_factory is None else est_factory(bits),
-                             bits=bits, delay=delay, T=args.T)
-        row = {"estimator": label, "bits": bits, "delay": delay, "max_e": r.steady_max_error().tolist(),
-               "chatter": r.chatter().tolist(), "seconds": time.perf_counter() - t0}
+        counts = None if est_factory is None else 2.0 ** bits
+        r = run_encoder(robot, W=W, counts_per_rev=counts, delay=delay,
+                        estimator=None if est_factory is None else est_factory(bits, delay), T=args.T, case=case)
+        row = {"estimator": label, "bits": bits, "delay": delay, "max_e": steady_max_error(r, case).tolist(),
+               "chatter": chatter(r).tolist(), "seconds": time.perf_counter() - t0}
         rows.append(row)
         return row
 
     def c_est(method, use_model):
-        def make(bits):
-            sens = SensorSpec(counts_per_rev=(2.0 ** bits,) * 2, estimator=method, use_model=use_model)
-            sens, _ = design_estimator(sens, alpha)
-            return lib.estimator(method=method, use_model=int(use_model), model=nom, omega=sens.gain,
-                                 lipschitz=sens.gain, resolution=sens.resolution)
+        def make(bits, delay):
+            return estimator_fields(method, 2.0 ** bits, alpha, 1000.0, delay, use_model=int(use_model))
         return make
 
     ideal = run("ideal sensors", None, 16, 0)
@@ -85,15 +85,15 @@ def main(argv=None) -> int:
         # which the design rule for sigma' does not give; with it the loop diverges)
         ests += [(f"{other} (model)", c_est(other, True)), (f"{DEFAULT_ESTIMATOR} (kinematic)",
                                                               c_est(DEFAULT_ESTIMATOR, False))]
-    ests.append(("differencing", lambda bits: Differencing(2)))
+    ests.append(("differencing", lambda bits, delay: None))
     for label, make in ests:
         for bits, delay in ((16, 0), (12, 0), (16, 1), (12, 1)):
             if args.quick and delay and label == "differencing":
                 continue
             run(label, make, bits, delay)
     ic = np.asarray(ideal["chatter"])
-    print(f"paper arm, designed W = [{W_DESIGNED[0]:.4g}, {W_DESIGNED[1]:.4g}], 1 kHz ZOH, T = {args.T:g} s; "
-          "steady state = second half")
+    print(f"paper arm on MuJoCo (exported [actual], RK4, 1 sub-step), designed W = [{W[0]:.4g}, {W[1]:.4g}], "
+          f"1 kHz ZOH, T = {args.T:g} s; steady state = second half")
     print(f"{'estimator':<22} {'bits':>4} {'delay':>5}  {'max|e1|':>9} {'max|e2|':>9}  {'chatter/ideal':>14}  s")
     for r in rows:
         ch = np.asarray(r["chatter"]) / ic
@@ -111,6 +111,8 @@ def main(argv=None) -> int:
         checks.append((f"{bits}-bit steady max|e| <= {bound:g} every joint", bool(np.all(e <= bound)), e))
         e1 = np.asarray(get(d, bits, 1)["max_e"])
         checks.append((f"{bits}-bit, 1 sample delay, within 2x the target", bool(np.all(e1 <= 2 * bound)), e1))
+        checks.append((f"{bits}-bit, 1 sample delay, within 2x the no-delay run's max|e| (ratio)",
+                       bool(np.all(e1 <= 2 * e)), e1 / e))
         ch = np.asarray(get(d, bits, 0)["chatter"]) / ic
         checks.append((f"{bits}-bit torque chatter <= 2x ideal", bool(np.all(ch <= 2.0)), ch))
     print(f"targets (issue 20) for the default estimator '{d}':")
@@ -125,7 +127,7 @@ def main(argv=None) -> int:
     print("worst max|e| over the runs as a fraction of its target: "
           + ", ".join(f"{k} {v:.3g}" for k, v in score.items()) + f"; best: {best}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "checks": [(w, ok) for w, ok, _ in checks],
+        Path(args.json).write_text(json.dumps({"W": W, "rows": rows, "checks": [(w, ok) for w, ok, _ in checks],
                                                "best": best}, indent=1))
     return 0
 

@@ -444,11 +444,9 @@ def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt
 
 def _encoder_estimator(args: argparse.Namespace, sensor, table, alpha, dt: float) -> dict | None:
     """--estimator eso|red|none for --sensor encoder (default: the [sensors] table's, else eso):
-    the generated C estimator's fields for the MuJoCo engine (None: differencing).  Gains: the
-    table's when it names the same estimator, else design's rule for these counts and 1/dt."""
-    import dataclasses
-
-    from .model.sensors import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES, SensorSpec
+    the generated C estimator's fields for the MuJoCo engine (None: differencing), gains the
+    table's or design's rule (derive.studies.encoder.estimator_fields)."""
+    from .model.sensors import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
 
     name = args.estimator.strip() if args.estimator is not None else None
     if name is not None and name not in ESTIMATOR_NAMES + ("none",):
@@ -457,21 +455,12 @@ def _encoder_estimator(args: argparse.Namespace, sensor, table, alpha, dt: float
         if name is not None:
             raise UsageError("--estimator needs --sensor encoder (it estimates q', q'' from encoder angles)")
         return None
-    if name is None:
-        name = table.estimator if table is not None else DEFAULT_ESTIMATOR
+    name = name or (table.estimator if table is not None else DEFAULT_ESTIMATOR)
     if name == "none":
         return None
-    spec = SensorSpec(counts_per_rev=tuple(sensor.counts_per_rev), rate_hz=1.0 / dt, delay_samples=sensor.delay,
-                      estimator=name)
-    if table is not None:
-        spec = dataclasses.replace(spec, use_model=table.use_model, lead=table.lead,
-                                   gains=table.gains if table.estimator == name else None)
-    if spec.gains is None:
-        from .studies.encoder import design_estimator
+    from .studies.encoder import estimator_fields
 
-        spec, _ = design_estimator(spec, alpha)
-    return {"method": name, ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
-            "use_model": int(spec.use_model), "lead": spec.lead}
+    return estimator_fields(name, sensor.counts_per_rev, alpha, 1.0 / dt, sensor.delay, table)
 
 
 # ---------------------------------------------------------------------------------------

@@ -1,121 +1,107 @@
-"""Encoder-only closed loop: the generated controller step fed by a state estimator.
+"""Encoder-only closed loops: the generated controller step fed by the generated state estimator.
 
-A small sampled loop around a library from :func:`derive.load_library`: at each sample the
-encoder reads the plant's angles quantised to its counts (``delay`` samples old), the
-estimator turns them and the torque held over the last sample into q, q', q'', the generated
-``smcN_step`` computes the torque, which the plant (the library's own forward dynamics of the
-actual chain plus the case's disturbance) integrates with RK4 sub-steps under a zero-order
-hold.  ``estimator=None`` is the ideal-sensor loop: exact q and q', and q'' the plant's
-acceleration just before the sample (with the torque held over the last sample).
-
-The MuJoCo engine of ``smcgen simulate`` takes the same estimator objects (``reset()``,
-``estimate(q_meas, tau_applied, dt)``); this loop is what the benchmark and the tests use.
+There is no closed loop of its own here: :func:`run_encoder` runs the MuJoCo engine
+(:func:`derive.sim.mujoco.simulate_mujoco`, the plant that matters) with an encoder sensor
+(:class:`derive.sim.sensors.SensorModel`: q quantised to its counts, ``delay`` samples old)
+and the generated C estimator of the controller's own library (``smcN_estimate``), told the
+torque the plant got over the last sample.  ``counts_per_rev=None`` is the ideal-sensor loop
+(exact q, q' and the plant's q'' at the sample under the held torque); ``estimator=None``
+with an encoder is plain backward differencing.  :func:`estimator_fields` turns an estimator
+name, the encoder and the closed loop into the C estimator's fields (design's gain rule,
+:func:`design_estimator`, or a ``[sensors]`` table's gains); :func:`steady_max_error` and
+:func:`chatter` are the benchmark's figures of a run.  ``smcgen simulate --engine mujoco
+--sensor encoder``, ``smcgen sampled`` (its encoder-only row), ``smcgen montecarlo --sensor
+encoder`` and benchmarks/bench_estimator.py all run through here or the engine directly.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+import dataclasses
+from typing import Any
 
 import numpy as np
 
-from ..sim.reference import Case
+from ..model.sensors import DEFAULT_ESTIMATOR, SensorSpec
+from ..sim.reference import Case, SimResult
 
-__all__ = ["EncoderRun", "run_encoder_loop", "quantise", "design_estimator", "OMEGA_16BIT"]
-
-
-def quantise(q, resolution) -> np.ndarray:
-    """An incremental encoder's angle: the count below q (floor) times the resolution."""
-    r = np.asarray(resolution, dtype=float)
-    return np.floor(np.asarray(q, dtype=float) / r) * r
+__all__ = ["run_encoder", "encoder_sensor", "estimator_fields", "steady_max_error", "chatter", "design_estimator",
+           "OMEGA_16BIT"]
 
 
-@dataclass
-class EncoderRun:
-    """One run: times, true angles, torques, and the summary figures."""
+def encoder_sensor(counts_per_rev, delay: int = 0):
+    """The MuJoCo engine's sensor model of an incremental encoder (``None``: the ideal sensor)."""
+    from ..sim.sensors import SensorModel
 
-    t: np.ndarray
-    q: np.ndarray
-    tau: np.ndarray
-    e: np.ndarray
-
-    def steady_max_error(self) -> np.ndarray:
-        """max |e| per joint over the second half of the run."""
-        k = len(self.t) // 2
-        return np.max(np.abs(self.e[k:]), axis=0)
-
-    def chatter(self) -> np.ndarray:
-        """RMS of the torque change per sample, per joint, over the second half."""
-        k = len(self.t) // 2
-        return np.sqrt(np.mean(np.diff(self.tau[k:], axis=0) ** 2, axis=0))
+    if counts_per_rev is None:
+        return SensorModel(delay=int(delay))
+    cpr = tuple(float(c) for c in np.atleast_1d(np.asarray(counts_per_rev, dtype=float)))
+    return SensorModel("encoder", counts_per_rev=cpr, delay=int(delay))
 
 
-def run_encoder_loop(lib, params, plant, case: Case | None = None, estimator=None, bits: float = 16,
-                     delay: int = 0, T: float = 10.0, dt: float = 1e-3, substeps: int = 4,
-                     start_on_reference: bool = False) -> EncoderRun:
-    """Run the sampled loop.
+def estimator_fields(name: str, counts_per_rev, alpha, rate_hz: float = 1000.0, delay: int = 0,
+                     table: SensorSpec | None = None, **overrides) -> dict:
+    """The generated C estimator's fields (``lib.estimator(**fields)`` less the chain and the
+    resolution, which the engine adds) for estimator ``name`` on these encoders: the gains of
+    ``table`` (a ``[sensors]`` table) when it names the same estimator, else design's rule for
+    these counts, this rate and the closed loop's ``alpha``; ``use_model`` and ``lead`` from the
+    table (defaults otherwise); ``overrides`` (``omega=...``, ``use_model=0``) last."""
+    n = len(np.atleast_1d(alpha))
+    counts = tuple(float(c) for c in np.broadcast_to(np.asarray(counts_per_rev, dtype=float), (n,)))
+    spec = SensorSpec(counts_per_rev=counts, rate_hz=float(rate_hz), delay_samples=int(delay), estimator=name)
+    if table is not None:
+        spec = dataclasses.replace(spec, use_model=table.use_model, lead=table.lead,
+                                   gains=table.gains if table.estimator == name else None)
+    if "use_model" in overrides:
+        spec = dataclasses.replace(spec, use_model=bool(overrides["use_model"]))
+    if spec.gains is None:
+        spec, _ = design_estimator(spec, alpha)
+    fields = {"method": name, ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
+              "use_model": int(spec.use_model), "lead": spec.lead}
+    fields.update(overrides)
+    return fields
+
+
+def run_encoder(robot, W=None, counts_per_rev=65536.0, delay: int = 0, estimator: Any = DEFAULT_ESTIMATOR,
+                T: float = 10.0, dt: float = 1e-3, case: Case | None = None, **kw) -> SimResult:
+    """One encoder-only run on the MuJoCo engine.
 
     Parameters
     ----------
-    lib : derive.codegen.clib.Library
-        The generated library (its controller and forward dynamics).
-    params : smcN_params
-        The controller's parameters (``lib.params(...)``).
-    plant : PlanarChain
-        The actual plant.
-    case : Case, optional
-        Reference and disturbance (the paper's by default).
-    estimator : object or None
-        ``reset()`` and ``estimate(q_meas, tau_applied, dt) -> (q, qd, qdd)``; None: ideal sensors.
-    bits : float
-        Encoder resolution, 2 pi / 2**bits rad per count.
-    delay : int
-        Samples between reading the encoder and the controller using it.
-    start_on_reference : bool
-        Start at q_d(0), q_d'(0) (no transient) instead of at rest at q = 0 (the paper's runs).
+    robot : RobotSpec
+        Nominal model in the controller and the estimator; its ``[actual]`` chain (or ``plant=``
+        in ``kw``) is MuJoCo's plant.
+    counts_per_rev : float, sequence or None
+        Encoder counts per revolution (one for all joints or one each); None: the ideal sensor.
+    estimator : str, dict, object or None
+        A name (``"eso"``, ``"red"``: :func:`estimator_fields` with design's gains), the C
+        estimator's fields, an object with ``reset()``/``estimate(...)``, or None (differencing
+        with an encoder, exact signals with the ideal sensor).
+    kw
+        Passed to :func:`derive.sim.mujoco.simulate_mujoco` (``plant``, ``substeps``, ``q0``, ...).
     """
-    n = lib.n
-    case = case or Case.paper(n)
-    ctl = lib.controller(params)
-    chain = lib.chain(plant)
-    res = 2 * math.pi / 2.0 ** bits
-    N = int(round(T / dt))
-    h = dt / substeps
-    q, qd = np.zeros(n), np.zeros(n)  # at rest at q = 0, as the paper's runs
-    if start_on_reference:
-        q, qd = (np.asarray(v, dtype=float).reshape(n).copy() for v in case.reference(0.0)[:2])
-    tau = np.zeros(n)
-    hist = [quantise(q, res)] * (delay + 1)
-    if estimator is not None:
-        estimator.reset()
-    ts, qs, taus, es = [], [], [], []
+    from ..sim.mujoco import simulate_mujoco
 
-    def acc(qq, vv, t):
-        return lib.forward_dynamics(chain, qq, vv, tau + np.asarray(case.disturbance(t), float).reshape(n))
+    if isinstance(estimator, str):
+        alpha = kw.get("alpha", robot.controller.alpha)
+        estimator = estimator_fields(estimator, counts_per_rev, alpha, 1.0 / dt, delay)
+    if counts_per_rev is None:
+        estimator = None
+    return simulate_mujoco(robot, W=W, dt=dt, T=T, case=case, sensor=encoder_sensor(counts_per_rev, delay),
+                           estimator=estimator, **kw)
 
-    for k in range(N):
-        t = k * dt
-        qr, qrd, qrdd = (np.asarray(v, dtype=float).reshape(n) for v in case.reference(t))
-        if estimator is None:
-            qh, qdh, qddh = q, qd, acc(q, qd, t)
-        else:
-            hist.append(quantise(q, res))
-            y = hist[-1 - delay]
-            hist = hist[-(delay + 1):]
-            qh, qdh, qddh = estimator.estimate(y, tau, dt)
-        tau = ctl.step(qh, qdh, qddh, qr, qrd, qrdd, dt)
-        ts.append(t)
-        qs.append(q.copy())
-        taus.append(tau.copy())
-        es.append(q - qr)
-        for j in range(substeps):  # RK4 under the held torque
-            s = t + j * h
-            k1q, k1v = qd, acc(q, qd, s)
-            k2q, k2v = qd + h / 2 * k1v, acc(q + h / 2 * k1q, qd + h / 2 * k1v, s + h / 2)
-            k3q, k3v = qd + h / 2 * k2v, acc(q + h / 2 * k2q, qd + h / 2 * k2v, s + h / 2)
-            k4q, k4v = qd + h * k3v, acc(q + h * k3q, qd + h * k3v, s + h)
-            q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-            qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    return EncoderRun(np.array(ts), np.array(qs), np.array(taus), np.array(es))
+
+def _second_half(res: SimResult) -> int:
+    return len(res.t) // 2
+
+
+def steady_max_error(res: SimResult, case: Case | None = None) -> np.ndarray:
+    """max |e| per joint over the second half of the run (the benchmark's steady state)."""
+    e, _ = res.errors(case or Case.paper(res.q.shape[1]))
+    return np.max(np.abs(e[_second_half(res):]), axis=0)
+
+
+def chatter(res: SimResult) -> np.ndarray:
+    """RMS of the torque change per sample, per joint, over the second half of the run."""
+    return np.sqrt(np.mean(np.diff(res.tau[_second_half(res):], axis=0) ** 2, axis=0))
 
 
 #: the eso's bandwidth at 16-bit encoders and 1 kHz that the benchmark found best on the paper's
@@ -136,8 +122,6 @@ def design_estimator(sensors, alpha) -> tuple:
     0.2 rate] (faster than the error dynamics it serves; omega dt <= 0.2, so that the discrete
     poles stay near 1, where the observer still averages over several counts).  red: L = 50 (omega / 100)^3 rad/s^3, the same scaling.  Returns
     (new SensorSpec with ``gains`` set, lines)."""
-    import dataclasses
-
     counts = np.asarray(sensors.counts_per_rev, dtype=float)
     a_max = float(np.max(alpha))
     lo, hi = 10.0 * a_max, 0.2 * sensors.rate_hz  # 0.2 / dt

@@ -108,17 +108,44 @@ def grid_task(robot: RobotSpec, W, T: float, engine: str, points) -> list:
             for sensor, rate, fc in points]
 
 
+#: the encoder-only rows: counts per revolution of the encoder (16 bits, as ``encoder16``'s q)
+ENCODER_ONLY_COUNTS = 65536.0
+
+
+def encoder_only_rows(robot: RobotSpec, W, rates=RATES_HZ, T: float = 10.0) -> list | str:
+    """The encoder-only rows: q from a 16-bit encoder alone, q' and q'' from the generated C
+    estimator (the default, design's gains for each rate), on the MuJoCo engine (the only
+    engine that runs the estimator in the loop: the C engine's sampled mode takes a velocity
+    sensor).  A string (the reason) when MuJoCo is not installed."""
+    from ..model.mjcf import MujocoMissing, require_mujoco
+    from ..model.sensors import DEFAULT_ESTIMATOR
+    from .encoder import run_encoder
+
+    try:
+        require_mujoco()
+    except MujocoMissing as exc:
+        return str(exc)
+    case = Case.paper(robot.n)
+    sensor = {"name": f"encoder16 only ({DEFAULT_ESTIMATOR})", "counts_per_rev": ENCODER_ONLY_COUNTS,
+              "estimator": DEFAULT_ESTIMATOR}
+    return [{"sensor": sensor, "sample_hz": rate, "filter_hz": 0.0, "engine": "mujoco",
+             **_summary(run_encoder(robot, W=W, counts_per_rev=ENCODER_ONLY_COUNTS, estimator=DEFAULT_ESTIMATOR,
+                                    T=T, dt=1.0 / rate, case=case), case)} for rate in rates]
+
+
 def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0,
-              scheduler=None, engine: str = "c") -> dict:
+              scheduler=None, engine: str = "c", encoder_only: bool = True) -> dict:
     """The ideal loop and every sampled variant (on ``engine``: c or mujoco); returns plain data.
 
     ``scheduler`` (a ``dask.distributed`` Client or a scheduler address): the runs go to the
-    cluster's workers, one grid point a task, with the same results as here.
+    cluster's workers, one grid point a task, with the same results as here.  ``encoder_only``:
+    also :func:`encoder_only_rows` (here, at each rate), under ``"encoder_only"``.
     """
     points = [(sensor, rate, fc) for sensor in sensors for rate in rates for fc in filters if fc < rate / 2]
+    enc = encoder_only_rows(robot, W, rates, T) if encoder_only else []
     if scheduler is None:
         return {"W": [float(w) for w in W], "engine": engine, "ideal": _ideal(robot, W, T),
-                "runs": grid_task(robot, W, T, engine, points)}
+                "runs": grid_task(robot, W, T, engine, points), "encoder_only": enc}
     from .cluster import connect, run_chunks
 
     client = connect(scheduler)
@@ -126,7 +153,7 @@ def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=S
         ideal = client.submit(_ideal, robot, W, T, pure=False)
         rows = run_chunks(client, grid_task, [[p] for p in points], robot, W, T, engine)
         return {"W": [float(w) for w in W], "engine": engine, "ideal": ideal.result(),
-                "runs": [r for part in rows for r in part]}
+                "runs": [r for part in rows for r in part], "encoder_only": enc}
     finally:
         if client is not scheduler:
             client.close()
@@ -186,6 +213,13 @@ def _figure(data: dict, out: Path) -> str:
                            label=lab)
             axes[1].loglog(x, [max(max(r["hf_share_above_10Hz"]), 1e-12) for r in rs], ls, color=f"C{k}",
                            marker="o", ms=3)
+    enc = data.get("encoder_only")
+    if isinstance(enc, list) and enc:
+        rs = sorted(enc, key=lambda r: r["sample_hz"])
+        x = [r["sample_hz"] for r in rs]
+        axes[0].loglog(x, [max(r["steady_max_abs_e_rad"]) for r in rs], "-", color="k", marker="s", ms=4,
+                       label=rs[0]["sensor"]["name"] + ", MuJoCo")
+        axes[1].loglog(x, [max(max(r["hf_share_above_10Hz"]), 1e-12) for r in rs], "-", color="k", marker="s", ms=4)
     axes[0].axhline(ideal_e, color="k", lw=0.8, label="ideal continuous loop")
     axes[0].axhline(0.005, color="r", lw=0.8, ls=":", label="requirement 0.005 rad")
     axes[0].set_xlabel("sample rate [Hz]")
@@ -236,6 +270,19 @@ def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path
             md.append(f"| {r['sensor']['name']} | {r['sample_hz']:g} | {_cutoff(r['filter_hz'])} | "
                       f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
                       f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |")
+        enc = data.get("encoder_only")
+        if isinstance(enc, list):
+            for r in enc:
+                md.append(f"| {r['sensor']['name']} | {r['sample_hz']:g} | – (estimator) | "
+                          f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
+                          f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |")
+        if enc:
+            md += ["", "Encoder-only rows (`encoder16 only`): q from a 16-bit encoder alone (no velocity sensor), "
+                       "q' and q'' from the generated C estimator `smcN_estimate` (design's gains for the rate, "
+                       "docs/estimator.md), run on the MuJoCo engine whatever `--engine` (the C engine's sampled "
+                       "mode takes a velocity sensor); not part of the recommendation, which is about the velocity "
+                       "sensor's filter."
+                   if isinstance(enc, list) else f"Encoder-only rows left out: {enc}"]
         md += ["", f"Figure: `{data['figure']}`", ""]
         (tmp / "sampled.md").write_text("\n".join(md))
     return Path(out_dir)
