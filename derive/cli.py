@@ -690,6 +690,32 @@ def _scheduler(args: argparse.Namespace):
         client.close()
 
 
+def _encoder_study_options(args: argparse.Namespace, robot, dt: float) -> dict | None:
+    """montecarlo's --sensor encoder (MuJoCo engine only): counts, delay and estimator from the
+    options, else the robot's [sensors] table, else eso with design's gains."""
+    if getattr(args, "sensor", None) is None:
+        for k in ("counts_per_rev", "delay", "estimator"):
+            if getattr(args, k, None) is not None:
+                raise UsageError(f"--{k.replace('_', '-')} needs --sensor encoder")
+        return None
+    if args.engine != "mujoco":
+        raise UsageError("--sensor encoder needs --engine mujoco (the C batch mode has no estimator)")
+    from .sim.mujoco import MujocoEngineError  # noqa: F401  (the extra is checked above)
+    from .sim.sensors import SensorModel
+
+    table = robot.sensors
+    n = robot.n
+    cpr = (_float_list(args.counts_per_rev, n, "--counts-per-rev") if args.counts_per_rev is not None
+           else list(table.counts_per_rev) if table is not None else None)
+    delay = (_positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None
+             else table.delay_samples if table is not None else 0)
+    sensor = SensorModel("encoder", counts_per_rev=tuple(cpr) if cpr else None, delay=delay).validate(n)
+    est = _encoder_estimator(args, sensor, table, robot.controller.alpha, dt)
+    if est is not None and (table is None or table.estimator != est["method"] or table.gains is None):
+        est = est["method"]  # design's gains for each run's dt
+    return {"counts_per_rev": list(sensor.counts_per_rev), "delay": delay, "estimator": est}
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
     from .studies.design import UncertaintyBox
@@ -714,9 +740,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         require_mujoco()
         if args.scheduler is not None:
             raise UsageError("--engine mujoco runs its samples in this process: give it without --scheduler")
+    encoder = _encoder_study_options(args, robot, dt)
     with _scheduler(args) as client:
         res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs,
-                         progress=stderr_progress if show else None, scheduler=client, engine=args.engine)
+                         progress=stderr_progress if show else None, scheduler=client, engine=args.engine,
+                         encoder=encoder)
     out = write_report(res, robot, args.out)
     sm = res["summary"]
     where = (f"{sm['cluster_threads']} worker threads at {args.scheduler}" if client
@@ -741,7 +769,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         from .model.mjcf import require_mujoco
 
         require_mujoco()
-    out = write_compare_report(args.out, robot, margin, engine=args.engine)
+    out = write_compare_report(args.out, robot, margin, engine=args.engine,
+                               encoder=_encoder_study_options(args, robot, 1e-3))
     print(f"smcgen: wrote {out}/ (compare.md, compare.json, figures)")
     return 0
 
@@ -1046,6 +1075,11 @@ def _build_parser() -> _Parser:
     mc.add_argument("--jobs", default=str(_cpus()), help="processes (default: the CPUs this process may use, "
                     "%(default)s here)")
     mc.add_argument("--quiet", action="store_true", help="no progress line")
+    mc.add_argument("--sensor", choices=("encoder",), help="--engine mujoco: encoder-only runs (q from the encoder "
+                                                          "alone, q', q'' from --estimator)")
+    mc.add_argument("--counts-per-rev", help="--sensor encoder: counts per revolution (default: [sensors])")
+    mc.add_argument("--delay", help="--sensor encoder: delay in samples (default: [sensors] delay_samples, else 0)")
+    mc.add_argument("--estimator", help="--sensor encoder: eso, red or none (default: [sensors], else eso)")
     mc.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; needs "
                     "smcgen[dask]) instead of --jobs processes: the same results as a local run")
@@ -1061,6 +1095,12 @@ def _build_parser() -> _Parser:
                     help="c: the compiled library's continuous loop; mujoco: its step sampled at 1/dt on MuJoCo's "
                          "plant (smcgen[mujoco])")
     cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced)")
+    cp.add_argument("--sensor", choices=("encoder",), help="--engine mujoco: encoder-only runs (q from the encoder "
+                                                          "alone, q', q'' from --estimator)")
+    cp.add_argument("--counts-per-rev", help="--sensor encoder: counts per revolution (default: [sensors])")
+    cp.add_argument("--delay", help="--sensor encoder: delay in samples (default: [sensors] delay_samples, else 0)")
+    cp.add_argument("--estimator", help="--sensor encoder: eso, red or none (default: [sensors], else eso; gains "
+                                        "for each dt by design's rule unless [sensors] gives them)")
     cp.set_defaults(func=_cmd_compare)
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")

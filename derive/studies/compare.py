@@ -99,26 +99,44 @@ ENGINE_TEXT = {"c": "compiled C engine, RK4",
                          "exported [actual] plant, ideal sensor, MuJoCo RK4)"}
 
 
-def _engine_run(engine: str, robot: RobotSpec):
-    """``simulate_c``'s signature for the chosen engine (``c`` or ``mujoco``)."""
+def _engine_run(engine: str, robot: RobotSpec, encoder: dict | None = None):
+    """``simulate_c``'s signature for the chosen engine (``c`` or ``mujoco``); ``encoder``
+    (MuJoCo only): encoder-only runs as :func:`derive.studies.montecarlo.montecarlo` takes them,
+    the estimator's gains chosen for each dt."""
     if engine == "c":
+        if encoder is not None:
+            raise ValueError("encoder-only runs need the MuJoCo engine (the C engine has no estimator)")
         return simulate_c
     if engine != "mujoco":
         raise ValueError(f"unknown engine {engine!r} (c or mujoco)")
     from ..sim.mujoco import plant_model, simulate_mujoco
 
     plant = plant_model(robot)
+    extra = lambda dt: {}  # noqa: E731
+    if encoder is not None:
+        from .encoder import encoder_sensor, estimator_fields
+
+        delay = int(encoder.get("delay", 0))
+        sensor = encoder_sensor(encoder["counts_per_rev"], delay)
+        est = encoder.get("estimator", "eso")
+
+        def extra(dt):
+            e = estimator_fields(est, encoder["counts_per_rev"], robot.controller.alpha, 1.0 / dt, delay) \
+                if isinstance(est, str) else est
+            return {"sensor": sensor, "estimator": e}
 
     def run(nominal, actual, alpha, W, reading, **kw):
-        return simulate_mujoco(robot, alpha, W, reading, plant=plant, **kw)
+        return simulate_mujoco(robot, alpha, W, reading, plant=plant, **extra(kw["dt"]), **kw)
     return run
 
 
-def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: str = "c") -> dict:
+def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: str = "c",
+                encoder: dict | None = None) -> dict:
     """Every controller at both W sets and both step sizes; returns results and the runs.
-    ``engine``: ``c`` (the continuous loop of the compiled library) or ``mujoco``."""
+    ``engine``: ``c`` (the continuous loop of the compiled library) or ``mujoco``; ``encoder``:
+    encoder-only runs on MuJoCo (:func:`_engine_run`)."""
     n = robot.n
-    sim = _engine_run(engine, robot)
+    sim = _engine_run(engine, robot, encoder)
     case = Case.paper(n)
     alpha = list(robot.controller.alpha)
     c = list(robot.controller.c_eff)
@@ -137,7 +155,8 @@ def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: 
             results[key] = {"controller": label, "law": law, "reading": reading, "W_set": wname,
                             **_entry(runs, case, law, alpha, c, Wr if law != "ct" else None)}
             runs_all[key] = runs
-    return {"results": results, "runs": runs_all, "case": case, "alpha": alpha, "engine": engine}
+    return {"results": results, "runs": runs_all, "case": case, "alpha": alpha, "engine": engine,
+            "signal": next(iter(runs_all.values()))[DT_COARSE].meta.get("signal") if encoder is not None else None}
 
 
 def _claims(results: dict) -> list:
@@ -247,7 +266,9 @@ def _markdown(data: dict) -> str:
     R = data["results"]
     lines = ["# Controller family on the paper's case", "",
              f"Table A plant, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
-             f"phi = {data['phi']}), disturbance 0.5 sin(pi t), {ENGINE_TEXT[data.get('engine', 'c')]} at dt = {DT_COARSE} s "
+             f"phi = {data['phi']}), disturbance 0.5 sin(pi t), "
+             + (ENGINE_TEXT["mujoco"].replace("ideal sensor", "encoder only: the controller sees " + data["signal"])
+                if data.get("signal") else ENGINE_TEXT[data.get('engine', 'c')]) + f" at dt = {DT_COARSE} s "
              f"(accuracy, effort, invariance) and {DT_FINE} s (chattering, second column). Designed W: "
              f"{data['margin']} x the sliding condition of each law for Table A with a worst-case disturbance "
              "(`smcgen design`).", "",
@@ -271,11 +292,13 @@ def _markdown(data: dict) -> str:
     return "\n".join(lines)
 
 
-def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2, engine: str = "c") -> Path:
+def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2, engine: str = "c",
+                         encoder: dict | None = None) -> Path:
     """Run everything and write ``out_dir`` atomically."""
-    res = run_compare(robot, margin, engine=engine)
+    res = run_compare(robot, margin, engine=engine, encoder=encoder)
     data = {"robot": robot.name, "alpha": res["alpha"], "phi": list(robot.controller.phi_eff), "margin": margin,
-            "dt": [DT_COARSE, DT_FINE], "engine": engine, "results": res["results"]}
+            "dt": [DT_COARSE, DT_FINE], "engine": engine, "results": res["results"],
+            **({"signal": res["signal"]} if res.get("signal") else {})}
     data["claims"] = _claims(res["results"])
     with atomic_dir(out_dir) as tmp:
         data["figures"] = _figures(res, tmp)

@@ -194,8 +194,13 @@ def _meets(row: dict, req: dict) -> bool:
 
 def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int,
                dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None, scheduler=None,
-               engine: str = "c") -> dict:
+               engine: str = "c", encoder: dict | None = None) -> dict:
     """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``.
+
+    ``encoder`` (MuJoCo engine only: the C batch mode has no estimator): encoder-only runs,
+    ``{"counts_per_rev": ..., "delay": 0, "estimator": name or fields or None}`` as
+    :func:`derive.studies.encoder.run_encoder` takes them (None: differencing); each sample gets
+    a fresh estimator of the controller's library.
 
     ``scheduler``: a Dask scheduler address or a ``dask.distributed.Client``; the runs then go
     to the cluster's workers (``jobs`` is not used) and give the same rows as a local study.
@@ -206,6 +211,21 @@ def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs
         raise ValueError(f"engine must be c or mujoco, got {engine!r}")
     if engine == "mujoco" and scheduler is not None:
         raise ValueError("the MuJoCo engine runs its samples in this process: no scheduler")
+    if encoder is not None and engine != "mujoco":
+        raise ValueError("encoder-only runs need the MuJoCo engine (the C batch mode has no estimator)")
+    mj_kw, sensor_text = {}, None
+    if encoder is not None:
+        from .encoder import encoder_sensor, estimator_fields
+
+        est = encoder.get("estimator", "eso")
+        delay = int(encoder.get("delay", 0))
+        if isinstance(est, str):
+            est = estimator_fields(est, encoder["counts_per_rev"], robot.controller.alpha, 1.0 / dt, delay)
+        sm = encoder_sensor(encoder["counts_per_rev"], delay).validate(robot.n)
+        mj_kw = {"sensor": sm, "estimator": est}
+        sensor_text = sm.describe_q() + "; " + ("estimator " + est["method"] + " " + repr(
+            {k: v for k, v in est.items() if k != "method"}) if isinstance(est, dict) else
+            "q', q'' by backward differences" if est is None else f"estimator {type(est).__name__}")
     client = threads = None
     if scheduler is not None:
         from .cluster import connect, worker_threads
@@ -217,7 +237,7 @@ def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs
         if engine == "mujoco":
             from ..sim.mujoco import run_samples
 
-            rows = run_samples(robot, samples, dt, T, progress=progress)
+            rows = run_samples(robot, samples, dt, T, progress=progress, **mj_kw)
         else:
             # a cluster's workers build their own program: the client only needs its name
             exe = build_sim_program(robot.n) if client is None else sim_program_path(robot.n)
@@ -247,6 +267,7 @@ def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs
         "wall_seconds": wall,
         "runs_per_minute": runs / wall * 60.0 if wall > 0 else float("inf"),
         **({"cluster_threads": threads} if threads is not None else {}),
+        **({"sensor": sensor_text} if sensor_text is not None else {}),
         "worst": [{"label": samples[i].label, "max_ss_e": [float(x) for x in rows[i]["ss_e"]],
                    "max_ss_ed": [float(x) for x in rows[i]["ss_ed"]], "status": rows[i]["status"]}
                   for i in worst_idx],
@@ -316,7 +337,8 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
               f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, "
               + ("MuJoCo engine (each sample's plant exported to MuJoCo), one process" if sm.get("engine") == "mujoco"
                  else f"compiled C engine, {_where(sm)}")
-              + f": {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute.", "",
+              + f": {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute."
+              + (f" Encoder-only: the controller sees {sm['sensor']}." if sm.get("sensor") else ""), "",
               f"Uncertainty: relative {sm['uncertainty']['rel']}, absolute {sm['uncertainty']['abs']}; "
               f"disturbance: {sm['disturbance']}.", "",
               f"Requirement: {sm['requirement']}.", "",
