@@ -221,23 +221,6 @@ def test_sensors_table_refused_cli(tmp_path):
     assert not out.exists()
 
 
-def test_encoder_closed_loop_reduced(smc):
-    """1.5 s of the paper's arm (designed W, started on the reference) from 16-bit encoder
-    angles through the default estimator and its default gains: max |e| over the last 0.75 s
-    within 1e-2 rad (about 3x the benchmark's 10 s target; the benchmark's 16-bit figure is
-    2.6e-3), and its torque chatter within 3x the ideal loop's."""
-    from derive.studies.encoder import run_encoder_loop
-    lib = smc.lib(2, "double").lib
-    par = lib.params(w=[34.9, 215.6])
-    act = PlanarChain.paper_actual()
-    ideal = run_encoder_loop(lib, par, act, T=1.5, start_on_reference=True)
-    est = lib.estimator()
-    enc = run_encoder_loop(lib, par, act, estimator=est, bits=16, T=1.5, start_on_reference=True)
-    e = enc.steady_max_error()
-    assert np.all(e <= 1e-2), e
-    assert np.all(enc.chatter() <= 3 * ideal.chatter()), (enc.chatter(), ideal.chatter())
-
-
 def test_estimators_compiled_in(tmp_path):
     """generate --estimators eso: the red method is refused (SMC_E_PARAM), the eso runs;
     --estimators none: no estimator API in the library."""

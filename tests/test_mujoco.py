@@ -16,7 +16,10 @@ and the MuJoCo closed loop against the built-in engine.
   not match, files MuJoCo cannot load, a zero encoder resolution and a missing extra are one
   line, exit 2, nothing written;
 * the sensor model: quantisation, delay and differences as defined; an estimator sees the
-  quantised angle and the held torque.
+  quantised angle and the held torque (after the plant's motor limits);
+* encoder-only: 16-bit angles alone through the generated C estimator keep the paper's arm
+  within a generous bound where differencing loses it; the CLI's encoder options take the
+  robot file's [sensors] table and refuse bad values in one line.
 """
 from __future__ import annotations
 
@@ -362,3 +365,94 @@ def test_exported_file_is_the_plant_bit_for_bit(tmp_path):
     assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--T", "0.5", "--plant", str(xml),
                  "--out", str(b)]) == 0
     assert a.read_bytes() == b.read_bytes()
+
+
+def test_estimator_is_told_the_torque_the_plant_got():
+    """Motors whose force range (5 N m) clips a controller without its own limit: the torque
+    handed to the estimator is the clipped one held over the last sample, not the step's."""
+    import dataclasses
+
+    from derive.sim.mujoco import simulate_mujoco
+
+    base = RobotSpec.paper()
+    robot = dataclasses.replace(base, controller=dataclasses.replace(base.controller, tau_max=(5.0, 5.0)))
+    est = Recorder()
+    res = simulate_mujoco(robot, T=0.3, tau_max=[0.0, 0.0], sensor=SensorModel("encoder", counts_per_rev=(4096.0,)),
+                          estimator=est)
+    told = np.array([c[1] for c in est.calls[1:]])
+    held = np.clip(res.tau[:-1], -5.0, 5.0)
+    assert np.any(np.abs(res.tau[:-1]) > 5.0)  # the plant did clip
+    assert np.max(np.abs(told - held)) <= 1e-12 * 5.0, np.max(np.abs(told - held))
+
+
+def _reduced_encoder_run(estimator):
+    """3 s of the paper's arm (designed W, started on the reference) with q from a 16-bit
+    encoder only; max |e| over the last 1.5 s and the torque chatter."""
+    from derive.studies.encoder import chatter, run_encoder
+
+    case = Case.paper(2)
+    q0, qd0 = (np.asarray(v, float).reshape(2) for v in case.reference(0.0)[:2])
+    res = run_encoder(RobotSpec.paper(), W=[34.93, 215.58], counts_per_rev=None if estimator == "ideal" else 65536.0,
+                      estimator=None if estimator in ("ideal", "none") else estimator, T=3.0, case=case, q0=q0, qd0=qd0)
+    e, _ = res.errors(case)
+    return np.max(np.abs(e[res.t >= 1.5]), axis=0), chatter(res), res
+
+
+def test_encoder_only_mujoco_loop_reduced():
+    """The generated eso of the controller's library, 16-bit encoder angles only, on MuJoCo:
+    within 1e-2 rad (about 4x the benchmark's 10 s figure, 2.7e-3) and torque chatter within
+    2x the ideal-sensor loop's; differencing the same angles misses the bound (so it can fail)."""
+    _, ideal_chatter, _ = _reduced_encoder_run("ideal")
+    e, ch, res = _reduced_encoder_run("eso")
+    assert res.meta["estimator"].startswith("eso") and "estimator" in res.meta["acceleration"]
+    assert np.all(e <= 1e-2), e
+    assert np.all(ch <= 2.0 * ideal_chatter), (ch, ideal_chatter)
+    e_diff, _, _ = _reduced_encoder_run("none")
+    assert np.any(e_diff > 1e-2), e_diff
+
+
+def test_cli_encoder_takes_the_sensors_table(tmp_path):
+    """simulate --engine mujoco --sensor encoder without counts, delay or estimator options runs
+    what the robot file's [sensors] says (counts, delay, estimator and its gains): the CSV equals
+    the engine's run with those settings given explicitly."""
+    import dataclasses
+
+    from derive.model.chain import dump_robot
+    from derive.model.sensors import SensorSpec
+    from derive.sim.mujoco import simulate_mujoco
+    from derive.sim.reference import SimResult
+
+    base = RobotSpec.paper()
+    robot = dataclasses.replace(base, sensors=SensorSpec(counts_per_rev=(4096.0, 8192.0), delay_samples=1,
+                                                         estimator="eso", gains=(70.0, 60.0), lead=0.5))
+    path, out = tmp_path / "arm.toml", tmp_path / "run.csv"
+    path.write_text(dump_robot(robot))
+    assert main(["simulate", "--robot", str(path), "--engine", "mujoco", "--sensor", "encoder", "--T", "0.3",
+                 "--out", str(out)]) == 0
+    got = SimResult.from_csv(out)
+    ref = simulate_mujoco(load_robot(path), T=0.3, sensor=SensorModel("encoder", counts_per_rev=(4096.0, 8192.0),
+                                                                      delay=1),
+                          estimator={"method": "eso", "omega": [70.0, 60.0], "use_model": 1, "lead": 0.5})
+    assert np.array_equal(got.q, ref.q) and np.array_equal(got.tau, ref.tau)
+    # the options override the table: no estimator is differencing, which differs
+    assert main(["simulate", "--robot", str(path), "--engine", "mujoco", "--sensor", "encoder", "--estimator",
+                 "none", "--T", "0.3", "--out", str(out)]) == 0
+    assert not np.array_equal(SimResult.from_csv(out).tau, ref.tau)
+
+
+@pytest.mark.parametrize("command, extra", [
+    ("simulate", ["--counts-per-rev", "0"]), ("simulate", ["--counts-per-rev", "-4096"]),
+    ("simulate", ["--counts-per-rev", "4096", "--estimator", "kalman"]),
+    ("simulate", ["--counts-per-rev", "4096", "--delay", "-1"]),
+    ("montecarlo", ["--counts-per-rev", "0"]), ("montecarlo", ["--counts-per-rev", "4096", "--estimator", "kalman"]),
+    ("montecarlo", ["--counts-per-rev", "4096", "--delay", "-2"]),
+    ("compare", ["--counts-per-rev", "-1"]), ("compare", ["--counts-per-rev", "4096", "--estimator", "levant"]),
+])
+def test_cli_encoder_bad_input_is_one_line(tmp_path, capsys, command, extra):
+    out = tmp_path / ("run.csv" if command == "simulate" else "report")
+    args = [command, "--engine", "mujoco", "--sensor", "encoder", *extra, "--out", str(out)]
+    args += ["--T", "0.05"] if command != "compare" else []
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("smcgen: error:"), err
+    assert not out.exists()
