@@ -455,6 +455,10 @@ def _encoder_estimator(args: argparse.Namespace, sensor, table, alpha, dt: float
         if name is not None:
             raise UsageError("--estimator needs --sensor encoder (it estimates q', q'' from encoder angles)")
         return None
+    if getattr(args, "signal", None) is not None:  # --signal difference: the differenced rates, as asked
+        if name not in (None, "none"):
+            raise UsageError(f"--signal {args.signal} and --estimator {name} both set q', q'': give one")
+        return None
     name = name or (table.estimator if table is not None else DEFAULT_ESTIMATOR)
     if name == "none":
         return None
