@@ -21,7 +21,7 @@ is best by the figures.  A missed target is reported, not an error.
 
 Usage::
 
-    python benchmarks/bench_estimator.py [--T 10] [--json PATH] [--quick]
+    python benchmarks/bench_estimator.py [--T 10] [--json PATH] [--quick] [--spread]
 """
 from __future__ import annotations
 
@@ -55,6 +55,9 @@ def main(argv=None) -> int:
     ap.add_argument("--T", type=float, default=10.0, help="seconds simulated (steady state: the second half)")
     ap.add_argument("--json", help="also write the figures as JSON")
     ap.add_argument("--quick", action="store_true", help="the default estimator and differencing only")
+    ap.add_argument("--spread", action="store_true",
+                    help="also the default estimator with W scaled by 0.99 ... 1.01: how much the quantisation-"
+                         "driven steady max |e| moves with a small change of the loop")
     args = ap.parse_args(argv)
     robot = RobotSpec.paper()
     W = designed_W(robot)
@@ -126,6 +129,19 @@ def main(argv=None) -> int:
     best = min(score, key=score.get)
     print("worst max|e| over the runs as a fraction of its target: "
           + ", ".join(f"{k} {v:.3g}" for k, v in score.items()) + f"; best: {best}")
+    if args.spread:
+        print(f"spread: '{d}' with W scaled by f (16 and 12 bits, no delay):")
+        for bits, bound in ((16, 3e-3), (12, 1.5e-2)):
+            es = []
+            for f in (0.99, 0.998, 0.999, 0.9995, 1.0, 1.0005, 1.001, 1.002, 1.01):
+                r = run_encoder(robot, W=[w * f for w in W], counts_per_rev=2.0 ** bits,
+                                estimator=c_est(DEFAULT_ESTIMATOR, True)(bits, 0), T=args.T, case=case)
+                es.append(steady_max_error(r, case))
+                print(f"  {bits:>2}-bit f = {f:<6g} max|e| = [{es[-1][0]:.3g}, {es[-1][1]:.3g}]")
+            es = np.array(es)
+            print(f"  {bits}-bit: max|e| per joint from [{', '.join(f'{x:.3g}' for x in es.min(axis=0))}] to "
+                  f"[{', '.join(f'{x:.3g}' for x in es.max(axis=0))}]; {int(np.sum(np.any(es > bound, axis=1)))} of "
+                  f"{len(es)} over the target {bound:g}")
     if args.json:
         Path(args.json).write_text(json.dumps({"W": W, "rows": rows, "checks": [(w, ok) for w, ok, _ in checks],
                                                "best": best}, indent=1))

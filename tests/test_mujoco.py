@@ -456,3 +456,30 @@ def test_cli_encoder_bad_input_is_one_line(tmp_path, capsys, command, extra):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("smcgen: error:"), err
     assert not out.exists()
+
+
+def test_montecarlo_encoder_only_runs_each_sample_through_the_estimator():
+    """montecarlo(engine="mujoco", encoder=...) runs every sampled plant from 16-bit angles
+    through a fresh C estimator: its rows equal batch_metrics of run_encoder on that plant and
+    disturbance, run by itself; and they differ from the differencing study's rows."""
+    import dataclasses
+
+    from derive.sim.mujoco import batch_metrics
+    from derive.studies.design import UncertaintyBox
+    from derive.studies.encoder import run_encoder
+    from derive.studies.montecarlo import DisturbanceBox, montecarlo, sample_runs
+
+    base = RobotSpec.paper()
+    robot = dataclasses.replace(base, controller=dataclasses.replace(base.controller, W=(34.93, 215.58)))
+    box = UncertaintyBox(robot.nominal, rel={"m": 0.2, "I": 0.2}, abs={})
+    dist = DisturbanceBox(d_max=0.2)
+    enc = {"counts_per_rev": 65536.0, "estimator": "eso"}
+    mc = montecarlo(robot, box, dist, 2, 5, engine="mujoco", encoder=enc)
+    assert "encoder" in mc["summary"]["sensor"]
+    diff = montecarlo(robot, box, dist, 2, 5, engine="mujoco", encoder={**enc, "estimator": None})
+    for s, row, drow in zip(sample_runs(box, dist, 2, 5), mc["rows"], diff["rows"]):
+        case = s.case(2)
+        ref = batch_metrics(run_encoder(dataclasses.replace(robot, actual=s.plant), counts_per_rev=65536.0,
+                                        estimator="eso", case=case), case)
+        assert row["status"] == 0 and np.array_equal(row["ss_e"], ref["ss_e"]), (row, ref)
+        assert np.all(row["ss_e"] < 0.1 * drow["ss_e"]), (row["ss_e"], drow["ss_e"])
