@@ -466,7 +466,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         opts["case"] = dcase.case
     if T / dt > 5e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
-    mujoco_opts = _mujoco_options(args, n)
+    mujoco_opts = _mujoco_options(args, n, robot, alpha, dt)
     if engine == "python":
         from .sim.reference import simulate
 
@@ -501,17 +501,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
               f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
               f"{m['realtime_factor']:.3g}x real time")
+        print(f"sensor: {m['sensor']}; estimator: {m['estimator']}; acceleration: {m['acceleration']}")
     _print_tracking(res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max,
                                                         friction))
     return 0
 
 
 _MUJOCO_ONLY = ("plant", "substeps", "sensor", "counts_per_rev", "delay", "noise_qd", "noise_qdd", "signal", "seed",
-                "filter_hz")
+                "filter_hz", "estimator")
 
 
-def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
-    """The MuJoCo engine's keyword arguments from simulate's options (refused with another engine)."""
+def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt: float = 1e-3) -> dict:
+    """The MuJoCo engine's keyword arguments from simulate's options (refused with another engine);
+    ``--sensor encoder`` takes counts, delay and the estimator from the robot's [sensors] table
+    where the options do not give them (:func:`_encoder_estimator`)."""
     given = [k for k in _MUJOCO_ONLY if getattr(args, k, None) is not None]
     if args.engine != "mujoco":
         if given:
@@ -525,9 +528,13 @@ def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
     require_mujoco()
     substeps = _positive_int(args.substeps, 1, 10 ** 6, "--substeps") if args.substeps is not None else None
     cpr = None
+    table = robot.sensors if robot is not None and args.sensor == "encoder" else None
     if args.counts_per_rev is not None:
         cpr = _float_list(args.counts_per_rev, n, "--counts-per-rev")
-    delay = _positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None else 0
+    elif table is not None:
+        cpr = list(table.counts_per_rev)
+    delay = _positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None else (
+        table.delay_samples if table is not None else 0)
     sensor = SensorModel(kind=args.sensor or "ideal", counts_per_rev=tuple(cpr) if cpr else None, delay=delay,
                          noise_qd=_finite(args.noise_qd, "--noise-qd", nonneg=True) if args.noise_qd else 0.0,
                          noise_qdd=_finite(args.noise_qdd, "--noise-qdd", nonneg=True) if args.noise_qdd else 0.0,
@@ -536,9 +543,37 @@ def _mujoco_options(args: argparse.Namespace, n: int) -> dict:
                          seed=_positive_int(args.seed, 0, 2 ** 63 - 1, "--seed") if args.seed is not None else 0
                          ).validate(n)
     out = {"sensor": sensor, "plant": args.plant}
+    est = _encoder_estimator(args, sensor, table, alpha, dt)
+    if est is not None:
+        out["estimator"] = est
     if substeps is not None:
         out["substeps"] = substeps
     return out
+
+
+def _encoder_estimator(args: argparse.Namespace, sensor, table, alpha, dt: float) -> dict | None:
+    """--estimator eso|red|none for --sensor encoder (default: the [sensors] table's, else eso):
+    the generated C estimator's fields for the MuJoCo engine (None: differencing), gains the
+    table's or design's rule (derive.studies.encoder.estimator_fields)."""
+    from .model.sensors import DEFAULT_ESTIMATOR, ESTIMATOR_NAMES
+
+    name = args.estimator.strip() if args.estimator is not None else None
+    if name is not None and name not in ESTIMATOR_NAMES + ("none",):
+        raise UsageError(f"unknown --estimator {name!r} (choose from {', '.join(ESTIMATOR_NAMES)}, none)")
+    if sensor.kind != "encoder":
+        if name is not None:
+            raise UsageError("--estimator needs --sensor encoder (it estimates q', q'' from encoder angles)")
+        return None
+    if getattr(args, "signal", None) is not None:  # --signal difference: the differenced rates, as asked
+        if name not in (None, "none"):
+            raise UsageError(f"--signal {args.signal} and --estimator {name} both set q', q'': give one")
+        return None
+    name = name or (table.estimator if table is not None else DEFAULT_ESTIMATOR)
+    if name == "none":
+        return None
+    from .studies.encoder import estimator_fields
+
+    return estimator_fields(name, sensor.counts_per_rev, alpha, 1.0 / dt, sensor.delay, table)
 
 
 # ---------------------------------------------------------------------------------------
@@ -879,6 +914,32 @@ def _scheduler(args: argparse.Namespace):
         client.close()
 
 
+def _encoder_study_options(args: argparse.Namespace, robot, dt: float) -> dict | None:
+    """montecarlo's --sensor encoder (MuJoCo engine only): counts, delay and estimator from the
+    options, else the robot's [sensors] table, else eso with design's gains."""
+    if getattr(args, "sensor", None) is None:
+        for k in ("counts_per_rev", "delay", "estimator"):
+            if getattr(args, k, None) is not None:
+                raise UsageError(f"--{k.replace('_', '-')} needs --sensor encoder")
+        return None
+    if args.engine != "mujoco":
+        raise UsageError("--sensor encoder needs --engine mujoco (the C batch mode has no estimator)")
+    from .sim.mujoco import MujocoEngineError  # noqa: F401  (the extra is checked above)
+    from .sim.sensors import SensorModel
+
+    table = robot.sensors
+    n = robot.n
+    cpr = (_float_list(args.counts_per_rev, n, "--counts-per-rev") if args.counts_per_rev is not None
+           else list(table.counts_per_rev) if table is not None else None)
+    delay = (_positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None
+             else table.delay_samples if table is not None else 0)
+    sensor = SensorModel("encoder", counts_per_rev=tuple(cpr) if cpr else None, delay=delay).validate(n)
+    est = _encoder_estimator(args, sensor, table, robot.controller.alpha, dt)
+    if est is not None and (table is None or table.estimator != est["method"] or table.gains is None):
+        est = est["method"]  # design's gains for each run's dt
+    return {"counts_per_rev": list(sensor.counts_per_rev), "delay": delay, "estimator": est}
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
     from .studies.design import UncertaintyBox
@@ -903,9 +964,11 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         require_mujoco()
         if args.scheduler is not None:
             raise UsageError("--engine mujoco runs its samples in this process: give it without --scheduler")
+    encoder = _encoder_study_options(args, robot, dt)
     with _scheduler(args) as client:
         res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs,
-                         progress=stderr_progress if show else None, scheduler=client, engine=args.engine)
+                         progress=stderr_progress if show else None, scheduler=client, engine=args.engine,
+                         encoder=encoder)
     out = write_report(res, robot, args.out)
     sm = res["summary"]
     where = (f"{sm['cluster_threads']} worker threads at {args.scheduler}" if client
@@ -944,7 +1007,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         from .model.mjcf import require_mujoco
 
         require_mujoco()
-    out = write_compare_report(args.out, robot, margin, engine=args.engine)
+    out = write_compare_report(args.out, robot, margin, engine=args.engine,
+                               encoder=_encoder_study_options(args, robot, 1e-3))
     print(f"smcgen: wrote {out}/ (compare.md, compare.json, figures)")
     return 0
 
@@ -1210,8 +1274,14 @@ def _build_parser() -> _Parser:
                    help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported)")
     s.add_argument("--substeps", help="mujoco: RK4 steps per control sample (default 1)")
     s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")
-    s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all")
-    s.add_argument("--delay", help="mujoco: measurement delay in samples (default 0)")
+    s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all "
+                                            "(default: the robot's [sensors] counts_per_rev)")
+    s.add_argument("--delay", help="mujoco: measurement delay in samples (default: the robot's [sensors] "
+                                   "delay_samples with --sensor encoder, else 0)")
+    s.add_argument("--estimator", help="mujoco, --sensor encoder: q', q'' from the generated C estimator eso or "
+                                       "red (smcN_estimate), or none (backward differences); default: the robot's "
+                                       "[sensors] estimator and gains, else eso with design's gains "
+                                       "(docs/estimator.md)")
     s.add_argument("--signal", choices=("exact", "difference", "velocity"),
                    help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
                         "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
@@ -1270,6 +1340,11 @@ def _build_parser() -> _Parser:
     mc.add_argument("--jobs", default=str(_cpus()), help="processes (default: the CPUs this process may use, "
                     "%(default)s here)")
     mc.add_argument("--quiet", action="store_true", help="no progress line")
+    mc.add_argument("--sensor", choices=("encoder",), help="--engine mujoco: encoder-only runs (q from the encoder "
+                                                          "alone, q', q'' from --estimator)")
+    mc.add_argument("--counts-per-rev", help="--sensor encoder: counts per revolution (default: [sensors])")
+    mc.add_argument("--delay", help="--sensor encoder: delay in samples (default: [sensors] delay_samples, else 0)")
+    mc.add_argument("--estimator", help="--sensor encoder: eso, red or none (default: [sensors], else eso)")
     mc.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; needs "
                     "smcgen[dask]) instead of --jobs processes: the same results as a local run")
@@ -1291,6 +1366,12 @@ def _build_parser() -> _Parser:
                          "a 6-link arm (docs/laws.md)")
     cp.add_argument("--lag", default="0.002", help="--benchmark chattering: actuator time constant [s] (default 0.002)")
     cp.add_argument("--T", default="10", help="--benchmark chattering: duration of each run [s] (default 10)")
+    cp.add_argument("--sensor", choices=("encoder",), help="--engine mujoco: encoder-only runs (q from the encoder "
+                                                          "alone, q', q'' from --estimator)")
+    cp.add_argument("--counts-per-rev", help="--sensor encoder: counts per revolution (default: [sensors])")
+    cp.add_argument("--delay", help="--sensor encoder: delay in samples (default: [sensors] delay_samples, else 0)")
+    cp.add_argument("--estimator", help="--sensor encoder: eso, red or none (default: [sensors], else eso; gains "
+                                        "for each dt by design's rule unless [sensors] gives them)")
     cp.set_defaults(func=_cmd_compare)
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: eb37f190d0be05c5de647468ae936d55d183df708e9b047744ebca95488d3ebc */
+ * inputs sha256: f8f819eabc311474184b009f1c914f958bba5efd26089d7822fa5dcd928aec3d */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
