@@ -1,108 +1,146 @@
-/* smc_runtime.c -- hand-written support shared by every generated smcN library. */
+/* smc_runtime.c -- hand-written support shared by every generated smcN library.
+ *
+ * Written to MISRA C:2012 as checked by tools/misra/check.py (docs/misra.md): one exit per
+ * function, explicit precedence, objects at the narrowest scope. */
 #include "smc_runtime.h"
-
-static const char *const smc_status_text[SMC_STATUS_COUNT] = {
-    "ok",
-    "a required pointer argument is NULL",
-    "dt is not finite or not > 0",
-    "a measured signal or reference is not finite",
-    "a parameter is not finite or out of range",
-    "unknown switching reading, or not compiled in",
-    "the inertia matrix is not positive definite",
-    "the controller state is not finite, or the controller was not set up",
-    "a computed result is not finite",
-    "unknown control law, or not compiled in",
-    "params.model is not the nominal model baked in at generation (--specialize)",
-    "a chain field folded into constants at generation does not hold its default (regenerate with --no-fold)"
-};
 
 const char *smc_status_str(int status)
 {
-    if (status < 0 || status >= SMC_STATUS_COUNT) {
-        return "unknown status";
+    static const char *const smc_status_text[SMC_STATUS_COUNT] = {
+        "ok",
+        "a required pointer argument is NULL",
+        "dt is not finite or not > 0",
+        "a measured signal or reference is not finite",
+        "a parameter is not finite or out of range",
+        "unknown switching reading, or not compiled in",
+        "the inertia matrix is not positive definite",
+        "the controller state is not finite, or the controller was not set up",
+        "a computed result is not finite",
+        "unknown control law, or not compiled in",
+        "params.model is not the nominal model baked in at generation (--specialize)",
+        "a chain field folded into constants at generation does not hold its default (regenerate with --no-fold)"
+    };
+    const char *text = "unknown status";
+    if ((status >= 0) && (status < SMC_STATUS_COUNT)) {
+        text = smc_status_text[status];
     }
-    return smc_status_text[status];
+    return text;
 }
 
 const char *smc_switching_str(int switching)
 {
+    const char *name;
     switch (switching) {
-    case SMC_SWITCHING_LYAPUNOV: return "lyapunov";
-    case SMC_SWITCHING_PAPER_LITERAL: return "paper-literal";
-    case SMC_SWITCHING_STEP3: return "step3";
-    default: return "unknown";
+    case SMC_SWITCHING_LYAPUNOV:
+        name = "lyapunov";
+        break;
+    case SMC_SWITCHING_PAPER_LITERAL:
+        name = "paper-literal";
+        break;
+    case SMC_SWITCHING_STEP3:
+        name = "step3";
+        break;
+    default:
+        name = "unknown";
+        break;
     }
+    return name;
 }
 
 const char *smc_law_str(int law)
 {
+    const char *name;
     switch (law) {
-    case SMC_LAW_DSMC: return "dsmc";
-    case SMC_LAW_SMC_SGN: return "smc-sgn";
-    case SMC_LAW_SMC_SAT: return "smc-sat";
-    case SMC_LAW_SMC_TANH: return "smc-tanh";
-    case SMC_LAW_CT: return "ct";
-    default: return "unknown";
+    case SMC_LAW_DSMC:
+        name = "dsmc";
+        break;
+    case SMC_LAW_SMC_SGN:
+        name = "smc-sgn";
+        break;
+    case SMC_LAW_SMC_SAT:
+        name = "smc-sat";
+        break;
+    case SMC_LAW_SMC_TANH:
+        name = "smc-tanh";
+        break;
+    case SMC_LAW_CT:
+        name = "ct";
+        break;
+    default:
+        name = "unknown";
+        break;
     }
+    return name;
 }
 
 smc_real smc_sgn(smc_real x)
 {
+    smc_real s = SMC_LIT(0.0);   /* also for x = 0 and NaN */
     if (x > SMC_LIT(0.0)) {
-        return SMC_LIT(1.0);
+        s = SMC_LIT(1.0);
+    } else if (x < SMC_LIT(0.0)) {
+        s = SMC_LIT(-1.0);
+    } else {
+        /* s stays 0 */
     }
-    if (x < SMC_LIT(0.0)) {
-        return SMC_LIT(-1.0);
-    }
-    return SMC_LIT(0.0);
+    return s;
 }
 
 smc_real smc_sat(smc_real x, smc_real limit)
 {
-    if (!(limit > SMC_LIT(0.0))) {
-        return x;
+    smc_real y = x;              /* also when limit <= 0 or NaN: no limit */
+    if (limit > SMC_LIT(0.0)) {
+        if (x > limit) {
+            y = limit;
+        } else if (x < -limit) {
+            y = -limit;
+        } else {
+            /* y stays x */
+        }
     }
-    if (x > limit) {
-        return limit;
-    }
-    if (x < -limit) {
-        return -limit;
-    }
-    return x;
+    return y;
 }
 
 int smc_all_finite(const smc_real *x, int n)
 {
+    int ok = 1;
     int i;
-    for (i = 0; i < n; ++i) {
+    for (i = 0; (i < n) && (ok != 0); ++i) {
         if (!isfinite(x[i])) {
-            return 0;
+            ok = 0;
         }
     }
-    return 1;
+    return ok;
 }
 
 int smc_all_positive(const smc_real *x, int n, int allow_zero)
 {
+    int ok = 1;
     int i;
-    for (i = 0; i < n; ++i) {
+    for (i = 0; (i < n) && (ok != 0); ++i) {
         if (!isfinite(x[i])) {
-            return 0;
-        }
-        if (allow_zero ? !(x[i] >= SMC_LIT(0.0)) : !(x[i] > SMC_LIT(0.0))) {
-            return 0;
+            ok = 0;
+        } else if (allow_zero != 0) {
+            if (!(x[i] >= SMC_LIT(0.0))) {
+                ok = 0;
+            }
+        } else {
+            if (!(x[i] > SMC_LIT(0.0))) {
+                ok = 0;
+            }
         }
     }
-    return 1;
+    return ok;
 }
 
 int smc_all_sign(const smc_real *x, int n)
 {
+    int ok = 1;
     int i;
-    for (i = 0; i < n; ++i) {
-        if (!(x[i] == SMC_LIT(1.0) || x[i] == SMC_LIT(-1.0))) {
-            return 0;
+    for (i = 0; (i < n) && (ok != 0); ++i) {
+        if (!((x[i] == SMC_LIT(1.0)) || (x[i] == SMC_LIT(-1.0)))) {
+            ok = 0;
         }
     }
-    return 1;
+    return ok;
 }

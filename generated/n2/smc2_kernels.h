@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 71c07e32e41f8a07db1e9289c68bc3ded60665c4fbcb9c822f16b2ec51aea31d */
+ * inputs sha256: 7496029e72179ab4712dada8a10b99b737657c5fdf2d56081b59106ce38f273c */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

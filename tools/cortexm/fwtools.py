@@ -662,6 +662,32 @@ def link_size_hand(gen: Path, n: int, out: Path) -> dict:
             "kind": "closed form" if n == 2 else "RNEA", "source": "runtime_c/cortexm/hand_ctrl.c"}
 
 
+def link_all_firmware(gen: Path, n: int, lib_objects, out: Path) -> Path:
+    """size_main.c linked with every library function kept (no --gc-sections): the ELF whose
+    disassembly gives the C library functions the library can call (stack analysis)."""
+    out = Path(out)
+    elf = out / "stack_all.elf"
+    _check(_run([ARM_CC, *_target_flags(gen, n), "-DSIZE_WITH_SIM", HERE / "size_main.c", *lib_objects,
+                 "--specs=nosys.specs", "-lm", "-o", elf]), f"link {elf.name}")
+    return elf
+
+
+def worst_stack(gen: Path, n: int, lib_objects, out: Path) -> dict:
+    """Worst-case stack of every exported function (tools/cortexm/stack.py): the library's
+    -fstack-usage frames over its -fcallgraph-info graph, indirect calls resolved to every
+    address-taken function, newlib's frames from the disassembly; plus the header's
+    function-pointer parameters (must be none)."""
+    import stack as S
+    objs = [Path(o) for o in lib_objects]
+    elf = link_all_firmware(gen, n, objs, out)
+    r = S.analyse(objs, [o.with_suffix(".su") for o in objs], [o.with_suffix(".ci") for o in objs], elf,
+                  ARM_NM, ARM_OBJDUMP)
+    fp = S.function_pointer_parameters(Path(gen) / f"smc{n}.h")
+    if fp:
+        r["problems"].append(f"smc{n}.h declares function-pointer parameters: {fp}")
+    return r
+
+
 def fma_instructions(objects) -> int:
     """Count of fused multiply-add instructions in the objects (contraction check)."""
     text = _check(_run([ARM_OBJDUMP, "-d", *objects]), "objdump").stdout

@@ -35,7 +35,8 @@ def measure(gen: Path, n: int, out: Path) -> dict:
     return {"n": n, "objects": F.sizes(objs),
             "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
             "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True),
-            "hand": F.link_size_hand(gen, n, out)}
+            "hand": F.link_size_hand(gen, n, out),
+            "stack_worst": F.worst_stack(gen, n, objs, out)}
 
 
 def table(r: dict) -> str:
@@ -50,6 +51,26 @@ def table(r: dict) -> str:
     w = max(len(x[0]) for x in rows)
     lines = [f"{'':<{w}}  {'.text':>7}  {'.data':>6}  {'.bss':>6}"]
     lines += [f"{name:<{w}}  {s['text']:>7}  {s['data']:>6}  {s['bss']:>6}" for name, s in rows]
+    return "\n".join(lines)
+
+
+def stack_table(r: dict) -> str:
+    """Worst-case stack of the exported API functions (kernels: the deepest one)."""
+    n, st = r["n"], r["stack_worst"]
+    fns = st["functions"]
+    api = [k for k in fns if not k.startswith(f"smc{n}_k_") and not k.startswith(f"smc{n}_kernels_")]
+    kern = [k for k in fns if k not in api]
+    lines = [f"worst-case stack (bytes; library frames from -fstack-usage, newlib's from the disassembly; "
+             f"indirect calls -> all {len(st['address_taken'])} address-taken functions):"]
+    w = max((len(k) for k in api), default=10)
+    for k in sorted(api, key=lambda k: -fns[k]["bytes"]):
+        f = fns[k]
+        lines.append(f"  {k:<{w}}  {f['bytes']:>6}  (library {f['library_bytes']:>5})  {' -> '.join(f['path'])}")
+    if kern:
+        k = max(kern, key=lambda k: fns[k]["bytes"])
+        lines.append(f"  deepest of {len(kern)} kernel entry points: {k} {fns[k]['bytes']} "
+                     f"(library {fns[k]['library_bytes']})")
+    lines.append("  recursion / unbounded frames / hidden calls: " + ("; ".join(st["problems"]) or "none"))
     return "\n".join(lines)
 
 
@@ -69,6 +90,12 @@ def summary(paths) -> str:
             h = r["hand"]["library"]
             line += (f"; hand-written ({r['hand']['kind']}) {h['text']:,} B .text, {h['data']} B .data, "
                      f"{h['bss']} B .bss: generated/hand {lib['text'] / h['text']:.1f}x")
+        st = r.get("stack_worst", {}).get("functions", {})
+        if st:
+            n = r["n"]
+            line += "; worst stack " + ", ".join(f"{k.replace(f'smc{n}_', '')} {st[k]['bytes']} B"
+                                                 for k in (f"smc{n}_setup", f"smc{n}_step", f"smc{n}_sim_step")
+                                                 if k in st)
         lines.append(line)
     return "\n".join(lines)
 
@@ -100,10 +127,14 @@ def main(argv=None) -> int:
     print(table(r))
     sim = [k for k in r["step"]["kernels"] if k.startswith(f"smc{n}_k_sim_")]
     print(f"kernels linked by setup + step: {', '.join(r['step']['kernels'])}")
+    print(stack_table(r))
     F.dump_json(r, args.out / "size.json")
     print(f"wrote {args.out / 'size.json'}")
     if sim:
         print(f"make size: the step-only firmware links simulation kernels: {', '.join(sim)}", file=sys.stderr)
+        return 1
+    if r["stack_worst"]["problems"]:
+        print(f"make size: no static stack bound: {'; '.join(r['stack_worst']['problems'])}", file=sys.stderr)
         return 1
     return 0
 
