@@ -4,6 +4,7 @@
 #   make bench            derivation and generated-code benchmarks
 #   make simulate | paper | compare | sampled | montecarlo     closed loop and reports (README)
 #   make size | qemu | target-report | fuzz                    Cortex-M4F size, QEMU run, fuzzing
+#   make misra                                                 MISRA C:2012 (cppcheck addon), docs/misra.md
 SHELL  := /bin/bash
 PYTHON ?= python3
 VENV   := .venv
@@ -36,7 +37,7 @@ GEN_OPTS = $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') $(if $(
 .PHONY: help venv generate simulate paper compare sampled montecarlo test bench bench-cluster size clean
 
 help:
-	@sed -n '2,6p' Makefile
+	@sed -n '2,7p' Makefile
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -161,3 +162,11 @@ fuzz: $(STAMP)
 	cd build/fuzz/n$(N) && ./fuzz_smc$(N)_$(FUZZ_PRECISION) -max_total_time='$(SECONDS)' -timeout=10 \
 	  -print_final_stats=1 -artifact_prefix=./ corpus-$(FUZZ_PRECISION)
 endif
+
+# MISRA C:2012 with cppcheck's MISRA addon and cppcheck's warning/style/portability checks on
+# fresh generations (MISRA_N, float and double, every law) against tools/misra/deviations.toml
+# (justified) and tools/misra/known.toml (to be fixed); exit 1 on anything else (docs/misra.md)
+MISRA_N ?= 2 6
+.PHONY: misra
+misra: $(STAMP)
+	$(BIN)/python tools/misra/check.py --n $(MISRA_N) --json build/misra/report.json

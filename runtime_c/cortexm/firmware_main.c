@@ -354,6 +354,187 @@ static uint32_t painted_used(const volatile uint32_t *lo, const volatile uint32_
 }
 #endif
 
+#if FW_TARGET
+/* ---- cost campaign: instructions per call of setup, step (each law and reading), the
+ * dynamics functions, over inputs that take every branch (target only) ----
+ * For each law: setup and FW_COST_STEPS steps in four variants -- no limits; torque limit
+ * tau_max small enough to saturate; anti-windup bound z_max small enough to clip z, with a
+ * large tracking error; the torque limit with freeze_on_saturation -- from LCG inputs, then the
+ * error paths (NULL, dt = 0, a NaN measurement), which must return their status.  Printed as
+ *   cost,<function>,<case>,min=..,mean=..,max=..,calls=..
+ *   branches,<law>,saturated=..,clipped=..,frozen=..      (joint-steps that took each branch;
+ *   clipped and frozen concern z, which only the dynamic sliding mode has)
+ * where the counts are instructions (SysTick under -icount), not cycles. */
+#define FW_COST_STEPS 25
+
+static uint32_t fw_cost_lcg = 12345u;
+
+static smc_real fw_cost_rand(smc_real lo, smc_real hi)
+{
+    fw_cost_lcg = fw_cost_lcg * 1664525u + 1013904223u;
+    return lo + (hi - lo) * (smc_real)(fw_cost_lcg >> 8) * SMC_LIT(5.9604645e-08); /* 2^-24 */
+}
+
+static void print_cost(const char *fn, const char *what, const fw_count *c, double tpi)
+{
+    if (c->calls == 0) {
+        printf("cost,%s,%s,calls=0\n", fn, what);
+        return;
+    }
+    printf("cost,%s,%s,min=%.0f,mean=%.1f,max=%.0f,calls=%ld\n", fn, what, (double)c->min / tpi,
+           (double)c->sum / (double)c->calls / tpi, (double)c->max / tpi, c->calls);
+}
+
+static void fw_cost_input(input_t *in, smc_real err)
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        in->q[i] = fw_cost_rand(SMC_LIT(-3.0), SMC_LIT(3.0));
+        in->qd[i] = fw_cost_rand(SMC_LIT(-2.0), SMC_LIT(2.0));
+        in->qdd[i] = fw_cost_rand(SMC_LIT(-5.0), SMC_LIT(5.0));
+        in->q_ref[i] = in->q[i] + err * fw_cost_rand(SMC_LIT(-1.0), SMC_LIT(1.0));
+        in->qd_ref[i] = fw_cost_rand(SMC_LIT(-2.0), SMC_LIT(2.0));
+        in->qdd_ref[i] = fw_cost_rand(SMC_LIT(-5.0), SMC_LIT(5.0));
+    }
+}
+
+static int run_costs(uint64_t overhead, double tpi)
+{
+    static const int laws[] = {SMC_LAW_DSMC, SMC_LAW_DSMC, SMC_LAW_DSMC, SMC_LAW_SMC_SGN, SMC_LAW_SMC_SAT,
+                               SMC_LAW_SMC_TANH, SMC_LAW_CT};
+    static const int readings[] = {SMC_SWITCHING_LYAPUNOV, SMC_SWITCHING_PAPER_LITERAL, SMC_SWITCHING_STEP3,
+                                   SMC_SWITCHING_LYAPUNOV, SMC_SWITCHING_LYAPUNOV, SMC_SWITCHING_LYAPUNOV,
+                                   SMC_SWITCHING_LYAPUNOV};
+    fw_count c_fd = {0u, 0u, 0u, 0L}, c_id = {0u, 0u, 0u, 0L};
+    chain_t plant = SMC_MACRO(PLANT_DEFAULT);
+    smc_real dt = SMC_LIT(1e-3);
+    unsigned li;
+    int i, j, v, st;
+    for (li = 0; li < sizeof(laws) / sizeof(laws[0]); ++li) {
+        fw_count c_setup = {0u, 0u, 0u, 0L}, c_step = {0u, 0u, 0u, 0L}, c_err = {0u, 0u, 0u, 0L};
+        long saturated = 0, clipped = 0, frozen = 0;
+        char name[48];
+        params_t p = SMC_MACRO(PARAMS_DEFAULT);
+        state_t ctl;
+        input_t in;
+        smc_real tau[NQ];
+        uint64_t t0, t1;
+        p.law = laws[li];
+        p.switching = readings[li];
+        snprintf(name, sizeof(name), "%s%s%s", smc_law_str(p.law), p.law == SMC_LAW_DSMC ? "/" : "",
+                 p.law == SMC_LAW_DSMC ? smc_switching_str(p.switching) : "");
+        for (v = 0; v < 4; ++v) {
+            for (i = 0; i < NQ; ++i) {
+                p.tau_max[i] = (v == 1 || v == 3) ? SMC_LIT(0.5) : SMC_LIT(0.0);
+                p.z_max[i] = v == 2 ? SMC_LIT(0.01) : SMC_LIT(0.0);
+                p.w[i] = v == 2 ? SMC_LIT(50.0) : SMC_LIT(2.0);
+            }
+            p.freeze_on_saturation = v == 3;
+            t0 = cm_ticks();
+            st = SMC_FN(setup)(&ctl, &p);
+            t1 = cm_ticks();
+            if (st != SMC_OK) {
+                printf("cost,%s,%s,status=%d,%s\n", SMC_NAME(setup), name, st, smc_status_str(st));
+                break;
+            }
+            count_add(&c_setup, sub_floor(t1 - t0, overhead));
+            for (j = 0; j < FW_COST_STEPS; ++j) {
+                smc_real z0[NQ];
+                memcpy(z0, ctl.z, sizeof(z0));
+                fw_cost_input(&in, v == 2 ? SMC_LIT(3.0) : SMC_LIT(0.3));
+                t0 = cm_ticks();
+                st = SMC_FN(step)(&ctl, &in, dt, tau);
+                t1 = cm_ticks();
+                if (st != SMC_OK) {
+                    printf("error,cost %s %s variant %d,status=%d,%s\n", SMC_NAME(step), name, v, st,
+                           smc_status_str(st));
+                    return 3;
+                }
+                count_add(&c_step, sub_floor(t1 - t0, overhead));
+                for (i = 0; i < NQ; ++i) {
+                    saturated += ctl.tau_unsat[i] != ctl.tau[i];
+                    clipped += p.z_max[i] > SMC_LIT(0.0) && SMC_FABS(ctl.z[i]) >= p.z_max[i];
+                }
+                if (v == 3) {
+                    int held = 1, sat = 0;
+                    for (i = 0; i < NQ; ++i) {
+                        held &= ctl.z[i] == z0[i];
+                        sat |= ctl.tau_unsat[i] != ctl.tau[i];
+                    }
+                    frozen += held && sat;
+                }
+            }
+        }
+        if (c_setup.calls == 0) {
+            continue;
+        }
+        /* the error paths: each must be refused with its status */
+        {
+            static const int expect[3] = {SMC_E_NULL, SMC_E_DT, SMC_E_INPUT};
+            int got[3];
+            fw_cost_input(&in, SMC_LIT(0.3));
+            t0 = cm_ticks();
+            got[0] = SMC_FN(step)(&ctl, NULL, dt, tau);
+            t1 = cm_ticks();
+            count_add(&c_err, sub_floor(t1 - t0, overhead));
+            t0 = cm_ticks();
+            got[1] = SMC_FN(step)(&ctl, &in, SMC_LIT(0.0), tau);
+            t1 = cm_ticks();
+            count_add(&c_err, sub_floor(t1 - t0, overhead));
+            in.q[NQ - 1] = (smc_real)NAN;
+            t0 = cm_ticks();
+            got[2] = SMC_FN(step)(&ctl, &in, dt, tau);
+            t1 = cm_ticks();
+            count_add(&c_err, sub_floor(t1 - t0, overhead));
+            for (i = 0; i < 3; ++i) {
+                if (got[i] != expect[i]) {
+                    printf("error,cost %s %s error path %d,status=%d (expected %d)\n", SMC_NAME(step), name, i,
+                           got[i], expect[i]);
+                    return 3;
+                }
+            }
+        }
+        print_cost(SMC_NAME(setup), name, &c_setup, tpi);
+        print_cost(SMC_NAME(step), name, &c_step, tpi);
+        {
+            char ename[64];
+            snprintf(ename, sizeof(ename), "%s errors", name);
+            print_cost(SMC_NAME(step), ename, &c_err, tpi);
+        }
+        printf("branches,%s,steps=%ld,saturated=%ld,clipped=%ld,frozen=%ld\n", name, c_step.calls, saturated,
+               clipped, frozen);
+    }
+    for (j = 0; j < 4 * FW_COST_STEPS; ++j) {
+        smc_real q[NQ], qd[NQ], u[NQ], out[NQ];
+        uint64_t t0, t1;
+        for (i = 0; i < NQ; ++i) {
+            q[i] = fw_cost_rand(SMC_LIT(-3.0), SMC_LIT(3.0));
+            qd[i] = fw_cost_rand(SMC_LIT(-2.0), SMC_LIT(2.0));
+            u[i] = fw_cost_rand(SMC_LIT(-10.0), SMC_LIT(10.0));
+        }
+        t0 = cm_ticks();
+        st = SMC_FN(forward_dynamics)(&plant, q, qd, u, out);
+        t1 = cm_ticks();
+        if (st != SMC_OK) {
+            printf("error,cost %s,status=%d\n", SMC_NAME(forward_dynamics), st);
+            return 3;
+        }
+        count_add(&c_fd, sub_floor(t1 - t0, overhead));
+        t0 = cm_ticks();
+        st = SMC_FN(inverse_dynamics)(&plant, q, qd, u, out);
+        t1 = cm_ticks();
+        if (st != SMC_OK) {
+            printf("error,cost %s,status=%d\n", SMC_NAME(inverse_dynamics), st);
+            return 3;
+        }
+        count_add(&c_id, sub_floor(t1 - t0, overhead));
+    }
+    print_cost(SMC_NAME(forward_dynamics), "plant", &c_fd, tpi);
+    print_cost(SMC_NAME(inverse_dynamics), "plant", &c_id, tpi);
+    return 0;
+}
+#endif
+
 int main(void)
 {
     params_t params = SMC_MACRO(PARAMS_DEFAULT);
@@ -559,6 +740,10 @@ int main(void)
     printf("\n");
     printf("stack: painted, max over %ld calls each: %s bytes=%lu; %s bytes=%lu\n", stack_calls, SMC_NAME(step),
            (unsigned long)stack_step, SMC_NAME(sim_step), (unsigned long)stack_sim);
+    st = run_costs(overhead, ticks_per_insn);
+    if (st != 0) {
+        return st;
+    }
 #else
     printf("instructions: n/a (host build)\n");
 #endif

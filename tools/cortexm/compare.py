@@ -37,6 +37,7 @@ def run_case(n: int, gen: Path, out: Path) -> dict:
     c.update({"build_seconds": t_build, "qemu_seconds": target.seconds, "host_seconds": host.seconds,
               "instructions": target.instructions, "instructions_line": target.instructions_line,
               "calibration": target.calibration, "stack_painted": target.stack,
+              "costs": target.costs, "branches": target.branches,
               "elf": str(tb.elf), "target_build": tb,
               "hand_target": F.compare_hand(target), "hand_host": F.compare_hand(host)})
     return c

@@ -190,6 +190,8 @@ class Run:
     probes: list = field(default_factory=list)     # float lists: j, tau.., step_tau.., q.., qd.., z.., s.., step_s..
     instructions_line: str = ""
     hand: dict = field(default_factory=dict)       # the "hand,..." line: hand_step vs smcN_step
+    costs: dict = field(default_factory=dict)      # "function case" -> {min, mean, max, calls} or {status}
+    branches: dict = field(default_factory=dict)   # law -> {steps, saturated, clipped, frozen}
     done: bool = False
     errors: list = field(default_factory=list)
 
@@ -254,6 +256,13 @@ def parse(text: str, returncode: int = 0, seconds: float = 0.0) -> Run:
             r.calibration = {k: float(v) for k, v in _kv(rest.split(",")).items()}
         elif tag == "hand":
             r.hand = {k: float(v) for k, v in _kv(rest.split(",")).items()}
+        elif tag == "cost":
+            fn, case, kv = (rest.split(",", 2) + ["", ""])[:3]
+            r.costs[f"{fn} {case}"] = {k: float(v.split(",")[0]) if k != "status" else v
+                                       for k, v in _kv(kv.split(",")).items()}
+        elif tag == "branches":
+            law, _, kv = rest.partition(",")
+            r.branches[law] = {k: int(v) for k, v in _kv(kv.split(",")).items()}
         elif tag == "done":
             r.done = True
         elif tag == "error":
@@ -455,6 +464,38 @@ def compare_hand(r: Run, ulps: float = ULPS, eps: float = EPS_FLOAT) -> dict:
             problems.append(f"hand_step vs smcN_step {g}: max deviation {dev:.3e} > bound {bound:.3e}")
     return {"ok": not problems, "problems": problems, "groups": groups,
             "sgn_differ": h.get("probe_sgn_differ", 0.0), "calls": h.get("calls", 0.0)}
+
+
+def cost_problems(costs: dict, branches: dict, n: int) -> list:
+    """What the firmware's cost campaign (run_costs in firmware_main.c) failed to cover: a law
+    whose setup was refused, a step that did not saturate the torque, or (dynamic sliding mode)
+    did not clip z at z_max or freeze z while saturated; no dynamics figures."""
+    problems = [f"{k}: status {v['status']}" for k, v in costs.items() if "status" in v]
+    for law, b in branches.items():
+        need = ("saturated", "clipped", "frozen") if law.startswith("dsmc") else ("saturated",)
+        problems += [f"cost inputs of {law}: no step took the {what} branch" for what in need if not b.get(what)]
+    for fn in ("forward_dynamics", "inverse_dynamics"):
+        if not costs.get(f"smc{n}_{fn} plant", {}).get("calls"):
+            problems.append(f"no instruction count of smc{n}_{fn}")
+    if not branches:
+        problems.append("no cost campaign output (cost,... / branches,... lines)")
+    return problems
+
+
+def format_costs(costs: dict, branches: dict) -> str:
+    """Instructions per call of the cost campaign, one line per function and case."""
+    lines = []
+    for key, c in costs.items():
+        fn, _, case = key.partition(" ")
+        if "status" in c:
+            lines.append(f"  {fn:<24} {case:<26} refused: status {c['status']}")
+        elif c.get("calls"):
+            lines.append(f"  {fn:<24} {case:<26} {c['min']:>7.0f} {c['mean']:>9.1f} {c['max']:>7.0f} "
+                         f"{c['calls']:>6.0f}")
+    head = f"  {'function':<24} {'law / case':<26} {'min':>7} {'mean':>9} {'max':>7} {'calls':>6}"
+    cov = "; ".join(f"{law}: {b.get('saturated', 0)} saturated, {b.get('clipped', 0)} clipped, "
+                    f"{b.get('frozen', 0)} frozen of {b.get('steps', 0)} steps" for law, b in branches.items())
+    return "\n".join([head] + lines + [f"  branches taken (joint-steps): {cov}"])
 
 
 def format_comparison(c: dict) -> str:

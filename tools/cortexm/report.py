@@ -54,6 +54,9 @@ def one(n: int, gen: Path, out: Path) -> dict:
                                  key=lambda d: -d["bytes"])[:5],
         "stack_painted": c["stack_painted"],
         "instructions": c["instructions"],
+        "costs": c.get("costs", {}),
+        "branches": c.get("branches", {}),
+        "cost_problems": F.cost_problems(c.get("costs", {}), c.get("branches", {}), n),
         "fma_instructions_in_library": F.fma_instructions(tb.lib_objects),
         "double_helpers_in_library": F.double_helpers(tb.lib_objects),
         "comparison": c,
@@ -134,10 +137,19 @@ def main(argv=None) -> int:
               f"soft-double helpers: {r['double_helpers_in_library'] or 'none'}")
         if not r["comparison"].get("ok"):
             print(f"n={r['n']}: MISMATCH: {r['comparison'].get('problems')}")
+    print("instructions per call under QEMU (-icount; instructions, NOT cycles: QEMU models no pipeline, "
+          "flash wait states or FPU latency), setup and step of each law and reading over inputs that "
+          "take every branch (torque saturation, anti-windup clipping, freeze on saturation, the error "
+          "returns), and the dynamics functions; max = the worst case over those inputs:")
+    for r in rows:
+        print(f" n={r['n']}:")
+        print(F.format_costs(r["costs"], r["branches"]))
+        for prob in r["cost_problems"]:
+            print(f"  n={r['n']}: COST CAMPAIGN INCOMPLETE: {prob}")
     F.dump_json({"rows": rows}, args.out / "report.json")
     print(f"wrote {args.out / 'report.json'}")
     return 0 if all(r["comparison"].get("ok") and r["hand"]["check_target"].get("ok")
-                    and r["hand"]["check_host"].get("ok") for r in rows) else 1
+                    and r["hand"]["check_host"].get("ok") and not r["cost_problems"] for r in rows) else 1
 
 
 if __name__ == "__main__":
