@@ -3,8 +3,8 @@
 * The committed library (generated/n2, every law, float and double) has no finding outside the
   justified deviations and the known to-be-fixed list, with the known counts exact; the
   hand-written runtime source has no finding at all and its header only the deviated ones.
-* A fresh n = 6 generation passes the same gate (``slow``: cppcheck on its kernels takes
-  about three minutes of CPU).
+* A fresh n = 6 generation passes the same gate (``slow``: about 55 s of CPU on top of the
+  30 s of the n = 2 gate, more than this file's budget).
 * The classifier on a planted library: a new violation in the API layer is reported, one
   in CasADi's kernels of a deviated rule is covered, and cppcheck lines that are not findings
   are refused.
@@ -22,7 +22,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tools" / "misra"))
 
-import check as M  # noqa: E402
+import check as M
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tools" / "cortexm"))
 
-import fwtools as F  # noqa: E402
-import stack as S  # noqa: E402
+import fwtools as F
+import stack as S
 
 GRAPH_C = r"""
 typedef int (*fp)(int);

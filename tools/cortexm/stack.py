@@ -40,7 +40,7 @@ class StackError(RuntimeError):
 
 
 def _run(cmd) -> str:
-    proc = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    proc = subprocess.run([str(c) for c in cmd], check=False, capture_output=True, text=True)
     if proc.returncode != 0:
         raise StackError(f"{' '.join(map(str, cmd))}: exit {proc.returncode}: {proc.stderr[-2000:]}")
     return proc.stdout
@@ -142,9 +142,7 @@ def elf_functions(elf: Path, objdump: str) -> dict:
         ins = ins.split(";")[0].split("@")[0].strip()
         if (m := _PUSH.match(ins)):
             cur["bytes"] += _regs(m.group(2))
-        elif (m := _SUB_SP.match(ins)):
-            cur["bytes"] += int(m.group(1))
-        elif (m := _PRE.match(ins)):
+        elif (m := _SUB_SP.match(ins)) or (m := _PRE.match(ins)):
             cur["bytes"] += int(m.group(1))
         elif _SUB_SP_REG.match(ins):
             cur["dynamic"] = True
@@ -230,5 +228,5 @@ def analyse(objects, su_files, ci_files, elf: Path, nm: str, objdump: str, roots
 
 def function_pointer_parameters(header: Path) -> list:
     """Prototypes in a header that take a function pointer (a caller could hide calls)."""
-    text = re.sub(r"/\*.*?\*/", "", Path(header).read_text(), flags=re.S)
-    return [m.group(0) for m in re.finditer(r"^[^#\n][^;{]*\(\s*\*\s*\w*\s*\)\s*\([^;]*;", text, flags=re.M)]
+    text = re.sub(r"/\*.*?\*/", "", Path(header).read_text(), flags=re.DOTALL)
+    return [m.group(0) for m in re.finditer(r"^[^#\n][^;{]*\(\s*\*\s*\w*\s*\)\s*\([^;]*;", text, flags=re.MULTILINE)]

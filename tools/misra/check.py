@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
-import hashlib
 import json
 import os
 import re
@@ -43,9 +42,10 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+import tomllib
 
 REPO = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
@@ -104,7 +104,7 @@ def _rule_key(rule: str):
 def cppcheck_version() -> str:
     if shutil.which(CPPCHECK) is None:
         raise CheckError(f"{CPPCHECK} not found (apt-get install cppcheck)")
-    return subprocess.run([CPPCHECK, "--version"], capture_output=True, text=True).stdout.strip()
+    return subprocess.run([CPPCHECK, "--version"], check=False, capture_output=True, text=True).stdout.strip()
 
 
 def run_cppcheck(gen: Path, precision: str) -> list:
@@ -116,7 +116,7 @@ def run_cppcheck(gen: Path, precision: str) -> list:
     with tempfile.TemporaryDirectory(prefix="misra-") as tmp:
         cmd = [CPPCHECK, *BASE_FLAGS, *PRECISIONS[precision], f"--cppcheck-build-dir={tmp}", "-I.",
                f"--template={TEMPLATE}", "-q", *srcs]
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=gen, timeout=1800)
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, cwd=gen, timeout=1800)
     if proc.returncode != 0:
         raise CheckError(f"cppcheck exit {proc.returncode}: {proc.stderr[-2000:]}")
     out = []
@@ -218,7 +218,7 @@ def compare_known(open_by_n: dict, known: dict) -> list:
     return problems
 
 
-def write_known(open_by_n: dict, path: Path = KNOWN, keep: dict = None) -> None:
+def write_known(open_by_n: dict, path: Path = KNOWN, keep: dict | None = None) -> None:
     """Rewrite the known list from measured open findings (other n's counts kept)."""
     merged = {k: dict(v) for k, v in (keep or {}).items()}
     for n in open_by_n:
@@ -308,7 +308,7 @@ def rendered_doc(doc_text: str, devs: list, known: dict) -> str:
 def generate(n: int, out: Path) -> Path:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", str(out)],
-                          capture_output=True, text=True, cwd=REPO, env=env)
+                          check=False, capture_output=True, text=True, cwd=REPO, env=env)
     if proc.returncode != 0:
         raise CheckError(f"generate --n {n}: {proc.stderr[-2000:]}")
     return Path(out) / f"n{n}"
