@@ -174,3 +174,23 @@ def test_size_reports_the_hand_written_controller(n, tmp_path_factory):
     assert h["kind"] == ("closed form" if n == 2 else "RNEA")
     assert 0 < h["library"]["text"] < h["elf"]["text"]
     assert h["library"]["data"] == h["library"]["bss"] == 0
+
+
+@pytest.mark.parametrize("n", NS)
+def test_cost_campaign_covers_every_branch(n, tmp_path_factory):
+    """The firmware's cost campaign (run_costs): every law and reading set up and stepped, the
+    torque saturated, z clipped at z_max and frozen while saturated (dynamic sliding mode), the
+    error returns checked on the target; instructions per call counted for each, the worst case
+    at least the mean, and the refused calls cheaper than any successful step."""
+    t = _case(n, tmp_path_factory)["target"]
+    assert F.cost_problems(t.costs, t.branches, n) == []
+    laws = {"dsmc/lyapunov", "dsmc/paper-literal", "dsmc/step3", "smc-sgn", "smc-sat", "smc-tanh", "ct"}
+    assert set(t.branches) == laws
+    for law in laws:
+        step, setup, err = (t.costs[f"smc{n}_{k}"] for k in (f"step {law}", f"setup {law}", f"step {law} errors"))
+        assert step["calls"] == 100 and setup["calls"] == 4 and err["calls"] == 3
+        assert 0 < step["min"] <= step["mean"] <= step["max"]
+        assert err["max"] < step["min"]
+    for fn in ("forward_dynamics", "inverse_dynamics"):
+        c = t.costs[f"smc{n}_{fn} plant"]
+        assert c["calls"] == 100 and 0 < c["min"] <= c["max"]
