@@ -102,6 +102,9 @@ def test_classifier_on_planted_library(tmp_path):
     assert ("15.1", 7) in api                                 # goto
     kern = [f for f in found if f.origin == "kernels" and f.rule == "15.5"]
     assert kern and all(M.covering(f, devs)["id"] == "K1" for f in kern)
+    # the runtime source as it is in runtime_c/: no finding (its header's unused-macro findings
+    # depend on what the rest of a library uses: judged on generated/n2 above)
+    assert not [f for f in found if f.file == "smc_runtime.c"]
     _, open_ = M.classify(found, devs)
     problems = M.compare_known({2: open_}, {})
     assert any("15.1 in the api code" in p for p in problems)

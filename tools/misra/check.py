@@ -45,7 +45,11 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the tomli backport (a dependency there, pyproject.toml)
+    import tomli as tomllib
+
 
 REPO = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
