@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: f8f819eabc311474184b009f1c914f958bba5efd26089d7822fa5dcd928aec3d */
+ * inputs sha256: 55061db0f193d0322b58244fcd42931baf6a05608766675724c389e465deff80 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
