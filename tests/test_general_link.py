@@ -241,7 +241,9 @@ def test_Hdot_minus_2M_skew(n, data):
 def test_power_balance(n, data):
     """d(T + V)/dt along (qd, qdd) equals qd^T (H qdd + M qd + G): the energy balance."""
     chain, q, qd, qdd = data.draw(chain_and_state(n))
-    h = 1e-30
+    # the complex step h (qd, qdd) must stay a normal number: for rates near 1e-300 a fixed
+    # h = 1e-30 underflows to 0 and the derivative reads 0 (hypothesis drew qd = 9.8e-299)
+    h = 1e-30 / max(float(np.max(np.abs(np.r_[qd, qdd]))), 1e-250)
     dE = energy(chain, q + 1j * h * qd, qd + 1j * h * qdd).imag / h
     tau = derive_dynamics(n).numeric(chain).inverse_dynamics(q, qd, qdd)
     power = qd @ tau
