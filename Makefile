@@ -100,8 +100,13 @@ montecarlo: $(STAMP)
 # the suite on TEST_WORKERS processes: the tests of a file that share a module fixture on one of them (it is
 # built once), every other test wherever a worker is free; make test TEST_WORKERS=1 runs it in this process
 TEST_WORKERS ?= 2
-test: $(TEST_STAMP)
+test: lint
 	$(BIN)/python -m pytest $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
+
+# ruff's lint and format checks (pyproject.toml [tool.ruff]); make test runs it first
+lint: $(TEST_STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 # the edit loop: the suite without the tests marked slow, cross or fuzz (pyproject.toml's markers)
 test-fast: $(TEST_STAMP)

@@ -11,6 +11,7 @@ single-threaded worker processes started here):
 The first cluster study also pays the workers' imports and, on a fresh machine, their build
 of the simulation program; a warm-up study of a few runs is run first and not counted.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,7 +51,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
     args = ap.parse_args(argv)
 
-    from distributed import Client, LocalCluster, __version__ as dist_version
+    from distributed import Client, LocalCluster
+    from distributed import __version__ as dist_version
 
     box = UncertaintyBox(PlanarChain.paper_nominal(), rel={"m": 0.3, "I": 0.3}, abs={"lc": 0.1})
     dist = DisturbanceBox()
@@ -79,17 +81,31 @@ def main(argv=None) -> int:
         if cluster is not None:
             cluster.close()
     same = _same(local["rows"], remote["rows"])
-    res = {"python": platform.python_version(), "distributed": dist_version, "cpus": os.cpu_count(),
-           "load_average": os.getloadavg()[0], "cluster": args.scheduler or f"LocalCluster({args.workers} processes)",
-           "worker_threads": threads, "task_ms": 1e3 * per_task, "runs": args.runs, "T": args.T,
-           "local_jobs": args.jobs, "local_runs_per_min": args.runs / t_local * 60,
-           "cluster_runs_per_min": args.runs / t_cluster * 60, "identical": same}
-    print(f"# Python {res['python']}, distributed {res['distributed']}, {res['cpus']} CPUs, "
-          f"load average {res['load_average']:.1f}; cluster: {res['cluster']}, {threads} worker threads")
+    res = {
+        "python": platform.python_version(),
+        "distributed": dist_version,
+        "cpus": os.cpu_count(),
+        "load_average": os.getloadavg()[0],
+        "cluster": args.scheduler or f"LocalCluster({args.workers} processes)",
+        "worker_threads": threads,
+        "task_ms": 1e3 * per_task,
+        "runs": args.runs,
+        "T": args.T,
+        "local_jobs": args.jobs,
+        "local_runs_per_min": args.runs / t_local * 60,
+        "cluster_runs_per_min": args.runs / t_cluster * 60,
+        "identical": same,
+    }
+    print(
+        f"# Python {res['python']}, distributed {res['distributed']}, {res['cpus']} CPUs, "
+        f"load average {res['load_average']:.1f}; cluster: {res['cluster']}, {threads} worker threads"
+    )
     print(f"one task: {res['task_ms']:.2f} ms (wall per task, {args.tasks} empty tasks at once)")
-    print(f"montecarlo, {args.runs} runs of {args.T:g} s: {res['local_runs_per_min']:.0f} runs/min on {args.jobs} "
-          f"local processes, {res['cluster_runs_per_min']:.0f} runs/min on the cluster; rows identical: "
-          f"{'yes' if same else 'NO'}")
+    print(
+        f"montecarlo, {args.runs} runs of {args.T:g} s: {res['local_runs_per_min']:.0f} runs/min on {args.jobs} "
+        f"local processes, {res['cluster_runs_per_min']:.0f} runs/min on the cluster; rows identical: "
+        f"{'yes' if same else 'NO'}"
+    )
     if args.json:
         args.json.write_text(json.dumps(res, indent=1) + "\n")
     return 0 if same else 1

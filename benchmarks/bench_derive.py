@@ -27,6 +27,7 @@ neither side is helped by sympy's global cache or hurt by one-time import costs.
 Exit status: 0, or 1 if a numerical cross-check fails.  The n = 6 speed-up target (>= 100x)
 is reported but does not change the exit status (timings are machine-dependent).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -152,8 +153,7 @@ def verify(n: int, mass_matrix, forcing, q, params, seed: int = 12345) -> dict:
     F = -(Mq + G)  # LagrangesMethod: mass_matrix * qdd = forcing (no applied torques)
     err_H = float(np.max(np.abs(H_lm - H)) / max(np.max(np.abs(H)), 1e-300))
     err_F = float(np.max(np.abs(F_lm - F)) / max(np.max(np.abs(F)), 1e-300))
-    return {"H_rel_err": err_H, "forcing_rel_err": err_F,
-            "ok": bool(err_H < CHECK_RTOL and err_F < CHECK_RTOL)}
+    return {"H_rel_err": err_H, "forcing_rel_err": err_F, "ok": bool(err_H < CHECK_RTOL and err_F < CHECK_RTOL)}
 
 
 class _CapExceeded(Exception):
@@ -188,8 +188,13 @@ def lm_child(n: int, do_verify: bool, cap: float) -> None:
         if use_alarm:
             signal.setitimer(signal.ITIMER_REAL, 0)
     seconds = time.perf_counter() - t0
-    out = {"n": n, "status": "ok", "seconds": seconds,
-           "size_mass_matrix": tree_size(mass_matrix), "size_forcing": tree_size(forcing)}
+    out = {
+        "n": n,
+        "status": "ok",
+        "seconds": seconds,
+        "size_mass_matrix": tree_size(mass_matrix),
+        "size_forcing": tree_size(forcing),
+    }
     if do_verify:
         out["check"] = verify(n, mass_matrix, forcing, q, params)
     print(json.dumps(out), flush=True)
@@ -228,9 +233,17 @@ def bench_ours(n: int, runs: int) -> dict:
     t0 = time.perf_counter()
     sizes = {"H": tree_size(model.H), "M": tree_size(model.M), "G": tree_size(model.G)}
     size_seconds = time.perf_counter() - t0
-    return {"n": n, "seconds": statistics.median(times), "runs": runs, "all_seconds": times,
-            "size_H": sizes["H"], "size_M": sizes["M"], "size_G": sizes["G"],
-            "size_total": sum(sizes.values()), "size_seconds": size_seconds}
+    return {
+        "n": n,
+        "seconds": statistics.median(times),
+        "runs": runs,
+        "all_seconds": times,
+        "size_H": sizes["H"],
+        "size_M": sizes["M"],
+        "size_G": sizes["G"],
+        "size_total": sum(sizes.values()),
+        "size_seconds": size_seconds,
+    }
 
 
 def bench_cache() -> dict:
@@ -246,22 +259,33 @@ def bench_cache() -> dict:
 
 # --------------------------------------------------------------------------------------------
 def header() -> dict:
-    return {"python": platform.python_version(), "sympy": sp.__version__,
-            "numpy": np.__version__, "platform": platform.platform(),
-            "machine": platform.machine(), "processor": platform.processor() or None,
-            "cpus": os.cpu_count()}
+    return {
+        "python": platform.python_version(),
+        "sympy": sp.__version__,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "processor": platform.processor() or None,
+        "cpus": os.cpu_count(),
+    }
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true",
-                    help=f"n in {QUICK_N}, LagrangesMethod only for n <= {QUICK_LM_MAX}, "
-                         f"{QUICK_TIMEOUT:g} s cap")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"n in {QUICK_N}, LagrangesMethod only for n <= {QUICK_LM_MAX}, {QUICK_TIMEOUT:g} s cap",
+    )
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
-    ap.add_argument("--timeout", type=float, default=None,
-                    help=f"cap per n for LagrangesMethod, seconds (default {FULL_TIMEOUT:g}, "
-                         f"--quick {QUICK_TIMEOUT:g})")
+    ap.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        help=f"cap per n for LagrangesMethod, seconds (default {FULL_TIMEOUT:g}, --quick {QUICK_TIMEOUT:g})",
+    )
     ap.add_argument("--_lm-child", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--_verify", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -275,31 +299,39 @@ def main(argv=None) -> int:
     lm_max = QUICK_LM_MAX if quick else FULL_LM_MAX
     timeout = args.timeout if args.timeout is not None else (QUICK_TIMEOUT if quick else FULL_TIMEOUT)
     hdr = header()
-    print(f"# bench_derive: python {hdr['python']}, sympy {hdr['sympy']}, numpy {hdr['numpy']}, "
-          f"{hdr['platform']}, {hdr['cpus']} cpus{' (quick)' if quick else ''}")
+    print(
+        f"# bench_derive: python {hdr['python']}, sympy {hdr['sympy']}, numpy {hdr['numpy']}, "
+        f"{hdr['platform']}, {hdr['cpus']} cpus{' (quick)' if quick else ''}"
+    )
     wall0 = time.perf_counter()
 
     # --- ours -------------------------------------------------------------------------------
     derive_dynamics.__wrapped__(1)  # warm-up
     print("\nStructured derivation (derive_dynamics, fresh: lru_cache bypassed, sympy cache cleared)")
     print("size = expression-tree nodes (preorder_traversal) summed over entries")
-    cols = f"{'n':>3}  {'seconds':>9}  {'runs':>4}  {'size H':>9}  {'size M':>9}  {'size G':>7}  " \
-           f"{'size total':>10}  {'size s':>7}"
+    cols = (
+        f"{'n':>3}  {'seconds':>9}  {'runs':>4}  {'size H':>9}  {'size M':>9}  {'size G':>7}  "
+        f"{'size total':>10}  {'size s':>7}"
+    )
     print(cols)
     print("-" * len(cols))
     ours = {}
     for n in ns:
         r = bench_ours(n, runs_for(n, quick))
         ours[n] = r
-        print(f"{n:>3}  {fmt(r['seconds']):>9}  {r['runs']:>4}  {r['size_H']:>9}  {r['size_M']:>9}  "
-              f"{r['size_G']:>7}  {r['size_total']:>10}  {fmt(r['size_seconds']):>7}", flush=True)
+        print(
+            f"{n:>3}  {fmt(r['seconds']):>9}  {r['runs']:>4}  {r['size_H']:>9}  {r['size_M']:>9}  "
+            f"{r['size_G']:>7}  {r['size_total']:>10}  {fmt(r['size_seconds']):>7}",
+            flush=True,
+        )
 
     # --- LagrangesMethod ------------------------------------------------------------------
-    print(f"\nsympy.physics.mechanics.LagrangesMethod (form_lagranges_equations + mass_matrix + "
-          f"forcing, no simplification; subprocess per n, cap {timeout:g} s)")
+    print(
+        f"\nsympy.physics.mechanics.LagrangesMethod (form_lagranges_equations + mass_matrix + "
+        f"forcing, no simplification; subprocess per n, cap {timeout:g} s)"
+    )
     print(f"check (n <= {VERIFY_MAX_N}): max relative error vs our H and -(M qd + G) at a random point")
-    cols = f"{'n':>3}  {'ours s':>9}  {'LM s':>9}  {'LM/ours':>9}  {'LM size MM':>10}  " \
-           f"{'LM size F':>10}  check"
+    cols = f"{'n':>3}  {'ours s':>9}  {'LM s':>9}  {'LM/ours':>9}  {'LM size MM':>10}  {'LM size F':>10}  check"
     print(cols)
     print("-" * len(cols))
     lagr, ratios = {}, {}
@@ -322,8 +354,7 @@ def main(argv=None) -> int:
             checks_ok &= c["ok"]
         elif r["status"] == "error":
             chk = r.get("error", "")[:80]
-        print(f"{n:>3}  {fmt(ours[n]['seconds']):>9}  {lm_s:>9}  {ratio:>9}  {smm:>10}  {sf:>10}  {chk}",
-              flush=True)
+        print(f"{n:>3}  {fmt(ours[n]['seconds']):>9}  {lm_s:>9}  {ratio:>9}  {smm:>10}  {sf:>10}  {chk}", flush=True)
 
     # --- target, cache ------------------------------------------------------------------------
     if TARGET_N in lagr:
@@ -346,21 +377,29 @@ def main(argv=None) -> int:
     print(f"\ntarget LagrangesMethod/ours >= {TARGET_RATIO:g}x at n = {TARGET_N}: {verdict}")
 
     cache = bench_cache()
-    print(f"derive_dynamics(2): first call {fmt(cache['first_seconds'])} s, second (cached) call "
-          f"{fmt(cache['second_seconds'])} s, same object: {cache['same_object']}")
+    print(
+        f"derive_dynamics(2): first call {fmt(cache['first_seconds'])} s, second (cached) call "
+        f"{fmt(cache['second_seconds'])} s, same object: {cache['same_object']}"
+    )
     total = time.perf_counter() - wall0
     print(f"total benchmark wall time {fmt(total)} s")
     if not checks_ok:
         print("ERROR: LagrangesMethod and derive_dynamics disagree numerically", file=sys.stderr)
 
     if args.json:
-        result = {"header": hdr, "quick": quick, "timeout_seconds": timeout,
-                  "size_measure": "preorder_traversal tree nodes summed over matrix entries",
-                  "ours": [ours[n] for n in ns],
-                  "lagranges_method": [lagr[n] for n in sorted(lagr)],
-                  "ratio_lm_over_ours": {str(n): v for n, v in ratios.items()},
-                  "target": target, "cache": cache, "checks_ok": checks_ok,
-                  "total_seconds": total}
+        result = {
+            "header": hdr,
+            "quick": quick,
+            "timeout_seconds": timeout,
+            "size_measure": "preorder_traversal tree nodes summed over matrix entries",
+            "ours": [ours[n] for n in ns],
+            "lagranges_method": [lagr[n] for n in sorted(lagr)],
+            "ratio_lm_over_ours": {str(n): v for n, v in ratios.items()},
+            "target": target,
+            "cache": cache,
+            "checks_ok": checks_ok,
+            "total_seconds": total,
+        }
         path = Path(args.json)
         if path.parent and not path.parent.exists():
             path.parent.mkdir(parents=True, exist_ok=True)

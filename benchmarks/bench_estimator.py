@@ -23,6 +23,7 @@ Usage::
 
     python benchmarks/bench_estimator.py [--T 10] [--json PATH] [--quick] [--spread]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,9 +56,12 @@ def main(argv=None) -> int:
     ap.add_argument("--T", type=float, default=10.0, help="seconds simulated (steady state: the second half)")
     ap.add_argument("--json", help="also write the figures as JSON")
     ap.add_argument("--quick", action="store_true", help="the default estimator and differencing only")
-    ap.add_argument("--spread", action="store_true",
-                    help="also the default estimator with W scaled by 0.99 ... 1.01: how much the quantisation-"
-                         "driven steady max |e| moves with a small change of the loop")
+    ap.add_argument(
+        "--spread",
+        action="store_true",
+        help="also the default estimator with W scaled by 0.99 ... 1.01: how much the quantisation-"
+        "driven steady max |e| moves with a small change of the loop",
+    )
     args = ap.parse_args(argv)
     robot = RobotSpec.paper()
     W = designed_W(robot)
@@ -67,17 +71,31 @@ def main(argv=None) -> int:
 
     def run(label, est_factory, bits, delay):
         t0 = time.perf_counter()
-        counts = None if est_factory is None else 2.0 ** bits
-        r = run_encoder(robot, W=W, counts_per_rev=counts, delay=delay,
-                        estimator=None if est_factory is None else est_factory(bits, delay), T=args.T, case=case)
-        row = {"estimator": label, "bits": bits, "delay": delay, "max_e": steady_max_error(r, case).tolist(),
-               "chatter": chatter(r).tolist(), "seconds": time.perf_counter() - t0}
+        counts = None if est_factory is None else 2.0**bits
+        r = run_encoder(
+            robot,
+            W=W,
+            counts_per_rev=counts,
+            delay=delay,
+            estimator=None if est_factory is None else est_factory(bits, delay),
+            T=args.T,
+            case=case,
+        )
+        row = {
+            "estimator": label,
+            "bits": bits,
+            "delay": delay,
+            "max_e": steady_max_error(r, case).tolist(),
+            "chatter": chatter(r).tolist(),
+            "seconds": time.perf_counter() - t0,
+        }
         rows.append(row)
         return row
 
     def c_est(method, use_model):
         def make(bits, delay):
-            return estimator_fields(method, 2.0 ** bits, alpha, 1000.0, delay, use_model=int(use_model))
+            return estimator_fields(method, 2.0**bits, alpha, 1000.0, delay, use_model=int(use_model))
+
         return make
 
     ideal = run("ideal sensors", None, 16, 0)
@@ -86,8 +104,10 @@ def main(argv=None) -> int:
         other = "red" if DEFAULT_ESTIMATOR == "eso" else "eso"
         # (the kinematic red is left out: its L must bound |q'''| through the transient from rest,
         # which the design rule for sigma' does not give; with it the loop diverges)
-        ests += [(f"{other} (model)", c_est(other, True)), (f"{DEFAULT_ESTIMATOR} (kinematic)",
-                                                              c_est(DEFAULT_ESTIMATOR, False))]
+        ests += [
+            (f"{other} (model)", c_est(other, True)),
+            (f"{DEFAULT_ESTIMATOR} (kinematic)", c_est(DEFAULT_ESTIMATOR, False)),
+        ]
     ests.append(("differencing", lambda bits, delay: None))
     for label, make in ests:
         for bits, delay in ((16, 0), (12, 0), (16, 1), (12, 1)):
@@ -95,13 +115,17 @@ def main(argv=None) -> int:
                 continue
             run(label, make, bits, delay)
     ic = np.asarray(ideal["chatter"])
-    print(f"paper arm on MuJoCo (exported [actual], RK4, 1 sub-step), designed W = [{W[0]:.4g}, {W[1]:.4g}], "
-          f"1 kHz ZOH, T = {args.T:g} s; steady state = second half")
+    print(
+        f"paper arm on MuJoCo (exported [actual], RK4, 1 sub-step), designed W = [{W[0]:.4g}, {W[1]:.4g}], "
+        f"1 kHz ZOH, T = {args.T:g} s; steady state = second half"
+    )
     print(f"{'estimator':<22} {'bits':>4} {'delay':>5}  {'max|e1|':>9} {'max|e2|':>9}  {'chatter/ideal':>14}  s")
     for r in rows:
         ch = np.asarray(r["chatter"]) / ic
-        print(f"{r['estimator']:<22} {r['bits']:>4} {r['delay']:>5}  {r['max_e'][0]:9.3g} {r['max_e'][1]:9.3g}  "
-              f"{ch[0]:6.2f} {ch[1]:6.2f}  {r['seconds']:.0f}")
+        print(
+            f"{r['estimator']:<22} {r['bits']:>4} {r['delay']:>5}  {r['max_e'][0]:9.3g} {r['max_e'][1]:9.3g}  "
+            f"{ch[0]:6.2f} {ch[1]:6.2f}  {r['seconds']:.0f}"
+        )
     print(f"ideal chatter (RMS of the torque change per sample): [{ic[0]:.4g}, {ic[1]:.4g}] N m")
 
     def get(label, bits, delay):
@@ -114,8 +138,13 @@ def main(argv=None) -> int:
         checks.append((f"{bits}-bit steady max|e| <= {bound:g} every joint", bool(np.all(e <= bound)), e))
         e1 = np.asarray(get(d, bits, 1)["max_e"])
         checks.append((f"{bits}-bit, 1 sample delay, within 2x the target", bool(np.all(e1 <= 2 * bound)), e1))
-        checks.append((f"{bits}-bit, 1 sample delay, within 2x the no-delay run's max|e| (ratio)",
-                       bool(np.all(e1 <= 2 * e)), e1 / e))
+        checks.append(
+            (
+                f"{bits}-bit, 1 sample delay, within 2x the no-delay run's max|e| (ratio)",
+                bool(np.all(e1 <= 2 * e)),
+                e1 / e,
+            )
+        )
         ch = np.asarray(get(d, bits, 0)["chatter"]) / ic
         checks.append((f"{bits}-bit torque chatter <= 2x ideal", bool(np.all(ch <= 2.0)), ch))
     print(f"targets (issue 20) for the default estimator '{d}':")
@@ -123,28 +152,43 @@ def main(argv=None) -> int:
         print(f"  {'met   ' if ok else 'MISSED'} {what}: [{', '.join(f'{x:.3g}' for x in v)}]")
     score = {}
     for label, _ in ests:
-        score[label] = max(max(get(label, b, dl)["max_e"]) / (3e-3 if b == 16 else 1.5e-2)
-                           for b in (16, 12) for dl in (0, 1) if any(r["estimator"] == label and r["bits"] == b
-                                                                    and r["delay"] == dl for r in rows))
+        score[label] = max(
+            max(get(label, b, dl)["max_e"]) / (3e-3 if b == 16 else 1.5e-2)
+            for b in (16, 12)
+            for dl in (0, 1)
+            if any(r["estimator"] == label and r["bits"] == b and r["delay"] == dl for r in rows)
+        )
     best = min(score, key=score.get)
-    print("worst max|e| over the runs as a fraction of its target: "
-          + ", ".join(f"{k} {v:.3g}" for k, v in score.items()) + f"; best: {best}")
+    print(
+        "worst max|e| over the runs as a fraction of its target: "
+        + ", ".join(f"{k} {v:.3g}" for k, v in score.items())
+        + f"; best: {best}"
+    )
     if args.spread:
         print(f"spread: '{d}' with W scaled by f (16 and 12 bits, no delay):")
         for bits, bound in ((16, 3e-3), (12, 1.5e-2)):
             es = []
             for f in (0.99, 0.998, 0.999, 0.9995, 1.0, 1.0005, 1.001, 1.002, 1.01):
-                r = run_encoder(robot, W=[w * f for w in W], counts_per_rev=2.0 ** bits,
-                                estimator=c_est(DEFAULT_ESTIMATOR, True)(bits, 0), T=args.T, case=case)
+                r = run_encoder(
+                    robot,
+                    W=[w * f for w in W],
+                    counts_per_rev=2.0**bits,
+                    estimator=c_est(DEFAULT_ESTIMATOR, True)(bits, 0),
+                    T=args.T,
+                    case=case,
+                )
                 es.append(steady_max_error(r, case))
                 print(f"  {bits:>2}-bit f = {f:<6g} max|e| = [{es[-1][0]:.3g}, {es[-1][1]:.3g}]")
             es = np.array(es)
-            print(f"  {bits}-bit: max|e| per joint from [{', '.join(f'{x:.3g}' for x in es.min(axis=0))}] to "
-                  f"[{', '.join(f'{x:.3g}' for x in es.max(axis=0))}]; {int(np.sum(np.any(es > bound, axis=1)))} of "
-                  f"{len(es)} over the target {bound:g}")
+            print(
+                f"  {bits}-bit: max|e| per joint from [{', '.join(f'{x:.3g}' for x in es.min(axis=0))}] to "
+                f"[{', '.join(f'{x:.3g}' for x in es.max(axis=0))}]; {int(np.sum(np.any(es > bound, axis=1)))} of "
+                f"{len(es)} over the target {bound:g}"
+            )
     if args.json:
-        Path(args.json).write_text(json.dumps({"W": W, "rows": rows, "checks": [(w, ok) for w, ok, _ in checks],
-                                               "best": best}, indent=1))
+        Path(args.json).write_text(
+            json.dumps({"W": W, "rows": rows, "checks": [(w, ok) for w, ok, _ in checks], "best": best}, indent=1)
+        )
     return 0
 
 

@@ -22,6 +22,7 @@ Usage::
 
     python benchmarks/bench_friction.py [--urdf robots/X.urdf ...] [--json PATH] [--quick]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -63,8 +64,9 @@ def _import(urdf: Path, out: Path, friction: str) -> object:
             text = out.read_text().replace('law = "dsmc"', 'law = "dsmc"\nfriction_compensation = "measured"')
             src = out.with_suffix(".measured.toml")
             src.write_text(text)
-            rc = cli_main(["design", "--robot", str(src), "--settling", "1", "--uncertainty", "m=20%,I=20%",
-                           "--out", str(out)])
+            rc = cli_main(
+                ["design", "--robot", str(src), "--settling", "1", "--uncertainty", "m=20%,I=20%", "--out", str(out)]
+            )
             if rc != 0:
                 raise SystemExit(f"design {src} failed")
     return load_robot(out)
@@ -77,9 +79,21 @@ def _steady(res, case) -> np.ndarray:
 
 def _run(robot, actual, case, law, friction):
     ctl = robot.controller
-    return simulate_c(robot.nominal, actual, ctl.alpha, ctl.W if law == "dsmc" else None, ctl.switching, dt=DT, T=T,
-                      case=case, law=law, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation,
-                      friction=friction)
+    return simulate_c(
+        robot.nominal,
+        actual,
+        ctl.alpha,
+        ctl.W if law == "dsmc" else None,
+        ctl.switching,
+        dt=DT,
+        T=T,
+        case=case,
+        law=law,
+        tau_max=ctl.tau_max,
+        z_max=ctl.z_max,
+        freeze=ctl.freeze_on_saturation,
+        friction=friction,
+    )
 
 
 def bench_arm(urdf: Path, frictions) -> dict:
@@ -91,14 +105,20 @@ def bench_arm(urdf: Path, frictions) -> dict:
             t_design = time.perf_counter() - t0
             case = Case.from_dict(robot.case, robot.n)
             quiet = case.with_disturbance(0.0)
-            row = {"W": list(robot.controller.W), "alpha": list(robot.controller.alpha),
-                   "z_max": list(robot.controller.z_max or []), "D": list(case.D), "design_s": t_design}
+            row = {
+                "W": list(robot.controller.W),
+                "alpha": list(robot.controller.alpha),
+                "z_max": list(robot.controller.z_max or []),
+                "D": list(case.D),
+                "design_s": t_design,
+            }
             for law in ("dsmc", "ct"):
                 row[f"exact_{law}"] = _steady(_run(robot, robot.nominal, quiet, law, friction), quiet).tolist()
             worst = np.zeros(robot.n)
             for f in (1.2, 0.8):
-                act = dataclasses.replace(robot.nominal, m=[f * m for m in robot.nominal.m],
-                                          I=[f * i for i in robot.nominal.I])
+                act = dataclasses.replace(
+                    robot.nominal, m=[f * m for m in robot.nominal.m], I=[f * i for i in robot.nominal.I]
+                )
                 worst = np.maximum(worst, _steady(_run(robot, act, case, "dsmc", friction), case))
             row["mass20_dsmc"] = worst.tolist()
             out["modes"][friction] = row
@@ -123,14 +143,21 @@ def main(argv=None) -> int:
         r = bench_arm(urdf, frictions)
         results.append(r)
         for friction, row in r["modes"].items():
-            print(f"{r['name']} ({r['urdf']}), friction compensation from the {friction} velocity "
-                  f"(design {row['design_s']:.1f} s):")
-            print(f"  designed alpha = {_fmt(row['alpha'])}, W = {_fmt(row['W'])}, z_max = {_fmt(row['z_max'])}, "
-                  f"D = {_fmt(row['D'])} N m")
-            print(f"  exact plant, no disturbance: dsmc {_fmt(row['exact_dsmc'])}, computed torque "
-                  f"{_fmt(row['exact_ct'])}   (target <= {TARGET_EXACT:g})")
-            print(f"  m, I x 1.2 and x 0.8 + disturbance: dsmc {_fmt(row['mass20_dsmc'])}   "
-                  f"(target <= {TARGET_MASS:g})")
+            print(
+                f"{r['name']} ({r['urdf']}), friction compensation from the {friction} velocity "
+                f"(design {row['design_s']:.1f} s):"
+            )
+            print(
+                f"  designed alpha = {_fmt(row['alpha'])}, W = {_fmt(row['W'])}, z_max = {_fmt(row['z_max'])}, "
+                f"D = {_fmt(row['D'])} N m"
+            )
+            print(
+                f"  exact plant, no disturbance: dsmc {_fmt(row['exact_dsmc'])}, computed torque "
+                f"{_fmt(row['exact_ct'])}   (target <= {TARGET_EXACT:g})"
+            )
+            print(
+                f"  m, I x 1.2 and x 0.8 + disturbance: dsmc {_fmt(row['mass20_dsmc'])}   (target <= {TARGET_MASS:g})"
+            )
             if friction != "reference":
                 continue
             for key, lim in (("exact_dsmc", TARGET_EXACT), ("exact_ct", TARGET_EXACT), ("mass20_dsmc", TARGET_MASS)):

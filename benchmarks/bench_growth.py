@@ -26,6 +26,7 @@ Usage::
 
     python benchmarks/bench_growth.py [--n 2 6 12 20 30] [--json PATH]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,7 +54,7 @@ HARNESS = REPO / "benchmarks" / "c" / "bench_kernel.c"
 CFLAGS = ["-O2", "-std=c99"]
 OUT = REPO / "build" / "bench" / "growth"
 DEFAULT_N = (2, 6, 12, 20, 30)
-TARGET_LINES = 1.5   # lines per link at n = 12 / at n = 2
+TARGET_LINES = 1.5  # lines per link at n = 12 / at n = 2
 TARGET_COMPILE = 8.0  # gcc -c time at n = 12 / at n = 2
 
 
@@ -76,14 +77,23 @@ def measure(n: int, root: Path) -> dict:
     times = []
     for _ in range(3 if n <= 6 else 1):
         t1 = time.perf_counter()
-        proc = subprocess.run([CC, *CFLAGS, "-I", str(gen), "-c", str(gen / names[0]), "-o", str(out_o)],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [CC, *CFLAGS, "-I", str(gen), "-c", str(gen / names[0]), "-o", str(out_o)], capture_output=True, text=True
+        )
         times.append(time.perf_counter() - t1)
         if proc.returncode != 0:
             raise RuntimeError(f"gcc failed for n = {n}:\n{proc.stderr[-2000:]}")
-    row = {"n": n, "generate_s": gen_s, "kernel_lines": lines, "kernel_bytes": nbytes,
-           "lines_per_link": lines / n, "compile_s": statistics.median(times), "compile_all_s": times,
-           "object_bytes": out_o.stat().st_size, "kernels": [s.name for s in p.functions]}
+    row = {
+        "n": n,
+        "generate_s": gen_s,
+        "kernel_lines": lines,
+        "kernel_bytes": nbytes,
+        "lines_per_link": lines / n,
+        "compile_s": statistics.median(times),
+        "compile_all_s": times,
+        "object_bytes": out_o.stat().st_size,
+        "kernels": [s.name for s in p.functions],
+    }
     row.update(time_kernels(n, gen, out_o, obj))
     return row
 
@@ -92,8 +102,24 @@ def time_kernels(n: int, gen: Path, kernels_o: Path, obj: Path) -> dict:
     """ns per call of smcN_k_forward_dynamics and smcN_k_sim_dsmc_lyapunov (bench_kernel.c)."""
     fd, sim = f"smc{n}_k_forward_dynamics", f"smc{n}_k_sim_dsmc_lyapunov"
     exe = obj / f"bench_kernel{n}"
-    proc = subprocess.run([CC, *CFLAGS, "-I", str(gen), f'-DKH="smc{n}_kernels.h"', f"-DK1={fd}", f"-DK2={sim}",
-                           str(HARNESS), str(kernels_o), "-lm", "-o", str(exe)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            CC,
+            *CFLAGS,
+            "-I",
+            str(gen),
+            f'-DKH="smc{n}_kernels.h"',
+            f"-DK1={fd}",
+            f"-DK2={sim}",
+            str(HARNESS),
+            str(kernels_o),
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        capture_output=True,
+        text=True,
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"bench_kernel.c failed to build for n = {n}:\n{proc.stderr[-2000:]}")
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
@@ -116,8 +142,10 @@ def main(argv=None) -> int:
         shutil.rmtree(OUT)
     gcc = subprocess.run([CC, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
     print(f"Growth of the emitted kernels ({CC}: {gcc}; {' '.join(CFLAGS)} -c smcN_kernels.c)")
-    print(f"{'n':>3}  {'generate s':>10}  {'kernel lines':>12}  {'lines/link':>10}  {'kernel KB':>9}  "
-          f"{'gcc -c s':>8}  {'.o KB':>7}  {'fd ns':>7}  {'sim ns':>8}")
+    print(
+        f"{'n':>3}  {'generate s':>10}  {'kernel lines':>12}  {'lines/link':>10}  {'kernel KB':>9}  "
+        f"{'gcc -c s':>8}  {'.o KB':>7}  {'fd ns':>7}  {'sim ns':>8}"
+    )
     rows = []
     for n in ns:
         try:
@@ -126,21 +154,29 @@ def main(argv=None) -> int:
             print(exc, file=sys.stderr)
             return 1
         rows.append(r)
-        print(f"{n:>3}  {r['generate_s']:>10.2f}  {r['kernel_lines']:>12,}  {r['lines_per_link']:>10,.0f}  "
-              f"{r['kernel_bytes'] / 1024:>9.0f}  {r['compile_s']:>8.2f}  {r['object_bytes'] / 1024:>7.0f}  "
-              f"{r['fd_ns']:>7.0f}  {r['sim_ns']:>8.0f}",
-              flush=True)
-    print("(generate = plan + render + write, cold; lines/bytes: smcN_kernels.c + .h; "
-          "gcc -c: median of 3 for n <= 6, one run above;\n fd / sim ns: smcN_k_forward_dynamics / "
-          "smcN_k_sim_dsmc_lyapunov per call, minimum over 9 rounds)")
+        print(
+            f"{n:>3}  {r['generate_s']:>10.2f}  {r['kernel_lines']:>12,}  {r['lines_per_link']:>10,.0f}  "
+            f"{r['kernel_bytes'] / 1024:>9.0f}  {r['compile_s']:>8.2f}  {r['object_bytes'] / 1024:>7.0f}  "
+            f"{r['fd_ns']:>7.0f}  {r['sim_ns']:>8.0f}",
+            flush=True,
+        )
+    print(
+        "(generate = plan + render + write, cold; lines/bytes: smcN_kernels.c + .h; "
+        "gcc -c: median of 3 for n <= 6, one run above;\n fd / sim ns: smcN_k_forward_dynamics / "
+        "smcN_k_sim_dsmc_lyapunov per call, minimum over 9 rounds)"
+    )
     by = {r["n"]: r for r in rows}
     if 2 in by and 12 in by:
         lr = by[12]["lines_per_link"] / by[2]["lines_per_link"]
         cr = by[12]["compile_s"] / by[2]["compile_s"]
-        print(f"target: lines per link n = 12 / n = 2 = {lr:.2f} (<= {TARGET_LINES}: "
-              f"{'met' if lr <= TARGET_LINES else 'MISSED'})")
-        print(f"target: gcc -c time    n = 12 / n = 2 = {cr:.2f} (<= {TARGET_COMPILE}: "
-              f"{'met' if cr <= TARGET_COMPILE else 'MISSED'})")
+        print(
+            f"target: lines per link n = 12 / n = 2 = {lr:.2f} (<= {TARGET_LINES}: "
+            f"{'met' if lr <= TARGET_LINES else 'MISSED'})"
+        )
+        print(
+            f"target: gcc -c time    n = 12 / n = 2 = {cr:.2f} (<= {TARGET_COMPILE}: "
+            f"{'met' if cr <= TARGET_COMPILE else 'MISSED'})"
+        )
     if args.json:
         args.json.write_text(json.dumps({"cc": gcc, "cflags": CFLAGS, "rows": rows}, indent=2) + "\n")
     return 0

@@ -17,6 +17,7 @@ Usage::
 
     python benchmarks/bench_mujoco.py [--T 5] [--repeat 3] [--json PATH]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -71,14 +72,25 @@ def bench(n: int, T: float, repeat: int) -> dict:
     # the call as the engine makes it: a bare function pointer with prebuilt arguments
     step = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.fn("step"), ctypes.c_void_p).value)
     cr, ir, dtc = ctypes.byref(ctl.ctrl), ctypes.byref(inp), ctypes.c_double(1e-3)
-    parts = {"mj_step_us": _per_call(lambda: mujoco.mj_step(model, data)),
-             "mj_forward_us": _per_call(lambda: mujoco.mj_forward(model, data)),
-             "smc_step_ctypes_us": _per_call(lambda: step(cr, ir, dtc, tau))}
+    parts = {
+        "mj_step_us": _per_call(lambda: mujoco.mj_step(model, data)),
+        "mj_forward_us": _per_call(lambda: mujoco.mj_forward(model, data)),
+        "smc_step_ctypes_us": _per_call(lambda: step(cr, ir, dtc, tau)),
+    }
     per_sample = wall / (round(T / 1e-3) + 1) * 1e6
     parts["python_loop_us"] = per_sample - sum(parts.values())
-    return {"n": n, "T": T, "dt": 1e-3, "substeps": res.meta["substeps"], "walls_s": walls,
-            "realtime_factor": T / wall, "per_sample_us": per_sample, "parts": parts, "target": TARGETS[n],
-            "met": T / wall >= TARGETS[n]}
+    return {
+        "n": n,
+        "T": T,
+        "dt": 1e-3,
+        "substeps": res.meta["substeps"],
+        "walls_s": walls,
+        "realtime_factor": T / wall,
+        "per_sample_us": per_sample,
+        "parts": parts,
+        "target": TARGETS[n],
+        "met": T / wall >= TARGETS[n],
+    }
 
 
 def main(argv=None) -> int:
@@ -90,17 +102,23 @@ def main(argv=None) -> int:
     import mujoco
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    print(f"MuJoCo closed loop (mujoco {mujoco.__version__}, 1 kHz control, ideal sensor, RK4 1 sub-step); "
-          f"load average {load[0]:.2f} on {os.cpu_count()} CPUs")
-    print(f"{'n':>3}  {'real-time x':>11}  {'target':>6}  {'us/sample':>9}  {'mj_step':>8}  {'mj_forward':>10}  "
-          f"{'smc_step':>8}  {'python':>7}")
+    print(
+        f"MuJoCo closed loop (mujoco {mujoco.__version__}, 1 kHz control, ideal sensor, RK4 1 sub-step); "
+        f"load average {load[0]:.2f} on {os.cpu_count()} CPUs"
+    )
+    print(
+        f"{'n':>3}  {'real-time x':>11}  {'target':>6}  {'us/sample':>9}  {'mj_step':>8}  {'mj_forward':>10}  "
+        f"{'smc_step':>8}  {'python':>7}"
+    )
     out = []
     for n in (2, 6):
         r = bench(n, args.T, args.repeat)
         p = r["parts"]
-        print(f"{n:>3}  {r['realtime_factor']:>11.1f}  {r['target']:>5.0f}x  {r['per_sample_us']:>9.1f}  "
-              f"{p['mj_step_us']:>8.1f}  {p['mj_forward_us']:>10.1f}  {p['smc_step_ctypes_us']:>8.1f}  "
-              f"{p['python_loop_us']:>7.1f}  {'met' if r['met'] else 'MISSED'}")
+        print(
+            f"{n:>3}  {r['realtime_factor']:>11.1f}  {r['target']:>5.0f}x  {r['per_sample_us']:>9.1f}  "
+            f"{p['mj_step_us']:>8.1f}  {p['mj_forward_us']:>10.1f}  {p['smc_step_ctypes_us']:>8.1f}  "
+            f"{p['python_loop_us']:>7.1f}  {'met' if r['met'] else 'MISSED'}"
+        )
         out.append(r)
     if args.json:
         Path(args.json).write_text(json.dumps({"load_average": load, "runs": out}, indent=1) + "\n")

@@ -13,6 +13,7 @@ differing row.  Writes everything to
 ``build/precision.json`` (or ``--json``).  The bounds these are tested against are derived in
 ``tests/test_precision.py``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +39,12 @@ ALPHA, W, DT = [2.0, 2.0], [1.0, 3.0], 1e-3
 
 def _where(err: np.ndarray, t: np.ndarray) -> dict:
     k, j = np.unravel_index(int(np.argmax(err)), err.shape)
-    return {"max": float(err[k, j]), "t": float(t[k]), "joint": int(j) + 1,
-            "per_joint": [float(v) for v in err.max(axis=0)]}
+    return {
+        "max": float(err[k, j]),
+        "t": float(t[k]),
+        "joint": int(j) + 1,
+        "per_joint": [float(v) for v in err.max(axis=0)],
+    }
 
 
 def measure(switching: str, T: float) -> dict:
@@ -77,25 +82,40 @@ def main(argv=None) -> int:
     ap.add_argument("--T", type=float, default=10.0, help="duration [s] (default 10)")
     ap.add_argument("--json", type=Path, default=ROOT / "build" / "precision.json", help="output file")
     args = ap.parse_args(argv)
-    print(f"float vs double, paper case (Table A), alpha = {ALPHA}, W = {W}, dt = {DT}, T = {args.T} s; "
-          f"u = 2^-24 = {2.0 ** -24:.3g}")
+    print(
+        f"float vs double, paper case (Table A), alpha = {ALPHA}, W = {W}, dt = {DT}, T = {args.T} s; "
+        f"u = 2^-24 = {2.0**-24:.3g}"
+    )
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.platform()}")
     rows = []
-    hdr = (f"{'reading':<14} {'max|dq| rad':>12} {'at t, joint':>13} {'max|dqd|':>10} {'max|dtau| Nm':>13} "
-           f"{'at t, joint':>13} {'sgn(S) diff':>11} {'first at':>9} {'1st flip':>9} {'dq before':>10}")
+    hdr = (
+        f"{'reading':<14} {'max|dq| rad':>12} {'at t, joint':>13} {'max|dqd|':>10} {'max|dtau| Nm':>13} "
+        f"{'at t, joint':>13} {'sgn(S) diff':>11} {'first at':>9} {'1st flip':>9} {'dq before':>10}"
+    )
     print(hdr)
     for sw in SWITCHING_READINGS:
         r = measure(sw, args.T)
         rows.append(r)
         first = "-" if r["first_mismatch_t"] is None else f"{r['first_mismatch_t']:.3f}"
         flip = "-" if r["first_flip_t"] is None else f"{r['first_flip_t']:.3f}"
-        print(f"{sw:<14} {r['q']['max']:>12.3g} {r['q']['t']:>8.3f} s, {r['q']['joint']} "
-              f"{r['qd']['max']:>10.3g} {r['tau']['max']:>13.3g} {r['tau']['t']:>8.3f} s, {r['tau']['joint']} "
-              f"{r['sgn_mismatch_rows']:>11d} {first:>9} {flip:>9} {r['max_dq_before_first_mismatch']:>10.3g}"
-              + ("" if r["finite"] else "   NON-FINITE in float"))
-    out = {"case": {"nominal": PlanarChain.paper_nominal().as_dict(), "actual": PlanarChain.paper_actual().as_dict(),
-                    "alpha": ALPHA, "W": W, "dt": DT, "T": args.T},
-           "unit_roundoff_float": 2.0 ** -24, "readings": rows}
+        print(
+            f"{sw:<14} {r['q']['max']:>12.3g} {r['q']['t']:>8.3f} s, {r['q']['joint']} "
+            f"{r['qd']['max']:>10.3g} {r['tau']['max']:>13.3g} {r['tau']['t']:>8.3f} s, {r['tau']['joint']} "
+            f"{r['sgn_mismatch_rows']:>11d} {first:>9} {flip:>9} {r['max_dq_before_first_mismatch']:>10.3g}"
+            + ("" if r["finite"] else "   NON-FINITE in float")
+        )
+    out = {
+        "case": {
+            "nominal": PlanarChain.paper_nominal().as_dict(),
+            "actual": PlanarChain.paper_actual().as_dict(),
+            "alpha": ALPHA,
+            "W": W,
+            "dt": DT,
+            "T": args.T,
+        },
+        "unit_roundoff_float": 2.0**-24,
+        "readings": rows,
+    }
     with atomic_file(args.json) as tmp:
         tmp.write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.json}")

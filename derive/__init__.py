@@ -5,6 +5,7 @@ Public entry points::
     from derive import PlanarChain, derive_dynamics
     from derive import load_library     # a generated C library in Python (ctypes, numpy)
 """
+
 from __future__ import annotations
 
 import importlib
@@ -39,6 +40,7 @@ def __getattr__(name: str) -> Any:
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ControllerSpec",

@@ -9,6 +9,7 @@ itself a symbolic link is refused (the link is neither followed nor replaced); s
 inside a previous output are removed as links, never followed (``shutil.rmtree`` does not follow
 them); the folders above ``target`` are the caller's path and are followed as given.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -49,8 +50,11 @@ def _remove(path: Path) -> None:
 
 def _refuse_link(target: Path) -> None:
     if target.is_symlink():
-        raise OSError(errno.ELOOP, "is a symbolic link: outputs are written only as real files and folders "
-                      "(give the path it points to)", str(target))
+        raise OSError(
+            errno.ELOOP,
+            "is a symbolic link: outputs are written only as real files and folders (give the path it points to)",
+            str(target),
+        )
 
 
 def _exchange(a: Path, b: Path) -> bool:

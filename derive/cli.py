@@ -2,6 +2,7 @@
 
 Exit status 0 on success, 2 on bad input (one line on stderr, never a traceback).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -77,8 +78,9 @@ def _check_out(out: str, kind: str) -> None:
     if os.path.isdir(path) and kind == "file":
         raise UsageError(f"--out {shown}: is a folder; give the path of the {kind} to write")
     if os.path.exists(path) and not os.path.isdir(path) and kind == "folder":
-        raise UsageError(f"--out {shown}: exists and is a file; give a folder path (it is created or replaced "
-                         "as a whole)")
+        raise UsageError(
+            f"--out {shown}: exists and is a file; give a folder path (it is created or replaced as a whole)"
+        )
     parent = os.path.dirname(path)
     while not os.path.exists(parent):
         up = os.path.dirname(parent)
@@ -196,6 +198,7 @@ def _stage_printer():
 
     def stage(what: str) -> None:
         print(f"smcgen generate: {what} ({time.monotonic() - t0:.1f} s)", file=sys.stderr, flush=True)
+
     return stage
 
 
@@ -213,8 +216,13 @@ def _generate_command(args: argparse.Namespace, n: int) -> str:
     for opt, val in (("--robot", args.robot), ("--specialize", args.specialize)):
         if val is not None:
             parts += [opt, _shown(val)]
-    for opt, val in (("--law", args.law), ("--laws", args.laws), ("--readings", args.readings),
-                     ("--protections", args.protections), ("--prefix", args.prefix)):
+    for opt, val in (
+        ("--law", args.law),
+        ("--laws", args.laws),
+        ("--readings", args.readings),
+        ("--protections", args.protections),
+        ("--prefix", args.prefix),
+    ):
         if val is not None:
             parts += [opt, val]
     if args.no_fold:
@@ -227,9 +235,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     import dataclasses
     from pathlib import Path
 
-    from .model.chain import CONTROL_LAWS
-
     from .codegen.limits import MAX_N
+    from .model.chain import CONTROL_LAWS
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
     from .codegen.emit import ConfigError, GenerateConfig, default_robot, generate
@@ -252,8 +259,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=args.law))
     if robot.controller.law not in laws:
         raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
-    from .model.chain import SWITCHING_READINGS
     from .codegen.emit import PROTECTIONS, valid_prefix
+    from .model.chain import SWITCHING_READINGS
 
     readings = _choice_list(args.readings, SWITCHING_READINGS, "--readings") if args.readings else SWITCHING_READINGS
     if args.protections is None:
@@ -263,6 +270,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     else:
         protections = _choice_list(args.protections, PROTECTIONS, "--protections")
     from .codegen.estimator import ESTIMATORS
+
     if args.estimators is None:
         estimators = ESTIMATORS
     elif args.estimators.strip() == "none":
@@ -270,8 +278,10 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     else:
         estimators = _choice_list(args.estimators, ESTIMATORS, "--estimators")
     if robot.sensors is not None and estimators and robot.sensors.estimator not in estimators:
-        raise UsageError(f"the robot's [sensors] estimator {robot.sensors.estimator!r} is not among --estimators "
-                         f"{','.join(estimators)}")
+        raise UsageError(
+            f"the robot's [sensors] estimator {robot.sensors.estimator!r} is not among --estimators "
+            f"{','.join(estimators)}"
+        )
     special = args.specialize is not None
     _check_out(args.out, "folder")
     _check_out(os.path.join(args.out, f"n{n}"), "folder")
@@ -279,15 +289,26 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         name = valid_prefix(args.prefix) if args.prefix is not None else None
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
-    config = GenerateConfig(n=n, robot=robot, laws=laws, specialize=special, readings=readings, name=name,
-                            protections=protections, fold=not args.no_fold, estimators=estimators,
-                            command=_generate_command(args, n))
+    config = GenerateConfig(
+        n=n,
+        robot=robot,
+        laws=laws,
+        specialize=special,
+        readings=readings,
+        name=name,
+        protections=protections,
+        fold=not args.no_fold,
+        estimators=estimators,
+        command=_generate_command(args, n),
+    )
     try:
         target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
     except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
         raise UsageError(str(exc)) from None
-    print(f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}'"
-          f"{', its nominal model baked into the controller kernels' if special else ''})")
+    print(
+        f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}'"
+        f"{', its nominal model baked into the controller kernels' if special else ''})"
+    )
     return 0
 
 
@@ -346,19 +367,27 @@ def _print_tracking(res, case, advice=None) -> None:
     sm = tracking_summary(res, case)
     a, b = sm["steady_window"]
     req = sm["requirements"]
-    print(f"steady state t in [{a:g}, {b:g}] s; settling into ±{sm['band_rad']:g} rad; "
-          f"requirement |e| < {req['steady_abs_e_rad']:g} rad, |e'| < {req['steady_abs_ed_rad_s']:g} rad/s")
-    print(f"{'joint':>5}  {'max |e| [rad]':>13}  {'max |e1| [rad/s]':>16}  {'settling [s]':>12}  {'max |tau|':>10}  verdict"
-          .replace("e1", "e'"))
+    print(
+        f"steady state t in [{a:g}, {b:g}] s; settling into ±{sm['band_rad']:g} rad; "
+        f"requirement |e| < {req['steady_abs_e_rad']:g} rad, |e'| < {req['steady_abs_ed_rad_s']:g} rad/s"
+    )
+    print(
+        f"{'joint':>5}  {'max |e| [rad]':>13}  {'max |e1| [rad/s]':>16}  {'settling [s]':>12}  "
+        f"{'max |tau|':>10}  verdict".replace("e1", "e'")
+    )
     for jt in sm["joints"]:
         st = "never" if jt["settling_time"] is None else f"{jt['settling_time']:.3g}"
-        print(f"{jt['joint']:>5}  {jt['steady_max_abs_e']:>13.3g}  {jt['steady_max_abs_ed']:>16.3g}  {st:>12}  "
-              f"{jt['max_abs_tau']:>10.4g}  {'tracks' if jt['tracks'] else 'does NOT track'}")
+        print(
+            f"{jt['joint']:>5}  {jt['steady_max_abs_e']:>13.3g}  {jt['steady_max_abs_ed']:>16.3g}  {st:>12}  "
+            f"{jt['max_abs_tau']:>10.4g}  {'tracks' if jt['tracks'] else 'does NOT track'}"
+        )
     bad = [jt for jt in sm["joints"] if not jt["tracks"]]
     for jt in bad:
         hint = advice(jt["joint"] - 1, jt) if advice is not None else ""
-        print(f"smcgen: joint {jt['joint']} does not track: steady max |e| = {jt['steady_max_abs_e']:.3g} rad, "
-              f"max |e'| = {jt['steady_max_abs_ed']:.3g} rad/s" + (f"; {hint}" if hint else ""))
+        print(
+            f"smcgen: joint {jt['joint']} does not track: steady max |e| = {jt['steady_max_abs_e']:.3g} rad, "
+            f"max |e'| = {jt['steady_max_abs_ed']:.3g} rad/s" + (f"; {hint}" if hint else "")
+        )
 
 
 def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
@@ -371,37 +400,56 @@ def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
             from .studies.design import condition_bound
 
             reading = {"dsmc": switching, "ct": None}.get(law, "conventional")
-            cache["wb"] = None if reading is None else condition_bound(
-                robot.nominal, [("actual", robot.actual)], case, alpha, reading, friction=friction)
+            cache["wb"] = (
+                None
+                if reading is None
+                else condition_bound(robot.nominal, [("actual", robot.actual)], case, alpha, reading, friction=friction)
+            )
         return cache["wb"]
 
     def advice(j, row):
         if tau_max is not None and row["max_abs_tau"] >= 0.999 * tau_max[j]:
-            return (f"its torque reaches the limit tau_max = {tau_max[j]:.4g} N m: the reference asks for more "
-                    "than the actuator gives (slow or shrink the reference in [case], or raise tau_max)")
+            return (
+                f"its torque reaches the limit tau_max = {tau_max[j]:.4g} N m: the reference asks for more "
+                "than the actuator gives (slow or shrink the reference in [case], or raise tau_max)"
+            )
         if law == "ct":
-            return ("computed torque has no switching term to reject a model mismatch or a disturbance: use law "
-                    "dsmc, or raise alpha "
-                    f"(now {alpha[j]:.4g}; the steady error of a model mismatch falls as 1/alpha^2)")
+            return (
+                "computed torque has no switching term to reject a model mismatch or a disturbance: use law "
+                "dsmc, or raise alpha "
+                f"(now {alpha[j]:.4g}; the steady error of a model mismatch falls as 1/alpha^2)"
+            )
         wb = bound()
         if wb is not None and W is not None and W[j] < wb.bound[j]:
-            return (f"W[{j + 1}] = {W[j]:.4g} is below this plant's sliding condition {wb.bound[j]:.4g} "
-                    f"(binding term: {max(wb.terms[j], key=wb.terms[j].get)}): raise W[{j + 1}] to at least "
-                    f"{1.2 * wb.bound[j]:.4g}")
-        what = (f"W[{j + 1}] = {W[j]:.4g} meets this plant's sliding condition ({wb.bound[j]:.4g}), so W is not "
-                "what limits it: " if wb is not None and W is not None else "")
-        extra = ("; the friction compensation uses the measured velocity: friction_compensation = "
-                 "\"reference\" feeds it forward" if friction == "measured" and any(robot.actual.fc) else "")
-        return (what + f"raise alpha[{j + 1}] (now {alpha[j]:.4g}: a stiffer surface shrinks the error of the "
-                "pulses the condition does not cover, velocity reversals and sampling) or reduce dt" + extra)
+            return (
+                f"W[{j + 1}] = {W[j]:.4g} is below this plant's sliding condition {wb.bound[j]:.4g} "
+                f"(binding term: {max(wb.terms[j], key=wb.terms[j].get)}): raise W[{j + 1}] to at least "
+                f"{1.2 * wb.bound[j]:.4g}"
+            )
+        what = (
+            f"W[{j + 1}] = {W[j]:.4g} meets this plant's sliding condition ({wb.bound[j]:.4g}), so W is not "
+            "what limits it: "
+            if wb is not None and W is not None
+            else ""
+        )
+        extra = (
+            "; the friction compensation uses the measured velocity: friction_compensation = "
+            '"reference" feeds it forward'
+            if friction == "measured" and any(robot.actual.fc)
+            else ""
+        )
+        return (
+            what + f"raise alpha[{j + 1}] (now {alpha[j]:.4g}: a stiffer surface shrinks the error of the "
+            "pulses the condition does not cover, velocity reversals and sampling) or reduce dt" + extra
+        )
 
     return advice
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .model.chain import ControllerSpec
     from .codegen.emit import default_robot
     from .codegen.limits import MAX_N
+    from .model.chain import ControllerSpec
 
     _check_out(args.out, "file")
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
@@ -427,12 +475,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     phi = _float_list(args.phi, n, "--phi") or list(ctl.phi_eff)
     k1 = _float_list(args.k1, n, "--k1") or (list(ctl.k1) if ctl.k1 is not None else None)
     k3 = _float_list(args.k3, n, "--k3") or (list(ctl.k3) if ctl.k3 is not None else None)
-    spec = ControllerSpec(alpha=tuple(alpha), W=tuple(W), switching=switching, law=law, c=tuple(c), phi=tuple(phi),
-                          tau_max=ctl.tau_max, z_max=ctl.z_max, k1=None if k1 is None else tuple(k1),
-                          k3=None if k3 is None else tuple(k3)).validate(n)
+    spec = ControllerSpec(
+        alpha=tuple(alpha),
+        W=tuple(W),
+        switching=switching,
+        law=law,
+        c=tuple(c),
+        phi=tuple(phi),
+        tau_max=ctl.tau_max,
+        z_max=ctl.z_max,
+        k1=None if k1 is None else tuple(k1),
+        k3=None if k3 is None else tuple(k3),
+    ).validate(n)
     friction = ctl.friction_compensation
-    opts = dict(law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation,
-                friction=friction)
+    opts = dict(
+        law=law, c=c, phi=phi, tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation, friction=friction
+    )
     if law == "sta":
         opts.update(k1=list(spec.k1_eff), k3=list(spec.k3_eff))
     dt = _finite(args.dt, "--dt", positive=True)
@@ -445,8 +503,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from .sim.tabulated import ReferenceError, read_reference
 
         if engine != "python":
-            raise UsageError("--reference runs the python engine (the C engine takes the [case] reference only): "
-                             "leave out --engine c")
+            raise UsageError(
+                "--reference runs the python engine (the C engine takes the [case] reference only): "
+                "leave out --engine c"
+            )
         vel = (robot.limits or {}).get("velocity")
         try:
             tab = read_reference(args.reference, n, vel)
@@ -475,40 +535,68 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from .sim.mujoco import simulate_mujoco
 
         # the friction compensation is the robot file's, compiled into the engine's library
-        res = simulate_mujoco(robot, alpha, W, switching, dt=dt, T=T, t0=t0,
-                              **{k: v for k, v in opts.items() if k != "friction"}, **mujoco_opts)
+        res = simulate_mujoco(
+            robot,
+            alpha,
+            W,
+            switching,
+            dt=dt,
+            T=T,
+            t0=t0,
+            **{k: v for k, v in opts.items() if k != "friction"},
+            **mujoco_opts,
+        )
     else:
         from .sim.csim import CEngineError, simulate_c
 
         try:
-            res = simulate_c(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0,
-                             precision=args.precision, **opts)
+            res = simulate_c(
+                robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, precision=args.precision, **opts
+            )
         except CEngineError as exc:
             raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out, opts["case"])
-    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {engine}, robot '{robot.name}', "
-          f"switching {switching}, law {law}, W = {_plain(W)}, alpha = {_plain(alpha)}, dt = {dt!r}, T = {T!r}, "
-          f"friction compensation from the {'reference' if friction == 'reference' else 'measured'} velocity)")
+    print(
+        f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {engine}, robot '{robot.name}', "
+        f"switching {switching}, law {law}, W = {_plain(W)}, alpha = {_plain(alpha)}, dt = {dt!r}, T = {T!r}, "
+        f"friction compensation from the {'reference' if friction == 'reference' else 'measured'} velocity)"
+    )
     if dcase is None:
-        print(f"reference: {args.reference} ({len(tab._t)} rows at dt = {dt!r} s, followed from its first pose; "
-              "no disturbance); the CSV is a log smcgen identify reads (torques sampled at the rows: "
-              "identify --torque sampled)")
+        print(
+            f"reference: {args.reference} ({len(tab._t)} rows at dt = {dt!r} s, followed from its first pose; "
+            "no disturbance); the CSV is a log smcgen identify reads (torques sampled at the rows: "
+            "identify --torque sampled)"
+        )
     else:
         for line in describe_case(dcase, robot):
             print(line)
     if engine == "mujoco":
         m = res.meta
-        print(f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
-              f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
-              f"{m['realtime_factor']:.3g}x real time")
+        print(
+            f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
+            f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
+            f"{m['realtime_factor']:.3g}x real time"
+        )
         print(f"sensor: {m['sensor']}; estimator: {m['estimator']}; acceleration: {m['acceleration']}")
-    _print_tracking(res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max,
-                                                        friction))
+    _print_tracking(
+        res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max, friction)
+    )
     return 0
 
 
-_MUJOCO_ONLY = ("plant", "substeps", "sensor", "counts_per_rev", "delay", "noise_qd", "noise_qdd", "signal", "seed",
-                "filter_hz", "estimator")
+_MUJOCO_ONLY = (
+    "plant",
+    "substeps",
+    "sensor",
+    "counts_per_rev",
+    "delay",
+    "noise_qd",
+    "noise_qdd",
+    "signal",
+    "seed",
+    "filter_hz",
+    "estimator",
+)
 
 
 def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt: float = 1e-3) -> dict:
@@ -526,22 +614,28 @@ def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt
     if args.precision != "double":
         raise UsageError("--precision float is for --engine c (the MuJoCo engine runs the double library)")
     require_mujoco()
-    substeps = _positive_int(args.substeps, 1, 10 ** 6, "--substeps") if args.substeps is not None else None
+    substeps = _positive_int(args.substeps, 1, 10**6, "--substeps") if args.substeps is not None else None
     cpr = None
     table = robot.sensors if robot is not None and args.sensor == "encoder" else None
     if args.counts_per_rev is not None:
         cpr = _float_list(args.counts_per_rev, n, "--counts-per-rev")
     elif table is not None:
         cpr = list(table.counts_per_rev)
-    delay = _positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None else (
-        table.delay_samples if table is not None else 0)
-    sensor = SensorModel(kind=args.sensor or "ideal", counts_per_rev=tuple(cpr) if cpr else None, delay=delay,
-                         noise_qd=_finite(args.noise_qd, "--noise-qd", nonneg=True) if args.noise_qd else 0.0,
-                         noise_qdd=_finite(args.noise_qdd, "--noise-qdd", nonneg=True) if args.noise_qdd else 0.0,
-                         signal=args.signal,
-                         filter_hz=_finite(args.filter_hz, "--filter-hz", nonneg=True) if args.filter_hz else 0.0,
-                         seed=_positive_int(args.seed, 0, 2 ** 63 - 1, "--seed") if args.seed is not None else 0
-                         ).validate(n)
+    delay = (
+        _positive_int(args.delay, 0, 10**6, "--delay")
+        if args.delay is not None
+        else (table.delay_samples if table is not None else 0)
+    )
+    sensor = SensorModel(
+        kind=args.sensor or "ideal",
+        counts_per_rev=tuple(cpr) if cpr else None,
+        delay=delay,
+        noise_qd=_finite(args.noise_qd, "--noise-qd", nonneg=True) if args.noise_qd else 0.0,
+        noise_qdd=_finite(args.noise_qdd, "--noise-qdd", nonneg=True) if args.noise_qdd else 0.0,
+        signal=args.signal,
+        filter_hz=_finite(args.filter_hz, "--filter-hz", nonneg=True) if args.filter_hz else 0.0,
+        seed=_positive_int(args.seed, 0, 2**63 - 1, "--seed") if args.seed is not None else 0,
+    ).validate(n)
     out = {"sensor": sensor, "plant": args.plant}
     est = _encoder_estimator(args, sensor, table, alpha, dt)
     if est is not None:
@@ -613,13 +707,15 @@ def _add_mjcf_parsers(sub) -> None:
     e.add_argument("--timestep", default="0.001", help="the model's option timestep [s]")
     e.add_argument("--out", required=True, metavar="R.xml", help="MJCF file to write")
     e.set_defaults(func=_cmd_export_mjcf)
-    i = sub.add_parser("import-mjcf", help="robot file (TOML) of an MJCF file's planar chain of actuated hinges "
-                       "(needs smcgen[mujoco])")
+    i = sub.add_parser(
+        "import-mjcf", help="robot file (TOML) of an MJCF file's planar chain of actuated hinges (needs smcgen[mujoco])"
+    )
     i.add_argument("file", metavar="FILE.xml")
     i.add_argument("--out", required=True, metavar="R.toml", help="robot file to write")
     i.add_argument("--name", help="robot name (default: the MJCF model's name, made a valid one)")
-    i.add_argument("--axis-tol", default="1e-06",
-                   help="largest sine of the angle between joint axes that counts as parallel")
+    i.add_argument(
+        "--axis-tol", default="1e-06", help="largest sine of the angle between joint axes that counts as parallel"
+    )
     i.set_defaults(func=_cmd_import_mjcf)
 
 
@@ -651,14 +747,36 @@ def _simulate_adaptive(args, robot) -> int:
     except ValueError as exc:
         raise UsageError(f"{robot.source}: [case] {exc}") from None
     tmax = robot.controller.tau_max
-    r = simulate_adaptive(robot.nominal, robot.actual, c, d["k"], d["gamma"], d["lo"], d["hi"], d["theta0"],
-                          dt=dt, T=T, case=case, tau_max=tmax)
-    res = SimResult(t=r.t, q=r.q, qd=r.qd, tau=r.tau, tausw=-np.asarray(d["k"]) * r.s, s=r.s, z=None,
-                    meta={"engine": "python", "law": "adaptive", "dt": dt, "T": T})
+    r = simulate_adaptive(
+        robot.nominal,
+        robot.actual,
+        c,
+        d["k"],
+        d["gamma"],
+        d["lo"],
+        d["hi"],
+        d["theta0"],
+        dt=dt,
+        T=T,
+        case=case,
+        tau_max=tmax,
+    )
+    res = SimResult(
+        t=r.t,
+        q=r.q,
+        qd=r.qd,
+        tau=r.tau,
+        tausw=-np.asarray(d["k"]) * r.s,
+        s=r.s,
+        z=None,
+        meta={"engine": "python", "law": "adaptive", "dt": dt, "T": T},
+    )
     _atomic_write_result(res, args.out, case)
     th = ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(r.names, r.theta[-1]))
-    print(f"smcgen: wrote {args.out} ({len(res.t)} rows; engine python, robot '{robot.name}', law adaptive, "
-          f"c = {list(c)}, K = {d['k']}, Gamma = {d['gamma']}, dt = {dt!r}, T = {T!r}); final estimate {th}")
+    print(
+        f"smcgen: wrote {args.out} ({len(res.t)} rows; engine python, robot '{robot.name}', law adaptive, "
+        f"c = {list(c)}, K = {d['k']}, Gamma = {d['gamma']}, dt = {dt!r}, T = {T!r}); final estimate {th}"
+    )
     _print_tracking(res, case)
     return 0
 
@@ -723,7 +841,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if margin < 1:
         raise UsageError(f"--margin must be >= 1, got {args.margin!r}")
     samples_n = _positive_int(args.samples, 0, 100000, "--samples")
-    seed = _positive_int(args.seed, 0, 2 ** 31, "--seed")
+    seed = _positive_int(args.seed, 0, 2**31, "--seed")
     if args.band is not None and args.band_pct is not None:
         raise UsageError("give --band or --band-pct, not both")
     if args.settling is None and (args.band is not None or args.band_pct is not None):
@@ -735,11 +853,25 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if args.law in ("sta", "adaptive"):
         return _design_law(args, robot, Ts, band, band_pct, rel, ab, samples_n, seed, margin, T, dt_eval)
     try:
-        res = run_design(robot, settling=Ts, band=band, band_pct=band_pct, reading=args.switching, rel=rel, ab=ab,
-                         explicit_actual=args.explicit_actual, disturbance=args.disturbance,
-                         d_max=_float_list(args.d_max, n, "--d-max"), d_rate=_float_list(args.d_rate, n, "--d-rate"),
-                         margin=margin, samples=samples_n, seed=seed, T=T, dt_eval=dt_eval,
-                         anti_windup=not args.no_anti_windup)
+        res = run_design(
+            robot,
+            settling=Ts,
+            band=band,
+            band_pct=band_pct,
+            reading=args.switching,
+            rel=rel,
+            ab=ab,
+            explicit_actual=args.explicit_actual,
+            disturbance=args.disturbance,
+            d_max=_float_list(args.d_max, n, "--d-max"),
+            d_rate=_float_list(args.d_rate, n, "--d-rate"),
+            margin=margin,
+            samples=samples_n,
+            seed=seed,
+            T=T,
+            dt_eval=dt_eval,
+            anti_windup=not args.no_anti_windup,
+        )
     except ValueError as exc:
         raise UsageError(f"{robot.source}: {exc}") from None
     for line in res.lines:
@@ -805,8 +937,7 @@ def _design_adaptive(args, robot, samples, margin) -> int:
     flags = base_flags(robot.nominal)
     names = base_theta_names(n, *flags)
     th0 = np.asarray(rigid_base_values(robot.nominal))
-    allv = np.stack([th0] + [np.asarray(rigid_base_values(ch)) for _, ch in samples
-                             if base_flags(ch) == flags])
+    allv = np.stack([th0] + [np.asarray(rigid_base_values(ch)) for _, ch in samples if base_flags(ch) == flags])
     f = 2.0 * margin
     lo = np.where(allv.min(axis=0) > 0, allv.min(axis=0) / f, allv.min(axis=0) * f - 1e-3)
     hi = np.where(allv.max(axis=0) > 0, allv.max(axis=0) * f, allv.max(axis=0) / f + 1e-3)
@@ -819,19 +950,32 @@ def _design_adaptive(args, robot, samples, margin) -> int:
     print(f"smcgen design: robot '{robot.name}' (n = {n}), law 'adaptive' (Slotine-Li on the rigid base parameters)")
     print(f"over {len(samples)} plants; box = [min / {f:g}, max x {f:g}] of each parameter (margin {margin:g})")
     for j, nm in enumerate(names):
-        print(f"  {nm}: nominal {th0[j]:.6g}, plants [{allv[:, j].min():.6g}, {allv[:, j].max():.6g}] -> "
-              f"[{lo[j]:.6g}, {hi[j]:.6g}]")
+        print(
+            f"  {nm}: nominal {th0[j]:.6g}, plants [{allv[:, j].min():.6g}, {allv[:, j].max():.6g}] -> "
+            f"[{lo[j]:.6g}, {hi[j]:.6g}]"
+        )
     print(f"K = {k}, Gamma = {gamma[0]:g} on every parameter, c = {list(robot.controller.c_eff)}")
-    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
-        robot.controller, adaptive_k=tuple(float(x) for x in k), adaptive_gamma=tuple(gamma),
-        theta_lo=tuple(float(x) for x in lo), theta_hi=tuple(float(x) for x in hi)))
+    new = dataclasses.replace(
+        robot,
+        name=derived_name(robot.name, "_design"),
+        controller=dataclasses.replace(
+            robot.controller,
+            adaptive_k=tuple(float(x) for x in k),
+            adaptive_gamma=tuple(gamma),
+            theta_lo=tuple(float(x) for x in lo),
+            theta_hi=tuple(float(x) for x in hi),
+        ),
+    )
     try:
         adaptive_defaults(new)
     except ValueError as exc:
         raise UsageError(f"design --law adaptive: {exc}") from None
     with atomic_file(args.out) as tmp:
-        tmp.write_text(f"# written by smcgen design --law adaptive: K, Gamma and the box of "
-                       f"{', '.join(names)} (margin {margin:g})\n" + dump_robot(new), encoding="utf-8")
+        tmp.write_text(
+            f"# written by smcgen design --law adaptive: K, Gamma and the box of "
+            f"{', '.join(names)} (margin {margin:g})\n" + dump_robot(new),
+            encoding="utf-8",
+        )
     print(f"smcgen: wrote {args.out}")
     return 0
 
@@ -851,14 +995,26 @@ def _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_
     ctl = robot.controller
     rule = args.sta_rule
     c = list(ctl.c) if (ctl.c is not None and args.settling is None) else list(alpha)
-    wb = condition_bound(robot.nominal, samples, case, c, "sta", T=T, dt_eval=dt_eval,
-                         disturbance=args.disturbance, d_max=d_max, d_rate=d_rate)
+    wb = condition_bound(
+        robot.nominal,
+        samples,
+        case,
+        c,
+        "sta",
+        T=T,
+        dt_eval=dt_eval,
+        disturbance=args.disturbance,
+        d_max=d_max,
+        d_rate=d_rate,
+    )
     L = wb.bound
     fmt = lambda xs: "[" + ", ".join(f"{x:.4g}" for x in xs) + "]"  # noqa: E731
     print(f"smcgen design: robot '{robot.name}' (n = {n}), law 'sta' (super-twisting), rule '{rule}'")
     print(f"surface S = e' + c e with c = {fmt(c)} ({gains_src})")
-    print(f"perturbation rate bound L_i >= |d/dt (H0^-1 phi)_i| along e = e0 exp(-c t), t in [0, {T:g}] s, "
-          f"over {len(samples)} actual plants:")
+    print(
+        f"perturbation rate bound L_i >= |d/dt (H0^-1 phi)_i| along e = e0 exp(-c t), t in [0, {T:g}] s, "
+        f"over {len(samples)} actual plants:"
+    )
     for j in range(n):
         lb, tb = wb.where[j]
         print(f"  joint {j + 1}: L = {L[j]:.6g}, binds at t = {tb:.3g} s (plant: {lb})")
@@ -873,12 +1029,24 @@ def _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_
             print("  " + chk.text(j))
     k1, k2 = sta_propose(L, margin, rule)
     print(f"proposed k1 = {fmt(k1)}, k2 = {fmt(k2)} ({rule}, margin {margin:g} on L)")
-    new = dataclasses.replace(robot, name=derived_name(robot.name, "_design"), controller=dataclasses.replace(
-        ctl, law="sta", c=tuple(float(x) for x in c), W=tuple(float(x) for x in k2),
-        k1=tuple(float(x) for x in k1), alpha=tuple(float(a) for a in alpha)))
+    new = dataclasses.replace(
+        robot,
+        name=derived_name(robot.name, "_design"),
+        controller=dataclasses.replace(
+            ctl,
+            law="sta",
+            c=tuple(float(x) for x in c),
+            W=tuple(float(x) for x in k2),
+            k1=tuple(float(x) for x in k1),
+            alpha=tuple(float(a) for a in alpha),
+        ),
+    )
     with atomic_file(args.out) as tmp:
-        tmp.write_text(f"# written by smcgen design --law sta: c {gains_src}, k1 and k2 = W from the '{rule}' "
-                       f"condition with margin {margin:g} on L\n" + dump_robot(new), encoding="utf-8")
+        tmp.write_text(
+            f"# written by smcgen design --law sta: c {gains_src}, k1 and k2 = W from the '{rule}' "
+            f"condition with margin {margin:g} on L\n" + dump_robot(new),
+            encoding="utf-8",
+        )
     print(f"smcgen: wrote {args.out}")
     return 0
 
@@ -929,10 +1097,20 @@ def _encoder_study_options(args: argparse.Namespace, robot, dt: float) -> dict |
 
     table = robot.sensors
     n = robot.n
-    cpr = (_float_list(args.counts_per_rev, n, "--counts-per-rev") if args.counts_per_rev is not None
-           else list(table.counts_per_rev) if table is not None else None)
-    delay = (_positive_int(args.delay, 0, 10 ** 6, "--delay") if args.delay is not None
-             else table.delay_samples if table is not None else 0)
+    cpr = (
+        _float_list(args.counts_per_rev, n, "--counts-per-rev")
+        if args.counts_per_rev is not None
+        else list(table.counts_per_rev)
+        if table is not None
+        else None
+    )
+    delay = (
+        _positive_int(args.delay, 0, 10**6, "--delay")
+        if args.delay is not None
+        else table.delay_samples
+        if table is not None
+        else 0
+    )
     sensor = SensorModel("encoder", counts_per_rev=tuple(cpr) if cpr else None, delay=delay).validate(n)
     est = _encoder_estimator(args, sensor, table, robot.controller.alpha, dt)
     if est is not None and (table is None or table.estimator != est["method"] or table.gains is None):
@@ -947,13 +1125,16 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
     _check_out(args.out, "folder")
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
-    runs = _positive_int(args.runs, 1, 10 ** 7, "--runs")
-    seed = _positive_int(args.seed, 0, 2 ** 63 - 1, "--seed")
+    runs = _positive_int(args.runs, 1, 10**7, "--runs")
+    seed = _positive_int(args.seed, 0, 2**63 - 1, "--seed")
     jobs = _positive_int(args.jobs, 1, 64, "--jobs")
     rel, ab = _parse_uncertainty(args.uncertainty)
-    dist = DisturbanceBox(d_max=_finite(args.d_max, "--d-max", nonneg=True), omega=_pair(args.d_omega, "--d-omega"),
-                          step_max=_finite(args.d_step, "--d-step", nonneg=True),
-                          t_step=_pair(args.t_step, "--t-step"))
+    dist = DisturbanceBox(
+        d_max=_finite(args.d_max, "--d-max", nonneg=True),
+        omega=_pair(args.d_omega, "--d-omega"),
+        step_max=_finite(args.d_step, "--d-step", nonneg=True),
+        t_step=_pair(args.t_step, "--t-step"),
+    )
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", positive=True)
     box = UncertaintyBox(robot.nominal, rel=rel, abs=ab)
@@ -966,16 +1147,34 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
             raise UsageError("--engine mujoco runs its samples in this process: give it without --scheduler")
     encoder = _encoder_study_options(args, robot, dt)
     with _scheduler(args) as client:
-        res = montecarlo(robot, box, dist, runs, seed, dt=dt, T=T, jobs=jobs,
-                         progress=stderr_progress if show else None, scheduler=client, engine=args.engine,
-                         encoder=encoder)
+        res = montecarlo(
+            robot,
+            box,
+            dist,
+            runs,
+            seed,
+            dt=dt,
+            T=T,
+            jobs=jobs,
+            progress=stderr_progress if show else None,
+            scheduler=client,
+            engine=args.engine,
+            encoder=encoder,
+        )
     out = write_report(res, robot, args.out)
     sm = res["summary"]
-    where = (f"{sm['cluster_threads']} worker threads at {args.scheduler}" if client
-             else "1 process" if args.engine == "mujoco" else f"{jobs} processes")
-    print(f"smcgen montecarlo: {runs} runs in {sm['wall_seconds']:.1f} s ({sm['runs_per_minute']:.0f} runs/min, "
-          f"{where}); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
-          f"worst max |e| = {max(sm['worst'][0]['max_ss_e']):.3g} rad ({sm['worst'][0]['label']})")
+    where = (
+        f"{sm['cluster_threads']} worker threads at {args.scheduler}"
+        if client
+        else "1 process"
+        if args.engine == "mujoco"
+        else f"{jobs} processes"
+    )
+    print(
+        f"smcgen montecarlo: {runs} runs in {sm['wall_seconds']:.1f} s ({sm['runs_per_minute']:.0f} runs/min, "
+        f"{where}); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
+        f"worst max |e| = {max(sm['worst'][0]['max_ss_e']):.3g} rad ({sm['worst'][0]['label']})"
+    )
     print(f"smcgen: wrote {out}/ (summary.md, summary.json, runs.csv, histograms, worst_*.toml)")
     return 0
 
@@ -1007,16 +1206,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         from .model.mjcf import require_mujoco
 
         require_mujoco()
-    out = write_compare_report(args.out, robot, margin, engine=args.engine,
-                               encoder=_encoder_study_options(args, robot, 1e-3))
+    out = write_compare_report(
+        args.out, robot, margin, engine=args.engine, encoder=_encoder_study_options(args, robot, 1e-3)
+    )
     print(f"smcgen: wrote {out}/ (compare.md, compare.json, figures)")
     return 0
 
 
 def _cmd_sampled(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
-    from .studies.design import condition_bound
     from .sim.reference import Case
+    from .studies.design import condition_bound
     from .studies.sampled import write_sampled_report
 
     _check_out(args.out, "folder")
@@ -1075,12 +1275,14 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     if T / dt > 1e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} samples is too many (at most 1e7)")
     harmonics = _positive_int(args.harmonics, 1, 20, "--harmonics")
-    seed = _positive_int(args.seed, 0, 2 ** 31, "--seed")
+    seed = _positive_int(args.seed, 0, 2**31, "--seed")
     exc = design_excitation(robot.nominal, qlim, qd_max, q0, T=T, harmonics=harmonics, dt=dt, seed=seed)
     with atomic_file(args.out) as tmp:
         tmp.write_text(exc.csv_text())
-    print(f"smcgen: wrote {args.out} ({exc.t.size} rows, {harmonics} harmonics of {1.0 / T:.4g} Hz); condition "
-          f"number of the base regressor: {exc.cond:.4g}")
+    print(
+        f"smcgen: wrote {args.out} ({exc.t.size} rows, {harmonics} harmonics of {1.0 / T:.4g} Hz); condition "
+        f"number of the base regressor: {exc.cond:.4g}"
+    )
     return 0
 
 
@@ -1107,8 +1309,13 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     log = _read_log_arg(args.log, robot.n, True)
     window = _window_samples(args.window, log.t)
     try:
-        res = identify(robot.nominal, log, window, lateral={"auto": None, "on": True, "off": False}[args.lateral],
-                       torque_hold=args.torque == "held")
+        res = identify(
+            robot.nominal,
+            log,
+            window,
+            lateral={"auto": None, "on": True, "off": False}[args.lateral],
+            torque_hold=args.torque == "held",
+        )
     except LogError as exc:
         raise UsageError(f"{args.log}: {exc}") from None
     chain, notes = consistent_chain(robot.nominal, res.names, res.theta)
@@ -1147,7 +1354,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     msg = f"smcgen: wrote {args.out} ({t.size} rows)"
     if raw is not None:
         rms = np.sqrt(np.mean((raw - pred) ** 2, axis=0))
-        rel = rms / np.maximum(np.sqrt(np.mean(raw ** 2, axis=0)), 1e-300)
+        rel = rms / np.maximum(np.sqrt(np.mean(raw**2, axis=0)), 1e-300)
         msg += "; RMS error per joint [N m]: " + ", ".join(f"{r:.4g} ({100 * e:.2f} %)" for r, e in zip(rms, rel))
     print(msg)
     return 0
@@ -1167,24 +1374,36 @@ def _add_identification_parsers(sub) -> None:
     e.set_defaults(func=_cmd_excite)
     i = sub.add_parser("identify", help="base parameters from a log (weighted least squares) -> a robot file")
     i.add_argument("--robot", required=True, help="geometry (l, offset, sense, g, gx) and prior values")
-    i.add_argument("--lateral", choices=("auto", "on", "off"), default="auto",
-                   help="identify the first moments across the links, m lcy (auto: when the prior has lcy != 0)")
+    i.add_argument(
+        "--lateral",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="identify the first moments across the links, m lcy (auto: when the prior has lcy != 0)",
+    )
     i.add_argument("--log", required=True, help="CSV: t, q1..qn, tau1..taun [, dq1..dqn, ddq1..ddqn]")
     i.add_argument("--out", required=True)
     i.add_argument("--figure", default=None, help="measured vs predicted torque (default: OUT with .png)")
     i.add_argument("--window", default="0.2", help="Savitzky-Golay window [s] (zero-phase derivative filter)")
-    i.add_argument("--torque", choices=("held", "sampled"), default="held",
-                   help="held: each logged torque was applied until the next sample (a digital controller's "
-                        "command, paired with the accelerations between samples); sampled: torques sampled "
-                        "from a continuous signal (a torque sensor), used as logged")
+    i.add_argument(
+        "--torque",
+        choices=("held", "sampled"),
+        default="held",
+        help="held: each logged torque was applied until the next sample (a digital controller's "
+        "command, paired with the accelerations between samples); sampled: torques sampled "
+        "from a continuous signal (a torque sensor), used as logged",
+    )
     i.set_defaults(func=_cmd_identify)
     pr = sub.add_parser("predict", help="torques a robot file's [nominal] model predicts on a log")
     pr.add_argument("--robot", required=True)
     pr.add_argument("--log", required=True, help="CSV: t, q1..qn [, dq, ddq] [, tau1..taun for the RMS error]")
     pr.add_argument("--out", required=True)
     pr.add_argument("--window", default="0.2", help="Savitzky-Golay window [s]")
-    pr.add_argument("--torque", choices=("held", "sampled"), default="held",
-                    help="how the log's torques pair with its samples, as for identify (default held)")
+    pr.add_argument(
+        "--torque",
+        choices=("held", "sampled"),
+        default="held",
+        help="how the log's torques pair with its samples, as for identify (default held)",
+    )
     pr.set_defaults(func=_cmd_predict)
 
 
@@ -1205,7 +1424,7 @@ def _build_parser() -> _Parser:
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
 
     d = sub.add_parser("derive", help="print the symbolic H, M, G of an n-link chain")
-    d.add_argument("--n", required=True, help="number of links (1 ... %d)" % DERIVE_MAX_N)
+    d.add_argument("--n", required=True, help=f"number of links (1 ... {DERIVE_MAX_N})")
     d.add_argument("--format", default="text", choices=("text", "latex", "json"), help="output form")
     d.set_defaults(func=_cmd_derive)
 
@@ -1215,79 +1434,135 @@ def _build_parser() -> _Parser:
 
     g = sub.add_parser("generate", help="emit the C library generated/nN/")
     g.add_argument("--n", help=f"number of links (1 ... {MAX_N}); default: the robot file's")
-    g.add_argument("--robot", help="robot TOML file whose values become the C defaults (default: Table A for n = 2, "
-                   "uniform rods otherwise)")
+    g.add_argument(
+        "--robot",
+        help="robot TOML file whose values become the C defaults (default: Table A for n = 2, uniform rods otherwise)",
+    )
     g.add_argument("--out", default="generated", help="output root (default: generated); writes OUT/nN/")
-    g.add_argument("--law", help="default law in PARAMS_DEFAULT: dsmc, smc-sgn, smc-sat, smc-tanh, ct (default: the "
-                   "robot file's, else dsmc)")
+    g.add_argument(
+        "--law",
+        help="default law in PARAMS_DEFAULT: dsmc, smc-sgn, smc-sat, smc-tanh, ct (default: the "
+        "robot file's, else dsmc)",
+    )
     g.add_argument("--laws", help="laws compiled in, comma-separated (default: all)")
-    g.add_argument("--readings", help="switching readings of dsmc compiled in, comma-separated: lyapunov, "
-                                      "paper-literal, step3 (default: all)")
-    g.add_argument("--protections", help="protections compiled into the step, comma-separated: tau_max, "
-                                         "z_max, freeze, or 'none' (default: all); one left out costs nothing "
-                                         "at run time and its parameter must be 0")
-    g.add_argument("--estimators", help="state estimators compiled in (smcN_estimate), comma-separated: eso, "
-                                        "red, or 'none' (default: all; docs/estimator.md)")
-    g.add_argument("--prefix", metavar="NAME",
-                   help="library name: files NAME.h/.c, symbols NAME_*, macros NAME_* (default: smcN); "
-                        "two libraries of one n with different names link into one program")
-    g.add_argument("--specialize", metavar="FILE.toml",
-                   help="bake FILE's nominal model into the controller kernels (faster, smaller; the C "
-                        "params then accept only that model); FILE is also the robot file")
-    g.add_argument("--no-fold", action="store_true",
-                   help="keep every chain term a runtime input; by default a field with a default (gx, lcy, "
-                        "offset, sense, ...) that the robot's nominal and actual chains hold everywhere is "
-                        "folded into constants (smaller, faster kernels) and the C API then refuses any other "
-                        "value in it (SMC_E_FOLDED)")
+    g.add_argument(
+        "--readings",
+        help="switching readings of dsmc compiled in, comma-separated: lyapunov, paper-literal, step3 (default: all)",
+    )
+    g.add_argument(
+        "--protections",
+        help="protections compiled into the step, comma-separated: tau_max, "
+        "z_max, freeze, or 'none' (default: all); one left out costs nothing "
+        "at run time and its parameter must be 0",
+    )
+    g.add_argument(
+        "--estimators",
+        help="state estimators compiled in (smcN_estimate), comma-separated: eso, "
+        "red, or 'none' (default: all; docs/estimator.md)",
+    )
+    g.add_argument(
+        "--prefix",
+        metavar="NAME",
+        help="library name: files NAME.h/.c, symbols NAME_*, macros NAME_* (default: smcN); "
+        "two libraries of one n with different names link into one program",
+    )
+    g.add_argument(
+        "--specialize",
+        metavar="FILE.toml",
+        help="bake FILE's nominal model into the controller kernels (faster, smaller; the C "
+        "params then accept only that model); FILE is also the robot file",
+    )
+    g.add_argument(
+        "--no-fold",
+        action="store_true",
+        help="keep every chain term a runtime input; by default a field with a default (gx, lcy, "
+        "offset, sense, ...) that the robot's nominal and actual chains hold everywhere is "
+        "folded into constants (smaller, faster kernels) and the C API then refuses any other "
+        "value in it (SMC_E_FOLDED)",
+    )
     g.set_defaults(func=_cmd_generate)
 
     from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
-    s.add_argument("--reference", metavar="FILE.csv",
-                   help="follow this trajectory (smcgen excite's t, q, dq, ddq) from its first pose, at its step, "
-                        "instead of the [case] reference (python engine)")
-    s.add_argument("--engine", choices=("c", "python", "mujoco"), default=None,
-                   help="c: the compiled generated library; python: the independent reference; mujoco: the "
-                        "compiled controller step at 1/dt on MuJoCo's plant (smcgen[mujoco]) (default: c; "
-                        "python with --reference)")
+    s.add_argument(
+        "--reference",
+        metavar="FILE.csv",
+        help="follow this trajectory (smcgen excite's t, q, dq, ddq) from its first pose, at its step, "
+        "instead of the [case] reference (python engine)",
+    )
+    s.add_argument(
+        "--engine",
+        choices=("c", "python", "mujoco"),
+        default=None,
+        help="c: the compiled generated library; python: the independent reference; mujoco: the "
+        "compiled controller step at 1/dt on MuJoCo's plant (smcgen[mujoco]) (default: c; "
+        "python with --reference)",
+    )
     s.add_argument("--robot", help="robot TOML file (default: the paper's arm)")
-    s.add_argument("--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
+    s.add_argument(
+        "--n", help="number of links when no robot file is given (uniform rods; default: 2, the paper's arm)"
+    )
     s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
-    s.add_argument("--law", choices=CONTROL_LAWS + ("adaptive",),
-                   help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
-                        " sta (super-twisting), adaptive (Slotine-Li, --engine python); default: the robot file's")
+    s.add_argument(
+        "--law",
+        choices=CONTROL_LAWS + ("adaptive",),
+        help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
+        " sta (super-twisting), adaptive (Slotine-Li, --engine python); default: the robot file's",
+    )
     s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
     s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
-    s.add_argument("--k1", help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else "
-                   "1.5 sqrt(W / 1.1)); W is k2")
+    s.add_argument(
+        "--k1",
+        help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else 1.5 sqrt(W / 1.1)); W is k2",
+    )
     s.add_argument("--k3", help="super-twisting linear gain k3 of -k3 S (generalised form; default 0)")
     s.add_argument("--W", help="switching weights w1,w2,... or one value for every joint (default: the robot file's)")
-    s.add_argument("--alpha", help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2 "
-                   "(default: the robot file's)")
+    s.add_argument(
+        "--alpha",
+        help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2 "
+        "(default: the robot file's)",
+    )
     s.add_argument("--dt", default="0.001", help="fixed RK4 step [s] (default 0.001)")
     s.add_argument("--T", default="10", help="duration [s] (default 10)")
     s.add_argument("--t0", default="0", help="start time [s] (default 0; the paper's first sample is 0.01)")
     s.add_argument("--precision", choices=("double", "float"), default="double", help="C engine scalar type")
     s.add_argument("--out", required=True, help="CSV file to write")
-    s.add_argument("--plant", metavar="FILE.xml|FILE.urdf",
-                   help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported)")
+    s.add_argument(
+        "--plant",
+        metavar="FILE.xml|FILE.urdf",
+        help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported)",
+    )
     s.add_argument("--substeps", help="mujoco: RK4 steps per control sample (default 1)")
     s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")
-    s.add_argument("--counts-per-rev", help="mujoco: encoder counts per revolution, per joint or one for all "
-                                            "(default: the robot's [sensors] counts_per_rev)")
-    s.add_argument("--delay", help="mujoco: measurement delay in samples (default: the robot's [sensors] "
-                                   "delay_samples with --sensor encoder, else 0)")
-    s.add_argument("--estimator", help="mujoco, --sensor encoder: q', q'' from the generated C estimator eso or "
-                                       "red (smcN_estimate), or none (backward differences); default: the robot's "
-                                       "[sensors] estimator and gains, else eso with design's gains "
-                                       "(docs/estimator.md)")
-    s.add_argument("--signal", choices=("exact", "difference", "velocity"),
-                   help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
-                        "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
-                        "ideal sensor, difference for the encoder)")
-    s.add_argument("--filter-hz", help="mujoco, --signal velocity: cutoff of the acceleration's first-order "
-                                       "low-pass [Hz] (default 0: none)")
+    s.add_argument(
+        "--counts-per-rev",
+        help="mujoco: encoder counts per revolution, per joint or one for all "
+        "(default: the robot's [sensors] counts_per_rev)",
+    )
+    s.add_argument(
+        "--delay",
+        help="mujoco: measurement delay in samples (default: the robot's [sensors] "
+        "delay_samples with --sensor encoder, else 0)",
+    )
+    s.add_argument(
+        "--estimator",
+        help="mujoco, --sensor encoder: q', q'' from the generated C estimator eso or "
+        "red (smcN_estimate), or none (backward differences); default: the robot's "
+        "[sensors] estimator and gains, else eso with design's gains "
+        "(docs/estimator.md)",
+    )
+    s.add_argument(
+        "--signal",
+        choices=("exact", "difference", "velocity"),
+        help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
+        "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
+        "ideal sensor, difference for the encoder)",
+    )
+    s.add_argument(
+        "--filter-hz",
+        help="mujoco, --signal velocity: cutoff of the acceleration's first-order low-pass [Hz] (default 0: none)",
+    )
     s.add_argument("--noise-qd", help="mujoco: standard deviation of the velocity noise [rad/s] (default 0)")
     s.add_argument("--noise-qdd", help="mujoco: standard deviation of the acceleration noise [rad/s^2] (default 0)")
     s.add_argument("--seed", help="mujoco: seed of the sensor noise (default 0)")
@@ -1299,21 +1574,43 @@ def _build_parser() -> _Parser:
     dz.add_argument("--settling", help="required settling time [s]; computes alpha (default: keep the file's)")
     dz.add_argument("--band", help="settling band [rad] (default 0.005)")
     dz.add_argument("--band-pct", help="settling band as a percentage of |e(t0)|")
-    dz.add_argument("--switching", choices=SWITCHING_READINGS, help="reading whose condition is evaluated (default: the robot file's)")
-    dz.add_argument("--law", choices=("dsmc", "sta", "adaptive"), default="dsmc",
-                    help="dsmc: W from the reading's sliding condition; sta: super-twisting k1, k2 (= W) and c "
-                         "from the bound on the perturbation's rate; adaptive: K, Gamma and the box of the "
-                         "rigid base parameters (docs/laws.md)")
+    dz.add_argument(
+        "--switching",
+        choices=SWITCHING_READINGS,
+        help="reading whose condition is evaluated (default: the robot file's)",
+    )
+    dz.add_argument(
+        "--law",
+        choices=("dsmc", "sta", "adaptive"),
+        default="dsmc",
+        help="dsmc: W from the reading's sliding condition; sta: super-twisting k1, k2 (= W) and c "
+        "from the bound on the perturbation's rate; adaptive: K, Gamma and the box of the "
+        "rigid base parameters (docs/laws.md)",
+    )
     dz.add_argument("--adaptive-k", help="--law adaptive: the gain K of -K s per joint (default 10)")
     dz.add_argument("--gamma", default="5", help="--law adaptive: the adaptation gain (default 5)")
-    dz.add_argument("--sta-rule", choices=("moreno-osorio", "levant"), default="moreno-osorio",
-                    help="the super-twisting gain condition --law sta designs for (default moreno-osorio)")
-    dz.add_argument("--uncertainty", help="intervals of l, m, lc, I, fv, fc, armature, e.g. m=30%%,I=30%%,lc=0.1,fc=0.2 "
-                         "(relative %% or absolute; default: none, only the file's [actual] plant)")
-    dz.add_argument("--explicit-actual", action="store_true",
-                    help="also evaluate the file's [actual] plant when --uncertainty is given")
-    dz.add_argument("--disturbance", choices=("bound", "case"), default="bound",
-                    help="bound: worst case |d| <= d_max, |d'| <= d_rate; case: the case's d(t)")
+    dz.add_argument(
+        "--sta-rule",
+        choices=("moreno-osorio", "levant"),
+        default="moreno-osorio",
+        help="the super-twisting gain condition --law sta designs for (default moreno-osorio)",
+    )
+    dz.add_argument(
+        "--uncertainty",
+        help="intervals of l, m, lc, I, fv, fc, armature, e.g. m=30%%,I=30%%,lc=0.1,fc=0.2 "
+        "(relative %% or absolute; default: none, only the file's [actual] plant)",
+    )
+    dz.add_argument(
+        "--explicit-actual",
+        action="store_true",
+        help="also evaluate the file's [actual] plant when --uncertainty is given",
+    )
+    dz.add_argument(
+        "--disturbance",
+        choices=("bound", "case"),
+        default="bound",
+        help="bound: worst case |d| <= d_max, |d'| <= d_rate; case: the case's d(t)",
+    )
     dz.add_argument("--d-max", help="disturbance bound per joint [N m] (default: the case's amplitude)")
     dz.add_argument("--d-rate", help="bound on the disturbance's rate [N m/s] (default: amplitude x omega)")
     dz.add_argument("--margin", default="1.2", help="proposed W = margin x bound (default 1.2)")
@@ -1321,70 +1618,112 @@ def _build_parser() -> _Parser:
     dz.add_argument("--seed", default="0", help="seed of the random samples")
     dz.add_argument("--T", default="10", help="horizon [s] of the evaluation (default 10)")
     dz.add_argument("--dt-eval", default="0.01", help="evaluation step [s] (default 0.01)")
-    dz.add_argument("--no-anti-windup", action="store_true",
-                    help="do not propose z_max from the torque limit (default: proposed where tau_max is set)")
+    dz.add_argument(
+        "--no-anti-windup",
+        action="store_true",
+        help="do not propose z_max from the torque limit (default: proposed where tau_max is set)",
+    )
     dz.set_defaults(func=_cmd_design)
 
     mc = sub.add_parser("montecarlo", help="robustness study over sampled plants and disturbances (compiled C)")
     mc.add_argument("--robot", help="robot TOML file (default: Table A); its [controller] is used")
     mc.add_argument("--runs", default="1000", help="number of sampled closed-loop runs")
     mc.add_argument("--seed", default="0", help="seed of the sampling (the same seed gives the same runs)")
-    mc.add_argument("--uncertainty", default="m=30%,I=30%,lc=0.1",
-                    help="box around the nominal model (default m=30%%,I=30%%,lc=0.1)")
+    mc.add_argument(
+        "--uncertainty",
+        default="m=30%,I=30%,lc=0.1",
+        help="box around the nominal model (default m=30%%,I=30%%,lc=0.1)",
+    )
     mc.add_argument("--d-max", default="0.5", help="sine disturbance amplitude range [0, D] per joint [N m]")
     mc.add_argument("--d-omega", default="1.5707963267948966,6.283185307179586", help="its frequency range [rad/s]")
     mc.add_argument("--d-step", default="0.2", help="step disturbance range [-S, S] per joint [N m]")
     mc.add_argument("--t-step", default="2,8", help="range of the step's time [s]")
     mc.add_argument("--dt", default="0.001", help="fixed RK4 step [s]")
     mc.add_argument("--T", default="10", help="duration of each run [s]")
-    mc.add_argument("--jobs", default=str(_cpus()), help="processes (default: the CPUs this process may use, "
-                    "%(default)s here)")
+    mc.add_argument(
+        "--jobs", default=str(_cpus()), help="processes (default: the CPUs this process may use, %(default)s here)"
+    )
     mc.add_argument("--quiet", action="store_true", help="no progress line")
-    mc.add_argument("--sensor", choices=("encoder",), help="--engine mujoco: encoder-only runs (q from the encoder "
-                                                          "alone, q', q'' from --estimator)")
+    mc.add_argument(
+        "--sensor",
+        choices=("encoder",),
+        help="--engine mujoco: encoder-only runs (q from the encoder alone, q', q'' from --estimator)",
+    )
     mc.add_argument("--counts-per-rev", help="--sensor encoder: counts per revolution (default: [sensors])")
     mc.add_argument("--delay", help="--sensor encoder: delay in samples (default: [sensors] delay_samples, else 0)")
     mc.add_argument("--estimator", help="--sensor encoder: eso, red or none (default: [sensors], else eso)")
-    mc.add_argument("--scheduler", metavar="ADDRESS",
-                    help="run on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; needs "
-                    "smcgen[dask]) instead of --jobs processes: the same results as a local run")
-    mc.add_argument("--engine", choices=("c", "mujoco"), default="c",
-                    help="c: the C batch mode; mujoco: each sample on MuJoCo (serial, smcgen[mujoco])")
+    mc.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; needs "
+        "smcgen[dask]) instead of --jobs processes: the same results as a local run",
+    )
+    mc.add_argument(
+        "--engine",
+        choices=("c", "mujoco"),
+        default="c",
+        help="c: the C batch mode; mujoco: each sample on MuJoCo (serial, smcgen[mujoco])",
+    )
     mc.add_argument("--out", default="reports/montecarlo", help="report folder (created or replaced)")
     mc.set_defaults(func=_cmd_montecarlo)
 
     cp = sub.add_parser("compare", help="the controller family on the paper case, published vs designed W")
     cp.add_argument("--robot", help="robot TOML file (default: Table A)")
     cp.add_argument("--margin", default="1.2", help="designed W = margin x the sliding condition")
-    cp.add_argument("--engine", choices=("c", "mujoco"), default="c",
-                    help="c: the compiled library's continuous loop; mujoco: its step sampled at 1/dt on MuJoCo's "
-                         "plant (smcgen[mujoco])")
-    cp.add_argument("--out", default="reports/compare", help="report folder (created or replaced; "
-                    "reports/chattering for --benchmark chattering)")
-    cp.add_argument("--benchmark", choices=("chattering",),
-                    help="chattering: every law with an actuator lag and a torque limit, on the paper's arm and "
-                         "a 6-link arm (docs/laws.md)")
+    cp.add_argument(
+        "--engine",
+        choices=("c", "mujoco"),
+        default="c",
+        help="c: the compiled library's continuous loop; mujoco: its step sampled at 1/dt on MuJoCo's "
+        "plant (smcgen[mujoco])",
+    )
+    cp.add_argument(
+        "--out",
+        default="reports/compare",
+        help="report folder (created or replaced; reports/chattering for --benchmark chattering)",
+    )
+    cp.add_argument(
+        "--benchmark",
+        choices=("chattering",),
+        help="chattering: every law with an actuator lag and a torque limit, on the paper's arm and "
+        "a 6-link arm (docs/laws.md)",
+    )
     cp.add_argument("--lag", default="0.002", help="--benchmark chattering: actuator time constant [s] (default 0.002)")
     cp.add_argument("--T", default="10", help="--benchmark chattering: duration of each run [s] (default 10)")
-    cp.add_argument("--sensor", choices=("encoder",), help="--engine mujoco: encoder-only runs (q from the encoder "
-                                                          "alone, q', q'' from --estimator)")
+    cp.add_argument(
+        "--sensor",
+        choices=("encoder",),
+        help="--engine mujoco: encoder-only runs (q from the encoder alone, q', q'' from --estimator)",
+    )
     cp.add_argument("--counts-per-rev", help="--sensor encoder: counts per revolution (default: [sensors])")
     cp.add_argument("--delay", help="--sensor encoder: delay in samples (default: [sensors] delay_samples, else 0)")
-    cp.add_argument("--estimator", help="--sensor encoder: eso, red or none (default: [sensors], else eso; gains "
-                                        "for each dt by design's rule unless [sensors] gives them)")
+    cp.add_argument(
+        "--estimator",
+        help="--sensor encoder: eso, red or none (default: [sensors], else eso; gains "
+        "for each dt by design's rule unless [sensors] gives them)",
+    )
     cp.set_defaults(func=_cmd_compare)
 
     sp = sub.add_parser("sampled", help="the controller step at a sample rate with noisy sensors vs the ideal loop")
     sp.add_argument("--robot", help="robot TOML file (default: Table A)")
-    sp.add_argument("--W", help="switching weights (default: the robot file's W; without --robot, 1.2 x the sliding "
-                               "condition for the paper's arm)")
-    sp.add_argument("--engine", choices=("c", "mujoco"), default="c",
-                    help="c: the simulation program's sampled mode; mujoco: the same sensors on MuJoCo's plant "
-                         "(smcgen[mujoco])")
+    sp.add_argument(
+        "--W",
+        help="switching weights (default: the robot file's W; without --robot, 1.2 x the sliding "
+        "condition for the paper's arm)",
+    )
+    sp.add_argument(
+        "--engine",
+        choices=("c", "mujoco"),
+        default="c",
+        help="c: the simulation program's sampled mode; mujoco: the same sensors on MuJoCo's plant (smcgen[mujoco])",
+    )
     sp.add_argument("--out", default="reports/sampled", help="report folder (created or replaced)")
-    sp.add_argument("--scheduler", metavar="ADDRESS",
-                    help="run the grid on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; "
-                    "needs smcgen[dask]): the same results as a local run")
+    sp.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the grid on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786; "
+        "needs smcgen[dask]): the same results as a local run",
+    )
     sp.set_defaults(func=_cmd_sampled)
 
     r = sub.add_parser("paper", help="the paper's case study: figures 2-5 and metrics into reports/paper_case/")
@@ -1393,8 +1732,12 @@ def _build_parser() -> _Parser:
     r.add_argument("--dt", default="0.001", help="fixed RK4 step [s]")
     r.add_argument("--T", default="10", help="duration [s]")
     r.add_argument("--t0", default="0", help="start time [s] (default 0; the paper's first sample is 0.01)")
-    r.add_argument("--engine", choices=("c", "python"), default="c",
-                   help="c: the compiled generated library; python: the independent reference")
+    r.add_argument(
+        "--engine",
+        choices=("c", "python"),
+        default="c",
+        help="c: the compiled generated library; python: the independent reference",
+    )
     r.add_argument("--out", default="reports/paper_case", help="report folder (created or replaced)")
     r.set_defaults(func=_cmd_paper)
     _add_identification_parsers(sub)
@@ -1414,19 +1757,34 @@ def _add_import_urdf(sub) -> None:
     u.add_argument("--out", required=True, metavar="ROBOT.toml", help="robot file to write")
     u.add_argument("--base", help="first link of the chain (default: the URDF's root link)")
     u.add_argument("--tip", help="last link of the chain (default: where the only chain of moving joints ends)")
-    u.add_argument("--gravity", default="0,0,-9.81", metavar="GX,GY,GZ",
-                   help="gravity in the URDF root frame [m/s^2] (default 0,0,-9.81)")
-    u.add_argument("--axis-tol", default=repr(AXIS_TOL),
-                   help=f"largest sine of the angle between joint axes that counts as parallel (default {AXIS_TOL:g})")
+    u.add_argument(
+        "--gravity",
+        default="0,0,-9.81",
+        metavar="GX,GY,GZ",
+        help="gravity in the URDF root frame [m/s^2] (default 0,0,-9.81)",
+    )
+    u.add_argument(
+        "--axis-tol",
+        default=repr(AXIS_TOL),
+        help=f"largest sine of the angle between joint axes that counts as parallel (default {AXIS_TOL:g})",
+    )
     u.add_argument("--name", help="robot name (default: the URDF's, made a valid name if it is not one)")
     u.add_argument("--settling", default="1", help="settling time [s] the gains are designed for (default 1)")
-    u.add_argument("--uncertainty", default="m=20%,I=20%",
-                   help="uncertainty W is designed for, as for smcgen design (default m=20%%,I=20%%)")
-    u.add_argument("--disturbance-fraction", default="0.1",
-                   help="disturbance bound as a fraction of each joint's gravity (else effort-limit) torque "
-                        "(default 0.1)")
-    u.add_argument("--no-design", action="store_true",
-                   help="write placeholder gains (alpha = 2, W = 1) and no [case] instead of designing them")
+    u.add_argument(
+        "--uncertainty",
+        default="m=20%,I=20%",
+        help="uncertainty W is designed for, as for smcgen design (default m=20%%,I=20%%)",
+    )
+    u.add_argument(
+        "--disturbance-fraction",
+        default="0.1",
+        help="disturbance bound as a fraction of each joint's gravity (else effort-limit) torque (default 0.1)",
+    )
+    u.add_argument(
+        "--no-design",
+        action="store_true",
+        help="write placeholder gains (alpha = 2, W = 1) and no [case] instead of designing them",
+    )
     u.set_defaults(func=_cmd_import_urdf)
 
 
@@ -1449,8 +1807,7 @@ def _cmd_import_urdf(args: argparse.Namespace) -> int:
         Ts = _finite(args.settling, "--settling", positive=True)
         frac = _finite(args.disturbance_fraction, "--disturbance-fraction", nonneg=True)
         rel, ab = _parse_uncertainty(args.uncertainty)
-        spec, head = urdf_to_robot(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol,
-                                   name=args.name)
+        spec, head = urdf_to_robot(args.urdf, base=args.base, tip=args.tip, gravity=grav, axis_tol=tol, name=args.name)
         dc = robot_case(spec, frac)
         case_lines = describe_case(dc, spec)
         spec = dataclasses.replace(spec, case=dc.case.as_dict())
@@ -1458,10 +1815,12 @@ def _cmd_import_urdf(args: argparse.Namespace) -> int:
         for line in res.lines:
             print(line)
         unc = args.uncertainty
-        head += [f"[controller] designed by import-urdf (smcgen design, the same options): alpha for a settling "
-                 f"time of {Ts:g} s (--settling), W for the uncertainty {unc} (--uncertainty) with margin 1.2,",
-                 f"  z_max from the torque limit where one is set; [case] scaled to the robot, its disturbance "
-                 f"{frac:g} x each joint's torque scale (--disturbance-fraction):"]
+        head += [
+            f"[controller] designed by import-urdf (smcgen design, the same options): alpha for a settling "
+            f"time of {Ts:g} s (--settling), W for the uncertainty {unc} (--uncertainty) with margin 1.2,",
+            f"  z_max from the torque limit where one is set; [case] scaled to the robot, its disturbance "
+            f"{frac:g} x each joint's torque scale (--disturbance-fraction):",
+        ]
         head += ["  " + ln.strip() for ln in case_lines]
         head += [f"  {c}" for c in res.comment]
         text = "".join(f"# {h}\n" for h in head) + dump_robot(res.robot)
@@ -1477,8 +1836,11 @@ def _one_line(exc: BaseException) -> str:
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """Warnings as one line on stderr, like errors (no category, no internal path)."""
-    print(f"smcgen: warning: {_one_line(message) if isinstance(message, BaseException) else ' '.join(str(message).split())}",
-          file=sys.stderr if file is None else file)
+    print(
+        "smcgen: warning: "
+        + (_one_line(message) if isinstance(message, BaseException) else " ".join(str(message).split())),
+        file=sys.stderr if file is None else file,
+    )
 
 
 _NEGATIVE_VALUE = re.compile(r"-\.?\d")
@@ -1512,8 +1874,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``smcgen`` console script."""
     parser = _build_parser()
     try:
-        args = parser.parse_args(_attach_negative_values(sys.argv[1:] if argv is None else list(argv),
-                                                         _value_options(parser)))
+        args = parser.parse_args(
+            _attach_negative_values(sys.argv[1:] if argv is None else list(argv), _value_options(parser))
+        )
         if not getattr(args, "func", None):
             raise UsageError("missing command (try: smcgen --help)")
         with warnings.catch_warnings():
@@ -1540,8 +1903,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         if os.environ.get("SMCGEN_DEBUG"):
             raise
-        print(f"smcgen: internal error: {exc.__class__.__name__}: {_one_line(exc)} (SMCGEN_DEBUG=1 shows the "
-              "traceback)", file=sys.stderr)
+        print(
+            f"smcgen: internal error: {exc.__class__.__name__}: {_one_line(exc)} (SMCGEN_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 

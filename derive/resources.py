@@ -4,6 +4,7 @@ In a source checkout they are the repository's top-level ``templates/``, ``runti
 ``robots/``; in an installed wheel the build maps the same folders into the package as
 ``derive/_data/...``.  Nothing else in the package knows the difference.
 """
+
 from __future__ import annotations
 
 import os

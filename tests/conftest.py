@@ -8,14 +8,14 @@ Compile helpers shared by the tests of the generated C library: :class:`Builder`
 shared libraries (once per n and precision); :class:`Lib` gives the tests the raw C functions
 of ``derive.load_library``; the session-wide ``smc`` fixture hands out the one Builder.
 """
+
 from __future__ import annotations
 
-import sys
 import ctypes
-import os
 import re
 import shutil
 import subprocess
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -32,8 +32,9 @@ from derive.codegen.clib import Library  # noqa: E402
 from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
 
 
-def make_random_chain(rng: np.random.Generator, n: int, g: float | None = 9.81,
-                      precision: str = "double") -> PlanarChain:
+def make_random_chain(
+    rng: np.random.Generator, n: int, g: float | None = 9.81, precision: str = "double"
+) -> PlanarChain:
     """A random, physically valid n-link chain.
 
     Parameters
@@ -93,8 +94,15 @@ def assert_rel_close(actual, expected, rtol: float, what: str = "") -> None:
 # ---------------------------------------------------------------------------------------
 PRECISIONS = ("double", "float")
 WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion", "-Wfloat-conversion"]
-ARM_FLAGS = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-Os", "-std=c99",
-             "-DSMC_REAL_FLOAT"]
+ARM_FLAGS = [
+    "-mcpu=cortex-m4",
+    "-mthumb",
+    "-mfpu=fpv4-sp-d16",
+    "-mfloat-abi=hard",
+    "-Os",
+    "-std=c99",
+    "-DSMC_REAL_FLOAT",
+]
 SHARED_FLAGS = ["-shared", "-fPIC", "-O2", "-std=c99"]
 
 # status codes of runtime_c/smc_runtime.h
@@ -116,13 +124,14 @@ def precision_flags(precision: str) -> list:
 
 def run(cmd, cwd=None, timeout=600, env=None) -> subprocess.CompletedProcess:
     """Run a command, capturing text output (never raises on a non-zero status)."""
-    return subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=timeout,
-                          env=env)
+    return subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
 
 
 def check(proc: subprocess.CompletedProcess, what: str = "") -> subprocess.CompletedProcess:
-    assert proc.returncode == 0, (f"{what}: exit {proc.returncode}\n$ {' '.join(proc.args)}\n"
-                                  f"--- stdout\n{proc.stdout[-4000:]}\n--- stderr\n{proc.stderr[-4000:]}")
+    assert proc.returncode == 0, (
+        f"{what}: exit {proc.returncode}\n$ {' '.join(proc.args)}\n"
+        f"--- stdout\n{proc.stdout[-4000:]}\n--- stderr\n{proc.stderr[-4000:]}"
+    )
     return proc
 
 
@@ -165,11 +174,24 @@ class Lib:
         self.lib = library
         self.n, self.precision, self.path = library.n, library.precision, library.path
         self.t = library.types
-        missing = [f"{s}.{f}" for s, fs in STRUCTS.items() for f in fs
-                   if s not in self.t.decl or f not in [x[0] for x in self.t.decl[s]]]
+        missing = [
+            f"{s}.{f}"
+            for s, fs in STRUCTS.items()
+            for f in fs
+            if s not in self.t.decl or f not in [x[0] for x in self.t.decl[s]]
+        ]
         assert not missing, f"the header lacks {missing}"
-        for name in ("setup", "step", "update", "reset", "forward_dynamics", "inverse_dynamics", "sim_step",
-                     "params_default", "plant_default"):
+        for name in (
+            "setup",
+            "step",
+            "update",
+            "reset",
+            "forward_dynamics",
+            "inverse_dynamics",
+            "sim_step",
+            "params_default",
+            "plant_default",
+        ):
             setattr(self, name, library.fn(name))
         self.status_str = library.c.smc_status_str
         self.switching_str = library.c.smc_switching_str
@@ -207,8 +229,7 @@ class Builder:
         with self._key_lock(("gen",) + key):
             if key not in self._gen:
                 root = self.base / ("gen" + ("-specialized" if specialize else "") + ("" if fold else "-nofold"))
-                self._gen[key] = generate(GenerateConfig(n, default_robot(n), specialize=specialize, fold=fold),
-                                          root)
+                self._gen[key] = generate(GenerateConfig(n, default_robot(n), specialize=specialize, fold=fold), root)
             return self._gen[key]
 
     def lib(self, n: int, precision: str = "double", specialize: bool = False, fold: bool = True) -> Lib:
@@ -281,7 +302,8 @@ def pytest_collection_modifyitems(config, items):
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
             continue
-        shared = [d for defs in info.name2fixturedefs.values() for d in defs
-                  if d.scope in ("module", "class") and d.baseid]
+        shared = [
+            d for defs in info.name2fixturedefs.values() for d in defs if d.scope in ("module", "class") and d.baseid
+        ]
         if shared:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))

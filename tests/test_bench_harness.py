@@ -11,6 +11,7 @@ smallest timing budget; what is asserted is its agreement report, so a change of
 calling convention or of the generated step shows up in ``make test``, not first in
 ``make bench``.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -37,10 +38,13 @@ def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
     gen = bench.generate_timed(n, gen_root, 1, specialize=specialize)
     exe, _ = bench.build(n, gen_root, obj_root, 1, gen["args_header"])
-    data = bench.time_once(exe, 1, 1, 1.0, seed=0)   # raises unless every check passed
+    data = bench.time_once(exe, 1, 1, 1.0, seed=0)  # raises unless every check passed
     checks = data["checks"]
-    expected = {"inverse_dynamics: kernel vs hand_rnea", "api smc_step tau vs kernel",
-                "api smc_step z vs kernel z_next"}
+    expected = {
+        "inverse_dynamics: kernel vs hand_rnea",
+        "api smc_step tau vs kernel",
+        "api smc_step z vs kernel z_next",
+    }
     expected |= {f"step {o}: api smc_step vs hand_ctrl rnea" for o in ("tau", "z", "s", "tau_sw")}
     if n == 2:
         expected |= {f"step {o}: kernel vs hand_ctrl2" for o in ("tau", "z_next", "s", "tau_sw")}
@@ -65,9 +69,14 @@ def test_harness_fails_loudly_when_the_hand_written_step_disagrees(tmp_path, mon
     assert src.count(needle) == 1
     wrong = tmp_path / "hand"
     wrong.mkdir()
-    (wrong / "hand_ctrl.c").write_text(src.replace(needle, "h.J[i] = (1 + 1e-6) * p->model.I[i] + h.mlc[i] * p->model.lc[i];"))
-    (wrong / "hand_ctrl.h").write_text((bench.HAND_CTRL_DIR / "hand_ctrl.h").read_text()
-                                       .replace('#include "../smc_n.h"', f'#include "{ROOT / "runtime_c" / "smc_n.h"}"'))
+    (wrong / "hand_ctrl.c").write_text(
+        src.replace(needle, "h.J[i] = (1 + 1e-6) * p->model.I[i] + h.mlc[i] * p->model.lc[i];")
+    )
+    (wrong / "hand_ctrl.h").write_text(
+        (bench.HAND_CTRL_DIR / "hand_ctrl.h")
+        .read_text()
+        .replace('#include "../smc_n.h"', f'#include "{ROOT / "runtime_c" / "smc_n.h"}"')
+    )
     monkeypatch.setattr(bench, "HAND_CTRL_DIR", wrong)
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
     gen = bench.generate_timed(3, gen_root, 1)

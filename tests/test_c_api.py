@@ -45,6 +45,7 @@ margin of 10-20; a wrong term, stage or reading is off by orders of magnitude mo
 double the measured worst relative error is 1.4e-13 (forward dynamics, n = 6), 3e-14
 elsewhere.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -55,9 +56,25 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pytest
 
-from conftest import (EPS, PRECISIONS, SMC_E_DT, SMC_E_INPUT, SMC_E_NONFINITE, SMC_E_NOT_PD, SMC_E_NULL,
-                    SMC_E_LAW, SMC_E_PARAM, SMC_E_STATE, SMC_E_SWITCHING, SMC_OK, SWITCHING, make_random_chain, raw, rounded,
-                    smc, to_np)  # noqa: F401  (smc is a fixture)
+from conftest import (
+    EPS,
+    PRECISIONS,
+    SMC_E_DT,
+    SMC_E_INPUT,
+    SMC_E_LAW,
+    SMC_E_NONFINITE,
+    SMC_E_NOT_PD,
+    SMC_E_NULL,
+    SMC_E_PARAM,
+    SMC_E_STATE,
+    SMC_E_SWITCHING,
+    SMC_OK,
+    SWITCHING,
+    make_random_chain,
+    raw,
+    rounded,
+    to_np,
+)
 from derive import PlanarChain, derive_dynamics
 
 NS = (2, 3, 6)
@@ -94,8 +111,9 @@ def assert_close(actual, expected, scale, precision: str, n: int, what: str) -> 
     else:
         unit = EPS["float"] * float(np.max(scale))
         bound = _float_bound(n) * unit
-    assert err <= bound, (f"{what} ({precision}, n={n}): max abs error {err:.3e} > bound {bound:.3e}\n"
-                          f"  C:   {actual}\n  ref: {expected}")
+    assert err <= bound, (
+        f"{what} ({precision}, n={n}): max abs error {err:.3e} > bound {bound:.3e}\n  C:   {actual}\n  ref: {expected}"
+    )
     return err / unit
 
 
@@ -134,8 +152,12 @@ def control(num0, reading, q, qd, qr, qrd, qrdd, z, kp, kv, tau_max):
     tau = saturate(H0 @ v + M0 @ qd + G0 + tau_sw, tau_max)
     vs = np.abs(qrdd) + np.abs(kv) * (np.abs(qd) + np.abs(qrd)) + np.abs(kp) * (np.abs(q) + np.abs(qr))
     aH = np.abs(H0)
-    scales = {"H0": H0, "v": vs, "tau": aH @ (vs + np.abs(z)) + np.abs(M0) @ np.abs(qd) + np.abs(G0),
-              "tau_sw": aH @ np.abs(z) if reading == "lyapunov" else np.abs(z)}
+    scales = {
+        "H0": H0,
+        "v": vs,
+        "tau": aH @ (vs + np.abs(z)) + np.abs(M0) @ np.abs(qd) + np.abs(G0),
+        "tau_sw": aH @ np.abs(z) if reading == "lyapunov" else np.abs(z),
+    }
     return tau, tau_sw, e, ed, scales
 
 
@@ -146,8 +168,9 @@ def sliding(qdd, qrdd, e, ed, kp, kv):
 
 def fd_scale(num, q, qd, tau, qdd, tau_scale=0.0):
     H = num.H(q)
-    return np.abs(np.linalg.inv(H)) @ (np.abs(tau) + tau_scale + np.abs(num.M(q, qd)) @ np.abs(qd) +
-                                       np.abs(num.G(q)) + np.abs(H) @ np.abs(qdd))
+    return np.abs(np.linalg.inv(H)) @ (
+        np.abs(tau) + tau_scale + np.abs(num.M(q, qd)) @ np.abs(qd) + np.abs(num.G(q)) + np.abs(H) @ np.abs(qdd)
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -176,13 +199,24 @@ def make_case(n: int, seed: int, precision: str, salt: int = 0) -> Case:
     paper-literal and step3 readings could not be told apart."""
     rng = np.random.default_rng([n, seed, salt])
     while True:
-        def u(lo, hi):
+
+        def u(lo, hi, rng=rng):
             return rounded(rng.uniform(lo, hi, n), precision)
 
-        c = Case(chain=make_random_chain(rng, n, g=float(rng.uniform(5.0, 15.0)), precision=precision),
-                 q=u(-np.pi, np.pi), qd=u(-2, 2), qdd=u(-3, 3), qr=u(-np.pi, np.pi), qrd=u(-2, 2),
-                 qrdd=u(-3, 3), z=u(-1, 1), kp=u(1, 10), kv=u(1, 6), w=u(0.5, 3),
-                 dt=float(rounded(rng.uniform(1e-3, 2e-2), precision)))
+        c = Case(
+            chain=make_random_chain(rng, n, g=float(rng.uniform(5.0, 15.0)), precision=precision),
+            q=u(-np.pi, np.pi),
+            qd=u(-2, 2),
+            qdd=u(-3, 3),
+            qr=u(-np.pi, np.pi),
+            qrd=u(-2, 2),
+            qrdd=u(-3, 3),
+            z=u(-1, 1),
+            kp=u(1, 10),
+            kv=u(1, 6),
+            w=u(0.5, 3),
+            dt=float(rounded(rng.uniform(1e-3, 2e-2), precision)),
+        )
         S = sliding(c.qdd, c.qrdd, c.q - c.qr, c.qd - c.qrd, c.kp, c.kv)
         if np.min(np.abs(S)) >= 0.05 and (n == 1 or (np.any(S > 0) and np.any(S < 0))):
             return c
@@ -248,7 +282,7 @@ def test_status_str(libs):
     assert all(isinstance(s, bytes) and s.strip() for s in texts), texts
     assert len(set(texts)) == count, texts
     assert b"unknown status" not in texts
-    for k in (-1, count, count + 1, 1000, -(2 ** 31), 2 ** 31 - 1):
+    for k in (-1, count, count + 1, 1000, -(2**31), 2**31 - 1):
         assert lib.status_str(k) == b"unknown status", k
     assert [lib.switching_str(k) for k in range(3)] == [b"lyapunov", b"paper-literal", b"step3"]
     assert lib.switching_str(3) == b"unknown" and lib.switching_str(-1) == b"unknown"
@@ -367,7 +401,7 @@ def test_step_tau_max_saturation(libs, n, reading, precision):
     assert st == SMC_OK
     got = to_np(tau_out)
     active = [0] + list(range(3, n))
-    for i in active:   # clamped exactly to the limit, with the sign of the free torque
+    for i in active:  # clamped exactly to the limit, with the sign of the free torque
         assert got[i] == math.copysign(tmax[i], tau_free[i]), (i, got[i], tmax[i], tau_free[i])
     assert_close(got, expected, sc["tau"], precision, n, "saturated tau")
     assert to_np(state.tau).tolist() == got.tolist()
@@ -406,19 +440,19 @@ def test_step_z_max_holds_at_and_clips_beyond_the_bound(libs, n, precision):
     c = make_case(n, 2, precision, salt=5)
     S = sliding(c.qdd, c.qrdd, c.q - c.qr, c.qd - c.qrd, c.kp, c.kv)
     zmax = rounded(np.full(n, 0.375), precision)
-    z0 = np.sign(S) * zmax               # every joint at its bound, pushing outwards
+    z0 = np.sign(S) * zmax  # every joint at its bound, pushing outwards
     z0[0] = np.sign(S[0]) * 2.0 * zmax[0]  # joint 0 beyond its bound
     want = np.sign(S) * zmax
-    real = np.float32 if precision == "float" else np.float64   # z + dt (sgn(S) W) as the C computes it
+    real = np.float32 if precision == "float" else np.float64  # z + dt (sgn(S) W) as the C computes it
 
     def moved(i):
         return float(real(z0[i]) + real(c.dt) * (real(np.sign(S[i])) * real(c.w[i])))
 
     if n > 1:
-        z0[1] = -np.sign(S[1]) * zmax[1]   # joint 1 at its bound, pushing inwards
+        z0[1] = -np.sign(S[1]) * zmax[1]  # joint 1 at its bound, pushing inwards
         want[1] = moved(1)
     if n > 2:
-        zmax[2] = 0.0                      # joint 2 unbounded: z + dt W sgn(S)
+        zmax[2] = 0.0  # joint 2 unbounded: z + dt W sgn(S)
         want[2] = moved(2)
     t = lib.t
     params = make_params(t, c.chain, c, "lyapunov")
@@ -439,10 +473,10 @@ class SimCase:
     c: Case
     actual: PlanarChain
     x: np.ndarray
-    refs: list        # 3 x (q, qd, qdd) at t, t + dt/2, t + dt
-    ds: list          # 3 disturbances
+    refs: list  # 3 x (q, qd, qdd) at t, t + dt/2, t + dt
+    ds: list  # 3 disturbances
     tau_max: np.ndarray | None
-    stage_size: float = 0.0   # max over stages of dt |k_i| (set by ref_sim)
+    stage_size: float = 0.0  # max over stages of dt |k_i| (set by ref_sim)
 
 
 def ref_sim(s: SimCase, reading: str):
@@ -453,7 +487,7 @@ def ref_sim(s: SimCase, reading: str):
     numa = derive_dynamics(n).numeric(s.actual)
 
     def f(x, k):
-        q, qd, z = x[:n], x[n:2 * n], x[2 * n:]
+        q, qd, z = x[:n], x[n : 2 * n], x[2 * n :]
         qr, qrd, qrdd = s.refs[k]
         tau, tau_sw, e, ed, sc = control(num0, reading, q, qd, qr, qrd, qrdd, z, c.kp, c.kv, s.tau_max)
         qdd = numa.forward_dynamics(q, qd, tau + s.ds[k])
@@ -472,8 +506,7 @@ def ref_sim(s: SimCase, reading: str):
     s.stage_size = dt * max(np.max(np.abs(k)) for k in (k1, k2, k3, k4))
     ksum = (np.abs(k1) + 2 * np.abs(k2) + 2 * np.abs(k3) + np.abs(k4)) / 6
     xs = np.max(np.abs(s.x)) + dt * max(np.max(ksum), np.max(m1["fd"]), np.max(m1["zs"]))
-    scales = {"x": np.array([xs]), "tau": m1["sc"]["tau"], "tau_sw": m1["sc"]["tau_sw"],
-              "s": m1["sc"]["v"] + m1["fd"]}
+    scales = {"x": np.array([xs]), "tau": m1["sc"]["tau"], "tau_sw": m1["sc"]["tau_sw"], "s": m1["sc"]["v"] + m1["fd"]}
     return x_next, tau, tau_sw, S1, scales, (S1, S2, S3, S4)
 
 
@@ -491,7 +524,7 @@ def make_sim_case(n: int, seed: int, precision: str, reading: str, saturate_join
         c = replace(c, dt=float(rounded(0.01, precision)))
         rng = np.random.default_rng([n, seed, salt, 11])
 
-        def u(lo, hi):
+        def u(lo, hi, rng=rng):
             return rounded(rng.uniform(lo, hi, n), precision)
 
         actual = make_random_chain(rng, n, g=c.chain.g, precision=precision)
@@ -505,7 +538,11 @@ def make_sim_case(n: int, seed: int, precision: str, reading: str, saturate_join
             tm[0] = rounded(0.5 * abs(tau1[0]), precision)
             s.tau_max = tm
         S_all = ref_sim(s, reading)[5]
-        if s.stage_size < 0.5 and min(np.min(np.abs(S)) for S in S_all) >= 0.05 and all(np.any(S > 0) and np.any(S < 0) for S in S_all):
+        if (
+            s.stage_size < 0.5
+            and min(np.min(np.abs(S)) for S in S_all) >= 0.05
+            and all(np.any(S > 0) and np.any(S < 0) for S in S_all)
+        ):
             return s
 
 
@@ -520,7 +557,7 @@ def call_sim(lib, s: SimCase, reading: str, params=None):
         inp.ref[k].q[:], inp.ref[k].qd[:], inp.ref[k].qdd[:] = (r.tolist() for r in s.refs[k])
         inp.d[k][:] = s.ds[k].tolist()
     x = t.sim_state()
-    x.q[:], x.qd[:], x.z[:] = s.x[:n].tolist(), s.x[n:2 * n].tolist(), s.x[2 * n:].tolist()
+    x.q[:], x.qd[:], x.z[:] = s.x[:n].tolist(), s.x[n : 2 * n].tolist(), s.x[2 * n :].tolist()
     out = t.sim_output()
     st = lib.sim_step(params, plant, inp, s.c.dt, x, out)
     return st, np.concatenate([to_np(x.q), to_np(x.qd), to_np(x.z)]), out
@@ -639,7 +676,7 @@ def _apply(objs, what, idx, value):
         obj = objs["params"].model if head == "model" else objs[head]
     else:
         obj, field = objs["params"], head
-    if what == "model.lc" and value is None:   # a singular H0: massless, inertia-free tip
+    if what == "model.lc" and value is None:  # a singular H0: massless, inertia-free tip
         obj.lc[-1], obj.I[-1] = 0.0, 0.0
     elif idx is None:
         setattr(obj, field, value)
@@ -677,6 +714,7 @@ def test_boundary_layer_laws_need_a_positive_phi(libs, law, precision):
     """sat(S/phi) and tanh(S/phi) need phi > 0 on every joint: setup refuses phi = 0 for them
     (SMC_E_PARAM) and accepts it for the laws that do not divide by phi."""
     from derive.codegen.clib import LAWS
+
     lib = libs.lib(2, precision)
     t = lib.t
     params, _, _, _ = _valid_step_setup(lib, precision)
@@ -857,8 +895,11 @@ def test_update_refuses_another_law_or_reading(libs, precision):
     t = lib.t
     params, ctrl, inp, dt = _valid_step_setup(lib, precision)
     off = type(ctrl).status.offset
-    for field, value, code in (("switching", SWITCHING["step3"], SMC_E_SWITCHING), ("law", 1, SMC_E_LAW),
-                               ("law", 4, SMC_E_LAW)):
+    for field, value, code in (
+        ("switching", SWITCHING["step3"], SMC_E_SWITCHING),
+        ("law", 1, SMC_E_LAW),
+        ("law", 4, SMC_E_LAW),
+    ):
         other = t.params.from_buffer_copy(params)
         setattr(other, field, value)
         before = raw(ctrl)
@@ -952,8 +993,10 @@ def test_dynamics_reject_bad_input(libs, case, func, precision):
 def test_forward_dynamics_singular_inertia(libs, precision):
     """n = 1 with lc = 0 and I = 0 has H = 0; n = 2 with a massless-inertia tip (lc2 = I2 = 0)
     has a singular H: SMC_E_NOT_PD, qdd_out untouched (also through sim_step's plant)."""
-    for n, chain in ((1, PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=9.81)),
-                     (2, PlanarChain(l=[1.0, 0.5], m=[1.0, 0.5], lc=[0.5, 0.0], I=[0.1, 0.0], g=9.81))):
+    for n, chain in (
+        (1, PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=9.81)),
+        (2, PlanarChain(l=[1.0, 0.5], m=[1.0, 0.5], lc=[0.5, 0.0], I=[0.1, 0.0], g=9.81)),
+    ):
         lib = libs.lib(n, precision)
         t = lib.t
         out = t.array(*([SENTINEL] * n))

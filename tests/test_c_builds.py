@@ -18,6 +18,7 @@
 
 Every compilation is run once per session (two at a time) and its result shared by the tests.
 """
+
 from __future__ import annotations
 
 import csv
@@ -28,15 +29,48 @@ import re
 import numpy as np
 import pytest
 
-from conftest import (ARM_FLAGS, PRECISIONS, REPO, SMC_OK, WARN, check, precision_flags, run)
+from conftest import ARM_FLAGS, PRECISIONS, REPO, SMC_OK, WARN, check, precision_flags, run
 from derive.model.chain import PlanarChain
 
 NS = (1, 2, 3, 6)
 N_BIG = 12
 MODES = ("c", "c++", "arm", "clang")
-DOUBLE_MATH = {"sin", "cos", "tan", "sqrt", "fabs", "exp", "log", "tanh", "fmin", "fmax", "pow", "floor", "ceil",
-               "sincos", "atan2", "atan", "asin", "acos", "hypot", "cbrt", "round", "trunc", "fmod", "sinh",
-               "cosh", "expm1", "log1p", "log10", "log2", "exp2", "copysign", "nearbyint", "rint", "lround"}
+DOUBLE_MATH = {
+    "sin",
+    "cos",
+    "tan",
+    "sqrt",
+    "fabs",
+    "exp",
+    "log",
+    "tanh",
+    "fmin",
+    "fmax",
+    "pow",
+    "floor",
+    "ceil",
+    "sincos",
+    "atan2",
+    "atan",
+    "asin",
+    "acos",
+    "hypot",
+    "cbrt",
+    "round",
+    "trunc",
+    "fmod",
+    "sinh",
+    "cosh",
+    "expm1",
+    "log1p",
+    "log10",
+    "log2",
+    "exp2",
+    "copysign",
+    "nearbyint",
+    "rint",
+    "lround",
+}
 SOFT_DOUBLE = re.compile(r"^__aeabi_(d\w+|[a-z0-9]+2d|[a-z0-9]+2dz?)$")
 
 
@@ -64,7 +98,7 @@ def compile_argv(mode, precision, gen, src, obj):
 
 def combos(n):
     for mode in MODES:
-        for precision in (("float",) if mode == "arm" else PRECISIONS):
+        for precision in ("float",) if mode == "arm" else PRECISIONS:
             yield mode, precision
 
 
@@ -205,13 +239,28 @@ _SIMS: dict = {}
 
 def sim_program(smc, n):
     if n not in _SIMS:
-        gen = smc.gen(n, fold=False)   # the tests pass a general link (gx, lcy, offset, sense)
+        gen = smc.gen(n, fold=False)  # the tests pass a general link (gx, lcy, offset, sense)
         exe = smc.base / "sim" / f"smc_sim{n}"
         exe.parent.mkdir(parents=True, exist_ok=True)
         # built with the strict warnings too (double; float: test_sim_program_float_builds_strict)
-        _assert_clean(run(["gcc", "-std=c99", "-O2", *WARN, f"-DSMC_N={n}", f"-I{gen}",
-                           REPO / "runtime_c" / "smc_sim.c", *[gen / f for f in lib_files(n)], "-lm", "-o", exe]),
-                      f"smc_sim.c n={n}")
+        _assert_clean(
+            run(
+                [
+                    "gcc",
+                    "-std=c99",
+                    "-O2",
+                    *WARN,
+                    f"-DSMC_N={n}",
+                    f"-I{gen}",
+                    REPO / "runtime_c" / "smc_sim.c",
+                    *[gen / f for f in lib_files(n)],
+                    "-lm",
+                    "-o",
+                    exe,
+                ]
+            ),
+            f"smc_sim.c n={n}",
+        )
         _SIMS[n] = exe
     return _SIMS[n]
 
@@ -228,9 +277,19 @@ def _nominal(n):
     lc, I = [0.4 * x for x in l], [0.05 + 0.01 * i for i in range(n)]
     # the general link's entries too (PARAM_LAYOUT): gx, lcy, offset, sense, then the joint terms
     # fv, fc, armature
-    return (l + m + lc + I + [9.81, 0.5] + [0.02 * (i + 1) for i in range(n)] + [0.1 * i for i in range(n)]
-            + [1.0 if i % 2 == 0 else -1.0 for i in range(n)] + [0.1 + 0.05 * i for i in range(n)]
-            + [0.2 + 0.1 * i for i in range(n)] + [0.03 + 0.01 * i for i in range(n)])
+    return (
+        l
+        + m
+        + lc
+        + I
+        + [9.81, 0.5]
+        + [0.02 * (i + 1) for i in range(n)]
+        + [0.1 * i for i in range(n)]
+        + [1.0 if i % 2 == 0 else -1.0 for i in range(n)]
+        + [0.1 + 0.05 * i for i in range(n)]
+        + [0.2 + 0.1 * i for i in range(n)]
+        + [0.03 + 0.01 * i for i in range(n)]
+    )
 
 
 @pytest.mark.parametrize("T,dt,t0", [(0.05, 0.01, 0.0), (0.1, 0.03, 0.25), (0.0, 0.01, 1.0)])
@@ -241,8 +300,23 @@ def test_sim_program_csv(smc, n, T, dt, t0):
     exe = sim_program(smc, n)
     out = smc.base / "sim" / f"n{n}-{T}-{dt}-{t0}.csv"
     q0 = [0.1 * (i + 1) for i in range(n)]
-    proc = run([exe, "--nominal", ",".join(map(repr, _nominal(n))), "--T", repr(T), "--dt", repr(dt),
-                "--t0", repr(t0), "--q0", ",".join(map(repr, q0)), "--out", out])
+    proc = run(
+        [
+            exe,
+            "--nominal",
+            ",".join(map(repr, _nominal(n))),
+            "--T",
+            repr(T),
+            "--dt",
+            repr(dt),
+            "--t0",
+            repr(t0),
+            "--q0",
+            ",".join(map(repr, q0)),
+            "--out",
+            out,
+        ]
+    )
     check(proc, "smc_sim")
     rows = list(csv.reader(io.StringIO(out.read_text())))
     assert rows[0] == _header(n)
@@ -251,7 +325,7 @@ def test_sim_program_csv(smc, n, T, dt, t0):
     assert data.shape == (steps + 1, 1 + 5 * n)
     assert np.all(np.isfinite(data))
     np.testing.assert_allclose(data[:, 0], t0 + np.arange(steps + 1) * dt, rtol=0, atol=1e-15)
-    assert data[0, 1:1 + n].tolist() == q0 and data[0, 1 + n:1 + 2 * n].tolist() == [0.0] * n
+    assert data[0, 1 : 1 + n].tolist() == q0 and data[0, 1 + n : 1 + 2 * n].tolist() == [0.0] * n
 
 
 @pytest.mark.parametrize("n", (2, 3))
@@ -262,11 +336,30 @@ def test_sim_program_matches_sim_step(smc, n):
     out = smc.base / "sim" / f"n{n}-match.csv"
     q0 = [0.1 * (i + 1) for i in range(n)]
     nominal = _nominal(n)
-    actual = [x * 1.1 for x in nominal[:4 * n]] + nominal[4 * n:]
+    actual = [x * 1.1 for x in nominal[: 4 * n]] + nominal[4 * n :]
     dt = 0.01
-    check(run([exe, "--nominal", ",".join(map(repr, nominal)), "--actual", ",".join(map(repr, actual)),
-               "--T", "0.02", "--dt", repr(dt), "--q0", ",".join(map(repr, q0)), "--switching", "step3",
-               "--out", out]), "smc_sim")
+    check(
+        run(
+            [
+                exe,
+                "--nominal",
+                ",".join(map(repr, nominal)),
+                "--actual",
+                ",".join(map(repr, actual)),
+                "--T",
+                "0.02",
+                "--dt",
+                repr(dt),
+                "--q0",
+                ",".join(map(repr, q0)),
+                "--switching",
+                "step3",
+                "--out",
+                out,
+            ]
+        ),
+        "smc_sim",
+    )
     data = np.array([[float(x) for x in r] for r in list(csv.reader(io.StringIO(out.read_text())))[1:]])
     lib = smc.lib(n, "double", fold=False)
     t = lib.t
@@ -274,7 +367,7 @@ def test_sim_program_matches_sim_step(smc, n):
     params.model = t.make_chain(PlanarChain.from_vector(n, nominal))
     params.kp[:], params.kv[:], params.w[:] = [4.0] * n, [4.0] * n, [1.0] * n
     params.switching = 2
-    if hasattr(params, "c"):   # the conventional laws' gains, at smc_sim.c's defaults (unused by dsmc)
+    if hasattr(params, "c"):  # the conventional laws' gains, at smc_sim.c's defaults (unused by dsmc)
         params.c[:], params.phi[:] = [2.0] * n, [0.05] * n
     plant = t.make_chain(PlanarChain.from_vector(n, actual))
     inp = t.sim_input()
@@ -291,22 +384,37 @@ def test_sim_program_matches_sim_step(smc, n):
     x.q[:] = q0
     o = t.sim_output()
     assert lib.sim_step(params, plant, inp, dt, x, o) == SMC_OK
-    np.testing.assert_allclose(data[0, 1 + 2 * n:1 + 3 * n], list(o.tau), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(data[0, 1 + 4 * n:1 + 5 * n], list(o.s), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(data[1, 1:1 + n], list(x.q), rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(data[1, 1 + n:1 + 2 * n], list(x.qd), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(data[0, 1 + 2 * n : 1 + 3 * n], list(o.tau), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(data[0, 1 + 4 * n : 1 + 5 * n], list(o.s), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(data[1, 1 : 1 + n], list(x.q), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(data[1, 1 + n : 1 + 2 * n], list(x.qd), rtol=1e-12, atol=1e-14)
 
 
 def test_sim_program_float_builds_strict(smc):
     """smc_sim.c is clean under the strict warnings in float too (double: sim_program above)."""
-    gen = smc.gen(2, fold=False)   # _nominal is a general link
+    gen = smc.gen(2, fold=False)  # _nominal is a general link
     exe = smc.base / "sim" / "strict-float"
     exe.parent.mkdir(parents=True, exist_ok=True)
-    proc = run(["gcc", "-std=c99", "-O2", *WARN, "-DSMC_REAL_FLOAT", "-DSMC_N=2", f"-I{gen}",
-                REPO / "runtime_c" / "smc_sim.c", *[gen / f for f in lib_files(2)], "-lm", "-o", exe])
+    proc = run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            *WARN,
+            "-DSMC_REAL_FLOAT",
+            "-DSMC_N=2",
+            f"-I{gen}",
+            REPO / "runtime_c" / "smc_sim.c",
+            *[gen / f for f in lib_files(2)],
+            "-lm",
+            "-o",
+            exe,
+        ]
+    )
     _assert_clean(proc, "smc_sim.c float")
-    rows = check(run([exe, "--nominal", ",".join(map(repr, _nominal(2))), "--T", "0.01", "--dt", "0.005"]),
-                 "smc_sim float").stdout.splitlines()
+    rows = check(
+        run([exe, "--nominal", ",".join(map(repr, _nominal(2))), "--T", "0.01", "--dt", "0.005"]), "smc_sim float"
+    ).stdout.splitlines()
     assert rows[0].split(",") == _header(2) and len(rows) == 1 + 3
 
 
@@ -314,8 +422,13 @@ def test_sim_program_bad_arguments(smc):
     """Documented exit status 2 for bad arguments, with one 'smc_sim: error:' line."""
     exe = sim_program(smc, 2)
     nominal = ",".join(map(repr, _nominal(2)))
-    for argv in (["--dt", "abc", "--nominal", nominal], ["--nominal", "1,2,3"], ["--T", "1"],
-                 ["--nominal", nominal, "--switching", "nope"], ["--nominal", nominal, "--dt", "-1"]):
+    for argv in (
+        ["--dt", "abc", "--nominal", nominal],
+        ["--nominal", "1,2,3"],
+        ["--T", "1"],
+        ["--nominal", nominal, "--switching", "nope"],
+        ["--nominal", nominal, "--dt", "-1"],
+    ):
         proc = run([exe, *argv])
         assert proc.returncode == 2, (argv, proc.returncode, proc.stderr)
         lines = proc.stderr.splitlines()
@@ -356,8 +469,25 @@ def test_defaults_as_functions_from_cxx11(smc, tmp_path):
     src = tmp_path / "defaults.cpp"
     src.write_text(CXX_DEFAULTS_MAIN)
     exe = tmp_path / "defaults"
-    _assert_clean(run(["g++", "-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{smc.gen(2)}",
-                       src, *objs, "-lm", "-o", exe]), "C++11 program using the defaults functions")
+    _assert_clean(
+        run(
+            [
+                "g++",
+                "-std=c++11",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-pedantic",
+                f"-I{smc.gen(2)}",
+                src,
+                *objs,
+                "-lm",
+                "-o",
+                exe,
+            ]
+        ),
+        "C++11 program using the defaults functions",
+    )
     proc = run([exe])
     check(proc, "C++11 defaults program")
     got = {ln.split()[0]: [float(x) for x in ln.split()[1:]] for ln in proc.stdout.splitlines()}
@@ -365,6 +495,6 @@ def test_defaults_as_functions_from_cxx11(smc, tmp_path):
     assert got["w"] == list(robot.controller.W)
     assert got["m"] == list(robot.nominal.m)
     assert got["plant_m"] == list(robot.actual.m) and got["plant_lc"] == list(robot.actual.lc)
-    assert got["law"] == [0.0]   # SMC_LAW_DSMC
+    assert got["law"] == [0.0]  # SMC_LAW_DSMC
     # a real step ran: tracking an error of 1 rad on joint 1 needs torque
     assert abs(got["tau"][0]) > 0.1 and all(math.isfinite(t) for t in got["tau"])

@@ -8,20 +8,20 @@ was, a zero payload is a bit-identical no-op, a payload off the link's axis is r
 lcy is folded (and its merged chain by smcN_setup / smcN_update) and accepted with --no-fold,
 and a controller takes the payload through smcN_update.
 """
+
 from __future__ import annotations
 
 import ctypes
 
 import numpy as np
 import pytest
+from test_payload import bodies_H_G
+from test_regressor import general_chain
 
-from conftest import (SMC_E_FOLDED, SMC_E_NONFINITE, SMC_E_NULL, SMC_E_PARAM, SMC_OK, assert_rel_close, raw,
-                      rounded)
+from conftest import SMC_E_FOLDED, SMC_E_NONFINITE, SMC_E_NULL, SMC_E_PARAM, SMC_OK, assert_rel_close, raw, rounded
 from derive import PlanarChain
 from derive.codegen.clib import SmcError
 from derive.model.chain import PARAM_LAYOUT, compose_payload
-from test_payload import bodies_H_G
-from test_regressor import general_chain
 
 FIELDS = tuple(name for name, *_ in PARAM_LAYOUT)
 PAYLOAD_ARGS = ("mass", "x", "y", "I")
@@ -44,8 +44,10 @@ def fields(ch) -> dict:
 
 def chain_fields(c: PlanarChain) -> dict:
     """The same for a PlanarChain."""
-    return {name: tuple(getattr(c, name)) if isinstance(getattr(c, name), tuple) else (float(getattr(c, name)),)
-            for name in FIELDS}
+    return {
+        name: tuple(getattr(c, name)) if isinstance(getattr(c, name), tuple) else (float(getattr(c, name)),)
+        for name in FIELDS
+    }
 
 
 def merged(L, chain, payload):
@@ -58,8 +60,12 @@ def merged(L, chain, payload):
 
 def random_payload(rng, chain):
     """A payload of 0.05 to 3 kg, its centre from behind joint n to beyond the tip, off the axis."""
-    return {"mass": float(rng.uniform(0.05, 3.0)), "x": float(rng.uniform(-0.5, 1.5) * chain.l[-1]),
-            "y": float(rng.uniform(-0.3, 0.3)), "I": float(rng.uniform(0.0, 0.1))}
+    return {
+        "mass": float(rng.uniform(0.05, 3.0)),
+        "x": float(rng.uniform(-0.5, 1.5) * chain.l[-1]),
+        "y": float(rng.uniform(-0.3, 0.3)),
+        "I": float(rng.uniform(0.0, 0.1)),
+    }
 
 
 def assert_matches_compose(got: dict, want: PlanarChain, rtol: float, what: str) -> None:
@@ -97,8 +103,9 @@ def test_add_payload_matches_compose_payload(smc, n, seed):
     first, second = payloads[0], payloads[1]
     st, ch = merged(L, chain, first)
     assert st == SMC_OK and add_payload(L)(ch, *(second[k] for k in PAYLOAD_ARGS)) == SMC_OK
-    assert_matches_compose(fields(ch), compose_payload(compose_payload(chain, first), second), 1e-12,
-                           f"n={n} two payloads")
+    assert_matches_compose(
+        fields(ch), compose_payload(compose_payload(chain, first), second), 1e-12, f"n={n} two payloads"
+    )
 
 
 def test_library_wrapper_merges_a_copy_and_raises_on_refusal(smc):
@@ -124,8 +131,12 @@ def test_add_payload_float(smc):
     L = smc.lib(2, "float", fold=False)
     rng = np.random.default_rng(6299)
     base = general_chain(rng, 2)
-    chain = PlanarChain(**{k: (tuple(rounded(v, "float")) if isinstance(v, tuple) else float(np.float32(v)))
-                           for k, v in ((f, getattr(base, f)) for f in FIELDS)})
+    chain = PlanarChain(
+        **{
+            k: (tuple(rounded(v, "float")) if isinstance(v, tuple) else float(np.float32(v)))
+            for k, v in ((f, getattr(base, f)) for f in FIELDS)
+        }
+    )
     for k in range(6):
         pl = {key: float(np.float32(v)) for key, v in random_payload(rng, chain).items()}
         st, ch = merged(L, chain, pl)
@@ -164,18 +175,28 @@ def test_add_payload_errors_leave_the_chain(smc):
             args = list(good)
             args[i] = bad
             cases.append((tuple(args), SMC_E_PARAM))
-    cases += [((-0.5, 0.4, 0.05, 0.01), SMC_E_PARAM), ((0.5, 0.4, 0.05, -0.01), SMC_E_PARAM),
-              ((-1e-300, 0.4, 0.05, 0.0), SMC_E_PARAM),
-              ((1e300, 1e300, 0.0, 0.0), SMC_E_NONFINITE),   # m lc + mass x overflows
-              ((1e300, 1e10, 0.0, 0.0), SMC_E_NONFINITE),    # mass (x - lc')^2 overflows
-              ((1e-3, 1e160, 0.0, 0.0), SMC_E_NONFINITE)]    # (x - lc')^2 overflows
+    cases += [
+        ((-0.5, 0.4, 0.05, 0.01), SMC_E_PARAM),
+        ((0.5, 0.4, 0.05, -0.01), SMC_E_PARAM),
+        ((-1e-300, 0.4, 0.05, 0.0), SMC_E_PARAM),
+        ((1e300, 1e300, 0.0, 0.0), SMC_E_NONFINITE),  # m lc + mass x overflows
+        ((1e300, 1e10, 0.0, 0.0), SMC_E_NONFINITE),  # mass (x - lc')^2 overflows
+        ((1e-3, 1e160, 0.0, 0.0), SMC_E_NONFINITE),
+    ]  # (x - lc')^2 overflows
     ch = L.lib.types.make_chain(chain)
     before = raw(ch)
     for args, code in cases:
         assert f(ch, *args) == code, (args, L.status_str(f(ch, *args)))
         assert raw(ch) == before, args
-    for field, k, value in (("m", 2, 0.0), ("m", 0, -1.0), ("I", 2, -1e-3), ("lc", 2, np.nan),
-                            ("lcy", 2, np.inf), ("sense", 1, 0.5), ("l", 0, 0.0)):
+    for field, k, value in (
+        ("m", 2, 0.0),
+        ("m", 0, -1.0),
+        ("I", 2, -1e-3),
+        ("lc", 2, np.nan),
+        ("lcy", 2, np.inf),
+        ("sense", 1, 0.5),
+        ("l", 0, 0.0),
+    ):
         bad = L.lib.types.make_chain(chain)
         getattr(bad, field)[k] = value
         b0 = raw(bad)
@@ -252,7 +273,6 @@ def test_controller_takes_payload_through_update(smc):
     next steps equal (1e-12) those of a controller updated with compose_payload's chain, and
     differ from the steps without the payload; z is kept through the update."""
     L = smc.lib(3, fold=False)
-    t = L.t
     rng = np.random.default_rng(6500)
     chain = general_chain(rng, 3)
     payload = random_payload(rng, chain)

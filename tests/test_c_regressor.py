@@ -4,17 +4,18 @@ Compared with the Python regressor (derive.model.regressor: the sympy Jacobian o
 parameters, an independent construction) and, through Y theta, with the compiled
 smcN_inverse_dynamics plus the friction and armature terms, on chains of general links.
 """
+
 from __future__ import annotations
 
 import ctypes
 
 import numpy as np
 import pytest
+from test_regressor import general_chain
 
 from conftest import assert_rel_close, raw, rounded
 from derive import PlanarChain
 from derive.model import regressor as rg
-from test_regressor import general_chain
 
 SMC_E_NULL, SMC_E_INPUT, SMC_E_PARAM = 1, 3, 4
 
@@ -30,7 +31,7 @@ def test_c_regressor_matches_python_and_inverse_dynamics(smc, n, seed):
     """Y of smcN_regressor equals the Python regressor (1e-9 relative) at random states of a
     random general chain (lcy, offset, sense, gx); Y theta equals smcN_inverse_dynamics plus
     ia qdd + fv qd + fc sign(qd) (1e-9), with sign(0) = 0 on a joint at rest."""
-    lib = smc.lib(n, fold=False).lib   # general chains: every field a runtime input
+    lib = smc.lib(n, fold=False).lib  # general chains: every field a runtime input
     rng = np.random.default_rng(4100 + 10 * n + seed)
     chain = general_chain(rng, n)
     fv, fc, ia = rng.uniform(0.0, 0.5, n), rng.uniform(0.0, 0.8, n), rng.uniform(0.0, 0.2, n)
@@ -61,9 +62,18 @@ def test_c_regressor_payload_is_last_link(smc):
     m2 = chain.m[2] + mp
     lc2 = (chain.m[2] * chain.lc[2] + mp * px) / m2
     lcy2 = (chain.m[2] * chain.lcy[2] + mp * py) / m2
-    I2 = th[17] - m2 * (lc2 ** 2 + lcy2 ** 2)
-    comp = PlanarChain(l=chain.l, m=chain.m[:2] + (m2,), lc=chain.lc[:2] + (lc2,), I=chain.I[:2] + (I2,),
-                       g=chain.g, gx=chain.gx, lcy=chain.lcy[:2] + (lcy2,), offset=chain.offset, sense=chain.sense)
+    I2 = th[17] - m2 * (lc2**2 + lcy2**2)
+    comp = PlanarChain(
+        l=chain.l,
+        m=chain.m[:2] + (m2,),
+        lc=chain.lc[:2] + (lc2,),
+        I=chain.I[:2] + (I2,),
+        g=chain.g,
+        gx=chain.gx,
+        lcy=chain.lcy[:2] + (lcy2,),
+        offset=chain.offset,
+        sense=chain.sense,
+    )
     assert_rel_close(Y @ th, lib.inverse_dynamics(comp, q, qd, qdd), 1e-9, "payload")
 
 
@@ -94,10 +104,16 @@ def test_c_regressor_float(smc):
     lib = smc.lib(2, "float", fold=False).lib
     rng = np.random.default_rng(4242)
     chain = general_chain(rng, 2)
-    chain = PlanarChain(**{k: (np.asarray(v, np.float32).astype(float).tolist() if isinstance(v, tuple)
-                               else float(np.float32(v)))
-                           for k, v in rg.geometry(chain).items()},
-                        m=chain.m, lc=chain.lc, I=chain.I, lcy=chain.lcy)
+    chain = PlanarChain(
+        **{
+            k: (np.asarray(v, np.float32).astype(float).tolist() if isinstance(v, tuple) else float(np.float32(v)))
+            for k, v in rg.geometry(chain).items()
+        },
+        m=chain.m,
+        lc=chain.lc,
+        I=chain.I,
+        lcy=chain.lcy,
+    )
     for _ in range(4):
         q, qd, qdd = (rounded(rng.uniform(-2.0, 2.0, 2), "float") for _ in range(3))
         assert_rel_close(lib.regressor(chain, q, qd, qdd), _python_Y(chain, q, qd, qdd), 2e-5, "float Y")

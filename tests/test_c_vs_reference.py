@@ -4,6 +4,7 @@ Both integrate the same closed loop (nominal controller, actual plant, disturban
 same fixed-step RK4 and re-evaluate sgn(S) at every stage, so at equal dt they must agree to
 round-off, not merely to the integration error.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -12,9 +13,9 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import REPO as ROOT
 from derive import PlanarChain
 from derive.model.chain import SWITCHING_READINGS
-from conftest import REPO as ROOT
 from derive.sim.csim import simulate_c
 from derive.sim.reference import Case, SimResult, simulate
 
@@ -24,8 +25,7 @@ TOL_Q, TOL_QD, TOL_TAU = 1e-9, 1e-8, 1e-7
 def _max_diffs(a: SimResult, b: SimResult) -> tuple[float, float, float]:
     assert a.t.shape == b.t.shape
     assert np.array_equal(a.t, b.t)
-    return (float(np.abs(a.q - b.q).max()), float(np.abs(a.qd - b.qd).max()),
-            float(np.abs(a.tau - b.tau).max()))
+    return (float(np.abs(a.q - b.q).max()), float(np.abs(a.qd - b.qd).max()), float(np.abs(a.tau - b.tau).max()))
 
 
 @pytest.mark.slow
@@ -44,8 +44,13 @@ def test_paper_case_c_matches_reference(switching):
 
 
 def _random_chain(rng, n, g=9.81):
-    return PlanarChain(l=rng.uniform(0.3, 1.2, n), m=rng.uniform(0.5, 2.0, n), lc=rng.uniform(0.1, 0.3, n),
-                       I=rng.uniform(0.01, 0.1, n), g=g)
+    return PlanarChain(
+        l=rng.uniform(0.3, 1.2, n),
+        m=rng.uniform(0.5, 2.0, n),
+        lc=rng.uniform(0.1, 0.3, n),
+        I=rng.uniform(0.01, 0.1, n),
+        g=g,
+    )
 
 
 @pytest.mark.slow
@@ -57,8 +62,13 @@ def test_random_chain_c_matches_reference(n, seed):
     alpha = rng.uniform(1.5, 3.0, n)
     W = rng.uniform(0.5, 3.0, n)
     switching = SWITCHING_READINGS[seed % 3]
-    case = Case(c=rng.uniform(0.5, 1.5, n), a=rng.uniform(-0.3, 0.3, n), D=rng.uniform(0, 0.5, n),
-                omega=float(rng.uniform(1, 4)), omega_d=float(rng.uniform(1, 4)))
+    case = Case(
+        c=rng.uniform(0.5, 1.5, n),
+        a=rng.uniform(-0.3, 0.3, n),
+        D=rng.uniform(0, 0.5, n),
+        omega=float(rng.uniform(1, 4)),
+        omega_d=float(rng.uniform(1, 4)),
+    )
     q0 = rng.uniform(-0.2, 0.2, n)
     c = simulate_c(nom, act, alpha, W, switching, dt=1e-3, T=10.0, case=case, q0=q0)
     py = simulate(nom, act, alpha, W, switching, dt=1e-3, T=10.0, case=case, q0=q0)
@@ -84,25 +94,52 @@ def _cli(*args):
 @pytest.mark.parametrize("engine", ["c", "python"])
 def test_simulate_cli_writes_documented_csv(tmp_path, engine):
     out = tmp_path / "run.csv"
-    p = _cli("simulate", "--engine", engine, "--robot", "robots/paper_2link.toml", "--switching", "step3",
-             "--W", "1,3", "--alpha", "2,2", "--dt", "0.002", "--T", "1", "--out", str(out))
+    p = _cli(
+        "simulate",
+        "--engine",
+        engine,
+        "--robot",
+        "robots/paper_2link.toml",
+        "--switching",
+        "step3",
+        "--W",
+        "1,3",
+        "--alpha",
+        "2,2",
+        "--dt",
+        "0.002",
+        "--T",
+        "1",
+        "--out",
+        str(out),
+    )
     assert p.returncode == 0, p.stderr
     assert str(out) in p.stdout
     header = out.read_text().splitlines()[0]
     assert header == "t,q1,q2,dq1,dq2,tau1,tau2,tausw1,tausw2,s1,s2,q_d1,q_d2,dq_d1,dq_d2"  # + the reference
     res = SimResult.from_csv(out)
     assert len(res.t) == 501 and res.t[0] == 0.0 and abs(res.t[-1] - 1.0) < 1e-12
-    ref = simulate(PlanarChain.paper_nominal(), PlanarChain.paper_actual(), [2, 2], [1, 3], "step3", dt=0.002,
-                   T=1.0)
+    ref = simulate(PlanarChain.paper_nominal(), PlanarChain.paper_actual(), [2, 2], [1, 3], "step3", dt=0.002, T=1.0)
     assert np.abs(res.q - ref.q).max() <= TOL_Q
     assert np.abs(res.tau - ref.tau).max() <= TOL_TAU
 
 
-@pytest.mark.parametrize("args", [
-    ["--W", "1,2,3"], ["--W", "a,b"], ["--dt", "0"], ["--dt", "nan"], ["--T", "-1"], ["--alpha", "0,1"],
-    ["--W", "-1,1"], ["--switching", "nope"], ["--robot", "does/not/exist.toml"], ["--n", "0"],
-    ["--engine", "fortran"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--W", "1,2,3"],
+        ["--W", "a,b"],
+        ["--dt", "0"],
+        ["--dt", "nan"],
+        ["--T", "-1"],
+        ["--alpha", "0,1"],
+        ["--W", "-1,1"],
+        ["--switching", "nope"],
+        ["--robot", "does/not/exist.toml"],
+        ["--n", "0"],
+        ["--engine", "fortran"],
+    ],
+)
 def test_simulate_cli_bad_input(tmp_path, args):
     out = tmp_path / "keep.csv"
     out.write_text("previous\n")
@@ -114,16 +151,20 @@ def test_simulate_cli_bad_input(tmp_path, args):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kw", [
-    dict(law="smc-sgn", W=[5.0, 5.0]),
-    dict(law="smc-sat", W=[5.0, 5.0], phi=[0.1, 0.2]),
-    dict(law="smc-tanh", W=[5.0, 5.0], c=[3.0, 1.5]),
-    dict(law="ct"),
-    dict(law="dsmc", switching="step3", tau_max=[8.0, 3.0], z_max=[0.5, 0.5], freeze=True),
-    dict(law="dsmc", switching="paper-literal", W=[3.0, 8.0], tau_max=[10.0, 4.0], freeze=True),
-    dict(law="dsmc", switching="lyapunov", W=[3.0, 8.0], z_max=[0.3, 0.3]),
-    dict(law="smc-sat", W=[5.0, 5.0], tau_max=[6.0, 2.0]),
-], ids=lambda kw: "-".join(f"{k}" for k in kw))
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(law="smc-sgn", W=[5.0, 5.0]),
+        dict(law="smc-sat", W=[5.0, 5.0], phi=[0.1, 0.2]),
+        dict(law="smc-tanh", W=[5.0, 5.0], c=[3.0, 1.5]),
+        dict(law="ct"),
+        dict(law="dsmc", switching="step3", tau_max=[8.0, 3.0], z_max=[0.5, 0.5], freeze=True),
+        dict(law="dsmc", switching="paper-literal", W=[3.0, 8.0], tau_max=[10.0, 4.0], freeze=True),
+        dict(law="dsmc", switching="lyapunov", W=[3.0, 8.0], z_max=[0.3, 0.3]),
+        dict(law="smc-sat", W=[5.0, 5.0], tau_max=[6.0, 2.0]),
+    ],
+    ids=lambda kw: "-".join(f"{k}" for k in kw),
+)
 def test_law_family_and_protections_c_matches_reference(kw):
     """Every law of the family, saturation and anti-windup: C and reference agree, and the
     protections really act (the torque limit is reached, |z| stays within z_max)."""

@@ -1,4 +1,5 @@
 """Tests of the robot description (derive/model/chain.py): validation, presets, TOML files."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -80,8 +81,10 @@ def test_chain_is_frozen_and_vector_layout():
     chain = _chain()
     with pytest.raises(dataclasses.FrozenInstanceError):
         chain.g = 0.0  # type: ignore[misc]
-    assert chain.as_vector() == (1.0, 0.8, 1.0, 2.0, 0.5, 0.4, 0.1, 0.05, 9.81,
-                                 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0) + (0.0,) * 6
+    assert (
+        chain.as_vector()
+        == (1.0, 0.8, 1.0, 2.0, 0.5, 0.4, 0.1, 0.05, 9.81, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0) + (0.0,) * 6
+    )
     assert chain.as_dict() == {"l": [1.0, 0.8], "m": [1.0, 2.0], "lc": [0.5, 0.4], "I": [0.1, 0.05], "g": 9.81}
     assert PlanarChain(**chain.as_dict()) == chain
 
@@ -184,8 +187,9 @@ def test_lc_outside_in_file_warns(tmp_path):
     with pytest.warns(RobotWarning, match=r"lc\[2\]") as rec:
         spec = load_robot(path)
     assert spec.nominal.lc == (0.5, 1.5)
-    assert [str(w.message) for w in rec] == [f"{path}:4: [nominal] lc[2] = 1.5 lies outside [0, l[2]] = [0, 1.0] "
-                                              "(a counterweight? kept as given)"]
+    assert [str(w.message) for w in rec] == [
+        f"{path}:4: [nominal] lc[2] = 1.5 lies outside [0, l[2]] = [0, 1.0] (a counterweight? kept as given)"
+    ]
 
 
 @pytest.mark.parametrize("table", ["nominal", "actual"])
@@ -202,53 +206,67 @@ def test_g_is_required(tmp_path, table):
     with pytest.raises(RobotError) as err:
         load_robot(path)
     msg = str(err.value)
-    assert msg == (f"{path}:{start + 1}: [{table}] missing key 'g' (gravity along -y in m/s^2; "
-                   "write g = 0.0 for a horizontal arm)")
+    assert msg == (
+        f"{path}:{start + 1}: [{table}] missing key 'g' (gravity along -y in m/s^2; write g = 0.0 for a horizontal arm)"
+    )
     assert "\n" not in msg
 
 
 BROKEN = [
     # (id, file text, line of the error, message fragment)
-    ("syntax-double-equals",
-     'name = "x"\n\n[nominal]\nl = [1.0, 1.0]\nm == 3\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n',
-     5, "malformed TOML"),
-    ("syntax-extra-bracket",
-     'name = "x"\n\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n',
-     5, "malformed TOML"),
-    ("syntax-duplicate-key",
-     NOMINAL + "m = [2.0, 2.0]\n", 7, "malformed TOML"),
-    ("negative-mass",
-     '# a comment\nname = "x"\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, -1.0]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n',
-     5, "'m[2]' must be > 0"),
-    ("negative-inertia-in-actual",
-     NOMINAL + "\n[actual]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\nI = [0.1, -0.1]\n",
-     12, "[actual] 'I[2]' must be >= 0"),
-    ("zero-length",
-     NOMINAL.replace("l = [1.0, 1.0]", "l = [0.0, 1.0]"), 2, "'l[1]' must be > 0"),
-    ("nan-mass",
-     NOMINAL.replace("m = [1.0, 1.0]", "m = [nan, 1.0]"), 3, "'m[1]' must be finite"),
-    ("non-number",
-     NOMINAL.replace("m = [1.0, 1.0]", 'm = [1.0, "heavy"]'), 3, "'m[2]' must be a number"),
-    ("wrong-array-length",
-     NOMINAL.replace("lc = [0.5, 0.5]", "lc = [0.5, 0.5, 0.5]"), 4, "'lc' has 3 entries but 'l' has 2"),
-    ("unknown-key-in-nominal",
-     NOMINAL + "mass = 3.0\n", 7, "unknown key 'mass'"),
-    ("unknown-top-level-key",
-     'name = "x"\ncolour = "red"\n' + NOMINAL, 2, "unknown top-level key 'colour'"),
-    ("unknown-controller-key",
-     NOMINAL + "[controller]\nalpha = [2.0, 2.0]\nspeed = 3.0\n", 9, "unknown key 'speed'"),
-    ("missing-key",
-     "# header\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\n", 2, "missing key 'I'"),
-    ("actual-n-mismatch",
-     NOMINAL + "[actual]\nl = [1.0]\nm = [1.0]\nlc = [0.5]\nI = [0.1]\ng = 0.0\n", 8, "[actual] has n = 1 links"),
-    ("controller-W-length",
-     NOMINAL + "[controller]\nalpha = [2.0, 2.0]\nW = [1.0]\n", 9, "'W' has 1 entries"),
-    ("controller-bad-switching",
-     NOMINAL + '[controller]\nW = [1.0, 1.0]\nswitching = "fast"\n', 9, "unknown switching reading 'fast'"),
-    ("controller-negative-alpha",
-     NOMINAL + "[controller]\nalpha = [2.0, -2.0]\n", 8, "'alpha' entries must be > 0"),
-    ("bad-gravity",
-     NOMINAL.replace("g = 0.0", "g = inf"), 6, "'g' must be a finite number"),
+    (
+        "syntax-double-equals",
+        'name = "x"\n\n[nominal]\nl = [1.0, 1.0]\nm == 3\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n',
+        5,
+        "malformed TOML",
+    ),
+    (
+        "syntax-extra-bracket",
+        'name = "x"\n\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n',
+        5,
+        "malformed TOML",
+    ),
+    ("syntax-duplicate-key", NOMINAL + "m = [2.0, 2.0]\n", 7, "malformed TOML"),
+    (
+        "negative-mass",
+        '# a comment\nname = "x"\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, -1.0]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\n',
+        5,
+        "'m[2]' must be > 0",
+    ),
+    (
+        "negative-inertia-in-actual",
+        NOMINAL + "\n[actual]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\nI = [0.1, -0.1]\n",
+        12,
+        "[actual] 'I[2]' must be >= 0",
+    ),
+    ("zero-length", NOMINAL.replace("l = [1.0, 1.0]", "l = [0.0, 1.0]"), 2, "'l[1]' must be > 0"),
+    ("nan-mass", NOMINAL.replace("m = [1.0, 1.0]", "m = [nan, 1.0]"), 3, "'m[1]' must be finite"),
+    ("non-number", NOMINAL.replace("m = [1.0, 1.0]", 'm = [1.0, "heavy"]'), 3, "'m[2]' must be a number"),
+    (
+        "wrong-array-length",
+        NOMINAL.replace("lc = [0.5, 0.5]", "lc = [0.5, 0.5, 0.5]"),
+        4,
+        "'lc' has 3 entries but 'l' has 2",
+    ),
+    ("unknown-key-in-nominal", NOMINAL + "mass = 3.0\n", 7, "unknown key 'mass'"),
+    ("unknown-top-level-key", 'name = "x"\ncolour = "red"\n' + NOMINAL, 2, "unknown top-level key 'colour'"),
+    ("unknown-controller-key", NOMINAL + "[controller]\nalpha = [2.0, 2.0]\nspeed = 3.0\n", 9, "unknown key 'speed'"),
+    ("missing-key", "# header\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\n", 2, "missing key 'I'"),
+    (
+        "actual-n-mismatch",
+        NOMINAL + "[actual]\nl = [1.0]\nm = [1.0]\nlc = [0.5]\nI = [0.1]\ng = 0.0\n",
+        8,
+        "[actual] has n = 1 links",
+    ),
+    ("controller-W-length", NOMINAL + "[controller]\nalpha = [2.0, 2.0]\nW = [1.0]\n", 9, "'W' has 1 entries"),
+    (
+        "controller-bad-switching",
+        NOMINAL + '[controller]\nW = [1.0, 1.0]\nswitching = "fast"\n',
+        9,
+        "unknown switching reading 'fast'",
+    ),
+    ("controller-negative-alpha", NOMINAL + "[controller]\nalpha = [2.0, -2.0]\n", 8, "'alpha' entries must be > 0"),
+    ("bad-gravity", NOMINAL.replace("g = 0.0", "g = inf"), 6, "'g' must be a finite number"),
 ]
 
 
@@ -301,19 +319,35 @@ def test_dump_roundtrip_paper(tmp_path):
 
 def test_dump_roundtrip_general(tmp_path):
     """Round trip with gravity, awkward floats, tau_max, another reading and a hyphenated name."""
-    nominal = PlanarChain(l=[0.1 + 0.2, 1e-3, 1.2345678], m=[1 / 3, 2.0, 7e-2], lc=[0.1, 5e-4, 0.0],
-                          I=[0.0, 1e-12, 2 / 7], g=9.80665)
+    nominal = PlanarChain(
+        l=[0.1 + 0.2, 1e-3, 1.2345678], m=[1 / 3, 2.0, 7e-2], lc=[0.1, 5e-4, 0.0], I=[0.0, 1e-12, 2 / 7], g=9.80665
+    )
     actual = PlanarChain.uniform(3, l=0.9, m=1.3, g=9.81)
-    ctl = ControllerSpec(alpha=(1.5, 2.0, 2.5), W=(0.0, 1.0, 3.25), switching="paper-literal",
-                         tau_max=(10.0, 5.0, 2.5)).validate(3)
+    ctl = ControllerSpec(
+        alpha=(1.5, 2.0, 2.5), W=(0.0, 1.0, 3.25), switching="paper-literal", tau_max=(10.0, 5.0, 2.5)
+    ).validate(3)
     spec = RobotSpec("odd-Name_2", nominal, actual, ctl)
     back = _roundtrip(tmp_path, spec)
     assert back == spec
     assert back.nominal.as_vector() == nominal.as_vector()  # bit-exact floats
 
 
-@pytest.mark.parametrize("name", ["two\nlines", "ctrl\x01\x7f", "caf\u00e9", "arm \U0001F916", 'odd "name"',
-                                  "x */ int evil = 1; /*", "9lives", "", "a" * 65, "a$(shell id)", "a`b`"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "two\nlines",
+        "ctrl\x01\x7f",
+        "caf\u00e9",
+        "arm \U0001f916",
+        'odd "name"',
+        "x */ int evil = 1; /*",
+        "9lives",
+        "",
+        "a" * 65,
+        "a$(shell id)",
+        "a`b`",
+    ],
+)
 def test_names_outside_the_rule_are_refused(name):
     """A name that could break out of a C comment, a Markdown code span, a Make or CMake line or a
     TOML string never makes a RobotSpec; the message states the rule and shows the name escaped."""

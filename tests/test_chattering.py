@@ -1,5 +1,6 @@
 """The chattering benchmark's measurements: the metrics on signals whose values are known in
 closed form, and the actuator lag of the sampled loop against its exact discretisation."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -43,8 +44,7 @@ def test_actuator_lag_is_the_first_order_response(smc):
     case = Case.paper(2)
     g = designed_gains(nom, act, case, T=1.0)
     Ts, lag = 1e-3, 3e-3
-    t, Q, QD, TC, TA = run_loop(lib, nom, act, case, "sta", None, g["sta-ss"], Ts=Ts, T=0.2, lag=lag,
-                                tau_limit=50.0)
+    t, Q, QD, TC, TA = run_loop(lib, nom, act, case, "sta", None, g["sta-ss"], Ts=Ts, T=0.2, lag=lag, tau_limit=50.0)
     decay = np.exp(-Ts / lag)
     pred = TC[:-1] + (TA[:-1] - TC[:-1]) * decay
     assert np.abs(TA[1:] - pred).max() <= 1e-4 * np.abs(TC).max()

@@ -1,4 +1,5 @@
 """Tests of ``smcgen derive`` (derive/cli.py), in process and as a subprocess."""
+
 from __future__ import annotations
 
 import json
@@ -30,8 +31,9 @@ def _same(text: str, expr: sp.Expr, model) -> bool:
 
 def _run(args: list[str]) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True,
-                          cwd=REPO, env=env, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True, cwd=REPO, env=env, timeout=120
+    )
 
 
 def _check_json(out: str, n: int) -> None:
@@ -148,8 +150,16 @@ def test_bad_input_in_process(capsys, argv, fragment):
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("argv", [["derive", "--n", "0"], ["derive", "--n", "abc"], ["derive", "--n", "1000"],
-                                  ["derive", "--n", "-1"], ["derive", "--n", "3", "--format", "xml"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["derive", "--n", "0"],
+        ["derive", "--n", "abc"],
+        ["derive", "--n", "1000"],
+        ["derive", "--n", "-1"],
+        ["derive", "--n", "3", "--format", "xml"],
+    ],
+)
 def test_bad_input_subprocess(argv):
     """The same through a real process: exit status 2, one error line, no traceback."""
     proc = _run(argv)

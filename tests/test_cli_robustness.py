@@ -1,5 +1,6 @@
 """Every CLI command: bad input gives one line on stderr and exit 2, and nothing it writes
 is ever half-written (a killed `make generate` leaves the previous output intact)."""
+
 from __future__ import annotations
 
 import hashlib
@@ -19,8 +20,9 @@ NEG_MASS = 'name = "x"\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, -1.0]\nlc = [0.5, 0
 
 
 def _cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "derive.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def _one_error_line(p):
@@ -77,17 +79,20 @@ def test_bad_robot_files(cmd, which, bad_files, tmp_path):
     assert not any((tmp_path).iterdir()), list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("args", [
-    ["generate", "--n", "3", "--robot", "robots/paper_2link.toml"],
-    ["generate", "--n", "2", "--laws", "dsmc", "--law", "ct"],
-    ["generate", "--n", "2", "--laws", "nope"],
-    ["design", "--settling", "3", "--band", "0.01", "--band-pct", "5"],
-    ["design", "--band", "0.01"],
-    ["montecarlo", "--d-omega", "3,1"],
-    ["simulate", "--n", "3", "--W", "1,2"],
-    ["paper", "--W", "1,2,3"],
-    ["sampled", "--W", "-1"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["generate", "--n", "3", "--robot", "robots/paper_2link.toml"],
+        ["generate", "--n", "2", "--laws", "dsmc", "--law", "ct"],
+        ["generate", "--n", "2", "--laws", "nope"],
+        ["design", "--settling", "3", "--band", "0.01", "--band-pct", "5"],
+        ["design", "--band", "0.01"],
+        ["montecarlo", "--d-omega", "3,1"],
+        ["simulate", "--n", "3", "--W", "1,2"],
+        ["paper", "--W", "1,2,3"],
+        ["sampled", "--W", "-1"],
+    ],
+)
 def test_contradictory_options(args, tmp_path):
     _one_error_line(_cli(*args, *_out_args(args[0], tmp_path)))
 
@@ -121,22 +126,27 @@ def test_negative_list_value_is_read_as_a_value(tmp_path):
 def test_outputs_follow_the_umask(tmp_path):
     """Files and folders written via a temporary path get the usual modes, not mkstemp's 0600."""
     env = {**os.environ}
-    code = ("import os, sys; os.umask(0o022); from derive.cli import main; "
-            "sys.exit(main(sys.argv[1:]))")
-    for args, path, mode in ((["simulate", "--engine", "python", "--T", "0.01", "--out", str(tmp_path / "x.csv")],
-                              tmp_path / "x.csv", 0o644),
-                             (["generate", "--n", "1", "--out", str(tmp_path / "gen")],
-                              tmp_path / "gen" / "n1", 0o755)):
-        p = subprocess.run([sys.executable, "-c", code, *args], cwd=ROOT, capture_output=True, text=True, env=env,
-                           timeout=300)
+    code = "import os, sys; os.umask(0o022); from derive.cli import main; sys.exit(main(sys.argv[1:]))"
+    for args, path, mode in (
+        (
+            ["simulate", "--engine", "python", "--T", "0.01", "--out", str(tmp_path / "x.csv")],
+            tmp_path / "x.csv",
+            0o644,
+        ),
+        (["generate", "--n", "1", "--out", str(tmp_path / "gen")], tmp_path / "gen" / "n1", 0o755),
+    ):
+        p = subprocess.run(
+            [sys.executable, "-c", code, *args], cwd=ROOT, capture_output=True, text=True, env=env, timeout=300
+        )
         assert p.returncode == 0, p.stderr
         assert path.stat().st_mode & 0o777 == mode, (path, oct(path.stat().st_mode))
     assert (tmp_path / "gen" / "n1" / "smc1.h").stat().st_mode & 0o777 == 0o644
 
 
 def _tree_digest(d: Path) -> dict:
-    return {str(p.relative_to(d)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(d.rglob("*"))
-            if p.is_file()}
+    return {
+        str(p.relative_to(d)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(d.rglob("*")) if p.is_file()
+    }
 
 
 @pytest.mark.slow
@@ -147,8 +157,13 @@ def test_killed_make_generate_leaves_previous_output_intact(tmp_path, delay):
     assert first.returncode == 0, first.stderr
     before = _tree_digest(out / "n3")
     # the same N with another default law changes every file's hash line: a finished run would differ
-    proc = subprocess.Popen(["make", "-s", "generate", "N=3", "LAW=smc-sat", f"OUT={out}"], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        ["make", "-s", "generate", "N=3", "LAW=smc-sat", f"OUT={out}"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     time.sleep(delay)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()

@@ -13,6 +13,7 @@
   line on stderr starting 'smcgen: error:', no traceback, and an existing OUT/n2 left
   byte-identical (and nothing else created in OUT); plan() refuses the same n.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -47,8 +48,14 @@ def cli(*args, env=None, timeout=300) -> subprocess.CompletedProcess:
     e = dict(os.environ)
     if env:
         e.update(env)
-    return subprocess.run([sys.executable, "-m", "derive.cli", *map(str, args)], cwd=REPO, capture_output=True,
-                          text=True, timeout=timeout, env=e)
+    return subprocess.run(
+        [sys.executable, "-m", "derive.cli", *map(str, args)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=e,
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -70,9 +77,20 @@ def test_generation_is_deterministic(two_generations):
     assert sorted(sa) == sorted(sb)
     differ = [name for name in sa if sa[name] != sb[name]]
     assert not differ, f"files differ between two generations: {differ}"
-    expected = {f"smc{DET_N}.c", f"smc{DET_N}.h", f"smc{DET_N}_kernels.c", f"smc{DET_N}_kernels.h",
-                "smc_runtime.c", "smc_runtime.h", "example_main.c", f"smc{DET_N}.mk", "Makefile", "CMakeLists.txt",
-                "README.md", ".gitignore"}
+    expected = {
+        f"smc{DET_N}.c",
+        f"smc{DET_N}.h",
+        f"smc{DET_N}_kernels.c",
+        f"smc{DET_N}_kernels.h",
+        "smc_runtime.c",
+        "smc_runtime.h",
+        "example_main.c",
+        f"smc{DET_N}.mk",
+        "Makefile",
+        "CMakeLists.txt",
+        "README.md",
+        ".gitignore",
+    }
     assert expected <= set(sa), sorted(expected - set(sa))
     # the write was atomic: no temporary folder left beside the target
     for folder in (a, b):
@@ -82,9 +100,23 @@ def test_generation_is_deterministic(two_generations):
 def test_no_absolute_paths_or_timestamps(two_generations):
     a, b = two_generations
     today = _dt.date.today()
-    forbidden = {str(a), str(b), str(a.parent), str(b.parent), str(REPO), "/work", "/tmp/", str(Path.home()),
-                 os.getcwd(), today.isoformat(), today.strftime("%Y/%m/%d"), today.strftime("%d.%m.%Y"),
-                 today.strftime("%b %d %Y"), today.strftime("%b %e %Y"), today.strftime("%d %b %Y")}
+    forbidden = {
+        str(a),
+        str(b),
+        str(a.parent),
+        str(b.parent),
+        str(REPO),
+        "/work",
+        "/tmp/",
+        str(Path.home()),
+        os.getcwd(),
+        today.isoformat(),
+        today.strftime("%Y/%m/%d"),
+        today.strftime("%d.%m.%Y"),
+        today.strftime("%b %d %Y"),
+        today.strftime("%b %e %Y"),
+        today.strftime("%d %b %Y"),
+    }
     forbidden.discard("/")
     date_re = re.compile(r"\b(19|20)\d\d[-/.][01]\d[-/.][0-3]\d\b")
     time_re = re.compile(r"\b[0-2]\d:[0-5]\d:[0-5]\d\b")
@@ -102,8 +134,11 @@ def test_committed_n2_is_fresh(smc):
     fresh = snapshot(smc.gen(2))
     # what the folder's own .gitignore names (the example binaries of `make example`) is not output
     ignored = [ln[1:] for ln in fresh[".gitignore"].decode().splitlines() if ln.startswith("/")]
-    committed = {k: v for k, v in snapshot(REPO / "generated" / "n2").items()
-                 if not any(fnmatch.fnmatch(k, pat) for pat in ignored)}
+    committed = {
+        k: v
+        for k, v in snapshot(REPO / "generated" / "n2").items()
+        if not any(fnmatch.fnmatch(k, pat) for pat in ignored)
+    }
     assert sorted(committed) == sorted(fresh), "file sets differ: run `make generate N=2`"
     stale = [name for name in fresh if fresh[name] != committed[name]]
     assert not stale, f"generated/n2 is stale in {stale}: run `make generate N=2` and commit"
@@ -138,9 +173,11 @@ def test_provenance_covers_every_file_that_was_read(tmp_path, monkeypatch):
     every template and every runtime C file -- and a one-byte edit of any of them changes it."""
     from derive.codegen import emit
 
-    expected = ({f"derive/{p.relative_to(REPO / 'derive').as_posix()}" for p in (REPO / "derive").rglob("*.py")}
-                | {f"templates/{p.name}" for p in (REPO / "templates").glob("*.j2")}
-                | {f"runtime_c/{p.name}" for p in (REPO / "runtime_c").iterdir() if p.suffix in (".c", ".h")})
+    expected = (
+        {f"derive/{p.relative_to(REPO / 'derive').as_posix()}" for p in (REPO / "derive").rglob("*.py")}
+        | {f"templates/{p.name}" for p in (REPO / "templates").glob("*.j2")}
+        | {f"runtime_c/{p.name}" for p in (REPO / "runtime_c").iterdir() if p.suffix in (".c", ".h")}
+    )
     names = [name for name, _ in emit.provenance_files()]
     assert len(names) == len(set(names))
     assert set(names) == expected
@@ -168,24 +205,26 @@ def test_provenance_covers_every_file_that_was_read(tmp_path, monkeypatch):
 # sanitize_casadi_c
 # ---------------------------------------------------------------------------------------
 def test_sanitize_literals_math_and_helpers():
-    src = ("/* a comment with 1.5 and sin(x) */\n"
-           "#define X 2.0\n"
-           "casadi_real casadi_sq(casadi_real x) { return x*x;}\n"
-           "  a0=2.9999999999999999e-01; a1=sin(a0); a2=cos(a1); a3=sqrt(a2); a4=fabs(a3);\n"
-           "  a5=1e-3; a6=.5; a7=x1; a8=casadi_sign(a7); a9=a8+3.;\n"
-           "void _casadi_version(int* major) {}\n")
+    src = (
+        "/* a comment with 1.5 and sin(x) */\n"
+        "#define X 2.0\n"
+        "casadi_real casadi_sq(casadi_real x) { return x*x;}\n"
+        "  a0=2.9999999999999999e-01; a1=sin(a0); a2=cos(a1); a3=sqrt(a2); a4=fabs(a3);\n"
+        "  a5=1e-3; a6=.5; a7=x1; a8=casadi_sign(a7); a9=a8+3.;\n"
+        "void _casadi_version(int* major) {}\n"
+    )
     out = sanitize_casadi_c(src, "smc9_")
     lines = out.splitlines()
-    assert lines[0] == "/* a comment with 1.5 and sin(x) */"      # comments untouched
-    assert lines[1] == "#define X 2.0"                             # preprocessor untouched
-    assert lines[2].startswith("static casadi_real casadi_sq(")    # helpers become static
+    assert lines[0] == "/* a comment with 1.5 and sin(x) */"  # comments untouched
+    assert lines[1] == "#define X 2.0"  # preprocessor untouched
+    assert lines[2].startswith("static casadi_real casadi_sq(")  # helpers become static
     body = lines[3] + lines[4]
     for lit in ("2.9999999999999999e-01", "1e-3", ".5", "3."):
         assert f"SMC_LIT({lit})" in body, lit
     for fn in ("SIN", "COS", "SQRT", "FABS"):
         assert f"SMC_{fn}(" in body, fn
     assert not re.search(r"(?<![\w.])(sin|cos|sqrt|fabs)\(", body)
-    assert "a7=x1;" in body and "casadi_sign(a7)" in body          # identifiers untouched
+    assert "a7=x1;" in body and "casadi_sign(a7)" in body  # identifiers untouched
     assert "smc9_casadi_version" in out and "_casadi_version(" not in out.replace("smc9_casadi_version(", "")
 
 
@@ -214,11 +253,19 @@ g = 0.0
 """
 
 BAD_ROBOTS = {
-    "malformed": "name = \"x\"\n[nominal\nl = [1.0, 1.0\n",
+    "malformed": 'name = "x"\n[nominal\nl = [1.0, 1.0\n',
     "negative-mass": ("[nominal]\nl = [1.0, 1.0]\nm = [-1.0, 1.0]\nlc = [0.5, 0.5]\nI = [0.08, 0.08]\n"),
-    "too-many-links": ("[nominal]\nl = [" + ", ".join(["1.0"] * (MAX_N + 1)) + "]\nm = [" +
-                       ", ".join(["1.0"] * (MAX_N + 1)) + "]\nlc = [" + ", ".join(["0.5"] * (MAX_N + 1)) +
-                       "]\nI = [" + ", ".join(["0.08"] * (MAX_N + 1)) + "]\ng = 0.0\n"),
+    "too-many-links": (
+        "[nominal]\nl = ["
+        + ", ".join(["1.0"] * (MAX_N + 1))
+        + "]\nm = ["
+        + ", ".join(["1.0"] * (MAX_N + 1))
+        + "]\nlc = ["
+        + ", ".join(["0.5"] * (MAX_N + 1))
+        + "]\nI = ["
+        + ", ".join(["0.08"] * (MAX_N + 1))
+        + "]\ng = 0.0\n"
+    ),
 }
 
 
@@ -237,8 +284,9 @@ def bad_runs(tmp_path_factory):
     for k, text in BAD_ROBOTS.items():
         (robots / f"{k}.toml").write_text(text)
     cases = {f"n={x}": ["generate", "--n", x, "--out", out] for x in ("0", "-1", "abc", "1000", str(MAX_N + 1))}
-    cases.update({f"robot-{k}": ["generate", "--n", "2", "--robot", robots / f"{k}.toml", "--out", out]
-                  for k in BAD_ROBOTS})
+    cases.update(
+        {f"robot-{k}": ["generate", "--n", "2", "--robot", robots / f"{k}.toml", "--out", out] for k in BAD_ROBOTS}
+    )
     cases["robot-too-many-links-no-n"] = ["generate", "--robot", robots / "too-many-links.toml", "--out", out]
     cases["robot-n-contradicts"] = ["generate", "--n", "2", "--robot", robots / "three.toml", "--out", out]
     cases["robot-missing"] = ["generate", "--n", "2", "--robot", robots / "nope.toml", "--out", out]
@@ -248,8 +296,11 @@ def bad_runs(tmp_path_factory):
     return out, before, names, results
 
 
-BAD_CASES = (["n=0", "n=-1", "n=abc", "n=1000", f"n={MAX_N + 1}"] + [f"robot-{k}" for k in BAD_ROBOTS] +
-             ["robot-too-many-links-no-n", "robot-n-contradicts", "robot-missing"])
+BAD_CASES = (
+    ["n=0", "n=-1", "n=abc", "n=1000", f"n={MAX_N + 1}"]
+    + [f"robot-{k}" for k in BAD_ROBOTS]
+    + ["robot-too-many-links-no-n", "robot-n-contradicts", "robot-missing"]
+)
 
 
 @pytest.mark.parametrize("case", BAD_CASES)

@@ -1,4 +1,5 @@
 """make compare: the controller family's report holds the numbers its runs give."""
+
 from __future__ import annotations
 
 import json
@@ -7,10 +8,10 @@ import numpy as np
 import pytest
 
 from derive import RobotSpec
-from derive.studies.compare import CONTROLLERS, designed_W, write_compare_report
 from derive.sim.csim import simulate_c
 from derive.sim.metrics import case_metrics, hf_power_share
 from derive.sim.reference import Case
+from derive.studies.compare import CONTROLLERS, designed_W, write_compare_report
 
 pytestmark = pytest.mark.slow
 

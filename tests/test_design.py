@@ -1,4 +1,5 @@
 """Design tools: gains from a settling requirement, W from the sliding condition."""
+
 from __future__ import annotations
 
 import math
@@ -8,13 +9,19 @@ import sys
 import numpy as np
 import pytest
 
-from derive import PlanarChain, derive_dynamics, load_robot
 from conftest import REPO as ROOT
+from derive import PlanarChain, derive_dynamics, load_robot
 from derive.sim.csim import simulate_c
-from derive.studies.design import (UncertaintyBox, alpha_for_settling, condition_bound, design_W, settling_time_ideal,
-                           sliding_trajectory)
 from derive.sim.metrics import case_metrics
 from derive.sim.reference import Case
+from derive.studies.design import (
+    UncertaintyBox,
+    alpha_for_settling,
+    condition_bound,
+    design_W,
+    settling_time_ideal,
+    sliding_trajectory,
+)
 
 
 @pytest.mark.parametrize("alpha,band", [(2.0, 0.005), (1.3, 0.02), (5.0, 0.001)])
@@ -29,7 +36,9 @@ def test_settling_time_matches_closed_form(alpha, band):
     assert abs(T - T_grid) <= t[1]
 
 
-@pytest.mark.parametrize("e0,ed0,Ts,band", [(-1.0, -0.628, 3.0, 0.005), (-1.0, 0.628, 2.0, 0.05), (0.5, 0.0, 1.0, 0.01)])
+@pytest.mark.parametrize(
+    "e0,ed0,Ts,band", [(-1.0, -0.628, 3.0, 0.005), (-1.0, 0.628, 2.0, 0.05), (0.5, 0.0, 1.0, 0.01)]
+)
 def test_alpha_for_settling_is_the_smallest_alpha(e0, ed0, Ts, band):
     a = alpha_for_settling(e0, ed0, Ts, band)
     assert settling_time_ideal(e0, ed0, a, band) <= Ts + 1e-9
@@ -83,7 +92,7 @@ def test_box_contains_explicit_and_corners():
     nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
     box = UncertaintyBox(nom, rel={"m": 0.3}, abs={"lc": 0.1}, explicit=(act,))
     s = box.samples(n_random=5, seed=1)
-    assert len(s) == 1 + 2 ** 4 + 5
+    assert len(s) == 1 + 2**4 + 5
     ms = np.array([c.m for _, c in s[1:17]])
     assert set(np.round(ms[:, 1], 12)) == {0.7, 1.3}
     W, wb = design_W(nom, box, Case.paper(2), [2, 2], "lyapunov", n_random=5, T=3.0)
@@ -104,8 +113,17 @@ def test_designed_W_meets_steady_state_requirements_on_table_a():
     assert not m_pub["all_met"]["steady_abs_e"]
 
 
-@pytest.mark.parametrize("law,reading", [("dsmc", "lyapunov"), ("dsmc", "paper-literal"), ("dsmc", "step3"),
-                                         ("smc-sgn", "lyapunov"), ("smc-sat", "lyapunov"), ("smc-tanh", "lyapunov")])
+@pytest.mark.parametrize(
+    "law,reading",
+    [
+        ("dsmc", "lyapunov"),
+        ("dsmc", "paper-literal"),
+        ("dsmc", "step3"),
+        ("smc-sgn", "lyapunov"),
+        ("smc-sat", "lyapunov"),
+        ("smc-tanh", "lyapunov"),
+    ],
+)
 def test_nominal_plant_without_disturbance_meets_requirements(law, reading):
     """Exact model, no disturbance: every sliding-mode law meets the steady-state requirements
     and settles into 5 % of e(t0) within 3 s (the ±0.005 rad band cannot be met by any W at
@@ -134,17 +152,30 @@ def test_design_cli_reports_verdict_and_writes_usable_toml(tmp_path):
     assert "proposed W" in p.stdout and "binds at t =" in p.stdout
     spec = load_robot(out)
     for i in range(2):
-        assert settling_time_ideal(-1.0 if i == 0 else -1.0, [-0.2 * math.pi, 0.2 * math.pi][i],
-                                   spec.controller.alpha[i], 0.05) <= 3.0 + 1e-9
+        assert (
+            settling_time_ideal(
+                -1.0 if i == 0 else -1.0, [-0.2 * math.pi, 0.2 * math.pi][i], spec.controller.alpha[i], 0.05
+            )
+            <= 3.0 + 1e-9
+        )
     g = _cli("generate", "--robot", str(out), "--out", str(tmp_path / "gen"))
     assert g.returncode == 0, g.stderr
     s = _cli("simulate", "--robot", str(out), "--T", "1", "--out", str(tmp_path / "s.csv"))
     assert s.returncode == 0, s.stderr
 
 
-@pytest.mark.parametrize("args", [["--margin", "0.5"], ["--settling", "-1"], ["--uncertainty", "x=3"],
-                                  ["--uncertainty", "m"], ["--band", "0.01"], ["--samples", "-3"],
-                                  ["--settling", "3", "--band", "0.01", "--band-pct", "5"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--margin", "0.5"],
+        ["--settling", "-1"],
+        ["--uncertainty", "x=3"],
+        ["--uncertainty", "m"],
+        ["--band", "0.01"],
+        ["--samples", "-3"],
+        ["--settling", "3", "--band", "0.01", "--band-pct", "5"],
+    ],
+)
 def test_design_cli_bad_input(tmp_path, args):
     p = _cli("design", "--out", str(tmp_path / "x.toml"), *args)
     assert p.returncode == 2

@@ -1,5 +1,6 @@
 """--scheduler: the studies' runs on a Dask cluster give the numbers of the local run, bit for
 bit, whatever the number of workers; a missing extra or a bad address is one line, exit 2."""
+
 from __future__ import annotations
 
 import json
@@ -66,8 +67,10 @@ def test_a_sample_depends_only_on_the_seed_and_its_index(local):
 def test_a_worker_process_builds_its_own_program(local, tmp_path):
     """A worker process with an empty cache (as on another machine) generates and compiles the
     simulation program itself and gives the same rows."""
-    with _cluster(1, processes=True, env={"SMCGEN_CACHE_DIR": str(tmp_path)}) as cl, \
-            Client(cl, set_as_default=False) as client:
+    with (
+        _cluster(1, processes=True, env={"SMCGEN_CACHE_DIR": str(tmp_path)}) as cl,
+        Client(cl, set_as_default=False) as client,
+    ):
         res = montecarlo(RobotSpec.paper(), BOX, DIST, runs=RUNS, seed=7, T=T, scheduler=client)
     _same_rows(res["rows"], local[7]["rows"])
     built = list((tmp_path / "engine").glob("n2-*/smc_sim_double-*"))

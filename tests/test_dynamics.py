@@ -6,6 +6,7 @@
 * an independent recursive Newton-Euler and a Jacobian-based inertia matrix written here in
   numpy, which share nothing with the derivation.
 """
+
 from __future__ import annotations
 
 import functools
@@ -113,8 +114,8 @@ def rnea_planar(chain: PlanarChain, q, qd, qdd) -> np.ndarray:
     l, m, lc, I = (np.asarray(x, float) for x in (chain.l, chain.m, chain.lc, chain.I))
     gvec = np.array([0.0, -chain.g])
     phi, w, al = np.cumsum(q), np.cumsum(qd), np.cumsum(qdd)
-    e = np.stack([np.cos(phi), np.sin(phi)], axis=1)       # unit vector along link a
-    ep = np.stack([-np.sin(phi), np.cos(phi)], axis=1)     # e rotated by +90 degrees
+    e = np.stack([np.cos(phi), np.sin(phi)], axis=1)  # unit vector along link a
+    ep = np.stack([-np.sin(phi), np.cos(phi)], axis=1)  # e rotated by +90 degrees
     # forward pass: acceleration of each proximal joint and of each centre of mass
     acc_joint = np.zeros((n + 1, 2))
     acc_com = np.zeros((n, 2))
@@ -127,8 +128,8 @@ def rnea_planar(chain: PlanarChain, q, qd, qdd) -> np.ndarray:
     nz = np.zeros(n + 1)
     for a in range(n - 1, -1, -1):
         f[a] = f[a + 1] + m[a] * (acc_com[a] - gvec)
-        r_prox = -lc[a] * e[a]            # proximal joint relative to the COM
-        r_dist = (l[a] - lc[a]) * e[a]    # distal joint relative to the COM
+        r_prox = -lc[a] * e[a]  # proximal joint relative to the COM
+        r_dist = (l[a] - lc[a]) * e[a]  # distal joint relative to the COM
         nz[a] = nz[a + 1] + I[a] * al[a] - _cross2(r_prox, f[a]) + _cross2(r_dist, f[a + 1])
     return nz[:n].copy()
 
@@ -305,9 +306,7 @@ def test_G_is_gradient_of_potential_numeric(n, seed):
     q, _, _ = make_random_state(rng, n)
     zero = np.zeros(n)
     h = 1e-6
-    grad = np.array([
-        (nm.energy(q + h * e, zero)[1] - nm.energy(q - h * e, zero)[1]) / (2 * h) for e in np.eye(n)
-    ])
+    grad = np.array([(nm.energy(q + h * e, zero)[1] - nm.energy(q - h * e, zero)[1]) / (2 * h) for e in np.eye(n)])
     assert_rel_close(nm.G(q), grad, 1e-7, "G vs dV/dq")
 
 
@@ -435,8 +434,7 @@ def test_forward_dynamics_inverts_rnea(n, seed):
 def test_counterweight_chain_vs_rnea():
     """lc < 0 or lc > l (a counterweight) is physical: it warns, and the dynamics still match."""
     with pytest.warns(UserWarning, match="outside"):
-        chain = PlanarChain(l=[1.0, 0.8, 0.6], m=[1.0, 2.0, 0.5], lc=[-0.2, 0.4, 0.9],
-                            I=[0.1, 0.05, 0.02], g=9.81)
+        chain = PlanarChain(l=[1.0, 0.8, 0.6], m=[1.0, 2.0, 0.5], lc=[-0.2, 0.4, 0.9], I=[0.1, 0.05, 0.02], g=9.81)
     nm = derive_dynamics(3).numeric(chain)
     q, qd, qdd = make_random_state(np.random.default_rng(9), 3)
     assert_rel_close(nm.inverse_dynamics(q, qd, qdd), rnea_planar(chain, q, qd, qdd), 1e-12, "counterweight")
@@ -452,9 +450,39 @@ def test_derive_dynamics_cached_and_shapes():
     assert m3.H.shape == (3, 3) and m3.M.shape == (3, 3) and m3.G.shape == (3, 1)
     assert len(m3.q) == len(m3.qd) == 3
     assert [str(s) for s in m3.params] == [
-        "l1", "l2", "l3", "m1", "m2", "m3", "lc1", "lc2", "lc3", "I1", "I2", "I3", "g", "gx",
-        "lcy1", "lcy2", "lcy3", "offset1", "offset2", "offset3", "sense1", "sense2", "sense3",
-        "fv1", "fv2", "fv3", "fc1", "fc2", "fc3", "armature1", "armature2", "armature3"]
+        "l1",
+        "l2",
+        "l3",
+        "m1",
+        "m2",
+        "m3",
+        "lc1",
+        "lc2",
+        "lc3",
+        "I1",
+        "I2",
+        "I3",
+        "g",
+        "gx",
+        "lcy1",
+        "lcy2",
+        "lcy3",
+        "offset1",
+        "offset2",
+        "offset3",
+        "sense1",
+        "sense2",
+        "sense3",
+        "fv1",
+        "fv2",
+        "fv3",
+        "fc1",
+        "fc2",
+        "fc3",
+        "armature1",
+        "armature2",
+        "armature3",
+    ]
     assert isinstance(m3.H, sp.ImmutableMatrix)
 
 

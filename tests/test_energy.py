@@ -4,6 +4,7 @@ The simulations integrate ``model.numeric(chain).forward_dynamics`` with a class
 numpy; an integrator of order 4 with dt = 5e-4 keeps the energy error well below 1e-8
 (about 1e-10 to 1e-9 here; dt = 1e-3 gives about 4e-9 for n = 3).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -61,7 +62,7 @@ def _simulate(nm, q0, qd0, torque=None, M_scale: float = 1.0, dt: float = DT):
     n = nm.n
 
     def f(t, x):
-        q, qd = x[:n], x[n:2 * n]
+        q, qd = x[:n], x[n : 2 * n]
         tau = np.zeros(n) if torque is None else torque(t, n)
         if M_scale == 1.0:
             qdd = nm.forward_dynamics(q, qd, tau)
@@ -75,8 +76,8 @@ def _simulate(nm, q0, qd0, torque=None, M_scale: float = 1.0, dt: float = DT):
 
 def _energies(nm, xs):
     n = nm.n
-    E = np.array([sum(nm.energy(x[:n], x[n:2 * n])) for x in xs])
-    T = np.array([nm.energy(x[:n], x[n:2 * n])[0] for x in xs])
+    E = np.array([sum(nm.energy(x[:n], x[n : 2 * n])) for x in xs])
+    T = np.array([nm.energy(x[:n], x[n : 2 * n])[0] for x in xs])
     return E, T
 
 
@@ -158,7 +159,7 @@ def test_power_balance_with_torque(n):
     print(f"work balance error {err:.2e}")
     assert err < 1e-8, err
     # pointwise: 4th-order central difference of E along the trajectory vs the power qd . tau
-    qd = xs[:, n:2 * n]
+    qd = xs[:, n : 2 * n]
     power = np.array([qd[k] @ _torque(t[k], n) for k in range(len(t))])
     dEdt = (E[:-4] - 8 * E[1:-3] + 8 * E[3:-1] - E[4:]) / (12 * dt)
     pscale = np.abs(power).max()

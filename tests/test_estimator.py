@@ -1,5 +1,6 @@
 """The generated state estimator (smcN_estimate) against its numpy reference, its bad-input
 statuses with the state kept, the [sensors] table, and a reduced encoder-only closed loop."""
+
 from __future__ import annotations
 
 import math
@@ -40,8 +41,12 @@ def _run_pair(lib, ref, y, tau, dt, bandwidth):
             B[i].append(b[i])
     A, B = [np.array(v) for v in A], [np.array(v) for v in B]
     qmax = float(np.max(np.abs(B[0])))
-    return np.array([float(np.max(np.abs(A[i] - B[i]))) / max(1.0, float(np.max(np.abs(B[i]))),
-                                                                   bandwidth ** i * qmax) for i in range(3)])
+    return np.array(
+        [
+            float(np.max(np.abs(A[i] - B[i]))) / max(1.0, float(np.max(np.abs(B[i]))), bandwidth**i * qmax)
+            for i in range(3)
+        ]
+    )
 
 
 @pytest.mark.parametrize("n, seed", [(1, 0), (2, 0), (2, 1), (3, 0), (6, 0)])
@@ -54,7 +59,7 @@ def test_c_matches_reference_double(smc, n, seed, method, use_model):
     rng = np.random.default_rng(1000 * seed + 100 * n + 7 * use_model + METHODS.index(method))
     nominal = make_random_chain(rng, n)
     gain = rng.uniform(50, 200, n) if method == "eso" else rng.uniform(100, 2000, n)
-    dt, res = 1e-3, 2 * math.pi / 2 ** 16
+    dt, res = 1e-3, 2 * math.pi / 2**16
     est = lib.estimator(method=method, use_model=use_model, model=nominal, omega=gain, lipschitz=gain)
     ref = reference_estimator(method, nominal, gain, bool(use_model))
     y, tau = _signal(rng, n, 200, dt, res)
@@ -75,7 +80,7 @@ def test_c_matches_reference_float(smc, method):
     lib = smc.lib(2, "float").lib
     rng = np.random.default_rng(5)
     nominal = PlanarChain.paper_nominal()
-    dt, res = 1e-3, 2 * math.pi / 2 ** 16
+    dt, res = 1e-3, 2 * math.pi / 2**16
     gain = 100.0 if method == "eso" else 500.0
     est = lib.estimator(method=method, model=nominal, omega=gain, lipschitz=gain)
     ref = reference_estimator(method, nominal, gain)
@@ -103,7 +108,7 @@ def _unchanged_but_status(before: bytes, est) -> bool:
     t = type(est.est)
     off = t.status.offset
     after = raw(est.est)
-    return before[:off] == after[:off] and before[off + 4:] == after[off + 4:]
+    return before[:off] == after[:off] and before[off + 4 :] == after[off + 4 :]
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -112,15 +117,20 @@ def test_bad_input_keeps_state(smc, method):
     pointers: the status code, the estimator and the input struct left as they were."""
     L = smc.lib(2, "double")
     lib, t = L.lib, L.t
-    res = 2 * math.pi / 2 ** 16
+    res = 2 * math.pi / 2**16
     est = _fresh(lib, method=method, qd_max=[5.0, 5.0], resolution=[res, res])
     fn = lib.fn("estimate")
     R2 = t.real * 2
-    cases = [([math.nan, 0.2], [0, 0], 1e-3, SMC_E_INPUT), ([0.1, math.inf], [0, 0], 1e-3, SMC_E_INPUT),
-             ([0.1, 0.2], [math.nan, 0], 1e-3, SMC_E_INPUT), ([0.1, 0.2], [0, 0], 0.0, SMC_E_DT),
-             ([0.1, 0.2], [0, 0], -1e-3, SMC_E_DT), ([0.1, 0.2], [0, 0], math.nan, SMC_E_DT),
-             ([0.1001 + 5e-3 + 2 * res, 0.2], [0, 0], 1e-3, SMC_E_JUMP),
-             ([0.1001, 0.2 - 5e-3 - 2 * res], [0, 0], 1e-3, SMC_E_JUMP)]
+    cases = [
+        ([math.nan, 0.2], [0, 0], 1e-3, SMC_E_INPUT),
+        ([0.1, math.inf], [0, 0], 1e-3, SMC_E_INPUT),
+        ([0.1, 0.2], [math.nan, 0], 1e-3, SMC_E_INPUT),
+        ([0.1, 0.2], [0, 0], 0.0, SMC_E_DT),
+        ([0.1, 0.2], [0, 0], -1e-3, SMC_E_DT),
+        ([0.1, 0.2], [0, 0], math.nan, SMC_E_DT),
+        ([0.1001 + 5e-3 + 2 * res, 0.2], [0, 0], 1e-3, SMC_E_JUMP),
+        ([0.1001, 0.2 - 5e-3 - 2 * res], [0, 0], 1e-3, SMC_E_JUMP),
+    ]
     for q, tau, dt, code in cases:
         inp = t.input()
         inp.q[:] = [7.0, 7.0]
@@ -152,9 +162,17 @@ def test_unset_and_bad_params(smc):
     est.status = 0
     assert raw(est) == before
     good = lib.estimator()
-    for fields in ({"method": 7}, {"method": -1}, {"use_model": 2}, {"method": "eso", "omega": 0.0},
-                   {"method": "red", "lipschitz": -1.0}, {"resolution": math.nan}, {"qd_max": -1.0},
-                   {"omega": math.inf}, {"mass": -1.0}):
+    for fields in (
+        {"method": 7},
+        {"method": -1},
+        {"use_model": 2},
+        {"method": "eso", "omega": 0.0},
+        {"method": "red", "lipschitz": -1.0},
+        {"resolution": math.nan},
+        {"qd_max": -1.0},
+        {"omega": math.inf},
+        {"mass": -1.0},
+    ):
         mass = fields.pop("mass", None)
         p = lib.estimator_params(**fields)
         if mass is not None:
@@ -172,14 +190,17 @@ def test_unset_and_bad_params(smc):
 def test_defaults_from_sensors_table(tmp_path):
     """generate writes a [sensors] table into ESTIMATOR_PARAMS_DEFAULT: the method, the gains,
     one count per joint and the [limits] velocity as the jump check's speed limit."""
-    from derive.codegen.emit import GenerateConfig, generate
     from derive import load_library
+    from derive.codegen.emit import GenerateConfig, generate
     from derive.model.chain import load_robot
+
     robot = tmp_path / "arm.toml"
-    robot.write_text("name = 'arm1'\n[nominal]\nl = [1.0]\nm = [1.0]\nlc = [0.5]\nI = [0.1]\ng = 9.81\n"
-                     "[limits]\nvelocity = [3.0]\n"
-                     "[sensors]\ncounts_per_rev = 4096\nrate_hz = 500\nestimator = 'red'\ngains = [321.0]\n"
-                     "use_model = false\n")
+    robot.write_text(
+        "name = 'arm1'\n[nominal]\nl = [1.0]\nm = [1.0]\nlc = [0.5]\nI = [0.1]\ng = 9.81\n"
+        "[limits]\nvelocity = [3.0]\n"
+        "[sensors]\ncounts_per_rev = 4096\nrate_hz = 500\nestimator = 'red'\ngains = [321.0]\n"
+        "use_model = false\n"
+    )
     spec = load_robot(robot)
     lib = load_library(generate(GenerateConfig(1, spec, laws=("dsmc",), readings=("lyapunov",)), tmp_path / "g"))
     p = lib.estimator_params()
@@ -188,19 +209,28 @@ def test_defaults_from_sensors_table(tmp_path):
     assert list(p.resolution) == [2 * math.pi / 4096]
 
 
-_ARM2 = "name = 'arm2'\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\ng = 9.81\n[sensors]\n"
+_ARM2 = (
+    "name = 'arm2'\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\nI = [0.1, 0.1]\ng = 9.81\n[sensors]\n"
+)
 
 
-@pytest.mark.parametrize("body, what", [
-    ("counts_per_rev = 0", "counts_per_rev"), ("counts_per_rev = [4096, -1]", "counts_per_rev"),
-    ("counts_per_rev = 4096\nestimator = 'kalman'", "estimator"),
-    ("counts_per_rev = 4096\ndelay_samples = 1.5", "delay_samples"),
-    ("counts_per_rev = 4096\ndelay_samples = -1", "delay_samples"),
-    ("counts_per_rev = 4096\nrate_hz = 0", "rate_hz"), ("rate_hz = 1000", "counts_per_rev"),
-    ("counts_per_rev = 4096\nspeed = 1", "speed")])
+@pytest.mark.parametrize(
+    "body, what",
+    [
+        ("counts_per_rev = 0", "counts_per_rev"),
+        ("counts_per_rev = [4096, -1]", "counts_per_rev"),
+        ("counts_per_rev = 4096\nestimator = 'kalman'", "estimator"),
+        ("counts_per_rev = 4096\ndelay_samples = 1.5", "delay_samples"),
+        ("counts_per_rev = 4096\ndelay_samples = -1", "delay_samples"),
+        ("counts_per_rev = 4096\nrate_hz = 0", "rate_hz"),
+        ("rate_hz = 1000", "counts_per_rev"),
+        ("counts_per_rev = 4096\nspeed = 1", "speed"),
+    ],
+)
 def test_sensors_table_refused(tmp_path, body, what):
     """A bad [sensors] table: one line naming the file, the line of the key and the key."""
     from derive.model.chain import RobotError, load_robot
+
     robot = tmp_path / "arm.toml"
     robot.write_text(_ARM2 + body + "\n")
     with pytest.raises(RobotError) as exc:
@@ -212,6 +242,7 @@ def test_sensors_table_refused(tmp_path, body, what):
 def test_sensors_table_refused_cli(tmp_path):
     """The command line: that line on stderr, exit 2, nothing written."""
     import sys
+
     robot = tmp_path / "arm.toml"
     robot.write_text(_ARM2 + "counts_per_rev = 4096\nestimator = 'kalman'\n")
     out = tmp_path / "out"
@@ -226,29 +257,47 @@ def test_estimators_compiled_in(tmp_path):
     --estimators none: no estimator API in the library."""
     from derive import load_library
     from derive.codegen.emit import GenerateConfig, default_robot, generate
-    eso = load_library(generate(GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",),
-                                               estimators=("eso",)), tmp_path / "eso"))
+
+    eso = load_library(
+        generate(
+            GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",), estimators=("eso",)),
+            tmp_path / "eso",
+        )
+    )
     with pytest.raises(SmcError) as exc:
         eso.estimator(method="red")
     assert exc.value.code == SMC_E_PARAM
     q, qd, qdd = eso.estimator(method="eso").estimate([0.5], [0.0], 1e-3)
     assert q[0] == 0.5 and qd[0] == 0.0
-    none = load_library(generate(GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",),
-                                                estimators=()), tmp_path / "none"))
+    none = load_library(
+        generate(
+            GenerateConfig(1, default_robot(1), laws=("dsmc",), readings=("lyapunov",), estimators=()),
+            tmp_path / "none",
+        )
+    )
     assert not none.has_estimator and not hasattr(none.c, "smc1_estimate")
 
 
-@pytest.mark.parametrize("bits, rate, alpha, omega", [(16, 1000.0, 2.0, 100.0), (12, 1000.0, 2.0, 50.0),
-                                                      (20, 1000.0, 2.0, 200.0), (16, 250.0, 2.0, 50.0),
-                                                      (8, 1000.0, 4.0, 40.0)])
+@pytest.mark.parametrize(
+    "bits, rate, alpha, omega",
+    [
+        (16, 1000.0, 2.0, 100.0),
+        (12, 1000.0, 2.0, 50.0),
+        (20, 1000.0, 2.0, 200.0),
+        (16, 250.0, 2.0, 50.0),
+        (8, 1000.0, 4.0, 40.0),
+    ],
+)
 def test_design_rule_and_round_trip(tmp_path, bits, rate, alpha, omega):
     """design's eso gain: 100 rad/s x (counts / 2^16)^(1/4), within [10 max(alpha), 0.2 rate];
     the red's L = 50 (omega / 100)^3; the [sensors] table it writes reads back the same."""
     import dataclasses
+
     from derive.model.chain import RobotSpec, dump_robot, load_robot
     from derive.model.sensors import SensorSpec
     from derive.studies.encoder import design_estimator
-    s = SensorSpec(counts_per_rev=(2.0 ** bits,) * 2, rate_hz=rate)
+
+    s = SensorSpec(counts_per_rev=(2.0**bits,) * 2, rate_hz=rate)
     eso, why = design_estimator(s, [alpha, 1.0])
     assert eso.gains == pytest.approx((omega, omega), rel=1e-12) and why
     red, _ = design_estimator(dataclasses.replace(s, estimator="red"), [alpha, 1.0])

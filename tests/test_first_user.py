@@ -5,6 +5,7 @@ only ``ROBOT=``, a simulation summary that hid a joint that never tracked, a bar
 build without libm, ``--out`` problems found after the work, help without defaults, a fixed
 ``--jobs``, silent long generations and multi-line warnings.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,7 +22,7 @@ import pytest
 from derive.cli import _build_parser, _DefaultsFormatter, main
 from derive.codegen.emit import GenerateConfig, default_robot, generate
 from derive.sim.metrics import PAPER_REQUIREMENTS, settling_time
-from derive.sim.reference import Case, SimResult, csv_header, reference_header
+from derive.sim.reference import SimResult, csv_header, reference_header
 
 ROOT = Path(__file__).resolve().parents[1]
 SMCGEN = [sys.executable, "-m", "derive.cli"]
@@ -48,8 +49,9 @@ W = [20.0, 20.0, 20.0]
 
 
 def _cli(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([*SMCGEN, *map(str, args)], capture_output=True, text=True, cwd=kw.pop("cwd", ROOT),
-                          timeout=timeout, **kw)
+    return subprocess.run(
+        [*SMCGEN, *map(str, args)], capture_output=True, text=True, cwd=kw.pop("cwd", ROOT), timeout=timeout, **kw
+    )
 
 
 def _one_error(proc: subprocess.CompletedProcess) -> str:
@@ -71,18 +73,21 @@ def arm3(tmp_path) -> Path:
 # g is required
 # ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("table", ["nominal", "actual"])
-@pytest.mark.parametrize("cmd", [["simulate", "--engine", "python", "--T", "0.01", "--out", "x.csv"],
-                                 ["generate", "--out", "gen"]])
+@pytest.mark.parametrize(
+    "cmd", [["simulate", "--engine", "python", "--T", "0.01", "--out", "x.csv"], ["generate", "--out", "gen"]]
+)
 def test_missing_g_is_one_line_naming_file_and_table(tmp_path, table, cmd):
     """Without g the file is refused: one line with the file, the table's line and the table."""
     lines = ARM3.splitlines(keepends=True)
     start = lines.index(f"[{table}]\n")
     g_line = next(i for i in range(start, len(lines)) if lines[i].startswith("g ="))
     path = tmp_path / "nog.toml"
-    path.write_text("".join(lines[:g_line] + lines[g_line + 1:]))
+    path.write_text("".join(lines[:g_line] + lines[g_line + 1 :]))
     line = _one_error(_cli(*cmd[:-1], tmp_path / cmd[-1], "--robot", path))
-    assert line == (f"smcgen: error: {path}:{start + 1}: [{table}] missing key 'g' (gravity along -y in m/s^2; "
-                    "write g = 0.0 for a horizontal arm)")
+    assert line == (
+        f"smcgen: error: {path}:{start + 1}: [{table}] missing key 'g' (gravity along -y in m/s^2; "
+        "write g = 0.0 for a horizontal arm)"
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["nog.toml"]
 
 
@@ -92,22 +97,27 @@ def test_missing_g_is_one_line_naming_file_and_table(tmp_path, table, cmd):
 def test_make_generate_takes_n_from_the_robot_file(arm3, tmp_path):
     """make generate ROBOT=arm3.toml (no N) writes OUT/n3/, the 3-link library."""
     out = tmp_path / "gen"
-    proc = subprocess.run(["make", "-s", "generate", f"ROBOT={arm3}", f"OUT={out}"], cwd=ROOT, capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        ["make", "-s", "generate", f"ROBOT={arm3}", f"OUT={out}"], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr
     assert sorted(p.name for p in out.iterdir()) == ["n3"]
     assert "#define SMC3_NQ 3" in (out / "n3" / "smc3.h").read_text()
 
 
-@pytest.mark.parametrize("target, expect", [
-    ("simulate", ["--n '3'", "build/simulate_n3.csv"]),
-    ("size", ["--n '3'", "--gen build/size/gen/n3", "--out build/size/n3"]),
-    ("fuzz", ["--n '3'", "build/fuzz/n3/"]),
-])
+@pytest.mark.parametrize(
+    "target, expect",
+    [
+        ("simulate", ["--n '3'", "build/simulate_n3.csv"]),
+        ("size", ["--n '3'", "--gen build/size/gen/n3", "--out build/size/n3"]),
+        ("fuzz", ["--n '3'", "build/fuzz/n3/"]),
+    ],
+)
 def test_make_wrappers_name_outputs_by_the_robot_files_n(arm3, target, expect):
     """Dry runs (make -n) of the wrappers with only ROBOT=: every command uses n = 3."""
-    proc = subprocess.run(["make", "-n", target, f"ROBOT={arm3}"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=300)
+    proc = subprocess.run(
+        ["make", "-n", target, f"ROBOT={arm3}"], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     cmds = [ln for ln in proc.stdout.splitlines() if "smcgen " in ln or "size.py" in ln or "fuzz_smc" in ln]
     text = "\n".join(cmds).replace(str(arm3), "ROBOT")
@@ -118,8 +128,9 @@ def test_make_wrappers_name_outputs_by_the_robot_files_n(arm3, target, expect):
 
 def test_make_n_given_wins_and_a_contradiction_is_one_line(arm3):
     """N= given with a robot file of another n: smcgen's one-line error, no silent choice."""
-    proc = subprocess.run(["make", "-s", "simulate", "N=2", f"ROBOT={arm3}"], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        ["make", "-s", "simulate", "N=2", f"ROBOT={arm3}"], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode != 0
     assert f"{arm3} describes n = 3 links but --n 2 was given" in proc.stderr
 
@@ -150,8 +161,8 @@ def test_simulate_summary_matches_the_csv(tmp_path, W, tracking):
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     n = 2
     t = data[:, 0]
-    q, qd, tau = data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:1 + 3 * n]
-    qr, qr_d = data[:, 1 + 5 * n:1 + 6 * n], data[:, 1 + 6 * n:1 + 7 * n]
+    q, qd, tau = data[:, 1 : 1 + n], data[:, 1 + n : 1 + 2 * n], data[:, 1 + 2 * n : 1 + 3 * n]
+    qr, qr_d = data[:, 1 + 5 * n : 1 + 6 * n], data[:, 1 + 6 * n : 1 + 7 * n]
     e, ed = q - qr, qd - qr_d
     win = t >= t[0] + (t[-1] - t[0]) / 2
     st = settling_time(t, e, 0.005)
@@ -164,8 +175,10 @@ def test_simulate_summary_matches_the_csv(tmp_path, W, tracking):
         assert (settle == "never") == (not np.isfinite(st[j]))
         if np.isfinite(st[j]):
             assert float(settle) == pytest.approx(st[j], rel=5e-3)
-        meets = (np.abs(e[win, j]).max() < PAPER_REQUIREMENTS["steady_abs_e_rad"]
-                 and np.abs(ed[win, j]).max() < PAPER_REQUIREMENTS["steady_abs_ed_rad_s"])
+        meets = (
+            np.abs(e[win, j]).max() < PAPER_REQUIREMENTS["steady_abs_e_rad"]
+            and np.abs(ed[win, j]).max() < PAPER_REQUIREMENTS["steady_abs_ed_rad_s"]
+        )
         assert meets == tracking[j]
         assert (verdict == "tracks") == tracking[j]
         sentence = f"smcgen: joint {j + 1} does not track: steady max |e| = "
@@ -215,7 +228,8 @@ def test_cmake_alias_target_and_libm_on_the_host(gen2, tmp_path):
     (tmp_path / "CMakeLists.txt").write_text(
         "cmake_minimum_required(VERSION 3.13)\nproject(app C)\n"
         f"add_subdirectory({gen2} smc2)\nadd_executable(app {gen2}/example_main.c)\n"
-        "target_link_libraries(app PRIVATE smc2::smc2)\n")
+        "target_link_libraries(app PRIVATE smc2::smc2)\n"
+    )
     _cmake(tmp_path, tmp_path / "b", "-DSMC_REAL_FLOAT=ON", "-DCMAKE_BUILD_TYPE=MinSizeRel")
     assert not (tmp_path / "b" / "smc2" / "smc2_example").exists()  # the example target is the project's own
     run = subprocess.run([str(tmp_path / "b" / "app")], capture_output=True, text=True, timeout=60)
@@ -279,8 +293,18 @@ def _unwritable_dir(tmp_path: Path) -> Path:
     pytest.skip("no unwritable folder available to root here")
 
 
-@pytest.mark.parametrize("cmd", [["montecarlo", "--runs", "1000000"], ["generate", "--n", "2"],
-                                 ["simulate", "--T", "1000"], ["design"], ["paper"], ["compare"], ["sampled"]])
+@pytest.mark.parametrize(
+    "cmd",
+    [
+        ["montecarlo", "--runs", "1000000"],
+        ["generate", "--n", "2"],
+        ["simulate", "--T", "1000"],
+        ["design"],
+        ["paper"],
+        ["compare"],
+        ["sampled"],
+    ],
+)
 def test_out_unwritable_fails_before_work(tmp_path, cmd):
     """--out inside an unwritable folder: exit 2 at once (a million runs would time out), one
     line naming the path as given, nothing created."""
@@ -298,8 +322,10 @@ def test_out_existing_file_for_a_folder_output(tmp_path, cmd):
     f = tmp_path / "afile"
     f.write_text("keep")
     line = _one_error(_cli(*cmd, "--out", f, timeout=120))
-    assert line == f"smcgen: error: --out {f}: exists and is a file; give a folder path (it is created or " \
-                   "replaced as a whole)"
+    assert (
+        line == f"smcgen: error: --out {f}: exists and is a file; give a folder path (it is created or "
+        "replaced as a whole)"
+    )
     assert f.read_text() == "keep"
 
 
@@ -372,7 +398,8 @@ def test_warning_is_one_line_like_an_error(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.splitlines() == [
         f"smcgen: warning: {path}:5: [nominal] lc[1] = 0.5 lies outside [0, l[1]] = [0, 0.4] "
-        "(a counterweight? kept as given)"]
+        "(a counterweight? kept as given)"
+    ]
     assert "UserWarning" not in proc.stderr and ".py" not in proc.stderr
 
 

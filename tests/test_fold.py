@@ -12,6 +12,7 @@ nominal and actual chains hold everywhere becomes constants in every kernel.  Ch
   computes what the --no-fold library and the independent references compute (1e-9), on random
   paper-link chains and on a general robot (only its default rows folded).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,15 +21,24 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from test_c_api import (
+    READINGS,
+    call_sim,
+    call_step,
+    make_case,
+    make_input,
+    make_params,
+    make_sim_case,
+    ref_sim,
+    ref_step,
+)
+from test_general_link import random_general_chain, rnea_general
 
 from conftest import SMC_E_FOLDED, SMC_E_PARAM, SMC_OK, Lib, assert_rel_close, make_random_state, raw, to_np
 from derive import load_library
 from derive.codegen.emit import GenerateConfig, default_robot, generate, plan
 from derive.codegen.plant import foldable_rows
 from derive.model.chain import PARAM_LAYOUT, ControllerSpec, PlanarChain, RobotSpec, param_count
-from test_c_api import (READINGS, call_sim, call_step, make_case, make_input, make_params, make_sim_case, ref_sim,
-                        ref_step)
-from test_general_link import random_general_chain, rnea_general
 
 NS = (2, 3)
 TOL = 1e-9
@@ -76,8 +86,8 @@ def test_every_defaulted_row_folds_unless_a_chain_sets_it(n):
         for k in range(n if per_joint else 1):
             other = _with(base, name, per_joint, _non_default(default), k)
             expect = tuple(r for r in all_rows if r != name)
-            assert foldable_rows(other, base) == expect, (name, k)      # the nominal sets it
-            assert foldable_rows(base, other) == expect, (name, k)      # the actual sets it
+            assert foldable_rows(other, base) == expect, (name, k)  # the nominal sets it
+            assert foldable_rows(base, other) == expect, (name, k)  # the actual sets it
     # a general chain sets every row: nothing folds
     gen = _setting_every_row(random_general_chain(np.random.default_rng(n), n))
     assert foldable_rows(gen, gen) == ()
@@ -85,8 +95,11 @@ def test_every_defaulted_row_folds_unless_a_chain_sets_it(n):
 
 def _instructions(config) -> dict:
     # (the estimators' gains kernels read only their gains and dt, never the chain: nothing folds)
-    return {s.name: (s.function.expand() if s.function.is_a("MXFunction") else s.function).n_instructions()
-            for s in plan(config).functions if s.kind != "estg"}
+    return {
+        s.name: (s.function.expand() if s.function.is_a("MXFunction") else s.function).n_instructions()
+        for s in plan(config).functions
+        if s.kind != "estg"
+    }
 
 
 @pytest.mark.parametrize("n", (2, 3, 6))
@@ -217,9 +230,10 @@ def test_folded_library_refuses_a_non_default_field(pair, n):
             assert reg(t.make_chain(other), t.vec(q), t.vec(qd), t.vec(qdd), y) == SMC_E_FOLDED, what
             assert list(y) == [7.0] * (7 * n * n)
             # sim_step: a folded field off its default in the plant, then in the controller's model
-            for sim in (replace(s, actual=_with(s.actual, name, per_joint, _non_default(default), k)),
-                        replace(s, c=replace(s.c, chain=_with(s.c.chain, name, per_joint, _non_default(default),
-                                                              k)))):
+            for sim in (
+                replace(s, actual=_with(s.actual, name, per_joint, _non_default(default), k)),
+                replace(s, c=replace(s.c, chain=_with(s.c.chain, name, per_joint, _non_default(default), k))),
+            ):
                 st, x, _ = call_sim(folded, sim, "lyapunov")
                 assert st == SMC_E_FOLDED, what
                 assert x.tolist() == s.x.tolist()
@@ -271,8 +285,9 @@ def general(tmp_path_factory):
 def test_general_robot_folds_only_its_default_rows(general, n, seed):
     robot, folded, kept = general[n]
     # gx and offset at 0 here, and the robot has no friction nor armature
-    assert set(foldable_rows(robot.nominal, robot.actual)) == {"gx", "offset", "fv", "fc", "armature"} & \
-        {r for r, _, _ in DEFAULTED}
+    assert set(foldable_rows(robot.nominal, robot.actual)) == {"gx", "offset", "fv", "fc", "armature"} & {
+        r for r, _, _ in DEFAULTED
+    }
     rng = np.random.default_rng([n, seed, 17])
     # another general chain of the same kind: lcy and sense at run time, gx and offset at 0
     chain = replace(random_general_chain(rng, n), gx=0.0, offset=(0.0,) * n)
@@ -297,8 +312,7 @@ def test_general_robot_folds_only_its_default_rows(general, n, seed):
     # a folded row set: refused by the folded library only
     t = folded.t
     moved = replace(chain, gx=1.5)
-    assert folded.inverse_dynamics(t.make_chain(moved), t.vec(q), t.vec(qd), t.vec(qdd), t.array()) == \
-        SMC_E_FOLDED
+    assert folded.inverse_dynamics(t.make_chain(moved), t.vec(q), t.vec(qd), t.vec(qdd), t.array()) == SMC_E_FOLDED
     kt = kept.t
     assert kept.inverse_dynamics(kt.make_chain(moved), kt.vec(q), kt.vec(qd), kt.vec(qdd), kt.array()) == SMC_OK
 
@@ -312,8 +326,13 @@ def test_cli_no_fold(tmp_path):
     from conftest import REPO
 
     def cli(*args):
-        return subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--n", "2", *args], cwd=REPO,
-                              capture_output=True, text=True, timeout=300)
+        return subprocess.run(
+            [sys.executable, "-m", "derive.cli", "generate", "--n", "2", *args],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
 
     for opts, folded in (((), {name for name, _, _ in DEFAULTED}), (("--no-fold",), set())):
         out = tmp_path / ("nofold" if opts else "fold")

@@ -14,6 +14,7 @@
   ``int f(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)``
   agree with Pinocchio's ``rnea`` / ``aba`` to 1e-9 relative.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -22,15 +23,14 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_pinocchio import pinocchio_chain
 
-from conftest import WARN, check, run
-from conftest import assert_rel_close, make_random_chain, make_random_state
+from conftest import WARN, assert_rel_close, check, make_random_chain, make_random_state, run
 from derive import PlanarChain, derive_dynamics
-from derive.model.chain import param_count
 from derive.codegen.controller import GAIN_NAMES, closed_loop_rhs, sim_kernel
 from derive.codegen.emit import MAX_N, GenerateConfig, default_robot, generate
 from derive.codegen.plant import forward_dynamics
-from test_pinocchio import pinocchio_chain
+from derive.model.chain import param_count
 
 RTOL = 1e-10
 
@@ -57,8 +57,9 @@ def tip_first_pivots(H: np.ndarray) -> np.ndarray:
 
 def pin_aba(chain: PlanarChain, q, qd, tau) -> np.ndarray:
     model = pinocchio_chain(chain)
-    return pin.aba(model, model.createData(), np.asarray(q, float), np.asarray(qd, float),
-                   np.asarray(tau, float)).copy()
+    return pin.aba(
+        model, model.createData(), np.asarray(q, float), np.asarray(qd, float), np.asarray(tau, float)
+    ).copy()
 
 
 @pytest.mark.slow
@@ -103,9 +104,11 @@ def test_forward_dynamics_long_chains_match_pinocchio(n):
 def test_dmin_is_not_positive_for_singular_inertia():
     """H singular (a tip without inertia, a pendulum without inertia) gives dmin <= 0, also when
     the zero pivot makes the pivots further in NaN."""
-    for chain in (PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=9.81),
-                  PlanarChain(l=[1.0, 0.5], m=[1.0, 0.5], lc=[0.5, 0.0], I=[0.1, 0.0], g=9.81),
-                  PlanarChain(l=[1.0, 0.5, 0.7], m=[1.0, 0.5, 0.3], lc=[0.5, 0.2, 0.0], I=[0.1, 0.1, 0.0], g=9.81)):
+    for chain in (
+        PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=9.81),
+        PlanarChain(l=[1.0, 0.5], m=[1.0, 0.5], lc=[0.5, 0.0], I=[0.1, 0.0], g=9.81),
+        PlanarChain(l=[1.0, 0.5, 0.7], m=[1.0, 0.5, 0.3], lc=[0.5, 0.2, 0.0], I=[0.1, 0.1, 0.0], g=9.81),
+    ):
         n = chain.n
         v = [0.3] * n
         _, dmin = fd_function(n)(v, v, v, chain.as_vector())
@@ -128,13 +131,21 @@ def test_sim_kernel_is_rk4_of_the_inline_rhs(n, law, reading):
     out = closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains)
     rhs = ca.Function("rhs", [x, ref, d, p0, pa] + g_syms, [out[0], out[4]])
     nominal, actual = make_random_chain(rng, n), make_random_chain(rng, n)
-    gv = [rng.uniform(1, 5, n), rng.uniform(1, 5, n), rng.uniform(0.5, 2, n), rng.uniform(1, 3, n),
-          rng.uniform(0.05, 0.2, n), np.full(n, 50.0), np.full(n, 10.0), 0.0]
+    gv = [
+        rng.uniform(1, 5, n),
+        rng.uniform(1, 5, n),
+        rng.uniform(0.5, 2, n),
+        rng.uniform(1, 3, n),
+        rng.uniform(0.05, 0.2, n),
+        np.full(n, 50.0),
+        np.full(n, 10.0),
+        0.0,
+    ]
     xs = np.concatenate([rng.uniform(-1, 1, n), rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n)])
     refs, ds, dt = rng.uniform(-1, 1, 9 * n), rng.uniform(-1, 1, 3 * n), 1e-3
     pn, pact = nominal.as_vector(), actual.as_vector()
     got = kern(xs, refs, ds, dt, pn, pact, *gv)
-    stage = [(refs[0:3 * n], ds[0:n]), (refs[3 * n:6 * n], ds[n:2 * n]), (refs[6 * n:], ds[2 * n:])]
+    stage = [(refs[0 : 3 * n], ds[0:n]), (refs[3 * n : 6 * n], ds[n : 2 * n]), (refs[6 * n :], ds[2 * n :])]
 
     def f(xx, i):
         k, dm = rhs(xx, stage[i][0], stage[i][1], pn, pact, *gv)
@@ -145,7 +156,7 @@ def test_sim_kernel_is_rk4_of_the_inline_rhs(n, law, reading):
     k3, d3 = f(xs + dt / 2 * k2, 1)
     k4, d4 = f(xs + dt * k3, 2)
     xn = xs + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    xn[2 * n:] = np.clip(xn[2 * n:], -gv[6], gv[6])
+    xn[2 * n :] = np.clip(xn[2 * n :], -gv[6], gv[6])
     np.testing.assert_allclose(np.array(got[0], float).ravel(), xn, rtol=1e-13, atol=1e-13)
     assert float(got[4]) == pytest.approx(min(d1, d2, d3, d4), rel=1e-13)
 
@@ -165,10 +176,10 @@ def big_lib(tmp_path_factory):
     gen = generate(GenerateConfig(N_BIG, default_robot(N_BIG)), root / "gen")
     srcs = [gen / f"smc{N_BIG}_kernels.c", gen / f"smc{N_BIG}.c", gen / "smc_runtime.c"]
     so = root / f"libsmc{N_BIG}.so"
-    check(run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", *WARN, "-I", gen, *srcs, "-lm", "-o", so]),
-          "gcc -O2 n = 30")
-    check(run(["gcc", "-std=c99", "-fsyntax-only", "-DSMC_REAL_FLOAT", *WARN, "-I", gen, srcs[0]]),
-          "gcc float n = 30")
+    check(
+        run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", *WARN, "-I", gen, *srcs, "-lm", "-o", so]), "gcc -O2 n = 30"
+    )
+    check(run(["gcc", "-std=c99", "-fsyntax-only", "-DSMC_REAL_FLOAT", *WARN, "-I", gen, srcs[0]]), "gcc float n = 30")
     return ctypes.CDLL(str(so))
 
 
@@ -176,7 +187,7 @@ def call_kernel(lib, name: str, args, n_out_sizes):
     """Call a CasADi kernel through its C signature with work arrays from ``{name}_work``."""
     fn = getattr(lib, name)
     work = getattr(lib, f"{name}_work")
-    sizes = [ctypes.c_int() for _ in range(4)]   # casadi_int is int (emit.py)
+    sizes = [ctypes.c_int() for _ in range(4)]  # casadi_int is int (emit.py)
     assert work(*[ctypes.byref(s) for s in sizes]) == 0
     sz_arg, sz_res, sz_iw, sz_w = (s.value for s in sizes)
     bufs = [np.ascontiguousarray(a, dtype=np.float64) for a in args]
@@ -185,8 +196,13 @@ def call_kernel(lib, name: str, args, n_out_sizes):
     res = (_ARR * max(sz_res, 1))(*[o.ctypes.data_as(_ARR) for o in outs])
     iw = (ctypes.c_int * max(sz_iw, 1))()
     w = (ctypes.c_double * max(sz_w, 1))()
-    fn.argtypes = [ctypes.POINTER(_ARR), ctypes.POINTER(_ARR), ctypes.POINTER(ctypes.c_int),
-                   ctypes.POINTER(ctypes.c_double), ctypes.c_int]
+    fn.argtypes = [
+        ctypes.POINTER(_ARR),
+        ctypes.POINTER(_ARR),
+        ctypes.POINTER(ctypes.c_int),
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.c_int,
+    ]
     fn.restype = ctypes.c_int
     assert fn(arg, res, iw, w, 0) == 0
     return outs

@@ -11,6 +11,7 @@
   with 20 % more mass and its disturbance, decimal-clean numbers, plain numbers in messages;
 * simulate's advice for a joint that does not track names the W to use, not 'run design'.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -23,7 +24,7 @@ import pytest
 
 from conftest import REPO
 from derive import derive_dynamics, load_robot
-from derive.model.chain import FRICTION_WIDTH, PlanarChain, RobotSpec, ControllerSpec
+from derive.model.chain import FRICTION_WIDTH, ControllerSpec, PlanarChain, RobotSpec
 from derive.model.urdf import _decimal_clean, urdf_to_toml
 from derive.sim.reference import Case, simulate
 from derive.studies.defaults import DISTURBANCE_FRACTION, is_paper_robot, robot_case
@@ -42,9 +43,16 @@ def _cli(*args):
 def _geared(n: int, rng) -> PlanarChain:
     l = rng.uniform(0.2, 0.5, n)
     m = rng.uniform(0.5, 2.0, n)
-    return PlanarChain(l=l.tolist(), m=m.tolist(), lc=(0.5 * l).tolist(), I=(m * l * l / 12).tolist(), g=9.81,
-                       fv=rng.uniform(0.1, 0.8, n).tolist(), fc=rng.uniform(0.1, 0.5, n).tolist(),
-                       armature=rng.uniform(0.005, 0.05, n).tolist())
+    return PlanarChain(
+        l=l.tolist(),
+        m=m.tolist(),
+        lc=(0.5 * l).tolist(),
+        I=(m * l * l / 12).tolist(),
+        g=9.81,
+        fv=rng.uniform(0.1, 0.8, n).tolist(),
+        fc=rng.uniform(0.1, 0.5, n).tolist(),
+        armature=rng.uniform(0.005, 0.05, n).tolist(),
+    )
 
 
 @pytest.mark.parametrize("friction", ["reference", "measured"])
@@ -58,12 +66,14 @@ def test_condition_terms_match_finite_difference(seed, friction):
     rng = np.random.default_rng([24, seed])
     n = 2
     nom = _geared(n, rng)
-    act = dataclasses.replace(nom, m=[1.2 * v for v in nom.m], fc=[0.7 * v for v in nom.fc],
-                              fv=[1.3 * v for v in nom.fv])
+    act = dataclasses.replace(
+        nom, m=[1.2 * v for v in nom.m], fc=[0.7 * v for v in nom.fc], fv=[1.3 * v for v in nom.fv]
+    )
     case = Case(c=(0.3, -0.2), a=(0.2, -0.15), D=(0.0, 0.0))
     alpha = [4.0, 4.0]
-    wb = condition_bound(nom, [("a", act)], case, alpha, "lyapunov", T=2.0, dt_eval=0.01, disturbance="case",
-                         friction=friction)
+    wb = condition_bound(
+        nom, [("a", act)], case, alpha, "lyapunov", T=2.0, dt_eval=0.01, disturbance="case", friction=friction
+    )
     t = wb.t
     h = 1e-6
     fn, fa = derive_dynamics(n).numeric(nom), derive_dynamics(n).numeric(act)
@@ -72,8 +82,13 @@ def test_condition_terms_match_finite_difference(seed, friction):
         q, qd, qdd, _ = sliding_trajectory(case, alpha, np.array([0.0, tt]))
         q, qd, qdd = q[1], qd[1], qdd[1]
         u = case.reference(tt)[1] if friction == "reference" else qd
-        phi = (fn.H(q) @ qdd + fn.M(q, qd) @ qd + fn.G(q) + np.asarray(nom.fv) * u
-               + np.asarray(nom.fc) * np.tanh(u / FRICTION_WIDTH)) - fa.inverse_dynamics(q, qd, qdd)
+        phi = (
+            fn.H(q) @ qdd
+            + fn.M(q, qd) @ qd
+            + fn.G(q)
+            + np.asarray(nom.fv) * u
+            + np.asarray(nom.fc) * np.tanh(u / FRICTION_WIDTH)
+        ) - fa.inverse_dynamics(q, qd, qdd)
         ud = case.reference(tt)[2] if friction == "reference" else qdd
         slope = np.asarray(nom.fc) * (1 - np.tanh(u / FRICTION_WIDTH) ** 2) / FRICTION_WIDTH * ud
         return np.linalg.solve(fn.H(q), phi), qd, u, np.linalg.solve(fn.H(q), slope)
@@ -177,8 +192,9 @@ def test_import_names_and_designs_the_pendulum(tmp_path):
     assert np.all(np.abs(num.G(np.asarray(case.c))) <= np.asarray(ctl.tau_max))
     from derive.sim.csim import simulate_c
 
-    heavy = dataclasses.replace(robot.actual, m=[robot.actual.m[0], 1.2 * robot.actual.m[1]],
-                                I=[robot.actual.I[0], 1.2 * robot.actual.I[1]])
+    heavy = dataclasses.replace(
+        robot.actual, m=[robot.actual.m[0], 1.2 * robot.actual.m[1]], I=[robot.actual.I[0], 1.2 * robot.actual.I[1]]
+    )
     res = simulate_c(robot.nominal, heavy, ctl.alpha, ctl.W, case=case, T=6.0, tau_max=ctl.tau_max, z_max=ctl.z_max)
     e, _ = res.errors(case)
     assert np.abs(e[res.t >= 3.0]).max() <= 2e-3
@@ -246,8 +262,21 @@ velocity = [2.5, 2.5]
 def excitation(tmp_path_factory):
     d = tmp_path_factory.mktemp("excite")
     (d / "arm.toml").write_text(ARM2)
-    proc = _cli("excite", "--robot", d / "arm.toml", "--T", "4", "--dt", "0.002", "--qlim", "1", "--qd-max", "1.5",
-                "--out", d / "exc.csv")
+    proc = _cli(
+        "excite",
+        "--robot",
+        d / "arm.toml",
+        "--T",
+        "4",
+        "--dt",
+        "0.002",
+        "--qlim",
+        "1",
+        "--qd-max",
+        "1.5",
+        "--out",
+        d / "exc.csv",
+    )
     assert proc.returncode == 0, proc.stderr
     return d
 
@@ -263,27 +292,56 @@ def test_excite_simulate_identify_predict(excitation):
     log = np.loadtxt(d / "log.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(log[:, 0], exc[:, 0])
     assert np.abs(log[:, 1:3] - exc[:, 1:3]).max() < 5e-3
-    proc = _cli("identify", "--robot", d / "arm.toml", "--log", d / "log.csv", "--torque", "sampled", "--window", "0.1",
-                "--out", d / "id.toml")
+    proc = _cli(
+        "identify",
+        "--robot",
+        d / "arm.toml",
+        "--log",
+        d / "log.csv",
+        "--torque",
+        "sampled",
+        "--window",
+        "0.1",
+        "--out",
+        d / "id.toml",
+    )
     assert proc.returncode == 0, proc.stderr
     ch = load_robot(d / "id.toml").nominal
     np.testing.assert_allclose(ch.fv, [0.4, 0.2], rtol=2e-2)
     np.testing.assert_allclose(ch.fc, [0.3, 0.15], rtol=2e-2)
     rms_id = [float(x) for x in proc.stdout.split("residual RMS per joint [N m]: ")[1].splitlines()[0].split(", ")]
-    proc = _cli("predict", "--robot", d / "id.toml", "--log", d / "log.csv", "--torque", "sampled", "--window", "0.1",
-                "--out", d / "pred.csv")
+    proc = _cli(
+        "predict",
+        "--robot",
+        d / "id.toml",
+        "--log",
+        d / "log.csv",
+        "--torque",
+        "sampled",
+        "--window",
+        "0.1",
+        "--out",
+        d / "pred.csv",
+    )
     assert proc.returncode == 0, proc.stderr
     rms_pr = [float(part.split(" ")[0]) for part in proc.stdout.split("[N m]: ")[1].split(", ")]
     np.testing.assert_allclose(rms_pr, rms_id, rtol=1e-3)
 
 
-@pytest.mark.parametrize("edit,expect", [
-    (lambda rows: [rows[0].replace(",ddq2", "")] + [",".join(r.split(",")[:-1]) for r in rows[1:]],
-     "missing column 'ddq2'"),
-    (lambda rows: rows[:5] + [rows[6], rows[5]] + rows[7:], "time does not increase"),
-    (lambda rows: rows[:10] + [",".join([rows[10].split(",")[0], "0.9"] + rows[10].split(",")[2:])] + rows[11:],
-     "more than its speed limit"),
-])
+@pytest.mark.parametrize(
+    "edit,expect",
+    [
+        (
+            lambda rows: [rows[0].replace(",ddq2", "")] + [",".join(r.split(",")[:-1]) for r in rows[1:]],
+            "missing column 'ddq2'",
+        ),
+        (lambda rows: rows[:5] + [rows[6], rows[5]] + rows[7:], "time does not increase"),
+        (
+            lambda rows: rows[:10] + [",".join([rows[10].split(",")[0], "0.9"] + rows[10].split(",")[2:])] + rows[11:],
+            "more than its speed limit",
+        ),
+    ],
+)
 def test_bad_reference_is_one_line(excitation, tmp_path, edit, expect):
     rows = (excitation / "exc.csv").read_text().splitlines()
     bad = tmp_path / "bad.csv"

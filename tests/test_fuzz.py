@@ -8,6 +8,7 @@ of that on n = 2 in float and on n = 3.  It starts from a copy of the checked-in
 ``runtime_c/fuzz/corpus`` (never written to).  Two mutated libraries prove that the harness
 catches a broken contract.
 """
+
 from __future__ import annotations
 
 import os
@@ -31,8 +32,15 @@ pytestmark = pytest.mark.fuzz
 FUZZ_SRC = REPO / "runtime_c" / "fuzz"
 CORPUS = FUZZ_SRC / "corpus"
 CLANG = os.environ.get("SMC_FUZZ_CC", "clang")
-FUZZ_FLAGS = ["-g", "-O1", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all", "-std=c99",
-              "-Wall", "-Wextra"]
+FUZZ_FLAGS = [
+    "-g",
+    "-O1",
+    "-fsanitize=fuzzer,address,undefined",
+    "-fno-sanitize-recover=all",
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+]
 SECONDS = float(os.environ.get("SMC_FUZZ_SECONDS", "20"))
 MIN_EXECS_PER_SECOND = 100  # far below what any machine does (~10^4/s); catches a stuck run
 
@@ -40,10 +48,16 @@ MIN_EXECS_PER_SECOND = 100  # far below what any machine does (~10^4/s); catches
 RUNS = [(2, "double", 1.0), (2, "float", 0.25), (3, "double", 0.25)]
 # mutants: (name, replace this in smcN.c, by this, the violation the fuzzer must report)
 MUTANTS = {
-    "safe-torque-zero": ("tau_out[i] = (ctrl && isfinite(ctrl->tau[i])) ? ctrl->tau[i] : SMC_LIT(0.0);",
-                         "tau_out[i] = SMC_LIT(0.0);", "error without the safe torque in tau_out"),
-    "no-dt-check": ("    if (st == SMC_OK && !(isfinite(dt) && dt > SMC_LIT(0.0))) {",
-                    "    if (st == SMC_OK && !isfinite(dt)) {", "SMC_OK for a dt that is not finite and > 0"),
+    "safe-torque-zero": (
+        "tau_out[i] = (ctrl && isfinite(ctrl->tau[i])) ? ctrl->tau[i] : SMC_LIT(0.0);",
+        "tau_out[i] = SMC_LIT(0.0);",
+        "error without the safe torque in tau_out",
+    ),
+    "no-dt-check": (
+        "    if (st == SMC_OK && !(isfinite(dt) && dt > SMC_LIT(0.0))) {",
+        "    if (st == SMC_OK && !isfinite(dt)) {",
+        "SMC_OK for a dt that is not finite and > 0",
+    ),
 }
 
 
@@ -79,8 +93,20 @@ class _Builds:
             lib_c = out / f"smc{n}.c"
             lib_c.write_text(text.replace(old, new))
         exe = out / f"fuzz_smc{n}"
-        _cc([*_flags(precision), f"-DSMC_N={n}", f"-I{gen}", str(FUZZ_SRC / "fuzz_smc.c"), str(lib_c),
-             str(gen / "smc_runtime.c"), str(kernels), "-lm", "-o", str(exe)])
+        _cc(
+            [
+                *_flags(precision),
+                f"-DSMC_N={n}",
+                f"-I{gen}",
+                str(FUZZ_SRC / "fuzz_smc.c"),
+                str(lib_c),
+                str(gen / "smc_runtime.c"),
+                str(kernels),
+                "-lm",
+                "-o",
+                str(exe),
+            ]
+        )
         return exe
 
 
@@ -91,8 +117,11 @@ def _flags(precision: str) -> list:
 def _cc(args: list) -> None:
     cmd = [CLANG, *args]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    hint = ("\n(libFuzzer's runtime is missing: apt-get install libclang-rt-14-dev)"
-            if "libclang_rt.fuzzer" in proc.stderr else "")
+    hint = (
+        "\n(libFuzzer's runtime is missing: apt-get install libclang-rt-14-dev)"
+        if "libclang_rt.fuzzer" in proc.stderr
+        else ""
+    )
     assert proc.returncode == 0, f"building the fuzzer failed:\n$ {' '.join(cmd)}\n{proc.stderr[-4000:]}{hint}"
 
 
@@ -145,11 +174,15 @@ def test_fuzz_finds_nothing(fuzzers, tmp_path, n, precision, share):
     seconds = max(5, int(round(SECONDS * share)))
     proc = run_fuzzer(fuzzers[(n, precision, None)], tmp_path, [f"-max_total_time={seconds}"])
     found = _findings(tmp_path)
-    violation = [ln for ln in proc.stderr.splitlines() if "CONTRACT VIOLATION" in ln or "ERROR:" in ln
-                 or "runtime error" in ln]
+    violation = [
+        ln for ln in proc.stderr.splitlines() if "CONTRACT VIOLATION" in ln or "ERROR:" in ln or "runtime error" in ln
+    ]
     assert proc.returncode == 0 and not found, (
         f"fuzzer n={n} {precision}: exit {proc.returncode}, artifacts {found} in {tmp_path}\n"
-        + "\n".join(violation[:5]) + "\n--- stderr tail\n" + proc.stderr[-4000:])
+        + "\n".join(violation[:5])
+        + "\n--- stderr tail\n"
+        + proc.stderr[-4000:]
+    )
     execs = _executed(proc.stderr)
     rate = execs / seconds
     print(f"fuzz n={n} {precision}: {execs} executions in {seconds} s ({rate:.0f}/s)")

@@ -21,6 +21,7 @@ with the derivation:
 The paper's chain (lcy = 0, offset = 0, sense = +1, gx = 0) gives the same numbers as
 before the general link: checked bit for bit against the paper-link model.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -40,8 +41,9 @@ from derive.model.chain import PARAM_LAYOUT, RobotError, param_count
 
 EPS = float(np.finfo(float).eps)
 NS = tuple(range(1, 9))
-PROPS = settings(max_examples=12, deadline=None, derandomize=True, database=None,
-                 suppress_health_check=[HealthCheck.too_slow])
+PROPS = settings(
+    max_examples=12, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 # ---------------------------------------------------------------------------------------
@@ -72,8 +74,17 @@ def general_chains(draw, n):
     g, gx = draw(_fl(-20.0, 20.0)), draw(_fl(-20.0, 20.0))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return PlanarChain(l=l.tolist(), m=m.tolist(), lc=lc.tolist(), I=I.tolist(), g=g, lcy=lcy.tolist(),
-                           offset=offset, sense=sense, gx=gx)
+        return PlanarChain(
+            l=l.tolist(),
+            m=m.tolist(),
+            lc=lc.tolist(),
+            I=I.tolist(),
+            g=g,
+            lcy=lcy.tolist(),
+            offset=offset,
+            sense=sense,
+            gx=gx,
+        )
 
 
 @st.composite
@@ -95,9 +106,13 @@ def _replace(chain: PlanarChain, **kw) -> PlanarChain:
 def random_general_chain(rng: np.random.Generator, n: int) -> PlanarChain:
     """A random general chain from numpy (for the non-hypothesis tests)."""
     base = make_random_chain(rng, n)
-    return _replace(base, lcy=(rng.uniform(-0.5, 0.5, n) * np.asarray(base.l)).tolist(),
-                               offset=rng.uniform(-np.pi, np.pi, n).tolist(),
-                               sense=rng.choice([-1.0, 1.0], n).tolist(), gx=float(rng.uniform(-10, 10)))
+    return _replace(
+        base,
+        lcy=(rng.uniform(-0.5, 0.5, n) * np.asarray(base.l)).tolist(),
+        offset=rng.uniform(-np.pi, np.pi, n).tolist(),
+        sense=rng.choice([-1.0, 1.0], n).tolist(),
+        gx=float(rng.uniform(-10, 10)),
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -167,7 +182,7 @@ def rnea_general(chain: PlanarChain, q, qd, qdd) -> np.ndarray:
     aP = np.zeros((n + 1, 2))
     aC = np.zeros((n, 2))
     for a in range(n):
-        r = lc[a] * e[a] + lcy[a] * ep[a]                   # centre of mass from joint a
+        r = lc[a] * e[a] + lcy[a] * ep[a]  # centre of mass from joint a
         rp = np.array([-r[1], r[0]])
         aC[a] = aP[a] + al[a] * rp - w[a] ** 2 * r
         aP[a + 1] = aP[a] + l[a] * (al[a] * ep[a] - w[a] ** 2 * e[a])
@@ -282,7 +297,7 @@ def test_sense_and_offset_are_reparametrisations(n, data):
     tol = 1e-12 * _scale(chain, q, qd, qdd)
     assert np.max(np.abs(sign * tau_f - tau)) <= tol
     zero = _replace(chain, offset=(0.0,) * n)
-    shift = np.asarray(chain.offset) * s    # sense_k (q_k + sense_k o_k) = sense_k q_k + o_k
+    shift = np.asarray(chain.offset) * s  # sense_k (q_k + sense_k o_k) = sense_k q_k + o_k
     tau_z = nm.numeric(zero).inverse_dynamics(q + shift, qd, qdd)
     assert np.max(np.abs(tau_z - tau)) <= tol
 
@@ -305,29 +320,69 @@ def test_paper_link_numbers_unchanged(n):
     fG = sp.lambdify([paper.q, paper.params], paper.G, modules="numpy")
     q, qd, qdd = make_random_state(rng, n)
     nm = model.numeric(chain)
-    np.testing.assert_allclose(nm.H(q), np.array(fH(list(q), list(chain.as_vector())), float), rtol=1e-15,
-                               atol=1e-15)
-    np.testing.assert_allclose(nm.G(q), np.array(fG(list(q), list(chain.as_vector())), float).reshape(n),
-                               rtol=1e-14, atol=1e-14)
-    np.testing.assert_allclose(nm.inverse_dynamics(q, qd, qdd), rnea_general(chain, q, qd, qdd), rtol=1e-12,
-                               atol=1e-12 * _scale(chain, q, qd, qdd))
+    np.testing.assert_allclose(nm.H(q), np.array(fH(list(q), list(chain.as_vector())), float), rtol=1e-15, atol=1e-15)
+    np.testing.assert_allclose(
+        nm.G(q), np.array(fG(list(q), list(chain.as_vector())), float).reshape(n), rtol=1e-14, atol=1e-14
+    )
+    np.testing.assert_allclose(
+        nm.inverse_dynamics(q, qd, qdd),
+        rnea_general(chain, q, qd, qdd),
+        rtol=1e-12,
+        atol=1e-12 * _scale(chain, q, qd, qdd),
+    )
 
 
 def test_layout_extends_the_paper_layout():
     """The flat vector starts with the paper's [l, m, lc, I, g]; the general entries follow, then
     the joint terms fv, fc, armature."""
-    c = PlanarChain(l=[1.0, 0.8], m=[1.0, 2.0], lc=[0.5, 0.4], I=[0.1, 0.05], g=9.81, lcy=[0.01, -0.02],
-                    offset=[0.3, -0.2], sense=[1, -1], gx=1.5, fv=[0.3, 0.2], fc=[0.5, 0.4], armature=[0.05, 0.02])
+    c = PlanarChain(
+        l=[1.0, 0.8],
+        m=[1.0, 2.0],
+        lc=[0.5, 0.4],
+        I=[0.1, 0.05],
+        g=9.81,
+        lcy=[0.01, -0.02],
+        offset=[0.3, -0.2],
+        sense=[1, -1],
+        gx=1.5,
+        fv=[0.3, 0.2],
+        fc=[0.5, 0.4],
+        armature=[0.05, 0.02],
+    )
     v = c.as_vector()
     assert len(v) == param_count(2) == 5 * 2 + 2 + 2 * 2 + 3 * 2
     assert v[:9] == (1.0, 0.8, 1.0, 2.0, 0.5, 0.4, 0.1, 0.05, 9.81)
     assert v[9:] == (1.5, 0.01, -0.02, 0.3, -0.2, 1.0, -1.0, 0.3, 0.2, 0.5, 0.4, 0.05, 0.02)
     assert PlanarChain.from_vector(2, v) == c
-    assert [r[0] for r in PARAM_LAYOUT] == ["l", "m", "lc", "I", "g", "gx", "lcy", "offset", "sense", "fv", "fc",
-                                            "armature"]
-    assert [str(s) for s in derive_dynamics(2).params][9:] == ["gx", "lcy1", "lcy2", "offset1", "offset2",
-                                                               "sense1", "sense2", "fv1", "fv2", "fc1", "fc2",
-                                                               "armature1", "armature2"]
+    assert [r[0] for r in PARAM_LAYOUT] == [
+        "l",
+        "m",
+        "lc",
+        "I",
+        "g",
+        "gx",
+        "lcy",
+        "offset",
+        "sense",
+        "fv",
+        "fc",
+        "armature",
+    ]
+    assert [str(s) for s in derive_dynamics(2).params][9:] == [
+        "gx",
+        "lcy1",
+        "lcy2",
+        "offset1",
+        "offset2",
+        "sense1",
+        "sense2",
+        "fv1",
+        "fv2",
+        "fc1",
+        "fc2",
+        "armature1",
+        "armature2",
+    ]
 
 
 def test_defaults_and_dict_of_a_paper_chain():
@@ -340,15 +395,18 @@ def test_defaults_and_dict_of_a_paper_chain():
     assert d["sense"] == [-1.0] and "lcy" not in d
 
 
-@pytest.mark.parametrize("kw, msg", [
-    ({"sense": [0.5]}, r"'sense\[1\]' must be 1 or -1"),
-    ({"sense": [0.0]}, r"'sense\[1\]' must be 1 or -1"),
-    ({"sense": [1.0, 1.0]}, "'sense' has 2 entries"),
-    ({"offset": [math.nan]}, r"'offset\[1\]' must be finite"),
-    ({"lcy": ["a"]}, r"'lcy\[1\]' must be a number"),
-    ({"gx": math.inf}, "'gx' must be a finite number"),
-    ({"gx": True}, "'gx' must be a finite number"),
-])
+@pytest.mark.parametrize(
+    "kw, msg",
+    [
+        ({"sense": [0.5]}, r"'sense\[1\]' must be 1 or -1"),
+        ({"sense": [0.0]}, r"'sense\[1\]' must be 1 or -1"),
+        ({"sense": [1.0, 1.0]}, "'sense' has 2 entries"),
+        ({"offset": [math.nan]}, r"'offset\[1\]' must be finite"),
+        ({"lcy": ["a"]}, r"'lcy\[1\]' must be a number"),
+        ({"gx": math.inf}, "'gx' must be a finite number"),
+        ({"gx": True}, "'gx' must be a finite number"),
+    ],
+)
 def test_bad_general_fields(kw, msg):
     """Each general field is validated and named in the message."""
     with pytest.raises(RobotError, match=msg):
@@ -360,8 +418,10 @@ def test_robot_file_general_keys_round_trip(tmp_path):
     from derive.model.chain import dump_robot, load_robot
 
     path = tmp_path / "r.toml"
-    path.write_text('name = "g"\n[nominal]\nl = [1.0, 0.5]\nm = [1.0, 1.0]\nlc = [0.5, 0.2]\nI = [0.1, 0.1]\n'
-                    'g = 9.81\ngx = -0.5\nlcy = [0.0, 0.05]\noffset = [0.0, 1.5707963267948966]\nsense = [1, -1]\n')
+    path.write_text(
+        'name = "g"\n[nominal]\nl = [1.0, 0.5]\nm = [1.0, 1.0]\nlc = [0.5, 0.2]\nI = [0.1, 0.1]\n'
+        "g = 9.81\ngx = -0.5\nlcy = [0.0, 0.05]\noffset = [0.0, 1.5707963267948966]\nsense = [1, -1]\n"
+    )
     spec = load_robot(path)
     assert spec.nominal.sense == (1.0, -1.0) and spec.actual == spec.nominal and spec.nominal.gx == -0.5
     path2 = tmp_path / "r2.toml"
@@ -402,8 +462,17 @@ def test_reference_simulation_exact_general_model_follows_the_surface():
     e(t) = (e0 + (ed0 + a e0) t) exp(-a t), as for the paper's link."""
     from derive.sim.reference import Case, simulate
 
-    chain = PlanarChain(l=[1.0, 0.8, 0.6], m=[1.2, 0.9, 0.5], lc=[0.45, 0.1, 0.3], I=[0.1, 0.05, 0.02],
-                        g=9.81, lcy=[0.05, 0.2, -0.1], offset=[0.4, -1.0, 2.5], sense=[-1, 1, -1], gx=-3.0)
+    chain = PlanarChain(
+        l=[1.0, 0.8, 0.6],
+        m=[1.2, 0.9, 0.5],
+        lc=[0.45, 0.1, 0.3],
+        I=[0.1, 0.05, 0.02],
+        g=9.81,
+        lcy=[0.05, 0.2, -0.1],
+        offset=[0.4, -1.0, 2.5],
+        sense=[-1, 1, -1],
+        gx=-3.0,
+    )
     case = Case.paper(3, D=0.0)
     W = np.array([1.0, 2.0, 3.0])
     alpha = [2.0, 3.0, 4.0]

@@ -1,6 +1,7 @@
 """Parameter hoisting (derive/codegen/hoist.py): the step kernel without its parameter-only
 arithmetic, and the derive kernel that computes it once, together equal the kernel they came
 from, exactly (the same operations on the same operands), and the step repeats none of it."""
+
 from __future__ import annotations
 
 import casadi as ca
@@ -39,7 +40,7 @@ def _param_only_instructions(f: ca.Function, param_inputs) -> int:
 
 def test_hoisting_a_small_function_is_exact_and_complete():
     x, p = ca.SX.sym("x", 2), ca.SX.sym("pk", 3)
-    j = p[0] + p[1] * p[2] ** 2            # parameter-only
+    j = p[0] + p[1] * p[2] ** 2  # parameter-only
     out = [ca.sin(x[0]) * j - p[1], x[1] * (p[0] * p[0]) + j * x[0], -p[2]]
     f = ca.Function("f", [x, p], [ca.vertcat(*out)], ["x", "pk"], ["y"])
     step, derive = hoist_parameters(f, "pk")
@@ -93,8 +94,13 @@ def test_step_kernels_repeat_no_parameter_arithmetic_and_equal_the_unsplit_kerne
         assert d.numel_out(0) >= n, key  # at least one composite inertia per link
         # the unsplit kernel: step with dk = derive(pk), as one Function of the same inputs
         syms = [ca.SX.sym(nm, f.sparsity_in(i)) for i, nm in enumerate(names[:-1])]
-        whole = ca.Function("whole", syms, f.call(syms + [d.call([syms[ipk]])[0]]), names[:-1],
-                            [f.name_out(i) for i in range(f.n_out())])
+        whole = ca.Function(
+            "whole",
+            syms,
+            f.call(syms + [d.call([syms[ipk]])[0]]),
+            names[:-1],
+            [f.name_out(i) for i in range(f.n_out())],
+        )
         assert _param_only_instructions(whole, {ipk}) > _param_only_instructions(f, {ipk, idk})
         step2, derive2 = hoist_parameters(whole, "pk")
         assert _param_only_instructions(step2, {ipk, idk}) == 0, key

@@ -3,6 +3,7 @@ one (issue 11): the C compiles with -Werror (double and float), the objects defi
 the plain library's symbols (nm), and ``make -n`` / a ``cmake`` configure of the generated
 folder run exactly the plain library's commands.  A handful of examples: each compiles C.
 """
+
 from __future__ import annotations
 
 import re
@@ -17,8 +18,7 @@ from derive.cli import main
 from derive.model.chain import _toml_string
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
-WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
-        "-Wfloat-conversion"]
+WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion", "-Wfloat-conversion"]
 ROBOT = """[nominal]
 l = [0.8]
 m = [1.2]
@@ -49,15 +49,19 @@ def _symbols(gen: Path, build: Path, precision: str) -> dict:
 
 
 def _make_n(gen: Path) -> dict:
-    return {tgt: subprocess.run(["make", "-n", "-C", str(gen), *([tgt] if tgt else [])], check=True,
-                                capture_output=True, text=True).stdout.replace(str(gen), "<GEN>")
-            for tgt in ("", "example", "clean")}
+    return {
+        tgt: subprocess.run(
+            ["make", "-n", "-C", str(gen), *([tgt] if tgt else [])], check=True, capture_output=True, text=True
+        ).stdout.replace(str(gen), "<GEN>")
+        for tgt in ("", "example", "clean")
+    }
 
 
 def _cmake_trace(gen: Path, build: Path) -> list:
     """The commands a cmake configure of the folder runs (its CMakeLists.txt lines, expanded)."""
-    proc = subprocess.run(["cmake", "-S", str(gen), "-B", str(build), "--trace-expand"], check=True,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        ["cmake", "-S", str(gen), "-B", str(build), "--trace-expand"], check=True, capture_output=True, text=True
+    )
     lines = [ln for ln in proc.stderr.splitlines() if ln.startswith(str(gen / "CMakeLists.txt") + "(")]
     return [ln.replace(str(gen), "<GEN>").replace(str(build), "<BUILD>") for ln in lines]
 
@@ -66,8 +70,11 @@ def _cmake_trace(gen: Path, build: Path) -> list:
 def plain(tmp_path_factory):
     base = tmp_path_factory.mktemp("plain")
     gen = _generate(base, "plain")
-    return {"syms": {p: _symbols(gen, base / "obj", p) for p in ("double", "float")}, "make": _make_n(gen),
-            "cmake": _cmake_trace(gen, base / "cmake")}
+    return {
+        "syms": {p: _symbols(gen, base / "obj", p) for p in ("double", "float")},
+        "make": _make_n(gen),
+        "cmake": _cmake_trace(gen, base / "cmake"),
+    }
 
 
 @pytest.mark.slow

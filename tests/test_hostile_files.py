@@ -6,6 +6,7 @@
   symbolic link inside an existing output is removed as a link, never followed; an output path
   that is itself a link is refused; an ``--out`` root that is a link is followed (the user's path).
 """
+
 from __future__ import annotations
 
 import os
@@ -48,8 +49,12 @@ def test_fifo_device_and_folder_are_refused_without_waiting(tmp_path):
     os.mkfifo(fifo)
     # in a child process with a timeout: a blocking open would hang the test otherwise
     for path in (fifo, Path("/dev/zero"), tmp_path):
-        proc = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--robot", str(path), "--out",
-                               str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-m", "derive.cli", "generate", "--robot", str(path), "--out", str(tmp_path / "o")],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert proc.returncode == 2 and "not a regular file" in proc.stderr, proc.stderr
         assert proc.stderr.count("\n") == 1
 
@@ -101,8 +106,7 @@ def test_billion_laughs_is_refused_before_expansion(tmp_path):
 def test_external_entity_is_refused_and_not_read(tmp_path):
     secret = tmp_path / "secret.txt"
     secret.write_text("TOP SECRET")
-    doc = (f'<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY x SYSTEM "file://{secret}">]>\n'
-           '<robot name="a">&x;</robot>\n')
+    doc = f'<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY x SYSTEM "file://{secret}">]>\n<robot name="a">&x;</robot>\n'
     with pytest.raises(InputError, match="not accepted") as info:
         parse_xml(doc, "ext.urdf")
     assert "SECRET" not in str(info.value)
@@ -119,8 +123,11 @@ def test_undeclared_entity_and_malformed_xml_are_one_line():
 
 
 def test_plain_xml_parses_with_predefined_entities():
-    root = parse_xml(b'<?xml version="1.0" encoding="UTF-8"?>\n<!-- c -->\n<robot name="a&amp;b">'
-                     b'<link name="l1"><inertial><mass value="1.5"/></inertial></link>x&#65;</robot>', "ok.urdf")
+    root = parse_xml(
+        b'<?xml version="1.0" encoding="UTF-8"?>\n<!-- c -->\n<robot name="a&amp;b">'
+        b'<link name="l1"><inertial><mass value="1.5"/></inertial></link>x&#65;</robot>',
+        "ok.urdf",
+    )
     assert root.tag == "robot" and root.get("name") == "a&b"
     assert root.find("link/inertial/mass").get("value") == "1.5"
     assert root.text is None and root.find("link").tail == "xA"

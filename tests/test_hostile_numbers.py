@@ -6,6 +6,7 @@ of its SI unit (I and tau_max, of dimension kg m^2, within [1e-18, 1e18]); H(q) 
 with condition number <= 1 / (4 n eps) at q = 0, pi and 32 fixed q (double at load; float for
 ``simulate --precision float``).
 """
+
 from __future__ import annotations
 
 import math
@@ -19,9 +20,15 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from derive.cli import main
-from derive.model.chain import (BAND, ControllerSpec, PlanarChain, RobotError, RobotSpec, check_usable, dump_robot,
-                                load_robot, mass_matrix)
 from derive.codegen.emit import MAX_N
+from derive.model.chain import (
+    BAND,
+    PlanarChain,
+    RobotError,
+    check_usable,
+    load_robot,
+    mass_matrix,
+)
 from derive.model.dynamics import derive_dynamics
 from derive.sim.csim import build_sim_program, sim_command
 from derive.sim.reference import Case
@@ -54,10 +61,13 @@ def test_the_issue_example_is_refused_with_the_reason(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("field, ok, bad", [
-    ("l", [1e-6, 1e6], [0.99e-6, 1.01e6]),
-    ("m", [1e-6, 1e6], [0.99e-6, 1.01e6]),
-])
+@pytest.mark.parametrize(
+    "field, ok, bad",
+    [
+        ("l", [1e-6, 1e6], [0.99e-6, 1.01e6]),
+        ("m", [1e-6, 1e6], [0.99e-6, 1.01e6]),
+    ],
+)
 def test_length_and_mass_band_edges(tmp_path, field, ok, bad):
     """Inside the band (scaled together so that H stays well conditioned) loads; just outside
     is refused naming the entry."""
@@ -71,11 +81,23 @@ def test_length_and_mass_band_edges(tmp_path, field, ok, bad):
                 load_robot(f)
 
 
-@pytest.mark.parametrize("key, value, ok", [
-    ("I", [0.0, 0.0], True), ("I", [1e-30, 0.1], True), ("I", [1e3, 1e3], True), ("I", [1e-39, 0.1], False), ("I", [2e18, 0.1], False),
-    ("lc", [0.0, 0.5], True), ("lc", [1e-7, 0.5], True), ("lc", [1e-39, 0.5], False), ("lc", [2e6, 0.5], False),
-    ("g", 1e6, True), ("g", -1.01e6, False), ("g", 1e-39, False),
-])
+@pytest.mark.parametrize(
+    "key, value, ok",
+    [
+        ("I", [0.0, 0.0], True),
+        ("I", [1e-30, 0.1], True),
+        ("I", [1e3, 1e3], True),
+        ("I", [1e-39, 0.1], False),
+        ("I", [2e18, 0.1], False),
+        ("lc", [0.0, 0.5], True),
+        ("lc", [1e-7, 0.5], True),
+        ("lc", [1e-39, 0.5], False),
+        ("lc", [2e6, 0.5], False),
+        ("g", 1e6, True),
+        ("g", -1.01e6, False),
+        ("g", 1e-39, False),
+    ],
+)
 @pytest.mark.filterwarnings("ignore:lc")
 def test_inertia_lc_and_gravity_bands(tmp_path, key, value, ok):
     d = {"l": [1.0, 1.0], "m": [1.0, 1.0], "lc": [0.5, 0.5], "I": [0.1, 0.1], key: value}
@@ -87,12 +109,22 @@ def test_inertia_lc_and_gravity_bands(tmp_path, key, value, ok):
             load_robot(f)
 
 
-@pytest.mark.parametrize("line, ok", [
-    ("alpha = [1e6, 1e-6]", True), ("alpha = [1.1e6, 2.0]", False), ("W = [0.0, 1e6]", True),
-    ("W = [1e-7, 1.0]", True), ("W = [1e-39, 1.0]", False), ("tau_max = [1e-18, 1e18]", True), ("tau_max = [1e19, 1.0]", False),
-    ("phi = [1e-6, 1.0]", True), ("phi = [1e-9, 1.0]", False), ("z_max = [1e7, 1.0]", False),
-    ("c = [2e6, 1.0]", False),
-])
+@pytest.mark.parametrize(
+    "line, ok",
+    [
+        ("alpha = [1e6, 1e-6]", True),
+        ("alpha = [1.1e6, 2.0]", False),
+        ("W = [0.0, 1e6]", True),
+        ("W = [1e-7, 1.0]", True),
+        ("W = [1e-39, 1.0]", False),
+        ("tau_max = [1e-18, 1e18]", True),
+        ("tau_max = [1e19, 1.0]", False),
+        ("phi = [1e-6, 1.0]", True),
+        ("phi = [1e-9, 1.0]", False),
+        ("z_max = [1e7, 1.0]", False),
+        ("c = [2e6, 1.0]", False),
+    ],
+)
 def test_gain_bands(tmp_path, line, ok):
     f = _file(tmp_path, _uniform(1.0, 1.0), line + "\n")
     if ok:
@@ -114,23 +146,33 @@ def test_simulate_options_obey_the_band(tmp_path, capsys):
     assert "'alpha[1]' = 10000000.0 is outside the usable range" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("nominal, what", [
-    ({"l": [1.0, 1.0], "m": [1.0, 1.0], "lc": [0.5, 0.0], "I": [0.1, 0.0]}, "singular: a point mass on joint 2"),
-    ({"l": [1e6, 1e-6], "m": [1e6, 1e-6], "lc": [5e5, 5e-7], "I": [1e17, 0.0]}, "out of proportion"),
-])
+@pytest.mark.parametrize(
+    "nominal, what",
+    [
+        ({"l": [1.0, 1.0], "m": [1.0, 1.0], "lc": [0.5, 0.0], "I": [0.1, 0.0]}, "singular: a point mass on joint 2"),
+        ({"l": [1e6, 1e-6], "m": [1e6, 1e-6], "lc": [5e5, 5e-7], "I": [1e17, 0.0]}, "out of proportion"),
+    ],
+)
 def test_ill_conditioned_inertia_is_refused_with_the_reason(tmp_path, nominal, what):
-    with pytest.raises(RobotError, match=r"\[nominal\] the inertia matrix H\(q\) at q = \[.*\] has condition "
-                                         r"number .* more than 1/\(4 n eps\) = .* in double"):
+    with pytest.raises(
+        RobotError,
+        match=r"\[nominal\] the inertia matrix H\(q\) at q = \[.*\] has condition "
+        r"number .* more than 1/\(4 n eps\) = .* in double",
+    ):
         load_robot(_file(tmp_path, nominal))
 
 
 def test_float_rule_applies_to_float_simulation_and_warns_on_generate(tmp_path, capsys):
     """Heavy base, light tip: fine in double (cond 1.6e9), refused for --precision float, and
     generate (whose library may be built with SMC_REAL_FLOAT) warns."""
-    f = _file(tmp_path, {"l": [2.0, 0.05], "m": [1e4, 1e-2], "lc": [1.0, 0.025], "I": [1e4 * 4 / 12, 1e-2 * 0.0025 / 12]})
+    f = _file(
+        tmp_path, {"l": [2.0, 0.05], "m": [1e4, 1e-2], "lc": [1.0, 0.025], "I": [1e4 * 4 / 12, 1e-2 * 0.0025 / 12]}
+    )
     load_robot(f)
-    assert main(["simulate", "--precision", "float", "--robot", str(f), "--T", "0.01",
-                 "--out", str(tmp_path / "x.csv")]) == 2
+    assert (
+        main(["simulate", "--precision", "float", "--robot", str(f), "--T", "0.01", "--out", str(tmp_path / "x.csv")])
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "in float: rounding can make it lose positive definiteness" in err
     with pytest.warns(UserWarning, match="SMC_REAL_FLOAT builds of this library: .* in float"):
@@ -142,8 +184,9 @@ def test_float_rule_applies_to_float_simulation_and_warns_on_generate(tmp_path, 
 def test_mass_matrix_matches_the_symbolic_model():
     rng = np.random.default_rng(3)
     for n in (1, 2, 4):
-        chain = PlanarChain(l=rng.uniform(0.2, 2, n), m=rng.uniform(0.2, 2, n), lc=rng.uniform(0, 0.2, n),
-                            I=rng.uniform(0, 1, n))
+        chain = PlanarChain(
+            l=rng.uniform(0.2, 2, n), m=rng.uniform(0.2, 2, n), lc=rng.uniform(0, 0.2, n), I=rng.uniform(0, 1, n)
+        )
         num = derive_dynamics(n).numeric(chain)
         for _ in range(3):
             q = rng.uniform(-np.pi, np.pi, n)
@@ -163,8 +206,12 @@ def test_the_band_keeps_the_largest_torque_term_finite_in_float():
     check_usable(PlanarChain.uniform(n, l=BAND[1], m=BAND[1]), "double")
 
 
-NUM = st.one_of(st.floats(), st.floats(1e-9, 1e9), st.floats(-1e9, 1e9),
-                st.sampled_from([0.0, 1e-6, 1e6, 1e-18, 1e18, 1e308, 5e-324, -1.0]))
+NUM = st.one_of(
+    st.floats(),
+    st.floats(1e-9, 1e9),
+    st.floats(-1e9, 1e9),
+    st.sampled_from([0.0, 1e-6, 1e6, 1e-18, 1e18, 1e308, 5e-324, -1.0]),
+)
 
 
 @pytest.mark.filterwarnings("ignore:lc")
@@ -204,14 +251,22 @@ def test_whatever_passes_the_rule_is_usable_in_its_precision(n, data):
 # run time: edge-of-range robots under ASan + UBSan
 # ---------------------------------------------------------------------------------------------
 EDGE = {
-    "band-top": ({"l": [1e6] * 2, "m": [1e6] * 2, "lc": [5e5] * 2, "I": [1e18] * 2, "g": 1e6},
-                 "alpha = [1e6, 1e6]\nW = [1e6, 1e6]\n"),
-    "band-bottom": ({"l": [1e-6] * 2, "m": [1e-6] * 2, "lc": [1e-6] * 2, "I": [0.0] * 2, "g": 1e-6},
-                    "alpha = [1e-6, 1e-6]\nW = [0.0, 1e-6]\nphi = [1e-6, 1e-6]\n"),
-    "tiny-arm-huge-gains": ({"l": [1e-3] * 2, "m": [1e-3] * 2, "lc": [5e-4] * 2, "I": [1e-10] * 2, "g": 9.81},
-                            "alpha = [1e6, 1e6]\nW = [1e6, 1e6]\ntau_max = [1e-18, 1e18]\nz_max = [1e-6, 1e6]\n"),
-    "heavy-base-light-tip": ({"l": [2.0, 0.05], "m": [1e4, 1e-2], "lc": [1.0, 0.025], "I": [3333.0, 2e-6],
-                              "g": 9.81}, "law = \"smc-tanh\"\nphi = [1e-6, 1e6]\n"),
+    "band-top": (
+        {"l": [1e6] * 2, "m": [1e6] * 2, "lc": [5e5] * 2, "I": [1e18] * 2, "g": 1e6},
+        "alpha = [1e6, 1e6]\nW = [1e6, 1e6]\n",
+    ),
+    "band-bottom": (
+        {"l": [1e-6] * 2, "m": [1e-6] * 2, "lc": [1e-6] * 2, "I": [0.0] * 2, "g": 1e-6},
+        "alpha = [1e-6, 1e-6]\nW = [0.0, 1e-6]\nphi = [1e-6, 1e-6]\n",
+    ),
+    "tiny-arm-huge-gains": (
+        {"l": [1e-3] * 2, "m": [1e-3] * 2, "lc": [5e-4] * 2, "I": [1e-10] * 2, "g": 9.81},
+        "alpha = [1e6, 1e6]\nW = [1e6, 1e6]\ntau_max = [1e-18, 1e18]\nz_max = [1e-6, 1e6]\n",
+    ),
+    "heavy-base-light-tip": (
+        {"l": [2.0, 0.05], "m": [1e4, 1e-2], "lc": [1.0, 0.025], "I": [3333.0, 2e-6], "g": 9.81},
+        'law = "smc-tanh"\nphi = [1e-6, 1e6]\n',
+    ),
 }
 
 
@@ -232,9 +287,26 @@ def test_edge_robots_give_status_codes_not_undefined_behaviour(san_exes, tmp_pat
     robot = load_robot(_file(tmp_path, nominal, ctl))
     c = robot.controller
     out = tmp_path / "sim.csv"
-    cmd = sim_command(san_exes[precision], robot.nominal, robot.actual, c.alpha, c.W, c.switching, 1e-3, 0.2, 0.0,
-                      Case.paper(2), np.zeros(2), np.zeros(2), out, law=c.law, c=c.c_eff, phi=c.phi_eff,
-                      tau_max=c.tau_max, z_max=c.z_max)
+    cmd = sim_command(
+        san_exes[precision],
+        robot.nominal,
+        robot.actual,
+        c.alpha,
+        c.W,
+        c.switching,
+        1e-3,
+        0.2,
+        0.0,
+        Case.paper(2),
+        np.zeros(2),
+        np.zeros(2),
+        out,
+        law=c.law,
+        c=c.c_eff,
+        phi=c.phi_eff,
+        tau_max=c.tau_max,
+        z_max=c.z_max,
+    )
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr, proc.stderr[-3000:]
     assert proc.returncode in (0, 3), (proc.returncode, proc.stderr[-3000:])
@@ -268,7 +340,10 @@ def test_any_controller_numbers_are_refused_in_one_line_or_in_the_band(capsys, m
 
     seen = []
     monkeypatch.setattr(emit, "generate", lambda config, out_root, progress=None: seen.append(config) or Path(out_root))
-    fmt = lambda v: "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+
+    def fmt(v):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+
     with tempfile.TemporaryDirectory() as d:
         f = _file(Path(d), _uniform(1.0, 1.0), f"{key} = [{fmt(a)}, {fmt(b)}]\n")
         rc = main(["generate", "--robot", str(f), "--out", str(Path(d) / "o")])

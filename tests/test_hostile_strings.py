@@ -11,6 +11,7 @@ unchecked.
   depend on the ``--out`` path;
 * build level (a few examples, tests/test_hostile_build.py) compiles them.
 """
+
 from __future__ import annotations
 
 import os
@@ -24,8 +25,8 @@ from hypothesis import strategies as st
 
 from derive.cli import main
 from derive.codegen import emit
-from derive.model.safeio import shown_path
 from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS, _toml_string, load_robot
+from derive.model.safeio import shown_path
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -38,9 +39,27 @@ I = [0.1, 0.1]
 g = 0.0
 """
 
-HOSTILE = ["x */ int evil = 1; /* \n#include \"payload.h\"\n", "a\rb", "a$(shell id)", "a\n\t$(shell id)",
-           "a`b`", "a]]\nexecute_process(COMMAND id)", "a\\", "a\u2028b", "a\x00b", "a\x1b[2Jb", "é", "a" * 65,
-           "-a", "_a", "a b", "a/b", "a..b", ".", ""]
+HOSTILE = [
+    'x */ int evil = 1; /* \n#include "payload.h"\n',
+    "a\rb",
+    "a$(shell id)",
+    "a\n\t$(shell id)",
+    "a`b`",
+    "a]]\nexecute_process(COMMAND id)",
+    "a\\",
+    "a\u2028b",
+    "a\x00b",
+    "a\x1b[2Jb",
+    "é",
+    "a" * 65,
+    "-a",
+    "_a",
+    "a b",
+    "a/b",
+    "a..b",
+    ".",
+    "",
+]
 
 
 @pytest.fixture
@@ -103,8 +122,7 @@ def test_hostile_names_are_refused(capsys, captured, tmp_path, name):
 
 
 @FAST
-@given(stem=st.text(st.characters(blacklist_characters="/\x00", blacklist_categories=("Cs",)), min_size=1,
-                    max_size=40))
+@given(stem=st.text(st.characters(blacklist_characters="/\x00", blacklist_categories=("Cs",)), min_size=1, max_size=40))
 def test_a_file_without_name_takes_its_stem_only_if_it_obeys_the_rule(capsys, captured, stem):
     """The default name is the file's stem: a stem outside the rule is refused (with the rule
     and the fix in the message), never pasted into the output."""
@@ -127,7 +145,7 @@ def test_a_file_without_name_takes_its_stem_only_if_it_obeys_the_rule(capsys, ca
 @example(field="switching", value="step3")
 def test_any_switching_or_law_string_is_refused_or_canonical(capsys, captured, field, value):
     with tempfile.TemporaryDirectory() as d:
-        f = _robot_file(Path(d), "name = \"r\"\n", f"{field} = {_toml_string(value)}\n")
+        f = _robot_file(Path(d), 'name = "r"\n', f"{field} = {_toml_string(value)}\n")
         rc, _, err = _run(capsys, ["generate", "--robot", str(f), "--out", str(Path(d) / "out")])
     allowed = SWITCHING_READINGS if field == "switching" else CONTROL_LAWS
     if value in allowed:
@@ -158,8 +176,7 @@ def test_any_generate_option_string_is_refused_or_canonical(capsys, captured, mo
     config, _ = captured[-1]
     assert opt in ("--n", "--law", "--laws"), "an empty folder has no robot file to accept"
     assert isinstance(config.n, int) and 1 <= config.n <= emit.MAX_N
-    assert set(config.laws) <= set(CONTROL_LAWS) and list(config.laws) == [x for x in CONTROL_LAWS
-                                                                        if x in config.laws]
+    assert set(config.laws) <= set(CONTROL_LAWS) and list(config.laws) == [x for x in CONTROL_LAWS if x in config.laws]
     assert config.robot.controller.law in CONTROL_LAWS
     if opt == "--n":
         assert config.n == int(value)
@@ -253,11 +270,32 @@ def test_design_writes_back_numbers_not_option_text(tmp_path, capsys):
     """--band-pct text with whitespace (float() accepts it) lands in the comment as the number;
     a 64-character name gets its '_design' suffix within the rule."""
     src = tmp_path / "r.toml"
-    src.write_text(Path(__file__).resolve().parents[1].joinpath("robots", "paper_2link.toml").read_text()
-                   .replace('name = "paper_2link"', f'name = "{LONG}"'))
+    src.write_text(
+        Path(__file__)
+        .resolve()
+        .parents[1]
+        .joinpath("robots", "paper_2link.toml")
+        .read_text()
+        .replace('name = "paper_2link"', f'name = "{LONG}"')
+    )
     out = tmp_path / "designed.toml"
-    rc = main(["design", "--robot", str(src), "--settling", " 2\n", "--band-pct", "5\n\r ", "--samples", "0",
-               "--T", "1", "--out", str(out)])
+    rc = main(
+        [
+            "design",
+            "--robot",
+            str(src),
+            "--settling",
+            " 2\n",
+            "--band-pct",
+            "5\n\r ",
+            "--samples",
+            "0",
+            "--T",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     _written_back_ok(out, "_design")
     assert "5 % of |e(t0)|" in out.read_text()
@@ -265,10 +303,30 @@ def test_design_writes_back_numbers_not_option_text(tmp_path, capsys):
 
 def test_montecarlo_worst_files_keep_the_name_rule(tmp_path, capsys):
     src = tmp_path / "r.toml"
-    src.write_text(Path(__file__).resolve().parents[1].joinpath("robots", "paper_2link.toml").read_text()
-                   .replace('name = "paper_2link"', f'name = "{LONG}"'))
-    rc = main(["montecarlo", "--robot", str(src), "--runs", "2", "--T", "0.2", "--jobs", "1", "--quiet",
-               "--out", str(tmp_path / "mc")])
+    src.write_text(
+        Path(__file__)
+        .resolve()
+        .parents[1]
+        .joinpath("robots", "paper_2link.toml")
+        .read_text()
+        .replace('name = "paper_2link"', f'name = "{LONG}"')
+    )
+    rc = main(
+        [
+            "montecarlo",
+            "--robot",
+            str(src),
+            "--runs",
+            "2",
+            "--T",
+            "0.2",
+            "--jobs",
+            "1",
+            "--quiet",
+            "--out",
+            str(tmp_path / "mc"),
+        ]
+    )
     assert rc == 0, capsys.readouterr().err
     files = sorted((tmp_path / "mc").glob("worst_*.toml"))
     assert files
@@ -277,16 +335,18 @@ def test_montecarlo_worst_files_keep_the_name_rule(tmp_path, capsys):
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(opt=st.sampled_from(["--settling", "--band", "--band-pct", "--margin", "--uncertainty", "--d-max"]),
-       value=ARGV_TEXT)
+@given(
+    opt=st.sampled_from(["--settling", "--band", "--band-pct", "--margin", "--uncertainty", "--d-max"]), value=ARGV_TEXT
+)
 @example(opt="--band-pct", value="\u0665")  # float() reads an Arabic-Indic five
 @example(opt="--margin", value=" 1.5\t")
 def test_any_design_option_string_is_refused_or_written_as_numbers(capsys, monkeypatch, opt, value):
     with tempfile.TemporaryDirectory() as d:
         monkeypatch.chdir(d)
         extra = ["--settling", "2"] if opt in ("--band", "--band-pct") else []
-        rc, _, err = _run(capsys, ["design", *extra, f"{opt}={value}", "--samples", "0", "--T", "1",
-                                   "--out", "designed.toml"])
+        rc, _, err = _run(
+            capsys, ["design", *extra, f"{opt}={value}", "--samples", "0", "--T", "1", "--out", "designed.toml"]
+        )
         if rc != 0:
             _assert_refused_in_one_line(rc, err)
             assert not Path("designed.toml").exists()
@@ -302,11 +362,12 @@ def test_any_design_option_string_is_refused_or_written_as_numbers(capsys, monke
 @given(table=st.sampled_from(["", "nominal", "controller", "case"]), key=st.text(max_size=30))
 def test_any_key_is_refused_in_one_line_or_known(capsys, captured, table, key):
     """Keys are strings from the file too: an unknown one is named, escaped, in one line."""
-    known = {"": {"name", "nominal", "actual", "controller", "case"},
-             "nominal": {"l", "m", "lc", "I", "g", "fv", "fc", "armature"},
-             "controller": {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max",
-                            "freeze_on_saturation"},
-             "case": {"c", "a", "D", "step", "omega", "omega_d", "t_step"}}[table]
+    known = {
+        "": {"name", "nominal", "actual", "controller", "case"},
+        "nominal": {"l", "m", "lc", "I", "g", "fv", "fc", "armature"},
+        "controller": {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation"},
+        "case": {"c", "a", "D", "step", "omega", "omega_d", "t_step"},
+    }[table]
     if key in known:
         return
     line = f"{_toml_string(key)} = 1.0\n"

@@ -6,6 +6,7 @@ is integrated by RK4 under a PD + feed-forward tracking controller with the torq
 step; the logged angles carry Gaussian noise and encoder quantisation; no rates or accelerations
 are logged.
 """
+
 from __future__ import annotations
 
 import functools
@@ -25,12 +26,20 @@ pytestmark = pytest.mark.slow
 
 DT = 2e-3
 NOISE = 5e-5
-QUANT = 2 * np.pi / 2 ** 16
+QUANT = 2 * np.pi / 2**16
 
 
 def _true(g):
-    return PlanarChain(l=[1.0, 1.0], m=[1.0, 1.5], lc=[0.7, 0.7], I=[0.0833, 0.1513], g=g, fv=[0.3, 0.2],
-                       fc=[0.5, 0.4], armature=[0.05, 0.02])
+    return PlanarChain(
+        l=[1.0, 1.0],
+        m=[1.0, 1.5],
+        lc=[0.7, 0.7],
+        I=[0.0833, 0.1513],
+        g=g,
+        fv=[0.3, 0.2],
+        fc=[0.5, 0.4],
+        armature=[0.05, 0.02],
+    )
 
 
 def _prior(g):
@@ -40,16 +49,32 @@ def _prior(g):
 def _general(g, gx):
     """A general-link arm (centres of mass off the joint lines, offsets, a negative sense) and its prior."""
     geom = dict(l=[1.0, 0.8], g=g, gx=gx, offset=[0.2, 0.3], sense=[1.0, -1.0])
-    true = PlanarChain(m=[1.2, 1.4], lc=[0.6, 0.35], lcy=[0.08, -0.12], I=[0.09, 0.07], fv=[0.3, 0.2],
-                       fc=[0.5, 0.3], armature=[0.05, 0.02], **geom)
+    true = PlanarChain(
+        m=[1.2, 1.4],
+        lc=[0.6, 0.35],
+        lcy=[0.08, -0.12],
+        I=[0.09, 0.07],
+        fv=[0.3, 0.2],
+        fc=[0.5, 0.3],
+        armature=[0.05, 0.02],
+        **geom,
+    )
     prior = PlanarChain(m=[1.0, 1.0], lc=[0.5, 0.4], lcy=[0.05, 0.05], I=[0.08, 0.05], **geom)
     return true, prior
 
 
 def _three(g):
     """n = 3 with a light last link, and its prior."""
-    true = PlanarChain(l=[1.0, 0.8, 0.5], m=[1.2, 1.0, 0.6], lc=[0.6, 0.45, 0.3], I=[0.1, 0.06, 0.02], g=g,
-                       fv=[0.3, 0.2, 0.1], fc=[0.5, 0.3, 0.2], armature=[0.05, 0.03, 0.01])
+    true = PlanarChain(
+        l=[1.0, 0.8, 0.5],
+        m=[1.2, 1.0, 0.6],
+        lc=[0.6, 0.45, 0.3],
+        I=[0.1, 0.06, 0.02],
+        g=g,
+        fv=[0.3, 0.2, 0.1],
+        fc=[0.5, 0.3, 0.2],
+        armature=[0.05, 0.03, 0.01],
+    )
     prior = PlanarChain(l=true.l, m=[1.0, 1.0, 1.0], lc=[0.5, 0.4, 0.25], I=[0.08, 0.05, 0.02], g=g)
     return true, prior
 
@@ -66,12 +91,14 @@ def simulate_log(true, prior, exc, seed, noise=True):
     for k in range(exc.t.size):
         q, qd = x[:n], x[n:]
         qs[k] = q
-        tau = pr.inverse_dynamics(exc.q[k], exc.qd[k], exc.qdd[k]) + pr.H(q) @ (400.0 * (exc.q[k] - q)
-                                                                               + 40.0 * (exc.qd[k] - qd))
+        tau = pr.inverse_dynamics(exc.q[k], exc.qd[k], exc.qdd[k]) + pr.H(q) @ (
+            400.0 * (exc.q[k] - q) + 40.0 * (exc.qd[k] - qd)
+        )
         taus[k] = tau
 
-        def f(x):
+        def f(x, tau=tau):
             return np.concatenate([x[n:], pl.forward_dynamics(x[:n], x[n:], tau)])
+
         k1 = f(x)
         k2 = f(x + DT / 2 * k1)
         k3 = f(x + DT / 2 * k2)
@@ -160,8 +187,8 @@ def test_predict_held_out(setup, capsys):
         raw = out["held"][2]
         t = out["held"][0].t
         k0 = int(np.searchsorted(t, rows[0, 0]))
-        meas = raw[k0:k0 + rows.shape[0]]
-        rel[name] = np.sqrt(np.mean((rows[:, 1:] - meas) ** 2, axis=0)) / np.sqrt(np.mean(meas ** 2, axis=0))
+        meas = raw[k0 : k0 + rows.shape[0]]
+        rel[name] = np.sqrt(np.mean((rows[:, 1:] - meas) ** 2, axis=0)) / np.sqrt(np.mean(meas**2, axis=0))
         assert "RMS error" in msg
     assert np.all(rel["id"] < 0.05), rel
     assert np.all(rel["prior"] > 2 * rel["id"]), rel
@@ -209,8 +236,10 @@ def test_identify_torque_option(setup, capsys):
     out = {}
     for mode in ("held", "sampled"):
         f = d / f"id_{mode}.toml"
-        assert main(["identify", "--robot", str(robot), "--log", str(d / "fit.csv"), "--out", str(f),
-                     "--torque", mode]) == 0
+        assert (
+            main(["identify", "--robot", str(robot), "--log", str(d / "fit.csv"), "--out", str(f), "--torque", mode])
+            == 0
+        )
         out[mode] = load_robot(f).nominal
     assert main(["identify", "--robot", str(robot), "--log", str(d / "fit.csv"), "--out", str(d / "id_dflt.toml")]) == 0
     capsys.readouterr()
@@ -229,8 +258,26 @@ def test_excite_cli(tmp_path, capsys):
     robot = tmp_path / "r.toml"
     robot.write_text(dump_robot(RobotSpec("arm", _prior(9.81), _prior(9.81), ControllerSpec.paper())))
     out = tmp_path / "traj.csv"
-    assert main(["excite", "--robot", str(robot), "--out", str(out), "--qlim", "1.2,0.8", "--qd-max", "1.5",
-                 "--T", "5", "--dt", "0.002"]) == 0
+    assert (
+        main(
+            [
+                "excite",
+                "--robot",
+                str(robot),
+                "--out",
+                str(out),
+                "--qlim",
+                "1.2,0.8",
+                "--qd-max",
+                "1.5",
+                "--T",
+                "5",
+                "--dt",
+                "0.002",
+            ]
+        )
+        == 0
+    )
     msg = capsys.readouterr().out
     cond = float(msg.rsplit(":", 1)[1])
     d = np.loadtxt(out, delimiter=",", skiprows=1)
@@ -241,29 +288,59 @@ def test_excite_cli(tmp_path, capsys):
     ch = _prior(9.81)
     wf, tg = 2 * np.pi / 5.0, np.linspace(0, 5.0, 400, endpoint=False)
     rng = np.random.default_rng(123)
-    conds = [idf._cond(ch, *idf._fit_limits(*rng.normal(size=(2, 2, 4)), np.zeros(2), wf, tg,
-                                            np.array([1.2, 0.8]), np.array([1.5, 1.5])), np.zeros(2), wf, tg)
-             for _ in range(20)]
+    conds = [
+        idf._cond(
+            ch,
+            *idf._fit_limits(
+                *rng.normal(size=(2, 2, 4)), np.zeros(2), wf, tg, np.array([1.2, 0.8]), np.array([1.5, 1.5])
+            ),
+            np.zeros(2),
+            wf,
+            tg,
+        )
+        for _ in range(20)
+    ]
     assert cond < np.percentile(conds, 10), (cond, sorted(conds)[:3])
     out2 = tmp_path / "traj2.csv"
-    assert main(["excite", "--robot", str(robot), "--out", str(out2), "--qlim", "1.2,0.8", "--qd-max", "1.5",
-                 "--T", "5", "--dt", "0.002"]) == 0
+    assert (
+        main(
+            [
+                "excite",
+                "--robot",
+                str(robot),
+                "--out",
+                str(out2),
+                "--qlim",
+                "1.2,0.8",
+                "--qd-max",
+                "1.5",
+                "--T",
+                "5",
+                "--dt",
+                "0.002",
+            ]
+        )
+        == 0
+    )
     assert out2.read_bytes() == out.read_bytes()  # deterministic
 
 
 GOOD = "t,q1,q2,tau1,tau2\n" + "".join(f"{k * 0.001!r},{0.1 * k},{0.2 * k},1.0,2.0\n" for k in range(40))
 
 
-@pytest.mark.parametrize("text, msg", [
-    (GOOD.replace("tau2", "torque2"), "missing column 'tau2'"),
-    (GOOD.replace("0.1,0.2,1.0,2.0", "0.1,abc,1.0,2.0"), "is not a number"),
-    (GOOD.replace("0.1,0.2,1.0,2.0", "0.1,nan,1.0,2.0"), "NaN and inf are refused"),
-    ("t,q1,q2,tau1,tau2\n0,0,0,0,0\n0.01,0,0,0,0\n", "fewer than the 10 needed"),
-    (GOOD.replace("\n0.005,", "\n0.001,", 1), "time does not increase"),
-    (GOOD.replace("\n0.001,0.1,0.2,1.0,2.0", "\n0.001,0.1,1.0,2.0"), "fields but the header has"),
-    (GOOD, "fewer than the filter window"),
-    ("", "empty log"),
-])
+@pytest.mark.parametrize(
+    "text, msg",
+    [
+        (GOOD.replace("tau2", "torque2"), "missing column 'tau2'"),
+        (GOOD.replace("0.1,0.2,1.0,2.0", "0.1,abc,1.0,2.0"), "is not a number"),
+        (GOOD.replace("0.1,0.2,1.0,2.0", "0.1,nan,1.0,2.0"), "NaN and inf are refused"),
+        ("t,q1,q2,tau1,tau2\n0,0,0,0,0\n0.01,0,0,0,0\n", "fewer than the 10 needed"),
+        (GOOD.replace("\n0.005,", "\n0.001,", 1), "time does not increase"),
+        (GOOD.replace("\n0.001,0.1,0.2,1.0,2.0", "\n0.001,0.1,1.0,2.0"), "fields but the header has"),
+        (GOOD, "fewer than the filter window"),
+        ("", "empty log"),
+    ],
+)
 @pytest.mark.parametrize("cmd", ("identify", "predict"))
 def test_bad_logs_exit_2(tmp_path, capsys, text, msg, cmd):
     robot = tmp_path / "r.toml"
@@ -321,15 +398,14 @@ def test_identify_three_links(g):
     assert np.all(np.abs(r.theta - th) < 3.0 * r.se), dict(zip(r.names, np.round((r.theta - th) / r.se, 2)))
     ch, _ = idf.consistent_chain(prior, r.names, r.theta)
     assert all(m > 0 for m in ch.m) and all(i >= 0 for i in ch.I)
-    np.testing.assert_allclose(K @ rg.phys_vector(ch), r.theta,
-                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(K @ rg.phys_vector(ch), r.theta, rtol=1e-9, atol=1e-12)
     exc2 = idf.design_excitation(prior, [1.2] * 3, [1.5] * 3, T=6.0, dt=DT, seed=5)
     q2, tau2 = simulate_log(true, prior, exc2, 105)
     errs = {}
     for name, c in (("id", ch), ("true", true)):
         _, pred, raw = idf.predict(c, idf.Log(exc2.t, q2, None, None, tau2), 101)
         errs[name] = np.sqrt(np.mean((pred - raw) ** 2, axis=0))
-    scale = np.sqrt(np.mean(raw ** 2, axis=0))
+    scale = np.sqrt(np.mean(raw**2, axis=0))
     assert np.linalg.norm(errs["id"]) < 0.05 * np.linalg.norm(scale), errs
     assert np.all(errs["id"] < 1.1 * errs["true"] + 1e-3 * scale), errs
 
@@ -372,10 +448,13 @@ def test_identify_general_link(tmp_path, capsys, g, gx):
     assert np.all(np.abs(r.theta - th) < 3.0 * r.se), z
     est = dict(zip(r.names, r.theta))
     for j in range(2):
-        fr = lambda fv, fc: fv * exc.qd[:, j] + fc * np.sign(exc.qd[:, j])  # noqa: E731
+
+        def fr(fv, fc, j=j):
+            return fv * exc.qd[:, j] + fc * np.sign(exc.qd[:, j])
+
         want = fr(true.fv[j], true.fc[j])
         got = fr(est[f"fv{j + 1}"], est[f"fc{j + 1}"])
-        assert np.sqrt(np.mean((got - want) ** 2)) < 0.1 * np.sqrt(np.mean(want ** 2)), (j, z)
+        assert np.sqrt(np.mean((got - want) ** 2)) < 0.1 * np.sqrt(np.mean(want**2)), (j, z)
     ch = load_robot(out).nominal
     for k in ("l", "offset", "sense", "g", "gx"):
         assert getattr(ch, k) == getattr(prior, k), k
@@ -384,7 +463,7 @@ def test_identify_general_link(tmp_path, capsys, g, gx):
     exc2, q2, tau2 = logs["held"]
     _, pred, raw = idf.predict(ch, idf.Log(exc2.t, q2, None, None, tau2), 101)
     err = np.sqrt(np.mean((pred - raw) ** 2))
-    assert err < 0.05 * np.sqrt(np.mean(raw ** 2)), err
+    assert err < 0.05 * np.sqrt(np.mean(raw**2)), err
     # the prior's own prediction is visibly worse (the test can fail)
     _, pred0, _ = idf.predict(prior, idf.Log(exc2.t, q2, None, None, tau2), 101)
     assert np.sqrt(np.mean((pred0 - raw) ** 2)) > 2.0 * err

@@ -1,6 +1,7 @@
 """Friction and armature (PlanarChain.fv, fc, armature): robot files, numeric model, reference,
 and the generated C (inverse and forward dynamics, controller step, closed-loop RK4 step, the
 ``simulate --engine c`` program) and the design bound against the numpy reference."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -50,9 +51,14 @@ def test_file_round_trip_and_defaults(tmp_path):
     assert "fv" not in dump_robot(RobotSpec.paper())  # the paper's file is unchanged
 
 
-@pytest.mark.parametrize("line, msg", [("fv = [-0.1, 0.0]", "'fv[1]' must be >= 0"),
-                                       ("fc = [0.1]", "'fc' has 1 entries"),
-                                       ("armature = [0.0, nan]", "must be finite")])
+@pytest.mark.parametrize(
+    "line, msg",
+    [
+        ("fv = [-0.1, 0.0]", "'fv[1]' must be >= 0"),
+        ("fc = [0.1]", "'fc' has 1 entries"),
+        ("armature = [0.0, nan]", "must be finite"),
+    ],
+)
 def test_bad_joint_terms_refused(tmp_path, line, msg):
     p = tmp_path / "r.toml"
     p.write_text(FILE.format(nom=line))
@@ -80,16 +86,22 @@ def test_numeric_model_with_joint_terms(n):
 def test_reference_compensates_known_friction():
     """Computed torque on a plant with friction and armature: the controller whose nominal model
     knows them tracks an order of magnitude better than the rigid one (plant uses sign(qd))."""
-    actual = PlanarChain(l=[1.0, 1.0], m=[1.0, 1.5], lc=[0.7, 0.7], I=[0.0833, 0.1513], fv=[0.3, 0.2],
-                         fc=[0.5, 0.4], armature=[0.05, 0.02])
+    actual = PlanarChain(
+        l=[1.0, 1.0],
+        m=[1.0, 1.5],
+        lc=[0.7, 0.7],
+        I=[0.0833, 0.1513],
+        fv=[0.3, 0.2],
+        fc=[0.5, 0.4],
+        armature=[0.05, 0.02],
+    )
     rigid = PlanarChain(l=actual.l, m=actual.m, lc=actual.lc, I=actual.I)
     case = Case(c=[1.0, 1.0], a=[0.5, 0.5], D=[0.0, 0.0], omega=1.0, omega_d=1.0)
     errs = {}
     for name, nom in (("rigid", rigid), ("known", actual)):
-        r = simulate(nom, actual, [4.0, 4.0], None, law="ct", dt=2e-3, T=4.0, case=case, q0=[1.0, 1.0],
-                     qd0=[0.5, 0.5])
+        r = simulate(nom, actual, [4.0, 4.0], None, law="ct", dt=2e-3, T=4.0, case=case, q0=[1.0, 1.0], qd0=[0.5, 0.5])
         qr = case.reference(r.t)[0]
-        errs[name] = float(np.max(np.abs(r.q - qr)[len(r.t) // 2:]))
+        errs[name] = float(np.max(np.abs(r.q - qr)[len(r.t) // 2 :]))
     assert errs["known"] < 0.1 * errs["rigid"], errs
     with pytest.raises(ValueError, match="friction_width"):
         simulate(actual, actual, [4.0, 4.0], None, law="ct", T=0.01, friction_width=0.0)
@@ -101,8 +113,9 @@ def test_joint_terms_are_layout_rows():
     assert [r[0] for r in PARAM_LAYOUT[-3:]] == ["fv", "fc", "armature"]
     assert all(r[1] and r[4] == "nonneg" and r[5] == 0.0 for r in PARAM_LAYOUT[-3:])
     assert param_count(4) == 42
-    c = PlanarChain(l=[1.0, 1.0], m=[1.0, 1.0], lc=[0.5, 0.5], I=[0.1, 0.1], fv=[0.1, 0.2], fc=[0.3, 0.4],
-                    armature=[0.5, 0.6])
+    c = PlanarChain(
+        l=[1.0, 1.0], m=[1.0, 1.0], lc=[0.5, 0.5], I=[0.1, 0.1], fv=[0.1, 0.2], fc=[0.3, 0.4], armature=[0.5, 0.6]
+    )
     assert c.as_vector()[-6:] == (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
     assert PlanarChain.from_vector(2, c.as_vector()) == c
 
@@ -112,10 +125,23 @@ def _chain_with_terms(rng, n, general=True):
     b = make_random_chain(rng, n)
     extra = {}
     if general:
-        extra = dict(lcy=rng.uniform(-0.1, 0.1, n), offset=rng.uniform(-0.5, 0.5, n),
-                     sense=rng.choice([-1.0, 1.0], n), gx=float(rng.uniform(-2, 2)))
-    return PlanarChain(l=b.l, m=b.m, lc=b.lc, I=b.I, g=b.g, fv=rng.uniform(0.05, 0.5, n),
-                       fc=rng.uniform(0.05, 0.5, n), armature=rng.uniform(0.01, 0.3, n), **extra)
+        extra = dict(
+            lcy=rng.uniform(-0.1, 0.1, n),
+            offset=rng.uniform(-0.5, 0.5, n),
+            sense=rng.choice([-1.0, 1.0], n),
+            gx=float(rng.uniform(-2, 2)),
+        )
+    return PlanarChain(
+        l=b.l,
+        m=b.m,
+        lc=b.lc,
+        I=b.I,
+        g=b.g,
+        fv=rng.uniform(0.05, 0.5, n),
+        fc=rng.uniform(0.05, 0.5, n),
+        armature=rng.uniform(0.01, 0.3, n),
+        **extra,
+    )
 
 
 CASES = [(n, seed) for n in (2, 3, 6) for seed in (0, 1)]
@@ -137,11 +163,11 @@ def test_c_dynamics_with_joint_terms(smc, n, seed):
     assert_rel_close(tau, num.inverse_dynamics(q, qd, qdd), 1e-9, "inverse dynamics")
     assert_rel_close(lib.forward_dynamics(ch, q, qd, tau), qdd, 1e-9, "forward(inverse)")
     tau2 = rng.uniform(-5, 5, n)
-    assert_rel_close(lib.forward_dynamics(ch, q, qd, tau2), num.forward_dynamics(q, qd, tau2), 1e-9,
-                     "forward dynamics")
+    assert_rel_close(lib.forward_dynamics(ch, q, qd, tau2), num.forward_dynamics(q, qd, tau2), 1e-9, "forward dynamics")
     # the terms are visible: the rigid chain's torque differs
-    rigid = PlanarChain(l=ch.l, m=ch.m, lc=ch.lc, I=ch.I, g=ch.g, lcy=ch.lcy, offset=ch.offset, sense=ch.sense,
-                        gx=ch.gx)
+    rigid = PlanarChain(
+        l=ch.l, m=ch.m, lc=ch.lc, I=ch.I, g=ch.g, lcy=ch.lcy, offset=ch.offset, sense=ch.sense, gx=ch.gx
+    )
     assert np.max(np.abs(lib.inverse_dynamics(rigid, q, qd, qdd) - tau)) > 1e-3
 
 
@@ -174,8 +200,13 @@ def test_c_step_with_joint_terms(smc, n, seed, reading):
 
 
 def _case(rng, n):
-    return Case(c=rng.uniform(-0.5, 0.5, n), a=rng.uniform(0.3, 0.8, n), D=rng.uniform(0, 0.5, n),
-                omega=float(rng.uniform(3, 6)), omega_d=float(rng.uniform(1, 4)))
+    return Case(
+        c=rng.uniform(-0.5, 0.5, n),
+        a=rng.uniform(0.3, 0.8, n),
+        D=rng.uniform(0, 0.5, n),
+        omega=float(rng.uniform(3, 6)),
+        omega_d=float(rng.uniform(1, 4)),
+    )
 
 
 @pytest.mark.parametrize("n,seed", CASES)
@@ -186,9 +217,14 @@ def test_c_sim_step_with_joint_terms(smc, n, seed):
     rng = np.random.default_rng([n, seed, 14])
     nom = _chain_with_terms(rng, n)
     # the plant: the same geometry, masses and inertias off by up to 20 %, other joint terms
-    act = dataclasses.replace(nom, m=nom.m * rng.uniform(0.8, 1.2, n), I=nom.I * rng.uniform(0.8, 1.2, n),
-                              fv=rng.uniform(0.05, 0.5, n), fc=rng.uniform(0.05, 0.5, n),
-                              armature=rng.uniform(0.01, 0.3, n))
+    act = dataclasses.replace(
+        nom,
+        m=nom.m * rng.uniform(0.8, 1.2, n),
+        I=nom.I * rng.uniform(0.8, 1.2, n),
+        fv=rng.uniform(0.05, 0.5, n),
+        fc=rng.uniform(0.05, 0.5, n),
+        armature=rng.uniform(0.01, 0.3, n),
+    )
     alpha, W = rng.uniform(1.5, 3.0, n), rng.uniform(0.5, 3.0, n)
     case, dt, N = _case(rng, n), 1e-3, 600
     q0 = rng.uniform(-0.2, 0.2, n)
@@ -203,7 +239,7 @@ def test_c_sim_step_with_joint_terms(smc, n, seed):
         x, out = lib.sim_step(params, act, x, refs, case.disturbance(times), dt)
         assert_rel_close(out["tau"], py.tau[k], 1e-9, f"tau at step {k}")
     assert_rel_close(x[:n], py.q[N], 1e-9, "q")
-    assert_rel_close(x[n:2 * n], py.qd[N], 1e-9, "qd")
+    assert_rel_close(x[n : 2 * n], py.qd[N], 1e-9, "qd")
     # the plant's sign jumps inside the compared run: some joint's velocity reverses
     assert np.any(np.diff(np.sign(py.qd[1:]), axis=0) != 0)
 
@@ -247,9 +283,27 @@ def test_simulate_engines_agree_with_friction(tmp_path):
     res = {}
     for engine in ("c", "python"):
         out = tmp_path / f"{engine}.csv"
-        p = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--engine", engine, "--robot",
-                            str(robot), "--dt", "0.002", "--T", "3", "--out", str(out)],
-                           capture_output=True, text=True, cwd=REPO)
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "derive.cli",
+                "simulate",
+                "--engine",
+                engine,
+                "--robot",
+                str(robot),
+                "--dt",
+                "0.002",
+                "--T",
+                "3",
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+        )
         assert p.returncode == 0, p.stderr
         assert "fv, fc, armature" not in p.stderr
         res[engine] = SimResult.from_csv(out)
@@ -259,9 +313,14 @@ def test_simulate_engines_agree_with_friction(tmp_path):
     assert np.abs(c.qd - py.qd).max() <= 1e-7
     assert np.abs(c.tau - py.tau).max() <= 1e-6
     spec = load_robot(robot)
-    rigid = simulate(spec.nominal, PlanarChain(l=spec.actual.l, m=spec.actual.m, lc=spec.actual.lc,
-                                               I=spec.actual.I, g=spec.actual.g), [2.0, 2.0], [1.0, 3.0],
-                     dt=0.002, T=3.0)
+    rigid = simulate(
+        spec.nominal,
+        PlanarChain(l=spec.actual.l, m=spec.actual.m, lc=spec.actual.lc, I=spec.actual.I, g=spec.actual.g),
+        [2.0, 2.0],
+        [1.0, 3.0],
+        dt=0.002,
+        T=3.0,
+    )
     assert np.abs(rigid.q - py.q).max() > 1e-3  # the C engine really sees the friction
 
 
@@ -274,8 +333,9 @@ def test_design_bound_with_joint_terms(reading):
     rng = np.random.default_rng(7)
     nom, act = _chain_with_terms(rng, 2, general=False), _chain_with_terms(rng, 2, general=False)
     case, alpha = Case.paper(2), [2.0, 2.0]
-    wb = condition_bound(nom, [("A", act)], case, alpha, reading, T=2.0, dt_eval=0.01, disturbance="case",
-                         friction="measured")
+    wb = condition_bound(
+        nom, [("A", act)], case, alpha, reading, T=2.0, dt_eval=0.01, disturbance="case", friction="measured"
+    )
     m0, ma = derive_dynamics(2).numeric(nom), derive_dynamics(2).numeric(act)
     h, checked = 1e-5, 0
     for k in range(5, 200, 7):
@@ -285,9 +345,16 @@ def test_design_bound_with_joint_terms(reading):
         if np.min(np.abs(qd[1:3])) < 0.05:
             continue
         d = case.disturbance(tt)
-        phi = np.array([m0.inverse_dynamics(q[i], qd[i], qdd[i]) - m0.friction(qd[i])
-                        + m0.friction(qd[i], FRICTION_WIDTH) - ma.inverse_dynamics(q[i], qd[i], qdd[i]) + d[i]
-                        for i in range(4)])
+        phi = np.array(
+            [
+                m0.inverse_dynamics(q[i], qd[i], qdd[i])
+                - m0.friction(qd[i])
+                + m0.friction(qd[i], FRICTION_WIDTH)
+                - ma.inverse_dynamics(q[i], qd[i], qdd[i])
+                + d[i]
+                for i in range(4)
+            ]
+        )
         if reading == "lyapunov":
             psi = [np.linalg.solve(m0.H(q[i]), phi[i]) for i in (1, 2)]
             fd = (psi[1] - psi[0]) / (2 * h)
@@ -296,9 +363,17 @@ def test_design_bound_with_joint_terms(reading):
         assert np.allclose(wb.series["A"][k], np.abs(fd), rtol=1e-5, atol=1e-6), (k, wb.series["A"][k], fd)
         checked += 1
     assert checked >= 15
-    rigid = condition_bound(PlanarChain(l=nom.l, m=nom.m, lc=nom.lc, I=nom.I, g=nom.g),
-                            [("A", PlanarChain(l=act.l, m=act.m, lc=act.lc, I=act.I, g=act.g))], case, alpha,
-                            reading, T=2.0, dt_eval=0.01, disturbance="case", friction="measured")
+    rigid = condition_bound(
+        PlanarChain(l=nom.l, m=nom.m, lc=nom.lc, I=nom.I, g=nom.g),
+        [("A", PlanarChain(l=act.l, m=act.m, lc=act.lc, I=act.I, g=act.g))],
+        case,
+        alpha,
+        reading,
+        T=2.0,
+        dt_eval=0.01,
+        disturbance="case",
+        friction="measured",
+    )
     assert np.max(np.abs(rigid.bound - wb.bound)) > 1e-3
 
 
@@ -316,9 +391,26 @@ def test_design_cli_with_joint_terms(tmp_path):
         robot.write_text(ROBOT + f'friction_compensation = "{mode}"\n')
         for tag, extra in (("plain", []), ("fc", ["--uncertainty", "fc=0.2", "--explicit-actual"])):
             out = tmp_path / f"{mode}_{tag}.toml"
-            p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--robot", str(robot), "--out",
-                                str(out), "--samples", "20", "--T", "4", *extra], capture_output=True, text=True,
-                               cwd=REPO)
+            p = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "derive.cli",
+                    "design",
+                    "--robot",
+                    str(robot),
+                    "--out",
+                    str(out),
+                    "--samples",
+                    "20",
+                    "--T",
+                    "4",
+                    *extra,
+                ],
+                capture_output=True,
+                text=True,
+                cwd=REPO,
+            )
             assert p.returncode == 0, p.stderr
             spec = load_robot(out)
             assert spec.actual.fc == (0.5, 0.4) and spec.nominal.armature == (0.04, 0.01)
@@ -329,8 +421,21 @@ def test_design_cli_with_joint_terms(tmp_path):
     r_plain, r_fc = W["reference", "plain"], W["reference", "fc"]
     assert np.all(r_fc >= r_plain) and np.all(r_fc <= 1.1 * r_plain), W
     assert np.all(r_plain < m_plain), W
-    g = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--robot", str(tmp_path / "reference_fc.toml"),
-                        "--out", str(tmp_path / "gen")], capture_output=True, text=True, cwd=REPO)
+    g = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "derive.cli",
+            "generate",
+            "--robot",
+            str(tmp_path / "reference_fc.toml"),
+            "--out",
+            str(tmp_path / "gen"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert g.returncode == 0 and "fv, fc, armature" not in g.stderr, g.stderr
 
 

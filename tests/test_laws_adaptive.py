@@ -1,6 +1,7 @@
 """The adaptive sliding mode on the regressor (Slotine-Li): the generated two-velocity regressor
 and adaptive step against the numpy reference (derive.sim.adaptive), the setup's refusals,
 and (slow) the closed-loop targets of the law on the paper's arm."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -57,9 +58,17 @@ def test_regressor2_c_matches_numpy(smc, n, seed):
 def _ap(t, n, nb, rng, theta0):
     ap = t.adaptive_params()
     lo, hi = default_bounds(theta0)
-    for name, v in (("c", rng.uniform(1, 5, n)), ("k", rng.uniform(1, 20, n)), ("ks", rng.uniform(0, 1, n)),
-                    ("phi", rng.uniform(0.01, 0.1, n)), ("tau_max", np.zeros(n)), ("gamma", rng.uniform(1, 20, nb)),
-                    ("lo", lo), ("hi", hi), ("theta0", theta0)):
+    for name, v in (
+        ("c", rng.uniform(1, 5, n)),
+        ("k", rng.uniform(1, 20, n)),
+        ("ks", rng.uniform(0, 1, n)),
+        ("phi", rng.uniform(0.01, 0.1, n)),
+        ("tau_max", np.zeros(n)),
+        ("gamma", rng.uniform(1, 20, nb)),
+        ("lo", lo),
+        ("hi", hi),
+        ("theta0", theta0),
+    ):
         getattr(ap, name)[:] = [float(x) for x in v]
     return ap
 
@@ -126,8 +135,11 @@ class _MultiSine:
 
     def reference(self, t):
         ph = self.w[None] * np.asarray(t, float).reshape(-1, 1, 1)
-        return (self.c0 + (self.A * np.sin(ph)).sum(-1), (self.A * self.w * np.cos(ph)).sum(-1),
-                -(self.A * self.w ** 2 * np.sin(ph)).sum(-1))
+        return (
+            self.c0 + (self.A * np.sin(ph)).sum(-1),
+            (self.A * self.w * np.cos(ph)).sum(-1),
+            -(self.A * self.w**2 * np.sin(ph)).sum(-1),
+        )
 
     def disturbance(self, t):
         return np.zeros((np.size(t), self.n))
@@ -147,7 +159,10 @@ def test_adaptive_payload_steady_error_within_1p5_of_true_parameters():
     nom, act = _payload_plant()
     case = Case.paper(2)
     kw = dict(c=[5, 5], K=[10, 10], Gamma=[5, 5, 5], T=8.0, dt=2e-3, case=case)
-    ss = lambda r: np.abs(r.q - case.reference(r.t)[0])[r.t >= 5].max()
+
+    def ss(r):
+        return np.abs(r.q - case.reference(r.t)[0])[r.t >= 5].max()
+
     wrong = ss(simulate_adaptive(nom, act, **kw))
     true = ss(simulate_adaptive(nom, act, theta0=rigid_base(act), **kw))
     print(f"steady max|e|: nominal start {wrong:.4g}, true start {true:.4g}, ratio {wrong / true:.3f}")
@@ -174,14 +189,32 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
     import sys
 
     from conftest import REPO
-
     from derive.codegen.clib import load_library
     from derive.codegen.emit import GenerateConfig, generate
     from derive.model.chain import load_robot
 
     out = tmp_path / "ad.toml"
-    p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--law", "adaptive", "--uncertainty", "m=50%",
-                        "--samples", "10", "--gamma", "7", "--out", str(out)], cwd=REPO, capture_output=True, text=True)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "derive.cli",
+            "design",
+            "--law",
+            "adaptive",
+            "--uncertainty",
+            "m=50%",
+            "--samples",
+            "10",
+            "--gamma",
+            "7",
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 0, p.stderr
     robot = load_robot(out)
     ctl = robot.controller
@@ -200,8 +233,23 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
     assert np.allclose(np.array(ap.theta0[:]), th0, rtol=0, atol=1e-15)
     a = t.adaptive()
     assert L.fn("adaptive_setup")(a, t.make_chain(robot.nominal), ap) == 0
-    bad = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--law", "adaptive", "--gamma", "0",
-                          "--out", str(tmp_path / "no.toml")], cwd=REPO, capture_output=True, text=True)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "derive.cli",
+            "design",
+            "--law",
+            "adaptive",
+            "--gamma",
+            "0",
+            "--out",
+            str(tmp_path / "no.toml"),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "no.toml").exists()
 
 
@@ -216,17 +264,41 @@ def test_simulate_cli_adaptive_is_the_reference(tmp_path):
     from derive.sim.reference import SimResult
 
     out = tmp_path / "ad.csv"
-    p = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--engine", "python",
-                        "--T", "0.2", "--dt", "0.002", "--out", str(out)], cwd=REPO, capture_output=True, text=True)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "derive.cli",
+            "simulate",
+            "--law",
+            "adaptive",
+            "--engine",
+            "python",
+            "--T",
+            "0.2",
+            "--dt",
+            "0.002",
+            "--out",
+            str(out),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode in (0, 2) and "final estimate" in p.stdout, p.stderr
     res = SimResult.from_csv(out)
     nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
     th0 = rigid_base(nom)
     lo, hi = [0.1 * t for t in th0], [4.6 * t for t in th0]
-    ref = simulate_adaptive(nom, act, [2.0, 2.0], [10.0, 10.0], [5.0] * 3, lo, hi, th0, dt=0.002, T=0.2,
-                            case=Case.paper(2))
+    ref = simulate_adaptive(
+        nom, act, [2.0, 2.0], [10.0, 10.0], [5.0] * 3, lo, hi, th0, dt=0.002, T=0.2, case=Case.paper(2)
+    )
     assert np.abs(res.q - ref.q).max() <= 1e-15 and np.abs(res.tau - ref.tau).max() <= 1e-12
     bad = tmp_path / "no.csv"
-    q = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--out", str(bad)],
-                       cwd=REPO, capture_output=True, text=True)
+    q = subprocess.run(
+        [sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--out", str(bad)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1 and not bad.exists()

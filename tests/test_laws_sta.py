@@ -1,6 +1,7 @@
 """The super-twisting law (``law = "sta"``): the generated C against the numpy reference (the
 closed loop and the sampled step), the setup's checks, and ``design --law sta`` closing the
 loop on the paper case."""
+
 from __future__ import annotations
 
 import subprocess
@@ -8,8 +9,8 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO
 
+from conftest import REPO
 from derive import PlanarChain
 from derive.codegen.clib import SmcError
 from derive.model.chain import load_robot
@@ -20,8 +21,13 @@ from derive.studies.design_sta import STA_RULES, sta_check, sta_propose
 
 
 def _random_chain(rng, n, g=9.81):
-    return PlanarChain(l=rng.uniform(0.3, 1.2, n), m=rng.uniform(0.5, 2.0, n), lc=rng.uniform(0.1, 0.3, n),
-                       I=rng.uniform(0.01, 0.1, n), g=g)
+    return PlanarChain(
+        l=rng.uniform(0.3, 1.2, n),
+        m=rng.uniform(0.5, 2.0, n),
+        lc=rng.uniform(0.1, 0.3, n),
+        I=rng.uniform(0.01, 0.1, n),
+        g=g,
+    )
 
 
 @pytest.mark.parametrize("n,seed", [(2, 0), (2, 1), (3, 3)])
@@ -30,12 +36,25 @@ def test_sta_closed_loop_c_matches_reference(n, seed):
     rng = np.random.default_rng(seed)
     nom = PlanarChain.paper_nominal() if n == 2 and seed == 0 else _random_chain(rng, n)
     act = PlanarChain.paper_actual() if n == 2 and seed == 0 else _random_chain(rng, n)
-    case = Case.paper(n) if seed == 0 else Case(
-        c=rng.uniform(0.5, 1.5, n), a=rng.uniform(-0.3, 0.3, n), D=rng.uniform(0, 0.5, n),
-        omega=float(rng.uniform(1, 4)), omega_d=float(rng.uniform(1, 4)))
-    kw = dict(law="sta", c=rng.uniform(1.0, 4.0, n), k1=rng.uniform(2.0, 10.0, n),
-              k3=np.zeros(n) if seed % 2 == 0 else rng.uniform(0.5, 3.0, n),
-              z_max=None if seed < 3 else rng.uniform(0.5, 2.0, n), case=case)
+    case = (
+        Case.paper(n)
+        if seed == 0
+        else Case(
+            c=rng.uniform(0.5, 1.5, n),
+            a=rng.uniform(-0.3, 0.3, n),
+            D=rng.uniform(0, 0.5, n),
+            omega=float(rng.uniform(1, 4)),
+            omega_d=float(rng.uniform(1, 4)),
+        )
+    )
+    kw = dict(
+        law="sta",
+        c=rng.uniform(1.0, 4.0, n),
+        k1=rng.uniform(2.0, 10.0, n),
+        k3=np.zeros(n) if seed % 2 == 0 else rng.uniform(0.5, 3.0, n),
+        z_max=None if seed < 3 else rng.uniform(0.5, 2.0, n),
+        case=case,
+    )
     W = rng.uniform(5.0, 40.0, n)
     c = simulate_c(nom, act, [2.0] * n, W, T=0.6, **kw)
     py = simulate(nom, act, [2.0] * n, W, T=0.6, **kw)
@@ -72,11 +91,18 @@ def test_sta_sampled_step_matches_numpy(smc, n, seed):
     smcN_reset clears z; bad k1 / k3 are refused with the controller unchanged."""
     lib = smc.lib(n).lib
     rng = np.random.default_rng(seed)
-    chain = PlanarChain.paper_nominal() if n == 2 else PlanarChain(l=[1.0] * n, m=[1.0] * n, lc=[0.5] * n,
-                                                                     I=[0.08] * n, g=9.81)
+    chain = (
+        PlanarChain.paper_nominal()
+        if n == 2
+        else PlanarChain(l=[1.0] * n, m=[1.0] * n, lc=[0.5] * n, I=[0.08] * n, g=9.81)
+    )
     num = derive_dynamics(n).numeric(chain)
-    p = dict(c=rng.uniform(1, 4, n), kv=rng.uniform(1, 10, n), w=rng.uniform(1, 50, n),
-             kp=rng.uniform(0, 3, n) if seed else np.zeros(n))
+    p = dict(
+        c=rng.uniform(1, 4, n),
+        kv=rng.uniform(1, 10, n),
+        w=rng.uniform(1, 50, n),
+        kp=rng.uniform(0, 3, n) if seed else np.zeros(n),
+    )
     ctl = lib.controller(model=chain, law="sta", **p)
     z = np.zeros(n)
     dt = 1e-3
@@ -122,8 +148,12 @@ def test_design_sta_closes_the_loop_on_the_paper_case(tmp_path):
     """``design --law sta`` on Table A writes law, c, k1 and k2 = W; the generated C then tracks
     within the paper's band; the published W = [1, 3] as k2 is reported short of both rules."""
     out = tmp_path / "sta.toml"
-    p = subprocess.run([sys.executable, "-m", "derive.cli", "design", "--law", "sta", "--out", str(out)],
-                       cwd=REPO, capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "derive.cli", "design", "--law", "sta", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 0, p.stderr
     assert "do NOT satisfy the moreno-osorio condition" in p.stdout and "do NOT satisfy the levant" in p.stdout
     robot = load_robot(out)
@@ -131,8 +161,18 @@ def test_design_sta_closes_the_loop_on_the_paper_case(tmp_path):
     assert ctl.law == "sta" and ctl.k1 is not None
     n = robot.n
     case = Case.paper(n)
-    res = simulate_c(robot.nominal, robot.actual, ctl.alpha, ctl.W, law="sta", c=ctl.c_eff, k1=ctl.k1_eff,
-                     k3=ctl.k3_eff, T=10.0, case=case)
+    res = simulate_c(
+        robot.nominal,
+        robot.actual,
+        ctl.alpha,
+        ctl.W,
+        law="sta",
+        c=ctl.c_eff,
+        k1=ctl.k1_eff,
+        k3=ctl.k3_eff,
+        T=10.0,
+        case=case,
+    )
     qr, _, _ = case.reference(res.t)
     ss = res.t >= 5.0
     e_ss = np.abs(res.q - qr)[ss].max(axis=0)
@@ -147,9 +187,28 @@ def test_hand_written_references_match_the_generated_steps(smc, tmp_path):
     gen = smc.gen(2)
     exe = tmp_path / "laws_count"
     here = REPO / "runtime_c" / "cortexm"
-    cmd = ["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
-           "-Wfloat-conversion", "-DSMC_N=2", f"-I{gen}", str(here / "laws_count_main.c"), str(here / "hand_laws.c"),
-           str(gen / "smc2.c"), str(gen / "smc2_kernels.c"), str(gen / "smc_runtime.c"), "-lm", "-o", str(exe)]
+    cmd = [
+        "cc",
+        "-std=c99",
+        "-O2",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-pedantic",
+        "-Wshadow",
+        "-Wdouble-promotion",
+        "-Wfloat-conversion",
+        "-DSMC_N=2",
+        f"-I{gen}",
+        str(here / "laws_count_main.c"),
+        str(here / "hand_laws.c"),
+        str(gen / "smc2.c"),
+        str(gen / "smc2_kernels.c"),
+        str(gen / "smc_runtime.c"),
+        "-lm",
+        "-o",
+        str(exe),
+    ]
     p = subprocess.run(cmd, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     r = subprocess.run([str(exe)], capture_output=True, text=True)

@@ -7,6 +7,7 @@
   (strict flags), and both are called from it and agree on the paper case;
 * derive.load_library: numpy in, numpy out, SmcError with code and text on an error.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import REPO, SMC_E_NOT_PD, SMC_E_PARAM, SMC_OK, WARN, check, run
+from conftest import REPO, SMC_E_NOT_PD, SMC_E_PARAM, WARN, check, run
 from derive import PlanarChain, SmcError, derive_dynamics, load_library
 from derive.codegen.emit import GenerateConfig, default_robot, generate
 from derive.model.chain import load_robot
@@ -26,10 +27,13 @@ def lean(tmp_path_factory):
     base = tmp_path_factory.mktemp("lean")
     robot = default_robot(2)
     return {
-        "small": generate(GenerateConfig(2, robot, laws=("dsmc",), readings=("lyapunov",), protections=()),
-                          base / "small"),
-        "spec": generate(GenerateConfig(2, load_robot(REPO / "robots" / "paper_2link.toml"), specialize=True,
-                                        name="smc2s"), base / "spec"),
+        "small": generate(
+            GenerateConfig(2, robot, laws=("dsmc",), readings=("lyapunov",), protections=()), base / "small"
+        ),
+        "spec": generate(
+            GenerateConfig(2, load_robot(REPO / "robots" / "paper_2link.toml"), specialize=True, name="smc2s"),
+            base / "spec",
+        ),
     }
 
 
@@ -83,14 +87,31 @@ def test_one_conventional_law_builds_strict_and_steps(tmp_path, law, capsys):
     """A library of one conventional law (no dsmc reading: step_index's reading is unused)
     compiles under the strict flags, in both precisions, and steps like the full library."""
     from derive.cli import main
+
     out = tmp_path / "g"
     assert main(["generate", "--n", "2", "--laws", law, "--law", law, "--out", str(out)]) == 0
     capsys.readouterr()
     gen = out / "n2"
     for extra in ([], ["-DSMC_REAL_FLOAT"]):
         for src in ("smc2.c", "smc2_kernels.c", "smc_runtime.c"):
-            check(run(["gcc", "-std=c99", *WARN, *extra, "-O2", "-I", str(gen), "-c", str(gen / src),
-                       "-o", str(tmp_path / (src + ".o"))]), f"{law} {src} {extra}")
+            check(
+                run(
+                    [
+                        "gcc",
+                        "-std=c99",
+                        *WARN,
+                        *extra,
+                        "-O2",
+                        "-I",
+                        str(gen),
+                        "-c",
+                        str(gen / src),
+                        "-o",
+                        str(tmp_path / (src + ".o")),
+                    ]
+                ),
+                f"{law} {src} {extra}",
+            )
     lib = load_library(gen)
     c = lib.controller()
     tau = c.step(*_inputs(2, 3), dt=1e-3)
@@ -103,7 +124,7 @@ def test_prefix_links_specialized_and_general_into_one_program(lean, smc, tmp_pa
     spec, gen = lean["spec"], smc.gen(2)
     assert (spec / "smc2s.h").is_file() and "SMC2S_NQ" in (spec / "smc2s.h").read_text()
     main = tmp_path / "both.c"
-    main.write_text(r'''
+    main.write_text(r"""
 #include <stdio.h>
 #include "smc2.h"
 #include "smc2s.h"
@@ -133,11 +154,30 @@ int main(void)
     printf("%.17g %.17g %.17g %.17g %d\n", tg[0], tg[1], ts[0], ts[1], SMC2S_SPECIALIZED);
     return 0;
 }
-''')
+""")
     exe = tmp_path / "both"
-    check(run(["gcc", "-std=c99", *WARN, "-O2", f"-I{gen}", f"-I{spec}", main, gen / "smc2.c",
-               gen / "smc2_kernels.c", spec / "smc2s.c", spec / "smc2s_kernels.c", gen / "smc_runtime.c", "-lm",
-               "-o", exe]), "one program with both libraries")
+    check(
+        run(
+            [
+                "gcc",
+                "-std=c99",
+                *WARN,
+                "-O2",
+                f"-I{gen}",
+                f"-I{spec}",
+                main,
+                gen / "smc2.c",
+                gen / "smc2_kernels.c",
+                spec / "smc2s.c",
+                spec / "smc2s_kernels.c",
+                gen / "smc_runtime.c",
+                "-lm",
+                "-o",
+                exe,
+            ]
+        ),
+        "one program with both libraries",
+    )
     vals = check(run([exe]), "run").stdout.split()
     tg, ts = np.array(vals[:2], float), np.array(vals[2:4], float)
     assert vals[4] == "1"
@@ -151,8 +191,13 @@ def test_load_library_numpy_api(smc, n):
     carries the code and smc_status_str."""
     lib = load_library(smc.gen(n))
     rng = np.random.default_rng(n)
-    chain = PlanarChain(l=rng.uniform(0.5, 1.5, n).tolist(), m=rng.uniform(0.5, 2, n).tolist(),
-                        lc=rng.uniform(0.1, 0.4, n).tolist(), I=rng.uniform(0.01, 0.1, n).tolist(), g=9.81)
+    chain = PlanarChain(
+        l=rng.uniform(0.5, 1.5, n).tolist(),
+        m=rng.uniform(0.5, 2, n).tolist(),
+        lc=rng.uniform(0.1, 0.4, n).tolist(),
+        I=rng.uniform(0.01, 0.1, n).tolist(),
+        g=9.81,
+    )
     q, qd, qdd = (rng.uniform(-1, 1, n) for _ in range(3))
     num = derive_dynamics(n).numeric(chain)
     tau = lib.inverse_dynamics(chain, q, qd, qdd)

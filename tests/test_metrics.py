@@ -1,4 +1,5 @@
 """derive.sim.metrics on signals whose answers are known."""
+
 from __future__ import annotations
 
 import json
@@ -180,8 +181,13 @@ def test_case_metrics_on_a_known_record():
     assert j1["tau_hf_power_share"] < 1e-6 and j2["tau_hf_power_share"] > 1 - 1e-6
     assert j1["max_abs_s_window"] == 0.25 and j2["max_abs_s_window"] == 0.5
     # joint 1: 2 % band settles at ln(50)/2 = 1.96 s < 3, absolute band at 2.65 s < 3
-    assert j1["met"] == {"settling_abs_0.005rad": True, "settling_pct_2": True, "settling_pct_5": True,
-                         "steady_abs_e": True, "steady_abs_ed": True}
+    assert j1["met"] == {
+        "settling_abs_0.005rad": True,
+        "settling_pct_2": True,
+        "settling_pct_5": True,
+        "steady_abs_e": True,
+        "steady_abs_ed": True,
+    }
     assert m["all_met"]["all"] is True
     strict = case_metrics(res, case, {"settling_time_s": 2.0})
     assert strict["joints"][0]["met"]["settling_abs_0.005rad"] is False

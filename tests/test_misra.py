@@ -11,6 +11,7 @@
 * docs/misra.md's tables are those rendered from deviations.toml / known.toml, and the
   addon's checked rules are those of tools/misra/checkers.txt.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -43,9 +44,9 @@ def test_generated_n2_gate(n2_findings):
     devs, known = M.load_deviations(), M.load_known()
     deviated, open_ = M.classify(n2_findings, devs)
     assert M.compare_known({2: open_}, known) == []
-    assert set(deviated) == {d["id"] for d in devs}       # no deviation is stale
+    assert set(deviated) == {d["id"] for d in devs}  # no deviation is stale
     assert sum(deviated.values()) + sum(open_.values()) == len(n2_findings)
-    assert not any(o == "runtime" for o, _ in open_)       # the runtime is never on the to-fix list
+    assert not any(o == "runtime" for o, _ in open_)  # the runtime is never on the to-fix list
 
 
 def test_runtime_source_clean(n2_findings):
@@ -99,7 +100,7 @@ def test_classifier_on_planted_library(tmp_path):
     found = M.findings(gen, ("float",))
     devs = M.load_deviations()
     api = {(f.rule, f.line) for f in found if f.origin == "api"}
-    assert ("15.1", 7) in api                                 # goto
+    assert ("15.1", 7) in api  # goto
     kern = [f for f in found if f.origin == "kernels" and f.rule == "15.5"]
     assert kern and all(M.covering(f, devs)["id"] == "K1" for f in kern)
     # the runtime source as it is in runtime_c/: no finding (its header's unused-macro findings
@@ -127,6 +128,7 @@ def test_unreadable_output_is_refused(monkeypatch, tmp_path):
         proc = real(cmd, **kw)
         proc.stderr += "misra.py: Traceback (most recent call last)\n"
         return proc
+
     monkeypatch.setattr(M.subprocess, "run", fake)
     with pytest.raises(M.CheckError, match="not a finding"):
         M.run_cppcheck(gen, "float")

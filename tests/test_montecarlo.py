@@ -1,5 +1,6 @@
 """Monte Carlo robustness study: reproducible, C-side metrics equal derive.sim.metrics, worst
 cases reproducible from their robot files."""
+
 from __future__ import annotations
 
 import subprocess
@@ -8,13 +9,13 @@ import sys
 import numpy as np
 import pytest
 
-from derive import PlanarChain, RobotSpec, load_robot
 from conftest import REPO as ROOT
+from derive import PlanarChain, RobotSpec, load_robot
 from derive.sim.csim import build_sim_program, simulate_c
-from derive.studies.design import UncertaintyBox
 from derive.sim.metrics import case_metrics
-from derive.studies.montecarlo import DisturbanceBox, montecarlo, run_batch, sample_runs, write_report
 from derive.sim.reference import Case, simulate
+from derive.studies.design import UncertaintyBox
+from derive.studies.montecarlo import DisturbanceBox, montecarlo, run_batch, sample_runs, write_report
 
 BOX = UncertaintyBox(PlanarChain.paper_nominal(), rel={"m": 0.3, "I": 0.3}, abs={"lc": 0.1})
 DIST = DisturbanceBox(d_max=0.5, omega=(1.5, 6.0), step_max=0.3, t_step=(2.0, 8.0))
@@ -41,8 +42,10 @@ def test_batch_metrics_equal_python_metrics_of_the_same_run():
     for s, row in zip(samples, rows):
         case = s.case(2)
         assert row["status"] == 0
-        for res in (simulate_c(robot.nominal, s.plant, [2, 2], [1, 3], case=case),
-                    simulate(robot.nominal, s.plant, [2, 2], [1, 3], case=case)):
+        for res in (
+            simulate_c(robot.nominal, s.plant, [2, 2], [1, 3], case=case),
+            simulate(robot.nominal, s.plant, [2, 2], [1, 3], case=case),
+        ):
             m = case_metrics(res, case)
             for j, mj in enumerate(m["joints"]):
                 assert row["ss_e"][j] == pytest.approx(mj["steady_max_abs_e_rad"], rel=1e-7, abs=1e-12)
@@ -70,16 +73,45 @@ def test_report_and_worst_case_files_reproduce(tmp_path):
     assert [j["steady_max_abs_e_rad"] for j in m["joints"]] == pytest.approx(list(res["rows"][i]["ss_e"]), rel=1e-7)
     worst = max(max(r["ss_e"]) for r in res["rows"])
     assert max(res["rows"][i]["ss_e"]) == worst
-    p = subprocess.run([sys.executable, "-m", "derive.cli", "simulate", "--robot", str(out / "worst_1.toml"),
-                        "--T", "1", "--out", str(tmp_path / "w.csv")], capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "derive.cli",
+            "simulate",
+            "--robot",
+            str(out / "worst_1.toml"),
+            "--T",
+            "1",
+            "--out",
+            str(tmp_path / "w.csv"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert p.returncode == 0, p.stderr
 
 
-@pytest.mark.parametrize("args", [["--runs", "0"], ["--runs", "x"], ["--uncertainty", "q=1"], ["--d-omega", "3,1"],
-                                  ["--jobs", "0"], ["--t-step", "1"], ["--robot", "nope.toml"]])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--runs", "0"],
+        ["--runs", "x"],
+        ["--uncertainty", "q=1"],
+        ["--d-omega", "3,1"],
+        ["--jobs", "0"],
+        ["--t-step", "1"],
+        ["--robot", "nope.toml"],
+    ],
+)
 def test_montecarlo_cli_bad_input(tmp_path, args):
-    p = subprocess.run([sys.executable, "-m", "derive.cli", "montecarlo", *args, "--out", str(tmp_path / "mc")],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-m", "derive.cli", "montecarlo", *args, "--out", str(tmp_path / "mc")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr

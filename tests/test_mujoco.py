@@ -21,25 +21,24 @@ and the MuJoCo closed loop against the built-in engine.
   within a generous bound where differencing loses it; the CLI's encoder options take the
   robot file's [sensors] table and refuse bad values in one line.
 """
+
 from __future__ import annotations
 
 import functools
 import math
 import sys
 
+import mujoco  # noqa: E402  (the test extra installs it: no skip)
 import numpy as np
 import pytest
 import sympy as sp
 
+from conftest import REPO
 from derive.cli import main
 from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec, load_robot, mass_matrix
 from derive.model.dynamics import derive_dynamics
 from derive.sim.reference import Case
 from derive.sim.sensors import SensorError, SensorModel
-
-from conftest import REPO
-
-import mujoco  # noqa: E402  (the test extra installs it: no skip)
 
 pytestmark = pytest.mark.mujoco
 DATA = REPO / "tests" / "data" / "mjcf"
@@ -67,12 +66,24 @@ def smcgen_H_bias(chain: PlanarChain, q, qd):
 def random_robot(rng, n: int) -> RobotSpec:
     l = rng.uniform(0.3, 1.5, n)
     m = rng.uniform(0.2, 3.0, n)
-    ch = PlanarChain(l=l, m=m, lc=rng.uniform(-0.2, 1.0, n) * l, I=rng.uniform(0.01, 0.3, n) * m * l * l,
-                     g=float(rng.uniform(-12, 12)), gx=float(rng.uniform(-5, 5)), lcy=rng.uniform(-0.2, 0.2, n),
-                     offset=rng.uniform(-3, 3, n), sense=rng.choice([-1.0, 1.0], n), fv=rng.uniform(0, 1, n),
-                     fc=rng.uniform(0, 1, n), armature=rng.uniform(0, 0.5, n))
+    ch = PlanarChain(
+        l=l,
+        m=m,
+        lc=rng.uniform(-0.2, 1.0, n) * l,
+        I=rng.uniform(0.01, 0.3, n) * m * l * l,
+        g=float(rng.uniform(-12, 12)),
+        gx=float(rng.uniform(-5, 5)),
+        lcy=rng.uniform(-0.2, 0.2, n),
+        offset=rng.uniform(-3, 3, n),
+        sense=rng.choice([-1.0, 1.0], n),
+        fv=rng.uniform(0, 1, n),
+        fc=rng.uniform(0, 1, n),
+        armature=rng.uniform(0, 0.5, n),
+    )
     ctl = ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n, tau_max=tuple(rng.uniform(1, 10, n)))
-    return RobotSpec("r", ch, ch, ctl, limits={"lower": list(-rng.uniform(1, 3, n)), "upper": list(rng.uniform(1, 3, n))})
+    return RobotSpec(
+        "r", ch, ch, ctl, limits={"lower": list(-rng.uniform(1, 3, n)), "upper": list(rng.uniform(1, 3, n))}
+    )
 
 
 def full_M(model, data) -> np.ndarray:
@@ -133,12 +144,15 @@ def test_import_reacher_as_mujoco_sees_it(tmp_path):
     assert robot.actual.m[1] == pytest.approx(float(sum(model.body_mass[b] for b in fore)), rel=1e-14)
 
 
-@pytest.mark.parametrize("name, needle", [
-    ("acrobot_like", "joint 'shoulder' has no actuator"),
-    ("cartpole_like", "joint 'slider' is a slide joint"),
-    ("nonplanar", "joint 'pitch' axis is not parallel"),
-    ("malformed", "MuJoCo cannot load it"),
-])
+@pytest.mark.parametrize(
+    "name, needle",
+    [
+        ("acrobot_like", "joint 'shoulder' has no actuator"),
+        ("cartpole_like", "joint 'slider' is a slide joint"),
+        ("nonplanar", "joint 'pitch' axis is not parallel"),
+        ("malformed", "MuJoCo cannot load it"),
+    ],
+)
 def test_import_refuses(tmp_path, capsys, name, needle):
     out = tmp_path / "x.toml"
     assert main(["import-mjcf", str(DATA / f"{name}.xml"), "--out", str(out)]) == 2
@@ -167,10 +181,18 @@ def test_sensor_quantises_delays_and_differences():
         assert np.allclose(seen[k][2], (seen[k][1] - prev_v) / dt, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("bad", [dict(kind="encoder", counts_per_rev=(0.0,)), dict(kind="encoder", counts_per_rev=(-5.0,)),
-                                 dict(kind="encoder"), dict(delay=-1), dict(kind="encoder", counts_per_rev=(10.0,),
-                                                                              signal="exact"),
-                                 dict(filter_hz=50.0), dict(signal="velocity", quant_q=-1.0)])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(kind="encoder", counts_per_rev=(0.0,)),
+        dict(kind="encoder", counts_per_rev=(-5.0,)),
+        dict(kind="encoder"),
+        dict(delay=-1),
+        dict(kind="encoder", counts_per_rev=(10.0,), signal="exact"),
+        dict(filter_hz=50.0),
+        dict(signal="velocity", quant_q=-1.0),
+    ],
+)
 def test_sensor_refuses(bad):
     with pytest.raises(SensorError):
         SensorModel(**bad).validate(2)
@@ -232,7 +254,9 @@ def test_agrees_with_builtin_engine_on_the_paper_case():
 def _paper_toml(tmp_path, joints=None):
     text = (REPO / "robots" / "paper_2link.toml").read_text()
     if joints:
-        text = text.replace('name = "paper_2link"', 'name = "paper_2link"\njoints = ' + str(list(joints)).replace("'", '"'))
+        text = text.replace(
+            'name = "paper_2link"', 'name = "paper_2link"\njoints = ' + str(list(joints)).replace("'", '"')
+        )
     p = tmp_path / "paper.toml"
     p.write_text(text)
     return p
@@ -244,32 +268,85 @@ def test_plant_file_must_match_the_robot(tmp_path, capsys):
     assert main(["export-mjcf", "--robot", str(REPO / "robots" / "paper_2link.toml"), "--out", str(xml)]) == 0
     out = tmp_path / "run.csv"
     # names: the exported file calls them joint1, joint2
-    assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--plant", str(xml), "--T", "0.01",
-                 "--out", str(out)]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "--engine",
+                "mujoco",
+                "--robot",
+                str(robot),
+                "--plant",
+                str(xml),
+                "--T",
+                "0.01",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "'joint1'" in err and "'shoulder'" in err and not out.exists()
     # count: a 3-link plant for a 2-link robot
     three = tmp_path / "three.xml"
     assert main(["export-mjcf", "--robot", str(_three_link(tmp_path)), "--out", str(three)]) == 0
-    assert main(["simulate", "--engine", "mujoco", "--robot", str(REPO / "robots" / "paper_2link.toml"), "--plant",
-                 str(three), "--T", "0.01", "--out", str(out)]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "--engine",
+                "mujoco",
+                "--robot",
+                str(REPO / "robots" / "paper_2link.toml"),
+                "--plant",
+                str(three),
+                "--T",
+                "0.01",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "3 joints" in err and not out.exists()
     # a file MuJoCo cannot load: its error in one line with the file name
-    assert main(["simulate", "--engine", "mujoco", "--plant", str(DATA / "malformed.xml"), "--T", "0.01",
-                 "--out", str(out)]) == 2
+    assert (
+        main(
+            ["simulate", "--engine", "mujoco", "--plant", str(DATA / "malformed.xml"), "--T", "0.01", "--out", str(out)]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "malformed.xml" in err and not out.exists()
     # zero resolution
-    assert main(["simulate", "--engine", "mujoco", "--sensor", "encoder", "--counts-per-rev", "0", "--T", "0.01",
-                 "--out", str(out)]) == 2
+    assert (
+        main(
+            [
+                "simulate",
+                "--engine",
+                "mujoco",
+                "--sensor",
+                "encoder",
+                "--counts-per-rev",
+                "0",
+                "--T",
+                "0.01",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert "resolution" in capsys.readouterr().err and not out.exists()
 
 
 def _three_link(tmp_path):
     p = tmp_path / "three.toml"
-    p.write_text("[nominal]\nl = [1.0, 1.0, 1.0]\nm = [1.0, 1.0, 1.0]\nlc = [0.5, 0.5, 0.5]\nI = [0.1, 0.1, 0.1]\n"
-                 "g = 9.81\n")
+    p.write_text(
+        "[nominal]\nl = [1.0, 1.0, 1.0]\nm = [1.0, 1.0, 1.0]\nlc = [0.5, 0.5, 0.5]\nI = [0.1, 0.1, 0.1]\ng = 9.81\n"
+    )
     return p
 
 
@@ -350,8 +427,9 @@ def test_sampled_study_on_mujoco_matches_the_c_sampled_mode():
     clean = SENSORS[0]
     assert clean.name == "clean"
     c = np.array(_summary(simulate_sampled(robot, W, 1000.0, 50.0, clean), case)["steady_max_abs_e_rad"])
-    m = np.array(_summary(simulate_sampled(robot, W, 1000.0, 50.0, clean, engine="mujoco"), case)
-                 ["steady_max_abs_e_rad"])
+    m = np.array(
+        _summary(simulate_sampled(robot, W, 1000.0, 50.0, clean, engine="mujoco"), case)["steady_max_abs_e_rad"]
+    )
     assert np.all(np.abs(m - c) <= 0.01 * c), (m, c)
 
 
@@ -362,8 +440,24 @@ def test_exported_file_is_the_plant_bit_for_bit(tmp_path):
     xml, a, b = tmp_path / "paper.xml", tmp_path / "a.csv", tmp_path / "b.csv"
     assert main(["export-mjcf", "--robot", str(robot), "--out", str(xml)]) == 0
     assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--T", "0.5", "--out", str(a)]) == 0
-    assert main(["simulate", "--engine", "mujoco", "--robot", str(robot), "--T", "0.5", "--plant", str(xml),
-                 "--out", str(b)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--engine",
+                "mujoco",
+                "--robot",
+                str(robot),
+                "--T",
+                "0.5",
+                "--plant",
+                str(xml),
+                "--out",
+                str(b),
+            ]
+        )
+        == 0
+    )
     assert a.read_bytes() == b.read_bytes()
 
 
@@ -377,8 +471,9 @@ def test_estimator_is_told_the_torque_the_plant_got():
     base = RobotSpec.paper()
     robot = dataclasses.replace(base, controller=dataclasses.replace(base.controller, tau_max=(5.0, 5.0)))
     est = Recorder()
-    res = simulate_mujoco(robot, T=0.3, tau_max=[0.0, 0.0], sensor=SensorModel("encoder", counts_per_rev=(4096.0,)),
-                          estimator=est)
+    res = simulate_mujoco(
+        robot, T=0.3, tau_max=[0.0, 0.0], sensor=SensorModel("encoder", counts_per_rev=(4096.0,)), estimator=est
+    )
     told = np.array([c[1] for c in est.calls[1:]])
     held = np.clip(res.tau[:-1], -5.0, 5.0)
     assert np.any(np.abs(res.tau[:-1]) > 5.0)  # the plant did clip
@@ -392,8 +487,16 @@ def _reduced_encoder_run(estimator):
 
     case = Case.paper(2)
     q0, qd0 = (np.asarray(v, float).reshape(2) for v in case.reference(0.0)[:2])
-    res = run_encoder(RobotSpec.paper(), W=[34.93, 215.58], counts_per_rev=None if estimator == "ideal" else 65536.0,
-                      estimator=None if estimator in ("ideal", "none") else estimator, T=3.0, case=case, q0=q0, qd0=qd0)
+    res = run_encoder(
+        RobotSpec.paper(),
+        W=[34.93, 215.58],
+        counts_per_rev=None if estimator == "ideal" else 65536.0,
+        estimator=None if estimator in ("ideal", "none") else estimator,
+        T=3.0,
+        case=case,
+        q0=q0,
+        qd0=qd0,
+    )
     e, _ = res.errors(case)
     return np.max(np.abs(e[res.t >= 1.5]), axis=0), chatter(res), res
 
@@ -423,31 +526,78 @@ def test_cli_encoder_takes_the_sensors_table(tmp_path):
     from derive.sim.reference import SimResult
 
     base = RobotSpec.paper()
-    robot = dataclasses.replace(base, sensors=SensorSpec(counts_per_rev=(4096.0, 8192.0), delay_samples=1,
-                                                         estimator="eso", gains=(70.0, 60.0), lead=0.5))
+    robot = dataclasses.replace(
+        base,
+        sensors=SensorSpec(
+            counts_per_rev=(4096.0, 8192.0), delay_samples=1, estimator="eso", gains=(70.0, 60.0), lead=0.5
+        ),
+    )
     path, out = tmp_path / "arm.toml", tmp_path / "run.csv"
     path.write_text(dump_robot(robot))
-    assert main(["simulate", "--robot", str(path), "--engine", "mujoco", "--sensor", "encoder", "--T", "0.3",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--robot",
+                str(path),
+                "--engine",
+                "mujoco",
+                "--sensor",
+                "encoder",
+                "--T",
+                "0.3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     got = SimResult.from_csv(out)
-    ref = simulate_mujoco(load_robot(path), T=0.3, sensor=SensorModel("encoder", counts_per_rev=(4096.0, 8192.0),
-                                                                      delay=1),
-                          estimator={"method": "eso", "omega": [70.0, 60.0], "use_model": 1, "lead": 0.5})
+    ref = simulate_mujoco(
+        load_robot(path),
+        T=0.3,
+        sensor=SensorModel("encoder", counts_per_rev=(4096.0, 8192.0), delay=1),
+        estimator={"method": "eso", "omega": [70.0, 60.0], "use_model": 1, "lead": 0.5},
+    )
     assert np.array_equal(got.q, ref.q) and np.array_equal(got.tau, ref.tau)
     # the options override the table: no estimator is differencing, which differs
-    assert main(["simulate", "--robot", str(path), "--engine", "mujoco", "--sensor", "encoder", "--estimator",
-                 "none", "--T", "0.3", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--robot",
+                str(path),
+                "--engine",
+                "mujoco",
+                "--sensor",
+                "encoder",
+                "--estimator",
+                "none",
+                "--T",
+                "0.3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert not np.array_equal(SimResult.from_csv(out).tau, ref.tau)
 
 
-@pytest.mark.parametrize("command, extra", [
-    ("simulate", ["--counts-per-rev", "0"]), ("simulate", ["--counts-per-rev", "-4096"]),
-    ("simulate", ["--counts-per-rev", "4096", "--estimator", "kalman"]),
-    ("simulate", ["--counts-per-rev", "4096", "--delay", "-1"]),
-    ("montecarlo", ["--counts-per-rev", "0"]), ("montecarlo", ["--counts-per-rev", "4096", "--estimator", "kalman"]),
-    ("montecarlo", ["--counts-per-rev", "4096", "--delay", "-2"]),
-    ("compare", ["--counts-per-rev", "-1"]), ("compare", ["--counts-per-rev", "4096", "--estimator", "levant"]),
-])
+@pytest.mark.parametrize(
+    "command, extra",
+    [
+        ("simulate", ["--counts-per-rev", "0"]),
+        ("simulate", ["--counts-per-rev", "-4096"]),
+        ("simulate", ["--counts-per-rev", "4096", "--estimator", "kalman"]),
+        ("simulate", ["--counts-per-rev", "4096", "--delay", "-1"]),
+        ("montecarlo", ["--counts-per-rev", "0"]),
+        ("montecarlo", ["--counts-per-rev", "4096", "--estimator", "kalman"]),
+        ("montecarlo", ["--counts-per-rev", "4096", "--delay", "-2"]),
+        ("compare", ["--counts-per-rev", "-1"]),
+        ("compare", ["--counts-per-rev", "4096", "--estimator", "levant"]),
+    ],
+)
 def test_cli_encoder_bad_input_is_one_line(tmp_path, capsys, command, extra):
     out = tmp_path / ("run.csv" if command == "simulate" else "report")
     args = [command, "--engine", "mujoco", "--sensor", "encoder", *extra, "--out", str(out)]
@@ -479,7 +629,9 @@ def test_montecarlo_encoder_only_runs_each_sample_through_the_estimator():
     diff = montecarlo(robot, box, dist, 2, 5, engine="mujoco", encoder={**enc, "estimator": None})
     for s, row, drow in zip(sample_runs(box, dist, 2, 5), mc["rows"], diff["rows"]):
         case = s.case(2)
-        ref = batch_metrics(run_encoder(dataclasses.replace(robot, actual=s.plant), counts_per_rev=65536.0,
-                                        estimator="eso", case=case), case)
+        ref = batch_metrics(
+            run_encoder(dataclasses.replace(robot, actual=s.plant), counts_per_rev=65536.0, estimator="eso", case=case),
+            case,
+        )
         assert row["status"] == 0 and np.array_equal(row["ss_e"], ref["ss_e"]), (row, ref)
         assert np.all(row["ss_e"] < 0.1 * drow["ss_e"]), (row["ss_e"], drow["ss_e"])

@@ -4,17 +4,18 @@ The composed chain's H and G are compared with a numpy model that carries the pa
 rigid body on the last link; the regressor's payload columns with the composed parameters; a
 payload robot file is loaded, written back, generated and simulated.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_regressor import general_chain
 
 from conftest import assert_rel_close
 from derive import PlanarChain, derive_dynamics, load_robot
 from derive.cli import main
 from derive.model import regressor as rg
 from derive.model.chain import RobotError, compose_payload, dump_robot
-from test_regressor import general_chain
 
 
 def bodies_H_G(chain, payload, q):
@@ -49,8 +50,12 @@ def test_composed_chain_matches_extra_body(n, seed):
     extra body (numpy, 1e-12), at random q of random general chains; and differ without it."""
     rng = np.random.default_rng(5100 + 10 * n + seed)
     chain = general_chain(rng, n)
-    payload = {"mass": float(rng.uniform(0.2, 2.0)), "x": float(rng.uniform(0.5, 1.2) * chain.l[-1]),
-               "y": float(rng.uniform(-0.2, 0.2)), "I": float(rng.uniform(0.0, 0.05))}
+    payload = {
+        "mass": float(rng.uniform(0.2, 2.0)),
+        "x": float(rng.uniform(0.5, 1.2) * chain.l[-1]),
+        "y": float(rng.uniform(-0.2, 0.2)),
+        "I": float(rng.uniform(0.0, 0.05)),
+    }
     comp = compose_payload(chain, payload)
     nm = derive_dynamics(n).numeric(comp)
     for _ in range(3):
@@ -71,8 +76,17 @@ def test_payload_columns_are_linear():
     gm = rg.geometry(chain)
     q, qd, qdd = rng.uniform(-2.0, 2.0, (3, 5, 3))
     Y = rg.regressor(gm.pop("l"), gm.pop("g"), q, qd, qdd, payload=True, **gm)
-    th = np.concatenate([rg.phys_vector(chain), [pl["mass"], pl["mass"] * pl["x"], pl["mass"] * pl["y"],
-                                                 pl["I"] + pl["mass"] * (pl["x"] ** 2 + pl["y"] ** 2)]])
+    th = np.concatenate(
+        [
+            rg.phys_vector(chain),
+            [
+                pl["mass"],
+                pl["mass"] * pl["x"],
+                pl["mass"] * pl["y"],
+                pl["I"] + pl["mass"] * (pl["x"] ** 2 + pl["y"] ** 2),
+            ],
+        ]
+    )
     assert_rel_close(Y @ th, rg.torque(compose_payload(chain, pl), q, qd, qdd), 1e-12, "payload columns")
 
 
@@ -125,14 +139,19 @@ def test_payload_robot_file(tmp_path, capsys):
     back.write_text(dump_robot(spec))
     assert load_robot(back).nominal == spec.nominal and load_robot(back).actual == spec.actual
     assert "[nominal.payload]" not in back.read_text() and "mass" not in back.read_text()
-    for bad, msg in (("mass = -0.5", "'payload.mass' must be >= 0"), ("mas = 0.5", "unknown key 'mas'"),
-                     ("mass = \"a\"", "must be a finite number")):
+    for bad, msg in (
+        ("mass = -0.5", "'payload.mass' must be >= 0"),
+        ("mas = 0.5", "unknown key 'mas'"),
+        ('mass = "a"', "must be a finite number"),
+    ):
         g = tmp_path / "bad.toml"
         g.write_text(PAYLOAD_FILE.replace("mass = 0.5", bad))
         with pytest.raises(RobotError, match=msg):
             load_robot(g)
-        assert main(["simulate", "--engine", "python", "--robot", str(g), "--T", "0.1",
-                     "--out", str(tmp_path / "x.csv")]) == 2
+        assert (
+            main(["simulate", "--engine", "python", "--robot", str(g), "--T", "0.1", "--out", str(tmp_path / "x.csv")])
+            == 2
+        )
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and msg.strip("'") in err[0] and "bad.toml:11:" in err[0], err
 
@@ -154,8 +173,12 @@ def test_payload_robot_generates_and_simulates(tmp_path, capsys):
     plain = tmp_path / "plain.toml"
     plain.write_text("\n".join(ln for ln in PAYLOAD_FILE.split("\n\n") if "payload]" not in ln))
     runs = {}
-    for name, robot, engine in (("p", f, "python"), ("comp", composed, "python"), ("plain", plain, "python"),
-                                ("c", f, "c")):
+    for name, robot, engine in (
+        ("p", f, "python"),
+        ("comp", composed, "python"),
+        ("plain", plain, "python"),
+        ("c", f, "c"),
+    ):
         out = tmp_path / f"{name}.csv"
         assert main(["simulate", "--engine", engine, "--robot", str(robot), "--T", "1", "--out", str(out)]) == 0
         runs[name] = out

@@ -4,6 +4,7 @@ The Pinocchio model is built here from the same numbers: revolute-Z joints, each
 placed ``l`` along the previous link's x-axis, a body with its centre of mass at
 ``[lc, 0, 0]`` and ``Izz = I``, gravity ``[0, -g, 0]``.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -103,6 +103,7 @@ recursion factors H as LDL^T from the tip: backward error ~3 n u |H|) and map ev
 through |H^-1|: (14 n + 4 n^2) u |H^-1|
 (|tau| + |M||qd| + |G| + |H||qdd|).
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -121,7 +122,7 @@ from derive.model.chain import PARAM_LAYOUT, SWITCHING_READINGS
 from derive.sim.csim import build_sim_program, simulate_c
 from derive.sim.reference import Case, SimResult
 
-U = 2.0 ** -24  # float's unit round-off (eps_f / 2)
+U = 2.0**-24  # float's unit round-off (eps_f / 2)
 ALPHA, W, DT, T = (2.0, 2.0), (1.0, 3.0), 1e-3, 10.0
 DELTA0 = 1e-8  # perturbation of the stability-factor runs
 
@@ -130,8 +131,19 @@ DELTA0 = 1e-8  # perturbation of the stability-factor runs
 # the paper case, float and double, and the measured stability factors
 # ---------------------------------------------------------------------------------------
 def _run(switching: str, law: str, precision: str = "double", q0=None, qd0=None) -> SimResult:
-    return simulate_c(PlanarChain.paper_nominal(), PlanarChain.paper_actual(), list(ALPHA), list(W), switching,
-                      dt=DT, T=T, law=law, precision=precision, q0=q0, qd0=qd0)
+    return simulate_c(
+        PlanarChain.paper_nominal(),
+        PlanarChain.paper_actual(),
+        list(ALPHA),
+        list(W),
+        switching,
+        dt=DT,
+        T=T,
+        law=law,
+        precision=precision,
+        q0=q0,
+        qd0=qd0,
+    )
 
 
 def _rows(d: SimResult, switching: str, law: str) -> dict:
@@ -160,15 +172,27 @@ def _rows(d: SimResult, switching: str, law: str) -> dict:
         else:
             z, zd = -d.tausw[k], np.abs(H0) @ w
         v = np.abs(qrdd[k]) + kv * (np.abs(qd) + np.abs(qrd[k])) + kp * (np.abs(q) + np.abs(qr[k]))
-        ts = np.abs(H0) @ (v + (np.abs(z) if lyap else 0.0)) + np.abs(M0) @ np.abs(qd) + np.abs(G0) \
+        ts = (
+            np.abs(H0) @ (v + (np.abs(z) if lyap else 0.0))
+            + np.abs(M0) @ np.abs(qd)
+            + np.abs(G0)
             + (0.0 if lyap else np.abs(z))
+        )
         a = np.abs(Hinv) @ (ts + np.abs(d.tau[k]) + np.abs(dist[k]) + np.abs(M) @ np.abs(qd) + np.abs(G))
         Z, Zd = max(Z, float(np.abs(z).max())), max(Zd, float(zd.max()))
         A, tau_s = max(A, float(a.max())), max(tau_s, float(ts.max()))
         P = max(P, float(np.abs(Hinv @ H0 if lyap else Hinv).sum(axis=1).max()))
         H0n = max(H0n, float(np.abs(H0).sum(axis=1).max()))
-    return dict(Q=float(np.abs(d.q).max()), V=float(np.abs(d.qd).max()), Z=Z, Zd=Zd, A=A, tau_s=tau_s, P=P,
-                H0=H0n if lyap else (1.0 if law == "dsmc" else 0.0))
+    return dict(
+        Q=float(np.abs(d.q).max()),
+        V=float(np.abs(d.qd).max()),
+        Z=Z,
+        Zd=Zd,
+        A=A,
+        tau_s=tau_s,
+        P=P,
+        H0=H0n if lyap else (1.0 if law == "dsmc" else 0.0),
+    )
 
 
 def _responses(d: SimResult, switching: str, law: str) -> dict:
@@ -204,14 +228,16 @@ class Analysis:
 
     def summary(self) -> str:
         b = self.bounds
-        return (f"{self.law}/{self.switching}: max|dq| = {self.dq:.3g} rad (t = {self.where_q[0]:.3f} s, joint "
-                f"{self.where_q[1]}), max|dtau| = {self.dtau:.3g} N m (t = {self.where_tau[0]:.3f} s, joint "
-                f"{self.where_tau[1]}), sgn(S) mismatches at {self.mismatch_rows} rows\n"
-                f"    q:   (a) B_lin + G_z 2 dt Zd = {b['q_a']:.3g} (margin {b['q_a'] / self.dq:.3g}), "
-                f"(b) B_rw + D_sw = {b['q_rw']:.3g} + {b['q_sw']:.3g} (margin {b['q_b'] / self.dq:.3g})\n"
-                f"    tau: (a) {b['tau_a']:.3g} (margin {b['tau_a'] / self.dtau:.3g}), "
-                f"(b) B_rw + band + D_sw = {b['tau_rw']:.3g} + {b['tau_band']:.3g} + {b['tau_sw']:.3g} "
-                f"(margin {b['tau_b'] / self.dtau:.3g})")
+        return (
+            f"{self.law}/{self.switching}: max|dq| = {self.dq:.3g} rad (t = {self.where_q[0]:.3f} s, joint "
+            f"{self.where_q[1]}), max|dtau| = {self.dtau:.3g} N m (t = {self.where_tau[0]:.3f} s, joint "
+            f"{self.where_tau[1]}), sgn(S) mismatches at {self.mismatch_rows} rows\n"
+            f"    q:   (a) B_lin + G_z 2 dt Zd = {b['q_a']:.3g} (margin {b['q_a'] / self.dq:.3g}), "
+            f"(b) B_rw + D_sw = {b['q_rw']:.3g} + {b['q_sw']:.3g} (margin {b['q_b'] / self.dq:.3g})\n"
+            f"    tau: (a) {b['tau_a']:.3g} (margin {b['tau_a'] / self.dtau:.3g}), "
+            f"(b) B_rw + band + D_sw = {b['tau_rw']:.3g} + {b['tau_band']:.3g} + {b['tau_sw']:.3g} "
+            f"(margin {b['tau_b'] / self.dtau:.3g})"
+        )
 
 
 @functools.lru_cache(maxsize=None)
@@ -254,9 +280,19 @@ def analyse(switching: str, law: str = "dsmc") -> Analysis:
     bounds["q_b"] = bounds["q_rw"] + d_sw["q"]
     bounds["tau_b"] = bounds["tau_rw"] + bounds["tau_band"] + d_sw["tau"]
     mism = int(np.any(np.sign(f.s) != np.sign(d.s), axis=1).sum()) if law == "dsmc" else 0
-    return Analysis(switching, law, float(eq.max()), float(np.abs(f.qd - d.qd).max()), float(etau.max()),
-                    (float(d.t[kq[0]]), int(kq[1]) + 1), (float(d.t[ktau[0]]), int(ktau[1]) + 1), mism, finite,
-                    s, bounds)
+    return Analysis(
+        switching,
+        law,
+        float(eq.max()),
+        float(np.abs(f.qd - d.qd).max()),
+        float(etau.max()),
+        (float(d.t[kq[0]]), int(kq[1]) + 1),
+        (float(d.t[ktau[0]]), int(ktau[1]) + 1),
+        mism,
+        finite,
+        s,
+        bounds,
+    )
 
 
 def _check(a: Analysis) -> None:
@@ -302,9 +338,21 @@ STATES = 200
 
 def _compile(gen, n: int, precision: str, out) -> str:
     so = out / f"libsmc{n}_{precision}.so"
-    cmd = ["cc", "-std=c99", "-O2", "-shared", "-fPIC", *(["-DSMC_REAL_FLOAT"] if precision == "float" else []),
-           f"-I{gen}", str(gen / f"smc{n}.c"), str(gen / f"smc{n}_kernels.c"), str(gen / "smc_runtime.c"), "-lm",
-           "-o", str(so)]
+    cmd = [
+        "cc",
+        "-std=c99",
+        "-O2",
+        "-shared",
+        "-fPIC",
+        *(["-DSMC_REAL_FLOAT"] if precision == "float" else []),
+        f"-I{gen}",
+        str(gen / f"smc{n}.c"),
+        str(gen / f"smc{n}_kernels.c"),
+        str(gen / "smc_runtime.c"),
+        "-lm",
+        "-o",
+        str(so),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return str(so)
@@ -356,8 +404,9 @@ def _random_chain(rng, n: int) -> PlanarChain:
     m = rng.uniform(0.2, 3.0, n)
     lc = rng.uniform(0.05, 0.95, n) * l
     I = rng.uniform(0.01, 0.3, n) * m * l * l
-    return PlanarChain(l=_f32(l).tolist(), m=_f32(m).tolist(), lc=_f32(lc).tolist(), I=_f32(I).tolist(),
-                       g=float(np.float32(9.81)))
+    return PlanarChain(
+        l=_f32(l).tolist(), m=_f32(m).tolist(), lc=_f32(lc).tolist(), I=_f32(I).tolist(), g=float(np.float32(9.81))
+    )
 
 
 @pytest.mark.slow
@@ -390,5 +439,7 @@ def test_kernels_float_vs_double(kernel_libs, n):
         err = float(np.abs(got - ref).max())
         assert np.all(np.isfinite(got)) and err <= c_fd * U * scale, (n, err, scale)
         worst["forward"] = max(worst["forward"], err / (U * scale))
-    print(f"n={n}: worst float error / (u * size of terms): inverse {worst['inverse']:.1f} (bound {c_id}), "
-          f"forward {worst['forward']:.1f} (bound {c_fd})")
+    print(
+        f"n={n}: worst float error / (u * size of terms): inverse {worst['inverse']:.1f} (bound {c_id}), "
+        f"forward {worst['forward']:.1f} (bound {c_fd})"
+    )

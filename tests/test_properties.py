@@ -52,6 +52,7 @@ exactly the same cases (no ``.hypothesis`` database is read or written).  Budget
 examples per derivation property (n = 1 ... 8) and 16 per n for the C engine; about 40 s
 in all on a 2-CPU machine once the C engines are cached.
 """
+
 from __future__ import annotations
 
 import functools
@@ -72,18 +73,23 @@ from derive.sim.reference import Case, simulate
 EPS = float(np.finfo(float).eps)
 
 DERIVATION_NS = tuple(range(1, 9))
-DERIVATION = settings(max_examples=15, deadline=None, derandomize=True, database=None,
-                      suppress_health_check=[HealthCheck.too_slow])
-ENGINE = settings(max_examples=16, deadline=None, derandomize=True, database=None,
-                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.differing_executors])
+DERIVATION = settings(
+    max_examples=15, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+)
+ENGINE = settings(
+    max_examples=16,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.differing_executors],
+)
 
 
 # ---------------------------------------------------------------------------------------
 # strategies
 # ---------------------------------------------------------------------------------------
 def _fl(lo: float, hi: float, subnormal: bool = True):
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False,
-                     allow_subnormal=None if subnormal else False)
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=None if subnormal else False)
 
 
 def _fln(lo: float, hi: float):
@@ -181,8 +187,7 @@ def _coupling_bound(chain: PlanarChain) -> float:
     tail = np.concatenate((np.cumsum(m[::-1])[::-1][1:], [0.0]))
     J = I + m * lc * lc + l * l * tail
     beta = _beta(chain)
-    return float(sum(abs(J[a]) if a == b else abs(l[min(a, b)] * beta[max(a, b)])
-                     for a in range(n) for b in range(n)))
+    return float(sum(abs(J[a]) if a == b else abs(l[min(a, b)] * beta[max(a, b)]) for a in range(n) for b in range(n)))
 
 
 # ---------------------------------------------------------------------------------------
@@ -279,9 +284,11 @@ def test_inverse_dynamics_equals_tau_program(n, more):
     # size of the terms: the matrix route's |H||qdd| + |M||qd| + |G|, and the program's own terms,
     # coupling coefficients times an acceleration or a squared rate (they cancel where the matrix
     # route has exact zeros, e.g. sin(phi_a - phi_b) = 0 on a straight chain)
-    scale = float((np.abs(H) @ np.abs(qdd) + np.abs(M) @ np.abs(qd) + np.abs(G)).max()) \
-        + _coupling_bound(chain) * (np.abs(qdd).sum() + np.abs(qd).sum() ** 2) \
+    scale = (
+        float((np.abs(H) @ np.abs(qdd) + np.abs(M) @ np.abs(qd) + np.abs(G)).max())
+        + _coupling_bound(chain) * (np.abs(qdd).sum() + np.abs(qd).sum() ** 2)
         + abs(chain.g) * float(np.abs(_beta(chain)).sum())
+    )
     err = float(np.abs(tau_prog - tau_matrix).max())
     assert err <= 64 * chain.n * EPS * scale, f"max|dtau| = {err:.3e}, scale {scale:.3e}"
 
@@ -329,8 +336,7 @@ def closed_loop_runs(draw, n: int):
     nominal = _make_chain(l, m, lc_rel, I_rel, g)
     # the actual plant: every parameter off by up to +-30 % (the same g)
     f = [np.array(draw(_vec(n, _fln(0.7, 1.3)))) for _ in range(4)]
-    actual = _make_chain(np.array(l) * f[0], np.array(m) * f[1], np.array(lc_rel) * f[2],
-                         np.array(I_rel) * f[3], g)
+    actual = _make_chain(np.array(l) * f[0], np.array(m) * f[1], np.array(lc_rel) * f[2], np.array(I_rel) * f[3], g)
     law = draw(st.sampled_from(CONTROL_LAWS))
     switching = draw(st.sampled_from(SWITCHING_READINGS))
     alpha = draw(_vec(n, _fln(1.0, 4.0)))
@@ -338,13 +344,25 @@ def closed_loop_runs(draw, n: int):
     sign = st.sampled_from((-1.0, 1.0))
     c_ref = draw(_vec(n, _fln(-1.5, 1.5)))
     a_ref = [s * v for s, v in zip(draw(_vec(n, sign)), draw(_vec(n, _fln(0.05, 0.5))))]
-    case = Case(c=c_ref, a=a_ref, D=draw(_vec(n, _fln(0.1, 1.0))), omega=draw(_fln(0.5, 5.0)),
-                omega_d=draw(_fln(0.5, 5.0)))
+    case = Case(
+        c=c_ref, a=a_ref, D=draw(_vec(n, _fln(0.1, 1.0))), omega=draw(_fln(0.5, 5.0)), omega_d=draw(_fln(0.5, 5.0))
+    )
     off = [s * v for s, v in zip(draw(_vec(n, sign)), draw(_vec(n, _fln(0.05, 0.3))))]
     q0 = (np.array(c_ref) + np.array(off)).tolist()
     qd0 = draw(_vec(n, _fln(-0.5, 0.5)))
-    kw = dict(nominal=nominal, actual=actual, alpha=alpha, W=W, switching=switching, law=law, case=case,
-              q0=q0, qd0=qd0, dt=draw(st.sampled_from((1e-3, 2e-3))), T=T_SHORT)
+    kw = dict(
+        nominal=nominal,
+        actual=actual,
+        alpha=alpha,
+        W=W,
+        switching=switching,
+        law=law,
+        case=case,
+        q0=q0,
+        qd0=qd0,
+        dt=draw(st.sampled_from((1e-3, 2e-3))),
+        T=T_SHORT,
+    )
     if law.startswith("smc-"):
         kw["c"] = draw(st.one_of(st.none(), _vec(n, _fln(1.0, 5.0))))
         kw["phi"] = draw(st.one_of(st.none(), _vec(n, _fln(0.02, 0.5))))

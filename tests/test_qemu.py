@@ -11,6 +11,7 @@ rounding of 0 went differently).
 No skips: the tools are a requirement of the suite (.ci/run installs gcc-arm-none-eabi,
 libnewlib-arm-none-eabi and qemu-system-arm).  n = 2 and n = 3 take about 10 s each.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -35,22 +36,34 @@ def _case(n: int, tmp_path_factory) -> dict:
     if n not in _CASES:
         assert not F.missing_tools(), f"missing tools: {F.missing_tools()}"
         base = tmp_path_factory.mktemp(f"qemu-n{n}")
-        gen = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", base / "gen"],
-                             cwd=REPO, capture_output=True, text=True, timeout=300)
+        gen = subprocess.run(
+            [sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", base / "gen"],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert gen.returncode == 0, gen.stderr
         gdir = base / "gen" / f"n{n}"
         tb = F.build_target(gdir, n, base / "target")
         target = F.run_qemu(tb.elf)
         host = F.run_host(F.build_host(gdir, n, base / "host", "float"))
-        _CASES[n] = {"build": tb, "target": target, "host": host, "cmp": F.compare(target, host),
-                     "gen": gdir, "base": base}
+        _CASES[n] = {
+            "build": tb,
+            "target": target,
+            "host": host,
+            "cmp": F.compare(target, host),
+            "gen": gdir,
+            "base": base,
+        }
     return _CASES[n]
 
 
 def test_tools_installed():
     assert F.missing_tools() == [], (
         "install with: apt-get install --no-install-recommends gcc-arm-none-eabi libnewlib-arm-none-eabi "
-        "qemu-system-arm")
+        "qemu-system-arm"
+    )
 
 
 @pytest.mark.parametrize("n", NS)
@@ -158,9 +171,11 @@ def test_hand_written_step_agrees_and_is_counted(n, tmp_path_factory):
 def test_hand_written_check_fails_on_a_wrong_step():
     """compare_hand rejects what a wrong hand-written step would report: a deviation of 1e-4 of
     the scale, a refused setup, or a run without the hand line."""
-    good = ("hand,setup=0,calls=10,errors=0,loop_tau_dev=1e-6,loop_tau_scale=10,probe_tau_dev=1e-6,"
-            "probe_tau_scale=10,probe_tau_sw_dev=0,probe_tau_sw_scale=1,probe_s_dev=0,probe_s_scale=1,"
-            "probe_z_dev=0,probe_z_scale=1,probe_sgn_differ=0\n")
+    good = (
+        "hand,setup=0,calls=10,errors=0,loop_tau_dev=1e-6,loop_tau_scale=10,probe_tau_dev=1e-6,"
+        "probe_tau_scale=10,probe_tau_sw_dev=0,probe_tau_sw_scale=1,probe_s_dev=0,probe_s_scale=1,"
+        "probe_z_dev=0,probe_z_scale=1,probe_sgn_differ=0\n"
+    )
     assert F.compare_hand(F.parse(good))["ok"]
     assert not F.compare_hand(F.parse(good.replace("loop_tau_dev=1e-6", "loop_tau_dev=1e-3")))["ok"]
     assert not F.compare_hand(F.parse(good.replace("setup=0", "setup=2")))["ok"]

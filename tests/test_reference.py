@@ -1,4 +1,5 @@
 """derive.sim.reference: the independent numpy closed loop, on cases whose results are known."""
+
 from __future__ import annotations
 
 import json
@@ -36,8 +37,9 @@ def test_case_paper_matches_the_printed_trajectory():
     t = 0.37
     np.testing.assert_allclose(qd, [1 + 0.2 * math.sin(math.pi * 0.01), 1 - 0.2 * math.sin(math.pi * 0.01)])
     _, _, acc = case.reference(t)
-    np.testing.assert_allclose(acc, [-0.2 * math.pi ** 2 * math.sin(math.pi * t),
-                                     0.2 * math.pi ** 2 * math.sin(math.pi * t)])
+    np.testing.assert_allclose(
+        acc, [-0.2 * math.pi**2 * math.sin(math.pi * t), 0.2 * math.pi**2 * math.sin(math.pi * t)]
+    )
     np.testing.assert_allclose(case.disturbance(t), [0.5 * math.sin(math.pi * t)] * 2)
     # vectorised evaluation agrees with the scalar one
     ts = np.linspace(0, 3, 7)
@@ -58,10 +60,12 @@ def test_case_paper_matches_the_printed_trajectory():
 
 
 def test_reference_never_imports_the_casadi_path():
-    code = ("import sys, derive.sim.reference, derive.sim.metrics\n"
-            "bad = [m for m in sys.modules if m.split('.')[0] == 'casadi' or m in "
-            "('derive.codegen.controller', 'derive.codegen.plant', 'derive.codegen.emit')]\n"
-            "assert not bad, bad\n")
+    code = (
+        "import sys, derive.sim.reference, derive.sim.metrics\n"
+        "bad = [m for m in sys.modules if m.split('.')[0] == 'casadi' or m in "
+        "('derive.codegen.controller', 'derive.codegen.plant', 'derive.codegen.emit')]\n"
+        "assert not bad, bad\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
@@ -91,24 +95,23 @@ def test_exact_model_stays_on_the_sliding_surface(dt):
     np.testing.assert_allclose(e[0], -np.array(case.reference(0.0)[0]))  # e(0) = -q_d(0)
     ea = critically_damped(r.t - r.t[0], e[0], ed[0], 2.0)
     err = np.abs(e - ea).max()
-    print(f"\n[a] dt={dt:g}: max|S|/(W dt) = {np.abs(r.s).max(axis=0) / (W * dt)}, "
-          f"max|e - e_analytic| = {err:.3e} rad")
+    print(f"\n[a] dt={dt:g}: max|S|/(W dt) = {np.abs(r.s).max(axis=0) / (W * dt)}, max|e - e_analytic| = {err:.3e} rad")
     assert err < 1e-6
 
 
 def test_exact_model_with_gravity_n3_follows_the_surface():
     """Same as (a) for a 3-link chain under gravity (exercises G0 in tau_eq) with t0 = 0.01."""
-    chain = PlanarChain(l=[1.0, 0.8, 0.6], m=[1.2, 0.9, 0.5], lc=[0.45, 0.4, 0.3],
-                        I=[0.1, 0.05, 0.02], g=9.81)
+    chain = PlanarChain(l=[1.0, 0.8, 0.6], m=[1.2, 0.9, 0.5], lc=[0.45, 0.4, 0.3], I=[0.1, 0.05, 0.02], g=9.81)
     case = Case.paper(3, D=0.0)
     W = np.array([1.0, 2.0, 3.0])
-    r = simulate(chain, chain, [2.0, 3.0, 4.0], W, dt=1e-3, T=2.0, t0=0.01, case=case,
-                 q0=[0.1, -0.2, 0.3], qd0=[0.5, 0.0, -0.5])
+    r = simulate(
+        chain, chain, [2.0, 3.0, 4.0], W, dt=1e-3, T=2.0, t0=0.01, case=case, q0=[0.1, -0.2, 0.3], qd0=[0.5, 0.0, -0.5]
+    )
     assert r.t[0] == 0.01 and r.t[-1] == 0.01 + 2000 * 1e-3
     assert np.all(np.abs(r.s) <= W * 1e-3 + 1e-9)
     e, ed = r.errors(case)
     for j, a in enumerate([2.0, 3.0, 4.0]):
-        ea = critically_damped(r.t - r.t[0], e[0, j:j + 1], ed[0, j:j + 1], a)[:, 0]
+        ea = critically_damped(r.t - r.t[0], e[0, j : j + 1], ed[0, j : j + 1], a)[:, 0]
         assert np.abs(e[:, j] - ea).max() < 1e-6
 
 
@@ -164,11 +167,13 @@ def test_paper_case_runs_and_reports(paper_runs):
         json.dumps(m, allow_nan=False)
         for jt in m["joints"]:
             st = {k: (None if v is None else round(v, 3)) for k, v in jt["settling_time_s"].items()}
-            print(f"[c] {name:13s} joint {jt['joint']}: ss max|e| = {jt['steady_max_abs_e_rad']:.4g} rad, "
-                  f"ss max|ed| = {jt['steady_max_abs_ed_rad_s']:.4g} rad/s, settling {st}, "
-                  f"max|S|[3,10] = {jt['max_abs_s_window']:.3g}, max|tau| = {jt['max_abs_tau']:.3g}, "
-                  f"TV(tau)/s = {jt['tau_total_variation_per_s']:.3g}, "
-                  f"HF share = {jt['tau_hf_power_share']:.2e}")
+            print(
+                f"[c] {name:13s} joint {jt['joint']}: ss max|e| = {jt['steady_max_abs_e_rad']:.4g} rad, "
+                f"ss max|ed| = {jt['steady_max_abs_ed_rad_s']:.4g} rad/s, settling {st}, "
+                f"max|S|[3,10] = {jt['max_abs_s_window']:.3g}, max|tau| = {jt['max_abs_tau']:.3g}, "
+                f"TV(tau)/s = {jt['tau_total_variation_per_s']:.3g}, "
+                f"HF share = {jt['tau_hf_power_share']:.2e}"
+            )
         print(f"[c] {name:13s} paper requirements met: {m['all_met']}")
 
 
@@ -241,18 +246,20 @@ def test_convergence_order_on_the_discontinuous_rhs():
     runs = [simulate(nom, act, ALPHA, W_PAPER, dt=dt, T=T) for dt in dts]
     ref_dt = 1.25e-4
     ref = simulate(nom, act, ALPHA, W_PAPER, dt=ref_dt, T=T)
-    q = [r.q[::round(2e-3 / dt)] for r, dt in zip(runs, dts)]
+    q = [r.q[:: round(2e-3 / dt)] for r, dt in zip(runs, dts)]
     assert all(x.shape == q[0].shape for x in q)
     d1 = np.abs(q[0] - q[1]).max()
     d2 = np.abs(q[1] - q[2]).max()
     ratio = d1 / d2
     order = math.log2(ratio)
-    qref = ref.q[::round(2e-3 / ref_dt)]
+    qref = ref.q[:: round(2e-3 / ref_dt)]
     E = [np.abs(x - qref).max() for x in q]
     slope = np.polyfit(np.log(dts), np.log(E), 1)[0]
-    print(f"\n[e] |q(2e-3) - q(1e-3)| = {d1:.3e}, |q(1e-3) - q(5e-4)| = {d2:.3e}, ratio = {ratio:.3f}, "
-          f"observed order = {order:.2f}; errors vs dt=1.25e-4: {[f'{x:.2e}' for x in E]}, "
-          f"fitted slope = {slope:.2f}")
+    print(
+        f"\n[e] |q(2e-3) - q(1e-3)| = {d1:.3e}, |q(1e-3) - q(5e-4)| = {d2:.3e}, ratio = {ratio:.3f}, "
+        f"observed order = {order:.2f}; errors vs dt=1.25e-4: {[f'{x:.2e}' for x in E]}, "
+        f"fitted slope = {slope:.2f}"
+    )
     assert order >= 0.8
     assert slope >= 0.7
     assert ratio < 8.0
@@ -266,11 +273,15 @@ def test_random_three_link_chain_runs(tmp_path):
     l = rng.uniform(0.5, 1.5, n)
     m = rng.uniform(0.5, 2.0, n)
     lc = l * rng.uniform(0.2, 0.8, n)
-    I = m * l ** 2 / 12 * rng.uniform(0.5, 1.5, n)
+    I = m * l**2 / 12 * rng.uniform(0.5, 1.5, n)
     nom = PlanarChain(l=l.tolist(), m=m.tolist(), lc=lc.tolist(), I=I.tolist(), g=9.81)
-    act = PlanarChain(l=l.tolist(), m=(m * rng.uniform(0.8, 1.2, n)).tolist(),
-                      lc=(lc * rng.uniform(0.9, 1.1, n)).tolist(), I=(I * rng.uniform(0.8, 1.2, n)).tolist(),
-                      g=9.81)
+    act = PlanarChain(
+        l=l.tolist(),
+        m=(m * rng.uniform(0.8, 1.2, n)).tolist(),
+        lc=(lc * rng.uniform(0.9, 1.1, n)).tolist(),
+        I=(I * rng.uniform(0.8, 1.2, n)).tolist(),
+        g=9.81,
+    )
     case = Case.paper(3)
     for sw in READINGS:
         r = simulate(nom, act, [2.0, 2.0, 2.0], [5.0, 5.0, 5.0], switching=sw, dt=1e-3, T=2.0, case=case)

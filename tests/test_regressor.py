@@ -3,23 +3,23 @@
 Checked against the sympy model's inverse dynamics, Pinocchio's joint-torque regressor (plus
 the friction and armature columns, built here by hand) and for the rank of the base regressor.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_pinocchio import pinocchio_chain
 
 from conftest import assert_rel_close, make_random_chain
 from derive import PlanarChain, derive_dynamics
 from derive.model import regressor as rg
-from test_pinocchio import pinocchio_chain
 
 NS = tuple(range(1, 9))
 
 
 def _states(rng, n, N, scale=2.0):
-    return (rng.uniform(-np.pi, np.pi, (N, n)), rng.uniform(-scale, scale, (N, n)),
-            rng.uniform(-scale, scale, (N, n)))
+    return (rng.uniform(-np.pi, np.pi, (N, n)), rng.uniform(-scale, scale, (N, n)), rng.uniform(-scale, scale, (N, n)))
 
 
 def _terms(rng, n):
@@ -72,12 +72,21 @@ def test_base_expressions_match_base_map(n, lateral):
     """The symbolic base parameters evaluate to K theta (the paper's link, and with lateral the
     general link whose centres of mass lie off the joint lines)."""
     import sympy as sp
+
     rng = np.random.default_rng(n)
     chain = general_chain(rng, n) if lateral else make_random_chain(rng, n)
     fv, fc, ia = _terms(rng, n)
     vals = {}
-    for name, v in (("l", chain.l), ("m", chain.m), ("lc", chain.lc), ("lcy", chain.lcy), ("I", chain.I),
-                    ("fv", fv), ("fc", fc), ("ia", ia)):
+    for name, v in (
+        ("l", chain.l),
+        ("m", chain.m),
+        ("lc", chain.lc),
+        ("lcy", chain.lcy),
+        ("I", chain.I),
+        ("fv", fv),
+        ("fc", fc),
+        ("ia", ia),
+    ):
         vals.update({sp.Symbol(f"{name}{k + 1}"): float(x) for k, x in enumerate(v)})
     ex = np.array([float(e.subs(vals)) for e in rg.base_expressions(n, True, lateral)])
     K = rg.base_map(chain.l, True, lateral)
@@ -98,7 +107,7 @@ def test_against_pinocchio_regressor(n):
         Yp = np.asarray(pin.computeJointTorqueRegressor(model, data, q[k], qd[k], qdd[k])).reshape(n, 10 * n)
         pick = np.empty((n, 4 * n))
         for j in range(n):
-            pick[:, 4 * j:4 * j + 4] = Yp[:, [10 * j, 10 * j + 1, 10 * j + 2, 10 * j + 9]]
+            pick[:, 4 * j : 4 * j + 4] = Yp[:, [10 * j, 10 * j + 1, 10 * j + 2, 10 * j + 9]]
         mine = Y[k].reshape(n, n, 7)[:, :, :4].reshape(n, 4 * n)
         assert_rel_close(mine, pick, 1e-10, f"pinocchio n={n}")
         jt = Y[k].reshape(n, n, 7)[:, :, 4:]
@@ -124,10 +133,17 @@ def test_regressor_detects_a_wrong_parameter():
 def general_chain(rng, n, g=9.81, gx=None):
     """A random chain of general links: lcy, offset, sense and gx all used."""
     base = make_random_chain(rng, n, g=g)
-    return PlanarChain(l=base.l, m=base.m, lc=base.lc, I=base.I, g=g,
-                       gx=float(rng.uniform(-5.0, 5.0)) if gx is None else gx,
-                       lcy=rng.uniform(-0.3, 0.3, n) * np.asarray(base.l), offset=rng.uniform(-1.0, 1.0, n),
-                       sense=rng.choice([-1.0, 1.0], n))
+    return PlanarChain(
+        l=base.l,
+        m=base.m,
+        lc=base.lc,
+        I=base.I,
+        g=g,
+        gx=float(rng.uniform(-5.0, 5.0)) if gx is None else gx,
+        lcy=rng.uniform(-0.3, 0.3, n) * np.asarray(base.l),
+        offset=rng.uniform(-1.0, 1.0, n),
+        sense=rng.choice([-1.0, 1.0], n),
+    )
 
 
 def pinocchio_general(chain) -> pin.Model:
@@ -142,8 +158,9 @@ def pinocchio_general(chain) -> pin.Model:
         joint = pin.JointModelRevoluteUnaligned(np.array([0.0, 0.0, chain.sense[k]]))
         parent = model.addJoint(parent, joint, pin.SE3(R, t), f"joint{k + 1}")
         Izz = chain.I[k]
-        inertia = pin.Inertia(chain.m[k], np.array([chain.lc[k], chain.lcy[k], 0.0]),
-                              np.diag([0.5 * Izz + 1e-6, 0.5 * Izz + 1e-6, Izz]))
+        inertia = pin.Inertia(
+            chain.m[k], np.array([chain.lc[k], chain.lcy[k], 0.0]), np.diag([0.5 * Izz + 1e-6, 0.5 * Izz + 1e-6, Izz])
+        )
         model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
     model.gravity.linear = np.array([chain.gx, -chain.g, 0.0])
     return model

@@ -1,4 +1,5 @@
 """`make paper`'s report: files exist, are non-empty, and metrics.json is what the CSVs yield."""
+
 from __future__ import annotations
 
 import json

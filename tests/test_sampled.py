@@ -1,4 +1,5 @@
 """The sampled controller (the firmware's view) against an independent Python loop."""
+
 from __future__ import annotations
 
 import math
@@ -16,7 +17,7 @@ def _python_sampled(nom, act, alpha, W, fs, fc, T, substeps, case):
     model = derive_dynamics(n)
     m0, ma = model.numeric(nom), model.numeric(act)
     alpha = np.asarray(alpha, float)
-    Kp, Kv = alpha ** 2, 2 * alpha
+    Kp, Kv = alpha**2, 2 * alpha
     Ts = 1.0 / fs
     h = Ts / substeps
     a = 1.0 - math.exp(-2 * math.pi * fc * Ts)
@@ -36,7 +37,7 @@ def _python_sampled(nom, act, alpha, W, fs, fc, T, substeps, case):
         rows.append((t, q.copy(), tau.copy()))
         z = z + Ts * np.sign(S) * W
 
-        def f(tt, qq, vv):
+        def f(tt, qq, vv, tau=tau):
             return vv, ma.forward_dynamics(qq, vv, tau + case.disturbance(tt))
 
         for m in range(substeps):
@@ -65,7 +66,7 @@ def test_sampled_c_matches_python_loop():
 def test_noise_is_seeded_and_sampling_approaches_the_ideal_loop():
     robot = RobotSpec.paper()
     W = [34.9, 215.6]
-    enc = Sensor("enc", noise_qd=1e-3, quant_q=2 * math.pi / 2 ** 16, quant_qd=1e-4)
+    enc = Sensor("enc", noise_qd=1e-3, quant_q=2 * math.pi / 2**16, quant_qd=1e-4)
     a = simulate_sampled(robot, W, 1000.0, 50.0, enc, T=2.0, seed=3)
     b = simulate_sampled(robot, W, 1000.0, 50.0, enc, T=2.0, seed=3)
     c = simulate_sampled(robot, W, 1000.0, 50.0, enc, T=2.0, seed=4)

@@ -9,6 +9,7 @@
 * the simulation program and random_calls (without sanitizers) run clean under
   ``valgrind --error-exitcode=1 --leak-check=full``.
 """
+
 from __future__ import annotations
 
 import os
@@ -32,10 +33,12 @@ from derive.sim.reference import Case  # noqa: E402
 pytestmark = pytest.mark.fuzz
 
 SAN = ["-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
-SAN_ENV = {"ASAN_OPTIONS": "abort_on_error=0:detect_leaks=1:strict_string_checks=1",
-           "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1"}
+SAN_ENV = {
+    "ASAN_OPTIONS": "abort_on_error=0:detect_leaks=1:strict_string_checks=1",
+    "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
+}
 VALGRIND = ["valgrind", "--error-exitcode=1", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible"]
-RANDOM_CALLS = {2: 200_000, 3: 100_000}   # inputs per n under the sanitizers
+RANDOM_CALLS = {2: 200_000, 3: 100_000}  # inputs per n under the sanitizers
 VALGRIND_CALLS = 1500
 
 # paper case (Table A, alpha = 2, W = [1, 3]) and variants: (switching, keyword arguments)
@@ -83,9 +86,23 @@ def gens(tmp_path_factory):
 
 def _build_random_calls(base: Path, gen: Path, n: int, flags: list, tag: str) -> Path:
     exe = base / f"random_calls{n}{tag}"
-    cmd = ["gcc", *flags, "-std=c99", "-Wall", "-Wextra", "-Werror", f"-DSMC_N={n}", f"-I{gen}",
-           str(REPO / "runtime_c" / "fuzz" / "random_calls.c"), str(gen / f"smc{n}.c"),
-           str(gen / f"smc{n}_kernels.c"), str(gen / "smc_runtime.c"), "-lm", "-o", str(exe)]
+    cmd = [
+        "gcc",
+        *flags,
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        f"-DSMC_N={n}",
+        f"-I{gen}",
+        str(REPO / "runtime_c" / "fuzz" / "random_calls.c"),
+        str(gen / f"smc{n}.c"),
+        str(gen / f"smc{n}_kernels.c"),
+        str(gen / "smc_runtime.c"),
+        "-lm",
+        "-o",
+        str(exe),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, f"$ {' '.join(cmd)}\n{proc.stderr[-4000:]}"
     return exe
@@ -104,23 +121,21 @@ def test_random_calls_under_sanitizers(gens, n):
     """Every entry point, successes and errors alike, with no sanitizer report or violation."""
     base, g = gens
     exe = _build_random_calls(base, g[n], n, SAN, "-asan")
-    proc = subprocess.run([str(exe), str(1000 + n), str(RANDOM_CALLS[n])], capture_output=True, text=True,
-                          timeout=600)
+    proc = subprocess.run([str(exe), str(1000 + n), str(RANDOM_CALLS[n])], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, f"exit {proc.returncode}\n{proc.stderr[-5000:]}"
     assert "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr, proc.stderr[-5000:]
     counts = _counts(proc.stdout)
     print(f"n={n}: {counts}")
     assert set(counts) == {"step", "forward_dynamics", "inverse_dynamics", "sim_step", "setup", "update"}
     for name, (calls, ok, err) in counts.items():
-        least = 100 if name == "update" else 1000   # update: op-0 records and gain-scheduling sequences
+        least = 100 if name == "update" else 1000  # update: op-0 records and gain-scheduling sequences
         assert calls >= 10 * least and ok >= least and err >= least, (name, calls, ok, err)
 
 
 def test_random_calls_under_valgrind(gens):
     base, g = gens
     exe = _build_random_calls(base, g[2], 2, ["-g", "-O1"], "-plain")
-    proc = subprocess.run([*VALGRIND, str(exe), "7", str(VALGRIND_CALLS)], capture_output=True, text=True,
-                          timeout=600)
+    proc = subprocess.run([*VALGRIND, str(exe), "7", str(VALGRIND_CALLS)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-5000:]
     assert "ERROR SUMMARY: 0 errors" in proc.stderr, proc.stderr[-5000:]
     assert sum(c[1] for c in _counts(proc.stdout).values()) > 100
@@ -132,10 +147,30 @@ def test_sim_program_under_valgrind():
     nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
     with tempfile.TemporaryDirectory(prefix="smcgen-vg-") as tmp:
         out = Path(tmp) / "sim.csv"
-        cmd = sim_command(exe, nom, act, np.array([2.0, 2.0]), [1.0, 3.0], "lyapunov", 1e-3, 0.5, 0.0,
-                          Case.paper(2), [0.0, 0.0], [0.0, 0.0], out, tau_max=[3.0, 3.0], z_max=[1.0, 1.0])
-        proc = subprocess.run([*VALGRIND, *cmd], capture_output=True, text=True, timeout=600,
-                              env={k: v for k, v in os.environ.items() if k not in SAN_ENV})
+        cmd = sim_command(
+            exe,
+            nom,
+            act,
+            np.array([2.0, 2.0]),
+            [1.0, 3.0],
+            "lyapunov",
+            1e-3,
+            0.5,
+            0.0,
+            Case.paper(2),
+            [0.0, 0.0],
+            [0.0, 0.0],
+            out,
+            tau_max=[3.0, 3.0],
+            z_max=[1.0, 1.0],
+        )
+        proc = subprocess.run(
+            [*VALGRIND, *cmd],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env={k: v for k, v in os.environ.items() if k not in SAN_ENV},
+        )
         assert proc.returncode == 0, proc.stderr[-5000:]
         assert "ERROR SUMMARY: 0 errors" in proc.stderr, proc.stderr[-5000:]
         rows = out.read_text().splitlines()

@@ -5,6 +5,7 @@ numpy statements of the equations as tests/test_c_api.py, and the general librar
 identical inputs), must refuse any other ``params.model`` with ``SMC_E_SPECIALIZED`` (state
 untouched, safe torque out), and its kernels must be smaller: CasADi folds the constants.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -13,11 +14,22 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from test_c_api import (
+    READINGS,
+    SimCase,
+    assert_close,
+    call_sim,
+    call_step,
+    make_case,
+    make_input,
+    make_params,
+    make_sim_case,
+    ref_sim,
+    ref_step,
+)
 
 from conftest import PRECISIONS, REPO, SMC_E_SPECIALIZED, SMC_OK, raw, rounded, to_np
 from derive.codegen.emit import GenerateConfig, default_robot, plan
-from test_c_api import (READINGS, SimCase, assert_close, call_sim, call_step, make_case, make_input,
-                        make_params, make_sim_case, ref_sim, ref_step)
 
 NS = (2, 3)
 
@@ -32,9 +44,14 @@ def libs(smc):
 def baked(n: int, precision: str):
     """The model baked in (the default robot's nominal), as the library's precision holds it."""
     c = default_robot(n).nominal
-    return replace(c, l=tuple(rounded(c.l, precision)), m=tuple(rounded(c.m, precision)),
-                   lc=tuple(rounded(c.lc, precision)), I=tuple(rounded(c.I, precision)),
-                   g=float(rounded([c.g], precision)[0]))
+    return replace(
+        c,
+        l=tuple(rounded(c.l, precision)),
+        m=tuple(rounded(c.m, precision)),
+        lc=tuple(rounded(c.lc, precision)),
+        I=tuple(rounded(c.I, precision)),
+        g=float(rounded([c.g], precision)[0]),
+    )
 
 
 def step_case(n: int, seed: int, precision: str):
@@ -88,7 +105,7 @@ def test_specialized_sim_step_matches_reference(libs, n, reading):
     assert_close(to_np(out.tau), tau, sc["tau"], "double", n, "tau (specialized)")
 
 
-LAWS = {"smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4}   # smc_law (smc_runtime.h)
+LAWS = {"smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4}  # smc_law (smc_runtime.h)
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -157,6 +174,7 @@ def test_specialized_library_refuses_another_model(libs, n, precision):
 def test_specialized_kernels_are_smaller(n):
     """CasADi folds the baked constants: fewer instructions in every step and sim kernel (the sim
     kernels are MX Functions calling SX ones: counted with every call inlined, ``expand()``)."""
+
     def instructions(f):
         return (f.expand() if f.is_a("MXFunction") else f).n_instructions()
 
@@ -176,8 +194,8 @@ def test_specialized_kernels_are_smaller(n):
 def test_baked_model_must_have_positive_definite_inertia():
     """setup of a specialized library does not check H0(q = 0) (the model is fixed): plan does, once.
     One link with its mass at the joint and no inertia has H0 = 0."""
-    from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec
     from derive.codegen.emit import ConfigError
+    from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec
 
     chain = PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=0.0)
     robot = RobotSpec("point_at_joint", chain, chain, ControllerSpec(alpha=(2.0,), W=(1.0,)))
@@ -188,8 +206,13 @@ def test_baked_model_must_have_positive_definite_inertia():
 
 def test_cli_specialize(tmp_path):
     def cli(*args):
-        return subprocess.run([sys.executable, "-m", "derive.cli", "generate", *args], cwd=REPO,
-                              capture_output=True, text=True, timeout=300)
+        return subprocess.run(
+            [sys.executable, "-m", "derive.cli", "generate", *args],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
 
     robot = str(REPO / "robots" / "paper_2link.toml")
     p = cli("--specialize", robot, "--out", str(tmp_path / "g"))
@@ -200,8 +223,11 @@ def test_cli_specialize(tmp_path):
     assert "--specialize" in h.split("*/", 1)[0] and "make generate N=2`" not in h.split("*/", 1)[0]
     general = cli("--n", "2", "--out", str(tmp_path / "h"))
     assert general.returncode == 0 and "#define SMC2_SPECIALIZED 0" in (tmp_path / "h" / "n2" / "smc2.h").read_text()
-    for args in (["--specialize", robot, "--robot", robot], ["--specialize", robot, "--n", "3"],
-                 ["--specialize", str(tmp_path / "missing.toml")]):
+    for args in (
+        ["--specialize", robot, "--robot", robot],
+        ["--specialize", robot, "--n", "3"],
+        ["--specialize", str(tmp_path / "missing.toml")],
+    ):
         bad = cli(*args, "--out", str(tmp_path / "bad"))
         assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, (args, bad.stderr)
         assert not (tmp_path / "bad").exists()

@@ -6,6 +6,7 @@ address-taken function, count newlib's frames, and refuse recursion and dynamic 
 the generated library (every law compiled in) every exported API function gets a figure that
 equals the sum of the frames on its reported path, and nothing is unbounded.
 """
+
 from __future__ import annotations
 
 import re
@@ -50,18 +51,23 @@ def _build(tmp: Path, source: str) -> tuple:
     src = tmp / "t.c"
     src.write_text(source)
     obj = tmp / "t.o"
-    subprocess.run([F.ARM_CC, *F.ARM_FLAGS, "-fstack-usage", "-fcallgraph-info=su", "-c", src, "-o", obj],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [F.ARM_CC, *F.ARM_FLAGS, "-fstack-usage", "-fcallgraph-info=su", "-c", src, "-o", obj],
+        check=True,
+        capture_output=True,
+    )
     elf = tmp / "t.elf"
-    subprocess.run([F.ARM_CC, *F.ARM_CPU, obj, "--specs=nosys.specs", "-lm", "-o", elf], check=True,
-                   capture_output=True)
+    subprocess.run(
+        [F.ARM_CC, *F.ARM_CPU, obj, "--specs=nosys.specs", "-lm", "-o", elf], check=True, capture_output=True
+    )
     frames = {fn: b for (_, fn), (b, _) in S.read_su([tmp / "t.su"]).items()}
     return obj, elf, frames
 
 
 def _analyse(obj: Path, elf: Path, roots=None) -> dict:
-    return S.analyse([obj], [obj.with_suffix(".su")], [obj.with_suffix(".ci")], elf, F.ARM_NM, F.ARM_OBJDUMP,
-                     roots=roots)
+    return S.analyse(
+        [obj], [obj.with_suffix(".su")], [obj.with_suffix(".ci")], elf, F.ARM_NM, F.ARM_OBJDUMP, roots=roots
+    )
 
 
 def test_known_call_graph(tmp_path):
@@ -107,7 +113,7 @@ def test_generated_library_bounds(tmp_path):
         f = fns[f"smc2_{name}"]
         # the figure is the sum of the frames on the reported path (library from .su, newlib from the ELF)
         # (.su names GCC's clones f.constprop.isra where the call graph says f.constprop.0.isra.0)
-        frames = [su.get(re.sub(r"\.\d+", "", p), r["externals"].get(p, -10**6)) for p in f["path"]]
+        frames = [su.get(re.sub(r"\.\d+", "", p), r["externals"].get(p, -(10**6))) for p in f["path"]]
         assert f["bytes"] == sum(frames), name
         assert f["bytes"] >= f["library_bytes"] >= su[f"smc2_{name}"] > 0 or name == "reset"
     # the step evaluates sin/cos: newlib's argument reduction is on its worst path

@@ -13,23 +13,22 @@ have the configuration (cos q, sin q), so the same joint position q is given to 
 The refusals (one line naming the element, exit 2) and the safe XML parse are tested on
 small hand-written files.
 """
+
 from __future__ import annotations
 
 import math
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import REPO
 from derive import derive_dynamics
 from derive.cli import main
-from derive.model.chain import load_robot
 from derive.codegen.emit import _join
+from derive.model.chain import load_robot
 from derive.model.urdf import MAX_BYTES, UrdfError, import_urdf
 
 RTOL = 1e-9
@@ -68,13 +67,16 @@ def _inertial(rng, scale=1.0) -> str:
     # the tag's inertia is in the inertial frame: R Ic R^T in the link frame
     com = rng.uniform(-0.3, 0.3, 3)
     Ic = [[float(x) for x in row] for row in Ic]
-    return (f'<inertial>{_origin(R, com)}<mass value="{m!r}"/>'
-            f'<inertia ixx="{Ic[0][0]!r}" ixy="{Ic[0][1]!r}" ixz="{Ic[0][2]!r}" iyy="{Ic[1][1]!r}" '
-            f'iyz="{Ic[1][2]!r}" izz="{Ic[2][2]!r}"/></inertial>')
+    return (
+        f'<inertial>{_origin(R, com)}<mass value="{m!r}"/>'
+        f'<inertia ixx="{Ic[0][0]!r}" ixy="{Ic[0][1]!r}" ixz="{Ic[0][2]!r}" iyy="{Ic[1][1]!r}" '
+        f'iyz="{Ic[1][2]!r}" izz="{Ic[2][2]!r}"/></inertial>'
+    )
 
 
-def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: bool = False,
-               rotors: bool = False) -> dict:
+def write_urdf(
+    path: Path, n: int, seed: int, features: bool = True, dynamics: bool = False, rotors: bool = False
+) -> dict:
     """A planar n-joint chain with every feature; returns what was written (joint names...).
     ``dynamics`` gives each moving joint a ``<dynamics damping friction>``, ``rotors`` a
     transmission with Drake's rotor inertia and gear ratio (the first joint's without a gear
@@ -86,10 +88,12 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: b
     # base link rotated (and moved) in the world: the plane is tilted
     Rb = _rot(rng) if features else np.eye(3)
     links.append(f'<link name="base_link">{_inertial(rng)}</link>')
-    joints.append(f'<joint name="world_fix" type="fixed"><parent link="world"/><child link="base_link"/>'
-                  f'{_origin(Rb, rng.uniform(-1, 1, 3))}</joint>')
+    joints.append(
+        f'<joint name="world_fix" type="fixed"><parent link="world"/><child link="base_link"/>'
+        f"{_origin(Rb, rng.uniform(-1, 1, 3))}</joint>"
+    )
     nrm = _rot(rng)[:, 0] if features else np.array([0.0, 0.0, 1.0])  # plane normal in base_link's frame
-    R_abs = np.eye(3)      # orientation of the current parent frame in base_link's frame
+    R_abs = np.eye(3)  # orientation of the current parent frame in base_link's frame
     parent = "base_link"
     names = []
     for k in range(n):
@@ -98,8 +102,10 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: b
             Rf = _rot(rng)
             mid = f"mid{k}"
             links.append(f'<link name="{mid}">{_inertial(rng, 0.3)}</link>')
-            joints.append(f'<joint name="fix_mid{k}" type="fixed"><parent link="{parent}"/><child link="{mid}"/>'
-                          f'{_origin(Rf, rng.uniform(-0.2, 0.4, 3))}</joint>')
+            joints.append(
+                f'<joint name="fix_mid{k}" type="fixed"><parent link="{parent}"/><child link="{mid}"/>'
+                f"{_origin(Rf, rng.uniform(-0.2, 0.4, 3))}</joint>"
+            )
             R_abs = R_abs @ Rf
             parent = mid
         Rj = _rot(rng) if features else np.eye(3)
@@ -110,29 +116,40 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: b
         sign = -1.0 if (features and rng.random() < 0.5) else 1.0
         axis = sign * (R_child.T @ nrm)
         jtype = "continuous" if (features and k % 3 == 1) else "revolute"
-        limit = ('<limit lower="-2.5" upper="2.0" effort="%r" velocity="3.0"/>' % float(10 + k)
-                 if jtype == "revolute" else '<limit effort="%r" velocity="4.0"/>' % float(20 + k))
+        limit = (
+            f'<limit lower="-2.5" upper="2.0" effort="{float(10 + k)!r}" velocity="3.0"/>'
+            if jtype == "revolute"
+            else f'<limit effort="{float(20 + k)!r}" velocity="4.0"/>'
+        )
         child = f"link{k + 1}"
         name = f"joint{k + 1}"
         names.append(name)
         links.append(f'<link name="{child}">{_inertial(rng)}</link>')
-        joints.append(f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
-                      f'{_origin(Rj, t)}<axis xyz="{_v(axis)}"/>{limit}@DYN{k}@</joint>')
+        joints.append(
+            f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
+            f'{_origin(Rj, t)}<axis xyz="{_v(axis)}"/>{limit}@DYN{k}@</joint>'
+        )
         R_abs = R_child
         parent = child
         if features and k % 2 == 1:  # a sensor hanging off this link through a fixed joint
             links.append(f'<link name="sensor{k + 1}">{_inertial(rng, 0.2)}</link>')
-            joints.append(f'<joint name="fix_sensor{k + 1}" type="fixed"><parent link="{child}"/>'
-                          f'<child link="sensor{k + 1}"/>{_origin(_rot(rng), rng.uniform(-0.3, 0.3, 3))}</joint>')
+            joints.append(
+                f'<joint name="fix_sensor{k + 1}" type="fixed"><parent link="{child}"/>'
+                f'<child link="sensor{k + 1}"/>{_origin(_rot(rng), rng.uniform(-0.3, 0.3, 3))}</joint>'
+            )
     # flange with a mass and a massless tool frame at the tip
     tip = parent
     if features:
         links.append(f'<link name="flange">{_inertial(rng, 0.2)}</link>')
-        joints.append(f'<joint name="fix_flange" type="fixed"><parent link="{parent}"/><child link="flange"/>'
-                      f'{_origin(_rot(rng), rng.uniform(0.05, 0.2, 3))}</joint>')
+        joints.append(
+            f'<joint name="fix_flange" type="fixed"><parent link="{parent}"/><child link="flange"/>'
+            f"{_origin(_rot(rng), rng.uniform(0.05, 0.2, 3))}</joint>"
+        )
         links.append('<link name="tool0"/>')
-        joints.append(f'<joint name="fix_tool" type="fixed"><parent link="flange"/><child link="tool0"/>'
-                      f'{_origin(_rot(rng), rng.uniform(0.0, 0.1, 3))}</joint>')
+        joints.append(
+            f'<joint name="fix_tool" type="fixed"><parent link="flange"/><child link="tool0"/>'
+            f"{_origin(_rot(rng), rng.uniform(0.0, 0.1, 3))}</joint>"
+        )
         tip = "tool0"
     drng = np.random.default_rng(1000 + seed)
     damping, friction, rotor, gear = [], [], [], []
@@ -142,16 +159,23 @@ def write_urdf(path: Path, n: int, seed: int, features: bool = True, dynamics: b
             rotor.append(float(drng.uniform(1e-6, 1e-4)))
             gear.append(1.0 if k == 0 else float(drng.uniform(10.0, 160.0)) * (-1.0 if k == 2 else 1.0))
             ratio = "" if k == 0 else f'<drake:gear_ratio value="{gear[-1]!r}"/>'
-            trans.append(f'<transmission name="t{k + 1}"><type>transmission_interface/SimpleTransmission</type>'
-                         f'<joint name="{names[k]}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>'
-                         f'<actuator name="m{k + 1}"><mechanicalReduction>{abs(gear[-1])!r}</mechanicalReduction>'
-                         f'<drake:rotor_inertia value="{rotor[-1]!r}"/>{ratio}</actuator></transmission>')
+            trans.append(
+                f'<transmission name="t{k + 1}"><type>transmission_interface/SimpleTransmission</type>'
+                f'<joint name="{names[k]}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>'
+                f'<actuator name="m{k + 1}"><mechanicalReduction>{abs(gear[-1])!r}</mechanicalReduction>'
+                f'<drake:rotor_inertia value="{rotor[-1]!r}"/>{ratio}</actuator></transmission>'
+            )
     if rotors:  # a ROS transmission without Drake's tags: ignored
-        trans.append(f'<transmission name="ros_only"><joint name="{names[-1]}"/><actuator name="extra">'
-                     '<mechanicalReduction>50</mechanicalReduction></actuator></transmission>')
+        trans.append(
+            f'<transmission name="ros_only"><joint name="{names[-1]}"/><actuator name="extra">'
+            "<mechanicalReduction>50</mechanicalReduction></actuator></transmission>"
+        )
     ns = ' xmlns:drake="http://drake.mit.edu"' if rotors else ""
-    text = (f'<?xml version="1.0"?>\n<robot name="test_{n}_{seed}"{ns}>\n' + "\n".join(links + joints + trans)
-            + "\n</robot>\n")
+    text = (
+        f'<?xml version="1.0"?>\n<robot name="test_{n}_{seed}"{ns}>\n'
+        + "\n".join(links + joints + trans)
+        + "\n</robot>\n"
+    )
     for k in range(n):
         tag = ""
         if dynamics:
@@ -227,7 +251,7 @@ def test_joint_dynamics_become_friction(tmp_path, n, seed):
     assert list(chain.fc) == info["friction"] == list(model.friction)
     assert not any(chain.armature)
     rigid = import_urdf(plain).chain
-    assert chain.as_vector()[:7 * n + 2] == rigid.as_vector()[:7 * n + 2]
+    assert chain.as_vector()[: 7 * n + 2] == rigid.as_vector()[: 7 * n + 2]
     bad = tmp_path / "bad.urdf"
     bad.write_text(urdf.read_text().replace(f'damping="{info["damping"][0]!r}"', 'damping="-1.0"', 1))
     with pytest.raises(UrdfError, match="joint 'joint1' <dynamics damping> must be >= 0"):
@@ -268,23 +292,44 @@ def test_transmission_rotor_inertia_becomes_armature(tmp_path, n, seed):
         assert _rel_err(derive_dynamics(n).numeric(rigid).H(q), H) > 100 * RTOL  # and it is visible
 
 
-@pytest.mark.parametrize("old,new,msg", [
-    ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia value="-1e-5"/>',
-     "transmission 't1' <drake:rotor_inertia value> must be >= 0"),
-    ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia/>', "transmission 't1' <drake:rotor_inertia value> is missing"),
-    ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia value="nan"/>', "must be a finite number"),
-    ('<drake:rotor_inertia value="{r}"/>', '', None),
-    ('<joint name="joint1"><hardwareInterface>', '<joint name="nope"><hardwareInterface>',
-     "transmission 't1' names joint 'nope', which is not defined"),
-    ('<joint name="joint1"><hardwareInterface>', '<joint name="joint2"/><joint name="joint1"><hardwareInterface>',
-     "transmission 't1' carries a rotor inertia but names 2 joints"),
-    ('<drake:rotor_inertia value="{r}"/>',
-     '<drake:rotor_inertia value="{r}"/><drake:gear_ratio value="2.0"/><drake:gear_ratio value="3.0"/>',
-     "transmission 't1' has more than one <drake:gear_ratio>"),
-    ('<drake:rotor_inertia value="{r}"/></actuator>',
-     '<drake:rotor_inertia value="{r}"/></actuator><actuator name="b"><drake:gear_ratio value="3.0"/></actuator>',
-     "transmission 't1' has Drake rotor terms in 2 actuators"),
-])
+@pytest.mark.parametrize(
+    "old,new,msg",
+    [
+        (
+            '<drake:rotor_inertia value="{r}"/>',
+            '<drake:rotor_inertia value="-1e-5"/>',
+            "transmission 't1' <drake:rotor_inertia value> must be >= 0",
+        ),
+        (
+            '<drake:rotor_inertia value="{r}"/>',
+            "<drake:rotor_inertia/>",
+            "transmission 't1' <drake:rotor_inertia value> is missing",
+        ),
+        ('<drake:rotor_inertia value="{r}"/>', '<drake:rotor_inertia value="nan"/>', "must be a finite number"),
+        ('<drake:rotor_inertia value="{r}"/>', "", None),
+        (
+            '<joint name="joint1"><hardwareInterface>',
+            '<joint name="nope"><hardwareInterface>',
+            "transmission 't1' names joint 'nope', which is not defined",
+        ),
+        (
+            '<joint name="joint1"><hardwareInterface>',
+            '<joint name="joint2"/><joint name="joint1"><hardwareInterface>',
+            "transmission 't1' carries a rotor inertia but names 2 joints",
+        ),
+        (
+            '<drake:rotor_inertia value="{r}"/>',
+            '<drake:rotor_inertia value="{r}"/><drake:gear_ratio value="2.0"/><drake:gear_ratio value="3.0"/>',
+            "transmission 't1' has more than one <drake:gear_ratio>",
+        ),
+        (
+            '<drake:rotor_inertia value="{r}"/></actuator>',
+            '<drake:rotor_inertia value="{r}"/></actuator>'
+            '<actuator name="b"><drake:gear_ratio value="3.0"/></actuator>',
+            "transmission 't1' has Drake rotor terms in 2 actuators",
+        ),
+    ],
+)
 def test_transmission_errors(tmp_path, old, new, msg):
     """A negative, missing or non-finite rotor inertia, a transmission naming an unknown joint or
     several joints: one line naming it (UrdfError); without its rotor inertia a joint has none."""
@@ -309,12 +354,18 @@ def test_transmission_overflow_and_joint_off_the_chain(tmp_path):
     text = urdf.read_text()
     r1 = f'<drake:rotor_inertia value="{info["rotor"][1]!r}"/>'
     assert r1 in text
-    urdf.write_text(text.replace(r1, '<drake:rotor_inertia value="1e300"/>', 1).replace(
-        f'<drake:gear_ratio value="{info["gear"][1]!r}"/>', '<drake:gear_ratio value="1e10"/>', 1))
+    urdf.write_text(
+        text.replace(r1, '<drake:rotor_inertia value="1e300"/>', 1).replace(
+            f'<drake:gear_ratio value="{info["gear"][1]!r}"/>', '<drake:gear_ratio value="1e10"/>', 1
+        )
+    )
     with pytest.raises(UrdfError, match=re.escape("transmission 't2': gear_ratio^2 * rotor_inertia is not finite")):
         import_urdf(urdf)
-    fixed = text.replace('</robot>', '<transmission name="tool"><joint name="fix_tool"/><actuator name="x">'
-                         '<drake:rotor_inertia value="0.5"/></actuator></transmission>\n</robot>')
+    fixed = text.replace(
+        "</robot>",
+        '<transmission name="tool"><joint name="fix_tool"/><actuator name="x">'
+        '<drake:rotor_inertia value="0.5"/></actuator></transmission>\n</robot>',
+    )
     urdf.write_text(fixed)
     imp = import_urdf(urdf)
     assert list(imp.chain.armature) == [r * g * g for r, g in zip(info["rotor"], info["gear"])]
@@ -372,12 +423,16 @@ def test_plain_urdf_is_the_paper_link(tmp_path):
     joints = []
     parent = "base"
     for k in range(3):
-        links.append(f'<link name="l{k + 1}"><inertial><origin xyz="0.25 0 0"/><mass value="1.5"/>'
-                     '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03"/></inertial></link>')
+        links.append(
+            f'<link name="l{k + 1}"><inertial><origin xyz="0.25 0 0"/><mass value="1.5"/>'
+            '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03"/></inertial></link>'
+        )
         x = 0.0 if k == 0 else 0.5
-        joints.append(f'<joint name="j{k + 1}" type="revolute"><parent link="{parent}"/><child link="l{k + 1}"/>'
-                      f'<origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>'
-                      '<limit lower="-1" upper="1" effort="5" velocity="2"/></joint>')
+        joints.append(
+            f'<joint name="j{k + 1}" type="revolute"><parent link="{parent}"/><child link="l{k + 1}"/>'
+            f'<origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>'
+            '<limit lower="-1" upper="1" effort="5" velocity="2"/></joint>'
+        )
         parent = f"l{k + 1}"
     urdf.write_text('<robot name="plain">' + "".join(links + joints) + "</robot>")
     c = import_urdf(urdf, gravity=(0.0, -9.81, 0.0)).chain
@@ -432,37 +487,49 @@ def test_cli_base_tip_and_gravity(tmp_path):
     assert main(["import-urdf", str(urdf), "--out", str(out), "--gravity", "0,0"]) == 2
 
 
-def _plain(joint_extra: str = "", jtype: str = "revolute", inertial: bool = True, axis2: str = "0 0 1",
-           head: str = "") -> str:
-    iner = ('<inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>'
-            if inertial else "")
-    return (f'{head}<robot name="x"><link name="b"/><link name="a1"><inertial><mass value="1"/>'
-            '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
-            f'<link name="a2">{iner}</link>'
-            '<joint name="j1" type="revolute"><parent link="b"/><child link="a1"/><axis xyz="0 0 1"/>'
-            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
-            f'<joint name="j2" type="{jtype}"><parent link="a1"/><child link="a2"/><origin xyz="1 0 0"/>'
-            f'<axis xyz="{axis2}"/><limit lower="-1" upper="1" effort="1" velocity="1"/>{joint_extra}</joint>'
-            '</robot>')
+def _plain(
+    joint_extra: str = "", jtype: str = "revolute", inertial: bool = True, axis2: str = "0 0 1", head: str = ""
+) -> str:
+    iner = (
+        '<inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>'
+        if inertial
+        else ""
+    )
+    return (
+        f'{head}<robot name="x"><link name="b"/><link name="a1"><inertial><mass value="1"/>'
+        '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+        f'<link name="a2">{iner}</link>'
+        '<joint name="j1" type="revolute"><parent link="b"/><child link="a1"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        f'<joint name="j2" type="{jtype}"><parent link="a1"/><child link="a2"/><origin xyz="1 0 0"/>'
+        f'<axis xyz="{axis2}"/><limit lower="-1" upper="1" effort="1" velocity="1"/>{joint_extra}</joint>'
+        "</robot>"
+    )
 
 
-@pytest.mark.parametrize("text, msg", [
-    (_plain(jtype="prismatic"), "joint 'j2' is prismatic"),
-    (_plain(jtype="floating"), "joint 'j2' is floating"),
-    (_plain(jtype="planar"), "joint 'j2' is planar"),
-    (_plain(joint_extra='<mimic joint="j1"/>'), "joint 'j2' has a <mimic>"),
-    (_plain(inertial=False), "link 'a2' .*joint 'j2'.* missing <inertial>"),
-    (_plain(axis2="0 1 0"), "joint 'j2' axis is not parallel to joint 'j1' axis"),
-    (_plain(axis2="0 0.0001 1"), "joint 'j2' axis is not parallel"),
-    (_plain(head='<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa">]>'), r"document type declaration \(<!DOCTYPE>\) not accepted"),
-    (_plain().replace("</robot>", ""), "malformed XML"),
-    (_plain().replace('xyz="1 0 0"', 'xyz="1 0"'), "joint 'j2' <origin xyz> must be 3 finite numbers"),
-    (_plain().replace('<mass value="1"/>', '<mass value="nan"/>', 1), "link 'a1' <inertial> <mass value>"),
-    (_plain().replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "link 'b' is defined twice"),
-    (_plain().replace('<link name="b"/>', '<link name="b"/><link/>'), "a <link> has no name"),
-    (_plain().replace('name="j2"', 'name="j1"'), "joint 'j1' is defined twice"),
-    (_plain().replace('name="j2"', 'name=""'), "a <joint> has no name"),
-])
+@pytest.mark.parametrize(
+    "text, msg",
+    [
+        (_plain(jtype="prismatic"), "joint 'j2' is prismatic"),
+        (_plain(jtype="floating"), "joint 'j2' is floating"),
+        (_plain(jtype="planar"), "joint 'j2' is planar"),
+        (_plain(joint_extra='<mimic joint="j1"/>'), "joint 'j2' has a <mimic>"),
+        (_plain(inertial=False), "link 'a2' .*joint 'j2'.* missing <inertial>"),
+        (_plain(axis2="0 1 0"), "joint 'j2' axis is not parallel to joint 'j1' axis"),
+        (_plain(axis2="0 0.0001 1"), "joint 'j2' axis is not parallel"),
+        (
+            _plain(head='<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa">]>'),
+            r"document type declaration \(<!DOCTYPE>\) not accepted",
+        ),
+        (_plain().replace("</robot>", ""), "malformed XML"),
+        (_plain().replace('xyz="1 0 0"', 'xyz="1 0"'), "joint 'j2' <origin xyz> must be 3 finite numbers"),
+        (_plain().replace('<mass value="1"/>', '<mass value="nan"/>', 1), "link 'a1' <inertial> <mass value>"),
+        (_plain().replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "link 'b' is defined twice"),
+        (_plain().replace('<link name="b"/>', '<link name="b"/><link/>'), "a <link> has no name"),
+        (_plain().replace('name="j2"', 'name="j1"'), "joint 'j1' is defined twice"),
+        (_plain().replace('name="j2"', 'name=""'), "a <joint> has no name"),
+    ],
+)
 def test_refusals_one_line_exit_2(tmp_path, capsys, text, msg):
     """Each refusal: exit 2, one line on stderr naming the element; no output file written."""
     import re
@@ -495,7 +562,7 @@ def test_oversized_and_entity_files_are_refused(tmp_path):
     with pytest.raises(UrdfError, match="more than the limit"):
         import_urdf(big)
     lol = tmp_path / "lol.urdf"
-    ents = "".join(f'<!ENTITY l{i} "{"&l%d;" % (i - 1) * 10}">' for i in range(1, 10))
+    ents = "".join(f'<!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 10))
     lol.write_text(f'<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY l0 "lol">{ents}]><robot name="&l9;"/>')
     with pytest.raises(UrdfError, match=r"\(<!DOCTYPE>\) not accepted"):
         import_urdf(lol)
@@ -508,8 +575,16 @@ def test_oversized_and_entity_files_are_refused(tmp_path):
 # ---------------------------------------------------------------------------------------
 # the imported robot through the pipeline
 # ---------------------------------------------------------------------------------------
-STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
-          "-Wfloat-conversion"]
+STRICT = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-pedantic",
+    "-Wshadow",
+    "-Wdouble-promotion",
+    "-Wfloat-conversion",
+]
 
 
 @pytest.mark.parametrize("n,seed", [(2, 1), (3, 2)])
@@ -532,8 +607,9 @@ def test_imported_robot_generates_compiles_and_simulates(tmp_path, n, seed):
     for src in (f"smc{n}.c", f"smc{n}_kernels.c", "smc_runtime.c"):
         for cc, extra in (("gcc", []), ("g++", ["-x", "c++", "-std=c++11"])):
             flags = STRICT if cc == "gcc" else [f for f in STRICT if f != "-std=c99"] + extra
-            proc = subprocess.run([cc, *flags, "-c", str(d / src), "-o", str(tmp_path / "o.o")],
-                                  capture_output=True, text=True)
+            proc = subprocess.run(
+                [cc, *flags, "-c", str(d / src), "-o", str(tmp_path / "o.o")], capture_output=True, text=True
+            )
             assert proc.returncode == 0, proc.stderr[:2000]
     runs = {}
     for engine in ("c", "python"):
@@ -544,4 +620,4 @@ def test_imported_robot_generates_compiles_and_simulates(tmp_path, n, seed):
     assert a.shape == b.shape and a.shape[0] == 1001 and a.shape[1] >= 1 + 5 * n
     assert np.max(np.abs(a - b)) <= 1e-9 * max(1.0, np.max(np.abs(b)))
     # the run is not trivial: the arm moves and the torques are those of the general model
-    assert np.ptp(b[:, 1:1 + n], axis=0).min() > 1e-2
+    assert np.ptp(b[:, 1 : 1 + n], axis=0).min() > 1e-2

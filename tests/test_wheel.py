@@ -9,6 +9,7 @@ inside the installed package.  ``compare`` and ``sampled`` have no duration opti
 minutes, so they are imported here rather than run (``test_compare.py``, ``test_sampled.py``
 run them from the checkout).
 """
+
 from __future__ import annotations
 
 import email
@@ -29,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: what the wheel's metadata must require at run time, and what only the test extra adds
 RUNTIME_DEPS = {"sympy", "casadi", "numpy", "jinja2", "matplotlib", "tomli"}
-TEST_EXTRA = {"pytest", "pin", "hypothesis", "pytest-xdist", "dask[distributed]", "mujoco"}
+TEST_EXTRA = {"pytest", "pin", "hypothesis", "pytest-xdist", "dask[distributed]", "mujoco", "ruff"}
 
 
 def _run(cmd, **kw) -> subprocess.CompletedProcess:
@@ -40,8 +41,12 @@ def _run(cmd, **kw) -> subprocess.CompletedProcess:
 
 def _repo_files() -> list[str]:
     """The repository's files as git sees them (tracked, plus new files not ignored)."""
-    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"], cwd=ROOT,
-                         capture_output=True, check=True).stdout.decode()
+    out = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+        cwd=ROOT,
+        capture_output=True,
+        check=True,
+    ).stdout.decode()
     return sorted(f for f in out.split("\0") if f and (ROOT / f).is_file())
 
 
@@ -77,21 +82,21 @@ def test_wheel_holds_the_package_and_its_data(wheel):
         entry = zf.read(next(n for n in names if n.endswith(".dist-info/entry_points.txt"))).decode()
     files = {n for n in names if ".dist-info/" not in n}
     expected = _expected_wheel_files()
-    assert files == expected, (f"missing: {sorted(expected - files)}; unexpected: {sorted(files - expected)}")
+    assert files == expected, f"missing: {sorted(expected - files)}; unexpected: {sorted(files - expected)}"
     assert "derive/_data/runtime_c/smc_sim.c" in files and "derive/_data/robots/paper_2link.toml" in files
     assert "smcgen = derive.cli:main" in entry
     reqs = meta.get_all("Requires-Dist")
-    runtime = {r.split(";")[0].split(">")[0].split("=")[0].split("<")[0].strip().lower() for r in reqs
-               if "extra ==" not in r}
-    test = {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if "extra == \"test\"" in r}
+    runtime = {
+        r.split(";")[0].split(">")[0].split("=")[0].split("<")[0].strip().lower() for r in reqs if "extra ==" not in r
+    }
+    test = {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if 'extra == "test"' in r}
     assert runtime == RUNTIME_DEPS, reqs
     assert test == TEST_EXTRA, reqs
-    assert {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if "extra == \"mujoco\"" in r} == {"mujoco"}
+    assert {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if 'extra == "mujoco"' in r} == {"mujoco"}
 
 
 def _tree(path: Path) -> dict:
-    return {str(p.relative_to(path)): (p.stat().st_size, p.stat().st_mtime_ns)
-            for p in path.rglob("*") if p.is_file()}
+    return {str(p.relative_to(path)): (p.stat().st_size, p.stat().st_mtime_ns) for p in path.rglob("*") if p.is_file()}
 
 
 @pytest.fixture(scope="module")
@@ -102,10 +107,15 @@ def installed(wheel, tmp_path_factory):
     venv = tmp / "v"
     _run([sys.executable, "-m", "venv", "--without-pip", venv])
     _run([sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "install", "-q", "--no-compile", wheel])
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("PYTHONPATH", "SMCGEN_CACHE_DIR", "VIRTUAL_ENV", "PYTHONHOME")}
-    env.update(HOME=str(tmp / "home"), XDG_CACHE_HOME=str(tmp / "cache"), MPLCONFIGDIR=str(tmp / "mpl"),
-               PYTHONDONTWRITEBYTECODE="1")
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SMCGEN_CACHE_DIR", "VIRTUAL_ENV", "PYTHONHOME")
+    }
+    env.update(
+        HOME=str(tmp / "home"),
+        XDG_CACHE_HOME=str(tmp / "cache"),
+        MPLCONFIGDIR=str(tmp / "mpl"),
+        PYTHONDONTWRITEBYTECODE="1",
+    )
     (tmp / "home").mkdir()
     site = next((venv / "lib").glob("python3*/site-packages"))
     return venv, env, tmp, site
@@ -121,8 +131,15 @@ def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed
     def sm(*args) -> subprocess.CompletedProcess:
         return _run([smcgen, *args], cwd=work, env=env)
 
-    where = _run([venv / "bin" / "python", "-c", "import derive, derive.resources as r; "
-                  "print(derive.__file__); print(r.SOURCE_ROOT); print(r.TEMPLATES)"], cwd=work, env=env)
+    where = _run(
+        [
+            venv / "bin" / "python",
+            "-c",
+            "import derive, derive.resources as r; print(derive.__file__); print(r.SOURCE_ROOT); print(r.TEMPLATES)",
+        ],
+        cwd=work,
+        env=env,
+    )
     mod, source_root, templates = where.stdout.split("\n")[:3]
     assert Path(mod).is_relative_to(site) and source_root == "None", where.stdout
     assert Path(templates) == site / "derive" / "_data" / "templates"
@@ -144,13 +161,18 @@ def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed
 
     # the rest, two at a time (the C engine's cache is locked per n, so concurrent runs are safe)
     with ThreadPoolExecutor(max_workers=2) as ex:
-        list(ex.map(lambda a: sm(*a), [
-            ("simulate", "--engine", "c", "--T", "1", "--out", "c.csv"),
-            ("simulate", "--engine", "python", "--T", "1", "--out", "p.csv"),
-            ("paper", "--T", "1", "--out", "paper"),
-            ("montecarlo", "--runs", "2", "--T", "1", "--quiet", "--out", "mc"),
-            ("design", "--out", "design.toml", "--samples", "0"),
-        ]))
+        list(
+            ex.map(
+                lambda a: sm(*a),
+                [
+                    ("simulate", "--engine", "c", "--T", "1", "--out", "c.csv"),
+                    ("simulate", "--engine", "python", "--T", "1", "--out", "p.csv"),
+                    ("paper", "--T", "1", "--out", "paper"),
+                    ("montecarlo", "--runs", "2", "--T", "1", "--quiet", "--out", "mc"),
+                    ("design", "--out", "design.toml", "--samples", "0"),
+                ],
+            )
+        )
     c = np.loadtxt(work / "c.csv", delimiter=",", skiprows=1)
     p = np.loadtxt(work / "p.csv", delimiter=",", skiprows=1)
     assert c.shape == p.shape == (1001, 1 + 7 * 2)
@@ -158,7 +180,8 @@ def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed
     _run([venv / "bin" / "python", "-c", "import derive.studies.compare, derive.studies.sampled"], cwd=work, env=env)
 
     assert sorted(p.name for p in work.iterdir()) == sorted(
-        ["gen", "example", "c.csv", "p.csv", "design.toml", "paper", "mc"])
+        ["gen", "example", "c.csv", "p.csv", "design.toml", "paper", "mc"]
+    )
     assert (work / "paper" / "metrics.json").is_file() and (work / "mc" / "summary.json").is_file()
     assert _tree(site) == before, "running smcgen changed the installed package"
     engine = tmp / "cache" / "smcgen" / "engine"

@@ -17,6 +17,7 @@ read from the generated header itself, and a layout probe compiled into the libr
 that returns an error status raises :class:`SmcError` with the code and the text of
 ``smc_status_str``.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -33,8 +34,17 @@ import numpy as np
 from ..model.chain import PARAM_LAYOUT, PlanarChain
 from ..resources import cache_dir
 
-__all__ = ["load_library", "Library", "Controller", "Estimator", "SmcError", "parse_header", "LAWS", "READINGS",
-           "ESTIMATOR_METHODS"]
+__all__ = [
+    "load_library",
+    "Library",
+    "Controller",
+    "Estimator",
+    "SmcError",
+    "parse_header",
+    "LAWS",
+    "READINGS",
+    "ESTIMATOR_METHODS",
+]
 
 PRECISIONS = ("double", "float")
 FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99")
@@ -95,7 +105,7 @@ def parse_header(text: str, prefix: str) -> dict:
                     raise ValueError(f"{name}.{m.group(2)}: array size {d!r}")
                 dims.append(int(eval(expr)))  # noqa: S307 - digits and + - * ( ) only
             fields.append((m.group(2), m.group(1), tuple(dims)))
-        out[name[len(prefix):] if name.startswith(prefix) else name] = fields
+        out[name[len(prefix) :] if name.startswith(prefix) else name] = fields
     return out
 
 
@@ -118,7 +128,7 @@ class Types:
                 elif base == "int":
                     ct = ctypes.c_int
                 else:
-                    ct = self.by_name[base[len(prefix):]]
+                    ct = self.by_name[base[len(prefix) :]]
                 for d in reversed(dims):
                     ct = ct * d
                 cfields.append((fname, ct))
@@ -141,15 +151,17 @@ class Types:
             entries.append(f"sizeof({self.prefix}{sname})")
             entries.extend(f"offsetof({self.prefix}{sname}, {f[0]})" for f in fields)
         body = ",\n        ".join(f"(long){e}" for e in entries)
-        return (f'#include <stddef.h>\n#include "{header_name}"\n'
-                f"int smcgen_layout(long *out, int cap);\n"
-                f"int smcgen_layout(long *out, int cap)\n{{\n"
-                f"    static const long v[] = {{\n        {body}\n    }};\n"
-                f"    int i, k = (int)(sizeof(v) / sizeof(v[0]));\n"
-                f"    for (i = 0; i < k && i < cap; ++i) out[i] = v[i];\n"
-                f"    return k;\n}}\n"
-                f"int smcgen_sizeof_real(void);\n"
-                f"int smcgen_sizeof_real(void) {{ return (int)sizeof(smc_real); }}\n")
+        return (
+            f'#include <stddef.h>\n#include "{header_name}"\n'
+            f"int smcgen_layout(long *out, int cap);\n"
+            f"int smcgen_layout(long *out, int cap)\n{{\n"
+            f"    static const long v[] = {{\n        {body}\n    }};\n"
+            f"    int i, k = (int)(sizeof(v) / sizeof(v[0]));\n"
+            f"    for (i = 0; i < k && i < cap; ++i) out[i] = v[i];\n"
+            f"    return k;\n}}\n"
+            f"int smcgen_sizeof_real(void);\n"
+            f"int smcgen_sizeof_real(void) {{ return (int)sizeof(smc_real); }}\n"
+        )
 
     def vec(self, values, size: int | None = None) -> ctypes.Array:
         """A ctypes real array of ``size`` (default n) values."""
@@ -184,7 +196,7 @@ def _stem_of(folder: Path) -> str:
     kernels = sorted(folder.glob("*_kernels.c"))
     if len(kernels) != 1:
         raise FileNotFoundError(f"{folder}: not a folder written by smcgen generate (expected one *_kernels.c)")
-    return kernels[0].name[:-len("_kernels.c")]
+    return kernels[0].name[: -len("_kernels.c")]
 
 
 def _build(folder: Path, stem: str, precision: str, header: str, prefix: str, n: int) -> Path:
@@ -206,8 +218,17 @@ def _build(folder: Path, stem: str, precision: str, header: str, prefix: str, n:
     try:
         probe = tmp / "smcgen_probe.c"
         probe.write_text(Types(n, precision, header, prefix).probe_source(f"{stem}.h"))
-        argv = [cc, *FLAGS, *(["-DSMC_REAL_FLOAT"] if precision == "float" else []), f"-I{folder}",
-                *map(str, _sources(folder, stem)), str(probe), "-lm", "-o", str(tmp / so.name)]
+        argv = [
+            cc,
+            *FLAGS,
+            *(["-DSMC_REAL_FLOAT"] if precision == "float" else []),
+            f"-I{folder}",
+            *map(str, _sources(folder, stem)),
+            str(probe),
+            "-lm",
+            "-o",
+            str(tmp / so.name),
+        ]
         proc = subprocess.run(argv, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {folder} failed ({' '.join(argv)}):\n{proc.stderr[-4000:]}")
@@ -271,26 +292,35 @@ class Library:
         }
         self.has_estimator = "estimator" in t.decl
         if self.has_estimator:
-            protos.update({
-                "estimator_params_default": (P(t.estimator_params),),
-                "estimator_setup": (P(t.estimator), P(t.estimator_params)),
-                "estimate": (P(t.estimator), RP, RP, R, P(t.input)),
-                "estimator_reset": (P(t.estimator),),
-            })
+            protos.update(
+                {
+                    "estimator_params_default": (P(t.estimator_params),),
+                    "estimator_setup": (P(t.estimator), P(t.estimator_params)),
+                    "estimate": (P(t.estimator), RP, RP, R, P(t.input)),
+                    "estimator_reset": (P(t.estimator),),
+                }
+            )
         if "adaptive" in t.decl:  # the adaptive law's own controller object (docs/laws.md)
-            protos.update({"adaptive_setup": (P(t.adaptive), P(t.chain), P(t.adaptive_params)),
-                           "adaptive_step": (P(t.adaptive), P(t.input), R, RP),
-                           "adaptive_reset": (P(t.adaptive),), "adaptive_set_theta": (P(t.adaptive), RP),
-                           "adaptive_params_default": (P(t.adaptive_params),),
-                           "regressor2": (P(t.chain), RP, RP, RP, RP, RP)})
+            protos.update(
+                {
+                    "adaptive_setup": (P(t.adaptive), P(t.chain), P(t.adaptive_params)),
+                    "adaptive_step": (P(t.adaptive), P(t.input), R, RP),
+                    "adaptive_reset": (P(t.adaptive),),
+                    "adaptive_set_theta": (P(t.adaptive), RP),
+                    "adaptive_params_default": (P(t.adaptive_params),),
+                    "regressor2": (P(t.chain), RP, RP, RP, RP, RP),
+                }
+            )
         for name, args in protos.items():
             f = getattr(dll, self.prefix + name)
             f.restype, f.argtypes = ctypes.c_int, list(args)
-        for name, res, args in (("smc_status_str", ctypes.c_char_p, [ctypes.c_int]),
-                                ("smc_switching_str", ctypes.c_char_p, [ctypes.c_int]),
-                                ("smc_law_str", ctypes.c_char_p, [ctypes.c_int]),
-                                ("smcgen_layout", ctypes.c_int, [P(ctypes.c_long), ctypes.c_int]),
-                                ("smcgen_sizeof_real", ctypes.c_int, [])):
+        for name, res, args in (
+            ("smc_status_str", ctypes.c_char_p, [ctypes.c_int]),
+            ("smc_switching_str", ctypes.c_char_p, [ctypes.c_int]),
+            ("smc_law_str", ctypes.c_char_p, [ctypes.c_int]),
+            ("smcgen_layout", ctypes.c_int, [P(ctypes.c_long), ctypes.c_int]),
+            ("smcgen_sizeof_real", ctypes.c_int, []),
+        ):
             f = getattr(dll, name)
             f.restype, f.argtypes = res, args
         if self.c_layout() != t.layout() or dll.smcgen_sizeof_real() != ctypes.sizeof(R):
@@ -367,8 +397,11 @@ class Library:
         """Y (n, NTHETA) of ``smcN_regressor`` (its row-major output, reshaped): tau = Y theta."""
         t = self.types
         ch = chain if isinstance(chain, t.chain) else t.make_chain(chain)
-        m = re.search(rf"^#define {self.prefix.upper()}THETA_PER_JOINT (\d+)", (self.folder / f"{self.prefix[:-1]}.h")
-                      .read_text(), re.M)
+        m = re.search(
+            rf"^#define {self.prefix.upper()}THETA_PER_JOINT (\d+)",
+            (self.folder / f"{self.prefix[:-1]}.h").read_text(),
+            re.M,
+        )
         nth = int(m.group(1)) * self.n
         out = (t.real * (self.n * nth))()
         self.check("regressor", self.fn("regressor")(ch, t.vec(q), t.vec(qd), t.vec(qdd), out))
@@ -456,11 +489,13 @@ class Library:
             inp.d[k][:] = ds[k].tolist()
         x = np.asarray(x, dtype=float).reshape(3 * n)
         xs = t.sim_state()
-        xs.q[:], xs.qd[:], xs.z[:] = x[:n].tolist(), x[n:2 * n].tolist(), x[2 * n:].tolist()
+        xs.q[:], xs.qd[:], xs.z[:] = x[:n].tolist(), x[n : 2 * n].tolist(), x[2 * n :].tolist()
         out = t.sim_output()
         self.check("sim_step", self.fn("sim_step")(params, pl, inp, dt, xs, out))
-        return (np.concatenate([_np(xs.q), _np(xs.qd), _np(xs.z)]),
-                {"tau": _np(out.tau), "tau_sw": _np(out.tau_sw), "s": _np(out.s)})
+        return (
+            np.concatenate([_np(xs.q), _np(xs.qd), _np(xs.z)]),
+            {"tau": _np(out.tau), "tau_sw": _np(out.tau_sw), "s": _np(out.s)},
+        )
 
 
 class Controller:
@@ -492,8 +527,7 @@ class Controller:
         """One sampled step; returns tau.  On an error SmcError (the state is unchanged)."""
         t = self.lib.types
         inp = t.input()
-        for name, v in (("q", q), ("qd", qd), ("qdd", qdd), ("q_ref", q_ref), ("qd_ref", qd_ref),
-                        ("qdd_ref", qdd_ref)):
+        for name, v in (("q", q), ("qd", qd), ("qdd", qdd), ("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)):
             getattr(inp, name)[:] = np.broadcast_to(np.asarray(v, dtype=float), (t.n,)).tolist()
         tau = t.array()
         self.lib.check("step", self.lib.fn("step")(self.ctrl, inp, dt, tau))
@@ -558,8 +592,11 @@ def load_library(path, precision: str = "double") -> Library:
         (setup/step/update/reset), ``sim_step``; errors raise :class:`SmcError`.
     """
     folder = Path(path).resolve()
-    key = (str(folder), precision, tuple((f.name, f.stat().st_mtime_ns, f.stat().st_size)
-                                         for f in sorted(folder.glob("*.[ch]"))))
+    key = (
+        str(folder),
+        precision,
+        tuple((f.name, f.stat().st_mtime_ns, f.stat().st_size) for f in sorted(folder.glob("*.[ch]"))),
+    )
     lib = _LOADED.get(key)
     if lib is None:
         lib = _LOADED[key] = Library(folder, precision)

@@ -43,21 +43,48 @@ time, :math:`z_{k+1} = z_k + \Delta t\,\dot z(S_k)`: the torque applied during a
 uses :math:`z_k` only, so the law stays causal with the acceleration measured at the start
 of the sample.  An optional torque limit saturates each joint (``tau_max``; +inf disables).
 """
+
 from __future__ import annotations
 
 import casadi as ca
 
-from ..model.chain import (CONTROL_LAWS, FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, SWITCHING_READINGS,
-                           param_count)
+from ..model.chain import (
+    CONTROL_LAWS,
+    FRICTION_COMPENSATION,
+    FRICTION_MODES,
+    FRICTION_WIDTH,
+    SWITCHING_READINGS,
+    param_count,
+)
 from ..model.dynamics import DynamicsModel
-from .plant import (articulated_body, expand_params, forward_dynamics, inertia_times, kept_count, mass_matrix,
-                    planar_links, vec)
-from .hoist import hoist_parameters
 from . import laws_sta
+from .hoist import hoist_parameters
+from .plant import (
+    articulated_body,
+    expand_params,
+    forward_dynamics,
+    inertia_times,
+    kept_count,
+    mass_matrix,
+    planar_links,
+    vec,
+)
 from .plant import inverse_dynamics as _plant_inverse_dynamics
 
-__all__ = ["control", "closed_loop_rhs", "stage_functions", "sim_kernel", "build_functions", "kernel_variants",
-           "kernel_tag", "FunctionSpec", "GAIN_NAMES", "PROTECTIONS", "STEP_CALL_INPUTS", "pivots_at_zero"]
+__all__ = [
+    "control",
+    "closed_loop_rhs",
+    "stage_functions",
+    "sim_kernel",
+    "build_functions",
+    "kernel_variants",
+    "kernel_tag",
+    "FunctionSpec",
+    "GAIN_NAMES",
+    "PROTECTIONS",
+    "STEP_CALL_INPUTS",
+    "pivots_at_zero",
+]
 
 
 def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0, friction_qd=None) -> ca.SX:
@@ -91,8 +118,9 @@ def _sigma(s, phi, mode: str):
     raise ValueError(f"unknown switching function {mode!r}")
 
 
-def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gains,
-            friction: str = FRICTION_COMPENSATION):
+def control(
+    model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gains, friction: str = FRICTION_COMPENSATION
+):
     """Torque at one instant, before the switching state is advanced.
 
     Parameters
@@ -113,7 +141,7 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
         the conventional laws, ``s`` (S = e' + c e, which needs no acceleration).
     """
     n = model.n
-    qr, qr_d, qr_dd = ref[0:n], ref[n:2 * n], ref[2 * n:3 * n]
+    qr, qr_d, qr_dd = ref[0:n], ref[n : 2 * n], ref[2 * n : 3 * n]
     e = q - qr
     ed = qd - qr_d
     out = {"e": e, "ed": ed}
@@ -161,7 +189,7 @@ def control(model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gai
 
 def sliding_variable(qdd, ref, e, ed, kp, kv, n):
     """S = (qdd - qdd_ref) + Kv ed + Kp e."""
-    return (qdd - ref[2 * n:3 * n]) + kv * ed + kp * e
+    return (qdd - ref[2 * n : 3 * n]) + kv * ed + kp * e
 
 
 def switching_rate(model: DynamicsModel, reading: str, q, s, p0, w):
@@ -223,7 +251,7 @@ def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains, friction=FRIC
     """f(x) = [qd, qdd, zdot] of the closed loop, with the controller's outputs (inline SX;
     the simulation kernels use :func:`stage_functions` instead, which shares the pieces)."""
     n = model.n
-    q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
+    q, qd, z = x[0:n], x[n : 2 * n], x[2 * n : 3 * n]
     u = control(model, law, reading, q, qd, ref, z, p0, gains, friction)
     qdd, dmin = forward_dynamics(model, q, qd, u["tau"] + d, pa)
     if law == "dsmc":
@@ -245,8 +273,16 @@ def _gain_symbols(n: int, kind=ca.SX):
     return syms, gains
 
 
-def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | None, fd: ca.Function,
-                    p_fixed=None, folded=(), friction=FRICTION_COMPENSATION) -> ca.Function:
+def stage_functions(
+    model: DynamicsModel,
+    prefix: str,
+    law: str,
+    reading: str | None,
+    fd: ca.Function,
+    p_fixed=None,
+    folded=(),
+    friction=FRICTION_COMPENSATION,
+) -> ca.Function:
     """The closed loop's right-hand side at one integrator stage, as one MX Function that
     calls three shared ones: the controller (SX), the plant's forward dynamics ``fd`` (the
     ``k_forward_dynamics`` kernel itself) and, for ``dsmc``, the switching rate (SX).
@@ -272,7 +308,7 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
     x, ref, p0, qdd = sx("x", 3 * n), sx("ref", 3 * n), sx("p", np_), sx("qdd", n)
     g_in, gains = _gain_symbols(n)
     p_ctl = expand_params(p0, n, folded) if p_fixed is None else ca.SX(ca.DM([float(v) for v in p_fixed]))
-    q, qd, z = x[0:n], x[n:2 * n], x[2 * n:3 * n]
+    q, qd, z = x[0:n], x[n : 2 * n], x[2 * n : 3 * n]
     u = control(model, law, reading, q, qd, ref, z, p_ctl, gains, friction)
     ctrl_out = [u["tau"], u["tau_sw"], u["tau_u"]] + ([u["s"]] if law != "dsmc" else [])
     if law == "sta":  # its rate needs no acceleration: part of the controller Function
@@ -288,7 +324,7 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
     G_in, _ = _gain_symbols(n, ca.MX)
     c_out = ctrl(X, R, P0, *G_in)
     tau, tau_sw, tau_u = c_out[0], c_out[1], c_out[2]
-    Q, QD = X[0:n], X[n:2 * n]
+    Q, QD = X[0:n], X[n : 2 * n]
     QDD, DMIN = fd(Q, QD, tau + Dst, PA)
     if law == "dsmc":
         ZDOT, S = rate(X, R, QDD, tau_u, P0, *G_in)
@@ -296,14 +332,25 @@ def stage_functions(model: DynamicsModel, prefix: str, law: str, reading: str | 
         ZDOT, S = c_out[4], c_out[3]
     else:
         ZDOT, S = ca.MX.zeros(n), c_out[3]
-    return ca.Function(f"{prefix}stage_{tag}", [X, R, Dst, P0, PA] + G_in,
-                       [ca.vertcat(QD, QDD, ZDOT), tau, tau_sw, S, DMIN, tau_u],
-                       ["x", "ref", "d", "p", "pa"] + list(GAIN_NAMES) + ["freeze"],
-                       ["xdot", "tau", "tau_sw", "s", "dmin", "tau_unsat"])
+    return ca.Function(
+        f"{prefix}stage_{tag}",
+        [X, R, Dst, P0, PA] + G_in,
+        [ca.vertcat(QD, QDD, ZDOT), tau, tau_sw, S, DMIN, tau_u],
+        ["x", "ref", "d", "p", "pa"] + list(GAIN_NAMES) + ["freeze"],
+        ["xdot", "tau", "tau_sw", "s", "dmin", "tau_unsat"],
+    )
 
 
-def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None, fd: ca.Function,
-               p_fixed=None, folded=(), friction=FRICTION_COMPENSATION) -> ca.Function:
+def sim_kernel(
+    model: DynamicsModel,
+    prefix: str,
+    law: str,
+    reading: str | None,
+    fd: ca.Function,
+    p_fixed=None,
+    folded=(),
+    friction=FRICTION_COMPENSATION,
+) -> ca.Function:
     """One classic RK4 step of the closed loop: four calls of one stage Function
     (:func:`stage_functions`), so that the emitted C holds the controller and the forward
     dynamics once, not four times.
@@ -323,8 +370,8 @@ def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None,
     x, refs, ds, dt = mx("x", 3 * n), mx("refs", 9 * n), mx("ds", 3 * n), mx("dt")
     p0, pa = mx("p", np_), mx("pa", np_)
     g_in, gains = _gain_symbols(n, ca.MX)
-    ref = [refs[0:3 * n], refs[3 * n:6 * n], refs[6 * n:9 * n]]
-    d = [ds[0:n], ds[n:2 * n], ds[2 * n:3 * n]]
+    ref = [refs[0 : 3 * n], refs[3 * n : 6 * n], refs[6 * n : 9 * n]]
+    d = [ds[0:n], ds[n : 2 * n], ds[2 * n : 3 * n]]
 
     def f(xx, i):
         return stage(xx, ref[i], d[i], p0, pa, *g_in)
@@ -334,14 +381,17 @@ def sim_kernel(model: DynamicsModel, prefix: str, law: str, reading: str | None,
     k3, _, _, _, d3, g3 = f(x + dt / 2 * k2, 1)
     k4, _, _, _, d4, g4 = f(x + dt * k3, 2)
     x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    x_next = ca.vertcat(x_next[0:2 * n], clamp_state(x_next[2 * n:3 * n], gains))
+    x_next = ca.vertcat(x_next[0 : 2 * n], clamp_state(x_next[2 * n : 3 * n], gains))
     # stage 1 first: a NaN of a later stage (new < acc fails) never hides an earlier pivot <= 0
     dmin_all = ca.fmin(d4, ca.fmin(d3, ca.fmin(d2, d1)))
     tag = kernel_tag(law, reading)
-    return ca.Function(f"{prefix}k_sim_{tag}", [x, refs, ds, dt, p0, pa] + g_in,
-                       [x_next, tau1, tausw1, s1, dmin_all, ca.vertcat(g1, g2, g3, g4)],
-                       ["x", "refs", "ds", "dt", "p", "pa"] + list(GAIN_NAMES) + ["freeze"],
-                       ["x_next", "tau", "tau_sw", "s", "dmin", "tau_unsat"])
+    return ca.Function(
+        f"{prefix}k_sim_{tag}",
+        [x, refs, ds, dt, p0, pa] + g_in,
+        [x_next, tau1, tausw1, s1, dmin_all, ca.vertcat(g1, g2, g3, g4)],
+        ["x", "refs", "ds", "dt", "p", "pa"] + list(GAIN_NAMES) + ["freeze"],
+        ["x_next", "tau", "tau_sw", "s", "dmin", "tau_unsat"],
+    )
 
 
 class FunctionSpec:
@@ -356,8 +406,16 @@ class FunctionSpec:
     reading : str or None
     """
 
-    def __init__(self, function: ca.Function, kind: str, law: str | None, reading: str | None, doc: str,
-                 pk_parts=None, out_blocks=None):
+    def __init__(
+        self,
+        function: ca.Function,
+        kind: str,
+        law: str | None,
+        reading: str | None,
+        doc: str,
+        pk_parts=None,
+        out_blocks=None,
+    ):
         self.function = function
         self.kind = kind
         self.law = law
@@ -384,7 +442,7 @@ def _cse(outs):
     res, k = [], 0
     for o in outs:
         size = o.numel()
-        res.append(ca.reshape(joint[k:k + size], o.size1(), o.size2()))
+        res.append(ca.reshape(joint[k : k + size], o.size1(), o.size2()))
         k += size
     return res
 
@@ -436,8 +494,16 @@ PROTECTIONS = ("tau_max", "z_max", "freeze")
 STEP_CALL_INPUTS = ("in", "z", "dt")
 
 
-def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READINGS, laws=CONTROL_LAWS,
-                    p_fixed=None, protections=PROTECTIONS, folded=(), friction=FRICTION_COMPENSATION) -> list:
+def build_functions(
+    model: DynamicsModel,
+    prefix: str,
+    readings=SWITCHING_READINGS,
+    laws=CONTROL_LAWS,
+    p_fixed=None,
+    protections=PROTECTIONS,
+    folded=(),
+    friction=FRICTION_COMPENSATION,
+) -> list:
     """Register every kernel the C API needs, for one n.
 
     Parameters
@@ -477,7 +543,7 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
     n = model.n
     np_ = kept_count(n, folded)
     sym = ca.SX.sym
-    q, qd, qdd, v = sym("q", n), sym("qd", n), sym("qdd", n), sym("v", n)
+    q, qd, v = sym("q", n), sym("qd", n), sym("v", n)
     z, ref, dt = sym("z", n), sym("ref", 3 * n), sym("dt")
     p0 = sym("p", np_)
     p_full = expand_params(p0, n, folded)
@@ -506,19 +572,35 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
             step_names.append(name)
 
     tau_id = _plant_inverse_dynamics(model, q, qd, v, p_full)  # friction with the sign, like the numpy model
-    specs.append(FunctionSpec(
-        ca.Function(f"{prefix}k_inverse_dynamics", [q, qd, v, p0], _cse([tau_id]),
-                    ["q", "qd", "v", "p"], ["tau"]),
-        "id", None, None, "tau = H(q) v + M(q, qd) qd + G(q) + fv qd + fc sgn(qd) (H with the armature)"))
+    specs.append(
+        FunctionSpec(
+            ca.Function(f"{prefix}k_inverse_dynamics", [q, qd, v, p0], _cse([tau_id]), ["q", "qd", "v", "p"], ["tau"]),
+            "id",
+            None,
+            None,
+            "tau = H(q) v + M(q, qd) qd + G(q) + fv qd + fc sgn(qd) (H with the armature)",
+        )
+    )
 
     qdd_fd, dmin = forward_dynamics(model, q, qd, tau_in, p_full)
-    fd_kernel = ca.Function(f"{prefix}k_forward_dynamics", [q, qd, tau_in, p0], _cse([qdd_fd, dmin]),
-                            ["q", "qd", "tau", "p"], ["qdd", "dmin"])
-    specs.append(FunctionSpec(
-        fd_kernel, "fd", None, None,
-        "qdd = H(q)^-1 (tau - M(q, qd) qd - G(q) - fv qd - fc sgn(qd)) in O(n) (articulated bodies); "
-        "dmin = smallest articulated "
-        "inertia, > 0 exactly when H(q) is positive definite"))
+    fd_kernel = ca.Function(
+        f"{prefix}k_forward_dynamics",
+        [q, qd, tau_in, p0],
+        _cse([qdd_fd, dmin]),
+        ["q", "qd", "tau", "p"],
+        ["qdd", "dmin"],
+    )
+    specs.append(
+        FunctionSpec(
+            fd_kernel,
+            "fd",
+            None,
+            None,
+            "qdd = H(q)^-1 (tau - M(q, qd) qd - G(q) - fv qd - fc sgn(qd)) in O(n) (articulated bodies); "
+            "dmin = smallest articulated "
+            "inertia, > 0 exactly when H(q) is positive definite",
+        )
+    )
 
     laws_emitted = [lw for lw in laws if lw != "ct"]
     if "ct" in laws and "dsmc" not in laws_emitted:
@@ -530,12 +612,13 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         # the measurements and the reference as one input ``in`` in smcN_input's layout (q, qd,
         # qdd, q_ref, qd_ref, qdd_ref): the API passes the struct itself, one pointer
         x_in = sym("in", 6 * n)
-        xq, xqd, xqdd, ref = x_in[0:n], x_in[n:2 * n], x_in[2 * n:3 * n], x_in[3 * n:6 * n]
+        xq, xqd, xqdd, ref = x_in[0:n], x_in[n : 2 * n], x_in[2 * n : 3 * n], x_in[3 * n : 6 * n]
         u = control(model, law, reading, xq, xqd, ref, z, p_ctl, step_gains, friction)
         if law == "dsmc":
             s = sliding_variable(xqdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
-            z_next = sampled_z_next(switching_rate(model, reading, xq, s, p_ctl, gains["w"]), z, dt,
-                                    u["tau_u"], step_gains)
+            z_next = sampled_z_next(
+                switching_rate(model, reading, xq, s, p_ctl, gains["w"]), z, dt, u["tau_u"], step_gains
+            )
         elif law == "sta":  # forward Euler of z' = k2 sgn(S) at the sample time, as dsmc's z
             s = u["s"]
             z_next = sampled_z_next(laws_sta.sta_rate(s, gains), z, dt, u["tau_u"], step_gains)
@@ -555,26 +638,59 @@ def build_functions(model: DynamicsModel, prefix: str, readings=SWITCHING_READIN
         # The outputs as one vector ``out``, blocks of n in the order of step_out_names, which is
         # the order of their fields in smcN_ctrl: the API stores them with one copy
         pk_in = ca.vertcat(p0, *step_in)
-        full = ca.Function(f"{prefix}k_step_{tag}", [x_in, z, dt, pk_in], [ca.vertcat(*_cse(step_outs))],
-                           list(STEP_CALL_INPUTS) + ["pk"], ["out"])
+        full = ca.Function(
+            f"{prefix}k_step_{tag}",
+            [x_in, z, dt, pk_in],
+            [ca.vertcat(*_cse(step_outs))],
+            list(STEP_CALL_INPUTS) + ["pk"],
+            ["out"],
+        )
         step_fn, derive_fn = hoist_parameters(full, "pk", "dk", f"{prefix}k_derive_{tag}")
         if p_fixed is None:  # and the pivots of H0(q = 0), for the setup's positive-definite check
             pk_sym = ca.SX.sym("pk", derive_fn.numel_in(0))
-            derive_fn = ca.Function(derive_fn.name(), [pk_sym],
-                                    _cse([derive_fn(pk_sym), pivots_at_zero(model, pk_sym[0:np_], folded)]),
-                                    ["pk"], ["dk", "piv"])
+            derive_fn = ca.Function(
+                derive_fn.name(),
+                [pk_sym],
+                _cse([derive_fn(pk_sym), pivots_at_zero(model, pk_sym[0:np_], folded)]),
+                ["pk"],
+                ["dk", "piv"],
+            )
         pk_parts = [("p", np_)] + [(nm, s_.numel()) for nm, s_ in zip(step_names, step_in)]
-        specs.append(FunctionSpec(
-            derive_fn, "derive", law, reading,
-            f"the parameter-only part of the controller step ({what}): dk from the packed parameters pk"
-            + ("" if p_fixed is not None else "; piv: the pivots of H0(q = 0), all > 0 exactly when it is "
-               "positive definite (the setup's check)"),
-            pk_parts=pk_parts))
-        specs.append(FunctionSpec(step_fn, "step", law, reading, f"controller step, {what}; out = "
-                                  + ", ".join(f"{nm}[{n}]" for nm in step_out_names),
-                                  pk_parts=pk_parts, out_blocks=step_out_names))
+        specs.append(
+            FunctionSpec(
+                derive_fn,
+                "derive",
+                law,
+                reading,
+                f"the parameter-only part of the controller step ({what}): dk from the packed parameters pk"
+                + (
+                    ""
+                    if p_fixed is not None
+                    else "; piv: the pivots of H0(q = 0), all > 0 exactly when it is "
+                    "positive definite (the setup's check)"
+                ),
+                pk_parts=pk_parts,
+            )
+        )
+        specs.append(
+            FunctionSpec(
+                step_fn,
+                "step",
+                law,
+                reading,
+                f"controller step, {what}; out = " + ", ".join(f"{nm}[{n}]" for nm in step_out_names),
+                pk_parts=pk_parts,
+                out_blocks=step_out_names,
+            )
+        )
 
-        specs.append(FunctionSpec(
-            sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded, friction),
-            "sim", law, reading, f"closed-loop RK4 step, {what}"))
+        specs.append(
+            FunctionSpec(
+                sim_kernel(model, prefix, law, reading, fd_kernel, p_fixed, folded, friction),
+                "sim",
+                law,
+                reading,
+                f"closed-loop RK4 step, {what}",
+            )
+        )
     return specs

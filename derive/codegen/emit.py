@@ -9,6 +9,7 @@ the target and swaps it in only when complete (:mod:`derive.atomic`).
 Output is deterministic: no timestamps, no absolute paths, stable ordering, numbers printed
 with ``repr``.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -25,19 +26,37 @@ import numpy as np
 
 from .. import __version__
 from ..atomic import write_files
+from ..model.chain import (
+    CONTROL_LAWS,
+    FRICTION_WIDTH,
+    PARAM_LAYOUT,
+    SWITCHING_READINGS,
+    ControllerSpec,
+    PlanarChain,
+    RobotSpec,
+    param_count,
+)
+from ..model.dynamics import derive_dynamics
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
-from .limits import MAX_N
-from ..model.chain import (CONTROL_LAWS, FRICTION_WIDTH, PARAM_LAYOUT, SWITCHING_READINGS, ControllerSpec,
-                           PlanarChain, RobotSpec, param_count)
+from . import laws_adaptive
 from .controller import PROTECTIONS, FunctionSpec, build_functions
+from .estimator import ESTIMATORS, estimator_context, estimator_kernels
+from .limits import MAX_N
 from .plant import foldable_rows
 from .regressor import regressor_kernel, regressor_theta
-from .estimator import ESTIMATORS, estimator_context, estimator_kernels
-from . import laws_adaptive
-from ..model.dynamics import derive_dynamics
 
-__all__ = ["GenerateConfig", "default_robot", "Plan", "plan", "render", "generate", "sanitize_casadi_c",
-           "MAX_N", "valid_prefix", "PROTECTIONS"]
+__all__ = [
+    "GenerateConfig",
+    "default_robot",
+    "Plan",
+    "plan",
+    "render",
+    "generate",
+    "sanitize_casadi_c",
+    "MAX_N",
+    "valid_prefix",
+    "PROTECTIONS",
+]
 
 RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
 _LAW_ENUM = {
@@ -144,10 +163,11 @@ def valid_prefix(name: str) -> str:
 
     A C identifier of 1 ... 31 characters starting with a letter, not ending in ``_``, and not
     ``smc`` or ``casadi`` (the shared runtime's ``smc_*`` and CasADi's ``casadi_*``)."""
-    if not isinstance(name, str) or not _PREFIX_RE.fullmatch(name) or name.endswith("_") or \
-            name.lower() in _RESERVED:
-        raise ConfigError(f"--prefix must be a C identifier of 1 to 31 letters, digits or '_' that starts with a "
-                          f"letter, does not end in '_' and is not 'smc' or 'casadi', got {name!r}")
+    if not isinstance(name, str) or not _PREFIX_RE.fullmatch(name) or name.endswith("_") or name.lower() in _RESERVED:
+        raise ConfigError(
+            f"--prefix must be a C identifier of 1 to 31 letters, digits or '_' that starts with a "
+            f"letter, does not end in '_' and is not 'smc' or 'casadi', got {name!r}"
+        )
     return name
 
 
@@ -209,8 +229,11 @@ def provenance_files() -> list:
         ``(name, path)`` in a stable order; ``name`` is the path relative to its root with the
         root's tag (``derive/``, ``templates/``, ``runtime_c/``), so no two entries share one.
     """
-    out = [(f"derive/{p.relative_to(PACKAGE).as_posix()}", p) for p in sorted(PACKAGE.rglob("*.py"))
-           if p.relative_to(PACKAGE).parts[0] != "_data"]
+    out = [
+        (f"derive/{p.relative_to(PACKAGE).as_posix()}", p)
+        for p in sorted(PACKAGE.rglob("*.py"))
+        if p.relative_to(PACKAGE).parts[0] != "_data"
+    ]
     out += [(f"templates/{p.name}", p) for p in sorted(TEMPLATES.glob("*.j2"))]
     # the runtime as it ships (the top-level C files; the wheel carries no more)
     out += [(f"runtime_c/{p.name}", p) for p in sorted(RUNTIME.glob("*")) if p.suffix in (".c", ".h")]
@@ -234,8 +257,12 @@ def input_hash(config: GenerateConfig) -> str:
         "estimators": list(config.estimators),
         "sensors": None if config.robot.sensors is None else config.robot.sensors.as_dict(),
         **({"command": config.command} if config.command and _option_parts(config) else {}),
-        "robot": {"name": config.robot.name, "nominal": config.robot.nominal.as_dict(),
-                  "actual": config.robot.actual.as_dict(), "controller": config.robot.controller.as_dict()},
+        "robot": {
+            "name": config.robot.name,
+            "nominal": config.robot.nominal.as_dict(),
+            "actual": config.robot.actual.as_dict(),
+            "controller": config.robot.controller.as_dict(),
+        },
     }
     h.update(json.dumps(blob, sort_keys=True).encode())
     for name, path in provenance_files():
@@ -258,13 +285,26 @@ def _chain_fields(n: int, PU: str, folded=()) -> list:
         text = _RULE[rule]
         size = n if per_joint else 1
         is_folded = name in folded
-        out.append({"name": name, "per_joint": per_joint, "unit": unit, "meaning": meaning, "rule": text,
-                    "dims": f"[{PU}NQ]" if per_joint else "", "offset": None if is_folded else off, "size": size,
-                    "count": f"{PU}NQ" if per_joint else "1", "ptr": f"c->{name}" if per_joint else f"&c->{name}",
-                    "folded": is_folded, "has_default": default is not None,
-                    "rule_key": rule,
-                    "macro": _macro(name), "default": None if default is None else _fmt(default),
-                    "default_text": None if default is None else repr(float(default))})
+        out.append(
+            {
+                "name": name,
+                "per_joint": per_joint,
+                "unit": unit,
+                "meaning": meaning,
+                "rule": text,
+                "dims": f"[{PU}NQ]" if per_joint else "",
+                "offset": None if is_folded else off,
+                "size": size,
+                "count": f"{PU}NQ" if per_joint else "1",
+                "ptr": f"c->{name}" if per_joint else f"&c->{name}",
+                "folded": is_folded,
+                "has_default": default is not None,
+                "rule_key": rule,
+                "macro": _macro(name),
+                "default": None if default is None else _fmt(default),
+                "default_text": None if default is None else repr(float(default)),
+            }
+        )
         if not is_folded:
             off += size
     return out
@@ -273,8 +313,15 @@ def _chain_fields(n: int, PU: str, folded=()) -> list:
 # the validation rule of a PARAM_LAYOUT row -> the rule code of the generated check tables
 _CHECK = {"pos": "CHK_POS", "nonneg": "CHK_NONNEG", "finite": "CHK_FINITE", "sign": "CHK_SIGN"}
 # smcN_params' gains and limits (smc_real arrays of NQ) with their rules, in check order
-_GAIN_CHECKS = (("kp", "CHK_FINITE"), ("kv", "CHK_FINITE"), ("w", "CHK_NONNEG"), ("c", "CHK_FINITE"),
-                ("phi", "CHK_NONNEG"), ("tau_max", "CHK_NONNEG"), ("z_max", "CHK_NONNEG"))
+_GAIN_CHECKS = (
+    ("kp", "CHK_FINITE"),
+    ("kv", "CHK_FINITE"),
+    ("w", "CHK_NONNEG"),
+    ("c", "CHK_FINITE"),
+    ("phi", "CHK_NONNEG"),
+    ("tau_max", "CHK_NONNEG"),
+    ("z_max", "CHK_NONNEG"),
+)
 
 
 def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized: bool) -> tuple[list, list, list]:
@@ -290,7 +337,9 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
     only ``smc_real`` and the gains are consecutive ``smc_real`` arrays, so there is no padding
     between them (``smcN.c`` asserts both at compile time).  A folded field's rule names its
     default by its index in the third list returned, the distinct defaults in order."""
-    defaults = [lit for _, lit in sorted({(float(f["default_text"]), f["default"]) for f in chain_fields if f["folded"]})]
+    defaults = [
+        lit for _, lit in sorted({(float(f["default_text"]), f["default"]) for f in chain_fields if f["folded"]})
+    ]
 
     def row(off, count, size, pos, rule, block):
         return {"off": off, "count": count, "size": size, "pos": pos, "rule": rule, "block": block}
@@ -309,10 +358,12 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
 
     cv, cf = rows("")
     pv, pf = rows(f"offsetof({P}params, model) + ")
-    gains = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, k * n, r, "gains")
-             for k, (g, r) in enumerate(_GAIN_CHECKS)]
-    off = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, _GAIN_POS[g] * n, "CHK_ZERO", "gains")
-           for g in ("tau_max", "z_max") if g not in protections]
+    gains = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, k * n, r, "gains") for k, (g, r) in enumerate(_GAIN_CHECKS)]
+    off = [
+        row(f"offsetof({P}params, {g})", f"{PU}NQ", n, _GAIN_POS[g] * n, "CHK_ZERO", "gains")
+        for g in ("tau_max", "z_max")
+        if g not in protections
+    ]
     return _merged(cv + cf), _merged(pv + gains + ([] if specialized else pf) + off), defaults
 
 
@@ -331,8 +382,11 @@ def _runs(items: list, joins, limit: int | None = None) -> list:
     out: list = []
     for it in items:
         last = out[-1] if out else None
-        if (last is not None and joins(last["members"][-1], it)
-                and (limit is None or last["size"] + it["size"] <= limit)):
+        if (
+            last is not None
+            and joins(last["members"][-1], it)
+            and (limit is None or last["size"] + it["size"] <= limit)
+        ):
             last["members"].append(it)
             if "count" in it:
                 last["count"] = f"{last['count']} + {it['count']}"
@@ -344,8 +398,13 @@ def _runs(items: list, joins, limit: int | None = None) -> list:
 
 def _merged(rows: list) -> list:
     """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255)."""
-    out = _runs(rows, lambda prev, r: (prev["rule"] == r["rule"] and prev["block"] == r["block"]
-                                       and prev["pos"] + prev["size"] == r["pos"]), limit=255)
+    out = _runs(
+        rows,
+        lambda prev, r: (
+            prev["rule"] == r["rule"] and prev["block"] == r["block"] and prev["pos"] + prev["size"] == r["pos"]
+        ),
+        limit=255,
+    )
     if any(r["size"] > 255 for r in out):
         raise AssertionError("a validation row holds more than 255 elements")
     return out
@@ -381,12 +440,20 @@ def _kernel_io(specs, PU: str) -> dict:
             continue
         K = f"{PU}{s.kind.upper()}"
         io[s.kind] = {
-            "in_names": sig[0], "out_names": sig[1], "n_in_macro": f"{K}_N_IN", "n_out_macro": f"{K}_N_OUT",
-            "n_in": len(sig[0]), "n_out": len(sig[1]),
-            "ins": [{"name": nm, "macro": f"{K}_IN_{_macro(nm)}", "index": i, "size": f.numel_in(i)}
-                    for i, nm in enumerate(sig[0])],
-            "outs": [{"name": nm, "macro": f"{K}_OUT_{_macro(nm)}", "index": i, "size": f.numel_out(i)}
-                     for i, nm in enumerate(sig[1])],
+            "in_names": sig[0],
+            "out_names": sig[1],
+            "n_in_macro": f"{K}_N_IN",
+            "n_out_macro": f"{K}_N_OUT",
+            "n_in": len(sig[0]),
+            "n_out": len(sig[1]),
+            "ins": [
+                {"name": nm, "macro": f"{K}_IN_{_macro(nm)}", "index": i, "size": f.numel_in(i)}
+                for i, nm in enumerate(sig[0])
+            ],
+            "outs": [
+                {"name": nm, "macro": f"{K}_OUT_{_macro(nm)}", "index": i, "size": f.numel_out(i)}
+                for i, nm in enumerate(sig[1])
+            ],
         }
         io[s.kind].update(sizes)
         io[s.kind]["in"] = {d["name"]: d["macro"] for d in io[s.kind]["ins"]}
@@ -395,8 +462,17 @@ def _kernel_io(specs, PU: str) -> dict:
 
 
 # how smcN_setup fills each parameter input of the kernels from smcN_params
-_PACK_KIND = {"p": "chain", "kp": "copy", "kv": "copy", "c": "copy", "phi": "copy", "w": "w",
-              "tau_max": "limit", "z_max": "limit", "freeze": "flag"}
+_PACK_KIND = {
+    "p": "chain",
+    "kp": "copy",
+    "kv": "copy",
+    "c": "copy",
+    "phi": "copy",
+    "w": "w",
+    "tau_max": "limit",
+    "z_max": "limit",
+    "freeze": "flag",
+}
 
 
 def _chain_runs(chain_fields) -> list:
@@ -406,8 +482,7 @@ def _chain_runs(chain_fields) -> list:
     kept, pos = [], 0
     for f in chain_fields:
         if not f["folded"]:
-            kept.append({"name": f["name"], "offset": f["offset"], "count": f["count"], "size": f["size"],
-                         "pos": pos})
+            kept.append({"name": f["name"], "offset": f["offset"], "count": f["count"], "size": f["size"], "pos": pos})
         pos += f["size"]
     return _runs(kept, lambda prev, f: prev["pos"] + prev["size"] == f["pos"])
 
@@ -430,17 +505,29 @@ def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
     def gain(a):
         return a["field"] in order and a["kind"] != "flag"
 
-    runs = _runs(pack, lambda prev, a: (gain(prev) and gain(a) and adjacent(prev, a)
-                                        and order.index(a["field"]) == order.index(prev["field"]) + 1))
+    runs = _runs(
+        pack,
+        lambda prev, a: (
+            gain(prev) and gain(a) and adjacent(prev, a) and order.index(a["field"]) == order.index(prev["field"]) + 1
+        ),
+    )
     best = max((r["members"] for r in runs if gain(r)), key=len, default=[])
     if len(best) < 2:
         best = []
     rest = [a for a in pack if a not in best]
-    fixups = [{"kind": "limit", "macro": r["macro"], "offset": r["offset"], "fields": [m["field"] for m in r["members"]],
-               "count": " + ".join([f"{PU}NQ"] * len(r["members"]))}
-              for r in _runs([a for a in pack if a["kind"] == "limit"], adjacent)]
-    fixups += [{"kind": "w", "macro": a["macro"], "offset": a["offset"], "fields": ["w"]}
-               for a in pack if a["kind"] == "w"]
+    fixups = [
+        {
+            "kind": "limit",
+            "macro": r["macro"],
+            "offset": r["offset"],
+            "fields": [m["field"] for m in r["members"]],
+            "count": " + ".join([f"{PU}NQ"] * len(r["members"])),
+        }
+        for r in _runs([a for a in pack if a["kind"] == "limit"], adjacent)
+    ]
+    fixups += [
+        {"kind": "w", "macro": a["macro"], "offset": a["offset"], "fields": ["w"]} for a in pack if a["kind"] == "w"
+    ]
     return best, rest, sorted(fixups, key=lambda f: f["offset"])  # in pk's order
 
 
@@ -454,11 +541,11 @@ def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
         if s.kind not in ("step", "sim"):
             continue
         f = s.function
-        if s.kind == "step":   # its one parameter input pk: the block's first entries
+        if s.kind == "step":  # its one parameter input pk: the block's first entries
             parts = [nm for nm, _ in s.pk_parts]
             if step_parts is not None and parts != step_parts:
                 raise AssertionError("the step kernels do not share one parameter layout")
-            if names[:len(parts)] not in (parts, names):
+            if names[: len(parts)] not in (parts, names):
                 raise AssertionError("the step kernels' parameters must lead the packed block")
             step_parts = parts
             for nm in parts:
@@ -476,8 +563,16 @@ def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
         if nm not in _PACK_KIND:
             raise AssertionError(f"no packing rule for the kernel input {nm!r}")
         size = np_ if nm == "p" else (1 if nm == "freeze" else n)
-        out.append({"name": nm, "macro": f"{PU}PK_{_macro(nm)}", "offset": off, "size": size,
-                    "kind": _PACK_KIND[nm], "field": "freeze_on_saturation" if nm == "freeze" else nm})
+        out.append(
+            {
+                "name": nm,
+                "macro": f"{PU}PK_{_macro(nm)}",
+                "offset": off,
+                "size": size,
+                "kind": _PACK_KIND[nm],
+                "field": "freeze_on_saturation" if nm == "freeze" else nm,
+            }
+        )
         off += size
     return out
 
@@ -503,8 +598,9 @@ def plan(config: GenerateConfig) -> Plan:
     if config.specialize:  # the library will not check H0(q = 0) at init: it is checked here, once
         H0 = model.numeric(config.robot.nominal).H([0.0] * n)
         if not np.all(np.isfinite(H0)) or np.min(np.linalg.eigvalsh(H0)) <= 0.0:
-            raise ConfigError(f"--specialize: the nominal inertia H0(q = 0) of robot '{config.robot.name}' is not "
-                             "positive definite")
+            raise ConfigError(
+                f"--specialize: the nominal inertia H0(q = 0) of robot '{config.robot.name}' is not positive definite"
+            )
         p_fixed = config.robot.nominal.as_vector()
     if config.name is not None:
         valid_prefix(config.name)
@@ -513,14 +609,24 @@ def plan(config: GenerateConfig) -> Plan:
         raise ConfigError(f"unknown protection {unknown[0]!r} (known: {', '.join(PROTECTIONS)})")
     if "freeze" in config.protections and "tau_max" not in config.protections:
         raise ConfigError("the protection 'freeze' holds z while a joint saturates: it needs 'tau_max'")
-    for field_, on in (("tau_max", ctl.tau_max is not None), ("z_max", ctl.z_max is not None),
-                       ("freeze", ctl.freeze_on_saturation)):
+    for field_, on in (
+        ("tau_max", ctl.tau_max is not None),
+        ("z_max", ctl.z_max is not None),
+        ("freeze", ctl.freeze_on_saturation),
+    ):
         if on and field_ not in config.protections:
             raise ConfigError(f"the default controller sets {field_!r} but that protection is not compiled in")
     folded = config.folded
-    specs: list[FunctionSpec] = build_functions(model, config.prefix, config.readings, config.laws, p_fixed,
-                                                protections=tuple(config.protections), folded=folded,
-                                                friction=ctl.friction_compensation)
+    specs: list[FunctionSpec] = build_functions(
+        model,
+        config.prefix,
+        config.readings,
+        config.laws,
+        p_fixed,
+        protections=tuple(config.protections),
+        folded=folded,
+        friction=ctl.friction_compensation,
+    )
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     specs += estimator_kernels(model, config.prefix, config.estimators, folded)  # smcN_estimate
     # the adaptive law's kernels (smcN_regressor2, smcN_adaptive_*): base set from the nominal chain
@@ -536,75 +642,130 @@ def plan(config: GenerateConfig) -> Plan:
     kernels = []
     for s in specs:
         f = s.function
-        kernels.append({"name": s.name, "kind": s.kind, "doc": s.doc, "n_in": f.n_in(), "n_out": f.n_out(),
-                        "inputs_doc": _io_doc(f, "in"), "outputs_doc": _io_doc(f, "out"),
-                        "instructions": f.n_instructions()})
+        kernels.append(
+            {
+                "name": s.name,
+                "kind": s.kind,
+                "doc": s.doc,
+                "n_in": f.n_in(),
+                "n_out": f.n_out(),
+                "inputs_doc": _io_doc(f, "in"),
+                "outputs_doc": _io_doc(f, "out"),
+                "instructions": f.n_instructions(),
+            }
+        )
     by = {(s.kind, s.law, s.reading): s.name for s in specs}
-    variants = [{"law": s.law, "reading": s.reading, "law_enum": _LAW_ENUM[s.law],
-                 "reading_enum": _READING_ENUM.get(s.reading), "step": s.name,
-                 "derive": by[("derive", s.law, s.reading)],
-                 "sim": by[("sim", s.law, s.reading)]} for s in specs if s.kind == "step"]
+    variants = [
+        {
+            "law": s.law,
+            "reading": s.reading,
+            "law_enum": _LAW_ENUM[s.law],
+            "reading_enum": _READING_ENUM.get(s.reading),
+            "step": s.name,
+            "derive": by[("derive", s.law, s.reading)],
+            "sim": by[("sim", s.law, s.reading)],
+        }
+        for s in specs
+        if s.kind == "step"
+    ]
     for i, v in enumerate(variants):
         v["index"] = i + 1
-    readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings
-                if ("step", "dsmc", r) in by]
+    readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings if ("step", "dsmc", r) in by]
     io = _kernel_io(specs, PU)
     # smcN_step's one output, blocks of n: z_next, s, tau_sw, tau_unsat (when compiled in), tau
     # (the order of smcN_ctrl's fields z ... tau); smcN_step checks the run before tau (tau is
     # the clamp of tau_unsat, finite when it is) with one sum
     blocks = {tuple(s.out_blocks) for s in specs if s.kind == "step"}
-    if io["step"]["out_names"] != ["out"] or len(blocks) != 1 or next(iter(blocks)) not in (
-            ("z_next", "s", "tau_sw", "tau"), ("z_next", "s", "tau_sw", "tau_unsat", "tau")):
-        raise AssertionError(f"step kernel outputs {io['step']['out_names']} {blocks}: "
-                             "out = z_next, s, tau_sw, [tau_unsat,] tau")
+    if (
+        io["step"]["out_names"] != ["out"]
+        or len(blocks) != 1
+        or next(iter(blocks)) not in (("z_next", "s", "tau_sw", "tau"), ("z_next", "s", "tau_sw", "tau_unsat", "tau"))
+    ):
+        raise AssertionError(
+            f"step kernel outputs {io['step']['out_names']} {blocks}: out = z_next, s, tau_sw, [tau_unsat,] tau"
+        )
     io["step"]["blocks"] = {nm: k for k, nm in enumerate(next(iter(blocks)))}
     chain_fields = _chain_fields(n, PU, folded)
     np_ = sum(f["size"] for f in chain_fields if not f["folded"])
     pack = _pack_layout(specs, PU, np_, n)
     gain_run, pack_rest, pack_fixups = _pack_plan(pack, PU)
-    chain_rows, param_rows, folded_values = _check_rows(chain_fields, P, PU, n, config.protections,
-                                                          bool(config.specialize))
+    chain_rows, param_rows, folded_values = _check_rows(
+        chain_fields, P, PU, n, config.protections, bool(config.specialize)
+    )
     defaults = _chain_ctx(config.robot.nominal)
     zeros = [0.0] * n
-    defaults.update({
-        # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
-        "kp": _join(ctl.k3_eff if ctl.law == "sta" else ctl.Kp),
-        "kv": _join(ctl.k1_eff if ctl.law == "sta" else ctl.Kv), "w": _join(ctl.W), "c": _join(ctl.c_eff),
-        "phi": _join(ctl.phi_eff), "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else zeros),
-        "z_max": _join(ctl.z_max if ctl.z_max is not None else zeros),
-        "freeze": 1 if ctl.freeze_on_saturation else 0,
-        "law": _LAW_ENUM[ctl.law], "switching": _READING_ENUM[ctl.switching],
-        "alpha": ", ".join(repr(a) for a in ctl.alpha),
-    })
+    defaults.update(
+        {
+            # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
+            "kp": _join(ctl.k3_eff if ctl.law == "sta" else ctl.Kp),
+            "kv": _join(ctl.k1_eff if ctl.law == "sta" else ctl.Kv),
+            "w": _join(ctl.W),
+            "c": _join(ctl.c_eff),
+            "phi": _join(ctl.phi_eff),
+            "tau_max": _join(ctl.tau_max if ctl.tau_max is not None else zeros),
+            "z_max": _join(ctl.z_max if ctl.z_max is not None else zeros),
+            "freeze": 1 if ctl.freeze_on_saturation else 0,
+            "law": _LAW_ENUM[ctl.law],
+            "switching": _READING_ENUM[ctl.switching],
+            "alpha": ", ".join(repr(a) for a in ctl.alpha),
+        }
+    )
     law_enums = sorted({_LAW_ENUM[lw] for lw in config.laws})
     context = {
-        "n": n, "p": config.stem, "P": P, "PU": PU, "version": __version__,
-        "casadi_version": ca.__version__, "input_hash": digest,
-        "kernels": kernels, "readings": readings, "variants": variants,
-        "laws": [lw for lw in config.laws], "default_law": ctl.law, "law_enums": law_enums,
+        "n": n,
+        "p": config.stem,
+        "P": P,
+        "PU": PU,
+        "version": __version__,
+        "casadi_version": ca.__version__,
+        "input_hash": digest,
+        "kernels": kernels,
+        "readings": readings,
+        "variants": variants,
+        "laws": [lw for lw in config.laws],
+        "default_law": ctl.law,
+        "law_enums": law_enums,
         "has_ct": "ct" in config.laws,
-        "fd_kernel": by[("fd", None, None)], "id_kernel": by[("id", None, None)],
+        "fd_kernel": by[("fd", None, None)],
+        "id_kernel": by[("id", None, None)],
         "reg_kernel": by[("reg", None, None)],
-        "reg2_kernel": by[("reg2", None, None)], "adapt_kernel": by[("adapt", None, None)],
-        "adaptive": {"count": laws_adaptive.base_count(n, *ad_flags),
-                     "names": laws_adaptive.base_theta_names(n, *ad_flags),
-                     "defaults": {k: _join(v) for k, v in ad_defaults.items()}},
+        "reg2_kernel": by[("reg2", None, None)],
+        "adapt_kernel": by[("adapt", None, None)],
+        "adaptive": {
+            "count": laws_adaptive.base_count(n, *ad_flags),
+            "names": laws_adaptive.base_theta_names(n, *ad_flags),
+            "defaults": {k: _join(v) for k, v in ad_defaults.items()},
+        },
         "theta": regressor_theta(n),
-        "defaults": defaults, "plant": _chain_ctx(config.robot.actual),
-        "nominal_chain": _chain_values(config.robot.nominal), "plant_chain": _chain_values(config.robot.actual),
-        "chain_fields": chain_fields, "np": np_, "nchain": param_count(n), "io": io, "pack": pack,
-        "chain_runs": _chain_runs(chain_fields), "gain_run": gain_run, "pack_rest": pack_rest,
+        "defaults": defaults,
+        "plant": _chain_ctx(config.robot.actual),
+        "nominal_chain": _chain_values(config.robot.nominal),
+        "plant_chain": _chain_values(config.robot.actual),
+        "chain_fields": chain_fields,
+        "np": np_,
+        "nchain": param_count(n),
+        "io": io,
+        "pack": pack,
+        "chain_runs": _chain_runs(chain_fields),
+        "gain_run": gain_run,
+        "pack_rest": pack_rest,
         "pack_fixups": pack_fixups,
-        "chain_rows": chain_rows, "param_rows": param_rows, "folded_values": folded_values,
+        "chain_rows": chain_rows,
+        "param_rows": param_rows,
+        "folded_values": folded_values,
         "check_rules": sorted({r["rule"] for r in chain_rows + param_rows}),
         "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
-        "fold": config.fold, "folded": [f for f in chain_fields if f["folded"]],
+        "fold": config.fold,
+        "folded": [f for f in chain_fields if f["folded"]],
         "foldable": [f for f in chain_fields if f["has_default"]],
-        "friction_width": repr(FRICTION_WIDTH), "friction_compensation": ctl.friction_compensation,
+        "friction_width": repr(FRICTION_WIDTH),
+        "friction_compensation": ctl.friction_compensation,
         "protections": list(config.protections),
         "protections_off": [x for x in PROTECTIONS if x not in config.protections],
-        "robot_name": config.robot.name, "default_reading": ctl.switching,
-        "runtime_files": list(RUNTIME_FILES), "specialized": config.specialize,
+        "robot_name": config.robot.name,
+        "default_reading": ctl.switching,
+        "runtime_files": list(RUNTIME_FILES),
+        "specialized": config.specialize,
         "regen": regenerate_hint(config),
         "est": estimator_context(config, specs, _fmt),
     }
@@ -646,9 +807,11 @@ def _option_parts(config: GenerateConfig) -> list:
 
 def banner(version: str, digest: str, what: str, regen: str) -> str:
     """The 'do not edit' banner at the top of every emitted C/C++ file."""
-    return (f"/* Generated by smcgen {version} -- DO NOT EDIT; regenerate with {regen}.\n"
-            f" * {what}\n"
-            f" * inputs sha256: {digest} */")
+    return (
+        f"/* Generated by smcgen {version} -- DO NOT EDIT; regenerate with {regen}.\n"
+        f" * {what}\n"
+        f" * inputs sha256: {digest} */"
+    )
 
 
 _FLOAT_LIT = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+|\.\d+(?:[eE][+-]?\d+)?)(?![\w.])")
@@ -681,8 +844,11 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
         line = _MATH.sub(lambda m: f"SMC_{m.group(1).upper()}(", line)
         line = re.sub(r"^(casadi_real|casadi_int|void|int) (casadi_\w+\()", r"static \1 \2", line)
         out.append(line)
-        if re.match(r"static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
-                    r"casadi_real\* w, int mem\) \{$", line):
+        if re.match(
+            r"static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+            r"casadi_real\* w, int mem\) \{$",
+            line,
+        ):
             out.append("  (void)arg; (void)res; (void)iw; (void)w; (void)mem;")
         elif re.match(r"void \w+_release\(int mem\) \{$", line):
             out.append("  (void)mem;")
@@ -694,15 +860,24 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
     text = re.sub(r"\(!(a\d+)\)", r"(\1==0)", text)
     text = re.sub(r"\((a\d+)\?", r"(\1!=0?", text)
     text = text.replace("return SMC_FMIN(x, y);", "return x<y ? x : y;").replace(
-        "return SMC_FMAX(x, y);", "return x>y ? x : y;")
+        "return SMC_FMAX(x, y);", "return x>y ? x : y;"
+    )
     return text
 
 
 def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     cfg = p.config
     name = f"{cfg.stem}_kernels"
-    cg = ca.CodeGenerator(name, {"with_header": True, "casadi_real": "smc_real", "casadi_int": "int",
-                                 "include_math": False, "with_export": False})
+    cg = ca.CodeGenerator(
+        name,
+        {
+            "with_header": True,
+            "casadi_real": "smc_real",
+            "casadi_int": "int",
+            "include_math": False,
+            "with_export": False,
+        },
+    )
     for s in p.functions:
         cg.add(s.function)
     cg.generate(str(workdir) + os.sep)
@@ -712,33 +887,51 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     v = p.context["version"]
     c_text = sanitize_casadi_c(c_text, cfg.prefix)
     h_text = sanitize_casadi_c(h_text, cfg.prefix)
-    c_text = (banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.",
-                     p.context["regen"]) +
-              "\n#include \"smc_runtime.h\"\n#include <math.h>\n" + c_text)
+    c_text = (
+        banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.", p.context["regen"])
+        + '\n#include "smc_runtime.h"\n#include <math.h>\n'
+        + c_text
+    )
     guard = f"{cfg.prefix.upper()}KERNELS_H"
-    idx = ["", "/* Argument positions of each kind of kernel (from the CasADi Functions' name_in/name_out;",
-           " * every kernel of one kind has this signature). */"]
-    for kind, d in p.context["io"].items():
+    idx = [
+        "",
+        "/* Argument positions of each kind of kernel (from the CasADi Functions' name_in/name_out;",
+        " * every kernel of one kind has this signature). */",
+    ]
+    for d in p.context["io"].values():
         idx.append(f"#define {d['n_in_macro']} {d['n_in']}")
         idx.append(f"#define {d['n_out_macro']} {d['n_out']}")
         idx += [f"#define {a['macro']} {a['index']}" for a in d["ins"] + d["outs"]]
     idx.append("/* Offsets of the kernels' parameter inputs in the packed block smcN_ctrl.pk. */")
     idx += [f"#define {a['macro']} {a['offset']}" for a in p.context["pack"]]
     idx_text = "\n".join(idx) + "\n\n"
-    h_text = (banner(v, digest, f"{name}.h: kernel declarations and work-array sizes (*_SZ_*).\n"
-                    " * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer\n"
-                    " * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.",
-                    p.context["regen"]) +
-              f"\n#ifndef {guard}\n#define {guard}\n#include \"smc_runtime.h\"\n" + idx_text + h_text +
-              f"#endif /* {guard} */\n")
+    h_text = (
+        banner(
+            v,
+            digest,
+            f"{name}.h: kernel declarations and work-array sizes (*_SZ_*).\n"
+            " * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer\n"
+            " * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.",
+            p.context["regen"],
+        )
+        + f'\n#ifndef {guard}\n#define {guard}\n#include "smc_runtime.h"\n'
+        + idx_text
+        + h_text
+        + f"#endif /* {guard} */\n"
+    )
     return c_text, h_text
 
 
 def render(p: Plan) -> dict:
     """All files of ``generated/n{N}/`` as a mapping name -> text."""
     cfg = p.config
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
-                             keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
     files: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
         kc, kh = _casadi_sources(p, Path(tmp))
@@ -748,8 +941,9 @@ def render(p: Plan) -> dict:
         name = out_name.format(p=cfg.stem)
         ctx = dict(p.context)
         ctx["banner"] = banner(p.context["version"], p.context["input_hash"], f"{name}", p.context["regen"])
-        ctx["banner_hash"] = "\n".join("# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip()
-                                       for ln in ctx["banner"].splitlines())
+        ctx["banner_hash"] = "\n".join(
+            "# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip() for ln in ctx["banner"].splitlines()
+        )
         ctx["kernel_lines"] = kc.count("\n")
         files[name] = env.get_template(tpl).render(**ctx)
     for f in RUNTIME_FILES:

@@ -10,11 +10,12 @@ on the estimator's chain) as the known part of the acceleration, and estimate th
 
 Every kernel has one signature, ``(x[4n], y[n], tau[n], dt, pk, kg) -> (x_next[4n], out[3n],
 dmin)``, with ``kg[4n]`` the gains for this dt from the method's gains kernel
-``{prefix}k_estimator_gains_{name}(dt, pk)`` (kind ``estg``; the C API caches them per dt): the state blocks of n (``q, qd, sigma, sigma_dot``; the differentiator leaves the
-last block 0), the new sample, the torque held over the sample, the sample time, the packed
-parameters ``pk = [p, g, use_model, lead]`` (the chain without its folded rows, the estimator's
-gain per joint, the flag, the eso's lead in samples); the new state, ``out = [q, qd, qdd]`` and the smallest articulated
-inertia of the model at the prior state (> 0 exactly when :math:`H_0` is positive definite).
+``{prefix}k_estimator_gains_{name}(dt, pk)`` (kind ``estg``; the C API caches them per dt):
+the state blocks of n (``q, qd, sigma, sigma_dot``; the differentiator leaves the last block 0),
+the new sample, the torque held over the sample, the sample time, the packed parameters
+``pk = [p, g, use_model, lead]`` (the chain without its folded rows, the estimator's gain per
+joint, the flag, the eso's lead in samples); the new state, ``out = [q, qd, qdd]`` and the
+smallest articulated inertia of the model at the prior state (> 0 exactly when :math:`H_0` is positive definite).
 
 Order of one call (both estimators): predict the state over the sample from the prior with
 the nominal acceleration :math:`a = f_0(\hat q_{k-1}, \hat{\dot q}_{k-1}, \tau_{k-1}) +
@@ -50,6 +51,7 @@ and the estimate of :math:`\sigma` lags (docs/estimator.md has the figures).
 with :math:`e = z^-_0 - y` and Levant's :math:`(\lambda_2, \lambda_1, \lambda_0) = (2, 2.12,
 1.1)`.  The gain per joint is :math:`L` [rad/s^3], a bound on :math:`|\dot\sigma|`.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -61,8 +63,7 @@ from ..model.dynamics import DynamicsModel
 from .controller import FunctionSpec, _cse
 from .plant import expand_params, forward_dynamics, kept_count
 
-__all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels",
-           "ESTIMATOR_GAIN"]
+__all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels", "ESTIMATOR_GAIN"]
 
 #: the estimators the C API offers, in the order of smc_estimator_method (0, 1, ...)
 ESTIMATORS = ("eso", "red")
@@ -101,14 +102,14 @@ def _horner(coeffs, a):
 
 
 def _split(x, n, k):
-    return [x[j * n:(j + 1) * n] for j in range(k)]
+    return [x[j * n : (j + 1) * n] for j in range(k)]
 
 
 def _eso_gains(n, dt, omega):
     """The eso's correction gains for one dt: K0, K1 / dt, K2 / dt^2, K3 / dt^3 per joint."""
     a = 1 - ca.exp(-omega * dt)
     K = [_horner(c, a) for c in eso_gain_polynomials(4)]
-    return ca.vertcat(K[0], K[1] / dt, K[2] / (dt * dt), K[3] / (dt ** 3))
+    return ca.vertcat(K[0], K[1] / dt, K[2] / (dt * dt), K[3] / (dt**3))
 
 
 def _red_gains(n, dt, L):
@@ -123,7 +124,7 @@ def _eso(n, x, y, f0, dt, kg, lead):
     k0, k1, k2, k3 = _split(kg, n, 4)
     a_ = f0 + s
     # prediction over the sample (exact for a held a and sigma_1)
-    qm = q + dt * v + dt * dt / 2 * a_ + dt ** 3 / 6 * s1
+    qm = q + dt * v + dt * dt / 2 * a_ + dt**3 / 6 * s1
     vm = v + dt * a_ + dt * dt / 2 * s1
     sm = s + dt * s1
     s1m = s1
@@ -161,8 +162,8 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     sym = ca.SX.sym
     x, y, tau, dt, pk = sym("x", 4 * n), sym("y", n), sym("tau", n), sym("dt"), sym("pk", np_ + n + 2)
     kg = sym("kg", 4 * n)
-    p, g, um, lead = pk[0:np_], pk[np_:np_ + n], pk[np_ + n], pk[np_ + n + 1]
-    q, v = x[0:n], x[n:2 * n]
+    p, g, um, lead = pk[0:np_], pk[np_ : np_ + n], pk[np_ + n], pk[np_ + n + 1]
+    q, v = x[0:n], x[n : 2 * n]
     qdd, dmin = forward_dynamics(model, q, v, tau, expand_params(p, n, folded))
     f0 = ca.if_else(um != 0, qdd, ca.SX.zeros(n))
     specs = []
@@ -170,16 +171,29 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
         if name not in estimators:
             continue
         gname, unit = ESTIMATOR_GAIN[name]
-        gains = ca.Function(f"{prefix}k_estimator_gains_{name}", [dt, pk],
-                            _cse([(_eso_gains if name == "eso" else _red_gains)(n, dt, g)]), ["dt", "pk"], ["kg"])
-        specs.append(FunctionSpec(gains, "estg", None, name,
-                                  f"the gains of estimator '{name}' for one sample time (cached per dt)"))
+        gains = ca.Function(
+            f"{prefix}k_estimator_gains_{name}",
+            [dt, pk],
+            _cse([(_eso_gains if name == "eso" else _red_gains)(n, dt, g)]),
+            ["dt", "pk"],
+            ["kg"],
+        )
+        specs.append(
+            FunctionSpec(
+                gains, "estg", None, name, f"the gains of estimator '{name}' for one sample time (cached per dt)"
+            )
+        )
         x_next, out = (_eso if name == "eso" else _red)(n, x, y, f0, dt, kg, lead)
-        fn = ca.Function(f"{prefix}k_estimate_{name}", [x, y, tau, dt, pk, kg],
-                         _cse([x_next, out, dmin]), ["x", "y", "tau", "dt", "pk", "kg"],
-                         ["x_next", "out", "dmin"])
-        specs.append(FunctionSpec(fn, "est", None, name,
-                                  f"state estimator '{name}' ({gname} [{unit}] per joint): one sample"))
+        fn = ca.Function(
+            f"{prefix}k_estimate_{name}",
+            [x, y, tau, dt, pk, kg],
+            _cse([x_next, out, dmin]),
+            ["x", "y", "tau", "dt", "pk", "kg"],
+            ["x_next", "out", "dmin"],
+        )
+        specs.append(
+            FunctionSpec(fn, "est", None, name, f"state estimator '{name}' ({gname} [{unit}] per joint): one sample")
+        )
     return specs
 
 
@@ -199,14 +213,18 @@ def estimator_context(config, specs, fmt) -> dict | None:
     n = config.n
     by = {s.reading: s.name for s in specs if s.kind == "est"}
     byg = {s.reading: s.name for s in specs if s.kind == "estg"}
-    methods = [{"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "gains": byg[m], "index": i + 1}
-               for i, m in enumerate(x for x in ESTIMATORS if x in config.estimators)]
+    methods = [
+        {"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "gains": byg[m], "index": i + 1}
+        for i, m in enumerate(x for x in ESTIMATORS if x in config.estimators)
+    ]
     sens = config.robot.sensors if config.robot.sensors is not None else SensorSpec.default(n)
     default = sens.estimator
     if default not in config.estimators:
         if config.robot.sensors is not None:
-            raise ValueError(f"the robot's [sensors] estimator {default!r} is not among the estimators compiled in "
-                             f"({', '.join(config.estimators)})")
+            raise ValueError(
+                f"the robot's [sensors] estimator {default!r} is not among the estimators compiled in "
+                f"({', '.join(config.estimators)})"
+            )
         default = methods[0]["name"]
     gains = {m: (sens.gain if m == sens.estimator else (DEFAULT_GAIN[m],) * n) for m in ESTIMATORS}
     vel = (config.robot.limits or {}).get("velocity")
@@ -215,8 +233,16 @@ def estimator_context(config, specs, fmt) -> dict | None:
     def join(xs):
         return ", ".join(fmt(x) for x in xs)
 
-    return {"methods": methods, "default": _METHOD_ENUM[default], "default_name": default,
-            "has_sensors": config.robot.sensors is not None,
-            "use_model": 1 if sens.use_model else 0, "lead": fmt(sens.lead), "omega": join(gains["eso"]), "lipschitz": join(gains["red"]),
-            "resolution": join(sens.resolution), "qd_max": join(qd_max),
-            "counts_per_rev": ", ".join(repr(float(c)) for c in sens.counts_per_rev)}
+    return {
+        "methods": methods,
+        "default": _METHOD_ENUM[default],
+        "default_name": default,
+        "has_sensors": config.robot.sensors is not None,
+        "use_model": 1 if sens.use_model else 0,
+        "lead": fmt(sens.lead),
+        "omega": join(gains["eso"]),
+        "lipschitz": join(gains["red"]),
+        "resolution": join(sens.resolution),
+        "qd_max": join(qd_max),
+        "counts_per_rev": ", ".join(repr(float(c)) for c in sens.counts_per_rev),
+    }

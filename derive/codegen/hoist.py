@@ -22,6 +22,7 @@ negated entry (``-tau_max`` of a clamp): one negation of a value the step loads 
 less there than a load, a negation and a store per entry in the derive kernel and a load in
 the step.
 """
+
 from __future__ import annotations
 
 import casadi as ca
@@ -30,11 +31,12 @@ __all__ = ["hoist_parameters"]
 
 # kinds of a work-vector value while the instructions are replayed
 _CONST, _PARAM_INPUT, _PARAM, _CALL = "c", "i", "p", "s"
-_NEG_INPUT = "n"   # the negation of a parameter entry: recomputed where it is used
+_NEG_INPUT = "n"  # the negation of a parameter entry: recomputed where it is used
 
 
-def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
-                     derive_name: str | None = None) -> tuple[ca.Function, ca.Function]:
+def hoist_parameters(
+    f: ca.Function, pk_name: str, dk_name: str = "dk", derive_name: str | None = None
+) -> tuple[ca.Function, ca.Function]:
     """Split an SX Function into a parameter-only part and the rest.
 
     Parameters
@@ -62,8 +64,8 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
     pk_index = names.index(pk_name)
     ins = [ca.SX.sym(names[i], f.sparsity_in(i)) for i in range(f.n_in())]
     outs = [ca.SX.zeros(f.sparsity_out(i)) for i in range(f.n_out())]
-    work: dict = {}          # work slot -> (kind, expression, producing instruction)
-    cut: dict = {}           # producing instruction -> its entry of dk
+    work: dict = {}  # work slot -> (kind, expression, producing instruction)
+    cut: dict = {}  # producing instruction -> its entry of dk
     d_sym, d_expr = [], []
 
     def per_call(v):
@@ -89,8 +91,10 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
         else:
             vs = [work[j] for j in i_]
             if op == ca.OP_CALL or len(o_) != 1 or len(vs) not in (1, 2):
-                raise TypeError(f"{f.name()}: instruction {k} (op {op}, {len(vs)} operands, {len(o_)} results) "
-                                "is not a scalar operation: parameter hoisting needs straight-line code without calls")
+                raise TypeError(
+                    f"{f.name()}: instruction {k} (op {op}, {len(vs)} operands, {len(o_)} results) "
+                    "is not a scalar operation: parameter hoisting needs straight-line code without calls"
+                )
             if op == ca.OP_NEG and vs[0][0] == _PARAM_INPUT:
                 kind, es = _NEG_INPUT, [vs[0][1]]
             elif all(v[0] != _CALL for v in vs):
@@ -104,6 +108,11 @@ def hoist_parameters(f: ca.Function, pk_name: str, dk_name: str = "dk",
     step_names = names + [dk_name]
     out_names = [f.name_out(i) for i in range(f.n_out())]
     step = ca.Function(f.name(), step_in, outs, step_names, out_names)
-    derive = ca.Function(derive_name or f"{f.name()}_derive", [ins[pk_index]],
-                         [ca.vertcat(*d_expr) if d_expr else ca.SX(0, 1)], [pk_name], [dk_name])
+    derive = ca.Function(
+        derive_name or f"{f.name()}_derive",
+        [ins[pk_index]],
+        [ca.vertcat(*d_expr) if d_expr else ca.SX(0, 1)],
+        [pk_name],
+        [dk_name],
+    )
     return step, derive

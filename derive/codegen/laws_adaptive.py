@@ -23,6 +23,7 @@ The sampled adaptive step (``k_adapt``), with ``s = e' + c e``, ``qr' = q_d' - c
 
 ``F0`` is the nominal chain's friction compensation ``fv0 q' + fc0 tanh(q' / w)`` (fixed).
 """
+
 from __future__ import annotations
 
 import casadi as ca
@@ -75,7 +76,7 @@ def rigid_base_values(chain) -> list[float]:
 
     gravity, lateral = base_flags(chain)
     K = base_map(chain.l, gravity, lateral)
-    return [float(v) for v in (K @ phys_vector(chain))[:base_count(chain.n, gravity, lateral)]]
+    return [float(v) for v in (K @ phys_vector(chain))[: base_count(chain.n, gravity, lateral)]]
 
 
 def adaptive_defaults(robot) -> dict:
@@ -96,13 +97,23 @@ def adaptive_defaults(robot) -> dict:
     gamma = list(ctl.adaptive_gamma) if ctl.adaptive_gamma is not None else [5.0] * nb
     for name, v in (("adaptive_gamma", gamma), ("theta_lo", lo), ("theta_hi", hi)):
         if len(v) != nb:
-            raise ValueError(f"'{name}' needs {nb} entries (the rigid base parameters "
-                             f"{', '.join(base_theta_names(n, *base_flags(nom)))}), got {len(v)}")
+            raise ValueError(
+                f"'{name}' needs {nb} entries (the rigid base parameters "
+                f"{', '.join(base_theta_names(n, *base_flags(nom)))}), got {len(v)}"
+            )
     if any(not (a <= t <= b) for a, t, b in zip(lo, th0, hi)) or any(a <= 0 for a in lo[:n]):
         raise ValueError("the nominal estimate must lie inside [theta_lo, theta_hi] and theta_lo > 0 on the J")
-    return {"c": list(ctl.c_eff), "k": list(ctl.adaptive_k) if ctl.adaptive_k is not None else [10.0] * n,
-            "ks": [0.0] * n, "phi": [0.05] * n, "tau_max": [0.0] * n, "gamma": gamma, "lo": lo, "hi": hi,
-            "theta0": th0}
+    return {
+        "c": list(ctl.c_eff),
+        "k": list(ctl.adaptive_k) if ctl.adaptive_k is not None else [10.0] * n,
+        "ks": [0.0] * n,
+        "phi": [0.05] * n,
+        "tau_max": [0.0] * n,
+        "gamma": gamma,
+        "lo": lo,
+        "hi": hi,
+        "theta0": th0,
+    }
 
 
 def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool, qd_r=None) -> list:
@@ -133,11 +144,17 @@ def regressor2_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral:
     q, qd, qdr, qddr, p = sym("q", n), sym("qd", n), sym("qdr", n), sym("qddr", n), sym("p", kept_count(n, folded))
     fields = _fields(expand_params(p, n, folded), n)
     Y = regressor2_rows(q, qd, qdr, qddr, {k: fields[k] for k in GEOMETRY}, n, gravity, lateral)
-    f = ca.Function(f"{prefix}k_regressor2", [q, qd, qdr, qddr, p], [ca.cse(ca.vec(Y.T))],
-                    ["q", "qd", "qdr", "qddr", "p"], ["y"])
-    return FunctionSpec(f, "reg2", None, None,
-                        f"two-velocity regressor (row-major {n} x {base_count(n, gravity, lateral)}): "
-                        "H(q) qddr + C(q, qd) qdr + G(q) = Y theta, theta the rigid base parameters")
+    f = ca.Function(
+        f"{prefix}k_regressor2", [q, qd, qdr, qddr, p], [ca.cse(ca.vec(Y.T))], ["q", "qd", "qdr", "qddr", "p"], ["y"]
+    )
+    return FunctionSpec(
+        f,
+        "reg2",
+        None,
+        None,
+        f"two-velocity regressor (row-major {n} x {base_count(n, gravity, lateral)}): "
+        "H(q) qddr + C(q, qd) qdr + G(q) = Y theta, theta the rigid base parameters",
+    )
 
 
 def _clip(x, lo, hi):
@@ -154,7 +171,7 @@ def adaptive_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: b
     p = sym("p", kept_count(n, folded))
     c, k, ks, phi, tmax = sym("c", n), sym("k", n), sym("ks", n), sym("phi", n), sym("tau_max", n)
     gam, lo, hi = sym("gamma", nt), sym("lo", nt), sym("hi", nt)
-    q, qd, qr, qrd, qrdd = x_in[0:n], x_in[n:2 * n], x_in[3 * n:4 * n], x_in[4 * n:5 * n], x_in[5 * n:6 * n]
+    q, qd, qr, qrd, qrdd = x_in[0:n], x_in[n : 2 * n], x_in[3 * n : 4 * n], x_in[4 * n : 5 * n], x_in[5 * n : 6 * n]
     fields = _fields(expand_params(p, n, folded), n)
     e, ed = q - qr, qd - qrd
     s = ed + c * e
@@ -165,10 +182,18 @@ def adaptive_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: b
     tau = _clip(tau_u, -tmax, tmax)
     th_next = _clip(theta - dt * gam * ca.mtimes(Y.T, s), lo, hi)
     outs = ca.cse(ca.vertcat(th_next, s, tau))
-    f = ca.Function(f"{prefix}k_adapt", [x_in, theta, dt, p, c, k, ks, phi, gam, lo, hi, tmax],
-                    [outs[0:nt], outs[nt:nt + n], outs[nt + n:nt + 2 * n]],
-                    ["in", "theta", "dt", "p", "c", "k", "ks", "phi", "gamma", "lo", "hi", "tau_max"],
-                    ["theta_next", "s", "tau"])
-    return FunctionSpec(f, "adapt", None, None,
-                        "adaptive step (Slotine-Li): tau = Y theta + F0 - K s - ks sat(s / phi), clipped; "
-                        "theta_next = clip(theta - dt Gamma Y^T s, lo, hi)")
+    f = ca.Function(
+        f"{prefix}k_adapt",
+        [x_in, theta, dt, p, c, k, ks, phi, gam, lo, hi, tmax],
+        [outs[0:nt], outs[nt : nt + n], outs[nt + n : nt + 2 * n]],
+        ["in", "theta", "dt", "p", "c", "k", "ks", "phi", "gamma", "lo", "hi", "tau_max"],
+        ["theta_next", "s", "tau"],
+    )
+    return FunctionSpec(
+        f,
+        "adapt",
+        None,
+        None,
+        "adaptive step (Slotine-Li): tau = Y theta + F0 - K s - ks sat(s / phi), clipped; "
+        "theta_next = clip(theta - dt Gamma Y^T s, lo, hi)",
+    )

@@ -16,6 +16,7 @@ existing fields of ``smcN_params``: ``c`` the slope, ``kv`` k1, ``w`` k2, ``kp``
 The sampled step advances :math:`z_{k+1} = z_k + \Delta t\,k_2\,\mathrm{sgn}(\sigma_k)` (forward
 Euler, the same as the dsmc switching state).
 """
+
 from __future__ import annotations
 
 import casadi as ca

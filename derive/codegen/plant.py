@@ -23,6 +23,7 @@ overcome gains the friction :math:`f_v\dot q + f_c\,\sigma(\dot q)`
 ``smcN_inverse_dynamics``), :math:`\tanh(\dot q / w)` with
 :data:`~derive.model.chain.FRICTION_WIDTH` for a controller's compensation.
 """
+
 from __future__ import annotations
 
 import casadi as ca
@@ -31,9 +32,21 @@ from ..model.chain import PARAM_LAYOUT, param_count
 from ..model.dynamics import DynamicsModel
 from .translate import program_to_casadi
 
-__all__ = ["inverse_dynamics", "mass_matrix", "ldl_solve", "forward_dynamics", "articulated_body", "planar_links",
-           "PlanarLink", "vec", "foldable_rows", "kept_count", "expand_params", "layout_slices",
-           "joint_friction"]
+__all__ = [
+    "inverse_dynamics",
+    "mass_matrix",
+    "ldl_solve",
+    "forward_dynamics",
+    "articulated_body",
+    "planar_links",
+    "PlanarLink",
+    "vec",
+    "foldable_rows",
+    "kept_count",
+    "expand_params",
+    "layout_slices",
+    "joint_friction",
+]
 
 
 def vec(xs) -> ca.SX:
@@ -150,8 +163,9 @@ def joint_friction(qd, p, n: int, width: float = 0.0) -> ca.SX:
     return vec([at["fv"][j] * qd[j] + at["fc"][j] * sig[j] for j in range(n)])
 
 
-def inverse_dynamics(model: DynamicsModel, q, qd, v, p, with_gravity: bool = True,
-                     friction_width: float = 0.0, friction_qd=None) -> ca.SX:
+def inverse_dynamics(
+    model: DynamicsModel, q, qd, v, p, with_gravity: bool = True, friction_width: float = 0.0, friction_qd=None
+) -> ca.SX:
     """tau = (H(q) + diag(armature)) v + M(q, qd) qd + G(q) + fv u + fc sigma(u), u = qd.
 
     ``qd=None`` drops the velocity terms (the friction with them); ``friction_width`` chooses
@@ -282,9 +296,18 @@ def planar_links(p, n: int) -> tuple[list, tuple]:
         The gravity vector in the base frame, (gx, -g).
     """
     at = layout_slices(p, n)
-    links = [PlanarLink(r=(at["l"][i], 0.0), com=(at["lc"][i], at["lcy"][i]), m=at["m"][i], I=at["I"][i],
-                        sense=at["sense"][i], offset=at["offset"][i], armature=at["armature"][i])
-             for i in range(n)]
+    links = [
+        PlanarLink(
+            r=(at["l"][i], 0.0),
+            com=(at["lc"][i], at["lcy"][i]),
+            m=at["m"][i],
+            I=at["I"][i],
+            sense=at["sense"][i],
+            offset=at["offset"][i],
+            armature=at["armature"][i],
+        )
+        for i in range(n)
+    ]
     return links, (at["gx"][0], -at["g"][0])
 
 
@@ -334,8 +357,7 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
         cx, cy, m = lk.com[0], lk.com[1], lk.m
         mcx, mcy = m * cx, m * cy
         i00 = lk.I + mcx * cx + mcy * cy
-        # momentum h = I v and bias force p = v x* h
-        h0 = i00 * v[0] - mcy * v[1] + mcx * v[2]
+        # momentum h = I v and bias force p = v x* h (h's angular part does not enter p in the plane)
         h1 = -mcy * v[0] + m * v[1]
         h2 = mcx * v[0] + m * v[2]
         pA.append([v[1] * h2 - v[2] * h1, -v[0] * h2, v[0] * h1])
@@ -376,23 +398,24 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
         pA[i - 1] = [P[0] + f0 + rx * F2 - ry * F1, P[1] + F1, P[2] + F2]
         # B = E^T Ia E (linear block R Ia_ll R^T, coupling b0 = R Ia_0l), then C = T^T B T with
         # T = [[1, 0], [perp(rho), 1]]
-        t11, t12 = c * a11 - s * a12, c * a12 - s * a22      # rows of R Ia_ll
+        t11, t12 = c * a11 - s * a12, c * a12 - s * a22  # rows of R Ia_ll
         t21, t22 = s * a11 + c * a12, s * a12 + c * a22
         b11 = t11 * c - t12 * s
         b12 = t11 * s + t12 * c
         b22 = t21 * s + t22 * c
         b01, b02 = c * a01 - s * a02, s * a01 + c * a02
-        px, py = -ry, rx                                    # perp(rho)
+        px, py = -ry, rx  # perp(rho)
         Bp1 = b11 * px + b12 * py
         Bp2 = b12 * px + b22 * py
         C01, C02 = b01 + Bp1, b02 + Bp2
         Q = IA[i - 1]
-        IA[i - 1] = [[Q[0][0] + a00 + 2.0 * (px * b01 + py * b02) + px * Bp1 + py * Bp2, Q[0][1] + C01,
-                      Q[0][2] + C02],
-                     [Q[1][0] + C01, Q[1][1] + b11, Q[1][2] + b12],
-                     [Q[2][0] + C02, Q[2][1] + b12, Q[2][2] + b22]]
+        IA[i - 1] = [
+            [Q[0][0] + a00 + 2.0 * (px * b01 + py * b02) + px * Bp1 + py * Bp2, Q[0][1] + C01, Q[0][2] + C02],
+            [Q[1][0] + C01, Q[1][1] + b11, Q[1][2] + b12],
+            [Q[2][0] + C02, Q[2][1] + b12, Q[2][2] + b22],
+        ]
     qdd = [None] * n
-    a = (0.0, -gravity[0], -gravity[1])   # the base accelerates against gravity
+    a = (0.0, -gravity[0], -gravity[1])  # the base accelerates against gravity
     for i in range(n):
         c, s = cs[i], sn[i]
         rx, ry = rho[i]
@@ -423,5 +446,5 @@ def forward_dynamics(model: DynamicsModel, q, qd, tau, p) -> tuple[ca.SX, ca.SX]
     qdd, D = articulated_body(_split(q, n), _split(qd, n), _split(tau_net, n), links, gravity)
     dmin = D[0]
     for d in D[1:]:
-        dmin = ca.fmin(d, dmin)   # C: d < dmin ? d : dmin keeps dmin when d is NaN
+        dmin = ca.fmin(d, dmin)  # C: d < dmin ? d : dmin keeps dmin when d is NaN
     return vec(qdd), dmin

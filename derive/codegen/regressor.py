@@ -30,6 +30,7 @@ diagonal.  Every entry costs O(1) after O(n) shared terms: O(n^2) operations for
 The output ``Y`` is one vector of ``n * 7 n`` entries in row-major order: ``Y[i * NTHETA + j]``
 is ``dtau_i / dtheta_j``.
 """
+
 from __future__ import annotations
 
 import casadi as ca
@@ -134,16 +135,29 @@ def regressor_kernel(model: DynamicsModel, prefix: str, folded=()) -> FunctionSp
     rows = regressor_entries(q, qd, qdd, {k: fields[k] for k in GEOMETRY}, n)
     Y = ca.vertcat(*[e for row in rows for e in row])
     f = ca.Function(f"{prefix}k_regressor", [q, qd, qdd, p], [ca.cse(Y)], ["q", "qd", "qdd", "p"], ["y"])
-    return FunctionSpec(f, "reg", None, None,
-                        f"joint-torque regressor Y (row-major {n} x {ntheta(n)}): tau = Y theta, theta per joint "
-                        f"[{', '.join(PHYS_PER_JOINT)}]")
+    return FunctionSpec(
+        f,
+        "reg",
+        None,
+        None,
+        f"joint-torque regressor Y (row-major {n} x {ntheta(n)}): tau = Y theta, theta per joint "
+        f"[{', '.join(PHYS_PER_JOINT)}]",
+    )
 
 
 def regressor_theta(n: int) -> dict:
     """Plain data for the templates: ``count`` (7 n), the per-joint names and their meanings."""
-    meaning = {"m": "link mass [kg]", "h": "m lc [kg m]", "hy": "m lcy [kg m]",
-               "Ibar": "I + m (lc^2 + lcy^2), inertia about the joint [kg m^2]",
-               "fv": "viscous friction [N m s/rad]", "fc": "Coulomb friction [N m]",
-               "ia": "armature gr^2 I_rotor [kg m^2]"}
-    return {"count": ntheta(n), "per_joint": len(PHYS_PER_JOINT),
-            "names": [{"name": k, "index": i, "meaning": meaning[k]} for i, k in enumerate(PHYS_PER_JOINT)]}
+    meaning = {
+        "m": "link mass [kg]",
+        "h": "m lc [kg m]",
+        "hy": "m lcy [kg m]",
+        "Ibar": "I + m (lc^2 + lcy^2), inertia about the joint [kg m^2]",
+        "fv": "viscous friction [N m s/rad]",
+        "fc": "Coulomb friction [N m]",
+        "ia": "armature gr^2 I_rotor [kg m^2]",
+    }
+    return {
+        "count": ntheta(n),
+        "per_joint": len(PHYS_PER_JOINT),
+        "names": [{"name": k, "index": i, "meaning": meaning[k]} for i, k in enumerate(PHYS_PER_JOINT)],
+    }

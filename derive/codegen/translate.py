@@ -5,6 +5,7 @@ operation it denotes, each distinct node once (a memo keyed by the node), so tha
 subexpressions stay shared in the SX graph.  :class:`~derive.dynamics.Program` assignments
 are translated in order, so an intermediate used many times is one SX node.
 """
+
 from __future__ import annotations
 
 from typing import Mapping, Sequence
@@ -87,7 +88,7 @@ class Translator:
                 if k == -1:
                     return 1 / b
                 if k > 0:
-                    return b ** k
+                    return b**k
                 return 1 / (b ** (-k))
             if ex == sp.Rational(1, 2):
                 return ca.sqrt(b)

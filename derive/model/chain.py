@@ -20,6 +20,7 @@ Conventions (the general planar link; docs/general_link.md has the figure in wor
 
 This module knows nothing of sympy or CasADi; it only holds and validates numbers.
 """
+
 from __future__ import annotations
 
 import math
@@ -81,6 +82,7 @@ def sta_k1_default(W: Iterable[float]) -> tuple[float, ...]:
     k1 = 1.5 sqrt(L), k2 = 1.1 L read backwards from k2 = W (so L = W / 1.1)."""
     return tuple(1.5 * math.sqrt(max(float(w), 0.0) / 1.1) for w in W)
 
+
 _FIELDS = ("l", "m", "lc", "I")
 #: Per-link fields of the general planar link that a file may omit, with their defaults (the
 #: paper's link): centre of mass across the link, zero-angle offset, joint sense.
@@ -133,8 +135,7 @@ _JOINT_TERM_NAMES = ("fv", "fc", "armature")
 #: it must overcome and ``armature`` to the diagonal of H; a controller's nominal model has the
 #: armature in H0 and compensates the friction with the smooth sign ``tanh(qd / FRICTION_WIDTH)``
 #: (docs/conventions.md).
-JOINT_TERMS = tuple((name, unit, meaning) for name, _pj, unit, meaning, *_ in PARAM_LAYOUT
-                    if name in _JOINT_TERM_NAMES)
+JOINT_TERMS = tuple((name, unit, meaning) for name, _pj, unit, meaning, *_ in PARAM_LAYOUT if name in _JOINT_TERM_NAMES)
 
 #: Width [rad/s] of the smooth sign ``tanh(qd / FRICTION_WIDTH)`` with which a controller
 #: compensates its nominal Coulomb friction ``fc0`` (the numpy reference and the generated C
@@ -192,7 +193,7 @@ def derived_name(base: str, suffix: str) -> str:
 
     Used for the names ``design`` (``_design``) and ``montecarlo`` (``_runK``) write back.
     """
-    return check_name(base[:64 - len(suffix)] + suffix)
+    return check_name(base[: 64 - len(suffix)] + suffix)
 
 
 #: Every nonzero number a robot file or an option gives lies in a magnitude band of its SI unit
@@ -204,10 +205,22 @@ def derived_name(base: str, suffix: str) -> str:
 #: that may be 0 (lc, I, g, W, the case) only need a normal float (>= 1.18e-38) when nonzero.
 BAND = (1e-6, 1e6)
 _TINY = float(np.finfo(np.float32).tiny)
-_BANDS = {"I": (_TINY, 1e18), "tau_max": (1e-18, 1e18), "lc": (_TINY, 1e6), "g": (_TINY, 1e6),
-          "W": (_TINY, 1e6), "k3": (_TINY, 1e6), "case": (_TINY, 1e6), "lcy": (_TINY, 1e6), "gx": (_TINY, 1e6),
-          "offset": (_TINY, 1e6), "fv": (_TINY, 1e18), "fc": (_TINY, 1e18), "armature": (_TINY, 1e18)}
-_EPS = {"double": 2.0 ** -52, "float": 2.0 ** -23}
+_BANDS = {
+    "I": (_TINY, 1e18),
+    "tau_max": (1e-18, 1e18),
+    "lc": (_TINY, 1e6),
+    "g": (_TINY, 1e6),
+    "W": (_TINY, 1e6),
+    "k3": (_TINY, 1e6),
+    "case": (_TINY, 1e6),
+    "lcy": (_TINY, 1e6),
+    "gx": (_TINY, 1e6),
+    "offset": (_TINY, 1e6),
+    "fv": (_TINY, 1e18),
+    "fc": (_TINY, 1e18),
+    "armature": (_TINY, 1e18),
+}
+_EPS = {"double": 2.0**-52, "float": 2.0**-23}
 _WHY_BAND = "so that H, tau and the gains stay finite and normal in single precision"
 
 
@@ -215,8 +228,10 @@ def _check_band(name: str, vals: Iterable[float], kind: str | None = None) -> No
     lo, hi = _BANDS.get(kind or name, BAND)
     for k, v in enumerate(vals):
         if v != 0.0 and not lo <= abs(v) <= hi:
-            raise RobotError(f"'{name}[{k + 1}]' = {v!r} is outside the usable range: a nonzero magnitude must "
-                             f"lie in [{lo:g}, {hi:g}] ({_WHY_BAND})")
+            raise RobotError(
+                f"'{name}[{k + 1}]' = {v!r} is outside the usable range: a nonzero magnitude must "
+                f"lie in [{lo:g}, {hi:g}] ({_WHY_BAND})"
+            )
 
 
 def mass_matrix(chain: "PlanarChain", q: Iterable[float]) -> np.ndarray:
@@ -241,11 +256,11 @@ def mass_matrix(chain: "PlanarChain", q: Iterable[float]) -> np.ndarray:
     th = np.cumsum(sense * np.asarray(q, dtype=float) + np.asarray(chain.offset, dtype=float))
     H = np.zeros((chain.n, chain.n))
     for k in range(chain.n):
-        perp = np.stack([-np.sin(th[:k + 1]), np.cos(th[:k + 1])], 1)
+        perp = np.stack([-np.sin(th[: k + 1]), np.cos(th[: k + 1])], 1)
         arm = np.append(chain.l[:k], chain.lc[k])[:, None] * perp
         arm[k] -= chain.lcy[k] * np.array([np.cos(th[k]), np.sin(th[k])])  # d/dphi of lcy * perp
-        Jv = np.cumsum(arm[::-1], axis=0)[::-1] * sense[:k + 1, None]  # row i: d(centre of mass k)/d q_i
-        H[:k + 1, :k + 1] += chain.m[k] * (Jv @ Jv.T) + chain.I[k] * np.outer(sense[:k + 1], sense[:k + 1])
+        Jv = np.cumsum(arm[::-1], axis=0)[::-1] * sense[: k + 1, None]  # row i: d(centre of mass k)/d q_i
+        H[: k + 1, : k + 1] += chain.m[k] * (Jv @ Jv.T) + chain.I[k] * np.outer(sense[: k + 1], sense[: k + 1])
     return H + np.diag(chain.armature)
 
 
@@ -280,10 +295,12 @@ def check_usable(chain: "PlanarChain", precision: str = "double", where: str = "
         lam = np.linalg.eigvalsh(mass_matrix(chain, q))
         if not (np.all(np.isfinite(lam)) and lam[0] > 0.0 and lam[-1] <= kmax * lam[0]):
             cond = lam[-1] / lam[0] if lam[0] > 0.0 else float("inf")
-            raise RobotError(f"{where}the inertia matrix H(q) at q = [{', '.join(f'{x:.3g}' for x in q)}] has "
-                             f"condition number {cond:.3g}, more than 1/(4 n eps) = {kmax:.3g} in {precision}: "
-                             "rounding can make it lose positive definiteness (masses, inertias or lengths out "
-                             "of proportion)")
+            raise RobotError(
+                f"{where}the inertia matrix H(q) at q = [{', '.join(f'{x:.3g}' for x in q)}] has "
+                f"condition number {cond:.3g}, more than 1/(4 n eps) = {kmax:.3g} in {precision}: "
+                "rounding can make it lose positive definiteness (masses, inertias or lengths out "
+                "of proportion)"
+            )
 
 
 class RobotWarning(UserWarning):
@@ -367,8 +384,11 @@ class PlanarChain:
                 )
         for name in ("g", "gx"):
             v = getattr(self, name)
-            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(v):
+            if (
+                isinstance(v, (bool, np.bool_))
+                or not isinstance(v, (int, float, np.integer, np.floating))
+                or not math.isfinite(v)
+            ):
                 raise RobotError(f"'{name}' must be a finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
         for k in range(n):
@@ -385,7 +405,8 @@ class PlanarChain:
                 warnings.warn(
                     f"lc[{k + 1}] = {self.lc[k]!r} lies outside [0, l[{k + 1}]] = [0, {self.l[k]!r}]"
                     " (a counterweight? kept as given)",
-                    RobotWarning, stacklevel=3,
+                    RobotWarning,
+                    stacklevel=3,
                 )
         self._init_joint_terms(n)
 
@@ -415,7 +436,7 @@ class PlanarChain:
     @property
     def is_paper_link(self) -> bool:
         """True when every link is the paper's (lcy = 0, offset = 0, sense = +1) and gx = 0."""
-        return (self.gx == 0.0 and all(v == d for name, d in _GENERAL_FIELDS for v in getattr(self, name)))
+        return self.gx == 0.0 and all(v == d for name, d in _GENERAL_FIELDS for v in getattr(self, name))
 
     def as_vector(self) -> tuple[float, ...]:
         """Flat parameter vector in the order of :data:`PARAM_LAYOUT`: ``[l1..ln, m1..mn, lc1..lcn,
@@ -435,7 +456,7 @@ class PlanarChain:
         d, k = {}, 0
         for name, per_joint, *_ in PARAM_LAYOUT:
             if per_joint:
-                d[name], k = tuple(p[k:k + n]), k + n
+                d[name], k = tuple(p[k : k + n]), k + n
             else:
                 d[name], k = p[k], k + 1
         return cls(**d)
@@ -444,8 +465,7 @@ class PlanarChain:
         """Plain dict suitable for TOML output; the general-link keys and the joint terms only
         where they differ from the paper's rigid link (so a paper-style chain gives the same dict
         as before them)."""
-        d: dict[str, Any] = {"l": list(self.l), "m": list(self.m), "lc": list(self.lc), "I": list(self.I),
-                             "g": self.g}
+        d: dict[str, Any] = {"l": list(self.l), "m": list(self.m), "lc": list(self.lc), "I": list(self.I), "g": self.g}
         if self.gx != 0.0:
             d["gx"] = self.gx
         for name, default in _GENERAL_FIELDS:
@@ -489,9 +509,18 @@ class PlanarChain:
         if missing:
             raise RobotError(f"{where}missing key '{missing[0]}'")
         try:
-            chain = cls(l=data["l"], m=data["m"], lc=data["lc"], I=data["I"], g=data.get("g", 0.0),
-                        lcy=data.get("lcy"), offset=data.get("offset"), sense=data.get("sense"),
-                        gx=data.get("gx", 0.0), **{k: data[k] for k in _JOINT_TERM_NAMES if k in data})
+            chain = cls(
+                l=data["l"],
+                m=data["m"],
+                lc=data["lc"],
+                I=data["I"],
+                g=data.get("g", 0.0),
+                lcy=data.get("lcy"),
+                offset=data.get("offset"),
+                sense=data.get("sense"),
+                gx=data.get("gx", 0.0),
+                **{k: data[k] for k in _JOINT_TERM_NAMES if k in data},
+            )
         except RobotError as exc:
             raise RobotError(f"{where}{exc}") from None
         if "g" not in data:  # after the values' checks, so that a bad value is reported first
@@ -536,8 +565,11 @@ def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str
     v = {}
     for k in names:
         x = payload.get(k, 0.0)
-        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(x):
+        if (
+            isinstance(x, (bool, np.bool_))
+            or not isinstance(x, (int, float, np.integer, np.floating))
+            or not math.isfinite(x)
+        ):
             raise RobotError(f"{where}[payload] 'payload.{k}' must be a finite number, got {x!r}")
         v[k] = float(x)
     for k in ("mass", "I"):
@@ -568,8 +600,9 @@ def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str
 
     with warnings.catch_warnings():  # a payload beyond the tip moves lc past l: not a counterweight
         warnings.simplefilter("ignore", RobotWarning)
-        return dataclasses.replace(chain, m=last(chain.m, m2), lc=last(chain.lc, lc2), lcy=last(chain.lcy, lcy2),
-                                   I=last(chain.I, I2))
+        return dataclasses.replace(
+            chain, m=last(chain.m, m2), lc=last(chain.lc, lc2), lcy=last(chain.lcy, lcy2), I=last(chain.I, I2)
+        )
 
 
 @dataclass(frozen=True)
@@ -695,14 +728,17 @@ class ControllerSpec:
                 raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
         if (self.theta_lo is None) != (self.theta_hi is None):
             raise RobotError("'theta_lo' and 'theta_hi' go together")
-        if self.theta_lo is not None and (len(self.theta_lo) != len(self.theta_hi) or
-                                          any(a >= b for a, b in zip(self.theta_lo, self.theta_hi))):
+        if self.theta_lo is not None and (
+            len(self.theta_lo) != len(self.theta_hi) or any(a >= b for a, b in zip(self.theta_lo, self.theta_hi))
+        ):
             raise RobotError("'theta_lo' and 'theta_hi' need as many entries and theta_lo < theta_hi")
         if not isinstance(self.freeze_on_saturation, bool):
             raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
         if self.friction_compensation not in FRICTION_MODES:
-            raise RobotError(f"'friction_compensation' must be one of {', '.join(FRICTION_MODES)}, got "
-                             f"{self.friction_compensation!r}")
+            raise RobotError(
+                f"'friction_compensation' must be one of {', '.join(FRICTION_MODES)}, got "
+                f"{self.friction_compensation!r}"
+            )
         if self.switching not in SWITCHING_READINGS:
             raise RobotError(
                 f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
@@ -717,10 +753,8 @@ class ControllerSpec:
         return cls(alpha=(2.0, 2.0), W=(1.0, 3.0))
 
     def as_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"alpha": list(self.alpha), "W": list(self.W), "switching": self.switching,
-                             "law": self.law}
-        for k in ("tau_max", "c", "phi", "z_max", "k1", "k3", "adaptive_k", "adaptive_gamma", "theta_lo",
-                  "theta_hi"):
+        d: dict[str, Any] = {"alpha": list(self.alpha), "W": list(self.W), "switching": self.switching, "law": self.law}
+        for k in ("tau_max", "c", "phi", "z_max", "k1", "k3", "adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi"):
             if getattr(self, k) is not None:
                 d[k] = list(getattr(self, k))
         if self.freeze_on_saturation:
@@ -792,10 +826,18 @@ def validate_joint_names(names: Any, n: int) -> tuple:
     if len(out) != n:
         raise RobotError(f"'joints' has {len(out)} entries but the chain has n = {n} links")
     for k, v in enumerate(out):
-        if not (isinstance(v, str) and 1 <= len(v) <= 64 and v.isascii() and v.isprintable() and '"' not in v
-                and "\\" not in v):
-            raise RobotError(f"'joints[{k + 1}]' must be 1 to 64 printable ASCII characters (no quote or backslash), "
-                             f"got {ascii(v)[:80]}")
+        if not (
+            isinstance(v, str)
+            and 1 <= len(v) <= 64
+            and v.isascii()
+            and v.isprintable()
+            and '"' not in v
+            and "\\" not in v
+        ):
+            raise RobotError(
+                f"'joints[{k + 1}]' must be 1 to 64 printable ASCII characters (no quote or backslash), "
+                f"got {ascii(v)[:80]}"
+            )
     if len(set(out)) != n:
         raise RobotError(f"'joints' names a joint twice: {list(out)}")
     return out
@@ -905,8 +947,12 @@ def load_robot(path: str | Path) -> RobotSpec:
     known = {"name", "joints", "nominal", "actual", "controller", "case", "limits", "sensors"}
     for k in data:
         if k not in known:
-            raise fail(None, f"unknown top-level key {k!r} (expected name, joints, [nominal], [actual], [controller], [case], "
-                       "[limits], [sensors])", k)
+            raise fail(
+                None,
+                f"unknown top-level key {k!r} (expected name, joints, [nominal], [actual], [controller], [case], "
+                "[limits], [sensors])",
+                k,
+            )
     if "nominal" not in data:
         raise RobotError(f"{ps}:1: missing [nominal] table (the controller's model)")
     if not isinstance(data["nominal"], dict):
@@ -939,13 +985,30 @@ def load_robot(path: str | Path) -> RobotSpec:
     ctl = data.get("controller", {})
     if not isinstance(ctl, dict):
         raise fail(None, "'controller' must be a table", "controller")
-    allowed = {"alpha", "W", "switching", "law", "tau_max", "c", "phi", "z_max", "freeze_on_saturation", "k1", "k3",
-               "adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi", "friction_compensation"}
+    allowed = {
+        "alpha",
+        "W",
+        "switching",
+        "law",
+        "tau_max",
+        "c",
+        "phi",
+        "z_max",
+        "freeze_on_saturation",
+        "k1",
+        "k3",
+        "adaptive_k",
+        "adaptive_gamma",
+        "theta_lo",
+        "theta_hi",
+        "friction_compensation",
+    }
     for k in ctl:
         if k not in allowed:
             raise fail("controller", f"[controller] unknown key {k!r} (expected {', '.join(sorted(allowed))})", k)
-    default = ControllerSpec.paper() if nominal.n == 2 else ControllerSpec(alpha=(2.0,) * nominal.n,
-                                                                            W=(1.0,) * nominal.n)
+    default = (
+        ControllerSpec.paper() if nominal.n == 2 else ControllerSpec(alpha=(2.0,) * nominal.n, W=(1.0,) * nominal.n)
+    )
     try:
         spec = ControllerSpec(
             alpha=ctl.get("alpha", default.alpha),
@@ -973,8 +1036,11 @@ def load_robot(path: str | Path) -> RobotSpec:
             key = "law"
         raise fail("controller", f"[controller] {exc}", key) from None
     try:
-        name = check_name(data["name"]) if "name" in data else check_name(p.stem, "the file has no 'name' and the "
-                                                                              "file name's stem")
+        name = (
+            check_name(data["name"])
+            if "name" in data
+            else check_name(p.stem, "the file has no 'name' and the file name's stem")
+        )
     except RobotError as exc:
         raise fail(None, str(exc), "name") from None
     case = None
@@ -1002,14 +1068,24 @@ def load_robot(path: str | Path) -> RobotSpec:
     sensors = None
     if "sensors" in data:
         from .sensors import validate_sensors
+
         if not isinstance(data["sensors"], dict):
             raise fail(None, "'sensors' must be a table", "sensors")
         try:
             sensors = validate_sensors(data["sensors"], nominal.n)
         except ValueError as exc:
             raise fail("sensors", f"[sensors] {exc}") from None
-    return RobotSpec(name=name, nominal=nominal, actual=actual, controller=spec, source=ps, case=case,
-                     limits=limits, joints=joints, sensors=sensors)
+    return RobotSpec(
+        name=name,
+        nominal=nominal,
+        actual=actual,
+        controller=spec,
+        source=ps,
+        case=case,
+        limits=limits,
+        joints=joints,
+        sensors=sensors,
+    )
 
 
 def _toml_string(v: str) -> str:

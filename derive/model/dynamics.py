@@ -65,6 +65,7 @@ prefix and suffix sums; these are what the code generator translates into CasADi
 
 (gravity enters as the base's acceleration :math:`-(g_x, -g)`).
 """
+
 from __future__ import annotations
 
 import functools
@@ -178,12 +179,32 @@ class DynamicsModel:
         """The model with every link the paper's: lcy = 0, offset = 0, sense = +1, gx = 0
         substituted in H, M and G (``params`` still lists every symbol; the substituted ones
         no longer occur).  For symbolic comparisons with the paper's appendix."""
-        fixed = tuple((s, sp.Integer(0)) for s in self.lcy + self.offset + (self.gx,)) + \
-            tuple((s, sp.Integer(1)) for s in self.sense)
+        fixed = tuple((s, sp.Integer(0)) for s in self.lcy + self.offset + (self.gx,)) + tuple(
+            (s, sp.Integer(1)) for s in self.sense
+        )
         sub = dict(fixed)
         H, M, G = (sp.ImmutableMatrix(x.xreplace(sub)) for x in (self.H, self.M, self.G))
-        return DynamicsModel(self.n, self.q, self.qd, self.l, self.m, self.lc, self.I, self.g, H, M, G,
-                             self.lcy, self.offset, self.sense, self.gx, fixed, self.fv, self.fc, self.armature)
+        return DynamicsModel(
+            self.n,
+            self.q,
+            self.qd,
+            self.l,
+            self.m,
+            self.lc,
+            self.I,
+            self.g,
+            H,
+            M,
+            G,
+            self.lcy,
+            self.offset,
+            self.sense,
+            self.gx,
+            fixed,
+            self.fv,
+            self.fc,
+            self.armature,
+        )
 
     # -- energies -------------------------------------------------------------------------
     def composite(self) -> tuple[list, list, list]:
@@ -208,8 +229,13 @@ class DynamicsModel:
         beta, gamma, _ = self.composite()
         phi = self.angles()
         g, gx = (x.xreplace(dict(self.fixed)) for x in (self.g, self.gx))
-        return sp.Add(*[g * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a]))
-                        - gx * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a])) for a in range(self.n)])
+        return sp.Add(
+            *[
+                g * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a]))
+                - gx * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a]))
+                for a in range(self.n)
+            ]
+        )
 
     # -- O(n) programs ---------------------------------------------------------------------
     def tau_program(self, with_velocity: bool = True, with_gravity: bool = True) -> Program:
@@ -259,7 +285,7 @@ def _composite(l, m, lc, lcy, I):
     n = len(l)
     beta, gamma, J = [], [], []
     for a in range(n):
-        tail = sp.Add(*m[a + 1:])
+        tail = sp.Add(*m[a + 1 :])
         beta.append(m[a] * lc[a] + l[a] * tail)
         gamma.append(m[a] * lcy[a])
         J.append(I[a] + m[a] * (lc[a] ** 2 + lcy[a] ** 2) + l[a] ** 2 * tail)
@@ -275,12 +301,22 @@ def _symbols(n: int):
     def vec(name, **kw):
         return tuple(sp.Symbol(f"{name}{k}", **kw) for k in range(1, n + 1))
 
-    syms = {"q": vec("q", real=True), "qd": vec("qd", real=True), "l": vec("l", positive=True),
-            "m": vec("m", positive=True), "lc": vec("lc", real=True), "I": vec("I", nonnegative=True),
-            "g": sp.Symbol("g", real=True), "gx": sp.Symbol("gx", real=True), "lcy": vec("lcy", real=True),
-            "offset": vec("offset", real=True), "sense": vec("sense", real=True),
-            "fv": vec("fv", nonnegative=True), "fc": vec("fc", nonnegative=True),
-            "armature": vec("armature", nonnegative=True)}
+    syms = {
+        "q": vec("q", real=True),
+        "qd": vec("qd", real=True),
+        "l": vec("l", positive=True),
+        "m": vec("m", positive=True),
+        "lc": vec("lc", real=True),
+        "I": vec("I", nonnegative=True),
+        "g": sp.Symbol("g", real=True),
+        "gx": sp.Symbol("gx", real=True),
+        "lcy": vec("lcy", real=True),
+        "offset": vec("offset", real=True),
+        "sense": vec("sense", real=True),
+        "fv": vec("fv", nonnegative=True),
+        "fc": vec("fc", nonnegative=True),
+        "armature": vec("armature", nonnegative=True),
+    }
     return syms
 
 
@@ -290,7 +326,7 @@ def _pair_tables(n: int, r: Sequence):
     S = [[None] * n for _ in range(n)]
     for a in range(n):
         for b in range(a):
-            rel = sp.Add(*r[b + 1:a + 1])  # phi_a - phi_b
+            rel = sp.Add(*r[b + 1 : a + 1])  # phi_a - phi_b
             C[a][b] = sp.cos(rel)
             S[a][b] = sp.sin(rel)
     return C, S
@@ -330,11 +366,33 @@ def _derive_structured(n: int) -> DynamicsModel:
     for i in range(n):
         for j in range(n):
             Mm[i, j] = sense[i] * sense[j] * sp.Add(*[w[b] * P[i][b] for b in range(j, n)])
-    dV = [g * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a]))
-          + gx * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a])) for a in range(n)]
+    dV = [
+        g * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a]))
+        + gx * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a]))
+        for a in range(n)
+    ]
     G = sp.Matrix([sense[i] * sp.Add(*dV[i:]) for i in range(n)])
-    return DynamicsModel(n, q, qd, l, m, lc, I, g, sp.ImmutableMatrix(H), sp.ImmutableMatrix(Mm),
-                         sp.ImmutableMatrix(G), lcy, offset, sense, gx, (), sy["fv"], sy["fc"], sy["armature"])
+    return DynamicsModel(
+        n,
+        q,
+        qd,
+        l,
+        m,
+        lc,
+        I,
+        g,
+        sp.ImmutableMatrix(H),
+        sp.ImmutableMatrix(Mm),
+        sp.ImmutableMatrix(G),
+        lcy,
+        offset,
+        sense,
+        gx,
+        (),
+        sy["fv"],
+        sy["fc"],
+        sy["armature"],
+    )
 
 
 def _derive_christoffel(n: int) -> DynamicsModel:
@@ -346,13 +404,32 @@ def _derive_christoffel(n: int) -> DynamicsModel:
     Mm = sp.zeros(n, n)
     for i in range(n):
         for j in range(n):
-            Mm[i, j] = sp.Add(*[sp.Rational(1, 2) * (dH[k][i, j] + dH[j][i, k] - dH[i][j, k]) * qd[k]
-                                for k in range(n)])
+            Mm[i, j] = sp.Add(
+                *[sp.Rational(1, 2) * (dH[k][i, j] + dH[j][i, k] - dH[i][j, k]) * qd[k] for k in range(n)]
+            )
     V = base.potential_energy()
     G = sp.Matrix([sp.diff(V, qi) for qi in q])
-    return DynamicsModel(n, q, qd, base.l, base.m, base.lc, base.I, base.g, Hm, sp.ImmutableMatrix(Mm),
-                         sp.ImmutableMatrix(G), base.lcy, base.offset, base.sense, base.gx, (), base.fv, base.fc,
-                         base.armature)
+    return DynamicsModel(
+        n,
+        q,
+        qd,
+        base.l,
+        base.m,
+        base.lc,
+        base.I,
+        base.g,
+        Hm,
+        sp.ImmutableMatrix(Mm),
+        sp.ImmutableMatrix(G),
+        base.lcy,
+        base.offset,
+        base.sense,
+        base.gx,
+        (),
+        base.fv,
+        base.fc,
+        base.armature,
+    )
 
 
 @functools.lru_cache(maxsize=None)
@@ -539,7 +616,7 @@ class NumericModel:
         phi = np.cumsum(np.asarray(ch.sense) * q + np.asarray(ch.offset))
         V = 0.0
         for a in range(n):
-            beta = m[a] * lc[a] + l[a] * sum(m[a + 1:])
+            beta = m[a] * lc[a] + l[a] * sum(m[a + 1 :])
             gamma = m[a] * lcy[a]
             c, s = np.cos(phi[a]), np.sin(phi[a])
             V += ch.g * (beta * s + gamma * c) - ch.gx * (beta * c - gamma * s)
@@ -564,6 +641,7 @@ def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable, Cal
     def col(f):
         def g(*args):
             return f(*[np.asarray(a, float).reshape(-1, 1) for a in args])
+
         return g
 
     return col(fH), col(fM), col(fG), fHMG

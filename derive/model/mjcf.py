@@ -38,6 +38,7 @@ normal), link k from joint k's anchor to joint k+1's, the last link to the origi
 fixed descendant body off the axis (reacher's ``finger``), else along its own x-axis with
 ``l[n] = 1``.  ``gear * ctrlrange`` (and ``forcerange`` where tighter) becomes ``tau_max``.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,16 @@ import numpy as np
 
 from .chain import ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
 
-__all__ = ["MjcfError", "MujocoMissing", "require_mujoco", "chain_spec", "export_mjcf", "import_mjcf",
-           "mjcf_to_toml", "MIN_INERTIA"]
+__all__ = [
+    "MjcfError",
+    "MujocoMissing",
+    "require_mujoco",
+    "chain_spec",
+    "export_mjcf",
+    "import_mjcf",
+    "mjcf_to_toml",
+    "MIN_INERTIA",
+]
 
 #: Principal inertia written for I = 0 (MuJoCo refuses moving bodies with one below 1e-15).
 MIN_INERTIA = 1e-14
@@ -72,7 +81,9 @@ def require_mujoco():
     try:
         import mujoco
     except ImportError:
-        raise MujocoMissing(f"MuJoCo is not installed: it is the optional extra smcgen[mujoco] ({EXTRA_HINT})") from None
+        raise MujocoMissing(
+            f"MuJoCo is not installed: it is the optional extra smcgen[mujoco] ({EXTRA_HINT})"
+        ) from None
     return mujoco
 
 
@@ -86,9 +97,15 @@ def joint_names(spec: RobotSpec) -> list[str]:
     return list(names) if names else [f"joint{k + 1}" for k in range(spec.n)]
 
 
-def chain_spec(chain: PlanarChain, name: str = "smcgen", joints: Sequence[str] | None = None,
-               tau_max: Sequence[float] | None = None, lower: Sequence[float] | None = None,
-               upper: Sequence[float] | None = None, timestep: float = 1e-3):
+def chain_spec(
+    chain: PlanarChain,
+    name: str = "smcgen",
+    joints: Sequence[str] | None = None,
+    tau_max: Sequence[float] | None = None,
+    lower: Sequence[float] | None = None,
+    upper: Sequence[float] | None = None,
+    timestep: float = 1e-3,
+):
     """A ``mujoco.MjSpec`` of ``chain`` (module docstring for the mapping).
 
     Returns
@@ -108,8 +125,7 @@ def chain_spec(chain: PlanarChain, name: str = "smcgen", joints: Sequence[str] |
     s.option.integrator = mj.mjtIntegrator.mjINT_RK4
     s.option.timestep = float(timestep)
     s.option.disableflags |= int(mj.mjtDisableBit.mjDSBL_CONTACT)
-    nums: dict = {("option", ""): {"gravity": [float(chain.gx), -float(chain.g), 0.0],
-                                   "timestep": [float(timestep)]}}
+    nums: dict = {("option", ""): {"gravity": [float(chain.gx), -float(chain.g), 0.0], "timestep": [float(timestep)]}}
     radius = 0.02 * max(chain.l)
     parent = s.worldbody
     for k in range(n):
@@ -145,8 +161,15 @@ def chain_spec(chain: PlanarChain, name: str = "smcgen", joints: Sequence[str] |
             j.limited = mj.mjtLimited.mjLIMITED_FALSE
         nums[("joint", j.name)] = jn
         tip = float(chain.l[k])
-        b.add_geom(name=f"link{k + 1}", type=mj.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, tip, 0, 0],
-                   size=[radius, 0, 0], contype=0, conaffinity=0, rgba=[0.5, 0.6, 0.8, 1.0])
+        b.add_geom(
+            name=f"link{k + 1}",
+            type=mj.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[0, 0, 0, tip, 0, 0],
+            size=[radius, 0, 0],
+            contype=0,
+            conaffinity=0,
+            rgba=[0.5, 0.6, 0.8, 1.0],
+        )
         parent = b
     parent.add_site(name="tip", pos=[float(chain.l[n - 1]), 0.0, 0.0])
     for k in range(n):
@@ -160,8 +183,9 @@ def chain_spec(chain: PlanarChain, name: str = "smcgen", joints: Sequence[str] |
 
 
 def _fmt(values) -> str:
-    return " ".join(repr(float(v)) if float(v) != int(float(v)) or abs(float(v)) >= 1e15 else str(int(float(v)))
-                    for v in values)
+    return " ".join(
+        repr(float(v)) if float(v) != int(float(v)) or abs(float(v)) >= 1e15 else str(int(float(v))) for v in values
+    )
 
 
 def _full_precision(xml: str, nums: dict) -> str:
@@ -187,8 +211,21 @@ def _full_precision(xml: str, nums: dict) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-_COMPARE = ("body_pos", "body_quat", "body_mass", "body_ipos", "body_iquat", "body_inertia", "jnt_axis",
-            "jnt_range", "dof_armature", "dof_damping", "dof_frictionloss", "actuator_forcerange", "actuator_gear")
+_COMPARE = (
+    "body_pos",
+    "body_quat",
+    "body_mass",
+    "body_ipos",
+    "body_iquat",
+    "body_inertia",
+    "jnt_axis",
+    "jnt_range",
+    "dof_armature",
+    "dof_damping",
+    "dof_frictionloss",
+    "actuator_forcerange",
+    "actuator_gear",
+)
 
 
 def export_mjcf(spec: RobotSpec, table: str = "actual", timestep: float = 1e-3) -> str:
@@ -204,8 +241,9 @@ def export_mjcf(spec: RobotSpec, table: str = "actual", timestep: float = 1e-3) 
     mj = require_mujoco()
     chain = getattr(spec, table)
     limits = spec.limits or {}
-    s, nums = chain_spec(chain, spec.name, joint_names(spec), spec.controller.tau_max, limits.get("lower"),
-                         limits.get("upper"), timestep)
+    s, nums = chain_spec(
+        chain, spec.name, joint_names(spec), spec.controller.tau_max, limits.get("lower"), limits.get("upper"), timestep
+    )
     try:
         model = s.compile()
     except ValueError as exc:
@@ -239,8 +277,12 @@ def load_model(path: str | Path):
 
 
 def _joint_kind(mj, t: int) -> str:
-    return {int(mj.mjtJoint.mjJNT_HINGE): "hinge", int(mj.mjtJoint.mjJNT_SLIDE): "slide",
-            int(mj.mjtJoint.mjJNT_BALL): "ball", int(mj.mjtJoint.mjJNT_FREE): "free"}.get(int(t), str(t))
+    return {
+        int(mj.mjtJoint.mjJNT_HINGE): "hinge",
+        int(mj.mjtJoint.mjJNT_SLIDE): "slide",
+        int(mj.mjtJoint.mjJNT_BALL): "ball",
+        int(mj.mjtJoint.mjJNT_FREE): "free",
+    }.get(int(t), str(t))
 
 
 def _name(mj, model, objtype, i: int, fallback: str) -> str:
@@ -260,8 +302,10 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
     act_of: dict = {}
     for a in range(model.nu):
         if int(model.actuator_trntype[a]) != int(mj.mjtTrn.mjTRN_JOINT):
-            raise MjcfError(f"{where}: actuator '{_name(mj, model, mj.mjtObj.mjOBJ_ACTUATOR, a, f'#{a}')}' does not "
-                            "drive a joint directly (tendon, site or slider-crank transmission)")
+            raise MjcfError(
+                f"{where}: actuator '{_name(mj, model, mj.mjtObj.mjOBJ_ACTUATOR, a, f'#{a}')}' does not "
+                "drive a joint directly (tendon, site or slider-crank transmission)"
+            )
         j = int(model.actuator_trnid[a, 0])
         act_of.setdefault(j, []).append(a)
     if not act_of:
@@ -271,17 +315,22 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
         while int(model.body_parentid[b]) != 0:
             b = int(model.body_parentid[b])
         return b
+
     roots = sorted({top(int(model.jnt_bodyid[j])) for j in act_of})
     if len(roots) > 1:
-        raise MjcfError(f"{where}: actuated joints in {len(roots)} separate subtrees (bodies "
-                        f"'{bname(roots[0])}', '{bname(roots[1])}'): one chain is needed")
+        raise MjcfError(
+            f"{where}: actuated joints in {len(roots)} separate subtrees (bodies "
+            f"'{bname(roots[0])}', '{bname(roots[1])}'): one chain is needed"
+        )
     root = roots[0]
     joints = [j for j in range(model.njnt) if top(int(model.jnt_bodyid[j])) == root]
     notes = []
     others = [j for j in range(model.njnt) if j not in joints]
     if others:
-        notes.append(f"joints {', '.join(repr(jname(j)) for j in others)} (no actuator, not part of the arm "
-                     f"under body '{bname(root)}') left out")
+        notes.append(
+            f"joints {', '.join(repr(jname(j)) for j in others)} (no actuator, not part of the arm "
+            f"under body '{bname(root)}') left out"
+        )
     for j in joints:
         kind = _joint_kind(mj, model.jnt_type[j])
         if kind != "hinge":
@@ -289,8 +338,10 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
     bodies = [int(model.jnt_bodyid[j]) for j in joints]
     for j, b in zip(joints, bodies):
         if bodies.count(b) > 1:
-            raise MjcfError(f"{where}: joint '{jname(j)}' shares body '{bname(b)}' with another joint: one hinge per "
-                            "body is needed")
+            raise MjcfError(
+                f"{where}: joint '{jname(j)}' shares body '{bname(b)}' with another joint: one hinge per body is needed"
+            )
+
     # chain order: each joint body's nearest jointed ancestor is the previous one
     def jointed_ancestor(b: int) -> int | None:
         b = int(model.body_parentid[b])
@@ -299,17 +350,22 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
                 return b
             b = int(model.body_parentid[b])
         return None
+
     prev = {b: jointed_ancestor(b) for b in bodies}
     firsts = [b for b in bodies if prev[b] is None]
     if len(firsts) != 1:
-        raise MjcfError(f"{where}: joints '{jname(joints[bodies.index(firsts[0])])}' and "
-                        f"'{jname(joints[bodies.index(firsts[1])])}' both start a chain: a tree is not a chain")
+        raise MjcfError(
+            f"{where}: joints '{jname(joints[bodies.index(firsts[0])])}' and "
+            f"'{jname(joints[bodies.index(firsts[1])])}' both start a chain: a tree is not a chain"
+        )
     order = [firsts[0]]
     while True:
         nxt = [b for b in bodies if prev[b] == order[-1]]
         if len(nxt) > 1:
-            raise MjcfError(f"{where}: joints '{jname(joints[bodies.index(nxt[0])])}' and "
-                            f"'{jname(joints[bodies.index(nxt[1])])}' branch off one link: a tree is not a chain")
+            raise MjcfError(
+                f"{where}: joints '{jname(joints[bodies.index(nxt[0])])}' and "
+                f"'{jname(joints[bodies.index(nxt[1])])}' branch off one link: a tree is not a chain"
+            )
         if not nxt:
             break
         order.append(nxt[0])
@@ -317,8 +373,10 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
     for j in ids:
         acts = act_of.get(j, [])
         if not acts:
-            raise MjcfError(f"{where}: joint '{jname(j)}' has no actuator: the chain is underactuated (smcgen's "
-                            "controller drives every joint)")
+            raise MjcfError(
+                f"{where}: joint '{jname(j)}' has no actuator: the chain is underactuated (smcgen's "
+                "controller drives every joint)"
+            )
         if len(acts) > 1:
             raise MjcfError(f"{where}: joint '{jname(j)}' has {len(acts)} actuators (one is needed)")
     return ids, [jname(j) for j in ids], notes
@@ -326,11 +384,15 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
 
 def _motor_limit(mj, model, a: int, where: str, jn: str) -> float:
     """|gear| x the control range (and the force range, where tighter), inf without limits."""
-    if int(model.actuator_gaintype[a]) != int(mj.mjtGain.mjGAIN_FIXED) or \
-            int(model.actuator_biastype[a]) != int(mj.mjtBias.mjBIAS_NONE) or \
-            int(model.actuator_dyntype[a]) != int(mj.mjtDyn.mjDYN_NONE):
-        raise MjcfError(f"{where}: the actuator of joint '{jn}' is not a motor (a position, velocity or filtered "
-                        "actuator): a torque source is needed")
+    if (
+        int(model.actuator_gaintype[a]) != int(mj.mjtGain.mjGAIN_FIXED)
+        or int(model.actuator_biastype[a]) != int(mj.mjtBias.mjBIAS_NONE)
+        or int(model.actuator_dyntype[a]) != int(mj.mjtDyn.mjDYN_NONE)
+    ):
+        raise MjcfError(
+            f"{where}: the actuator of joint '{jn}' is not a motor (a position, velocity or filtered "
+            "actuator): a torque source is needed"
+        )
     gain = abs(float(model.actuator_gainprm[a, 0]) * float(model.actuator_gear[a, 0]))
     lim = math.inf
     if model.actuator_ctrllimited[a]:
@@ -368,12 +430,14 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
     anchors = np.array([data.xanchor[j] for j in ids])
     nrm = axes[0] / np.linalg.norm(axes[0])
     sense = []
-    for k, j in enumerate(ids):
+    for k in range(len(ids)):
         a = axes[k] / np.linalg.norm(axes[k])
         s = float(np.linalg.norm(np.cross(a, nrm)))
         if s > axis_tol:
-            raise MjcfError(f"{where}: joint '{names[k]}' axis is not parallel to joint '{names[0]}' axis (sin of the "
-                            f"angle {s:.3g} > {axis_tol:g}): the chain is not planar")
+            raise MjcfError(
+                f"{where}: joint '{names[k]}' axis is not parallel to joint '{names[0]}' axis (sin of the "
+                f"angle {s:.3g} > {axis_tol:g}): the chain is not planar"
+            )
         sense.append(1.0 if float(a @ nrm) > 0 else -1.0)
     ex = np.array([1.0, 0.0, 0.0]) - nrm[0] * nrm
     if np.linalg.norm(ex) < 1e-9:
@@ -385,6 +449,7 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
     def plane(p) -> np.ndarray:
         d = np.asarray(p, float) - o
         return np.array([d @ ex, d @ ey])
+
     # bodies of each link: the jointed body and its descendants up to the next jointed body
     jbodies = [int(model.jnt_bodyid[j]) for j in ids]
     owner = {}
@@ -410,8 +475,10 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
             d = plane(data.xpos[far]) - pts[k]
             lengths.append(float(np.linalg.norm(d)))
             phis.append(math.atan2(d[1], d[0]))
-            notes.append(f"the last link points to body '{_name(mj, model, mj.mjtObj.mjOBJ_BODY, far, '')}' "
-                         f"(l[{n}] = {lengths[-1]!r})")
+            notes.append(
+                f"the last link points to body '{_name(mj, model, mj.mjtObj.mjOBJ_BODY, far, '')}' "
+                f"(l[{n}] = {lengths[-1]!r})"
+            )
         else:
             R = data.xmat[jbodies[k]].reshape(3, 3)
             x = R[:, 0] - (R[:, 0] @ nrm) * nrm
@@ -419,9 +486,11 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
                 x = R[:, 1] - (R[:, 1] @ nrm) * nrm
             lengths.append(1.0)
             phis.append(math.atan2(float(x @ ey), float(x @ ex)))
-            notes.append(f"the last link has no body beyond its joint: its x-axis is body "
-                         f"'{_name(mj, model, mj.mjtObj.mjOBJ_BODY, jbodies[k], '')}''s own, l[{n}] = 1 (no dynamics "
-                         "depend on it)")
+            notes.append(
+                f"the last link has no body beyond its joint: its x-axis is body "
+                f"'{_name(mj, model, mj.mjtObj.mjOBJ_BODY, jbodies[k], '')}''s own, l[{n}] = 1 (no dynamics "
+                "depend on it)"
+            )
     offset = []
     for k in range(n):
         r = phis[k] - (phis[k - 1] if k else 0.0)
@@ -452,10 +521,20 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
     if gn != 0.0:
         notes.append(f"gravity's component along the plane normal ({gn!r} m/s^2) is carried by the joints' bearings")
     try:
-        chain = PlanarChain(l=lengths, m=m_, lc=lc_, I=I_, g=0.0 - gy, gx=gx + 0.0, lcy=lcy_, offset=offset, sense=sense,
-                            fv=[float(model.dof_damping[d]) for d in dofs],
-                            fc=[float(model.dof_frictionloss[d]) for d in dofs],
-                            armature=[float(model.dof_armature[d]) for d in dofs])
+        chain = PlanarChain(
+            l=lengths,
+            m=m_,
+            lc=lc_,
+            I=I_,
+            g=0.0 - gy,
+            gx=gx + 0.0,
+            lcy=lcy_,
+            offset=offset,
+            sense=sense,
+            fv=[float(model.dof_damping[d]) for d in dofs],
+            fc=[float(model.dof_frictionloss[d]) for d in dofs],
+            armature=[float(model.dof_armature[d]) for d in dofs],
+        )
     except RobotError as exc:
         raise MjcfError(f"{where}: {exc}") from None
     acts = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)}
@@ -466,8 +545,16 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
     lower = tuple(float(model.jnt_range[j, 0]) if model.jnt_limited[j] else -math.inf for j in ids)
     upper = tuple(float(model.jnt_range[j, 1]) if model.jnt_limited[j] else math.inf for j in ids)
     mname = bytes(model.names).split(b"\0", 1)[0].decode("utf-8", "replace")  # the model's name comes first
-    return {"chain": chain, "joints": tuple(names), "tau_max": tau_max, "lower": lower, "upper": upper,
-            "notes": tuple(notes), "name": mname or Path(path).stem, "normal": tuple(float(x) for x in nrm)}
+    return {
+        "chain": chain,
+        "joints": tuple(names),
+        "tau_max": tau_max,
+        "lower": lower,
+        "upper": upper,
+        "notes": tuple(notes),
+        "name": mname or Path(path).stem,
+        "normal": tuple(float(x) for x in nrm),
+    }
 
 
 def _robot_name(text: str) -> str:
@@ -483,14 +570,16 @@ def mjcf_to_toml(path: str | Path, name: str | None = None, axis_tol: float = AX
     n = imp["chain"].n
     ctl = ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n, tau_max=imp["tau_max"]).validate(n)
     rname = check_name(name, "--name") if name is not None else _robot_name(imp["name"])
-    limits: dict[str, Any] = {"lower": list(imp["lower"]), "upper": list(imp["upper"]),
-                              "velocity": [math.inf] * n}
-    spec = RobotSpec(name=rname, nominal=imp["chain"], actual=imp["chain"], controller=ctl, limits=limits,
-                     joints=imp["joints"])
-    head = [f"# Imported from {Path(path).name} by smcgen import-mjcf (docs/mujoco.md): masses, centres of mass "
-            "and inertias as MuJoCo compiles them.",
-            f"# Joints (q = MuJoCo's qpos): {', '.join(imp['joints'])}; plane normal = joint '{imp['joints'][0]}' "
-            f"axis = {list(imp['normal'])}.",
-            "# [controller] alpha and W are placeholders: design them (smcgen design)."]
+    limits: dict[str, Any] = {"lower": list(imp["lower"]), "upper": list(imp["upper"]), "velocity": [math.inf] * n}
+    spec = RobotSpec(
+        name=rname, nominal=imp["chain"], actual=imp["chain"], controller=ctl, limits=limits, joints=imp["joints"]
+    )
+    head = [
+        f"# Imported from {Path(path).name} by smcgen import-mjcf (docs/mujoco.md): masses, centres of mass "
+        "and inertias as MuJoCo compiles them.",
+        f"# Joints (q = MuJoCo's qpos): {', '.join(imp['joints'])}; plane normal = joint '{imp['joints'][0]}' "
+        f"axis = {list(imp['normal'])}.",
+        "# [controller] alpha and W are placeholders: design them (smcgen design).",
+    ]
     head += [f"# Note: {note}" for note in imp["notes"]]
     return "\n".join(head) + "\n" + dump_robot(spec)

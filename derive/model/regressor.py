@@ -53,6 +53,7 @@ parameters for a horizontal arm and ``5 n - 1`` with gravity; with ``lateral`` t
 in the tests), and ``Y = Y_base K`` with ``K`` the linear map :func:`base_map` from physical to
 base parameters (``lateral = False`` assumes ``hy = 0``).
 """
+
 from __future__ import annotations
 
 import functools
@@ -61,9 +62,24 @@ from typing import Sequence
 import numpy as np
 import sympy as sp
 
-__all__ = ["PHYS_PER_JOINT", "LINK_PER_JOINT", "phys_names", "base_names", "phys_vector", "composite_map",
-           "base_map", "base_expressions", "symbolic_composite_regressor", "composite_regressor", "regressor",
-           "base_regressor", "torque", "geometry", "has_gravity", "is_lateral"]
+__all__ = [
+    "PHYS_PER_JOINT",
+    "LINK_PER_JOINT",
+    "phys_names",
+    "base_names",
+    "phys_vector",
+    "composite_map",
+    "base_map",
+    "base_expressions",
+    "symbolic_composite_regressor",
+    "composite_regressor",
+    "regressor",
+    "base_regressor",
+    "torque",
+    "geometry",
+    "has_gravity",
+    "is_lateral",
+]
 
 #: Names of the seven physical parameters of one joint, in the order of theta_k.
 PHYS_PER_JOINT = ("m", "h", "hy", "Ibar", "fv", "fc", "ia")
@@ -130,8 +146,9 @@ def base_names(n: int, gravity: bool, lateral: bool = False) -> list[str]:
     return out
 
 
-def phys_vector(chain, fv: Sequence[float] | None = None, fc: Sequence[float] | None = None,
-                ia: Sequence[float] | None = None) -> np.ndarray:
+def phys_vector(
+    chain, fv: Sequence[float] | None = None, fc: Sequence[float] | None = None, ia: Sequence[float] | None = None
+) -> np.ndarray:
     """The physical parameter vector theta (7 n) of ``chain`` and the joint terms.
 
     Parameters
@@ -171,11 +188,11 @@ def composite_map(l: Sequence[float]) -> np.ndarray:
     n = l.size
     A = np.zeros((3 * n, _NP * n))
     for a in range(n):
-        A[a, _NP * a + _IH] = 1.0            # h_a
-        A[n + a, _NP * a + _IHY] = 1.0       # hy_a
-        A[2 * n + a, _NP * a + _IB] = 1.0    # Ibar_a
+        A[a, _NP * a + _IH] = 1.0  # h_a
+        A[n + a, _NP * a + _IHY] = 1.0  # hy_a
+        A[2 * n + a, _NP * a + _IB] = 1.0  # Ibar_a
         for k in range(a + 1, n):
-            A[a, _NP * k + _IM] = l[a]           # l_a m_k
+            A[a, _NP * k + _IM] = l[a]  # l_a m_k
             A[2 * n + a, _NP * k + _IM] = l[a] ** 2  # l_a^2 m_k
     return A
 
@@ -240,8 +257,9 @@ def base_expressions(n: int, gravity: bool, lateral: bool = False) -> list:
     """
     from .dynamics import _composite
 
-    sym = {k: tuple(sp.Symbol(f"{k}{j}") for j in range(1, n + 1))
-           for k in ("l", "m", "lc", "lcy", "I", "fv", "fc", "ia")}
+    sym = {
+        k: tuple(sp.Symbol(f"{k}{j}") for j in range(1, n + 1)) for k in ("l", "m", "lc", "lcy", "I", "fv", "fc", "ia")
+    }
     lcy = sym["lcy"] if lateral else (sp.Integer(0),) * n
     beta, gamma, J = _composite(sym["l"], sym["m"], sym["lc"], lcy, sym["I"])
     s0 = 0 if gravity else 1
@@ -267,18 +285,21 @@ def symbolic_composite_regressor(n: int):
     g, gx = sp.Symbol("g", real=True), sp.Symbol("gx", real=True)
     beta, gamma, J = vec("beta"), vec("gamma"), vec("J")
     r = [sense[k] * q[k] + offset[k] for k in range(n)]
-    phi = [sp.Add(*r[:a + 1]) for a in range(n)]
+    phi = [sp.Add(*r[: a + 1]) for a in range(n)]
     w = [sp.Add(*[sense[k] * qd[k] for k in range(a + 1)]) for a in range(n)]
     al = [sp.Add(*[sense[k] * qdd[k] for k in range(a + 1)]) for a in range(n)]
     Q = []
     for a in range(n):
-        terms = [J[a] * al[a], g * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a])),
-                 gx * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a]))]
+        terms = [
+            J[a] * al[a],
+            g * (beta[a] * sp.cos(phi[a]) - gamma[a] * sp.sin(phi[a])),
+            gx * (beta[a] * sp.sin(phi[a]) + gamma[a] * sp.cos(phi[a])),
+        ]
         for b in range(n):
             if b == a:
                 continue
             hi, lo = max(a, b), min(a, b)
-            th = sp.Add(*r[lo + 1:hi + 1])  # phi_hi - phi_lo
+            th = sp.Add(*r[lo + 1 : hi + 1])  # phi_hi - phi_lo
             K = l[lo] * (beta[hi] * sp.cos(th) - gamma[hi] * sp.sin(th))
             S = l[lo] * (beta[hi] * sp.sin(th) + gamma[hi] * sp.cos(th))  # S_{hi, lo} = -S_{lo, hi}
             terms.append(K * al[b] + (S if a > b else -S) * w[b] ** 2)
@@ -340,7 +361,7 @@ def composite_regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None
     out = np.empty((3 * n * n, N))
     for k, v in enumerate(vals):
         out[k] = np.broadcast_to(np.asarray(v, float), (N,))
-    return tuple(out[k * n * n:(k + 1) * n * n].T.reshape(N, n, n) for k in range(3))
+    return tuple(out[k * n * n : (k + 1) * n * n].T.reshape(N, n, n) for k in range(3))
 
 
 def _joint_columns(qd, qdd, sign_of=np.sign):
@@ -349,8 +370,9 @@ def _joint_columns(qd, qdd, sign_of=np.sign):
     return (eye[None] * qd[:, None, :], eye[None] * sign_of(qd)[:, None, :], eye[None] * qdd[:, None, :])
 
 
-def regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None,
-              payload: bool = False) -> np.ndarray:
+def regressor(
+    l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None, payload: bool = False
+) -> np.ndarray:
     """The regressor of the physical parameters.
 
     Parameters
@@ -378,12 +400,13 @@ def regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=No
     Y[:, :, _IFC::_NP] = Fc
     Y[:, :, _IIA::_NP] = Ia
     if payload:
-        Y = np.concatenate([Y, Y[:, :, _NP * (n - 1):_NP * (n - 1) + len(LINK_PER_JOINT)]], axis=2)
+        Y = np.concatenate([Y, Y[:, :, _NP * (n - 1) : _NP * (n - 1) + len(LINK_PER_JOINT)]], axis=2)
     return Y
 
 
-def base_regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None,
-                   lateral: bool = False) -> np.ndarray:
+def base_regressor(
+    l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None, lateral: bool = False
+) -> np.ndarray:
     """The base regressor (N, n, n_base) in the order of :func:`base_names`.
 
     Parameters are those of :func:`composite_regressor`; ``(g, gx) != 0`` adds the beta_1 (and

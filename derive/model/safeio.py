@@ -4,6 +4,7 @@ Robot files, logs and URDFs are input from other people.  This module reads them
 hostile file can cost at most ``limit`` bytes of memory and a one-line error, never a hang on a
 FIFO or device, a billion-laughs expansion or a fetch of an external entity (see docs/trust.md).
 """
+
 from __future__ import annotations
 
 import os
@@ -91,8 +92,10 @@ def read_text_limited(path: str | Path, limit: int, what: str) -> str:
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise InputError(f"{shown_path(path)}: cannot read {what}: not UTF-8 text (byte {data[exc.start]:#04x} at offset "
-                         f"{exc.start})") from None
+        raise InputError(
+            f"{shown_path(path)}: cannot read {what}: not UTF-8 text (byte {data[exc.start]:#04x} at offset "
+            f"{exc.start})"
+        ) from None
 
 
 class _Refused(Exception):
@@ -126,6 +129,7 @@ def parse_xml(data: bytes | str, what: str = "XML") -> ET.Element:
     def refuse(kind: str):
         def handler(*_args):
             raise _Refused(f"{kind} not accepted (no DTDs or entities)")
+
         return handler
 
     p.StartDoctypeDeclHandler = refuse("document type declaration (<!DOCTYPE>)")

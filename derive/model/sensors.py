@@ -16,14 +16,21 @@ Everything but ``counts_per_rev`` has a default.  ``smcgen generate`` writes the
 defaults into ``smcN_estimator_params`` (``{PU}ESTIMATOR_PARAMS_DEFAULT``), ``smcgen design``
 chooses the gains from the encoder and the closed loop (docs/estimator.md).
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-__all__ = ["SensorSpec", "validate_sensors", "ESTIMATOR_NAMES", "DEFAULT_ESTIMATOR", "DEFAULT_GAIN",
-           "MAX_DELAY_SAMPLES"]
+__all__ = [
+    "SensorSpec",
+    "validate_sensors",
+    "ESTIMATOR_NAMES",
+    "DEFAULT_ESTIMATOR",
+    "DEFAULT_GAIN",
+    "MAX_DELAY_SAMPLES",
+]
 
 #: the estimators of the generated C (derive.codegen.estimator.ESTIMATORS, same order)
 ESTIMATOR_NAMES = ("eso", "red")
@@ -91,10 +98,16 @@ class SensorSpec:
         return cls(counts_per_rev=(65536.0,) * n)
 
     def as_dict(self) -> dict:
-        return {"counts_per_rev": list(self.counts_per_rev), "rate_hz": self.rate_hz,
-                "delay_samples": self.delay_samples, "velocity_noise": self.velocity_noise,
-                "estimator": self.estimator, "gains": None if self.gains is None else list(self.gains),
-                "use_model": self.use_model, "lead": self.lead}
+        return {
+            "counts_per_rev": list(self.counts_per_rev),
+            "rate_hz": self.rate_hz,
+            "delay_samples": self.delay_samples,
+            "velocity_noise": self.velocity_noise,
+            "estimator": self.estimator,
+            "gains": None if self.gains is None else list(self.gains),
+            "use_model": self.use_model,
+            "lead": self.lead,
+        }
 
 
 def _number(k: str, v: Any) -> float:

@@ -49,6 +49,7 @@ malformed numbers, and (through derive.model.safeio) XML with a DOCTYPE, so no e
 declared or expanded, or
 larger than :data:`MAX_BYTES`.
 """
+
 from __future__ import annotations
 
 import math
@@ -61,8 +62,16 @@ import numpy as np
 from .chain import NAME_RULE, ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
 from .safeio import InputError, parse_xml, read_bytes_limited, shown_path
 
-__all__ = ["UrdfError", "AXIS_TOL", "MAX_BYTES", "DEFAULT_GRAVITY", "DRAKE_NS", "read_urdf", "import_urdf",
-           "urdf_to_toml"]
+__all__ = [
+    "UrdfError",
+    "AXIS_TOL",
+    "MAX_BYTES",
+    "DEFAULT_GRAVITY",
+    "DRAKE_NS",
+    "read_urdf",
+    "import_urdf",
+    "urdf_to_toml",
+]
 
 #: Largest URDF accepted [bytes].
 MAX_BYTES = 16 * 1024 * 1024
@@ -118,9 +127,13 @@ def _floats(text: str | None, k: int, what: str, default=None) -> np.ndarray:
 def _rpy(r: float, p: float, y: float) -> np.ndarray:
     """URDF's fixed-axis roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r)."""
     cr, sr, cp, sp_, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp_ * sr - sy * cr, cy * sp_ * cr + sy * sr],
-                     [sy * cp, sy * sp_ * sr + cy * cr, sy * sp_ * cr - cy * sr],
-                     [-sp_, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp_ * sr - sy * cr, cy * sp_ * cr + sy * sr],
+            [sy * cp, sy * sp_ * sr + cy * cr, sy * sp_ * cr - cy * sr],
+            [-sp_, cp * sr, cp * cr],
+        ]
+    )
 
 
 def _origin(el: ET.Element | None, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -135,6 +148,7 @@ def _origin(el: ET.Element | None, what: str) -> tuple[np.ndarray, np.ndarray]:
 @dataclass
 class _Body:
     """A link's inertial: mass, centre of mass and inertia (about the CoM) in the link frame."""
+
     mass: float
     com: np.ndarray
     inertia: np.ndarray
@@ -158,6 +172,7 @@ class _Joint:
 @dataclass
 class Urdf:
     """The parts of a URDF the importer uses."""
+
     name: str
     links: dict
     joints: dict
@@ -243,8 +258,9 @@ def read_urdf(path: str | Path) -> Urdf:
                     dyn[k] = _floats(dyn_el.get(k), 1, f"{what} <dynamics {k}>")[0]
                     if dyn[k] < 0:
                         raise UrdfError(f"{p}: {what} <dynamics {k}> must be >= 0, got {float(dyn[k])!r}")
-        joints[jname] = _Joint(jname, jtype or "", par.get("link"), chi.get("link"), R, t, axis, limit,
-                               el.find("mimic") is not None, dyn)
+        joints[jname] = _Joint(
+            jname, jtype or "", par.get("link"), chi.get("link"), R, t, axis, limit, el.find("mimic") is not None, dyn
+        )
     children = [j.child for j in joints.values()]
     for c in set(children):
         if children.count(c) > 1:
@@ -264,8 +280,12 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
     transmission names.  Transmissions without them (the usual ROS ones) are ignored."""
     # the XML is read without namespace processing (derive.model.safeio), so the tags keep their
     # prefix, ``drake:`` as Drake's own files write it (with xmlns:drake = DRAKE_NS)
-    tags = {"drake:rotor_inertia": "rotor_inertia", "drake:gear_ratio": "gear_ratio",
-            f"{{{DRAKE_NS}}}rotor_inertia": "rotor_inertia", f"{{{DRAKE_NS}}}gear_ratio": "gear_ratio"}
+    tags = {
+        "drake:rotor_inertia": "rotor_inertia",
+        "drake:gear_ratio": "gear_ratio",
+        f"{{{DRAKE_NS}}}rotor_inertia": "rotor_inertia",
+        f"{{{DRAKE_NS}}}gear_ratio": "gear_ratio",
+    }
     seen: dict = {}
     for k, tr in enumerate(root.findall("transmission")):
         what = f"transmission '{tr.get('name') or k + 1}'"
@@ -300,7 +320,7 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
             raise UrdfError(f"{p}: joint '{jname}' has a rotor inertia in {seen[jname]} and in {what}")
         seen[jname] = what
         gr = vals.get("gear_ratio", 1.0)
-        arm = vals["rotor_inertia"] * gr * gr   # Python floats: an overflow is inf, refused below
+        arm = vals["rotor_inertia"] * gr * gr  # Python floats: an overflow is inf, refused below
         if not math.isfinite(arm):
             raise UrdfError(f"{p}: {what}: gear_ratio^2 * rotor_inertia is not finite")
         joints[jname].armature = float(arm)
@@ -317,8 +337,9 @@ def _check_type(j: _Joint, where: str) -> None:
     if j.mimic:
         raise UrdfError(f"{where}: joint '{j.name}' has a <mimic>: mimic joints are not supported")
     if j.type in _REFUSED:
-        raise UrdfError(f"{where}: joint '{j.name}' is {j.type}: only revolute, continuous and fixed joints "
-                        "can be imported")
+        raise UrdfError(
+            f"{where}: joint '{j.name}' is {j.type}: only revolute, continuous and fixed joints can be imported"
+        )
     if j.type not in _MOVING + ("fixed",):
         raise UrdfError(f"{where}: joint '{j.name}' has unknown type {j.type!r}")
 
@@ -352,8 +373,10 @@ def _path(u: Urdf, base: str, tip: str | None) -> list:
         if not moving:
             return path
         if len(moving) > 1:
-            raise UrdfError(f"{where}: link '{link}' branches into more than one chain of moving joints "
-                            f"(joints '{moving[0].name}', '{moving[1].name}'): give --tip")
+            raise UrdfError(
+                f"{where}: link '{link}' branches into more than one chain of moving joints "
+                f"(joints '{moving[0].name}', '{moving[1].name}'): give --tip"
+            )
         path.append(moving[0])
         link = moving[0].child
 
@@ -365,8 +388,10 @@ def _pose_of(u: Urdf, link: str) -> tuple[np.ndarray, np.ndarray]:
     while link in parent_of:
         j = parent_of[link]
         if j.type != "fixed":
-            raise UrdfError(f"{u.source}: joint '{j.name}' moves the base link: the joints between the URDF's root "
-                            "and --base must be fixed")
+            raise UrdfError(
+                f"{u.source}: joint '{j.name}' moves the base link: the joints between the URDF's root "
+                "and --base must be fixed"
+            )
         R, t = j.R @ R, j.R @ t + j.t
         link = j.parent
     return R, t
@@ -383,14 +408,17 @@ def _lumped(u: Urdf, link: str, R: np.ndarray, t: np.ndarray, skip: str | None, 
             continue
         _check_type(j, u.source)
         if j.type != "fixed":
-            raise UrdfError(f"{u.source}: joint '{j.name}' ({j.type}) moves link '{j.child}', which is not on the "
-                            "chain: branches of moving joints are not supported (choose --base/--tip)")
+            raise UrdfError(
+                f"{u.source}: joint '{j.name}' ({j.type}) moves link '{j.child}', which is not on the "
+                "chain: branches of moving joints are not supported (choose --base/--tip)"
+            )
         _lumped(u, j.child, R @ j.R, R @ j.t + t, None, out)
 
 
 @dataclass(frozen=True)
 class ImportedChain:
     """The result of an import: the chain, the joint names and limits, and how it was built."""
+
     chain: PlanarChain
     joints: tuple
     base: str
@@ -403,8 +431,13 @@ class ImportedChain:
     notes: tuple
 
 
-def import_urdf(path: str | Path, base: str | None = None, tip: str | None = None,
-                gravity=DEFAULT_GRAVITY, axis_tol: float = AXIS_TOL) -> ImportedChain:
+def import_urdf(
+    path: str | Path,
+    base: str | None = None,
+    tip: str | None = None,
+    gravity=DEFAULT_GRAVITY,
+    axis_tol: float = AXIS_TOL,
+) -> ImportedChain:
     """Build the planar chain of a URDF (module docstring for the conventions).
 
     Parameters
@@ -439,8 +472,10 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         _check_type(j, where)
     moving = [j for j in path_joints if j.type in _MOVING]
     if not moving:
-        raise UrdfError(f"{where}: no revolute or continuous joint between link '{base}' and "
-                        f"{'link ' + repr(tip) if tip else 'the tip'}")
+        raise UrdfError(
+            f"{where}: no revolute or continuous joint between link '{base}' and "
+            f"{'link ' + repr(tip) if tip else 'the tip'}"
+        )
     tip = path_joints[-1].child if tip is None else tip
     # poses (in the base frame, q = 0) of each path joint's child frame
     R, t = np.eye(3), np.zeros(3)
@@ -460,9 +495,11 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     for k, a in zip(idx, axes):
         s = float(np.linalg.norm(np.cross(a, nrm)))
         if s > axis_tol:
-            raise UrdfError(f"{where}: joint '{path_joints[k].name}' axis is not parallel to joint "
-                            f"'{path_joints[idx[0]].name}' axis (sin of the angle {s:.3g} > {axis_tol:g}): "
-                            "the chain is not planar")
+            raise UrdfError(
+                f"{where}: joint '{path_joints[k].name}' axis is not parallel to joint "
+                f"'{path_joints[idx[0]].name}' axis (sin of the angle {s:.3g} > {axis_tol:g}): "
+                "the chain is not planar"
+            )
     sense = [1.0 if float(a @ nrm) > 0 else -1.0 for a in axes]
     # plane coordinates
     ex = np.array([1.0, 0.0, 0.0]) - nrm[0] * nrm
@@ -487,8 +524,10 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
         if a < n - 1:
             d = J[a + 1] - J[a]
             if np.hypot(*d) <= _LEN_EPS:
-                raise UrdfError(f"{where}: joints '{names[a]}' and '{names[a + 1]}' lie on one axis (zero link "
-                                "length): not supported")
+                raise UrdfError(
+                    f"{where}: joints '{names[a]}' and '{names[a + 1]}' lie on one axis (zero link "
+                    "length): not supported"
+                )
         else:
             tip_pt = plane(frames[-1][1])
             d = tip_pt - J[a]
@@ -500,8 +539,10 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
                     d3 = Rk[:, 1] - (Rk[:, 1] @ nrm) * nrm
                 d = np.array([float(d3 @ ex), float(d3 @ ey)])
                 d = d / np.hypot(*d)
-                notes.append(f"l[{n}] = 1: the tip's origin is on the last joint's axis; the last link's x-axis "
-                             f"is link '{path_joints[idx[a]].child}''s x-axis (l[{n}] does not enter the dynamics)")
+                notes.append(
+                    f"l[{n}] = 1: the tip's origin is on the last joint's axis; the last link's x-axis "
+                    f"is link '{path_joints[idx[a]].child}''s x-axis (l[{n}] does not enter the dynamics)"
+                )
         theta.append(math.atan2(d[1], d[0]))
         lengths.append(1.0 if (a == n - 1 and fallback) else float(np.hypot(*d)))
     offset = []
@@ -522,8 +563,9 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             _lumped(u, child, Rk, tk, skip, parts)
         mass = sum(p[0] for p in parts)
         if not mass > 0:
-            raise UrdfError(f"{where}: link '{path_joints[k0].child}' (moved by joint '{names[a]}') has no mass: "
-                            "missing <inertial>")
+            raise UrdfError(
+                f"{where}: link '{path_joints[k0].child}' (moved by joint '{names[a]}') has no mass: missing <inertial>"
+            )
         com = sum(p[0] * p[1] for p in parts) / mass
         Izz = 0.0
         for mi, ci, Ii in parts:
@@ -543,14 +585,17 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
     gx, gy = float(gb @ ex), float(gb @ ey)
     gn = float(gb @ nrm)
     if abs(gn) > 0:
-        notes.append(f"gravity's component along the plane normal ({gn!r} m/s^2) is carried by the joints' "
-                     "bearings and does not enter the planar dynamics")
+        notes.append(
+            f"gravity's component along the plane normal ({gn!r} m/s^2) is carried by the joints' "
+            "bearings and does not enter the planar dynamics"
+        )
     lim = [path_joints[k].limit for k in idx]
     chain_joints = {path_joints[k].name for k in idx}
     for j in u.joints.values():
         if j.armature > 0 and j.name not in chain_joints:
-            notes.append(f"joint '{j.name}' has a rotor inertia (transmission) but is not a moving joint of the "
-                         "chain: ignored")
+            notes.append(
+                f"joint '{j.name}' has a rotor inertia (transmission) but is not a moving joint of the chain: ignored"
+            )
     efforts = [d.get("effort") for d in lim]
     tau_max = tuple(efforts) if all(e is not None and e > 0 for e in efforts) else None
     if tau_max is None:
@@ -582,13 +627,34 @@ def import_urdf(path: str | Path, base: str | None = None, tip: str | None = Non
             # a transmission's Drake rotor inertia and gear ratio: the reflected inertia gr^2 I_rotor
             armature = [path_joints[k].armature for k in idx]
             c = _decimal_clean
-            chain = PlanarChain(l=c(lengths), m=c(m_), lc=c(lc_), I=c(I_), g=c(-gy), lcy=c(lcy_), offset=c(offset),
-                                sense=sense, gx=c(gx), fv=c(fv), fc=c(fc), armature=c(armature))
+            chain = PlanarChain(
+                l=c(lengths),
+                m=c(m_),
+                lc=c(lc_),
+                I=c(I_),
+                g=c(-gy),
+                lcy=c(lcy_),
+                offset=c(offset),
+                sense=sense,
+                gx=c(gx),
+                fv=c(fv),
+                fc=c(fc),
+                armature=c(armature),
+            )
     except RobotError as exc:
         raise UrdfError(f"{where}: {exc}") from None
-    return ImportedChain(chain=chain, joints=tuple(names), base=base, tip=tip, normal=tuple(float(x) for x in nrm),
-                         tau_max=tau_max, lower=tuple(lower), upper=tuple(upper), velocity=velocity,
-                         notes=tuple(notes))
+    return ImportedChain(
+        chain=chain,
+        joints=tuple(names),
+        base=base,
+        tip=tip,
+        normal=tuple(float(x) for x in nrm),
+        tau_max=tau_max,
+        lower=tuple(lower),
+        upper=tuple(upper),
+        velocity=velocity,
+        notes=tuple(notes),
+    )
 
 
 #: How far (in units in the last place) a computed number may lie from a decimal of at most
@@ -628,13 +694,25 @@ def _name(text: str) -> tuple[str, str | None]:
     if not out[0].isalpha():
         out = "robot_" + out
     out = out[:64]
-    note = None if out == text else (f"robot name {text!r} is not a valid robot-file name ({NAME_RULE}): "
-                                      f"written as '{out}' (import-urdf --name to choose)")
+    note = (
+        None
+        if out == text
+        else (
+            f"robot name {text!r} is not a valid robot-file name ({NAME_RULE}): "
+            f"written as '{out}' (import-urdf --name to choose)"
+        )
+    )
     return out, note
 
 
-def urdf_to_robot(path: str | Path, base: str | None = None, tip: str | None = None, gravity=DEFAULT_GRAVITY,
-                  axis_tol: float = AXIS_TOL, name: str | None = None) -> tuple[RobotSpec, list]:
+def urdf_to_robot(
+    path: str | Path,
+    base: str | None = None,
+    tip: str | None = None,
+    gravity=DEFAULT_GRAVITY,
+    axis_tol: float = AXIS_TOL,
+    name: str | None = None,
+) -> tuple[RobotSpec, list]:
     """The URDF's planar chain as a RobotSpec (placeholder gains alpha = 2, W = 1) and the
     header lines (comments, without '#') saying how it was made.
 
@@ -653,23 +731,36 @@ def urdf_to_robot(path: str | Path, base: str | None = None, tip: str | None = N
         if note:
             notes.insert(0, note)
     ctl = ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n, tau_max=imp.tau_max).validate(n)
-    spec = RobotSpec(name=rname, nominal=imp.chain, actual=imp.chain, controller=ctl,
-                     limits={"lower": list(imp.lower), "upper": list(imp.upper), "velocity": list(imp.velocity)})
+    spec = RobotSpec(
+        name=rname,
+        nominal=imp.chain,
+        actual=imp.chain,
+        controller=ctl,
+        limits={"lower": list(imp.lower), "upper": list(imp.upper), "velocity": list(imp.velocity)},
+    )
     gplane = imp.chain.g
-    head = [f"Imported from {Path(path).name} by smcgen import-urdf (docs/general_link.md).",
-            f"Chain: base link '{imp.base}', tip link '{imp.tip}'; joints (q = the URDF joint positions): "
-            f"{', '.join(imp.joints)}.",
-            f"Plane normal (base frame) = joint '{imp.joints[0]}' axis = {list(imp.normal)}; gravity "
-            f"{list(map(float, gravity))} (root frame) projected on the plane.",
-            f"Sign of g: the gravity vector in the plane is (gx, -g), so g > 0 pulls along the plane's -y axis; "
-            f"here g = {gplane!r}" + (": the plane's y axis (normal x x-axis) points down, along gravity."
-                                      if gplane < 0 else ".")]
+    head = [
+        f"Imported from {Path(path).name} by smcgen import-urdf (docs/general_link.md).",
+        f"Chain: base link '{imp.base}', tip link '{imp.tip}'; joints (q = the URDF joint positions): "
+        f"{', '.join(imp.joints)}.",
+        f"Plane normal (base frame) = joint '{imp.joints[0]}' axis = {list(imp.normal)}; gravity "
+        f"{list(map(float, gravity))} (root frame) projected on the plane.",
+        f"Sign of g: the gravity vector in the plane is (gx, -g), so g > 0 pulls along the plane's -y axis; "
+        f"here g = {gplane!r}"
+        + (": the plane's y axis (normal x x-axis) points down, along gravity." if gplane < 0 else "."),
+    ]
     head += [f"Note: {note}" for note in notes]
     return spec, head
 
 
-def urdf_to_toml(path: str | Path, base: str | None = None, tip: str | None = None, gravity=DEFAULT_GRAVITY,
-                 axis_tol: float = AXIS_TOL, name: str | None = None) -> str:
+def urdf_to_toml(
+    path: str | Path,
+    base: str | None = None,
+    tip: str | None = None,
+    gravity=DEFAULT_GRAVITY,
+    axis_tol: float = AXIS_TOL,
+    name: str | None = None,
+) -> str:
     """Robot-file text (TOML) of the URDF's planar chain with placeholder gains, with a header
     saying how it was made (``smcgen import-urdf --no-design``; the command designs by default)."""
     spec, head = urdf_to_robot(path, base, tip, gravity, axis_tol, name)

@@ -28,6 +28,7 @@ keep the J (each link's inertia about its joint, with the links beyond it) posit
 Closed loop: RK4 on ``[q, q', theta_hat]`` (theta_hat clipped to its box after each step),
 the plant as in :func:`derive.sim.reference.simulate`.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -57,15 +58,14 @@ def rigid_base_names(chain: PlanarChain) -> list[str]:
     """Names of the adapted parameters: the base parameters without the joint terms."""
     n = chain.n
     gravity, lateral = _flags(chain)
-    return [b for b in base_names(n, gravity, lateral) if not b.startswith(("ia", "fv", "fc"))
-            or b == "J1+ia1"]
+    return [b for b in base_names(n, gravity, lateral) if not b.startswith(("ia", "fv", "fc")) or b == "J1+ia1"]
 
 
 def rigid_base(chain: PlanarChain) -> np.ndarray:
     """The values of :func:`rigid_base_names` for ``chain``."""
     gravity, lateral = _flags(chain)
     K = base_map(chain.l, gravity, lateral)
-    return (K @ phys_vector(chain))[:len(rigid_base_names(chain))]
+    return (K @ phys_vector(chain))[: len(rigid_base_names(chain))]
 
 
 def regressor2(chain: PlanarChain, q, qd, qdr, qddr) -> np.ndarray:
@@ -77,8 +77,7 @@ def regressor2(chain: PlanarChain, q, qd, qdr, qddr) -> np.ndarray:
     Q = np.stack([q, q, q])
     V = np.stack([np.zeros(n), qd + qdr, qd - qdr])
     A = np.stack([qddr, np.zeros(n), np.zeros(n)])
-    Yb, Yg, YJ = composite_regressor(chain.l, chain.g, Q, V, A, gx=chain.gx, offset=chain.offset,
-                                     sense=chain.sense)
+    Yb, Yg, YJ = composite_regressor(chain.l, chain.g, Q, V, A, gx=chain.gx, offset=chain.offset, sense=chain.sense)
     cols = [YJ, Yb[:, :, s0:]] + ([Yg[:, :, s0:]] if lateral else [])
     Y = np.concatenate(cols, axis=2)
     return Y[0] + 0.25 * (Y[1] - Y[2])
@@ -101,9 +100,24 @@ class AdaptiveResult:
         self.__dict__.update(kw)
 
 
-def simulate_adaptive(nominal: PlanarChain, actual: PlanarChain, c, K, Gamma, lo=None, hi=None, theta0=None,
-                      ks=None, phi=None, dt: float = 1e-3, T: float = 10.0, case: Case | None = None,
-                      q0=None, qd0=None, tau_max=None) -> AdaptiveResult:
+def simulate_adaptive(
+    nominal: PlanarChain,
+    actual: PlanarChain,
+    c,
+    K,
+    Gamma,
+    lo=None,
+    hi=None,
+    theta0=None,
+    ks=None,
+    phi=None,
+    dt: float = 1e-3,
+    T: float = 10.0,
+    case: Case | None = None,
+    q0=None,
+    qd0=None,
+    tau_max=None,
+) -> AdaptiveResult:
     """The closed loop of the adaptive law (module docstring).
 
     Parameters
@@ -158,7 +172,7 @@ def simulate_adaptive(nominal: PlanarChain, actual: PlanarChain, c, K, Gamma, lo
     t = dt * np.arange(N + 1)
 
     def f(x, tk):
-        q, qd, th = x[:n], x[n:2 * n], x[2 * n:]
+        q, qd, th = x[:n], x[n : 2 * n], x[2 * n :]
         qr, qrd, qrdd = (r[0] for r in case.reference(np.array([tk])))
         d = case.disturbance(np.array([tk]))[0]
         e, ed = q - qr, qd - qrd
@@ -170,8 +184,13 @@ def simulate_adaptive(nominal: PlanarChain, actual: PlanarChain, c, K, Gamma, lo
         thd = np.where(((th <= lo) & (thd < 0)) | ((th >= hi) & (thd > 0)), 0.0, thd)
         return np.concatenate([qd, qdd, thd]), tau, s
 
-    x = np.concatenate([np.zeros(n) if q0 is None else np.asarray(q0, float),
-                        np.zeros(n) if qd0 is None else np.asarray(qd0, float), th0])
+    x = np.concatenate(
+        [
+            np.zeros(n) if q0 is None else np.asarray(q0, float),
+            np.zeros(n) if qd0 is None else np.asarray(qd0, float),
+            th0,
+        ]
+    )
     X = np.empty((N + 1, x.size))
     TAU, S = np.empty((N + 1, n)), np.empty((N + 1, n))
     for k in range(N + 1):
@@ -183,6 +202,7 @@ def simulate_adaptive(nominal: PlanarChain, actual: PlanarChain, c, K, Gamma, lo
         k3 = f(x + dt / 2 * k2, t[k] + dt / 2)[0]
         k4 = f(x + dt * k3, t[k] + dt)[0]
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        x[2 * n:] = np.clip(x[2 * n:], lo, hi)
-    return AdaptiveResult(t=t, q=X[:, :n], qd=X[:, n:2 * n], theta=X[:, 2 * n:], tau=TAU, s=S, names=names,
-                          lo=lo, hi=hi, case=case)
+        x[2 * n :] = np.clip(x[2 * n :], lo, hi)
+    return AdaptiveResult(
+        t=t, q=X[:, :n], qd=X[:, n : 2 * n], theta=X[:, 2 * n :], tau=TAU, s=S, names=names, lo=lo, hi=hi, case=case
+    )

@@ -6,6 +6,7 @@ simulation program ``runtime_c/smc_sim.c``; the program is run with the paramete
 command line and its CSV is read back as a :class:`~derive.reference.SimResult`.  Builds are
 cached by the generator's input hash, so a second run costs only the simulation.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -21,24 +22,39 @@ from typing import Sequence
 
 import numpy as np
 
-from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
+from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
 
 __all__ = ["build_sim_program", "sim_program_path", "simulate_c", "CEngineError", "engine_folder"]
 
 BUILD = cache_dir("engine")
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion",
-          "-Wfloat-conversion"]
+CFLAGS = [
+    "-std=c99",
+    "-O2",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-pedantic",
+    "-Wshadow",
+    "-Wdouble-promotion",
+    "-Wfloat-conversion",
+]
 
 
 class CEngineError(RuntimeError):
     """The C simulation could not be built or reported an error."""
 
 
-def build_sim_program(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
-                      tag: str = "", friction: str = FRICTION_COMPENSATION) -> Path:
+def build_sim_program(
+    n: int,
+    precision: str = "double",
+    cc: str | None = None,
+    extra_flags: Sequence[str] = (),
+    tag: str = "",
+    friction: str = FRICTION_COMPENSATION,
+) -> Path:
     """Generate the n-link library and compile the simulation program; returns its path.
 
     Parameters
@@ -65,8 +81,14 @@ def build_sim_program(n: int, precision: str = "double", cc: str | None = None, 
         return _compile(config, base, exe, cc, precision, extra_flags, sim_src, n)
 
 
-def sim_program_path(n: int, precision: str = "double", cc: str | None = None, extra_flags: Sequence[str] = (),
-                     tag: str = "", friction: str = FRICTION_COMPENSATION) -> Path:
+def sim_program_path(
+    n: int,
+    precision: str = "double",
+    cc: str | None = None,
+    extra_flags: Sequence[str] = (),
+    tag: str = "",
+    friction: str = FRICTION_COMPENSATION,
+) -> Path:
     """Where :func:`build_sim_program` puts (or finds) the program, without building it.
 
     The file name holds a hash of the generator's inputs, the simulation program's source,
@@ -81,13 +103,15 @@ def _engine_config(n: int, friction: str = FRICTION_COMPENSATION) -> GenerateCon
     links included), the friction compensation ``friction`` compiled in."""
     robot = default_robot(n)
     if friction != robot.controller.friction_compensation:
-        robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller,
-                                                                          friction_compensation=friction))
+        robot = dataclasses.replace(
+            robot, controller=dataclasses.replace(robot.controller, friction_compensation=friction)
+        )
     return GenerateConfig(n=n, robot=robot, fold=False)
 
 
-def _program(n: int, precision: str, cc: str | None, extra_flags: Sequence[str], tag: str,
-             friction: str = FRICTION_COMPENSATION):
+def _program(
+    n: int, precision: str, cc: str | None, extra_flags: Sequence[str], tag: str, friction: str = FRICTION_COMPENSATION
+):
     if precision not in ("double", "float"):
         raise ValueError(f"precision must be double or float, got {precision!r}")
     cc = cc or os.environ.get("CC", "cc")
@@ -135,9 +159,29 @@ def _csv(xs) -> str:
     return ",".join(repr(float(x)) for x in xs)
 
 
-def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str, dt: float,
-                T: float, t0: float, case: Case, q0, qd0, out: Path, law: str = "dsmc", c=None, phi=None,
-                tau_max=None, z_max=None, freeze: bool = False, k1=None, k3=None) -> list:
+def sim_command(
+    exe: Path,
+    nominal: PlanarChain,
+    actual: PlanarChain,
+    alpha,
+    W,
+    switching: str,
+    dt: float,
+    T: float,
+    t0: float,
+    case: Case,
+    q0,
+    qd0,
+    out: Path,
+    law: str = "dsmc",
+    c=None,
+    phi=None,
+    tau_max=None,
+    z_max=None,
+    freeze: bool = False,
+    k1=None,
+    k3=None,
+) -> list:
     """The command line of the simulation program for one run (``law="sta"``: k3 in --kp, k1 in
     --kv, the fields of smcN_params that carry them)."""
     alpha = np.asarray(alpha, float)
@@ -147,14 +191,51 @@ def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, 
     if law == "sta":
         kp = np.zeros(n) if k3 is None else np.asarray(k3, float)
         kv = 1.5 * np.sqrt(np.asarray(W, float) / 1.1) if k1 is None else np.asarray(k1, float)
-    cmd = [str(exe), "--nominal", _csv(nominal.as_vector()), "--actual", _csv(actual.as_vector()),
-           "--kp", _csv(kp), "--kv", _csv(kv), "--w", _csv(W),
-           "--switching", switching, "--dt", repr(float(dt)), "--T", repr(float(T)), "--t0", repr(float(t0)),
-           "--q0", _csv(q0), "--qd0", _csv(qd0),
-           "--ref-c", _csv(case.c), "--ref-a", _csv(case.a), "--ref-omega", repr(case.omega),
-           "--dist", _csv(case.D), "--dist-omega", repr(case.omega_d), "--out", str(out),
-           "--law", law, "--c", _csv(alpha if c is None else c), "--phi", _csv([0.05] * n if phi is None else phi),
-           "--freeze", "1" if freeze else "0"]
+    cmd = [
+        str(exe),
+        "--nominal",
+        _csv(nominal.as_vector()),
+        "--actual",
+        _csv(actual.as_vector()),
+        "--kp",
+        _csv(kp),
+        "--kv",
+        _csv(kv),
+        "--w",
+        _csv(W),
+        "--switching",
+        switching,
+        "--dt",
+        repr(float(dt)),
+        "--T",
+        repr(float(T)),
+        "--t0",
+        repr(float(t0)),
+        "--q0",
+        _csv(q0),
+        "--qd0",
+        _csv(qd0),
+        "--ref-c",
+        _csv(case.c),
+        "--ref-a",
+        _csv(case.a),
+        "--ref-omega",
+        repr(case.omega),
+        "--dist",
+        _csv(case.D),
+        "--dist-omega",
+        repr(case.omega_d),
+        "--out",
+        str(out),
+        "--law",
+        law,
+        "--c",
+        _csv(alpha if c is None else c),
+        "--phi",
+        _csv([0.05] * n if phi is None else phi),
+        "--freeze",
+        "1" if freeze else "0",
+    ]
     if math.isfinite(case.t_step) and any(case.step):
         cmd += ["--dist-step", _csv(case.step), "--t-step", repr(case.t_step)]
     if tau_max is not None:
@@ -164,11 +245,30 @@ def sim_command(exe: Path, nominal: PlanarChain, actual: PlanarChain, alpha, W, 
     return cmd
 
 
-def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
-               dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
-               law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None, freeze: bool = False,
-               precision: str = "double", exe: Path | None = None, k1=None, k3=None,
-               friction: str = FRICTION_COMPENSATION) -> SimResult:
+def simulate_c(
+    nominal: PlanarChain,
+    actual: PlanarChain,
+    alpha,
+    W,
+    switching: str = "lyapunov",
+    dt: float = 1e-3,
+    T: float = 10.0,
+    t0: float = 0.0,
+    case: Case | None = None,
+    q0=None,
+    qd0=None,
+    law: str = "dsmc",
+    c=None,
+    phi=None,
+    tau_max=None,
+    z_max=None,
+    freeze: bool = False,
+    precision: str = "double",
+    exe: Path | None = None,
+    k1=None,
+    k3=None,
+    friction: str = FRICTION_COMPENSATION,
+) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
     :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``; ``friction``
     chooses the library built, when ``exe`` is not given).
@@ -187,16 +287,49 @@ def simulate_c(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: s
     exe = exe or build_sim_program(n, precision, friction=friction)
     with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
         out = Path(tmp) / "sim.csv"
-        cmd = sim_command(exe, nominal, actual, alpha, W, switching, dt, T, t0, case, q0, qd0, out, law=law, c=c,
-                          phi=phi, tau_max=tau_max, z_max=z_max, freeze=freeze, k1=k1, k3=k3)
+        cmd = sim_command(
+            exe,
+            nominal,
+            actual,
+            alpha,
+            W,
+            switching,
+            dt,
+            T,
+            t0,
+            case,
+            q0,
+            qd0,
+            out,
+            law=law,
+            c=c,
+            phi=phi,
+            tau_max=tau_max,
+            z_max=z_max,
+            freeze=freeze,
+            k1=k1,
+            k3=k3,
+        )
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            raise CEngineError(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip()
-                               else f"simulation program exited with {proc.returncode}")
+            raise CEngineError(
+                proc.stderr.strip().splitlines()[-1]
+                if proc.stderr.strip()
+                else f"simulation program exited with {proc.returncode}"
+            )
         res = SimResult.from_csv(out)
-    res.meta = {"engine": "c", "precision": precision, "law": law, "switching": switching, "dt": dt, "T": T,
-                "t0": t0, "alpha": list(map(float, alpha)), "W": None if W is None else list(map(float, W)),
-                "friction": friction}
+    res.meta = {
+        "engine": "c",
+        "precision": precision,
+        "law": law,
+        "switching": switching,
+        "dt": dt,
+        "T": T,
+        "t0": t0,
+        "alpha": list(map(float, alpha)),
+        "W": None if W is None else list(map(float, W)),
+        "friction": friction,
+    }
     return res
 
 

@@ -15,6 +15,7 @@ call after a reset starts at the sample, at rest (docs/estimator.md).
 :class:`Differencing` (backward differences of the samples) is the baseline of the benchmark;
 it has no C counterpart.
 """
+
 from __future__ import annotations
 
 import math
@@ -82,12 +83,12 @@ class EsoReference(_Base):
         q, v, s, s1 = x
         f0 = self.f0(q, v, tau)
         a = f0 + s
-        qm = q + dt * v + dt * dt / 2 * a + dt ** 3 / 6 * s1
+        qm = q + dt * v + dt * dt / 2 * a + dt**3 / 6 * s1
         vm = v + dt * a + dt * dt / 2 * s1
         sm = s + dt * s1
         r = y - qm
         K = np.array([eso_gain(math.exp(-w * dt)) for w in self.gain]).T  # (4, n)
-        xn = np.array([qm + K[0] * r, vm + K[1] * r / dt, sm + K[2] * r / dt ** 2, s1 + K[3] * r / dt ** 3])
+        xn = np.array([qm + K[0] * r, vm + K[1] * r / dt, sm + K[2] * r / dt**2, s1 + K[3] * r / dt**3])
         return xn, (xn[0].copy(), xn[1].copy(), f0 + (xn[2] + (self.lead * dt) * xn[3]))
 
 

@@ -17,6 +17,7 @@ Conventions
   :func:`case_metrics` reports it for the ±0.005 rad band and for bands of 2 % and 5 % of the
   initial error, and "steady state" is t in [5, 10] s (see ``docs/conventions.md``).
 """
+
 from __future__ import annotations
 
 import math
@@ -39,7 +40,7 @@ __all__ = [
 
 #: The paper's performance specifications (section 5 (b), (c)).
 PAPER_REQUIREMENTS: dict[str, float] = {
-    "settling_time_s": 3.0,    # settling time < 3 s
+    "settling_time_s": 3.0,  # settling time < 3 s
     "steady_abs_e_rad": 0.005,  # steady-state |e| < 0.005 rad
     "steady_abs_ed_rad_s": 0.1,  # steady-state |ė| < 0.1 rad/s
 }
@@ -308,11 +309,17 @@ def _num(v) -> float | None:
     return v if math.isfinite(v) else None
 
 
-def case_metrics(result, case, requirements: Mapping[str, float] | None = None, *,
-                 steady_window: tuple[float, float] = (5.0, 10.0),
-                 s_window: tuple[float, float] = (3.0, 10.0),
-                 band_rad: float = 0.005, band_percents: tuple[float, ...] = (2.0, 5.0),
-                 f_cut: float = 10.0) -> dict[str, Any]:
+def case_metrics(
+    result,
+    case,
+    requirements: Mapping[str, float] | None = None,
+    *,
+    steady_window: tuple[float, float] = (5.0, 10.0),
+    s_window: tuple[float, float] = (3.0, 10.0),
+    band_rad: float = 0.005,
+    band_percents: tuple[float, ...] = (2.0, 5.0),
+    f_cut: float = 10.0,
+) -> dict[str, Any]:
     """All per-joint metrics of a closed-loop run, and the paper's requirements, as a dict.
 
     Parameters
@@ -396,20 +403,22 @@ def case_metrics(result, case, requirements: Mapping[str, float] | None = None, 
             met[f"settling_{key}"] = bool(np.isfinite(st[j]) and st[j] < req["settling_time_s"])
         met["steady_abs_e"] = bool(np.isfinite(ss_e[j]) and ss_e[j] < req["steady_abs_e_rad"])
         met["steady_abs_ed"] = bool(np.isfinite(ss_ed[j]) and ss_ed[j] < req["steady_abs_ed_rad_s"])
-        joints.append({
-            "joint": j + 1,
-            "e0": _num(e[0, j]),
-            "ed0": _num(ed[0, j]),
-            "bands_rad": {k: _num(b[j]) for k, b in zip(band_keys, bands)},
-            "settling_time_s": {k: _num(st[j]) for k, st in zip(band_keys, settle)},
-            "steady_max_abs_e_rad": _num(ss_e[j]),
-            "steady_max_abs_ed_rad_s": _num(ss_ed[j]),
-            "max_abs_tau": _num(tau_max[j]),
-            "tau_total_variation_per_s": _num(tv[j]),
-            "tau_hf_power_share": _num(hf[j]),
-            "max_abs_s_window": _num(s_max[j]),
-            "met": met,
-        })
+        joints.append(
+            {
+                "joint": j + 1,
+                "e0": _num(e[0, j]),
+                "ed0": _num(ed[0, j]),
+                "bands_rad": {k: _num(b[j]) for k, b in zip(band_keys, bands)},
+                "settling_time_s": {k: _num(st[j]) for k, st in zip(band_keys, settle)},
+                "steady_max_abs_e_rad": _num(ss_e[j]),
+                "steady_max_abs_ed_rad_s": _num(ss_ed[j]),
+                "max_abs_tau": _num(tau_max[j]),
+                "tau_total_variation_per_s": _num(tv[j]),
+                "tau_hf_power_share": _num(hf[j]),
+                "max_abs_s_window": _num(s_max[j]),
+                "met": met,
+            }
+        )
     all_met = {k: all(jt["met"][k] for jt in joints) for k in joints[0]["met"]}
     all_met["all"] = all(all_met.values())
     dt = float(np.mean(np.diff(t))) if t.shape[0] > 1 else None
@@ -418,16 +427,20 @@ def case_metrics(result, case, requirements: Mapping[str, float] | None = None, 
         "t0": float(t[0]),
         "t_end": float(t[-1]),
         "dt": dt,
-        "windows": {"steady_s": [float(v) for v in steady_window], "s_s": [float(v) for v in s_window],
-                    "f_cut_hz": float(f_cut)},
+        "windows": {
+            "steady_s": [float(v) for v in steady_window],
+            "s_s": [float(v) for v in s_window],
+            "f_cut_hz": float(f_cut),
+        },
         "requirements": req,
         "joints": joints,
         "all_met": all_met,
     }
 
 
-def tracking_summary(result, case, requirements: Mapping[str, float] | None = None,
-                     band_rad: float = 0.005) -> dict[str, Any]:
+def tracking_summary(
+    result, case, requirements: Mapping[str, float] | None = None, band_rad: float = 0.005
+) -> dict[str, Any]:
     """Per-joint tracking verdict of a run of any length (what ``smcgen simulate`` prints).
 
     The steady state is the second half of the record, ``[t0 + (t_end - t0) / 2, t_end]``
@@ -465,6 +478,14 @@ def tracking_summary(result, case, requirements: Mapping[str, float] | None = No
     joints = []
     for j in range(e.shape[1]):
         tracks = bool(ss_e[j] < req["steady_abs_e_rad"] and ss_ed[j] < req["steady_abs_ed_rad_s"])
-        joints.append({"joint": j + 1, "steady_max_abs_e": float(ss_e[j]), "steady_max_abs_ed": float(ss_ed[j]),
-                       "settling_time": _num(settle[j]), "max_abs_tau": float(tau[j]), "tracks": tracks})
+        joints.append(
+            {
+                "joint": j + 1,
+                "steady_max_abs_e": float(ss_e[j]),
+                "steady_max_abs_ed": float(ss_ed[j]),
+                "settling_time": _num(settle[j]),
+                "max_abs_tau": float(tau[j]),
+                "tracks": tracks,
+            }
+        )
     return {"steady_window": list(win), "band_rad": band_rad, "requirements": req, "joints": joints}

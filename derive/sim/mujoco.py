@@ -23,9 +23,10 @@ The torque reaches the plant through its motors when it has one joint motor per 
 model has such motors), and as ``qfrc_applied`` when the plant has no actuators (a URDF).
 
 Row k of the :class:`~derive.sim.reference.SimResult` holds the plant's true q, q' at t_k and
-tau[k], tau_sw, S of the step at t_k and the switching state z[k] it started from (the C engine's sampled mode records the same), so the
-CSV columns and the tracking summary are those of the other engines.
+tau[k], tau_sw, S of the step at t_k and the switching state z[k] it started from (the C
+engine's sampled mode records the same), so the CSV columns and the tracking summary are those of the other engines.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -41,7 +42,16 @@ from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_
 from .reference import Case, SimResult
 from .sensors import SensorModel
 
-__all__ = ["simulate_mujoco", "c_estimator", "MujocoEngineError", "plant_model", "Plant", "DEFAULT_SUBSTEPS", "batch_metrics", "run_samples"]
+__all__ = [
+    "simulate_mujoco",
+    "c_estimator",
+    "MujocoEngineError",
+    "plant_model",
+    "Plant",
+    "DEFAULT_SUBSTEPS",
+    "batch_metrics",
+    "run_samples",
+]
 
 #: MuJoCo RK4 steps per control sample by default (the torque is held over the sample, so one RK4
 #: step of dt integrates the interval; docs/mujoco.md has the measured effect of more)
@@ -79,28 +89,39 @@ class Plant:
             for j in ids:
                 if int(model.jnt_type[j]) != int(mj.mjtJoint.mjJNT_HINGE):
                     nm = mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
-                    raise MujocoEngineError(f"{where}: joint '{nm}' is not a hinge: the plant must be a chain of hinges")
+                    raise MujocoEngineError(
+                        f"{where}: joint '{nm}' is not a hinge: the plant must be a chain of hinges"
+                    )
             got = [mj.mj_id2name(model, mj.mjtObj.mjOBJ_JOINT, j) or f"#{j}" for j in ids]
             for k in range(1, len(ids)):  # joint k must hang from joint k-1
                 b, prev = int(model.jnt_bodyid[ids[k]]), int(model.jnt_bodyid[ids[k - 1]])
                 while b not in (0, prev):
                     b = int(model.body_parentid[b])
                 if b != prev:
-                    raise MujocoEngineError(f"{where}: joint '{got[k]}' does not hang from joint '{got[k - 1]}': the "
-                                            "plant's joints must be one chain in the robot file's order")
+                    raise MujocoEngineError(
+                        f"{where}: joint '{got[k]}' does not hang from joint '{got[k - 1]}': the "
+                        "plant's joints must be one chain in the robot file's order"
+                    )
         if len(ids) != n:
-            raise MujocoEngineError(f"{where}: the plant has {len(ids)} joints ({', '.join(got)}) but the robot file "
-                                    f"has n = {n}")
+            raise MujocoEngineError(
+                f"{where}: the plant has {len(ids)} joints ({', '.join(got)}) but the robot file has n = {n}"
+            )
         if names is not None:
             for k, (a, b) in enumerate(zip(got, names)):
                 if a != b:
-                    raise MujocoEngineError(f"{where}: joint {k + 1} is '{a}' but the robot file's joint {k + 1} is "
-                                            f"'{b}' (joints = {list(names)})")
+                    raise MujocoEngineError(
+                        f"{where}: joint {k + 1} is '{a}' but the robot file's joint {k + 1} is "
+                        f"'{b}' (joints = {list(names)})"
+                    )
         self.names = got
         self.qadr = np.array([model.jnt_qposadr[j] for j in ids])
         self.dadr = np.array([model.jnt_dofadr[j] for j in ids])
-        self.direct = bool(model.nq == n and model.nv == n and np.array_equal(self.qadr, np.arange(n))
-                           and np.array_equal(self.dadr, np.arange(n)))
+        self.direct = bool(
+            model.nq == n
+            and model.nv == n
+            and np.array_equal(self.qadr, np.arange(n))
+            and np.array_equal(self.dadr, np.arange(n))
+        )
         self.act = None
         if model.nu > 0:
             act = np.empty(n, dtype=int)
@@ -112,11 +133,15 @@ class Plant:
                     continue
                 act[k] = a
                 gain = float(model.actuator_gainprm[a, 0]) * float(model.actuator_gear[a, 0])
-                if gain == 0.0 or int(model.actuator_gaintype[a]) != int(mj.mjtGain.mjGAIN_FIXED) \
-                        or int(model.actuator_biastype[a]) != int(mj.mjtBias.mjBIAS_NONE) \
-                        or int(model.actuator_dyntype[a]) != int(mj.mjtDyn.mjDYN_NONE):
-                    raise MujocoEngineError(f"{where}: the actuator of joint '{got[k]}' is not a motor: a torque "
-                                            "source is needed")
+                if (
+                    gain == 0.0
+                    or int(model.actuator_gaintype[a]) != int(mj.mjtGain.mjGAIN_FIXED)
+                    or int(model.actuator_biastype[a]) != int(mj.mjtBias.mjBIAS_NONE)
+                    or int(model.actuator_dyntype[a]) != int(mj.mjtDyn.mjDYN_NONE)
+                ):
+                    raise MujocoEngineError(
+                        f"{where}: the actuator of joint '{got[k]}' is not a motor: a torque source is needed"
+                    )
                 scale[k] = 1.0 / gain
             self.act, self.scale = act, scale
             # a control or force range clips ctrl = tau / gear: the torque limit as MuJoCo models it
@@ -138,13 +163,15 @@ def plant_model(robot: RobotSpec, plant: str | Path | None = None):
 
         return Plant(model, robot.n, shown_path(plant), robot.joints)
     limits = robot.limits or {}
-    s, _ = chain_spec(robot.actual, robot.name, joint_names(robot), robot.controller.tau_max, limits.get("lower"),
-                      limits.get("upper"))
+    s, _ = chain_spec(
+        robot.actual, robot.name, joint_names(robot), robot.controller.tau_max, limits.get("lower"), limits.get("upper")
+    )
     try:
         model = s.compile()
     except ValueError as exc:
-        raise MjcfError(f"{robot.source}: MuJoCo refuses the exported [actual] chain: {' '.join(str(exc).split())}") \
-            from None
+        raise MjcfError(
+            f"{robot.source}: MuJoCo refuses the exported [actual] chain: {' '.join(str(exc).split())}"
+        ) from None
     return Plant(model, robot.n, f"{robot.source} [actual] exported", None)
 
 
@@ -173,11 +200,30 @@ def c_estimator(lib, robot: RobotSpec, sensor: SensorModel | None = None, method
     return est, f"{method} ({model}, {gain_name} = [{gains}] {unit}; smc{n}_estimate of the controller's library)"
 
 
-def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None = None, dt: float = 1e-3,
-                    T: float = 10.0, t0: float = 0.0, case: Case | None = None, q0=None, qd0=None,
-                    law: str | None = None, c=None, phi=None, tau_max=None, z_max=None, freeze: bool | None = None,
-                    plant: Any = None, substeps: int = DEFAULT_SUBSTEPS, sensor: SensorModel | None = None,
-                    estimator: Any = None, k1=None, k3=None) -> SimResult:
+def simulate_mujoco(
+    robot: RobotSpec,
+    alpha=None,
+    W=None,
+    switching: str | None = None,
+    dt: float = 1e-3,
+    T: float = 10.0,
+    t0: float = 0.0,
+    case: Case | None = None,
+    q0=None,
+    qd0=None,
+    law: str | None = None,
+    c=None,
+    phi=None,
+    tau_max=None,
+    z_max=None,
+    freeze: bool | None = None,
+    plant: Any = None,
+    substeps: int = DEFAULT_SUBSTEPS,
+    sensor: SensorModel | None = None,
+    estimator: Any = None,
+    k1=None,
+    k3=None,
+) -> SimResult:
     """Closed loop of the generated C controller on MuJoCo's plant (module docstring).
 
     Parameters
@@ -255,12 +301,25 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
         est_label = type(estimator).__name__
     zero = np.zeros(n)
     if law == "sta":  # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
-        kp, kv = np.asarray(ctl.k3_eff if k3 is None else k3, float), np.asarray(ctl.k1_eff if k1 is None else k1, float)
+        kp, kv = (
+            np.asarray(ctl.k3_eff if k3 is None else k3, float),
+            np.asarray(ctl.k1_eff if k1 is None else k1, float),
+        )
     else:
         kp, kv = alpha * alpha, 2.0 * alpha
-    params = lib.params(model=robot.nominal, law=law, switching=switching, kp=kp, kv=kv, w=W,
-                        c=c, phi=phi, tau_max=zero if tau_max is None else tau_max,
-                        z_max=zero if z_max is None else z_max, freeze_on_saturation=int(bool(freeze)))
+    params = lib.params(
+        model=robot.nominal,
+        law=law,
+        switching=switching,
+        kp=kp,
+        kv=kv,
+        w=W,
+        c=c,
+        phi=phi,
+        tau_max=zero if tau_max is None else tau_max,
+        z_max=zero if z_max is None else z_max,
+        freeze_on_saturation=int(bool(freeze)),
+    )
     controller = lib.controller(params)
     t_ = lib.types
     inp = t_.input()
@@ -268,7 +327,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     # numpy views on the ctypes structs (no allocation in the loop): the input's six arrays and the
     # controller's s, tau_sw, tau_unsat, tau are contiguous in the generated header
     in_all = _doubles(inp, 0, 6 * n)
-    in_q, in_qd, in_qdd, in_ref = in_all[:n], in_all[n:2 * n], in_all[2 * n:3 * n], in_all[3 * n:]
+    in_q, in_qd, in_qdd, in_ref = in_all[:n], in_all[n : 2 * n], in_all[2 * n : 3 * n], in_all[3 * n :]
     Z_OFF = type(cs).z.offset
     if type(cs).tau.offset - Z_OFF != 4 * n * 8 or type(inp).qdd_ref.offset != 5 * n * 8:
         raise MujocoEngineError("internal: the generated structs' layout is not the one the engine reads")
@@ -315,7 +374,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
             in_q[:] = qpos
             in_qd[:] = qvel
             in_qdd[:] = qacc
-            SEEN[k] = in_all[:2 * n]  # = the true q, q'
+            SEEN[k] = in_all[: 2 * n]  # = the true q, q'
         else:
             if direct:
                 q_true[:] = qpos
@@ -333,8 +392,7 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
         in_ref[:] = REF[k]
         st = step(ctrl_ref, inp_ref, dt_c, tau_buf)
         if st:
-            raise MujocoEngineError(f"the controller step failed at t = {tt[k]!r} s: status {st}: "
-                                    f"{lib.status_str(st)}")
+            raise MujocoEngineError(f"the controller step failed at t = {tt[k]!r} s: status {st}: {lib.status_str(st)}")
         OUT[k] = c_out
         if k == N:
             break
@@ -362,24 +420,41 @@ def simulate_mujoco(robot: RobotSpec, alpha=None, W=None, switching: str | None 
     bad = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]
     if bad.number or not np.all(np.isfinite(qvel)):
         t_bad = bad.time if bad.number else tt[min(k + 1, N)]
-        raise MujocoEngineError(f"{pl.where}: MuJoCo's simulation diverged (bad acceleration at t = {t_bad:.6g} "
-                                "s); try more --substeps or a smaller --dt")
+        raise MujocoEngineError(
+            f"{pl.where}: MuJoCo's simulation diverged (bad acceleration at t = {t_bad:.6g} "
+            "s); try more --substeps or a smaller --dt"
+        )
     if fast:
         Q[:], QD[:] = SEEN[:, :n], SEEN[:, n:]
-    S, TSW, TAU = OUT[:, n:2 * n], OUT[:, 2 * n:3 * n], OUT[:, 4 * n:]
+    S, TSW, TAU = OUT[:, n : 2 * n], OUT[:, 2 * n : 3 * n], OUT[:, 4 * n :]
     Z = np.vstack([np.zeros((1, n)), OUT[:-1, :n]])  # the step at t_k leaves z[k+1]: row k holds z[k]
     wall = time.perf_counter() - wall
     signal = sensor.describe(estimator, est_label)
-    meta = {"engine": "mujoco", "law": law, "switching": switching, "dt": dt, "T": T, "t0": t0, "N": N,
-            "alpha": alpha.tolist(), "W": W.tolist(), "substeps": int(substeps), "plant": pl.describe(),
-            "signal": signal, "sensor": sensor.describe_q(), "estimator": est_label or "none",
-            "acceleration": sensor.acceleration(est_label),
-            "wall_seconds": wall, "realtime_factor": (N * dt / wall) if wall > 0 else math.inf}
+    meta = {
+        "engine": "mujoco",
+        "law": law,
+        "switching": switching,
+        "dt": dt,
+        "T": T,
+        "t0": t0,
+        "N": N,
+        "alpha": alpha.tolist(),
+        "W": W.tolist(),
+        "substeps": int(substeps),
+        "plant": pl.describe(),
+        "signal": signal,
+        "sensor": sensor.describe_q(),
+        "estimator": est_label or "none",
+        "acceleration": sensor.acceleration(est_label),
+        "wall_seconds": wall,
+        "realtime_factor": (N * dt / wall) if wall > 0 else math.inf,
+    }
     return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=Z, meta=meta)
 
 
-def batch_metrics(res: SimResult, case: Case, ss=(5.0, 10.0), s_window=(3.0, 10.0), band: float = 0.005,
-                  band_pct: float = 5.0) -> dict:
+def batch_metrics(
+    res: SimResult, case: Case, ss=(5.0, 10.0), s_window=(3.0, 10.0), band: float = 0.005, band_pct: float = 5.0
+) -> dict:
     """The per-joint summary of the C engine's batch mode (``runtime_c/smc_sim.c``, the same
     definitions) of a run: ``ss_e``, ``ss_ed`` (max |e|, |e'| on the closed window ``ss``, 1e-6 dt
     tolerance), ``settle_abs``, ``settle_pct5`` (t of the last sample outside +-band, +-band_pct %
@@ -402,11 +477,18 @@ def batch_metrics(res: SimResult, case: Case, ss=(5.0, 10.0), s_window=(3.0, 10.
             bad = np.flatnonzero(~(ae[:, i] <= limit[i]))
             out[i] = 0.0 if bad.size == 0 else (math.inf if bad[-1] == steps else (bad[-1] + 1) * dt)
         return out
+
     n = e.shape[1]
     tv = np.sum(np.abs(np.diff(res.tau, axis=0)), axis=0) / (steps * dt) if steps > 0 else np.zeros(n)
-    return {"ss_e": window(e, *ss), "ss_ed": window(ed, *ss), "settle_abs": settle(np.full(n, band)),
-            "settle_pct5": settle(band_pct / 100.0 * ae[0]), "max_tau": np.max(np.abs(res.tau), axis=0),
-            "max_s": window(res.s, *s_window), "tv_tau": tv}
+    return {
+        "ss_e": window(e, *ss),
+        "ss_ed": window(ed, *ss),
+        "settle_abs": settle(np.full(n, band)),
+        "settle_pct5": settle(band_pct / 100.0 * ae[0]),
+        "max_tau": np.max(np.abs(res.tau), axis=0),
+        "max_s": window(res.s, *s_window),
+        "tv_tau": tv,
+    }
 
 
 def run_samples(robot: RobotSpec, samples: Sequence, dt: float, T: float, progress=None, **kw) -> list:
@@ -423,8 +505,15 @@ def run_samples(robot: RobotSpec, samples: Sequence, dt: float, T: float, progre
             res = simulate_mujoco(dataclasses.replace(robot, actual=s.plant), dt=dt, T=T, case=case, **kw)
             rows.append({"status": 0, **batch_metrics(res, case)})
         except MujocoEngineError:
-            rows.append({"status": 1, **{m: np.full(n, np.nan) for m in ("ss_e", "ss_ed", "settle_abs", "settle_pct5",
-                                                                           "max_tau", "max_s", "tv_tau")}})
+            rows.append(
+                {
+                    "status": 1,
+                    **{
+                        m: np.full(n, np.nan)
+                        for m in ("ss_e", "ss_ed", "settle_abs", "settle_pct5", "max_tau", "max_s", "tv_tau")
+                    },
+                }
+            )
         if progress:
             progress(k + 1, len(samples))
     return rows

@@ -84,6 +84,7 @@ Because ``sgn(S)`` is discontinuous the right-hand side is not smooth, and the i
 not fourth order on it: near the sliding surface ``z`` dithers with steps of about ``W dt``
 and the global error behaves like a low-order (about first-order) method.
 """
+
 from __future__ import annotations
 
 import csv
@@ -94,8 +95,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import (CONTROL_LAWS, FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, SWITCHING_READINGS,
-                           PlanarChain)
+from ..model.chain import (
+    CONTROL_LAWS,
+    FRICTION_COMPENSATION,
+    FRICTION_MODES,
+    FRICTION_WIDTH,
+    SWITCHING_READINGS,
+    PlanarChain,
+)
 from ..model.dynamics import derive_dynamics
 
 __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header", "reference_header"]
@@ -166,8 +173,11 @@ class Case:
             object.__setattr__(self, name, tuple(float(v) for v in arr))
         for name in ("omega", "omega_d"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
-                    or not math.isfinite(float(v)):
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float, np.floating, np.integer))
+                or not math.isfinite(float(v))
+            ):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
         # numpy copies for fast evaluation (not part of the value)
@@ -204,8 +214,9 @@ class Case:
         """A copy with disturbance amplitudes ``D`` (a scalar applies to every joint)."""
         if np.ndim(D) == 0:
             D = (float(D),) * self.n
-        return Case(c=self.c, a=self.a, D=tuple(D), omega=self.omega, omega_d=self.omega_d, step=self.step,
-                    t_step=self.t_step)
+        return Case(
+            c=self.c, a=self.a, D=tuple(D), omega=self.omega, omega_d=self.omega_d, step=self.step, t_step=self.t_step
+        )
 
     def reference(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Desired position, velocity and acceleration.
@@ -240,8 +251,7 @@ class Case:
 
     def as_dict(self) -> dict:
         """Plain JSON-able description."""
-        out = {"c": list(self.c), "a": list(self.a), "omega": self.omega, "D": list(self.D),
-               "omega_d": self.omega_d}
+        out = {"c": list(self.c), "a": list(self.a), "omega": self.omega, "D": list(self.D), "omega_d": self.omega_d}
         if math.isfinite(self.t_step) and any(self.step):
             out.update(step=list(self.step), t_step=self.t_step)
         return out
@@ -250,9 +260,15 @@ class Case:
     def from_dict(cls, d: dict, n: int) -> "Case":
         """A Case from a robot file's ``[case]`` table; missing keys take the paper's values."""
         base = cls.paper(n)
-        return cls(c=d.get("c", base.c), a=d.get("a", base.a), D=d.get("D", base.D),
-                   omega=d.get("omega", base.omega), omega_d=d.get("omega_d", base.omega_d),
-                   step=d.get("step"), t_step=d.get("t_step", math.inf))
+        return cls(
+            c=d.get("c", base.c),
+            a=d.get("a", base.a),
+            D=d.get("D", base.D),
+            omega=d.get("omega", base.omega),
+            omega_d=d.get("omega_d", base.omega_d),
+            step=d.get("step"),
+            t_step=d.get("t_step", math.inf),
+        )
 
 
 def reference_header(n: int) -> list[str]:
@@ -364,16 +380,42 @@ class SimResult:
                     raise ValueError(f"{path}:{lineno}: expected {width} fields, got {len(row)}")
                 rows.append([float(v) for v in row])  # Python's float(): correctly rounded
         data = np.array(rows, dtype=float).reshape(-1, width)
-        cols = [data[:, 1 + i * n:1 + (i + 1) * n].copy() for i in range(5)]
-        return cls(t=data[:, 0].copy(), q=cols[0], qd=cols[1], tau=cols[2], tausw=cols[3], s=cols[4],
-                   z=None, meta={"source": str(path)})
+        cols = [data[:, 1 + i * n : 1 + (i + 1) * n].copy() for i in range(5)]
+        return cls(
+            t=data[:, 0].copy(),
+            q=cols[0],
+            qd=cols[1],
+            tau=cols[2],
+            tausw=cols[3],
+            s=cols[4],
+            z=None,
+            meta={"source": str(path)},
+        )
 
 
-def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str = "lyapunov",
-             dt: float = 1e-3, T: float = 10.0, t0: float = 0.0, case: Case | None = None,
-             q0=None, qd0=None, law: str = "dsmc", c=None, phi=None, tau_max=None, z_max=None,
-             freeze: bool = False, friction_width: float = FRICTION_WIDTH, k1=None, k3=None,
-             friction: str = FRICTION_COMPENSATION) -> SimResult:
+def simulate(
+    nominal: PlanarChain,
+    actual: PlanarChain,
+    alpha,
+    W,
+    switching: str = "lyapunov",
+    dt: float = 1e-3,
+    T: float = 10.0,
+    t0: float = 0.0,
+    case: Case | None = None,
+    q0=None,
+    qd0=None,
+    law: str = "dsmc",
+    c=None,
+    phi=None,
+    tau_max=None,
+    z_max=None,
+    freeze: bool = False,
+    friction_width: float = FRICTION_WIDTH,
+    k1=None,
+    k3=None,
+    friction: str = FRICTION_COMPENSATION,
+) -> SimResult:
     """Simulate the closed loop (controller on ``nominal``, plant ``actual``) with RK4.
 
     Parameters
@@ -449,8 +491,11 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
     if np.any(W < 0):
         raise ValueError(f"W entries must be >= 0, got {W.tolist()}")
     for name, v in (("dt", dt), ("T", T), ("t0", t0)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) \
-                or not math.isfinite(float(v)):
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float, np.floating, np.integer))
+            or not math.isfinite(float(v))
+        ):
             raise ValueError(f"{name} must be a finite number, got {v!r}")
     dt, T, t0 = float(dt), float(T), float(t0)
     if dt <= 0:
@@ -517,8 +562,8 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
 
     def f(x, qr, qr_d, qr_dd, d):
         q = x[:n]
-        qd = x[n:2 * n]
-        z = x[2 * n:]
+        qd = x[n : 2 * n]
+        z = x[2 * n :]
         e = q - qr
         ed = qd - qr_d
         H0, M0, G0 = nom_hmg(q, qd)
@@ -596,15 +641,37 @@ def simulate(nominal: PlanarChain, actual: PlanarChain, alpha, W, switching: str
         k3 = f(x + h2 * k2, *a_h)[0]
         k4 = f(x + dt * k3, r1[0][k], r1[1][k], r1[2][k], r1[3][k])[0]
         x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        x[2 * n:] = np.clip(x[2 * n:], -zmax, zmax)
+        x[2 * n :] = np.clip(x[2 * n :], -zmax, zmax)
         X[k + 1] = x
     _, tau_out[N], tausw_out[N], s_out[N] = f(x, r0[0][N], r0[1][N], r0[2][N], r0[3][N])
 
-    meta = {"law": law, "switching": switching if dsmc else None, "dt": dt, "T": T, "t0": t0, "N": N,
-            "alpha": alpha.tolist(), "W": W.tolist(), "c": c_gain.tolist(), "phi": phi_v.tolist(),
-            "tau_max": tmax.tolist(), "z_max": zmax.tolist(), "freeze": bool(freeze), "friction": friction,
-            "case": case.as_dict(),
-            **({"k1": k1_v.tolist(), "k3": k3_v.tolist()} if sta else {}),
-            "nominal": nominal.as_dict(), "actual": actual.as_dict()}
-    return SimResult(t=t, q=X[:, :n].copy(), qd=X[:, n:2 * n].copy(), tau=tau_out, tausw=tausw_out,
-                     s=s_out, z=X[:, 2 * n:].copy(), meta=meta)
+    meta = {
+        "law": law,
+        "switching": switching if dsmc else None,
+        "dt": dt,
+        "T": T,
+        "t0": t0,
+        "N": N,
+        "alpha": alpha.tolist(),
+        "W": W.tolist(),
+        "c": c_gain.tolist(),
+        "phi": phi_v.tolist(),
+        "tau_max": tmax.tolist(),
+        "z_max": zmax.tolist(),
+        "freeze": bool(freeze),
+        "friction": friction,
+        "case": case.as_dict(),
+        **({"k1": k1_v.tolist(), "k3": k3_v.tolist()} if sta else {}),
+        "nominal": nominal.as_dict(),
+        "actual": actual.as_dict(),
+    }
+    return SimResult(
+        t=t,
+        q=X[:, :n].copy(),
+        qd=X[:, n : 2 * n].copy(),
+        tau=tau_out,
+        tausw=tausw_out,
+        s=s_out,
+        z=X[:, 2 * n :].copy(),
+        meta=meta,
+    )

@@ -35,6 +35,7 @@ does: ``signal = "velocity"``: q gets Gaussian noise ``noise_q`` and is rounded 
 ``quant_qd``; q'' is a first-order low-pass (cutoff ``filter_hz``, 0: none) of the difference of
 that measured velocity, ``a += (1 - exp(-2 pi f dt)) ((v_k - v_{k-1}) / dt - a)``.
 """
+
 from __future__ import annotations
 
 import math
@@ -58,11 +59,9 @@ class SensorError(RobotError):
 class Estimator(Protocol):
     """What the engine accepts as a state estimator (replaces the differencing)."""
 
-    def reset(self) -> None:
-        ...
+    def reset(self) -> None: ...
 
-    def estimate(self, q_meas: np.ndarray, tau_applied: np.ndarray, dt: float) -> tuple:
-        ...
+    def estimate(self, q_meas: np.ndarray, tau_applied: np.ndarray, dt: float) -> tuple: ...
 
 
 @dataclass(frozen=True)
@@ -131,8 +130,11 @@ class SensorModel:
 
     def describe_q(self) -> str:
         """What the controller's q is (the sensor, its resolution and delay)."""
-        q = ("exact q" if self.kind == "ideal" else
-             "encoder q (" + ", ".join(f"{c:g}" for c in self.counts_per_rev) + " counts/rev)")
+        q = (
+            "exact q"
+            if self.kind == "ideal"
+            else "encoder q (" + ", ".join(f"{c:g}" for c in self.counts_per_rev) + " counts/rev)"
+        )
         if self.delay:
             q += f" delayed {self.delay} samples"
         return q
@@ -153,15 +155,22 @@ class SensorModel:
         if estimator is not None:
             return f"{q}; q, q', q'' from the estimator {label or type(estimator).__name__}"
         if self.signal == "velocity":
+
             def extra(sd, step, unit):
                 parts = ([f"noise sd {sd:g}"] if sd else []) + ([f"rounded to {step:g} {unit}"] if step else [])
                 return (" with " + ", ".join(parts)) if parts else ""
-            return (f"q{extra(self.noise_q, self.quant_q, 'rad')}; q' the plant's velocity"
-                    f"{extra(self.noise_qd, self.quant_qd, 'rad/s')}; q'' the backward difference of that q' through "
-                    + (f"a {self.filter_hz:g} Hz first-order low-pass" if self.filter_hz else "no filter")
-                    + (f"; delayed {self.delay} samples" if self.delay else ""))
-        sig = ("q' and q'' exact (the plant's velocity and its acceleration at the sample under the held torque)"
-               if self.signal == "exact" else "q' and q'' by backward differences of the measured q")
+
+            return (
+                f"q{extra(self.noise_q, self.quant_q, 'rad')}; q' the plant's velocity"
+                f"{extra(self.noise_qd, self.quant_qd, 'rad/s')}; q'' the backward difference of that q' through "
+                + (f"a {self.filter_hz:g} Hz first-order low-pass" if self.filter_hz else "no filter")
+                + (f"; delayed {self.delay} samples" if self.delay else "")
+            )
+        sig = (
+            "q' and q'' exact (the plant's velocity and its acceleration at the sample under the held torque)"
+            if self.signal == "exact"
+            else "q' and q'' by backward differences of the measured q"
+        )
         noise = [f"{name} noise sd {v:g}" for name, v in (("q'", self.noise_qd), ("q''", self.noise_qdd)) if v]
         return f"{q}; {sig}" + (" + " + ", ".join(noise) if noise else "")
 

@@ -11,6 +11,7 @@ finite, time strictly increasing at a uniform step, and no step of q larger than
 speed limit allows (``[limits] velocity`` x the time step); each failure is one line naming
 the row and the column (:class:`ReferenceError`).
 """
+
 from __future__ import annotations
 
 import csv
@@ -45,8 +46,12 @@ class TabulatedCase(Case):
         t = np.asarray(t, float)
         q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
         n = q.shape[1]
-        super().__init__(c=tuple(float(v) for v in q[0]), a=(0.0,) * n,
-                         D=tuple(float(v) for v in (np.zeros(n) if D is None else D)), omega_d=omega_d)
+        super().__init__(
+            c=tuple(float(v) for v in q[0]),
+            a=(0.0,) * n,
+            D=tuple(float(v) for v in (np.zeros(n) if D is None else D)),
+            omega_d=omega_d,
+        )
         for name, val in (("_t", t), ("_q", q), ("_qd", qd), ("_qdd", qdd)):
             object.__setattr__(self, name, val)
 
@@ -66,11 +71,15 @@ class TabulatedCase(Case):
 
         def hermite(y, dy):
             y0, y1, d0, d1 = y[k], y[k + 1], dy[k], dy[k + 1]
-            h00, h10 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s
-            h01, h11 = -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+            h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+            h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
             val = h00 * y0 + h10 * h * d0 + h01 * y1 + h11 * h * d1
-            der = ((6 * s ** 2 - 6 * s) * y0 + (3 * s ** 2 - 4 * s + 1) * h * d0 + (-6 * s ** 2 + 6 * s) * y1
-                   + (3 * s ** 2 - 2 * s) * h * d1) / h
+            der = (
+                (6 * s**2 - 6 * s) * y0
+                + (3 * s**2 - 4 * s + 1) * h * d0
+                + (-6 * s**2 + 6 * s) * y1
+                + (3 * s**2 - 2 * s) * h * d1
+            ) / h
             return val, der
 
         q, _ = hermite(self._q, self._qd)
@@ -106,15 +115,18 @@ def read_reference(path, n: int, velocity=None, where: str | None = None) -> Tab
         raise ReferenceError(str(exc)) from None
     rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
     if not rows:
-        raise ReferenceError(f"{ps}: empty file (expected the header t, q1..q{n}, dq1..dq{n}, ddq1..ddq{n} "
-                             "that smcgen excite writes)")
+        raise ReferenceError(
+            f"{ps}: empty file (expected the header t, q1..q{n}, dq1..dq{n}, ddq1..ddq{n} that smcgen excite writes)"
+        )
     head = [c.strip() for c in rows[0]]
     col = {name: j for j, name in enumerate(head)}
     need = ["t"] + [f"{p}{i}" for p in ("q", "dq", "ddq") for i in range(1, n + 1)]
     for name in need:
         if name not in col:
-            raise ReferenceError(f"{ps}:1: missing column {name!r} (a reference needs t, q1..q{n}, dq1..dq{n}, "
-                                 f"ddq1..ddq{n}, as smcgen excite writes)")
+            raise ReferenceError(
+                f"{ps}:1: missing column {name!r} (a reference needs t, q1..q{n}, dq1..dq{n}, "
+                f"ddq1..ddq{n}, as smcgen excite writes)"
+            )
     data = np.empty((len(rows) - 1, len(need)))
     for r, row in enumerate(rows[1:], start=2):
         if len(row) != len(head):
@@ -135,15 +147,16 @@ def read_reference(path, n: int, velocity=None, where: str | None = None) -> Tab
     bad = np.nonzero(dts <= 0)[0]
     if bad.size:
         k = int(bad[0])
-        raise ReferenceError(f"{ps}:{k + 3}: time does not increase (t = {float(t[k + 1])!r} after "
-                             f"{float(t[k])!r})")
+        raise ReferenceError(f"{ps}:{k + 3}: time does not increase (t = {float(t[k + 1])!r} after {float(t[k])!r})")
     dt = float(np.median(dts))
     off = np.nonzero(np.abs(dts - dt) > 1e-6 * dt)[0]
     if off.size:
         k = int(off[0])
-        raise ReferenceError(f"{ps}:{k + 3}: the time step {float(dts[k])!r} s differs from the table's "
-                             f"{dt!r} s (the reference must be sampled at a uniform step)")
-    q, qd, qdd = data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:1 + 3 * n]
+        raise ReferenceError(
+            f"{ps}:{k + 3}: the time step {float(dts[k])!r} s differs from the table's "
+            f"{dt!r} s (the reference must be sampled at a uniform step)"
+        )
+    q, qd, qdd = data[:, 1 : 1 + n], data[:, 1 + n : 1 + 2 * n], data[:, 1 + 2 * n : 1 + 3 * n]
     if velocity is not None:
         vmax = np.asarray(velocity, float)
         step = np.abs(np.diff(q, axis=0))
@@ -151,7 +164,9 @@ def read_reference(path, n: int, velocity=None, where: str | None = None) -> Tab
         over = np.argwhere(step > allowed)
         if over.size:
             k, j = (int(x) for x in over[0])
-            raise ReferenceError(f"{ps}:{k + 3}: q{j + 1} steps by {float(step[k, j]):.6g} rad in "
-                                 f"{float(dts[k]):.6g} s, more than its speed limit {float(vmax[j]):.6g} rad/s "
-                                 f"allows ({float(vmax[j] * dts[k]):.6g} rad)")
+            raise ReferenceError(
+                f"{ps}:{k + 3}: q{j + 1} steps by {float(step[k, j]):.6g} rad in "
+                f"{float(dts[k]):.6g} s, more than its speed limit {float(vmax[j]):.6g} rad/s "
+                f"allows ({float(vmax[j] * dts[k]):.6g} rad)"
+            )
     return TabulatedCase(t, q, qd, qdd)

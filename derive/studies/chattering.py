@@ -31,6 +31,7 @@ the total variation of the commanded torque per second :math:`\sum_k |\tau_{k+1}
 minus its mean, summed over joints), and over the whole run the peak |tau| and the absolute
 mechanical work :math:`\int \sum_i |\tau_{a,i}\dot q_i|\,dt`.
 """
+
 from __future__ import annotations
 
 import json
@@ -51,16 +52,25 @@ from .design_sta import sta_propose
 __all__ = ["LAW_ROWS", "benchmark", "run_loop", "write_chattering_report"]
 
 #: (row label, law, reading) of the benchmark, in table order
-LAW_ROWS = (("dsmc lyapunov", "dsmc", "lyapunov"), ("dsmc paper-literal", "dsmc", "paper-literal"),
-            ("dsmc step3", "dsmc", "step3"), ("smc-sat", "smc-sat", None), ("sta", "sta", None),
-            ("ct", "ct", None), ("adaptive", "adaptive", None))
+LAW_ROWS = (
+    ("dsmc lyapunov", "dsmc", "lyapunov"),
+    ("dsmc paper-literal", "dsmc", "paper-literal"),
+    ("dsmc step3", "dsmc", "step3"),
+    ("smc-sat", "smc-sat", None),
+    ("sta", "sta", None),
+    ("ct", "ct", None),
+    ("adaptive", "adaptive", None),
+)
 
 
 def _library(nominal: PlanarChain):
     """The generated library of the benchmark robot (its nominal chain fixes the adaptive law's base set)."""
     n = nominal.n
-    robot = RobotSpec(f"bench_{n}link", nominal, nominal,
-                      ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n)) if n != 2 else RobotSpec.paper()
+    robot = (
+        RobotSpec(f"bench_{n}link", nominal, nominal, ControllerSpec(alpha=(2.0,) * n, W=(1.0,) * n))
+        if n != 2
+        else RobotSpec.paper()
+    )
     config = GenerateConfig(n=n, robot=robot, fold=False)
     base = cache_dir("chattering", f"n{n}-{input_hash(config)[:16]}")
     folder = base / f"n{n}"
@@ -72,14 +82,16 @@ def _library(nominal: PlanarChain):
 def robots() -> dict:
     """The two benchmark robots as (nominal, actual, case, tau_limit)."""
     six_nom = PlanarChain.uniform(6, l=0.4, m=1.0, g=9.81)
-    six_act = PlanarChain(l=six_nom.l, m=[1.2 * m for m in six_nom.m], lc=six_nom.lc, I=[1.2 * i for i in six_nom.I],
-                          g=9.81)
-    return {"paper 2-link": (PlanarChain.paper_nominal(), PlanarChain.paper_actual(), Case.paper(2), 200.0),
-            "6-link": (six_nom, six_act, Case.paper(6), 200.0)}
+    six_act = PlanarChain(
+        l=six_nom.l, m=[1.2 * m for m in six_nom.m], lc=six_nom.lc, I=[1.2 * i for i in six_nom.I], g=9.81
+    )
+    return {
+        "paper 2-link": (PlanarChain.paper_nominal(), PlanarChain.paper_actual(), Case.paper(2), 200.0),
+        "6-link": (six_nom, six_act, Case.paper(6), 200.0),
+    }
 
 
-def run_loop(lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, lag=2e-3, tau_limit=200.0,
-             substeps=2):
+def run_loop(lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, lag=2e-3, tau_limit=200.0, substeps=2):
     """One sampled closed loop with the actuator lag; returns (t, q, qd, tau_cmd, tau_a) arrays."""
     n = nominal.n
     if law == "adaptive":
@@ -138,8 +150,7 @@ class _AdaptiveStep:
 
     def step(self, q, qd, qdd, q_ref, qd_ref, qdd_ref, dt):
         inp = self.t.input()
-        for name, v in (("q", q), ("qd", qd), ("qdd", qdd), ("q_ref", q_ref), ("qd_ref", qd_ref),
-                        ("qdd_ref", qdd_ref)):
+        for name, v in (("q", q), ("qd", qd), ("qdd", qdd), ("q_ref", q_ref), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)):
             getattr(inp, name)[:] = np.asarray(v, float).tolist()
         tau = self.t.array()
         self.lib.check("adaptive_step", self.lib.fn("adaptive_step")(self.a, inp, dt, tau))
@@ -161,8 +172,14 @@ def metrics(t, Q, QD, TC, TA, case, t_ss=5.0) -> dict:
     hf = float(P[fr > 10.0].sum() / total) if total > 0 else 0.0
     e_ss = np.abs(Q[ss] - qr[ss]).max(axis=0)
     work = float(np.sum(np.abs(TA * QD)) * Ts)
-    return {"ss_max_e": float(e_ss.max()), "ss_max_e_joint": e_ss.tolist(), "tv_per_s": tv, "hf_share": hf,
-            "peak_tau": float(np.abs(TC).max()), "work": work}
+    return {
+        "ss_max_e": float(e_ss.max()),
+        "ss_max_e_joint": e_ss.tolist(),
+        "tv_per_s": tv,
+        "hf_share": hf,
+        "peak_tau": float(np.abs(TC).max()),
+        "work": work,
+    }
 
 
 def designed_gains(nominal, actual, case, margin=1.2, T=10.0) -> dict:
@@ -178,12 +195,26 @@ def designed_gains(nominal, actual, case, margin=1.2, T=10.0) -> dict:
     kp, kv = [a * a for a in alpha], [2 * a for a in alpha]
     th0 = rigid_base(nominal)
     lo, hi = default_bounds(th0)
-    adaptive = dict(c=alpha, k=[10.0] * n, ks=[0.0] * n, phi=[0.05] * n, tau_max=[0.0] * n,
-                    gamma=[5.0] * th0.size, lo=list(lo), hi=list(hi), theta0=list(th0))
+    adaptive = dict(
+        c=alpha,
+        k=[10.0] * n,
+        ks=[0.0] * n,
+        phi=[0.05] * n,
+        tau_max=[0.0] * n,
+        gamma=[5.0] * th0.size,
+        lo=list(lo),
+        hi=list(hi),
+        theta0=list(th0),
+    )
     dsmc = dict(kp=kp, kv=kv, w=list(wl))
-    return {"dsmc": dsmc, "smc-sat": dict(c=alpha, w=list(wc), phi=[0.05] * n), "sta": dict(c=alpha, kv=list(k1),
-            w=list(k2), kp=[0.0] * n), "sta-ss": dict(c=alpha, kv=list(k1s), w=list(k2s), kp=[0.0] * n),
-            "ct": dict(kp=kp, kv=kv, w=[0.0] * n), "adaptive": adaptive}
+    return {
+        "dsmc": dsmc,
+        "smc-sat": dict(c=alpha, w=list(wc), phi=[0.05] * n),
+        "sta": dict(c=alpha, kv=list(k1), w=list(k2), kp=[0.0] * n),
+        "sta-ss": dict(c=alpha, kv=list(k1s), w=list(k2s), kp=[0.0] * n),
+        "ct": dict(kp=kp, kv=kv, w=[0.0] * n),
+        "adaptive": adaptive,
+    }
 
 
 def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
@@ -201,15 +232,25 @@ def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
             pub = dict(g["dsmc"], w=[1.0, 3.0])
             runs.insert(1, ("dsmc lyapunov", "dsmc", "lyapunov", pub, "published W = [1, 3]"))
         for lbl, law, rd, gains, src in runs:
-            row = {"robot": rname, "law": lbl, "gains": src, "lag_s": lag, "Ts": Ts,
-                   "tau_limit": tau_limit if tau_limit is not None else tlim,
-                   "params": {k: [float(v) for v in vs] for k, vs in gains.items()}}
+            row = {
+                "robot": rname,
+                "law": lbl,
+                "gains": src,
+                "lag_s": lag,
+                "Ts": Ts,
+                "tau_limit": tau_limit if tau_limit is not None else tlim,
+                "params": {k: [float(v) for v in vs] for k, vs in gains.items()},
+            }
             try:
                 out = run_loop(lib, nom, act, case, law, rd, gains, Ts=Ts, T=T, lag=lag, tau_limit=row["tau_limit"])
                 m = metrics(*out, case)
                 fin = all(math.isfinite(v) for v in (m["ss_max_e"], m["tv_per_s"]))
-                row.update(m, status="ok" if fin and m["ss_max_e"] < 0.5 else
-                           ("lost tracking (steady max|e| >= 0.5 rad)" if fin else "diverged"))
+                row.update(
+                    m,
+                    status="ok"
+                    if fin and m["ss_max_e"] < 0.5
+                    else ("lost tracking (steady max|e| >= 0.5 rad)" if fin else "diverged"),
+                )
             except SmcError as exc:
                 row.update(status=f"error: {exc}")
             rows.append(row)
@@ -227,17 +268,27 @@ def _verdicts(rows) -> list:
         if not rs:
             continue
         best = {k: min(rs, key=lambda r: r[k]) for k in ("ss_max_e", "tv_per_s", "hf_share", "peak_tau", "work")}
-        names = {"ss_max_e": "steady-state error", "tv_per_s": "torque variation", "hf_share": "power above 10 Hz",
-                 "peak_tau": "peak torque", "work": "energy"}
-        lines.append(f"- **{robot}**: " + "; ".join(f"{names[k]}: {b['law']} ({b['gains']}, {_fmt(b[k])})"
-                                                 for k, b in best.items()) + ".")
+        names = {
+            "ss_max_e": "steady-state error",
+            "tv_per_s": "torque variation",
+            "hf_share": "power above 10 Hz",
+            "peak_tau": "peak torque",
+            "work": "energy",
+        }
+        lines.append(
+            f"- **{robot}**: "
+            + "; ".join(f"{names[k]}: {b['law']} ({b['gains']}, {_fmt(b[k])})" for k, b in best.items())
+            + "."
+        )
         d = next((r for r in rs if r["law"] == "dsmc lyapunov" and r["gains"] == "designed"), None)
         for s in (r for r in rs if r["law"] == "sta" and d is not None):
-            lines.append(f"  STA ({s['gains']}) vs the paper's dsmc (lyapunov, designed W): "
-                         f"steady max|e| {_fmt(s['ss_max_e'])} vs "
-                         f"{_fmt(d['ss_max_e'])} rad, TV(tau)/s {_fmt(s['tv_per_s'])} vs {_fmt(d['tv_per_s'])} N m/s "
-                         f"(ratio {_fmt(s['tv_per_s'] / d['tv_per_s'])}), power above 10 Hz {_fmt(s['hf_share'])} vs "
-                         f"{_fmt(d['hf_share'])}.")
+            lines.append(
+                f"  STA ({s['gains']}) vs the paper's dsmc (lyapunov, designed W): "
+                f"steady max|e| {_fmt(s['ss_max_e'])} vs "
+                f"{_fmt(d['ss_max_e'])} rad, TV(tau)/s {_fmt(s['tv_per_s'])} vs {_fmt(d['tv_per_s'])} N m/s "
+                f"(ratio {_fmt(s['tv_per_s'] / d['tv_per_s'])}), power above 10 Hz {_fmt(s['hf_share'])} vs "
+                f"{_fmt(d['hf_share'])}."
+            )
         losers = [k for k in best if best[k]["law"].startswith("dsmc")]
         lost = [names[k] for k in best if k not in losers]
         if lost:
@@ -252,18 +303,26 @@ def write_chattering_report(out, lag=2e-3, Ts=1e-3, T=10.0) -> Path:
     rows = benchmark(lag=lag, Ts=Ts, T=T)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    head = ("| robot | law | gains | steady max abs(e) [rad] | TV(tau)/s [N m/s] | power > 10 Hz | peak abs(tau) [N m] "
-            "| work [J] | status |\n|---|---|---|---|---|---|---|---|---|\n")
-    body = "".join(f"| {r['robot']} | {r['law']} | {r['gains']} | {_fmt(r.get('ss_max_e', '-'))} | "
-                   f"{_fmt(r.get('tv_per_s', '-'))} | {_fmt(r.get('hf_share', '-'))} | {_fmt(r.get('peak_tau', '-'))} | "
-                   f"{_fmt(r.get('work', '-'))} | {r['status']} |\n" for r in rows)
-    md = (f"# Chattering benchmark\n\nSampled generated C controller (Ts = {Ts:g} s), actuator first-order lag "
-          f"{lag * 1e3:g} ms and torque limit, {T:g} s, steady window t >= 5 s (derive/studies/chattering.py, "
-          "docs/laws.md).\n\n"
-          + head + body + "\n## Who wins on what\n\n" + "\n".join(_verdicts(rows)) + "\n")
+    head = (
+        "| robot | law | gains | steady max abs(e) [rad] | TV(tau)/s [N m/s] | power > 10 Hz | peak abs(tau) [N m] "
+        "| work [J] | status |\n|---|---|---|---|---|---|---|---|---|\n"
+    )
+    body = "".join(
+        f"| {r['robot']} | {r['law']} | {r['gains']} | {_fmt(r.get('ss_max_e', '-'))} | "
+        f"{_fmt(r.get('tv_per_s', '-'))} | {_fmt(r.get('hf_share', '-'))} | {_fmt(r.get('peak_tau', '-'))} | "
+        f"{_fmt(r.get('work', '-'))} | {r['status']} |\n"
+        for r in rows
+    )
+    md = (
+        f"# Chattering benchmark\n\nSampled generated C controller (Ts = {Ts:g} s), actuator first-order lag "
+        f"{lag * 1e3:g} ms and torque limit, {T:g} s, steady window t >= 5 s (derive/studies/chattering.py, "
+        "docs/laws.md).\n\n" + head + body + "\n## Who wins on what\n\n" + "\n".join(_verdicts(rows)) + "\n"
+    )
     with atomic_file(out / "chattering.md") as tmp:
         tmp.write_text(md, encoding="utf-8")
     with atomic_file(out / "chattering.json") as tmp:
-        tmp.write_text(json.dumps({"lag_s": lag, "Ts": Ts, "T": T, "rows": rows}, indent=1, sort_keys=True) + "\n",
-                       encoding="utf-8")
+        tmp.write_text(
+            json.dumps({"lag_s": lag, "Ts": Ts, "T": T, "rows": rows}, indent=1, sort_keys=True) + "\n",
+            encoding="utf-8",
+        )
     return out

@@ -13,6 +13,7 @@ only when a scheduler is asked for.  Results come back in the order the chunks w
 whatever order the workers finish them in, so a study gives the same numbers on any number
 of workers.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -97,8 +98,9 @@ def chunk_size(items: int, threads: int, min_chunks: int = 20) -> int:
     return max(1, math.ceil(items / chunks))
 
 
-def run_chunks(client, fn: Callable, chunks: Sequence[Sequence], *args, progress: Callable | None = None,
-               total: int | None = None) -> list:
+def run_chunks(
+    client, fn: Callable, chunks: Sequence[Sequence], *args, progress: Callable | None = None, total: int | None = None
+) -> list:
     """``[fn(*args, chunk) for chunk in chunks]`` on the cluster, in the order of ``chunks``.
 
     ``progress(done, total)`` is called as chunks finish (``done`` counts items).

@@ -8,6 +8,7 @@ case at two step sizes (chattering of a discontinuous law grows as dt shrinks). 
 invariance, and which of the paper's claims the numbers support) and PNG figures (torques
 side by side with a zoom on the switching, phase planes).
 """
+
 from __future__ import annotations
 
 import json
@@ -17,13 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_dir
-from .figures import pyplot, save_png
 from ..model.chain import RobotSpec
 from ..sim.csim import simulate_c
-from .design import condition_bound
 from ..sim.metrics import case_metrics, hf_power_share, total_variation_per_second
 from ..sim.reference import Case, SimResult
 from .defaults import describe_case, plant_label, robot_case
+from .design import condition_bound
+from .figures import pyplot, save_png
 from .sliding import ideal_sliding_trajectory
 
 __all__ = ["CONTROLLERS", "run_compare", "write_compare_report"]
@@ -49,8 +50,14 @@ def designed_W(robot: RobotSpec, law: str, reading: str, margin: float = 1.2) ->
         return None
     cond = "conventional" if law.startswith("smc-") else reading
     gain = robot.controller.c_eff if law.startswith("smc-") else robot.controller.alpha
-    wb = condition_bound(robot.nominal, [("actual", robot.actual)], robot_case(robot).case, gain, cond,
-                         friction=robot.controller.friction_compensation)
+    wb = condition_bound(
+        robot.nominal,
+        [("actual", robot.actual)],
+        robot_case(robot).case,
+        gain,
+        cond,
+        friction=robot.controller.friction_compensation,
+    )
     return [float(w) for w in wb.propose(margin)]
 
 
@@ -88,17 +95,19 @@ def _entry(runs: dict, case: Case, law: str, alpha, c, W) -> dict:
         "tv_tau_per_s": {str(dt): [float(v) for v in total_variation_per_second(r.t, r.tau)] for dt, r in runs.items()},
         "hf_share_above_10Hz": {str(dt): [float(v) for v in hf_power_share(r.t, r.tau)] for dt, r in runs.items()},
         "max_abs_tau": [float(v) for v in np.abs(coarse.tau).max(axis=0)],
-        "rms_tau": [float(v) for v in np.sqrt(np.mean(coarse.tau ** 2, axis=0))],
+        "rms_tau": [float(v) for v in np.sqrt(np.mean(coarse.tau**2, axis=0))],
         "invariance_max_abs_e_minus_ideal_rad": [float(v) for v in np.abs(e - ideal).max(axis=0)],
         "corr_tau_sw_with_minus_d_5_10s": corr,
         "abs_s_at_t0": [float(v) for v in np.abs(coarse.s[0])],
-        "max_abs_dq_fine_vs_coarse": float(np.abs(fine.q[::int(round(DT_COARSE / DT_FINE))] - coarse.q).max()),
+        "max_abs_dq_fine_vs_coarse": float(np.abs(fine.q[:: int(round(DT_COARSE / DT_FINE))] - coarse.q).max()),
     }
 
 
-ENGINE_TEXT = {"c": "compiled C engine, RK4",
-               "mujoco": "MuJoCo engine (the generated step sampled at 1/dt with a zero-order hold on MuJoCo's "
-                         "exported [actual] plant, ideal sensor, MuJoCo RK4)"}
+ENGINE_TEXT = {
+    "c": "compiled C engine, RK4",
+    "mujoco": "MuJoCo engine (the generated step sampled at 1/dt with a zero-order hold on MuJoCo's "
+    "exported [actual] plant, ideal sensor, MuJoCo RK4)",
+}
 
 
 def _engine_run(engine: str, robot: RobotSpec, encoder: dict | None = None):
@@ -110,8 +119,8 @@ def _engine_run(engine: str, robot: RobotSpec, encoder: dict | None = None):
             raise ValueError("encoder-only runs need the MuJoCo engine (the C engine has no estimator)")
 
         def run_c(nominal, actual, alpha, W, reading, **kw):
-            return simulate_c(nominal, actual, alpha, W, reading, friction=robot.controller.friction_compensation,
-                              **kw)
+            return simulate_c(nominal, actual, alpha, W, reading, friction=robot.controller.friction_compensation, **kw)
+
         return run_c
     if engine != "mujoco":
         raise ValueError(f"unknown engine {engine!r} (c or mujoco)")
@@ -127,17 +136,22 @@ def _engine_run(engine: str, robot: RobotSpec, encoder: dict | None = None):
         est = encoder.get("estimator", "eso")
 
         def extra(dt):
-            e = estimator_fields(est, encoder["counts_per_rev"], robot.controller.alpha, 1.0 / dt, delay) \
-                if isinstance(est, str) else est
+            e = (
+                estimator_fields(est, encoder["counts_per_rev"], robot.controller.alpha, 1.0 / dt, delay)
+                if isinstance(est, str)
+                else est
+            )
             return {"sensor": sensor, "estimator": e}
 
     def run(nominal, actual, alpha, W, reading, **kw):
         return simulate_mujoco(robot, alpha, W, reading, plant=plant, **extra(kw["dt"]), **kw)
+
     return run
 
 
-def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: str = "c",
-                encoder: dict | None = None) -> dict:
+def run_compare(
+    robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: str = "c", encoder: dict | None = None
+) -> dict:
     """Every controller at both W sets and both step sizes; returns results and the runs.
     ``engine``: ``c`` (the continuous loop of the compiled library) or ``mujoco``; ``encoder``:
     encoder-only runs on MuJoCo (:func:`_engine_run`)."""
@@ -154,14 +168,27 @@ def run_compare(robot: RobotSpec, margin: float = 1.2, T: float = 10.0, engine: 
             if W is None and wname == "designed":
                 continue
             Wr = published if W is None else W
-            runs = {dt: sim(robot.nominal, robot.actual, alpha, Wr, reading, dt=dt, T=T, case=case,
-                                   law=law, c=c, phi=phi) for dt in (DT_COARSE, DT_FINE)}
+            runs = {
+                dt: sim(robot.nominal, robot.actual, alpha, Wr, reading, dt=dt, T=T, case=case, law=law, c=c, phi=phi)
+                for dt in (DT_COARSE, DT_FINE)
+            }
             key = f"{label} @ {wname} W"
-            results[key] = {"controller": label, "law": law, "reading": reading, "W_set": wname,
-                            **_entry(runs, case, law, alpha, c, Wr if law != "ct" else None)}
+            results[key] = {
+                "controller": label,
+                "law": law,
+                "reading": reading,
+                "W_set": wname,
+                **_entry(runs, case, law, alpha, c, Wr if law != "ct" else None),
+            }
             runs_all[key] = runs
-    return {"results": results, "runs": runs_all, "case": case, "alpha": alpha, "engine": engine,
-            "signal": next(iter(runs_all.values()))[DT_COARSE].meta.get("signal") if encoder is not None else None}
+    return {
+        "results": results,
+        "runs": runs_all,
+        "case": case,
+        "alpha": alpha,
+        "engine": engine,
+        "signal": next(iter(runs_all.values()))[DT_COARSE].meta.get("signal") if encoder is not None else None,
+    }
 
 
 def _claims(results: dict) -> list:
@@ -172,40 +199,65 @@ def _claims(results: dict) -> list:
     ds = [k for k in R if R[k]["law"] == "dsmc"]
     hf_ds = max(max(R[k]["hf_share_above_10Hz"][fine]) for k in ds)
     hf_sgn = max(max(R[k]["hf_share_above_10Hz"][fine]) for k in R if R[k]["law"] == "smc-sgn")
-    out.append({"claim": "The dynamic sliding mode's torque is chattering-free (sec. 3, Figs. 3-4).",
-                "evidence": f"share of tau's power above 10 Hz at dt = {fine} s: dynamic SMC at most {hf_ds:.2g}; "
-                            f"conventional sgn-SMC up to {hf_sgn:.2g}.",
-                "supported": bool(hf_ds < 1e-3 and hf_ds < hf_sgn)})
+    out.append(
+        {
+            "claim": "The dynamic sliding mode's torque is chattering-free (sec. 3, Figs. 3-4).",
+            "evidence": f"share of tau's power above 10 Hz at dt = {fine} s: dynamic SMC at most {hf_ds:.2g}; "
+            f"conventional sgn-SMC up to {hf_sgn:.2g}.",
+            "supported": bool(hf_ds < 1e-3 and hf_ds < hf_sgn),
+        }
+    )
     tv = [(R[k]["tv_tau_per_s"][coarse], R[k]["tv_tau_per_s"][fine]) for k in R if R[k]["law"] == "smc-sgn"]
     grow = all(max(f) > 1.5 * max(c_) for c_, f in tv)
-    out.append({"claim": "A discontinuous sgn law chatters, and its chattering grows as the step shrinks (sec. 2).",
-                "evidence": "TV(tau) per second of smc-sgn at dt = 1e-3 / 1e-4 s: " + "; ".join(
-                    f"[{', '.join(f'{x:.3g}' for x in c_)}] / [{', '.join(f'{x:.3g}' for x in f)}]" for c_, f in tv),
-                "supported": bool(grow)})
+    out.append(
+        {
+            "claim": "A discontinuous sgn law chatters, and its chattering grows as the step shrinks (sec. 2).",
+            "evidence": "TV(tau) per second of smc-sgn at dt = 1e-3 / 1e-4 s: "
+            + "; ".join(
+                f"[{', '.join(f'{x:.3g}' for x in c_)}] / [{', '.join(f'{x:.3g}' for x in f)}]" for c_, f in tv
+            ),
+            "supported": bool(grow),
+        }
+    )
     inv_ds = {k: max(R[k]["invariance_max_abs_e_minus_ideal_rad"]) for k in ds}
     inv_ds_designed = [v for k, v in inv_ds.items() if R[k]["W_set"] == "designed"]
     inv_smc = [max(R[k]["invariance_max_abs_e_minus_ideal_rad"]) for k in R if R[k]["law"].startswith("smc-")]
-    out.append({"claim": "No reaching phase: the error follows the sliding surface from the initial state (global "
-                         "invariance, Fig. 5).",
-                "evidence": "max |e - e_ideal| [rad]: " + "; ".join(f"{k}: {v:.3g}" for k, v in inv_ds.items()) +
-                            f"; conventional laws: {min(inv_smc):.3g} to {max(inv_smc):.3g}. With z(t0) = 0 the "
-                            "surface does not pass through the initial state of an uncertain plant: "
-                            "S(t0) = H0^-1 phi(t0), measured |S(t0)| = [" +
-                            ", ".join(f"{x:.3g}" for x in R[ds[0]]["abs_s_at_t0"]) + "], so a reaching phase "
-                            "remains (it vanishes only if z(t0) = H0^-1 phi(t0), which needs the unknown plant).",
-                "supported": bool(inv_ds_designed and max(inv_ds_designed) < 0.05)})
+    out.append(
+        {
+            "claim": "No reaching phase: the error follows the sliding surface from the initial state (global "
+            "invariance, Fig. 5).",
+            "evidence": "max |e - e_ideal| [rad]: "
+            + "; ".join(f"{k}: {v:.3g}" for k, v in inv_ds.items())
+            + f"; conventional laws: {min(inv_smc):.3g} to {max(inv_smc):.3g}. With z(t0) = 0 the "
+            "surface does not pass through the initial state of an uncertain plant: "
+            "S(t0) = H0^-1 phi(t0), measured |S(t0)| = ["
+            + ", ".join(f"{x:.3g}" for x in R[ds[0]]["abs_s_at_t0"])
+            + "], so a reaching phase "
+            "remains (it vanishes only if z(t0) = H0^-1 phi(t0), which needs the unknown plant).",
+            "supported": bool(inv_ds_designed and max(inv_ds_designed) < 0.05),
+        }
+    )
     pub = [k for k in ds if R[k]["W_set"] == "published"]
     met = [bool(R[k]["requirements_met"]["steady_abs_e"] and R[k]["requirements_met"]["steady_abs_ed"]) for k in pub]
-    out.append({"claim": "With W = [1, 3] the tracking requirements are met (Fig. 2: steady |e| < 0.005 rad, "
-                         "|e'| < 0.1 rad/s).",
-                "evidence": "; ".join(f"{k}: steady max |e| = [{', '.join(f'{x:.3g}' for x in R[k]['steady_max_abs_e_rad'])}]"
-                                      for k in pub),
-                "supported": bool(all(met))})
+    out.append(
+        {
+            "claim": "With W = [1, 3] the tracking requirements are met (Fig. 2: steady |e| < 0.005 rad, "
+            "|e'| < 0.1 rad/s).",
+            "evidence": "; ".join(
+                f"{k}: steady max |e| = [{', '.join(f'{x:.3g}' for x in R[k]['steady_max_abs_e_rad'])}]" for k in pub
+            ),
+            "supported": bool(all(met)),
+        }
+    )
     corr = [(k, R[k]["corr_tau_sw_with_minus_d_5_10s"]) for k in ds]
-    out.append({"claim": "tau_sw takes the form of the matched disturbance with opposite sign (Fig. 4).",
-                "evidence": "correlation of tau_sw with -d over [5, 10] s: " + "; ".join(
-                    f"{k}: [{', '.join('—' if v is None else f'{v:.2f}' for v in cs)}]" for k, cs in corr),
-                "supported": bool(all(v is not None and v > 0.9 for _, cs in corr for v in cs))})
+    out.append(
+        {
+            "claim": "tau_sw takes the form of the matched disturbance with opposite sign (Fig. 4).",
+            "evidence": "correlation of tau_sw with -d over [5, 10] s: "
+            + "; ".join(f"{k}: [{', '.join('—' if v is None else f'{v:.2f}' for v in cs)}]" for k, cs in corr),
+            "supported": bool(all(v is not None and v > 0.9 for _, cs in corr for v in cs)),
+        }
+    )
     return out
 
 
@@ -269,43 +321,67 @@ def _f(v, d=3):
 
 def _markdown(data: dict) -> str:
     R = data["results"]
-    lines = [f"# Controller family on {data['plant']}", "",
-             f"{data['plant']}, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
-             f"phi = {data['phi']}), {data['case_text']}, "
-             + (ENGINE_TEXT["mujoco"].replace("ideal sensor", "encoder only: the controller sees " + data["signal"])
-                if data.get("signal") else ENGINE_TEXT[data.get('engine', 'c')]) + f" at dt = {DT_COARSE} s "
-             f"(accuracy, effort, invariance) and {DT_FINE} s (chattering, second column). Designed W: "
-             f"{data['margin']} x the sliding condition of each law for this robot and case with a worst-case "
-             "disturbance (`smcgen design`).", "",
-             "| controller | W | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | settling 5 % [s] | "
-             f"TV(tau)/s dt={DT_COARSE} | TV(tau)/s dt={DT_FINE} | HF share dt={DT_COARSE} | HF share dt={DT_FINE} | "
-             "RMS tau [N m] | max \\|e − e_ideal\\| [rad] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for k, r in R.items():
+    lines = [
+        f"# Controller family on {data['plant']}",
+        "",
+        f"{data['plant']}, alpha = {data['alpha']} (Kv = 2 alpha, Kp = alpha^2; conventional laws: c = alpha, "
+        f"phi = {data['phi']}), {data['case_text']}, "
+        + (
+            ENGINE_TEXT["mujoco"].replace("ideal sensor", "encoder only: the controller sees " + data["signal"])
+            if data.get("signal")
+            else ENGINE_TEXT[data.get("engine", "c")]
+        )
+        + f" at dt = {DT_COARSE} s "
+        f"(accuracy, effort, invariance) and {DT_FINE} s (chattering, second column). Designed W: "
+        f"{data['margin']} x the sliding condition of each law for this robot and case with a worst-case "
+        "disturbance (`smcgen design`).",
+        "",
+        "| controller | W | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | settling 5 % [s] | "
+        f"TV(tau)/s dt={DT_COARSE} | TV(tau)/s dt={DT_FINE} | HF share dt={DT_COARSE} | HF share dt={DT_FINE} | "
+        "RMS tau [N m] | max \\|e − e_ideal\\| [rad] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in R.values():
         j = lambda xs: ", ".join(_f(x) for x in xs)  # noqa: E731
         W = "—" if r["W"] is None else "[" + ", ".join(_f(w, 4) for w in r["W"]) + "]"
-        lines.append(f"| {r['controller']} ({r['W_set']}) | {W} | {j(r['steady_max_abs_e_rad'])} | "
-                     f"{j(r['steady_max_abs_ed_rad_s'])} | {j(r['settling_pct5_s'])} | "
-                     f"{j(r['tv_tau_per_s'][str(DT_COARSE)])} | {j(r['tv_tau_per_s'][str(DT_FINE)])} | "
-                     f"{j(r['hf_share_above_10Hz'][str(DT_COARSE)])} | {j(r['hf_share_above_10Hz'][str(DT_FINE)])} | "
-                     f"{j(r['rms_tau'])} | {j(r['invariance_max_abs_e_minus_ideal_rad'])} |")
-    lines += ["", "## The paper's claims against these numbers", "", "| claim | supported? | evidence |",
-              "|---|---|---|"]
+        lines.append(
+            f"| {r['controller']} ({r['W_set']}) | {W} | {j(r['steady_max_abs_e_rad'])} | "
+            f"{j(r['steady_max_abs_ed_rad_s'])} | {j(r['settling_pct5_s'])} | "
+            f"{j(r['tv_tau_per_s'][str(DT_COARSE)])} | {j(r['tv_tau_per_s'][str(DT_FINE)])} | "
+            f"{j(r['hf_share_above_10Hz'][str(DT_COARSE)])} | {j(r['hf_share_above_10Hz'][str(DT_FINE)])} | "
+            f"{j(r['rms_tau'])} | {j(r['invariance_max_abs_e_minus_ideal_rad'])} |"
+        )
+    lines += [
+        "",
+        "## The paper's claims against these numbers",
+        "",
+        "| claim | supported? | evidence |",
+        "|---|---|---|",
+    ]
     for c in data["claims"]:
         lines.append(f"| {c['claim']} | {'yes' if c['supported'] else '**no**'} | {c['evidence']} |")
     lines += ["", "Figures: " + ", ".join(f"`{f}`" for f in data["figures"]), ""]
     return "\n".join(lines)
 
 
-def write_compare_report(out_dir: Path | str, robot: RobotSpec, margin: float = 1.2, engine: str = "c",
-                         encoder: dict | None = None) -> Path:
+def write_compare_report(
+    out_dir: Path | str, robot: RobotSpec, margin: float = 1.2, engine: str = "c", encoder: dict | None = None
+) -> Path:
     """Run everything and write ``out_dir`` atomically."""
     res = run_compare(robot, margin, engine=engine, encoder=encoder)
     dc = robot_case(robot)
-    data = {"robot": robot.name, "plant": plant_label(robot),
-            "case_text": "; ".join(ln.strip() for ln in describe_case(dc, robot)), "alpha": res["alpha"],
-            "phi": list(robot.controller.phi_eff), "margin": margin, "dt": [DT_COARSE, DT_FINE], "engine": engine,
-            "results": res["results"], **({"signal": res["signal"]} if res.get("signal") else {})}
+    data = {
+        "robot": robot.name,
+        "plant": plant_label(robot),
+        "case_text": "; ".join(ln.strip() for ln in describe_case(dc, robot)),
+        "alpha": res["alpha"],
+        "phi": list(robot.controller.phi_eff),
+        "margin": margin,
+        "dt": [DT_COARSE, DT_FINE],
+        "engine": engine,
+        "results": res["results"],
+        **({"signal": res["signal"]} if res.get("signal") else {}),
+    }
     data["claims"] = _claims(res["results"])
     with atomic_dir(out_dir) as tmp:
         data["figures"] = _figures(res, tmp)

@@ -18,6 +18,7 @@ metre.  Without a ``[case]``, :func:`robot_case` therefore returns
 
 :func:`describe_case` says all of this in a few lines, which ``simulate`` and ``design`` print.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,8 +30,16 @@ from ..model.chain import PlanarChain, RobotSpec
 from ..model.dynamics import derive_dynamics
 from ..sim.reference import Case
 
-__all__ = ["DISTURBANCE_FRACTION", "LIMIT_MARGIN", "DefaultCase", "is_paper_robot", "robot_case",
-           "torque_scale", "describe_case", "plant_label"]
+__all__ = [
+    "DISTURBANCE_FRACTION",
+    "LIMIT_MARGIN",
+    "DefaultCase",
+    "is_paper_robot",
+    "robot_case",
+    "torque_scale",
+    "describe_case",
+    "plant_label",
+]
 
 #: The default disturbance bound as a fraction of each joint's torque scale (:func:`torque_scale`).
 DISTURBANCE_FRACTION = 0.1
@@ -68,8 +77,7 @@ class DefaultCase:
 
 def is_paper_robot(robot: RobotSpec) -> bool:
     """The paper's arm: Table A's nominal and actual columns (any name, any controller)."""
-    return (robot.n == 2 and robot.nominal == PlanarChain.paper_nominal()
-            and robot.actual == PlanarChain.paper_actual())
+    return robot.n == 2 and robot.nominal == PlanarChain.paper_nominal() and robot.actual == PlanarChain.paper_actual()
 
 
 def _limits(robot: RobotSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -141,8 +149,7 @@ def robot_case(robot: RobotSpec, fraction: float = DISTURBANCE_FRACTION) -> Defa
     a = np.array([0.2 * (-1) ** k for k in range(n)])
     amp = np.minimum.reduce([np.abs(a), 0.8 * room, 0.5 * vel / omega])
     a = np.sign(a) * amp
-    base = Case(c=tuple(float(v) for v in c), a=tuple(float(v) for v in a), D=(0.0,) * n, omega=omega,
-                omega_d=omega)
+    base = Case(c=tuple(float(v) for v in c), a=tuple(float(v) for v in a), D=(0.0,) * n, omega=omega, omega_d=omega)
     scale, kind = torque_scale(robot, base)
     from ..model.urdf import _decimal_clean
 
@@ -167,21 +174,30 @@ def describe_case(dc: DefaultCase, robot: RobotSpec) -> list[str]:
     """Lines saying which case runs and, for the scaled one, how it was chosen."""
     c = dc.case
     if dc.source == "file":
-        return [f"case: the robot file's [case]: q_d = {_fmt(c.c)} + {_fmt(c.a)} sin({c.omega:g} t) rad, "
-                f"disturbance {_fmt(c.D)} sin({c.omega_d:g} t) N m"]
+        return [
+            f"case: the robot file's [case]: q_d = {_fmt(c.c)} + {_fmt(c.a)} sin({c.omega:g} t) rad, "
+            f"disturbance {_fmt(c.D)} sin({c.omega_d:g} t) N m"
+        ]
     if dc.source == "paper":
-        return ["case: the paper's (q_d = [1, 1] + [0.2, -0.2] sin(pi t) rad, disturbance 0.5 sin(pi t) N m "
-                "on every joint)"]
-    lines = [f"case (no [case] in the robot file; scaled to robot '{robot.name}'): q_d = {_fmt(c.c)} + "
-             f"{_fmt(c.a)} sin({c.omega:.4g} t) rad, "
-             f"{'inside the joint limits' if robot.limits else 'around q = 0 (no [limits])'}; "
-             f"gravity torque at its centre |G| = {_fmt(dc.hold)} N m"
-             + (f" (effort limits {_fmt(robot.controller.tau_max)} N m)" if robot.controller.tau_max else "")]
+        return [
+            "case: the paper's (q_d = [1, 1] + [0.2, -0.2] sin(pi t) rad, disturbance 0.5 sin(pi t) N m on every joint)"
+        ]
+    lines = [
+        f"case (no [case] in the robot file; scaled to robot '{robot.name}'): q_d = {_fmt(c.c)} + "
+        f"{_fmt(c.a)} sin({c.omega:.4g} t) rad, "
+        f"{'inside the joint limits' if robot.limits else 'around q = 0 (no [limits])'}; "
+        f"gravity torque at its centre |G| = {_fmt(dc.hold)} N m"
+        + (f" (effort limits {_fmt(robot.controller.tau_max)} N m)" if robot.controller.tau_max else "")
+    ]
     kinds = sorted(set(dc.scale_kind))
     what = " / ".join(kinds)
     if robot.controller.tau_max is not None and np.any(dc.hold > np.asarray(robot.controller.tau_max)):
-        lines.append("  warning: the gravity torque at the centre exceeds an effort limit: give a [case] around a "
-                     "pose the arm can hold")
-    lines.append(f"  disturbance d = D sin({c.omega_d:.4g} t), D = {dc.fraction:g} x the joint's "
-                 f"{what} torque {_fmt(dc.scale)} N m = {_fmt(c.D)} N m (give a [case] to choose another)")
+        lines.append(
+            "  warning: the gravity torque at the centre exceeds an effort limit: give a [case] around a "
+            "pose the arm can hold"
+        )
+    lines.append(
+        f"  disturbance d = D sin({c.omega_d:.4g} t), D = {dc.fraction:g} x the joint's "
+        f"{what} torque {_fmt(dc.scale)} N m = {_fmt(c.D)} N m (give a [case] to choose another)"
+    )
     return lines

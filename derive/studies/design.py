@@ -56,6 +56,7 @@ a worst case :math:`|d_j| \le \bar D_j`, :math:`|\dot d_j| \le \dot D_j`; the un
 a box of link parameters (explicit actual values, or intervals) whose corners and random
 samples are all evaluated.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -66,13 +67,21 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from ..codegen.plant import inverse_dynamics, mass_matrix
 from ..model.chain import FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, PlanarChain, RobotError, param_count
 from ..model.dynamics import derive_dynamics
-from ..codegen.plant import inverse_dynamics, mass_matrix
 from .sliding import ideal_error, ideal_error_scalar
 
-__all__ = ["ideal_error", "settling_time_ideal", "alpha_for_settling", "UncertaintyBox", "WBound",
-           "condition_bound", "design_W", "sliding_trajectory"]
+__all__ = [
+    "ideal_error",
+    "settling_time_ideal",
+    "alpha_for_settling",
+    "UncertaintyBox",
+    "WBound",
+    "condition_bound",
+    "design_W",
+    "sliding_trajectory",
+]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -218,7 +227,7 @@ def sliding_trajectory(case, alpha, t, q0=None, qd0=None):
     t = np.asarray(t, float)
     qr, qr_d, qr_dd = case.reference(t)
     w = case.omega
-    qr_ddd = -np.asarray(case.a) * w ** 3 * np.cos(w * t.reshape(-1, 1))
+    qr_ddd = -np.asarray(case.a) * w**3 * np.cos(w * t.reshape(-1, 1))
     e0 = q0 - qr[0]
     ed0 = qd0 - qr_d[0]
     e, ed, edd, eddd = ideal_error(t - t[0], e0, ed0, alpha)
@@ -232,11 +241,11 @@ def first_order_trajectory(case, c, t, q0=None, qd0=None):
     t = np.asarray(t, float)
     qr, qr_d, qr_dd = case.reference(t)
     w = case.omega
-    qr_ddd = -np.asarray(case.a) * w ** 3 * np.cos(w * t.reshape(-1, 1))
+    qr_ddd = -np.asarray(case.a) * w**3 * np.cos(w * t.reshape(-1, 1))
     c = np.asarray(c, float)
     e0 = q0 - qr[0]
     ex = e0 * np.exp(-c * (t - t[0]).reshape(-1, 1))
-    return qr + ex, qr_d - c * ex, qr_dd + c * c * ex, qr_ddd - c ** 3 * ex
+    return qr + ex, qr_d - c * ex, qr_dd + c * c * ex, qr_ddd - c**3 * ex
 
 
 _BOUND_CACHE: dict = {}
@@ -268,8 +277,9 @@ def _bound_function(n: int) -> ca.Function:
     p0, pa = sym("p0", param_count(n)), sym("pa", param_count(n))
     zero = ca.SX.zeros(n)
     # the rigid-body mismatch: friction evaluated at zero velocity vanishes (tanh(0) = sgn(0) = 0)
-    phi_r = (inverse_dynamics(model, q, qd, qdd, p0, friction_width=FRICTION_WIDTH, friction_qd=zero)
-             - inverse_dynamics(model, q, qd, qdd, pa, friction_qd=zero))
+    phi_r = inverse_dynamics(model, q, qd, qdd, p0, friction_width=FRICTION_WIDTH, friction_qd=zero) - inverse_dynamics(
+        model, q, qd, qdd, pa, friction_qd=zero
+    )
     # the controller's compensation (smooth sign, at u) minus the plant's friction (sign, at q')
     phi_f = joint_friction(u, p0, n, FRICTION_WIDTH) - joint_friction(qd, pa, n, 0.0)
     fc0 = layout_slices(p0, n)["fc"]
@@ -288,11 +298,23 @@ def _bound_function(n: int) -> ca.Function:
         outs[f"psi_{tag}"] = psi
     H0dot = ca.reshape(ca.jtimes(ca.vec(H0), q, qd), n, n)
     A = -ca.mtimes(ca.mtimes(B, H0dot), B)
-    names = ["dpsi_mismatch", "dpsi_friction", "dpsi_slope", "bphid_mismatch", "bphid_friction", "bphid_slope",
-             "psi_mismatch", "psi_friction"]
-    f = ca.Function("condition_terms", [q, qd, qdd, qddd, u, ud, p0, pa],
-                    [ca.cse(outs[k]) for k in names] + [ca.cse(A), ca.cse(B), ca.cse(H0)],
-                    ["q", "qd", "qdd", "qddd", "u", "ud", "p0", "pa"], names + ["A", "B", "H0"])
+    names = [
+        "dpsi_mismatch",
+        "dpsi_friction",
+        "dpsi_slope",
+        "bphid_mismatch",
+        "bphid_friction",
+        "bphid_slope",
+        "psi_mismatch",
+        "psi_friction",
+    ]
+    f = ca.Function(
+        "condition_terms",
+        [q, qd, qdd, qddd, u, ud, p0, pa],
+        [ca.cse(outs[k]) for k in names] + [ca.cse(A), ca.cse(B), ca.cse(H0)],
+        ["q", "qd", "qdd", "qddd", "u", "ud", "p0", "pa"],
+        names + ["A", "B", "H0"],
+    )
     _BOUND_CACHE[n] = f
     return f
 
@@ -385,9 +407,22 @@ class WBound:
         return margin * kappa * base
 
 
-def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, reading: str = "lyapunov",
-                    T: float = 10.0, dt_eval: float = 0.01, t0: float = 0.0, disturbance: str = "bound",
-                    d_max=None, d_rate=None, q0=None, qd0=None, friction: str = FRICTION_COMPENSATION) -> WBound:
+def condition_bound(
+    nominal: PlanarChain,
+    samples: Sequence,
+    case,
+    alpha,
+    reading: str = "lyapunov",
+    T: float = 10.0,
+    dt_eval: float = 0.01,
+    t0: float = 0.0,
+    disturbance: str = "bound",
+    d_max=None,
+    d_rate=None,
+    q0=None,
+    qd0=None,
+    friction: str = FRICTION_COMPENSATION,
+) -> WBound:
     """Evaluate the sliding condition of ``reading`` along the ideal sliding motion.
 
     Parameters
@@ -453,7 +488,7 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
             dist_abs = np.abs(B) @ Dbar
         else:
             lyap = reading in ("lyapunov", "sta")
-            mis, fri, slo = ((dpsi_m.T, dpsi_f.T, dpsi_s.T) if lyap else (bphid_m.T, bphid_f.T, bphid_s.T))
+            mis, fri, slo = (dpsi_m.T, dpsi_f.T, dpsi_s.T) if lyap else (bphid_m.T, bphid_f.T, bphid_s.T)
             if disturbance == "case":
                 dist = np.einsum("kij,kj->ki", B, ddot) + (np.einsum("kij,kj->ki", A, d) if lyap else 0)
             else:
@@ -462,9 +497,12 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
         slope_max = np.maximum(slope_max, np.abs(slo).max(axis=0))
         signed = mis + fri + (slo if with_slope else 0)
         req = np.abs(signed + dist) if dist is not None else np.abs(signed) + dist_abs
-        comp = {"mismatch": np.abs(mis), "friction": np.abs(fri),
-                "disturbance": np.abs(dist) if dist is not None else dist_abs,
-                "compensation slope": np.abs(slo) if with_slope else np.zeros((N, n))}
+        comp = {
+            "mismatch": np.abs(mis),
+            "friction": np.abs(fri),
+            "disturbance": np.abs(dist) if dist is not None else dist_abs,
+            "compensation slope": np.abs(slo) if with_slope else np.zeros((N, n)),
+        }
         if reading == "paper-literal":
             diag = np.einsum("kii->ki", B)
             req = req / diag
@@ -488,13 +526,33 @@ def condition_bound(nominal: PlanarChain, samples: Sequence, case, alpha, readin
         where.append((lb, float(t[k])))
         worst_series[:, j] = series[lb][:, j]
         terms.append({name: float(parts[lb][name][k, j]) for name in TERMS})
-    return WBound(reading=reading, bound=bound, where=where, per_sample=per_sample, t=t,
-                  worst_series=worst_series, h0=h0_list, r_all=r_all, series=series, terms=terms,
-                  friction=friction, excluded={} if with_slope else {"compensation slope": slope_max})
+    return WBound(
+        reading=reading,
+        bound=bound,
+        where=where,
+        per_sample=per_sample,
+        t=t,
+        worst_series=worst_series,
+        h0=h0_list,
+        r_all=r_all,
+        series=series,
+        terms=terms,
+        friction=friction,
+        excluded={} if with_slope else {"compensation slope": slope_max},
+    )
 
 
-def design_W(nominal: PlanarChain, box: UncertaintyBox, case, alpha, reading: str = "lyapunov",
-             margin: float = 1.2, n_random: int = 200, seed: int = 0, **kw) -> tuple[np.ndarray, WBound]:
+def design_W(
+    nominal: PlanarChain,
+    box: UncertaintyBox,
+    case,
+    alpha,
+    reading: str = "lyapunov",
+    margin: float = 1.2,
+    n_random: int = 200,
+    seed: int = 0,
+    **kw,
+) -> tuple[np.ndarray, WBound]:
     """Propose W = margin x the bound over the box (corners + random samples + explicit)."""
     if not margin >= 1.0:
         raise ValueError(f"margin must be >= 1, got {margin!r}")

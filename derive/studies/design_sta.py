@@ -25,6 +25,7 @@ motion :math:`e = e_0 e^{-ct}`.  What this does not cover: the control-gain mism
 reaching phase.  A margin m > 1 is applied to L before the gains are formed, so the proposed
 gains satisfy the chosen condition strictly for the evaluated L.
 """
+
 from __future__ import annotations
 
 import math
@@ -64,8 +65,10 @@ class StaCheck:
     def text(self, j: int) -> str:
         """One line for joint j (0-based)."""
         verdict = "met" if self.ok[j] else f"FAILS, short by {100 * (1 - self.ratio[j]):.3g} %"
-        return (f"joint {j + 1}: {self.which[j]} needs {self.required[j]:.6g}, "
-                f"has {self.ratio[j] * self.required[j]:.6g} ({verdict})")
+        return (
+            f"joint {j + 1}: {self.which[j]} needs {self.required[j]:.6g}, "
+            f"has {self.ratio[j] * self.required[j]:.6g} ({verdict})"
+        )
 
 
 def sta_check(k1, k2, L, rule: str = "moreno-osorio") -> StaCheck:
@@ -112,7 +115,7 @@ def sta_propose(L, margin: float = 1.2, rule: str = "moreno-osorio") -> tuple[np
     Lm = np.maximum(margin * np.asarray(L, float), 1e-6)
     if rule == "moreno-osorio":
         k1 = 2.0 * np.sqrt(Lm)
-        k2 = 3.0 * Lm + 2.0 * Lm ** 2 / k1 ** 2
+        k2 = 3.0 * Lm + 2.0 * Lm**2 / k1**2
     elif rule == "levant":
         k2 = 2.0 * Lm
         k1 = np.sqrt(4.0 * Lm * (k2 + Lm) / (k2 - Lm))

@@ -15,6 +15,7 @@ imported robot tracks out of the box) both call :func:`run_design`.  It
    bound ``z_max`` from it (:func:`z_max_from_limit`), since a saturated joint otherwise winds
    z up without bound.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,8 +26,7 @@ import numpy as np
 from ..model.chain import RobotSpec, derived_name
 from ..model.dynamics import derive_dynamics
 from .defaults import describe_case, robot_case
-from .design import (TERMS, UncertaintyBox, alpha_for_settling, condition_bound, settling_time_ideal,
-                     sliding_trajectory)
+from .design import TERMS, UncertaintyBox, alpha_for_settling, condition_bound, settling_time_ideal, sliding_trajectory
 
 __all__ = ["DesignResult", "run_design", "z_max_from_limit", "CONDITION_TEXT"]
 
@@ -86,11 +86,27 @@ def z_max_from_limit(robot: RobotSpec, case, alpha, reading: str, T: float = 10.
     return tmax / dmin
 
 
-def run_design(robot: RobotSpec, *, settling: float | None = None, band: float | None = None,
-               band_pct: float | None = None, reading: str | None = None, rel: dict | None = None,
-               ab: dict | None = None, explicit_actual: bool = False, disturbance: str = "bound", d_max=None,
-               d_rate=None, margin: float = 1.2, samples: int = 200, seed: int = 0, T: float = 10.0,
-               dt_eval: float = 0.01, anti_windup: bool = True, name_suffix: str = "_design") -> DesignResult:
+def run_design(
+    robot: RobotSpec,
+    *,
+    settling: float | None = None,
+    band: float | None = None,
+    band_pct: float | None = None,
+    reading: str | None = None,
+    rel: dict | None = None,
+    ab: dict | None = None,
+    explicit_actual: bool = False,
+    disturbance: str = "bound",
+    d_max=None,
+    d_rate=None,
+    margin: float = 1.2,
+    samples: int = 200,
+    seed: int = 0,
+    T: float = 10.0,
+    dt_eval: float = 0.01,
+    anti_windup: bool = True,
+    name_suffix: str = "_design",
+) -> DesignResult:
     """Design the robot's controller and explain it (see the module docstring).
 
     Parameters mirror ``smcgen design``'s options; ``rel`` / ``ab`` are the uncertainty box's
@@ -122,57 +138,92 @@ def run_design(robot: RobotSpec, *, settling: float | None = None, band: float |
         band_text = "±0.005 rad"
         gains_src = "from the robot file"
     ts_ideal = [settling_time_ideal(e0[i], ed0[i], alpha[i], max(bands[i], 1e-12)) for i in range(n)]
-    lines.append(f"gains ({gains_src}): alpha = {_fmt(alpha)}, Kp = alpha^2 = {_fmt(np.square(alpha))}, "
-                 f"Kv = 2 alpha = {_fmt(2 * alpha)}")
-    aimed = (f"aimed for settling time {settling:g} s" if settling is not None
-             else "no settling time asked for (--settling): alpha kept")
-    lines.append(f"{aimed}; the ideal sliding motion from e(t0) = {_fmt(e0)}, e'(t0) = {_fmt(ed0)} settles into "
-                 f"{band_text} at {_fmt(ts_ideal)} s")
+    lines.append(
+        f"gains ({gains_src}): alpha = {_fmt(alpha)}, Kp = alpha^2 = {_fmt(np.square(alpha))}, "
+        f"Kv = 2 alpha = {_fmt(2 * alpha)}"
+    )
+    aimed = (
+        f"aimed for settling time {settling:g} s"
+        if settling is not None
+        else "no settling time asked for (--settling): alpha kept"
+    )
+    lines.append(
+        f"{aimed}; the ideal sliding motion from e(t0) = {_fmt(e0)}, e'(t0) = {_fmt(ed0)} settles into "
+        f"{band_text} at {_fmt(ts_ideal)} s"
+    )
     explicit = (robot.actual,) if (explicit_actual or not (rel or ab)) else ()
     box = UncertaintyBox(robot.nominal, rel=rel, abs=ab, explicit=explicit)
     plants = box.samples(n_random=samples if (rel or ab) else 0, seed=seed)
     friction = ctl.friction_compensation
-    wb = condition_bound(robot.nominal, plants, case, alpha, reading, T=T, dt_eval=dt_eval, disturbance=disturbance,
-                         d_max=d_max, d_rate=d_rate, friction=friction)
+    wb = condition_bound(
+        robot.nominal,
+        plants,
+        case,
+        alpha,
+        reading,
+        T=T,
+        dt_eval=dt_eval,
+        disturbance=disturbance,
+        d_max=d_max,
+        d_rate=d_rate,
+        friction=friction,
+    )
     W_new = wb.propose(margin)
     lines.append(f"condition: {CONDITION_TEXT[reading]}, phi = dH q'' + dM q' + dG + dF + d,")
-    lines.append(f"  evaluated along the ideal sliding motion (q'' = the commanded acceleration) for t in [0, {T:g}] s "
-                 f"every {dt_eval:g} s, time derivatives by CasADi AD,")
+    lines.append(
+        f"  evaluated along the ideal sliding motion (q'' = the commanded acceleration) for t in [0, {T:g}] s "
+        f"every {dt_eval:g} s, time derivatives by CasADi AD,"
+    )
     unc = ", ".join([f"{k} ±{100 * v:g} %" for k, v in rel.items()] + [f"{k} ±{v:g}" for k, v in ab.items()])
-    dist = ("the case's d(t) = D sin(w_d t)" if disturbance == "case" else
-            f"worst case |d| <= {_fmt(d_max if d_max is not None else np.abs(case.D))} N m, "
-            f"|d'| <= {_fmt(d_rate if d_rate is not None else np.abs(case.D) * case.omega_d)} N m/s")
-    lines.append(f"  over {len(plants)} actual plants ({'explicit [actual]' if explicit else 'no explicit plant'}"
-                 f"{', box corners and ' + str(samples) + ' random samples of ' + unc if (rel or ab) else ''}); "
-                 f"disturbance: {dist}")
-    fr_text = ("fed forward from the reference velocity, fv0 qd_ref + fc0 tanh(qd_ref / 0.01)"
-               if friction == "reference" else "from the measured velocity, fv0 q' + fc0 tanh(q' / 0.01)")
+    dist = (
+        "the case's d(t) = D sin(w_d t)"
+        if disturbance == "case"
+        else f"worst case |d| <= {_fmt(d_max if d_max is not None else np.abs(case.D))} N m, "
+        f"|d'| <= {_fmt(d_rate if d_rate is not None else np.abs(case.D) * case.omega_d)} N m/s"
+    )
+    lines.append(
+        f"  over {len(plants)} actual plants ({'explicit [actual]' if explicit else 'no explicit plant'}"
+        f"{', box corners and ' + str(samples) + ' random samples of ' + unc if (rel or ab) else ''}); "
+        f"disturbance: {dist}"
+    )
+    fr_text = (
+        "fed forward from the reference velocity, fv0 qd_ref + fc0 tanh(qd_ref / 0.01)"
+        if friction == "reference"
+        else "from the measured velocity, fv0 q' + fc0 tanh(q' / 0.01)"
+    )
     if any(robot.nominal.fc) or any(robot.nominal.fv) or any(robot.actual.fc) or any(robot.actual.fv):
         lines.append(f"  friction compensation as compiled in: {fr_text}")
     for j in range(n):
         lb, tb = wb.where[j]
         sh = wb.shares(j)
         top = max(sh, key=sh.get)
-        parts = ", ".join(f"{k} {100 * sh[k]:.0f} %" for k in TERMS if k != "compensation slope" or friction ==
-                          "measured")
-        lines.append(f"  joint {j + 1}: bound {wb.bound[j]:.4g}, binds at t = {tb:.3g} s (plant: {lb}); "
-                     f"{top} binds -- share of W: {parts}")
+        parts = ", ".join(
+            f"{k} {100 * sh[k]:.0f} %" for k in TERMS if k != "compensation slope" or friction == "measured"
+        )
+        lines.append(
+            f"  joint {j + 1}: bound {wb.bound[j]:.4g}, binds at t = {tb:.3g} s (plant: {lb}); "
+            f"{top} binds -- share of W: {parts}"
+        )
     if "compensation slope" in wb.excluded:
         sl = wb.excluded["compensation slope"]
         if np.any(sl > 0):
-            lines.append(f"  not in W: the compensation's slope fc0/0.01 x qdd_ref at velocity reversals, up to "
-                         f"{_fmt(sl)} (a pulse mirroring the plant's Coulomb jump; docs/robot-files.md)")
+            lines.append(
+                f"  not in W: the compensation's slope fc0/0.01 x qdd_ref at velocity reversals, up to "
+                f"{_fmt(sl)} (a pulse mirroring the plant's Coulomb jump; docs/robot-files.md)"
+            )
     t_ss = min(3.0, T)
     lines.append(f"  after the initial transient (t >= {t_ss:g} s) the bound is {_fmt(wb.bound_after(t_ss))}")
     ok = wb.satisfied_by(ctl.W)
     verdict = "satisfies" if ok.all() else "does NOT satisfy"
-    lines.append(f"the robot file's W = {_fmt(ctl.W)} {verdict} the condition"
-                 + ("" if ok.all() else " (joints " + ", ".join(str(j + 1) for j in range(n) if not ok[j])
-                    + " fall short)"))
+    lines.append(
+        f"the robot file's W = {_fmt(ctl.W)} {verdict} the condition"
+        + ("" if ok.all() else " (joints " + ", ".join(str(j + 1) for j in range(n) if not ok[j]) + " fall short)")
+    )
     lines.append(f"proposed W = {_fmt(W_new)} (margin {margin:g})")
     z_max = None
-    new_ctl = dataclasses.replace(ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new),
-                                  switching=reading)
+    new_ctl = dataclasses.replace(
+        ctl, alpha=tuple(float(a) for a in alpha), W=tuple(float(w) for w in W_new), switching=reading
+    )
     comment = [f"written by smcgen design: gains {gains_src}, W from the '{reading}' condition with margin {margin:g}"]
     if unc:
         comment.append(f"uncertainty: {unc}; disturbance: {dist}")
@@ -182,13 +233,18 @@ def run_design(robot: RobotSpec, *, settling: float | None = None, band: float |
         else:
             z_max = z_max_from_limit(robot, case, alpha, reading, T, dt_eval)
             new_ctl = dataclasses.replace(new_ctl, z_max=tuple(float(v) for v in z_max))
-            why = ("tau_max / min H0_ii along the motion: beyond it the switching torque alone saturates"
-                   if reading == "lyapunov" else "tau_max: tau_sw = -z")
-            lines.append(f"anti-windup on: z_max = {_fmt(z_max)} ({why}; without it a saturated joint winds z up "
-                         "without bound)")
+            why = (
+                "tau_max / min H0_ii along the motion: beyond it the switching torque alone saturates"
+                if reading == "lyapunov"
+                else "tau_max: tau_sw = -z"
+            )
+            lines.append(
+                f"anti-windup on: z_max = {_fmt(z_max)} ({why}; without it a saturated joint winds z up without bound)"
+            )
             comment.append(f"anti-windup: z_max = {why}")
     elif ctl.tau_max is None:
         lines.append("anti-windup: no torque limit in the file (tau_max), none proposed")
-    new = dataclasses.replace(robot, name=derived_name(robot.name, name_suffix) if name_suffix else robot.name,
-                              controller=new_ctl)
+    new = dataclasses.replace(
+        robot, name=derived_name(robot.name, name_suffix) if name_suffix else robot.name, controller=new_ctl
+    )
     return DesignResult(robot=new, lines=lines, comment=comment, alpha=alpha, W=W_new, z_max=z_max, wb=wb, case=case)

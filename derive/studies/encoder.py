@@ -13,6 +13,7 @@ name, the encoder and the closed loop into the C estimator's fields (design's ga
 --sensor encoder``, ``smcgen sampled`` (its encoder-only row), ``smcgen montecarlo --sensor
 encoder`` and benchmarks/bench_estimator.py all run through here or the engine directly.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -23,8 +24,15 @@ import numpy as np
 from ..model.sensors import DEFAULT_ESTIMATOR, SensorSpec
 from ..sim.reference import Case, SimResult
 
-__all__ = ["run_encoder", "encoder_sensor", "estimator_fields", "steady_max_error", "chatter", "design_estimator",
-           "OMEGA_16BIT"]
+__all__ = [
+    "run_encoder",
+    "encoder_sensor",
+    "estimator_fields",
+    "steady_max_error",
+    "chatter",
+    "design_estimator",
+    "OMEGA_16BIT",
+]
 
 
 def encoder_sensor(counts_per_rev, delay: int = 0):
@@ -37,8 +45,15 @@ def encoder_sensor(counts_per_rev, delay: int = 0):
     return SensorModel("encoder", counts_per_rev=cpr, delay=int(delay))
 
 
-def estimator_fields(name: str, counts_per_rev, alpha, rate_hz: float = 1000.0, delay: int = 0,
-                     table: SensorSpec | None = None, **overrides) -> dict:
+def estimator_fields(
+    name: str,
+    counts_per_rev,
+    alpha,
+    rate_hz: float = 1000.0,
+    delay: int = 0,
+    table: SensorSpec | None = None,
+    **overrides,
+) -> dict:
     """The generated C estimator's fields (``lib.estimator(**fields)`` less the chain and the
     resolution, which the engine adds) for estimator ``name`` on these encoders: the gains of
     ``table`` (a ``[sensors]`` table) when it names the same estimator, else design's rule for
@@ -48,20 +63,34 @@ def estimator_fields(name: str, counts_per_rev, alpha, rate_hz: float = 1000.0, 
     counts = tuple(float(c) for c in np.broadcast_to(np.asarray(counts_per_rev, dtype=float), (n,)))
     spec = SensorSpec(counts_per_rev=counts, rate_hz=float(rate_hz), delay_samples=int(delay), estimator=name)
     if table is not None:
-        spec = dataclasses.replace(spec, use_model=table.use_model, lead=table.lead,
-                                   gains=table.gains if table.estimator == name else None)
+        spec = dataclasses.replace(
+            spec, use_model=table.use_model, lead=table.lead, gains=table.gains if table.estimator == name else None
+        )
     if "use_model" in overrides:
         spec = dataclasses.replace(spec, use_model=bool(overrides["use_model"]))
     if spec.gains is None:
         spec, _ = design_estimator(spec, alpha)
-    fields = {"method": name, ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
-              "use_model": int(spec.use_model), "lead": spec.lead}
+    fields = {
+        "method": name,
+        ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
+        "use_model": int(spec.use_model),
+        "lead": spec.lead,
+    }
     fields.update(overrides)
     return fields
 
 
-def run_encoder(robot, W=None, counts_per_rev=65536.0, delay: int = 0, estimator: Any = DEFAULT_ESTIMATOR,
-                T: float = 10.0, dt: float = 1e-3, case: Case | None = None, **kw) -> SimResult:
+def run_encoder(
+    robot,
+    W=None,
+    counts_per_rev=65536.0,
+    delay: int = 0,
+    estimator: Any = DEFAULT_ESTIMATOR,
+    T: float = 10.0,
+    dt: float = 1e-3,
+    case: Case | None = None,
+    **kw,
+) -> SimResult:
     """One encoder-only run on the MuJoCo engine.
 
     Parameters
@@ -85,8 +114,9 @@ def run_encoder(robot, W=None, counts_per_rev=65536.0, delay: int = 0, estimator
         estimator = estimator_fields(estimator, counts_per_rev, alpha, 1.0 / dt, delay)
     if counts_per_rev is None:
         estimator = None
-    return simulate_mujoco(robot, W=W, dt=dt, T=T, case=case, sensor=encoder_sensor(counts_per_rev, delay),
-                           estimator=estimator, **kw)
+    return simulate_mujoco(
+        robot, W=W, dt=dt, T=T, case=case, sensor=encoder_sensor(counts_per_rev, delay), estimator=estimator, **kw
+    )
 
 
 def _second_half(res: SimResult) -> int:
@@ -96,12 +126,12 @@ def _second_half(res: SimResult) -> int:
 def steady_max_error(res: SimResult, case: Case | None = None) -> np.ndarray:
     """max |e| per joint over the second half of the run (the benchmark's steady state)."""
     e, _ = res.errors(case or Case.paper(res.q.shape[1]))
-    return np.max(np.abs(e[_second_half(res):]), axis=0)
+    return np.max(np.abs(e[_second_half(res) :]), axis=0)
 
 
 def chatter(res: SimResult) -> np.ndarray:
     """RMS of the torque change per sample, per joint, over the second half of the run."""
-    return np.sqrt(np.mean(np.diff(res.tau[_second_half(res):], axis=0) ** 2, axis=0))
+    return np.sqrt(np.mean(np.diff(res.tau[_second_half(res) :], axis=0) ** 2, axis=0))
 
 
 #: the eso's bandwidth at 16-bit encoders and 1 kHz that the benchmark found best on the paper's
@@ -120,29 +150,36 @@ def design_estimator(sensors, alpha) -> tuple:
     counts^(1/4): omega = 100 rad/s x (counts / 65536)^(1/4), the benchmark's best at 16 bits
     (and its best at 12 bits, 50 rad/s, is what the rule gives); kept within [10 max(alpha),
     0.2 rate] (faster than the error dynamics it serves; omega dt <= 0.2, so that the discrete
-    poles stay near 1, where the observer still averages over several counts).  red: L = 50 (omega / 100)^3 rad/s^3, the same scaling.  Returns
-    (new SensorSpec with ``gains`` set, lines)."""
+    poles stay near 1, where the observer still averages over several counts).  red: L = 50
+    (omega / 100)^3 rad/s^3, the same scaling.  Returns (new SensorSpec with ``gains`` set, lines)."""
     counts = np.asarray(sensors.counts_per_rev, dtype=float)
     a_max = float(np.max(alpha))
     lo, hi = 10.0 * a_max, 0.2 * sensors.rate_hz  # 0.2 / dt
     raw = OMEGA_16BIT * (counts / 65536.0) ** 0.25
     omega = np.clip(raw, lo, hi)
-    lines = [f"estimator '{sensors.estimator}' for {', '.join(f'{c:.0f}' for c in counts)} counts per rev at "
-             f"{sensors.rate_hz:g} Hz (delay {sensors.delay_samples} samples):",
-             f"  omega = {OMEGA_16BIT:g} rad/s x (counts / 65536)^(1/4) = "
-             f"[{', '.join(f'{w:.4g}' for w in raw)}] (noise through the observer ~ omega^2 x a count, "
-             "lag ~ 1 / omega^2; 100 rad/s is the benchmark's best at 16 bits on the paper arm)"]
+    lines = [
+        f"estimator '{sensors.estimator}' for {', '.join(f'{c:.0f}' for c in counts)} counts per rev at "
+        f"{sensors.rate_hz:g} Hz (delay {sensors.delay_samples} samples):",
+        f"  omega = {OMEGA_16BIT:g} rad/s x (counts / 65536)^(1/4) = "
+        f"[{', '.join(f'{w:.4g}' for w in raw)}] (noise through the observer ~ omega^2 x a count, "
+        "lag ~ 1 / omega^2; 100 rad/s is the benchmark's best at 16 bits on the paper arm)",
+    ]
     if np.any(omega != raw):
-        lines.append(f"  kept within [10 max(alpha), 0.2 / dt] = [{lo:.4g}, {hi:.4g}] rad/s: "
-                     f"[{', '.join(f'{w:.4g}' for w in omega)}]")
+        lines.append(
+            f"  kept within [10 max(alpha), 0.2 / dt] = [{lo:.4g}, {hi:.4g}] rad/s: "
+            f"[{', '.join(f'{w:.4g}' for w in omega)}]"
+        )
     if sensors.estimator == "eso":
         gains = tuple(float(w) for w in omega)
-        lines.append(f"  eso gains (omega, rad/s) = [{', '.join(f'{g:.4g}' for g in gains)}], lead "
-                     f"{sensors.lead:g} sample(s)")
+        lines.append(
+            f"  eso gains (omega, rad/s) = [{', '.join(f'{g:.4g}' for g in gains)}], lead {sensors.lead:g} sample(s)"
+        )
     else:
         gains = tuple(float(L_AT_OMEGA_16BIT * (w / OMEGA_16BIT) ** 3) for w in omega)
         lines.append(f"  red gains (L = 50 (omega / 100)^3, rad/s^3) = [{', '.join(f'{g:.4g}' for g in gains)}]")
     if sensors.delay_samples:
-        lines.append(f"  the {sensors.delay_samples}-sample delay is not compensated: the benchmark's 16-bit "
-                     "loop with one sample stays within its target (docs/estimator.md)")
+        lines.append(
+            f"  the {sensors.delay_samples}-sample delay is not compensated: the benchmark's 16-bit "
+            "loop with one sample stays within its target (docs/estimator.md)"
+        )
     return dataclasses.replace(sensors, gains=gains), lines

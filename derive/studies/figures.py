@@ -1,5 +1,6 @@
 """What every study's figures share: the non-interactive backend and a deterministic PNG save
 (no ``Software`` tag, which would carry matplotlib's version; nothing else varies run to run)."""
+
 from __future__ import annotations
 
 from pathlib import Path

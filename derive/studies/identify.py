@@ -38,6 +38,7 @@ Pipeline (docs/identification.md)
    whose base parameters are the identified ones, chosen next to the prior (the robot file's
    masses; the unidentifiable beta_1 (g = 0) and the split of J_1 + ia_1 from the prior).
 """
+
 from __future__ import annotations
 
 import csv
@@ -50,9 +51,24 @@ import numpy as np
 from ..model import regressor as rg
 from ..model.chain import PlanarChain, RobotError
 
-__all__ = ["LogError", "Excitation", "Log", "Identification", "fourier", "design_excitation",
-           "savgol_coefficients", "savgol", "smoothing_coefficients", "estimate_derivatives", "read_log",
-           "identify", "consistent_chain", "predict", "LOG_LIMIT", "REVERSAL_FRACTION"]
+__all__ = [
+    "LogError",
+    "Excitation",
+    "Log",
+    "Identification",
+    "fourier",
+    "design_excitation",
+    "savgol_coefficients",
+    "savgol",
+    "smoothing_coefficients",
+    "estimate_derivatives",
+    "read_log",
+    "identify",
+    "consistent_chain",
+    "predict",
+    "LOG_LIMIT",
+    "REVERSAL_FRACTION",
+]
 
 #: Largest log accepted [bytes].
 LOG_LIMIT = 256 << 20
@@ -127,8 +143,12 @@ class Excitation:
     def csv_text(self) -> str:
         """The trajectory as CSV: ``t, q1..qn, dq1..dqn, ddq1..ddqn``, numbers by repr."""
         n = self.q.shape[1]
-        head = ["t"] + [f"q{i}" for i in range(1, n + 1)] + [f"dq{i}" for i in range(1, n + 1)] + \
-            [f"ddq{i}" for i in range(1, n + 1)]
+        head = (
+            ["t"]
+            + [f"q{i}" for i in range(1, n + 1)]
+            + [f"dq{i}" for i in range(1, n + 1)]
+            + [f"ddq{i}" for i in range(1, n + 1)]
+        )
         rows = [",".join(head)]
         for k in range(self.t.size):
             vals = [self.t[k], *self.q[k], *self.qd[k], *self.qdd[k]]
@@ -154,13 +174,24 @@ def _cond(chain, a, b, q0, wf, tg) -> float:
     q, qd, qdd = fourier(a, b, q0, wf, tg)
     lateral = rg.is_lateral(chain)
     Yb = _base_regressor(chain, q, qd, qdd, lateral).reshape(
-        -1, len(rg.base_names(chain.n, rg.has_gravity(chain), lateral)))
+        -1, len(rg.base_names(chain.n, rg.has_gravity(chain), lateral))
+    )
     sv = np.linalg.svd(Yb, compute_uv=False)
     return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
 
 
-def design_excitation(chain: PlanarChain, qlim, qd_max, q0=None, T: float = 10.0, harmonics: int = 4,
-                      dt: float = 1e-3, candidates: int = 40, refine: int = 60, seed: int = 0) -> Excitation:
+def design_excitation(
+    chain: PlanarChain,
+    qlim,
+    qd_max,
+    q0=None,
+    T: float = 10.0,
+    harmonics: int = 4,
+    dt: float = 1e-3,
+    candidates: int = 40,
+    refine: int = 60,
+    seed: int = 0,
+) -> Excitation:
     """Fourier excitation within the limits with a small base-regressor condition number.
 
     Parameters
@@ -205,8 +236,15 @@ def design_excitation(chain: PlanarChain, qlim, qd_max, q0=None, T: float = 10.0
     for _ in range(refine):
         c0, a0, b0 = best
         scale = np.max(np.abs(np.concatenate([a0, b0], axis=1)))
-        a, b = _fit_limits(a0 + step * scale * rng.normal(size=a0.shape), b0 + step * scale * rng.normal(size=b0.shape),
-                           q0, wf, tg, qlim, qd_max)
+        a, b = _fit_limits(
+            a0 + step * scale * rng.normal(size=a0.shape),
+            b0 + step * scale * rng.normal(size=b0.shape),
+            q0,
+            wf,
+            tg,
+            qlim,
+            qd_max,
+        )
         c = _cond(chain, a, b, q0, wf, tg)
         if c < c0:
             best = (c, a, b)
@@ -218,8 +256,9 @@ def design_excitation(chain: PlanarChain, qlim, qd_max, q0=None, T: float = 10.0
     # the limits were met on the search grid; make them hold on the written samples too
     a2, b2 = _fit_limits(a, b, q0, wf, t, qlim, qd_max)
     if np.any(np.abs(a2) < np.abs(a)) or np.any(np.abs(b2) < np.abs(b)):
-        shrink = np.minimum(1.0, np.max(np.abs(np.concatenate([a2, b2], 1)), 1)
-                            / np.max(np.abs(np.concatenate([a, b], 1)), 1))
+        shrink = np.minimum(
+            1.0, np.max(np.abs(np.concatenate([a2, b2], 1)), 1) / np.max(np.abs(np.concatenate([a, b], 1)), 1)
+        )
         a, b = a * shrink[:, None], b * shrink[:, None]
         c = _cond(chain, a, b, q0, wf, tg)
     q, qd, qdd = fourier(a, b, q0, wf, t)
@@ -251,7 +290,7 @@ def savgol_coefficients(window: int, degree: int, deriv: int, dt: float) -> np.n
     x = np.arange(-h, h + 1, dtype=float)
     V = np.vander(x, degree + 1, increasing=True)  # (w, d+1)
     pinv = np.linalg.pinv(V)  # row r: coefficient of x^r
-    return pinv[deriv] * math.factorial(deriv) / dt ** deriv
+    return pinv[deriv] * math.factorial(deriv) / dt**deriv
 
 
 def savgol(x: np.ndarray, window: int, degree: int, deriv: int, dt: float) -> np.ndarray:
@@ -273,7 +312,7 @@ def savgol(x: np.ndarray, window: int, degree: int, deriv: int, dt: float) -> np
     N = x.shape[0]
     out = np.zeros((N - window + 1,) + x.shape[1:])
     for j in range(window):
-        out += c[j] * x[j:N - window + 1 + j]
+        out += c[j] * x[j : N - window + 1 + j]
     return out
 
 
@@ -302,7 +341,7 @@ def smoothing_coefficients(window: int, degree: int = SG_DEGREE) -> np.ndarray:
         k, shape (w - 2,), symmetric.
     """
     d = savgol_coefficients(window, degree, 2, 1.0)
-    return np.cumsum(np.cumsum(d))[:window - 2]
+    return np.cumsum(np.cumsum(d))[: window - 2]
 
 
 def _fir(x: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -310,7 +349,7 @@ def _fir(x: np.ndarray, c: np.ndarray) -> np.ndarray:
     N, w = x.shape[0], c.size
     out = np.zeros((N - w + 1,) + x.shape[1:])
     for j in range(w):
-        out += c[j] * x[j:N - w + 1 + j]
+        out += c[j] * x[j : N - w + 1 + j]
     return out
 
 
@@ -323,8 +362,7 @@ def _sampling(t, window: int, degree: int) -> float:
     dts = np.diff(t)
     dt = float(np.mean(dts))
     if np.max(np.abs(dts - dt)) > 0.01 * dt:
-        raise LogError("the time steps of the log vary by more than 1 %: the derivative filter needs uniform "
-                       "sampling")
+        raise LogError("the time steps of the log vary by more than 1 %: the derivative filter needs uniform sampling")
     return dt
 
 
@@ -362,7 +400,7 @@ def estimate_derivatives(t, q, tau, dq=None, ddq=None, window: int = 101, degree
     sm = lambda x: savgol(x, window, degree, 0, dt)  # noqa: E731
     qd = savgol(q, window, degree, 1, dt) if dq is None else sm(dq)
     qdd = savgol(q, window, degree, 2, dt) if ddq is None else sm(ddq)
-    return t[h:t.size - h], sm(q), qd, qdd, sm(tau)
+    return t[h : t.size - h], sm(q), qd, qdd, sm(tau)
 
 
 # --- logs ------------------------------------------------------------------------------------
@@ -431,8 +469,9 @@ def read_log(path, n: int, need_tau: bool = True, min_rows: int = 10) -> Log:
     need = ["t"] + [f"q{i}" for i in range(1, n + 1)] + ([f"tau{i}" for i in range(1, n + 1)] if need_tau else [])
     for name in need:
         if name not in col:
-            raise LogError(f"{ps}:1: missing column {name!r} (a log needs t, q1..q{n}"
-                           f"{', tau1..tau' + str(n) if need_tau else ''})")
+            raise LogError(
+                f"{ps}:1: missing column {name!r} (a log needs t, q1..q{n}{', tau1..tau' + str(n) if need_tau else ''})"
+            )
     data = np.empty((len(rows) - 1, len(head)))
     for r, row in enumerate(rows[1:], start=2):
         if len(row) != len(head):
@@ -441,8 +480,9 @@ def read_log(path, n: int, need_tau: bool = True, min_rows: int = 10) -> Log:
             try:
                 v = float(cell)
             except ValueError:
-                raise LogError(f"{ps}:{r}: column {ascii(head[j])} is not a number: {ascii(cell.strip()[:40])}") \
-                    from None
+                raise LogError(
+                    f"{ps}:{r}: column {ascii(head[j])} is not a number: {ascii(cell.strip()[:40])}"
+                ) from None
             if not math.isfinite(v):
                 raise LogError(f"{ps}:{r}: column {ascii(head[j])} is {cell.strip()} (NaN and inf are refused)")
             data[r - 2, j] = v
@@ -459,12 +499,12 @@ def read_log(path, n: int, need_tau: bool = True, min_rows: int = 10) -> Log:
         if not any(present) and not required:
             return None
         if not all(present):
-            raise LogError(f"{ps}:1: missing column {names[present.index(False)]!r} (give all of "
-                           f"{prefix}1..{prefix}{n} or none)")
+            raise LogError(
+                f"{ps}:1: missing column {names[present.index(False)]!r} (give all of {prefix}1..{prefix}{n} or none)"
+            )
         return data[:, [col[nm] for nm in names]]
 
-    return Log(t=t, q=block("q", True), dq=block("dq", False), ddq=block("ddq", False),
-               tau=block("tau", False))
+    return Log(t=t, q=block("q", True), dq=block("dq", False), ddq=block("ddq", False), tau=block("tau", False))
 
 
 # --- least squares ---------------------------------------------------------------------------
@@ -532,15 +572,16 @@ def _raw_samples(log: Log, window: int, torque_hold: bool):
         ws = max(SG_DEGREE + 3, (window // 5) | 1)
         hs = (ws - 1) // 2
         vs = np.empty_like(q)
-        vs[hs - 1:N0 - 1 - hs] = savgol(Q, ws, SG_DEGREE, 1, dt)
-        vs[:hs - 1], vs[N0 - 1 - hs:] = vs[hs - 1], vs[N0 - 2 - hs]
+        vs[hs - 1 : N0 - 1 - hs] = savgol(Q, ws, SG_DEGREE, 1, dt)
+        vs[: hs - 1], vs[N0 - 1 - hs :] = vs[hs - 1], vs[N0 - 2 - hs]
     else:
         vs = qd
     return q, qd, qdd, tau, vs
 
 
-def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | None = None,
-             torque_hold: bool = True) -> Identification:
+def identify(
+    chain: PlanarChain, log: Log, window: int = 101, lateral: bool | None = None, torque_hold: bool = True
+) -> Identification:
     """Weighted least squares of the base parameters of ``chain``'s geometry from ``log``.
 
     Parallel filtering (module docstring, docs/identification.md): the base regressor on every
@@ -585,7 +626,6 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     lateral = rg.is_lateral(chain) if lateral is None else bool(lateral)
     names = rg.base_names(n, rg.has_gravity(chain), lateral)
     nb = len(names)
-    Q = log.q
     N0 = log.t.size
     q, qd, qdd, tau, vs = _raw_samples(log, window, torque_hold)
     Y = _base_regressor(chain, q, qd, qdd, lateral)  # (N0 - 2, n, nb)
@@ -595,7 +635,7 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     c = smoothing_coefficients(window)
     Yf, tauf = _fir(Y, c), _fir(tau, c)
     h = (window - 1) // 2
-    t = log.t[h:N0 - h]
+    t = log.t[h : N0 - h]
     N = t.size
     # reversal band: joint j's row at sample k is left out when the filter's support holds a
     # rate of joint j below REVERSAL_FRACTION of its RMS rate
@@ -605,8 +645,10 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
         raise LogError(f"after filtering {t.size} samples remain, too few for {nb} base parameters")
     for j in range(n):
         if not np.any(keep[:, j]):
-            raise LogError(f"joint {j + 1}'s rate never leaves the reversal band (|qd| <= {vmin[j]:.3g} "
-                           f"rad/s within every filter window): its friction cannot be identified")
+            raise LogError(
+                f"joint {j + 1}'s rate never leaves the reversal band (|qd| <= {vmin[j]:.3g} "
+                f"rad/s within every filter window): its friction cannot be identified"
+            )
     X = Yf.reshape(-1, nb)
     y = tauf.reshape(-1)
     m = keep.reshape(-1).astype(float)
@@ -636,8 +678,17 @@ def identify(chain: PlanarChain, log: Log, window: int = 101, lateral: bool | No
     sv = np.linalg.svd(X, compute_uv=False)
     pred = (X @ theta).reshape(N, n)
     rms = np.sqrt(np.mean((tauf - pred) ** 2, axis=0))
-    return Identification(names=names, theta=theta, se=se, cond=float(sv[0] / sv[-1]), rms=rms, t=t, tau=tauf,
-                          tau_pred=pred, window=window)
+    return Identification(
+        names=names,
+        theta=theta,
+        se=se,
+        cond=float(sv[0] / sv[-1]),
+        rms=rms,
+        t=t,
+        tau=tauf,
+        tau_pred=pred,
+        window=window,
+    )
 
 
 def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> tuple[PlanarChain, list]:
@@ -685,8 +736,9 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
     keep = 0.05  # each link keeps at least 5 % of J_a as its own inertia about its joint
     for a in range(n):
         if J[a] <= 0:
-            raise RobotError(f"the identified J{a + 1} = {J[a]:.4g} is not positive: no physical chain gives these "
-                             "base parameters")
+            raise RobotError(
+                f"the identified J{a + 1} = {J[a]:.4g} is not positive: no physical chain gives these base parameters"
+            )
 
     def attempt(lam):
         """From the tip: m_a = max(lam * prior, the least mass with I_a >= 0); None if a J_a is exceeded."""
@@ -704,8 +756,10 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
     got = attempt(1.0)
     if got is None:  # the prior's masses are too heavy for the identified J: the largest scale that fits
         if attempt(0.0) is None:
-            raise RobotError("no positive masses with inertias >= 0 give the identified base parameters (J and "
-                             "beta out of proportion)")
+            raise RobotError(
+                "no positive masses with inertias >= 0 give the identified base parameters (J and "
+                "beta out of proportion)"
+            )
         lo, hi = 0.0, 1.0
         for _ in range(60):
             mid = 0.5 * (lo + hi)
@@ -717,8 +771,20 @@ def consistent_chain(prior: PlanarChain, names, theta, margin: float = 1e-3) -> 
             notes.append(f"m{a + 1} = {m[a]:.4g} instead of the prior's {m_prior[a]:.4g} so that every I >= 0")
     lc, lcy = h / m, hy / m
     I = np.maximum(Ib - (h * h + hy * hy) / m, 0.0)
-    ch = PlanarChain(l=prior.l, m=m.tolist(), lc=lc.tolist(), I=I.tolist(), g=prior.g, gx=prior.gx,
-                     lcy=lcy.tolist(), offset=prior.offset, sense=prior.sense, fv=fv, fc=fc, armature=ia)
+    ch = PlanarChain(
+        l=prior.l,
+        m=m.tolist(),
+        lc=lc.tolist(),
+        I=I.tolist(),
+        g=prior.g,
+        gx=prior.gx,
+        lcy=lcy.tolist(),
+        offset=prior.offset,
+        sense=prior.sense,
+        fv=fv,
+        fc=fc,
+        armature=ia,
+    )
     return ch, notes
 
 
@@ -788,5 +854,5 @@ def predict(chain: PlanarChain, log: Log, window: int = 101, torque_hold: bool =
     model = rg.torque(chain, q, qd, qdd, fc=np.zeros(chain.n)) + fc * np.sign(vs)
     c = smoothing_coefficients(window)
     h = (window - 1) // 2
-    t = log.t[h:log.t.size - h]
+    t = log.t[h : log.t.size - h]
     return t, _fir(model, c), None if tau is None else _fir(tau, c)

@@ -16,6 +16,7 @@ metrics), ``summary.json`` / ``summary.md`` (share meeting the requirement, wors
 histograms, and ``worst_*.toml`` robot files that reproduce the worst runs with
 ``smcgen simulate --robot``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -33,14 +34,23 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_dir
-from .figures import pyplot, save_png
 from ..model.chain import PlanarChain, RobotSpec, derived_name, dump_robot
 from ..sim.csim import CEngineError, build_sim_program, sim_command, sim_program_path
-from .design import UncertaintyBox
 from ..sim.metrics import PAPER_REQUIREMENTS
 from ..sim.reference import Case
+from .design import UncertaintyBox
+from .figures import pyplot, save_png
 
-__all__ = ["DisturbanceBox", "Sample", "sample_runs", "run_batch", "batch_task", "montecarlo", "write_report", "METRICS"]
+__all__ = [
+    "DisturbanceBox",
+    "Sample",
+    "sample_runs",
+    "run_batch",
+    "batch_task",
+    "montecarlo",
+    "write_report",
+    "METRICS",
+]
 
 #: per-joint metrics returned by the C batch mode, in its column order
 METRICS = ("ss_e", "ss_ed", "settle_abs", "settle_pct5", "max_tau", "max_s", "tv_tau")
@@ -86,8 +96,9 @@ class Sample:
 
     def case(self, n: int) -> Case:
         base = Case.paper(n)
-        return Case(c=base.c, a=base.a, D=self.D, omega=base.omega, omega_d=self.omega_d, step=self.step,
-                    t_step=self.t_step)
+        return Case(
+            c=base.c, a=base.a, D=self.D, omega=base.omega, omega_d=self.omega_d, step=self.step, t_step=self.t_step
+        )
 
 
 def sample_runs(box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int) -> list:
@@ -140,13 +151,25 @@ def batch_task(n: int, program: str, args: Sequence[str], lines: Sequence[str]) 
     if exe.name != program:
         import socket
 
-        raise CEngineError(f"the worker on {socket.gethostname()} built the simulation program {exe.name}, the "
-                           f"client expects {program}: smcgen or the C compiler differ between them")
+        raise CEngineError(
+            f"the worker on {socket.gethostname()} built the simulation program {exe.name}, the "
+            f"client expects {program}: smcgen or the C compiler differ between them"
+        )
     return _run_lines(exe, args, lines)
 
 
-def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float, T: float, t0: float = 0.0,
-              jobs: int = 2, chunks: int = 20, progress=None, client=None) -> list:
+def run_batch(
+    exe: Path,
+    robot: RobotSpec,
+    samples: Sequence[Sample],
+    dt: float,
+    T: float,
+    t0: float = 0.0,
+    jobs: int = 2,
+    chunks: int = 20,
+    progress=None,
+    client=None,
+) -> list:
     """Run every sample through the C batch mode; returns one metrics dict per sample.
 
     With a ``dask.distributed`` ``client`` the chunks run on its workers
@@ -156,21 +179,41 @@ def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float,
     n = robot.n
     ctl = robot.controller
     base = Case.paper(n)
-    cmd = sim_command(exe, robot.nominal, robot.nominal, ctl.alpha, ctl.W, ctl.switching, dt, T, t0, base,
-                      np.zeros(n), np.zeros(n), Path("-"), law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff,
-                      tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation, k1=ctl.k1_eff, k3=ctl.k3_eff)
+    cmd = sim_command(
+        exe,
+        robot.nominal,
+        robot.nominal,
+        ctl.alpha,
+        ctl.W,
+        ctl.switching,
+        dt,
+        T,
+        t0,
+        base,
+        np.zeros(n),
+        np.zeros(n),
+        Path("-"),
+        law=ctl.law,
+        c=ctl.c_eff,
+        phi=ctl.phi_eff,
+        tau_max=ctl.tau_max,
+        z_max=ctl.z_max,
+        freeze=ctl.freeze_on_saturation,
+        k1=ctl.k1_eff,
+        k3=ctl.k3_eff,
+    )
     out_i = cmd.index("--out")
-    del cmd[out_i:out_i + 2]
+    del cmd[out_i : out_i + 2]
     cmd += ["--batch", "-"]
     if client is not None:
         from .cluster import chunk_size, run_chunks, worker_threads
 
         size = chunk_size(len(samples), worker_threads(client), chunks)
-        chunks_of_lines = [[s.line() for s in samples[i:i + size]] for i in range(0, len(samples), size)]
+        chunks_of_lines = [[s.line() for s in samples[i : i + size]] for i in range(0, len(samples), size)]
         texts = run_chunks(client, batch_task, chunks_of_lines, n, exe.name, cmd[1:], progress=progress)
         return [r for text in texts for r in _parse_batch_output(text, n)]
     size = max(1, math.ceil(len(samples) / max(1, chunks)))
-    parts = [samples[i:i + size] for i in range(0, len(samples), size)]
+    parts = [samples[i : i + size] for i in range(0, len(samples), size)]
     done = [0]
     lock = threading.Lock()
 
@@ -188,13 +231,27 @@ def run_batch(exe: Path, robot: RobotSpec, samples: Sequence[Sample], dt: float,
 
 
 def _meets(row: dict, req: dict) -> bool:
-    return (row["status"] == 0 and bool(np.all(row["ss_e"] < req["steady_abs_e_rad"]))
-            and bool(np.all(row["ss_ed"] < req["steady_abs_ed_rad_s"])))
+    return (
+        row["status"] == 0
+        and bool(np.all(row["ss_e"] < req["steady_abs_e_rad"]))
+        and bool(np.all(row["ss_ed"] < req["steady_abs_ed_rad_s"]))
+    )
 
 
-def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs: int, seed: int,
-               dt: float = 1e-3, T: float = 10.0, jobs: int = 2, progress=None, scheduler=None,
-               engine: str = "c", encoder: dict | None = None) -> dict:
+def montecarlo(
+    robot: RobotSpec,
+    box: UncertaintyBox,
+    dist: DisturbanceBox,
+    runs: int,
+    seed: int,
+    dt: float = 1e-3,
+    T: float = 10.0,
+    jobs: int = 2,
+    progress=None,
+    scheduler=None,
+    engine: str = "c",
+    encoder: dict | None = None,
+) -> dict:
     """Sample, run, and summarise; returns a dict with ``samples``, ``rows`` and ``summary``.
 
     ``encoder`` (MuJoCo engine only: the C batch mode has no estimator): encoder-only runs,
@@ -223,9 +280,17 @@ def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs
             est = estimator_fields(est, encoder["counts_per_rev"], robot.controller.alpha, 1.0 / dt, delay)
         sm = encoder_sensor(encoder["counts_per_rev"], delay).validate(robot.n)
         mj_kw = {"sensor": sm, "estimator": est}
-        sensor_text = sm.describe_q() + "; " + ("estimator " + est["method"] + " " + repr(
-            {k: v for k, v in est.items() if k != "method"}) if isinstance(est, dict) else
-            "q', q'' by backward differences" if est is None else f"estimator {type(est).__name__}")
+        sensor_text = (
+            sm.describe_q()
+            + "; "
+            + (
+                "estimator " + est["method"] + " " + repr({k: v for k, v in est.items() if k != "method"})
+                if isinstance(est, dict)
+                else "q', q'' by backward differences"
+                if est is None
+                else f"estimator {type(est).__name__}"
+            )
+        )
     client = threads = None
     if scheduler is not None:
         from .cluster import connect, worker_threads
@@ -253,24 +318,42 @@ def montecarlo(robot: RobotSpec, box: UncertaintyBox, dist: DisturbanceBox, runs
     ss = np.array([r["ss_e"] for r in rows])
     worst_idx = list(np.argsort(-np.nan_to_num(ss.max(axis=1), nan=np.inf))[:5])
     summary = {
-        "robot": robot.name, "n": robot.n, "runs": runs, "seed": seed, "dt": dt, "T": T, "jobs": jobs, "engine": engine,
-        "law": robot.controller.law, "switching": robot.controller.switching,
-        "alpha": list(robot.controller.alpha), "W": list(robot.controller.W),
+        "robot": robot.name,
+        "n": robot.n,
+        "runs": runs,
+        "seed": seed,
+        "dt": dt,
+        "T": T,
+        "jobs": jobs,
+        "engine": engine,
+        "law": robot.controller.law,
+        "switching": robot.controller.switching,
+        "alpha": list(robot.controller.alpha),
+        "W": list(robot.controller.W),
         "uncertainty": {"rel": box.rel, "abs": box.abs},
         "disturbance": dataclasses.asdict(dist),
-        "requirement": "steady state (t in [5, 10] s): max |e| < %g rad and max |e'| < %g rad/s on every joint"
-                       % (req["steady_abs_e_rad"], req["steady_abs_ed_rad_s"]),
+        "requirement": f"steady state (t in [5, 10] s): max |e| < {req['steady_abs_e_rad']:g} rad and "
+        f"max |e'| < {req['steady_abs_ed_rad_s']:g} rad/s on every joint",
         "share_meeting_requirement": float(np.mean(meets)) if rows else float("nan"),
-        "share_settled_5pct_within_3s": float(np.mean([r["status"] == 0 and np.all(r["settle_pct5"] < 3.0)
-                                                       for r in rows])) if rows else float("nan"),
+        "share_settled_5pct_within_3s": float(
+            np.mean([r["status"] == 0 and np.all(r["settle_pct5"] < 3.0) for r in rows])
+        )
+        if rows
+        else float("nan"),
         "failed_runs": int(sum(r["status"] != 0 for r in rows)),
         "wall_seconds": wall,
         "runs_per_minute": runs / wall * 60.0 if wall > 0 else float("inf"),
         **({"cluster_threads": threads} if threads is not None else {}),
         **({"sensor": sensor_text} if sensor_text is not None else {}),
-        "worst": [{"label": samples[i].label, "max_ss_e": [float(x) for x in rows[i]["ss_e"]],
-                   "max_ss_ed": [float(x) for x in rows[i]["ss_ed"]], "status": rows[i]["status"]}
-                  for i in worst_idx],
+        "worst": [
+            {
+                "label": samples[i].label,
+                "max_ss_e": [float(x) for x in rows[i]["ss_e"]],
+                "max_ss_ed": [float(x) for x in rows[i]["ss_ed"]],
+                "status": rows[i]["status"],
+            }
+            for i in worst_idx
+        ],
     }
     return {"samples": samples, "rows": rows, "summary": summary, "worst_idx": worst_idx}
 
@@ -286,9 +369,11 @@ def _histograms(result: dict, out: Path) -> list:
     rows = [r for r in result["rows"] if r["status"] == 0]
     n = result["summary"]["n"]
     files = []
-    for key, label, thr in (("ss_e", "steady-state max |e| [rad]", PAPER_REQUIREMENTS["steady_abs_e_rad"]),
-                            ("ss_ed", "steady-state max |e'| [rad/s]", PAPER_REQUIREMENTS["steady_abs_ed_rad_s"]),
-                            ("settle_pct5", "settling time into 5 % of e(t0) [s]", 3.0)):
+    for key, label, thr in (
+        ("ss_e", "steady-state max |e| [rad]", PAPER_REQUIREMENTS["steady_abs_e_rad"]),
+        ("ss_ed", "steady-state max |e'| [rad/s]", PAPER_REQUIREMENTS["steady_abs_ed_rad_s"]),
+        ("settle_pct5", "settling time into 5 % of e(t0) [s]", 3.0),
+    ):
         fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.0), squeeze=False)
         for j in range(n):
             vals = np.array([r[key][j] for r in rows])
@@ -310,45 +395,71 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
     out_dir = Path(out_dir)
     n = robot.n
     with atomic_dir(out_dir) as tmp:
-        head = ["label"] + [f"{p}{k + 1}" for p in ("l", "m", "lc", "I") for k in range(n)] + ["g"] + \
-               [f"D{k + 1}" for k in range(n)] + ["omega_d"] + [f"step{k + 1}" for k in range(n)] + ["t_step", "status"] + \
-               [f"{m}{k + 1}" for m in METRICS for k in range(n)]
+        head = (
+            ["label"]
+            + [f"{p}{k + 1}" for p in ("l", "m", "lc", "I") for k in range(n)]
+            + ["g"]
+            + [f"D{k + 1}" for k in range(n)]
+            + ["omega_d"]
+            + [f"step{k + 1}" for k in range(n)]
+            + ["t_step", "status"]
+            + [f"{m}{k + 1}" for m in METRICS for k in range(n)]
+        )
         lines = [",".join(head)]
         for s, r in zip(result["samples"], result["rows"]):
             vals = list(s.plant.as_vector()) + list(s.D) + [s.omega_d] + list(s.step) + [s.t_step]
             mets = [v for m in METRICS for v in r[m]]
-            lines.append(",".join([s.label] + [repr(float(v)) for v in vals] + [str(r["status"])] +
-                                  [repr(float(v)) for v in mets]))
+            lines.append(
+                ",".join(
+                    [s.label] + [repr(float(v)) for v in vals] + [str(r["status"])] + [repr(float(v)) for v in mets]
+                )
+            )
         (tmp / "runs.csv").write_text("\n".join(lines) + "\n")
         worst_files = []
         for rank, i in enumerate(result["worst_idx"], start=1):
             s = result["samples"][i]
             name = f"worst_{rank}.toml"
-            (tmp / name).write_text(f"# Monte Carlo worst case {rank}: {s.label} (reproduce with smcgen simulate "
-                                    f"--robot {name})\n" + dump_robot(_worst_robot(robot, s)), encoding="utf-8")
+            (tmp / name).write_text(
+                f"# Monte Carlo worst case {rank}: {s.label} (reproduce with smcgen simulate "
+                f"--robot {name})\n" + dump_robot(_worst_robot(robot, s)),
+                encoding="utf-8",
+            )
             worst_files.append(name)
         summary = dict(result["summary"])
         summary["figures"] = _histograms(result, tmp)
         summary["worst_files"] = worst_files
         (tmp / "summary.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
         sm = summary
-        md = [f"# Monte Carlo robustness study: {sm['robot']}", "",
-              f"{sm['runs']} runs (seed {sm['seed']}), dt = {sm['dt']} s, T = {sm['T']} s, law {sm['law']}"
-              f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, "
-              + ("MuJoCo engine (each sample's plant exported to MuJoCo), one process" if sm.get("engine") == "mujoco"
-                 else f"compiled C engine, {_where(sm)}")
-              + f": {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute."
-              + (f" Encoder-only: the controller sees {sm['sensor']}." if sm.get("sensor") else ""), "",
-              f"Uncertainty: relative {sm['uncertainty']['rel']}, absolute {sm['uncertainty']['abs']}; "
-              f"disturbance: {sm['disturbance']}.", "",
-              f"Requirement: {sm['requirement']}.", "",
-              f"- share meeting the requirement: **{100 * sm['share_meeting_requirement']:.1f} %**",
-              f"- share settled into 5 % of e(t0) within 3 s: {100 * sm['share_settled_5pct_within_3s']:.1f} %",
-              f"- runs where the library reported an error: {sm['failed_runs']}", "",
-              "| worst | run | max steady |e| [rad] | max steady |e'| [rad/s] | robot file |", "|---|---|---|---|---|"]
+        md = [
+            f"# Monte Carlo robustness study: {sm['robot']}",
+            "",
+            f"{sm['runs']} runs (seed {sm['seed']}), dt = {sm['dt']} s, T = {sm['T']} s, law {sm['law']}"
+            f" ({sm['switching']}), alpha = {sm['alpha']}, W = {sm['W']}, "
+            + (
+                "MuJoCo engine (each sample's plant exported to MuJoCo), one process"
+                if sm.get("engine") == "mujoco"
+                else f"compiled C engine, {_where(sm)}"
+            )
+            + f": {sm['wall_seconds']:.1f} s wall, {sm['runs_per_minute']:.0f} runs per minute."
+            + (f" Encoder-only: the controller sees {sm['sensor']}." if sm.get("sensor") else ""),
+            "",
+            f"Uncertainty: relative {sm['uncertainty']['rel']}, absolute {sm['uncertainty']['abs']}; "
+            f"disturbance: {sm['disturbance']}.",
+            "",
+            f"Requirement: {sm['requirement']}.",
+            "",
+            f"- share meeting the requirement: **{100 * sm['share_meeting_requirement']:.1f} %**",
+            f"- share settled into 5 % of e(t0) within 3 s: {100 * sm['share_settled_5pct_within_3s']:.1f} %",
+            f"- runs where the library reported an error: {sm['failed_runs']}",
+            "",
+            "| worst | run | max steady |e| [rad] | max steady |e'| [rad/s] | robot file |",
+            "|---|---|---|---|---|",
+        ]
         for rank, (w, f) in enumerate(zip(sm["worst"], worst_files), start=1):
-            md.append(f"| {rank} | {w['label']} | {', '.join(f'{x:.3g}' for x in w['max_ss_e'])} | "
-                      f"{', '.join(f'{x:.3g}' for x in w['max_ss_ed'])} | `{f}` |")
+            md.append(
+                f"| {rank} | {w['label']} | {', '.join(f'{x:.3g}' for x in w['max_ss_e'])} | "
+                f"{', '.join(f'{x:.3g}' for x in w['max_ss_ed'])} | `{f}` |"
+            )
         md += ["", "Figures: " + ", ".join(f"`{f}`" for f in sm["figures"]), ""]
         (tmp / "summary.md").write_text("\n".join(md))
     return out_dir
@@ -364,8 +475,9 @@ def stderr_progress(done: int, total: int) -> None:
     """Progress on stderr (for long runs): one line rewritten in place on a terminal, else a
     line per update (a log or a pipe gets no carriage returns)."""
     if sys.stderr.isatty():
-        print(f"\rsmcgen montecarlo: {done}/{total} runs", end="" if done < total else "\n", file=sys.stderr,
-              flush=True)
+        print(
+            f"\rsmcgen montecarlo: {done}/{total} runs", end="" if done < total else "\n", file=sys.stderr, flush=True
+        )
     else:
         sys.stderr.write(f"smcgen montecarlo: {done}/{total} runs\n")
         sys.stderr.flush()

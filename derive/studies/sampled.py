@@ -10,6 +10,7 @@ filter cutoffs, with clean and with noisy sensors, and compares accuracy and cha
 the ideal loop.  ``smcgen sampled`` writes ``reports/sampled/`` with the table, figures and the
 recommended filter and sample rate, chosen from the measured numbers.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,12 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_dir
-from .figures import pyplot, save_png
 from ..model.chain import RobotSpec
 from ..sim.csim import CEngineError, build_sim_program, sim_command, simulate_c
 from ..sim.metrics import case_metrics
 from ..sim.reference import Case, SimResult
 from .defaults import plant_label, robot_case
+from .figures import pyplot, save_png
 
 __all__ = ["Sensor", "simulate_sampled", "run_study", "write_sampled_report"]
 
@@ -45,14 +46,23 @@ class Sensor:
 
 #: a clean sensor, and a 16-bit absolute encoder (2 pi / 2^16 rad) with a velocity estimate
 #: of 1e-3 rad/s noise quantised to 1e-4 rad/s
-SENSORS = (Sensor("clean"), Sensor("encoder16", noise_q=0.0, noise_qd=1e-3, quant_q=2 * math.pi / 2 ** 16,
-                                    quant_qd=1e-4))
+SENSORS = (Sensor("clean"), Sensor("encoder16", noise_q=0.0, noise_qd=1e-3, quant_q=2 * math.pi / 2**16, quant_qd=1e-4))
 RATES_HZ = (250.0, 500.0, 1000.0, 2000.0, 5000.0)
 FILTERS_HZ = (0.0, 20.0, 50.0, 100.0, 200.0)
 
 
-def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, sensor: Sensor, T: float = 10.0,
-                     substeps: int = 10, seed: int = 1, case: Case | None = None, engine: str = "c") -> SimResult:
+def simulate_sampled(
+    robot: RobotSpec,
+    W,
+    sample_hz: float,
+    filter_hz: float,
+    sensor: Sensor,
+    T: float = 10.0,
+    substeps: int = 10,
+    seed: int = 1,
+    case: Case | None = None,
+    engine: str = "c",
+) -> SimResult:
     """One sampled run of the generated controller step; rows at the sample times.  ``engine``:
     ``c`` (the simulation program's sampled mode, ``substeps`` RK4 steps per sample) or ``mujoco``
     (derive.sim.mujoco with the same sensor as its velocity signal, MuJoCo's RK4, its default
@@ -64,19 +74,60 @@ def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, se
         from ..sim.mujoco import simulate_mujoco
         from ..sim.sensors import SensorModel
 
-        sm = SensorModel(signal="velocity", noise_q=sensor.noise_q, quant_q=sensor.quant_q, noise_qd=sensor.noise_qd,
-                         quant_qd=sensor.quant_qd, filter_hz=float(filter_hz), seed=int(seed))
+        sm = SensorModel(
+            signal="velocity",
+            noise_q=sensor.noise_q,
+            quant_q=sensor.quant_q,
+            noise_qd=sensor.noise_qd,
+            quant_qd=sensor.quant_qd,
+            filter_hz=float(filter_hz),
+            seed=int(seed),
+        )
         return simulate_mujoco(robot, W=W, dt=1.0 / sample_hz, T=T, case=case, sensor=sm)
     exe = build_sim_program(n, friction=ctl.friction_compensation)
     with tempfile.TemporaryDirectory(prefix="smcgen-sampled-") as tmp:
         out = Path(tmp) / "s.csv"
-        cmd = sim_command(exe, robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, 1.0 / sample_hz, T, 0.0,
-                          case, np.zeros(n), np.zeros(n), out, law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff,
-                          tau_max=ctl.tau_max, z_max=ctl.z_max, freeze=ctl.freeze_on_saturation, k1=ctl.k1_eff, k3=ctl.k3_eff)
-        cmd += ["--sample-period", repr(1.0 / sample_hz), "--filter-hz", repr(float(filter_hz)),
-                "--noise-q", repr(sensor.noise_q), "--noise-qd", repr(sensor.noise_qd),
-                "--quant-q", repr(sensor.quant_q), "--quant-qd", repr(sensor.quant_qd),
-                "--substeps", str(int(substeps)), "--seed", str(int(seed))]
+        cmd = sim_command(
+            exe,
+            robot.nominal,
+            robot.actual,
+            ctl.alpha,
+            W,
+            ctl.switching,
+            1.0 / sample_hz,
+            T,
+            0.0,
+            case,
+            np.zeros(n),
+            np.zeros(n),
+            out,
+            law=ctl.law,
+            c=ctl.c_eff,
+            phi=ctl.phi_eff,
+            tau_max=ctl.tau_max,
+            z_max=ctl.z_max,
+            freeze=ctl.freeze_on_saturation,
+            k1=ctl.k1_eff,
+            k3=ctl.k3_eff,
+        )
+        cmd += [
+            "--sample-period",
+            repr(1.0 / sample_hz),
+            "--filter-hz",
+            repr(float(filter_hz)),
+            "--noise-q",
+            repr(sensor.noise_q),
+            "--noise-qd",
+            repr(sensor.noise_qd),
+            "--quant-q",
+            repr(sensor.quant_q),
+            "--quant-qd",
+            repr(sensor.quant_qd),
+            "--substeps",
+            str(int(substeps)),
+            "--seed",
+            str(int(seed)),
+        ]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise CEngineError(proc.stderr.strip() or f"sampled run exited with {proc.returncode}")
@@ -85,20 +136,37 @@ def simulate_sampled(robot: RobotSpec, W, sample_hz: float, filter_hz: float, se
 
 def _summary(res: SimResult, case: Case) -> dict:
     m = case_metrics(res, case)
-    return {"steady_max_abs_e_rad": [j["steady_max_abs_e_rad"] for j in m["joints"]],
-            "steady_max_abs_ed_rad_s": [j["steady_max_abs_ed_rad_s"] for j in m["joints"]],
-            "tv_tau_per_s": [j["tau_total_variation_per_s"] for j in m["joints"]],
-            "hf_share_above_10Hz": [j["tau_hf_power_share"] for j in m["joints"]],
-            "steady_met": bool(m["all_met"]["steady_abs_e"] and m["all_met"]["steady_abs_ed"])}
+    return {
+        "steady_max_abs_e_rad": [j["steady_max_abs_e_rad"] for j in m["joints"]],
+        "steady_max_abs_ed_rad_s": [j["steady_max_abs_ed_rad_s"] for j in m["joints"]],
+        "tv_tau_per_s": [j["tau_total_variation_per_s"] for j in m["joints"]],
+        "hf_share_above_10Hz": [j["tau_hf_power_share"] for j in m["joints"]],
+        "steady_met": bool(m["all_met"]["steady_abs_e"] and m["all_met"]["steady_abs_ed"]),
+    }
 
 
 def _ideal(robot: RobotSpec, W, T: float) -> dict:
     case = robot_case(robot).case
     ctl = robot.controller
-    ideal = simulate_c(robot.nominal, robot.actual, ctl.alpha, W, ctl.switching, dt=1e-4, T=T, case=case,
-                       law=ctl.law, c=ctl.c_eff, phi=ctl.phi_eff, tau_max=ctl.tau_max, z_max=ctl.z_max,
-                       freeze=ctl.freeze_on_saturation, friction=ctl.friction_compensation, k1=ctl.k1_eff,
-                       k3=ctl.k3_eff)
+    ideal = simulate_c(
+        robot.nominal,
+        robot.actual,
+        ctl.alpha,
+        W,
+        ctl.switching,
+        dt=1e-4,
+        T=T,
+        case=case,
+        law=ctl.law,
+        c=ctl.c_eff,
+        phi=ctl.phi_eff,
+        tau_max=ctl.tau_max,
+        z_max=ctl.z_max,
+        freeze=ctl.freeze_on_saturation,
+        friction=ctl.friction_compensation,
+        k1=ctl.k1_eff,
+        k3=ctl.k3_eff,
+    )
     return _summary(ideal, case)
 
 
@@ -106,9 +174,15 @@ def grid_task(robot: RobotSpec, W, T: float, engine: str, points) -> list:
     """The rows of grid points ``(sensor, sample_hz, filter_hz)``: plain data in and out, so a
     cluster worker runs it as well (the simulation program is built where the task runs)."""
     case = robot_case(robot).case
-    return [{"sensor": asdict(sensor), "sample_hz": rate, "filter_hz": fc,
-             **_summary(simulate_sampled(robot, W, rate, fc, sensor, T=T, case=case, engine=engine), case)}
-            for sensor, rate, fc in points]
+    return [
+        {
+            "sensor": asdict(sensor),
+            "sample_hz": rate,
+            "filter_hz": fc,
+            **_summary(simulate_sampled(robot, W, rate, fc, sensor, T=T, case=case, engine=engine), case),
+        }
+        for sensor, rate, fc in points
+    ]
 
 
 #: the encoder-only rows: counts per revolution of the encoder (16 bits, as ``encoder16``'s q)
@@ -129,15 +203,45 @@ def encoder_only_rows(robot: RobotSpec, W, rates=RATES_HZ, T: float = 10.0) -> l
     except MujocoMissing as exc:
         return str(exc)
     case = robot_case(robot).case
-    sensor = {"name": f"encoder16 only ({DEFAULT_ESTIMATOR})", "counts_per_rev": ENCODER_ONLY_COUNTS,
-              "estimator": DEFAULT_ESTIMATOR}
-    return [{"sensor": sensor, "sample_hz": rate, "filter_hz": 0.0, "engine": "mujoco",
-             **_summary(run_encoder(robot, W=W, counts_per_rev=ENCODER_ONLY_COUNTS, estimator=DEFAULT_ESTIMATOR,
-                                    T=T, dt=1.0 / rate, case=case), case)} for rate in rates]
+    sensor = {
+        "name": f"encoder16 only ({DEFAULT_ESTIMATOR})",
+        "counts_per_rev": ENCODER_ONLY_COUNTS,
+        "estimator": DEFAULT_ESTIMATOR,
+    }
+    return [
+        {
+            "sensor": sensor,
+            "sample_hz": rate,
+            "filter_hz": 0.0,
+            "engine": "mujoco",
+            **_summary(
+                run_encoder(
+                    robot,
+                    W=W,
+                    counts_per_rev=ENCODER_ONLY_COUNTS,
+                    estimator=DEFAULT_ESTIMATOR,
+                    T=T,
+                    dt=1.0 / rate,
+                    case=case,
+                ),
+                case,
+            ),
+        }
+        for rate in rates
+    ]
 
 
-def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=SENSORS, T: float = 10.0,
-              scheduler=None, engine: str = "c", encoder_only: bool = True) -> dict:
+def run_study(
+    robot: RobotSpec,
+    W,
+    rates=RATES_HZ,
+    filters=FILTERS_HZ,
+    sensors=SENSORS,
+    T: float = 10.0,
+    scheduler=None,
+    engine: str = "c",
+    encoder_only: bool = True,
+) -> dict:
     """The ideal loop and every sampled variant (on ``engine``: c or mujoco); returns plain data.
 
     ``scheduler`` (a ``dask.distributed`` Client or a scheduler address): the runs go to the
@@ -148,8 +252,12 @@ def run_study(robot: RobotSpec, W, rates=RATES_HZ, filters=FILTERS_HZ, sensors=S
     head = {"robot": robot.name, "plant": plant_label(robot), "W": [float(w) for w in W], "engine": engine}
     enc = encoder_only_rows(robot, W, rates, T) if encoder_only else []
     if scheduler is None:
-        return {**head, "ideal": _ideal(robot, W, T), "runs": grid_task(robot, W, T, engine, points),
-                "encoder_only": enc}
+        return {
+            **head,
+            "ideal": _ideal(robot, W, T),
+            "runs": grid_task(robot, W, T, engine, points),
+            "encoder_only": enc,
+        }
     from .cluster import connect, run_chunks
 
     client = connect(scheduler)
@@ -170,13 +278,19 @@ def recommend(data: dict) -> dict:
     ok = [r for r in noisy if r["steady_met"]]
     if not ok:
         best = min(noisy, key=lambda r: max(r["steady_max_abs_e_rad"]))
-        return {"minimum": best, "preferred": best,
-                "why": "no noisy-sensor setting met the steady-state requirement; both entries are the most accurate run"}
+        return {
+            "minimum": best,
+            "preferred": best,
+            "why": "no noisy-sensor setting met the steady-state requirement; both entries are the most accurate run",
+        }
     minimum = min(ok, key=lambda r: (r["sample_hz"], max(r["steady_max_abs_e_rad"])))
     preferred = min(ok, key=lambda r: (max(r["hf_share_above_10Hz"]), r["sample_hz"]))
-    return {"minimum": minimum, "preferred": preferred,
-            "why": "minimum: the lowest sample rate whose noisy-sensor run meets the steady-state requirement (its "
-                   "most accurate filter); preferred: the run meeting it with the least power of tau above 10 Hz"}
+    return {
+        "minimum": minimum,
+        "preferred": preferred,
+        "why": "minimum: the lowest sample rate whose noisy-sensor run meets the steady-state requirement (its "
+        "most accurate filter); preferred: the run meeting it with the least power of tau above 10 Hz",
+    }
 
 
 def _degradation(data: dict) -> str:
@@ -185,12 +299,15 @@ def _degradation(data: dict) -> str:
     best_e = min(max(r["steady_max_abs_e_rad"]) for r in noisy)
     tv = [max(r["tv_tau_per_s"]) for r in noisy]
     hf = [max(r["hf_share_above_10Hz"]) for r in noisy]
-    return (f"the best noisy-sensor steady-state error is {best_e:.3g} rad against {max(ideal['steady_max_abs_e_rad']):.3g} "
-            f"rad ideal ({best_e / max(ideal['steady_max_abs_e_rad']):.1f}x); TV(tau) per second is {min(tv):.3g} to "
-            f"{max(tv):.3g} against {max(ideal['tv_tau_per_s']):.3g} ideal, and the share of tau's power above 10 Hz "
-            f"{min(hf):.2g} to {max(hf):.2g} against {max(ideal['hf_share_above_10Hz']):.2g}: the switching state "
-            "now integrates sgn of a noisy, delayed S, so z dithers with steps of W / f_s and the torque chatters "
-            "at the sample rate; without a filter the differenced velocity noise dominates S.")
+    return (
+        f"the best noisy-sensor steady-state error is {best_e:.3g} rad against "
+        f"{max(ideal['steady_max_abs_e_rad']):.3g} "
+        f"rad ideal ({best_e / max(ideal['steady_max_abs_e_rad']):.1f}x); TV(tau) per second is {min(tv):.3g} to "
+        f"{max(tv):.3g} against {max(ideal['tv_tau_per_s']):.3g} ideal, and the share of tau's power above 10 Hz "
+        f"{min(hf):.2g} to {max(hf):.2g} against {max(ideal['hf_share_above_10Hz']):.2g}: the switching state "
+        "now integrates sgn of a noisy, delayed S, so z dithers with steps of W / f_s and the torque chatters "
+        "at the sample rate; without a filter the differenced velocity noise dominates S."
+    )
 
 
 def _cutoff(fc: float) -> str:
@@ -206,22 +323,33 @@ def _figure(data: dict, out: Path) -> str:
     ideal_e = max(data["ideal"]["steady_max_abs_e_rad"])
     for sname, ls in (("clean", "--"), ("encoder16", "-")):
         for k, fc in enumerate(sorted({r["filter_hz"] for r in data["runs"]})):
-            rs = sorted((r for r in data["runs"] if r["sensor"]["name"] == sname and r["filter_hz"] == fc),
-                        key=lambda r: r["sample_hz"])
+            rs = sorted(
+                (r for r in data["runs"] if r["sensor"]["name"] == sname and r["filter_hz"] == fc),
+                key=lambda r: r["sample_hz"],
+            )
             if not rs:
                 continue
             x = [r["sample_hz"] for r in rs]
             lab = f"{sname}, filter {_cutoff(fc)}"
-            axes[0].loglog(x, [max(r["steady_max_abs_e_rad"]) for r in rs], ls, color=f"C{k}", marker="o", ms=3,
-                           label=lab)
-            axes[1].loglog(x, [max(max(r["hf_share_above_10Hz"]), 1e-12) for r in rs], ls, color=f"C{k}",
-                           marker="o", ms=3)
+            axes[0].loglog(
+                x, [max(r["steady_max_abs_e_rad"]) for r in rs], ls, color=f"C{k}", marker="o", ms=3, label=lab
+            )
+            axes[1].loglog(
+                x, [max(max(r["hf_share_above_10Hz"]), 1e-12) for r in rs], ls, color=f"C{k}", marker="o", ms=3
+            )
     enc = data.get("encoder_only")
     if isinstance(enc, list) and enc:
         rs = sorted(enc, key=lambda r: r["sample_hz"])
         x = [r["sample_hz"] for r in rs]
-        axes[0].loglog(x, [max(r["steady_max_abs_e_rad"]) for r in rs], "-", color="k", marker="s", ms=4,
-                       label=rs[0]["sensor"]["name"] + ", MuJoCo")
+        axes[0].loglog(
+            x,
+            [max(r["steady_max_abs_e_rad"]) for r in rs],
+            "-",
+            color="k",
+            marker="s",
+            ms=4,
+            label=rs[0]["sensor"]["name"] + ", MuJoCo",
+        )
         axes[1].loglog(x, [max(max(r["hf_share_above_10Hz"]), 1e-12) for r in rs], "-", color="k", marker="s", ms=4)
     axes[0].axhline(ideal_e, color="k", lw=0.8, label="ideal continuous loop")
     axes[0].axhline(0.005, color="r", lw=0.8, ls=":", label="requirement 0.005 rad")
@@ -235,8 +363,10 @@ def _figure(data: dict, out: Path) -> str:
         ax.set_xticks(sorted({r["sample_hz"] for r in data["runs"]}))
         ax.set_xticks([], minor=True)
         ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-    fig.suptitle("Sampled controller step vs the ideal loop (W = [" + ", ".join(f"{w:.4g}" for w in data["W"]) + "])",
-                 fontsize=10)
+    fig.suptitle(
+        "Sampled controller step vs the ideal loop (W = [" + ", ".join(f"{w:.4g}" for w in data["W"]) + "])",
+        fontsize=10,
+    )
     return save_png(fig, out / "sampled_accuracy_chattering.png")
 
 
@@ -249,43 +379,63 @@ def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path
         data["figure"] = _figure(data, tmp)
         (tmp / "sampled.json").write_text(json.dumps(data, indent=1) + "\n")
         f = lambda xs: ", ".join(f"{x:.3g}" for x in xs)  # noqa: E731
-        md = ["# The sampled controller step versus the ideal continuous loop", "",
-              f"{data['plant']}, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
-              f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
-              "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
-              + ("plant MuJoCo (the exported [actual] chain, its RK4, one sub-step per sample)"
-                 if data.get("engine") == "mujoco" else "plant RK4 with 10 substeps")
-              + ", acceleration = first-order low-pass (cutoff below) of the difference of "
-              "the measured velocity. Sensors: `clean`; `encoder16`: q quantised to 2 pi / 2^16 rad, q' with "
-              "1e-3 rad/s Gaussian noise quantised to 1e-4 rad/s.", "",
-              f"Ideal loop: steady max |e| = [{f(data['ideal']['steady_max_abs_e_rad'])}] rad, TV(tau)/s = "
-              f"[{f(data['ideal']['tv_tau_per_s'])}], HF share = [{f(data['ideal']['hf_share_above_10Hz'])}].", "",
-              f"**Recommended** ({rec['why']}): at least **{rec['minimum']['sample_hz']:g} Hz with a "
-              f"{_cutoff(rec['minimum']['filter_hz'])} acceleration filter** (steady max |e| = "
-              f"[{f(rec['minimum']['steady_max_abs_e_rad'])}] rad, HF share [{f(rec['minimum']['hf_share_above_10Hz'])}]);"
-              f" preferred **{rec['preferred']['sample_hz']:g} Hz with {_cutoff(rec['preferred']['filter_hz'])}** "
-              f"(steady max |e| = [{f(rec['preferred']['steady_max_abs_e_rad'])}] rad, HF share "
-              f"[{f(rec['preferred']['hf_share_above_10Hz'])}]).", "",
-              "Degradation versus the ideal loop, measured: " + _degradation(data), "",
-              "| sensor | sample rate [Hz] | filter [Hz] | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | "
-              "TV(tau)/s | HF share > 10 Hz | steady req. met |", "|---|---|---|---|---|---|---|---|"]
+        md = [
+            "# The sampled controller step versus the ideal continuous loop",
+            "",
+            f"{data['plant']}, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
+            f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
+            "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
+            + (
+                "plant MuJoCo (the exported [actual] chain, its RK4, one sub-step per sample)"
+                if data.get("engine") == "mujoco"
+                else "plant RK4 with 10 substeps"
+            )
+            + ", acceleration = first-order low-pass (cutoff below) of the difference of "
+            "the measured velocity. Sensors: `clean`; `encoder16`: q quantised to 2 pi / 2^16 rad, q' with "
+            "1e-3 rad/s Gaussian noise quantised to 1e-4 rad/s.",
+            "",
+            f"Ideal loop: steady max |e| = [{f(data['ideal']['steady_max_abs_e_rad'])}] rad, TV(tau)/s = "
+            f"[{f(data['ideal']['tv_tau_per_s'])}], HF share = [{f(data['ideal']['hf_share_above_10Hz'])}].",
+            "",
+            f"**Recommended** ({rec['why']}): at least **{rec['minimum']['sample_hz']:g} Hz with a "
+            f"{_cutoff(rec['minimum']['filter_hz'])} acceleration filter** (steady max |e| = "
+            f"[{f(rec['minimum']['steady_max_abs_e_rad'])}] rad, HF share "
+            f"[{f(rec['minimum']['hf_share_above_10Hz'])}]);"
+            f" preferred **{rec['preferred']['sample_hz']:g} Hz with {_cutoff(rec['preferred']['filter_hz'])}** "
+            f"(steady max |e| = [{f(rec['preferred']['steady_max_abs_e_rad'])}] rad, HF share "
+            f"[{f(rec['preferred']['hf_share_above_10Hz'])}]).",
+            "",
+            "Degradation versus the ideal loop, measured: " + _degradation(data),
+            "",
+            "| sensor | sample rate [Hz] | filter [Hz] | steady max \\|e\\| [rad] | steady max \\|e'\\| [rad/s] | "
+            "TV(tau)/s | HF share > 10 Hz | steady req. met |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in data["runs"]:
-            md.append(f"| {r['sensor']['name']} | {r['sample_hz']:g} | {_cutoff(r['filter_hz'])} | "
-                      f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
-                      f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |")
+            md.append(
+                f"| {r['sensor']['name']} | {r['sample_hz']:g} | {_cutoff(r['filter_hz'])} | "
+                f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
+                f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |"
+            )
         enc = data.get("encoder_only")
         if isinstance(enc, list):
             for r in enc:
-                md.append(f"| {r['sensor']['name']} | {r['sample_hz']:g} | – (estimator) | "
-                          f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
-                          f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |")
+                md.append(
+                    f"| {r['sensor']['name']} | {r['sample_hz']:g} | – (estimator) | "
+                    f"{f(r['steady_max_abs_e_rad'])} | {f(r['steady_max_abs_ed_rad_s'])} | {f(r['tv_tau_per_s'])} | "
+                    f"{f(r['hf_share_above_10Hz'])} | {'yes' if r['steady_met'] else 'no'} |"
+                )
         if enc:
-            md += ["", "Encoder-only rows (`encoder16 only`): q from a 16-bit encoder alone (no velocity sensor), "
-                       "q' and q'' from the generated C estimator `smcN_estimate` (design's gains for the rate, "
-                       "docs/estimator.md), run on the MuJoCo engine whatever `--engine` (the C engine's sampled "
-                       "mode takes a velocity sensor); not part of the recommendation, which is about the velocity "
-                       "sensor's filter."
-                   if isinstance(enc, list) else f"Encoder-only rows left out: {enc}"]
+            md += [
+                "",
+                "Encoder-only rows (`encoder16 only`): q from a 16-bit encoder alone (no velocity sensor), "
+                "q' and q'' from the generated C estimator `smcN_estimate` (design's gains for the rate, "
+                "docs/estimator.md), run on the MuJoCo engine whatever `--engine` (the C engine's sampled "
+                "mode takes a velocity sensor); not part of the recommendation, which is about the velocity "
+                "sensor's filter."
+                if isinstance(enc, list)
+                else f"Encoder-only rows left out: {enc}",
+            ]
         md += ["", f"Figure: `{data['figure']}`", ""]
         (tmp / "sampled.md").write_text("\n".join(md))
     return Path(out_dir)

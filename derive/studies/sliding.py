@@ -10,6 +10,7 @@ The design (:mod:`derive.studies.design`: gains from a settling requirement, the
 condition along this motion) and the reports (:mod:`derive.studies.report`,
 :mod:`derive.studies.compare`: distance of a run from it) all use these functions.
 """
+
 from __future__ import annotations
 
 import math

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 55061db0f193d0322b58244fcd42931baf6a05608766675724c389e465deff80 */
+ * inputs sha256: ffc647e58d21c29e449f572a84fc49d13cf017f3fadb76be854a7e28629fe0c2 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

@@ -10,6 +10,7 @@ counting and the host builds natively, and compares them as fwtools.py's docstri
 Writes OUT/target.out, OUT/host_float.out, OUT/host_double.out and OUT/compare.json.
 Exit status: 0 match, 1 mismatch, 2 a tool is missing or a build/run failed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,12 +35,23 @@ def run_case(n: int, gen: Path, out: Path) -> dict:
     for name, r in (("target", target), ("host_float", host), ("host_double", double)):
         (out / f"{name}.out").write_text(r.text)
     c = F.compare(target, host, double)
-    c.update({"build_seconds": t_build, "qemu_seconds": target.seconds, "host_seconds": host.seconds,
-              "instructions": target.instructions, "instructions_line": target.instructions_line,
-              "calibration": target.calibration, "stack_painted": target.stack,
-              "costs": target.costs, "branches": target.branches,
-              "elf": str(tb.elf), "target_build": tb,
-              "hand_target": F.compare_hand(target), "hand_host": F.compare_hand(host)})
+    c.update(
+        {
+            "build_seconds": t_build,
+            "qemu_seconds": target.seconds,
+            "host_seconds": host.seconds,
+            "instructions": target.instructions,
+            "instructions_line": target.instructions_line,
+            "calibration": target.calibration,
+            "stack_painted": target.stack,
+            "costs": target.costs,
+            "branches": target.branches,
+            "elf": str(tb.elf),
+            "target_build": tb,
+            "hand_target": F.compare_hand(target),
+            "hand_host": F.compare_hand(host),
+        }
+    )
     return c
 
 
@@ -51,8 +63,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     missing = F.missing_tools()
     if missing:
-        print(f"compare: missing tools: {', '.join(missing)} (apt-get install --no-install-recommends "
-              "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)", file=sys.stderr)
+        print(
+            f"compare: missing tools: {', '.join(missing)} (apt-get install --no-install-recommends "
+            "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)",
+            file=sys.stderr,
+        )
         return 2
     try:
         c = run_case(args.n, args.gen, args.out)
@@ -65,12 +80,16 @@ def main(argv=None) -> int:
     for name in ("hand_target", "hand_host"):
         h = c.get(name, {})
         worst = max((g["ulps_of_scale"] for g in h.get("groups", {}).values()), default=float("nan"))
-        print(f"  hand_step (hand_ctrl.c) vs smc{args.n}_step, {name[5:]}: "
-              + (f"agree ({worst:.2f} ulp of scale at most)" if h.get("ok") else f"DISAGREE: {h.get('problems')}"))
+        print(
+            f"  hand_step (hand_ctrl.c) vs smc{args.n}_step, {name[5:]}: "
+            + (f"agree ({worst:.2f} ulp of scale at most)" if h.get("ok") else f"DISAGREE: {h.get('problems')}")
+        )
     if c.get("stack_painted"):
         print(f"  stack (painted on the target): {c['stack_painted']}")
-    print(f"  time: build {c['build_seconds']:.1f} s, QEMU run {c['qemu_seconds']:.1f} s, "
-          f"host run {c['host_seconds']:.2f} s")
+    print(
+        f"  time: build {c['build_seconds']:.1f} s, QEMU run {c['qemu_seconds']:.1f} s, "
+        f"host run {c['host_seconds']:.2f} s"
+    )
     c.pop("target_build", None)
     F.dump_json(c, args.out / "compare.json")
     if "closed_loop" not in c:

@@ -43,6 +43,7 @@ relative error of 1e-6 planted in one squared term shows as ~4 ulp of scale and 
 same with 1e-5 fails).  FMA contraction is checked separately (fma_instructions() on the
 library objects must be 0) because its effect is also rounding-sized.
 """
+
 from __future__ import annotations
 
 import json
@@ -55,7 +56,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-HERE = REPO / "runtime_c" / "cortexm"   # the C sources: startup, linker script, firmwares
+HERE = REPO / "runtime_c" / "cortexm"  # the C sources: startup, linker script, firmwares
 
 ARM_CC = os.environ.get("ARM_CC", "arm-none-eabi-gcc")
 ARM_SIZE = os.environ.get("ARM_SIZE", "arm-none-eabi-size")
@@ -70,11 +71,22 @@ ARM_FLAGS = ARM_CPU + ["-Os", "-std=c99", "-DSMC_REAL_FLOAT", "-ffunction-sectio
 HOST_FLAGS = ["-O2", "-std=c99", "-DSMC_REAL_FLOAT"]
 WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion", "-Wfloat-conversion"]
 LINK = ["-T", str(HERE / "mps2_an386.ld"), "-nostartfiles", "--specs=rdimon.specs", "-Wl,--gc-sections"]
-QEMU_ARGS = ["-M", "mps2-an386", "-icount", "shift=10", "-nographic", "-monitor", "none", "-serial", "none",
-             "-semihosting-config", "enable=on,target=native"]
+QEMU_ARGS = [
+    "-M",
+    "mps2-an386",
+    "-icount",
+    "shift=10",
+    "-nographic",
+    "-monitor",
+    "none",
+    "-serial",
+    "none",
+    "-semihosting-config",
+    "enable=on,target=native",
+]
 QEMU_TIMEOUT = 120
 
-EPS_FLOAT = 2.0 ** -23
+EPS_FLOAT = 2.0**-23
 ULPS = 16
 BEHAVIOUR = 1e-3
 TICKS_PER_INSTRUCTION = 25.6  # 25 MHz SysTick, 2^10 ns per instruction under -icount shift=10
@@ -90,8 +102,10 @@ def _run(cmd, timeout=600, cwd=None) -> subprocess.CompletedProcess:
 
 def _check(proc: subprocess.CompletedProcess, what: str) -> subprocess.CompletedProcess:
     if proc.returncode != 0:
-        raise FirmwareError(f"{what}: exit {proc.returncode}\n$ {' '.join(proc.args)}\n"
-                            f"--- stdout\n{proc.stdout[-4000:]}\n--- stderr\n{proc.stderr[-4000:]}")
+        raise FirmwareError(
+            f"{what}: exit {proc.returncode}\n$ {' '.join(proc.args)}\n"
+            f"--- stdout\n{proc.stdout[-4000:]}\n--- stderr\n{proc.stderr[-4000:]}"
+        )
     return proc
 
 
@@ -112,13 +126,13 @@ def missing_tools(tools=(ARM_CC, ARM_SIZE, ARM_OBJDUMP, ARM_NM, HOST_CC, QEMU)) 
 @dataclass
 class TargetBuild:
     elf: Path
-    lib_objects: list            # the library's objects (size, stack, instruction checks)
-    su_files: list               # -fstack-usage output of the library
-    ci_files: list               # -fcallgraph-info=su output of the library
-    hand_object: Path = None     # hand_ctrl.o: the hand-written controller, same flags
+    lib_objects: list  # the library's objects (size, stack, instruction checks)
+    su_files: list  # -fstack-usage output of the library
+    ci_files: list  # -fcallgraph-info=su output of the library
+    hand_object: Path = None  # hand_ctrl.o: the hand-written controller, same flags
 
 
-HAND_SOURCE = HERE / "hand_ctrl.c"   # hand-written setup + step (closed form at n = 2, else RNEA)
+HAND_SOURCE = HERE / "hand_ctrl.c"  # hand-written setup + step (closed form at n = 2, else RNEA)
 
 
 def _target_flags(gen: Path, n: int, extra_flags=()) -> list:
@@ -133,8 +147,10 @@ def compile_library(gen: Path, n: int, out: Path, extra_flags=()) -> list:
     objs = []
     for src in library_sources(gen, n):
         obj = out / "lib" / (src.stem + ".o")
-        _check(_run([ARM_CC, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", src, "-o", obj]),
-               f"cross-compile {src.name}")
+        _check(
+            _run([ARM_CC, *flags, "-fstack-usage", "-fcallgraph-info=su", "-c", src, "-o", obj]),
+            f"cross-compile {src.name}",
+        )
         objs.append(obj)
     return objs
 
@@ -150,12 +166,15 @@ def build_target(gen: Path, n: int, out: Path, extra_flags=()) -> TargetBuild:
         _check(_run([ARM_CC, *flags, "-c", src, "-o", obj]), f"cross-compile {src.name}")
         fw_objs.append(obj)
     elf = out / f"smc{n}_fw.elf"
-    _check(_run([ARM_CC, *ARM_CPU, *fw_objs, *objs, *LINK, f"-Wl,-Map={out / 'firmware.map'}", "-lm",
-                 "-o", elf]), "link firmware")
+    _check(
+        _run([ARM_CC, *ARM_CPU, *fw_objs, *objs, *LINK, f"-Wl,-Map={out / 'firmware.map'}", "-lm", "-o", elf]),
+        "link firmware",
+    )
     su = [o.with_suffix(".su") for o in objs]
     ci = [o.with_suffix(".ci") for o in objs]
-    return TargetBuild(elf, objs, [p for p in su if p.exists()], [p for p in ci if p.exists()],
-                       out / (HAND_SOURCE.stem + ".o"))
+    return TargetBuild(
+        elf, objs, [p for p in su if p.exists()], [p for p in ci if p.exists()], out / (HAND_SOURCE.stem + ".o")
+    )
 
 
 def build_host(gen: Path, n: int, out: Path, precision: str = "float") -> Path:
@@ -164,8 +183,24 @@ def build_host(gen: Path, n: int, out: Path, precision: str = "float") -> Path:
     out.mkdir(parents=True, exist_ok=True)
     flags = HOST_FLAGS if precision == "float" else [f for f in HOST_FLAGS if f != "-DSMC_REAL_FLOAT"]
     exe = out / f"smc{n}_fw_host_{precision}"
-    _check(_run([HOST_CC, *flags, *WARN, f"-DSMC_N={n}", f"-I{gen}", HERE / "firmware_main.c", HAND_SOURCE,
-                 *library_sources(gen, n), "-lm", "-o", exe]), f"host {precision} build")
+    _check(
+        _run(
+            [
+                HOST_CC,
+                *flags,
+                *WARN,
+                f"-DSMC_N={n}",
+                f"-I{gen}",
+                HERE / "firmware_main.c",
+                HAND_SOURCE,
+                *library_sources(gen, n),
+                "-lm",
+                "-o",
+                exe,
+            ]
+        ),
+        f"host {precision} build",
+    )
     return exe
 
 
@@ -179,19 +214,19 @@ class Run:
     seconds: float
     header: dict = field(default_factory=dict)
     columns: list = field(default_factory=list)
-    rows: list = field(default_factory=list)      # list of float lists (k, t, q.., tau.., step_tau..)
-    final: list = field(default_factory=list)     # k, t, q.., qd.., z..
+    rows: list = field(default_factory=list)  # list of float lists (k, t, q.., tau.., step_tau..)
+    final: list = field(default_factory=list)  # k, t, q.., qd.., z..
     scale: dict = field(default_factory=dict)
     switching: dict = field(default_factory=dict)  # name -> (changes, hash)
     calibration: dict = field(default_factory=dict)
     instructions: dict = field(default_factory=dict)  # name -> {min, mean, max, calls}
-    stack: dict = field(default_factory=dict)      # name -> bytes (painted)
+    stack: dict = field(default_factory=dict)  # name -> bytes (painted)
     decisions: dict = field(default_factory=dict)  # row k -> (hash_sim, hash_step, lattice)
-    probes: list = field(default_factory=list)     # float lists: j, tau.., step_tau.., q.., qd.., z.., s.., step_s..
+    probes: list = field(default_factory=list)  # float lists: j, tau.., step_tau.., q.., qd.., z.., s.., step_s..
     instructions_line: str = ""
-    hand: dict = field(default_factory=dict)       # the "hand,..." line: hand_step vs smcN_step
-    costs: dict = field(default_factory=dict)      # "function case" -> {min, mean, max, calls} or {status}
-    branches: dict = field(default_factory=dict)   # law -> {steps, saturated, clipped, frozen}
+    hand: dict = field(default_factory=dict)  # the "hand,..." line: hand_step vs smcN_step
+    costs: dict = field(default_factory=dict)  # "function case" -> {min, mean, max, calls} or {status}
+    branches: dict = field(default_factory=dict)  # law -> {steps, saturated, clipped, frozen}
     done: bool = False
     errors: list = field(default_factory=list)
 
@@ -204,13 +239,13 @@ class Run:
         'q', 'tau', 'step_tau', 'qd', 'z', 'step_z'."""
         n = self.n
         i = ("q", "tau", "step_tau", "qd", "z", "step_z").index(name)
-        return [r[2 + i * n:2 + (i + 1) * n] for r in self.rows]
+        return [r[2 + i * n : 2 + (i + 1) * n] for r in self.rows]
 
     def probe_block(self, name: str) -> list:
         """Probe columns of one group: tau, step_tau, q, qd, z, s, step_s."""
         n = self.n
         i = ("tau", "step_tau", "q", "qd", "z", "s", "step_s").index(name)
-        return [r[1 + i * n:1 + (i + 1) * n] for r in self.probes]
+        return [r[1 + i * n : 1 + (i + 1) * n] for r in self.probes]
 
 
 def _kv(fields) -> dict:
@@ -258,8 +293,9 @@ def parse(text: str, returncode: int = 0, seconds: float = 0.0) -> Run:
             r.hand = {k: float(v) for k, v in _kv(rest.split(",")).items()}
         elif tag == "cost":
             fn, case, kv = (rest.split(",", 2) + ["", ""])[:3]
-            r.costs[f"{fn} {case}"] = {k: float(v.split(",")[0]) if k != "status" else v
-                                       for k, v in _kv(kv.split(",")).items()}
+            r.costs[f"{fn} {case}"] = {
+                k: float(v.split(",")[0]) if k != "status" else v for k, v in _kv(kv.split(",")).items()
+            }
         elif tag == "branches":
             law, _, kv = rest.partition(",")
             r.branches[law] = {k: int(v) for k, v in _kv(kv.split(",")).items()}
@@ -273,6 +309,7 @@ def parse(text: str, returncode: int = 0, seconds: float = 0.0) -> Run:
 def run_qemu(elf: Path, timeout: int = QEMU_TIMEOUT) -> Run:
     """Run the firmware under QEMU (instruction counting on); never raises on a bad exit."""
     import time
+
     t0 = time.perf_counter()
     try:
         proc = _run(["timeout", str(timeout), QEMU, *QEMU_ARGS, "-kernel", elf], timeout=timeout + 30)
@@ -286,6 +323,7 @@ def run_qemu(elf: Path, timeout: int = QEMU_TIMEOUT) -> Run:
 
 def run_host(exe: Path, timeout: int = 120) -> Run:
     import time
+
     t0 = time.perf_counter()
     proc = _run([exe], timeout=timeout)
     return parse(proc.stdout, proc.returncode, time.perf_counter() - t0)
@@ -340,8 +378,9 @@ def _ok(run: Run) -> bool:
     return run.returncode == 0 and run.done and not run.errors
 
 
-def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULPS,
-            behaviour: float = BEHAVIOUR) -> dict:
+def compare(
+    target: Run, host: Run, double: Run | None = None, ulps: float = ULPS, behaviour: float = BEHAVIOUR
+) -> dict:
     """Target vs host float; the three checks of the module docstring.  ``double`` (the host
     double build) only adds the float-vs-double distance to the result, for context."""
     problems = []
@@ -352,15 +391,22 @@ def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULP
     if problems:
         return {"ok": False, "problems": problems}
     n = target.n
-    if host.n != n or len(target.rows) != len(host.rows) or not target.rows \
-            or len(target.probes) != len(host.probes) or not target.probes:
+    if (
+        host.n != n
+        or len(target.rows) != len(host.rows)
+        or not target.rows
+        or len(target.probes) != len(host.probes)
+        or not target.probes
+    ):
         return {"ok": False, "problems": ["row or probe sets differ between the runs"]}
     if [r[:2] for r in target.rows] != [r[:2] for r in host.rows]:
         problems.append("the (k, t) columns differ: the float time grid should be bit-identical")
     ratio = target.calibration.get("ticks_per_instruction", 0.0)
     if abs(ratio - TICKS_PER_INSTRUCTION) > 0.01:
-        problems.append(f"SysTick calibration {ratio:g} ticks per instruction, expected "
-                        f"{TICKS_PER_INSTRUCTION} (QEMU not run with -icount shift=10?)")
+        problems.append(
+            f"SysTick calibration {ratio:g} ticks per instruction, expected "
+            f"{TICKS_PER_INSTRUCTION} (QEMU not run with -icount shift=10?)"
+        )
     unit = ulps * EPS_FLOAT
 
     # 1. probes: the library's arithmetic at identical inputs
@@ -369,8 +415,12 @@ def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULP
         tp, hp = target.probe_block(g), host.probe_block(g)
         scale = max(_maxabs(tp), _maxabs(hp))
         dev = _maxdev(tp, hp)
-        probe[g] = {"max_deviation": dev, "bound": unit * scale, "scale": scale,
-                    "ulps_of_scale": dev / (EPS_FLOAT * scale) if scale else 0.0}
+        probe[g] = {
+            "max_deviation": dev,
+            "bound": unit * scale,
+            "scale": scale,
+            "ulps_of_scale": dev / (EPS_FLOAT * scale) if scale else 0.0,
+        }
         if not dev <= probe[g]["bound"]:
             problems.append(f"probe {g}: max deviation {dev:.3e} > bound {probe[g]['bound']:.3e}")
     sg = [[(v > 0) - (v < 0) for v in r] for r in target.probe_block("s") + target.probe_block("step_s")]
@@ -381,37 +431,51 @@ def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULP
     # 2./3. the closed loop: rows where both runs took the same decisions since an agreeing row
     sync_sim = _synchronised(target, host, ("q", "qd", "z"), (0,), unit)
     sync_all = _synchronised(target, host, ("q", "qd", "z", "step_z"), (0, 1), unit)
-    scales = {"q": max(host.scale["max_abs_q"], target.scale["max_abs_q"]),
-              "tau": max(host.scale["max_abs_tau"], target.scale["max_abs_tau"]),
-              "step_tau": max(host.scale["max_abs_step_tau"], target.scale["max_abs_step_tau"])}
+    scales = {
+        "q": max(host.scale["max_abs_q"], target.scale["max_abs_q"]),
+        "tau": max(host.scale["max_abs_tau"], target.scale["max_abs_tau"]),
+        "step_tau": max(host.scale["max_abs_step_tau"], target.scale["max_abs_step_tau"]),
+    }
     ks = [int(r[0]) for r in target.rows]
     loop = {}
     for g, sync in (("q", sync_sim), ("tau", sync_sim), ("step_tau", sync_all)):
         tb, hb = target.block(g), host.block(g)
         strict = [j for j, s_ in enumerate(sync) if s_]
         other = [j for j, s_ in enumerate(sync) if not s_]
-        e = {"scale": scales[g], "bound": unit * scales[g], "max_deviation": _maxdev(tb, hb),
-             "rows_same_decisions": len(strict), "rows_other": len(other),
-             "rows_other_k": [ks[j] for j in other],
-             "max_deviation_same_decisions": _maxdev([tb[j] for j in strict], [hb[j] for j in strict]),
-             "max_deviation_other": _maxdev([tb[j] for j in other], [hb[j] for j in other])}
+        e = {
+            "scale": scales[g],
+            "bound": unit * scales[g],
+            "max_deviation": _maxdev(tb, hb),
+            "rows_same_decisions": len(strict),
+            "rows_other": len(other),
+            "rows_other_k": [ks[j] for j in other],
+            "max_deviation_same_decisions": _maxdev([tb[j] for j in strict], [hb[j] for j in strict]),
+            "max_deviation_other": _maxdev([tb[j] for j in other], [hb[j] for j in other]),
+        }
         e["ulps_of_scale"] = e["max_deviation"] / (EPS_FLOAT * scales[g]) if scales[g] else 0.0
-        e["ulps_of_scale_same_decisions"] = (e["max_deviation_same_decisions"] / (EPS_FLOAT * scales[g])
-                                             if scales[g] else 0.0)
+        e["ulps_of_scale_same_decisions"] = (
+            e["max_deviation_same_decisions"] / (EPS_FLOAT * scales[g]) if scales[g] else 0.0
+        )
         if not e["max_deviation_same_decisions"] <= e["bound"]:
-            problems.append(f"closed loop {g}: max deviation {e['max_deviation_same_decisions']:.3e} on rows "
-                            f"with identical sgn(S) decisions > bound {e['bound']:.3e}")
+            problems.append(
+                f"closed loop {g}: max deviation {e['max_deviation_same_decisions']:.3e} on rows "
+                f"with identical sgn(S) decisions > bound {e['bound']:.3e}"
+            )
         if g != "step_tau":  # the open-loop smcN_step's z has no restoring force: reported only
             e["other_bound"] = behaviour * scales[g]
             if other and not e["max_deviation_other"] <= e["other_bound"]:
-                problems.append(f"closed loop {g}: max deviation {e['max_deviation_other']:.3e} on rows after "
-                                f"differing sgn(S) decisions > {behaviour:g} * scale = {e['other_bound']:.3e}")
+                problems.append(
+                    f"closed loop {g}: max deviation {e['max_deviation_other']:.3e} on rows after "
+                    f"differing sgn(S) decisions > {behaviour:g} * scale = {e['other_bound']:.3e}"
+                )
         if double is not None:
             e["host_vs_double"] = _maxdev(hb, double.block(g))
         loop[g] = e
-    fin = {"q": _maxdev([target.final[2:2 + n]], [host.final[2:2 + n]]),
-           "qd": _maxdev([target.final[2 + n:2 + 2 * n]], [host.final[2 + n:2 + 2 * n]]),
-           "z": _maxdev([target.final[2 + 2 * n:]], [host.final[2 + 2 * n:]])}
+    fin = {
+        "q": _maxdev([target.final[2 : 2 + n]], [host.final[2 : 2 + n]]),
+        "qd": _maxdev([target.final[2 + n : 2 + 2 * n]], [host.final[2 + n : 2 + 2 * n]]),
+        "z": _maxdev([target.final[2 + 2 * n :]], [host.final[2 + 2 * n :]]),
+    }
     return {
         "ok": not problems,
         "problems": problems,
@@ -425,8 +489,10 @@ def compare(target: Run, host: Run, double: Run | None = None, ulps: float = ULP
         "probe": probe,
         "closed_loop": loop,
         "final_deviation": fin,
-        "switching_changes": {"target": {k: v[0] for k, v in target.switching.items()},
-                              "host": {k: v[0] for k, v in host.switching.items()}},
+        "switching_changes": {
+            "target": {k: v[0] for k, v in target.switching.items()},
+            "host": {k: v[0] for k, v in host.switching.items()},
+        },
         "same_decisions": all(sync_all),
         "bit_identical_rows": target.rows == host.rows,
         "bit_identical_probes": target.probes == host.probes,
@@ -458,12 +524,21 @@ def compare_hand(r: Run, ulps: float = ULPS, eps: float = EPS_FLOAT) -> dict:
     for g in HAND_GROUPS:
         dev, scale = h.get(f"{g}_dev", math.nan), h.get(f"{g}_scale", 0.0)
         bound = ulps * eps * scale
-        groups[g] = {"max_deviation": dev, "scale": scale, "bound": bound,
-                     "ulps_of_scale": dev / (eps * scale) if scale else math.nan}
+        groups[g] = {
+            "max_deviation": dev,
+            "scale": scale,
+            "bound": bound,
+            "ulps_of_scale": dev / (eps * scale) if scale else math.nan,
+        }
         if not (scale > 0.0 and dev <= bound):
             problems.append(f"hand_step vs smcN_step {g}: max deviation {dev:.3e} > bound {bound:.3e}")
-    return {"ok": not problems, "problems": problems, "groups": groups,
-            "sgn_differ": h.get("probe_sgn_differ", 0.0), "calls": h.get("calls", 0.0)}
+    return {
+        "ok": not problems,
+        "problems": problems,
+        "groups": groups,
+        "sgn_differ": h.get("probe_sgn_differ", 0.0),
+        "calls": h.get("calls", 0.0),
+    }
 
 
 def cost_problems(costs: dict, branches: dict, n: int) -> list:
@@ -490,39 +565,54 @@ def format_costs(costs: dict, branches: dict) -> str:
         if "status" in c:
             lines.append(f"  {fn:<24} {case:<26} refused: status {c['status']}")
         elif c.get("calls"):
-            lines.append(f"  {fn:<24} {case:<26} {c['min']:>7.0f} {c['mean']:>9.1f} {c['max']:>7.0f} "
-                         f"{c['calls']:>6.0f}")
+            lines.append(
+                f"  {fn:<24} {case:<26} {c['min']:>7.0f} {c['mean']:>9.1f} {c['max']:>7.0f} {c['calls']:>6.0f}"
+            )
     head = f"  {'function':<24} {'law / case':<26} {'min':>7} {'mean':>9} {'max':>7} {'calls':>6}"
-    cov = "; ".join(f"{law}: {b.get('saturated', 0)} saturated, {b.get('clipped', 0)} clipped, "
-                    f"{b.get('frozen', 0)} frozen of {b.get('steps', 0)} steps" for law, b in branches.items())
+    cov = "; ".join(
+        f"{law}: {b.get('saturated', 0)} saturated, {b.get('clipped', 0)} clipped, "
+        f"{b.get('frozen', 0)} frozen of {b.get('steps', 0)} steps"
+        for law, b in branches.items()
+    )
     return "\n".join([head] + lines + [f"  branches taken (joint-steps): {cov}"])
 
 
 def format_comparison(c: dict) -> str:
     if "closed_loop" not in c:
         return "qemu compare: FAILED\n  " + "\n  ".join(c["problems"])
-    lines = [f"qemu compare n={c['n']}: Cortex-M4F (QEMU, newlib) vs host float (gcc, glibc); "
-             f"bound = {c['ulps']:g} * 2^-23 * scale, scale = largest |value| of the group"]
-    lines.append(f"  probes: {c['probes']} one-step calls at identical inputs (bit-identical: "
-                 f"{c['bit_identical_probes']})")
+    lines = [
+        f"qemu compare n={c['n']}: Cortex-M4F (QEMU, newlib) vs host float (gcc, glibc); "
+        f"bound = {c['ulps']:g} * 2^-23 * scale, scale = largest |value| of the group"
+    ]
+    lines.append(
+        f"  probes: {c['probes']} one-step calls at identical inputs (bit-identical: {c['bit_identical_probes']})"
+    )
     for g, e in c["probe"].items():
-        lines.append(f"    {g:9s} max |dev| {e['max_deviation']:.3e} <= {e['bound']:.3e}  "
-                     f"({e['ulps_of_scale']:.3f} ulp of scale {e['scale']:.4g})")
+        lines.append(
+            f"    {g:9s} max |dev| {e['max_deviation']:.3e} <= {e['bound']:.3e}  "
+            f"({e['ulps_of_scale']:.3f} ulp of scale {e['scale']:.4g})"
+        )
     lp = c["closed_loop"]
     if c["same_decisions"]:
         state = "identical sgn(S) decisions at every RK4 stage and step"
     else:
+
         def _rows(ks):
             return f"{len(ks)} rows" + (f" from k = {ks[0]}" if ks else "")
-        state = (f"after differing sgn(S) decisions: sim_step {_rows(lp['q']['rows_other_k'])}, "
-                 f"with step {_rows(lp['step_tau']['rows_other_k'])}")
+
+        state = (
+            f"after differing sgn(S) decisions: sim_step {_rows(lp['q']['rows_other_k'])}, "
+            f"with step {_rows(lp['step_tau']['rows_other_k'])}"
+        )
     lines.append(f"  closed loop: {c['rows']} rows (every {c['every']} steps); {state}")
     for g, e in lp.items():
-        s = (f"    {g:9s} same decisions: max |dev| {e['max_deviation_same_decisions']:.3e} <= {e['bound']:.3e} "
-             f"({e['ulps_of_scale_same_decisions']:.2f} ulp of scale {e['scale']:.4g})")
+        s = (
+            f"    {g:9s} same decisions: max |dev| {e['max_deviation_same_decisions']:.3e} <= {e['bound']:.3e} "
+            f"({e['ulps_of_scale_same_decisions']:.2f} ulp of scale {e['scale']:.4g})"
+        )
         if e["rows_other"]:
             s += f"; other rows: {e['max_deviation_other']:.3e}"
-            s += (f" <= {e['other_bound']:.3e}" if "other_bound" in e else " (open loop: reported only)")
+            s += f" <= {e['other_bound']:.3e}" if "other_bound" in e else " (open loop: reported only)"
         if "host_vs_double" in e:
             s += f"; host float vs double {e['host_vs_double']:.3e}"
         lines.append(s)
@@ -590,7 +680,8 @@ def worst_path(root: str, frames: dict, edges: dict, files: dict) -> dict:
     to the ``call_*`` trampolines of the caller's source file, the functions whose addresses the
     API takes: for ``smcN_step`` those of the step kernels (``call_smcN_k_step_*``), for
     ``smcN_sim_step`` those of the sim kernels (``call_smcN_k_sim_*``), all of them for any
-    other caller or when no name matches (a naming convention of templates/smc.c.j2).  Functions without frame information (newlib's sinf, cosf, memcpy, ...)
+    other caller or when no name matches (a naming convention of templates/smc.c.j2).  Functions
+    without frame information (newlib's sinf, cosf, memcpy, ...)
     count 0 and are listed in ``externals``: the static figure is a bound on the library's
     frames only; the painted measurement on the target includes everything."""
     externals, memo = set(), {}
@@ -640,7 +731,7 @@ def linked_library_size(map_file: Path, lib_dir: Path) -> dict:
     """.text (code + rodata) / .data / .bss of the library's input sections that the linker kept
     (-ffunction-sections, --gc-sections: unused laws and helpers are dropped)."""
     text = Path(map_file).read_text()
-    text = text[text.find("Linker script and memory map"):]
+    text = text[text.find("Linker script and memory map") :]
     out = {"text": 0, "data": 0, "bss": 0}
     lib = str(Path(lib_dir).resolve())
     pending = None
@@ -675,16 +766,34 @@ def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool
     tag = ("step_sim" if with_sim else "step") + ("_est" if with_estimator else "")
     elf = out / f"size_{tag}.elf"
     mapf = out / f"size_{tag}.map"
-    flags = (_target_flags(gen, n) + (["-DSIZE_WITH_SIM"] if with_sim else [])
-             + (["-DSIZE_WITH_ESTIMATOR"] if with_estimator else []))
-    _check(_run([ARM_CC, *flags, HERE / "size_main.c", *lib_objects, "--specs=nosys.specs",
-                 "-Wl,--gc-sections", f"-Wl,-Map={mapf}", "-lm", "-o", elf]), f"link {elf.name}")
-    declared = re.findall(rf"^int (smc{n}_k_\w+)\(const casadi_real\*\* arg,",
-                          (Path(gen) / f"smc{n}_kernels.h").read_text(), flags=re.M)
+    flags = (
+        _target_flags(gen, n)
+        + (["-DSIZE_WITH_SIM"] if with_sim else [])
+        + (["-DSIZE_WITH_ESTIMATOR"] if with_estimator else [])
+    )
+    _check(
+        _run(
+            [
+                ARM_CC,
+                *flags,
+                HERE / "size_main.c",
+                *lib_objects,
+                "--specs=nosys.specs",
+                "-Wl,--gc-sections",
+                f"-Wl,-Map={mapf}",
+                "-lm",
+                "-o",
+                elf,
+            ]
+        ),
+        f"link {elf.name}",
+    )
+    declared = re.findall(
+        rf"^int (smc{n}_k_\w+)\(const casadi_real\*\* arg,", (Path(gen) / f"smc{n}_kernels.h").read_text(), flags=re.M
+    )
     syms = set(_check(_run([ARM_NM, elf]), "nm").stdout.split())
     kernels = sorted(k for k in declared if k in syms)
-    return {"library": linked_library_size(mapf, Path(lib_objects[0]).parent), "elf": sizes([elf]),
-            "kernels": kernels}
+    return {"library": linked_library_size(mapf, Path(lib_objects[0]).parent), "elf": sizes([elf]), "kernels": kernels}
 
 
 def link_size_hand(gen: Path, n: int, out: Path) -> dict:
@@ -698,10 +807,30 @@ def link_size_hand(gen: Path, n: int, out: Path) -> dict:
     obj = out / "hand" / (HAND_SOURCE.stem + ".o")
     _check(_run([ARM_CC, *flags, "-c", HAND_SOURCE, "-o", obj]), f"cross-compile {HAND_SOURCE.name}")
     elf, mapf = out / "size_hand.elf", out / "size_hand.map"
-    _check(_run([ARM_CC, *flags, "-DSIZE_HAND", HERE / "size_main.c", obj, "--specs=nosys.specs",
-                 "-Wl,--gc-sections", f"-Wl,-Map={mapf}", "-lm", "-o", elf]), f"link {elf.name}")
-    return {"library": linked_library_size(mapf, obj.parent), "elf": sizes([elf]),
-            "kind": "closed form" if n == 2 else "RNEA", "source": "runtime_c/cortexm/hand_ctrl.c"}
+    _check(
+        _run(
+            [
+                ARM_CC,
+                *flags,
+                "-DSIZE_HAND",
+                HERE / "size_main.c",
+                obj,
+                "--specs=nosys.specs",
+                "-Wl,--gc-sections",
+                f"-Wl,-Map={mapf}",
+                "-lm",
+                "-o",
+                elf,
+            ]
+        ),
+        f"link {elf.name}",
+    )
+    return {
+        "library": linked_library_size(mapf, obj.parent),
+        "elf": sizes([elf]),
+        "kind": "closed form" if n == 2 else "RNEA",
+        "source": "runtime_c/cortexm/hand_ctrl.c",
+    }
 
 
 def link_all_firmware(gen: Path, n: int, lib_objects, out: Path) -> Path:
@@ -709,8 +838,22 @@ def link_all_firmware(gen: Path, n: int, lib_objects, out: Path) -> Path:
     disassembly gives the C library functions the library can call (stack analysis)."""
     out = Path(out)
     elf = out / "stack_all.elf"
-    _check(_run([ARM_CC, *_target_flags(gen, n), "-DSIZE_WITH_SIM", HERE / "size_main.c", *lib_objects,
-                 "--specs=nosys.specs", "-lm", "-o", elf]), f"link {elf.name}")
+    _check(
+        _run(
+            [
+                ARM_CC,
+                *_target_flags(gen, n),
+                "-DSIZE_WITH_SIM",
+                HERE / "size_main.c",
+                *lib_objects,
+                "--specs=nosys.specs",
+                "-lm",
+                "-o",
+                elf,
+            ]
+        ),
+        f"link {elf.name}",
+    )
     return elf
 
 
@@ -720,10 +863,12 @@ def worst_stack(gen: Path, n: int, lib_objects, out: Path) -> dict:
     address-taken function, newlib's frames from the disassembly; plus the header's
     function-pointer parameters (must be none)."""
     import stack as S
+
     objs = [Path(o) for o in lib_objects]
     elf = link_all_firmware(gen, n, objs, out)
-    r = S.analyse(objs, [o.with_suffix(".su") for o in objs], [o.with_suffix(".ci") for o in objs], elf,
-                  ARM_NM, ARM_OBJDUMP)
+    r = S.analyse(
+        objs, [o.with_suffix(".su") for o in objs], [o.with_suffix(".ci") for o in objs], elf, ARM_NM, ARM_OBJDUMP
+    )
     fp = S.function_pointer_parameters(Path(gen) / f"smc{n}.h")
     if fp:
         r["problems"].append(f"smc{n}.h declares function-pointer parameters: {fp}")

@@ -12,6 +12,7 @@ difference between the hand-written and the generated results (float, the same i
 Writes OUT/laws.json.  Exit status 1 when the results differ by more than 1e-4 of the torque
 scale, 2 when a tool is missing or a build or run fails.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -65,12 +66,18 @@ def main(argv=None) -> int:
         print(f"laws_count: {exc}", file=sys.stderr)
         return 2
     ins, r, d = res["instructions"], res["ratio"], res["dev"]
-    print(f"super-twisting: smc2_step {ins['gen_sta']:.0f} instructions, hand-written {ins['hand_sta']:.0f} "
-          f"(ratio {r['sta']:.3f})")
-    print(f"adaptive:       smc2_adaptive_step {ins['gen_adaptive']:.0f}, hand-written {ins['hand_adaptive']:.0f} "
-          f"(ratio {r['adaptive']:.3f})")
-    print(f"hand vs generated (float): |tau| {d['sta_tau']:.3g} / {d['ad_tau']:.3g} of scale {d['tau_scale']:.3g}, "
-          f"|z| {d['sta_z']:.3g}, |theta| {d['ad_theta']:.3g}")
+    print(
+        f"super-twisting: smc2_step {ins['gen_sta']:.0f} instructions, hand-written {ins['hand_sta']:.0f} "
+        f"(ratio {r['sta']:.3f})"
+    )
+    print(
+        f"adaptive:       smc2_adaptive_step {ins['gen_adaptive']:.0f}, hand-written {ins['hand_adaptive']:.0f} "
+        f"(ratio {r['adaptive']:.3f})"
+    )
+    print(
+        f"hand vs generated (float): |tau| {d['sta_tau']:.3g} / {d['ad_tau']:.3g} of scale {d['tau_scale']:.3g}, "
+        f"|z| {d['sta_z']:.3g}, |theta| {d['ad_theta']:.3g}"
+    )
     Path(args.out).mkdir(parents=True, exist_ok=True)
     (Path(args.out) / "laws.json").write_text(json.dumps(res, indent=1, sort_keys=True) + "\n")
     ok = max(d["sta_tau"], d["ad_tau"]) <= 1e-4 * d["tau_scale"]

@@ -17,6 +17,7 @@ target and the host float run: a disagreement is a mismatch).  Prints a table an
 OUT/report.json.
 Exit status: 0 all comparisons match, 1 a mismatch, 2 a tool is missing or a build failed.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import compare as C  # noqa: E402
 import fwtools as F  # noqa: E402
 
-HAND_TARGET = 1.3   # smc2_step / hand-written 2-link step, instructions per call (issue 9)
+HAND_TARGET = 1.3  # smc2_step / hand-written 2-link step, instructions per call (issue 9)
 
 
 def one(n: int, gen: Path, out: Path) -> dict:
@@ -41,17 +42,24 @@ def one(n: int, gen: Path, out: Path) -> dict:
     step, hand = ins.get(f"smc{n}_step", {}), ins.get("hand_step", {})
     ratio = step["mean"] / hand["mean"] if step.get("mean") and hand.get("mean") else None
     return {
-        "hand": {"source": "runtime_c/cortexm/hand_ctrl.c", "kind": "closed form" if n == 2 else "RNEA",
-                 "object": F.sizes([tb.hand_object]), "instructions": hand, "step_over_hand_mean": ratio,
-                 "target": HAND_TARGET if n == 2 else None,
-                 "check_target": c["hand_target"], "check_host": c["hand_host"]},
+        "hand": {
+            "source": "runtime_c/cortexm/hand_ctrl.c",
+            "kind": "closed form" if n == 2 else "RNEA",
+            "object": F.sizes([tb.hand_object]),
+            "instructions": hand,
+            "step_over_hand_mean": ratio,
+            "target": HAND_TARGET if n == 2 else None,
+            "check_target": c["hand_target"],
+            "check_host": c["hand_host"],
+        },
         "n": n,
         "library_objects": lib,
         "library_linked": linked,
         "firmware_elf": F.sizes([tb.elf]),
         "stack_static": static,
-        "largest_frames": sorted(({"function": k, "bytes": v[0], "kind": v[1]} for k, v in su.items()),
-                                 key=lambda d: -d["bytes"])[:5],
+        "largest_frames": sorted(
+            ({"function": k, "bytes": v[0], "kind": v[1]} for k, v in su.items()), key=lambda d: -d["bytes"]
+        )[:5],
         "stack_painted": c["stack_painted"],
         "instructions": c["instructions"],
         "costs": c.get("costs", {}),
@@ -64,24 +72,43 @@ def one(n: int, gen: Path, out: Path) -> dict:
 
 
 def table(rows: list) -> str:
-    head = ("n", ".text", ".data", ".bss", "linked .text", "stack sim_step static/painted",
-            "stack step static/painted", "instr step min/mean/max", "instr sim_step min/mean/max",
-            "probe tau |dev| (ulp)", "loop tau |dev| same sgn / all", "QEMU s")
+    head = (
+        "n",
+        ".text",
+        ".data",
+        ".bss",
+        "linked .text",
+        "stack sim_step static/painted",
+        "stack step static/painted",
+        "instr step min/mean/max",
+        "instr sim_step min/mean/max",
+        "probe tau |dev| (ulp)",
+        "loop tau |dev| same sgn / all",
+        "QEMU s",
+    )
     body = []
     for r in rows:
         n, ins, c = r["n"], r["instructions"], r["comparison"]
         st, sm = ins.get(f"smc{n}_step", {}), ins.get(f"smc{n}_sim_step", {})
         pt = c.get("probe", {}).get("tau", {})
         lt = c.get("closed_loop", {}).get("tau", {})
-        body.append((str(n), str(r["library_objects"]["text"]), str(r["library_objects"]["data"]),
-                     str(r["library_objects"]["bss"]), str(r["library_linked"]["text"]),
-                     f"{r['stack_static']['sim_step']['bytes']} / {r['stack_painted'].get(f'smc{n}_sim_step', '?')}",
-                     f"{r['stack_static']['step']['bytes']} / {r['stack_painted'].get(f'smc{n}_step', '?')}",
-                     f"{st.get('min', 0):.0f} / {st.get('mean', 0):.0f} / {st.get('max', 0):.0f}",
-                     f"{sm.get('min', 0):.0f} / {sm.get('mean', 0):.0f} / {sm.get('max', 0):.0f}",
-                     f"{pt.get('max_deviation', float('nan')):.2e} ({pt.get('ulps_of_scale', float('nan')):.2f})",
-                     f"{lt.get('max_deviation_same_decisions', float('nan')):.2e} / {lt.get('max_deviation', float('nan')):.2e}",
-                     f"{c.get('qemu_seconds', 0):.1f}"))
+        body.append(
+            (
+                str(n),
+                str(r["library_objects"]["text"]),
+                str(r["library_objects"]["data"]),
+                str(r["library_objects"]["bss"]),
+                str(r["library_linked"]["text"]),
+                f"{r['stack_static']['sim_step']['bytes']} / {r['stack_painted'].get(f'smc{n}_sim_step', '?')}",
+                f"{r['stack_static']['step']['bytes']} / {r['stack_painted'].get(f'smc{n}_step', '?')}",
+                f"{st.get('min', 0):.0f} / {st.get('mean', 0):.0f} / {st.get('max', 0):.0f}",
+                f"{sm.get('min', 0):.0f} / {sm.get('mean', 0):.0f} / {sm.get('max', 0):.0f}",
+                f"{pt.get('max_deviation', float('nan')):.2e} ({pt.get('ulps_of_scale', float('nan')):.2f})",
+                f"{lt.get('max_deviation_same_decisions', float('nan')):.2e} / "
+                f"{lt.get('max_deviation', float('nan')):.2e}",
+                f"{c.get('qemu_seconds', 0):.1f}",
+            )
+        )
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
     fmt = " | ".join(f"{{:>{w}}}" for w in widths)
     lines = [fmt.format(*head), "-+-".join("-" * w for w in widths)] + [fmt.format(*b) for b in body]
@@ -106,41 +133,53 @@ def main(argv=None) -> int:
         print(f"report: {exc}", file=sys.stderr)
         return 2
     print("Cortex-M4F (arm-none-eabi-gcc -Os -std=c99, float, fpv4-sp-d16 hard-float) under QEMU mps2-an386")
-    print("sizes in bytes (library = smcN.c + smcN_kernels.c + smc_runtime.c objects; linked = kept by "
-          "--gc-sections); stack in bytes (static: library frames only; painted: measured, newlib included);")
+    print(
+        "sizes in bytes (library = smcN.c + smcN_kernels.c + smc_runtime.c objects; linked = kept by "
+        "--gc-sections); stack in bytes (static: library frames only; painted: measured, newlib included);"
+    )
     print("instructions per call counted with SysTick under -icount shift=10 (instructions, NOT cycles)")
     print(table(rows))
-    print("smcN_step against the hand-written step (runtime_c/cortexm/hand_ctrl.c, same flags, same firmware, same "
-          "inputs and z), instructions per call (mean over the loop):")
+    print(
+        "smcN_step against the hand-written step (runtime_c/cortexm/hand_ctrl.c, same flags, same firmware, same "
+        "inputs and z), instructions per call (mean over the loop):"
+    )
     for r in rows:
         h, n = r["hand"], r["n"]
         st, hi = r["instructions"].get(f"smc{n}_step", {}), h["instructions"]
         chk = h["check_target"]
         worst = max((g["ulps_of_scale"] for g in chk.get("groups", {}).values()), default=float("nan"))
         ratio = h["step_over_hand_mean"]
-        line = (f"  n={n}: smc{n}_step {st.get('mean', 0):.0f}, hand_step ({h['kind']}) {hi.get('mean', 0):.0f} "
-                f"(min {hi.get('min', 0):.0f}, max {hi.get('max', 0):.0f}): "
-                + (f"{ratio:.2f}x" if ratio else "ratio n/a"))
+        line = (
+            f"  n={n}: smc{n}_step {st.get('mean', 0):.0f}, hand_step ({h['kind']}) {hi.get('mean', 0):.0f} "
+            f"(min {hi.get('min', 0):.0f}, max {hi.get('max', 0):.0f}): " + (f"{ratio:.2f}x" if ratio else "ratio n/a")
+        )
         if h["target"] and ratio:
             line += f" (target <= {h['target']}x: {'met' if ratio <= h['target'] else 'NOT met'})"
-        line += (f"; hand_ctrl.o (setup + step) .text {h['object']['text']} B; agrees with smc{n}_step to {worst:.2f} ulp of scale "
-                 f"(bound {F.ULPS}) on target and host: "
-                 f"{'yes' if chk.get('ok') and h['check_host'].get('ok') else 'NO'}")
+        line += (
+            f"; hand_ctrl.o (setup + step) .text {h['object']['text']} B; agrees with smc{n}_step to "
+            f"{worst:.2f} ulp of scale "
+            f"(bound {F.ULPS}) on target and host: "
+            f"{'yes' if chk.get('ok') and h['check_host'].get('ok') else 'NO'}"
+        )
         print(line)
         for name, cc in (("target", chk), ("host float", h["check_host"])):
             for prob in cc.get("problems", []):
                 print(f"  n={n}: MISMATCH hand_step vs smc{n}_step ({name}): {prob}")
     for r in rows:
         s = r["stack_static"]["sim_step"]
-        print(f"n={r['n']}: deepest static path {' -> '.join(s['path'])}; not counted: {', '.join(s['externals'])}; "
-              f"FMA instructions in the library: {r['fma_instructions_in_library']}; "
-              f"soft-double helpers: {r['double_helpers_in_library'] or 'none'}")
+        print(
+            f"n={r['n']}: deepest static path {' -> '.join(s['path'])}; not counted: {', '.join(s['externals'])}; "
+            f"FMA instructions in the library: {r['fma_instructions_in_library']}; "
+            f"soft-double helpers: {r['double_helpers_in_library'] or 'none'}"
+        )
         if not r["comparison"].get("ok"):
             print(f"n={r['n']}: MISMATCH: {r['comparison'].get('problems')}")
-    print("instructions per call under QEMU (-icount; instructions, NOT cycles: QEMU models no pipeline, "
-          "flash wait states or FPU latency), setup and step of each law and reading over inputs that "
-          "take every branch (torque saturation, anti-windup clipping, freeze on saturation, the error "
-          "returns), and the dynamics functions; max = the worst case over those inputs:")
+    print(
+        "instructions per call under QEMU (-icount; instructions, NOT cycles: QEMU models no pipeline, "
+        "flash wait states or FPU latency), setup and step of each law and reading over inputs that "
+        "take every branch (torque saturation, anti-windup clipping, freeze on saturation, the error "
+        "returns), and the dynamics functions; max = the worst case over those inputs:"
+    )
     for r in rows:
         print(f" n={r['n']}:")
         print(F.format_costs(r["costs"], r["branches"]))
@@ -148,8 +187,17 @@ def main(argv=None) -> int:
             print(f"  n={r['n']}: COST CAMPAIGN INCOMPLETE: {prob}")
     F.dump_json({"rows": rows}, args.out / "report.json")
     print(f"wrote {args.out / 'report.json'}")
-    return 0 if all(r["comparison"].get("ok") and r["hand"]["check_target"].get("ok")
-                    and r["hand"]["check_host"].get("ok") and not r["cost_problems"] for r in rows) else 1
+    return (
+        0
+        if all(
+            r["comparison"].get("ok")
+            and r["hand"]["check_target"].get("ok")
+            and r["hand"]["check_host"].get("ok")
+            and not r["cost_problems"]
+            for r in rows
+        )
+        else 1
+    )
 
 
 if __name__ == "__main__":

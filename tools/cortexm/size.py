@@ -21,6 +21,7 @@ prints .text/.data/.bss of
 The step-only firmware must link no simulation kernel (``smcN_k_sim_*``): exit status 1 if it
 does.  Exit status 2 when a tool is missing or a build fails.  Writes OUT/size.json.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,20 +35,29 @@ import fwtools as F  # noqa: E402
 def measure(gen: Path, n: int, out: Path) -> dict:
     """Sizes of the library objects and of the two linked firmwares (see the module docstring)."""
     objs = F.compile_library(gen, n, out)
-    return {"n": n, "objects": F.sizes(objs),
-            "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
-            "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True),
-            **({"step_est": F.link_size_firmware(gen, n, objs, out, with_sim=False, with_estimator=True)}
-               if "estimator_setup" in (Path(gen) / f"smc{n}.h").read_text() else {}),
-            "hand": F.link_size_hand(gen, n, out),
-            "stack_worst": F.worst_stack(gen, n, objs, out)}
+    return {
+        "n": n,
+        "objects": F.sizes(objs),
+        "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
+        "step_sim": F.link_size_firmware(gen, n, objs, out, with_sim=True),
+        **(
+            {"step_est": F.link_size_firmware(gen, n, objs, out, with_sim=False, with_estimator=True)}
+            if "estimator_setup" in (Path(gen) / f"smc{n}.h").read_text()
+            else {}
+        ),
+        "hand": F.link_size_hand(gen, n, out),
+        "stack_worst": F.worst_stack(gen, n, objs, out),
+    }
 
 
 def table(r: dict) -> str:
     n = r["n"]
     rows = [(f"library objects (smc{n}.c, smc{n}_kernels.c, smc_runtime.c)", r["objects"])]
-    for key, what in (("step", f"smc{n}_setup + smc{n}_step"), ("step_sim", f"+ smc{n}_sim_step"),
-                      ("step_est", f"setup + step + smc{n}_estimator_setup + smc{n}_estimate")):
+    for key, what in (
+        ("step", f"smc{n}_setup + smc{n}_step"),
+        ("step_sim", f"+ smc{n}_sim_step"),
+        ("step_est", f"setup + step + smc{n}_estimator_setup + smc{n}_estimate"),
+    ):
         if key not in r:
             continue
         rows.append((f"firmware {what}: library part kept", r[key]["library"]))
@@ -67,16 +77,19 @@ def stack_table(r: dict) -> str:
     fns = st["functions"]
     api = [k for k in fns if not k.startswith(f"smc{n}_k_") and not k.startswith(f"smc{n}_kernels_")]
     kern = [k for k in fns if k not in api]
-    lines = [f"worst-case stack (bytes; library frames from -fstack-usage, newlib's from the disassembly; "
-             f"indirect calls -> all {len(st['address_taken'])} address-taken functions):"]
+    lines = [
+        f"worst-case stack (bytes; library frames from -fstack-usage, newlib's from the disassembly; "
+        f"indirect calls -> all {len(st['address_taken'])} address-taken functions):"
+    ]
     w = max((len(k) for k in api), default=10)
     for k in sorted(api, key=lambda k: -fns[k]["bytes"]):
         f = fns[k]
         lines.append(f"  {k:<{w}}  {f['bytes']:>6}  (library {f['library_bytes']:>5})  {' -> '.join(f['path'])}")
     if kern:
         k = max(kern, key=lambda k: fns[k]["bytes"])
-        lines.append(f"  deepest of {len(kern)} kernel entry points: {k} {fns[k]['bytes']} "
-                     f"(library {fns[k]['library_bytes']})")
+        lines.append(
+            f"  deepest of {len(kern)} kernel entry points: {k} {fns[k]['bytes']} (library {fns[k]['library_bytes']})"
+        )
     lines.append("  recursion / unbounded frames / hidden calls: " + ("; ".join(st["problems"]) or "none"))
     return "\n".join(lines)
 
@@ -85,27 +98,35 @@ def summary(paths) -> str:
     """One line per size.json: the library share of the setup + step firmware."""
     import json
 
-    lines = ["Cortex-M4F float -Os --gc-sections, firmware calling setup + step: library .text "
-             "(code + read-only data; newlib and libm not counted); beside it the hand-written "
-             "hand_setup + hand_step (runtime_c/cortexm/hand_ctrl.c) linked the same way"]
+    lines = [
+        "Cortex-M4F float -Os --gc-sections, firmware calling setup + step: library .text "
+        "(code + read-only data; newlib and libm not counted); beside it the hand-written "
+        "hand_setup + hand_step (runtime_c/cortexm/hand_ctrl.c) linked the same way"
+    ]
     for path in paths:
         r = json.loads(Path(path).read_text())
         lib = r["step"]["library"]
-        line = (f"  n = {r['n']:>2}: {lib['text']:>7,} B .text, {lib['data']} B .data, {lib['bss']} B .bss; "
-                f"kernels {', '.join(r['step']['kernels'])}")
+        line = (
+            f"  n = {r['n']:>2}: {lib['text']:>7,} B .text, {lib['data']} B .data, {lib['bss']} B .bss; "
+            f"kernels {', '.join(r['step']['kernels'])}"
+        )
         if "hand" in r:
             h = r["hand"]["library"]
-            line += (f"; hand-written ({r['hand']['kind']}) {h['text']:,} B .text, {h['data']} B .data, "
-                     f"{h['bss']} B .bss: generated/hand {lib['text'] / h['text']:.1f}x")
+            line += (
+                f"; hand-written ({r['hand']['kind']}) {h['text']:,} B .text, {h['data']} B .data, "
+                f"{h['bss']} B .bss: generated/hand {lib['text'] / h['text']:.1f}x"
+            )
         if "step_est" in r:
             e = r["step_est"]["library"]
             line += f"; with the estimator {e['text']:,} B .text (+{e['text'] - lib['text']:,} B)"
         st = r.get("stack_worst", {}).get("functions", {})
         if st:
             n = r["n"]
-            line += "; worst stack " + ", ".join(f"{k.replace(f'smc{n}_', '')} {st[k]['bytes']} B"
-                                                 for k in (f"smc{n}_setup", f"smc{n}_step", f"smc{n}_sim_step")
-                                                 if k in st)
+            line += "; worst stack " + ", ".join(
+                f"{k.replace(f'smc{n}_', '')} {st[k]['bytes']} B"
+                for k in (f"smc{n}_setup", f"smc{n}_step", f"smc{n}_sim_step")
+                if k in st
+            )
         lines.append(line)
     return "\n".join(lines)
 
@@ -124,8 +145,11 @@ def main(argv=None) -> int:
         ap.error("--gen, --n and --out are required (or --summary)")
     missing = F.missing_tools((F.ARM_CC, F.ARM_SIZE, F.ARM_NM))
     if missing:
-        print(f"make size: missing tools: {', '.join(missing)} (apt-get install gcc-arm-none-eabi "
-              "libnewlib-arm-none-eabi)", file=sys.stderr)
+        print(
+            f"make size: missing tools: {', '.join(missing)} (apt-get install gcc-arm-none-eabi "
+            "libnewlib-arm-none-eabi)",
+            file=sys.stderr,
+        )
         return 2
     try:
         r = measure(args.gen, args.n, args.out)

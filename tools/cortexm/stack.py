@@ -22,6 +22,7 @@ path of an exported function is the largest sum of frames from it to a leaf.  Ca
 C library's startup, semihosting or exit never happen from the library and are not followed.
 Standard library only.
 """
+
 from __future__ import annotations
 
 import re
@@ -31,8 +32,15 @@ from pathlib import Path
 INDIRECT = "__indirect_call"
 _NODE = re.compile(r'node:\s*\{\s*title:\s*"([^"]+)"\s*label:\s*"([^"]*)"')
 _EDGE = re.compile(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^"]+)"')
-_BRANCH_RELOCS = {"R_ARM_THM_CALL", "R_ARM_THM_JUMP24", "R_ARM_THM_JUMP19", "R_ARM_CALL", "R_ARM_JUMP24",
-                  "R_ARM_THM_JUMP11", "R_ARM_THM_JUMP8"}
+_BRANCH_RELOCS = {
+    "R_ARM_THM_CALL",
+    "R_ARM_THM_JUMP24",
+    "R_ARM_THM_JUMP19",
+    "R_ARM_CALL",
+    "R_ARM_JUMP24",
+    "R_ARM_THM_JUMP11",
+    "R_ARM_THM_JUMP8",
+}
 
 
 class StackError(RuntimeError):
@@ -121,8 +129,13 @@ def _regs(body: str) -> int:
     for item in body.split(","):
         item = item.strip()
         m = re.fullmatch(r"([rsd])(\d+)-[rsd](\d+)", item)
-        n += (int(m.group(3)) - int(m.group(2)) + 1) * (8 if m.group(1) == "d" else 4) if m else \
-            (8 if item.startswith("d") else 4) if item else 0
+        n += (
+            (int(m.group(3)) - int(m.group(2)) + 1) * (8 if m.group(1) == "d" else 4)
+            if m
+            else (8 if item.startswith("d") else 4)
+            if item
+            else 0
+        )
     return n
 
 
@@ -140,7 +153,7 @@ def elf_functions(elf: Path, objdump: str) -> dict:
             continue
         ins = line.split("\t", 1)[1].strip()
         ins = ins.split(";")[0].split("@")[0].strip()
-        if (m := _PUSH.match(ins)):
+        if m := _PUSH.match(ins):
             cur["bytes"] += _regs(m.group(2))
         elif (m := _SUB_SP.match(ins)) or (m := _PRE.match(ins)):
             cur["bytes"] += int(m.group(1))
@@ -222,8 +235,12 @@ def analyse(objects, su_files, ci_files, elf: Path, nm: str, objdump: str, roots
             continue
         total, lib, path = visit(cands[0], (cands[0],))
         out[name] = {"bytes": total, "library_bytes": lib, "path": path}
-    return {"functions": out, "address_taken": sorted(short(t) for t in taken),
-            "externals": dict(sorted(externals.items())), "problems": sorted(set(problems))}
+    return {
+        "functions": out,
+        "address_taken": sorted(short(t) for t in taken),
+        "externals": dict(sorted(externals.items())),
+        "problems": sorted(set(problems)),
+    }
 
 
 def function_pointer_parameters(header: Path) -> list:

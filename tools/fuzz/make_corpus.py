@@ -8,6 +8,7 @@ Every seed is independent of N and of the precision: they use the PERTURB mode's
 (special value / int8) and 3 (int16 / 64), and a few short RAW inputs.  See fuzz_smc.c for
 the format.
 """
+
 from __future__ import annotations
 
 import sys
@@ -16,13 +17,64 @@ from pathlib import Path
 PERTURB, NULL = 0x80, 0x40
 STEP = 0xFF  # in the sequence ops: run a step (op 5: the first one runs setup)
 OP = {"step": 0, "fd": 1, "id": 2, "sim": 3, "init": 4, "seq_step": 5, "seq_sim": 6, "strings": 7}
-F = {"law": 0, "switching": 1, "freeze": 2, "dt": 3, "l": 4, "m": 5, "lc": 6, "I": 7, "g": 8, "kp": 9, "kv": 10,
-     "w": 11, "c": 12, "phi": 13, "tau_max": 14, "z_max": 15, "z": 16, "s": 17, "tau_sw": 18, "tau": 19,
-     "status": 20, "q": 21, "qd": 22, "qdd": 23, "q_ref": 24, "qd_ref": 25, "qdd_ref": 26, "plant_l": 27,
-     "plant_m": 28, "plant_lc": 29, "plant_I": 30, "plant_g": 31, "x_q": 32, "x_qd": 33, "x_z": 34, "vq": 35,
-     "vqd": 36, "vx": 37, "ref0_q": 38, "ref0_qd": 39, "ref0_qdd": 40, "d0": 41, "gx": 50, "lcy": 51,
-     "offset": 52, "sense": 53, "plant_gx": 54, "plant_lcy": 55, "plant_offset": 56, "plant_sense": 57,
-     "fv": 58, "fc": 59, "armature": 60, "plant_fv": 61, "plant_fc": 62, "plant_armature": 63}
+F = {
+    "law": 0,
+    "switching": 1,
+    "freeze": 2,
+    "dt": 3,
+    "l": 4,
+    "m": 5,
+    "lc": 6,
+    "I": 7,
+    "g": 8,
+    "kp": 9,
+    "kv": 10,
+    "w": 11,
+    "c": 12,
+    "phi": 13,
+    "tau_max": 14,
+    "z_max": 15,
+    "z": 16,
+    "s": 17,
+    "tau_sw": 18,
+    "tau": 19,
+    "status": 20,
+    "q": 21,
+    "qd": 22,
+    "qdd": 23,
+    "q_ref": 24,
+    "qd_ref": 25,
+    "qdd_ref": 26,
+    "plant_l": 27,
+    "plant_m": 28,
+    "plant_lc": 29,
+    "plant_I": 30,
+    "plant_g": 31,
+    "x_q": 32,
+    "x_qd": 33,
+    "x_z": 34,
+    "vq": 35,
+    "vqd": 36,
+    "vx": 37,
+    "ref0_q": 38,
+    "ref0_qd": 39,
+    "ref0_qdd": 40,
+    "d0": 41,
+    "gx": 50,
+    "lcy": 51,
+    "offset": 52,
+    "sense": 53,
+    "plant_gx": 54,
+    "plant_lcy": 55,
+    "plant_offset": 56,
+    "plant_sense": 57,
+    "fv": 58,
+    "fc": 59,
+    "armature": 60,
+    "plant_fv": 61,
+    "plant_fc": 62,
+    "plant_armature": 63,
+}
 # special_value() indices
 NAN, INF, NINF, ZERO, NZERO, DENORM, NDENORM, RMIN, RMAX, NRMAX, EPS, ONE, MONE, BIG, TINY = range(15)
 
@@ -61,8 +113,13 @@ def seeds() -> dict:
         s[f"step_switching{k}"] = op("step") + setint("switching", k)
         s[f"sim_switching{k}"] = op("sim") + setint("switching", k)
         s[f"seq_sim_switching{k}"] = op("seq_sim") + setint("switching", k) + bytes([STEP] * 8)
-    prot = (setval("tau_max", 0, 2.0) + setval("tau_max", 1, 2.0) + setval("z_max", 0, 0.5) +
-            setval("z_max", 1, 0.5) + setint("freeze", 1))
+    prot = (
+        setval("tau_max", 0, 2.0)
+        + setval("tau_max", 1, 2.0)
+        + setval("z_max", 0, 0.5)
+        + setval("z_max", 1, 0.5)
+        + setint("freeze", 1)
+    )
     s["seq_step_protections"] = op("seq_step") + prot + bytes([STEP] * 31)
     s["seq_sim_protections"] = op("seq_sim") + prot + bytes([STEP] * 20)
     # a successful step, then an error: the safe torque is the last valid one
@@ -82,10 +139,8 @@ def seeds() -> dict:
     s["step_mass_negative"] = op("step") + setval("m", 0, -1.0)
     s["step_qd_big"] = op("step") + special("qd", 1, BIG)
     # z far out and a torque limit: tau_sw = -H0 z overflows while tau saturates
-    s["step_z_max_tau_max"] = op("step") + special("z", 0, RMAX) + setval("tau_max", 0, 2.0) + \
-        setval("tau_max", 1, 2.0)
-    s["sim_z_max_tau_max"] = op("sim") + special("x_z", 0, RMAX) + setval("tau_max", 0, 2.0) + \
-        setval("tau_max", 1, 2.0)
+    s["step_z_max_tau_max"] = op("step") + special("z", 0, RMAX) + setval("tau_max", 0, 2.0) + setval("tau_max", 1, 2.0)
+    s["sim_z_max_tau_max"] = op("sim") + special("x_z", 0, RMAX) + setval("tau_max", 0, 2.0) + setval("tau_max", 1, 2.0)
     s["fd_not_pd"] = op("fd") + special("plant_lc", 1, ZERO) + special("plant_I", 1, ZERO)
     s["init_not_pd"] = op("init") + special("lc", 1, ZERO) + special("I", 1, ZERO)
     s["id_qd_inf"] = op("id") + special("vqd", 0, INF)
@@ -94,16 +149,31 @@ def seeds() -> dict:
     s["sim_dt_nan"] = op("sim") + special("dt", 0, NAN)
     s["sim_plant_g"] = op("sim") + setval("plant_g", 0, 9.81) + setval("g", 0, 9.81)
     # the general link: a valid geometry, then senses that setup / the plant must refuse
-    s["sim_general_link"] = op("sim") + setval("gx", 0, 2.0) + setval("plant_gx", 0, 2.0) + \
-        setval("lcy", 1, 0.25) + setval("plant_lcy", 1, 0.25) + setval("offset", 0, 0.5) + \
-        setval("plant_offset", 0, 0.5) + setval("sense", 1, -1.0) + setval("plant_sense", 1, -1.0)
+    s["sim_general_link"] = (
+        op("sim")
+        + setval("gx", 0, 2.0)
+        + setval("plant_gx", 0, 2.0)
+        + setval("lcy", 1, 0.25)
+        + setval("plant_lcy", 1, 0.25)
+        + setval("offset", 0, 0.5)
+        + setval("plant_offset", 0, 0.5)
+        + setval("sense", 1, -1.0)
+        + setval("plant_sense", 1, -1.0)
+    )
     s["step_sense_zero"] = op("step") + special("sense", 0, ZERO)
     s["step_sense_nan"] = op("step") + special("sense", 1, NAN)
     s["fd_plant_sense_two"] = op("fd") + setval("plant_sense", 0, 2.0)
     s["step_offset_inf"] = op("step") + special("offset", 1, INF)
     # the joint terms: friction and armature in both chains, then values setup / the plant must refuse
-    s["sim_joint_terms"] = op("sim") + setval("fv", 0, 0.3) + setval("fc", 1, 0.4) + setval("armature", 0, 0.05) + \
-        setval("plant_fv", 1, 0.2) + setval("plant_fc", 0, 0.5) + setval("plant_armature", 1, 0.02)
+    s["sim_joint_terms"] = (
+        op("sim")
+        + setval("fv", 0, 0.3)
+        + setval("fc", 1, 0.4)
+        + setval("armature", 0, 0.05)
+        + setval("plant_fv", 1, 0.2)
+        + setval("plant_fc", 0, 0.5)
+        + setval("plant_armature", 1, 0.02)
+    )
     s["step_fc_negative"] = op("step") + setval("fc", 0, -0.1)
     s["fd_plant_armature_nan"] = op("fd") + special("plant_armature", 1, NAN)
     for k in range(4):

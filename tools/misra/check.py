@@ -31,6 +31,7 @@ neither, when a known count grew or shrank (the list is a ratchet: refresh it wi
 from ``tools/misra/checkers.txt``, or when docs/misra.md's tables disagree with the two TOML
 files; 2 when cppcheck is missing or its output cannot be read.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -59,9 +60,17 @@ CHECKERS = HERE / "checkers.txt"
 DOC = REPO / "docs" / "misra.md"
 CPPCHECK = os.environ.get("CPPCHECK", "cppcheck")
 PRECISIONS = {"float": ["-DSMC_REAL_FLOAT"], "double": ["-USMC_REAL_FLOAT"]}
-BASE_FLAGS = ["--addon=misra", "--enable=warning,style,portability", "--std=c99", "--language=c",
-              "--inline-suppr", "--suppress=missingIncludeSystem", "-D__STDC_VERSION__=199901L",
-              "-U__cplusplus", "--error-exitcode=0"]
+BASE_FLAGS = [
+    "--addon=misra",
+    "--enable=warning,style,portability",
+    "--std=c99",
+    "--language=c",
+    "--inline-suppr",
+    "--suppress=missingIncludeSystem",
+    "-D__STDC_VERSION__=199901L",
+    "-U__cplusplus",
+    "--error-exitcode=0",
+]
 TEMPLATE = "@@{file}\t{line}\t{severity}\t{id}\t{message}"
 _FINDING = re.compile(r"^@@(?P<file>[^\t]*)\t(?P<line>\d+)\t(?P<sev>\w+)\t(?P<id>[\w.-]+)\t(?P<msg>.*)$")
 # cppcheck lines that are not findings and not failures
@@ -75,11 +84,11 @@ class CheckError(RuntimeError):
 
 @dataclass(frozen=True)
 class Finding:
-    rule: str        # "15.5" for MISRA, "cppcheck:knownConditionTrueFalse" otherwise
-    origin: str      # runtime, api, kernels
-    file: str        # basename (smc2.c, smc_runtime.h, ...)
+    rule: str  # "15.5" for MISRA, "cppcheck:knownConditionTrueFalse" otherwise
+    origin: str  # runtime, api, kernels
+    file: str  # basename (smc2.c, smc_runtime.h, ...)
     line: int
-    text: str        # the source line (stripped), for deviation patterns
+    text: str  # the source line (stripped), for deviation patterns
 
 
 def origin_of(name: str) -> str:
@@ -118,8 +127,16 @@ def run_cppcheck(gen: Path, precision: str) -> list:
     if len(srcs) != 3:
         raise CheckError(f"{gen}: expected smcN.c, smcN_kernels.c, smc_runtime.c, found {srcs}")
     with tempfile.TemporaryDirectory(prefix="misra-") as tmp:
-        cmd = [CPPCHECK, *BASE_FLAGS, *PRECISIONS[precision], f"--cppcheck-build-dir={tmp}", "-I.",
-               f"--template={TEMPLATE}", "-q", *srcs]
+        cmd = [
+            CPPCHECK,
+            *BASE_FLAGS,
+            *PRECISIONS[precision],
+            f"--cppcheck-build-dir={tmp}",
+            "-I.",
+            f"--template={TEMPLATE}",
+            "-q",
+            *srcs,
+        ]
         proc = subprocess.run(cmd, check=False, capture_output=True, text=True, cwd=gen, timeout=1800)
     if proc.returncode != 0:
         raise CheckError(f"cppcheck exit {proc.returncode}: {proc.stderr[-2000:]}")
@@ -127,14 +144,22 @@ def run_cppcheck(gen: Path, precision: str) -> list:
     for line in (proc.stdout + "\n" + proc.stderr).splitlines():
         m = _FINDING.match(line)
         if m:
-            out.append({"file": Path(m["file"]).name, "line": int(m["line"]), "id": m["id"],
-                        "severity": m["sev"], "message": m["msg"]})
+            out.append(
+                {
+                    "file": Path(m["file"]).name,
+                    "line": int(m["line"]),
+                    "id": m["id"],
+                    "severity": m["sev"],
+                    "message": m["msg"],
+                }
+            )
         elif not _BENIGN.match(line.strip()) and not line.startswith(" "):
             raise CheckError(f"cppcheck ({gen}, {precision}) wrote a line that is not a finding: {line!r}")
-    if any(f["id"] in ("syntaxError", "internalAstError", "cppcheckError", "preprocessorErrorDirective")
-           for f in out):
-        raise CheckError(f"cppcheck could not analyse {gen}: "
-                         + "; ".join(f"{f['file']}:{f['line']} {f['id']}" for f in out if "rror" in f["id"]))
+    if any(f["id"] in ("syntaxError", "internalAstError", "cppcheckError", "preprocessorErrorDirective") for f in out):
+        raise CheckError(
+            f"cppcheck could not analyse {gen}: "
+            + "; ".join(f"{f['file']}:{f['line']} {f['id']}" for f in out if "rror" in f["id"])
+        )
     return out
 
 
@@ -176,14 +201,20 @@ def load_known(path: Path = KNOWN) -> dict:
     """{(origin, rule): {"n2": count, ...}} of the to-be-fixed findings."""
     if not Path(path).exists():
         return {}
-    return {(k["origin"], k["rule"]): {key: v for key, v in k.items() if re.fullmatch(r"n\d+", key)}
-            for k in tomllib.loads(Path(path).read_text()).get("known", [])}
+    return {
+        (k["origin"], k["rule"]): {key: v for key, v in k.items() if re.fullmatch(r"n\d+", key)}
+        for k in tomllib.loads(Path(path).read_text()).get("known", [])
+    }
 
 
 def covering(f: Finding, devs: list):
     for d in devs:
-        if (d["rule"] == f.rule and d["origin"] == f.origin and fnmatch.fnmatch(f.file, d["file"])
-                and (not d.get("pattern") or re.search(d["pattern"], f.text))):
+        if (
+            d["rule"] == f.rule
+            and d["origin"] == f.origin
+            and fnmatch.fnmatch(f.file, d["file"])
+            and (not d.get("pattern") or re.search(d["pattern"], f.text))
+        ):
             return d
     return None
 
@@ -208,17 +239,23 @@ def compare_known(open_by_n: dict, known: dict) -> list:
         for (origin, rule), count in sorted(open_.items(), key=lambda kv: (kv[0][0], _rule_key(kv[0][1]))):
             was = known.get((origin, rule), {}).get(key_n)
             if was is None:
-                problems.append(f"n={n}: {count} new finding(s) of {rule} in the {origin} code "
-                                "(neither a deviation nor on the known list)")
+                problems.append(
+                    f"n={n}: {count} new finding(s) of {rule} in the {origin} code "
+                    "(neither a deviation nor on the known list)"
+                )
             elif count > was:
                 problems.append(f"n={n}: {rule} in the {origin} code: {count} findings, known {was}")
             elif count < was:
-                problems.append(f"n={n}: {rule} in the {origin} code: {count} findings, fewer than the known "
-                                f"{was}: refresh the list (--update-known)")
+                problems.append(
+                    f"n={n}: {rule} in the {origin} code: {count} findings, fewer than the known "
+                    f"{was}: refresh the list (--update-known)"
+                )
         for (origin, rule), counts in sorted(known.items()):
             if counts.get(key_n) and (origin, rule) not in open_:
-                problems.append(f"n={n}: {rule} in the {origin} code: fixed (known {counts[key_n]}): "
-                                "refresh the list (--update-known)")
+                problems.append(
+                    f"n={n}: {rule} in the {origin} code: fixed (known {counts[key_n]}): "
+                    "refresh the list (--update-known)"
+                )
     return problems
 
 
@@ -231,10 +268,13 @@ def write_known(open_by_n: dict, path: Path = KNOWN, keep: dict | None = None) -
     for n, open_ in open_by_n.items():
         for key, count in open_.items():
             merged.setdefault(key, {})[f"n{n}"] = count
-    lines = ["# Findings of tools/misra/check.py that are NOT accepted: known, to be fixed (the API layer",
-             "# rendered from templates/, and what derive/codegen could emit differently).  Written by",
-             "# `python tools/misra/check.py --update-known`; counts per origin, rule and n (float and",
-             "# double together, each finding counted once).  Justified deviations: deviations.toml.", ""]
+    lines = [
+        "# Findings of tools/misra/check.py that are NOT accepted: known, to be fixed (the API layer",
+        "# rendered from templates/, and what derive/codegen could emit differently).  Written by",
+        "# `python tools/misra/check.py --update-known`; counts per origin, rule and n (float and",
+        "# double together, each finding counted once).  Justified deviations: deviations.toml.",
+        "",
+    ]
     for (origin, rule), counts in sorted(merged.items(), key=lambda kv: (kv[0][0], _rule_key(kv[0][1]))):
         counts = {k: v for k, v in counts.items() if v}
         if not counts:
@@ -250,9 +290,11 @@ def write_known(open_by_n: dict, path: Path = KNOWN, keep: dict | None = None) -
 # ---------------------------------------------------------------------------------------
 def addon_path() -> Path:
     """misra.py of the installed cppcheck (next to the binary's data files)."""
-    for cand in (Path("/usr/lib/x86_64-linux-gnu/cppcheck/addons/misra.py"),
-                 Path("/usr/share/cppcheck/addons/misra.py"),
-                 *Path("/usr/lib").glob("*/cppcheck/addons/misra.py")):
+    for cand in (
+        Path("/usr/lib/x86_64-linux-gnu/cppcheck/addons/misra.py"),
+        Path("/usr/share/cppcheck/addons/misra.py"),
+        *Path("/usr/lib").glob("*/cppcheck/addons/misra.py"),
+    ):
         if cand.exists():
             return cand
     raise CheckError("cppcheck's MISRA addon (addons/misra.py) not found")
@@ -263,9 +305,11 @@ def checkers_report() -> str:
     src = addon_path().read_text()
     nums = sorted({int(x) for x in re.findall(r"self\.executeCheck\((\d+),", src)})
     rules = [f"{x // 100}.{x % 100}" for x in nums]
-    head = [f"# {cppcheck_version()}, addon misra.py (rules dispatched by its executeCheck calls);",
-            "# written by `python tools/misra/check.py --write-checkers`; a change shows in review.",
-            f"# {len(rules)} rules, no directives"]
+    head = [
+        f"# {cppcheck_version()}, addon misra.py (rules dispatched by its executeCheck calls);",
+        "# written by `python tools/misra/check.py --write-checkers`; a change shows in review.",
+        f"# {len(rules)} rules, no directives",
+    ]
     return "\n".join(head + rules) + "\n"
 
 
@@ -286,8 +330,7 @@ def deviation_table(devs: list) -> str:
 
 def known_table(known: dict) -> str:
     ns = sorted({int(k[1:]) for v in known.values() for k in v})
-    rows = ["| origin | rule | " + " | ".join(f"n = {n}" for n in ns) + " |",
-            "|---|---|" + "---|" * len(ns)]
+    rows = ["| origin | rule | " + " | ".join(f"n = {n}" for n in ns) + " |", "|---|---|" + "---|" * len(ns)]
     for (origin, rule), counts in sorted(known.items(), key=lambda kv: (kv[0][0], _rule_key(kv[0][1]))):
         rows.append(f"| {origin} | {rule} | " + " | ".join(str(counts.get(f"n{n}", 0)) for n in ns) + " |")
     tot = " | ".join(str(sum(c.get(f"n{n}", 0) for c in known.values())) for n in ns)
@@ -300,7 +343,7 @@ def _replace_block(text: str, name: str, body: str) -> str:
     i, j = text.find(begin), text.find(end)
     if i < 0 or j < i:
         raise CheckError(f"{DOC}: markers {begin} / {end} missing")
-    return text[:i + len(begin)] + "\n" + body + "\n" + text[j:]
+    return text[: i + len(begin)] + "\n" + body + "\n" + text[j:]
 
 
 def rendered_doc(doc_text: str, devs: list, known: dict) -> str:
@@ -311,8 +354,14 @@ def rendered_doc(doc_text: str, devs: list, known: dict) -> str:
 # ---------------------------------------------------------------------------------------
 def generate(n: int, out: Path) -> Path:
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.run([sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", str(out)],
-                          check=False, capture_output=True, text=True, cwd=REPO, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", str(out)],
+        check=False,
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+    )
     if proc.returncode != 0:
         raise CheckError(f"generate --n {n}: {proc.stderr[-2000:]}")
     return Path(out) / f"n{n}"
@@ -351,8 +400,9 @@ def main(argv=None) -> int:
             return 0
         problems = []
         if checkers_report() != CHECKERS.read_text():
-            problems.append(f"the addon's checked rules differ from {CHECKERS.relative_to(REPO)} "
-                            "(review, then --write-checkers)")
+            problems.append(
+                f"the addon's checked rules differ from {CHECKERS.relative_to(REPO)} (review, then --write-checkers)"
+            )
         if rendered_doc(DOC.read_text(), devs, known) != DOC.read_text():
             problems.append("docs/misra.md's tables differ from deviations.toml / known.toml (--write-docs)")
         print(cppcheck_version() + ", addon misra; " + " ".join(BASE_FLAGS))
@@ -364,13 +414,18 @@ def main(argv=None) -> int:
                 found = findings(gen, args.precision)
                 deviated, open_ = classify(found, devs)
                 open_by_n[n] = open_
-                report[n] = {"findings": len(found), "deviated": deviated,
-                             "open": {f"{o} {r}": c for (o, r), c in open_.items()},
-                             "by_rule": summarise(found, devs)}
+                report[n] = {
+                    "findings": len(found),
+                    "deviated": deviated,
+                    "open": {f"{o} {r}": c for (o, r), c in open_.items()},
+                    "by_rule": summarise(found, devs),
+                }
                 per = {o: sum(1 for f in found if f.origin == o) for o in ORIGINS}
-                print(f"n={n} ({', '.join(args.precision)}): {len(found)} findings "
-                      f"(runtime {per['runtime']}, api {per['api']}, kernels {per['kernels']}); "
-                      f"under deviations {sum(deviated.values())}, known to-be-fixed {sum(open_.values())}")
+                print(
+                    f"n={n} ({', '.join(args.precision)}): {len(found)} findings "
+                    f"(runtime {per['runtime']}, api {per['api']}, kernels {per['kernels']}); "
+                    f"under deviations {sum(deviated.values())}, known to-be-fixed {sum(open_.values())}"
+                )
                 for o in ORIGINS:
                     rules = sorted(((r, c) for (oo, r), c in open_.items() if oo == o), key=lambda rc: -rc[1])
                     if rules:
@@ -390,8 +445,11 @@ def main(argv=None) -> int:
         return 2
     for p in problems:
         print(f"misra: {p}", file=sys.stderr)
-    print("misra: OK (every finding is a documented deviation or on the known to-be-fixed list)"
-          if not problems else f"misra: FAILED ({len(problems)} problem(s))")
+    print(
+        "misra: OK (every finding is a documented deviation or on the known to-be-fixed list)"
+        if not problems
+        else f"misra: FAILED ({len(problems)} problem(s))"
+    )
     return 1 if problems else 0
 
 
