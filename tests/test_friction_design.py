@@ -25,7 +25,7 @@ import pytest
 from conftest import REPO
 from derive import derive_dynamics, load_robot
 from derive.model.chain import FRICTION_WIDTH, ControllerSpec, PlanarChain, RobotSpec
-from derive.model.urdf import _decimal_clean, urdf_to_toml
+from derive.model.urdf import _decimal_clean, import_urdf, urdf_to_toml
 from derive.sim.reference import Case, simulate
 from derive.studies.defaults import DISTURBANCE_FRACTION, is_paper_robot, robot_case
 from derive.studies.design import TERMS, condition_bound, sliding_trajectory
@@ -162,6 +162,10 @@ def test_decimal_clean():
     text = urdf_to_toml(ARM3)
     assert "l = [0.3, 0.25, 1.0]" in text and "armature = [0.05, 0.03, 0.0045]" in text
     assert "Sign of g" in text and "g = -9.81" in text
+    # a rotation's round-off where the URDF has an exact zero (cos(pi/2) of the pendulum's first
+    # centre of mass) is read against the link's size: 0, not -6.1e-18; real values keep theirs
+    ch = import_urdf(PENDULUM).chain
+    assert ch.lcy == (0.0, -0.1) and ch.lc == (0.1, 0.0)
 
 
 def test_import_names_and_designs_the_pendulum(tmp_path):

@@ -627,16 +627,20 @@ def import_urdf(
             # a transmission's Drake rotor inertia and gear ratio: the reflected inertia gr^2 I_rotor
             armature = [path_joints[k].armature for k in idx]
             c = _decimal_clean
+            # a centre of mass's round-off across the link (cos(pi/2) = 6e-17 of its distance)
+            # is read against the link's size, the gravity's against g's magnitude
+            size = [max(abs(a), abs(b), abs(d)) for a, b, d in zip(lc_, lcy_, lengths)]
+            gmag = math.hypot(gx, gy)
             chain = PlanarChain(
                 l=c(lengths),
                 m=c(m_),
-                lc=c(lc_),
+                lc=c(_snap_zero(lc_, size)),
                 I=c(I_),
-                g=c(-gy),
-                lcy=c(lcy_),
-                offset=c(offset),
+                g=c(_snap_zero([-gy], [gmag])[0]),
+                lcy=c(_snap_zero(lcy_, size)),
+                offset=c(_snap_zero(offset, [math.pi] * len(offset))),
                 sense=sense,
-                gx=c(gx),
+                gx=c(_snap_zero([gx], [gmag])[0]),
                 fv=c(fv),
                 fc=c(fc),
                 armature=c(armature),
@@ -680,6 +684,12 @@ def _decimal_clean(x):
         if abs(r - v) <= tol:
             return r
     return v
+
+
+def _snap_zero(values, scales) -> list:
+    """``values`` with each entry within :data:`CLEAN_ULPS` units in the last place of its
+    ``scale`` set to 0: the round-off a rotation leaves where the URDF has an exact zero."""
+    return [0.0 if abs(v) <= CLEAN_ULPS * math.ulp(sc) else float(v) for v, sc in zip(values, scales)]
 
 
 def _name(text: str) -> tuple[str, str | None]:

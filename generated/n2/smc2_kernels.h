@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: ffc647e58d21c29e449f572a84fc49d13cf017f3fadb76be854a7e28629fe0c2 */
+ * inputs sha256: b32907f265d0a8e879c5eef102c80636b2a78c25566fe9893e4d262c2b5667ac */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
