@@ -1129,10 +1129,18 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
     seed = _positive_int(args.seed, 0, 2**63 - 1, "--seed")
     jobs = _positive_int(args.jobs, 1, 64, "--jobs")
     rel, ab = _parse_uncertainty(args.uncertainty)
+    # the disturbance's default scaled to the robot like its case (the paper's 0.5 / 0.2 N m for its arm)
+    from .studies.defaults import robot_case
+
+    try:
+        d_scale = float(max(abs(float(d)) for d in robot_case(robot).case.D))
+    except ValueError as exc:
+        raise UsageError(f"{robot.source}: [case] {exc}") from None
+    d_max = _finite(args.d_max, "--d-max", nonneg=True) if args.d_max is not None else d_scale
     dist = DisturbanceBox(
-        d_max=_finite(args.d_max, "--d-max", nonneg=True),
+        d_max=d_max,
         omega=_pair(args.d_omega, "--d-omega"),
-        step_max=_finite(args.d_step, "--d-step", nonneg=True),
+        step_max=_finite(args.d_step, "--d-step", nonneg=True) if args.d_step is not None else 0.4 * d_scale,
         t_step=_pair(args.t_step, "--t-step"),
     )
     dt = _finite(args.dt, "--dt", positive=True)
@@ -1634,9 +1642,11 @@ def _build_parser() -> _Parser:
         default="m=30%,I=30%,lc=0.1",
         help="box around the nominal model (default m=30%%,I=30%%,lc=0.1)",
     )
-    mc.add_argument("--d-max", default="0.5", help="sine disturbance amplitude range [0, D] per joint [N m]")
+    mc.add_argument("--d-max", help="sine disturbance amplitude range [0, D] per joint [N m] (default: 0.5 for the "
+                    "paper's arm, else the largest of the robot's scaled case's D)")
     mc.add_argument("--d-omega", default="1.5707963267948966,6.283185307179586", help="its frequency range [rad/s]")
-    mc.add_argument("--d-step", default="0.2", help="step disturbance range [-S, S] per joint [N m]")
+    mc.add_argument("--d-step", help="step disturbance range [-S, S] per joint [N m] (default: 0.4 x the --d-max "
+                    "default: 0.2 for the paper's arm)")
     mc.add_argument("--t-step", default="2,8", help="range of the step's time [s]")
     mc.add_argument("--dt", default="0.001", help="fixed RK4 step [s]")
     mc.add_argument("--T", default="10", help="duration of each run [s]")

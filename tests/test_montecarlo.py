@@ -3,6 +3,7 @@ cases reproducible from their robot files."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -40,7 +41,7 @@ def test_batch_metrics_equal_python_metrics_of_the_same_run():
     samples = sample_runs(BOX, DIST, 4, seed=3)
     rows = run_batch(build_sim_program(2), robot, samples, 1e-3, 10.0, jobs=2, chunks=2)
     for s, row in zip(samples, rows):
-        case = s.case(2)
+        case = s.case(Case.paper(2))
         assert row["status"] == 0
         for res in (
             simulate_c(robot.nominal, s.plant, [2, 2], [1, 3], case=case),
@@ -116,3 +117,42 @@ def test_montecarlo_cli_bad_input(tmp_path, args):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
     assert not (tmp_path / "mc").exists()
+
+
+def test_a_robot_other_than_the_papers_runs_its_own_scaled_case(tmp_path):
+    """Without a [case] a robot's Monte Carlo follows the reference scaled to it (not the
+    paper's c = 1 rad) and draws disturbances up to its scaled bound (10 % of its gravity
+    torque), as simulate and design do; the paper's arm keeps the paper's case and 0.5 N m."""
+    from derive.studies.defaults import robot_case
+    from derive.studies.montecarlo import _worst_robot
+
+    robot = load_robot(ROOT / "robots" / "paper_2link.toml")
+    light = robot.__class__(
+        name="light2",
+        nominal=PlanarChain.uniform(2, g=9.81),
+        actual=PlanarChain.uniform(2, g=9.81),
+        controller=robot.controller,
+    )
+    own = robot_case(light).case
+    assert not np.allclose(own.c, Case.paper(2).c)
+    s = sample_runs(UncertaintyBox(light.nominal), DisturbanceBox(d_max=0.1), 1, 0)[0]
+    worst = _worst_robot(light, s)
+    assert worst.case["c"] == list(own.c) and worst.case["a"] == list(own.a)
+    assert _worst_robot(robot, s).case["c"] == list(Case.paper(2).c)
+    f = tmp_path / "light2.toml"
+    f.write_text(
+        'name = "light2"\n[nominal]\nl = [1.0, 1.0]\nm = [1.0, 1.0]\nlc = [0.5, 0.5]\nI = [0.0833, 0.0833]\ng = 9.81\n'
+        "[controller]\nalpha = [2.0, 2.0]\nW = [5.0, 5.0]\n"
+    )
+    out = tmp_path / "mc"
+    p = subprocess.run(
+        [sys.executable, "-m", "derive.cli", "montecarlo", "--robot", f, "--runs", "2", "--T", "1", "--out", out],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert p.returncode == 0, p.stderr
+    d = json.loads((out / "summary.json").read_text())["disturbance"]
+    scaled = max(robot_case(load_robot(f)).case.D)
+    assert d["d_max"] == pytest.approx(scaled, rel=1e-12) and d["step_max"] == pytest.approx(0.4 * scaled, rel=1e-12)
+    assert scaled != 0.5  # not the paper's bound

@@ -404,8 +404,8 @@ def test_montecarlo_on_mujoco_matches_the_c_batch():
     samples = sample_runs(box, dist, 2, 0)
     rows_c = run_batch(build_sim_program(2), robot, samples, 1e-3, 10.0)
     for s, row in zip(samples, rows_c):
-        res = simulate_c(robot.nominal, s.plant, ctl.alpha, ctl.W, ctl.switching, T=10.0, case=s.case(2))
-        got = batch_metrics(res, s.case(2))
+        res = simulate_c(robot.nominal, s.plant, ctl.alpha, ctl.W, ctl.switching, T=10.0, case=s.case(Case.paper(2)))
+        got = batch_metrics(res, s.case(Case.paper(2)))
         for m, v in got.items():
             assert np.array_equal(v, row[m]), (m, v, row[m])
     mj = montecarlo(robot, box, dist, 2, 0, engine="mujoco")
@@ -628,7 +628,7 @@ def test_montecarlo_encoder_only_runs_each_sample_through_the_estimator():
     assert "encoder" in mc["summary"]["sensor"]
     diff = montecarlo(robot, box, dist, 2, 5, engine="mujoco", encoder={**enc, "estimator": None})
     for s, row, drow in zip(sample_runs(box, dist, 2, 5), mc["rows"], diff["rows"]):
-        case = s.case(2)
+        case = s.case(Case.paper(2))
         ref = batch_metrics(
             run_encoder(dataclasses.replace(robot, actual=s.plant), counts_per_rev=65536.0, estimator="eso", case=case),
             case,

@@ -498,9 +498,12 @@ def run_samples(robot: RobotSpec, samples: Sequence, dt: float, T: float, progre
     import dataclasses
 
     rows = []
+    from ..studies.defaults import robot_case
+
     n = robot.n
+    base = robot_case(robot).case  # the reference; each sample brings its disturbance
     for k, s in enumerate(samples):
-        case = s.case(n)
+        case = s.case(base)
         try:
             res = simulate_mujoco(dataclasses.replace(robot, actual=s.plant), dt=dt, T=T, case=case, **kw)
             rows.append({"status": 0, **batch_metrics(res, case)})

@@ -38,6 +38,7 @@ from ..model.chain import PlanarChain, RobotSpec, derived_name, dump_robot
 from ..sim.csim import CEngineError, build_sim_program, sim_command, sim_program_path
 from ..sim.metrics import PAPER_REQUIREMENTS
 from ..sim.reference import Case
+from .defaults import robot_case
 from .design import UncertaintyBox
 from .figures import pyplot, save_png
 
@@ -94,8 +95,9 @@ class Sample:
         vals = list(self.plant.as_vector()) + list(self.D) + [self.omega_d] + list(self.step) + [self.t_step]
         return ",".join(repr(float(v)) for v in vals)
 
-    def case(self, n: int) -> Case:
-        base = Case.paper(n)
+    def case(self, base: Case) -> Case:
+        """The run's case: the reference of ``base`` (the robot's case, :func:`robot_case`)
+        with this sample's disturbance."""
         return Case(
             c=base.c, a=base.a, D=self.D, omega=base.omega, omega_d=self.omega_d, step=self.step, t_step=self.t_step
         )
@@ -178,7 +180,7 @@ def run_batch(
     """
     n = robot.n
     ctl = robot.controller
-    base = Case.paper(n)
+    base = robot_case(robot).case  # the reference; each sample brings its disturbance
     cmd = sim_command(
         exe,
         robot.nominal,
@@ -359,7 +361,7 @@ def montecarlo(
 
 
 def _worst_robot(robot: RobotSpec, s: Sample) -> RobotSpec:
-    case = s.case(robot.n)
+    case = s.case(robot_case(robot).case)
     return dataclasses.replace(robot, name=derived_name(robot.name, f"_{s.label}"), actual=s.plant, case=case.as_dict())
 
 
