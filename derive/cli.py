@@ -1642,11 +1642,17 @@ def _build_parser() -> _Parser:
         default="m=30%,I=30%,lc=0.1",
         help="box around the nominal model (default m=30%%,I=30%%,lc=0.1)",
     )
-    mc.add_argument("--d-max", help="sine disturbance amplitude range [0, D] per joint [N m] (default: 0.5 for the "
-                    "paper's arm, else the largest of the robot's scaled case's D)")
+    mc.add_argument(
+        "--d-max",
+        help="sine disturbance amplitude range [0, D] per joint [N m] (default: 0.5 for the "
+        "paper's arm, else the largest of the robot's scaled case's D)",
+    )
     mc.add_argument("--d-omega", default="1.5707963267948966,6.283185307179586", help="its frequency range [rad/s]")
-    mc.add_argument("--d-step", help="step disturbance range [-S, S] per joint [N m] (default: 0.4 x the --d-max "
-                    "default: 0.2 for the paper's arm)")
+    mc.add_argument(
+        "--d-step",
+        help="step disturbance range [-S, S] per joint [N m] (default: 0.4 x the --d-max "
+        "default: 0.2 for the paper's arm)",
+    )
     mc.add_argument("--t-step", default="2,8", help="range of the step's time [s]")
     mc.add_argument("--dt", default="0.001", help="fixed RK4 step [s]")
     mc.add_argument("--T", default="10", help="duration of each run [s]")
