@@ -635,3 +635,22 @@ def test_montecarlo_encoder_only_runs_each_sample_through_the_estimator():
         )
         assert row["status"] == 0 and np.array_equal(row["ss_e"], ref["ss_e"]), (row, ref)
         assert np.all(row["ss_e"] < 0.1 * drow["ss_e"]), (row["ss_e"], drow["ss_e"])
+
+
+def test_a_urdf_plant_without_the_robot_files_rotor_inertia_is_named(tmp_path):
+    """MuJoCo's URDF reader ignores Drake's transmission tags: the geared arm's rotor inertia
+    reaches the imported robot file but not MuJoCo's plant.  The engine says so, per term and
+    joint, instead of running a different arm silently; the exported plant has it."""
+    from derive.model.urdf import urdf_to_toml
+    from derive.sim.mujoco import plant_model
+
+    urdf = REPO / "robots" / "geared_3link.urdf"
+    f = tmp_path / "g3.toml"
+    f.write_text(urdf_to_toml(urdf))  # the chain as imported, without the design
+    robot = load_robot(f)
+    assert any(robot.actual.armature)
+    with pytest.warns(UserWarning, match=r"no armature on joint\(s\) 1, 2, 3") as rec:
+        plant_model(robot, urdf)
+    assert not any("no fv" in str(w.message) or "no fc" in str(w.message) for w in rec)
+    exported = plant_model(robot)
+    assert np.allclose(exported.model.dof_armature[exported.dadr], robot.actual.armature, rtol=0, atol=1e-15)

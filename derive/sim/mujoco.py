@@ -161,7 +161,9 @@ def plant_model(robot: RobotSpec, plant: str | Path | None = None):
         model = load_model(plant)
         from ..model.safeio import shown_path
 
-        return Plant(model, robot.n, shown_path(plant), robot.joints)
+        pl = Plant(model, robot.n, shown_path(plant), robot.joints)
+        _warn_joint_terms(robot, pl)
+        return pl
     limits = robot.limits or {}
     s, _ = chain_spec(
         robot.actual, robot.name, joint_names(robot), robot.controller.tau_max, limits.get("lower"), limits.get("upper")
@@ -173,6 +175,27 @@ def plant_model(robot: RobotSpec, plant: str | Path | None = None):
             f"{robot.source}: MuJoCo refuses the exported [actual] chain: {' '.join(str(exc).split())}"
         ) from None
     return Plant(model, robot.n, f"{robot.source} [actual] exported", None)
+
+
+def _warn_joint_terms(robot: RobotSpec, pl: "Plant") -> None:
+    """One warning line per joint term the robot file's ``[actual]`` has and the plant file lacks
+    (MuJoCo's URDF reader does not know Drake's transmission tags, so a URDF's rotor inertia
+    reaches smcgen's model but not MuJoCo's plant): the two are then different arms."""
+    import warnings
+
+    m = pl.model
+    terms = (("armature", m.dof_armature), ("fv", m.dof_damping), ("fc", m.dof_frictionloss))
+    for name, arr in terms:
+        want = np.asarray(getattr(robot.actual, name), float)
+        got = np.asarray(arr, float)[pl.dadr]
+        missing = [j + 1 for j in range(robot.n) if want[j] > 0 and got[j] == 0]
+        if missing:
+            warnings.warn(
+                f"{pl.where}: the plant has no {name} on joint(s) {', '.join(map(str, missing))} where "
+                f"{robot.source}'s [actual] has {[float(want[j - 1]) for j in missing]}: the plant is another arm "
+                "(MuJoCo's URDF reader ignores Drake's transmission tags; give an MJCF or export-mjcf the robot file)",
+                stacklevel=2,
+            )
 
 
 def c_estimator(lib, robot: RobotSpec, sensor: SensorModel | None = None, method: str = "eso", **fields):

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: b3e9e043218a75c527e81a361d0984bf2f2bad88082d4eca09b311399d2b6785 */
+ * inputs sha256: 559ba8db0baa3a9c7b69a6b028b29ffbe223e1cc5299f49dd48c8e84192b7eed */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
