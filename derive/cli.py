@@ -1785,7 +1785,8 @@ def _add_import_urdf(sub) -> None:
         help=f"largest sine of the angle between joint axes that counts as parallel (default {AXIS_TOL:g})",
     )
     u.add_argument("--name", help="robot name (default: the URDF's, made a valid name if it is not one)")
-    u.add_argument("--settling", default="1", help="settling time [s] the gains are designed for (default 1)")
+    u.add_argument("--settling", default="0.5", help="settling time [s] the gains are designed for (default 0.5: "
+                   "the stiffer surface keeps the error of a 1 kHz sampled loop within 2e-3 rad on the arms tried)")
     u.add_argument(
         "--uncertainty",
         default="m=20%,I=20%",

@@ -171,7 +171,7 @@ def test_decimal_clean():
 def test_import_names_and_designs_the_pendulum(tmp_path):
     """'2dof_planar' becomes 'robot_2dof_planar' (said on stdout's file comment), --name chooses,
     a bad --name is one line, exit 2, nothing written; the written file carries the design
-    (alpha for 1 s, z_max, [case] with D = 10 % of gravity) and tracks in the C engine with
+    (alpha for 0.5 s, z_max, [case] with D = 10 % of gravity) and tracks in the C engine with
     the last link 20 % heavier and the file's disturbance."""
     bad = tmp_path / "bad.toml"
     proc = _cli("import-urdf", PENDULUM, "--name", "2dof", "--no-design", "--out", bad)

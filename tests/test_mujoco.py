@@ -654,3 +654,29 @@ def test_a_urdf_plant_without_the_robot_files_rotor_inertia_is_named(tmp_path):
     assert not any("no fv" in str(w.message) or "no fc" in str(w.message) for w in rec)
     exported = plant_model(robot)
     assert np.allclose(exported.model.dof_armature[exported.dadr], robot.actual.armature, rtol=0, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_imported_double_pendulum_tracks_in_mujoco_loading_its_own_urdf(tmp_path):
+    """Issue 19's target: example-robot-data's double pendulum (a file of the same structure and
+    name, tests/data) imports without hand edits, and with the gains import chose tracks in
+    MuJoCo -- MuJoCo loading the URDF itself, not smcgen's export -- to steady max |e| <= 2e-3
+    rad, also with the last link 20 % heavier and a 0.02 N m disturbance."""
+    import re
+
+    from derive.sim.mujoco import simulate_mujoco
+
+    urdf = REPO / "tests" / "data" / "double_pendulum_simple.urdf"
+    toml = tmp_path / "dp.toml"
+    assert main(["import-urdf", str(urdf), "--out", str(toml)]) == 0
+    robot = load_robot(toml)
+    text = urdf.read_text()
+    head, tail = text.split('<link name="link2"', 1)
+    heavy = tmp_path / "heavy.urdf"
+    heavy.write_text(head + '<link name="link2"' + re.sub(r'<mass value="0.1"', '<mass value="0.12"', tail, count=1))
+    base = Case.from_dict(robot.case, 2)
+    for plant, D in ((urdf, base.D), (heavy, (0.02, 0.02))):
+        case = Case(c=base.c, a=base.a, omega=base.omega, D=D, omega_d=base.omega_d)
+        res = simulate_mujoco(robot, plant=str(plant), T=8.0, case=case)
+        e, _ = res.errors(case)
+        assert np.abs(e[res.t >= 4.0]).max() <= 2e-3, (plant.name, np.abs(e[res.t >= 4.0]).max(axis=0))

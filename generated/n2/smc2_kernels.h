@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 559ba8db0baa3a9c7b69a6b028b29ffbe223e1cc5299f49dd48c8e84192b7eed */
+ * inputs sha256: 37db0ce4205c637aaf477178986786971e9b63062fdeba4fdb195cc4e4d46d62 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
