@@ -3,7 +3,7 @@
 
 For each arm URDF of ``robots/`` (default: ``geared_3link.urdf``, the 3-link vertical arm of the
 issue, and ``geared_2link_scara.urdf``, a 2-link vertical arm with heavier gearboxes) it does
-what a new user does: ``import-urdf`` (which designs the file with its defaults: 1 s settling,
+what a new user does: ``import-urdf`` (which designs the file with its defaults: 0.5 s settling,
 m and I ±20 %, a disturbance bound of 10 % of each joint's gravity torque, z_max from the
 effort limits), then runs the built-in C engine (``simulate_c``, dt = 1 ms, T = 10 s) and
 reports the steady-state max |e| (t >= 5 s) per joint for
@@ -65,7 +65,7 @@ def _import(urdf: Path, out: Path, friction: str) -> object:
             src = out.with_suffix(".measured.toml")
             src.write_text(text)
             rc = cli_main(
-                ["design", "--robot", str(src), "--settling", "1", "--uncertainty", "m=20%,I=20%", "--out", str(out)]
+                ["design", "--robot", str(src), "--settling", "0.5", "--uncertainty", "m=20%,I=20%", "--out", str(out)]
             )
             if rc != 0:
                 raise SystemExit(f"design {src} failed")

@@ -1231,6 +1231,8 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
     robot = _load_robot_arg(args.robot, None)
     if args.W:
         W = _float_list(args.W, (robot or RobotSpec.paper()).n, "--W")
+        if any(w < 0 for w in W):
+            raise UsageError(f"--W entries must be >= 0, got {args.W!r}")
         src = "--W"
     elif robot is not None:  # the file's W: what the user designed and will run
         W = list(robot.controller.W)
@@ -1242,12 +1244,12 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
         W = list(wb.propose(1.2))
         src = "1.2 x the sliding condition for the paper's arm (no --robot)"
     robot = robot or RobotSpec.paper()
-    print(f"smcgen sampled: robot '{robot.name}', W = {_plain(W)} ({src})")
     if args.engine == "mujoco":
         from .model.mjcf import require_mujoco
 
         require_mujoco()
-    with _scheduler(args) as client:
+    with _scheduler(args) as client:  # a bad address is refused before anything is printed
+        print(f"smcgen sampled: robot '{robot.name}', W = {_plain(W)} ({src})")
         out = write_sampled_report(args.out, robot, W, scheduler=client, engine=args.engine)
     print(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
     return 0
@@ -1785,8 +1787,12 @@ def _add_import_urdf(sub) -> None:
         help=f"largest sine of the angle between joint axes that counts as parallel (default {AXIS_TOL:g})",
     )
     u.add_argument("--name", help="robot name (default: the URDF's, made a valid name if it is not one)")
-    u.add_argument("--settling", default="0.5", help="settling time [s] the gains are designed for (default 0.5: "
-                   "the stiffer surface keeps the error of a 1 kHz sampled loop within 2e-3 rad on the arms tried)")
+    u.add_argument(
+        "--settling",
+        default="0.5",
+        help="settling time [s] the gains are designed for (default 0.5: "
+        "the stiffer surface keeps the error of a 1 kHz sampled loop within 2e-3 rad on the arms tried)",
+    )
     u.add_argument(
         "--uncertainty",
         default="m=20%,I=20%",

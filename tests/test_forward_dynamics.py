@@ -170,14 +170,16 @@ _ARR = ctypes.POINTER(ctypes.c_double)
 
 @pytest.fixture(scope="module")
 def big_lib(tmp_path_factory):
-    """generated/n30 in a temporary folder, kernels + API compiled into a shared library."""
+    """generated/n30 in a temporary folder, kernels + API compiled into a shared library (-O1:
+    the warnings still see the optimiser's flow analysis, at half of -O2's 30 s compile; -O2
+    builds are checked at the smaller n)."""
     assert N_BIG <= MAX_N
     root = tmp_path_factory.mktemp("n30")
     gen = generate(GenerateConfig(N_BIG, default_robot(N_BIG)), root / "gen")
     srcs = [gen / f"smc{N_BIG}_kernels.c", gen / f"smc{N_BIG}.c", gen / "smc_runtime.c"]
     so = root / f"libsmc{N_BIG}.so"
     check(
-        run(["gcc", "-std=c99", "-O2", "-shared", "-fPIC", *WARN, "-I", gen, *srcs, "-lm", "-o", so]), "gcc -O2 n = 30"
+        run(["gcc", "-std=c99", "-O1", "-shared", "-fPIC", *WARN, "-I", gen, *srcs, "-lm", "-o", so]), "gcc -O1 n = 30"
     )
     check(run(["gcc", "-std=c99", "-fsyntax-only", "-DSMC_REAL_FLOAT", *WARN, "-I", gen, srcs[0]]), "gcc float n = 30")
     return ctypes.CDLL(str(so))

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 37db0ce4205c637aaf477178986786971e9b63062fdeba4fdb195cc4e4d46d62 */
+ * inputs sha256: 3de536c51d1ecad15e8d79539eba7d83256e6dcba92839de36c44ad6c1292821 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
