@@ -12,6 +12,7 @@ of ``derive.load_library``; the session-wide ``smc`` fixture hands out the one B
 from __future__ import annotations
 
 import ctypes
+import functools
 import re
 import shutil
 import subprocess
@@ -22,12 +23,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import sympy as sp
 
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from derive import PlanarChain, load_library  # noqa: E402
+from derive import PlanarChain, derive_dynamics, load_library  # noqa: E402
 from derive.codegen.clib import Library  # noqa: E402
 from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
 
@@ -73,6 +75,16 @@ def make_random_state(rng: np.random.Generator, n: int, scale: float = 2.0):
     qd = rng.uniform(-scale, scale, n)
     qdd = rng.uniform(-scale, scale, n)
     return q, qd, qdd
+
+
+@functools.lru_cache(maxsize=None)
+def tau_program(n: int):
+    """The model's O(n) tau program, inlined and lambdified, as ``f(q, qd, v, p) -> tau`` (what
+    several tests hold the dense H, M, G and other engines against)."""
+    prog = derive_dynamics(n).tau_program()
+    args = [prog.inputs["q"], prog.inputs["qd"], prog.inputs["v"], prog.inputs["p"]]
+    f = sp.lambdify(args, list(prog.inline()), modules="numpy", cse=True)
+    return lambda q, qd, v, p: np.array(f(list(q), list(qd), list(v), list(p)), dtype=float).reshape(n)
 
 
 def assert_rel_close(actual, expected, rtol: float, what: str = "") -> None:

@@ -35,7 +35,7 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import make_random_chain, make_random_state
+from conftest import make_random_chain, make_random_state, tau_program
 from derive import PlanarChain, derive_dynamics
 from derive.model.chain import PARAM_LAYOUT, RobotError, param_count
 
@@ -202,14 +202,6 @@ def _complex_H(n: int):
     return lambda q, p: np.array(f(list(q), list(p)), dtype=complex).reshape(n, n)
 
 
-@functools.lru_cache(maxsize=None)
-def _tau_program(n: int):
-    prog = derive_dynamics(n).tau_program()
-    args = [prog.inputs["q"], prog.inputs["qd"], prog.inputs["v"], prog.inputs["p"]]
-    f = sp.lambdify(args, list(prog.inline()), modules="numpy", cse=True)
-    return lambda q, qd, v, p: np.array(f(list(q), list(qd), list(v), list(p)), dtype=float).reshape(n)
-
-
 def _scale(chain: PlanarChain, q, qd, qdd) -> float:
     """Size of the terms in tau: sum of |m| |r| (|acc| + |g|) and I |alpha| over the links."""
     l, m, lc, lcy, I, *_ = _arrays(chain)
@@ -276,7 +268,7 @@ def test_inverse_dynamics_and_program_equal_newton_euler(n, data):
     nm = derive_dynamics(n).numeric(chain)
     tol = 1e-12 * _scale(chain, q, qd, qdd)
     assert np.max(np.abs(nm.inverse_dynamics(q, qd, qdd) - ref)) <= tol
-    assert np.max(np.abs(_tau_program(n)(q, qd, qdd, chain.as_vector()) - ref)) <= tol
+    assert np.max(np.abs(tau_program(n)(q, qd, qdd, chain.as_vector()) - ref)) <= tol
     G = nm.G(q)
     assert np.max(np.abs(G - rnea_general(chain, q, 0 * qd, 0 * qdd))) <= tol
 

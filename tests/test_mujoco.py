@@ -24,19 +24,16 @@ and the MuJoCo closed loop against the built-in engine.
 
 from __future__ import annotations
 
-import functools
 import math
 import sys
 
 import mujoco  # noqa: E402  (the test extra installs it: no skip)
 import numpy as np
 import pytest
-import sympy as sp
 
-from conftest import REPO
+from conftest import REPO, tau_program
 from derive.cli import main
 from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec, load_robot, mass_matrix
-from derive.model.dynamics import derive_dynamics
 from derive.sim.reference import Case
 from derive.sim.sensors import SensorError, SensorModel
 
@@ -44,18 +41,10 @@ pytestmark = pytest.mark.mujoco
 DATA = REPO / "tests" / "data" / "mjcf"
 
 
-@functools.lru_cache(maxsize=None)
-def _tau_program(n: int):
-    prog = derive_dynamics(n).tau_program()
-    args = [prog.inputs["q"], prog.inputs["qd"], prog.inputs["v"], prog.inputs["p"]]
-    f = sp.lambdify(args, list(prog.inline()), modules="numpy", cse=True)
-    return lambda q, qd, v, p: np.array(f(list(q), list(qd), list(v), list(p)), dtype=float).reshape(n)
-
-
 def smcgen_H_bias(chain: PlanarChain, q, qd):
     """smcgen's H(q) and M(q, qd) qd + G(q): columns of the rigid-body tau program, + armature."""
     n = chain.n
-    tau = _tau_program(n)
+    tau = tau_program(n)
     p = chain.as_vector()
     z = np.zeros(n)
     g0 = tau(q, z, z, p)

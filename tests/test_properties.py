@@ -65,6 +65,7 @@ import sympy as sp
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from conftest import tau_program
 from derive import PlanarChain, derive_dynamics
 from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS
 from derive.sim.csim import simulate_c
@@ -151,16 +152,6 @@ def _complex_H(n: int):
     model = derive_dynamics(n)
     f = sp.lambdify([model.q, model.params], model.H, modules="numpy", cse=True)
     return lambda q, p: np.array(f(list(q), list(p)), dtype=complex).reshape(n, n)
-
-
-@functools.lru_cache(maxsize=None)
-def _tau_program(n: int):
-    """The O(n) tau program's outputs, inlined, as f(q, qd, v, p)."""
-    model = derive_dynamics(n)
-    prog = model.tau_program()
-    args = [prog.inputs["q"], prog.inputs["qd"], prog.inputs["v"], prog.inputs["p"]]
-    f = sp.lambdify(args, list(prog.inline()), modules="numpy", cse=True)
-    return lambda q, qd, v, p: np.array(f(list(q), list(qd), list(v), list(p)), dtype=float).reshape(n)
 
 
 @functools.lru_cache(maxsize=None)
@@ -280,7 +271,7 @@ def test_inverse_dynamics_equals_tau_program(n, more):
     num = _numeric(chain)
     H, M, G = num.H(q), num.M(q, qd), num.G(q)
     tau_matrix = H @ qdd + M @ qd + G
-    tau_prog = _tau_program(chain.n)(q, qd, qdd, chain.as_vector())
+    tau_prog = tau_program(chain.n)(q, qd, qdd, chain.as_vector())
     # size of the terms: the matrix route's |H||qdd| + |M||qd| + |G|, and the program's own terms,
     # coupling coefficients times an acceleration or a squared rate (they cancel where the matrix
     # route has exact zeros, e.g. sin(phi_a - phi_b) = 0 on a straight chain)

@@ -594,7 +594,10 @@ def test_imported_robot_generates_compiles_and_simulates(tmp_path, n, seed):
     urdf = tmp_path / "arm.urdf"
     write_urdf(urdf, n, seed)
     toml = tmp_path / "arm.toml"
-    assert main(["import-urdf", str(urdf), "--out", str(toml)]) == 0
+    # placeholder gains (--no-design): the designed, stiffer loop switches sgn(S) so often that
+    # one rounding difference between the engines flips a switch and the runs part by O(dt W);
+    # this test is about the pipeline, the designed gains are tested in test_friction_design
+    assert main(["import-urdf", str(urdf), "--no-design", "--out", str(toml)]) == 0
     gen = tmp_path / "gen"
     assert main(["generate", "--robot", str(toml), "--out", str(gen)]) == 0
     d = gen / f"n{n}"

@@ -249,13 +249,7 @@ class Measurement:
             self.q[:] = seen
             self.qd[:] = qd_true
             self.qdd[:] = qdd_true
-            if self.noisy:
-                if self.model.noise_qd:
-                    self.qd += self.model.noise_qd * self.rng.standard_normal(self.n)
-                if self.model.noise_qdd:
-                    self.qdd += self.model.noise_qdd * self.rng.standard_normal(self.n)
-            self.k += 1
-            return self.q, self.qd, self.qdd
+            return self._noisy_out()
         if self.estimator is not None:
             q, qd, qdd = self.estimator.estimate(np.array(seen), np.array(tau_applied, dtype=float), self.dt)
             self.q[:], self.qd[:], self.qdd[:] = q, qd, qdd
@@ -273,6 +267,11 @@ class Measurement:
         self._q_prev[:] = seen
         self.q[:] = seen
         self.qd[:] = self._v
+        return self._noisy_out()
+
+    def _noisy_out(self):
+        """The rate and acceleration noise of the model added (seeded), the sample counted; the
+        measured (q, qd, qdd)."""
         if self.noisy:
             if self.model.noise_qd:
                 self.qd += self.model.noise_qd * self.rng.standard_normal(self.n)

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 3de536c51d1ecad15e8d79539eba7d83256e6dcba92839de36c44ad6c1292821 */
+ * inputs sha256: 7c06de52cd50df7c90e91b58c7505deaa7d1c8b6707f5c69931375181e6161b7 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
