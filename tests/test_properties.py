@@ -310,6 +310,11 @@ def test_G_is_gradient_of_potential_energy(n, more):
 # ---------------------------------------------------------------------------------------
 C_NS = (1, 2, 3, 4, 5)
 TOL_Q, TOL_QD, TOL_TAU = 1e-9, 1e-8, 1e-7
+# the super-twisting law's k1 |S|^(1/2) is not Lipschitz at S = 0: a rounding difference d in S
+# near a crossing moves tau by about k1 |H0| sqrt(d), sqrt(eps) = 1.5e-8 of the scale where the
+# other laws move it by eps (the state stays within TOL_Q / TOL_QD; seen: 6.6e-7 of the scale
+# on a drawn n = 5 run)
+TOL_TAU_STA = 1e-5
 T_SHORT = 0.5
 
 
@@ -357,6 +362,8 @@ def closed_loop_runs(draw, n: int):
     if law.startswith("smc-"):
         kw["c"] = draw(st.one_of(st.none(), _vec(n, _fln(1.0, 5.0))))
         kw["phi"] = draw(st.one_of(st.none(), _vec(n, _fln(0.02, 0.5))))
+    if law == "sta":  # its default k1 = 1.5 sqrt(W / 1.1) is 0 at W = 0, which both engines refuse
+        kw["k1"] = draw(_vec(n, _fln(0.5, 5.0)))
     kw["tau_max"] = draw(st.one_of(st.none(), _vec(n, _fln(2.0, 60.0))))
     if law == "dsmc":
         kw["z_max"] = draw(st.one_of(st.none(), _vec(n, _fln(0.1, 2.0))))
@@ -389,7 +396,8 @@ def test_c_engine_matches_reference_random_runs(n):
         print(what, f"s_tau={s_tau:.3g}")
         assert dq <= TOL_Q * s_q, what
         assert dqd <= TOL_QD * s_qd, what
-        assert dtau <= TOL_TAU * s_tau, what
-        assert float(np.abs(c.tausw - py.tausw).max()) <= TOL_TAU * s_tau, what
+        tol_tau = TOL_TAU_STA if kw["law"] == "sta" else TOL_TAU
+        assert dtau <= tol_tau * s_tau, what
+        assert float(np.abs(c.tausw - py.tausw).max()) <= tol_tau * s_tau, what
 
     check()
