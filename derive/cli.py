@@ -577,6 +577,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
             f"{m['realtime_factor']:.3g}x real time"
         )
+        if m.get("plant_completed"):
+            print(f"plant: {m['plant_completed']}")
         print(f"sensor: {m['sensor']}; estimator: {m['estimator']}; acceleration: {m['acceleration']}")
     _print_tracking(
         res, opts["case"], _tracking_advice(robot, opts["case"], alpha, W, law, switching, ctl.tau_max, friction)
@@ -586,6 +588,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 _MUJOCO_ONLY = (
     "plant",
+    "plant_raw",
     "substeps",
     "sensor",
     "counts_per_rev",
@@ -636,7 +639,9 @@ def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt
         filter_hz=_finite(args.filter_hz, "--filter-hz", nonneg=True) if args.filter_hz else 0.0,
         seed=_positive_int(args.seed, 0, 2**63 - 1, "--seed") if args.seed is not None else 0,
     ).validate(n)
-    out = {"sensor": sensor, "plant": args.plant}
+    if getattr(args, "plant_raw", False) and args.plant is None:
+        raise UsageError("--plant-raw needs --plant FILE.urdf (it loads that file as MuJoCo reads it)")
+    out = {"sensor": sensor, "plant": args.plant, "plant_raw": bool(getattr(args, "plant_raw", False))}
     est = _encoder_estimator(args, sensor, table, alpha, dt)
     if est is not None:
         out["estimator"] = est
@@ -1541,7 +1546,14 @@ def _build_parser() -> _Parser:
     s.add_argument(
         "--plant",
         metavar="FILE.xml|FILE.urdf",
-        help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported)",
+        help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported); a URDF "
+        "gets the rotor inertia of its Drake transmission tags as joint armature (MuJoCo's reader drops it)",
+    )
+    s.add_argument(
+        "--plant-raw",
+        action="store_true",
+        default=None,
+        help="mujoco: load the --plant URDF exactly as MuJoCo reads it (no armature added)",
     )
     s.add_argument("--substeps", help="mujoco: RK4 steps per control sample (default 1)")
     s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")

@@ -626,10 +626,16 @@ def test_montecarlo_encoder_only_runs_each_sample_through_the_estimator():
         assert np.all(row["ss_e"] < 0.1 * drow["ss_e"]), (row["ss_e"], drow["ss_e"])
 
 
-def test_a_urdf_plant_without_the_robot_files_rotor_inertia_is_named(tmp_path):
-    """MuJoCo's URDF reader ignores Drake's transmission tags: the geared arm's rotor inertia
-    reaches the imported robot file but not MuJoCo's plant.  The engine says so, per term and
-    joint, instead of running a different arm silently; the exported plant has it."""
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_urdf_plant_gets_the_rotor_inertia_mujocos_reader_drops(tmp_path, seed):
+    """MuJoCo's URDF reader ignores Drake's transmission tags.  The engine loads a URDF plant
+    with MuJoCo's own parser and adds, per joint, the armature gear_ratio^2 rotor_inertia that
+    import-urdf reads (one reader): MuJoCo's H(q) and bias then equal smcgen's of the imported
+    [actual] to 1e-12, damping and frictionloss are the file's fv and fc as MuJoCo read them, and
+    one line names what was added.  Loaded raw, the plant has no armature, which is named in one
+    warning line per term."""
+    import warnings
+
     from derive.model.urdf import urdf_to_toml
     from derive.sim.mujoco import plant_model
 
@@ -637,12 +643,69 @@ def test_a_urdf_plant_without_the_robot_files_rotor_inertia_is_named(tmp_path):
     f = tmp_path / "g3.toml"
     f.write_text(urdf_to_toml(urdf))  # the chain as imported, without the design
     robot = load_robot(f)
-    assert any(robot.actual.armature)
+    ch = robot.actual
+    assert all(a > 0 for a in ch.armature)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # completed: nothing is missing
+        pl = plant_model(robot, urdf)
+    m = pl.model
+    np.testing.assert_array_equal(m.dof_armature[pl.dadr], ch.armature)
+    np.testing.assert_array_equal(m.dof_damping[pl.dadr], ch.fv)
+    np.testing.assert_array_equal(m.dof_frictionloss[pl.dadr], ch.fc)
+    assert [t for _, t, _ in pl.added] == ["armature"] * 3
+    line = pl.completed()
+    assert "armature" in line and "--plant-raw" in line and "\n" not in line
+    rng = np.random.default_rng(seed)
+    d = mujoco.MjData(m)
+    for _ in range(3):
+        q, qd = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
+        d.qpos[pl.qadr], d.qvel[pl.dadr] = q, qd
+        mujoco.mj_forward(m, d)
+        H, bias = smcgen_H_bias(ch, q, qd)
+        np.testing.assert_allclose(full_M(m, d), H, rtol=1e-12, atol=1e-12 * np.abs(H).max())
+        np.testing.assert_allclose(d.qfrc_bias[pl.dadr], bias, rtol=1e-12, atol=1e-12 * np.abs(bias).max())
     with pytest.warns(UserWarning, match=r"no armature on joint\(s\) 1, 2, 3") as rec:
-        plant_model(robot, urdf)
+        raw = plant_model(robot, urdf, raw=True)
     assert not any("no fv" in str(w.message) or "no fc" in str(w.message) for w in rec)
+    assert not raw.added and raw.completed() is None and not any(raw.model.dof_armature)
     exported = plant_model(robot)
-    assert np.allclose(exported.model.dof_armature[exported.dadr], robot.actual.armature, rtol=0, atol=1e-15)
+    assert np.allclose(exported.model.dof_armature[exported.dadr], ch.armature, rtol=0, atol=1e-15)
+
+
+@pytest.mark.slow
+def test_geared_arm_tracks_in_mujoco_loading_its_urdf(tmp_path, capsys):
+    """Issue 24's target: the 3-link geared arm imported from its URDF and designed with the
+    defaults, nominal = actual, no disturbance: dsmc and computed torque track to steady max
+    |e| <= 5e-3 rad on MuJoCo loading the URDF itself (completed with its rotor inertia); the
+    CLI says what it added, and --plant-raw (no rotor inertia) is another arm that misses."""
+    import dataclasses
+
+    from derive.sim.mujoco import simulate_mujoco
+
+    urdf = REPO / "robots" / "geared_3link.urdf"
+    toml = tmp_path / "g3.toml"
+    assert main(["import-urdf", str(urdf), "--out", str(toml)]) == 0
+    robot = load_robot(toml)
+    case = Case.from_dict(robot.case, 3).with_disturbance(0.0)
+    worst = {}
+    for law in ("dsmc", "ct"):
+        r = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=law))
+        res = simulate_mujoco(r, plant=urdf, T=10.0, case=case)
+        worst[law] = _steady(res, case)
+    assert max(worst["dsmc"]) <= 5e-3 and max(worst["ct"]) <= 5e-3, worst
+    capsys.readouterr()
+    out = tmp_path / "run.csv"
+    args = ["simulate", "--robot", str(toml), "--engine", "mujoco", "--plant", str(urdf), "--law", "ct"]
+    assert main(args + ["--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "added from the file" in text and "armature joint1 0.05" in text, text
+    assert main(args + ["--plant-raw", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "added from the file" not in text
+    e = np.loadtxt(out, delimiter=",", skiprows=1)
+    t = e[:, 0]
+    err = np.abs(e[:, 1:4] - e[:, -6:-3])[t >= 5.0].max(axis=0)
+    assert err.max() > 5e-3, err  # without its rotor inertia the arm MuJoCo simulates is another one
 
 
 @pytest.mark.slow

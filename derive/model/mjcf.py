@@ -59,6 +59,8 @@ __all__ = [
     "import_mjcf",
     "mjcf_to_toml",
     "MIN_INERTIA",
+    "load_plant",
+    "URDF_JOINT_TERMS",
 ]
 
 #: Principal inertia written for I = 0 (MuJoCo refuses moving bodies with one below 1e-15).
@@ -274,6 +276,79 @@ def load_model(path: str | Path):
         return mj.MjModel.from_xml_path(str(p))
     except Exception as exc:  # MuJoCo raises ValueError with its own multi-line text
         raise MjcfError(f"{shown}: MuJoCo cannot load it: {_one_line(exc)}") from None
+
+
+#: The URDF joint terms MuJoCo's URDF reader may drop, as (joint_terms key, MjSpec joint
+#: attribute, robot-file name): the rotor inertia of Drake's transmission tags above all.
+URDF_JOINT_TERMS = (
+    ("armature", "armature", "armature"),
+    ("damping", "damping", "fv"),
+    ("friction", "frictionloss", "fc"),
+)
+
+
+def _spec_value(v) -> float:
+    """A joint attribute of MjSpec as one number (MuJoCo 4's damping is [linear, ...])."""
+    return float(np.ravel(np.asarray(v, float))[0])
+
+
+def load_plant(path: str | Path, raw: bool = False):
+    """The MuJoCo model of a plant file, and what smcgen added to it.
+
+    An MJCF file, or a URDF with ``raw=True``, is MuJoCo's own load (:func:`load_model`).  A
+    URDF is loaded by MuJoCo's parser (``mujoco.MjSpec.from_file``) and then completed with the
+    joint terms the URDF states but MuJoCo's reader leaves at 0, read by the URDF importer's
+    own reader (:func:`derive.model.urdf.joint_terms`): the armature ``gear_ratio^2 *
+    rotor_inertia`` of Drake's transmission tags (MuJoCo does not know them), and ``<dynamics
+    damping friction>`` as joint ``damping`` / ``frictionloss`` should a MuJoCo version drop
+    them.  Nothing MuJoCo read is changed.
+
+    Returns
+    -------
+    model : mujoco.MjModel
+    added : list of (joint name, robot-file term, value)
+        The terms set on top of MuJoCo's load, in joint then term order (empty for MJCF, raw).
+
+    Raises
+    ------
+    MjcfError
+        A file MuJoCo cannot load, or a URDF the importer's reader refuses (one line).
+    """
+    from .safeio import shown_path
+    from .urdf import UrdfError, is_urdf, joint_terms
+
+    p = Path(path)
+    if raw or not p.is_file() or not is_urdf(p):
+        return load_model(p), []
+    mj = require_mujoco()
+    shown = shown_path(p)
+    try:
+        terms = joint_terms(p)
+    except UrdfError as exc:
+        raise MjcfError(f"{exc} (--plant-raw loads it as MuJoCo reads it)") from None
+    try:
+        spec = mj.MjSpec.from_file(str(p))
+    except Exception as exc:
+        raise MjcfError(f"{shown}: MuJoCo cannot load it: {_one_line(exc)}") from None
+    added = []
+    for j in spec.joints:
+        want = terms.get(j.name)
+        if want is None:
+            continue
+        for key, attr, term in URDF_JOINT_TERMS:
+            if want[key] > 0 and _spec_value(getattr(j, attr)) == 0.0:
+                if attr == "damping":
+                    try:
+                        j.damping = [want[key], 0.0, 0.0]
+                    except TypeError:
+                        j.damping = want[key]
+                else:
+                    setattr(j, attr, want[key])
+                added.append((j.name, term, want[key]))
+    try:
+        return spec.compile(), added
+    except ValueError as exc:
+        raise MjcfError(f"{shown}: MuJoCo refuses it completed with its joint terms: {_one_line(exc)}") from None
 
 
 def _joint_kind(mj, t: int) -> str:

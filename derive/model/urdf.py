@@ -69,6 +69,8 @@ __all__ = [
     "DEFAULT_GRAVITY",
     "DRAKE_NS",
     "read_urdf",
+    "joint_terms",
+    "is_urdf",
     "import_urdf",
     "urdf_to_toml",
 ]
@@ -323,7 +325,45 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
         arm = vals["rotor_inertia"] * gr * gr  # Python floats: an overflow is inf, refused below
         if not math.isfinite(arm):
             raise UrdfError(f"{p}: {what}: gear_ratio^2 * rotor_inertia is not finite")
-        joints[jname].armature = float(arm)
+        # the URDF's own decimals (2e-5 * 50^2 = 0.05, not 0.05000000000000001): the importer and the
+        # MuJoCo engine's completion of MuJoCo's load (joint_terms) read this one value
+        joints[jname].armature = _decimal_clean(arm)
+
+
+def joint_terms(path: str | Path) -> dict:
+    """The joint terms a URDF states for each moving joint, read as :func:`import_urdf` reads
+    them (one parser for both): ``{joint name: {"armature": gear_ratio^2 * rotor_inertia,
+    "damping": fv, "friction": fc}}`` (0 where the file has none).
+
+    The MuJoCo engine completes MuJoCo's own load of a URDF plant with them
+    (:func:`derive.model.mjcf.load_plant`): MuJoCo's URDF reader takes ``<dynamics>`` but not
+    Drake's transmission tags.
+
+    Raises
+    ------
+    UrdfError
+        As :func:`read_urdf`.
+    """
+    u = read_urdf(path)
+    return {
+        j.name: {
+            "armature": float(j.armature),
+            "damping": float(j.dynamics.get("damping", 0.0)),
+            "friction": float(j.dynamics.get("friction", 0.0)),
+        }
+        for j in u.joints.values()
+        if j.type in _MOVING
+    }
+
+
+def is_urdf(path: str | Path) -> bool:
+    """Whether ``path`` is an XML file whose root element is ``<robot>`` (a URDF, as MuJoCo
+    decides it); False for anything else, unreadable or malformed files included."""
+    p = Path(path)
+    try:
+        return _parse_xml(_read_bytes(p), shown_path(p)).tag == "robot"
+    except (UrdfError, OSError):
+        return False
 
 
 # ---------------------------------------------------------------------------------------------

@@ -38,7 +38,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..model.chain import FRICTION_COMPENSATION, RobotError, RobotSpec
-from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_model, require_mujoco
+from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_plant, require_mujoco
 from .reference import Case, SimResult
 from .sensors import SensorModel
 
@@ -114,6 +114,7 @@ class Plant:
                         f"'{b}' (joints = {list(names)})"
                     )
         self.names = got
+        self.added: list = []  # (joint, term, value) set on top of MuJoCo's load (a URDF's rotor inertia)
         self.qadr = np.array([model.jnt_qposadr[j] for j in ids])
         self.dadr = np.array([model.jnt_dofadr[j] for j in ids])
         self.direct = bool(
@@ -151,17 +152,34 @@ class Plant:
         how = "its motors (ctrl = tau / gear)" if self.act is not None else "qfrc_applied"
         return f"{self.where} (joints {', '.join(self.names)}; torque through {how})"
 
+    def completed(self) -> str | None:
+        """One line naming the joint terms smcgen set on top of MuJoCo's load (None: none)."""
+        if not self.added:
+            return None
+        by_term: dict = {}
+        for joint, term, value in self.added:
+            by_term.setdefault(term, []).append(f"{joint} {value!r}")
+        what = "; ".join(f"{term} {', '.join(v)}" for term, v in by_term.items())
+        return (
+            f"{self.where}: MuJoCo's URDF reader leaves out the joint terms the file states in Drake's "
+            f"transmission tags; added from the file (as import-urdf reads them, armature = gear_ratio^2 "
+            f"rotor_inertia): {what} (--plant-raw: the plant as MuJoCo reads it)"
+        )
 
-def plant_model(robot: RobotSpec, plant: str | Path | None = None):
-    """The MuJoCo plant: ``plant`` (an MJCF or URDF file, loaded by MuJoCo) or the robot file's
-    ``[actual]`` chain exported (:func:`derive.model.mjcf.chain_spec`).  Returns a :class:`Plant`."""
+
+def plant_model(robot: RobotSpec, plant: str | Path | None = None, raw: bool = False):
+    """The MuJoCo plant: ``plant`` (an MJCF or URDF file, loaded by MuJoCo; a URDF completed
+    with the joint terms MuJoCo's reader drops unless ``raw``, :func:`derive.model.mjcf.load_plant`)
+    or the robot file's ``[actual]`` chain exported (:func:`derive.model.mjcf.chain_spec`).
+    Returns a :class:`Plant` (``added``: the terms set on top of MuJoCo's load)."""
     from ..model.mjcf import joint_names
 
     if plant is not None:
-        model = load_model(plant)
+        model, added = load_plant(plant, raw=raw)
         from ..model.safeio import shown_path
 
         pl = Plant(model, robot.n, shown_path(plant), robot.joints)
+        pl.added = added
         _warn_joint_terms(robot, pl)
         return pl
     limits = robot.limits or {}
@@ -193,7 +211,8 @@ def _warn_joint_terms(robot: RobotSpec, pl: "Plant") -> None:
             warnings.warn(
                 f"{pl.where}: the plant has no {name} on joint(s) {', '.join(map(str, missing))} where "
                 f"{robot.source}'s [actual] has {[float(want[j - 1]) for j in missing]}: the plant is another arm "
-                "(MuJoCo's URDF reader ignores Drake's transmission tags; give an MJCF or export-mjcf the robot file)",
+                "(a URDF's Drake rotor inertia is added unless the plant is loaded raw; an MJCF needs the term on its "
+                "joint, or export-mjcf the robot file)",
                 stacklevel=2,
             )
 
@@ -241,6 +260,7 @@ def simulate_mujoco(
     z_max=None,
     freeze: bool | None = None,
     plant: Any = None,
+    plant_raw: bool = False,
     substeps: int = DEFAULT_SUBSTEPS,
     sensor: SensorModel | None = None,
     estimator: Any = None,
@@ -256,7 +276,11 @@ def simulate_mujoco(
         its ``[actual]`` chain is the plant unless ``plant`` is given.
     plant : str, Path or Plant, optional
         An MJCF or URDF file MuJoCo loads (its joints must match the robot's: count, chain
-        order, and the names of the robot file's ``joints`` when it has them).
+        order, and the names of the robot file's ``joints`` when it has them).  A URDF is
+        completed with the joint terms MuJoCo's reader drops (the rotor inertia of Drake's
+        transmission tags as armature; :func:`derive.model.mjcf.load_plant`).
+    plant_raw : bool
+        Load a URDF plant exactly as MuJoCo reads it (no completion).
     substeps : int
         MuJoCo RK4 steps per control sample (>= 1).
     sensor : SensorModel, optional
@@ -303,7 +327,7 @@ def simulate_mujoco(
         raise MujocoEngineError(f"dt must be > 0 and T >= 0, got dt = {dt!r}, T = {T!r}")
     case = case or Case.paper(n)
     sensor = (sensor or SensorModel()).validate(n)
-    pl = plant if isinstance(plant, Plant) else plant_model(robot, plant)
+    pl = plant if isinstance(plant, Plant) else plant_model(robot, plant, raw=plant_raw)
     model = pl.model
     model.opt.integrator = int(mj.mjtIntegrator.mjINT_RK4)
     h = dt / substeps
@@ -465,6 +489,7 @@ def simulate_mujoco(
         "W": W.tolist(),
         "substeps": int(substeps),
         "plant": pl.describe(),
+        "plant_completed": pl.completed(),
         "signal": signal,
         "sensor": sensor.describe_q(),
         "estimator": est_label or "none",
