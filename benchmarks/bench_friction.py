@@ -16,11 +16,15 @@ reports the steady-state max |e| (t >= 5 s) per joint for
   the form before issue 24), with W designed for each;
 
 and the designed W beside the issue's [1618, 4722, 16420] (target: at least 10 x smaller on
-the 3-link arm).  A missed target is reported, and the exit status is 1.
+the 3-link arm).  The same cases run on MuJoCo (``simulate_mujoco``, the controller's step every
+1 ms, zero-order hold) loading the arm's URDF itself, completed with the rotor inertia of its
+Drake transmission tags (``derive.model.mjcf.load_plant``; MuJoCo's reader drops them): for
+``mass±20`` MuJoCo's bodies' masses and inertias are scaled by 1.2 and 0.8 in the compiled model
+(``mj_setConst`` after).  A missed target is reported, and the exit status is 1.
 
 Usage::
 
-    python benchmarks/bench_friction.py [--urdf robots/X.urdf ...] [--json PATH] [--quick]
+    python benchmarks/bench_friction.py [--urdf robots/X.urdf ...] [--json PATH] [--quick] [--no-mujoco]
 """
 
 from __future__ import annotations
@@ -96,7 +100,23 @@ def _run(robot, actual, case, law, friction):
     )
 
 
-def bench_arm(urdf: Path, frictions) -> dict:
+def _run_mujoco(robot, urdf: Path, case, law, mass=1.0):
+    """The closed loop on MuJoCo's load of ``urdf`` (completed), its masses and inertias x ``mass``."""
+    import mujoco
+
+    from derive.sim.mujoco import plant_model, simulate_mujoco
+
+    pl = plant_model(robot, urdf)
+    if mass != 1.0:
+        m = pl.model
+        m.body_mass[:] *= mass
+        m.body_inertia[:] *= mass
+        mujoco.mj_setConst(m, mujoco.MjData(m))
+    r = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=law))
+    return simulate_mujoco(r, T=T, dt=DT, case=case, plant=pl)
+
+
+def bench_arm(urdf: Path, frictions, with_mujoco: bool = True) -> dict:
     out = {"urdf": urdf.name, "modes": {}}
     with tempfile.TemporaryDirectory(prefix="bench-friction-") as tmp:
         for friction in frictions:
@@ -121,6 +141,13 @@ def bench_arm(urdf: Path, frictions) -> dict:
                 )
                 worst = np.maximum(worst, _steady(_run(robot, act, case, "dsmc", friction), case))
             row["mass20_dsmc"] = worst.tolist()
+            if with_mujoco:
+                for law in ("dsmc", "ct"):
+                    row[f"mujoco_exact_{law}"] = _steady(_run_mujoco(robot, urdf, quiet, law), quiet).tolist()
+                worst = np.zeros(robot.n)
+                for f in (1.2, 0.8):
+                    worst = np.maximum(worst, _steady(_run_mujoco(robot, urdf, case, "dsmc", f), case))
+                row["mujoco_mass20_dsmc"] = worst.tolist()
             out["modes"][friction] = row
             out["name"] = robot.name
     return out
@@ -135,12 +162,16 @@ def main(argv=None) -> int:
     ap.add_argument("--urdf", nargs="*", type=Path, default=URDFS)
     ap.add_argument("--json", type=Path)
     ap.add_argument("--quick", action="store_true", help="the reference-fed compensation only")
+    ap.add_argument("--no-mujoco", action="store_true", help="the built-in C engine only")
     args = ap.parse_args(argv)
     frictions = ("reference",) if args.quick else ("reference", "measured")
     results, missed = [], []
-    print(f"bench_friction: C engine, dt = {DT:g} s, T = {T:g} s, steady max |e| [rad] over t >= {T_STEADY:g} s")
+    print(
+        f"bench_friction: C engine and MuJoCo loading the URDF, dt = {DT:g} s, T = {T:g} s, steady max |e| [rad] "
+        f"over t >= {T_STEADY:g} s"
+    )
     for urdf in args.urdf:
-        r = bench_arm(urdf, frictions)
+        r = bench_arm(urdf, frictions, not args.no_mujoco)
         results.append(r)
         for friction, row in r["modes"].items():
             print(
@@ -158,9 +189,21 @@ def main(argv=None) -> int:
             print(
                 f"  m, I x 1.2 and x 0.8 + disturbance: dsmc {_fmt(row['mass20_dsmc'])}   (target <= {TARGET_MASS:g})"
             )
+            if "mujoco_exact_dsmc" in row:
+                print(
+                    f"  MuJoCo loading {r['urdf']} (+ rotor inertia), exact, no disturbance: dsmc "
+                    f"{_fmt(row['mujoco_exact_dsmc'])}, computed torque {_fmt(row['mujoco_exact_ct'])}   "
+                    f"(target <= {TARGET_EXACT:g})"
+                )
+                print(
+                    f"  MuJoCo, m, I x 1.2 and x 0.8 + disturbance: dsmc {_fmt(row['mujoco_mass20_dsmc'])}   "
+                    f"(target <= {TARGET_MASS:g})"
+                )
             if friction != "reference":
                 continue
-            for key, lim in (("exact_dsmc", TARGET_EXACT), ("exact_ct", TARGET_EXACT), ("mass20_dsmc", TARGET_MASS)):
+            keys = [("exact_dsmc", TARGET_EXACT), ("exact_ct", TARGET_EXACT), ("mass20_dsmc", TARGET_MASS)]
+            keys += [("mujoco_" + k, lim) for k, lim in keys if "mujoco_" + k in row]
+            for key, lim in keys:
                 if max(row[key]) > lim:
                     missed.append(f"{r['name']} {key} {_fmt(row[key])} > {lim:g}")
             if r["urdf"] == "geared_3link.urdf":
