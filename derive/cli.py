@@ -502,10 +502,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.reference:
         from .sim.tabulated import ReferenceError, read_reference
 
-        if engine != "python":
+        if engine == "c":
             raise UsageError(
-                "--reference runs the python engine (the C engine takes the [case] reference only): "
-                "leave out --engine c"
+                "--reference runs the python or the mujoco engine (the C engine takes the [case] reference "
+                "only): leave out --engine c"
             )
         vel = (robot.limits or {}).get("velocity")
         try:
@@ -527,6 +527,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if T / dt > 5e7:
         raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many (at most 5e7)")
     mujoco_opts = _mujoco_options(args, n, robot, alpha, dt)
+    if args.log is not None:
+        _check_out(args.log, "file")
+        if os.path.abspath(args.log) == os.path.abspath(args.out):
+            raise UsageError("--log and --out name the same file: give two")
     if engine == "python":
         from .sim.reference import simulate
 
@@ -556,6 +560,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         except CEngineError as exc:
             raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out, opts["case"])
+    if args.log is not None:
+        from .atomic import atomic_file
+        from .sim.mujoco import write_log
+
+        with atomic_file(args.log) as tmp:
+            write_log(res, tmp)
     print(
         f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {engine}, robot '{robot.name}', "
         f"switching {switching}, law {law}, W = {_plain(W)}, alpha = {_plain(alpha)}, dt = {dt!r}, T = {T!r}, "
@@ -564,12 +574,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if dcase is None:
         print(
             f"reference: {args.reference} ({len(tab._t)} rows at dt = {dt!r} s, followed from its first pose; "
-            "no disturbance); the CSV is a log smcgen identify reads (torques sampled at the rows: "
-            "identify --torque sampled)"
+            "no disturbance)"
+            + (
+                "; the CSV is a log smcgen identify reads (torques sampled at the rows: identify --torque sampled)"
+                if engine == "python"
+                else ""
+            )
         )
     else:
         for line in describe_case(dcase, robot):
             print(line)
+    if args.log is not None:
+        print(
+            f"smcgen: wrote {args.log}: the log a robot would record (t, q as the sensor reported it: "
+            f"{res.meta['sensor']}; tau as commanded, held over each sample): smcgen identify --torque held reads it"
+        )
     if engine == "mujoco":
         m = res.meta
         print(
@@ -587,6 +606,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 _MUJOCO_ONLY = (
+    "log",
     "plant",
     "plant_raw",
     "substeps",
@@ -1548,6 +1568,12 @@ def _build_parser() -> _Parser:
         metavar="FILE.xml|FILE.urdf",
         help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported); a URDF "
         "gets the rotor inertia of its Drake transmission tags as joint armature (MuJoCo's reader drops it)",
+    )
+    s.add_argument(
+        "--log",
+        metavar="LOG.csv",
+        help="mujoco: also write the log a robot would record (t, q as the sensor reports it, tau as "
+        "commanded, held), the format smcgen identify --torque held reads",
     )
     s.add_argument(
         "--plant-raw",

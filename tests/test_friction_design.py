@@ -346,11 +346,72 @@ def test_excite_simulate_identify_predict(excitation):
         ),
     ],
 )
-def test_bad_reference_is_one_line(excitation, tmp_path, edit, expect):
+@pytest.mark.parametrize("engine", ["python", pytest.param("mujoco", marks=pytest.mark.mujoco)])
+def test_bad_reference_is_one_line(excitation, tmp_path, edit, expect, engine):
     rows = (excitation / "exc.csv").read_text().splitlines()
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(edit(rows)) + "\n")
-    out = tmp_path / "out.csv"
-    proc = _cli("simulate", "--robot", excitation / "arm.toml", "--reference", bad, "--out", out)
+    out, log = tmp_path / "out.csv", tmp_path / "log.csv"
+    extra = []
+    if engine == "mujoco":
+        extra = ["--engine", "mujoco", "--sensor", "encoder", "--counts-per-rev", "4096", "--log", log]
+    proc = _cli("simulate", "--robot", excitation / "arm.toml", "--reference", bad, "--out", out, *extra)
     assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1 and expect in proc.stderr, proc.stderr
-    assert not out.exists()
+    assert not out.exists() and not log.exists()
+
+
+@pytest.mark.parametrize(
+    "extra,expect",
+    [
+        (["--log", "LOG"], "--log needs --engine mujoco"),
+        (["--engine", "c", "--log", "LOG"], "--reference runs the python or the mujoco engine"),
+        (["--engine", "mujoco", "--plant-raw"], "--plant-raw needs --plant"),
+        (["--engine", "mujoco", "--log", "OUT"], "--log and --out name the same file"),
+    ],
+)
+def test_simulate_log_options_refused_in_one_line(excitation, tmp_path, capsys, extra, expect):
+    from derive.cli import main
+
+    out, log = tmp_path / "out.csv", tmp_path / "log.csv"
+    extra = [str(log) if a == "LOG" else str(out) if a == "OUT" else a for a in extra]
+    args = ["simulate", "--robot", str(excitation / "arm.toml"), "--reference", str(excitation / "exc.csv")]
+    assert main([*args, "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and expect in err, err
+    assert not out.exists() and not log.exists()
+
+
+@pytest.mark.mujoco
+def test_excite_simulate_encoder_log_identify_predict_on_mujoco(excitation, tmp_path, capsys):
+    """excite -> simulate --engine mujoco --reference --sensor encoder --log -> identify --torque
+    held -> predict: the log holds what a 16-bit encoder reported of MuJoCo's plant (its floor to
+    a count, exactly) and the commanded torques; identify gets the friction back within 2 % from
+    it, and predict on that training log reproduces identify's residual."""
+    from derive.cli import main
+
+    d = excitation
+    run, log = tmp_path / "run.csv", tmp_path / "log.csv"
+    args = ["simulate", "--robot", d / "arm.toml", "--reference", d / "exc.csv", "--engine", "mujoco"]
+    args += ["--sensor", "encoder", "--counts-per-rev", "65536", "--out", run, "--log", log]
+    assert main([str(a) for a in args]) == 0
+    assert "identify --torque held" in capsys.readouterr().out
+    assert log.read_text().splitlines()[0] == "t,q1,q2,tau1,tau2"
+    exc = np.loadtxt(d / "exc.csv", delimiter=",", skiprows=1)
+    r = np.loadtxt(run, delimiter=",", skiprows=1)
+    lg = np.loadtxt(log, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(lg[:, 0], exc[:, 0])
+    step = 2.0 * math.pi / 65536.0
+    np.testing.assert_array_equal(lg[:, 1:3], step * np.floor(r[:, 1:3] / step))
+    np.testing.assert_array_equal(lg[:, 3:5], r[:, 5:7])
+    assert np.abs(r[:, 1:3] - exc[:, 1:3]).max() < 5e-3
+    common = ["--log", str(log), "--torque", "held", "--window", "0.1"]
+    assert main(["identify", "--robot", str(d / "arm.toml"), *common, "--out", str(tmp_path / "id.toml")]) == 0
+    out = capsys.readouterr().out
+    ch = load_robot(tmp_path / "id.toml").nominal
+    np.testing.assert_allclose(ch.fv, [0.4, 0.2], rtol=2e-2)
+    np.testing.assert_allclose(ch.fc, [0.3, 0.15], rtol=2e-2)
+    rms_id = [float(x) for x in out.split("residual RMS per joint [N m]: ")[1].splitlines()[0].split(", ")]
+    assert main(["predict", "--robot", str(tmp_path / "id.toml"), *common, "--out", str(tmp_path / "p.csv")]) == 0
+    out = capsys.readouterr().out
+    rms_pr = [float(part.split(" ")[0]) for part in out.split("[N m]: ")[1].split(", ")]
+    np.testing.assert_allclose(rms_pr, rms_id, rtol=1e-3)

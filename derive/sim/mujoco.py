@@ -51,6 +51,7 @@ __all__ = [
     "DEFAULT_SUBSTEPS",
     "batch_metrics",
     "run_samples",
+    "write_log",
 ]
 
 #: MuJoCo RK4 steps per control sample by default (the torque is held over the sample, so one RK4
@@ -300,7 +301,9 @@ def simulate_mujoco(
     Returns
     -------
     SimResult
-        ``meta`` has ``engine = "mujoco"``, ``signal`` (what the controller saw), ``sensor``,
+        ``meta`` has ``engine = "mujoco"``, ``q_measured`` (the angles the sensor reported at
+        the samples, shape (N + 1, n): quantised, delayed; :func:`write_log` writes them with
+        the torques as a log ``smcgen identify`` reads), ``signal`` (what the controller saw), ``sensor``,
         ``estimator`` (its name, or ``"none"``), ``acceleration`` (where q'' came from),
         ``plant``, ``substeps`` and the wall time.
 
@@ -398,6 +401,7 @@ def simulate_mujoco(
     Q = np.empty((N + 1, n))
     QD = np.empty((N + 1, n))
     SEEN = np.empty((N + 1, 2 * n))
+    QM = np.empty((N + 1, n))  # the angle the sensor reported at each sample (what a robot logs)
     OUT = np.empty((N + 1, 5 * n))
     meas = sensor.measurement(n, q0, dt, estimator)
     qpos, qvel, qacc, qfrc, ctrl = data.qpos, data.qvel, data.qacc, data.qfrc_applied, data.ctrl
@@ -433,6 +437,7 @@ def simulate_mujoco(
                 qd_true, qdd_true = qvel[dadr], qacc[dadr]
             Q[k] = q_true
             qm, qdm, qddm = meas.read(q_true, tau_held, qd_true, qdd_true)
+            QM[k] = meas.q_meas
             in_q[:] = qm
             in_qd[:] = qdm
             in_qdd[:] = qddm
@@ -473,6 +478,7 @@ def simulate_mujoco(
         )
     if fast:
         Q[:], QD[:] = SEEN[:, :n], SEEN[:, n:]
+        QM[:] = Q
     S, TSW, TAU = OUT[:, n : 2 * n], OUT[:, 2 * n : 3 * n], OUT[:, 4 * n :]
     Z = np.vstack([np.zeros((1, n)), OUT[:-1, :n]])  # the step at t_k leaves z[k+1]: row k holds z[k]
     wall = time.perf_counter() - wall
@@ -490,6 +496,7 @@ def simulate_mujoco(
         "substeps": int(substeps),
         "plant": pl.describe(),
         "plant_completed": pl.completed(),
+        "q_measured": QM,
         "signal": signal,
         "sensor": sensor.describe_q(),
         "estimator": est_label or "none",
@@ -498,6 +505,20 @@ def simulate_mujoco(
         "realtime_factor": (N * dt / wall) if wall > 0 else math.inf,
     }
     return SimResult(t=tt, q=Q, qd=QD, tau=TAU.copy(), tausw=TSW.copy(), s=S.copy(), z=Z, meta=meta)
+
+
+def write_log(res: SimResult, path) -> None:
+    """The log a robot running this loop would record, as ``smcgen identify`` reads it:
+    ``t, q1..qn, tau1..taun`` (header row, numbers '%.17g'), q the angles the sensor reported at
+    the samples (``res.meta["q_measured"]``: encoder counts, delay) and tau the torque the
+    controller commanded there, held over the sample that follows (``identify --torque held``).
+    No rates: identify differentiates the logged angles, as it would a robot's."""
+    q = np.asarray(res.meta["q_measured"], float)
+    n = q.shape[1]
+    header = ["t"] + [f"q{i}" for i in range(1, n + 1)] + [f"tau{i}" for i in range(1, n + 1)]
+    with open(path, "w", encoding="ascii", newline="") as fh:
+        fh.write(",".join(header) + "\n")
+        np.savetxt(fh, np.column_stack([res.t, q, res.tau]), fmt="%.17g", delimiter=",")
 
 
 def batch_metrics(

@@ -183,7 +183,9 @@ class Measurement:
     """The per-run state of a :class:`SensorModel` (ring buffer, last differences, noise stream).
 
     ``read(q_true, tau_applied)`` fills and returns the arrays ``q, qd, qdd`` (reused between
-    calls: copy them to keep a value).
+    calls: copy them to keep a value); ``q_meas`` is then the angle the sensor reported at that
+    sample (quantised, delayed, with the velocity signal's noise and rounding), before any
+    estimator: what a robot's log records.
     """
 
     def __init__(self, model: SensorModel, n: int, q0: np.ndarray, dt: float, estimator: Any = None):
@@ -202,6 +204,7 @@ class Measurement:
         self._v = np.zeros(n)
         self.rng = np.random.default_rng(model.seed)
         self.noisy = model.noise_qd > 0 or model.noise_qdd > 0
+        self.q_meas = self.q
         if estimator is not None:
             estimator.reset()
 
@@ -223,6 +226,7 @@ class Measurement:
         self._v_prev[:] = v
         self.q[:] = q
         self.qd[:] = v
+        self.q_meas = self.q
         self.k += 1
         return self.q, self.qd, self.qdd
 
@@ -239,6 +243,7 @@ class Measurement:
         slot, old = self.k % (d + 1), max(self.k - d, 0) % (d + 1)
         self.ring[slot] = qm  # slot of sample j lives until sample j + d + 1 overwrites it
         seen = self.ring[old]
+        self.q_meas = seen  # what the sensor reports at this sample (before any estimator)
         if self.model.signal == "velocity" and self.estimator is None:
             return self._velocity(q_true, qd_true)
         if self.exact and self.estimator is None:
