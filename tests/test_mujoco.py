@@ -677,8 +677,10 @@ def test_geared_arm_tracks_in_mujoco_loading_its_urdf(tmp_path, capsys):
     """Issue 24's target: the 3-link geared arm imported from its URDF and designed with the
     defaults, nominal = actual, no disturbance: dsmc and computed torque track to steady max
     |e| <= 5e-3 rad on MuJoCo loading the URDF itself (completed with its rotor inertia); the
-    CLI says what it added, and --plant-raw (no rotor inertia) is another arm that misses."""
+    CLI says what it added and gives the same run, and --plant-raw (no rotor inertia) is another
+    arm, which misses."""
     import dataclasses
+    import re
 
     from derive.sim.mujoco import simulate_mujoco
 
@@ -694,18 +696,23 @@ def test_geared_arm_tracks_in_mujoco_loading_its_urdf(tmp_path, capsys):
         worst[law] = _steady(res, case)
     assert max(worst["dsmc"]) <= 5e-3 and max(worst["ct"]) <= 5e-3, worst
     capsys.readouterr()
+    quiet = tmp_path / "quiet.toml"  # the same file with no disturbance, as a user would edit it
+    quiet.write_text(re.sub(r"(?m)^D = .*$", "D = [0.0, 0.0, 0.0]", toml.read_text()))
     out = tmp_path / "run.csv"
-    args = ["simulate", "--robot", str(toml), "--engine", "mujoco", "--plant", str(urdf), "--law", "ct"]
+    args = ["simulate", "--robot", str(quiet), "--engine", "mujoco", "--plant", str(urdf), "--law", "ct"]
+
+    def steady_from_csv():
+        e = np.loadtxt(out, delimiter=",", skiprows=1)
+        return np.abs(e[:, 1:4] - e[:, -6:-3])[e[:, 0] >= 5.0].max(axis=0)
+
     assert main(args + ["--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "added from the file" in text and "armature joint1 0.05" in text, text
+    assert "added from the file" in text and "armature joint1 0.05, joint2 0.03, joint3 0.0045" in text, text
+    np.testing.assert_allclose(steady_from_csv(), worst["ct"], rtol=1e-9)
     assert main(args + ["--plant-raw", "--out", str(out)]) == 0
-    text = capsys.readouterr().out
-    assert "added from the file" not in text
-    e = np.loadtxt(out, delimiter=",", skiprows=1)
-    t = e[:, 0]
-    err = np.abs(e[:, 1:4] - e[:, -6:-3])[t >= 5.0].max(axis=0)
-    assert err.max() > 5e-3, err  # without its rotor inertia the arm MuJoCo simulates is another one
+    cap = capsys.readouterr()
+    assert "added from the file" not in cap.out and "no armature on joint(s) 1, 2, 3" in cap.err
+    assert steady_from_csv().max() > 5e-3  # without its rotor inertia MuJoCo simulates another arm
 
 
 @pytest.mark.slow
