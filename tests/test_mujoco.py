@@ -668,6 +668,10 @@ def test_a_urdf_plant_gets_the_rotor_inertia_mujocos_reader_drops(tmp_path, seed
         raw = plant_model(robot, urdf, raw=True)
     assert not any("no fv" in str(w.message) or "no fc" in str(w.message) for w in rec)
     assert not raw.added and raw.completed() is None and not any(raw.model.dof_armature)
+    for name in ("body_mass", "body_inertia", "body_ipos", "body_pos", "jnt_axis", "jnt_range", "dof_damping"):
+        assert np.array_equal(getattr(m, name), getattr(raw.model, name)), name  # nothing MuJoCo read changed
+    assert np.array_equal(m.dof_frictionloss, raw.model.dof_frictionloss)
+    assert np.array_equal(m.opt.gravity, raw.model.opt.gravity)
     exported = plant_model(robot)
     assert np.allclose(exported.model.dof_armature[exported.dadr], ch.armature, rtol=0, atol=1e-15)
 
