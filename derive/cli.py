@@ -257,7 +257,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         if args.law not in CONTROL_LAWS:
             raise UsageError(f"unknown law {args.law!r} (choose from {', '.join(CONTROL_LAWS)})")
         robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=args.law))
-    if robot.controller.law not in laws:
+    if robot.controller.law not in laws + ("adaptive",):
         raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
     from .codegen.emit import PROTECTIONS, valid_prefix
     from .model.chain import SWITCHING_READINGS
@@ -465,7 +465,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for which in ("nominal", "actual"):
             check_usable(getattr(robot, which), "float", f"{robot.source}: [{which}] ")
     ctl = robot.controller
-    if args.law == "adaptive":
+    if (args.law or ctl.law) == "adaptive":
         return _simulate_adaptive(args, robot)
     alpha = _float_list(args.alpha, n, "--alpha") or list(ctl.alpha)
     W = _float_list(args.W, n, "--W") or list(ctl.W)
@@ -720,16 +720,21 @@ def _add_mjcf_parsers(sub) -> None:
 
 
 def _simulate_adaptive(args, robot) -> int:
-    """``simulate --law adaptive``: the numpy reference of the adaptive law (derive.sim.adaptive)
-    with the robot file's adaptive gains (their defaults as ``generate`` writes them)."""
+    """``simulate --law adaptive`` (or a robot file's ``law = "adaptive"``): the Slotine-Li law
+    with the robot file's adaptive gains (their defaults as ``generate`` writes them), on the C
+    engine (RK4 on [q, q', theta], the generated smcN_adaptive_step and smcN_regressor2) or the
+    numpy reference (derive.sim.adaptive)."""
     import numpy as np
 
     from .codegen.laws_adaptive import adaptive_defaults
     from .sim.adaptive import simulate_adaptive
     from .sim.reference import Case, SimResult
 
-    if args.engine != "python":
-        raise UsageError("--law adaptive runs on --engine python (the C engine's state has no room for theta)")
+    engine = args.engine or "c"
+    if engine == "mujoco":
+        raise UsageError("--law adaptive runs on --engine c or python (the MuJoCo engine steps smcN_step)")
+    if args.reference:
+        raise UsageError("--law adaptive follows the [case] reference: leave out --reference")
     n = robot.n
     try:
         d = adaptive_defaults(robot)
@@ -738,44 +743,68 @@ def _simulate_adaptive(args, robot) -> int:
     c = _float_list(args.c, n, "--c") or d["c"]
     if any(v <= 0 for v in c):
         raise UsageError(f"--c entries must be > 0, got {args.c!r}")
+    d["c"] = list(c)
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", nonneg=True)
-    if T / dt > 5e6:
-        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many for the python engine (at most 5e6)")
+    limit = 5e6 if engine == "python" else 5e7
+    if T / dt > limit:
+        raise UsageError(f"--T / --dt = {T / dt:.3g} steps is too many for the {engine} engine (at most {limit:.0e})")
     try:
         case = Case.from_dict(robot.case, n) if robot.case else Case.paper(n)
     except ValueError as exc:
         raise UsageError(f"{robot.source}: [case] {exc}") from None
     tmax = robot.controller.tau_max
-    r = simulate_adaptive(
-        robot.nominal,
-        robot.actual,
-        c,
-        d["k"],
-        d["gamma"],
-        d["lo"],
-        d["hi"],
-        d["theta0"],
-        dt=dt,
-        T=T,
-        case=case,
-        tau_max=tmax,
-    )
-    res = SimResult(
-        t=r.t,
-        q=r.q,
-        qd=r.qd,
-        tau=r.tau,
-        tausw=-np.asarray(d["k"]) * r.s,
-        s=r.s,
-        z=None,
-        meta={"engine": "python", "law": "adaptive", "dt": dt, "T": T},
-    )
+    final = ""
+    if engine == "python":
+        r = simulate_adaptive(
+            robot.nominal,
+            robot.actual,
+            c,
+            d["k"],
+            d["gamma"],
+            d["lo"],
+            d["hi"],
+            d["theta0"],
+            dt=dt,
+            T=T,
+            case=case,
+            tau_max=tmax,
+        )
+        res = SimResult(
+            t=r.t,
+            q=r.q,
+            qd=r.qd,
+            tau=r.tau,
+            tausw=-np.asarray(d["k"]) * r.s,
+            s=r.s,
+            z=None,
+            meta={"engine": "python", "law": "adaptive", "dt": dt, "T": T},
+        )
+        final = "; final estimate " + ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(r.names, r.theta[-1]))
+    else:
+        from .sim.csim import CEngineError, simulate_c
+
+        try:
+            res = simulate_c(
+                robot.nominal,
+                robot.actual,
+                c,
+                None,
+                dt=dt,
+                T=T,
+                case=case,
+                law="adaptive",
+                adaptive=d,
+                tau_max=tmax,
+                precision=args.precision,
+                friction=robot.controller.friction_compensation,
+            )
+        except (CEngineError, ValueError) as exc:
+            raise UsageError(f"C engine: {exc}") from None
     _atomic_write_result(res, args.out, case)
-    th = ", ".join(f"{nm} = {v:.6g}" for nm, v in zip(r.names, r.theta[-1]))
     print(
-        f"smcgen: wrote {args.out} ({len(res.t)} rows; engine python, robot '{robot.name}', law adaptive, "
-        f"c = {list(c)}, K = {d['k']}, Gamma = {d['gamma']}, dt = {dt!r}, T = {T!r}); final estimate {th}"
+        f"smcgen: wrote {args.out} ({len(res.t)} rows; engine {engine}, robot '{robot.name}', law adaptive, "
+        f"c = {list(c)}, K = {d['k']}, Gamma = {d['gamma']}, dt = {dt!r}, T = {T!r}){final}"
     )
     _print_tracking(res, case)
     return 0
@@ -1518,7 +1547,7 @@ def _build_parser() -> _Parser:
         "--law",
         choices=CONTROL_LAWS + ("adaptive",),
         help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
-        " sta (super-twisting), adaptive (Slotine-Li, --engine python); default: the robot file's",
+        " sta (super-twisting), adaptive (Slotine-Li, --engine c or python); default: the robot file's",
     )
     s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
     s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")

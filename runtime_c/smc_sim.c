@@ -16,6 +16,11 @@
  *   --law dsmc|smc-sgn|smc-sat|smc-tanh|ct|sta   --switching lyapunov|paper-literal|step3
  *             (sta: k1 in --kv, k2 in --w, k3 in --kp)
  *   --freeze 0|1 (hold z while a joint saturates)
+ *   --law adaptive: the Slotine-Li law of smcN_adaptive_* (--c, --phi, --tau-max as above, --k,
+ *             --ks (n values), --gamma, --theta-lo, --theta-hi, --theta0 (NTHETA_BASE values));
+ *             RK4 on [q, q', theta] with theta' = -gamma Y^T s (a rate into a bound that is
+ *             reached zeroed, theta clipped to its box after each step), tau at each stage from
+ *             smcN_adaptive_step and Y from smcN_regressor2; tau_sw is -k s - ks sat(s / phi).
  *   --dt S --T S --t0 S            --q0 --qd0
  *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X  --dist-step --t-step X
  *   --out FILE (default: stdout)
@@ -51,6 +56,8 @@ typedef char npar_matches_layout[(NPAR == SMC_MACRO(NCHAIN)) ? 1 : -1];
 typedef SMC_FN(sim_state) sim_state_t;
 typedef SMC_FN(sim_input) sim_input_t;
 typedef SMC_FN(sim_output) sim_output_t;
+typedef SMC_FN(adaptive_params) aparams_t;
+#define NTH SMC_MACRO(NTHETA_BASE)
 
 static int parse_list(const char *opt, const char *text, double *out, int n)
 {
@@ -130,6 +137,97 @@ static void write_row(FILE *f, double t, const sim_state_t *x, const sim_output_
     fputc('\n', f);
 }
 
+/* The adaptive law's closed loop (--law adaptive): the right-hand side of [q, q', theta] at one
+ * RK4 stage.  tau and s come from the library's smcN_adaptive_step (its theta set to the stage's,
+ * which may lie outside the box by O(dt) as the stages of the numpy reference do; its theta_next
+ * is not used), theta' = -gamma Y^T s from smcN_regressor2 with the projection's zeroing. */
+static int adaptive_rhs(SMC_FN(adaptive) *a, const chain_t *nominal, const chain_t *plant,
+                        const SMC_FN(reference) *r, const smc_real d[NQ], smc_real dt, const smc_real q[NQ],
+                        const smc_real qd[NQ], const smc_real th[NTH], smc_real qdd[NQ], smc_real thd[NTH],
+                        smc_real tau[NQ], smc_real s[NQ])
+{
+    SMC_FN(input) in;
+    smc_real Y[NQ * NTH], qr_d[NQ], qr_dd[NQ], f[NQ];
+    int i, j, st;
+    for (i = 0; i < NQ; ++i) {
+        in.q[i] = q[i];
+        in.qd[i] = qd[i];
+        in.qdd[i] = (smc_real)0.0;
+        in.q_ref[i] = r->q[i];
+        in.qd_ref[i] = r->qd[i];
+        in.qdd_ref[i] = r->qdd[i];
+    }
+    memcpy(a->theta, th, sizeof(a->theta));
+    st = SMC_FN(adaptive_step)(a, &in, dt, tau);
+    if (st != SMC_OK) return st;
+    for (i = 0; i < NQ; ++i) {
+        smc_real e = q[i] - r->q[i], ed = qd[i] - r->qd[i];
+        s[i] = a->s[i];
+        qr_d[i] = r->qd[i] - a->ap.c[i] * e;
+        qr_dd[i] = r->qdd[i] - a->ap.c[i] * ed;
+        f[i] = tau[i] + d[i];
+    }
+    st = SMC_FN(regressor2)(nominal, q, qd, qr_d, qr_dd, Y);
+    if (st != SMC_OK) return st;
+    st = SMC_FN(forward_dynamics)(plant, q, qd, f, qdd);
+    if (st != SMC_OK) return st;
+    for (j = 0; j < NTH; ++j) {
+        smc_real g = (smc_real)0.0;
+        for (i = 0; i < NQ; ++i) g += Y[i * NTH + j] * s[i];
+        thd[j] = -a->ap.gamma[j] * g;
+        if ((th[j] <= a->ap.lo[j] && thd[j] < (smc_real)0.0) || (th[j] >= a->ap.hi[j] && thd[j] > (smc_real)0.0)) {
+            thd[j] = (smc_real)0.0;
+        }
+    }
+    return SMC_OK;
+}
+
+/* The feedback part of the adaptive law's torque, reported as tau_sw: -k s - ks sat(s / phi). */
+static void adaptive_tau_sw(const aparams_t *ap, const smc_real s[NQ], smc_real out[NQ])
+{
+    int i;
+    for (i = 0; i < NQ; ++i) {
+        smc_real u = s[i] / ap->phi[i];
+        u = u > (smc_real)1.0 ? (smc_real)1.0 : (u < (smc_real)-1.0 ? (smc_real)-1.0 : u);
+        out[i] = -ap->k[i] * s[i] - ap->ks[i] * u;
+    }
+}
+
+/* One RK4 step of the adaptive closed loop (the stages at in->ref[0], [1], [1], [2]); x->z is
+ * not used, th is the estimate.  out gets tau, tau_sw, s of the first stage. */
+static int adaptive_sim_step(SMC_FN(adaptive) *a, const chain_t *nominal, const chain_t *plant,
+                             const sim_input_t *in, smc_real dt, sim_state_t *x, smc_real th[NTH], sim_output_t *o)
+{
+    smc_real kq[4][NQ], kv[4][NQ], kt[4][NTH], qs[NQ], vs[NQ], ts[NTH], tau[NQ], s[NQ];
+    const smc_real h[4] = {(smc_real)0.0, (smc_real)0.5, (smc_real)0.5, (smc_real)1.0};
+    const int ref[4] = {0, 1, 1, 2};
+    int j, i, st;
+    for (j = 0; j < 4; ++j) {
+        for (i = 0; i < NQ; ++i) {
+            qs[i] = j == 0 ? x->q[i] : x->q[i] + h[j] * dt * kq[j - 1][i];
+            vs[i] = j == 0 ? x->qd[i] : x->qd[i] + h[j] * dt * kv[j - 1][i];
+            kq[j][i] = vs[i];
+        }
+        for (i = 0; i < NTH; ++i) ts[i] = j == 0 ? th[i] : th[i] + h[j] * dt * kt[j - 1][i];
+        st = adaptive_rhs(a, nominal, plant, &in->ref[ref[j]], in->d[ref[j]], dt, qs, vs, ts, kv[j], kt[j], tau, s);
+        if (st != SMC_OK) return st;
+        if (j == 0) {
+            memcpy(o->tau, tau, sizeof(o->tau));
+            memcpy(o->s, s, sizeof(o->s));
+            adaptive_tau_sw(&a->ap, s, o->tau_sw);
+        }
+    }
+    for (i = 0; i < NQ; ++i) {
+        x->q[i] = x->q[i] + dt / (smc_real)6.0 * (kq[0][i] + (smc_real)2.0 * kq[1][i] + (smc_real)2.0 * kq[2][i] + kq[3][i]);
+        x->qd[i] = x->qd[i] + dt / (smc_real)6.0 * (kv[0][i] + (smc_real)2.0 * kv[1][i] + (smc_real)2.0 * kv[2][i] + kv[3][i]);
+    }
+    for (i = 0; i < NTH; ++i) {
+        smc_real v = th[i] + dt / (smc_real)6.0 * (kt[0][i] + (smc_real)2.0 * kt[1][i] + (smc_real)2.0 * kt[2][i] + kt[3][i]);
+        th[i] = v < a->ap.lo[i] ? a->ap.lo[i] : (v > a->ap.hi[i] ? a->ap.hi[i] : v);
+    }
+    return SMC_OK;
+}
+
 /* Summary of one run (batch mode), with the definitions of derive/sim/metrics.py:
  * steady-state windows are closed intervals with a 1e-6 dt tolerance; settling time is
  * t[last sample outside the band + 1] - t0 (0 if never outside, inf if the last is outside). */
@@ -196,11 +294,21 @@ static void put_metric(FILE *f, int st, const double v[NQ])
 
 /* Run the closed loop from x; writes CSV rows to csv (if not NULL), the summary to m (if not
  * NULL).  Returns SMC_OK or the first error status (t_fail set). */
-static int run(const params_t *params, const chain_t *plant, const case_t *cs, sim_state_t x, double dt,
-               double T, double t0, FILE *csv, const windows_t *wn, metrics_t *m, double *t_fail)
+static int run(const params_t *params, const aparams_t *ap, const chain_t *plant, const case_t *cs, sim_state_t x,
+               double dt, double T, double t0, FILE *csv, const windows_t *wn, metrics_t *m, double *t_fail)
 {
     long k, steps = lround(T / dt);
     track_t tr;
+    SMC_FN(adaptive) ad;
+    smc_real th[NTH];
+    if (ap) {  /* the adaptive law (--law adaptive): its object, theta from theta0 */
+        int st = SMC_FN(adaptive_setup)(&ad, &params->model, ap);
+        if (st != SMC_OK) {
+            *t_fail = t0;
+            return st;
+        }
+        memcpy(th, ap->theta0, sizeof(th));
+    }
     for (k = 0; k <= steps; ++k) {
         double t = t0 + (double)k * dt;
         sim_input_t in;
@@ -211,7 +319,8 @@ static int run(const params_t *params, const chain_t *plant, const case_t *cs, s
             reference_at(cs, t + 0.5 * dt * (double)j, &in.ref[j], in.d[j]);
         }
         /* The last row reports the outputs at the final state; its step is discarded. */
-        st = SMC_FN(sim_step)(params, plant, &in, (smc_real)dt, &x, &o);
+        st = ap ? adaptive_sim_step(&ad, &params->model, plant, &in, (smc_real)dt, &x, th, &o)
+                : SMC_FN(sim_step)(params, plant, &in, (smc_real)dt, &x, &o);
         if (st != SMC_OK) {
             *t_fail = t;
             return st;
@@ -292,10 +401,12 @@ static int plant_rk4(const chain_t *plant, smc_real q[NQ], smc_real qd[NQ], cons
     return SMC_OK;
 }
 
-static int run_sampled(const params_t *params, const chain_t *plant, const case_t *cs, const sim_state_t *x0,
-                       double T, double t0, const sampled_t *sm, FILE *csv, double *t_fail)
+static int run_sampled(const params_t *params, const aparams_t *ap, const chain_t *plant, const case_t *cs,
+                       const sim_state_t *x0, double T, double t0, const sampled_t *sm, FILE *csv, double *t_fail)
 {
     SMC_FN(ctrl) state;
+    SMC_FN(adaptive) ad;
+    smc_real tsw[NQ];
     SMC_FN(input) in;
     smc_real q[NQ], qd[NQ], tau[NQ];
     double qd_prev[NQ], acc[NQ];
@@ -303,7 +414,7 @@ static int run_sampled(const params_t *params, const chain_t *plant, const case_
     long k, steps = lround(T / sm->period);
     double h = sm->period / (double)sm->substeps;
     double a = sm->filter_hz > 0.0 ? 1.0 - exp(-6.283185307179586 * sm->filter_hz * sm->period) : 1.0;
-    int i, st = SMC_FN(setup)(&state, params);
+    int i, st = ap ? SMC_FN(adaptive_setup)(&ad, &params->model, ap) : SMC_FN(setup)(&state, params);
     if (st != SMC_OK) {
         *t_fail = t0;
         return st;
@@ -333,18 +444,22 @@ static int run_sampled(const params_t *params, const chain_t *plant, const case_
             in.qd_ref[i] = r.qd[i];
             in.qdd_ref[i] = r.qdd[i];
         }
-        st = SMC_FN(step)(&state, &in, (smc_real)sm->period, tau);
+        st = ap ? SMC_FN(adaptive_step)(&ad, &in, (smc_real)sm->period, tau)
+                : SMC_FN(step)(&state, &in, (smc_real)sm->period, tau);
         if (st != SMC_OK) {
             *t_fail = t;
             return st;
+        }
+        if (ap) {
+            adaptive_tau_sw(&ad.ap, ad.s, tsw);
         }
         if (csv) {
             fprintf(csv, "%.17g", t);
             for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)q[i]);
             for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)qd[i]);
             for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)tau[i]);
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)state.tau_sw[i]);
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)state.s[i]);
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)(ap ? tsw[i] : state.tau_sw[i]));
+            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)(ap ? ad.s[i] : state.s[i]));
             fputc('\n', csv);
         }
         if (k == steps) break;
@@ -362,6 +477,8 @@ static int run_sampled(const params_t *params, const chain_t *plant, const case_
 int main(int argc, char **argv)
 {
     params_t params;
+    aparams_t ap;
+    int adaptive = 0;
     chain_t plant;
     case_t cs;
     sim_state_t x;
@@ -376,6 +493,7 @@ int main(int argc, char **argv)
     int i, st, have_nominal = 0, have_actual = 0;
 
     memset(&params, 0, sizeof(params));
+    memset(&ap, 0, sizeof(ap));
     memset(&plant, 0, sizeof(plant));
     memset(&x, 0, sizeof(x));
     for (i = 0; i < NQ; ++i) {
@@ -427,6 +545,25 @@ int main(int argc, char **argv)
                 else if (!strcmp(opt, "--z-max")) params.z_max[j] = r;
                 else if (!strcmp(opt, "--q0")) x.q[j] = r;
                 else x.qd[j] = r;
+            }
+        } else if (!strcmp(opt, "--k") || !strcmp(opt, "--ks")) {
+            int j;
+            if (!parse_list(opt, val, tmp, NQ)) return 2;
+            for (j = 0; j < NQ; ++j) {
+                if (opt[3] == 's') ap.ks[j] = (smc_real)tmp[j];
+                else ap.k[j] = (smc_real)tmp[j];
+            }
+        } else if (!strcmp(opt, "--gamma") || !strcmp(opt, "--theta-lo") || !strcmp(opt, "--theta-hi") ||
+                   !strcmp(opt, "--theta0")) {
+            double tt[NTH];
+            int j;
+            if (!parse_list(opt, val, tt, NTH)) return 2;
+            for (j = 0; j < NTH; ++j) {
+                smc_real r = (smc_real)tt[j];
+                if (!strcmp(opt, "--gamma")) ap.gamma[j] = r;
+                else if (!strcmp(opt, "--theta-lo")) ap.lo[j] = r;
+                else if (!strcmp(opt, "--theta-hi")) ap.hi[j] = r;
+                else ap.theta0[j] = r;
             }
         } else if (!strcmp(opt, "--ref-c")) {
             if (!parse_list(opt, val, cs.c, NQ)) return 2;
@@ -489,8 +626,11 @@ int main(int argc, char **argv)
                 fprintf(stderr, "smc_sim: error: unknown switching reading '%s'\n", val);
                 return 2;
             }
+        } else if (!strcmp(opt, "--law") && !strcmp(val, "adaptive")) {
+            adaptive = 1;
         } else if (!strcmp(opt, "--law")) {
             int l;
+            adaptive = 0;
             for (l = 0; l < SMC_LAW_COUNT; ++l) {
                 if (!strcmp(val, smc_law_str(l))) break;
             }
@@ -523,9 +663,15 @@ int main(int argc, char **argv)
         fprintf(stderr, "smc_sim: error: need dt > 0, T >= 0, finite t0\n");
         return 2;
     }
+    if (adaptive) {  /* the shared options: --c, --phi, --tau-max */
+        memcpy(ap.c, params.c, sizeof(ap.c));
+        memcpy(ap.phi, params.phi, sizeof(ap.phi));
+        memcpy(ap.tau_max, params.tau_max, sizeof(ap.tau_max));
+    }
     {
         SMC_FN(ctrl) probe;
-        st = SMC_FN(setup)(&probe, &params);
+        SMC_FN(adaptive) aprobe;
+        st = adaptive ? SMC_FN(adaptive_setup)(&aprobe, &params.model, &ap) : SMC_FN(setup)(&probe, &params);
         if (st != SMC_OK) {
             fprintf(stderr, "smc_sim: error: parameters rejected: %s\n", smc_status_str(st));
             return 3;
@@ -566,7 +712,7 @@ int main(int argc, char **argv)
             }
             c2.omega_d = vals[NPAR + NQ];
             c2.t_step = vals[nv - 1];
-            st = run(&params, &pl, &c2, x, dt, T, t0, NULL, &wn, &mt, &tf);
+            st = run(&params, adaptive ? &ap : NULL, &pl, &c2, x, dt, T, t0, NULL, &wn, &mt, &tf);
             fprintf(out, "%d", st);
             put_metric(out, st, mt.ss_e);
             put_metric(out, st, mt.ss_ed);
@@ -589,9 +735,9 @@ int main(int argc, char **argv)
         for (i = 1; i <= NQ; ++i) fprintf(out, ",s%d", i);
         fputc('\n', out);
         if (sm.period > 0.0) {
-            st = run_sampled(&params, &plant, &cs, &x, T, t0, &sm, out, &tf);
+            st = run_sampled(&params, adaptive ? &ap : NULL, &plant, &cs, &x, T, t0, &sm, out, &tf);
         } else {
-            st = run(&params, &plant, &cs, x, dt, T, t0, out, NULL, NULL, &tf);
+            st = run(&params, adaptive ? &ap : NULL, &plant, &cs, x, dt, T, t0, out, NULL, NULL, &tf);
         }
         if (st != SMC_OK) {
             fprintf(stderr, "smc_sim: error: sim_step failed at t = %.17g: %s\n", tf, smc_status_str(st));

@@ -255,50 +255,173 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
 
 @pytest.mark.slow
 def test_simulate_cli_adaptive_is_the_reference(tmp_path):
-    """``simulate --law adaptive --engine python`` writes the reference's run with the robot's
-    adaptive defaults; the C engine refuses it with one line and writes nothing."""
+    """``simulate --law adaptive`` on both engines writes the reference's run with the robot's
+    adaptive defaults; the MuJoCo engine refuses it with one line and writes nothing."""
     import subprocess
     import sys
 
     from conftest import REPO
     from derive.sim.reference import SimResult
 
-    out = tmp_path / "ad.csv"
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "derive.cli",
-            "simulate",
-            "--law",
-            "adaptive",
-            "--engine",
-            "python",
-            "--T",
-            "0.2",
-            "--dt",
-            "0.002",
-            "--out",
-            str(out),
-        ],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-    )
-    assert p.returncode in (0, 2) and "final estimate" in p.stdout, p.stderr
-    res = SimResult.from_csv(out)
+    def cli(engine, out):
+        return subprocess.run(
+            [sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--engine", engine]
+            + ["--T", "0.2", "--dt", "0.002", "--out", str(out)],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+        )
+
     nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
     th0 = rigid_base(nom)
     lo, hi = [0.1 * t for t in th0], [4.6 * t for t in th0]
     ref = simulate_adaptive(
         nom, act, [2.0, 2.0], [10.0, 10.0], [5.0] * 3, lo, hi, th0, dt=0.002, T=0.2, case=Case.paper(2)
     )
-    assert np.abs(res.q - ref.q).max() <= 1e-15 and np.abs(res.tau - ref.tau).max() <= 1e-12
+    for engine, tol in (("python", 1e-15), ("c", 1e-12)):
+        out = tmp_path / f"ad_{engine}.csv"
+        p = cli(engine, out)
+        assert p.returncode in (0, 2) and "law adaptive" in p.stdout, p.stderr
+        res = SimResult.from_csv(out)
+        assert np.abs(res.q - ref.q).max() <= tol and np.abs(res.tau - ref.tau).max() <= 1e-11, engine
     bad = tmp_path / "no.csv"
-    q = subprocess.run(
-        [sys.executable, "-m", "derive.cli", "simulate", "--law", "adaptive", "--out", str(bad)],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-    )
+    q = cli("mujoco", bad)
     assert q.returncode == 2 and len(q.stderr.strip().splitlines()) == 1 and not bad.exists()
+
+
+def _engine_case(n):
+    """(nominal, actual with the last link 1.5x heavier, robot) of the engine tests: n = 2 the
+    paper's arm (no gravity: the engines' beta_1 is padded in), n = 3 rods with gravity."""
+    from derive.model.chain import ControllerSpec, RobotSpec
+
+    if n == 2:
+        nom = PlanarChain.paper_nominal()
+    else:
+        nom = dataclasses.replace(PlanarChain.uniform(n), g=9.81)
+    act = dataclasses.replace(nom, m=tuple(nom.m[:-1]) + (1.5 * nom.m[-1],))
+    robot = RobotSpec("t", nom, act, ControllerSpec(alpha=(3.0,) * n, W=(0.0,) * n, law="adaptive"))
+    return nom, act, robot
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_c_engine_adaptive_is_the_reference(n):
+    """The built-in C engine's ``--law adaptive`` (RK4 on [q, q', theta] with the generated
+    smcN_adaptive_step and smcN_regressor2) against derive.sim.adaptive: q, q' to 1e-12 and tau to
+    1e-11 of its scale over 0.25 s with a 1.5x payload, theta moving (and n = 2 reaching a bound)."""
+    from derive.codegen.laws_adaptive import adaptive_defaults
+    from derive.sim.csim import simulate_c
+
+    nom, act, robot = _engine_case(n)
+    d = adaptive_defaults(robot)
+    d["gamma"] = [50.0] * len(d["gamma"])
+    case = Case.paper(n)
+    T, dt = 0.25, 1e-3
+    ref = simulate_adaptive(nom, act, d["c"], d["k"], d["gamma"], d["lo"], d["hi"], d["theta0"], dt=dt, T=T, case=case)
+    res = simulate_c(nom, act, d["c"], None, dt=dt, T=T, case=case, law="adaptive", adaptive=d)
+    assert np.abs(ref.theta[-1] - ref.theta[0]).max() > 1e-3  # the estimate moves
+    assert np.abs(res.q - ref.q).max() <= 1e-12 and np.abs(res.qd - ref.qd).max() <= 1e-12
+    assert np.abs(res.tau - ref.tau).max() <= 1e-11 * np.abs(ref.tau).max()
+    assert np.abs(res.s - ref.s).max() <= 1e-12
+    assert np.abs(res.tausw + np.asarray(d["k"]) * ref.s).max() <= 1e-11 * np.abs(ref.tau).max()
+
+
+def test_c_engine_sampled_adaptive_is_numpy():
+    """The simulation program's sampled mode with ``--law adaptive`` (smcN_adaptive_step each
+    sample, torque held, plant RK4 sub-steps) against the same loop in numpy (the projected
+    forward-Euler theta update of docs/laws.md, numpy's regressor2 and dynamics)."""
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from derive.codegen.laws_adaptive import adaptive_defaults
+    from derive.sim.csim import build_sim_program, engine_adaptive, sim_command
+    from derive.sim.reference import SimResult
+
+    n, Ts, sub, T = 2, 2e-3, 2, 0.2
+    nom, act, robot = _engine_case(n)
+    d = adaptive_defaults(robot)
+    d["gamma"], d["ks"], d["tau_max"] = [30.0] * len(d["gamma"]), [0.5] * n, [25.0] * n
+    case = Case.paper(n)
+    exe = build_sim_program(n)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "s.csv"
+        cmd = sim_command(
+            exe,
+            nom,
+            act,
+            d["c"],
+            None,
+            "lyapunov",
+            Ts,
+            T,
+            0.0,
+            case,
+            np.zeros(n),
+            np.zeros(n),
+            out,
+            law="adaptive",
+            adaptive=d,
+        )
+        cmd += ["--sample-period", repr(Ts), "--substeps", str(sub)]
+        subprocess.run(cmd, check=True, capture_output=True)
+        res = SimResult.from_csv(out)
+    e = engine_adaptive(nom, d)  # the numpy loop in the nominal's own set (beta_1 stays 0 anyway)
+    assert len(e["theta0"]) == len(d["theta0"]) + 1
+    model = derive_dynamics(n)
+    A = model.numeric(act)
+    c, K, ks, phi, G = (np.asarray(d[k], float) for k in ("c", "k", "ks", "phi", "gamma"))
+    lo, hi, th = np.asarray(d["lo"]), np.asarray(d["hi"]), np.asarray(d["theta0"], float)
+    q, qd = np.zeros(n), np.zeros(n)
+    h = Ts / sub
+    for k in range(int(round(T / Ts)) + 1):
+        t = k * Ts
+        qr, qrd, qrdd = (x[0] for x in case.reference(np.array([t])))
+        err, ed = q - qr, qd - qrd
+        s = ed + c * err
+        Y = regressor2(nom, q, qd, qrd - c * err, qrdd - c * ed)
+        tau = np.clip(Y @ th - K * s - ks * np.clip(s / phi, -1, 1), -25.0, 25.0)
+        assert np.abs(res.q[k] - q).max() <= 1e-12 and np.abs(res.tau[k] - tau).max() <= 1e-10, k
+        th = np.clip(th - Ts * G * (Y.T @ s), lo, hi)
+
+        def f(tt, x, tau=tau):
+            dist = case.disturbance(np.array([tt]))[0]
+            qq, vv = x[:n], x[n:]
+            return np.concatenate([vv, np.linalg.solve(A.H(qq), tau + dist - A.M(qq, vv) @ vv - A.G(qq))])
+
+        x = np.concatenate([q, qd])
+        for j in range(sub):
+            tt = t + j * h
+            k1 = f(tt, x)
+            k2 = f(tt + h / 2, x + h / 2 * k1)
+            k3 = f(tt + h / 2, x + h / 2 * k2)
+            k4 = f(tt + h, x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        q, qd = x[:n], x[n:]
+    assert np.abs(th - np.asarray(d["theta0"])).max() > 1e-3
+
+
+def test_c_engine_adaptive_refusals(tmp_path):
+    """A nominal chain with lateral offsets (the engines' set has no gamma) is refused in one
+    ValueError; the MuJoCo engine refuses the adaptive law in montecarlo and sampled."""
+    from derive.codegen.laws_adaptive import adaptive_defaults
+    from derive.sim.csim import simulate_c
+    from derive.studies.montecarlo import montecarlo
+    from derive.studies.sampled import simulate_sampled
+
+    nom, act, robot = _engine_case(2)
+    lat = dataclasses.replace(nom, lcy=(0.0, 0.05))
+    with pytest.raises(ValueError, match="lcy"):
+        simulate_c(
+            lat,
+            lat,
+            [2.0, 2.0],
+            None,
+            law="adaptive",
+            adaptive=adaptive_defaults(dataclasses.replace(robot, nominal=lat)),
+        )
+    with pytest.raises(ValueError, match="needs its gains"):
+        simulate_c(nom, act, [2.0, 2.0], None, law="adaptive")
+    with pytest.raises(ValueError, match="C engine"):
+        montecarlo(robot, None, None, 1, 0, engine="mujoco")
+    with pytest.raises(ValueError, match="C engine"):
+        simulate_sampled(robot, None, 1000.0, 0.0, None, engine="mujoco")

@@ -12,6 +12,7 @@ with ``repr``.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -138,6 +139,10 @@ class GenerateConfig:
     #: the exact command that made this output (``smcgen generate`` records it), written into the
     #: generated README and banners as the way to regenerate; None: described from the options
     command: str | None = None
+    #: (gravity, lateral) of the adaptive law's base set; None: those of the nominal chain.  The
+    #: engines' library takes (True, False), a set that holds every chain with lcy = 0 (the
+    #: beta_1 column is zero without gravity)
+    adaptive_flags: tuple | None = None
 
     @property
     def folded(self) -> tuple:
@@ -255,6 +260,7 @@ def input_hash(config: GenerateConfig) -> str:
         "protections": list(config.protections),
         "fold": config.fold,
         "estimators": list(config.estimators),
+        **({"adaptive_flags": list(config.adaptive_flags)} if config.adaptive_flags is not None else {}),
         "sensors": None if config.robot.sensors is None else config.robot.sensors.as_dict(),
         **({"command": config.command} if config.command and _option_parts(config) else {}),
         "robot": {
@@ -589,6 +595,8 @@ def plan(config: GenerateConfig) -> Plan:
     if config.robot.n != n:
         raise ConfigError(f"the robot has n = {config.robot.n} links but N = {n} was asked for")
     ctl = config.robot.controller
+    if ctl.law == "adaptive":  # its own object (smcN_adaptive_*); smcN_params defaults to the first law built
+        ctl = dataclasses.replace(ctl, law=config.laws[0])
     if ctl.law not in config.laws:
         raise ConfigError(f"the default law {ctl.law!r} is not among the laws compiled in ({', '.join(config.laws)})")
     if ctl.law == "dsmc" and ctl.switching not in config.readings:
@@ -630,9 +638,9 @@ def plan(config: GenerateConfig) -> Plan:
     specs.append(regressor_kernel(model, config.prefix, folded))  # smcN_regressor, for on-line estimation
     specs += estimator_kernels(model, config.prefix, config.estimators, folded)  # smcN_estimate
     # the adaptive law's kernels (smcN_regressor2, smcN_adaptive_*): base set from the nominal chain
-    ad_flags = laws_adaptive.base_flags(config.robot.nominal)
+    ad_flags = config.adaptive_flags or laws_adaptive.base_flags(config.robot.nominal)
     try:
-        ad_defaults = laws_adaptive.adaptive_defaults(config.robot)
+        ad_defaults = laws_adaptive.adaptive_defaults(config.robot, config.adaptive_flags)
     except ValueError as exc:
         raise ConfigError(f"the adaptive law's defaults: {exc}") from None
     specs.append(laws_adaptive.regressor2_kernel(model, config.prefix, *ad_flags, folded=folded))
@@ -723,7 +731,7 @@ def plan(config: GenerateConfig) -> Plan:
         "readings": readings,
         "variants": variants,
         "laws": [lw for lw in config.laws],
-        "default_law": ctl.law,
+        "default_law": config.robot.controller.law,
         "law_enums": law_enums,
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)],

@@ -70,23 +70,26 @@ def base_count(n: int, gravity: bool, lateral: bool) -> int:
     return len(base_theta_names(n, gravity, lateral))
 
 
-def rigid_base_values(chain) -> list[float]:
-    """The rigid base parameters of ``chain`` (its J, beta and gamma, in order)."""
+def rigid_base_values(chain, flags=None) -> list[float]:
+    """The rigid base parameters of ``chain`` (its J, beta and gamma, in order), in the set of
+    ``flags`` = (gravity, lateral) (default: the chain's own, :func:`base_flags`)."""
     from ..model.regressor import base_map, phys_vector
 
-    gravity, lateral = base_flags(chain)
+    gravity, lateral = flags or base_flags(chain)
     K = base_map(chain.l, gravity, lateral)
     return [float(v) for v in (K @ phys_vector(chain))[: base_count(chain.n, gravity, lateral)]]
 
 
-def adaptive_defaults(robot) -> dict:
+def adaptive_defaults(robot, flags=None) -> dict:
     """The adaptive law's defaults of a robot (``smcN_ADAPTIVE_PARAMS_DEFAULT``): c = the robot's
     c (alpha when none), K = adaptive_k or 10, ks = 0, phi = 0.05, no torque limit, gamma =
     adaptive_gamma or 5, the box theta_lo/theta_hi or, around the nominal estimate theta0,
-    [0.1 theta0, 4.6 theta0] for a positive entry and +/- (1.9 |theta0| + 1e-3) otherwise."""
+    [0.1 theta0, 4.6 theta0] for a positive entry and +/- (1.9 |theta0| + 1e-3) otherwise.
+    ``flags`` (gravity, lateral) chooses another base set than the nominal chain's."""
     ctl, nom = robot.controller, robot.nominal
     n = nom.n
-    th0 = rigid_base_values(nom)
+    flags = flags or base_flags(nom)
+    th0 = rigid_base_values(nom, flags)
     nb = len(th0)
     if ctl.theta_lo is not None:
         lo, hi = list(ctl.theta_lo), list(ctl.theta_hi)
@@ -99,7 +102,7 @@ def adaptive_defaults(robot) -> dict:
         if len(v) != nb:
             raise ValueError(
                 f"'{name}' needs {nb} entries (the rigid base parameters "
-                f"{', '.join(base_theta_names(n, *base_flags(nom)))}), got {len(v)}"
+                f"{', '.join(base_theta_names(n, *flags))}), got {len(v)}"
             )
     if any(not (a <= t <= b) for a, t, b in zip(lo, th0, hi)) or any(a <= 0 for a in lo[:n]):
         raise ValueError("the nominal estimate must lie inside [theta_lo, theta_hi] and theta_lo > 0 on the J")

@@ -50,6 +50,7 @@ __all__ = [
     "dump_robot",
     "SWITCHING_READINGS",
     "CONTROL_LAWS",
+    "ROBOT_LAWS",
     "PARAM_LAYOUT",
     "NAME_RULE",
     "check_name",
@@ -75,6 +76,11 @@ SWITCHING_READINGS = ("lyapunov", "paper-literal", "step3")
 #: ``smc-tanh`` the same with a boundary layer sat(S/phi) or tanh(S/phi); ``ct`` computed
 #: torque alone (W = 0); ``sta`` the super-twisting algorithm on S = e' + c e (docs/laws.md).
 CONTROL_LAWS = ("dsmc", "smc-sgn", "smc-sat", "smc-tanh", "ct", "sta")
+
+#: The laws a robot file's ``law`` may name: those of :data:`CONTROL_LAWS` (the laws of
+#: ``smcN_step``) and ``adaptive``, the Slotine-Li law of its own object ``smcN_adaptive_*``
+#: (every generated library has it; ``simulate``, ``montecarlo``, ``sampled`` run it).
+ROBOT_LAWS = CONTROL_LAWS + ("adaptive",)
 
 
 def sta_k1_default(W: Iterable[float]) -> tuple[float, ...]:
@@ -743,8 +749,8 @@ class ControllerSpec:
             raise RobotError(
                 f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
             )
-        if self.law not in CONTROL_LAWS:
-            raise RobotError(f"unknown control law {self.law!r} (choose from {', '.join(CONTROL_LAWS)})")
+        if self.law not in ROBOT_LAWS:
+            raise RobotError(f"unknown control law {self.law!r} (choose from {', '.join(ROBOT_LAWS)})")
         return self
 
     @classmethod

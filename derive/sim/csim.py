@@ -27,7 +27,16 @@ from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
 
-__all__ = ["build_sim_program", "sim_program_path", "simulate_c", "CEngineError", "engine_folder"]
+__all__ = [
+    "build_sim_program",
+    "sim_program_path",
+    "simulate_c",
+    "CEngineError",
+    "engine_folder",
+    "adaptive_gains",
+    "engine_adaptive",
+    "ENGINE_ADAPTIVE_FLAGS",
+]
 
 BUILD = cache_dir("engine")
 CFLAGS = [
@@ -41,6 +50,12 @@ CFLAGS = [
     "-Wdouble-promotion",
     "-Wfloat-conversion",
 ]
+
+
+#: (gravity, lateral) of the engines' adaptive base set: J, then beta_1 .. beta_n (beta_1's
+#: column of the regressor is zero for a chain without gravity, so the set holds every chain
+#: with lcy = 0; :func:`engine_adaptive`)
+ENGINE_ADAPTIVE_FLAGS = (True, False)
 
 
 class CEngineError(RuntimeError):
@@ -106,7 +121,7 @@ def _engine_config(n: int, friction: str = FRICTION_COMPENSATION) -> GenerateCon
         robot = dataclasses.replace(
             robot, controller=dataclasses.replace(robot.controller, friction_compensation=friction)
         )
-    return GenerateConfig(n=n, robot=robot, fold=False)
+    return GenerateConfig(n=n, robot=robot, fold=False, adaptive_flags=ENGINE_ADAPTIVE_FLAGS)
 
 
 def _program(
@@ -181,12 +196,23 @@ def sim_command(
     freeze: bool = False,
     k1=None,
     k3=None,
+    adaptive: dict | None = None,
 ) -> list:
     """The command line of the simulation program for one run (``law="sta"``: k3 in --kp, k1 in
-    --kv, the fields of smcN_params that carry them)."""
+    --kv, the fields of smcN_params that carry them; ``law="adaptive"``: the gains of
+    ``adaptive``, a dict as :func:`~derive.codegen.laws_adaptive.adaptive_defaults` returns,
+    its c, phi and tau_max unless ``c``, ``phi``, ``tau_max`` are given)."""
     alpha = np.asarray(alpha, float)
     n = len(alpha)
     W = np.zeros(n) if W is None else W
+    if law == "adaptive":
+        if adaptive is None:
+            raise ValueError("law 'adaptive' needs its gains (adaptive=adaptive_defaults(robot))")
+        adaptive = engine_adaptive(nominal, adaptive)
+        c = adaptive["c"] if c is None else c
+        phi = adaptive["phi"] if phi is None else phi
+        if tau_max is None and any(float(v) > 0 for v in adaptive["tau_max"]):
+            tau_max = adaptive["tau_max"]
     kp, kv = alpha * alpha, 2.0 * alpha
     if law == "sta":
         kp = np.zeros(n) if k3 is None else np.asarray(k3, float)
@@ -242,7 +268,56 @@ def sim_command(
         cmd += ["--tau-max", _csv(tau_max)]
     if z_max is not None:
         cmd += ["--z-max", _csv(z_max)]
+    if law == "adaptive":
+        for opt, key in (("--k", "k"), ("--ks", "ks"), ("--gamma", "gamma")):
+            cmd += [opt, _csv(adaptive[key])]
+        cmd += ["--theta-lo", _csv(adaptive["lo"]), "--theta-hi", _csv(adaptive["hi"])]
+        cmd += ["--theta0", _csv(adaptive["theta0"])]
     return cmd
+
+
+def adaptive_gains(robot) -> dict | None:
+    """The adaptive law's gains of a robot file whose ``law`` is ``adaptive``
+    (:func:`~derive.codegen.laws_adaptive.adaptive_defaults`), else None.
+
+    Raises
+    ------
+    ValueError
+        When the robot file's adaptive gains do not fit its nominal chain.
+    """
+    if robot.controller.law != "adaptive":
+        return None
+    from ..codegen.laws_adaptive import adaptive_defaults
+
+    return adaptive_defaults(robot)
+
+
+def engine_adaptive(nominal: PlanarChain, adaptive: dict) -> dict:
+    """The adaptive gains ``adaptive`` (in the nominal chain's base set) in the engines' set
+    (:data:`ENGINE_ADAPTIVE_FLAGS`): a chain without gravity has no beta_1, whose column is then
+    zero; it is added with theta0 = 0 in [-1, 1] and gamma 1, so that it stays 0.
+
+    Raises
+    ------
+    ValueError
+        For a nominal chain with lateral offsets (lcy != 0), whose gamma columns the engines'
+        library does not have, in one line.
+    """
+    from ..codegen.laws_adaptive import base_count, base_flags
+
+    gravity, lateral = base_flags(nominal)
+    if lateral:
+        raise ValueError(
+            "the C engine's adaptive law has no gamma (lcy) parameters: a nominal chain with lcy != 0 "
+            "runs on --engine python"
+        )
+    n = nominal.n
+    if gravity or len(adaptive.get("gamma", ())) == base_count(n, *ENGINE_ADAPTIVE_FLAGS):
+        return adaptive  # already the engines' set
+    out = dict(adaptive)
+    for key, v in (("gamma", 1.0), ("lo", -1.0), ("hi", 1.0), ("theta0", 0.0)):
+        out[key] = list(adaptive[key][:n]) + [v] + list(adaptive[key][n:])
+    return out
 
 
 def simulate_c(
@@ -268,10 +343,13 @@ def simulate_c(
     k1=None,
     k3=None,
     friction: str = FRICTION_COMPENSATION,
+    adaptive: dict | None = None,
 ) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
     :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``; ``friction``
-    chooses the library built, when ``exe`` is not given).
+    chooses the library built, when ``exe`` is not given).  ``law="adaptive"`` runs the
+    Slotine-Li law with the gains ``adaptive`` (:func:`sim_command`), RK4 on [q, q', theta] as
+    :func:`derive.sim.adaptive.simulate_adaptive` (``alpha`` and ``W`` are then not used).
 
     Raises
     ------
@@ -282,6 +360,10 @@ def simulate_c(
     if actual.n != n:
         raise ValueError(f"nominal has n = {n} links but actual has n = {actual.n}")
     case = case or Case.paper(n)
+    if law == "adaptive":
+        if adaptive is None:
+            raise ValueError("law 'adaptive' needs its gains (adaptive=adaptive_defaults(robot))")
+        adaptive = engine_adaptive(nominal, adaptive)
     q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
     qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
     exe = exe or build_sim_program(n, precision, friction=friction)
@@ -309,6 +391,7 @@ def simulate_c(
             freeze=freeze,
             k1=k1,
             k3=k3,
+            adaptive=adaptive,
         )
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:

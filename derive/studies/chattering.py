@@ -14,7 +14,11 @@ reference and disturbance generalised to six joints):
   per sample on ``[q, q', tau_a]``;
 * sensing: exact q, q' at the sample instants; the acceleration the dynamic sliding mode needs
   is the backward difference :math:`(\dot q_k - \dot q_{k-1})/T_s` (noise-free: the reading
-  most favourable to dsmc short of an accelerometer).
+  most favourable to dsmc short of an accelerometer);
+* encoder-only rows (:data:`ENCODER_ROWS`, on the paper's arm): q read by a 16-bit encoder
+  (``q_m = s floor(q / s)``, s = 2 pi / 65536) and nothing else; q, q', q'' for the law from the
+  generated estimator ``smcN_estimate`` (``eso``, design's gains for the sample rate, told the
+  commanded torque of the last sample).
 
 Gains are designed by one rule for every law: the law's own sliding condition evaluated along
 its ideal sliding motion over the whole run (:func:`~derive.studies.design.condition_bound`,
@@ -49,7 +53,7 @@ from ..sim.reference import Case
 from .design import condition_bound
 from .design_sta import sta_propose
 
-__all__ = ["LAW_ROWS", "benchmark", "run_loop", "write_chattering_report"]
+__all__ = ["ENCODER_ROWS", "LAW_ROWS", "benchmark", "run_loop", "write_chattering_report"]
 
 #: (row label, law, reading) of the benchmark, in table order
 LAW_ROWS = (
@@ -61,6 +65,10 @@ LAW_ROWS = (
     ("ct", "ct", None),
     ("adaptive", "adaptive", None),
 )
+
+#: the laws run once more with encoder-only sensing (paper's arm), and the encoder's counts per revolution
+ENCODER_ROWS = ("dsmc lyapunov", "sta", "adaptive")
+ENCODER_COUNTS = 65536.0
 
 
 def _library(nominal: PlanarChain):
@@ -91,9 +99,20 @@ def robots() -> dict:
     }
 
 
-def run_loop(lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, lag=2e-3, tau_limit=200.0, substeps=2):
-    """One sampled closed loop with the actuator lag; returns (t, q, qd, tau_cmd, tau_a) arrays."""
+def run_loop(
+    lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, lag=2e-3, tau_limit=200.0, substeps=2, counts=None
+):
+    """One sampled closed loop with the actuator lag; returns (t, q, qd, tau_cmd, tau_a) arrays
+    (the plant's q, q').  ``counts``: encoder-only sensing with this many counts per revolution
+    (module docstring), else exact q, q'."""
     n = nominal.n
+    est = None
+    if counts is not None:
+        from .encoder import estimator_fields
+
+        res = 2.0 * math.pi / counts
+        fields = estimator_fields("eso", counts, [2.0] * n, 1.0 / Ts)
+        est = lib.estimator(model=nominal, resolution=[res] * n, **fields)
     if law == "adaptive":
         ctl = _AdaptiveStep(lib, nominal, gains)
     else:
@@ -116,9 +135,14 @@ def run_loop(lib, nominal, actual, case, law, reading, gains, Ts=1e-3, T=10.0, l
     def f(i2, q_, qd_, ta_, tc_):
         return qd_, fd(plant, q_, qd_, ta_ + dtab[i2]), (tc_ - ta_) / lag
 
+    tc = np.zeros(n)
     for k in range(N + 1):
-        acc = (qd - qd_prev) / Ts if k > 0 else np.zeros(n)
-        tc = ctl.step(q, qd, acc, qr[k], qrd[k], qrdd[k], Ts)
+        if est is None:
+            acc = (qd - qd_prev) / Ts if k > 0 else np.zeros(n)
+            tc = ctl.step(q, qd, acc, qr[k], qrd[k], qrdd[k], Ts)
+        else:
+            qm, vm, am = est.estimate(res * np.floor(q / res), tc, Ts)
+            tc = ctl.step(qm, vm, am, qr[k], qrd[k], qrdd[k], Ts)
         tc = np.clip(tc, -tau_limit, tau_limit)
         Q[k], QD[k], TC[k], TA[k] = q, qd, tc, ta
         if k == N:
@@ -228,10 +252,17 @@ def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
         runs = [(lbl, law, rd, g["dsmc" if law == "dsmc" else law], "designed") for lbl, law, rd in LAW_ROWS]
         i_sta = next(i for i, r in enumerate(runs) if r[1] == "sta")
         runs.insert(i_sta + 1, ("sta", "sta", None, g["sta-ss"], "designed on the bound for t >= 3 s"))
+        runs = [r + (None,) for r in runs]
         if nom.n == 2:
             pub = dict(g["dsmc"], w=[1.0, 3.0])
-            runs.insert(1, ("dsmc lyapunov", "dsmc", "lyapunov", pub, "published W = [1, 3]"))
-        for lbl, law, rd, gains, src in runs:
+            runs.insert(1, ("dsmc lyapunov", "dsmc", "lyapunov", pub, "published W = [1, 3]", None))
+            enc = f"designed, encoder only ({ENCODER_COUNTS:.0f} counts/rev, eso)"
+            runs += [
+                (lbl, law, rd, g["dsmc" if law == "dsmc" else law], enc, ENCODER_COUNTS)
+                for lbl, law, rd in LAW_ROWS
+                if lbl in ENCODER_ROWS
+            ]
+        for lbl, law, rd, gains, src, counts in runs:
             row = {
                 "robot": rname,
                 "law": lbl,
@@ -242,7 +273,9 @@ def benchmark(lag=2e-3, Ts=1e-3, T=10.0, tau_limit=None, which=None) -> list:
                 "params": {k: [float(v) for v in vs] for k, vs in gains.items()},
             }
             try:
-                out = run_loop(lib, nom, act, case, law, rd, gains, Ts=Ts, T=T, lag=lag, tau_limit=row["tau_limit"])
+                out = run_loop(
+                    lib, nom, act, case, law, rd, gains, Ts=Ts, T=T, lag=lag, tau_limit=row["tau_limit"], counts=counts
+                )
                 m = metrics(*out, case)
                 fin = all(math.isfinite(v) for v in (m["ss_max_e"], m["tv_per_s"]))
                 row.update(

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..atomic import atomic_dir
 from ..model.chain import PlanarChain, RobotSpec, derived_name, dump_robot
-from ..sim.csim import CEngineError, build_sim_program, sim_command, sim_program_path
+from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, sim_command, sim_program_path
 from ..sim.metrics import PAPER_REQUIREMENTS
 from ..sim.reference import Case
 from .defaults import robot_case
@@ -196,6 +196,7 @@ def run_batch(
         np.zeros(n),
         Path("-"),
         law=ctl.law,
+        adaptive=adaptive_gains(robot),
         c=ctl.c_eff,
         phi=ctl.phi_eff,
         tau_max=ctl.tau_max,
@@ -268,6 +269,8 @@ def montecarlo(
     """
     if engine not in ("c", "mujoco"):
         raise ValueError(f"engine must be c or mujoco, got {engine!r}")
+    if engine == "mujoco" and robot.controller.law == "adaptive":
+        raise ValueError("the adaptive law runs on the C engine (the MuJoCo engine steps smcN_step)")
     if engine == "mujoco" and scheduler is not None:
         raise ValueError("the MuJoCo engine runs its samples in this process: no scheduler")
     if encoder is not None and engine != "mujoco":

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..atomic import atomic_dir
 from ..model.chain import RobotSpec
-from ..sim.csim import CEngineError, build_sim_program, sim_command, simulate_c
+from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, sim_command, simulate_c
 from ..sim.metrics import case_metrics
 from ..sim.reference import Case, SimResult
 from .defaults import plant_label, robot_case
@@ -70,6 +70,8 @@ def simulate_sampled(
     n = robot.n
     ctl = robot.controller
     case = case or robot_case(robot).case
+    if engine == "mujoco" and ctl.law == "adaptive":
+        raise ValueError("the adaptive law runs on the C engine (the MuJoCo engine steps smcN_step)")
     if engine == "mujoco":
         from ..sim.mujoco import simulate_mujoco
         from ..sim.sensors import SensorModel
@@ -102,6 +104,7 @@ def simulate_sampled(
             np.zeros(n),
             out,
             law=ctl.law,
+            adaptive=adaptive_gains(robot),
             c=ctl.c_eff,
             phi=ctl.phi_eff,
             tau_max=ctl.tau_max,
@@ -158,6 +161,7 @@ def _ideal(robot: RobotSpec, W, T: float) -> dict:
         T=T,
         case=case,
         law=ctl.law,
+        adaptive=adaptive_gains(robot),
         c=ctl.c_eff,
         phi=ctl.phi_eff,
         tau_max=ctl.tau_max,
@@ -193,11 +197,13 @@ def encoder_only_rows(robot: RobotSpec, W, rates=RATES_HZ, T: float = 10.0) -> l
     """The encoder-only rows: q from a 16-bit encoder alone, q' and q'' from the generated C
     estimator (the default, design's gains for each rate), on the MuJoCo engine (the only
     engine that runs the estimator in the loop: the C engine's sampled mode takes a velocity
-    sensor).  A string (the reason) when MuJoCo is not installed."""
+    sensor).  A string (the reason) when MuJoCo is not installed, or for the adaptive law."""
     from ..model.mjcf import MujocoMissing, require_mujoco
     from ..model.sensors import DEFAULT_ESTIMATOR
     from .encoder import run_encoder
 
+    if robot.controller.law == "adaptive":
+        return "the adaptive law has no encoder-only rows here (the MuJoCo engine steps smcN_step)"
     try:
         require_mujoco()
     except MujocoMissing as exc:

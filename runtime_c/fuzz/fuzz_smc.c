@@ -16,6 +16,10 @@
  *   bits 3-5  001: the state estimator instead (smcN_estimator_setup, then up to 64 smcN_estimate;
  *             RAW: estimator params and each sample's q, tau, dt from the bytes; PERTURB: the
  *             default params and samples stepping by small byte-sized increments)
+ *             010: the adaptive law (smcN_adaptive_setup on the default chain, smcN_adaptive_set_theta
+ *             once, then up to 64 smcN_adaptive_step; RAW: its params, the theta and each
+ *             sample's input and dt from the bytes; PERTURB: SMCN_ADAPTIVE_PARAMS_DEFAULT with one
+ *             byte-sized scaling of a gain, bound or theta0 entry, then inputs stepping by bytes)
  *   bit 6     one required pointer argument is NULL (which: the next byte)
  *   bit 7     mode: 0 RAW -- the following bytes are memcpy'd into the structs the op uses
  *                   (smcN_params, smcN_ctrl, smcN_input, smcN_chain, smcN_sim_input,
@@ -49,6 +53,12 @@
  *   - forward/inverse dynamics: on SMC_OK the outputs are finite;
  *   - sim_step: on SMC_OK x and out (tau, tau_sw, s) are finite, |tau_i| <= tau_max_i and
  *     |z_i| <= z_max_i where set; on an error x (and out) are unchanged.
+ *   - adaptive: setup gives SMC_OK only for valid params (c, k, phi, gamma > 0; ks, tau_max >= 0;
+ *     lo < hi with lo > 0 on the J; theta0 in [lo, hi]; all finite), and then theta = theta0;
+ *     set_theta SMC_OK only for a set-up object and theta in [lo, hi]; step SMC_OK only for a
+ *     set-up object, dt finite and > 0, a finite input, and then theta in [lo, hi], tau finite
+ *     and within tau_max where set, tau_out = a.tau; on an error of any of them the object is
+ *     unchanged but its status, and step's tau_out holds the safe torque; const inputs unchanged.
  */
 #include <float.h>
 #include <math.h>
@@ -85,9 +95,10 @@ typedef SMC_FN(sim_output) sim_output_t;
 /* ---------------------------------------------------------------------------------------- */
 /* contract violations                                                                       */
 /* ---------------------------------------------------------------------------------------- */
-enum { OP_STEP, OP_FD, OP_ID, OP_SIM, OP_INIT, OP_UPDATE, OP_STRINGS, OP_ESTIMATE, OP_COUNT };
+enum { OP_STEP, OP_FD, OP_ID, OP_SIM, OP_INIT, OP_UPDATE, OP_STRINGS, OP_ESTIMATE, OP_ADAPTIVE, OP_COUNT };
 static const char *const g_op_names[OP_COUNT] = {
-    "step", "forward_dynamics", "inverse_dynamics", "sim_step", "setup", "update", "strings", "estimate"
+    "step", "forward_dynamics", "inverse_dynamics", "sim_step", "setup", "update", "strings", "estimate",
+    "adaptive"
 };
 static const char *g_op = "?";
 static int g_op_id = OP_STRINGS;
@@ -738,6 +749,150 @@ static void checked_estimator(reader_t *r, int raw, int null_arg)
 #endif
 
 /* ---------------------------------------------------------------------------------------- */
+/* the adaptive law (smcN_adaptive_*)                                                       */
+/* ---------------------------------------------------------------------------------------- */
+typedef SMC_FN(adaptive_params) ad_params_t;
+typedef SMC_FN(adaptive) ad_t;
+#define NTH SMC_MACRO(NTHETA_BASE)
+
+static int ad_same_but_status(const ad_t *a, const ad_t *b)
+{
+    size_t off = offsetof(ad_t, status);
+    return memcmp(a, b, off) == 0 &&
+           memcmp((const char *)a + off + sizeof(int), (const char *)b + off + sizeof(int),
+                  sizeof(ad_t) - off - sizeof(int)) == 0;
+}
+
+static int ad_params_ok(const ad_params_t *p)
+{
+    int i;
+    if (!(positive_n(p->c, NQ) && positive_n(p->k, NQ) && nonneg_n(p->ks, NQ) && positive_n(p->phi, NQ) &&
+          nonneg_n(p->tau_max, NQ) && positive_n(p->gamma, NTH) && finite_n(p->lo, NTH) && finite_n(p->hi, NTH))) {
+        return 0;
+    }
+    for (i = 0; i < NTH; ++i) {
+        if (!(p->lo[i] < p->hi[i] && (i >= NQ || p->lo[i] > 0) && p->theta0[i] >= p->lo[i] &&
+              p->theta0[i] <= p->hi[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int in_box(const smc_real *th, const ad_params_t *p)
+{
+    int i;
+    for (i = 0; i < NTH; ++i) {
+        if (!(th[i] >= p->lo[i] && th[i] <= p->hi[i])) return 0;
+    }
+    return 1;
+}
+
+static void checked_adaptive(reader_t *r, int raw, int null_arg)
+{
+    static const ad_params_t p0 = SMC_MACRO(ADAPTIVE_PARAMS_DEFAULT);
+    static const params_t d0 = SMC_MACRO(PARAMS_DEFAULT);
+    ad_params_t p = p0, pc;
+    chain_t model = d0.model, mc;
+    ad_t a, before;
+    input_t in, inc;
+    smc_real th[NTH], thc[NTH], tau[NQ], dt = (smc_real)1e-3;
+    int st, k, i, set_up, valid;
+    set_op(OP_ADAPTIVE);
+    memset(&a, 0, sizeof(a));
+    memset(&in, 0, sizeof(in));
+    if (raw) {
+        take(r, &p, sizeof(p));
+    } else {  /* one entry of the param struct scaled by a signed byte / 16 (0 and negatives reachable) */
+        int b = take_byte(r), f = take_byte(r);
+        smc_real *x = (smc_real *)(void *)&p;
+        int nx = (int)(sizeof(p) / sizeof(smc_real));
+        if (b >= 0 && f >= 0) x[b % nx] *= (smc_real)((signed char)f) / (smc_real)16.0;
+    }
+    pc = p;
+    mc = model;
+    before = a;
+    st = SMC_FN(adaptive_setup)(null_arg == 0 ? NULL : &a, null_arg == 1 ? NULL : &model, null_arg == 2 ? NULL : &p);
+    check_status(st);
+    REQUIRE(memcmp(&p, &pc, sizeof(p)) == 0 && memcmp(&model, &mc, sizeof(model)) == 0,
+            "adaptive_setup modified its params or chain", st);
+    if (null_arg >= 0) {
+        REQUIRE(st == SMC_E_NULL, "a NULL argument did not give SMC_E_NULL", st);
+    }
+    if (null_arg != 0) {
+        REQUIRE(a.status == st, "a.status is not the status returned", st);
+    }
+    valid = ad_params_ok(&p);
+    if (st == SMC_OK) {
+        REQUIRE(valid, "SMC_OK from adaptive_setup for invalid params", st);
+        REQUIRE(memcmp(a.theta, p.theta0, sizeof(a.theta)) == 0, "adaptive_setup: theta is not theta0", st);
+    } else {
+        REQUIRE(ad_same_but_status(&a, &before), "a failed adaptive_setup changed the object", st);
+        REQUIRE(null_arg >= 0 || raw || !valid, "adaptive_setup refused valid params", st);
+    }
+    set_up = st == SMC_OK;
+    /* set_theta once: raw bytes, or theta0 moved by a byte-sized step (out of the box reachable) */
+    memcpy(th, p.theta0, sizeof(th));
+    if (raw) {
+        take(r, th, sizeof(th));
+    } else {
+        for (i = 0; i < NTH; ++i) th[i] += (smc_real)((signed char)take_byte(r)) * (smc_real)0.05;
+    }
+    memcpy(thc, th, sizeof(th));
+    before = a;
+    st = SMC_FN(adaptive_set_theta)(&a, th);
+    check_status(st);
+    REQUIRE(memcmp(th, thc, sizeof(th)) == 0, "adaptive_set_theta modified its input", st);
+    REQUIRE(a.status == st, "a.status is not the status returned", st);
+    if (st == SMC_OK) {
+        REQUIRE(set_up && in_box(th, &p), "SMC_OK from adaptive_set_theta outside the box or not set up", st);
+        REQUIRE(memcmp(a.theta, th, sizeof(th)) == 0, "adaptive_set_theta: theta not taken", st);
+    } else {
+        REQUIRE(ad_same_but_status(&a, &before), "a failed adaptive_set_theta changed the object", st);
+    }
+    for (i = 0; i < NQ; ++i) {
+        in.q[i] = (smc_real)0.5;
+        in.q_ref[i] = (smc_real)0.4;
+        in.qd_ref[i] = (smc_real)0.1;
+    }
+    for (k = 0; k < MAX_SEQ_STEPS && left(r); ++k) {
+        int args_ok;
+        if (raw) {
+            take(r, &in, sizeof(in));
+            take(r, &dt, sizeof(dt));
+        } else {
+            for (i = 0; i < NQ; ++i) {
+                in.q[i] += (smc_real)((signed char)take_byte(r)) * (smc_real)1e-3;
+                in.qd[i] += (smc_real)((signed char)take_byte(r)) * (smc_real)1e-2;
+            }
+        }
+        inc = in;
+        before = a;
+        st = SMC_FN(adaptive_step)(&a, &in, dt, tau);
+        check_status(st);
+        REQUIRE(memcmp(&in, &inc, sizeof(in)) == 0, "adaptive_step modified its input", st);
+        REQUIRE(a.status == st, "a.status is not the status returned", st);
+        args_ok = finite_n(in.q, NQ) && finite_n(in.qd, NQ) && finite_n(in.qdd, NQ) && finite_n(in.q_ref, NQ) &&
+                  finite_n(in.qd_ref, NQ) && finite_n(in.qdd_ref, NQ) && dt_ok(dt);
+        if (st == SMC_OK) {
+            REQUIRE(set_up && args_ok, "SMC_OK from adaptive_step not set up or with invalid arguments", st);
+            REQUIRE(in_box(a.theta, &p), "adaptive_step left theta outside [lo, hi]", st);
+            REQUIRE(finite_n(tau, NQ) && memcmp(tau, a.tau, sizeof(tau)) == 0, "adaptive_step: tau_out", st);
+            for (i = 0; i < NQ; ++i) {
+                REQUIRE(!(p.tau_max[i] > 0) || fabs((double)tau[i]) <= (double)p.tau_max[i],
+                        "adaptive_step: |tau| above tau_max", st);
+            }
+        } else {
+            REQUIRE(ad_same_but_status(&a, &before), "a failed adaptive_step changed the object", st);
+            for (i = 0; i < NQ; ++i) {
+                smc_real safe = isfinite(before.tau[i]) ? before.tau[i] : (smc_real)0.0;
+                REQUIRE(memcmp(&tau[i], &safe, sizeof(safe)) == 0, "adaptive_step error without the safe torque", st);
+            }
+        }
+    }
+}
+
+/* ---------------------------------------------------------------------------------------- */
 /* entry point                                                                               */
 /* ---------------------------------------------------------------------------------------- */
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -757,6 +912,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         int b = take_byte(&r);
         int nargs = op == 0 ? 3 : (op == 1 || op == 2) ? 5 : op == 3 ? 4 : 2;
         null_arg = (b < 0 ? 0 : b) % nargs;
+    }
+    if ((sel & 0x38) == 0x10) {
+        checked_adaptive(&r, raw, null_arg < 0 ? -1 : null_arg % 3);
+        return 0;
     }
 #if SMC_MACRO(HAS_ESTIMATOR)
     if ((sel & 0x38) == 0x08) {

@@ -193,6 +193,16 @@ def seeds() -> dict:
     s["estimate_default"] = bytes([EST | PERTURB]) + bytes([3, 10, 0xFD, 0xF6] * 20)
     s["estimate_null2"] = bytes([EST | PERTURB | NULL, 2]) + bytes([3, 10, 0xFD, 0xF6] * 3)
     s["estimate_raw"] = bytes([EST]) + bytes(range(1, 200))
+    # the adaptive law (bits 3-5 = 010): the default params (entry 0 scaled by 16/16), theta0 kept,
+    # 40 steps; entry 10 scaled by 0 (n = 2: gamma_1, refused); entry 13 by 0 (n = 2: lo of J_1,
+    # refused); theta moved out of its box; a NULL chain; raw params (mostly refused) and samples
+    AD = 0x10
+    s["adaptive_default"] = bytes([AD | PERTURB, 0, 16]) + bytes(16) + bytes([3, 0xFD] * 40)
+    s["adaptive_param_zero"] = bytes([AD | PERTURB, 5 * 2 + 0, 0]) + bytes(16) + bytes([3, 0xFD] * 4)
+    s["adaptive_lo_zero"] = bytes([AD | PERTURB, 13, 0]) + bytes(16) + bytes([3, 0xFD] * 4)
+    s["adaptive_theta_out"] = bytes([AD | PERTURB, 0, 16]) + bytes([0x80] * 16) + bytes([3, 0xFD] * 4)
+    s["adaptive_null1"] = bytes([AD | PERTURB | NULL, 1, 0, 16]) + bytes(16) + bytes([3, 0xFD] * 2)
+    s["adaptive_raw"] = bytes([AD]) + bytes(range(1, 250))
     return s
 
 
