@@ -742,6 +742,7 @@ def plan(config: GenerateConfig) -> Plan:
         "adaptive": {
             "count": laws_adaptive.base_count(n, *ad_flags),
             "names": laws_adaptive.base_theta_names(n, *ad_flags),
+            "gravity": bool(ad_flags[0]),
             "defaults": {k: _join(v) for k, v in ad_defaults.items()},
         },
         "theta": regressor_theta(n),

@@ -132,11 +132,57 @@ def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool, qd_r=None
 
 
 def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool) -> ca.SX:
-    """Y(q, qd, qdr, qddr) as an n x n_theta SX matrix (module docstring): one pass of the
-    regressor with the velocity products w_a^2 replaced by w_a w_r,a, which is the polarisation
-    (w + w_r)^2 / 4 - (w - w_r)^2 / 4 done by hand (the velocities enter the rigid part only
-    through these squares)."""
-    rows = rigid_rows(q, qd, qddr, geom, n, gravity, lateral, qd_r=qdr)
+    """Y(q, qd, qdr, qddr) as an n x n_theta SX matrix: the rigid columns of
+    :func:`rigid_rows` (the velocity products w_a^2 replaced by w_a w_r,a, the polarisation
+    (w + w_r)^2 / 4 - (w - w_r)^2 / 4 done by hand), formed in each link's own frame.
+
+    :func:`~derive.codegen.regressor.regressor_entries` works with the absolute link angles
+    phi_b (cos and sin of each); every rigid term is a dot or cross product of two links'
+    directions, so it depends on the differences phi_b - phi_a only.  Here the vectors are
+    carried from link to link by the relative rotation of each joint (``R(theta_k)^T``,
+    theta_k = sense_k q_k + offset_k): with P_b the gravity-and-acceleration term at joint b and
+    L_ib = sum_{a=i}^{b-1} l_a e_a, both in link b's frame, and v_b = (alpha_b, w_b w_r,b),::
+
+        dtau_i/dbeta_b  = sense_i (P_b.x + L_ib . v_b),   dtau_i/dgamma_b = sense_i (P_b.y + L_ib x' v_b)
+        P_{b+1} = R(theta_{b+1})^T (P_b + l_b v_b),   L_i,b+1 = R(theta_{b+1})^T (L_ib + l_b (1, 0))
+
+    (``x'``: L.y alpha - L.x w w_r), P_0 = R(theta_1)^T (g, gx).  Without gravity in the base set
+    (``gravity`` False: no beta_1, so the set itself assumes g = gx = 0) P_0 = 0 and the first
+    joint's angle drops out, as in a hand-written two-link law."""
+    l, off, sen, g, gx = (geom[k] for k in GEOMETRY)
+    s0 = 0 if gravity else 1
+    cr, sr, al, w2 = [], [], [], []
+    w = a = wr = 0
+    for k in range(n):
+        th = sen[k] * q[k] + off[k]
+        cr.append(ca.cos(th))
+        sr.append(ca.sin(th))
+        w = w + sen[k] * qd[k]
+        wr = wr + sen[k] * qdr[k]
+        a = a + sen[k] * qddr[k]
+        al.append(a)
+        w2.append(w * wr)
+
+    def rot_t(k, x, y):  # R(theta_k)^T (x, y)
+        return cr[k] * x + sr[k] * y, cr[k] * y - sr[k] * x
+
+    P = []
+    px, py = rot_t(0, g, gx) if gravity else (ca.SX(0), ca.SX(0))
+    for b in range(n):
+        P.append((px, py))
+        if b + 1 < n:
+            px, py = rot_t(b + 1, px + l[b] * al[b], py + l[b] * w2[b])
+    rows = []
+    for i in range(n):
+        yj, yb, yg = [ca.SX(0)] * n, [ca.SX(0)] * n, [ca.SX(0)] * n
+        Lx, Ly = ca.SX(0), ca.SX(0)
+        for b in range(i, n):
+            yj[b] = sen[i] * al[b]
+            yb[b] = sen[i] * (P[b][0] + Lx * al[b] + Ly * w2[b])
+            yg[b] = sen[i] * (P[b][1] + Ly * al[b] - Lx * w2[b])
+            if b + 1 < n:
+                Lx, Ly = rot_t(b + 1, Lx + l[b], Ly)
+        rows.append(yj + yb[s0:] + (yg[s0:] if lateral else []))
     return ca.vertcat(*[ca.horzcat(*r) for r in rows])
 
 

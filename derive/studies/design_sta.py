@@ -13,10 +13,16 @@ first order in the model error).  The super-twisting normal form
 reaches :math:`\sigma = \dot\sigma = 0` in finite time when :math:`|\dot\rho_i| \le L_i` and the
 gains meet one of two sufficient conditions (per joint):
 
-* **Moreno–Osorio** (the quadratic strict Lyapunov function, perturbation bounded in the
-  integral channel only): :math:`k_1 > 0` and :math:`k_2 > 3L + 2L^2/k_1^2`;
-* **Levant** (the geometric argument of the robust differentiator): :math:`k_2 > L` and
-  :math:`k_1^2 \ge 4L\,(k_2 + L)/(k_2 - L)`.
+* **Moreno–Osorio** (the quadratic strict Lyapunov function of Moreno & Osorio, "Strict
+  Lyapunov functions for the super-twisting algorithm", IEEE TAC 57(4), 2012:
+  :math:`V = \zeta^T P \zeta`, :math:`\zeta = (|\sigma|^{1/2}\mathrm{sgn}\,\sigma, v)`,
+  :math:`P = \tfrac12\begin{pmatrix}4k_2 + k_1^2 & -k_1\\ -k_1 & 2\end{pmatrix}`): the range of
+  gains in which :math:`\dot V < 0` for every perturbation rate :math:`|\dot\rho| \le L`,
+  :math:`k_1 > 0` and :math:`k_2 > L + 2L^2/k_1^2` (worked out in docs/laws.md; finite-time
+  convergence then follows from the homogeneity of V);
+* **Levant** (Levant, "Sliding order and sliding accuracy in sliding mode control", IJC
+  58(6), 1993, and "Robust exact differentiation via sliding mode technique", Automatica 34,
+  1998, with the control gain 1): :math:`k_2 > L` and :math:`k_1^2 \ge 4L\,(k_2 + L)/(k_2 - L)`.
 
 ``L`` is :func:`~derive.studies.design.condition_bound` with ``reading="sta"``: the lyapunov
 reading's :math:`|\tfrac{d}{dt}(H_0^{-1}\varphi)_i|` evaluated along the first-order sliding
@@ -84,8 +90,8 @@ def sta_check(k1, k2, L, rule: str = "moreno-osorio") -> StaCheck:
                 which.append("k1 > 0")
                 req[j], ratio[j], ok[j] = 0.0, 0.0, False
                 continue
-            need = 3.0 * L[j] + 2.0 * L[j] ** 2 / k1[j] ** 2
-            which.append("k2 > 3 L + 2 L^2 / k1^2")
+            need = L[j] + 2.0 * L[j] ** 2 / k1[j] ** 2
+            which.append("k2 > L + 2 L^2 / k1^2")
             req[j] = need
             ratio[j] = k2[j] / need if need > 0 else math.inf
             ok[j] = bool(k2[j] > need) or (need == 0 and k2[j] >= 0)
@@ -108,14 +114,15 @@ def sta_check(k1, k2, L, rule: str = "moreno-osorio") -> StaCheck:
 
 def sta_propose(L, margin: float = 1.2, rule: str = "moreno-osorio") -> tuple[np.ndarray, np.ndarray]:
     """(k1, k2) meeting ``rule`` for the bound ``margin * L``: Moreno–Osorio k1 = 2 sqrt(L'),
-    k2 = 3 L' + 2 L'^2 / k1^2 = 3.5 L'; Levant k2 = 2 L', k1 = sqrt(4 L' (k2 + L') / (k2 - L')) =
+    k2 = 3.5 L' (2.33 x the condition's L' + 2 L'^2 / k1^2 = 1.5 L': the room covers the
+    control-gain mismatch the bound leaves out); Levant k2 = 2 L', k1 = sqrt(4 L' (k2 + L') / (k2 - L')) =
     sqrt(12 L'), with L' = margin L (a floor of 1e-6 keeps the gains > 0 for L = 0)."""
     if not margin >= 1.0:
         raise ValueError(f"margin must be >= 1, got {margin!r}")
     Lm = np.maximum(margin * np.asarray(L, float), 1e-6)
     if rule == "moreno-osorio":
         k1 = 2.0 * np.sqrt(Lm)
-        k2 = 3.0 * Lm + 2.0 * Lm**2 / k1**2
+        k2 = 3.5 * Lm
     elif rule == "levant":
         k2 = 2.0 * Lm
         k1 = np.sqrt(4.0 * Lm * (k2 + Lm) / (k2 - Lm))

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 5183e26f2e408d4ac84b39189ffb25e11b1ebdd148425ebb262eafab98a04af4 */
+ * inputs sha256: c5afa1abe8bd53b8b744c69b03ea2b100d6bf610647ff670c769f6477491a37c */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

@@ -21,6 +21,20 @@ static smc_real sgn(smc_real x)
     return x > SMC_LIT(0.0) ? SMC_LIT(1.0) : (x < SMC_LIT(0.0) ? SMC_LIT(-1.0) : SMC_LIT(0.0));
 }
 
+/* what both steps check first: set up with a finite state x (nx entries), dt, the inputs they read */
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+static inline int step_check(int ready, const smc_real *x, int nx, const SMC_FN(input) *in, smc_real dt)
+{
+    if (ready != 1 || !fin(x, nx)) return HL_E_STATE;
+    if (!(isfinite(dt) && dt > SMC_LIT(0.0))) return HL_E_INPUT;
+    if (!(fin(in->q, 2) && fin(in->qd, 2) && fin(in->q_ref, 2) && fin(in->qd_ref, 2) && fin(in->qdd_ref, 2))) {
+        return HL_E_INPUT;
+    }
+    return HL_OK;
+}
+
 /* the paper's links only: no friction, armature, lateral centre of mass, offsets, senses */
 static int paper_chain(const SMC_FN(chain) *m)
 {
@@ -68,12 +82,8 @@ int hl_sta_setup(hl_sta *h, const SMC_FN(params) *p)
 int hl_sta_step(hl_sta *h, const SMC_FN(input) *in, smc_real dt, smc_real tau_out[2])
 {
     smc_real s[2], a[2], t[2];
-    int i;
-    if (h->ready != 1 || !fin(h->z, 2)) return HL_E_STATE;
-    if (!(isfinite(dt) && dt > SMC_LIT(0.0))) return HL_E_INPUT;
-    if (!(fin(in->q, 2) && fin(in->qd, 2) && fin(in->q_ref, 2) && fin(in->qd_ref, 2) && fin(in->qdd_ref, 2))) {
-        return HL_E_INPUT;
-    }
+    int i, st = step_check(h->ready, h->z, 2, in, dt);
+    if (st != HL_OK) return st;
     for (i = 0; i < 2; ++i) {
         const smc_real e = in->q[i] - in->q_ref[i], ed = in->qd[i] - in->qd_ref[i];
         s[i] = ed + h->c[i] * e;
@@ -131,12 +141,8 @@ int hl_adaptive_setup(hl_adaptive *h, const SMC_FN(chain) *model, const SMC_FN(a
 int hl_adaptive_step(hl_adaptive *h, const SMC_FN(input) *in, smc_real dt, smc_real tau_out[2])
 {
     smc_real s[2], qdr[2], qddr[2], y01, y02, y12, t[2], th[3];
-    int i;
-    if (h->ready != 1 || !fin(h->theta, 3)) return HL_E_STATE;
-    if (!(isfinite(dt) && dt > SMC_LIT(0.0))) return HL_E_INPUT;
-    if (!(fin(in->q, 2) && fin(in->qd, 2) && fin(in->q_ref, 2) && fin(in->qd_ref, 2) && fin(in->qdd_ref, 2))) {
-        return HL_E_INPUT;
-    }
+    int i, st = step_check(h->ready, h->theta, 3, in, dt);
+    if (st != HL_OK) return st;
     for (i = 0; i < 2; ++i) {
         const smc_real e = in->q[i] - in->q_ref[i], ed = in->qd[i] - in->qd_ref[i];
         s[i] = ed + h->c[i] * e;
