@@ -388,9 +388,16 @@ def write_sampled_report(out_dir: Path | str, robot: RobotSpec, W, **kw) -> Path
         md = [
             "# The sampled controller step versus the ideal continuous loop",
             "",
-            f"{data['plant']}, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), alpha = "
-            f"{list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the plant's exact "
-            "acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held (zero-order hold), "
+            (
+                f"{data['plant']}, the adaptive law (`smcN_adaptive_step`, the robot file's adaptive gains). "
+                "Ideal: RK4 closed loop on [q, q', theta] at dt = 1e-4 s. Sampled: `smcN_adaptive_step` at the "
+                "sample rate, torque held (zero-order hold), "
+                if robot.controller.law == "adaptive"
+                else f"{data['plant']}, W = {data['W']} ({robot.controller.law}, {robot.controller.switching}), "
+                f"alpha = {list(robot.controller.alpha)}. Ideal: RK4 closed loop at dt = 1e-4 s with S from the "
+                "plant's exact acceleration at every stage. Sampled: `smcN_step` at the sample rate, torque held "
+                "(zero-order hold), "
+            )
             + (
                 "plant MuJoCo (the exported [actual] chain, its RK4, one sub-step per sample)"
                 if data.get("engine") == "mujoco"

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: c5afa1abe8bd53b8b744c69b03ea2b100d6bf610647ff670c769f6477491a37c */
+ * inputs sha256: e60f019d4082daf43bcbd1e3e1fc5d8f5fcddeb7498e14511bfb2a58bf17ea55 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
