@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 0dc72dc8bfd0e2ca1624f777d4398dd74bf417088716f37375e8bf0663804a9e */
+ * inputs sha256: 0d400e379359b812fc9d9c7fe5c4fabe4a394f6540c541732133444c93199c78 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
