@@ -75,7 +75,7 @@ from typing import Callable, Sequence
 import numpy as np
 import sympy as sp
 
-from .chain import PARAM_LAYOUT, PlanarChain, param_count
+from .chain import PARAM_LAYOUT, PlanarChain
 
 __all__ = ["DynamicsModel", "NumericModel", "Program", "derive_dynamics"]
 
@@ -535,7 +535,6 @@ class NumericModel:
         self.chain = chain
         self.n = model.n
         self._p = np.asarray(chain.as_vector(), dtype=float)
-        self._p_col = self._p.reshape(-1, 1)
         fH, fM, fG, fHMG = _lambdified(model)
         self._fH, self._fM, self._fG, self._fHMG = fH, fM, fG, fHMG
         # joint terms (chain.JOINT_TERMS): armature on H's diagonal, friction in friction()
@@ -564,7 +563,7 @@ class NumericModel:
         q, qd : numpy.ndarray, shape (n,)
             Joint angles and rates (float arrays; not checked, for speed).
         """
-        H, M, G = self._fHMG(q.reshape(-1, 1), qd.reshape(-1, 1), self._p_col)
+        H, M, G = self._fHMG(q.reshape(-1), qd.reshape(-1), self._p)
         H = np.asarray(H, dtype=float)
         if self.has_joint_terms:
             H = H + self._arm
@@ -625,23 +624,29 @@ class NumericModel:
 
 @functools.lru_cache(maxsize=None)
 def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable, Callable]:
-    qv = sp.MatrixSymbol("qv", model.n, 1)
-    qdv = sp.MatrixSymbol("qdv", model.n, 1)
-    pv = sp.MatrixSymbol("pv", param_count(model.n), 1)
-    sub = {s: qv[k, 0] for k, s in enumerate(model.q)}
-    sub.update({s: qdv[k, 0] for k, s in enumerate(model.qd)})
-    sub.update({s: pv[k, 0] for k, s in enumerate(model.params)})
-    Hs, Ms, Gs = (mat.xreplace(sub) for mat in (model.H, model.M, model.G))
-    mods = ["numpy"]
-    fH = sp.lambdify((qv, pv), Hs, modules=mods, cse=True)
-    fM = sp.lambdify((qv, qdv, pv), Ms, modules=mods, cse=True)
-    fG = sp.lambdify((qv, pv), Gs, modules=mods, cse=True)
-    fHMG = sp.lambdify((qv, qdv, pv), (Hs, Ms, Gs), modules=mods, cse=True)
+    """H(q, p), M(q, qd, p), G(q, p) and the fused (H, M, G)(q, qd, p) of one model, each
+    ``sympy.lambdify``-ed (with common-subexpression elimination) on its first call only.
 
-    def col(f):
-        def g(*args):
-            return f(*[np.asarray(a, float).reshape(-1, 1) for a in args])
+    The arguments are the model's own scalar symbols, taken from flat sequences: sympy prints
+    scalar symbols about four times faster than the elements of a MatrixSymbol, which is what
+    lambdify's time goes into at large n (n = 10: 1.3 s for the fused function, 5.2 s with
+    MatrixSymbol arguments), and a caller that needs only the fused function never pays for the
+    other three."""
+    q, qd, p = list(model.q), list(model.qd), list(model.params)
 
-        return g
+    def lazy(args, exprs) -> Callable:
+        built: list = []
 
-    return col(fH), col(fM), col(fG), fHMG
+        def call(*vals):
+            if not built:
+                built.append(sp.lambdify(args, exprs, modules=["numpy"], cse=True))
+            return built[0](*vals)
+
+        return call
+
+    return (
+        lazy((q, p), model.H),
+        lazy((q, qd, p), model.M),
+        lazy((q, p), model.G),
+        lazy((q, qd, p), (model.H, model.M, model.G)),
+    )

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 0d400e379359b812fc9d9c7fe5c4fabe4a394f6540c541732133444c93199c78 */
+ * inputs sha256: cf50e5aae16a0d4ac622f78bf170dccb6f89c0c2e6e5c5a5dd496e3557b41d88 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
