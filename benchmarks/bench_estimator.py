@@ -9,8 +9,10 @@ engine of ``smcgen simulate --engine mujoco`` (``derive.studies.encoder.run_enco
 only from an incremental encoder of 16 or 12 bits (floor of q over one count), with 0 or 1
 sample of delay.  Estimators: the generated ``smc2_estimate`` of the controller's own library
 with ``eso`` and ``red`` (gains from ``smcgen design``'s rule,
-``derive.studies.encoder.design_estimator``), the eso also with ``use_model = 0``
-(kinematic), and plain backward differencing of the samples.  The ideal-sensor loop: exact q,
+``derive.studies.encoder.design_estimator``), each with the default known acceleration
+(``use_model = "constant"``: f0 = B0 tau, B0 = H0^-1 at the reference's centre) and with the
+full forward dynamics (``use_model = true``), the eso also kinematic (``use_model = false``),
+and plain backward differencing of the samples.  The ideal-sensor loop: exact q,
 q' and the plant's q'' at the sample (under the torque held over the last sample).
 
 Per run it prints the steady-state (second half) max |e| per joint and the torque chatter,
@@ -38,10 +40,13 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from derive.model.chain import RobotSpec  # noqa: E402
-from derive.model.sensors import DEFAULT_ESTIMATOR  # noqa: E402
+from derive.model.sensors import DEFAULT_ESTIMATOR, DEFAULT_USE_MODEL  # noqa: E402
 from derive.sim.reference import Case  # noqa: E402
 from derive.studies.design import condition_bound  # noqa: E402
 from derive.studies.encoder import chatter, estimator_fields, run_encoder, steady_max_error  # noqa: E402
+
+#: the row labels of the estimator's known acceleration (use_model)
+MODEL_LABEL = {True: "model", False: "kinematic", "constant": "constant B0"}
 
 
 def designed_W(robot) -> list:
@@ -94,17 +99,20 @@ def main(argv=None) -> int:
 
     def c_est(method, use_model):
         def make(bits, delay):
-            return estimator_fields(method, 2.0**bits, alpha, 1000.0, delay, use_model=int(use_model))
+            return estimator_fields(method, 2.0**bits, alpha, 1000.0, delay, use_model=use_model)
 
         return make
 
     ideal = run("ideal sensors", None, 16, 0)
-    ests = [(f"{DEFAULT_ESTIMATOR} (model)", c_est(DEFAULT_ESTIMATOR, True))]
+    d = f"{DEFAULT_ESTIMATOR} ({MODEL_LABEL[DEFAULT_USE_MODEL]})"
+    ests = [(d, c_est(DEFAULT_ESTIMATOR, DEFAULT_USE_MODEL))]
     if not args.quick:
         other = "red" if DEFAULT_ESTIMATOR == "eso" else "eso"
         # (the kinematic red is left out: its L must bound |q'''| through the transient from rest,
         # which the design rule for sigma' does not give; with it the loop diverges)
         ests += [
+            (f"{DEFAULT_ESTIMATOR} (model)", c_est(DEFAULT_ESTIMATOR, True)),
+            (f"{other} ({MODEL_LABEL[DEFAULT_USE_MODEL]})", c_est(other, DEFAULT_USE_MODEL)),
             (f"{other} (model)", c_est(other, True)),
             (f"{DEFAULT_ESTIMATOR} (kinematic)", c_est(DEFAULT_ESTIMATOR, False)),
         ]
@@ -131,7 +139,6 @@ def main(argv=None) -> int:
     def get(label, bits, delay):
         return next(r for r in rows if r["estimator"] == label and r["bits"] == bits and r["delay"] == delay)
 
-    d = f"{DEFAULT_ESTIMATOR} (model)"
     checks = []
     for bits, bound in ((16, 3e-3), (12, 1.5e-2)):
         e = np.asarray(get(d, bits, 0)["max_e"])
@@ -173,7 +180,7 @@ def main(argv=None) -> int:
                     robot,
                     W=[w * f for w in W],
                     counts_per_rev=2.0**bits,
-                    estimator=c_est(DEFAULT_ESTIMATOR, True)(bits, 0),
+                    estimator=c_est(DEFAULT_ESTIMATOR, DEFAULT_USE_MODEL)(bits, 0),
                     T=args.T,
                     case=case,
                 )

@@ -853,7 +853,11 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     dt = _finite(args.dt, "--dt", positive=True)
     T = _finite(args.T, "--T", positive=True)
     t0 = _finite(args.t0, "--t0")
-    out = write_paper_report(args.out, robot, extra_W=W, dt=dt, T=T, t0=t0, engine=args.engine)
+    if args.encoder:  # the encoder-only section runs on the MuJoCo engine
+        from .model.mjcf import require_mujoco
+
+        require_mujoco()
+    out = write_paper_report(args.out, robot, extra_W=W, dt=dt, T=T, t0=t0, engine=args.engine, encoder=args.encoder)
     print(f"smcgen: wrote {out}/ (metrics.md, metrics.json, figures)")
     return 0
 
@@ -1822,6 +1826,12 @@ def _build_parser() -> _Parser:
         choices=("c", "python"),
         default="c",
         help="c: the compiled generated library; python: the independent reference",
+    )
+    r.add_argument(
+        "--encoder",
+        action="store_true",
+        help="also an encoder-only section per W: the sampled loop on MuJoCo with ideal sensors, with q from "
+        "the robot's [sensors] encoder (else 16 and 12 bits) through the generated estimator, and differencing",
     )
     r.add_argument("--out", default="reports/paper_case", help="report folder (created or replaced)")
     r.set_defaults(func=_cmd_paper)

@@ -51,17 +51,20 @@ def _run_pair(lib, ref, y, tau, dt, bandwidth):
 
 @pytest.mark.parametrize("n, seed", [(1, 0), (2, 0), (2, 1), (3, 0), (6, 0)])
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("use_model", [1, 0])
+@pytest.mark.parametrize("use_model", [1, 0, 2])
 def test_c_matches_reference_double(smc, n, seed, method, use_model):
     """q, q', q'' of 200 samples agree with the numpy reference to 1e-12 (relative to the
-    scale of _run_pair), on a random nominal chain, random gains, angles and torques."""
+    scale of _run_pair), on a random nominal chain, random gains, angles and torques; with
+    use_model 2 also random angles of the constant model (B0: the C's jacobian of its
+    articulated-body program against numpy's inverse of the dense H)."""
     lib = smc.lib(n, "double").lib
     rng = np.random.default_rng(1000 * seed + 100 * n + 7 * use_model + METHODS.index(method))
     nominal = make_random_chain(rng, n)
     gain = rng.uniform(50, 200, n) if method == "eso" else rng.uniform(100, 2000, n)
     dt, res = 1e-3, 2 * math.pi / 2**16
-    est = lib.estimator(method=method, use_model=use_model, model=nominal, omega=gain, lipschitz=gain)
-    ref = reference_estimator(method, nominal, gain, bool(use_model))
+    mq = rng.uniform(-3, 3, n)
+    est = lib.estimator(method=method, use_model=use_model, model=nominal, omega=gain, lipschitz=gain, model_q=mq)
+    ref = reference_estimator(method, nominal, gain, use_model, model_q=mq)
     y, tau = _signal(rng, n, 200, dt, res)
     bw = float(np.max(gain)) if method == "eso" else float(np.max(gain)) ** (1 / 3)
     err = _run_pair(est, ref, y, tau, dt, bw)
@@ -83,7 +86,8 @@ def test_c_matches_reference_float(smc, method):
     dt, res = 1e-3, 2 * math.pi / 2**16
     gain = 100.0 if method == "eso" else 500.0
     est = lib.estimator(method=method, model=nominal, omega=gain, lipschitz=gain)
-    ref = reference_estimator(method, nominal, gain)
+    assert est.lib.estimator_params().use_model == 2  # the default: the constant model at 1 rad
+    ref = reference_estimator(method, nominal, gain, "constant")
     y, tau = _signal(rng, 2, 1000, dt, res)
     y = y.astype(np.float32).astype(float)
     tau = tau.astype(np.float32).astype(float)
@@ -150,7 +154,7 @@ def test_bad_input_keeps_state(smc, method):
 
 def test_unset_and_bad_params(smc):
     """An estimator never set up: SMC_E_STATE from estimate and reset; setup refuses an unknown
-    method, use_model not 0/1, the method's gain <= 0, negative or NaN arrays, a bad chain."""
+    method, use_model not 0/1/2, model_q not finite, the method's gain <= 0, negative or NaN arrays, a bad chain."""
     L = smc.lib(2, "double")
     lib, t = L.lib, L.t
     est = t.estimator()
@@ -165,7 +169,9 @@ def test_unset_and_bad_params(smc):
     for fields in (
         {"method": 7},
         {"method": -1},
-        {"use_model": 2},
+        {"use_model": 3},
+        {"use_model": -1},
+        {"model_q": math.nan},
         {"method": "eso", "omega": 0.0},
         {"method": "red", "lipschitz": -1.0},
         {"resolution": math.nan},
@@ -225,6 +231,9 @@ _ARM2 = (
         ("counts_per_rev = 4096\nrate_hz = 0", "rate_hz"),
         ("rate_hz = 1000", "counts_per_rev"),
         ("counts_per_rev = 4096\nspeed = 1", "speed"),
+        ("counts_per_rev = 4096\nuse_model = 'fast'", "use_model"),
+        ("counts_per_rev = 4096\nmodel_q = [1.0, 2.0, 3.0]", "model_q"),
+        ("counts_per_rev = 4096\nmodel_q = 'up'", "model_q"),
     ],
 )
 def test_sensors_table_refused(tmp_path, body, what):

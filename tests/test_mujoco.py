@@ -546,7 +546,7 @@ def test_cli_encoder_takes_the_sensors_table(tmp_path):
         load_robot(path),
         T=0.3,
         sensor=SensorModel("encoder", counts_per_rev=(4096.0, 8192.0), delay=1),
-        estimator={"method": "eso", "omega": [70.0, 60.0], "use_model": 1, "lead": 0.5},
+        estimator={"method": "eso", "omega": [70.0, 60.0], "use_model": 2, "model_q": [1.0, 1.0], "lead": 0.5},
     )
     assert np.array_equal(got.q, ref.q) and np.array_equal(got.tau, ref.tau)
     # the options override the table: no estimator is differencing, which differs
@@ -743,3 +743,22 @@ def test_imported_double_pendulum_tracks_in_mujoco_loading_its_own_urdf(tmp_path
         res = simulate_mujoco(robot, plant=str(plant), T=8.0, case=case)
         e, _ = res.errors(case)
         assert np.abs(e[res.t >= 4.0]).max() <= 2e-3, (plant.name, np.abs(e[res.t >= 4.0]).max(axis=0))
+
+
+def test_paper_report_encoder_rows():
+    """The paper report's encoder-only rows (smcgen paper --encoder) are the MuJoCo engine's runs:
+    a 16-bit row equals run_encoder's figures, the table names every row per joint, and the
+    ideal row's chatter ratio is 1 (0.6 s: a reduced run)."""
+    from derive.studies.encoder import run_encoder, steady_max_error
+    from derive.studies.report import _encoder_markdown, encoder_rows
+
+    robot = RobotSpec.paper()
+    case = Case.paper(2)
+    W = [34.93, 215.6]
+    rows = encoder_rows(robot, W, case, T=0.6)
+    assert [r["sensing"] for r in rows] == ["ideal sensors"] + ["encoder, eso", "encoder, differencing"] * 2
+    assert rows[0]["chatter_over_ideal"] == [1.0, 1.0]
+    ref = run_encoder(robot, W=W, counts_per_rev=[65536.0] * 2, estimator="eso", T=0.6, case=case)
+    assert rows[1]["steady_max_abs_e_rad"] == steady_max_error(ref, case).tolist()
+    md = "\n".join(_encoder_markdown(rows, 2, W))
+    assert md.count("| encoder, eso |") == 4 and md.count("| ideal sensors |") == 2

@@ -426,7 +426,7 @@ class Library:
     def estimator_params(self, base=None, **fields):
         """``smcN_estimator_params``: ``base`` (the library's defaults when None) with ``fields``
         replaced: ``model=PlanarChain``, ``method`` as a name (``"eso"``, ``"red"``) or int,
-        ``use_model`` 0/1, ``lead`` (samples), arrays (or one value for every joint) for ``omega, lipschitz,
+        ``use_model`` 0/1/2, ``lead`` (samples), arrays (or one value for every joint) for ``omega, lipschitz, model_q,
         resolution, qd_max``."""
         if not self.has_estimator:
             raise RuntimeError(f"{self.folder}: generated without an estimator (--estimators none)")
@@ -445,7 +445,7 @@ class Library:
                 p.use_model = int(v)
             elif k == "lead":
                 p.lead = float(v)
-            elif k in ("omega", "lipschitz", "resolution", "qd_max"):
+            elif k in ("omega", "lipschitz", "resolution", "qd_max", "model_q"):
                 getattr(p, k)[:] = np.broadcast_to(np.asarray(v, dtype=float), (self.n,)).tolist()
             else:
                 raise TypeError(f"smcN_estimator_params has no field {k!r}")

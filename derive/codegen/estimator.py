@@ -167,6 +167,31 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     qdd, dmin = forward_dynamics(model, q, v, tau, expand_params(p, n, folded))
     f0 = ca.if_else(um != 0, qdd, ca.SX.zeros(n))
     specs = []
+    # use_model = 2: the constant input gain B0 = H0(q*)^-1 (d qdd / d tau of the model at q*, at
+    # rest; exact: the forward dynamics is affine in tau), computed once by the setup kernel;
+    # the prediction's nominal term is then f0 = B0 tau, with no trigonometry per sample
+    # (ADRC's b0; sigma absorbs gravity, Coriolis and the change of H along the motion).  Also
+    # the kinematic estimate's kernel (use_model = 0: B0 = 0).
+    qs = sym("qs", n)
+    fd_s, dmin_s = forward_dynamics(model, qs, ca.SX.zeros(n), tau, expand_params(p, n, folded))
+    b0_of = ca.jacobian(fd_s, tau)
+    b0 = sym("b0", n * n)
+    specs.append(
+        FunctionSpec(
+            ca.Function(
+                f"{prefix}k_estimator_b0",
+                [pk, qs],
+                _cse([ca.reshape(b0_of, n * n, 1), dmin_s]),
+                ["pk", "qs"],
+                ["b0", "dmin"],
+            ),
+            "estq",
+            None,
+            None,
+            "the estimator's constant input gain B0 = H0(qs)^-1 (column-major) for use_model = 2 (setup)",
+        )
+    )
+    f0_b = ca.mtimes(ca.reshape(b0, n, n), tau)
     for name in ESTIMATORS:
         if name not in estimators:
             continue
@@ -194,6 +219,19 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
         specs.append(
             FunctionSpec(fn, "est", None, name, f"state estimator '{name}' ({gname} [{unit}] per joint): one sample")
         )
+        xb_next, outb = (_eso if name == "eso" else _red)(n, x, y, f0_b, dt, kg, lead)
+        fnb = ca.Function(
+            f"{prefix}k_estimate_{name}_b0",
+            [x, y, tau, dt, pk, kg, b0],
+            _cse([xb_next, outb]),
+            ["x", "y", "tau", "dt", "pk", "kg", "b0"],
+            ["x_next", "out"],
+        )
+        specs.append(
+            FunctionSpec(
+                fnb, "estb", None, name, f"state estimator '{name}' with the constant input gain b0 (use_model 0, 2)"
+            )
+        )
     return specs
 
 
@@ -213,8 +251,9 @@ def estimator_context(config, specs, fmt) -> dict | None:
     n = config.n
     by = {s.reading: s.name for s in specs if s.kind == "est"}
     byg = {s.reading: s.name for s in specs if s.kind == "estg"}
+    byb = {s.reading: s.name for s in specs if s.kind == "estb"}
     methods = [
-        {"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "gains": byg[m], "index": i + 1}
+        {"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "gains": byg[m], "kernel_b0": byb[m], "index": i + 1}
         for i, m in enumerate(x for x in ESTIMATORS if x in config.estimators)
     ]
     sens = config.robot.sensors if config.robot.sensors is not None else SensorSpec.default(n)
@@ -235,10 +274,12 @@ def estimator_context(config, specs, fmt) -> dict | None:
 
     return {
         "methods": methods,
+        "b0_kernel": next(s.name for s in specs if s.kind == "estq"),
+        "model_q": join(sens.model_angles(n)),
         "default": _METHOD_ENUM[default],
         "default_name": default,
         "has_sensors": config.robot.sensors is not None,
-        "use_model": 1 if sens.use_model else 0,
+        "use_model": sens.use_model_code,
         "lead": fmt(sens.lead),
         "omega": join(gains["eso"]),
         "lipschitz": join(gains["red"]),

@@ -9,7 +9,9 @@
     velocity_noise = 1e-3             # optional: rad/s, arms with a velocity sensor
     estimator = "eso"                 # smcN_estimate's method: "eso" or "red"
     gains = [100.0, 100.0]            # optional: its gain per joint (eso: omega [rad/s]; red: L [rad/s^3])
-    use_model = true                  # optional: the nominal forward dynamics as known acceleration
+    use_model = "constant"            # optional: the known acceleration: "constant" (default) B0 tau with
+                                      #   B0 = H0(model_q)^-1; true: the nominal forward dynamics; false: none
+    model_q = [1.0, 1.0]              # optional: the angles of B0 [rad] (default 1.0: the paper case's centre)
     lead = 1.0                        # optional: eso's output acceleration leads by this many samples
 
 Everything but ``counts_per_rev`` has a default.  ``smcgen generate`` writes the estimator's
@@ -30,6 +32,9 @@ __all__ = [
     "DEFAULT_ESTIMATOR",
     "DEFAULT_GAIN",
     "MAX_DELAY_SAMPLES",
+    "USE_MODEL_CODES",
+    "DEFAULT_USE_MODEL",
+    "DEFAULT_MODEL_Q",
 ]
 
 #: the estimators of the generated C (derive.codegen.estimator.ESTIMATORS, same order)
@@ -41,7 +46,24 @@ DEFAULT_GAIN = {"eso": 100.0, "red": 200.0}
 #: the largest delay_samples accepted
 MAX_DELAY_SAMPLES = 100
 
-_KEYS = ("counts_per_rev", "rate_hz", "delay_samples", "velocity_noise", "estimator", "gains", "use_model", "lead")
+_KEYS = (
+    "counts_per_rev",
+    "rate_hz",
+    "delay_samples",
+    "velocity_noise",
+    "estimator",
+    "gains",
+    "use_model",
+    "model_q",
+    "lead",
+)
+#: use_model's values and the C field's codes (smcN_estimator_params.use_model)
+USE_MODEL_CODES = {False: 0, True: 1, "constant": 2}
+#: the default use_model (benchmarks/bench_estimator.py: as accurate as the full model on MuJoCo,
+#: at a fraction of the instructions; docs/estimator.md)
+DEFAULT_USE_MODEL = "constant"
+#: the default angles of the constant model [rad]: the centre c_k = 1 of the paper case's reference
+DEFAULT_MODEL_Q = 1.0
 
 
 @dataclass(frozen=True)
@@ -63,8 +85,11 @@ class SensorSpec:
     gains : tuple of float or None
         The estimator's gain per joint; None: chosen by ``smcgen design`` (default
         :data:`DEFAULT_GAIN`).
-    use_model : bool
-        Use the nominal forward dynamics (True) or estimate kinematically.
+    use_model : bool or "constant"
+        The known acceleration of the prediction: ``"constant"`` B0 tau with the constant
+        B0 = H0(model_q)^-1; True the nominal forward dynamics; False none (kinematic).
+    model_q : tuple of float or None
+        The angles of B0 [rad] (None: :data:`DEFAULT_MODEL_Q` for every joint).
     lead : float
         eso: samples by which the output acceleration leads (f0 + sigma + lead dt sigma').
     """
@@ -75,8 +100,18 @@ class SensorSpec:
     velocity_noise: float | None = None
     estimator: str = DEFAULT_ESTIMATOR
     gains: tuple | None = None
-    use_model: bool = True
+    use_model: bool | str = DEFAULT_USE_MODEL
     lead: float = 1.0
+    model_q: tuple | None = None
+
+    @property
+    def use_model_code(self) -> int:
+        """use_model as the C field's code: 0 kinematic, 1 forward dynamics, 2 constant B0."""
+        return USE_MODEL_CODES[self.use_model]
+
+    def model_angles(self, n: int | None = None) -> tuple:
+        """The angles of B0 [rad], per joint."""
+        return self.model_q if self.model_q is not None else (DEFAULT_MODEL_Q,) * (n or self.n)
 
     @property
     def n(self) -> int:
@@ -106,6 +141,7 @@ class SensorSpec:
             "estimator": self.estimator,
             "gains": None if self.gains is None else list(self.gains),
             "use_model": self.use_model,
+            "model_q": None if self.model_q is None else list(self.model_q),
             "lead": self.lead,
         }
 
@@ -158,9 +194,16 @@ def validate_sensors(d: Mapping[str, Any], n: int) -> SensorSpec:
     if "gains" in d:
         out["gains"] = _per_joint("gains", d["gains"], n)
     if "use_model" in d:
-        if not isinstance(d["use_model"], bool):
-            raise ValueError(f"'use_model' must be true or false, got {d['use_model']!r}")
+        if not (isinstance(d["use_model"], bool) or d["use_model"] == "constant"):
+            raise ValueError(f"'use_model' must be true, false or \"constant\", got {d['use_model']!r}")
         out["use_model"] = d["use_model"]
+    if "model_q" in d:
+        v = d["model_q"]
+        vals = v if isinstance(v, list) else [v] * n
+        vals = [_number(f"model_q[{i + 1}]" if isinstance(v, list) else "model_q", x) for i, x in enumerate(vals)]
+        if len(vals) != n:
+            raise ValueError(f"'model_q' has {len(vals)} entries but the chain has n = {n} links")
+        out["model_q"] = tuple(vals)
     if "lead" in d:
         out["lead"] = _number("lead", d["lead"])
         if not 0 <= out["lead"] <= MAX_DELAY_SAMPLES + 1:

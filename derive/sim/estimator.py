@@ -47,12 +47,20 @@ def eso_gain(p: float, order: int = 4) -> np.ndarray:
 
 
 class _Base:
-    def __init__(self, nominal: PlanarChain, gain, use_model: bool = True, lead: float = 1.0):
+    """``use_model``: 0 (or False) kinematic, 1 (or True) the nominal forward dynamics, 2 (or
+    ``"constant"``) the constant input gain B0 = H0(model_q)^-1 (the inverse of the numeric
+    mass matrix at ``model_q``, default 1 rad per joint), f0 = B0 tau."""
+
+    def __init__(self, nominal: PlanarChain, gain, use_model=True, lead: float = 1.0, model_q=None):
         self.lead = float(lead)
         self.n = nominal.n
         self.model = derive_dynamics(self.n).numeric(nominal)
         self.gain = np.broadcast_to(np.asarray(gain, dtype=float), (self.n,)).copy()
-        self.use_model = bool(use_model)
+        self.use_model = {"constant": 2}.get(use_model, None) if isinstance(use_model, str) else int(use_model)
+        if self.use_model not in (0, 1, 2):
+            raise ValueError(f"use_model must be 0, 1, 2 (True, False, 'constant'), got {use_model!r}")
+        q0 = np.broadcast_to(np.asarray(1.0 if model_q is None else model_q, dtype=float), (self.n,))
+        self.B0 = np.linalg.inv(self.model.H(q0)) if self.use_model == 2 else None
         self.reset()
 
     def reset(self) -> None:
@@ -61,8 +69,10 @@ class _Base:
 
     def f0(self, q, qd, tau) -> np.ndarray:
         """The nominal acceleration (0 without the model)."""
-        if not self.use_model:
+        if self.use_model == 0:
             return np.zeros(self.n)
+        if self.use_model == 2:
+            return self.B0 @ np.asarray(tau, dtype=float)
         return self.model.forward_dynamics(q, qd, tau)
 
     def estimate(self, q_meas, tau_applied, dt: float):
@@ -132,12 +142,12 @@ class Differencing:
         return y, v, a
 
 
-def reference_estimator(name: str, nominal: PlanarChain, gain, use_model: bool = True, lead: float = 1.0):
+def reference_estimator(name: str, nominal: PlanarChain, gain, use_model=True, lead: float = 1.0, model_q=None):
     """The reference of estimator ``name`` (``eso``, ``red``; ``diff`` for :class:`Differencing`)."""
     if name == "eso":
-        return EsoReference(nominal, gain, use_model, lead)
+        return EsoReference(nominal, gain, use_model, lead, model_q)
     if name == "red":
-        return RedReference(nominal, gain, use_model)
+        return RedReference(nominal, gain, use_model, 1.0, model_q)
     if name == "diff":
         return Differencing(nominal.n)
     raise ValueError(f"unknown estimator {name!r} (known: eso, red, diff)")

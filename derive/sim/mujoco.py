@@ -239,7 +239,8 @@ def c_estimator(lib, robot: RobotSpec, sensor: SensorModel | None = None, method
     est = lib.estimator(p)
     gain_name, unit = ("omega", "rad/s") if method == "eso" else ("lipschitz", "rad/s^3")
     gains = ", ".join(f"{x:g}" for x in getattr(p, gain_name))
-    model = "model-based" if int(p.use_model) else "kinematic"
+    at = ", ".join(f"{x:g}" for x in p.model_q)
+    model = {0: "kinematic", 1: "model-based", 2: f"constant model B0 at [{at}]"}.get(int(p.use_model), "?")
     return est, f"{method} ({model}, {gain_name} = [{gains}] {unit}; smc{n}_estimate of the controller's library)"
 
 

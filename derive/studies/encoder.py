@@ -64,19 +64,27 @@ def estimator_fields(
     spec = SensorSpec(counts_per_rev=counts, rate_hz=float(rate_hz), delay_samples=int(delay), estimator=name)
     if table is not None:
         spec = dataclasses.replace(
-            spec, use_model=table.use_model, lead=table.lead, gains=table.gains if table.estimator == name else None
+            spec,
+            use_model=table.use_model,
+            model_q=table.model_q,
+            lead=table.lead,
+            gains=table.gains if table.estimator == name else None,
         )
     if "use_model" in overrides:
-        spec = dataclasses.replace(spec, use_model=bool(overrides["use_model"]))
+        um = overrides["use_model"]
+        um = um if isinstance(um, (bool, str)) else {0: False, 1: True, 2: "constant"}[int(um)]
+        spec = dataclasses.replace(spec, use_model=um)
     if spec.gains is None:
         spec, _ = design_estimator(spec, alpha)
     fields = {
         "method": name,
         ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
-        "use_model": int(spec.use_model),
+        "use_model": spec.use_model_code,
+        "model_q": list(spec.model_angles(n)),
         "lead": spec.lead,
     }
     fields.update(overrides)
+    fields["use_model"] = spec.use_model_code  # the C field's code for True, False, "constant"
     return fields
 
 

@@ -197,9 +197,73 @@ def _markdown(data: dict) -> str:
                         cells.append(_fmt(get(m["metrics"]["joints"][k])))
                 lines.append(f"| {name} | {k + 1} | " + " | ".join(cells) + " |")
         lines.append("")
+        if block.get("encoder"):
+            lines += _encoder_markdown(block["encoder"], n, block["W"])
     lines += ["## What reproduces and what does not", ""] + [f"- {s}" for s in data["findings"]] + [""]
     lines += ["Figures: " + ", ".join(f"`{f}`" for f in data["figures"]), ""]
     return "\n".join(lines)
+
+
+def encoder_rows(robot: RobotSpec, W, case: Case, T: float = 10.0, dt: float = 1e-3) -> list:
+    """The encoder-only rows of the report: the generated C controller (dsmc, the robot's
+    reading) sampled at ``dt`` with a zero-order hold on the MuJoCo engine (the robot's
+    [actual] chain as the plant), once with ideal sensors and then with q only from an encoder
+    (the robot's [sensors] counts, else 16 and 12 bits) through the generated default
+    estimator (``smcN_estimate``, design's gains) and through backward differencing; per row
+    the steady max |e| (second half of the run), the settling time into ±0.005 rad and the
+    torque chatter (RMS of the torque change per sample) as a ratio to the ideal-sensor run's."""
+    from ..model.sensors import DEFAULT_ESTIMATOR
+    from .encoder import chatter, run_encoder, steady_max_error
+
+    sens = robot.sensors
+    counts = [tuple(sens.counts_per_rev)] if sens is not None else [(65536.0,) * robot.n, (4096.0,) * robot.n]
+    delay = sens.delay_samples if sens is not None else 0
+    est = sens.estimator if sens is not None else DEFAULT_ESTIMATOR
+    runs = [("ideal sensors", None, None, 0)]
+    for c in counts:
+        runs += [(f"encoder, {est}", c, est, delay), ("encoder, differencing", c, None, delay)]
+    rows, ideal = [], None
+    for label, c, e, d in runs:
+        res = run_encoder(
+            robot, W=list(W), counts_per_rev=None if c is None else list(c), delay=d, estimator=e, T=T, dt=dt, case=case
+        )
+        m = case_metrics(res, case)
+        ch = chatter(res)
+        ideal = ch if ideal is None else ideal
+        rows.append(
+            {
+                "sensing": label,
+                "counts_per_rev": None if c is None else list(c),
+                "delay_samples": d,
+                "steady_max_abs_e_rad": steady_max_error(res, case).tolist(),
+                "settling_abs_0.005rad_s": [j["settling_time_s"]["abs_0.005rad"] for j in m["joints"]],
+                "chatter_over_ideal": (ch / np.where(ideal > 0, ideal, np.nan)).tolist(),
+            }
+        )
+    return rows
+
+
+def _encoder_markdown(rows: list, n: int, W) -> list:
+    lines = [
+        f"### Encoder-only sensing, W = {list(W)}",
+        "",
+        "The generated C controller (dsmc) sampled at 1 kHz with a zero-order hold, the plant in MuJoCo "
+        "(the actual chain); q, q', q'' from ideal sensors, or q only from an encoder (floor of q over one "
+        "count) through the generated estimator (`smcN_estimate`) or backward differencing. Steady state: "
+        "the second half of the run; chatter: RMS of the torque change per sample over the ideal-sensor run's.",
+        "",
+        "| sensing | counts/rev | delay | joint | steady max \\|e\\| [rad] | settling ±0.005 rad [s] "
+        "| chatter / ideal |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        c = "–" if r["counts_per_rev"] is None else ", ".join(f"{x:g}" for x in r["counts_per_rev"])
+        for k in range(n):
+            lines.append(
+                f"| {r['sensing']} | {c} | {r['delay_samples']} | {k + 1} | {_fmt(r['steady_max_abs_e_rad'][k])} | "
+                f"{_fmt(r['settling_abs_0.005rad_s'][k])} | {_fmt(r['chatter_over_ideal'][k])} |"
+            )
+    return lines + [""]
 
 
 def _ideal_settling(case: Case, alpha, dt: float, T: float, t0: float) -> dict:
@@ -268,8 +332,10 @@ def write_paper_report(
     T: float = 10.0,
     t0: float = 0.0,
     engine: str = "c",
+    encoder: bool = False,
 ) -> Path:
-    """Run the case and write the report folder atomically; returns its path."""
+    """Run the case and write the report folder atomically; returns its path.  ``encoder``:
+    also the encoder-only section (:func:`encoder_rows`, on MuJoCo) for every W."""
     out_dir = Path(out_dir)
     case = Case.paper(robot.n)
     alpha = list(robot.controller.alpha)
@@ -303,6 +369,8 @@ def write_paper_report(
                     "invariance_max_abs_e_dev_rad": _invariance(res, case, alpha),
                 }
                 res.to_csv(tmp / f"run_{tag}_{lab}.csv")
+            if encoder:
+                block["encoder"] = encoder_rows(robot, W, case, T=T)
             data["runs"].append(block)
             data["figures"] += _figures(runs, case, alpha, tag, W, tmp, data["plant"])
         data["ideal_sliding_settling_s"] = _ideal_settling(case, alpha, dt, T, t0)

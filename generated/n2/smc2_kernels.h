@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 0d400e379359b812fc9d9c7fe5c4fabe4a394f6540c541732133444c93199c78 */
+ * inputs sha256: 9da4da277a2e4595c8d58fbaecdef5d4c208f6bd03a579529b7d00ecb75fc3f6 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -66,6 +66,12 @@
 #define SMC2_REG_IN_QDD 2
 #define SMC2_REG_IN_P 3
 #define SMC2_REG_OUT_Y 0
+#define SMC2_ESTQ_N_IN 2
+#define SMC2_ESTQ_N_OUT 2
+#define SMC2_ESTQ_IN_PK 0
+#define SMC2_ESTQ_IN_QS 1
+#define SMC2_ESTQ_OUT_B0 0
+#define SMC2_ESTQ_OUT_DMIN 1
 #define SMC2_ESTG_N_IN 2
 #define SMC2_ESTG_N_OUT 1
 #define SMC2_ESTG_IN_DT 0
@@ -82,6 +88,17 @@
 #define SMC2_EST_OUT_X_NEXT 0
 #define SMC2_EST_OUT_OUT 1
 #define SMC2_EST_OUT_DMIN 2
+#define SMC2_ESTB_N_IN 7
+#define SMC2_ESTB_N_OUT 2
+#define SMC2_ESTB_IN_X 0
+#define SMC2_ESTB_IN_Y 1
+#define SMC2_ESTB_IN_TAU 2
+#define SMC2_ESTB_IN_DT 3
+#define SMC2_ESTB_IN_PK 4
+#define SMC2_ESTB_IN_KG 5
+#define SMC2_ESTB_IN_B0 6
+#define SMC2_ESTB_OUT_X_NEXT 0
+#define SMC2_ESTB_OUT_OUT 1
 #define SMC2_REG2_N_IN 5
 #define SMC2_REG2_N_OUT 1
 #define SMC2_REG2_IN_Q 0
@@ -569,6 +586,24 @@ int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define smc2_k_regressor_SZ_RES 1
 #define smc2_k_regressor_SZ_IW 0
 #define smc2_k_regressor_SZ_W 0
+int smc2_k_estimator_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimator_b0_checkout(void);
+void smc2_k_estimator_b0_release(int mem);
+void smc2_k_estimator_b0_incref(void);
+void smc2_k_estimator_b0_decref(void);
+casadi_int smc2_k_estimator_b0_n_in(void);
+casadi_int smc2_k_estimator_b0_n_out(void);
+casadi_real smc2_k_estimator_b0_default_in(casadi_int i);
+const char* smc2_k_estimator_b0_name_in(casadi_int i);
+const char* smc2_k_estimator_b0_name_out(casadi_int i);
+const casadi_int* smc2_k_estimator_b0_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimator_b0_sparsity_out(casadi_int i);
+int smc2_k_estimator_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimator_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimator_b0_SZ_ARG 2
+#define smc2_k_estimator_b0_SZ_RES 2
+#define smc2_k_estimator_b0_SZ_IW 0
+#define smc2_k_estimator_b0_SZ_W 0
 int smc2_k_estimator_gains_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_estimator_gains_eso_checkout(void);
 void smc2_k_estimator_gains_eso_release(int mem);
@@ -605,6 +640,24 @@ int smc2_k_estimate_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_estimate_eso_SZ_RES 3
 #define smc2_k_estimate_eso_SZ_IW 0
 #define smc2_k_estimate_eso_SZ_W 0
+int smc2_k_estimate_eso_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_eso_b0_checkout(void);
+void smc2_k_estimate_eso_b0_release(int mem);
+void smc2_k_estimate_eso_b0_incref(void);
+void smc2_k_estimate_eso_b0_decref(void);
+casadi_int smc2_k_estimate_eso_b0_n_in(void);
+casadi_int smc2_k_estimate_eso_b0_n_out(void);
+casadi_real smc2_k_estimate_eso_b0_default_in(casadi_int i);
+const char* smc2_k_estimate_eso_b0_name_in(casadi_int i);
+const char* smc2_k_estimate_eso_b0_name_out(casadi_int i);
+const casadi_int* smc2_k_estimate_eso_b0_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimate_eso_b0_sparsity_out(casadi_int i);
+int smc2_k_estimate_eso_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_eso_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimate_eso_b0_SZ_ARG 7
+#define smc2_k_estimate_eso_b0_SZ_RES 2
+#define smc2_k_estimate_eso_b0_SZ_IW 0
+#define smc2_k_estimate_eso_b0_SZ_W 0
 int smc2_k_estimator_gains_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_estimator_gains_red_checkout(void);
 void smc2_k_estimator_gains_red_release(int mem);
@@ -641,6 +694,24 @@ int smc2_k_estimate_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_estimate_red_SZ_RES 3
 #define smc2_k_estimate_red_SZ_IW 0
 #define smc2_k_estimate_red_SZ_W 0
+int smc2_k_estimate_red_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_red_b0_checkout(void);
+void smc2_k_estimate_red_b0_release(int mem);
+void smc2_k_estimate_red_b0_incref(void);
+void smc2_k_estimate_red_b0_decref(void);
+casadi_int smc2_k_estimate_red_b0_n_in(void);
+casadi_int smc2_k_estimate_red_b0_n_out(void);
+casadi_real smc2_k_estimate_red_b0_default_in(casadi_int i);
+const char* smc2_k_estimate_red_b0_name_in(casadi_int i);
+const char* smc2_k_estimate_red_b0_name_out(casadi_int i);
+const casadi_int* smc2_k_estimate_red_b0_sparsity_in(casadi_int i);
+const casadi_int* smc2_k_estimate_red_b0_sparsity_out(casadi_int i);
+int smc2_k_estimate_red_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_red_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define smc2_k_estimate_red_b0_SZ_ARG 7
+#define smc2_k_estimate_red_b0_SZ_RES 2
+#define smc2_k_estimate_red_b0_SZ_IW 0
+#define smc2_k_estimate_red_b0_SZ_W 0
 int smc2_k_regressor2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_regressor2_checkout(void);
 void smc2_k_regressor2_release(int mem);

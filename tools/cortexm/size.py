@@ -18,6 +18,12 @@ prints .text/.data/.bss of
   ``runtime_c/cortexm/hand_ctrl.c`` instead (closed form at n = 2, recursive Newton-Euler
   otherwise; the same law and checks; compiled with the same flags).
 
+Where the library has the estimator and ``qemu-system-arm`` is installed, it also runs the QEMU
+firmware of ``make qemu`` (the paper case, ``runtime_c/cortexm/firmware_main.c``, which calls
+``smcN_estimate`` with the default params beside ``smcN_step`` at every sample) and prints the
+instructions per call (-icount; instructions, not cycles) of the step, the estimate and both,
+with the ratio (estimate + step) / step (issue 20's target: <= 1.5x).
+
 The step-only firmware must link no simulation kernel (``smcN_k_sim_*``): exit status 1 if it
 does.  Exit status 2 when a tool is missing or a build fails.  Writes OUT/size.json.
 """
@@ -31,11 +37,51 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fwtools as F  # noqa: E402
 
+#: (estimate + step) / step, instructions per call on the Cortex-M4F (issue 20)
+ESTIMATE_TARGET = 1.5
+
+
+def instructions(gen: Path, n: int, out: Path) -> dict:
+    """Instructions per call of smcN_step and smcN_estimate under QEMU (the firmware of
+    ``make qemu``); {} without qemu-system-arm or without the estimator."""
+    if F.missing_tools((F.QEMU,)) or "estimator_setup" not in (Path(gen) / f"smc{n}.h").read_text():
+        return {}
+    tb = F.build_target(gen, n, out / "qemu")
+    run = F.run_qemu(tb.elf)
+    ins = run.instructions
+    step, est = ins.get(f"smc{n}_step", {}), ins.get(f"smc{n}_estimate", {})
+    if not step.get("mean") or not est.get("mean"):
+        raise F.FirmwareError(f"the QEMU run gave no instruction counts of smc{n}_step / smc{n}_estimate")
+    return {
+        "step": step,
+        "estimate": est,
+        "both_mean": step["mean"] + est["mean"],
+        "ratio": (step["mean"] + est["mean"]) / step["mean"],
+        "target": ESTIMATE_TARGET,
+    }
+
+
+def instruction_lines(r: dict) -> list:
+    """The instruction counts of measure()'s result as lines (none without them)."""
+    ins, n = r.get("instructions"), r["n"]
+    if not ins:
+        return []
+    st, es = ins["step"], ins["estimate"]
+    return [
+        "instructions per call on the Cortex-M4F (QEMU -icount, the paper case of make qemu; instructions, "
+        "not cycles), min / mean / max:",
+        f"  smc{n}_step      {st['min']:.0f} / {st['mean']:.1f} / {st['max']:.0f}",
+        f"  smc{n}_estimate  {es['min']:.0f} / {es['mean']:.1f} / {es['max']:.0f}  (default params)",
+        f"  estimate + step {ins['both_mean']:.1f} = {ins['ratio']:.2f}x the step alone "
+        f"(target <= {ins['target']}x: {'met' if ins['ratio'] <= ins['target'] else 'NOT met'})",
+    ]
+
 
 def measure(gen: Path, n: int, out: Path) -> dict:
     """Sizes of the library objects and of the two linked firmwares (see the module docstring)."""
     objs = F.compile_library(gen, n, out)
     return {
+        "instructions": instructions(gen, n, out),
         "n": n,
         "objects": F.sizes(objs),
         "step": F.link_size_firmware(gen, n, objs, out, with_sim=False),
@@ -119,6 +165,12 @@ def summary(paths) -> str:
         if "step_est" in r:
             e = r["step_est"]["library"]
             line += f"; with the estimator {e['text']:,} B .text (+{e['text'] - lib['text']:,} B)"
+        ins = r.get("instructions")
+        if ins:
+            line += (
+                f"; instructions step {ins['step']['mean']:.0f}, estimate {ins['estimate']['mean']:.0f}, "
+                f"both {ins['ratio']:.2f}x the step"
+            )
         st = r.get("stack_worst", {}).get("functions", {})
         if st:
             n = r["n"]
@@ -162,6 +214,8 @@ def main(argv=None) -> int:
     sim = [k for k in r["step"]["kernels"] if k.startswith(f"smc{n}_k_sim_")]
     print(f"kernels linked by setup + step: {', '.join(r['step']['kernels'])}")
     print(stack_table(r))
+    for line in instruction_lines(r):
+        print(line)
     F.dump_json(r, args.out / "size.json")
     print(f"wrote {args.out / 'size.json'}")
     if sim:
