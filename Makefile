@@ -77,9 +77,10 @@ simulate: $(STAMP)
 	$(BIN)/smcgen simulate --engine c $(if $(LAW),--law '$(LAW)') $(if $(ROBOT),--robot '$(ROBOT)' --n '$(N)',$(if $(filter-out 2,$(N)),--n '$(N)',--robot robots/paper_2link.toml)) --out build/simulate_n$(N).csv
 endif
 
-# the paper's case study report -> reports/paper_case/ (W=w1,w2 adds a user-given W)
+# the paper's case study report -> reports/paper_case/ (W=w1,w2 adds a user-given W; ENCODER=1 the
+# encoder-only section on MuJoCo)
 paper: $(STAMP)
-	$(BIN)/smcgen paper $(if $(W),--W '$(W)') --out reports/paper_case
+	$(BIN)/smcgen paper $(if $(W),--W '$(W)') $(if $(ENCODER),--encoder) --out reports/paper_case
 
 # the controller family side by side -> reports/compare/
 compare: $(STAMP)

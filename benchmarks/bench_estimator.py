@@ -171,6 +171,11 @@ def main(argv=None) -> int:
         + ", ".join(f"{k} {v:.3g}" for k, v in score.items())
         + f"; best: {best}"
     )
+    if best != d:
+        print(
+            f"the default is '{d}', not the most accurate: it meets the targets above at a fraction of the "
+            "Cortex-M4F instructions of the full model (make size; docs/estimator.md)"
+        )
     if args.spread:
         print(f"spread: '{d}' with W scaled by f (16 and 12 bits, no delay):")
         for bits, bound in ((16, 3e-3), (12, 1.5e-2)):
