@@ -211,3 +211,28 @@ def test_cost_campaign_covers_every_branch(n, tmp_path_factory):
     for fn in ("forward_dynamics", "inverse_dynamics"):
         c = t.costs[f"smc{n}_{fn} plant"]
         assert c["calls"] == 100 and 0 < c["min"] <= c["max"]
+
+
+@pytest.mark.parametrize("n", NS)
+def test_estimate_counted_beside_the_step(n, tmp_path_factory):
+    """The QEMU run counts smcN_estimate (the default params: the constant model) at every sample
+    beside smcN_step, and make size's lines (tools/cortexm/size.py) state step, estimate and
+    their ratio from those counts; the estimator's firmware keeps the constant-model kernel."""
+    import size as S
+
+    c = _case(n, tmp_path_factory)
+    t = c["target"]
+    est, step = t.instructions[f"smc{n}_estimate"], t.instructions[f"smc{n}_step"]
+    assert 0 < est["min"] <= est["mean"] <= est["max"] and est["calls"] > 9000, est
+    ins = {
+        "step": step,
+        "estimate": est,
+        "both_mean": step["mean"] + est["mean"],
+        "ratio": (step["mean"] + est["mean"]) / step["mean"],
+        "target": S.ESTIMATE_TARGET,
+    }
+    lines = S.instruction_lines({"n": n, "instructions": ins})
+    assert f"smc{n}_estimate  {est['min']:.0f} / {est['mean']:.1f}" in lines[2]
+    assert f"{ins['ratio']:.2f}x the step alone" in lines[3]
+    fw = F.link_size_firmware(c["gen"], n, c["build"].lib_objects, c["base"], with_sim=False, with_estimator=True)
+    assert f"smc{n}_k_estimate_eso_b0" in fw["kernels"] and f"smc{n}_k_estimator_b0" in fw["kernels"], fw["kernels"]
