@@ -185,6 +185,18 @@ def design_estimator(sensors, alpha) -> tuple:
     else:
         gains = tuple(float(L_AT_OMEGA_16BIT * (w / OMEGA_16BIT) ** 3) for w in omega)
         lines.append(f"  red gains (L = 50 (omega / 100)^3, rad/s^3) = [{', '.join(f'{g:.4g}' for g in gains)}]")
+    um = sensors.use_model
+    lines.append(
+        "  known acceleration: "
+        + (
+            f"f0 = B0 tau, B0 = H0^-1 at model_q = [{', '.join(f'{x:g}' for x in sensors.model_angles())}] rad "
+            '(use_model = "constant": no trigonometry per sample; set model_q inside the arm\'s working region)'
+            if um == "constant"
+            else "the nominal forward dynamics (use_model = true)"
+            if um is True
+            else "none, kinematic (use_model = false)"
+        )
+    )
     if sensors.delay_samples:
         lines.append(
             f"  the {sensors.delay_samples}-sample delay is not compensated: the benchmark's 16-bit "

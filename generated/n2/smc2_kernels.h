@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 9da4da277a2e4595c8d58fbaecdef5d4c208f6bd03a579529b7d00ecb75fc3f6 */
+ * inputs sha256: d5c4459f4143b30ab48fbd8b93e60089bb6344726a8e6b6bfdbb1ca902f256bd */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
