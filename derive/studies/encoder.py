@@ -64,19 +64,27 @@ def estimator_fields(
     spec = SensorSpec(counts_per_rev=counts, rate_hz=float(rate_hz), delay_samples=int(delay), estimator=name)
     if table is not None:
         spec = dataclasses.replace(
-            spec, use_model=table.use_model, lead=table.lead, gains=table.gains if table.estimator == name else None
+            spec,
+            use_model=table.use_model,
+            model_q=table.model_q,
+            lead=table.lead,
+            gains=table.gains if table.estimator == name else None,
         )
     if "use_model" in overrides:
-        spec = dataclasses.replace(spec, use_model=bool(overrides["use_model"]))
+        um = overrides["use_model"]
+        um = um if isinstance(um, (bool, str)) else {0: False, 1: True, 2: "constant"}[int(um)]
+        spec = dataclasses.replace(spec, use_model=um)
     if spec.gains is None:
         spec, _ = design_estimator(spec, alpha)
     fields = {
         "method": name,
         ("omega" if name == "eso" else "lipschitz"): list(spec.gains),
-        "use_model": int(spec.use_model),
+        "use_model": spec.use_model_code,
+        "model_q": list(spec.model_angles(n)),
         "lead": spec.lead,
     }
     fields.update(overrides)
+    fields["use_model"] = spec.use_model_code  # the C field's code for True, False, "constant"
     return fields
 
 
@@ -177,6 +185,18 @@ def design_estimator(sensors, alpha) -> tuple:
     else:
         gains = tuple(float(L_AT_OMEGA_16BIT * (w / OMEGA_16BIT) ** 3) for w in omega)
         lines.append(f"  red gains (L = 50 (omega / 100)^3, rad/s^3) = [{', '.join(f'{g:.4g}' for g in gains)}]")
+    um = sensors.use_model
+    lines.append(
+        "  known acceleration: "
+        + (
+            f"f0 = B0 tau, B0 = H0^-1 at model_q = [{', '.join(f'{x:g}' for x in sensors.model_angles())}] rad "
+            '(use_model = "constant": no trigonometry per sample; set model_q inside the arm\'s working region)'
+            if um == "constant"
+            else "the nominal forward dynamics (use_model = true)"
+            if um is True
+            else "none, kinematic (use_model = false)"
+        )
+    )
     if sensors.delay_samples:
         lines.append(
             f"  the {sensors.delay_samples}-sample delay is not compensated: the benchmark's 16-bit "
