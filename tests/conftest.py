@@ -306,10 +306,20 @@ def rounded(x, precision: str) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 # distribution over xdist workers (make test: --dist loadgroup)
 # ---------------------------------------------------------------------------------------
+HEAVY_MARKS = ("slow", "fuzz", "cross", "mujoco")
+
+
 def pytest_collection_modifyitems(config, items):
     """Keep on one worker the tests of a module that share a module- or class-scoped fixture
     (a build, a report, a study: made once per worker that runs them), and let every other test
-    go to whichever worker is free, so that no worker is left with one long file at the end."""
+    go to whichever worker is free, so that no worker is left with one long file at the end.
+
+    The modules that hold a test marked slow, fuzz, cross or mujoco run first (in collection
+    order otherwise): the long pieces are handed out while the short ones can still fill the
+    gaps, so both workers finish close together."""
+    heavy = {item.nodeid.split("::", 1)[0] for item in items if any(item.get_closest_marker(m) for m in HEAVY_MARKS)}
+    order = {id(item): k for k, item in enumerate(items)}
+    items.sort(key=lambda item: (item.nodeid.split("::", 1)[0] not in heavy, order[id(item)]))
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
