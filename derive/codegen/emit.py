@@ -350,10 +350,10 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
     def row(off, count, size, pos, rule, block):
         return {"off": off, "count": count, "size": size, "pos": pos, "rule": rule, "block": block}
 
-    def rows(base):
+    def rows(struct, member):
         valid, fold, pos = [], [], 0
         for f in chain_fields:
-            off = f"{base}offsetof({P}chain, {f['name']})"
+            off = f"offsetof({struct}, {member}{f['name']})"
             if f["folded"]:
                 rule = f"CHK_FOLDED + {defaults.index(f['default'])}"
                 fold.append(row(off, f["count"], f["size"], pos, rule, "chain"))
@@ -362,8 +362,8 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
             pos += f["size"]
         return valid, fold
 
-    cv, cf = rows("")
-    pv, pf = rows(f"offsetof({P}params, model) + ")
+    cv, cf = rows(f"{P}chain", "")
+    pv, pf = rows(f"{P}params", "model.")
     gains = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, k * n, r, "gains") for k, (g, r) in enumerate(_GAIN_CHECKS)]
     off = [
         row(f"offsetof({P}params, {g})", f"{PU}NQ", n, _GAIN_POS[g] * n, "CHK_ZERO", "gains")
@@ -946,9 +946,15 @@ def render(p: Plan) -> dict:
         kc, kh = _casadi_sources(p, Path(tmp))
     files[f"{cfg.stem}_kernels.c"] = kc
     files[f"{cfg.stem}_kernels.h"] = kh
+    # the work-array sizes as CasADi's emitter wrote them (*_SZ_*), for the wrappers of smcN.c
+    sizes: dict = {}
+    for m in re.finditer(r"^#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", kh, flags=re.M):
+        sizes.setdefault(m.group(1), {})[m.group(2).lower()] = int(m.group(3))
+    kernels = [dict(k, sz=sizes.get(k["name"], {})) for k in p.context["kernels"]]
     for out_name, tpl in _TEMPLATED:
         name = out_name.format(p=cfg.stem)
         ctx = dict(p.context)
+        ctx["kernels"] = kernels
         ctx["banner"] = banner(p.context["version"], p.context["input_hash"], f"{name}", p.context["regen"])
         ctx["banner_hash"] = "\n".join(
             "# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip() for ln in ctx["banner"].splitlines()

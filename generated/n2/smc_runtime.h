@@ -53,10 +53,13 @@ typedef double smc_real;
 #endif
 
 /* Length of a work array whose CasADi size macro may be 0 (C has no empty arrays). */
-#define SMC_WORK_LEN(sz) ((sz) > 0 ? (sz) : 1)
+#define SMC_WORK_LEN(sz) ((((sz) > 0)) ? (sz) : 1)
 
-/* Status codes: 0 is success, errors count up from 1 (see smc_status_str). */
-typedef enum {
+/* Status codes: 0 is success, errors count up from 1 (see smc_status_str).  The constants of
+ * this and the enumerations below are of an anonymous enum, so that they are plain int
+ * constants (MISRA C:2012 Appendix D: essentially signed) and compare with the int that every
+ * function returns and params holds; the type names are int for the same reason. */
+enum {
     SMC_OK = 0,
     SMC_E_NULL = 1,          /* a required pointer argument is NULL */
     SMC_E_DT = 2,            /* dt is not finite or not > 0 */
@@ -70,34 +73,38 @@ typedef enum {
     SMC_E_SPECIALIZED = 10,  /* params.model is not the model baked in (--specialize) */
     SMC_E_FOLDED = 11,       /* a chain field folded into constants at generation is not its default */
     SMC_E_JUMP = 12          /* an encoder angle moved further in one sample than the speed limit allows */
-} smc_status;
+};
+typedef int smc_status;
 
 #define SMC_STATUS_COUNT 13
 
 /* Control laws (params.law). */
-typedef enum {
+enum {
     SMC_LAW_DSMC = 0,        /* dynamic sliding mode (paper eqs. 13-15); reading in params.switching */
     SMC_LAW_SMC_SGN = 1,     /* conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S) */
     SMC_LAW_SMC_SAT = 2,     /* the same with a boundary layer sat(S / phi) */
     SMC_LAW_SMC_TANH = 3,    /* the same with tanh(S / phi) */
     SMC_LAW_CT = 4,          /* computed torque alone (tau_sw = 0) */
     SMC_LAW_STA = 5          /* super-twisting on S = e' + c e: k1 in kv, k2 in w, k3 in kp (docs/laws.md) */
-} smc_law;
+};
+typedef int smc_law;
 
 #define SMC_LAW_COUNT 6
 
 /* Switching readings of the paper's tau_sw (smcgen's docs/conventions.md). */
-typedef enum {
+enum {
     SMC_SWITCHING_LYAPUNOV = 0,      /* tau_sw = -H0(q) z,  z' = sgn(S) W        */
     SMC_SWITCHING_PAPER_LITERAL = 1, /* tau_sw = -z,        z' = sgn(S) (H0(q) W) */
     SMC_SWITCHING_STEP3 = 2          /* tau_sw = -z,        z' = H0(q) (sgn(S) W) */
-} smc_switching;
+};
+typedef int smc_switching;
 
 /* State estimators (smcN_estimator_params.method; smcN_estimate, docs/estimator.md). */
-typedef enum {
+enum {
     SMC_ESTIMATOR_ESO = 0,   /* extended-state observer on the nominal model, exact discrete poles */
     SMC_ESTIMATOR_RED = 1    /* Levant's robust exact differentiator (order 2) on the nominal model */
-} smc_estimator_method;
+};
+typedef int smc_estimator_method;
 
 /* Text of a status code, for logs; never NULL. */
 const char *smc_status_str(int status);
