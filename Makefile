@@ -3,7 +3,7 @@
 #   make test             run the whole test suite (make test-fast: without the slow, cross and fuzz tests)
 #   make bench            derivation and generated-code benchmarks
 #   make simulate | paper | compare | sampled | montecarlo     closed loop and reports (README)
-#   make size | qemu | target-report | fuzz                    Cortex-M4F size, QEMU run, fuzzing
+#   make size | stack-record | qemu | target-report | fuzz     Cortex-M4F size and stack, QEMU run, fuzzing
 #   make misra                                                 MISRA C:2012 (cppcheck addon), docs/misra.md
 SHELL  := /bin/bash
 PYTHON ?= python3
@@ -71,6 +71,14 @@ size: $(STAMP)
 	$(foreach n,$(SIZE_N),$(BIN)/smcgen generate --n '$(n)' $(GEN_OPTS) $(SIZE_OPTS) --out build/size/gen && \
 	  $(BIN)/python tools/cortexm/size.py --gen build/size/gen/n$(n) --n '$(n)' --out build/size/n$(n) && ) true
 	$(BIN)/python tools/cortexm/size.py --summary $(foreach n,$(SIZE_N),build/size/n$(n)/size.json)
+
+# the worst-case stack of generated/nN's API on the Cortex-M4F, recorded for exactly its C in
+# derive/codegen/stack_record.json, then generated/nN regenerated so that its README prints it
+# (tests/test_stack.py recomputes it and compares)
+.PHONY: stack-record
+stack-record: $(STAMP)
+	$(BIN)/python tools/cortexm/size.py --gen generated/n$(N) --n '$(N)' --out build/stack/n$(N) --record
+	$(BIN)/smcgen generate --n '$(N)' --out generated
 
 # the paper case (or N links) in closed loop with the compiled C library -> build/
 simulate: $(STAMP)

@@ -54,13 +54,13 @@ MUTANTS = {
         "SMC_OK from adaptive_setup for invalid params",
     ),
     "safe-torque-zero": (
-        "tau_out[i] = (ctrl && isfinite(ctrl->tau[i])) ? ctrl->tau[i] : SMC_LIT(0.0);",
+        "tau_out[i] = ((ctrl != NULL) && (isfinite(ctrl->tau[i]) != 0)) ? ctrl->tau[i] : SMC_LIT(0.0);",
         "tau_out[i] = SMC_LIT(0.0);",
         "error without the safe torque in tau_out",
     ),
     "no-dt-check": (
-        "    if (st == SMC_OK && !(isfinite(dt) && dt > SMC_LIT(0.0))) {",
-        "    if (st == SMC_OK && !isfinite(dt)) {",
+        "not finite */\n    }\n    if ((st == SMC_OK) && !((isfinite(dt) != 0) && (dt > SMC_LIT(0.0)))) {",
+        "not finite */\n    }\n    if ((st == SMC_OK) && (isfinite(dt) == 0)) {",
         "SMC_OK for a dt that is not finite and > 0",
     ),
 }

@@ -4,7 +4,11 @@ On hand-made C files with a known call graph the analysis must return the sum of
 frames along the deepest path, follow a call through a function pointer to the largest
 address-taken function, count newlib's frames, and refuse recursion and dynamic frames.  On
 the generated library (every law compiled in) every exported API function gets a figure that
-equals the sum of the frames on its reported path, and nothing is unbounded.
+equals the sum of the frames on its reported path, and nothing is unbounded; those figures are
+the ones recorded for generated/n2's C (derive/codegen/stack_record.json, ``make stack-record``)
+and printed in its README, so a change of the code or the compiler that moves them fails here
+until it is recorded again.  The record's key ignores the generator's input hash but no byte
+of the code.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ sys.path.insert(0, str(REPO / "tools" / "cortexm"))
 
 import fwtools as F
 import stack as S
+
+from derive.codegen import stack_record
 
 GRAPH_C = r"""
 typedef int (*fp)(int);
@@ -119,6 +125,26 @@ def test_generated_library_bounds(tmp_path):
     # the step evaluates sin/cos: newlib's argument reduction is on its worst path
     assert fns["smc2_step"]["bytes"] > fns["smc2_step"]["library_bytes"]
     assert fns["smc2_sim_step"]["bytes"] > fns["smc2_step"]["bytes"]
+    # the figures printed last (make stack-record N=2): recorded for this C and in the README
+    entry = stack_record.load().get(stack_record.digest_of_folder(gen))
+    assert entry is not None, "no stack figure recorded for generated/n2's C: run make stack-record N=2"
+    exported = {k: v["bytes"] for k, v in fns.items() if k in entry["functions"]}
+    assert exported == entry["functions"]
+    assert set(entry["functions"]) >= {f"smc2_{name}" for name in api}
+    readme = (gen / "README.md").read_text()
+    assert entry["toolchain"] in readme
+    for k, v in entry["functions"].items():
+        assert f"  - `{k}` {v}\n" in readme, k
+
+
+def test_stack_record_key():
+    """The record's key changes with any byte of the C, not with the generator's input hash."""
+    files = {"smc2.c": "/* inputs sha256 " + "a" * 64 + " */\nint x;\n", "smc2.h": "int y;\n", "README.md": "r"}
+    key = stack_record.digest(files)
+    assert stack_record.digest({**files, "smc2.c": files["smc2.c"].replace("a" * 64, "b" * 64)}) == key
+    assert stack_record.digest({**files, "README.md": "other"}) == key
+    assert stack_record.digest({**files, "smc2.c": files["smc2.c"].replace("int x", "int z")}) != key
+    assert stack_record.digest({**files, "smc2.h": "int y ;\n"}) != key
 
 
 @pytest.mark.parametrize("header, hidden", [("int f(int (*cb)(int), int x);", 1), ("int f(int x);", 0)])

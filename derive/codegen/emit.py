@@ -39,7 +39,7 @@ from ..model.chain import (
 )
 from ..model.dynamics import derive_dynamics
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
-from . import laws_adaptive
+from . import laws_adaptive, stack_record
 from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .estimator import ESTIMATORS, estimator_context, estimator_kernels
 from .limits import MAX_N
@@ -898,7 +898,7 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     h_text = sanitize_casadi_c(h_text, cfg.prefix)
     c_text = (
         banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.", p.context["regen"])
-        + '\n#include "smc_runtime.h"\n#include <math.h>\n'
+        + f'\n#include "smc_runtime.h"\n#include "{name}.h"\n#include <math.h>\n'
         + c_text
     )
     guard = f"{cfg.prefix.upper()}KERNELS_H"
@@ -951,18 +951,20 @@ def render(p: Plan) -> dict:
     for m in re.finditer(r"^#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", kh, flags=re.M):
         sizes.setdefault(m.group(1), {})[m.group(2).lower()] = int(m.group(3))
     kernels = [dict(k, sz=sizes.get(k["name"], {})) for k in p.context["kernels"]]
-    for out_name, tpl in _TEMPLATED:
+    for f in RUNTIME_FILES:
+        files[f] = (RUNTIME / f).read_text()
+    # the README last: it prints the worst-case stack recorded for exactly this C (stack_record)
+    for out_name, tpl in sorted(_TEMPLATED, key=lambda t: t[1] == "README.md.j2"):
         name = out_name.format(p=cfg.stem)
         ctx = dict(p.context)
         ctx["kernels"] = kernels
+        ctx["stack"] = stack_record.lookup(files) if tpl == "README.md.j2" else None
         ctx["banner"] = banner(p.context["version"], p.context["input_hash"], f"{name}", p.context["regen"])
         ctx["banner_hash"] = "\n".join(
             "# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip() for ln in ctx["banner"].splitlines()
         )
         ctx["kernel_lines"] = kc.count("\n")
         files[name] = env.get_template(tpl).render(**ctx)
-    for f in RUNTIME_FILES:
-        files[f] = (RUNTIME / f).read_text()
     return dict(sorted(files.items()))
 
 

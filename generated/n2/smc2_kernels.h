@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 4efd8e460fed4f67484c463172d79bb22fe4dcffc0a729504e9e160798ec7520 */
+ * inputs sha256: 507c0344aa213c0beefec279b7560bf98b09ed334e2546d52d7a5b495aa30b4a */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

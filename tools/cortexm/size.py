@@ -24,6 +24,11 @@ firmware of ``make qemu`` (the paper case, ``runtime_c/cortexm/firmware_main.c``
 instructions per call (-icount; instructions, not cycles) of the step, the estimate and both,
 with the ratio (estimate + step) / step (issue 20's target: <= 1.5x).
 
+With ``--record`` it measures only the worst-case stack of the exported API functions and
+records it for exactly this C in ``derive/codegen/stack_record.json`` (``make stack-record``),
+where a later generation of the same C finds it and prints it in its README; the cross test
+``tests/test_stack.py`` recomputes generated/n2's figure and compares it with that record.
+
 The step-only firmware must link no simulation kernel (``smcN_k_sim_*``): exit status 1 if it
 does.  Exit status 2 when a tool is missing or a build fails.  Writes OUT/size.json.
 """
@@ -35,7 +40,29 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 import fwtools as F  # noqa: E402
+
+from derive.codegen import stack_record  # noqa: E402
+
+
+def toolchain() -> str:
+    """The compiler and flags the stack figures hold for (printed beside them in the README)."""
+    version = F._run([F.ARM_CC, "-dumpversion"]).stdout.strip()
+    return f"{Path(F.ARM_CC).name} {version}, -Os, float"
+
+
+def api_stack(gen: Path, n: int, out: Path) -> tuple:
+    """(worst-case stack in bytes of every exported API function, problems) of the library."""
+    objs = F.compile_library(gen, n, out)
+    st = F.worst_stack(gen, n, objs, out)
+    fns = {
+        k: v["bytes"]
+        for k, v in st["functions"].items()
+        if k.startswith(f"smc{n}_") and not k.startswith((f"smc{n}_k_", f"smc{n}_kernels_"))
+    }
+    return fns, st["problems"]
+
 
 #: (estimate + step) / step, instructions per call on the Cortex-M4F (issue 20)
 ESTIMATE_TARGET = 1.5
@@ -189,6 +216,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int)
     ap.add_argument("--out", type=Path)
     ap.add_argument("--summary", nargs="+", type=Path, help="print the size.json files' setup + step lines")
+    ap.add_argument("--record", action="store_true", help="record the API's worst-case stack (stack_record.json)")
     args = ap.parse_args(argv)
     if args.summary:
         print(summary(args.summary))
@@ -203,6 +231,19 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.record:
+        try:
+            fns, problems = api_stack(args.gen, args.n, args.out)
+        except F.FirmwareError as exc:
+            print(f"make stack-record: {exc}", file=sys.stderr)
+            return 2
+        if problems:
+            print(f"make stack-record: no static stack bound: {'; '.join(problems)}", file=sys.stderr)
+            return 1
+        key = stack_record.record(args.gen, args.n, fns, toolchain())
+        print(", ".join(f"{k} {v} B" for k, v in sorted(fns.items())))
+        print(f"recorded for the C of {args.gen} (digest {key[:12]}) in {stack_record.RECORD}")
+        return 0
     try:
         r = measure(args.gen, args.n, args.out)
     except F.FirmwareError as exc:
