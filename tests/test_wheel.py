@@ -51,8 +51,10 @@ def _repo_files() -> list[str]:
 
 
 def _expected_wheel_files() -> set[str]:
-    """Every module of derive/, and the data the build maps into derive/_data/."""
+    """Every module of derive/, the recorded stack figures (derive/codegen/stack_record.json, read
+    by the generator), and the data the build maps into derive/_data/."""
     files = {f for f in _repo_files() if f.startswith("derive/") and f.endswith(".py")}
+    files.add("derive/codegen/stack_record.json")
     for folder, patterns in (("templates", ("*.j2",)), ("runtime_c", ("*.c", "*.h")), ("robots", ("*.toml",))):
         for pat in patterns:
             files |= {f"derive/_data/{folder}/{p.name}" for p in (ROOT / folder).glob(pat)}
