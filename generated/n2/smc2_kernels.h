@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 593ec3e7b0d57a3ab5ba0d02869a17165d53b30f462fef1eaceb6e5a5ffbe6f7 */
+ * inputs sha256: ee06781fd9ed1e3e982f47e4e5606d2e68262378d66fab9b5ebc4b703705090a */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
