@@ -49,7 +49,7 @@ RUNS = [(2, "double", 1.0), (2, "float", 0.25), (3, "double", 0.25)]
 # mutants: (name, replace this in smcN.c, by this, the violation the fuzzer must report)
 MUTANTS = {
     "adaptive-lo-unchecked": (
-        "(i >= SMC2_NQ || ap->lo[i] > SMC_LIT(0.0))",
+        "((i >= SMC2_NQ) || (ap->lo[i] > SMC_LIT(0.0)))",
         "(i >= 0)",
         "SMC_OK from adaptive_setup for invalid params",
     ),
