@@ -300,7 +300,7 @@ static int run(const params_t *params, const aparams_t *ap, const chain_t *plant
     long k, steps = lround(T / dt);
     track_t tr;
     SMC_FN(adaptive) ad;
-    smc_real th[NTH];
+    smc_real th[NTH] = { SMC_LIT(0.0) };  /* set from theta0 when ap; zeroed for the compiler's flow analysis */
     if (ap) {  /* the adaptive law (--law adaptive): its object, theta from theta0 */
         int st = SMC_FN(adaptive_setup)(&ad, &params->model, ap);
         if (st != SMC_OK) {
