@@ -21,9 +21,14 @@ issue 20 (16 bits: max |e| <= 3e-3 rad every joint; 12 bits: <= 1.5e-2; one samp
 within 2x of no delay; chatter <= 2x ideal) for the default estimator, and which estimator
 is best by the figures.  A missed target is reported, not an error.
 
+``--engine python`` or ``c`` runs the same loop on the built-in engines instead
+(``smcgen simulate --engine python|c --sensor encoder``): the plant the RK4 of the [actual]
+chain in numpy, the controller step and the estimator the numpy references (python) or the
+generated C (c).
+
 Usage::
 
-    python benchmarks/bench_estimator.py [--T 10] [--json PATH] [--quick] [--spread]
+    python benchmarks/bench_estimator.py [--T 10] [--json PATH] [--quick] [--spread] [--engine mujoco|python|c]
 """
 
 from __future__ import annotations
@@ -67,6 +72,13 @@ def main(argv=None) -> int:
         help="also the default estimator with W scaled by 0.99 ... 1.01: how much the quantisation-"
         "driven steady max |e| moves with a small change of the loop",
     )
+    ap.add_argument(
+        "--engine",
+        choices=("mujoco", "python", "c"),
+        default="mujoco",
+        help="the plant and the controller: MuJoCo with the generated C (default), or the sampled loop on the "
+        "RK4 of the [actual] chain with the numpy references (python) or the generated C (c)",
+    )
     args = ap.parse_args(argv)
     robot = RobotSpec.paper()
     W = designed_W(robot)
@@ -85,6 +97,7 @@ def main(argv=None) -> int:
             estimator=None if est_factory is None else est_factory(bits, delay),
             T=args.T,
             case=case,
+            engine=args.engine,
         )
         row = {
             "estimator": label,
@@ -124,7 +137,12 @@ def main(argv=None) -> int:
             run(label, make, bits, delay)
     ic = np.asarray(ideal["chatter"])
     print(
-        f"paper arm on MuJoCo (exported [actual], RK4, 1 sub-step), designed W = [{W[0]:.4g}, {W[1]:.4g}], "
+        (
+            "paper arm on MuJoCo (exported [actual], RK4, 1 sub-step)"
+            if args.engine == "mujoco"
+            else f"paper arm on the {args.engine} engine's sampled loop ([actual] chain, numpy RK4, 1 sub-step)"
+        )
+        + f", designed W = [{W[0]:.4g}, {W[1]:.4g}], "
         f"1 kHz ZOH, T = {args.T:g} s; steady state = second half"
     )
     print(f"{'estimator':<22} {'bits':>4} {'delay':>5}  {'max|e1|':>9} {'max|e2|':>9}  {'chatter/ideal':>14}  s")

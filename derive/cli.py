@@ -531,7 +531,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         _check_out(args.log, "file")
         if os.path.abspath(args.log) == os.path.abspath(args.out):
             raise UsageError("--log and --out name the same file: give two")
-    if engine == "python":
+    sampled = engine != "mujoco" and bool(mujoco_opts)  # --sensor encoder on the python or c engine
+    if sampled:
+        from .sim.sampled_loop import LoopError, simulate_sampled
+
+        try:
+            res = simulate_sampled(
+                robot,
+                engine,
+                alpha,
+                W,
+                switching,
+                dt=dt,
+                T=T,
+                t0=t0,
+                **{k: v for k, v in opts.items() if k != "friction"},
+                **mujoco_opts,
+            )
+        except LoopError as exc:
+            raise UsageError(f"{engine} engine: {exc}") from None
+    elif engine == "python":
         from .sim.reference import simulate
 
         res = simulate(robot.nominal, robot.actual, alpha, W, switching, dt=dt, T=T, t0=t0, **opts)
@@ -589,11 +608,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"smcgen: wrote {args.log}: the log a robot would record (t, q as the sensor reported it: "
             f"{res.meta['sensor']}; tau as commanded, held over each sample): smcgen identify --torque held reads it"
         )
-    if engine == "mujoco":
+    if engine == "mujoco" or sampled:
         m = res.meta
+        how = "MuJoCo RK4" if engine == "mujoco" else "RK4"
+        who = "the generated C" if engine != "python" else "the numpy references of the step and the estimator"
         print(
-            f"engine mujoco: plant {m['plant']}; controller step every {dt!r} s (zero-order hold), MuJoCo RK4 with "
-            f"{m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
+            f"engine {engine}: plant {m['plant']}; controller step ({who}) every {dt!r} s (zero-order hold), {how} "
+            f"with {m['substeps']} sub-step(s) per sample; controller sees {m['signal']}; "
             f"{m['realtime_factor']:.3g}x real time"
         )
         if m.get("plant_completed"):
@@ -627,16 +648,36 @@ def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt
     ``--sensor encoder`` takes counts, delay and the estimator from the robot's [sensors] table
     where the options do not give them (:func:`_encoder_estimator`)."""
     given = [k for k in _MUJOCO_ONLY if getattr(args, k, None) is not None]
-    if args.engine != "mujoco":
-        if given:
-            raise UsageError(f"--{given[0].replace('_', '-')} needs --engine mujoco")
-        return {}
-    from .model.mjcf import require_mujoco
+    sampled = args.engine != "mujoco"  # python, c: the sampled loop on the [actual] chain (--sensor encoder)
+    if sampled:
+        if getattr(args, "sensor", None) != "encoder":
+            if getattr(args, "sensor", None) == "ideal":
+                raise UsageError(
+                    "--sensor ideal needs --engine mujoco (the python and c engines take --sensor encoder; "
+                    "without --sensor they run the continuous loop)"
+                )
+            if given:
+                raise UsageError(
+                    f"--{given[0].replace('_', '-')} needs --engine mujoco "
+                    "(or --sensor encoder on the python and c engines)"
+                )
+            return {}
+        if getattr(args, "plant", None) is not None or getattr(args, "plant_raw", False):
+            raise UsageError(
+                "--plant needs --engine mujoco (the python and c engines' plant is the robot file's [actual] chain)"
+            )
     from .sim.sensors import SensorModel
 
     if args.precision != "double":
-        raise UsageError("--precision float is for --engine c (the MuJoCo engine runs the double library)")
-    require_mujoco()
+        raise UsageError(
+            "--precision float is for the C engine's continuous loop (--sensor runs the double library)"
+            if sampled
+            else "--precision float is for --engine c (the MuJoCo engine runs the double library)"
+        )
+    if not sampled:
+        from .model.mjcf import require_mujoco
+
+        require_mujoco()
     substeps = _positive_int(args.substeps, 1, 10**6, "--substeps") if args.substeps is not None else None
     cpr = None
     table = robot.sensors if robot is not None and args.sensor == "encoder" else None
@@ -661,7 +702,11 @@ def _mujoco_options(args: argparse.Namespace, n: int, robot=None, alpha=None, dt
     ).validate(n)
     if getattr(args, "plant_raw", False) and args.plant is None:
         raise UsageError("--plant-raw needs --plant FILE.urdf (it loads that file as MuJoCo reads it)")
-    out = {"sensor": sensor, "plant": args.plant, "plant_raw": bool(getattr(args, "plant_raw", False))}
+    out = (
+        {"sensor": sensor}
+        if sampled
+        else {"sensor": sensor, "plant": args.plant, "plant_raw": bool(getattr(args, "plant_raw", False))}
+    )
     est = _encoder_estimator(args, sensor, table, alpha, dt)
     if est is not None:
         out["estimator"] = est
@@ -758,6 +803,8 @@ def _simulate_adaptive(args, robot) -> int:
     engine = args.engine or "c"
     if engine == "mujoco":
         raise UsageError("--law adaptive runs on --engine c or python (the MuJoCo engine steps smcN_step)")
+    if getattr(args, "sensor", None) is not None:
+        raise UsageError("--sensor runs the sampled loop of smcN_step: not --law adaptive")
     if args.reference:
         raise UsageError("--law adaptive follows the [case] reference: leave out --reference")
     n = robot.n

@@ -60,6 +60,7 @@ class _Base:
         if self.use_model not in (0, 1, 2):
             raise ValueError(f"use_model must be 0, 1, 2 (True, False, 'constant'), got {use_model!r}")
         q0 = np.broadcast_to(np.asarray(1.0 if model_q is None else model_q, dtype=float), (self.n,))
+        self.B0_at = q0.copy()  # where the constant model's H0 is taken (use_model 2)
         self.B0 = np.linalg.inv(self.model.H(q0)) if self.use_model == 2 else None
         self.reset()
 

@@ -40,6 +40,7 @@ import numpy as np
 from ..model.chain import FRICTION_COMPENSATION, RobotError, RobotSpec
 from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_plant, require_mujoco
 from .reference import Case, SimResult
+from .sampled_loop import run_loop
 from .sensors import SensorModel
 
 __all__ = [
@@ -244,6 +245,123 @@ def c_estimator(lib, robot: RobotSpec, sensor: SensorModel | None = None, method
     return est, f"{method} ({model}, {gain_name} = [{gains}] {unit}; smc{n}_estimate of the controller's library)"
 
 
+class _MjPlant:
+    """MuJoCo's model and data as the plant of the shared loop (:func:`derive.sim.sampled_loop.run_loop`):
+    the torque through the motors (``ctrl = tau / gear``, the torque applied read back from
+    ``qfrc_actuator`` after their limits) or as ``qfrc_applied``, the disturbance as
+    ``qfrc_applied``; MuJoCo's RK4 of ``model.opt.timestep`` per sub-step."""
+
+    def __init__(self, pl: Plant, model, data):
+        mj = require_mujoco()
+        self.pl, self.model, self.data = pl, model, data
+        self.mj_step, self.mj_forward = mj.mj_step, mj.mj_forward
+        self.use_act = pl.act is not None
+        self.direct_act = self.use_act and pl.direct_act
+        n = pl.qadr.shape[0]
+        self.q, self.tau_held = np.empty(n), np.zeros(n)
+
+    def forward(self) -> None:
+        self.mj_forward(self.model, self.data)  # qacc at t_k under the torque held over the last interval
+
+    def state(self):
+        d, pl = self.data, self.pl
+        if pl.direct:
+            self.q[:] = d.qpos
+            return self.q, d.qvel, d.qacc
+        np.take(d.qpos, pl.qadr, out=self.q)
+        return self.q, d.qvel[pl.dadr], d.qacc[pl.dadr]
+
+    def advance(self, tau, dists, h: float):
+        d, pl = self.data, self.pl
+        if self.use_act:
+            if self.direct_act:
+                np.multiply(tau, pl.scale, out=d.ctrl)
+            else:
+                d.ctrl[pl.act] = tau * pl.scale
+        qfrc = d.qfrc_applied
+        for row in dists:
+            if pl.direct:
+                if self.use_act:
+                    qfrc[:] = row
+                else:
+                    np.add(tau, row, out=qfrc)
+            else:
+                qfrc[pl.dadr] = row + (0.0 if self.use_act else tau)
+            self.mj_step(self.model, d)
+        if self.use_act:  # the held ctrl through the motors, after their force / control range (constant over the hold)
+            np.take(d.qfrc_actuator, pl.dadr, out=self.tau_held)
+        else:
+            self.tau_held[:] = tau
+        return self.tau_held
+
+    def finite(self) -> bool:
+        return math.isfinite(self.data.qvel[0])
+
+
+def _reference_rows(case: Case, tt, N: int, n: int, substeps: int, t0: float, h: float):
+    """The reference rows (N + 1, 3n: q_d, q_d', q_d'') at the samples and the disturbance at
+    the sub-step midpoints (N substeps, n)."""
+    qr, qrd, qrdd = case.reference(tt)
+    REF = np.ascontiguousarray(np.hstack([np.asarray(x, float).reshape(N + 1, n) for x in (qr, qrd, qrdd)]))
+    ts = t0 + (np.arange(N * substeps) + 0.5) * h
+    dist = np.ascontiguousarray(np.asarray(case.disturbance(ts)).reshape(N * substeps, n)) if N else np.zeros((0, n))
+    return REF, dist
+
+
+def c_step(lib, robot: RobotSpec, alpha, W, switching, law, dt, c, phi, tau_max, z_max, freeze, k1=None, k3=None):
+    """The generated controller of ``lib`` as the shared loop's step: set up with the robot's
+    nominal chain and these gains; returns ``(step, inp, out, tau)``, ``step()`` calling
+    ``smcN_step`` through a bare function pointer on numpy views of its ctypes structs
+    (``inp``: q, qd, qdd, q_ref, qd_ref, qdd_ref; ``out``: z, s, tau_sw, tau_unsat, tau)."""
+    n = robot.n
+    ctl = robot.controller
+    zero = np.zeros(n)
+    if law == "sta":  # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
+        kp, kv = (
+            np.asarray(ctl.k3_eff if k3 is None else k3, float),
+            np.asarray(ctl.k1_eff if k1 is None else k1, float),
+        )
+    else:
+        kp, kv = alpha * alpha, 2.0 * alpha
+    params = lib.params(
+        model=robot.nominal,
+        law=law,
+        switching=switching,
+        kp=kp,
+        kv=kv,
+        w=W,
+        c=c,
+        phi=phi,
+        tau_max=zero if tau_max is None else tau_max,
+        z_max=zero if z_max is None else z_max,
+        freeze_on_saturation=int(bool(freeze)),
+    )
+    controller = lib.controller(params)
+    t_ = lib.types
+    inp = t_.input()
+    cs = controller.ctrl
+    # numpy views on the ctypes structs (no allocation in the loop): the input's six arrays and the
+    # controller's s, tau_sw, tau_unsat, tau are contiguous in the generated header
+    in_all = _doubles(inp, 0, 6 * n)
+    Z_OFF = type(cs).z.offset
+    if type(cs).tau.offset - Z_OFF != 4 * n * 8 or type(inp).qdd_ref.offset != 5 * n * 8:
+        raise MujocoEngineError("internal: the generated structs' layout is not the one the engine reads")
+    c_out = _doubles(cs, Z_OFF, 5 * n)  # z, s, tau_sw, tau_unsat, tau
+    tau_buf = t_.array()
+    tau_np = np.ctypeslib.as_array(tau_buf)
+    tau_np[:] = 0.0
+    # smcN_step through a bare function pointer with prebuilt arguments: the prototype's per-call
+    # argument conversion costs more than the step itself at n = 2 (the types are those of smcN_step)
+    fn = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.fn("step"), ctypes.c_void_p).value)
+    ctrl_ref, inp_ref = ctypes.byref(cs), ctypes.byref(inp)
+    dt_c = ctypes.c_double(dt)
+
+    def step(keep=(controller, inp, tau_buf)) -> int:  # keep: the structs live as long as the step
+        return fn(ctrl_ref, inp_ref, dt_c, tau_buf)
+
+    return step, in_all, c_out, tau_np
+
+
 def simulate_mujoco(
     robot: RobotSpec,
     alpha=None,
@@ -350,136 +468,29 @@ def simulate_mujoco(
         estimator, est_label = c_estimator(lib, robot, sensor, **estimator)
     elif estimator is not None:
         est_label = type(estimator).__name__
-    zero = np.zeros(n)
-    if law == "sta":  # the super-twisting law keeps k3 in kp and k1 in kv (docs/laws.md)
-        kp, kv = (
-            np.asarray(ctl.k3_eff if k3 is None else k3, float),
-            np.asarray(ctl.k1_eff if k1 is None else k1, float),
-        )
-    else:
-        kp, kv = alpha * alpha, 2.0 * alpha
-    params = lib.params(
-        model=robot.nominal,
-        law=law,
-        switching=switching,
-        kp=kp,
-        kv=kv,
-        w=W,
-        c=c,
-        phi=phi,
-        tau_max=zero if tau_max is None else tau_max,
-        z_max=zero if z_max is None else z_max,
-        freeze_on_saturation=int(bool(freeze)),
+    step, in_all, c_out, tau_np = c_step(
+        lib, robot, alpha, W, switching, law, dt, c, phi, tau_max, z_max, freeze, k1, k3
     )
-    controller = lib.controller(params)
-    t_ = lib.types
-    inp = t_.input()
-    cs = controller.ctrl
-    # numpy views on the ctypes structs (no allocation in the loop): the input's six arrays and the
-    # controller's s, tau_sw, tau_unsat, tau are contiguous in the generated header
-    in_all = _doubles(inp, 0, 6 * n)
-    in_q, in_qd, in_qdd, in_ref = in_all[:n], in_all[n : 2 * n], in_all[2 * n : 3 * n], in_all[3 * n :]
-    Z_OFF = type(cs).z.offset
-    if type(cs).tau.offset - Z_OFF != 4 * n * 8 or type(inp).qdd_ref.offset != 5 * n * 8:
-        raise MujocoEngineError("internal: the generated structs' layout is not the one the engine reads")
-    c_out = _doubles(cs, Z_OFF, 5 * n)  # z, s, tau_sw, tau_unsat, tau
-    tau_buf = t_.array()
-    tau_np = np.ctypeslib.as_array(tau_buf)
-    tau_np[:] = 0.0
-    tau_held = np.zeros(n)  # the torque the plant got over the last sample (what an estimator is told)
-    # smcN_step through a bare function pointer with prebuilt arguments: the prototype's per-call
-    # argument conversion costs more than the step itself at n = 2 (the types are those of smcN_step)
-    step = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(lib.fn("step"), ctypes.c_void_p).value)
-    ctrl_ref, inp_ref = ctypes.byref(cs), ctypes.byref(inp)
-    dt_c = ctypes.c_double(dt)
 
     N = int(round(T / dt))
     tt = t0 + np.arange(N + 1) * dt
-    qr, qrd, qrdd = case.reference(tt)
-    REF = np.ascontiguousarray(np.hstack([np.asarray(x, float).reshape(N + 1, n) for x in (qr, qrd, qrdd)]))
-    ts = t0 + (np.arange(N * substeps) + 0.5) * h
-    dist = np.ascontiguousarray(np.asarray(case.disturbance(ts)).reshape(N * substeps, n)) if N else np.zeros((0, n))
-    Q = np.empty((N + 1, n))
-    QD = np.empty((N + 1, n))
-    SEEN = np.empty((N + 1, 2 * n))
-    QM = np.empty((N + 1, n))  # the angle the sensor reported at each sample (what a robot logs)
-    OUT = np.empty((N + 1, 5 * n))
+    REF, dist = _reference_rows(case, tt, N, n, substeps, t0, h)
     meas = sensor.measurement(n, q0, dt, estimator)
-    qpos, qvel, qacc, qfrc, ctrl = data.qpos, data.qvel, data.qacc, data.qfrc_applied, data.ctrl
-    qfrc_act = data.qfrc_actuator
-    direct = pl.direct
-    qadr, dadr = pl.qadr, pl.dadr
-    q_true = np.empty(n)
-    use_act = pl.act is not None
-    direct_act = use_act and pl.direct_act
-    act, scale = (pl.act, pl.scale) if use_act else (None, None)
-    mj_step, mj_forward = mj.mj_step, mj.mj_forward
     exact = sensor.signal == "exact" and estimator is None
-    # the ideal sensor without delay or noise hands MuJoCo's arrays straight to the controller
-    fast = exact and direct and sensor.kind == "ideal" and not sensor.delay and not meas.noisy
-    multiply, add, isfinite = np.multiply, np.add, math.isfinite
+    mjp = _MjPlant(pl, model, data)
+
+    def fail(k, st):
+        return MujocoEngineError(f"the controller step failed at t = {tt[k]!r} s: status {st}: {lib.status_str(st)}")
+
     wall = time.perf_counter()
-    for k in range(N + 1):
-        if exact and k:
-            mj_forward(model, data)  # qacc at t_k under the torque held over the last interval
-        if fast:
-            in_q[:] = qpos
-            in_qd[:] = qvel
-            in_qdd[:] = qacc
-            SEEN[k] = in_all[: 2 * n]  # = the true q, q'
-        else:
-            if direct:
-                q_true[:] = qpos
-                QD[k] = qvel
-                qd_true, qdd_true = qvel, qacc
-            else:
-                np.take(qpos, qadr, out=q_true)
-                QD[k] = qvel[dadr]
-                qd_true, qdd_true = qvel[dadr], qacc[dadr]
-            Q[k] = q_true
-            qm, qdm, qddm = meas.read(q_true, tau_held, qd_true, qdd_true)
-            QM[k] = meas.q_meas
-            in_q[:] = qm
-            in_qd[:] = qdm
-            in_qdd[:] = qddm
-        in_ref[:] = REF[k]
-        st = step(ctrl_ref, inp_ref, dt_c, tau_buf)
-        if st:
-            raise MujocoEngineError(f"the controller step failed at t = {tt[k]!r} s: status {st}: {lib.status_str(st)}")
-        OUT[k] = c_out
-        if k == N:
-            break
-        if use_act:
-            if direct_act:
-                multiply(tau_np, scale, out=ctrl)
-            else:
-                ctrl[act] = tau_np * scale
-        base = k * substeps
-        for m in range(substeps):
-            if direct:
-                if use_act:
-                    qfrc[:] = dist[base + m]
-                else:
-                    add(tau_np, dist[base + m], out=qfrc)
-            else:
-                qfrc[dadr] = dist[base + m] + (0.0 if use_act else tau_np)
-            mj_step(model, data)
-        if use_act:  # the held ctrl through the motors, after their force / control range (constant over the hold)
-            np.take(qfrc_act, dadr, out=tau_held)
-        else:
-            tau_held[:] = tau_np
-        if not isfinite(qvel[0]):
-            break
+    Q, QD, QM, OUT, k = run_loop(mjp, step, in_all, c_out, tau_np, meas, REF, dist, substeps, h, exact, fail)
     bad = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]
-    if bad.number or not np.all(np.isfinite(qvel)):
+    if bad.number or not np.all(np.isfinite(data.qvel)):
         t_bad = bad.time if bad.number else tt[min(k + 1, N)]
         raise MujocoEngineError(
             f"{pl.where}: MuJoCo's simulation diverged (bad acceleration at t = {t_bad:.6g} "
             "s); try more --substeps or a smaller --dt"
         )
-    if fast:
-        Q[:], QD[:] = SEEN[:, :n], SEEN[:, n:]
-        QM[:] = Q
     S, TSW, TAU = OUT[:, n : 2 * n], OUT[:, 2 * n : 3 * n], OUT[:, 4 * n :]
     Z = np.vstack([np.zeros((1, n)), OUT[:-1, :n]])  # the step at t_k leaves z[k+1]: row k holds z[k]
     wall = time.perf_counter() - wall

@@ -1,7 +1,8 @@
 """Encoder-only closed loops: the generated controller step fed by the generated state estimator.
 
 There is no closed loop of its own here: :func:`run_encoder` runs the MuJoCo engine
-(:func:`derive.sim.mujoco.simulate_mujoco`, the plant that matters) with an encoder sensor
+(:func:`derive.sim.mujoco.simulate_mujoco`, the plant that matters; or the python and C
+engines' sampled loop, :func:`derive.sim.sampled_loop.simulate_sampled`) with an encoder sensor
 (:class:`derive.sim.sensors.SensorModel`: q quantised to its counts, ``delay`` samples old)
 and the generated C estimator of the controller's own library (``smcN_estimate``), told the
 torque the plant got over the last sample.  ``counts_per_rev=None`` is the ideal-sensor loop
@@ -97,9 +98,11 @@ def run_encoder(
     T: float = 10.0,
     dt: float = 1e-3,
     case: Case | None = None,
+    engine: str = "mujoco",
     **kw,
 ) -> SimResult:
-    """One encoder-only run on the MuJoCo engine.
+    """One encoder-only run on the MuJoCo engine (or ``engine="python"`` / ``"c"``: the same
+    sampled loop on the RK4 of the ``[actual]`` chain, :func:`derive.sim.sampled_loop.simulate_sampled`).
 
     Parameters
     ----------
@@ -115,16 +118,19 @@ def run_encoder(
     kw
         Passed to :func:`derive.sim.mujoco.simulate_mujoco` (``plant``, ``substeps``, ``q0``, ...).
     """
-    from ..sim.mujoco import simulate_mujoco
-
     if isinstance(estimator, str):
         alpha = kw.get("alpha", robot.controller.alpha)
         estimator = estimator_fields(estimator, counts_per_rev, alpha, 1.0 / dt, delay)
     if counts_per_rev is None:
         estimator = None
-    return simulate_mujoco(
-        robot, W=W, dt=dt, T=T, case=case, sensor=encoder_sensor(counts_per_rev, delay), estimator=estimator, **kw
-    )
+    sensor = encoder_sensor(counts_per_rev, delay)
+    if engine != "mujoco":
+        from ..sim.sampled_loop import simulate_sampled
+
+        return simulate_sampled(robot, engine, W=W, dt=dt, T=T, case=case, sensor=sensor, estimator=estimator, **kw)
+    from ..sim.mujoco import simulate_mujoco
+
+    return simulate_mujoco(robot, W=W, dt=dt, T=T, case=case, sensor=sensor, estimator=estimator, **kw)
 
 
 def _second_half(res: SimResult) -> int:
