@@ -532,6 +532,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if os.path.abspath(args.log) == os.path.abspath(args.out):
             raise UsageError("--log and --out name the same file: give two")
     sampled = engine != "mujoco" and bool(mujoco_opts)  # --sensor encoder on the python or c engine
+    if sampled and T / dt > 5e6:
+        raise UsageError(f"--T / --dt = {T / dt:.3g} samples is too many for the sampled loop (at most 5e6)")
     if sampled:
         from .sim.sampled_loop import LoopError, simulate_sampled
 
@@ -1652,7 +1654,8 @@ def _build_parser() -> _Parser:
     s.add_argument(
         "--log",
         metavar="LOG.csv",
-        help="mujoco: also write the log a robot would record (t, q as the sensor reports it, tau as "
+        help="mujoco (python, c: with --sensor encoder): also write the log a robot would record (t, q as "
+        "the sensor reports it, tau as "
         "commanded, held), the format smcgen identify --torque held reads",
     )
     s.add_argument(
@@ -1661,22 +1664,30 @@ def _build_parser() -> _Parser:
         default=None,
         help="mujoco: load the --plant URDF exactly as MuJoCo reads it (no armature added)",
     )
-    s.add_argument("--substeps", help="mujoco: RK4 steps per control sample (default 1)")
-    s.add_argument("--sensor", choices=("ideal", "encoder"), help="mujoco: what the controller sees (default ideal)")
+    s.add_argument(
+        "--substeps", help="mujoco (python, c: with --sensor encoder): RK4 steps per control sample (default 1)"
+    )
+    s.add_argument(
+        "--sensor",
+        choices=("ideal", "encoder"),
+        help="mujoco: what the controller sees (default ideal); python, c: encoder runs the sampled loop on "
+        "the RK4 of the [actual] chain (docs/estimator.md)",
+    )
     s.add_argument(
         "--counts-per-rev",
-        help="mujoco: encoder counts per revolution, per joint or one for all "
+        help="--sensor encoder: encoder counts per revolution, per joint or one for all "
         "(default: the robot's [sensors] counts_per_rev)",
     )
     s.add_argument(
         "--delay",
-        help="mujoco: measurement delay in samples (default: the robot's [sensors] "
+        help="mujoco, --sensor encoder: measurement delay in samples (default: the robot's [sensors] "
         "delay_samples with --sensor encoder, else 0)",
     )
     s.add_argument(
         "--estimator",
-        help="mujoco, --sensor encoder: q', q'' from the generated C estimator eso or "
-        "red (smcN_estimate), or none (backward differences); default: the robot's "
+        help="--sensor encoder: q', q'' from the generated C estimator eso or "
+        "red (smcN_estimate; its numpy reference on --engine python), or none (backward differences); "
+        "default: the robot's "
         "[sensors] estimator and gains, else eso with design's gains "
         "(docs/estimator.md)",
     )

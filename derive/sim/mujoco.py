@@ -257,45 +257,47 @@ class _MjPlant:
         self.mj_step, self.mj_forward = mj.mj_step, mj.mj_forward
         self.use_act = pl.act is not None
         self.direct_act = self.use_act and pl.direct_act
+        self.direct, self.qadr, self.dadr = pl.direct, pl.qadr, pl.dadr
         n = pl.qadr.shape[0]
         self.q, self.tau_held = np.empty(n), np.zeros(n)
+        # the data's arrays once (each attribute access of MjData builds a new view)
+        self.qpos, self.qvel, self.qacc = data.qpos, data.qvel, data.qacc
+        self.qfrc, self.ctrl, self.qfrc_act = data.qfrc_applied, data.ctrl, data.qfrc_actuator
 
     def forward(self) -> None:
         self.mj_forward(self.model, self.data)  # qacc at t_k under the torque held over the last interval
 
     def state(self):
-        d, pl = self.data, self.pl
-        if pl.direct:
-            self.q[:] = d.qpos
-            return self.q, d.qvel, d.qacc
-        np.take(d.qpos, pl.qadr, out=self.q)
-        return self.q, d.qvel[pl.dadr], d.qacc[pl.dadr]
+        if self.direct:
+            return self.qpos, self.qvel, self.qacc
+        np.take(self.qpos, self.qadr, out=self.q)
+        return self.q, self.qvel[self.dadr], self.qacc[self.dadr]
 
     def advance(self, tau, dists, h: float):
-        d, pl = self.data, self.pl
+        pl, qfrc = self.pl, self.qfrc
         if self.use_act:
             if self.direct_act:
-                np.multiply(tau, pl.scale, out=d.ctrl)
+                np.multiply(tau, pl.scale, out=self.ctrl)
             else:
-                d.ctrl[pl.act] = tau * pl.scale
-        qfrc = d.qfrc_applied
+                self.ctrl[pl.act] = tau * pl.scale
+        model, data, mj_step = self.model, self.data, self.mj_step
         for row in dists:
-            if pl.direct:
+            if self.direct:
                 if self.use_act:
                     qfrc[:] = row
                 else:
                     np.add(tau, row, out=qfrc)
             else:
-                qfrc[pl.dadr] = row + (0.0 if self.use_act else tau)
-            self.mj_step(self.model, d)
+                qfrc[self.dadr] = row + (0.0 if self.use_act else tau)
+            mj_step(model, data)
         if self.use_act:  # the held ctrl through the motors, after their force / control range (constant over the hold)
-            np.take(d.qfrc_actuator, pl.dadr, out=self.tau_held)
+            np.take(self.qfrc_act, self.dadr, out=self.tau_held)
         else:
             self.tau_held[:] = tau
         return self.tau_held
 
     def finite(self) -> bool:
-        return math.isfinite(self.data.qvel[0])
+        return math.isfinite(self.qvel[0])
 
 
 def _reference_rows(case: Case, tt, N: int, n: int, substeps: int, t0: float, h: float):

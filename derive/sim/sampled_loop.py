@@ -193,6 +193,9 @@ def run_loop(
     Q, QD, QM, OUT = np.empty((N + 1, n)), np.empty((N + 1, n)), np.empty((N + 1, n)), np.empty((N + 1, 5 * n))
     in_q, in_qd, in_qdd, in_ref = inp[:n], inp[n : 2 * n], inp[2 * n : 3 * n], inp[3 * n :]
     tau_held = np.zeros(n)
+    m = meas.model
+    # the ideal sensor without delay or noise hands the plant's arrays straight to the controller
+    fast = exact and m.kind == "ideal" and not m.delay and not meas.noisy
     k = 0
     for k in range(N + 1):
         if exact and k:
@@ -200,11 +203,16 @@ def run_loop(
         q_true, qd_true, qdd_true = plant.state()
         Q[k] = q_true
         QD[k] = qd_true
-        qm, qdm, qddm = meas.read(q_true, tau_held, qd_true, qdd_true)
-        QM[k] = meas.q_meas
-        in_q[:] = qm
-        in_qd[:] = qdm
-        in_qdd[:] = qddm
+        if fast:  # (QM = Q after the loop)
+            in_q[:] = q_true
+            in_qd[:] = qd_true
+            in_qdd[:] = qdd_true
+        else:
+            qm, qdm, qddm = meas.read(q_true, tau_held, qd_true, qdd_true)
+            QM[k] = meas.q_meas
+            in_q[:] = qm
+            in_qd[:] = qdm
+            in_qdd[:] = qddm
         in_ref[:] = ref[k]
         st = step()
         if st:
@@ -215,6 +223,8 @@ def run_loop(
         tau_held[:] = plant.advance(tau, dist[k * substeps : (k + 1) * substeps], h)
         if not plant.finite():
             break
+    if fast:
+        QM[:] = Q
     return Q, QD, QM, OUT, k
 
 
