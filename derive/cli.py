@@ -598,7 +598,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "no disturbance)"
             + (
                 "; the CSV is a log smcgen identify reads (torques sampled at the rows: identify --torque sampled)"
-                if engine == "python"
+                if engine == "python" and not sampled
                 else ""
             )
         )

@@ -110,7 +110,8 @@ def test_cli_takes_the_sensors_table(tmp_path, engine):
     path, out = tmp_path / "arm.toml", tmp_path / "run.csv"
     path.write_text(dump_robot(robot))
     args = ["simulate", "--robot", str(path), "--engine", engine, "--sensor", "encoder", "--T", "0.3"]
-    assert main(args + ["--out", str(out)]) == 0
+    log = tmp_path / "log.csv"
+    assert main(args + ["--out", str(out), "--log", str(log)]) == 0
     got = SimResult.from_csv(out)
     ref = simulate_sampled(
         load_robot(path),
@@ -120,6 +121,11 @@ def test_cli_takes_the_sensors_table(tmp_path, engine):
         estimator={"method": "eso", "omega": [70.0, 60.0], "use_model": 2, "model_q": [1.0, 1.0], "lead": 0.5},
     )
     assert np.array_equal(got.q, ref.q) and np.array_equal(got.tau, ref.tau)
+    # the log holds what the encoder reported, one sample late (the table's delay), and the torque
+    rows = np.loadtxt(log, delimiter=",", skiprows=1)
+    steps = 2.0 * np.pi / np.array([4096.0, 8192.0])
+    seen = np.vstack([np.floor(ref.q[:1] / steps), np.floor(ref.q[:-1] / steps)]) * steps
+    assert np.allclose(rows[:, 1:3], seen, rtol=0.0, atol=1e-12) and np.array_equal(rows[:, 3:], ref.tau)
     # --estimator none is differencing: another run
     out2 = tmp_path / "diff.csv"
     assert main(args + ["--estimator", "none", "--out", str(out2)]) == 0
