@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 0d65bb7afabe846851fc953824dafc1bdaec889c7a1cc0b530edac84d13210a0 */
+ * inputs sha256: ac23873e261ff12adab626d3a1450e42505d0062cc75757b279255ec89188d74 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
