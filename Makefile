@@ -107,10 +107,11 @@ montecarlo: $(STAMP)
 		$(if $(SCHEDULER),--scheduler '$(SCHEDULER)') --out reports/montecarlo
 
 # the suite on TEST_WORKERS processes: the tests of a file that share a module fixture on one of them (it is
-# built once), every other test wherever a worker is free; make test TEST_WORKERS=1 runs it in this process
+# built once), every other test wherever a worker is free; make test TEST_WORKERS=1 runs it in this process.
+# The 30 slowest test phases are listed at the end: the CI budget (20 min, aim 12) is watched there.
 TEST_WORKERS ?= 2
 test: lint
-	$(BIN)/python -m pytest $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
+	$(BIN)/python -m pytest --durations=30 $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
 
 # ruff's lint and format checks (pyproject.toml [tool.ruff]); make test runs it first
 lint: $(TEST_STAMP)

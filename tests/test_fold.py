@@ -94,11 +94,12 @@ def test_every_defaulted_row_folds_unless_a_chain_sets_it(n):
 
 
 def _instructions(config) -> dict:
-    # (the estimators' gains kernels read only their gains and dt, never the chain: nothing folds)
+    # (the estimators' gains kernels read only their gains and dt, and their constant-model steps
+    # only the gains and the B0 that setup computed: they never read the chain, nothing folds)
     return {
         s.name: (s.function.expand() if s.function.is_a("MXFunction") else s.function).n_instructions()
         for s in plan(config).functions
-        if s.kind != "estg"
+        if s.kind not in ("estg", "estb")
     }
 
 

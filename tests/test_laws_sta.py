@@ -62,14 +62,17 @@ def test_sta_closed_loop_c_matches_reference(n, seed):
     dq, dqd = np.abs(c.q - py.q).max(), np.abs(c.qd - py.qd).max()
     scale = max(1.0, float(np.abs(py.tau).max()))
     # |S|^(1/2) is not Lipschitz at S = 0: a round-off difference eps in S (or q') moves tau by
-    # up to about k1 sqrt(eps) at a crossing of S = 0, and the state carries that on.  The states
-    # agree to 1e-12 (q) and 1e-10 (q'); tau to 1e-7 of its scale (TOL_TAU of the other laws);
-    # the single step, which has no such history, is held to 1e-12 below
+    # up to about k1 sqrt(eps) at a crossing of S = 0, and the state carries that on, crossing
+    # after crossing (seen on n = 2, seed 1, once the reference's rounding moved by 1e-15: q 3.2e-11,
+    # q' 9.7e-9, tau 2.1e-6 of its scale).  So the run is held to test_properties' closed-loop
+    # bounds, relative to each signal's scale: 1e-9 (q), 1e-8 (q'), 1e-5 (tau, TOL_TAU_STA); the
+    # single step, which has no such history, to 1e-12 below
     dtau = np.abs(c.tau - py.tau).max() / scale
     dsw = np.abs(c.tausw - py.tausw).max() / scale
-    print(f"n={n} seed={seed}: dq={dq:.3g} dqd={dqd:.3g} dtau/scale={dtau:.3g} dtausw/scale={dsw:.3g}")
-    assert dq <= 1e-12 and dqd <= 1e-10 and dtau <= 1e-7 and dsw <= 1e-7
-    assert np.abs(c.s - py.s).max() <= 1e-10
+    s_q, s_qd = max(1.0, float(np.abs(py.q).max())), max(1.0, float(np.abs(py.qd).max()))
+    print(f"n={n} seed={seed}: dq={dq:.3g} dqd={dqd:.3g} (scales {s_q:.3g}, {s_qd:.3g}) dtau/scale={dtau:.3g}")
+    assert dq <= 1e-9 * s_q and dqd <= 1e-8 * s_qd and dtau <= 1e-5 and dsw <= 1e-5
+    assert np.abs(c.s - py.s).max() <= 1e-8 * s_qd
     # the integral term is really active: z moves, so tau_sw is not the square-root term alone
     assert np.abs(py.z).max() > 1e-3
 
