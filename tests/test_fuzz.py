@@ -3,7 +3,7 @@
 The harness calls every entry point of a freshly generated smcN library with fuzzed bytes
 (raw struct contents and perturbed valid defaults) and aborts on any violation of the
 documented contract; see the comment at the top of fuzz_smc.c.  The fuzzer runs for
-``$SMC_FUZZ_SECONDS`` (default 20; ``.ci/run`` sets 30) on n = 2 in double, and a quarter
+``$SMC_FUZZ_SECONDS`` (default 20; ``.ci/run`` sets 15) on n = 2 in double, and a quarter
 of that on n = 2 in float and on n = 3.  It starts from a copy of the checked-in seed corpus
 ``runtime_c/fuzz/corpus`` (never written to).  Two mutated libraries prove that the harness
 catches a broken contract.
