@@ -40,7 +40,7 @@ import numpy as np
 from ..model.chain import FRICTION_COMPENSATION, RobotError, RobotSpec
 from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_plant, require_mujoco
 from .reference import Case, SimResult
-from .sampled_loop import run_loop
+from .sampled_loop import loop_settings, run_loop
 from .sensors import SensorModel
 
 __all__ = [
@@ -436,19 +436,11 @@ def simulate_mujoco(
     mj = require_mujoco()
     n = robot.n
     ctl = robot.controller
-    alpha = np.asarray(ctl.alpha if alpha is None else alpha, float)
-    W = np.asarray(ctl.W if W is None else W, float)
-    switching = switching or ctl.switching
-    law = law or ctl.law
+    alpha, W, switching, law, tau_max, z_max, freeze = loop_settings(
+        robot, MujocoEngineError, alpha, W, switching, law, tau_max, z_max, freeze, substeps, dt, T
+    )
     c = ctl.c_eff if c is None else c
     phi = ctl.phi_eff if phi is None else phi
-    tau_max = ctl.tau_max if tau_max is None else tau_max
-    z_max = ctl.z_max if z_max is None else z_max
-    freeze = ctl.freeze_on_saturation if freeze is None else freeze
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise MujocoEngineError(f"--substeps must be a whole number >= 1, got {substeps!r}")
-    if not (math.isfinite(dt) and dt > 0 and math.isfinite(T) and T >= 0):
-        raise MujocoEngineError(f"dt must be > 0 and T >= 0, got dt = {dt!r}, T = {T!r}")
     case = case or Case.paper(n)
     sensor = (sensor or SensorModel()).validate(n)
     pl = plant if isinstance(plant, Plant) else plant_model(robot, plant, raw=plant_raw)

@@ -228,8 +228,24 @@ def run_loop(
     return Q, QD, QM, OUT, k
 
 
-def finite_dt(dt: float, T: float) -> bool:
-    return math.isfinite(dt) and dt > 0 and math.isfinite(T) and T >= 0
+def loop_settings(robot, error: type, alpha, W, switching, law, tau_max, z_max, freeze, substeps, dt, T):
+    """``(alpha, W, switching, law, tau_max, z_max, freeze)`` of a sampled run: each as given, else
+    the robot file's ``[controller]``; raises ``error`` (one line) on a bad ``substeps``, ``dt`` or
+    ``T``.  The one reading of these for every engine of the loop (built-in and MuJoCo)."""
+    ctl = robot.controller
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise error(f"--substeps must be a whole number >= 1, got {substeps!r}")
+    if not (math.isfinite(dt) and dt > 0 and math.isfinite(T) and T >= 0):
+        raise error(f"dt must be > 0 and T >= 0, got dt = {dt!r}, T = {T!r}")
+    return (
+        np.asarray(ctl.alpha if alpha is None else alpha, float),
+        np.asarray(ctl.W if W is None else W, float),
+        switching or ctl.switching,
+        law or ctl.law,
+        ctl.tau_max if tau_max is None else tau_max,
+        ctl.z_max if z_max is None else z_max,
+        ctl.freeze_on_saturation if freeze is None else freeze,
+    )
 
 
 def simulate_sampled(
@@ -282,17 +298,9 @@ def simulate_sampled(
         raise LoopError(f"unknown engine {engine!r} for the sampled loop (python, c)")
     n = robot.n
     ctl = robot.controller
-    alpha = np.asarray(ctl.alpha if alpha is None else alpha, float)
-    W = np.asarray(ctl.W if W is None else W, float)
-    switching = switching or ctl.switching
-    law = law or ctl.law
-    tau_max = ctl.tau_max if tau_max is None else tau_max
-    z_max = ctl.z_max if z_max is None else z_max
-    freeze = ctl.freeze_on_saturation if freeze is None else freeze
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise LoopError(f"--substeps must be a whole number >= 1, got {substeps!r}")
-    if not finite_dt(dt, T):
-        raise LoopError(f"dt must be > 0 and T >= 0, got dt = {dt!r}, T = {T!r}")
+    alpha, W, switching, law, tau_max, z_max, freeze = loop_settings(
+        robot, LoopError, alpha, W, switching, law, tau_max, z_max, freeze, substeps, dt, T
+    )
     case = case or Case.paper(n)
     sensor = (sensor or SensorModel()).validate(n)
     q0 = np.zeros(n) if q0 is None else np.asarray(q0, float)
