@@ -318,8 +318,7 @@ def pytest_collection_modifyitems(config, items):
     order otherwise): the long pieces are handed out while the short ones can still fill the
     gaps, so both workers finish close together."""
     heavy = {item.nodeid.split("::", 1)[0] for item in items if any(item.get_closest_marker(m) for m in HEAVY_MARKS)}
-    order = {id(item): k for k, item in enumerate(items)}
-    items.sort(key=lambda item: (item.nodeid.split("::", 1)[0] not in heavy, order[id(item)]))
+    items.sort(key=lambda item: item.nodeid.split("::", 1)[0] not in heavy)  # stable: collection order kept
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
