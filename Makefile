@@ -61,7 +61,7 @@ generate: $(STAMP)
 # .text/.data/.bss of the float library cross-compiled for a Cortex-M4F: the objects, and two
 # minimal firmwares linked with --gc-sections (setup + step; + sim_step), for N when given (or
 # taken from ROBOT=), else for each n of SIZE_N (default 2 6 12), then one summary line per n,
-# beside it the hand-written hand_setup + hand_step (runtime_c/cortexm/hand_ctrl.c) linked the same way.
+# beside it the hand-written hand_setup + hand_step (tools/cortexm/c/hand_ctrl.c) linked the same way.
 # Without LAWS, LAW, ROBOT or SPECIALIZE, one law and one reading are compiled in (--laws dsmc
 # --readings lyapunov: what a controller firmware needs).  Generates into build/size/gen/
 # (never touching generated/) with the same ROBOT, LAW, LAWS, SPECIALIZE as make generate.
@@ -137,11 +137,11 @@ bench-cluster: $(TEST_STAMP)
 clean:
 	rm -rf build reports .pytest_cache
 
-# Cortex-M4F under QEMU (runtime_c/cortexm/): the paper case in float on the emulated target
+# Cortex-M4F under QEMU (tools/cortexm/: its C in c/): the paper case in float on the emulated target
 #   make qemu N=2        build into build/qemu/nN/, run under qemu-system-arm and on the host (float),
 #                        compare (bound and its reasoning: tools/cortexm/fwtools.py); exit 1 on mismatch
 #   make target-report   .text/.data/.bss, stack, instructions per call for n = $(REPORT_N) -> build/qemu/report.json,
-#                        and smcN_step's instructions beside the hand-written step's (runtime_c/cortexm/hand_ctrl.c)
+#                        and smcN_step's instructions beside the hand-written step's (tools/cortexm/c/hand_ctrl.c)
 QEMU_GEN  := build/qemu/gen
 QEMU_DEPS := $(wildcard derive/*.py derive/*/*.py templates/*.j2 runtime_c/smc_runtime.c runtime_c/smc_runtime.h robots/*.toml)
 REPORT_N  ?= 2 6
@@ -158,9 +158,9 @@ qemu: $(QEMU_GEN)/n$(N).stamp
 target-report: $(foreach n,$(REPORT_N),$(QEMU_GEN)/n$(n).stamp)
 	$(BIN)/python tools/cortexm/report.py --gen-root $(QEMU_GEN) --n $(REPORT_N) --out build/qemu
 
-# libFuzzer + ASan + UBSan on the C API of a fresh generation (runtime_c/fuzz/fuzz_smc.c, clang)
+# libFuzzer + ASan + UBSan on the C API of a fresh generation (tools/fuzz/c/fuzz_smc.c, clang)
 #   make fuzz N=2 SECONDS=60 [FUZZ_PRECISION=float]   build into build/fuzz/nN/ and fuzz for SECONDS;
-#   the corpus (build/fuzz/nN/corpus-*) starts from a copy of runtime_c/fuzz/corpus and keeps what
+#   the corpus (build/fuzz/nN/corpus-*) starts from a copy of tools/fuzz/corpus and keeps what
 #   the fuzzer adds; exit status non-zero on any finding (crash-*/leak-*/timeout-* in build/fuzz/nN/)
 SECONDS        ?= 60
 FUZZ_CC        ?= clang
@@ -177,9 +177,9 @@ fuzz: $(STAMP)
 	@case '$(FUZZ_PRECISION)' in double|float) ;; *) echo "make fuzz: FUZZ_PRECISION must be double or float" >&2; exit 2;; esac
 	$(BIN)/smcgen generate --n '$(N)' $(if $(ROBOT),--robot '$(ROBOT)') --out $(FUZZ_GEN)
 	@mkdir -p build/fuzz/n$(N)/corpus-$(FUZZ_PRECISION)
-	$(FUZZ_CC) $(FUZZ_FLAGS) -DSMC_N='$(N)' -I$(FUZZ_GEN)/n$(N) runtime_c/fuzz/fuzz_smc.c \
+	$(FUZZ_CC) $(FUZZ_FLAGS) -DSMC_N='$(N)' -I$(FUZZ_GEN)/n$(N) -Iruntime_c tools/fuzz/c/fuzz_smc.c \
 	  $(FUZZ_GEN)/n$(N)/smc$(N).c $(FUZZ_GEN)/n$(N)/smc$(N)_kernels.c $(FUZZ_GEN)/n$(N)/smc_runtime.c -lm -o $(FUZZ_EXE)
-	cp -n runtime_c/fuzz/corpus/* build/fuzz/n$(N)/corpus-$(FUZZ_PRECISION)/
+	cp -n tools/fuzz/corpus/* build/fuzz/n$(N)/corpus-$(FUZZ_PRECISION)/
 	cd build/fuzz/n$(N) && ./fuzz_smc$(N)_$(FUZZ_PRECISION) -max_total_time='$(SECONDS)' -timeout=10 \
 	  -print_final_stats=1 -artifact_prefix=./ corpus-$(FUZZ_PRECISION)
 endif

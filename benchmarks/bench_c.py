@@ -6,7 +6,7 @@ Prints, in one run:
 1. n = 2 controller step, law dsmc, switching reading 'lyapunov': the generated kernel
    (``smc2_k_step_dsmc_lyapunov``; found in the plan by kind, law and reading) called
    directly, the API ``smc2_step`` (with its input validation), and a hand-written
-   closed-form step (``benchmarks/c/hand_ctrl2.c``); target: kernel <= 1.3x the
+   closed-form step (``tools/cortexm/c/hand_ctrl2.c``); target: kernel <= 1.3x the
    hand-written step; and the same kernel and API generated with ``--specialize`` (the
    paper's nominal model baked in: a second executable whose table uses that model); and
    the same kernel and API generated with ``--protections tau_max`` (a third executable).
@@ -17,12 +17,12 @@ Prints, in one run:
    ``--protections tau_max`` rows against hand-written steps that only limit the torque;
 1b. n = 2, 3, 6, 12 (``--quick``: 2, 6) the API ``smcN_step`` (and its kernel) against a
    hand-written controller built on the O(n) recursive Newton-Euler
-   (``runtime_c/cortexm/hand_ctrl.c`` with ``-DHAND_RNEA``: set up once from the same
+   (``tools/cortexm/c/hand_ctrl.c`` with ``-DHAND_RNEA``: set up once from the same
    ``smcN_params``, a step with the same input/output checks as the checked n = 2 step);
    target: ``smcN_step`` <= 1.3x at n = 6 and 12;
 2. n = 2, 3, 6, 12 (``--quick``: 2, 6) inverse dynamics tau = H v + M qd + G: the generated
    kernel ``smcN_k_inverse_dynamics`` (the cost of tau_eq) against a hand-written O(n)
-   recursive Newton-Euler (``benchmarks/c/hand_rnea.c``); target: <= 1.2x at n = 6 and 12;
+   recursive Newton-Euler (``tools/cortexm/c/hand_rnea.c``); target: <= 1.2x at n = 6 and 12;
 3. the generated step's cost per n, to show that it grows about linearly (ns per call, per
    link, a least-squares line, and the step's cost relative to the hand-written RNEA of the
    same n, measured side by side);
@@ -86,7 +86,10 @@ from derive.model.chain import PARAM_LAYOUT  # noqa: E402
 from derive.model.dynamics import derive_dynamics  # noqa: E402
 
 CDIR = ROOT / "benchmarks" / "c"
-HAND_CTRL_DIR = ROOT / "runtime_c" / "cortexm"  # hand_ctrl.c/.h: hand-written setup + step (RNEA)
+# the hand-written references (hand_rnea.c, hand_ctrl2.c, hand_ctrl.c and their headers), one set
+# shared with the Cortex-M4F firmwares and the tests
+HAND_DIR = ROOT / "tools" / "cortexm" / "c"
+RUNTIME_DIR = ROOT / "runtime_c"  # smc_n.h, which hand_ctrl.h includes
 BUILD = ROOT / "build" / "bench"
 CC = os.environ.get("CC", "gcc")
 CFLAGS = ["-O2", "-std=c99"]
@@ -338,7 +341,7 @@ def build(n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: 
         shutil.rmtree(obj)
     obj.mkdir(parents=True)
     (obj / "bench_args.h").write_text(args_h)
-    inc = ["-I", str(gen), "-I", str(CDIR), "-I", str(obj), "-I", str(HAND_CTRL_DIR)]
+    inc = ["-I", str(gen), "-I", str(CDIR), "-I", str(obj), "-I", str(HAND_DIR), "-I", str(RUNTIME_DIR)]
     kern_times = []
     for _ in range(compile_repeats):
         t0 = time.perf_counter()
@@ -349,12 +352,12 @@ def build(n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: 
     units = [
         (gen / f"smc{n}.c", "api.o"),
         (gen / "smc_runtime.c", "runtime.o"),
-        (CDIR / "hand_rnea.c", "hand_rnea.o"),
-        (HAND_CTRL_DIR / "hand_ctrl.c", "hand_ctrl.o"),
+        (HAND_DIR / "hand_rnea.c", "hand_rnea.o"),
+        (HAND_DIR / "hand_ctrl.c", "hand_ctrl.o"),
         (CDIR / "bench_main.c", "bench_main.o"),
     ]
     if n == 2:
-        units.append((CDIR / "hand_ctrl2.c", "hand_ctrl2.o"))
+        units.append((HAND_DIR / "hand_ctrl2.c", "hand_ctrl2.o"))
     objs = [obj / "kernels.o"]
     for src, o in units:
         run([CC, *CFLAGS, *defs, *inc, "-c", str(src), "-o", str(obj / o)])
@@ -658,7 +661,7 @@ def main(argv=None) -> int:
     # --- 1b. the step per n against the hand-written RNEA controller ----------------------------
     print(
         "\n1b. controller step per n against a hand-written controller on the O(n) recursive Newton-Euler\n"
-        "    (runtime_c/cortexm/hand_ctrl.c, -DHAND_RNEA: validated once by hand_setup; hand_step checks its\n"
+        "    (tools/cortexm/c/hand_ctrl.c, -DHAND_RNEA: validated once by hand_setup; hand_step checks its\n"
         "    inputs, z and dt, computes tau = sat(ID(q, qd, qdd_ref - Kv ed - Kp e - z)) and tau_sw = -H0 z in\n"
         "    one pass, one sin/cos pair per link, and checks its outputs; paper links)"
     )

@@ -1,8 +1,8 @@
 /* smc_n.h -- pick the generated library smcN_* by the number of links SMC_N.
  *
- * For the hand-written programs that serve every N (smc_sim.c, fuzz/fuzz_smc.c,
- * fuzz/random_calls.c, cortexm/firmware_main.c, cortexm/size_main.c): compile with
- * -DSMC_N=<n> and -Igenerated/n<n>; this header includes smc<n>.h and names its symbols:
+ * For the hand-written programs that serve every N (smc_sim.c here; tools/fuzz/c/ and
+ * tools/cortexm/c/ include it too): compile with -DSMC_N=<n>, -Igenerated/n<n> and, from
+ * outside this folder, -Iruntime_c; this header includes smc<n>.h and names its symbols:
  *   SMC_FN(step)          -> smc<n>_step          (functions and types)
  *   SMC_MACRO(NQ)         -> SMC<n>_NQ            (macros of the header)
  *   SMC_NAME(step)        -> "smc<n>_step"        (for messages)

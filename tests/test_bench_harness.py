@@ -4,7 +4,7 @@
 times anything: ``hand_rnea.c`` (an O(n) recursive Newton-Euler written separately) against
 ``smcN_k_inverse_dynamics``, ``hand_ctrl2.c`` (the paper's controller step in closed form)
 against ``smc2_k_step_dsmc_lyapunov``, the hand-written controller on the O(n) recursive
-Newton-Euler (``runtime_c/cortexm/hand_ctrl.c``, set up from the same ``smcN_params``) against
+Newton-Euler (``tools/cortexm/c/hand_ctrl.c``, set up from the same ``smcN_params``) against
 the API ``smcN_step``, and the API against its kernel, on the tables of random states,
 parameters and gains of four seeds.  Here the harness is built and run with the
 smallest timing budget; what is asserted is its agreement report, so a change of the kernels'
@@ -15,6 +15,7 @@ calling convention or of the generated step shows up in ``make test``, not first
 from __future__ import annotations
 
 import importlib.util
+import shutil
 import sys
 from pathlib import Path
 
@@ -64,20 +65,15 @@ def test_harness_fails_loudly_when_the_hand_written_step_disagrees(tmp_path, mon
     """The agreement check is live: the hand-written RNEA controller with one inertia off by
     1e-6 (relative) is caught (exit status 3, ChecksFailed) before anything is timed."""
     bench = _bench_module()
-    src = (bench.HAND_CTRL_DIR / "hand_ctrl.c").read_text()
+    src = (bench.HAND_DIR / "hand_ctrl.c").read_text()
     needle = "h.J[i] = p->model.I[i] + h.mlc[i] * p->model.lc[i];"
     assert src.count(needle) == 1
     wrong = tmp_path / "hand"
-    wrong.mkdir()
+    shutil.copytree(bench.HAND_DIR, wrong)
     (wrong / "hand_ctrl.c").write_text(
         src.replace(needle, "h.J[i] = (1 + 1e-6) * p->model.I[i] + h.mlc[i] * p->model.lc[i];")
     )
-    (wrong / "hand_ctrl.h").write_text(
-        (bench.HAND_CTRL_DIR / "hand_ctrl.h")
-        .read_text()
-        .replace('#include "../smc_n.h"', f'#include "{ROOT / "runtime_c" / "smc_n.h"}"')
-    )
-    monkeypatch.setattr(bench, "HAND_CTRL_DIR", wrong)
+    monkeypatch.setattr(bench, "HAND_DIR", wrong)
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
     gen = bench.generate_timed(3, gen_root, 1)
     exe, _ = bench.build(3, gen_root, obj_root, 1, gen["args_header"])

@@ -1,11 +1,11 @@
-"""libFuzzer + ASan + UBSan on the generated C API (runtime_c/fuzz/fuzz_smc.c).
+"""libFuzzer + ASan + UBSan on the generated C API (tools/fuzz/c/fuzz_smc.c).
 
 The harness calls every entry point of a freshly generated smcN library with fuzzed bytes
 (raw struct contents and perturbed valid defaults) and aborts on any violation of the
 documented contract; see the comment at the top of fuzz_smc.c.  The fuzzer runs for
 ``$SMC_FUZZ_SECONDS`` (default 20; ``.ci/run`` sets 15) on n = 2 in double, and a quarter
 of that on n = 2 in float and on n = 3.  It starts from a copy of the checked-in seed corpus
-``runtime_c/fuzz/corpus`` (never written to).  Two mutated libraries prove that the harness
+``tools/fuzz/corpus`` (never written to).  Two mutated libraries prove that the harness
 catches a broken contract.
 """
 
@@ -29,8 +29,8 @@ from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa:
 
 pytestmark = pytest.mark.fuzz
 
-FUZZ_SRC = REPO / "runtime_c" / "fuzz"
-CORPUS = FUZZ_SRC / "corpus"
+FUZZ_SRC = REPO / "tools" / "fuzz" / "c"
+CORPUS = REPO / "tools" / "fuzz" / "corpus"
 CLANG = os.environ.get("SMC_FUZZ_CC", "clang")
 FUZZ_FLAGS = [
     "-g",
@@ -103,6 +103,7 @@ class _Builds:
                 *_flags(precision),
                 f"-DSMC_N={n}",
                 f"-I{gen}",
+                f"-I{REPO / 'runtime_c'}",
                 str(FUZZ_SRC / "fuzz_smc.c"),
                 str(lib_c),
                 str(gen / "smc_runtime.c"),

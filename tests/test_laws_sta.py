@@ -184,12 +184,12 @@ def test_design_sta_closes_the_loop_on_the_paper_case(tmp_path):
 
 
 def test_hand_written_references_match_the_generated_steps(smc, tmp_path):
-    """runtime_c/cortexm/hand_laws.c (the hand-written super-twisting and adaptive steps the
+    """tools/cortexm/c/hand_laws.c (the hand-written super-twisting and adaptive steps the
     Cortex-M4F counts compare against) computes what the generated library computes: the host
     double build of laws_count_main.c, 2000 random samples, to 1e-12 of the torque scale."""
     gen = smc.gen(2)
     exe = tmp_path / "laws_count"
-    here = REPO / "runtime_c" / "cortexm"
+    here = REPO / "tools" / "cortexm" / "c"
     cmd = [
         "cc",
         "-std=c99",
@@ -203,6 +203,7 @@ def test_hand_written_references_match_the_generated_steps(smc, tmp_path):
         "-Wfloat-conversion",
         "-DSMC_N=2",
         f"-I{gen}",
+        f"-I{REPO / 'runtime_c'}",
         str(here / "laws_count_main.c"),
         str(here / "hand_laws.c"),
         str(gen / "smc2.c"),

@@ -1,6 +1,6 @@
 """The paper's closed loop on an emulated Cortex-M4F (QEMU mps2-an386) against the host float build.
 
-runtime_c/cortexm/firmware_main.c runs 10 s of smcN_sim_step (dt = 1e-3, float, from
+tools/cortexm/c/firmware_main.c runs 10 s of smcN_sim_step (dt = 1e-3, float, from
 q = q' = z = 0, SMCN_PARAMS_DEFAULT / SMCN_PLANT_DEFAULT) plus a shadow smcN_step and 100
 one-step probes; the same source is built for the target (arm-none-eabi-gcc -std=c99 -Os,
 newlib, semihosting) and for the host (gcc -std=c99, float).  The bounds and why they are what

@@ -3,7 +3,7 @@
 * the paper case (and a few variants) simulated by runtime_c/smc_sim.c built with
   ``-fsanitize=address,undefined -fno-sanitize-recover=all`` runs clean and gives the same
   numbers as the normal build (to 1e-12);
-* runtime_c/fuzz/random_calls.c makes hundreds of thousands of seeded random calls (random
+* tools/fuzz/c/random_calls.c makes hundreds of thousands of seeded random calls (random
   bytes, random perturbations, valid-ish random parameters with step sequences) to every
   entry point under ASan + UBSan, n = 2 and 3, with the contract checks of fuzz_smc.c;
 * the simulation program and random_calls (without sanitizers) run clean under
@@ -95,7 +95,8 @@ def _build_random_calls(base: Path, gen: Path, n: int, flags: list, tag: str) ->
         "-Werror",
         f"-DSMC_N={n}",
         f"-I{gen}",
-        str(REPO / "runtime_c" / "fuzz" / "random_calls.c"),
+        f"-I{REPO / 'runtime_c'}",
+        str(REPO / "tools" / "fuzz" / "c" / "random_calls.c"),
         str(gen / f"smc{n}.c"),
         str(gen / f"smc{n}_kernels.c"),
         str(gen / "smc_runtime.c"),

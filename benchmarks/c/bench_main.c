@@ -3,8 +3,8 @@
  * Build (bench_c.py does this; same flags for every translation unit, no LTO, so nothing is
  * inlined across the generated / hand-written boundary):
  *   gcc -O2 -std=c99 -DNQ=6 -DSMC_H='"smc6.h"' -DSMC_KH='"smc6_kernels.h"' -I<gen>/n6 \
- *       -DSMC_N=6 -DHAND_RNEA -I<dir of bench_args.h> -Iruntime_c/cortexm bench_main.c hand_rnea.c \
- *       runtime_c/cortexm/hand_ctrl.c [hand_ctrl2.c] <gen>/n6/{smc6.c,smc6_kernels.c,smc_runtime.c} -lm
+ *       -DSMC_N=6 -DHAND_RNEA -I<dir of bench_args.h> -Iruntime_c -Itools/cortexm/c bench_main.c \
+ *       tools/cortexm/c/{hand_rnea.c,hand_ctrl.c[,hand_ctrl2.c]} <gen>/n6/{smc6.c,smc6_kernels.c,smc_runtime.c} -lm
  * Run:    ./bench [batches] [rounds] [chunk_us] [seed]        (defaults 15 21 300)
  *
  * 1. A table of K random states (angles, rates, accelerations, references, switching state,
@@ -15,7 +15,7 @@
  *    hand-written vs generated outputs on every entry (max abs and relative difference,
  *    relative = max abs / max |generated| per output): the kernels against hand_rnea.c and
  *    (n = 2) hand_ctrl2.c, the API smcN_step against the hand-written RNEA controller
- *    (runtime_c/cortexm/hand_ctrl.c: setup + checked step, set up from the same smcN_params,
+ *    (tools/cortexm/c/hand_ctrl.c: setup + checked step, set up from the same smcN_params,
  *    fed the same smcN_input), and the API against its kernel.  Exit status 3 if any relative
  *    difference exceeds 1e-9, or a step or setup fails on one side only.
  * 3. Timing: each variant is calibrated to a chunk of about chunk_us of calls (the

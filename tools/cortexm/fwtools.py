@@ -56,7 +56,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-HERE = REPO / "runtime_c" / "cortexm"  # the C sources: startup, linker script, firmwares
+HERE = REPO / "tools" / "cortexm" / "c"  # the C sources: startup, linker script, firmwares, hand-written references
+RUNTIME_DIR = REPO / "runtime_c"  # smc_n.h, which the firmwares and the references include
 
 ARM_CC = os.environ.get("ARM_CC", "arm-none-eabi-gcc")
 ARM_SIZE = os.environ.get("ARM_SIZE", "arm-none-eabi-size")
@@ -136,7 +137,7 @@ HAND_SOURCE = HERE / "hand_ctrl.c"  # hand-written setup + step (closed form at 
 
 
 def _target_flags(gen: Path, n: int, extra_flags=()) -> list:
-    return ARM_FLAGS + WARN + list(extra_flags) + [f"-DSMC_N={n}", f"-I{gen}", f"-I{HERE}"]
+    return ARM_FLAGS + WARN + list(extra_flags) + [f"-DSMC_N={n}", f"-I{gen}", f"-I{RUNTIME_DIR}", f"-I{HERE}"]
 
 
 def compile_library(gen: Path, n: int, out: Path, extra_flags=()) -> list:
@@ -191,6 +192,7 @@ def build_host(gen: Path, n: int, out: Path, precision: str = "float") -> Path:
                 *WARN,
                 f"-DSMC_N={n}",
                 f"-I{gen}",
+                f"-I{RUNTIME_DIR}",
                 HERE / "firmware_main.c",
                 HAND_SOURCE,
                 *library_sources(gen, n),
@@ -829,7 +831,7 @@ def link_size_hand(gen: Path, n: int, out: Path) -> dict:
         "library": linked_library_size(mapf, obj.parent),
         "elf": sizes([elf]),
         "kind": "closed form" if n == 2 else "RNEA",
-        "source": "runtime_c/cortexm/hand_ctrl.c",
+        "source": "tools/cortexm/c/hand_ctrl.c",
     }
 
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Cortex-M4F instructions per call of the generated super-twisting and adaptive steps beside the
-hand-written ones (runtime_c/cortexm/hand_laws.c), n = 2, the paper's arm (docs/laws.md).
+hand-written ones (tools/cortexm/c/hand_laws.c), n = 2, the paper's arm (docs/laws.md).
 
     python tools/cortexm/laws_count.py --gen generated/n2 --out build/qemu/laws
 

@@ -9,7 +9,7 @@ path of -fcallgraph-info=su frames from smcN_sim_step / smcN_step through the ke
 newlib's frames excluded; painted: measured on the target around real calls, newlib
 included), instructions per call under QEMU's -icount (not cycles), and the comparison with
 the host float build (compare.py).  Beside smcN_step: the hand-written controller of
-runtime_c/cortexm/hand_ctrl.c (closed form at n = 2, recursive Newton-Euler otherwise; built
+tools/cortexm/c/hand_ctrl.c (closed form at n = 2, recursive Newton-Euler otherwise; built
 with the same flags, called in the same firmware on the same inputs and z right after
 smcN_step), its instructions per call, the ratio of the means (target at n = 2: <= 1.3x;
 reported, not an error), and its agreement with smcN_step (fwtools.compare_hand, on the
@@ -43,7 +43,7 @@ def one(n: int, gen: Path, out: Path) -> dict:
     ratio = step["mean"] / hand["mean"] if step.get("mean") and hand.get("mean") else None
     return {
         "hand": {
-            "source": "runtime_c/cortexm/hand_ctrl.c",
+            "source": "tools/cortexm/c/hand_ctrl.c",
             "kind": "closed form" if n == 2 else "RNEA",
             "object": F.sizes([tb.hand_object]),
             "instructions": hand,
@@ -140,7 +140,7 @@ def main(argv=None) -> int:
     print("instructions per call counted with SysTick under -icount shift=10 (instructions, NOT cycles)")
     print(table(rows))
     print(
-        "smcN_step against the hand-written step (runtime_c/cortexm/hand_ctrl.c, same flags, same firmware, same "
+        "smcN_step against the hand-written step (tools/cortexm/c/hand_ctrl.c, same flags, same firmware, same "
         "inputs and z), instructions per call (mean over the loop):"
     )
     for r in rows:

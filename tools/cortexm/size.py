@@ -15,11 +15,11 @@ prints .text/.data/.bss of
   besides setup + step (encoder-only sensing); for each
   the library's share that the linker kept and the whole ELF with newlib and libm;
 * for comparison, the same firmware calling the hand-written ``hand_setup`` + ``hand_step`` of
-  ``runtime_c/cortexm/hand_ctrl.c`` instead (closed form at n = 2, recursive Newton-Euler
+  ``tools/cortexm/c/hand_ctrl.c`` instead (closed form at n = 2, recursive Newton-Euler
   otherwise; the same law and checks; compiled with the same flags).
 
 Where the library has the estimator and ``qemu-system-arm`` is installed, it also runs the QEMU
-firmware of ``make qemu`` (the paper case, ``runtime_c/cortexm/firmware_main.c``, which calls
+firmware of ``make qemu`` (the paper case, ``tools/cortexm/c/firmware_main.c``, which calls
 ``smcN_estimate`` with the default params beside ``smcN_step`` at every sample) and prints the
 instructions per call (-icount; instructions, not cycles) of the step, the estimate and both,
 with the ratio (estimate + step) / step (issue 20's target: <= 1.5x).
@@ -174,7 +174,7 @@ def summary(paths) -> str:
     lines = [
         "Cortex-M4F float -Os --gc-sections, firmware calling setup + step: library .text "
         "(code + read-only data; newlib and libm not counted); beside it the hand-written "
-        "hand_setup + hand_step (runtime_c/cortexm/hand_ctrl.c) linked the same way"
+        "hand_setup + hand_step (tools/cortexm/c/hand_ctrl.c) linked the same way"
     ]
     for path in paths:
         r = json.loads(Path(path).read_text())

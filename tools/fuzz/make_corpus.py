@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Write the seed corpus of fuzz_smc.c (deterministic; the files are checked in).
 
-    python3 tools/fuzz/make_corpus.py [OUT_DIR]      (default: runtime_c/fuzz/corpus)
+    python3 tools/fuzz/make_corpus.py [OUT_DIR]      (default: tools/fuzz/corpus)
 
 Every seed is independent of N and of the precision: they use the PERTURB mode's records
 [field id][element][kind][payload] with field ids from build_fields() in fuzz_smc.c, kinds 1
@@ -207,7 +207,7 @@ def seeds() -> dict:
 
 
 def main(argv: list) -> int:
-    out = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[2] / "runtime_c" / "fuzz" / "corpus"
+    out = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parent / "corpus"
     out.mkdir(parents=True, exist_ok=True)
     for name, data in sorted(seeds().items()):
         (out / name).write_bytes(data)

@@ -3,12 +3,12 @@
  *
  * Target (with startup.c, mps2_an386.ld; see the qemu target of the Makefile):
  *   arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 \
- *     -DSMC_REAL_FLOAT -DSMC_N=2 -Igenerated/n2 -Iruntime_c/cortexm firmware_main.c startup.c \
+ *     -DSMC_REAL_FLOAT -DSMC_N=2 -Igenerated/n2 -Iruntime_c -Itools/cortexm/c firmware_main.c startup.c \
  *     <library sources> -T mps2_an386.ld -nostartfiles --specs=rdimon.specs -lm -o fw.elf
  *   qemu-system-arm -M mps2-an386 -icount shift=10 -nographic -monitor none -serial none \
  *     -semihosting-config enable=on,target=native -kernel fw.elf
  * Host float reference:
- *   gcc -std=c99 -O2 -DSMC_REAL_FLOAT -DSMC_N=2 -Igenerated/n2 firmware_main.c <library> -lm
+ *   gcc -std=c99 -O2 -DSMC_REAL_FLOAT -DSMC_N=2 -Igenerated/n2 -Iruntime_c firmware_main.c <library> -lm
  *
  * -std=c99 matters on both: it forbids contracting a*b+c into an FMA, which the M4 has and
  * x86-64 (without -march) does not, so that plain float arithmetic is bit-identical.
@@ -52,7 +52,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "../smc_n.h"
+#include "smc_n.h"
 #include "hand_ctrl.h"
 
 #if defined(__arm__) && defined(__ARM_ARCH_7EM__) && !defined(FW_HOST)

@@ -20,7 +20,7 @@
  * the step checks what can change per call (inputs, z and dt finite, dt > 0) and its outputs
  * (finite), leaves the state untouched on an error and writes the safe torque 0.
  *
- * Reads the generated library's types (compile with -DSMC_N=n -I<generated>/n<n>) so that
+ * Reads the generated library's types (compile with -DSMC_N=n -I<generated>/n<n> -Iruntime_c) so that
  * both controllers are set up from the same smcN_params and fed the same smcN_input; the
  * general link terms the generated library supports (gx, lcy, offset, sense) must be at the
  * paper's values (0, 0, 0, +1), and the law dsmc with reading lyapunov: hand_setup returns
@@ -29,7 +29,7 @@
 #ifndef HAND_CTRL_H
 #define HAND_CTRL_H
 
-#include "../smc_n.h"
+#include "smc_n.h"
 
 #define HAND_NQ SMC_N
 

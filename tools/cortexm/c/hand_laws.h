@@ -11,12 +11,12 @@
  *                   theta_next = clip(theta - dt gamma Y^T s, lo, hi), theta = [J1, J2, beta2] (g = 0)
  * Same contract as the generated functions for what they support: parameters validated once,
  * the step checks its inputs, dt and state, and its outputs (finite); on an error the state is
- * untouched.  Compile with -DSMC_N=2 -I<generated>/n2.
+ * untouched.  Compile with -DSMC_N=2 -I<generated>/n2 -Iruntime_c.
  */
 #ifndef HAND_LAWS_H
 #define HAND_LAWS_H
 
-#include "../smc_n.h"
+#include "smc_n.h"
 
 enum { HL_OK = 0, HL_E_PARAM = 1, HL_E_UNSUPPORTED = 2, HL_E_STATE = 3, HL_E_INPUT = 4, HL_E_NONFINITE = 5 };
 

@@ -6,7 +6,7 @@
  *   dev,sta_tau=..,sta_z=..,ad_tau=..,ad_theta=..,tau_scale=..     largest |hand - generated|
  *   instructions,gen_sta=..,hand_sta=..,gen_adaptive=..,hand_adaptive=..   mean per call (target)
  * Build for the target as the firmware (tools/cortexm/laws_count.py) or for the host
- * (cc -std=c99 -DSMC_N=2 -I<generated>/n2 laws_count_main.c hand_laws.c <library> -lm).
+ * (cc -std=c99 -DSMC_N=2 -I<generated>/n2 -Iruntime_c laws_count_main.c hand_laws.c <library> -lm).
  */
 #include <math.h>
 #include <stdio.h>

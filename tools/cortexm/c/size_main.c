@@ -1,6 +1,6 @@
 /* size_main.c -- the smallest firmware that uses the generated controller, for `make size`.
  *
- *   arm-none-eabi-gcc <ARM flags> -DSMC_N=2 [-DSIZE_WITH_SIM] -Igenerated/n2 size_main.c \
+ *   arm-none-eabi-gcc <ARM flags> -DSMC_N=2 [-DSIZE_WITH_SIM] -Igenerated/n2 -Iruntime_c size_main.c \
  *       <library sources> --specs=nosys.specs -Wl,--gc-sections -lm -o size.elf
  *
  * Calls smcN_setup and smcN_step (what a controller firmware needs) and, with SIZE_WITH_SIM,
@@ -12,7 +12,7 @@
  * sensing: what the estimator adds to the controller).  It is
  * linked, never run: the inputs are volatile so nothing is folded away.
  */
-#include "../smc_n.h"
+#include "smc_n.h"
 #ifdef SIZE_HAND
 #include "hand_ctrl.h"
 #endif

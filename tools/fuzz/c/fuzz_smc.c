@@ -2,7 +2,7 @@
  *
  * Build (N = number of links; the generated folder on the include path):
  *   clang -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -std=c99 \
- *         -DSMC_N=2 -Igenerated/n2 runtime_c/fuzz/fuzz_smc.c generated/n2/smc2.c \
+ *         -DSMC_N=2 -Igenerated/n2 -Iruntime_c tools/fuzz/c/fuzz_smc.c generated/n2/smc2.c \
  *         generated/n2/smc2_kernels.c generated/n2/smc_runtime.c -lm -o fuzz_smc2
  *   (add -DSMC_REAL_FLOAT for the float library; `make fuzz N=2 SECONDS=60` does it all)
  * Without -fsanitize=fuzzer, -DSMC_FUZZ_MAIN adds a main() that runs the files named on the
@@ -68,7 +68,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../smc_n.h"
+#include "smc_n.h"
 
 #define NQ SMC_N
 

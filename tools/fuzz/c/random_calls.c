@@ -4,7 +4,7 @@
  *
  * Build (N = number of links):
  *   gcc -g -O1 -fsanitize=address,undefined -fno-sanitize-recover=all -std=c99 -DSMC_N=2 \
- *       -Igenerated/n2 runtime_c/fuzz/random_calls.c generated/n2/smc2.c \
+ *       -Igenerated/n2 -Iruntime_c tools/fuzz/c/random_calls.c generated/n2/smc2.c \
  *       generated/n2/smc2_kernels.c generated/n2/smc_runtime.c -lm -o random_calls2
  * Run:  ./random_calls2 SEED COUNT
  *
