@@ -6,7 +6,8 @@
  *   H11 = J1 + J2 + 2 l1 b2 cos q2,  H12 = J2 + l1 b2 cos q2,  H22 = J2
  *   C(q, qd) qd = l1 b2 sin q2 [-(2 qd1 + qd2) qd2, qd1^2]
  *   G = g [b1 cos q1 + b2 cos(q1 + q2), b2 cos(q1 + q2)]
- * sin/cos of q1 and q1 + q2; cos q2 and sin q2 by the addition theorem.
+ * sin/cos of q1 and q1 + q2; cos q2 and sin q2 by the addition theorem (hand2_closed.h, which
+ * hand_ctrl2.c shares).
  *
  * Recursive Newton-Euler (any n), world frame, absolute angles th_i = q_1 + ... + q_i,
  * u_i = (cos th_i, sin th_i).  Forward: rate w_i, acceleration al_i, joint acceleration A_i
@@ -18,6 +19,9 @@
  * H0 z is the same recursion with rates, gravity and the velocity terms dropped (second
  * channel, sharing the sin/cos). */
 #include "hand_ctrl.h"
+#if HAND_CLOSED_FORM
+#include "hand2_closed.h"   /* the closed form, shared with hand_ctrl2.c */
+#endif
 
 /* The recursions' loops unrolled (n is a compile-time constant) where the build optimises for
  * speed, as one would for a benchmark's reference: GCC 8+ only (clang defines __GNUC__ 4),
@@ -142,20 +146,7 @@ int hand_step(hand_ctrl *c, const SMC_FN(input) *in, smc_real dt, smc_real tau_o
         s[i] = (in->qdd[i] - in->qdd_ref[i]) + pd;
     }
 #if HAND_CLOSED_FORM
-    {
-        const smc_real *k = c->k, *q = in->q, *qd = in->qd, *z = c->z;
-        const smc_real q12 = q[0] + q[1];
-        const smc_real c1 = SMC_COS(q[0]), s1 = SMC_SIN(q[0]);
-        const smc_real c12 = SMC_COS(q12), s12 = SMC_SIN(q12);
-        const smc_real hc = k[2] * (c12 * c1 + s12 * s1);   /* l1 b2 cos(q12 - q1) */
-        const smc_real hs = k[2] * (s12 * c1 - c12 * s1);   /* l1 b2 sin(q12 - q1) */
-        const smc_real H11 = k[0] + SMC_LIT(2.0) * hc, H12 = k[1] + hc, H22 = k[1];
-        const smc_real g2 = k[4] * c12;
-        t[0] = H11 * a[0] + H12 * a[1] - hs * (SMC_LIT(2.0) * qd[0] + qd[1]) * qd[1] + k[3] * c1 + g2;
-        t[1] = H12 * a[0] + H22 * a[1] + hs * qd[0] * qd[0] + g2;
-        sw[0] = -(H11 * z[0] + H12 * z[1]);
-        sw[1] = -(H12 * z[0] + H22 * z[1]);
-    }
+    hand2_closed_form(c->k, in->q, in->qd, a, c->z, t, sw);
 #else
     {
         smc_real cs[HAND_NQ], sn[HAND_NQ], Fx[HAND_NQ], Fy[HAND_NQ], P[HAND_NQ];

@@ -1,18 +1,14 @@
 /* hand_ctrl2.c -- hand-written closed-form controller step for the planar 2-link arm,
  * switching reading 'lyapunov' (the reference for benchmarks/bench_c.py; see hand.h).
  *
- * The textbook 2-link model in relative angles, parameters read from p at every call
- * (like the generated kernel, which takes them as a runtime input):
- *   J1 = I1 + m1 lc1^2 + m2 l1^2,  J2 = I2 + m2 lc2^2,  b1 = m1 lc1 + m2 l1,  b2 = m2 lc2
- *   H11 = J1 + J2 + 2 l1 b2 cos q2,  H12 = J2 + l1 b2 cos q2,  H22 = J2
- *   C(q, qd) qd = l1 b2 sin q2 [-(2 qd1 + qd2) qd2, qd1^2]
- *   G = g [b1 cos q1 + b2 cos(q1 + q2), b2 cos(q1 + q2)]
- * Trigonometry: sin/cos of the two absolute angles q1 and q1 + q2 (gcc turns each pair into
- * one sincos call); cos q2 and sin q2 follow from the addition theorem. */
+ * The textbook 2-link model in relative angles (hand2_closed.h, the closed form hand_ctrl.c
+ * uses at n = 2), parameters read from p and its constants folded at every call (like the
+ * generated kernel, which takes them as a runtime input).  double only: the bench's precision. */
 #include <math.h>
 
 #include "hand.h"
 #include SMC_H   /* the library measured against: which protections it compiled in */
+#include "hand2_closed.h"   /* the closed form, shared with hand_ctrl.c */
 
 #define HAND2_Z_MAX SMC2_HAS_Z_MAX
 #define HAND2_FREEZE SMC2_HAS_FREEZE
@@ -39,29 +35,21 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
     const double J2 = I2 + m2 * lc2 * lc2;
     const double b1 = m1 * lc1 + m2 * l1, b2 = m2 * lc2;
 
-    const double q12 = q[0] + q[1];
-    const double c1 = cos(q[0]), s1 = sin(q[0]);
-    const double c12 = cos(q12), s12 = sin(q12);
-    const double c2 = c12 * c1 + s12 * s1;   /* cos(q12 - q1) */
-    const double s2 = s12 * c1 - c12 * s1;   /* sin(q12 - q1) */
-
-    const double hc = l1 * b2 * c2, hs = l1 * b2 * s2;
-    const double H11 = J1 + J2 + 2.0 * hc, H12 = J2 + hc, H22 = J2;
+    const double k[5] = {J1 + J2, J2, l1 * b2, g * b1, g * b2};   /* as hand_setup folds them */
 
     const double e1 = q[0] - ref[0], e2 = q[1] - ref[1];
     const double ed1 = qd[0] - ref[2], ed2 = qd[1] - ref[3];
     const double pd1 = kv[0] * ed1 + kp[0] * e1, pd2 = kv[1] * ed2 + kp[1] * e2;
-    const double a1 = ref[4] - pd1 - z[0], a2 = ref[5] - pd2 - z[1];
-
-    const double g2 = g * b2 * c12;
-    const double t1 = H11 * a1 + H12 * a2 - hs * (2.0 * qd[0] + qd[1]) * qd[1] + g * b1 * c1 + g2;
-    const double t2 = H12 * a1 + H22 * a2 + hs * qd[0] * qd[0] + g2;
+    const double a[2] = {ref[4] - pd1 - z[0], ref[5] - pd2 - z[1]};
     const double s_1 = (qdd[0] - ref[4]) + pd1, s_2 = (qdd[1] - ref[5]) + pd2;
+    double tu[2];
+    double t1, t2;
 
+    hand2_closed_form(k, q, qd, a, z, tu, tau_sw);   /* tau_sw = -H0(q) z */
+    t1 = tu[0];
+    t2 = tu[1];
     tau[0] = clamp(t1, tau_max[0]);
     tau[1] = clamp(t2, tau_max[1]);
-    tau_sw[0] = -(H11 * z[0] + H12 * z[1]);
-    tau_sw[1] = -(H12 * z[0] + H22 * z[1]);
     s[0] = s_1;
     s[1] = s_2;
     {
