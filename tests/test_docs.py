@@ -39,3 +39,78 @@ def test_readme_layout_names_every_module():
     assert not missing, f"README's layout table does not name {missing}"
     stale = sorted(m for m in named if m.endswith(".py") and not (REPO / m).is_file())
     assert not stale, f"README's layout table names modules that do not exist: {stale}"
+
+
+# --- names of files and modules in the prose ------------------------------------------------
+# Where the docs, docstrings, comments and build files name a repository path or a module of
+# the package, it exists: a move (runtime_c/cortexm -> tools/cortexm/c, the flat derive.chain
+# -> derive.model.chain) leaves no stale pointer behind.
+_SCANNED = (
+    "README.md",
+    "Makefile",
+    "pyproject.toml",
+    "docs",
+    "derive",
+    "templates",
+    "tools",
+    "benchmarks",
+    "runtime_c",
+)
+_TEXT_SUFFIXES = {".py", ".md", ".j2", ".c", ".h", ".toml", ".ld", ""}
+_PATH = re.compile(r"(?<![\w./-])((?:derive|runtime_c|tools|templates|benchmarks|tests|docs)/[\w./-]*\w)")
+_MODULE = re.compile(r"(?<![\w./-])derive((?:\.\w+)+)")
+
+
+def _scanned_files():
+    for name in _SCANNED:
+        p = REPO / name
+        files = [p] if p.is_file() else sorted(q for q in p.rglob("*") if q.is_file())
+        for f in files:
+            if f.suffix in _TEXT_SUFFIXES and "__pycache__" not in f.parts and "corpus" not in f.parts:
+                yield f
+
+
+def _names_a_module(dotted: str) -> bool:
+    """``derive.a.b.c``: some prefix of a.b.c is a module or package of derive/ (what follows is
+    an attribute), or a is one of the package's lazy entry points."""
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        base = REPO.joinpath("derive", *parts[:k])
+        if base.with_suffix(".py").is_file() or (base / "__init__.py").is_file():
+            return True
+    init = (REPO / "derive" / "__init__.py").read_text(encoding="utf-8")
+    return f'"{parts[0]}":' in init  # derive.load_library and the other entry points
+
+
+def test_named_paths_and_modules_exist():
+    stale = []
+    for f in _scanned_files():
+        rel = f.relative_to(REPO).as_posix()
+        for i, line in enumerate(f.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+            for m in _PATH.finditer(line):
+                path, after = m.group(1), line[m.end() : m.end() + 2].lstrip(".")[:1]
+                if after in ("[", "*", "{", "<") or path.startswith("derive/_data"):
+                    continue  # patterns, placeholders and the wheel's mapped folders
+                if not (REPO / path).exists():
+                    stale.append(f"{rel}:{i}: {path}")
+            for dotted in _MODULE.findall(line):
+                dotted = dotted[1:]
+                if dotted.startswith("_data.") or rel.startswith("benchmarks/"):
+                    continue  # the wheel's data packages; the benches name a variable `derive`
+                if not _names_a_module(dotted):
+                    stale.append(f"{rel}:{i}: derive.{dotted}")
+    assert not stale, "named but missing:\n" + "\n".join(stale)
+
+
+def test_runtime_c_holds_only_what_ships():
+    """runtime_c/ is what the wheel carries (its top-level C files, pyproject.toml's package data):
+    no subfolder (the Cortex-M harness and the fuzz targets live in tools/), and every file is
+    read by the generator or the C engine."""
+    entries = sorted(p.name for p in (REPO / "runtime_c").iterdir())
+    assert all((REPO / "runtime_c" / e).is_file() for e in entries), entries
+    used = {"smc_runtime.c", "smc_runtime.h", "smc_sim.c", "smc_n.h"}
+    assert set(entries) == used, entries
+    emit = (REPO / "derive" / "codegen" / "emit.py").read_text(encoding="utf-8")
+    csim = (REPO / "derive" / "sim" / "csim.py").read_text(encoding="utf-8")
+    assert '"smc_runtime.h", "smc_runtime.c"' in emit
+    assert '"smc_sim.c"' in csim and '"smc_n.h"' in csim

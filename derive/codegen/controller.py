@@ -126,7 +126,7 @@ def control(
     Parameters
     ----------
     law : str
-        One of :data:`~derive.chain.CONTROL_LAWS`.
+        One of :data:`~derive.model.chain.CONTROL_LAWS`.
     reading : str
         Switching reading (``dsmc`` only).
     gains : dict of casadi.SX

@@ -2,7 +2,7 @@
 
 A real tree walk (no printing and re-parsing): every sympy node is mapped to the CasADi
 operation it denotes, each distinct node once (a memo keyed by the node), so that shared
-subexpressions stay shared in the SX graph.  :class:`~derive.dynamics.Program` assignments
+subexpressions stay shared in the SX graph.  :class:`~derive.model.dynamics.Program` assignments
 are translated in order, so an intermediate used many times is one SX node.
 """
 
@@ -100,12 +100,12 @@ class Translator:
 
 
 def program_to_casadi(program, inputs: Mapping[str, Sequence]) -> list:
-    """Evaluate a :class:`~derive.dynamics.Program` on CasADi values.
+    """Evaluate a :class:`~derive.model.dynamics.Program` on CasADi values.
 
     Parameters
     ----------
     program : Program
-        Straight-line program from :mod:`derive.dynamics`.
+        Straight-line program from :mod:`derive.model.dynamics`.
     inputs : mapping of str to sequence of casadi.SX
         For each named input of the program (``q``, ``qd``, ``v``, ``p``), its values.
 

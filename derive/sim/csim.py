@@ -3,7 +3,7 @@
 The library for n links is generated (the same :mod:`derive.codegen` path as
 ``make generate``) into ``build/engine/n{N}-{hash}/`` and compiled together with the
 simulation program ``runtime_c/smc_sim.c``; the program is run with the parameters on its
-command line and its CSV is read back as a :class:`~derive.reference.SimResult`.  Builds are
+command line and its CSV is read back as a :class:`~derive.sim.reference.SimResult`.  Builds are
 cached by the generator's input hash, so a second run costs only the simulation.
 """
 
@@ -346,7 +346,7 @@ def simulate_c(
     adaptive: dict | None = None,
 ) -> SimResult:
     """Closed loop with the compiled generated C library (same arguments as
-    :func:`derive.reference.simulate`, plus ``precision`` and a prebuilt ``exe``; ``friction``
+    :func:`derive.sim.reference.simulate`, plus ``precision`` and a prebuilt ``exe``; ``friction``
     chooses the library built, when ``exe`` is not given).  ``law="adaptive"`` runs the
     Slotine-Li law with the gains ``adaptive`` (:func:`sim_command`), RK4 on [q, q', theta] as
     :func:`derive.sim.adaptive.simulate_adaptive` (``alpha`` and ``W`` are then not used).

@@ -324,9 +324,9 @@ def case_metrics(
 
     Parameters
     ----------
-    result : derive.reference.SimResult
+    result : derive.sim.reference.SimResult
         The record (``t``, ``q``, ``qd``, ``tau``, ``s`` are used).
-    case : derive.reference.Case
+    case : derive.sim.reference.Case
         Its reference; ``e = q - q_d(t)`` and ``ė = q̇ - q̇_d(t)`` are computed from it.
     requirements : mapping, optional
         Thresholds ``settling_time_s``, ``steady_abs_e_rad``, ``steady_abs_ed_rad_s``;

@@ -1,8 +1,8 @@
 r"""Independent closed-loop reference simulation of the paper's controller, in numpy.
 
-This module is what the CasADi path (``derive.controller``, ``derive.plant``) and the
+This module is what the CasADi path (``derive.codegen.controller``, ``derive.codegen.plant``) and the
 generated C are checked against, so it deliberately shares nothing with them: it uses only
-``derive.chain`` (numbers) and ``derive.dynamics`` (the sympy model's numeric callables
+``derive.model.chain`` (numbers) and ``derive.model.dynamics`` (the sympy model's numeric callables
 H(q), M(q, qd), G(q)), and never imports casadi.
 
 The closed loop
@@ -107,10 +107,10 @@ from ..model.dynamics import derive_dynamics
 
 __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header", "reference_header"]
 
-#: The switching readings, default first (``derive.chain.SWITCHING_READINGS``).
+#: The switching readings, default first (``derive.model.chain.SWITCHING_READINGS``).
 SWITCHING = SWITCHING_READINGS
 
-#: Control laws the reference simulates (``derive.chain.CONTROL_LAWS``): the paper's dynamic
+#: Control laws the reference simulates (``derive.model.chain.CONTROL_LAWS``): the paper's dynamic
 #: sliding mode, the conventional sliding mode with sgn / sat / tanh, and computed torque.
 LAWS = CONTROL_LAWS
 

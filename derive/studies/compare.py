@@ -2,7 +2,7 @@
 
 For each controller -- the dynamic sliding mode in its three readings, the conventional
 sliding mode with sgn, sat and tanh, and computed torque -- at the published W = [1, 3] and at
-the W that :mod:`derive.design` proposes for Table A, the compiled C engine runs the paper's
+the W that :mod:`derive.studies.design` proposes for Table A, the compiled C engine runs the paper's
 case at two step sizes (chattering of a discontinuous law grows as dt shrinks).  The report
 ``reports/compare/`` holds ``compare.json`` / ``compare.md`` (accuracy, chattering, effort,
 invariance, and which of the paper's claims the numbers support) and PNG figures (torques

@@ -431,7 +431,7 @@ def condition_bound(
         The controller's model H0, M0, G0.
     samples : sequence of (str, PlanarChain)
         Actual plants to evaluate (see :meth:`UncertaintyBox.samples`).
-    case : derive.reference.Case
+    case : derive.sim.reference.Case
         Reference and disturbance signal.
     alpha : sequence of float
     reading : {"lyapunov", "step3", "paper-literal", "conventional"}

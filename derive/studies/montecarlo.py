@@ -1,11 +1,11 @@
 """Robustness study: the closed loop over sampled plants and disturbances, in compiled C.
 
 Each run samples an actual plant from the uncertainty box around the nominal model
-(:class:`derive.design.UncertaintyBox`) and a disturbance
+(:class:`derive.studies.design.UncertaintyBox`) and a disturbance
 ``d_i(t) = D_i sin(omega_d t) + step_i [t >= t_step]`` (amplitude, frequency and a step), and
 runs the paper's case with the compiled generated library through the simulation program's
 batch mode, which returns per-run summaries computed in C with the definitions of
-:mod:`derive.metrics`.  Sample ``k`` is drawn from its own ``numpy`` generator, the ``k``-th
+:mod:`derive.sim.metrics`.  Sample ``k`` is drawn from its own ``numpy`` generator, the ``k``-th
 child of ``SeedSequence(seed).spawn(runs)``, so a study is reproducible and a sample does not
 depend on how many runs there are or where they run; the runs are split over ``jobs``
 processes, or, with ``scheduler``, over the workers of a Dask cluster

@@ -1,6 +1,6 @@
 """Realism of the sampled controller: what firmware sees versus the ideal continuous loop.
 
-The ideal loop (:func:`derive.csim.simulate_c`) evaluates S from the plant's exact
+The ideal loop (:func:`derive.sim.csim.simulate_c`) evaluates S from the plant's exact
 acceleration at every RK4 stage.  On hardware the controller step runs at a sample rate with
 zero-order hold, and the acceleration is a filtered difference of a noisy, quantised
 velocity.  :func:`run_study` runs the generated ``smcN_step`` in that setting (the simulation
