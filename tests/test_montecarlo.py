@@ -12,11 +12,12 @@ import pytest
 
 from conftest import REPO as ROOT
 from derive import PlanarChain, RobotSpec, load_robot
+from derive.model.chain import PARAM_LAYOUT
 from derive.sim.csim import build_sim_program, simulate_c
-from derive.sim.metrics import case_metrics
+from derive.sim.metrics import PAPER_REQUIREMENTS, case_metrics
 from derive.sim.reference import Case, simulate
 from derive.studies.design import UncertaintyBox
-from derive.studies.montecarlo import DisturbanceBox, montecarlo, run_batch, sample_runs, write_report
+from derive.studies.montecarlo import METRICS, DisturbanceBox, montecarlo, run_batch, sample_runs, write_report
 
 BOX = UncertaintyBox(PlanarChain.paper_nominal(), rel={"m": 0.3, "I": 0.3}, abs={"lc": 0.1})
 DIST = DisturbanceBox(d_max=0.5, omega=(1.5, 6.0), step_max=0.3, t_step=(2.0, 8.0))
@@ -61,12 +62,56 @@ def test_batch_metrics_equal_python_metrics_of_the_same_run():
 
 
 def test_report_and_worst_case_files_reproduce(tmp_path):
+    """The folder holds the study's numbers: runs.csv every run's sample and metrics (to the
+    bit), summary.json the summary (its share recomputed here from the rows and the paper's
+    requirement), summary.md the same share and the worst runs' figures; the worst case's
+    robot file reproduces that run."""
     robot = RobotSpec.paper()
     res = montecarlo(robot, BOX, DIST, runs=20, seed=1)
     out = write_report(res, robot, tmp_path / "mc")
-    for f in ("summary.md", "summary.json", "runs.csv", "hist_ss_e.png", "worst_1.toml"):
-        assert (out / f).stat().st_size > 0
-    assert len((out / "runs.csv").read_text().splitlines()) == 21
+    rows, samples = res["rows"], res["samples"]
+    # runs.csv: one line per run, the sample's plant and disturbance and the C metrics, repr'd
+    head, *lines = (out / "runs.csv").read_text().splitlines()
+    cols = head.split(",")
+    assert len(lines) == 20
+    plant_cols = [f"{k}{j + 1}" if per else k for k, per, *_ in PARAM_LAYOUT for j in range(2 if per else 1)]
+    for line, s, r in zip(lines, samples, rows):
+        assert len(line.split(",")) == len(cols), "a row's values and the header's names disagree"
+        rec = dict(zip(cols, line.split(",")))
+        assert rec["label"] == s.label and int(rec["status"]) == r["status"]
+        assert [float(rec[c]) for c in plant_cols] == list(s.plant.as_vector())
+        assert [float(rec[f"D{j + 1}"]) for j in range(2)] == list(s.D) and float(rec["omega_d"]) == s.omega_d
+        for m in METRICS:
+            assert [float(rec[f"{m}{j + 1}"]) for j in range(2)] == [float(v) for v in r[m]], m
+    # summary.json: the summary as computed, plus its files; the share is what the rows meet
+    summary = json.loads((out / "summary.json").read_text())
+    req = PAPER_REQUIREMENTS
+    share = np.mean(
+        [
+            r["status"] == 0
+            and np.all(np.asarray(r["ss_e"]) < req["steady_abs_e_rad"])
+            and np.all(np.asarray(r["ss_ed"]) < req["steady_abs_ed_rad_s"])
+            for r in rows
+        ]
+    )
+    assert summary["runs"] == 20 and summary["seed"] == 1
+    assert summary["share_meeting_requirement"] == share == res["summary"]["share_meeting_requirement"]
+    assert summary["failed_runs"] == sum(r["status"] != 0 for r in rows)
+    ranked = sorted(range(20), key=lambda k: -np.nan_to_num(np.max(rows[k]["ss_e"]), nan=np.inf))
+    assert [w["label"] for w in summary["worst"]] == [samples[k].label for k in ranked[:5]]
+    assert summary["worst"][0]["max_ss_e"] == [float(v) for v in rows[ranked[0]]["ss_e"]]
+    assert summary["worst_files"] == [f"worst_{k}.toml" for k in range(1, 6)]
+    for f in summary["figures"]:
+        assert (out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f
+    assert {"hist_ss_e.png", "hist_ss_ed.png", "hist_settle_pct5.png"} <= set(summary["figures"])
+    # summary.md: the same share and the worst runs' figures as printed
+    md = (out / "summary.md").read_text()
+    assert f"- share meeting the requirement: **{100 * share:.1f} %**" in md
+    w = summary["worst"][0]
+    assert f"| 1 | {w['label']} | {', '.join(f'{x:.3g}' for x in w['max_ss_e'])} |" in md
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["runs.csv", "summary.json", "summary.md", *summary["figures"], *summary["worst_files"]]
+    )
     w = load_robot(out / "worst_1.toml")
     i = res["worst_idx"][0]
     case = Case.from_dict(w.case, 2)

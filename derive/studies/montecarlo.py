@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_dir
-from ..model.chain import PlanarChain, RobotSpec, derived_name, dump_robot
+from ..model.chain import PARAM_LAYOUT, PlanarChain, RobotSpec, derived_name, dump_robot
 from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, sim_command, sim_program_path
 from ..sim.metrics import PAPER_REQUIREMENTS
 from ..sim.reference import Case
@@ -400,10 +400,15 @@ def write_report(result: dict, robot: RobotSpec, out_dir: Path | str) -> Path:
     out_dir = Path(out_dir)
     n = robot.n
     with atomic_dir(out_dir) as tmp:
+        # the plant's columns: every entry of its parameter vector (as_vector), named by PARAM_LAYOUT
+        plant_cols = [
+            f"{name}{k + 1}" if per_joint else name
+            for name, per_joint, *_ in PARAM_LAYOUT
+            for k in range(n if per_joint else 1)
+        ]
         head = (
             ["label"]
-            + [f"{p}{k + 1}" for p in ("l", "m", "lc", "I") for k in range(n)]
-            + ["g"]
+            + plant_cols
             + [f"D{k + 1}" for k in range(n)]
             + ["omega_d"]
             + [f"step{k + 1}" for k in range(n)]
