@@ -124,30 +124,32 @@ def test_simulate_cli_writes_documented_csv(tmp_path, engine):
     assert np.abs(res.tau - ref.tau).max() <= TOL_TAU
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["--W", "1,2,3"],
-        ["--W", "a,b"],
-        ["--dt", "0"],
-        ["--dt", "nan"],
-        ["--T", "-1"],
-        ["--alpha", "0,1"],
-        ["--W", "-1,1"],
-        ["--switching", "nope"],
-        ["--robot", "does/not/exist.toml"],
-        ["--n", "0"],
-        ["--engine", "fortran"],
-    ],
-)
-def test_simulate_cli_bad_input(tmp_path, args):
+SIMULATE_BAD = [
+    (["--W", "1,2,3"], "--W needs 2 values (one per joint), got 3"),
+    (["--W", "a,b"], "--W must be comma-separated numbers, got 'a,b'"),
+    (["--dt", "0"], "--dt must be a finite number > 0, got '0'"),
+    (["--dt", "nan"], "--dt must be a finite number > 0, got 'nan'"),
+    (["--T", "-1"], "--T must be a finite number >= 0, got '-1'"),
+    (["--alpha", "0,1"], "'alpha' entries must be > 0"),
+    (["--W", "-1,1"], "'W' entries must be >= 0"),
+    (["--switching", "nope"], "--switching: invalid choice: 'nope'"),
+    (["--robot", "does/not/exist.toml"], "does/not/exist.toml: no such robot file"),
+    (["--n", "0"], "n must be in 1 ... "),
+    (["--engine", "fortran"], "--engine: invalid choice: 'fortran'"),
+]
+
+
+@pytest.mark.parametrize("args, says", SIMULATE_BAD, ids=[" ".join(a) for a, _ in SIMULATE_BAD])
+def test_simulate_cli_bad_input(tmp_path, args, says):
+    """One line that names what is wrong with the input, and the previous output untouched."""
     out = tmp_path / "keep.csv"
     out.write_text("previous\n")
     p = _cli("simulate", *args, "--out", str(out))
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
-    assert out.read_text() == "previous\n"
+    assert says in lines[0], p.stderr
+    assert out.read_text() == "previous\n" and [q.name for q in tmp_path.iterdir()] == ["keep.csv"]
 
 
 @pytest.mark.slow

@@ -150,24 +150,24 @@ def test_bad_input_in_process(capsys, argv, fragment):
     assert "Traceback" not in err
 
 
+SUBPROCESS_BAD = [["derive", "--n", "0"], ["derive", "--n", "abc"], ["derive", "--n", "1000"], ["derive", "--n", "-1"]]
+SUBPROCESS_BAD += [["derive", "--n", "3", "--format", "xml"]]
+
+
 @pytest.mark.parametrize(
-    "argv",
-    [
-        ["derive", "--n", "0"],
-        ["derive", "--n", "abc"],
-        ["derive", "--n", "1000"],
-        ["derive", "--n", "-1"],
-        ["derive", "--n", "3", "--format", "xml"],
-    ],
+    "argv, fragment",
+    [b for b in BAD if b[0] in SUBPROCESS_BAD],
+    ids=lambda x: " ".join(x) if isinstance(x, list) else None,
 )
-def test_bad_input_subprocess(argv):
-    """The same through a real process: exit status 2, one error line, no traceback."""
+def test_bad_input_subprocess(argv, fragment):
+    """The same through a real process: exit status 2, one error line that says what is wrong,
+    no traceback."""
     proc = _run(argv)
     assert proc.returncode == 2
     assert proc.stdout == ""
     lines = proc.stderr.splitlines()
     assert len(lines) == 1, proc.stderr
-    assert lines[0].startswith("smcgen: error: ")
+    assert lines[0].startswith("smcgen: error: ") and fragment in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
 
 

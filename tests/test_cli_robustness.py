@@ -56,7 +56,12 @@ COMMANDS = {
 
 @pytest.mark.parametrize("cmd", sorted(COMMANDS))
 def test_unknown_option(cmd, tmp_path):
-    _one_error_line(_cli(cmd, "--no-such-option", "1", *_out_args(cmd, tmp_path)))
+    """An option the command does not have: the one line names it (and the value after it),
+    and nothing is written where --out points."""
+    p = _cli(cmd, "--no-such-option", "1", *_out_args(cmd, tmp_path))
+    _one_error_line(p)
+    assert "unrecognized arguments: --no-such-option 1" in p.stderr, p.stderr
+    assert p.stdout == "" and not any(tmp_path.iterdir()), list(tmp_path.iterdir())
 
 
 def _out_args(cmd, tmp_path):
@@ -79,22 +84,27 @@ def test_bad_robot_files(cmd, which, bad_files, tmp_path):
     assert not any((tmp_path).iterdir()), list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["generate", "--n", "3", "--robot", "robots/paper_2link.toml"],
-        ["generate", "--n", "2", "--laws", "dsmc", "--law", "ct"],
-        ["generate", "--n", "2", "--laws", "nope"],
-        ["design", "--settling", "3", "--band", "0.01", "--band-pct", "5"],
-        ["design", "--band", "0.01"],
-        ["montecarlo", "--d-omega", "3,1"],
-        ["simulate", "--n", "3", "--W", "1,2"],
-        ["paper", "--W", "1,2,3"],
-        ["sampled", "--W", "-1"],
-    ],
-)
-def test_contradictory_options(args, tmp_path):
-    _one_error_line(_cli(*args, *_out_args(args[0], tmp_path)))
+CONTRADICTIONS = [
+    (["generate", "--n", "3", "--robot", "robots/paper_2link.toml"], "describes n = 2 links but --n 3 was given"),
+    (["generate", "--n", "2", "--laws", "dsmc", "--law", "ct"], "the default law 'ct' is not among --laws dsmc"),
+    (["generate", "--n", "2", "--laws", "nope"], "--laws: unknown entry 'nope' (choose from dsmc,"),
+    (["design", "--settling", "3", "--band", "0.01", "--band-pct", "5"], "give --band or --band-pct, not both"),
+    (["design", "--band", "0.01"], "--band / --band-pct need --settling"),
+    (["montecarlo", "--d-omega", "3,1"], "--d-omega: expected lo,hi with lo <= hi, got '3,1'"),
+    (["simulate", "--n", "3", "--W", "1,2"], "--W needs 3 values (one per joint), got 2"),
+    (["paper", "--W", "1,2,3"], "--W needs 2 values (one per joint), got 3"),
+    (["sampled", "--W", "-1"], "--W entries must be >= 0, got '-1'"),
+]
+
+
+@pytest.mark.parametrize("args, says", CONTRADICTIONS, ids=[" ".join(a) for a, _ in CONTRADICTIONS])
+def test_contradictory_options(args, says, tmp_path):
+    """Options that contradict each other (or the robot file): the one line says which, and
+    nothing is written."""
+    p = _cli(*args, *_out_args(args[0], tmp_path))
+    _one_error_line(p)
+    assert says in p.stderr, p.stderr
+    assert not any(tmp_path.iterdir()), list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("cmd", sorted(c for c in COMMANDS if c != "derive"))

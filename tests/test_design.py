@@ -164,21 +164,23 @@ def test_design_cli_reports_verdict_and_writes_usable_toml(tmp_path):
     assert s.returncode == 0, s.stderr
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["--margin", "0.5"],
-        ["--settling", "-1"],
-        ["--uncertainty", "x=3"],
-        ["--uncertainty", "m"],
-        ["--band", "0.01"],
-        ["--samples", "-3"],
-        ["--settling", "3", "--band", "0.01", "--band-pct", "5"],
-    ],
-)
-def test_design_cli_bad_input(tmp_path, args):
+DESIGN_BAD = [
+    (["--margin", "0.5"], "--margin must be >= 1, got '0.5'"),
+    (["--settling", "-1"], "--settling must be a finite number > 0, got '-1'"),
+    (["--uncertainty", "x=3"], "--uncertainty: unknown parameter 'x' (choose from l, m, lc, I,"),
+    (["--uncertainty", "m"], "--uncertainty: expected NAME=VALUE[%], got 'm'"),
+    (["--band", "0.01"], "--band / --band-pct need --settling"),
+    (["--samples", "-3"], "--samples must be in 0 ... "),
+    (["--settling", "3", "--band", "0.01", "--band-pct", "5"], "give --band or --band-pct, not both"),
+]
+
+
+@pytest.mark.parametrize("args, says", DESIGN_BAD, ids=[" ".join(a) for a, _ in DESIGN_BAD])
+def test_design_cli_bad_input(tmp_path, args, says):
+    """One line that names what is wrong, and no robot file written."""
     p = _cli("design", "--out", str(tmp_path / "x.toml"), *args)
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
-    assert not (tmp_path / "x.toml").exists()
+    assert says in lines[0], p.stderr
+    assert not any(tmp_path.iterdir()), list(tmp_path.iterdir())

@@ -139,19 +139,20 @@ def test_report_and_worst_case_files_reproduce(tmp_path):
     assert p.returncode == 0, p.stderr
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        ["--runs", "0"],
-        ["--runs", "x"],
-        ["--uncertainty", "q=1"],
-        ["--d-omega", "3,1"],
-        ["--jobs", "0"],
-        ["--t-step", "1"],
-        ["--robot", "nope.toml"],
-    ],
-)
-def test_montecarlo_cli_bad_input(tmp_path, args):
+MONTECARLO_BAD = [
+    (["--runs", "0"], "--runs must be in 1 ... "),
+    (["--runs", "x"], "--runs must be an integer, got 'x'"),
+    (["--uncertainty", "q=1"], "--uncertainty: unknown parameter 'q'"),
+    (["--d-omega", "3,1"], "--d-omega: expected lo,hi with lo <= hi, got '3,1'"),
+    (["--jobs", "0"], "--jobs must be in 1 ... "),
+    (["--t-step", "1"], "--t-step: expected two numbers lo,hi, got '1'"),
+    (["--robot", "nope.toml"], "nope.toml: no such robot file"),
+]
+
+
+@pytest.mark.parametrize("args, says", MONTECARLO_BAD, ids=[" ".join(a) for a, _ in MONTECARLO_BAD])
+def test_montecarlo_cli_bad_input(tmp_path, args, says):
+    """One line that names what is wrong, and no report folder."""
     p = subprocess.run(
         [sys.executable, "-m", "derive.cli", "montecarlo", *args, "--out", str(tmp_path / "mc")],
         capture_output=True,
@@ -161,7 +162,8 @@ def test_montecarlo_cli_bad_input(tmp_path, args):
     assert p.returncode == 2
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("smcgen: error:"), p.stderr
-    assert not (tmp_path / "mc").exists()
+    assert says in lines[0], p.stderr
+    assert not any(tmp_path.iterdir()), list(tmp_path.iterdir())
 
 
 def test_a_robot_other_than_the_papers_runs_its_own_scaled_case(tmp_path):
