@@ -31,7 +31,17 @@ def test_every_controller_at_both_W_sets(report):
         assert (label, "designed") in labels or law == "ct"
     for f in data["figures"]:
         assert (out / f).read_bytes()[:4] == b"\x89PNG"
-    assert (out / "compare.md").stat().st_size > 2000
+    # compare.md: one row per result, printing its numbers (3 significant digits), and the claims
+    md = (out / "compare.md").read_text().splitlines()
+    for r in data["results"].values():
+        row = [ln for ln in md if ln.startswith(f"| {r['controller']} ({r['W_set']}) |")]
+        assert len(row) == 1, (r["controller"], r["W_set"])
+        cells = [c.strip() for c in row[0].strip().strip("|").split(" | ")]
+        for cell, key in ((cells[2], "steady_max_abs_e_rad"), (cells[9], "rms_tau")):
+            printed = [float(x) for x in cell.split(", ")]
+            assert printed == pytest.approx(r[key], rel=5e-3), (r["controller"], key, cell)
+    for c in data["claims"]:
+        assert f"| {c['claim']} | {'yes' if c['supported'] else '**no**'} |" in "\n".join(md)
     assert len(data["claims"]) == 5 and all(isinstance(c["supported"], bool) for c in data["claims"])
 
 

@@ -1,4 +1,5 @@
-"""`make paper`'s report: files exist, are non-empty, and metrics.json is what the CSVs yield."""
+"""`make paper`'s report: metrics.json is what the CSVs yield, metrics.md prints metrics.json's
+numbers and verdicts, the figures are the PNGs it lists."""
 
 from __future__ import annotations
 
@@ -38,9 +39,56 @@ def _same(a, b):
         assert a == b
 
 
-def test_report_files_exist_and_are_non_empty(report):
+def _md_tables(md: str) -> dict:
+    """metrics.md's tables: {W section title: {(quantity, joint): {law: cell}}}."""
+    out, title, labels = {}, None, None
+    for line in md.splitlines():
+        if line.startswith("## W = "):
+            title, labels = line[3:], None
+            out[title] = {}
+        elif title and line.startswith("| quantity | joint |"):
+            labels = [c.strip() for c in line.strip("|").split("|")][2:]
+        elif title and labels and line.startswith("| ") and not line.startswith("|---"):
+            cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+            out[title][(cells[0], int(cells[1]))] = dict(zip(labels, cells[2:]))
+        elif not line.strip():
+            labels = None
+    return out
+
+
+def _cell_is(cell: str, value) -> bool:
+    """A table cell prints ``value`` (4 significant digits, '—' for none or non-finite, met / not met)."""
+    if isinstance(value, bool):
+        return cell == ("met" if value else "**not met**")
+    if value is None or not math.isfinite(value):
+        return cell == "—"
+    return cell != "—" and float(cell) == pytest.approx(value, rel=5e-4, abs=1e-300)
+
+
+def test_report_files_hold_what_metrics_json_holds(report):
+    """metrics.md has one table per W of metrics.json, with a cell per law and joint, and each
+    printed number and verdict is metrics.json's; the figures it lists are PNGs."""
     data = json.loads((report / "metrics.json").read_text())
-    assert (report / "metrics.md").stat().st_size > 1000
+    md = (report / "metrics.md").read_text()
+    tables = _md_tables(md)
+    assert list(tables) == [f"W = {blk['W']}" for blk in data["runs"]]
+    picks = {
+        "settling time, ±0.005 rad [s]": lambda j: j["settling_time_s"]["abs_0.005rad"],
+        "steady max \\|e\\| [rad]": lambda j: j["steady_max_abs_e_rad"],
+        "max \\|tau\\| [N m]": lambda j: j["max_abs_tau"],
+        "power share of tau above 10 Hz": lambda j: j["tau_hf_power_share"],
+        "steady \\|e\\| < 0.005 rad": lambda j: j["met"]["steady_abs_e"],
+    }
+    for blk in data["runs"]:
+        table = tables[f"W = {blk['W']}"]
+        for law, entry in blk["laws"].items():
+            for k, joint in enumerate(entry["metrics"]["joints"], start=1):
+                for name, get in picks.items():
+                    cell = table[(name, k)][law]
+                    assert _cell_is(cell, get(joint)), (blk["W"], law, k, name, cell, get(joint))
+                cell = table[("max \\|e − e_ideal\\| [rad]", k)][law]
+                assert _cell_is(cell, entry["invariance_max_abs_e_dev_rad"][k - 1]), (law, k, cell)
+    assert f"Figures: {', '.join(f'`{f}`' for f in data['figures'])}" in md
     assert len(data["figures"]) == 8
     for name in data["figures"]:
         png = (report / name).read_bytes()
