@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 18cc7bdbc58a5fd17026fa402c0d2785fcba4772d5854098a3e21f6ffe94c95e */
+ * inputs sha256: 2cc60363619673cc008247da75965974471cd45ec4855a590b16f20e309d0dfc */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
