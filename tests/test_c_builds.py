@@ -419,20 +419,22 @@ def test_sim_program_float_builds_strict(smc):
 
 
 def test_sim_program_bad_arguments(smc):
-    """Documented exit status 2 for bad arguments, with one 'smc_sim: error:' line."""
+    """Documented exit status 2 for bad arguments, with one 'smc_sim: error:' line that names
+    what is wrong, and no CSV row on stdout."""
     exe = sim_program(smc, 2)
     nominal = ",".join(map(repr, _nominal(2)))
-    for argv in (
-        ["--dt", "abc", "--nominal", nominal],
-        ["--nominal", "1,2,3"],
-        ["--T", "1"],
-        ["--nominal", nominal, "--switching", "nope"],
-        ["--nominal", nominal, "--dt", "-1"],
+    for argv, says in (
+        (["--dt", "abc", "--nominal", nominal], "--dt: bad number in 'abc'"),
+        (["--nominal", "1,2,3"], f"--nominal needs {len(_nominal(2))} comma-separated numbers, got '1,2,3'"),
+        (["--T", "1"], "--nominal is required"),
+        (["--nominal", nominal, "--switching", "nope"], "unknown switching reading 'nope'"),
+        (["--nominal", nominal, "--dt", "-1"], "need dt > 0"),
     ):
         proc = run([exe, *argv])
         assert proc.returncode == 2, (argv, proc.returncode, proc.stderr)
         lines = proc.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("smc_sim: error:"), (argv, proc.stderr)
+        assert says in lines[0] and proc.stdout == "", (argv, proc.stderr, proc.stdout[:200])
 
 
 CXX_DEFAULTS_MAIN = r"""
