@@ -8,7 +8,7 @@
  *   H11 = J1 + J2 + 2 l1 b2 cos q2,  H12 = J2 + l1 b2 cos q2,  H22 = J2
  *   C(q, qd) qd = l1 b2 sin q2 [-(2 qd1 + qd2) qd2, qd1^2]
  *   G = g [b1 cos q1 + b2 cos(q1 + q2), b2 cos(q1 + q2)]
- * from the constants k = [J1 + J2, J2, l1 b2, g b1, g b2]:
+ * from the constants k = [J1 + J2, J2, l1 b2, g b1, g b2] (hand2_fold):
  *   t  = H0(q) a + C(q, qd) qd + G0(q)   (the unsaturated torque for the acceleration a)
  *   sw = -H0(q) z
  * sin/cos of q1 and q1 + q2 (a compiler pairs each into one sincos); cos q2 and sin q2 by the
@@ -17,6 +17,20 @@
  */
 #ifndef HAND2_CLOSED_H
 #define HAND2_CLOSED_H
+
+/* the link constants k of links (l, m, lc, I)[0..1] and gravity g */
+static void hand2_fold(const smc_real l[2], const smc_real m[2], const smc_real lc[2], const smc_real I[2],
+                       smc_real g, smc_real k[5])
+{
+    const smc_real J1 = I[0] + m[0] * lc[0] * lc[0] + m[1] * l[0] * l[0];
+    const smc_real J2 = I[1] + m[1] * lc[1] * lc[1];
+    const smc_real b1 = m[0] * lc[0] + m[1] * l[0], b2 = m[1] * lc[1];
+    k[0] = J1 + J2;
+    k[1] = J2;
+    k[2] = l[0] * b2;
+    k[3] = g * b1;
+    k[4] = g * b2;
+}
 
 static void hand2_closed_form(const smc_real k[5], const smc_real q[2], const smc_real qd[2],
                               const smc_real a[2], const smc_real z[2], smc_real t[2], smc_real sw[2])

@@ -95,18 +95,7 @@ int hand_setup(hand_ctrl *c, const SMC_FN(params) *p)
 #endif
     }
 #if HAND_CLOSED_FORM
-    {
-        const smc_real l1 = p->model.l[0], m1 = p->model.m[0], m2 = p->model.m[1];
-        const smc_real lc1 = p->model.lc[0], lc2 = p->model.lc[1], g = p->model.g;
-        const smc_real J1 = p->model.I[0] + m1 * lc1 * lc1 + m2 * l1 * l1;
-        const smc_real J2 = p->model.I[1] + m2 * lc2 * lc2;
-        const smc_real b1 = m1 * lc1 + m2 * l1, b2 = m2 * lc2;
-        h.k[0] = J1 + J2;
-        h.k[1] = J2;
-        h.k[2] = l1 * b2;
-        h.k[3] = g * b1;
-        h.k[4] = g * b2;
-    }
+    hand2_fold(p->model.l, p->model.m, p->model.lc, p->model.I, p->model.g, h.k);
 #else
     h.g = p->model.g;
 #endif

@@ -29,13 +29,8 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
                      const double tau_max[2], const double z_max[2], double freeze,
                      double tau[2], double z_next[2], double s[2], double tau_sw[2])
 {
-    const double l1 = p[0], m1 = p[2], m2 = p[3], lc1 = p[4], lc2 = p[5];
-    const double I1 = p[6], I2 = p[7], g = p[8];
-    const double J1 = I1 + m1 * lc1 * lc1 + m2 * l1 * l1;
-    const double J2 = I2 + m2 * lc2 * lc2;
-    const double b1 = m1 * lc1 + m2 * l1, b2 = m2 * lc2;
-
-    const double k[5] = {J1 + J2, J2, l1 * b2, g * b1, g * b2};   /* as hand_setup folds them */
+    double k[5];
+    hand2_fold(p, p + 2, p + 4, p + 6, p[8], k);   /* p = [l, m, lc, I, g], as hand_setup folds them */
 
     const double e1 = q[0] - ref[0], e2 = q[1] - ref[1];
     const double ed1 = qd[0] - ref[2], ed2 = qd[1] - ref[3];
