@@ -6,8 +6,8 @@ Prints, in one run:
 1. n = 2 controller step, law dsmc, switching reading 'lyapunov': the generated kernel
    (``smc2_k_step_dsmc_lyapunov``; found in the plan by kind, law and reading) called
    directly, the API ``smc2_step`` (with its input validation), and a hand-written
-   closed-form step (``tools/cortexm/c/hand_ctrl2.c``); target: kernel <= 1.3x the
-   hand-written step; and the same kernel and API generated with ``--specialize`` (the
+   closed-form step (``tools/cortexm/c/hand_ctrl2.c``); targets: kernel <= 1.1x the bare
+   hand-written step, API <= 1.3x the checked one; and the same kernel and API generated with ``--specialize`` (the
    paper's nominal model baked in: a second executable whose table uses that model); and
    the same kernel and API generated with ``--protections tau_max`` (a third executable).
    The hand-written steps have exactly the protections of the library they are built with
