@@ -113,10 +113,12 @@ TEST_WORKERS ?= 2
 test: lint
 	$(BIN)/python -m pytest --durations=30 $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
 
-# ruff's lint and format checks (pyproject.toml [tool.ruff]); make test runs it first
+# ruff's lint and format checks (pyproject.toml [tool.ruff]) and mypy's type check of derive/
+# (pyproject.toml [tool.mypy]: strict on derive/model and derive/codegen); make test runs it first
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 # the edit loop: the suite without the tests marked slow, cross or fuzz (pyproject.toml's markers)
 test-fast: $(TEST_STAMP)

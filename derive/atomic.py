@@ -20,7 +20,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Mapping
 
 __all__ = ["atomic_dir", "atomic_file", "write_files"]
 
@@ -66,7 +66,7 @@ def _exchange(a: Path, b: Path) -> bool:
         return False
     AT_FDCWD, RENAME_EXCHANGE = -100, 2
     fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
-    return fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0
+    return bool(fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), RENAME_EXCHANGE) == 0)
 
 
 @contextlib.contextmanager
@@ -83,25 +83,26 @@ def atomic_dir(target: Path | str) -> Iterator[Path]:
     _refuse_link(target)
     if target.exists() and not target.is_dir():
         raise NotADirectoryError(errno.ENOTDIR, "exists and is not a folder", str(target))
-    tmp: Path | None = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    made = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    tmp: Path | None = made  # what is left to remove at the end
     try:
-        yield tmp
-        tmp.chmod(0o777 & ~_umask())  # mkdtemp makes it 0700; the output gets the usual mode
+        yield made
+        made.chmod(0o777 & ~_umask())  # mkdtemp makes it 0700; the output gets the usual mode
         if target.exists():
-            if not _exchange(tmp, target):
+            if not _exchange(made, target):
                 old = target.with_name(f".{target.name}.tmp-old")
                 os.rename(target, old)
-                os.rename(tmp, target)
+                os.rename(made, target)
                 tmp = old
         else:
-            os.rename(tmp, target)
+            os.rename(made, target)
             tmp = None
     finally:
         if tmp is not None and os.path.lexists(tmp):
             _remove(tmp)
 
 
-def write_files(files: dict, target: Path | str) -> None:
+def write_files(files: Mapping[str, str], target: Path | str) -> None:
     """Write ``{name: text}`` as the folder ``target``, atomically."""
     with atomic_dir(target) as tmp:
         for name, text in files.items():

@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: what the wheel's metadata must require at run time, and what only the test extra adds
 RUNTIME_DEPS = {"sympy", "casadi", "numpy", "jinja2", "matplotlib", "tomli"}
-TEST_EXTRA = {"pytest", "pin", "hypothesis", "pytest-xdist", "dask[distributed]", "mujoco", "ruff"}
+TEST_EXTRA = {"pytest", "pin", "hypothesis", "pytest-xdist", "dask[distributed]", "mujoco", "ruff", "mypy"}
 
 
 def _run(cmd, **kw) -> subprocess.CompletedProcess:

@@ -11,6 +11,7 @@ import os
 import stat
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Callable, NoReturn
 from xml.parsers import expat
 
 __all__ = ["InputError", "ROBOT_FILE_LIMIT", "shown_path", "read_text_limited", "read_bytes_limited", "parse_xml"]
@@ -126,8 +127,8 @@ def parse_xml(data: bytes | str, what: str = "XML") -> ET.Element:
     tb = ET.TreeBuilder()
     p = expat.ParserCreate()
 
-    def refuse(kind: str):
-        def handler(*_args):
+    def refuse(kind: str) -> Callable[..., NoReturn]:
+        def handler(*_args: object) -> NoReturn:
             raise _Refused(f"{kind} not accepted (no DTDs or entities)")
 
         return handler

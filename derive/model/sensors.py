@@ -94,22 +94,22 @@ class SensorSpec:
         eso: samples by which the output acceleration leads (f0 + sigma + lead dt sigma').
     """
 
-    counts_per_rev: tuple
+    counts_per_rev: tuple[float, ...]
     rate_hz: float = 1000.0
     delay_samples: int = 0
     velocity_noise: float | None = None
     estimator: str = DEFAULT_ESTIMATOR
-    gains: tuple | None = None
+    gains: tuple[float, ...] | None = None
     use_model: bool | str = DEFAULT_USE_MODEL
     lead: float = 1.0
-    model_q: tuple | None = None
+    model_q: tuple[float, ...] | None = None
 
     @property
     def use_model_code(self) -> int:
         """use_model as the C field's code: 0 kinematic, 1 forward dynamics, 2 constant B0."""
         return USE_MODEL_CODES[self.use_model]
 
-    def model_angles(self, n: int | None = None) -> tuple:
+    def model_angles(self, n: int | None = None) -> tuple[float, ...]:
         """The angles of B0 [rad], per joint."""
         return self.model_q if self.model_q is not None else (DEFAULT_MODEL_Q,) * (n or self.n)
 
@@ -118,12 +118,12 @@ class SensorSpec:
         return len(self.counts_per_rev)
 
     @property
-    def resolution(self) -> tuple:
+    def resolution(self) -> tuple[float, ...]:
         """One count [rad] per joint: 2 pi / counts_per_rev."""
         return tuple(2.0 * math.pi / c for c in self.counts_per_rev)
 
     @property
-    def gain(self) -> tuple:
+    def gain(self) -> tuple[float, ...]:
         """The gains, or the default of the estimator."""
         return self.gains if self.gains is not None else (DEFAULT_GAIN[self.estimator],) * self.n
 
@@ -132,7 +132,7 @@ class SensorSpec:
         """16-bit encoders at 1 kHz, no delay, the default estimator."""
         return cls(counts_per_rev=(65536.0,) * n)
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {
             "counts_per_rev": list(self.counts_per_rev),
             "rate_hz": self.rate_hz,
@@ -152,7 +152,7 @@ def _number(k: str, v: Any) -> float:
     return float(v)
 
 
-def _per_joint(k: str, v: Any, n: int) -> tuple:
+def _per_joint(k: str, v: Any, n: int) -> tuple[float, ...]:
     vals = v if isinstance(v, list) else [v]
     vals = [_number(f"{k}[{i + 1}]" if isinstance(v, list) else k, x) for i, x in enumerate(vals)]
     if len(vals) == 1:
@@ -173,7 +173,7 @@ def validate_sensors(d: Mapping[str, Any], n: int) -> SensorSpec:
     if "counts_per_rev" not in d:
         raise ValueError("'counts_per_rev' is required (encoder counts per revolution, per joint)")
     counts = _per_joint("counts_per_rev", d["counts_per_rev"], n)
-    out: dict = {"counts_per_rev": counts}
+    out: dict[str, Any] = {"counts_per_rev": counts}
     if "rate_hz" in d:
         out["rate_hz"] = _number("rate_hz", d["rate_hz"])
         if out["rate_hz"] <= 0:
