@@ -29,7 +29,7 @@ import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -358,21 +358,42 @@ class PlanarChain:
         line, lcy != 0, as it is in most imported robots).
     """
 
+    # The fields are typed as __post_init__ leaves them: tuples of n floats, never None (None is
+    # the constructor's "default", which __post_init__ replaces; the constructor's own signature is
+    # the __init__ below, for the type checker only).
     l: tuple[float, ...]
     m: tuple[float, ...]
     lc: tuple[float, ...]
     I: tuple[float, ...]
     g: float = 0.0
-    lcy: tuple[float, ...] | None = None
-    offset: tuple[float, ...] | None = None
-    sense: tuple[float, ...] | None = None
+    lcy: tuple[float, ...] = None  # type: ignore[assignment]
+    offset: tuple[float, ...] = None  # type: ignore[assignment]
+    sense: tuple[float, ...] = None  # type: ignore[assignment]
     gx: float = 0.0
-    fv: tuple[float, ...] | None = None
-    fc: tuple[float, ...] | None = None
-    armature: tuple[float, ...] | None = None
+    fv: tuple[float, ...] = None  # type: ignore[assignment]
+    fc: tuple[float, ...] = None  # type: ignore[assignment]
+    armature: tuple[float, ...] = None  # type: ignore[assignment]
+
+    if TYPE_CHECKING:  # what the dataclass's generated __init__ accepts
+
+        def __init__(
+            self,
+            l: Sequence[float],
+            m: Sequence[float],
+            lc: Sequence[float],
+            I: Sequence[float],
+            g: float = 0.0,
+            lcy: Sequence[float] | None = None,
+            offset: Sequence[float] | None = None,
+            sense: Sequence[float] | None = None,
+            gx: float = 0.0,
+            fv: Sequence[float] | None = None,
+            fc: Sequence[float] | None = None,
+            armature: Sequence[float] | None = None,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
-        arrays = {}
+        arrays: dict[str, tuple[float, ...]] = {}
         for name in _FIELDS:
             arrays[name] = _as_floats(name, getattr(self, name))
             object.__setattr__(self, name, arrays[name])
@@ -448,7 +469,7 @@ class PlanarChain:
         """Flat parameter vector in the order of :data:`PARAM_LAYOUT`: ``[l1..ln, m1..mn, lc1..lcn,
         I1..In, g, gx, lcy1..lcyn, offset1..offsetn, sense1..sensen, fv1..fvn, fc1..fcn,
         armature1..armaturen]`` (the C layout, :func:`param_count` entries)."""
-        out: tuple = ()
+        out: tuple[float, ...] = ()
         for name, per_joint, *_ in PARAM_LAYOUT:
             v = getattr(self, name)
             out += tuple(v) if per_joint else (v,)
@@ -459,7 +480,8 @@ class PlanarChain:
         """Inverse of :meth:`as_vector` for an n-link chain."""
         if len(p) != param_count(n):
             raise RobotError(f"a parameter vector of an n = {n} chain has {param_count(n)} entries, got {len(p)}")
-        d, k = {}, 0
+        d: dict[str, Any] = {}
+        k = 0
         for name, per_joint, *_ in PARAM_LAYOUT:
             if per_joint:
                 d[name], k = tuple(p[k : k + n]), k + n
@@ -568,7 +590,7 @@ def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str
     unknown = sorted(set(payload) - set(names))
     if unknown:
         raise RobotError(f"{where}[payload] unknown key {unknown[0]!r} (expected {', '.join(names)})")
-    v = {}
+    v: dict[str, float] = {}
     for k in names:
         x = payload.get(k, 0.0)
         if (
@@ -589,8 +611,8 @@ def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str
     mp, px, py, Ip = v["mass"], v["x"], v["y"], v["I"]
     if mp == 0.0 and Ip == 0.0:
         return chain
-    k = chain.n - 1
-    m, lc, lcy, I = chain.m[k], chain.lc[k], chain.lcy[k], chain.I[k]
+    tip = chain.n - 1
+    m, lc, lcy, I = chain.m[tip], chain.lc[tip], chain.lcy[tip], chain.I[tip]
     if mp == 0.0:
         m2, lc2, lcy2, I2 = m, lc, lcy, I + Ip
     else:
@@ -599,8 +621,8 @@ def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str
         lcy2 = (m * lcy + mp * py) / m2
         I2 = I + Ip + m * ((lc - lc2) ** 2 + (lcy - lcy2) ** 2) + mp * ((px - lc2) ** 2 + (py - lcy2) ** 2)
 
-    def last(t, x):
-        return tuple(t[:k]) + (x,)
+    def last(t: tuple[float, ...], x: float) -> tuple[float, ...]:
+        return tuple(t[:tip]) + (x,)
 
     import dataclasses
 
@@ -734,8 +756,10 @@ class ControllerSpec:
                 raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
         if (self.theta_lo is None) != (self.theta_hi is None):
             raise RobotError("'theta_lo' and 'theta_hi' go together")
-        if self.theta_lo is not None and (
-            len(self.theta_lo) != len(self.theta_hi) or any(a >= b for a, b in zip(self.theta_lo, self.theta_hi))
+        if (
+            self.theta_lo is not None
+            and self.theta_hi is not None
+            and (len(self.theta_lo) != len(self.theta_hi) or any(a >= b for a, b in zip(self.theta_lo, self.theta_hi)))
         ):
             raise RobotError("'theta_lo' and 'theta_hi' need as many entries and theta_lo < theta_hi")
         if not isinstance(self.freeze_on_saturation, bool):
@@ -774,10 +798,10 @@ _CASE_VECTORS = ("c", "a", "D", "step")
 _CASE_SCALARS = ("omega", "omega_d", "t_step")
 
 
-def validate_case(d: Mapping[str, Any], n: int) -> dict:
+def validate_case(d: Mapping[str, Any], n: int) -> dict[str, Any]:
     """Check a ``[case]`` table (reference q_d = c + a sin(omega t); disturbance
     d = D sin(omega_d t) + step [t >= t_step]); returns it with floats."""
-    out: dict = {}
+    out: dict[str, Any] = {}
     for k, v in d.items():
         if k in _CASE_VECTORS:
             vals = _as_floats(k, v)
@@ -797,11 +821,11 @@ def validate_case(d: Mapping[str, Any], n: int) -> dict:
 _LIMIT_KEYS = ("lower", "upper", "velocity")
 
 
-def validate_limits(d: Mapping[str, Any], n: int) -> dict:
+def validate_limits(d: Mapping[str, Any], n: int) -> dict[str, Any]:
     """Check a ``[limits]`` table: per-joint ``lower``, ``upper`` position limits [rad] and
     ``velocity`` limits [rad/s] (``smcgen import-urdf`` copies them from the URDF; ``-inf`` /
     ``inf`` for none).  Recorded for the user; the generated controller does not enforce them."""
-    out: dict = {}
+    out: dict[str, Any] = {}
     for k, v in d.items():
         if k not in _LIMIT_KEYS:
             raise RobotError(f"unknown key '{k}' (expected {', '.join(_LIMIT_KEYS)})")
@@ -824,7 +848,7 @@ def validate_limits(d: Mapping[str, Any], n: int) -> dict:
     return out
 
 
-def validate_joint_names(names: Any, n: int) -> tuple:
+def validate_joint_names(names: Any, n: int) -> tuple[str, ...]:
     """Check a robot file's ``joints``: n distinct names, each 1 to 64 printable ASCII characters."""
     if isinstance(names, (str, bytes)) or not isinstance(names, Iterable):
         raise RobotError(f"'joints' must be a list of names, got {names!r}")
@@ -859,11 +883,11 @@ class RobotSpec:
     actual: PlanarChain
     controller: ControllerSpec
     source: str = field(default="<builtin>", compare=False)
-    case: dict | None = None
-    limits: dict | None = None
+    case: dict[str, Any] | None = None
+    limits: dict[str, Any] | None = None
     #: the joints' names in chain order (optional; ``import-mjcf`` writes them, the MuJoCo engine
     #: checks a ``--plant`` file's joints against them)
-    joints: tuple | None = None
+    joints: tuple[str, ...] | None = None
     #: the [sensors] table (derive.model.sensors.SensorSpec), None when the file has none
     sensors: Any = None
 
