@@ -70,12 +70,16 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import sympy as sp
+from numpy.typing import ArrayLike, NDArray
 
 from .chain import PARAM_LAYOUT, PlanarChain
+
+#: a float array (the numerical model's vectors and matrices)
+FloatArray = NDArray[np.float64]
 
 __all__ = ["DynamicsModel", "NumericModel", "Program", "derive_dynamics"]
 
@@ -94,13 +98,13 @@ class Program:
         The program's results, in terms of inputs and assigned symbols.
     """
 
-    inputs: dict
-    assignments: tuple
-    outputs: tuple
+    inputs: dict[str, tuple[sp.Symbol, ...]]
+    assignments: tuple[tuple[sp.Symbol, sp.Expr], ...]
+    outputs: tuple[sp.Expr, ...]
 
-    def inline(self) -> tuple:
+    def inline(self) -> tuple[sp.Expr, ...]:
         """Outputs with every assignment substituted (for checks, not for code)."""
-        env: dict = {}
+        env: dict[sp.Symbol, sp.Expr] = {}
         for sym, expr in self.assignments:
             env[sym] = expr.xreplace(env)
         return tuple(o.xreplace(env) for o in self.outputs)
@@ -109,7 +113,7 @@ class Program:
 class _ProgramBuilder:
     def __init__(self, prefix: str):
         self.prefix = prefix
-        self.assignments: list = []
+        self.assignments: list[tuple[sp.Symbol, sp.Expr]] = []
         self.count = 0
 
     def let(self, expr: sp.Expr, name: str) -> sp.Expr:
@@ -146,30 +150,30 @@ class DynamicsModel:
     """
 
     n: int
-    q: tuple
-    qd: tuple
-    l: tuple
-    m: tuple
-    lc: tuple
-    I: tuple
+    q: tuple[sp.Symbol, ...]
+    qd: tuple[sp.Symbol, ...]
+    l: tuple[sp.Symbol, ...]
+    m: tuple[sp.Symbol, ...]
+    lc: tuple[sp.Symbol, ...]
+    I: tuple[sp.Symbol, ...]
     g: sp.Symbol
     H: sp.ImmutableMatrix
     M: sp.ImmutableMatrix
     G: sp.ImmutableMatrix
-    lcy: tuple = ()
-    offset: tuple = ()
-    sense: tuple = ()
+    lcy: tuple[sp.Symbol, ...] = ()
+    offset: tuple[sp.Symbol, ...] = ()
+    sense: tuple[sp.Symbol, ...] = ()
     gx: sp.Symbol = None
-    fixed: tuple = ()
-    fv: tuple = ()
-    fc: tuple = ()
-    armature: tuple = ()
+    fixed: tuple[tuple[sp.Symbol, float], ...] = ()
+    fv: tuple[sp.Symbol, ...] = ()
+    fc: tuple[sp.Symbol, ...] = ()
+    armature: tuple[sp.Symbol, ...] = ()
 
     @property
-    def params(self) -> tuple:
+    def params(self) -> tuple[sp.Symbol, ...]:
         """Parameter symbols in the flat layout of :data:`derive.model.chain.PARAM_LAYOUT`
         (``[l, m, lc, I, g, gx, lcy, offset, sense, fv, fc, armature]``, see PlanarChain.as_vector)."""
-        out: tuple = ()
+        out: tuple[sp.Symbol, ...] = ()
         for name, per_joint, *_ in PARAM_LAYOUT:
             v = getattr(self, name)
             out += tuple(v) if per_joint else (v,)
@@ -207,13 +211,13 @@ class DynamicsModel:
         )
 
     # -- energies -------------------------------------------------------------------------
-    def composite(self) -> tuple[list, list, list]:
+    def composite(self) -> tuple[list[sp.Expr], list[sp.Expr], list[sp.Expr]]:
         """Composite parameters (beta_a, gamma_a, J_a) as sympy expressions."""
         beta, gamma, J = _composite(self.l, self.m, self.lc, self.lcy, self.I)
         sub = dict(self.fixed)
         return ([x.xreplace(sub) for x in beta], [x.xreplace(sub) for x in gamma], [x.xreplace(sub) for x in J])
 
-    def angles(self) -> list:
+    def angles(self) -> list[sp.Expr]:
         """Absolute link angles phi_a = sum_{k <= a} (sense_k q_k + offset_k)."""
         sub = dict(self.fixed)
         return [x.xreplace(sub) for x in _cumsum(_relative(self.q, self.sense, self.offset))]
@@ -273,7 +277,7 @@ class DynamicsModel:
         return NumericModel(self, chain)
 
 
-def _cumsum(xs: Sequence) -> list:
+def _cumsum(xs: Sequence[sp.Expr]) -> list[sp.Expr]:
     out, acc = [], sp.Integer(0)
     for x in xs:
         acc = acc + x
@@ -281,7 +285,9 @@ def _cumsum(xs: Sequence) -> list:
     return out
 
 
-def _composite(l, m, lc, lcy, I):
+def _composite(
+    l: Sequence[sp.Expr], m: Sequence[sp.Expr], lc: Sequence[sp.Expr], lcy: Sequence[sp.Expr], I: Sequence[sp.Expr]
+) -> tuple[list[sp.Expr], list[sp.Expr], list[sp.Expr]]:
     n = len(l)
     beta, gamma, J = [], [], []
     for a in range(n):
@@ -292,13 +298,13 @@ def _composite(l, m, lc, lcy, I):
     return beta, gamma, J
 
 
-def _relative(q, sense, offset) -> list:
+def _relative(q: Sequence[sp.Expr], sense: Sequence[sp.Expr], offset: Sequence[sp.Expr]) -> list[sp.Expr]:
     """Relative link angles r_k = sense_k q_k + offset_k."""
     return [s * qk + o for qk, s, o in zip(q, sense, offset)]
 
 
-def _symbols(n: int):
-    def vec(name, **kw):
+def _symbols(n: int) -> dict[str, Any]:
+    def vec(name: str, **kw: bool) -> tuple[sp.Symbol, ...]:
         return tuple(sp.Symbol(f"{name}{k}", **kw) for k in range(1, n + 1))
 
     syms = {
@@ -320,7 +326,7 @@ def _symbols(n: int):
     return syms
 
 
-def _pair_tables(n: int, r: Sequence):
+def _pair_tables(n: int, r: Sequence[sp.Expr]) -> tuple[list[list[sp.Expr]], list[list[sp.Expr]]]:
     """cos/sin of phi_a - phi_b for a > b, each a function of a sum of relative angles."""
     C = [[None] * n for _ in range(n)]
     S = [[None] * n for _ in range(n)]
@@ -332,7 +338,15 @@ def _pair_tables(n: int, r: Sequence):
     return C, S
 
 
-def _coupling(n, l, beta, gamma, J, C, S):
+def _coupling(
+    n: int,
+    l: Sequence[sp.Expr],
+    beta: Sequence[sp.Expr],
+    gamma: Sequence[sp.Expr],
+    J: Sequence[sp.Expr],
+    C: Sequence[Sequence[sp.Expr]],
+    S: Sequence[Sequence[sp.Expr]],
+) -> tuple[list[list[sp.Expr]], list[list[sp.Expr]]]:
     """K_ab (symmetric) and S_ab (antisymmetric) of the module docstring."""
     K = [[None] * n for _ in range(n)]
     Sk = [[sp.Integer(0)] * n for _ in range(n)]
@@ -530,31 +544,31 @@ class NumericModel:
     ``NumericModel`` for other parameters is cheap.
     """
 
-    def __init__(self, model: DynamicsModel, chain: PlanarChain):
+    def __init__(self, model: DynamicsModel, chain: PlanarChain) -> None:
         self.model = model
         self.chain = chain
         self.n = model.n
-        self._p = np.asarray(chain.as_vector(), dtype=float)
+        self._p: FloatArray = np.asarray(chain.as_vector(), dtype=float)
         fH, fM, fG, fHMG = _lambdified(model)
         self._fH, self._fM, self._fG, self._fHMG = fH, fM, fG, fHMG
         # joint terms (chain.JOINT_TERMS): armature on H's diagonal, friction in friction()
-        self._arm = np.diag(np.asarray(chain.armature, float))
-        self._fv = np.asarray(chain.fv, float)
-        self._fc = np.asarray(chain.fc, float)
+        self._arm: FloatArray = np.diag(np.asarray(chain.armature, float))
+        self._fv: FloatArray = np.asarray(chain.fv, float)
+        self._fc: FloatArray = np.asarray(chain.fc, float)
         self.has_joint_terms = bool(np.any(self._arm) or np.any(self._fv) or np.any(self._fc))
 
-    def _q(self, q) -> np.ndarray:
+    def _q(self, q: ArrayLike) -> FloatArray:
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (self.n,):
             raise ValueError(f"expected a vector of length {self.n}, got shape {q.shape}")
         return q
 
-    def H(self, q) -> np.ndarray:
+    def H(self, q: ArrayLike) -> FloatArray:
         """Inertia matrix, shape (n, n), with the chain's armature on the diagonal."""
-        H = np.asarray(self._fH(self._q(q), self._p), dtype=float).reshape(self.n, self.n)
+        H: FloatArray = np.asarray(self._fH(self._q(q), self._p), dtype=float).reshape(self.n, self.n)
         return H + self._arm if self.has_joint_terms else H
 
-    def hmg(self, q, qd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def hmg(self, q: FloatArray, qd: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(H(q), M(q, qd), G(q))`` in one evaluation (their common subexpressions once): what a
         simulation loop needs at every stage.  H carries the armature as :meth:`H` does.
 
@@ -569,7 +583,7 @@ class NumericModel:
             H = H + self._arm
         return H, np.asarray(M, dtype=float), np.asarray(G, dtype=float).reshape(self.n)
 
-    def friction(self, qd, width: float = 0.0) -> np.ndarray:
+    def friction(self, qd: ArrayLike, width: float = 0.0) -> FloatArray:
         """Joint friction ``fv qd + fc sgn(qd)``, shape (n,).
 
         Parameters
@@ -584,27 +598,29 @@ class NumericModel:
         s = np.sign(qd) if width <= 0.0 else np.tanh(qd / width)
         return self._fv * qd + self._fc * s
 
-    def M(self, q, qd) -> np.ndarray:
+    def M(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
         """Christoffel-form Coriolis/centrifugal matrix, shape (n, n)."""
-        return np.asarray(self._fM(self._q(q), self._q(qd), self._p), dtype=float).reshape(self.n, self.n)
+        M: FloatArray = np.asarray(self._fM(self._q(q), self._q(qd), self._p), dtype=float)
+        return M.reshape(self.n, self.n)
 
-    def G(self, q) -> np.ndarray:
+    def G(self, q: ArrayLike) -> FloatArray:
         """Gravity vector, shape (n,)."""
-        return np.asarray(self._fG(self._q(q), self._p), dtype=float).reshape(self.n)
+        G: FloatArray = np.asarray(self._fG(self._q(q), self._p), dtype=float)
+        return G.reshape(self.n)
 
-    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
         """tau = H qdd + M qd + G (+ fv qd + fc sgn(qd) when the chain has friction)."""
-        tau = self.H(q) @ np.asarray(qdd, float) + self.M(q, qd) @ np.asarray(qd, float) + self.G(q)
+        tau: FloatArray = self.H(q) @ np.asarray(qdd, float) + self.M(q, qd) @ np.asarray(qd, float) + self.G(q)
         return tau + self.friction(qd) if self.has_joint_terms else tau
 
-    def forward_dynamics(self, q, qd, tau) -> np.ndarray:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> FloatArray:
         """qdd = H^-1 (tau - M qd - G - friction), by a linear solve."""
         rhs = np.asarray(tau, float) - self.M(q, qd) @ np.asarray(qd, float) - self.G(q)
         if self.has_joint_terms:
             rhs = rhs - self.friction(qd)
         return np.linalg.solve(self.H(q), rhs)
 
-    def energy(self, q, qd) -> tuple[float, float]:
+    def energy(self, q: ArrayLike, qd: ArrayLike) -> tuple[float, float]:
         """Kinetic and potential energy (T, V)."""
         qd = self._q(qd)
         q = self._q(q)
@@ -623,7 +639,9 @@ class NumericModel:
 
 
 @functools.lru_cache(maxsize=None)
-def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable, Callable]:
+def _lambdified(
+    model: DynamicsModel,
+) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
     """H(q, p), M(q, qd, p), G(q, p) and the fused (H, M, G)(q, qd, p) of one model, each
     ``sympy.lambdify``-ed (with common-subexpression elimination) on its first call only.
 
@@ -634,10 +652,10 @@ def _lambdified(model: DynamicsModel) -> tuple[Callable, Callable, Callable, Cal
     other three."""
     q, qd, p = list(model.q), list(model.qd), list(model.params)
 
-    def lazy(args, exprs) -> Callable:
-        built: list = []
+    def lazy(args: tuple[list[sp.Symbol], ...], exprs: Any) -> Callable[..., Any]:
+        built: list[Callable[..., Any]] = []
 
-        def call(*vals):
+        def call(*vals: Any) -> Any:
             if not built:
                 built.append(sp.lambdify(args, exprs, modules=["numpy"], cse=True))
             return built[0](*vals)
