@@ -57,10 +57,17 @@ base parameters (``lateral = False`` assumes ``hy = 0``).
 from __future__ import annotations
 
 import functools
-from typing import Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 import sympy as sp
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from .chain import PlanarChain
+
+#: a float array (regressors, parameter vectors and maps)
+FloatArray = NDArray[np.float64]
 
 __all__ = [
     "PHYS_PER_JOINT",
@@ -105,17 +112,17 @@ def phys_names(n: int) -> list[str]:
     return [f"{p}{k}" for k in range(1, n + 1) for p in PHYS_PER_JOINT]
 
 
-def has_gravity(chain) -> bool:
+def has_gravity(chain: PlanarChain) -> bool:
     """Whether the chain's gravity ``(gx, -g)`` is nonzero (then beta_1, gamma_1 are identifiable)."""
     return float(chain.g) != 0.0 or float(getattr(chain, "gx", 0.0) or 0.0) != 0.0
 
 
-def is_lateral(chain) -> bool:
+def is_lateral(chain: PlanarChain) -> bool:
     """Whether some centre of mass of ``chain`` lies off its joint line (``lcy != 0``)."""
     return any(float(x) != 0.0 for x in (getattr(chain, "lcy", None) or ()))
 
 
-def geometry(chain) -> dict:
+def geometry(chain: PlanarChain) -> dict[str, Any]:
     """The regressor's known inputs of ``chain``: ``{"l", "g", "gx", "offset", "sense"}``."""
     return {"l": chain.l, "g": chain.g, "gx": chain.gx, "offset": chain.offset, "sense": chain.sense}
 
@@ -147,8 +154,11 @@ def base_names(n: int, gravity: bool, lateral: bool = False) -> list[str]:
 
 
 def phys_vector(
-    chain, fv: Sequence[float] | None = None, fc: Sequence[float] | None = None, ia: Sequence[float] | None = None
-) -> np.ndarray:
+    chain: PlanarChain,
+    fv: Sequence[float] | None = None,
+    fc: Sequence[float] | None = None,
+    ia: Sequence[float] | None = None,
+) -> FloatArray:
     """The physical parameter vector theta (7 n) of ``chain`` and the joint terms.
 
     Parameters
@@ -171,7 +181,7 @@ def phys_vector(
     return th.reshape(-1)
 
 
-def composite_map(l: Sequence[float]) -> np.ndarray:
+def composite_map(l: ArrayLike) -> FloatArray:
     """The linear map from physical to composite parameters.
 
     Parameters
@@ -197,7 +207,7 @@ def composite_map(l: Sequence[float]) -> np.ndarray:
     return A
 
 
-def base_map(l: Sequence[float], gravity: bool, lateral: bool = False) -> np.ndarray:
+def base_map(l: ArrayLike, gravity: bool, lateral: bool = False) -> FloatArray:
     """The linear map from physical to base parameters.
 
     Parameters
@@ -227,7 +237,7 @@ def base_map(l: Sequence[float], gravity: bool, lateral: bool = False) -> np.nda
     if lateral:
         rows += [A[n + a] for a in range(0 if gravity else 1, n)]
 
-    def unit(j):
+    def unit(j: int) -> FloatArray:
         e = np.zeros(_NP * n)
         e[j] = 1.0
         return e
@@ -237,7 +247,7 @@ def base_map(l: Sequence[float], gravity: bool, lateral: bool = False) -> np.nda
     return np.array(rows)
 
 
-def base_expressions(n: int, gravity: bool, lateral: bool = False) -> list:
+def base_expressions(n: int, gravity: bool, lateral: bool = False) -> list[sp.Expr]:
     """The base parameters as sympy expressions.
 
     Parameters
@@ -263,12 +273,16 @@ def base_expressions(n: int, gravity: bool, lateral: bool = False) -> list:
     lcy = sym["lcy"] if lateral else (sp.Integer(0),) * n
     beta, gamma, J = _composite(sym["l"], sym["m"], sym["lc"], lcy, sym["I"])
     s0 = 0 if gravity else 1
-    out = [J[0] + sym["ia"][0]] + J[1:] + beta[s0:] + (gamma[s0:] if lateral else []) + list(sym["ia"][1:])
+    out: list[sp.Expr] = (
+        [J[0] + sym["ia"][0]] + J[1:] + beta[s0:] + (gamma[s0:] if lateral else []) + list(sym["ia"][1:])
+    )
     return out + list(sym["fv"]) + list(sym["fc"])
 
 
 @functools.lru_cache(maxsize=None)
-def symbolic_composite_regressor(n: int):
+def symbolic_composite_regressor(
+    n: int,
+) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix, sp.ImmutableMatrix, tuple[Any, ...]]:
     """Symbolic regressor of the composite parameters.
 
     Returns
@@ -279,7 +293,9 @@ def symbolic_composite_regressor(n: int):
         tau is linear in them), and the tuple of input symbols
         ``(q, qd, qdd, l, g, gx, offset, sense)``.
     """
-    vec = lambda name, **kw: tuple(sp.Symbol(f"{name}{k}", **kw) for k in range(1, n + 1))  # noqa: E731
+    vec: Callable[..., tuple[sp.Symbol, ...]] = lambda name, **kw: tuple(  # noqa: E731
+        sp.Symbol(f"{name}{k}", **kw) for k in range(1, n + 1)
+    )
     q, qd, qdd = vec("q", real=True), vec("qd", real=True), vec("qdd", real=True)
     l, offset, sense = vec("l", positive=True), vec("offset", real=True), vec("sense", real=True)
     g, gx = sp.Symbol("g", real=True), sp.Symbol("gx", real=True)
@@ -310,13 +326,14 @@ def symbolic_composite_regressor(n: int):
 
 
 @functools.lru_cache(maxsize=None)
-def _lambdified(n: int):
+def _lambdified(n: int) -> Callable[..., Any]:
     Yb, Yg, YJ, args = symbolic_composite_regressor(n)
     exprs = list(Yb) + list(Yg) + list(YJ)
-    return sp.lambdify(args, exprs, modules=["numpy"], cse=True)
+    f: Callable[..., Any] = sp.lambdify(args, exprs, modules=["numpy"], cse=True)
+    return f
 
 
-def _samples(x, n: int, what: str) -> np.ndarray:
+def _samples(x: ArrayLike, n: int, what: str) -> FloatArray:
     a = np.asarray(x, float)
     if a.ndim == 1:
         a = a[None, :]
@@ -325,13 +342,23 @@ def _samples(x, n: int, what: str) -> np.ndarray:
     return a
 
 
-def _geom(n, gx, offset, sense):
+def _geom(n: int, gx: float, offset: ArrayLike | None, sense: ArrayLike | None) -> tuple[float, FloatArray, FloatArray]:
     off = np.zeros(n) if offset is None else np.asarray(offset, float).reshape(n)
     sen = np.ones(n) if sense is None else np.asarray(sense, float).reshape(n)
     return float(gx), off, sen
 
 
-def composite_regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None):
+def composite_regressor(
+    l: ArrayLike,
+    g: float,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gx: float = 0.0,
+    offset: ArrayLike | None = None,
+    sense: ArrayLike | None = None,
+) -> tuple[FloatArray, ...]:
     """Numbers of the composite regressor at N samples.
 
     Parameters
@@ -364,15 +391,26 @@ def composite_regressor(l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None
     return tuple(out[k * n * n : (k + 1) * n * n].T.reshape(N, n, n) for k in range(3))
 
 
-def _joint_columns(qd, qdd, sign_of=np.sign):
+def _joint_columns(
+    qd: FloatArray, qdd: FloatArray, sign_of: Callable[[FloatArray], FloatArray] = np.sign
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(N, n, n) diagonal blocks for fv (qd), fc (sign qd), ia (qdd)."""
     eye = np.eye(qd.shape[1])
     return (eye[None] * qd[:, None, :], eye[None] * sign_of(qd)[:, None, :], eye[None] * qdd[:, None, :])
 
 
 def regressor(
-    l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None, payload: bool = False
-) -> np.ndarray:
+    l: ArrayLike,
+    g: float,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gx: float = 0.0,
+    offset: ArrayLike | None = None,
+    sense: ArrayLike | None = None,
+    payload: bool = False,
+) -> FloatArray:
     """The regressor of the physical parameters.
 
     Parameters
@@ -405,8 +443,17 @@ def regressor(
 
 
 def base_regressor(
-    l, g: float, q, qd, qdd, *, gx: float = 0.0, offset=None, sense=None, lateral: bool = False
-) -> np.ndarray:
+    l: ArrayLike,
+    g: float,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    *,
+    gx: float = 0.0,
+    offset: ArrayLike | None = None,
+    sense: ArrayLike | None = None,
+    lateral: bool = False,
+) -> FloatArray:
     """The base regressor (N, n, n_base) in the order of :func:`base_names`.
 
     Parameters are those of :func:`composite_regressor`; ``(g, gx) != 0`` adds the beta_1 (and
@@ -424,7 +471,15 @@ def base_regressor(
     return np.concatenate(cols, axis=2)
 
 
-def torque(chain, q, qd, qdd, fv=None, fc=None, ia=None) -> np.ndarray:
+def torque(
+    chain: PlanarChain,
+    q: ArrayLike,
+    qd: ArrayLike,
+    qdd: ArrayLike,
+    fv: Sequence[float] | None = None,
+    fc: Sequence[float] | None = None,
+    ia: Sequence[float] | None = None,
+) -> FloatArray:
     """Joint torques of ``chain`` with friction and armature, through the regressor.
 
     Parameters
