@@ -56,6 +56,7 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Iterator, Sequence, cast, overload
 
 import numpy as np
 
@@ -111,7 +112,7 @@ def _parse_xml(data: bytes, where: str) -> ET.Element:
 # ---------------------------------------------------------------------------------------------
 # the URDF's content
 # ---------------------------------------------------------------------------------------------
-def _floats(text: str | None, k: int, what: str, default=None) -> np.ndarray:
+def _floats(text: str | None, k: int, what: str, default: Sequence[float] | None = None) -> np.ndarray:
     if text is None:
         if default is None:
             raise UrdfError(f"{what} is missing")
@@ -165,9 +166,9 @@ class _Joint:
     R: np.ndarray
     t: np.ndarray
     axis: np.ndarray
-    limit: dict = field(default_factory=dict)
+    limit: dict[str, float] = field(default_factory=dict)
     mimic: bool = False
-    dynamics: dict = field(default_factory=dict)
+    dynamics: dict[str, float] = field(default_factory=dict)
     armature: float = 0.0
 
 
@@ -176,11 +177,11 @@ class Urdf:
     """The parts of a URDF the importer uses."""
 
     name: str
-    links: dict
-    joints: dict
+    links: dict[str, _Body | None]
+    joints: dict[str, _Joint]
     source: str
 
-    def child_joints(self, link: str) -> list:
+    def child_joints(self, link: str) -> list[_Joint]:
         return [j for j in self.joints.values() if j.parent == link]
 
 
@@ -206,7 +207,7 @@ def _body(link: ET.Element, lname: str) -> _Body | None:
     return _Body(mass=float(mass), com=t, inertia=R @ Ic @ R.T)
 
 
-def _named(root, tag: str, p: Path):
+def _named(root: ET.Element, tag: str, p: Path) -> Iterator[tuple[str, ET.Element]]:
     """(name, element) of every ``<tag>`` child of ``root``, in file order; a missing or repeated
     name is an error (the chain is built by name, so neither can be guessed)."""
     seen = set()
@@ -233,7 +234,7 @@ def read_urdf(path: str | Path) -> Urdf:
     if root.tag != "robot":
         raise UrdfError(f"{p}: the root element is <{root.tag}>, not <robot>")
     links = {lname: _body(el, lname) for lname, el in _named(root, "link", p)}
-    joints: dict = {}
+    joints: dict[str, _Joint] = {}
     for jname, el in _named(root, "joint", p):
         what = f"joint '{jname}'"
         jtype = el.get("type")
@@ -261,7 +262,16 @@ def read_urdf(path: str | Path) -> Urdf:
                     if dyn[k] < 0:
                         raise UrdfError(f"{p}: {what} <dynamics {k}> must be >= 0, got {float(dyn[k])!r}")
         joints[jname] = _Joint(
-            jname, jtype or "", par.get("link"), chi.get("link"), R, t, axis, limit, el.find("mimic") is not None, dyn
+            jname,
+            jtype or "",
+            par.get("link", ""),
+            chi.get("link", ""),
+            R,
+            t,
+            axis,
+            limit,
+            el.find("mimic") is not None,
+            dyn,
         )
     children = [j.child for j in joints.values()]
     for c in set(children):
@@ -275,7 +285,7 @@ def read_urdf(path: str | Path) -> Urdf:
 DRAKE_NS = "http://drake.mit.edu"
 
 
-def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
+def _read_transmissions(root: ET.Element, joints: dict[str, _Joint], p: Path) -> None:
     """Each joint's armature (reflected rotor inertia) from the transmissions that carry Drake's
     ``<drake:rotor_inertia value>`` and ``<drake:gear_ratio value>`` (default 1) in their
     ``<actuator>``: armature = rotor_inertia * gear_ratio^2, set on the one joint the
@@ -288,10 +298,10 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
         f"{{{DRAKE_NS}}}rotor_inertia": "rotor_inertia",
         f"{{{DRAKE_NS}}}gear_ratio": "gear_ratio",
     }
-    seen: dict = {}
+    seen: dict[str, str] = {}
     for k, tr in enumerate(root.findall("transmission")):
         what = f"transmission '{tr.get('name') or k + 1}'"
-        vals: dict = {}
+        vals: dict[str, float] = {}
         carriers = 0
         for act in tr.findall("actuator"):
             found = False
@@ -330,7 +340,7 @@ def _read_transmissions(root: ET.Element, joints: dict, p: Path) -> None:
         joints[jname].armature = _decimal_clean(arm)
 
 
-def joint_terms(path: str | Path) -> dict:
+def joint_terms(path: str | Path) -> dict[str, Any]:
     """The joint terms a URDF states for each moving joint, read as :func:`import_urdf` reads
     them (one parser for both): ``{joint name: {"armature": gear_ratio^2 * rotor_inertia,
     "damping": fv, "friction": fc}}`` (0 where the file has none).
@@ -394,7 +404,7 @@ def _subtree_has_moving(u: Urdf, link: str) -> _Joint | None:
     return None
 
 
-def _path(u: Urdf, base: str, tip: str | None) -> list:
+def _path(u: Urdf, base: str, tip: str | None) -> list[_Joint]:
     """Joints from base to tip (tip None: follow the only branch with moving joints)."""
     where = u.source
     if tip is not None:
@@ -437,7 +447,9 @@ def _pose_of(u: Urdf, link: str) -> tuple[np.ndarray, np.ndarray]:
     return R, t
 
 
-def _lumped(u: Urdf, link: str, R: np.ndarray, t: np.ndarray, skip: str | None, out: list) -> None:
+def _lumped(
+    u: Urdf, link: str, R: np.ndarray, t: np.ndarray, skip: str | None, out: list[tuple[float, np.ndarray, np.ndarray]]
+) -> None:
     """Collect (mass, com, inertia) in the base frame of ``link`` and its fixed subtree (not the
     child joint ``skip``, the chain's next one)."""
     b = u.links[link]
@@ -460,22 +472,22 @@ class ImportedChain:
     """The result of an import: the chain, the joint names and limits, and how it was built."""
 
     chain: PlanarChain
-    joints: tuple
+    joints: tuple[str, ...]
     base: str
     tip: str
-    normal: tuple
-    tau_max: tuple | None
-    lower: tuple
-    upper: tuple
-    velocity: tuple
-    notes: tuple
+    normal: tuple[float, ...]
+    tau_max: tuple[float, ...] | None
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    velocity: tuple[float, ...]
+    notes: tuple[str, ...]
 
 
 def import_urdf(
     path: str | Path,
     base: str | None = None,
     tip: str | None = None,
-    gravity=DEFAULT_GRAVITY,
+    gravity: Sequence[float] = DEFAULT_GRAVITY,
     axis_tol: float = AXIS_TOL,
 ) -> ImportedChain:
     """Build the planar chain of a URDF (module docstring for the conventions).
@@ -549,7 +561,7 @@ def import_urdf(
     ey = np.cross(nrm, ex)
     origin = frames[idx[0]][1]
 
-    def plane(pt):
+    def plane(pt: np.ndarray) -> np.ndarray:
         d = pt - origin
         return np.array([float(d @ ex), float(d @ ey)])
 
@@ -595,7 +607,7 @@ def import_urdf(
     for a in range(n):
         k0 = idx[a]
         k1 = idx[a + 1] if a + 1 < n else len(path_joints)
-        parts: list = []
+        parts: list[tuple[float, np.ndarray, np.ndarray]] = []
         for k in range(k0, k1):
             child = path_joints[k].child
             skip = path_joints[k + 1].name if k + 1 < len(path_joints) else None
@@ -606,7 +618,7 @@ def import_urdf(
             raise UrdfError(
                 f"{where}: link '{path_joints[k0].child}' (moved by joint '{names[a]}') has no mass: missing <inertial>"
             )
-        com = sum(p[0] * p[1] for p in parts) / mass
+        com = cast(np.ndarray, sum(p[0] * p[1] for p in parts) / mass)  # sum() starts from 0: say it is an array
         Izz = 0.0
         for mi, ci, Ii in parts:
             d = ci - com
@@ -637,7 +649,8 @@ def import_urdf(
                 f"joint '{j.name}' has a rotor inertia (transmission) but is not a moving joint of the chain: ignored"
             )
     efforts = [d.get("effort") for d in lim]
-    tau_max = tuple(efforts) if all(e is not None and e > 0 for e in efforts) else None
+    # (the filter keeps every entry: it only tells the type checker that none is None)
+    tau_max = tuple(e for e in efforts if e is not None) if all(e is not None and e > 0 for e in efforts) else None
     if tau_max is None:
         missing = [nm for nm, e in zip(names, efforts) if not (e is not None and e > 0)]
         notes.append(f"no tau_max: joint '{missing[0]}' has no positive <limit effort>")
@@ -708,7 +721,11 @@ CLEAN_ULPS = 4
 CLEAN_DIGITS = 12
 
 
-def _decimal_clean(x):
+@overload
+def _decimal_clean(x: float) -> float: ...
+@overload
+def _decimal_clean(x: Sequence[float]) -> list[float]: ...
+def _decimal_clean(x: Any) -> float | list[float]:
     """The shortest decimal of at most :data:`CLEAN_DIGITS` digits within :data:`CLEAN_ULPS`
     units in the last place of ``x`` (a number or a list of them), else ``x``: the URDF's own
     decimals back where the import's arithmetic left round-off (0.25000000000000006 -> 0.25,
@@ -726,7 +743,7 @@ def _decimal_clean(x):
     return v
 
 
-def _snap_zero(values, scales) -> list:
+def _snap_zero(values: Sequence[float], scales: Sequence[float]) -> list[float]:
     """``values`` with each entry within :data:`CLEAN_ULPS` units in the last place of its
     ``scale`` set to 0: the round-off a rotation leaves where the URDF has an exact zero."""
     return [0.0 if abs(v) <= CLEAN_ULPS * math.ulp(sc) else float(v) for v, sc in zip(values, scales)]
@@ -759,10 +776,10 @@ def urdf_to_robot(
     path: str | Path,
     base: str | None = None,
     tip: str | None = None,
-    gravity=DEFAULT_GRAVITY,
+    gravity: Sequence[float] = DEFAULT_GRAVITY,
     axis_tol: float = AXIS_TOL,
     name: str | None = None,
-) -> tuple[RobotSpec, list]:
+) -> tuple[RobotSpec, list[str]]:
     """The URDF's planar chain as a RobotSpec (placeholder gains alpha = 2, W = 1) and the
     header lines (comments, without '#') saying how it was made.
 
@@ -807,7 +824,7 @@ def urdf_to_toml(
     path: str | Path,
     base: str | None = None,
     tip: str | None = None,
-    gravity=DEFAULT_GRAVITY,
+    gravity: Sequence[float] = DEFAULT_GRAVITY,
     axis_tol: float = AXIS_TOL,
     name: str | None = None,
 ) -> str:
