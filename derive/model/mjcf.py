@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -78,7 +78,7 @@ class MujocoMissing(RobotError):
     """The optional dependency ``mujoco`` is not installed."""
 
 
-def require_mujoco():
+def require_mujoco() -> Any:
     """``import mujoco``, or :class:`MujocoMissing` naming the extra."""
     try:
         import mujoco
@@ -107,7 +107,7 @@ def chain_spec(
     lower: Sequence[float] | None = None,
     upper: Sequence[float] | None = None,
     timestep: float = 1e-3,
-):
+) -> tuple[Any, dict[tuple[str, str], dict[str, list[float]]]]:
     """A ``mujoco.MjSpec`` of ``chain`` (module docstring for the mapping).
 
     Returns
@@ -127,7 +127,9 @@ def chain_spec(
     s.option.integrator = mj.mjtIntegrator.mjINT_RK4
     s.option.timestep = float(timestep)
     s.option.disableflags |= int(mj.mjtDisableBit.mjDSBL_CONTACT)
-    nums: dict = {("option", ""): {"gravity": [float(chain.gx), -float(chain.g), 0.0], "timestep": [float(timestep)]}}
+    nums: dict[tuple[str, str], dict[str, list[float]]] = {
+        ("option", ""): {"gravity": [float(chain.gx), -float(chain.g), 0.0], "timestep": [float(timestep)]}
+    }
     radius = 0.02 * max(chain.l)
     parent = s.worldbody
     for k in range(n):
@@ -184,13 +186,13 @@ def chain_spec(
     return s, nums
 
 
-def _fmt(values) -> str:
+def _fmt(values: Iterable[float]) -> str:
     return " ".join(
         repr(float(v)) if float(v) != int(float(v)) or abs(float(v)) >= 1e15 else str(int(float(v))) for v in values
     )
 
 
-def _full_precision(xml: str, nums: dict) -> str:
+def _full_precision(xml: str, nums: dict[tuple[str, str], dict[str, list[float]]]) -> str:
     """MuJoCo's XML with the numbers of ``nums`` written with 17 significant digits."""
     root = ET.fromstring(xml)
     for el in root.iter():
@@ -207,6 +209,7 @@ def _full_precision(xml: str, nums: dict) -> str:
             el.set(attr, _fmt(vals))
         if tag == "body":
             inert = el.find("inertial")
+            assert inert is not None, "MuJoCo writes every body of chain_spec with its <inertial>"
             for attr, vals in nums.get(("inertial", el.get("name", "")), {}).items():
                 inert.set(attr, _fmt(vals))
     ET.indent(root, "  ")
@@ -263,7 +266,7 @@ def export_mjcf(spec: RobotSpec, table: str = "actual", timestep: float = 1e-3) 
 # ---------------------------------------------------------------------------------------------
 # import
 # ---------------------------------------------------------------------------------------------
-def load_model(path: str | Path):
+def load_model(path: str | Path) -> Any:
     """``mujoco.MjModel`` of an MJCF or URDF file; MuJoCo's errors as one :class:`MjcfError` line."""
     from .safeio import shown_path
 
@@ -287,12 +290,12 @@ URDF_JOINT_TERMS = (
 )
 
 
-def _spec_value(v) -> float:
+def _spec_value(v: Any) -> float:
     """A joint attribute of MjSpec as one number (MuJoCo 4's damping is [linear, ...])."""
     return float(np.ravel(np.asarray(v, float))[0])
 
 
-def load_plant(path: str | Path, raw: bool = False):
+def load_plant(path: str | Path, raw: bool = False) -> tuple[Any, list[tuple[str, str, float]]]:
     """The MuJoCo model of a plant file, and what smcgen added to it.
 
     An MJCF file, or a URDF with ``raw=True``, is MuJoCo's own load (:func:`load_model`).  A
@@ -330,7 +333,7 @@ def load_plant(path: str | Path, raw: bool = False):
         spec = mj.MjSpec.from_file(str(p))
     except Exception as exc:
         raise MjcfError(f"{shown}: MuJoCo cannot load it: {_one_line(exc)}") from None
-    added = []
+    added: list[tuple[str, str, float]] = []
     for j in spec.joints:
         want = terms.get(j.name)
         if want is None:
@@ -351,7 +354,7 @@ def load_plant(path: str | Path, raw: bool = False):
         raise MjcfError(f"{shown}: MuJoCo refuses it completed with its joint terms: {_one_line(exc)}") from None
 
 
-def _joint_kind(mj, t: int) -> str:
+def _joint_kind(mj: Any, t: int) -> str:
     return {
         int(mj.mjtJoint.mjJNT_HINGE): "hinge",
         int(mj.mjtJoint.mjJNT_SLIDE): "slide",
@@ -360,21 +363,21 @@ def _joint_kind(mj, t: int) -> str:
     }.get(int(t), str(t))
 
 
-def _name(mj, model, objtype, i: int, fallback: str) -> str:
-    nm = mj.mj_id2name(model, objtype, i)
+def _name(mj: Any, model: Any, objtype: Any, i: int, fallback: str) -> str:
+    nm: str | None = mj.mj_id2name(model, objtype, i)
     return nm if nm else fallback
 
 
-def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
+def arm_joints(model: Any, where: str) -> tuple[list[int], list[str], list[str]]:
     """The arm's joint ids in chain order, their names, and notes; :class:`MjcfError` when the
     model is not a fully actuated planar-candidate chain of hinges (names the joint)."""
     mj = require_mujoco()
-    jname = lambda j: _name(mj, model, mj.mjtObj.mjOBJ_JOINT, j, f"#{j}")  # noqa: E731
-    bname = lambda b: _name(mj, model, mj.mjtObj.mjOBJ_BODY, b, f"#{b}")  # noqa: E731
+    jname: Callable[[int], str] = lambda j: _name(mj, model, mj.mjtObj.mjOBJ_JOINT, j, f"#{j}")  # noqa: E731
+    bname: Callable[[int], str] = lambda b: _name(mj, model, mj.mjtObj.mjOBJ_BODY, b, f"#{b}")  # noqa: E731
     if model.njnt == 0:
         raise MjcfError(f"{where}: the model has no joints")
     # actuated joints
-    act_of: dict = {}
+    act_of: dict[int, list[int]] = {}
     for a in range(model.nu):
         if int(model.actuator_trntype[a]) != int(mj.mjtTrn.mjTRN_JOINT):
             raise MjcfError(
@@ -457,7 +460,7 @@ def arm_joints(model, where: str) -> tuple[list[int], list[str], list[str]]:
     return ids, [jname(j) for j in ids], notes
 
 
-def _motor_limit(mj, model, a: int, where: str, jn: str) -> float:
+def _motor_limit(mj: Any, model: Any, a: int, where: str, jn: str) -> float:
     """|gear| x the control range (and the force range, where tighter), inf without limits."""
     if (
         int(model.actuator_gaintype[a]) != int(mj.mjtGain.mjGAIN_FIXED)
@@ -477,7 +480,7 @@ def _motor_limit(mj, model, a: int, where: str, jn: str) -> float:
     return lim
 
 
-def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
+def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict[str, Any]:
     """The planar chain of an MJCF (or URDF) file as MuJoCo compiles it.
 
     Returns
@@ -521,7 +524,7 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict:
     ey = np.cross(nrm, ex)
     o = anchors[0]
 
-    def plane(p) -> np.ndarray:
+    def plane(p: Any) -> np.ndarray:
         d = np.asarray(p, float) - o
         return np.array([d @ ex, d @ ey])
 
