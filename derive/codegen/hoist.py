@@ -64,11 +64,12 @@ def hoist_parameters(
     pk_index = names.index(pk_name)
     ins = [ca.SX.sym(names[i], f.sparsity_in(i)) for i in range(f.n_in())]
     outs = [ca.SX.zeros(f.sparsity_out(i)) for i in range(f.n_out())]
-    work: dict = {}  # work slot -> (kind, expression, producing instruction)
-    cut: dict = {}  # producing instruction -> its entry of dk
-    d_sym, d_expr = [], []
+    work: dict[int, tuple[str, ca.SX, int]] = {}  # work slot -> (kind, expression, producing instruction)
+    cut: dict[int, ca.SX] = {}  # producing instruction -> its entry of dk
+    d_sym: list[ca.SX] = []
+    d_expr: list[ca.SX] = []
 
-    def per_call(v):
+    def per_call(v: tuple[str, ca.SX, int]) -> ca.SX:
         """The value as an operand of a per-call instruction: a computed parameter value through dk."""
         kind, e, k = v
         if kind != _PARAM:

@@ -19,28 +19,30 @@ Euler, the same as the dsmc switching state).
 
 from __future__ import annotations
 
+from typing import Mapping
+
 import casadi as ca
 
 __all__ = ["sta_gains", "sta_rate", "sta_surface", "sta_u"]
 
 
-def sta_gains(gains: dict) -> tuple:
+def sta_gains(gains: Mapping[str, ca.SX]) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """``(c, k1, k2, k3)`` of the super-twisting law from the shared gain vectors."""
     return gains["c"], gains["kv"], gains["w"], gains["kp"]
 
 
-def sta_surface(e, ed, gains):
+def sta_surface(e: ca.SX, ed: ca.SX, gains: Mapping[str, ca.SX]) -> ca.SX:
     """sigma = e' + c e."""
     c = gains["c"]
     return ed + c * e
 
 
-def sta_u(s, z, gains):
+def sta_u(s: ca.SX, z: ca.SX, gains: Mapping[str, ca.SX]) -> ca.SX:
     """u = -k1 |s|^(1/2) sgn(s) - k3 s - z (elementwise)."""
     _, k1, _, k3 = sta_gains(gains)
     return -(k1 * (ca.sign(s) * ca.sqrt(ca.fabs(s))) + k3 * s + z)
 
 
-def sta_rate(s, gains):
+def sta_rate(s: ca.SX, gains: Mapping[str, ca.SX]) -> ca.SX:
     """z' = k2 sgn(s)."""
     return gains["w"] * ca.sign(s)

@@ -33,6 +33,8 @@ is ``dtau_i / dtheta_j``.
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import casadi as ca
 
 from ..model.chain import PARAM_LAYOUT
@@ -52,9 +54,10 @@ def ntheta(n: int) -> int:
     return len(PHYS_PER_JOINT) * n
 
 
-def _fields(p, n: int) -> dict:
+def _fields(p: ca.SX, n: int) -> dict[str, Any]:
     """The rows of :data:`PARAM_LAYOUT` in the flat vector ``p``, by name (lists for per-joint rows)."""
-    out, k = {}, 0
+    out: dict[str, Any] = {}
+    k = 0
     for name, per_joint, *_ in PARAM_LAYOUT:
         if per_joint:
             out[name] = [p[k + j] for j in range(n)]
@@ -65,7 +68,9 @@ def _fields(p, n: int) -> dict:
     return out
 
 
-def regressor_entries(q, qd, qdd, geom: dict, n: int, qd_r=None) -> list:
+def regressor_entries(
+    q: ca.SX, qd: ca.SX, qdd: ca.SX, geom: dict[str, Any], n: int, qd_r: ca.SX | None = None
+) -> list[list[ca.SX]]:
     """Y as a list of rows (each ``7 n`` expressions), for CasADi SX inputs.
 
     Parameters
@@ -124,7 +129,7 @@ def regressor_entries(q, qd, qdd, geom: dict, n: int, qd_r=None) -> list:
     return rows
 
 
-def regressor_kernel(model: DynamicsModel, prefix: str, folded=()) -> FunctionSpec:
+def regressor_kernel(model: DynamicsModel, prefix: str, folded: Sequence[str] = ()) -> FunctionSpec:
     """``{prefix}k_regressor(q, qd, qdd, p) -> Y``: the regressor (module docstring), ``Y`` row-major
     ``n x 7 n``; ``p`` is the chain's flat parameter vector (only its geometry and gravity rows are
     read) without the rows ``folded`` into constants (:func:`~derive.codegen.plant.expand_params`)."""
@@ -145,7 +150,7 @@ def regressor_kernel(model: DynamicsModel, prefix: str, folded=()) -> FunctionSp
     )
 
 
-def regressor_theta(n: int) -> dict:
+def regressor_theta(n: int) -> dict[str, Any]:
     """Plain data for the templates: ``count`` (7 n), the per-joint names and their meanings."""
     meaning = {
         "m": "link mass [kg]",

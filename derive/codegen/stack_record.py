@@ -16,6 +16,7 @@ import hashlib
 import json
 import re
 from pathlib import Path
+from typing import Any, Mapping
 
 RECORD = Path(__file__).resolve().parent / "stack_record.json"
 #: the files of a library folder whose content determines the compiled code
@@ -24,7 +25,7 @@ _SKIP = {"example_main.c"}
 _HASH = re.compile(r"\b[0-9a-f]{64}\b")
 
 
-def digest(files: dict) -> str:
+def digest(files: Mapping[str, str]) -> str:
     """sha256 over the library's C sources and headers (name -> text; other files ignored),
     with the generator's input hash blanked (it names the generator's sources, not the code: a
     change of the README template must not lose the record)."""
@@ -43,18 +44,19 @@ def digest_of_folder(gen: Path | str) -> str:
     return digest({p.name: p.read_text() for p in gen.iterdir() if p.is_file()})
 
 
-def load(path: Path = RECORD) -> dict:
+def load(path: Path = RECORD) -> dict[str, Any]:
     """The whole record: {digest: {"n": n, "toolchain": text, "functions": {name: bytes}}}."""
     path = Path(path)
-    return json.loads(path.read_text()) if path.exists() else {}
+    rec: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
+    return rec
 
 
-def lookup(files: dict, path: Path = RECORD) -> dict | None:
+def lookup(files: Mapping[str, str], path: Path = RECORD) -> dict[str, Any] | None:
     """The recorded entry for these C sources, or None."""
     return load(path).get(digest(files))
 
 
-def record(gen: Path | str, n: int, functions: dict, toolchain: str, path: Path = RECORD) -> str:
+def record(gen: Path | str, n: int, functions: Mapping[str, int], toolchain: str, path: Path = RECORD) -> str:
     """Record the exported functions' worst-case stack (bytes) for the library in ``gen``,
     replacing any earlier entry of the same n; returns the digest."""
     key = digest_of_folder(gen)

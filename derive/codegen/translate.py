@@ -8,10 +8,13 @@ are translated in order, so an intermediate used many times is one SX node.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import casadi as ca
 import sympy as sp
+
+if TYPE_CHECKING:
+    from ..model.dynamics import Program
 
 __all__ = ["Translator", "program_to_casadi"]
 
@@ -36,15 +39,15 @@ class Translator:
         Values of the free symbols (scalars).
     """
 
-    def __init__(self, env: Mapping[sp.Symbol, ca.SX]):
-        self.env: dict = dict(env)
-        self.memo: dict = {}
+    def __init__(self, env: Mapping[sp.Symbol, ca.SX]) -> None:
+        self.env: dict[sp.Symbol, ca.SX] = dict(env)
+        self.memo: dict[sp.Expr, ca.SX] = {}
 
     def bind(self, sym: sp.Symbol, value: ca.SX) -> None:
         """Give ``sym`` a value (used for program assignments)."""
         self.env[sym] = value
 
-    def __call__(self, expr) -> ca.SX:
+    def __call__(self, expr: Any) -> ca.SX:
         expr = sp.sympify(expr)
         hit = self.memo.get(expr)
         if hit is not None:
@@ -53,7 +56,7 @@ class Translator:
         self.memo[expr] = out
         return out
 
-    def _translate(self, e) -> ca.SX:
+    def _translate(self, e: sp.Expr) -> ca.SX:
         if e.is_Symbol:
             try:
                 return self.env[e]
@@ -99,7 +102,7 @@ class Translator:
         raise TypeError(f"cannot translate {type(e).__name__}: {e}")
 
 
-def program_to_casadi(program, inputs: Mapping[str, Sequence]) -> list:
+def program_to_casadi(program: Program, inputs: Mapping[str, Sequence[ca.SX]]) -> list[ca.SX]:
     """Evaluate a :class:`~derive.dynamics.Program` on CasADi values.
 
     Parameters
@@ -114,7 +117,7 @@ def program_to_casadi(program, inputs: Mapping[str, Sequence]) -> list:
     list of casadi.SX
         The program's outputs.
     """
-    env = {}
+    env: dict[sp.Symbol, ca.SX] = {}
     for name, syms in program.inputs.items():
         vals = inputs[name]
         if len(vals) != len(syms):
