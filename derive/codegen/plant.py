@@ -26,9 +26,11 @@ overcome gains the friction :math:`f_v\dot q + f_c\,\sigma(\dot q)`
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import casadi as ca
 
-from ..model.chain import PARAM_LAYOUT, param_count
+from ..model.chain import PARAM_LAYOUT, PlanarChain, param_count
 from ..model.dynamics import DynamicsModel
 from .translate import program_to_casadi
 
@@ -49,19 +51,19 @@ __all__ = [
 ]
 
 
-def vec(xs) -> ca.SX:
+def vec(xs: Sequence[Any]) -> ca.SX:
     """Column SX from a list of scalars."""
     return ca.vertcat(*xs)
 
 
-def _split(x, n):
+def _split(x: ca.SX, n: int) -> list[ca.SX]:
     return [x[k] for k in range(n)]
 
 
 # ---------------------------------------------------------------------------------------
 # Folding defaulted terms: the rows of PARAM_LAYOUT with a default that a robot holds everywhere
 # ---------------------------------------------------------------------------------------
-def foldable_rows(*chains) -> tuple:
+def foldable_rows(*chains: PlanarChain) -> tuple[str, ...]:
     """The rows of :data:`~derive.model.chain.PARAM_LAYOUT` with a default (not None) whose
     values in every one of ``chains`` all equal that default, in layout order.
 
@@ -78,11 +80,11 @@ def foldable_rows(*chains) -> tuple:
     -------
     tuple of str
     """
-    out = []
+    out: list[str] = []
     for name, per_joint, *_rest, default in PARAM_LAYOUT:
         if default is None:
             continue
-        vals = []
+        vals: list[float] = []
         for c in chains:
             v = getattr(c, name)
             vals += [float(x) for x in v] if per_joint else [float(v)]
@@ -91,13 +93,13 @@ def foldable_rows(*chains) -> tuple:
     return tuple(out)
 
 
-def kept_count(n: int, folded=()) -> int:
+def kept_count(n: int, folded: Sequence[str] = ()) -> int:
     """Length of the kernels' parameter vector of an n-link chain when the rows ``folded`` are
     constants (:func:`expand_params`)."""
     return sum(n if per_joint else 1 for name, per_joint, *_ in PARAM_LAYOUT if name not in folded)
 
 
-def expand_params(p, n: int, folded=()):
+def expand_params(p: ca.SX, n: int, folded: Sequence[str] = ()) -> ca.SX:
     """The full parameter vector (layout of :data:`~derive.model.chain.PARAM_LAYOUT`) from the
     kept entries ``p`` (the rows not in ``folded``, in layout order), each folded row's entries
     being its default as a constant.
@@ -119,7 +121,8 @@ def expand_params(p, n: int, folded=()):
         return p
     if p.numel() != kept_count(n, folded):
         raise ValueError(f"expand_params: {kept_count(n, folded)} kept entries expected, got {p.numel()}")
-    parts, k = [], 0
+    parts: list[ca.SX] = []
+    k = 0
     for name, per_joint, *_rest, default in PARAM_LAYOUT:
         width = n if per_joint else 1
         if name in folded:
@@ -132,10 +135,11 @@ def expand_params(p, n: int, folded=()):
     return ca.vertcat(*parts)
 
 
-def layout_slices(p, n: int) -> dict:
+def layout_slices(p: ca.SX, n: int) -> dict[str, list[ca.SX]]:
     """The rows of :data:`~derive.model.chain.PARAM_LAYOUT` in the flat vector ``p``: name ->
     list of its entries (n for a per-joint row, 1 for a scalar)."""
-    at, k = {}, 0
+    at: dict[str, list[ca.SX]] = {}
+    k = 0
     for name, per_joint, *_ in PARAM_LAYOUT:
         width = n if per_joint else 1
         at[name] = [p[k + j] for j in range(width)]
@@ -143,7 +147,7 @@ def layout_slices(p, n: int) -> dict:
     return at
 
 
-def joint_friction(qd, p, n: int, width: float = 0.0) -> ca.SX:
+def joint_friction(qd: ca.SX, p: ca.SX, n: int, width: float = 0.0) -> ca.SX:
     """Joint friction ``fv qd + fc sigma(qd)`` of the chain ``p``.
 
     Parameters
@@ -164,7 +168,14 @@ def joint_friction(qd, p, n: int, width: float = 0.0) -> ca.SX:
 
 
 def inverse_dynamics(
-    model: DynamicsModel, q, qd, v, p, with_gravity: bool = True, friction_width: float = 0.0, friction_qd=None
+    model: DynamicsModel,
+    q: ca.SX,
+    qd: ca.SX | None,
+    v: ca.SX,
+    p: ca.SX,
+    with_gravity: bool = True,
+    friction_width: float = 0.0,
+    friction_qd: ca.SX | None = None,
 ) -> ca.SX:
     """tau = (H(q) + diag(armature)) v + M(q, qd) qd + G(q) + fv u + fc sigma(u), u = qd.
 
@@ -187,7 +198,7 @@ def inverse_dynamics(
     return tau
 
 
-def inertia_times(model: DynamicsModel, q, x, p) -> ca.SX:
+def inertia_times(model: DynamicsModel, q: ca.SX, x: ca.SX, p: ca.SX) -> ca.SX:
     """(H(q) + diag(armature)) x in O(n)."""
     n = model.n
     prog = model.hx_program()
@@ -196,7 +207,7 @@ def inertia_times(model: DynamicsModel, q, x, p) -> ca.SX:
     return vec([hx[j] + arm[j] * x[j] for j in range(n)])
 
 
-def mass_matrix(model: DynamicsModel, q, p) -> ca.SX:
+def mass_matrix(model: DynamicsModel, q: ca.SX, p: ca.SX) -> ca.SX:
     """H(q) as the exact Jacobian of H(q) x with respect to x."""
     x = ca.SX.sym("x_unit", model.n)
     hx = inertia_times(model, q, x, p)
@@ -208,8 +219,8 @@ def mass_matrix(model: DynamicsModel, q, p) -> ca.SX:
 def ldl_solve(H: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
     """Solve H x = b for symmetric H by LDL^T; returns (x, smallest pivot of D)."""
     n = H.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    D: list[Any] = [None] * n
     for j in range(n):
         dj = H[j, j]
         for k in range(j):
@@ -220,13 +231,13 @@ def ldl_solve(H: ca.SX, b: ca.SX) -> tuple[ca.SX, ca.SX]:
             for k in range(j):
                 lij = lij - L[i][k] * L[j][k] * D[k]
             L[i][j] = lij / dj
-    y = [None] * n
+    y: list[Any] = [None] * n
     for i in range(n):
         yi = b[i]
         for k in range(i):
             yi = yi - L[i][k] * y[k]
         y[i] = yi
-    x = [None] * n
+    x: list[Any] = [None] * n
     for i in range(n - 1, -1, -1):
         xi = y[i] / D[i]
         for k in range(i + 1, n):
@@ -270,12 +281,21 @@ class PlanarLink:
 
     __slots__ = ("r", "com", "m", "I", "sense", "offset", "armature")
 
-    def __init__(self, r, com, m, I, sense, offset, armature=0.0):
+    def __init__(
+        self,
+        r: tuple[Any, Any],
+        com: tuple[Any, Any],
+        m: Any,
+        I: Any,
+        sense: Any,
+        offset: Any,
+        armature: Any = 0.0,
+    ) -> None:
         self.r, self.com, self.m, self.I, self.sense, self.offset = r, com, m, I, sense, offset
         self.armature = armature
 
 
-def planar_links(p, n: int) -> tuple[list, tuple]:
+def planar_links(p: ca.SX, n: int) -> tuple[list[PlanarLink], tuple[Any, Any]]:
     """The links and the gravity vector of the flat parameter vector ``p`` (the one mapping
     from :data:`~derive.model.chain.PARAM_LAYOUT` to the planar quantities of
     :func:`forward_dynamics`).
@@ -311,7 +331,9 @@ def planar_links(p, n: int) -> tuple[list, tuple]:
     return links, (at["gx"][0], -at["g"][0])
 
 
-def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
+def articulated_body(
+    q: Sequence[Any], qd: Sequence[Any], tau: Sequence[Any], links: Sequence[PlanarLink], gravity: tuple[Any, Any]
+) -> tuple[list[Any], list[Any]]:
     r"""Featherstone's articulated-body algorithm for a planar chain of revolute joints.
 
     Three passes, each O(n): velocities and bias forces outwards; articulated inertias
@@ -339,9 +361,14 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
         The articulated inertias about the joint axes, tip first.
     """
     n = len(links)
-    cs, sn, vel, cbias, rho = [], [], [], [], []
-    v = (0.0, 0.0, 0.0)
-    IA, pA = [], []
+    cs: list[Any] = []
+    sn: list[Any] = []
+    vel: list[tuple[Any, Any, Any]] = []
+    cbias: list[tuple[Any, Any, Any]] = []
+    rho: list[tuple[Any, Any]] = []
+    v: tuple[Any, Any, Any] = (0.0, 0.0, 0.0)
+    IA: list[list[list[Any]]] = []
+    pA: list[list[Any]] = []
     for i in range(n):
         lk = links[i]
         th = lk.sense * q[i] + lk.offset
@@ -367,7 +394,9 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
         vel.append(v)
         cbias.append(cb)
         rho.append((rx, ry))
-    U, D, u = [None] * n, [None] * n, [None] * n
+    U: list[Any] = [None] * n
+    D: list[Any] = [None] * n
+    u: list[Any] = [None] * n
     for i in range(n - 1, -1, -1):
         sg = links[i].sense
         A, pa = IA[i], pA[i]
@@ -414,8 +443,8 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
             [Q[1][0] + C01, Q[1][1] + b11, Q[1][2] + b12],
             [Q[2][0] + C02, Q[2][1] + b12, Q[2][2] + b22],
         ]
-    qdd = [None] * n
-    a = (0.0, -gravity[0], -gravity[1])  # the base accelerates against gravity
+    qdd: list[Any] = [None] * n
+    a: tuple[Any, Any, Any] = (0.0, -gravity[0], -gravity[1])  # the base accelerates against gravity
     for i in range(n):
         c, s = cs[i], sn[i]
         rx, ry = rho[i]
@@ -428,7 +457,7 @@ def articulated_body(q, qd, tau, links, gravity) -> tuple[list, list]:
     return qdd, D[::-1]
 
 
-def forward_dynamics(model: DynamicsModel, q, qd, tau, p) -> tuple[ca.SX, ca.SX]:
+def forward_dynamics(model: DynamicsModel, q: ca.SX, qd: ca.SX, tau: ca.SX, p: ca.SX) -> tuple[ca.SX, ca.SX]:
     """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q) - fv qd - fc sgn(qd)) in O(n)
     (:func:`articulated_body`; H with the armature on its diagonal).
 
