@@ -26,9 +26,11 @@ The sampled adaptive step (``k_adapt``), with ``s = e' + c e``, ``qr' = q_d' - c
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import casadi as ca
 
-from ..model.chain import FRICTION_WIDTH
+from ..model.chain import FRICTION_WIDTH, PlanarChain, RobotSpec
 from ..model.dynamics import DynamicsModel
 from ..model.regressor import PHYS_PER_JOINT
 from .controller import FunctionSpec
@@ -51,7 +53,7 @@ _NP = len(PHYS_PER_JOINT)
 _IH, _IHY, _IB = (PHYS_PER_JOINT.index(k) for k in ("h", "hy", "Ibar"))
 
 
-def base_flags(chain) -> tuple[bool, bool]:
+def base_flags(chain: PlanarChain) -> tuple[bool, bool]:
     """(gravity, lateral) of a chain: which base columns exist."""
     gravity = float(chain.g) != 0.0 or float(chain.gx) != 0.0
     lateral = any(float(v) != 0.0 for v in chain.lcy)
@@ -70,7 +72,7 @@ def base_count(n: int, gravity: bool, lateral: bool) -> int:
     return len(base_theta_names(n, gravity, lateral))
 
 
-def rigid_base_values(chain, flags=None) -> list[float]:
+def rigid_base_values(chain: PlanarChain, flags: tuple[bool, bool] | None = None) -> list[float]:
     """The rigid base parameters of ``chain`` (its J, beta and gamma, in order), in the set of
     ``flags`` = (gravity, lateral) (default: the chain's own, :func:`base_flags`)."""
     from ..model.regressor import base_map, phys_vector
@@ -80,7 +82,7 @@ def rigid_base_values(chain, flags=None) -> list[float]:
     return [float(v) for v in (K @ phys_vector(chain))[: base_count(chain.n, gravity, lateral)]]
 
 
-def adaptive_defaults(robot, flags=None) -> dict:
+def adaptive_defaults(robot: RobotSpec, flags: tuple[bool, bool] | None = None) -> dict[str, list[float]]:
     """The adaptive law's defaults of a robot (``smcN_ADAPTIVE_PARAMS_DEFAULT``): c = the robot's
     c (alpha when none), K = adaptive_k or 10, ks = 0, phi = 0.05, no torque limit, gamma =
     adaptive_gamma or 5, the box theta_lo/theta_hi or, around the nominal estimate theta0,
@@ -91,7 +93,7 @@ def adaptive_defaults(robot, flags=None) -> dict:
     flags = flags or base_flags(nom)
     th0 = rigid_base_values(nom, flags)
     nb = len(th0)
-    if ctl.theta_lo is not None:
+    if ctl.theta_lo is not None and ctl.theta_hi is not None:  # (ControllerSpec: both or neither)
         lo, hi = list(ctl.theta_lo), list(ctl.theta_hi)
     else:  # a nominal J of 0 (a point mass at the joint) gets a tiny positive floor, and theta0 that
         lo = [0.1 * t if t > 0 else (1e-9 if j < n else -1.9 * abs(t) - 1e-3) for j, t in enumerate(th0)]
@@ -119,10 +121,19 @@ def adaptive_defaults(robot, flags=None) -> dict:
     }
 
 
-def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool, qd_r=None) -> list:
+def rigid_rows(
+    q: ca.SX,
+    qd: ca.SX,
+    qdd: ca.SX,
+    geom: dict[str, Any],
+    n: int,
+    gravity: bool,
+    lateral: bool,
+    qd_r: ca.SX | None = None,
+) -> list[list[ca.SX]]:
     """The rigid base regressor's rows at (q, qd, qdd) (velocity products qd x qd_r with qd_r)."""
     s0 = 0 if gravity else 1
-    out = []
+    out: list[list[ca.SX]] = []
     for row in regressor_entries(q, qd, qdd, geom, n, qd_r=qd_r):
         cols = [row[_NP * b + _IB] for b in range(n)] + [row[_NP * b + _IH] for b in range(s0, n)]
         if lateral:
@@ -131,7 +142,9 @@ def rigid_rows(q, qd, qdd, geom, n: int, gravity: bool, lateral: bool, qd_r=None
     return out
 
 
-def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool) -> ca.SX:
+def regressor2_rows(
+    q: ca.SX, qd: ca.SX, qdr: ca.SX, qddr: ca.SX, geom: dict[str, Any], n: int, gravity: bool, lateral: bool
+) -> ca.SX:
     """Y(q, qd, qdr, qddr) as an n x n_theta SX matrix: the rigid columns of
     :func:`rigid_rows` (the velocity products w_a^2 replaced by w_a w_r,a, the polarisation
     (w + w_r)^2 / 4 - (w - w_r)^2 / 4 done by hand), formed in each link's own frame.
@@ -151,8 +164,13 @@ def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool
     joint's angle drops out, as in a hand-written two-link law."""
     l, off, sen, g, gx = (geom[k] for k in GEOMETRY)
     s0 = 0 if gravity else 1
-    cr, sr, al, w2 = [], [], [], []
-    w = a = wr = 0
+    cr: list[ca.SX] = []
+    sr: list[ca.SX] = []
+    al: list[ca.SX] = []
+    w2: list[ca.SX] = []
+    w: Any = 0
+    a: Any = 0
+    wr: Any = 0
     for k in range(n):
         th = sen[k] * q[k] + off[k]
         cr.append(ca.cos(th))
@@ -163,16 +181,16 @@ def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool
         al.append(a)
         w2.append(w * wr)
 
-    def rot_t(k, x, y):  # R(theta_k)^T (x, y)
+    def rot_t(k: int, x: Any, y: Any) -> tuple[Any, Any]:  # R(theta_k)^T (x, y)
         return cr[k] * x + sr[k] * y, cr[k] * y - sr[k] * x
 
-    P = []
+    P: list[tuple[Any, Any]] = []
     px, py = rot_t(0, g, gx) if gravity else (ca.SX(0), ca.SX(0))
     for b in range(n):
         P.append((px, py))
         if b + 1 < n:
             px, py = rot_t(b + 1, px + l[b] * al[b], py + l[b] * w2[b])
-    rows = []
+    rows: list[list[ca.SX]] = []
     for i in range(n):
         yj, yb, yg = [ca.SX(0)] * n, [ca.SX(0)] * n, [ca.SX(0)] * n
         Lx, Ly = ca.SX(0), ca.SX(0)
@@ -186,7 +204,9 @@ def regressor2_rows(q, qd, qdr, qddr, geom, n: int, gravity: bool, lateral: bool
     return ca.vertcat(*[ca.horzcat(*r) for r in rows])
 
 
-def regressor2_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded=()) -> FunctionSpec:
+def regressor2_kernel(
+    model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded: Sequence[str] = ()
+) -> FunctionSpec:
     """``{prefix}k_regressor2(q, qd, qdr, qddr, p) -> y``, y row-major n x n_theta."""
     n = model.n
     sym = ca.SX.sym
@@ -206,12 +226,14 @@ def regressor2_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral:
     )
 
 
-def _clip(x, lo, hi):
+def _clip(x: Any, lo: Any, hi: Any) -> ca.SX:
     """x clipped to [lo, hi]."""
     return ca.fmin(ca.fmax(x, lo), hi)
 
 
-def adaptive_kernel(model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded=()) -> FunctionSpec:
+def adaptive_kernel(
+    model: DynamicsModel, prefix: str, gravity: bool, lateral: bool, folded: Sequence[str] = ()
+) -> FunctionSpec:
     """``{prefix}k_adapt(in, theta, dt, p, c, k, ks, phi, gamma, lo, hi, tau_max) -> (theta_next, s, tau)``."""
     n = model.n
     nt = base_count(n, gravity, lateral)
