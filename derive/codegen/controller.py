@@ -46,6 +46,8 @@ of the sample.  An optional torque limit saturates each joint (``tau_max``; +inf
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import casadi as ca
 
 from ..model.chain import (
@@ -432,14 +434,15 @@ class FunctionSpec:
         return self.function.name()
 
 
-def _cse(outs):
+def _cse(outs: Sequence[Any]) -> list[ca.SX]:
     """Common subexpressions eliminated over all outputs together: the outputs of one kernel
     share their kinematics (in the ``lyapunov`` step, tau = tau_eq + tau_sw = H0 (v - z) + M0 qd
     + G0 and tau_sw = -H0 z use the same sines, cosines, composite inertias and link
     accelerations; one pass computes both)."""
     outs = [ca.SX(o) for o in outs]
     joint = ca.cse(ca.vertcat(*[ca.vec(o) for o in outs]))
-    res, k = [], 0
+    res: list[ca.SX] = []
+    k = 0
     for o in outs:
         size = o.numel()
         res.append(ca.reshape(joint[k : k + size], o.size1(), o.size2()))
