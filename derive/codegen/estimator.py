@@ -55,6 +55,7 @@ with :math:`e = z^-_0 - y` and Levant's :math:`(\lambda_2, \lambda_1, \lambda_0)
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import casadi as ca
 import sympy as sp
@@ -62,6 +63,9 @@ import sympy as sp
 from ..model.dynamics import DynamicsModel
 from .controller import FunctionSpec, _cse
 from .plant import expand_params, forward_dynamics, kept_count
+
+if TYPE_CHECKING:
+    from .emit import GenerateConfig
 
 __all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels", "ESTIMATOR_GAIN"]
 
@@ -76,7 +80,7 @@ RED_LAMBDA = (2.0, 2.12, 1.1)
 
 
 @lru_cache(maxsize=None)
-def eso_gain_polynomials(order: int = 4) -> tuple:
+def eso_gain_polynomials(order: int = 4) -> tuple[tuple[float, ...], ...]:
     """The scaled current-estimator gain :math:`\\tilde K(p)` of an integrator chain of ``order``
     states, as polynomials in :math:`a = 1 - p`: a tuple of coefficient tuples (highest power
     first), one per state.  Ackermann's formula :math:`\\tilde K = (\\Phi - pI)^m O^{-1} e_m`,
@@ -94,32 +98,32 @@ def eso_gain_polynomials(order: int = 4) -> tuple:
     return tuple(out)
 
 
-def _horner(coeffs, a):
+def _horner(coeffs: Iterable[float], a: ca.SX) -> ca.SX:
     r = ca.SX(0.0)
     for c in coeffs:
         r = r * a + c
     return r
 
 
-def _split(x, n, k):
+def _split(x: ca.SX, n: int, k: int) -> list[ca.SX]:
     return [x[j * n : (j + 1) * n] for j in range(k)]
 
 
-def _eso_gains(n, dt, omega):
+def _eso_gains(n: int, dt: ca.SX, omega: ca.SX) -> ca.SX:
     """The eso's correction gains for one dt: K0, K1 / dt, K2 / dt^2, K3 / dt^3 per joint."""
     a = 1 - ca.exp(-omega * dt)
     K = [_horner(c, a) for c in eso_gain_polynomials(4)]
     return ca.vertcat(K[0], K[1] / dt, K[2] / (dt * dt), K[3] / (dt**3))
 
 
-def _red_gains(n, dt, L):
+def _red_gains(n: int, dt: ca.SX, L: ca.SX) -> ca.SX:
     """The red's injection gains for one dt: dt l2 L^(1/3), dt l1 L^(2/3), dt l0 L per joint (and 0)."""
     l3 = L ** (1.0 / 3.0)
     l2, l1, l0 = RED_LAMBDA
     return ca.vertcat(dt * l2 * l3, dt * l1 * (l3 * l3), dt * l0 * L, ca.SX.zeros(n))
 
 
-def _eso(n, x, y, f0, dt, kg, lead):
+def _eso(n: int, x: ca.SX, y: ca.SX, f0: ca.SX, dt: ca.SX, kg: ca.SX, lead: ca.SX) -> tuple[ca.SX, ca.SX]:
     q, v, s, s1 = _split(x, n, 4)
     k0, k1, k2, k3 = _split(kg, n, 4)
     a_ = f0 + s
@@ -136,7 +140,7 @@ def _eso(n, x, y, f0, dt, kg, lead):
     return ca.vertcat(qn, vn, sn, s1n), ca.vertcat(qn, vn, f0 + (sn + (lead * dt) * s1n))
 
 
-def _red(n, x, y, f0, dt, kg, lead):
+def _red(n: int, x: ca.SX, y: ca.SX, f0: ca.SX, dt: ca.SX, kg: ca.SX, lead: ca.SX) -> tuple[ca.SX, ca.SX]:
     q, v, s, _ = _split(x, n, 4)
     k0, k1, k2, _ = _split(kg, n, 4)
     a_ = f0 + s
@@ -151,7 +155,9 @@ def _red(n, x, y, f0, dt, kg, lead):
     return ca.vertcat(qn, vn, sn, ca.SX.zeros(n)), ca.vertcat(qn, vn, f0 + sn)
 
 
-def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, folded=()) -> list:
+def estimator_kernels(
+    model: DynamicsModel, prefix: str, estimators: Sequence[str] = ESTIMATORS, folded: Sequence[str] = ()
+) -> list[FunctionSpec]:
     """The estimator kernels ``{prefix}k_estimate_{name}`` (kind ``est``, ``reading`` = the name)
     of ``estimators``, in :data:`ESTIMATORS` order."""
     unknown = sorted(set(estimators) - set(ESTIMATORS))
@@ -166,7 +172,7 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
     q, v = x[0:n], x[n : 2 * n]
     qdd, dmin = forward_dynamics(model, q, v, tau, expand_params(p, n, folded))
     f0 = ca.if_else(um != 0, qdd, ca.SX.zeros(n))
-    specs = []
+    specs: list[FunctionSpec] = []
     # use_model = 2: the constant input gain B0 = H0(q*)^-1 (d qdd / d tau of the model at q*, at
     # rest; exact: the forward dynamics is affine in tau), computed once by the setup kernel;
     # the prediction's nominal term is then f0 = B0 tau, with no trigonometry per sample
@@ -238,7 +244,9 @@ def estimator_kernels(model: DynamicsModel, prefix: str, estimators=ESTIMATORS, 
 _METHOD_ENUM = {"eso": "SMC_ESTIMATOR_ESO", "red": "SMC_ESTIMATOR_RED"}
 
 
-def estimator_context(config, specs, fmt) -> dict | None:
+def estimator_context(
+    config: GenerateConfig, specs: Sequence[FunctionSpec], fmt: Callable[[float], str]
+) -> dict[str, Any] | None:
     """The templates' data of the estimator API (None when no estimator is compiled in):
     the methods compiled in (name, C enum, kernel) and the defaults of
     ``smcN_estimator_params`` from the robot's ``[sensors]`` table (16-bit encoders and the
@@ -269,7 +277,7 @@ def estimator_context(config, specs, fmt) -> dict | None:
     vel = (config.robot.limits or {}).get("velocity")
     qd_max = [v if v < float("inf") else 0.0 for v in vel] if vel else [0.0] * n
 
-    def join(xs):
+    def join(xs: Iterable[float]) -> str:
         return ", ".join(fmt(x) for x in xs)
 
     return {
