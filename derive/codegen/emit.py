@@ -20,6 +20,7 @@ import re
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
 
 import casadi as ca
 import jinja2
@@ -60,7 +61,8 @@ __all__ = [
 ]
 
 RUNTIME_FILES = ("smc_runtime.h", "smc_runtime.c")
-_LAW_ENUM = {
+# (str | None keys: a kernel's law or reading may be None; looked up only where it is set)
+_LAW_ENUM: dict[str | None, str] = {
     "dsmc": "SMC_LAW_DSMC",
     "smc-sgn": "SMC_LAW_SMC_SGN",
     "smc-sat": "SMC_LAW_SMC_SAT",
@@ -69,7 +71,7 @@ _LAW_ENUM = {
     "sta": "SMC_LAW_STA",
 }
 
-_READING_ENUM = {
+_READING_ENUM: dict[str | None, str] = {
     "lyapunov": "SMC_SWITCHING_LYAPUNOV",
     "paper-literal": "SMC_SWITCHING_PAPER_LITERAL",
     "step3": "SMC_SWITCHING_STEP3",
@@ -129,23 +131,23 @@ class GenerateConfig:
 
     n: int
     robot: RobotSpec
-    readings: tuple = SWITCHING_READINGS
-    laws: tuple = CONTROL_LAWS
+    readings: tuple[str, ...] = SWITCHING_READINGS
+    laws: tuple[str, ...] = CONTROL_LAWS
     specialize: bool = False
     name: str | None = None
-    protections: tuple = PROTECTIONS
+    protections: tuple[str, ...] = PROTECTIONS
     fold: bool = True
-    estimators: tuple = ESTIMATORS
+    estimators: tuple[str, ...] = ESTIMATORS
     #: the exact command that made this output (``smcgen generate`` records it), written into the
     #: generated README and banners as the way to regenerate; None: described from the options
     command: str | None = None
     #: (gravity, lateral) of the adaptive law's base set; None: those of the nominal chain.  The
     #: engines' library takes (True, False), a set that holds every chain with lcy = 0 (the
     #: beta_1 column is zero without gravity)
-    adaptive_flags: tuple | None = None
+    adaptive_flags: tuple[bool, bool] | None = None
 
     @property
-    def folded(self) -> tuple:
+    def folded(self) -> tuple[str, ...]:
         """The PARAM_LAYOUT rows folded into constants (empty without ``fold``)."""
         return foldable_rows(self.robot.nominal, self.robot.actual) if self.fold else ()
 
@@ -189,8 +191,8 @@ class Plan:
     """Everything to emit for one n, collected before anything is written."""
 
     config: GenerateConfig
-    functions: list = field(default_factory=list)
-    context: dict = field(default_factory=dict)
+    functions: list[FunctionSpec] = field(default_factory=list)
+    context: dict[str, Any] = field(default_factory=dict)
 
 
 def _fmt(x: float) -> str:
@@ -201,11 +203,11 @@ def _fmt(x: float) -> str:
     return f"SMC_LIT({r})"
 
 
-def _join(xs) -> str:
+def _join(xs: Iterable[float]) -> str:
     return ", ".join(_fmt(x) for x in xs)
 
 
-def _chain_ctx(c: PlanarChain) -> dict:
+def _chain_ctx(c: PlanarChain) -> dict[str, Any]:
     return {"l": _join(c.l), "m": _join(c.m), "lc": _join(c.lc), "I": _join(c.I), "g": _fmt(c.g)}
 
 
@@ -224,7 +226,7 @@ def _io_doc(f: ca.Function, which: str) -> str:
     return ", ".join(items)
 
 
-def provenance_files() -> list:
+def provenance_files() -> list[tuple[str, Path]]:
     """Every file whose content can change what ``generate`` writes, collected (never listed by
     hand): each Python module of the installed package, each template, each runtime file.
 
@@ -282,11 +284,12 @@ def input_hash(config: GenerateConfig) -> str:
 _RULE = {"pos": "> 0", "nonneg": ">= 0", "finite": "finite", "sign": "+1 or -1"}
 
 
-def _chain_fields(n: int, PU: str, folded=()) -> list:
+def _chain_fields(n: int, PU: str, folded: Sequence[str] = ()) -> list[dict[str, Any]]:
     """``smcN_chain``'s fields, from :data:`~derive.model.chain.PARAM_LAYOUT`: declaration, offset
     in the kernels' flat vector ``p`` (None for a row ``folded`` into constants, which has no
     entry there), its default as a C literal, its validation rule and documentation."""
-    out, off = [], 0
+    out: list[dict[str, Any]] = []
+    off = 0
     for name, per_joint, unit, meaning, rule, default in PARAM_LAYOUT:
         text = _RULE[rule]
         size = n if per_joint else 1
@@ -330,7 +333,9 @@ _GAIN_CHECKS = (
 )
 
 
-def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized: bool) -> tuple[list, list, list]:
+def _check_rows(
+    chain_fields: Sequence[dict[str, Any]], P: str, PU: str, n: int, protections: Sequence[str], specialized: bool
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[str]]:
     """The rows of the two validation tables of ``smcN.c`` (one loop checks them, in order, and
     returns the first failure): ``chain`` for a ``smcN_chain`` (the rows not folded by their
     rule, then the folded ones equal to their default: ``SMC_E_PARAM``, then ``SMC_E_FOLDED``),
@@ -347,11 +352,13 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
         lit for _, lit in sorted({(float(f["default_text"]), f["default"]) for f in chain_fields if f["folded"]})
     ]
 
-    def row(off, count, size, pos, rule, block):
+    def row(off: str, count: str, size: int, pos: int, rule: str, block: str) -> dict[str, Any]:
         return {"off": off, "count": count, "size": size, "pos": pos, "rule": rule, "block": block}
 
-    def rows(struct, member):
-        valid, fold, pos = [], [], 0
+    def rows(struct: str, member: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+        valid: list[dict[str, Any]] = []
+        fold: list[dict[str, Any]] = []
+        pos = 0
         for f in chain_fields:
             off = f"offsetof({struct}, {member}{f['name']})"
             if f["folded"]:
@@ -377,7 +384,11 @@ def _check_rows(chain_fields, P: str, PU: str, n: int, protections, specialized:
 _GAIN_POS = {g: k for k, (g, _) in enumerate(_GAIN_CHECKS)}
 
 
-def _runs(items: list, joins, limit: int | None = None) -> list:
+def _runs(
+    items: Sequence[dict[str, Any]],
+    joins: Callable[[dict[str, Any], dict[str, Any]], bool],
+    limit: int | None = None,
+) -> list[dict[str, Any]]:
     """Items as runs: each item joins the run before it when ``joins(prev, item)`` holds for the
     run's last item ``prev`` (and the run's ``size`` stays within ``limit``).  A run is a copy of
     its first item with ``members`` (its items, in order) and, where the items have them,
@@ -385,7 +396,7 @@ def _runs(items: list, joins, limit: int | None = None) -> list:
     emitted C: validation rows of one rule over adjacent fields (:func:`_merged`), the block
     copies of adjacent chain fields (:func:`_chain_runs`), and the block copy and the fix-up
     loops of ``pack_params`` (:func:`_pack_plan`)."""
-    out: list = []
+    out: list[dict[str, Any]] = []
     for it in items:
         last = out[-1] if out else None
         if (
@@ -402,7 +413,7 @@ def _runs(items: list, joins, limit: int | None = None) -> list:
     return out
 
 
-def _merged(rows: list) -> list:
+def _merged(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255)."""
     out = _runs(
         rows,
@@ -416,9 +427,9 @@ def _merged(rows: list) -> list:
     return out
 
 
-def _chain_values(c: PlanarChain) -> list:
+def _chain_values(c: PlanarChain) -> list[dict[str, Any]]:
     """The chain's values per PARAM_LAYOUT field, as C literals (``{...}`` lists for arrays)."""
-    out = []
+    out: list[dict[str, Any]] = []
     for name, per_joint, *_ in PARAM_LAYOUT:
         v = getattr(c, name)
         out.append({"name": name, "per_joint": per_joint, "value": _join(v) if per_joint else _fmt(v)})
@@ -429,11 +440,11 @@ def _macro(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9]", "_", name).upper()
 
 
-def _kernel_io(specs, PU: str) -> dict:
+def _kernel_io(specs: Sequence[FunctionSpec], PU: str) -> dict[str, Any]:
     """Index macros of every kernel kind's inputs and outputs, from the CasADi Functions'
     ``name_in``/``name_out`` (one source of the argument order).  Every kernel of one kind
     has the same signature (checked)."""
-    io: dict = {}
+    io: dict[str, Any] = {}
     for s in specs:
         f = s.function
         sig = ([f.name_in(i) for i in range(f.n_in())], [f.name_out(i) for i in range(f.n_out())])
@@ -481,11 +492,12 @@ _PACK_KIND = {
 }
 
 
-def _chain_runs(chain_fields) -> list:
+def _chain_runs(chain_fields: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The fields of ``smcN_chain`` that ``chain_to_vector`` copies into p, as runs of fields
     adjacent in the struct (and so in p): one block copy each (``name``: the run's first
     field, ``offset`` in p, ``count`` a C expression)."""
-    kept, pos = [], 0
+    kept: list[dict[str, Any]] = []
+    pos = 0
     for f in chain_fields:
         if not f["folded"]:
             kept.append({"name": f["name"], "offset": f["offset"], "count": f["count"], "size": f["size"], "pos": pos})
@@ -493,7 +505,9 @@ def _chain_runs(chain_fields) -> list:
     return _runs(kept, lambda prev, f: prev["pos"] + prev["size"] == f["pos"])
 
 
-def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
+def _pack_plan(
+    pack: Sequence[dict[str, Any]], PU: str
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[dict[str, Any]]]:
     """How ``pack_params`` fills the packed block: copies, then fix-ups in place.
 
     * ``run``: the longest run of the block's gain entries that are consecutive smc_real arrays
@@ -505,10 +519,10 @@ def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
     Returns (run, rest, fixups)."""
     order = [g for g, _ in _GAIN_CHECKS]
 
-    def adjacent(prev, a):
-        return prev["offset"] + prev["size"] == a["offset"]
+    def adjacent(prev: dict[str, Any], a: dict[str, Any]) -> bool:
+        return bool(prev["offset"] + prev["size"] == a["offset"])
 
-    def gain(a):
+    def gain(a: dict[str, Any]) -> bool:
         return a["field"] in order and a["kind"] != "flag"
 
     runs = _runs(
@@ -517,7 +531,7 @@ def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
             gain(prev) and gain(a) and adjacent(prev, a) and order.index(a["field"]) == order.index(prev["field"]) + 1
         ),
     )
-    best = max((r["members"] for r in runs if gain(r)), key=len, default=[])
+    best: list[dict[str, Any]] = max((r["members"] for r in runs if gain(r)), key=len, default=[])
     if len(best) < 2:
         best = []
     rest = [a for a in pack if a not in best]
@@ -537,11 +551,11 @@ def _pack_plan(pack, PU: str) -> tuple[list, list, list]:
     return best, rest, sorted(fixups, key=lambda f: f["offset"])  # in pk's order
 
 
-def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
+def _pack_layout(specs: Sequence[FunctionSpec], PU: str, np_: int, n: int) -> list[dict[str, Any]]:
     """The packed parameter block of ``smcN_ctrl``: every parameter input of the step and sim
     kernels (all but the per-call inputs and the plant ``pa``), in the step kernel's order,
     with its offset macro ``{PU}PK_{NAME}``."""
-    names: list = []
+    names: list[str] = []
     step_parts = None
     for s in specs:
         if s.kind not in ("step", "sim"):
@@ -564,7 +578,8 @@ def _pack_layout(specs, PU: str, np_: int, n: int) -> list:
                 continue
             if nm not in names:
                 names.append(nm)
-    out, off = [], 0
+    out: list[dict[str, Any]] = []
+    off = 0
     for nm in names:
         if nm not in _PACK_KIND:
             raise AssertionError(f"no packing rule for the kernel input {nm!r}")
@@ -663,7 +678,7 @@ def plan(config: GenerateConfig) -> Plan:
             }
         )
     by = {(s.kind, s.law, s.reading): s.name for s in specs}
-    variants = [
+    variants: list[dict[str, Any]] = [
         {
             "law": s.law,
             "reading": s.reading,
@@ -683,7 +698,7 @@ def plan(config: GenerateConfig) -> Plan:
     # smcN_step's one output, blocks of n: z_next, s, tau_sw, tau_unsat (when compiled in), tau
     # (the order of smcN_ctrl's fields z ... tau); smcN_step checks the run before tau (tau is
     # the clamp of tau_unsat, finite when it is) with one sum
-    blocks = {tuple(s.out_blocks) for s in specs if s.kind == "step"}
+    blocks = {tuple(s.out_blocks or ()) for s in specs if s.kind == "step"}  # (a step kernel has them)
     if (
         io["step"]["out_names"] != ["out"]
         or len(blocks) != 1
@@ -792,7 +807,7 @@ def regenerate_hint(config: GenerateConfig) -> str:
     return f"`smcgen generate --n {config.n}` and the options that made it ({'; '.join(parts)})"
 
 
-def _option_parts(config: GenerateConfig) -> list:
+def _option_parts(config: GenerateConfig) -> list[str]:
     """What differs from ``make generate N=n``'s defaults, in words (empty: nothing)."""
     parts = []
     if config.robot != default_robot(config.n):
@@ -931,7 +946,7 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     return c_text, h_text
 
 
-def render(p: Plan) -> dict:
+def render(p: Plan) -> dict[str, str]:
     """All files of ``generated/n{N}/`` as a mapping name -> text."""
     cfg = p.config
     env = jinja2.Environment(
@@ -947,7 +962,7 @@ def render(p: Plan) -> dict:
     files[f"{cfg.stem}_kernels.c"] = kc
     files[f"{cfg.stem}_kernels.h"] = kh
     # the work-array sizes as CasADi's emitter wrote them (*_SZ_*), for the wrappers of smcN.c
-    sizes: dict = {}
+    sizes: dict[str, dict[str, int]] = {}
     for m in re.finditer(r"^#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", kh, flags=re.M):
         sizes.setdefault(m.group(1), {})[m.group(2).lower()] = int(m.group(3))
     kernels = [dict(k, sz=sizes.get(k["name"], {})) for k in p.context["kernels"]]
@@ -968,7 +983,9 @@ def render(p: Plan) -> dict:
     return dict(sorted(files.items()))
 
 
-def generate(config: GenerateConfig, out_root: Path | str = "generated", progress=None) -> Path:
+def generate(
+    config: GenerateConfig, out_root: Path | str = "generated", progress: Callable[[str], object] | None = None
+) -> Path:
     """Plan, render and write ``{out_root}/n{N}``; returns that folder.
 
     Parameters

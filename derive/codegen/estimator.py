@@ -260,7 +260,7 @@ def estimator_context(
     by = {s.reading: s.name for s in specs if s.kind == "est"}
     byg = {s.reading: s.name for s in specs if s.kind == "estg"}
     byb = {s.reading: s.name for s in specs if s.kind == "estb"}
-    methods = [
+    methods: list[dict[str, Any]] = [
         {"name": m, "enum": _METHOD_ENUM[m], "kernel": by[m], "gains": byg[m], "kernel_b0": byb[m], "index": i + 1}
         for i, m in enumerate(x for x in ESTIMATORS if x in config.estimators)
     ]
