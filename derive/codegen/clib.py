@@ -28,8 +28,10 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any, Iterable, Sequence, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.chain import PARAM_LAYOUT, PlanarChain
 from ..resources import cache_dir
@@ -78,7 +80,7 @@ _FIELD_RE = re.compile(r"^\s*(smc_real|int|\w+)\s+(\w+)((?:\s*\[[^\]]+\])*)\s*;"
 _DEFINE_RE = re.compile(r"^#define (\w+) (\d+)\s*(?:/\*.*)?$", re.M)
 
 
-def parse_header(text: str, prefix: str) -> dict:
+def parse_header(text: str, prefix: str) -> dict[str, list[tuple[str, str, tuple[int, ...]]]]:
     """``{struct: [(field, base type, dims)]}`` of every ``typedef struct`` of a generated header.
 
     Array sizes may use the header's integer macros (``SMCN_NQ``, ``SMCN_NPK``, ...) and
@@ -88,9 +90,9 @@ def parse_header(text: str, prefix: str) -> dict:
     PU = prefix.upper()
     if f"{PU}NQ" in macros:
         macros.setdefault(f"{PU}NX", 3 * macros[f"{PU}NQ"])
-    out = {}
+    out: dict[str, list[tuple[str, str, tuple[int, ...]]]] = {}
     for body, name in _STRUCT_RE.findall(text):
-        fields = []
+        fields: list[tuple[str, str, tuple[int, ...]]] = []
         for line in body.splitlines():
             line = re.sub(r"/\*.*?\*/", "", line).strip()
             if not line:
@@ -113,16 +115,34 @@ class Types:
     """ctypes Structures of one library (attributes chain, params, ctrl, input, reference,
     sim_state, sim_input, sim_output), built from the header's declarations."""
 
-    def __init__(self, n: int, precision: str, header: str, prefix: str):
+    # the Structures __init__ sets, one per typedef struct of the header (the estimator's and the
+    # adaptive law's only in a library that has them)
+    chain: type[ctypes.Structure]
+    params: type[ctypes.Structure]
+    ctrl: type[ctypes.Structure]
+    input: type[ctypes.Structure]
+    reference: type[ctypes.Structure]
+    sim_state: type[ctypes.Structure]
+    sim_input: type[ctypes.Structure]
+    sim_output: type[ctypes.Structure]
+    adaptive_params: type[ctypes.Structure]
+    adaptive: type[ctypes.Structure]
+    estimator_params: type[ctypes.Structure]
+    estimator: type[ctypes.Structure]
+    # (isinstance(x, types.chain) tests a class made at run time: a value that is not one is cast
+    # to PlanarChain where the methods below take either)
+
+    def __init__(self, n: int, precision: str, header: str, prefix: str) -> None:
         self.n, self.precision, self.prefix = n, precision, prefix
-        R = ctypes.c_double if precision == "double" else ctypes.c_float
+        R: type[ctypes.c_double] | type[ctypes.c_float] = ctypes.c_double if precision == "double" else ctypes.c_float
         self.real = R
         self.array = R * n
         self.decl = parse_header(header, prefix)
-        self.by_name: dict = {}
+        self.by_name: dict[str, type[ctypes.Structure]] = {}
         for sname, fields in self.decl.items():
-            cfields = []
+            cfields: list[tuple[str, Any]] = []
             for fname, base, dims in fields:
+                ct: Any
                 if base == "smc_real":
                     ct = R
                 elif base == "int":
@@ -135,9 +155,9 @@ class Types:
             self.by_name[sname] = type(f"{prefix}{sname}", (ctypes.Structure,), {"_fields_": cfields})
             setattr(self, sname, self.by_name[sname])
 
-    def layout(self) -> list:
+    def layout(self) -> list[int]:
         """sizeof and offsetof of every struct and field, as the C probe lists them."""
-        out = []
+        out: list[int] = []
         for sname, fields in self.decl.items():
             cls = self.by_name[sname]
             out.append(ctypes.sizeof(cls))
@@ -163,15 +183,15 @@ class Types:
             f"int smcgen_sizeof_real(void) {{ return (int)sizeof(smc_real); }}\n"
         )
 
-    def vec(self, values, size: int | None = None) -> ctypes.Array:
+    def vec(self, values: ArrayLike, size: int | None = None) -> ctypes.Array[Any]:
         """A ctypes real array of ``size`` (default n) values."""
         size = self.n if size is None else size
-        values = np.asarray(values, dtype=float).reshape(-1)
-        if values.shape != (size,):
-            raise ValueError(f"expected {size} values, got shape {values.shape}")
-        return (self.real * size)(*values.tolist())
+        arr = np.asarray(values, dtype=float).reshape(-1)
+        if arr.shape != (size,):
+            raise ValueError(f"expected {size} values, got shape {arr.shape}")
+        return (self.real * size)(*arr.tolist())
 
-    def make_chain(self, c: PlanarChain):
+    def make_chain(self, c: PlanarChain) -> ctypes.Structure:
         """A ``smcN_chain`` holding the chain's numbers (fields of PARAM_LAYOUT)."""
         if c.n != self.n:
             raise ValueError(f"the chain has n = {c.n} links, the library {self.n}")
@@ -184,11 +204,11 @@ class Types:
         return ch
 
 
-def _np(arr) -> np.ndarray:
+def _np(arr: Iterable[float]) -> np.ndarray:
     return np.array(list(arr), dtype=float)
 
 
-def _sources(folder: Path, stem: str) -> list:
+def _sources(folder: Path, stem: str) -> list[Path]:
     return [folder / f"{stem}.c", folder / f"{stem}_kernels.c", folder / "smc_runtime.c"]
 
 
@@ -262,7 +282,7 @@ class Library:
         The shared library in the cache.
     """
 
-    def __init__(self, folder, precision: str = "double"):
+    def __init__(self, folder: str | Path, precision: str = "double") -> None:
         if precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         folder = Path(folder).resolve()
@@ -277,7 +297,7 @@ class Library:
         self.c = dll = ctypes.CDLL(str(self.path), mode=getattr(os, "RTLD_LOCAL", 0))
         P = ctypes.POINTER
         R, RP = t.real, P(t.real)
-        protos = {
+        protos: dict[str, Sequence[Any]] = {
             "setup": (P(t.ctrl), P(t.params)),
             "step": (P(t.ctrl), P(t.input), R, RP),
             "update": (P(t.ctrl), P(t.params)),
@@ -327,19 +347,20 @@ class Library:
             raise RuntimeError(f"{folder}: the ctypes mirror of {stem}.h does not match the compiled layout")
 
     # -- raw access -----------------------------------------------------------------------
-    def fn(self, name: str):
+    def fn(self, name: str) -> Any:
         """The raw C function ``{prefix}{name}``."""
         return getattr(self.c, self.prefix + name)
 
-    def c_layout(self) -> list:
+    def c_layout(self) -> list[int]:
         """sizeof/offsetof of every struct field as the C compiler computed them."""
         buf = (ctypes.c_long * 1024)()
-        k = self.c.smcgen_layout(buf, 1024)
+        k: int = self.c.smcgen_layout(buf, 1024)
         return list(buf[:k])
 
     def status_str(self, code: int) -> str:
         """``smc_status_str(code)``."""
-        return self.c.smc_status_str(int(code)).decode()
+        text: bytes = self.c.smc_status_str(int(code))
+        return text.decode()
 
     def check(self, function: str, code: int) -> None:
         """Raise :class:`SmcError` when ``code`` is not SMC_OK."""
@@ -347,7 +368,7 @@ class Library:
             raise SmcError(self.prefix + function, int(code), self.status_str(code))
 
     # -- structures from Python values ------------------------------------------------------
-    def chain(self, c: PlanarChain | None = None):
+    def chain(self, c: PlanarChain | None = None) -> ctypes.Structure:
         """``smcN_chain`` of ``c`` (the default plant when None)."""
         if c is None:
             ch = self.types.chain()
@@ -355,7 +376,7 @@ class Library:
             return ch
         return self.types.make_chain(c)
 
-    def params(self, base=None, **fields):
+    def params(self, base: ctypes.Structure | None = None, **fields: Any) -> ctypes.Structure:
         """``smcN_params``: ``base`` (a params struct; the library's defaults when None) with
         ``fields`` replaced: ``model=PlanarChain``, ``law``/``switching`` as names
         (``"dsmc"``, ``"step3"``) or ints, arrays for ``kp, kv, w, c, phi, tau_max, z_max``,
@@ -382,48 +403,64 @@ class Library:
         return p
 
     # -- the API with numpy arrays -----------------------------------------------------------
-    def _dyn(self, name, chain, a, b, c) -> np.ndarray:
+    def _dyn(
+        self, name: str, chain: PlanarChain | ctypes.Structure, a: ArrayLike, b: ArrayLike, c: ArrayLike
+    ) -> np.ndarray:
         t = self.types
-        ch = chain if isinstance(chain, t.chain) else t.make_chain(chain)
+        ch = chain if isinstance(chain, t.chain) else t.make_chain(cast(PlanarChain, chain))
         out = t.array()
         self.check(name, self.fn(name)(ch, t.vec(a), t.vec(b), t.vec(c), out))
         return _np(out)
 
-    def inverse_dynamics(self, chain, q, qd, qdd) -> np.ndarray:
+    def inverse_dynamics(
+        self, chain: PlanarChain | ctypes.Structure, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
+    ) -> np.ndarray:
         """tau = H(q) qdd + M(q, qd) qd + G(q) of ``chain`` (PlanarChain or smcN_chain)."""
         return self._dyn("inverse_dynamics", chain, q, qd, qdd)
 
-    def regressor(self, chain, q, qd, qdd) -> np.ndarray:
+    def regressor(
+        self, chain: PlanarChain | ctypes.Structure, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
+    ) -> np.ndarray:
         """Y (n, NTHETA) of ``smcN_regressor`` (its row-major output, reshaped): tau = Y theta."""
         t = self.types
-        ch = chain if isinstance(chain, t.chain) else t.make_chain(chain)
+        ch = chain if isinstance(chain, t.chain) else t.make_chain(cast(PlanarChain, chain))
         m = re.search(
             rf"^#define {self.prefix.upper()}THETA_PER_JOINT (\d+)",
             (self.folder / f"{self.prefix[:-1]}.h").read_text(),
             re.M,
         )
+        if not m:
+            raise ValueError(f"{self.folder}: no {self.prefix.upper()}THETA_PER_JOINT in {self.prefix[:-1]}.h")
         nth = int(m.group(1)) * self.n
         out = (t.real * (self.n * nth))()
         self.check("regressor", self.fn("regressor")(ch, t.vec(q), t.vec(qd), t.vec(qdd), out))
         return _np(out).reshape(self.n, nth)
 
-    def chain_add_payload(self, chain, mass: float, x: float, y: float, inertia: float):
+    def chain_add_payload(
+        self, chain: PlanarChain | ctypes.Structure, mass: float, x: float, y: float, inertia: float
+    ) -> ctypes.Structure:
         """A copy of ``chain`` (PlanarChain or smcN_chain) with a payload merged into its last
         link by ``smcN_chain_add_payload``; SmcError when the C function refuses it."""
         t = self.types
-        ch = t.make_chain(chain) if not isinstance(chain, t.chain) else t.chain.from_buffer_copy(chain)
+        ch = (
+            t.make_chain(cast(PlanarChain, chain))
+            if not isinstance(chain, t.chain)
+            else t.chain.from_buffer_copy(chain)
+        )
         self.check("chain_add_payload", self.fn("chain_add_payload")(ch, mass, x, y, inertia))
         return ch
 
-    def forward_dynamics(self, chain, q, qd, tau) -> np.ndarray:
+    def forward_dynamics(
+        self, chain: PlanarChain | ctypes.Structure, q: ArrayLike, qd: ArrayLike, tau: ArrayLike
+    ) -> np.ndarray:
         """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)); SmcError (SMC_E_NOT_PD) when H is singular."""
         return self._dyn("forward_dynamics", chain, q, qd, tau)
 
-    def controller(self, params=None, **fields) -> "Controller":
+    def controller(self, params: ctypes.Structure | None = None, **fields: Any) -> "Controller":
         """A set-up controller (``smcN_setup``) with ``self.params(params, **fields)``."""
         return Controller(self, self.params(params, **fields))
 
-    def estimator_params(self, base=None, **fields):
+    def estimator_params(self, base: ctypes.Structure | None = None, **fields: Any) -> ctypes.Structure:
         """``smcN_estimator_params``: ``base`` (the library's defaults when None) with ``fields``
         replaced: ``model=PlanarChain``, ``method`` as a name (``"eso"``, ``"red"``) or int,
         ``use_model`` 0/1/2, ``lead`` (samples), arrays (or one value for every joint) for ``omega, lipschitz, model_q,
@@ -451,12 +488,20 @@ class Library:
                 raise TypeError(f"smcN_estimator_params has no field {k!r}")
         return p
 
-    def estimator(self, params=None, **fields) -> "Estimator":
+    def estimator(self, params: ctypes.Structure | None = None, **fields: Any) -> "Estimator":
         """A set-up state estimator (``smcN_estimator_setup``) with
         ``self.estimator_params(params, **fields)``."""
         return Estimator(self, self.estimator_params(params, **fields))
 
-    def sim_step(self, params, plant, x, refs, ds, dt: float):
+    def sim_step(
+        self,
+        params: ctypes.Structure | None,
+        plant: PlanarChain | ctypes.Structure | None,
+        x: ArrayLike,
+        refs: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]],
+        ds: ArrayLike,
+        dt: float,
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """One RK4 step of the closed loop (``smcN_sim_step``).
 
         Parameters
@@ -480,7 +525,11 @@ class Library:
         """
         t, n = self.types, self.n
         params = self.params() if params is None else params
-        pl = self.chain(None) if plant is None else (plant if isinstance(plant, t.chain) else t.make_chain(plant))
+        pl = (
+            self.chain(None)
+            if plant is None
+            else (plant if isinstance(plant, t.chain) else t.make_chain(cast(PlanarChain, plant)))
+        )
         inp = t.sim_input()
         ds = np.asarray(ds, dtype=float).reshape(3, n)
         for k in range(3):
@@ -506,16 +555,16 @@ class Controller:
     in (None otherwise); ``ctrl`` is the ctypes struct itself.
     """
 
-    def __init__(self, lib: Library, params):
+    def __init__(self, lib: Library, params: ctypes.Structure) -> None:
         self.lib = lib
         self.ctrl = lib.types.ctrl()
         self.setup(params)
 
-    def setup(self, params) -> None:
+    def setup(self, params: ctypes.Structure) -> None:
         """``smcN_setup``: validate, pack, z = 0."""
         self.lib.check("setup", self.lib.fn("setup")(self.ctrl, params))
 
-    def update(self, params=None, **fields) -> None:
+    def update(self, params: ctypes.Structure | None = None, **fields: Any) -> None:
         """``smcN_update`` (gain scheduling, z kept) with ``lib.params(params, **fields)``."""
         self.lib.check("update", self.lib.fn("update")(self.ctrl, self.lib.params(params, **fields)))
 
@@ -523,7 +572,16 @@ class Controller:
         """``smcN_reset``: z = 0, last outputs 0."""
         self.lib.check("reset", self.lib.fn("reset")(self.ctrl))
 
-    def step(self, q, qd, qdd, q_ref, qd_ref, qdd_ref, dt: float) -> np.ndarray:
+    def step(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        qdd: ArrayLike,
+        q_ref: ArrayLike,
+        qd_ref: ArrayLike,
+        qdd_ref: ArrayLike,
+        dt: float,
+    ) -> np.ndarray:
         """One sampled step; returns tau.  On an error SmcError (the state is unchanged)."""
         t = self.lib.types
         inp = t.input()
@@ -548,12 +606,12 @@ class Estimator:
     qd, sigma, sigma' as one array), ``status`` and ``est`` (the ctypes struct) read it.
     """
 
-    def __init__(self, lib: Library, params):
+    def __init__(self, lib: Library, params: ctypes.Structure) -> None:
         self.lib = lib
         self.est = lib.types.estimator()
         self.setup(params)
 
-    def setup(self, params) -> None:
+    def setup(self, params: ctypes.Structure) -> None:
         """``smcN_estimator_setup``: validate, pack, restart."""
         self.lib.check("estimator_setup", self.lib.fn("estimator_setup")(self.est, params))
 
@@ -561,7 +619,9 @@ class Estimator:
         """``smcN_estimator_reset``: the next measurement restarts the estimate."""
         self.lib.check("estimator_reset", self.lib.fn("estimator_reset")(self.est))
 
-    def estimate(self, q_meas, tau_applied, dt: float):
+    def estimate(
+        self, q_meas: ArrayLike, tau_applied: ArrayLike, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One sample: ``(q, qd, qdd)`` as arrays; SmcError on an error (the state unchanged)."""
         t = self.lib.types
         inp = t.input()
@@ -572,10 +632,10 @@ class Estimator:
     status = property(lambda self: int(self.est.status))
 
 
-_LOADED: dict = {}
+_LOADED: dict[tuple[str, str, tuple[tuple[str, int, int], ...]], Library] = {}
 
 
-def load_library(path, precision: str = "double") -> Library:
+def load_library(path: str | Path, precision: str = "double") -> Library:
     """Compile (cached) and load the generated library in folder ``path``.
 
     Parameters
