@@ -562,7 +562,7 @@ def _pack_layout(specs: Sequence[FunctionSpec], PU: str, np_: int, n: int) -> li
             continue
         f = s.function
         if s.kind == "step":  # its one parameter input pk: the block's first entries
-            parts = [nm for nm, _ in s.pk_parts]
+            parts = [nm for nm, _ in s.pk_parts or ()]  # (a step kernel has them)
             if step_parts is not None and parts != step_parts:
                 raise AssertionError("the step kernels do not share one parameter layout")
             if names[: len(parts)] not in (parts, names):
