@@ -46,7 +46,7 @@ of the sample.  An optional torque limit saturates each joint (``tau_max``; +inf
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
@@ -89,7 +89,9 @@ __all__ = [
 ]
 
 
-def nominal_inverse_dynamics(model: DynamicsModel, q, qd, v, p0, friction_qd=None) -> ca.SX:
+def nominal_inverse_dynamics(
+    model: DynamicsModel, q: ca.SX, qd: ca.SX, v: ca.SX, p0: ca.SX, friction_qd: ca.SX | None = None
+) -> ca.SX:
     """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 u + fc0 tanh(u / w)``
     (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`), with u = ``friction_qd``
     (the reference velocity when the compensation is fed forward), qd when None."""
@@ -103,13 +105,13 @@ _nominal_id = nominal_inverse_dynamics
 DENSE_H_MAX_N = 2
 
 
-def _saturate(tau, tau_max):
+def _saturate(tau: ca.SX, tau_max: ca.SX | None) -> ca.SX:
     if tau_max is None:  # protection not compiled in
         return tau
     return ca.fmin(ca.fmax(tau, -tau_max), tau_max)
 
 
-def _sigma(s, phi, mode: str):
+def _sigma(s: ca.SX, phi: ca.SX, mode: str) -> ca.SX:
     """Switching function of the conventional law: sgn, sat(S/phi) or tanh(S/phi)."""
     if mode == "sgn":
         return ca.sign(s)
@@ -121,8 +123,17 @@ def _sigma(s, phi, mode: str):
 
 
 def control(
-    model: DynamicsModel, law: str, reading: str, q, qd, ref, z, p0, gains, friction: str = FRICTION_COMPENSATION
-):
+    model: DynamicsModel,
+    law: str,
+    reading: str | None,
+    q: ca.SX,
+    qd: ca.SX,
+    ref: ca.SX,
+    z: ca.SX,
+    p0: ca.SX,
+    gains: Mapping[str, Any],
+    friction: str = FRICTION_COMPENSATION,
+) -> dict[str, ca.SX]:
     """Torque at one instant, before the switching state is advanced.
 
     Parameters
@@ -146,13 +157,13 @@ def control(
     qr, qr_d, qr_dd = ref[0:n], ref[n : 2 * n], ref[2 * n : 3 * n]
     e = q - qr
     ed = qd - qr_d
-    out = {"e": e, "ed": ed}
+    out: dict[str, ca.SX] = {"e": e, "ed": ed}
     kp, kv, w = gains["kp"], gains["kv"], gains["w"]
     if friction not in FRICTION_MODES:
         raise ValueError(f"unknown friction compensation {friction!r}")
     fq = qr_d if friction == "reference" else None
 
-    def nominal_inverse_dynamics(model_, q_, qd_, v_, p_):
+    def nominal_inverse_dynamics(model_: DynamicsModel, q_: ca.SX, qd_: ca.SX, v_: ca.SX, p_: ca.SX) -> ca.SX:
         return _nominal_id(model_, q_, qd_, v_, p_, friction_qd=fq)
 
     if law == "dsmc":
@@ -189,12 +200,12 @@ def control(
     return out
 
 
-def sliding_variable(qdd, ref, e, ed, kp, kv, n):
+def sliding_variable(qdd: ca.SX, ref: ca.SX, e: ca.SX, ed: ca.SX, kp: ca.SX, kv: ca.SX, n: int) -> ca.SX:
     """S = (qdd - qdd_ref) + Kv ed + Kp e."""
     return (qdd - ref[2 * n : 3 * n]) + kv * ed + kp * e
 
 
-def switching_rate(model: DynamicsModel, reading: str, q, s, p0, w):
+def switching_rate(model: DynamicsModel, reading: str | None, q: ca.SX, s: ca.SX, p0: ca.SX, w: ca.SX) -> ca.SX:
     """zdot for the reading, from the sign of S."""
     sg = ca.sign(s)
     if reading == "lyapunov":
@@ -206,7 +217,7 @@ def switching_rate(model: DynamicsModel, reading: str, q, s, p0, w):
     raise ValueError(f"unknown switching reading {reading!r}")
 
 
-def anti_windup(zdot, z, tau_u, gains):
+def anti_windup(zdot: ca.SX, z: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
     """Conditional integration: zdot_i = 0 where |z_i| >= z_max_i pushing outwards, and all of
     zdot = 0 while any joint saturates if ``freeze`` is 1 (both off by default).  For the
     continuous-time closed loop (the RK4 stages); the sampled step uses :func:`freeze_hold`
@@ -218,7 +229,7 @@ def anti_windup(zdot, z, tau_u, gains):
     return freeze_hold(zdot, tau_u, gains)
 
 
-def freeze_hold(zdot, tau_u, gains):
+def freeze_hold(zdot: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
     """zdot, or 0 while any joint saturates (|tau_u_i| > tau_max_i) when ``freeze`` is 1.
 
     One comparison for the whole vector: ``freeze * max_i(|tau_u_i| - tau_max_i) > 0``, which
@@ -230,7 +241,7 @@ def freeze_hold(zdot, tau_u, gains):
     return ca.if_else(hold, ca.SX.zeros(zdot.shape[0]), zdot)
 
 
-def sampled_z_next(zdot, z, dt, tau_u, gains):
+def sampled_z_next(zdot: ca.SX, z: ca.SX, dt: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
     """z[k+1] of the sampled step: clip(z + dt zdot, -z_max, z_max) with zdot frozen by
     :func:`freeze_hold`.
 
@@ -242,14 +253,25 @@ def sampled_z_next(zdot, z, dt, tau_u, gains):
     return clamp_state(z + dt * freeze_hold(zdot, tau_u, gains), gains)
 
 
-def clamp_state(z, gains):
+def clamp_state(z: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
     """z clipped to [-z_max, z_max] (z_max = +inf: off; None: not compiled in)."""
     if gains["z_max"] is None:
         return z
     return ca.fmin(ca.fmax(z, -gains["z_max"]), gains["z_max"])
 
 
-def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains, friction=FRICTION_COMPENSATION):
+def closed_loop_rhs(
+    model: DynamicsModel,
+    law: str,
+    reading: str | None,
+    x: ca.SX,
+    ref: ca.SX,
+    d: ca.SX,
+    p0: ca.SX,
+    pa: ca.SX,
+    gains: Mapping[str, Any],
+    friction: str = FRICTION_COMPENSATION,
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
     """f(x) = [qd, qdd, zdot] of the closed loop, with the controller's outputs (inline SX;
     the simulation kernels use :func:`stage_functions` instead, which shares the pieces)."""
     n = model.n
@@ -268,7 +290,7 @@ def closed_loop_rhs(model, law, reading, x, ref, d, p0, pa, gains, friction=FRIC
     return ca.vertcat(qd, qdd, zdot), u["tau"], u["tau_sw"], s, dmin, u["tau_u"]
 
 
-def _gain_symbols(n: int, kind=ca.SX):
+def _gain_symbols(n: int, kind: Any = ca.SX) -> tuple[list[Any], dict[str, Any]]:
     syms = [kind.sym(name, n) for name in GAIN_NAMES] + [kind.sym("freeze")]
     gains = dict(zip(GAIN_NAMES, syms[:-1]))
     gains["freeze"] = syms[-1]
@@ -281,9 +303,9 @@ def stage_functions(
     law: str,
     reading: str | None,
     fd: ca.Function,
-    p_fixed=None,
-    folded=(),
-    friction=FRICTION_COMPENSATION,
+    p_fixed: Sequence[float] | None = None,
+    folded: Sequence[str] = (),
+    friction: str = FRICTION_COMPENSATION,
 ) -> ca.Function:
     """The closed loop's right-hand side at one integrator stage, as one MX Function that
     calls three shared ones: the controller (SX), the plant's forward dynamics ``fd`` (the
@@ -349,9 +371,9 @@ def sim_kernel(
     law: str,
     reading: str | None,
     fd: ca.Function,
-    p_fixed=None,
-    folded=(),
-    friction=FRICTION_COMPENSATION,
+    p_fixed: Sequence[float] | None = None,
+    folded: Sequence[str] = (),
+    friction: str = FRICTION_COMPENSATION,
 ) -> ca.Function:
     """One classic RK4 step of the closed loop: four calls of one stage Function
     (:func:`stage_functions`), so that the emitted C holds the controller and the forward
@@ -375,7 +397,7 @@ def sim_kernel(
     ref = [refs[0 : 3 * n], refs[3 * n : 6 * n], refs[6 * n : 9 * n]]
     d = [ds[0:n], ds[n : 2 * n], ds[2 * n : 3 * n]]
 
-    def f(xx, i):
+    def f(xx: ca.MX, i: int) -> Any:
         return stage(xx, ref[i], d[i], p0, pa, *g_in)
 
     k1, tau1, tausw1, s1, d1, g1 = f(x, 0)
@@ -415,9 +437,9 @@ class FunctionSpec:
         law: str | None,
         reading: str | None,
         doc: str,
-        pk_parts=None,
-        out_blocks=None,
-    ):
+        pk_parts: Sequence[tuple[str, int]] | None = None,
+        out_blocks: Sequence[str] | None = None,
+    ) -> None:
         self.function = function
         self.kind = kind
         self.law = law
@@ -431,7 +453,8 @@ class FunctionSpec:
 
     @property
     def name(self) -> str:
-        return self.function.name()
+        name: str = self.function.name()
+        return name
 
 
 def _cse(outs: Sequence[Any]) -> list[ca.SX]:
@@ -450,7 +473,7 @@ def _cse(outs: Sequence[Any]) -> list[ca.SX]:
     return res
 
 
-def pivots_at_zero(model: DynamicsModel, p, folded=()) -> ca.SX:
+def pivots_at_zero(model: DynamicsModel, p: ca.SX, folded: Sequence[str] = ()) -> ca.SX:
     """The pivots of ``H(q = 0)`` (H with the armature) of the chain ``p``, for the setup's
     check that the nominal inertia is positive definite: the articulated inertias
     :math:`D_i` of :func:`~derive.codegen.plant.articulated_body` at q = 0 (tip first), all
@@ -465,9 +488,9 @@ def pivots_at_zero(model: DynamicsModel, p, folded=()) -> ca.SX:
     return vec(D)
 
 
-def kernel_variants(laws, readings):
+def kernel_variants(laws: Sequence[str], readings: Sequence[str]) -> list[tuple[str, str | None]]:
     """The (law, reading) kernel pairs for the given laws and dsmc readings, in fixed order."""
-    out = []
+    out: list[tuple[str, str | None]] = []
     for law in laws:
         if law == "dsmc":
             out += [("dsmc", r) for r in readings]
@@ -500,13 +523,13 @@ STEP_CALL_INPUTS = ("in", "z", "dt")
 def build_functions(
     model: DynamicsModel,
     prefix: str,
-    readings=SWITCHING_READINGS,
-    laws=CONTROL_LAWS,
-    p_fixed=None,
-    protections=PROTECTIONS,
-    folded=(),
-    friction=FRICTION_COMPENSATION,
-) -> list:
+    readings: Sequence[str] = SWITCHING_READINGS,
+    laws: Sequence[str] = CONTROL_LAWS,
+    p_fixed: Sequence[float] | None = None,
+    protections: Sequence[str] = PROTECTIONS,
+    folded: Sequence[str] = (),
+    friction: str = FRICTION_COMPENSATION,
+) -> list[FunctionSpec]:
     """Register every kernel the C API needs, for one n.
 
     Parameters
@@ -560,13 +583,14 @@ def build_functions(
     g_in = gain_syms + [freeze]
     g_names = list(GAIN_NAMES) + ["freeze"]
     tau_in = sym("tau", n)
-    specs = []
+    specs: list[FunctionSpec] = []
     unknown = sorted(set(protections) - set(PROTECTIONS))
     if unknown:
         raise ValueError(f"unknown protection {unknown[0]!r}")
     # the step kernel's gains: a protection not compiled in has no input and no code
-    step_gains = dict(gains)
-    step_in, step_names = [], []
+    step_gains: dict[str, Any] = dict(gains)
+    step_in: list[ca.SX] = []
+    step_names: list[str] = []
     for name, s_ in zip(g_names, g_in):
         if name in PROTECTIONS and name not in protections:
             step_gains[name] = None
