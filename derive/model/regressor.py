@@ -57,7 +57,7 @@ base parameters (``lateral = False`` assumes ``hy = 0``).
 from __future__ import annotations
 
 import functools
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 import sympy as sp
@@ -155,9 +155,9 @@ def base_names(n: int, gravity: bool, lateral: bool = False) -> list[str]:
 
 def phys_vector(
     chain: PlanarChain,
-    fv: Sequence[float] | None = None,
-    fc: Sequence[float] | None = None,
-    ia: Sequence[float] | None = None,
+    fv: ArrayLike | None = None,
+    fc: ArrayLike | None = None,
+    ia: ArrayLike | None = None,
 ) -> FloatArray:
     """The physical parameter vector theta (7 n) of ``chain`` and the joint terms.
 
@@ -476,9 +476,9 @@ def torque(
     q: ArrayLike,
     qd: ArrayLike,
     qdd: ArrayLike,
-    fv: Sequence[float] | None = None,
-    fc: Sequence[float] | None = None,
-    ia: Sequence[float] | None = None,
+    fv: ArrayLike | None = None,
+    fc: ArrayLike | None = None,
+    ia: ArrayLike | None = None,
 ) -> FloatArray:
     """Joint torques of ``chain`` with friction and armature, through the regressor.
 
