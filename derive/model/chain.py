@@ -32,11 +32,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 if sys.version_info >= (3, 11):  # pragma: no cover - depends on the interpreter
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
+
+#: a float array (annotations)
+FloatArray = NDArray[np.float64]
 
 __all__ = [
     "RobotError",
@@ -240,7 +244,7 @@ def _check_band(name: str, vals: Iterable[float], kind: str | None = None) -> No
             )
 
 
-def mass_matrix(chain: "PlanarChain", q: Iterable[float]) -> np.ndarray:
+def mass_matrix(chain: "PlanarChain", q: Iterable[float]) -> FloatArray:
     """The inertia matrix H(q) in numpy, for the checks at load (no sympy, no CasADi).
 
     Parameters

@@ -47,8 +47,12 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .chain import ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
+
+#: a float array (annotations)
+FloatArray = NDArray[np.float64]
 
 __all__ = [
     "MjcfError",
@@ -524,7 +528,7 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict[str, Any]:
     ey = np.cross(nrm, ex)
     o = anchors[0]
 
-    def plane(p: Any) -> np.ndarray:
+    def plane(p: Any) -> FloatArray:
         d = np.asarray(p, float) - o
         return np.array([d @ ex, d @ ey])
 
@@ -532,11 +536,11 @@ def import_mjcf(path: str | Path, axis_tol: float = AXIS_TOL) -> dict[str, Any]:
     jbodies = [int(model.jnt_bodyid[j]) for j in ids]
     owner = {}
     for b in range(1, model.nbody):
-        c = b
-        while c != 0 and c not in jbodies:
-            c = int(model.body_parentid[c])
-        if c != 0:
-            owner[b] = jbodies.index(c)
+        up = b
+        while up != 0 and up not in jbodies:
+            up = int(model.body_parentid[up])
+        if up != 0:
+            owner[b] = jbodies.index(up)
     pts = [plane(a) for a in anchors]
     lengths, phis = [], []
     for k in range(n):
