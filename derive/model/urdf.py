@@ -59,9 +59,13 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence, cast, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .chain import NAME_RULE, ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
 from .safeio import InputError, parse_xml, read_bytes_limited, shown_path
+
+#: a float array (annotations)
+FloatArray = NDArray[np.float64]
 
 __all__ = [
     "UrdfError",
@@ -112,7 +116,7 @@ def _parse_xml(data: bytes, where: str) -> ET.Element:
 # ---------------------------------------------------------------------------------------------
 # the URDF's content
 # ---------------------------------------------------------------------------------------------
-def _floats(text: str | None, k: int, what: str, default: Sequence[float] | None = None) -> np.ndarray:
+def _floats(text: str | None, k: int, what: str, default: Sequence[float] | None = None) -> FloatArray:
     if text is None:
         if default is None:
             raise UrdfError(f"{what} is missing")
@@ -127,7 +131,7 @@ def _floats(text: str | None, k: int, what: str, default: Sequence[float] | None
     return np.array(vals, float)
 
 
-def _rpy(r: float, p: float, y: float) -> np.ndarray:
+def _rpy(r: float, p: float, y: float) -> FloatArray:
     """URDF's fixed-axis roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r)."""
     cr, sr, cp, sp_, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     return np.array(
@@ -139,7 +143,7 @@ def _rpy(r: float, p: float, y: float) -> np.ndarray:
     )
 
 
-def _origin(el: ET.Element | None, what: str) -> tuple[np.ndarray, np.ndarray]:
+def _origin(el: ET.Element | None, what: str) -> tuple[FloatArray, FloatArray]:
     """(R, t) of an ``<origin>`` element (identity when absent)."""
     if el is None:
         return np.eye(3), np.zeros(3)
@@ -153,8 +157,8 @@ class _Body:
     """A link's inertial: mass, centre of mass and inertia (about the CoM) in the link frame."""
 
     mass: float
-    com: np.ndarray
-    inertia: np.ndarray
+    com: FloatArray
+    inertia: FloatArray
 
 
 @dataclass
@@ -163,9 +167,9 @@ class _Joint:
     type: str
     parent: str
     child: str
-    R: np.ndarray
-    t: np.ndarray
-    axis: np.ndarray
+    R: FloatArray
+    t: FloatArray
+    axis: FloatArray
     limit: dict[str, float] = field(default_factory=dict)
     mimic: bool = False
     dynamics: dict[str, float] = field(default_factory=dict)
@@ -431,7 +435,7 @@ def _path(u: Urdf, base: str, tip: str | None) -> list[_Joint]:
         link = moving[0].child
 
 
-def _pose_of(u: Urdf, link: str) -> tuple[np.ndarray, np.ndarray]:
+def _pose_of(u: Urdf, link: str) -> tuple[FloatArray, FloatArray]:
     """Pose of ``link`` in the root frame through fixed joints (for gravity)."""
     parent_of = {j.child: j for j in u.joints.values()}
     R, t = np.eye(3), np.zeros(3)
@@ -448,7 +452,7 @@ def _pose_of(u: Urdf, link: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _lumped(
-    u: Urdf, link: str, R: np.ndarray, t: np.ndarray, skip: str | None, out: list[tuple[float, np.ndarray, np.ndarray]]
+    u: Urdf, link: str, R: FloatArray, t: FloatArray, skip: str | None, out: list[tuple[float, FloatArray, FloatArray]]
 ) -> None:
     """Collect (mass, com, inertia) in the base frame of ``link`` and its fixed subtree (not the
     child joint ``skip``, the chain's next one)."""
@@ -561,7 +565,7 @@ def import_urdf(
     ey = np.cross(nrm, ex)
     origin = frames[idx[0]][1]
 
-    def plane(pt: np.ndarray) -> np.ndarray:
+    def plane(pt: FloatArray) -> FloatArray:
         d = pt - origin
         return np.array([float(d @ ex), float(d @ ey)])
 
@@ -607,7 +611,7 @@ def import_urdf(
     for a in range(n):
         k0 = idx[a]
         k1 = idx[a + 1] if a + 1 < n else len(path_joints)
-        parts: list[tuple[float, np.ndarray, np.ndarray]] = []
+        parts: list[tuple[float, FloatArray, FloatArray]] = []
         for k in range(k0, k1):
             child = path_joints[k].child
             skip = path_joints[k + 1].name if k + 1 < len(path_joints) else None
@@ -618,7 +622,7 @@ def import_urdf(
             raise UrdfError(
                 f"{where}: link '{path_joints[k0].child}' (moved by joint '{names[a]}') has no mass: missing <inertial>"
             )
-        com = cast(np.ndarray, sum(p[0] * p[1] for p in parts) / mass)  # sum() starts from 0: say it is an array
+        com = cast(FloatArray, sum(p[0] * p[1] for p in parts) / mass)  # sum() starts from 0: say it is an array
         Izz = 0.0
         for mi, ci, Ii in parts:
             d = ci - com
@@ -655,14 +659,14 @@ def import_urdf(
         missing = [nm for nm, e in zip(names, efforts) if not (e is not None and e > 0)]
         notes.append(f"no tau_max: joint '{missing[0]}' has no positive <limit effort>")
     lower, upper = [], []
-    for j, d in zip((path_joints[k] for k in idx), lim):
+    for j, jl in zip((path_joints[k] for k in idx), lim):
         if j.type == "continuous":
             lower.append(-math.inf)
             upper.append(math.inf)
         else:
-            if "lower" not in d or "upper" not in d:
+            if "lower" not in jl or "upper" not in jl:
                 notes.append(f"joint '{j.name}' is revolute without <limit lower/upper>: taken as 0, 0 (URDF default)")
-            lo, hi = d.get("lower", 0.0), d.get("upper", 0.0)
+            lo, hi = jl.get("lower", 0.0), jl.get("upper", 0.0)
             if lo > hi:
                 raise UrdfError(f"{where}: joint '{j.name}' <limit> has lower {lo!r} > upper {hi!r}")
             lower.append(lo)
