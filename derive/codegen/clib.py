@@ -31,10 +31,13 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence, cast
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ..model.chain import PARAM_LAYOUT, PlanarChain
 from ..resources import cache_dir
+
+#: a float array (annotations)
+FloatArray = NDArray[np.float64]
 
 __all__ = [
     "load_library",
@@ -204,7 +207,7 @@ class Types:
         return ch
 
 
-def _np(arr: Iterable[float]) -> np.ndarray:
+def _np(arr: Iterable[float]) -> FloatArray:
     return np.array(list(arr), dtype=float)
 
 
@@ -405,7 +408,7 @@ class Library:
     # -- the API with numpy arrays -----------------------------------------------------------
     def _dyn(
         self, name: str, chain: PlanarChain | ctypes.Structure, a: ArrayLike, b: ArrayLike, c: ArrayLike
-    ) -> np.ndarray:
+    ) -> FloatArray:
         t = self.types
         ch = chain if isinstance(chain, t.chain) else t.make_chain(cast(PlanarChain, chain))
         out = t.array()
@@ -414,13 +417,13 @@ class Library:
 
     def inverse_dynamics(
         self, chain: PlanarChain | ctypes.Structure, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
-    ) -> np.ndarray:
+    ) -> FloatArray:
         """tau = H(q) qdd + M(q, qd) qd + G(q) of ``chain`` (PlanarChain or smcN_chain)."""
         return self._dyn("inverse_dynamics", chain, q, qd, qdd)
 
     def regressor(
         self, chain: PlanarChain | ctypes.Structure, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike
-    ) -> np.ndarray:
+    ) -> FloatArray:
         """Y (n, NTHETA) of ``smcN_regressor`` (its row-major output, reshaped): tau = Y theta."""
         t = self.types
         ch = chain if isinstance(chain, t.chain) else t.make_chain(cast(PlanarChain, chain))
@@ -452,7 +455,7 @@ class Library:
 
     def forward_dynamics(
         self, chain: PlanarChain | ctypes.Structure, q: ArrayLike, qd: ArrayLike, tau: ArrayLike
-    ) -> np.ndarray:
+    ) -> FloatArray:
         """qdd = H(q)^-1 (tau - M(q, qd) qd - G(q)); SmcError (SMC_E_NOT_PD) when H is singular."""
         return self._dyn("forward_dynamics", chain, q, qd, tau)
 
@@ -501,7 +504,7 @@ class Library:
         refs: Sequence[tuple[ArrayLike, ArrayLike, ArrayLike]],
         ds: ArrayLike,
         dt: float,
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    ) -> tuple[FloatArray, dict[str, FloatArray]]:
         """One RK4 step of the closed loop (``smcN_sim_step``).
 
         Parameters
@@ -581,7 +584,7 @@ class Controller:
         qd_ref: ArrayLike,
         qdd_ref: ArrayLike,
         dt: float,
-    ) -> np.ndarray:
+    ) -> FloatArray:
         """One sampled step; returns tau.  On an error SmcError (the state is unchanged)."""
         t = self.lib.types
         inp = t.input()
@@ -621,7 +624,7 @@ class Estimator:
 
     def estimate(
         self, q_meas: ArrayLike, tau_applied: ArrayLike, dt: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """One sample: ``(q, qd, qdd)`` as arrays; SmcError on an error (the state unchanged)."""
         t = self.lib.types
         inp = t.input()
