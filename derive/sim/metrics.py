@@ -396,7 +396,7 @@ def case_metrics(
     except ValueError:
         hf = np.full(n, np.nan)
 
-    joints = []
+    joints: list[dict[str, Any]] = []
     for j in range(n):
         met = {}
         for key, st in zip(band_keys, settle):

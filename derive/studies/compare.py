@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -127,7 +128,7 @@ def _engine_run(engine: str, robot: RobotSpec, encoder: dict | None = None):
     from ..sim.mujoco import plant_model, simulate_mujoco
 
     plant = plant_model(robot)
-    extra = lambda dt: {}  # noqa: E731
+    extra: Callable[[float], dict[str, Any]] = lambda dt: {}  # noqa: E731
     if encoder is not None:
         from .encoder import encoder_sensor, estimator_fields
 

@@ -196,7 +196,7 @@ def run_design(
     for j in range(n):
         lb, tb = wb.where[j]
         sh = wb.shares(j)
-        top = max(sh, key=sh.get)
+        top = max(sh, key=sh.get)  # type: ignore[arg-type]  # (typeshed: dict.get as a key is an overload max refuses)
         parts = ", ".join(
             f"{k} {100 * sh[k]:.0f} %" for k in TERMS if k != "compensation slope" or friction == "measured"
         )
