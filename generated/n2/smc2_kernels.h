@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 68db652658773dff374e346848d9d61e0ef53a4eca0a237bdf601a54ffe4fe02 */
+ * inputs sha256: 57d16d84c93a36159b5de08bb4cfc848ff4ad328dfae70b6e219294b867d6c4b */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
