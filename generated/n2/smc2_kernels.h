@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 2cc60363619673cc008247da75965974471cd45ec4855a590b16f20e309d0dfc */
+ * inputs sha256: 738c69a6229bb47675c25c5165d84c31ec0bfd78e280cb9453d2abf8f7f020d2 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
