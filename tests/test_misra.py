@@ -132,3 +132,42 @@ def test_unreadable_output_is_refused(monkeypatch, tmp_path):
     monkeypatch.setattr(M.subprocess, "run", fake)
     with pytest.raises(M.CheckError, match="not a finding"):
         M.run_cppcheck(gen, "float")
+
+
+POINTERS_C = """#include "smc_runtime.h"
+int smc2_planted(int x);
+static int twice(int v);
+static int twice(int v)
+{
+    return 2 * v;
+}
+int smc2_planted(int x)
+{
+    int (*named)(int v) = &twice;
+    int (*bare)() = 0;
+    int y = named(x);
+    if (bare != 0) {
+        y = 0;
+    }
+    return y;
+}
+"""
+
+
+def test_linear_addon_reports_what_the_addon_reports(monkeypatch, tmp_path):
+    """tools/misra/linear_addon.py (rule 8.2's lookup made linear) is the route the gate takes
+    here, and it gives the shipped addon's findings line for line, rule 8.2's among them."""
+    assert M._addon_flag(tmp_path)[0] != "--addon=misra"  # the installed addon is the one it patches
+    gen = tmp_path / "n2"
+    gen.mkdir()
+    for f in ("smc_runtime.c", "smc_runtime.h"):
+        shutil.copy(REPO / "runtime_c" / f, gen / f)
+    (gen / "smc2.c").write_text(POINTERS_C)
+    (gen / "smc2_kernels.c").write_text(KERNELS_C)
+    fast = M.run_cppcheck(gen, "float")
+    monkeypatch.setattr(M, "_addon_flag", lambda tmp: ("--addon=misra", None))
+    shipped = M.run_cppcheck(gen, "float")
+    assert fast == shipped
+    assert ("smc2.c", 11) in {(f["file"], f["line"]) for f in fast if f["id"] == "misra-c2012-8.2"}
+    # the whole-program phase ran too: the runtime header's unused macros and types (2.3, 2.5)
+    assert {"misra-c2012-2.3", "misra-c2012-2.5"} <= {f["id"] for f in fast}
