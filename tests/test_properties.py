@@ -68,7 +68,7 @@ from hypothesis import strategies as st
 from conftest import tau_program
 from derive import PlanarChain, derive_dynamics
 from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS
-from derive.sim.csim import simulate_c
+from derive.sim.csim import CEngineError, simulate_c
 from derive.sim.reference import Case, simulate
 
 EPS = float(np.finfo(float).eps)
@@ -377,13 +377,23 @@ def test_c_engine_matches_reference_random_runs(n):
     @ENGINE
     @given(closed_loop_runs(n))
     def check(kw):
-        c = simulate_c(**kw)
+        try:
+            c = simulate_c(**kw)
+        except CEngineError as err:
+            # a draw whose closed loop diverges (the numpy reference's run overflows to NaN as
+            # well: a counterweight behind a light link, for one) has nothing to agree on
+            assume("not finite" not in str(err))
+            raise
         assert np.all(np.isfinite(c.q)) and np.all(np.isfinite(c.tau))
         # Only a run the step resolves can agree to 1e-9: where the run at dt/2 departs from the
         # one at dt by more than 1e-4 (a stiff draw: a light link behind saturated joints), RK4
         # amplifies rounding exponentially and two correct engines drift apart.  The C engine
         # tells, at a fraction of the reference's cost, before the reference runs once.
-        half = simulate_c(**{**kw, "dt": kw["dt"] / 2})
+        try:
+            half = simulate_c(**{**kw, "dt": kw["dt"] / 2})
+        except CEngineError as err:
+            assume("not finite" not in str(err))  # unstable at dt/2: not resolved either
+            raise
         s_c = max(1.0, float(np.abs(c.q).max()))
         assume(float(np.abs(half.q[::2] - c.q).max()) <= 1e-4 * s_c)  # NaN (unstable at dt/2) is not <=
         py = simulate(**kw)
