@@ -3,8 +3,10 @@ is ever half-written (a killed `make generate` leaves the previous output intact
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -159,12 +161,20 @@ def _tree_digest(d: Path) -> dict:
     }
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("delay", [0.5, 1.5, 3.0])
-def test_killed_make_generate_leaves_previous_output_intact(tmp_path, delay):
-    out = tmp_path / "gen"
+@functools.lru_cache(maxsize=None)
+def _first_generation(root: Path) -> Path:
+    """``make generate N=3`` once per process, into ``root`` (the killed runs start from copies)."""
+    out = root / "killed-generate-first"
     first = subprocess.run(["make", "-s", "generate", "N=3", f"OUT={out}"], cwd=ROOT, capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.5, 1.5, 3.0])
+def test_killed_make_generate_leaves_previous_output_intact(tmp_path_factory, tmp_path, delay):
+    out = tmp_path / "gen"
+    shutil.copytree(_first_generation(tmp_path_factory.getbasetemp()), out)
     before = _tree_digest(out / "n3")
     # the same N with another default law changes every file's hash line: a finished run would differ
     proc = subprocess.Popen(

@@ -154,7 +154,7 @@ def test_simulate_summary_matches_the_csv(tmp_path, W, tracking):
     run, settling into ±0.005 rad, max |tau|), and every joint that misses the requirement is
     named in a sentence."""
     out = tmp_path / "run.csv"
-    proc = _cli("simulate", "--engine", "python", "--W", W, "--out", out)
+    proc = _cli("simulate", "--engine", "c", "--W", W, "--out", out)
     assert proc.returncode == 0, proc.stderr
     rows = _summary_rows(proc.stdout)
     assert sorted(rows) == [1, 2], proc.stdout
