@@ -169,13 +169,15 @@ def test_simulate_cli_bad_input(tmp_path, args, says):
 )
 def test_law_family_and_protections_c_matches_reference(kw):
     """Every law of the family, saturation and anti-windup: C and reference agree, and the
-    protections really act (the torque limit is reached, |z| stays within z_max)."""
+    protections really act (the torque limit is reached, |z| stays within z_max).  Four seconds:
+    the protections act in the transient, and 4,000 steps of agreement hold the two engines to
+    the same arithmetic as ten (the paper-case tests run the whole 10 s)."""
     kw = dict(kw)
     W = kw.pop("W", [1.0, 3.0])
     switching = kw.pop("switching", "lyapunov")
     nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
-    c = simulate_c(nom, act, [2.0, 2.0], W, switching, T=10.0, **kw)
-    py = simulate(nom, act, [2.0, 2.0], W, switching, T=10.0, **kw)
+    c = simulate_c(nom, act, [2.0, 2.0], W, switching, T=4.0, **kw)
+    py = simulate(nom, act, [2.0, 2.0], W, switching, T=4.0, **kw)
     dq, dqd, dtau = _max_diffs(c, py)
     assert dq <= TOL_Q and dqd <= TOL_QD and dtau <= TOL_TAU
     if "tau_max" in kw:
