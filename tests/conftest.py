@@ -12,6 +12,7 @@ of ``derive.load_library``; the session-wide ``smc`` fixture hands out the one B
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import functools
 import os
 import re
@@ -225,10 +226,13 @@ class Lib:
 # session caches
 # ---------------------------------------------------------------------------------------
 class Builder:
-    """Generations (per n) and shared libraries (per n, precision) under one base folder."""
+    """Generations (per n; once per run, shared by the xdist workers under ``shared``) and
+    shared libraries (per n, precision; compiled once per content by derive.load_library's
+    cache) under one base folder per worker."""
 
-    def __init__(self, base: Path):
+    def __init__(self, base: Path, shared: Path | None = None):
         self.base = Path(base)
+        self.shared = Path(shared) if shared is not None else self.base
         self._lock = threading.RLock()
         self._key_locks: dict = {}
         self._gen: dict = {}
@@ -247,8 +251,17 @@ class Builder:
         key = (n, specialize, fold)
         with self._key_lock(("gen",) + key):
             if key not in self._gen:
-                root = self.base / ("gen" + ("-specialized" if specialize else "") + ("" if fold else "-nofold"))
-                self._gen[key] = generate(GenerateConfig(n, default_robot(n), specialize=specialize, fold=fold), root)
+                root = self.shared / ("gen" + ("-specialized" if specialize else "") + ("" if fold else "-nofold"))
+                locks = self.shared / "locks"
+                locks.mkdir(parents=True, exist_ok=True)
+                # once per run: the xdist workers share the folder (the generator swaps n{N}/ in
+                # whole, and its output is deterministic), one generator per n at a time
+                with open(locks / f"{root.name}-n{n}", "w") as lock:
+                    fcntl.flock(lock, fcntl.LOCK_EX)
+                    gen = root / f"n{n}"
+                    if not (gen / f"smc{n}.h").is_file():
+                        gen = generate(GenerateConfig(n, default_robot(n), specialize=specialize, fold=fold), root)
+                self._gen[key] = gen
             return self._gen[key]
 
     def lib(self, n: int, precision: str = "double", specialize: bool = False, fold: bool = True) -> Lib:
@@ -292,7 +305,10 @@ def builder(tmp_path_factory) -> Builder:
     global _BUILDER
     with _BUILDER_LOCK:
         if _BUILDER is None:
-            _BUILDER = Builder(tmp_path_factory.mktemp("smcgen-c"))
+            # under xdist each worker has its own base temp; their parent is the run's
+            base = tmp_path_factory.getbasetemp()
+            shared = base.parent / "smcgen-shared" if os.environ.get("PYTEST_XDIST_WORKER") else None
+            _BUILDER = Builder(tmp_path_factory.mktemp("smcgen-c"), shared)
         return _BUILDER
 
 

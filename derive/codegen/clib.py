@@ -21,6 +21,7 @@ that returns an error status raises :class:`SmcError` with the code and the text
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import hashlib
 import os
 import re
@@ -237,6 +238,19 @@ def _build(folder: Path, stem: str, precision: str, header: str, prefix: str, n:
     if so.is_file():
         return so
     out.parent.mkdir(parents=True, exist_ok=True)
+    # one compiler per library at a time (parallel test workers, two shells): the second waits
+    # and takes the first's result instead of compiling the same sources again
+    with open(out.parent / f".{out.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if so.is_file():
+            return so
+        return _compile(folder, stem, precision, header, prefix, n, out, so, cc)
+
+
+def _compile(
+    folder: Path, stem: str, precision: str, header: str, prefix: str, n: int, out: Path, so: Path, cc: str
+) -> Path:
+    """Compile into a temporary folder beside ``out``, then move it to ``out``."""
     tmp = Path(tempfile.mkdtemp(prefix=f".{stem}-", dir=out.parent))
     try:
         probe = tmp / "smcgen_probe.c"

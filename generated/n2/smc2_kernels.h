@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 738c69a6229bb47675c25c5165d84c31ec0bfd78e280cb9453d2abf8f7f020d2 */
+ * inputs sha256: d723230b2a3a21e08aff3859429fdcc474fe74722f6a927abb568e0d373110ca */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
