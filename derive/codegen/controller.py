@@ -60,14 +60,15 @@ from ..model.chain import (
 )
 from ..model.dynamics import DynamicsModel
 from . import laws_sta
+from .dense import dense_model
 from .hoist import hoist_parameters
 from .plant import (
     articulated_body,
     expand_params,
     forward_dynamics,
     inertia_times,
+    joint_friction,
     kept_count,
-    mass_matrix,
     planar_links,
     vec,
 )
@@ -100,9 +101,26 @@ def nominal_inverse_dynamics(
 
 _nominal_id = nominal_inverse_dynamics
 
-#: up to this n, the lyapunov step forms H0(q) once (n (n + 1) / 2 entries) and multiplies it
-#: by v - z and z, as one writes the two-link controller by hand; above it, two O(n) passes
+#: up to this n, the controller forms H0(q) once (n (n + 1) / 2 entries, :mod:`.dense`) and
+#: multiplies it by the vectors it needs (v - z and z in the lyapunov step), with M0 qd + G0 in
+#: closed form, as one writes the two-link controller by hand; above it, O(n) passes
 DENSE_H_MAX_N = 2
+
+
+def _h0_times(model: DynamicsModel, q: ca.SX, x: ca.SX, p0: ca.SX) -> ca.SX:
+    """H0(q) x: the dense H0 of :mod:`.dense` up to :data:`DENSE_H_MAX_N` links, else O(n)."""
+    n = model.n
+    if n > DENSE_H_MAX_N:
+        return inertia_times(model, q, x, p0)
+    H, _ = dense_model(q, None, p0, n)
+    return vec([_row_times(H[i], x, n) for i in range(n)])
+
+
+def _row_times(row: list[ca.SX], x: ca.SX, n: int) -> ca.SX:
+    acc = row[0] * x[0]
+    for j in range(1, n):
+        acc = acc + row[j] * x[j]
+    return acc
 
 
 def _saturate(tau: ca.SX, tau_max: ca.SX | None) -> ca.SX:
@@ -163,17 +181,28 @@ def control(
         raise ValueError(f"unknown friction compensation {friction!r}")
     fq = qr_d if friction == "reference" else None
 
-    def nominal_inverse_dynamics(model_: DynamicsModel, q_: ca.SX, qd_: ca.SX, v_: ca.SX, p_: ca.SX) -> ca.SX:
-        return _nominal_id(model_, q_, qd_, v_, p_, friction_qd=fq)
+    if n <= DENSE_H_MAX_N:  # H0 x + M0 qd + G0 in closed form (dense), the friction compensation
+        H0, h0 = dense_model(q, qd, p0, n)
+        fric = joint_friction(qd if fq is None else fq, p0, n, FRICTION_WIDTH)
+
+        def h0_times(x_: ca.SX) -> ca.SX:
+            return vec([_row_times(H0[i], x_, n) for i in range(n)])
+
+        def nominal_inverse_dynamics(model_: DynamicsModel, q_: ca.SX, qd_: ca.SX, v_: ca.SX, p_: ca.SX) -> ca.SX:
+            return vec([_row_times(H0[i], v_, n) + h0[i] + fric[i] for i in range(n)])
+
+    else:
+
+        def h0_times(x_: ca.SX) -> ca.SX:
+            return inertia_times(model, q, x_, p0)
+
+        def nominal_inverse_dynamics(model_: DynamicsModel, q_: ca.SX, qd_: ca.SX, v_: ca.SX, p_: ca.SX) -> ca.SX:
+            return _nominal_id(model_, q_, qd_, v_, p_, friction_qd=fq)
 
     if law == "dsmc":
         v = qr_dd - kv * ed - kp * e
-        if reading == "lyapunov" and model.n <= DENSE_H_MAX_N:
-            H0 = mass_matrix(model, q, p0)
-            tau_sw = -ca.mtimes(H0, z)
-            tau = nominal_inverse_dynamics(model, q, qd, ca.SX.zeros(n), p0) + ca.mtimes(H0, v - z)
-        elif reading == "lyapunov":
-            tau_sw = -inertia_times(model, q, z, p0)
+        if reading == "lyapunov":
+            tau_sw = -h0_times(z)
             tau = nominal_inverse_dynamics(model, q, qd, v - z, p0)
         elif reading in ("paper-literal", "step3"):
             tau_sw = -z
@@ -185,13 +214,13 @@ def control(
         s = ed + c * e
         sig = _sigma(s, gains["phi"], law[4:])
         v = qr_dd - c * ed
-        tau_sw = -inertia_times(model, q, sig * w, p0)
+        tau_sw = -h0_times(sig * w)
         tau = nominal_inverse_dynamics(model, q, qd, v - sig * w, p0)
         out["s"] = s
     elif law == "sta":  # super-twisting (laws_sta): z = -v, tau_sw = H0 u
         s = laws_sta.sta_surface(e, ed, gains)
         u_sta = laws_sta.sta_u(s, z, gains)
-        tau_sw = inertia_times(model, q, u_sta, p0)
+        tau_sw = h0_times(u_sta)
         tau = nominal_inverse_dynamics(model, q, qd, qr_dd - gains["c"] * ed + u_sta, p0)
         out["s"] = s
     else:
@@ -211,9 +240,9 @@ def switching_rate(model: DynamicsModel, reading: str | None, q: ca.SX, s: ca.SX
     if reading == "lyapunov":
         return sg * w
     if reading == "paper-literal":
-        return sg * inertia_times(model, q, w, p0)
+        return sg * _h0_times(model, q, w, p0)
     if reading == "step3":
-        return inertia_times(model, q, sg * w, p0)
+        return _h0_times(model, q, sg * w, p0)
     raise ValueError(f"unknown switching reading {reading!r}")
 
 

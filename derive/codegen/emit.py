@@ -42,6 +42,7 @@ from ..model.dynamics import derive_dynamics
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from . import laws_adaptive, stack_record
 from .controller import PROTECTIONS, FunctionSpec, build_functions
+from .coverage import step_prechecks
 from .estimator import ESTIMATORS, estimator_context, estimator_kernels
 from .limits import MAX_N
 from .plant import foldable_rows
@@ -745,6 +746,7 @@ def plan(config: GenerateConfig) -> Plan:
         "kernels": kernels,
         "readings": readings,
         "variants": variants,
+        "step_prechecks": step_prechecks([s for s in specs if s.kind == "step"], n),
         "laws": [lw for lw in config.laws],
         "default_law": config.robot.controller.law,
         "law_enums": law_enums,

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: d723230b2a3a21e08aff3859429fdcc474fe74722f6a927abb568e0d373110ca */
+ * inputs sha256: c5ccb658087194af6dd2251130f82dbfdccbe4c1b9c1d63c99861ab188c8fce4 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -243,7 +243,7 @@ int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define smc2_k_sim_dsmc_lyapunov_SZ_ARG 40
 #define smc2_k_sim_dsmc_lyapunov_SZ_RES 15
 #define smc2_k_sim_dsmc_lyapunov_SZ_IW 0
-#define smc2_k_sim_dsmc_lyapunov_SZ_W 142
+#define smc2_k_sim_dsmc_lyapunov_SZ_W 143
 int smc2_k_derive_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_dsmc_paper_literal_checkout(void);
 void smc2_k_derive_dsmc_paper_literal_release(int mem);
@@ -297,7 +297,7 @@ int smc2_k_sim_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define smc2_k_sim_dsmc_paper_literal_SZ_ARG 40
 #define smc2_k_sim_dsmc_paper_literal_SZ_RES 15
 #define smc2_k_sim_dsmc_paper_literal_SZ_IW 0
-#define smc2_k_sim_dsmc_paper_literal_SZ_W 143
+#define smc2_k_sim_dsmc_paper_literal_SZ_W 141
 int smc2_k_derive_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_dsmc_step3_checkout(void);
 void smc2_k_derive_dsmc_step3_release(int mem);
@@ -351,7 +351,7 @@ int smc2_k_sim_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define smc2_k_sim_dsmc_step3_SZ_ARG 40
 #define smc2_k_sim_dsmc_step3_SZ_RES 15
 #define smc2_k_sim_dsmc_step3_SZ_IW 0
-#define smc2_k_sim_dsmc_step3_SZ_W 142
+#define smc2_k_sim_dsmc_step3_SZ_W 141
 int smc2_k_derive_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_smc_sgn_checkout(void);
 void smc2_k_derive_smc_sgn_release(int mem);
@@ -405,7 +405,7 @@ int smc2_k_sim_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sgn_SZ_ARG 38
 #define smc2_k_sim_smc_sgn_SZ_RES 16
 #define smc2_k_sim_smc_sgn_SZ_IW 0
-#define smc2_k_sim_smc_sgn_SZ_W 134
+#define smc2_k_sim_smc_sgn_SZ_W 133
 int smc2_k_derive_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_smc_sat_checkout(void);
 void smc2_k_derive_smc_sat_release(int mem);
@@ -459,7 +459,7 @@ int smc2_k_sim_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sat_SZ_ARG 38
 #define smc2_k_sim_smc_sat_SZ_RES 16
 #define smc2_k_sim_smc_sat_SZ_IW 0
-#define smc2_k_sim_smc_sat_SZ_W 134
+#define smc2_k_sim_smc_sat_SZ_W 135
 int smc2_k_derive_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_smc_tanh_checkout(void);
 void smc2_k_derive_smc_tanh_release(int mem);
@@ -513,7 +513,7 @@ int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_sim_smc_tanh_SZ_ARG 38
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
-#define smc2_k_sim_smc_tanh_SZ_W 134
+#define smc2_k_sim_smc_tanh_SZ_W 133
 int smc2_k_derive_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_derive_sta_checkout(void);
 void smc2_k_derive_sta_release(int mem);
@@ -567,7 +567,7 @@ int smc2_k_sim_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define smc2_k_sim_sta_SZ_ARG 38
 #define smc2_k_sim_sta_SZ_RES 17
 #define smc2_k_sim_sta_SZ_IW 0
-#define smc2_k_sim_sta_SZ_W 140
+#define smc2_k_sim_sta_SZ_W 139
 int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int smc2_k_regressor_checkout(void);
 void smc2_k_regressor_release(int mem);
