@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: c5ccb658087194af6dd2251130f82dbfdccbe4c1b9c1d63c99861ab188c8fce4 */
+ * inputs sha256: 76f8d81cec6f2f18a6af585829608b7996b35a3513ee0ca5cf8f5a36f7d9bbc9 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
