@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 76f8d81cec6f2f18a6af585829608b7996b35a3513ee0ca5cf8f5a36f7d9bbc9 */
+ * inputs sha256: 5c61ecddec1f4d191342ceff316c8a77fbfc084d5a5782f8a504f5f8f39e589a */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
