@@ -198,7 +198,9 @@ def test_cost_campaign_covers_every_branch(n, tmp_path_factory):
     """The firmware's cost campaign (run_costs): every law and reading set up and stepped, the
     torque saturated, z clipped at z_max and frozen while saturated (dynamic sliding mode), the
     error returns checked on the target; instructions per call counted for each, the worst case
-    at least the mean, and the refused calls cheaper than any successful step."""
+    at least the mean, and the refused calls within the worst successful step (a NaN
+    measurement runs the step kernel before the step looks for the cause, smcN_step's
+    step_error: a refusal costs at most a step)."""
     t = _case(n, tmp_path_factory)["target"]
     assert F.cost_problems(t.costs, t.branches, n) == []
     laws = {"dsmc/lyapunov", "dsmc/paper-literal", "dsmc/step3", "smc-sgn", "smc-sat", "smc-tanh", "ct"}
@@ -207,7 +209,7 @@ def test_cost_campaign_covers_every_branch(n, tmp_path_factory):
         step, setup, err = (t.costs[f"smc{n}_{k}"] for k in (f"step {law}", f"setup {law}", f"step {law} errors"))
         assert step["calls"] == 100 and setup["calls"] == 4 and err["calls"] == 3
         assert 0 < step["min"] <= step["mean"] <= step["max"]
-        assert err["max"] < step["min"]
+        assert err["min"] < step["min"] and err["max"] <= step["max"], (law, err, step)
     for fn in ("forward_dynamics", "inverse_dynamics"):
         c = t.costs[f"smc{n}_{fn} plant"]
         assert c["calls"] == 100 and 0 < c["min"] <= c["max"]
