@@ -59,8 +59,8 @@ MUTANTS = {
         "error without the safe torque in tau_out",
     ),
     "no-dt-check": (
-        "not finite */\n    }\n    if ((st == SMC_OK) && !((isfinite(dt) != 0) && (dt > SMC_LIT(0.0)))) {",
-        "not finite */\n    }\n    if ((st == SMC_OK) && (isfinite(dt) == 0)) {",
+        "if ((isfinite(dt) != 0) && (dt > SMC_LIT(0.0))) {\n            dt_ok = 1;",
+        "if (isfinite(dt) != 0) {\n            dt_ok = 1;",
         "SMC_OK for a dt that is not finite and > 0",
     ),
 }
