@@ -21,6 +21,8 @@ The set of entries found is therefore an upper bound of those that need their ow
 
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import casadi as ca
 
 __all__ = ["uncovered"]
@@ -33,7 +35,7 @@ _ALL_OPERANDS = frozenset(
 _FIRST_OPERAND = frozenset({ca.OP_DIV, ca.OP_ASSIGN})
 
 
-def uncovered(f: ca.Function, inputs, output: int, checked: int) -> dict:
+def uncovered(f: ca.Function, inputs: Sequence[str], output: int, checked: int) -> dict[str, list[int]]:
     """The entries of ``inputs`` whose non-finite value may leave the checked outputs finite.
 
     Parameters
@@ -55,12 +57,12 @@ def uncovered(f: ca.Function, inputs, output: int, checked: int) -> dict:
     if not f.is_a("SXFunction"):
         raise TypeError(f"{f.name()}: the coverage analysis needs an SX Function")
     index = {f.name_in(i): i for i in range(f.n_in())}
-    bit = {}
+    bit: dict[tuple[int, int], int] = {}
     for name in inputs:
         i = index[name]
         for k in range(f.nnz_in(i)):
             bit[i, k] = 1 << len(bit)
-    work: dict = {}
+    work: dict[int, int] = {}
     covered = 0
     for k in range(f.n_instructions()):
         op, i_, o_ = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
@@ -82,7 +84,7 @@ def uncovered(f: ca.Function, inputs, output: int, checked: int) -> dict:
         else:
             for j in o_:
                 work[j] = 0
-    out = {}
+    out: dict[str, list[int]] = {}
     for name in inputs:
         i = index[name]
         out[name] = [k for k in range(f.nnz_in(i)) if not covered & bit[i, k]]
@@ -93,9 +95,9 @@ def uncovered(f: ca.Function, inputs, output: int, checked: int) -> dict:
 INPUT_FIELDS = ("q", "qd", "qdd", "q_ref", "qd_ref", "qdd_ref")
 
 
-def _runs(entries, n: int, fields, array: str) -> list:
+def _runs(entries: Sequence[int], n: int, fields: Sequence[str], array: str) -> list[dict[str, Any]]:
     """Runs of consecutive entries within one field: ``{"array", "start", "count"}`` each."""
-    runs: list = []
+    runs: list[dict[str, Any]] = []
     for k in entries:
         field, j = fields[k // n], k % n
         last = runs[-1] if runs else None
@@ -106,7 +108,7 @@ def _runs(entries, n: int, fields, array: str) -> list:
     return runs
 
 
-def step_prechecks(step_specs, n: int) -> list:
+def step_prechecks(step_specs: Sequence[Any], n: int) -> list[dict[str, Any]]:
     """What ``smcN_step`` checks before its kernel, per group of step kernels: the entries of
     the input ``in`` and of ``z`` that the kernel's output check does not cover
     (:func:`uncovered`; every output of the kernel's ``out`` before ``tau``, the clamp of
@@ -124,7 +126,7 @@ def step_prechecks(step_specs, n: int) -> list:
         ``{"indices": [kernel index, ...], "checks": [{"array", "start", "count"}, ...]}``, one
         per distinct set of checks, kernels without any left out.
     """
-    groups: dict = {}
+    groups: dict[tuple[tuple[str, int, int], ...], dict[str, Any]] = {}
     for index, s in enumerate(step_specs, start=1):
         blocks = s.out_blocks
         checked = blocks.index("tau") * n if "tau_unsat" in blocks else len(blocks) * n

@@ -33,6 +33,8 @@ values equal those of the :math:`O(n)` programs to rounding (the same model; the
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
 from .plant import layout_slices
@@ -40,7 +42,7 @@ from .plant import layout_slices
 __all__ = ["dense_model"]
 
 
-def dense_model(q, qd, p, n: int) -> tuple[list, list]:
+def dense_model(q: ca.SX, qd: ca.SX | None, p: ca.SX, n: int) -> tuple[list[list[Any]], list[Any]]:
     """H0(q) with the armature on its diagonal, and M0(q, qd) qd + G0(q), of the chain ``p``.
 
     Parameters

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 5c61ecddec1f4d191342ceff316c8a77fbfc084d5a5782f8a504f5f8f39e589a */
+ * inputs sha256: 36fba471e1dadfe9d5830ce29f6fa4502deb04524a5a09f3d1b8dd739fbc045e */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
