@@ -207,6 +207,27 @@ def _join(xs: Iterable[float]) -> str:
     return ", ".join(_fmt(x) for x in xs)
 
 
+def wrap_list(text: str, col: int, close: str = "", width: int = 100, cont: str = "") -> str:
+    """Items of a comma-separated C list (``"a, b, c"``) packed into lines of at most ``width``
+    columns, the way clang-format packs an initialiser: the first line continues a line whose
+    first ``col`` columns are written before, every further line starts at column ``col``.
+    ``close`` follows the last item; ``cont`` ends each line but the last (``" \\"`` in a
+    macro).  A template filter (``{{ values | wrap_list(col, " };") }}``)."""
+    items = [it for it in text.split(", ") if it]
+    lines: list[str] = []
+    cur = ""
+    for k, item in enumerate(items):
+        piece = item + (close if k == len(items) - 1 else ",")
+        cand = f"{cur} {piece}" if cur else piece
+        if cur and col + len(cand) + len(cont) > width:
+            lines.append(cur)
+            cur = piece
+        else:
+            cur = cand
+    lines.append(cur)
+    return (cont + "\n" + " " * col).join(lines)
+
+
 def _chain_ctx(c: PlanarChain) -> dict[str, Any]:
     return {"l": _join(c.l), "m": _join(c.m), "lc": _join(c.lc), "I": _join(c.I), "g": _fmt(c.g)}
 
@@ -956,6 +977,7 @@ def render(p: Plan) -> dict[str, str]:
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.filters["wrap_list"] = wrap_list
     files: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
         kc, kh = _casadi_sources(p, Path(tmp))

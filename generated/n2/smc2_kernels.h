@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: d723230b2a3a21e08aff3859429fdcc474fe74722f6a927abb568e0d373110ca */
+ * inputs sha256: 2501f4130548586e1538d1c8cfd8fc5a3d2035a0cf63f3c52bf27f25632bc476 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

@@ -354,6 +354,8 @@ def deviation_table(devs: list) -> str:
 
 def known_table(known: dict) -> str:
     ns = sorted({int(k[1:]) for v in known.values() for k in v})
+    if not ns:
+        return "None: every finding of the checked libraries is a deviation listed above."
     rows = ["| origin | rule | " + " | ".join(f"n = {n}" for n in ns) + " |", "|---|---|" + "---|" * len(ns)]
     for (origin, rule), counts in sorted(known.items(), key=lambda kv: (kv[0][0], _rule_key(kv[0][1]))):
         rows.append(f"| {origin} | {rule} | " + " | ".join(str(counts.get(f"n{n}", 0)) for n in ns) + " |")
