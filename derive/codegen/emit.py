@@ -910,6 +910,38 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
     return text
 
 
+def wrap_long_lines(text: str, width: int = 100) -> str:
+    """Break CasADi's lines longer than ``width`` columns, deterministically: a code line after
+    a comma outside string literals (its continuation indented four more columns: long
+    signatures and declaration lists), a whole-line comment after a comma or a space (its
+    continuation under the comment's text).  Preprocessor lines and lines with no such break
+    point are left as they are (the tests hold the emitted C to ``width``)."""
+    out = []
+    for line in text.split("\n"):
+        stripped = line.lstrip()
+        if len(line) <= width or stripped.startswith("#"):
+            out.append(line)
+            continue
+        indent = line[: len(line) - len(stripped)]
+        comment = stripped.startswith("/*") and stripped.endswith("*/") and stripped.count("*/") == 1
+        if not comment and ("/*" in stripped or "//" in stripped):
+            out.append(line)
+            continue
+        cont = indent + ("   " if comment else "    ")
+        rest = line
+        while len(rest) > width:
+            cut = 0
+            for i in range(len(cont) + 1, width):
+                if (rest[i] == "," or (comment and rest[i] == " ")) and rest.count('"', 0, i) % 2 == 0:
+                    cut = i + 1
+            if cut == 0 or not rest[cut:].strip():
+                break
+            out.append(rest[:cut].rstrip())
+            rest = cont + rest[cut:].lstrip()
+        out.append(rest)
+    return "\n".join(out)
+
+
 def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     cfg = p.config
     name = f"{cfg.stem}_kernels"
@@ -930,8 +962,8 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     h_text = (workdir / f"{name}.h").read_text()
     digest = p.context["input_hash"]
     v = p.context["version"]
-    c_text = sanitize_casadi_c(c_text, cfg.prefix)
-    h_text = sanitize_casadi_c(h_text, cfg.prefix)
+    c_text = wrap_long_lines(sanitize_casadi_c(c_text, cfg.prefix))
+    h_text = wrap_long_lines(sanitize_casadi_c(h_text, cfg.prefix))
     c_text = (
         banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.", p.context["regen"])
         + f'\n#include "smc_runtime.h"\n#include "{name}.h"\n#include <math.h>\n'

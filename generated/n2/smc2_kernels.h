@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 2501f4130548586e1538d1c8cfd8fc5a3d2035a0cf63f3c52bf27f25632bc476 */
+ * inputs sha256: f14e8e4f060611659abe227f4cf825a5b533b9464484dac206e06a15a20a0dd0 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -154,7 +154,8 @@ extern "C" {
 #define casadi_int int
 #endif
 
-int smc2_k_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_inverse_dynamics_checkout(void);
 void smc2_k_inverse_dynamics_release(int mem);
 void smc2_k_inverse_dynamics_incref(void);
@@ -166,13 +167,16 @@ const char* smc2_k_inverse_dynamics_name_in(casadi_int i);
 const char* smc2_k_inverse_dynamics_name_out(casadi_int i);
 const casadi_int* smc2_k_inverse_dynamics_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_inverse_dynamics_sparsity_out(casadi_int i);
-int smc2_k_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_inverse_dynamics_SZ_ARG 4
 #define smc2_k_inverse_dynamics_SZ_RES 1
 #define smc2_k_inverse_dynamics_SZ_IW 0
 #define smc2_k_inverse_dynamics_SZ_W 0
-int smc2_k_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_forward_dynamics_checkout(void);
 void smc2_k_forward_dynamics_release(int mem);
 void smc2_k_forward_dynamics_incref(void);
@@ -184,13 +188,16 @@ const char* smc2_k_forward_dynamics_name_in(casadi_int i);
 const char* smc2_k_forward_dynamics_name_out(casadi_int i);
 const casadi_int* smc2_k_forward_dynamics_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_forward_dynamics_sparsity_out(casadi_int i);
-int smc2_k_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_forward_dynamics_SZ_ARG 4
 #define smc2_k_forward_dynamics_SZ_RES 2
 #define smc2_k_forward_dynamics_SZ_IW 0
 #define smc2_k_forward_dynamics_SZ_W 0
-int smc2_k_derive_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_derive_dsmc_lyapunov_checkout(void);
 void smc2_k_derive_dsmc_lyapunov_release(int mem);
 void smc2_k_derive_dsmc_lyapunov_incref(void);
@@ -202,13 +209,16 @@ const char* smc2_k_derive_dsmc_lyapunov_name_in(casadi_int i);
 const char* smc2_k_derive_dsmc_lyapunov_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_dsmc_lyapunov_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_dsmc_lyapunov_sparsity_out(casadi_int i);
-int smc2_k_derive_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
+    casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_dsmc_lyapunov_SZ_ARG 1
 #define smc2_k_derive_dsmc_lyapunov_SZ_RES 2
 #define smc2_k_derive_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_derive_dsmc_lyapunov_SZ_W 0
-int smc2_k_step_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_step_dsmc_lyapunov_checkout(void);
 void smc2_k_step_dsmc_lyapunov_release(int mem);
 void smc2_k_step_dsmc_lyapunov_incref(void);
@@ -220,13 +230,16 @@ const char* smc2_k_step_dsmc_lyapunov_name_in(casadi_int i);
 const char* smc2_k_step_dsmc_lyapunov_name_out(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_lyapunov_sparsity_out(casadi_int i);
-int smc2_k_step_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_step_dsmc_lyapunov_SZ_ARG 5
 #define smc2_k_step_dsmc_lyapunov_SZ_RES 1
 #define smc2_k_step_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_step_dsmc_lyapunov_SZ_W 0
-int smc2_k_sim_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_sim_dsmc_lyapunov_checkout(void);
 void smc2_k_sim_dsmc_lyapunov_release(int mem);
 void smc2_k_sim_dsmc_lyapunov_incref(void);
@@ -238,13 +251,16 @@ const char* smc2_k_sim_dsmc_lyapunov_name_in(casadi_int i);
 const char* smc2_k_sim_dsmc_lyapunov_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_dsmc_lyapunov_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_dsmc_lyapunov_sparsity_out(casadi_int i);
-int smc2_k_sim_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_dsmc_lyapunov_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_sim_dsmc_lyapunov_SZ_ARG 40
 #define smc2_k_sim_dsmc_lyapunov_SZ_RES 15
 #define smc2_k_sim_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_sim_dsmc_lyapunov_SZ_W 142
-int smc2_k_derive_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_derive_dsmc_paper_literal_checkout(void);
 void smc2_k_derive_dsmc_paper_literal_release(int mem);
 void smc2_k_derive_dsmc_paper_literal_incref(void);
@@ -256,13 +272,16 @@ const char* smc2_k_derive_dsmc_paper_literal_name_in(casadi_int i);
 const char* smc2_k_derive_dsmc_paper_literal_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_dsmc_paper_literal_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_dsmc_paper_literal_sparsity_out(casadi_int i);
-int smc2_k_derive_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
+    casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_derive_dsmc_paper_literal_SZ_ARG 1
 #define smc2_k_derive_dsmc_paper_literal_SZ_RES 2
 #define smc2_k_derive_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_derive_dsmc_paper_literal_SZ_W 0
-int smc2_k_step_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_step_dsmc_paper_literal_checkout(void);
 void smc2_k_step_dsmc_paper_literal_release(int mem);
 void smc2_k_step_dsmc_paper_literal_incref(void);
@@ -274,13 +293,16 @@ const char* smc2_k_step_dsmc_paper_literal_name_in(casadi_int i);
 const char* smc2_k_step_dsmc_paper_literal_name_out(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_paper_literal_sparsity_out(casadi_int i);
-int smc2_k_step_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
+    casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_step_dsmc_paper_literal_SZ_ARG 5
 #define smc2_k_step_dsmc_paper_literal_SZ_RES 1
 #define smc2_k_step_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_step_dsmc_paper_literal_SZ_W 0
-int smc2_k_sim_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_sim_dsmc_paper_literal_checkout(void);
 void smc2_k_sim_dsmc_paper_literal_release(int mem);
 void smc2_k_sim_dsmc_paper_literal_incref(void);
@@ -292,13 +314,16 @@ const char* smc2_k_sim_dsmc_paper_literal_name_in(casadi_int i);
 const char* smc2_k_sim_dsmc_paper_literal_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_dsmc_paper_literal_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_dsmc_paper_literal_sparsity_out(casadi_int i);
-int smc2_k_sim_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_dsmc_paper_literal_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
+    casadi_int *sz_iw, casadi_int *sz_w);
 #define smc2_k_sim_dsmc_paper_literal_SZ_ARG 40
 #define smc2_k_sim_dsmc_paper_literal_SZ_RES 15
 #define smc2_k_sim_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_sim_dsmc_paper_literal_SZ_W 143
-int smc2_k_derive_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_derive_dsmc_step3_checkout(void);
 void smc2_k_derive_dsmc_step3_release(int mem);
 void smc2_k_derive_dsmc_step3_incref(void);
@@ -310,13 +335,16 @@ const char* smc2_k_derive_dsmc_step3_name_in(casadi_int i);
 const char* smc2_k_derive_dsmc_step3_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_dsmc_step3_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_dsmc_step3_sparsity_out(casadi_int i);
-int smc2_k_derive_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_derive_dsmc_step3_SZ_ARG 1
 #define smc2_k_derive_dsmc_step3_SZ_RES 2
 #define smc2_k_derive_dsmc_step3_SZ_IW 0
 #define smc2_k_derive_dsmc_step3_SZ_W 0
-int smc2_k_step_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_step_dsmc_step3_checkout(void);
 void smc2_k_step_dsmc_step3_release(int mem);
 void smc2_k_step_dsmc_step3_incref(void);
@@ -328,13 +356,16 @@ const char* smc2_k_step_dsmc_step3_name_in(casadi_int i);
 const char* smc2_k_step_dsmc_step3_name_out(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_step3_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_dsmc_step3_sparsity_out(casadi_int i);
-int smc2_k_step_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_step_dsmc_step3_SZ_ARG 5
 #define smc2_k_step_dsmc_step3_SZ_RES 1
 #define smc2_k_step_dsmc_step3_SZ_IW 0
 #define smc2_k_step_dsmc_step3_SZ_W 0
-int smc2_k_sim_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_sim_dsmc_step3_checkout(void);
 void smc2_k_sim_dsmc_step3_release(int mem);
 void smc2_k_sim_dsmc_step3_incref(void);
@@ -346,13 +377,16 @@ const char* smc2_k_sim_dsmc_step3_name_in(casadi_int i);
 const char* smc2_k_sim_dsmc_step3_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_dsmc_step3_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_dsmc_step3_sparsity_out(casadi_int i);
-int smc2_k_sim_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_dsmc_step3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_sim_dsmc_step3_SZ_ARG 40
 #define smc2_k_sim_dsmc_step3_SZ_RES 15
 #define smc2_k_sim_dsmc_step3_SZ_IW 0
 #define smc2_k_sim_dsmc_step3_SZ_W 142
-int smc2_k_derive_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_derive_smc_sgn_checkout(void);
 void smc2_k_derive_smc_sgn_release(int mem);
 void smc2_k_derive_smc_sgn_incref(void);
@@ -364,13 +398,16 @@ const char* smc2_k_derive_smc_sgn_name_in(casadi_int i);
 const char* smc2_k_derive_smc_sgn_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_smc_sgn_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_smc_sgn_sparsity_out(casadi_int i);
-int smc2_k_derive_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_derive_smc_sgn_SZ_ARG 1
 #define smc2_k_derive_smc_sgn_SZ_RES 2
 #define smc2_k_derive_smc_sgn_SZ_IW 0
 #define smc2_k_derive_smc_sgn_SZ_W 0
-int smc2_k_step_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_step_smc_sgn_checkout(void);
 void smc2_k_step_smc_sgn_release(int mem);
 void smc2_k_step_smc_sgn_incref(void);
@@ -382,13 +419,16 @@ const char* smc2_k_step_smc_sgn_name_in(casadi_int i);
 const char* smc2_k_step_smc_sgn_name_out(casadi_int i);
 const casadi_int* smc2_k_step_smc_sgn_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sgn_sparsity_out(casadi_int i);
-int smc2_k_step_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_step_smc_sgn_SZ_ARG 5
 #define smc2_k_step_smc_sgn_SZ_RES 1
 #define smc2_k_step_smc_sgn_SZ_IW 0
 #define smc2_k_step_smc_sgn_SZ_W 0
-int smc2_k_sim_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_sim_smc_sgn_checkout(void);
 void smc2_k_sim_smc_sgn_release(int mem);
 void smc2_k_sim_smc_sgn_incref(void);
@@ -400,13 +440,16 @@ const char* smc2_k_sim_smc_sgn_name_in(casadi_int i);
 const char* smc2_k_sim_smc_sgn_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_smc_sgn_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_smc_sgn_sparsity_out(casadi_int i);
-int smc2_k_sim_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_smc_sgn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_sim_smc_sgn_SZ_ARG 38
 #define smc2_k_sim_smc_sgn_SZ_RES 16
 #define smc2_k_sim_smc_sgn_SZ_IW 0
 #define smc2_k_sim_smc_sgn_SZ_W 134
-int smc2_k_derive_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_derive_smc_sat_checkout(void);
 void smc2_k_derive_smc_sat_release(int mem);
 void smc2_k_derive_smc_sat_incref(void);
@@ -418,13 +461,16 @@ const char* smc2_k_derive_smc_sat_name_in(casadi_int i);
 const char* smc2_k_derive_smc_sat_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_smc_sat_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_smc_sat_sparsity_out(casadi_int i);
-int smc2_k_derive_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_derive_smc_sat_SZ_ARG 1
 #define smc2_k_derive_smc_sat_SZ_RES 2
 #define smc2_k_derive_smc_sat_SZ_IW 0
 #define smc2_k_derive_smc_sat_SZ_W 0
-int smc2_k_step_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_step_smc_sat_checkout(void);
 void smc2_k_step_smc_sat_release(int mem);
 void smc2_k_step_smc_sat_incref(void);
@@ -436,13 +482,16 @@ const char* smc2_k_step_smc_sat_name_in(casadi_int i);
 const char* smc2_k_step_smc_sat_name_out(casadi_int i);
 const casadi_int* smc2_k_step_smc_sat_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_sat_sparsity_out(casadi_int i);
-int smc2_k_step_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_step_smc_sat_SZ_ARG 5
 #define smc2_k_step_smc_sat_SZ_RES 1
 #define smc2_k_step_smc_sat_SZ_IW 0
 #define smc2_k_step_smc_sat_SZ_W 0
-int smc2_k_sim_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_sim_smc_sat_checkout(void);
 void smc2_k_sim_smc_sat_release(int mem);
 void smc2_k_sim_smc_sat_incref(void);
@@ -454,13 +503,16 @@ const char* smc2_k_sim_smc_sat_name_in(casadi_int i);
 const char* smc2_k_sim_smc_sat_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_smc_sat_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_smc_sat_sparsity_out(casadi_int i);
-int smc2_k_sim_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_smc_sat_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_sim_smc_sat_SZ_ARG 38
 #define smc2_k_sim_smc_sat_SZ_RES 16
 #define smc2_k_sim_smc_sat_SZ_IW 0
 #define smc2_k_sim_smc_sat_SZ_W 134
-int smc2_k_derive_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_derive_smc_tanh_checkout(void);
 void smc2_k_derive_smc_tanh_release(int mem);
 void smc2_k_derive_smc_tanh_incref(void);
@@ -472,13 +524,16 @@ const char* smc2_k_derive_smc_tanh_name_in(casadi_int i);
 const char* smc2_k_derive_smc_tanh_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_smc_tanh_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_smc_tanh_sparsity_out(casadi_int i);
-int smc2_k_derive_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_derive_smc_tanh_SZ_ARG 1
 #define smc2_k_derive_smc_tanh_SZ_RES 2
 #define smc2_k_derive_smc_tanh_SZ_IW 0
 #define smc2_k_derive_smc_tanh_SZ_W 0
-int smc2_k_step_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_step_smc_tanh_checkout(void);
 void smc2_k_step_smc_tanh_release(int mem);
 void smc2_k_step_smc_tanh_incref(void);
@@ -490,13 +545,16 @@ const char* smc2_k_step_smc_tanh_name_in(casadi_int i);
 const char* smc2_k_step_smc_tanh_name_out(casadi_int i);
 const casadi_int* smc2_k_step_smc_tanh_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_smc_tanh_sparsity_out(casadi_int i);
-int smc2_k_step_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_step_smc_tanh_SZ_ARG 5
 #define smc2_k_step_smc_tanh_SZ_RES 1
 #define smc2_k_step_smc_tanh_SZ_IW 0
 #define smc2_k_step_smc_tanh_SZ_W 0
-int smc2_k_sim_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_sim_smc_tanh_checkout(void);
 void smc2_k_sim_smc_tanh_release(int mem);
 void smc2_k_sim_smc_tanh_incref(void);
@@ -508,13 +566,16 @@ const char* smc2_k_sim_smc_tanh_name_in(casadi_int i);
 const char* smc2_k_sim_smc_tanh_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_smc_tanh_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_smc_tanh_sparsity_out(casadi_int i);
-int smc2_k_sim_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_smc_tanh_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_sim_smc_tanh_SZ_ARG 38
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
 #define smc2_k_sim_smc_tanh_SZ_W 134
-int smc2_k_derive_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_derive_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_derive_sta_checkout(void);
 void smc2_k_derive_sta_release(int mem);
 void smc2_k_derive_sta_incref(void);
@@ -526,13 +587,16 @@ const char* smc2_k_derive_sta_name_in(casadi_int i);
 const char* smc2_k_derive_sta_name_out(casadi_int i);
 const casadi_int* smc2_k_derive_sta_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_derive_sta_sparsity_out(casadi_int i);
-int smc2_k_derive_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_derive_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_derive_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_derive_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_derive_sta_SZ_ARG 1
 #define smc2_k_derive_sta_SZ_RES 2
 #define smc2_k_derive_sta_SZ_IW 0
 #define smc2_k_derive_sta_SZ_W 0
-int smc2_k_step_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_step_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_step_sta_checkout(void);
 void smc2_k_step_sta_release(int mem);
 void smc2_k_step_sta_incref(void);
@@ -544,13 +608,16 @@ const char* smc2_k_step_sta_name_in(casadi_int i);
 const char* smc2_k_step_sta_name_out(casadi_int i);
 const casadi_int* smc2_k_step_sta_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_step_sta_sparsity_out(casadi_int i);
-int smc2_k_step_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_step_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_step_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_step_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_step_sta_SZ_ARG 5
 #define smc2_k_step_sta_SZ_RES 1
 #define smc2_k_step_sta_SZ_IW 0
 #define smc2_k_step_sta_SZ_W 0
-int smc2_k_sim_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_sim_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_sim_sta_checkout(void);
 void smc2_k_sim_sta_release(int mem);
 void smc2_k_sim_sta_incref(void);
@@ -562,13 +629,16 @@ const char* smc2_k_sim_sta_name_in(casadi_int i);
 const char* smc2_k_sim_sta_name_out(casadi_int i);
 const casadi_int* smc2_k_sim_sta_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_sim_sta_sparsity_out(casadi_int i);
-int smc2_k_sim_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_sim_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_sim_sta_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_sim_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_sim_sta_SZ_ARG 38
 #define smc2_k_sim_sta_SZ_RES 17
 #define smc2_k_sim_sta_SZ_IW 0
 #define smc2_k_sim_sta_SZ_W 140
-int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_regressor_checkout(void);
 void smc2_k_regressor_release(int mem);
 void smc2_k_regressor_incref(void);
@@ -580,13 +650,16 @@ const char* smc2_k_regressor_name_in(casadi_int i);
 const char* smc2_k_regressor_name_out(casadi_int i);
 const casadi_int* smc2_k_regressor_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_regressor_sparsity_out(casadi_int i);
-int smc2_k_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_regressor_SZ_ARG 4
 #define smc2_k_regressor_SZ_RES 1
 #define smc2_k_regressor_SZ_IW 0
 #define smc2_k_regressor_SZ_W 0
-int smc2_k_estimator_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimator_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_estimator_b0_checkout(void);
 void smc2_k_estimator_b0_release(int mem);
 void smc2_k_estimator_b0_incref(void);
@@ -598,13 +671,16 @@ const char* smc2_k_estimator_b0_name_in(casadi_int i);
 const char* smc2_k_estimator_b0_name_out(casadi_int i);
 const casadi_int* smc2_k_estimator_b0_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimator_b0_sparsity_out(casadi_int i);
-int smc2_k_estimator_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimator_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimator_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimator_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimator_b0_SZ_ARG 2
 #define smc2_k_estimator_b0_SZ_RES 2
 #define smc2_k_estimator_b0_SZ_IW 0
 #define smc2_k_estimator_b0_SZ_W 0
-int smc2_k_estimator_gains_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimator_gains_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_estimator_gains_eso_checkout(void);
 void smc2_k_estimator_gains_eso_release(int mem);
 void smc2_k_estimator_gains_eso_incref(void);
@@ -616,13 +692,16 @@ const char* smc2_k_estimator_gains_eso_name_in(casadi_int i);
 const char* smc2_k_estimator_gains_eso_name_out(casadi_int i);
 const casadi_int* smc2_k_estimator_gains_eso_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimator_gains_eso_sparsity_out(casadi_int i);
-int smc2_k_estimator_gains_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimator_gains_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimator_gains_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimator_gains_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimator_gains_eso_SZ_ARG 2
 #define smc2_k_estimator_gains_eso_SZ_RES 1
 #define smc2_k_estimator_gains_eso_SZ_IW 0
 #define smc2_k_estimator_gains_eso_SZ_W 0
-int smc2_k_estimate_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_eso(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_estimate_eso_checkout(void);
 void smc2_k_estimate_eso_release(int mem);
 void smc2_k_estimate_eso_incref(void);
@@ -634,13 +713,16 @@ const char* smc2_k_estimate_eso_name_in(casadi_int i);
 const char* smc2_k_estimate_eso_name_out(casadi_int i);
 const casadi_int* smc2_k_estimate_eso_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimate_eso_sparsity_out(casadi_int i);
-int smc2_k_estimate_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimate_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_eso_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimate_eso_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimate_eso_SZ_ARG 6
 #define smc2_k_estimate_eso_SZ_RES 3
 #define smc2_k_estimate_eso_SZ_IW 0
 #define smc2_k_estimate_eso_SZ_W 0
-int smc2_k_estimate_eso_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_eso_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_estimate_eso_b0_checkout(void);
 void smc2_k_estimate_eso_b0_release(int mem);
 void smc2_k_estimate_eso_b0_incref(void);
@@ -652,13 +734,16 @@ const char* smc2_k_estimate_eso_b0_name_in(casadi_int i);
 const char* smc2_k_estimate_eso_b0_name_out(casadi_int i);
 const casadi_int* smc2_k_estimate_eso_b0_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimate_eso_b0_sparsity_out(casadi_int i);
-int smc2_k_estimate_eso_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimate_eso_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_eso_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimate_eso_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimate_eso_b0_SZ_ARG 7
 #define smc2_k_estimate_eso_b0_SZ_RES 2
 #define smc2_k_estimate_eso_b0_SZ_IW 0
 #define smc2_k_estimate_eso_b0_SZ_W 0
-int smc2_k_estimator_gains_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimator_gains_red(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_estimator_gains_red_checkout(void);
 void smc2_k_estimator_gains_red_release(int mem);
 void smc2_k_estimator_gains_red_incref(void);
@@ -670,13 +755,16 @@ const char* smc2_k_estimator_gains_red_name_in(casadi_int i);
 const char* smc2_k_estimator_gains_red_name_out(casadi_int i);
 const casadi_int* smc2_k_estimator_gains_red_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimator_gains_red_sparsity_out(casadi_int i);
-int smc2_k_estimator_gains_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimator_gains_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimator_gains_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimator_gains_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimator_gains_red_SZ_ARG 2
 #define smc2_k_estimator_gains_red_SZ_RES 1
 #define smc2_k_estimator_gains_red_SZ_IW 0
 #define smc2_k_estimator_gains_red_SZ_W 0
-int smc2_k_estimate_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_red(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_estimate_red_checkout(void);
 void smc2_k_estimate_red_release(int mem);
 void smc2_k_estimate_red_incref(void);
@@ -688,13 +776,16 @@ const char* smc2_k_estimate_red_name_in(casadi_int i);
 const char* smc2_k_estimate_red_name_out(casadi_int i);
 const casadi_int* smc2_k_estimate_red_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimate_red_sparsity_out(casadi_int i);
-int smc2_k_estimate_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimate_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_red_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimate_red_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimate_red_SZ_ARG 6
 #define smc2_k_estimate_red_SZ_RES 3
 #define smc2_k_estimate_red_SZ_IW 0
 #define smc2_k_estimate_red_SZ_W 0
-int smc2_k_estimate_red_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_estimate_red_b0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
+    casadi_real* w, int mem);
 int smc2_k_estimate_red_b0_checkout(void);
 void smc2_k_estimate_red_b0_release(int mem);
 void smc2_k_estimate_red_b0_incref(void);
@@ -706,13 +797,16 @@ const char* smc2_k_estimate_red_b0_name_in(casadi_int i);
 const char* smc2_k_estimate_red_b0_name_out(casadi_int i);
 const casadi_int* smc2_k_estimate_red_b0_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_estimate_red_b0_sparsity_out(casadi_int i);
-int smc2_k_estimate_red_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_estimate_red_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_estimate_red_b0_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_estimate_red_b0_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_estimate_red_b0_SZ_ARG 7
 #define smc2_k_estimate_red_b0_SZ_RES 2
 #define smc2_k_estimate_red_b0_SZ_IW 0
 #define smc2_k_estimate_red_b0_SZ_W 0
-int smc2_k_regressor2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_regressor2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_regressor2_checkout(void);
 void smc2_k_regressor2_release(int mem);
 void smc2_k_regressor2_incref(void);
@@ -724,13 +818,16 @@ const char* smc2_k_regressor2_name_in(casadi_int i);
 const char* smc2_k_regressor2_name_out(casadi_int i);
 const casadi_int* smc2_k_regressor2_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_regressor2_sparsity_out(casadi_int i);
-int smc2_k_regressor2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_regressor2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_regressor2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
+int smc2_k_regressor2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_regressor2_SZ_ARG 5
 #define smc2_k_regressor2_SZ_RES 1
 #define smc2_k_regressor2_SZ_IW 0
 #define smc2_k_regressor2_SZ_W 0
-int smc2_k_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int smc2_k_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+    int mem);
 int smc2_k_adapt_checkout(void);
 void smc2_k_adapt_release(int mem);
 void smc2_k_adapt_incref(void);
@@ -743,7 +840,8 @@ const char* smc2_k_adapt_name_out(casadi_int i);
 const casadi_int* smc2_k_adapt_sparsity_in(casadi_int i);
 const casadi_int* smc2_k_adapt_sparsity_out(casadi_int i);
 int smc2_k_adapt_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int smc2_k_adapt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int smc2_k_adapt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw,
+    casadi_int *sz_w);
 #define smc2_k_adapt_SZ_ARG 12
 #define smc2_k_adapt_SZ_RES 3
 #define smc2_k_adapt_SZ_IW 0

@@ -1,7 +1,7 @@
 /* smc_runtime.c -- hand-written support shared by every generated smcN library.
  *
- * Written to MISRA C:2012 as checked by tools/misra/check.py (docs/misra.md): one exit per
- * function, explicit precedence, objects at the narrowest scope. */
+ * Written to MISRA C:2012 as cppcheck's MISRA addon checks it (smcgen's docs/misra.md): one exit
+ * per function, explicit precedence, objects at the narrowest scope. */
 #include "smc_runtime.h"
 
 const char *smc_status_str(int status)
@@ -18,7 +18,8 @@ const char *smc_status_str(int status)
         "a computed result is not finite",
         "unknown control law, or not compiled in",
         "params.model is not the nominal model baked in at generation (--specialize)",
-        "a chain field folded into constants at generation does not hold its default (regenerate with --no-fold)",
+        "a chain field folded into constants at generation does not hold its default (regenerate "
+        "with --no-fold)",
         "an encoder angle moved further in one sample than the encoder can at the speed limit"
     };
     const char *text = "unknown status";
@@ -79,7 +80,7 @@ const char *smc_law_str(int law)
 
 smc_real smc_sgn(smc_real x)
 {
-    smc_real s = SMC_LIT(0.0);   /* also for x = 0 and NaN */
+    smc_real s = SMC_LIT(0.0); /* also for x = 0 and NaN */
     if (x > SMC_LIT(0.0)) {
         s = SMC_LIT(1.0);
     } else if (x < SMC_LIT(0.0)) {
@@ -92,7 +93,7 @@ smc_real smc_sgn(smc_real x)
 
 smc_real smc_sat(smc_real x, smc_real limit)
 {
-    smc_real y = x;              /* also when limit <= 0 or NaN: no limit */
+    smc_real y = x; /* also when limit <= 0 or NaN: no limit */
     if (limit > SMC_LIT(0.0)) {
         if (x > limit) {
             y = limit;

@@ -61,18 +61,18 @@ typedef double smc_real;
  * function returns and params holds; the type names are int for the same reason. */
 enum {
     SMC_OK = 0,
-    SMC_E_NULL = 1,          /* a required pointer argument is NULL */
-    SMC_E_DT = 2,            /* dt is not finite or not > 0 */
-    SMC_E_INPUT = 3,         /* a measured signal or reference is not finite */
-    SMC_E_PARAM = 4,         /* a parameter is not finite or out of range */
-    SMC_E_SWITCHING = 5,     /* unknown switching reading, or not compiled in */
-    SMC_E_NOT_PD = 6,        /* the inertia matrix is not positive definite */
-    SMC_E_STATE = 7,         /* the state is not finite, or the controller not set up */
-    SMC_E_NONFINITE = 8,     /* a computed result is not finite (overflow) */
-    SMC_E_LAW = 9,           /* unknown control law, or not compiled in */
-    SMC_E_SPECIALIZED = 10,  /* params.model is not the model baked in (--specialize) */
-    SMC_E_FOLDED = 11,       /* a chain field folded into constants at generation is not its default */
-    SMC_E_JUMP = 12          /* an encoder angle moved further in one sample than the speed limit allows */
+    SMC_E_NULL = 1,         /* a required pointer argument is NULL */
+    SMC_E_DT = 2,           /* dt is not finite or not > 0 */
+    SMC_E_INPUT = 3,        /* a measured signal or reference is not finite */
+    SMC_E_PARAM = 4,        /* a parameter is not finite or out of range */
+    SMC_E_SWITCHING = 5,    /* unknown switching reading, or not compiled in */
+    SMC_E_NOT_PD = 6,       /* the inertia matrix is not positive definite */
+    SMC_E_STATE = 7,        /* the state is not finite, or the controller not set up */
+    SMC_E_NONFINITE = 8,    /* a computed result is not finite (overflow) */
+    SMC_E_LAW = 9,          /* unknown control law, or not compiled in */
+    SMC_E_SPECIALIZED = 10, /* params.model is not the model baked in (--specialize) */
+    SMC_E_FOLDED = 11,      /* a chain field folded at generation is not its default */
+    SMC_E_JUMP = 12         /* an encoder angle moved more in one sample than its speed limit */
 };
 typedef int smc_status;
 
@@ -80,12 +80,12 @@ typedef int smc_status;
 
 /* Control laws (params.law). */
 enum {
-    SMC_LAW_DSMC = 0,        /* dynamic sliding mode (paper eqs. 13-15); reading in params.switching */
-    SMC_LAW_SMC_SGN = 1,     /* conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S) */
-    SMC_LAW_SMC_SAT = 2,     /* the same with a boundary layer sat(S / phi) */
-    SMC_LAW_SMC_TANH = 3,    /* the same with tanh(S / phi) */
-    SMC_LAW_CT = 4,          /* computed torque alone (tau_sw = 0) */
-    SMC_LAW_STA = 5          /* super-twisting on S = e' + c e: k1 in kv, k2 in w, k3 in kp (docs/laws.md) */
+    SMC_LAW_DSMC = 0,     /* dynamic sliding mode (paper eqs. 13-15); reading in params.switching */
+    SMC_LAW_SMC_SGN = 1,  /* conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S) */
+    SMC_LAW_SMC_SAT = 2,  /* the same with a boundary layer sat(S / phi) */
+    SMC_LAW_SMC_TANH = 3, /* the same with tanh(S / phi) */
+    SMC_LAW_CT = 4,       /* computed torque alone (tau_sw = 0) */
+    SMC_LAW_STA = 5       /* super-twisting on S = e' + c e: k1 in kv, k2 in w, k3 in kp */
 };
 typedef int smc_law;
 
@@ -101,8 +101,8 @@ typedef int smc_switching;
 
 /* State estimators (smcN_estimator_params.method; smcN_estimate, docs/estimator.md). */
 enum {
-    SMC_ESTIMATOR_ESO = 0,   /* extended-state observer on the nominal model, exact discrete poles */
-    SMC_ESTIMATOR_RED = 1    /* Levant's robust exact differentiator (order 2) on the nominal model */
+    SMC_ESTIMATOR_ESO = 0, /* extended-state observer on the nominal model, exact discrete poles */
+    SMC_ESTIMATOR_RED = 1  /* Levant's robust exact differentiator (order 2) on the nominal model */
 };
 typedef int smc_estimator_method;
 
