@@ -18,8 +18,7 @@ const char *smc_status_str(int status)
         "a computed result is not finite",
         "unknown control law, or not compiled in",
         "params.model is not the nominal model baked in at generation (--specialize)",
-        "a chain field folded into constants at generation does not hold its default (regenerate "
-        "with --no-fold)",
+        "a chain field folded at generation does not hold its default (regenerate with --no-fold)",
         "an encoder angle moved further in one sample than the encoder can at the speed limit"
     };
     const char *text = "unknown status";
