@@ -54,7 +54,7 @@ MUTANTS = {
         "SMC_OK from adaptive_setup for invalid params",
     ),
     "safe-torque-zero": (
-        "tau_out[i] = ((ctrl != NULL) && (isfinite(ctrl->tau[i]) != 0)) ? ctrl->tau[i] : SMC_LIT(0.0);",
+        "tau_out[i] =\n            ((ctrl != NULL) && (isfinite(ctrl->tau[i]) != 0)) ? ctrl->tau[i] : SMC_LIT(0.0);",
         "tau_out[i] = SMC_LIT(0.0);",
         "error without the safe torque in tau_out",
     ),
