@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 19312b4ee1ea2ccae0842ddb013d5d47800da9415d18774f722a7df423a1ac96 */
+ * inputs sha256: b4ab36e1871bccf5f4bdd76b6627da3eb39447a00af987cde4411745374fb889 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
