@@ -208,6 +208,27 @@ def _join(xs: Iterable[float]) -> str:
     return ", ".join(_fmt(x) for x in xs)
 
 
+def wrap_list(text: str, col: int, close: str = "", width: int = 100, cont: str = "") -> str:
+    """Items of a comma-separated C list (``"a, b, c"``) packed into lines of at most ``width``
+    columns, the way clang-format packs an initialiser: the first line continues a line whose
+    first ``col`` columns are written before, every further line starts at column ``col``.
+    ``close`` follows the last item; ``cont`` ends each line but the last (``" \\"`` in a
+    macro).  A template filter (``{{ values | wrap_list(col, " };") }}``)."""
+    items = [it for it in text.split(", ") if it]
+    lines: list[str] = []
+    cur = ""
+    for k, item in enumerate(items):
+        piece = item + (close if k == len(items) - 1 else ",")
+        cand = f"{cur} {piece}" if cur else piece
+        if cur and col + len(cand) + len(cont) > width:
+            lines.append(cur)
+            cur = piece
+        else:
+            cur = cand
+    lines.append(cur)
+    return (cont + "\n" + " " * col).join(lines)
+
+
 def _chain_ctx(c: PlanarChain) -> dict[str, Any]:
     return {"l": _join(c.l), "m": _join(c.m), "lc": _join(c.lc), "I": _join(c.I), "g": _fmt(c.g)}
 
@@ -891,6 +912,38 @@ def sanitize_casadi_c(text: str, prefix: str) -> str:
     return text
 
 
+def wrap_long_lines(text: str, width: int = 100) -> str:
+    """Break CasADi's lines longer than ``width`` columns, deterministically: a code line after
+    a comma outside string literals (its continuation indented four more columns: long
+    signatures and declaration lists), a whole-line comment after a comma or a space (its
+    continuation under the comment's text).  Preprocessor lines and lines with no such break
+    point are left as they are (the tests hold the emitted C to ``width``)."""
+    out = []
+    for line in text.split("\n"):
+        stripped = line.lstrip()
+        if len(line) <= width or stripped.startswith("#"):
+            out.append(line)
+            continue
+        indent = line[: len(line) - len(stripped)]
+        comment = stripped.startswith("/*") and stripped.endswith("*/") and stripped.count("*/") == 1
+        if not comment and ("/*" in stripped or "//" in stripped):
+            out.append(line)
+            continue
+        cont = indent + ("   " if comment else "    ")
+        rest = line
+        while len(rest) > width:
+            cut = 0
+            for i in range(len(cont) + 1, width):
+                if (rest[i] == "," or (comment and rest[i] == " ")) and rest.count('"', 0, i) % 2 == 0:
+                    cut = i + 1
+            if cut == 0 or not rest[cut:].strip():
+                break
+            out.append(rest[:cut].rstrip())
+            rest = cont + rest[cut:].lstrip()
+        out.append(rest)
+    return "\n".join(out)
+
+
 def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     cfg = p.config
     name = f"{cfg.stem}_kernels"
@@ -911,8 +964,8 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     h_text = (workdir / f"{name}.h").read_text()
     digest = p.context["input_hash"]
     v = p.context["version"]
-    c_text = sanitize_casadi_c(c_text, cfg.prefix)
-    h_text = sanitize_casadi_c(h_text, cfg.prefix)
+    c_text = wrap_long_lines(sanitize_casadi_c(c_text, cfg.prefix))
+    h_text = wrap_long_lines(sanitize_casadi_c(h_text, cfg.prefix))
     c_text = (
         banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.", p.context["regen"])
         + f'\n#include "smc_runtime.h"\n#include "{name}.h"\n#include <math.h>\n'
@@ -958,6 +1011,7 @@ def render(p: Plan) -> dict[str, str]:
         trim_blocks=True,
         lstrip_blocks=True,
     )
+    env.filters["wrap_list"] = wrap_list
     files: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
         kc, kh = _casadi_sources(p, Path(tmp))
