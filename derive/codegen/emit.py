@@ -945,6 +945,9 @@ def wrap_long_lines(text: str, width: int = 100) -> str:
 
 
 def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
+    """CasADi's C source and header of the plan's functions, cleaned (sanitize_casadi_c) and
+    wrapped to 100 columns, each without its last newline: the bodies that the templates
+    smc_kernels.c.j2 / smc_kernels.h.j2 put under the banner and the index macros."""
     cfg = p.config
     name = f"{cfg.stem}_kernels"
     cg = ca.CodeGenerator(
@@ -960,45 +963,22 @@ def _casadi_sources(p: Plan, workdir: Path) -> tuple[str, str]:
     for s in p.functions:
         cg.add(s.function)
     cg.generate(str(workdir) + os.sep)
-    c_text = (workdir / f"{name}.c").read_text()
-    h_text = (workdir / f"{name}.h").read_text()
-    digest = p.context["input_hash"]
-    v = p.context["version"]
-    c_text = wrap_long_lines(sanitize_casadi_c(c_text, cfg.prefix))
-    h_text = wrap_long_lines(sanitize_casadi_c(h_text, cfg.prefix))
-    c_text = (
-        banner(v, digest, f"{name}.c: numerical kernels emitted by CasADi {ca.__version__}.", p.context["regen"])
-        + f'\n#include "smc_runtime.h"\n#include "{name}.h"\n#include <math.h>\n'
-        + c_text
-    )
-    guard = f"{cfg.prefix.upper()}KERNELS_H"
-    idx = [
-        "",
-        "/* Argument positions of each kind of kernel (from the CasADi Functions' name_in/name_out;",
-        " * every kernel of one kind has this signature). */",
-    ]
-    for d in p.context["io"].values():
-        idx.append(f"#define {d['n_in_macro']} {d['n_in']}")
-        idx.append(f"#define {d['n_out_macro']} {d['n_out']}")
-        idx += [f"#define {a['macro']} {a['index']}" for a in d["ins"] + d["outs"]]
-    idx.append("/* Offsets of the kernels' parameter inputs in the packed block smcN_ctrl.pk. */")
-    idx += [f"#define {a['macro']} {a['offset']}" for a in p.context["pack"]]
-    idx_text = "\n".join(idx) + "\n\n"
-    h_text = (
-        banner(
-            v,
-            digest,
-            f"{name}.h: kernel declarations and work-array sizes (*_SZ_*).\n"
-            " * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer\n"
-            " * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.",
-            p.context["regen"],
-        )
-        + f'\n#ifndef {guard}\n#define {guard}\n#include "smc_runtime.h"\n'
-        + idx_text
-        + h_text
-        + f"#endif /* {guard} */\n"
-    )
-    return c_text, h_text
+    out = []
+    for ext in ("c", "h"):
+        text = wrap_long_lines(sanitize_casadi_c((workdir / f"{name}.{ext}").read_text(), cfg.prefix))
+        if not text.endswith("\n"):
+            raise ValueError(f"CasADi's {name}.{ext} does not end with a newline")
+        out.append(text[:-1])
+    return out[0], out[1]
+
+
+#: the banner's description of the kernel files (the others name only the file)
+_KERNEL_WHAT = {
+    "c": "{name}.c: numerical kernels emitted by CasADi {casadi}.",
+    "h": "{name}.h: kernel declarations and work-array sizes (*_SZ_*).\n"
+    " * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer\n"
+    " * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.",
+}
 
 
 def render(p: Plan) -> dict[str, str]:
@@ -1014,9 +994,21 @@ def render(p: Plan) -> dict[str, str]:
     env.filters["wrap_list"] = wrap_list
     files: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
-        kc, kh = _casadi_sources(p, Path(tmp))
-    files[f"{cfg.stem}_kernels.c"] = kc
-    files[f"{cfg.stem}_kernels.h"] = kh
+        casadi_c, casadi_h = _casadi_sources(p, Path(tmp))
+    kname = f"{cfg.stem}_kernels"
+    kctx = dict(
+        p.context,
+        kernels_stem=kname,
+        kernels_guard=f"{cfg.prefix.upper()}KERNELS_H",
+        casadi_c=casadi_c,
+        casadi_h=casadi_h,
+    )
+    for ext in ("c", "h"):
+        what = _KERNEL_WHAT[ext].format(name=kname, casadi=ca.__version__)
+        ctx = dict(kctx)
+        ctx["banner"] = banner(p.context["version"], p.context["input_hash"], what, p.context["regen"])
+        files[f"{kname}.{ext}"] = env.get_template(f"smc_kernels.{ext}.j2").render(**ctx)
+    kc, kh = files[f"{kname}.c"], files[f"{kname}.h"]
     # the work-array sizes as CasADi's emitter wrote them (*_SZ_*), for the wrappers of smcN.c
     sizes: dict[str, dict[str, int]] = {}
     for m in re.finditer(r"^#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", kh, flags=re.M):

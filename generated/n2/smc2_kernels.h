@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: b899d7131ebf86895ebb0902555c171d31736821b73e90e856b2433c45231774 */
+ * inputs sha256: 9af3ec6c29c82d92c79a6c4a7ae638f52f4aa8fac9ff79c336529d87dc039142 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
