@@ -605,8 +605,10 @@ def test_imported_robot_generates_compiles_and_simulates(tmp_path, n, seed):
     # the imported geometry is runtime data: the default chain of the header carries it
     nominal = load_robot(toml).nominal
     assert not nominal.is_paper_link
+    # the initialisers as C reads them: long ones run over continued lines (100 columns)
+    flat = " ".join(header.replace("\\\n", " ").split())
     for name in ("lcy", "offset", "sense"):
-        assert f".{name} = {{ {_join(getattr(nominal, name))} }}" in header
+        assert f".{name} = {{ {_join(getattr(nominal, name))} }}" in flat
     for src in (f"smc{n}.c", f"smc{n}_kernels.c", "smc_runtime.c"):
         for cc, extra in (("gcc", []), ("g++", ["-x", "c++", "-std=c++11"])):
             flags = STRICT if cc == "gcc" else [f for f in STRICT if f != "-std=c99"] + extra
