@@ -341,7 +341,7 @@ def _compile(gen, n: int, precision: str, out) -> str:
     cmd = [
         "cc",
         "-std=c99",
-        "-O2",
+        "-O1",  # the same IEEE arithmetic as -O2 on x86-64 (no FMA contraction), at half the compile
         "-shared",
         "-fPIC",
         *(["-DSMC_REAL_FLOAT"] if precision == "float" else []),
