@@ -90,13 +90,19 @@ int smc2_k_planted(int i)
 """
 
 
-def test_classifier_on_planted_library(tmp_path):
+def _planted(tmp_path: Path, api_c: str, kernels_c: str) -> Path:
+    """A library folder n2/: the runtime as it ships, smc2.c and smc2_kernels.c as given."""
     gen = tmp_path / "n2"
     gen.mkdir()
     for f in ("smc_runtime.c", "smc_runtime.h"):
         shutil.copy(REPO / "runtime_c" / f, gen / f)
-    (gen / "smc2.c").write_text(API_C)
-    (gen / "smc2_kernels.c").write_text(KERNELS_C)
+    (gen / "smc2.c").write_text(api_c)
+    (gen / "smc2_kernels.c").write_text(kernels_c)
+    return gen
+
+
+def test_classifier_on_planted_library(tmp_path):
+    gen = _planted(tmp_path, API_C, KERNELS_C)
     found = M.findings(gen, ("float",))
     devs = M.load_deviations()
     api = {(f.rule, f.line) for f in found if f.origin == "api"}
@@ -116,12 +122,7 @@ def test_classifier_on_planted_library(tmp_path):
 
 
 def test_unreadable_output_is_refused(monkeypatch, tmp_path):
-    gen = tmp_path / "n2"
-    gen.mkdir()
-    for f in ("smc_runtime.c", "smc_runtime.h"):
-        shutil.copy(REPO / "runtime_c" / f, gen / f)
-    (gen / "smc2.c").write_text('#include "smc_runtime.h"\n')
-    (gen / "smc2_kernels.c").write_text('#include "smc_runtime.h"\n')
+    gen = _planted(tmp_path, '#include "smc_runtime.h"\n', '#include "smc_runtime.h"\n')
     real = M.subprocess.run
 
     def fake(cmd, **kw):
@@ -158,12 +159,7 @@ def test_linear_addon_reports_what_the_addon_reports(monkeypatch, tmp_path):
     """tools/misra/linear_addon.py (rule 8.2's lookup made linear) is the route the gate takes
     here, and it gives the shipped addon's findings line for line, rule 8.2's among them."""
     assert M._addon_flag(tmp_path)[0] != "--addon=misra"  # the installed addon is the one it patches
-    gen = tmp_path / "n2"
-    gen.mkdir()
-    for f in ("smc_runtime.c", "smc_runtime.h"):
-        shutil.copy(REPO / "runtime_c" / f, gen / f)
-    (gen / "smc2.c").write_text(POINTERS_C)
-    (gen / "smc2_kernels.c").write_text(KERNELS_C)
+    gen = _planted(tmp_path, POINTERS_C, KERNELS_C)
     fast = M.run_cppcheck(gen, "float")
     monkeypatch.setattr(M, "_addon_flag", lambda tmp: ("--addon=misra", None))
     shipped = M.run_cppcheck(gen, "float")
