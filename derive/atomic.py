@@ -16,6 +16,7 @@ import contextlib
 import ctypes
 import ctypes.util
 import errno
+import fcntl
 import os
 import shutil
 import tempfile
@@ -126,3 +127,13 @@ def atomic_file(target: Path | str) -> Iterator[Path]:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def exclusive(lock_file: Path | str) -> Iterator[None]:
+    """Hold an exclusive lock on ``lock_file`` (created if missing) for the block: one process
+    at a time builds what several may ask for (parallel tests, two shells); the others wait,
+    then find it built."""
+    with open(lock_file, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield

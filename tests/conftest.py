@@ -12,7 +12,6 @@ of ``derive.load_library``; the session-wide ``smc`` fixture hands out the one B
 from __future__ import annotations
 
 import ctypes
-import fcntl
 import functools
 import os
 import re
@@ -38,6 +37,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from derive import PlanarChain, derive_dynamics, load_library  # noqa: E402
+from derive.atomic import exclusive  # noqa: E402
 from derive.codegen.clib import Library  # noqa: E402
 from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
 
@@ -256,8 +256,7 @@ class Builder:
                 locks.mkdir(parents=True, exist_ok=True)
                 # once per run: the xdist workers share the folder (the generator swaps n{N}/ in
                 # whole, and its output is deterministic), one generator per n at a time
-                with open(locks / f"{root.name}-n{n}", "w") as lock:
-                    fcntl.flock(lock, fcntl.LOCK_EX)
+                with exclusive(locks / f"{root.name}-n{n}"):
                     gen = root / f"n{n}"
                     if not (gen / f"smc{n}.h").is_file():
                         gen = generate(GenerateConfig(n, default_robot(n), specialize=specialize, fold=fold), root)

@@ -21,7 +21,6 @@ that returns an error status raises :class:`SmcError` with the code and the text
 from __future__ import annotations
 
 import ctypes
-import fcntl
 import hashlib
 import os
 import re
@@ -34,6 +33,7 @@ from typing import Any, Iterable, Sequence, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..atomic import exclusive
 from ..model.chain import PARAM_LAYOUT, PlanarChain
 from ..resources import cache_dir
 
@@ -240,8 +240,7 @@ def _build(folder: Path, stem: str, precision: str, header: str, prefix: str, n:
     out.parent.mkdir(parents=True, exist_ok=True)
     # one compiler per library at a time (parallel test workers, two shells): the second waits
     # and takes the first's result instead of compiling the same sources again
-    with open(out.parent / f".{out.name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with exclusive(out.parent / f".{out.name}.lock"):
         if so.is_file():
             return so
         return _compile(folder, stem, precision, header, prefix, n, out, so, cc)

@@ -10,7 +10,6 @@ cached by the generator's input hash, so a second run costs only the simulation.
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import hashlib
 import math
 import os
@@ -22,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..atomic import exclusive
 from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
 from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..resources import RUNTIME, cache_dir
@@ -89,8 +89,7 @@ def build_sim_program(
     if exe.exists():
         return exe
     base.mkdir(parents=True, exist_ok=True)
-    with open(base / ".lock", "w") as lock:  # one builder at a time (parallel tests, two shells)
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with exclusive(base / ".lock"):  # one builder at a time (parallel tests, two shells)
         if exe.exists():
             return exe
         return _compile(config, base, exe, cc, precision, extra_flags, sim_src, n)
@@ -146,8 +145,7 @@ def engine_folder(n: int, friction: str = FRICTION_COMPENSATION) -> Path:
     if (gen / f"smc{n}.h").exists():
         return gen
     base.mkdir(parents=True, exist_ok=True)
-    with open(base / ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    with exclusive(base / ".lock"):
         if not (gen / f"smc{n}.h").exists():
             generate(config, base)
     return gen
