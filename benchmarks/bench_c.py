@@ -82,8 +82,8 @@ import sympy as sp  # noqa: E402
 
 from derive.atomic import write_files  # noqa: E402
 from derive.codegen.emit import GenerateConfig, default_robot, plan, render  # noqa: E402
-from derive.model.chain import PARAM_LAYOUT  # noqa: E402
 from derive.model.dynamics import derive_dynamics  # noqa: E402
+from derive.model.params import PARAM_LAYOUT  # noqa: E402
 
 CDIR = ROOT / "benchmarks" / "c"
 # the hand-written references (hand_rnea.c, hand_ctrl2.c, hand_ctrl.c and their headers), one set

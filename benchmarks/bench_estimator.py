@@ -44,8 +44,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from derive.model.chain import RobotSpec  # noqa: E402
 from derive.model.sensors import DEFAULT_ESTIMATOR, DEFAULT_USE_MODEL  # noqa: E402
+from derive.model.spec import RobotSpec  # noqa: E402
 from derive.sim.reference import Case  # noqa: E402
 from derive.studies.design import condition_bound  # noqa: E402
 from derive.studies.encoder import chatter, estimator_fields, run_encoder, steady_max_error  # noqa: E402

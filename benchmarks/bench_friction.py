@@ -44,7 +44,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from derive.cli import main as cli_main  # noqa: E402
-from derive.model.chain import load_robot  # noqa: E402
+from derive.model.robotfile import load_robot  # noqa: E402
 from derive.sim.csim import simulate_c  # noqa: E402
 from derive.sim.reference import Case  # noqa: E402
 

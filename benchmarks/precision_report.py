@@ -31,7 +31,7 @@ if str(ROOT) not in sys.path:
 
 from derive import PlanarChain  # noqa: E402
 from derive.atomic import atomic_file  # noqa: E402
-from derive.model.chain import SWITCHING_READINGS  # noqa: E402
+from derive.model.spec import SWITCHING_READINGS  # noqa: E402
 from derive.sim.csim import simulate_c  # noqa: E402
 
 ALPHA, W, DT = [2.0, 2.0], [1.0, 3.0], 1e-3

@@ -17,11 +17,11 @@ __version__ = "0.1.0"
 # `smcgen` command that stops at bad input or needs no symbolic model -- does not pay for
 # sympy and CasADi.
 _LAZY = {
-    "ControllerSpec": ".model.chain",
+    "ControllerSpec": ".model.spec",
     "PlanarChain": ".model.chain",
-    "RobotError": ".model.chain",
-    "RobotSpec": ".model.chain",
-    "load_robot": ".model.chain",
+    "RobotError": ".model.validate",
+    "RobotSpec": ".model.spec",
+    "load_robot": ".model.robotfile",
     "DynamicsModel": ".model.dynamics",
     "derive_dynamics": ".model.dynamics",
     "SmcError": ".codegen.clib",
@@ -30,8 +30,11 @@ _LAZY = {
 
 if TYPE_CHECKING:
     from .codegen.clib import SmcError, load_library
-    from .model.chain import ControllerSpec, PlanarChain, RobotError, RobotSpec, load_robot
+    from .model.chain import PlanarChain
     from .model.dynamics import DynamicsModel, derive_dynamics
+    from .model.robotfile import load_robot
+    from .model.spec import ControllerSpec, RobotSpec
+    from .model.validate import RobotError
 
 
 def __getattr__(name: str) -> Any:

@@ -14,7 +14,7 @@ import sys
 import warnings
 from typing import Sequence
 
-from .model.chain import RobotError
+from .model.validate import RobotError
 
 __all__ = ["main"]
 
@@ -145,7 +145,7 @@ def _cmd_derive(args: argparse.Namespace) -> int:
 # smcgen links (the make wrappers' n when only ROBOT= is given)
 # ---------------------------------------------------------------------------------------
 def _cmd_links(args: argparse.Namespace) -> int:
-    from .model.chain import load_robot
+    from .model.robotfile import load_robot
 
     print(load_robot(args.file).n)
     return 0
@@ -155,7 +155,7 @@ def _cmd_links(args: argparse.Namespace) -> int:
 # smcgen generate
 # ---------------------------------------------------------------------------------------
 def _load_robot_arg(path: str | None, n: int | None):
-    from .model.chain import load_robot
+    from .model.robotfile import load_robot
 
     if path is None:
         return None
@@ -167,7 +167,7 @@ def _load_robot_arg(path: str | None, n: int | None):
 
 def _warn_if_not_float_usable(robot) -> None:
     """Emitted libraries build with SMC_REAL_FLOAT too: say so when the robot fails the float rule."""
-    from .model.chain import check_usable
+    from .model.validate import check_usable
 
     for which in ("nominal", "actual"):
         try:
@@ -236,7 +236,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from .codegen.limits import MAX_N
-    from .model.chain import CONTROL_LAWS
+    from .model.spec import CONTROL_LAWS
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
     from .codegen.emit import ConfigError, GenerateConfig, default_robot, generate
@@ -260,7 +260,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if robot.controller.law not in laws + ("adaptive",):
         raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
     from .codegen.emit import PROTECTIONS, valid_prefix
-    from .model.chain import SWITCHING_READINGS
+    from .model.spec import SWITCHING_READINGS
 
     readings = _choice_list(args.readings, SWITCHING_READINGS, "--readings") if args.readings else SWITCHING_READINGS
     if args.protections is None:
@@ -449,7 +449,7 @@ def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .codegen.emit import default_robot
     from .codegen.limits import MAX_N
-    from .model.chain import ControllerSpec
+    from .model.spec import ControllerSpec
 
     _check_out(args.out, "file")
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
@@ -460,7 +460,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if n > MAX_N:
         raise UsageError(f"n must be in 1 ... {MAX_N}, got {n}")
     if args.precision == "float":
-        from .model.chain import check_usable
+        from .model.validate import check_usable
 
         for which in ("nominal", "actual"):
             check_usable(getattr(robot, which), "float", f"{robot.source}: [{which}] ")
@@ -893,7 +893,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     _check_out(args.out, "folder")
     robot = _load_robot_arg(args.robot, None)
     if robot is None:
-        from .model.chain import RobotSpec
+        from .model.spec import RobotSpec
 
         robot = RobotSpec.paper()
     W = _float_list(args.W, robot.n, "--W")
@@ -936,7 +936,8 @@ def _parse_uncertainty(text: str) -> tuple[dict, dict]:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from .model.chain import RobotSpec, dump_robot
+    from .model.robotfile import dump_robot
+    from .model.spec import RobotSpec
     from .studies.designer import run_design
 
     _check_out(args.out, "file")
@@ -1038,7 +1039,8 @@ def _design_adaptive(args, robot, samples, margin) -> int:
 
     from .atomic import atomic_file
     from .codegen.laws_adaptive import adaptive_defaults, base_flags, base_theta_names, rigid_base_values
-    from .model.chain import derived_name, dump_robot
+    from .model.robotfile import dump_robot
+    from .model.validate import derived_name
 
     n = robot.n
     flags = base_flags(robot.nominal)
@@ -1094,7 +1096,8 @@ def _design_sta(args, robot, case, samples, alpha, margin, T, dt_eval, d_max, d_
     import numpy as np
 
     from .atomic import atomic_file
-    from .model.chain import derived_name, dump_robot
+    from .model.robotfile import dump_robot
+    from .model.validate import derived_name
     from .studies.design import condition_bound
     from .studies.design_sta import sta_check, sta_propose
 
@@ -1226,7 +1229,7 @@ def _encoder_study_options(args: argparse.Namespace, robot, dt: float) -> dict |
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .model.chain import RobotSpec
+    from .model.spec import RobotSpec
     from .studies.design import UncertaintyBox
     from .studies.montecarlo import DisturbanceBox, montecarlo, stderr_progress, write_report
 
@@ -1295,7 +1298,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .model.chain import RobotSpec
+    from .model.spec import RobotSpec
     from .studies.compare import write_compare_report
 
     if args.benchmark == "chattering":
@@ -1329,7 +1332,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_sampled(args: argparse.Namespace) -> int:
-    from .model.chain import RobotSpec
+    from .model.spec import RobotSpec
     from .sim.reference import Case
     from .studies.design import condition_bound
     from .studies.sampled import write_sampled_report
@@ -1416,7 +1419,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from .atomic import atomic_file
-    from .model.chain import derived_name, dump_robot
+    from .model.robotfile import dump_robot
+    from .model.validate import derived_name
     from .studies.identify import LogError, consistent_chain, identify, write_figure
 
     fig = args.figure or (os.path.splitext(args.out)[0] + ".png")
@@ -1599,7 +1603,7 @@ def _build_parser() -> _Parser:
     )
     g.set_defaults(func=_cmd_generate)
 
-    from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
+    from .model.spec import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
     s.add_argument(
@@ -1950,7 +1954,7 @@ def _cmd_import_urdf(args: argparse.Namespace) -> int:
     import dataclasses
 
     from .atomic import atomic_file
-    from .model.chain import dump_robot
+    from .model.robotfile import dump_robot
     from .model.urdf import urdf_to_robot, urdf_to_toml
 
     _check_out(args.out, "file")

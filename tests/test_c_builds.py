@@ -464,7 +464,7 @@ def test_defaults_as_functions_from_cxx11(smc, tmp_path):
     """C++ before C++20 cannot use SMCN_PARAMS_DEFAULT (designated initialisers): the functions
     smc2_params_default / smc2_plant_default give the same values, from a -std=c++11 -pedantic
     program linked against the C library."""
-    from derive.model.chain import load_robot
+    from derive.model.robotfile import load_robot
 
     b = builds(smc, 2)
     objs = [b[("c", "double", f)][1] for f in lib_files(2)]

@@ -1,6 +1,6 @@
 """smcN_chain_add_payload, the run-time payload merge of the generated C, compiled and run.
 
-Compared with derive.model.chain.compose_payload (the merge a robot file's payload table gets
+Compared with derive.model.payload.compose_payload (the merge a robot file's payload table gets
 when it is read) field by field, and end to end: H and G from smcN_inverse_dynamics on the
 merged chain equal those of the links plus the payload as a separate rigid body
 (test_payload.bodies_H_G, numpy).  Also: the status codes leave the chain byte for byte as it
@@ -21,7 +21,8 @@ from test_regressor import general_chain
 from conftest import SMC_E_FOLDED, SMC_E_NONFINITE, SMC_E_NULL, SMC_E_PARAM, SMC_OK, assert_rel_close, raw, rounded
 from derive import PlanarChain
 from derive.codegen.clib import SmcError
-from derive.model.chain import PARAM_LAYOUT, compose_payload
+from derive.model.params import PARAM_LAYOUT
+from derive.model.payload import compose_payload
 
 FIELDS = tuple(name for name, *_ in PARAM_LAYOUT)
 PAYLOAD_ARGS = ("mass", "x", "y", "I")

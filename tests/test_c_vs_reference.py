@@ -15,7 +15,7 @@ import pytest
 
 from conftest import REPO as ROOT
 from derive import PlanarChain
-from derive.model.chain import SWITCHING_READINGS
+from derive.model.spec import SWITCHING_READINGS
 from derive.sim.csim import simulate_c
 from derive.sim.reference import Case, SimResult, simulate
 

@@ -1,4 +1,5 @@
-"""Tests of the robot description (derive/model/chain.py): validation, presets, TOML files."""
+"""Tests of the robot description (derive/model/chain.py, validate.py, spec.py,
+robotfile.py): validation, presets, TOML files, and the key tables the docs are made from."""
 
 from __future__ import annotations
 
@@ -12,7 +13,9 @@ import pytest
 
 from conftest import REPO
 from derive import PlanarChain, RobotError, RobotSpec, load_robot
-from derive.model.chain import ControllerSpec, RobotWarning, dump_robot
+from derive.model.robotfile import dump_robot
+from derive.model.spec import ControllerSpec
+from derive.model.validate import RobotWarning
 
 GOOD = dict(l=[1.0, 0.8], m=[1.0, 2.0], lc=[0.5, 0.4], I=[0.1, 0.05], g=9.81)
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from derive.codegen import controller, dense, plant
-from derive.model.chain import PARAM_LAYOUT, param_count
 from derive.model.dynamics import derive_dynamics
+from derive.model.params import PARAM_LAYOUT, param_count
 
 
 def _random_params(rng, n):

@@ -198,7 +198,7 @@ def test_defaults_from_sensors_table(tmp_path):
     one count per joint and the [limits] velocity as the jump check's speed limit."""
     from derive import load_library
     from derive.codegen.emit import GenerateConfig, generate
-    from derive.model.chain import load_robot
+    from derive.model.robotfile import load_robot
 
     robot = tmp_path / "arm.toml"
     robot.write_text(
@@ -238,7 +238,8 @@ _ARM2 = (
 )
 def test_sensors_table_refused(tmp_path, body, what):
     """A bad [sensors] table: one line naming the file, the line of the key and the key."""
-    from derive.model.chain import RobotError, load_robot
+    from derive.model.robotfile import load_robot
+    from derive.model.validate import RobotError
 
     robot = tmp_path / "arm.toml"
     robot.write_text(_ARM2 + body + "\n")
@@ -302,8 +303,9 @@ def test_design_rule_and_round_trip(tmp_path, bits, rate, alpha, omega):
     the red's L = 50 (omega / 100)^3; the [sensors] table it writes reads back the same."""
     import dataclasses
 
-    from derive.model.chain import RobotSpec, dump_robot, load_robot
+    from derive.model.robotfile import dump_robot, load_robot
     from derive.model.sensors import SensorSpec
+    from derive.model.spec import RobotSpec
     from derive.studies.encoder import design_estimator
 
     s = SensorSpec(counts_per_rev=(2.0**bits,) * 2, rate_hz=rate)

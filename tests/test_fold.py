@@ -38,7 +38,9 @@ from conftest import SMC_E_FOLDED, SMC_E_PARAM, SMC_OK, Lib, assert_rel_close, m
 from derive import load_library
 from derive.codegen.emit import GenerateConfig, default_robot, generate, plan
 from derive.codegen.plant import foldable_rows
-from derive.model.chain import PARAM_LAYOUT, ControllerSpec, PlanarChain, RobotSpec, param_count
+from derive.model.chain import PlanarChain
+from derive.model.params import PARAM_LAYOUT, param_count
+from derive.model.spec import ControllerSpec, RobotSpec
 
 NS = (2, 3)
 TOL = 1e-9

@@ -30,7 +30,7 @@ from derive import PlanarChain, derive_dynamics
 from derive.codegen.controller import GAIN_NAMES, closed_loop_rhs, sim_kernel
 from derive.codegen.emit import MAX_N, GenerateConfig, default_robot, generate
 from derive.codegen.plant import forward_dynamics
-from derive.model.chain import param_count
+from derive.model.params import param_count
 
 RTOL = 1e-10
 

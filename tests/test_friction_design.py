@@ -24,7 +24,9 @@ import pytest
 
 from conftest import REPO
 from derive import derive_dynamics, load_robot
-from derive.model.chain import FRICTION_WIDTH, ControllerSpec, PlanarChain, RobotSpec
+from derive.model.chain import PlanarChain
+from derive.model.joint_terms import FRICTION_WIDTH
+from derive.model.spec import ControllerSpec, RobotSpec
 from derive.model.urdf import _decimal_clean, import_urdf, urdf_to_toml
 from derive.sim.reference import Case, simulate
 from derive.studies.defaults import DISTURBANCE_FRACTION, is_paper_robot, robot_case

@@ -37,7 +37,8 @@ from hypothesis import strategies as st
 
 from conftest import make_random_chain, make_random_state, tau_program
 from derive import PlanarChain, derive_dynamics
-from derive.model.chain import PARAM_LAYOUT, RobotError, param_count
+from derive.model.params import PARAM_LAYOUT, param_count
+from derive.model.validate import RobotError
 
 EPS = float(np.finfo(float).eps)
 NS = tuple(range(1, 9))
@@ -407,7 +408,7 @@ def test_bad_general_fields(kw, msg):
 
 def test_robot_file_general_keys_round_trip(tmp_path):
     """[nominal]/[actual] accept lcy, offset, sense, gx; dump_robot/load_robot round-trips them."""
-    from derive.model.chain import dump_robot, load_robot
+    from derive.model.robotfile import dump_robot, load_robot
 
     path = tmp_path / "r.toml"
     path.write_text(

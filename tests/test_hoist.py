@@ -10,8 +10,8 @@ import pytest
 
 from derive.codegen.controller import build_functions
 from derive.codegen.hoist import hoist_parameters
-from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS
 from derive.model.dynamics import derive_dynamics
+from derive.model.spec import CONTROL_LAWS, SWITCHING_READINGS
 
 
 def _param_only_instructions(f: ca.Function, param_inputs) -> int:

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from derive.cli import main
-from derive.model.chain import _toml_string
+from derive.model.robotfile import toml_string
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
 WARN = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-Wdouble-promotion", "-Wfloat-conversion"]
@@ -31,7 +31,7 @@ g = 9.81
 def _generate(base: Path, name: str) -> Path:
     base.mkdir(parents=True, exist_ok=True)
     f = base / "robot.toml"
-    f.write_text(f"name = {_toml_string(name)}\n" + ROBOT, encoding="utf-8")
+    f.write_text(f"name = {toml_string(name)}\n" + ROBOT, encoding="utf-8")
     assert main(["generate", "--robot", str(f), "--out", str(base / "gen")]) == 0
     return base / "gen" / "n1"
 

@@ -18,8 +18,9 @@ import pytest
 
 from derive.atomic import atomic_dir, atomic_file
 from derive.cli import main
-from derive.model.chain import RobotError, load_robot
+from derive.model.robotfile import load_robot
 from derive.model.safeio import ROBOT_FILE_LIMIT, InputError, parse_xml, read_text_limited
+from derive.model.validate import RobotError
 
 ROBOT = "[nominal]\nl = [1.0]\nm = [1.0]\nlc = [0.5]\nI = [0.1]\ng = 0.0\n"
 

@@ -1,7 +1,7 @@
 """Numbers from a robot file (issue 11): what cannot make a usable model is refused at load with
 the reason; what passes load gives status codes at run time, never undefined behaviour.
 
-The rule (derive/model/chain.py, docs/trust.md): every nonzero number within BAND = [1e-6, 1e6]
+The rule (derive/model/validate.py, docs/trust.md): every nonzero number within BAND = [1e-6, 1e6]
 of its SI unit (I and tau_max, of dimension kg m^2, within [1e-18, 1e18]); H(q) positive definite
 with condition number <= 1 / (4 n eps) at q = 0, pi and 32 fixed q (double at load; float for
 ``simulate --precision float``).
@@ -21,15 +21,11 @@ from hypothesis import strategies as st
 
 from derive.cli import main
 from derive.codegen.emit import MAX_N
-from derive.model.chain import (
-    BAND,
-    PlanarChain,
-    RobotError,
-    check_usable,
-    load_robot,
-    mass_matrix,
-)
+from derive.model.chain import PlanarChain
 from derive.model.dynamics import derive_dynamics
+from derive.model.inertia import mass_matrix
+from derive.model.robotfile import load_robot
+from derive.model.validate import BAND, RobotError, check_usable
 from derive.sim.csim import build_sim_program, sim_command
 from derive.sim.reference import Case
 

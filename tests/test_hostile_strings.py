@@ -25,8 +25,9 @@ from hypothesis import strategies as st
 
 from derive.cli import main
 from derive.codegen import emit
-from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS, _toml_string, load_robot
+from derive.model.robotfile import load_robot, toml_string
 from derive.model.safeio import shown_path
+from derive.model.spec import CONTROL_LAWS, SWITCHING_READINGS
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -103,7 +104,7 @@ def test_any_name_is_refused_in_one_line_or_obeys_the_rule(capsys, captured, nam
     """``name = <any Unicode>`` (escaped into a valid TOML string): exit 2 with one line, or the
     generator receives exactly that name and it obeys the rule."""
     with tempfile.TemporaryDirectory() as d:
-        f = _robot_file(Path(d), f"name = {_toml_string(name)}\n")
+        f = _robot_file(Path(d), f"name = {toml_string(name)}\n")
         rc, out, err = _run(capsys, ["generate", "--robot", str(f), "--out", str(Path(d) / "out")])
     if NAME_RE.fullmatch(name):
         assert rc == 0 and err == "", err
@@ -115,7 +116,7 @@ def test_any_name_is_refused_in_one_line_or_obeys_the_rule(capsys, captured, nam
 
 @pytest.mark.parametrize("name", HOSTILE)
 def test_hostile_names_are_refused(capsys, captured, tmp_path, name):
-    f = _robot_file(tmp_path, f"name = {_toml_string(name)}\n")
+    f = _robot_file(tmp_path, f"name = {toml_string(name)}\n")
     rc, _, err = _run(capsys, ["generate", "--robot", str(f), "--out", str(tmp_path / "out")])
     _assert_refused_in_one_line(rc, err)
     assert not captured
@@ -145,7 +146,7 @@ def test_a_file_without_name_takes_its_stem_only_if_it_obeys_the_rule(capsys, ca
 @example(field="switching", value="step3")
 def test_any_switching_or_law_string_is_refused_or_canonical(capsys, captured, field, value):
     with tempfile.TemporaryDirectory() as d:
-        f = _robot_file(Path(d), 'name = "r"\n', f"{field} = {_toml_string(value)}\n")
+        f = _robot_file(Path(d), 'name = "r"\n', f"{field} = {toml_string(value)}\n")
         rc, _, err = _run(capsys, ["generate", "--robot", str(f), "--out", str(Path(d) / "out")])
     allowed = SWITCHING_READINGS if field == "switching" else CONTROL_LAWS
     if value in allowed:
@@ -370,7 +371,7 @@ def test_any_key_is_refused_in_one_line_or_known(capsys, captured, table, key):
     }[table]
     if key in known:
         return
-    line = f"{_toml_string(key)} = 1.0\n"
+    line = f"{toml_string(key)} = 1.0\n"
     top = line if table == "" else ""
     text = top + 'name = "r"\n' + BASE.replace("[nominal]\n", "[nominal]\n" + (line if table == "nominal" else ""))
     if table in ("controller", "case"):

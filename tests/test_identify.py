@@ -17,7 +17,8 @@ import pytest
 from derive import PlanarChain, derive_dynamics, load_robot
 from derive.cli import main
 from derive.model import regressor as rg
-from derive.model.chain import ControllerSpec, RobotSpec, dump_robot
+from derive.model.robotfile import dump_robot
+from derive.model.spec import ControllerSpec, RobotSpec
 from derive.sim import metrics
 from derive.sim.reference import Case, simulate
 from derive.studies import identify as idf

@@ -14,7 +14,10 @@ import pytest
 from conftest import REPO, assert_rel_close, make_random_chain
 from derive import PlanarChain, RobotError, derive_dynamics, load_robot
 from derive.model import regressor as rg
-from derive.model.chain import FRICTION_MODES, FRICTION_WIDTH, PARAM_LAYOUT, RobotSpec, dump_robot, param_count
+from derive.model.joint_terms import FRICTION_MODES, FRICTION_WIDTH
+from derive.model.params import PARAM_LAYOUT, param_count
+from derive.model.robotfile import dump_robot
+from derive.model.spec import RobotSpec
 from derive.sim.csim import simulate_c
 from derive.sim.reference import Case, SimResult, simulate
 from derive.studies.design import condition_bound, sliding_trajectory

@@ -191,7 +191,7 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
     from conftest import REPO
     from derive.codegen.clib import load_library
     from derive.codegen.emit import GenerateConfig, generate
-    from derive.model.chain import load_robot
+    from derive.model.robotfile import load_robot
 
     out = tmp_path / "ad.toml"
     p = subprocess.run(
@@ -292,7 +292,7 @@ def test_simulate_cli_adaptive_is_the_reference(tmp_path):
 def _engine_case(n):
     """(nominal, actual with the last link 1.5x heavier, robot) of the engine tests: n = 2 the
     paper's arm (no gravity: the engines' beta_1 is padded in), n = 3 rods with gravity."""
-    from derive.model.chain import ControllerSpec, RobotSpec
+    from derive.model.spec import ControllerSpec, RobotSpec
 
     if n == 2:
         nom = PlanarChain.paper_nominal()

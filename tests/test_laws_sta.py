@@ -13,8 +13,8 @@ import pytest
 from conftest import REPO
 from derive import PlanarChain
 from derive.codegen.clib import SmcError
-from derive.model.chain import load_robot
 from derive.model.dynamics import derive_dynamics
+from derive.model.robotfile import load_robot
 from derive.sim.csim import simulate_c
 from derive.sim.reference import Case, simulate
 from derive.studies.design_sta import STA_RULES, sta_check, sta_propose

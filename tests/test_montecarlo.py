@@ -12,7 +12,7 @@ import pytest
 
 from conftest import REPO as ROOT
 from derive import PlanarChain, RobotSpec, load_robot
-from derive.model.chain import PARAM_LAYOUT
+from derive.model.params import PARAM_LAYOUT
 from derive.sim.csim import build_sim_program, simulate_c
 from derive.sim.metrics import PAPER_REQUIREMENTS, case_metrics
 from derive.sim.reference import Case, simulate

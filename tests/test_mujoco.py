@@ -33,7 +33,10 @@ import pytest
 
 from conftest import REPO, tau_program
 from derive.cli import main
-from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec, load_robot, mass_matrix
+from derive.model.chain import PlanarChain
+from derive.model.inertia import mass_matrix
+from derive.model.robotfile import load_robot
+from derive.model.spec import ControllerSpec, RobotSpec
 from derive.sim.reference import Case
 from derive.sim.sensors import SensorError, SensorModel
 
@@ -509,7 +512,7 @@ def test_cli_encoder_takes_the_sensors_table(tmp_path):
     the engine's run with those settings given explicitly."""
     import dataclasses
 
-    from derive.model.chain import dump_robot
+    from derive.model.robotfile import dump_robot
     from derive.model.sensors import SensorSpec
     from derive.sim.mujoco import simulate_mujoco
     from derive.sim.reference import SimResult

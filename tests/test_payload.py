@@ -1,4 +1,4 @@
-"""A payload at the tip (derive.model.chain.compose_payload, [nominal.payload] / [actual.payload]).
+"""A payload at the tip (derive.model.payload.compose_payload, [nominal.payload] / [actual.payload]).
 
 The composed chain's H and G are compared with a numpy model that carries the payload as an extra
 rigid body on the last link; the regressor's payload columns with the composed parameters; a
@@ -15,7 +15,9 @@ from conftest import assert_rel_close
 from derive import PlanarChain, derive_dynamics, load_robot
 from derive.cli import main
 from derive.model import regressor as rg
-from derive.model.chain import RobotError, compose_payload, dump_robot
+from derive.model.payload import compose_payload
+from derive.model.robotfile import dump_robot
+from derive.model.validate import RobotError
 
 
 def bodies_H_G(chain, payload, q):

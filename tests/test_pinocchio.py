@@ -141,7 +141,7 @@ def test_armature_against_pinocchio(n):
     import casadi as ca
 
     from derive.codegen.plant import forward_dynamics
-    from derive.model.chain import param_count
+    from derive.model.params import param_count
 
     rng = np.random.default_rng(500 + n)
     base = make_random_chain(rng, n)

@@ -118,7 +118,8 @@ import numpy as np
 import pytest
 
 from derive import PlanarChain, derive_dynamics
-from derive.model.chain import PARAM_LAYOUT, SWITCHING_READINGS
+from derive.model.params import PARAM_LAYOUT
+from derive.model.spec import SWITCHING_READINGS
 from derive.sim.csim import build_sim_program, simulate_c
 from derive.sim.reference import Case, SimResult
 

@@ -67,7 +67,7 @@ from hypothesis import strategies as st
 
 from conftest import tau_program
 from derive import PlanarChain, derive_dynamics
-from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS
+from derive.model.spec import CONTROL_LAWS, SWITCHING_READINGS
 from derive.sim.csim import CEngineError, simulate_c
 from derive.sim.reference import Case, simulate
 

@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 
 from derive.cli import main
-from derive.model.chain import RobotSpec, dump_robot, load_robot
+from derive.model.robotfile import dump_robot, load_robot
 from derive.model.sensors import SensorSpec
+from derive.model.spec import RobotSpec
 from derive.sim.reference import Case, SimResult
 from derive.sim.sampled_loop import simulate_sampled
 from derive.sim.sensors import SensorModel

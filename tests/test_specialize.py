@@ -195,7 +195,8 @@ def test_baked_model_must_have_positive_definite_inertia():
     """setup of a specialized library does not check H0(q = 0) (the model is fixed): plan does, once.
     One link with its mass at the joint and no inertia has H0 = 0."""
     from derive.codegen.emit import ConfigError
-    from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec
+    from derive.model.chain import PlanarChain
+    from derive.model.spec import ControllerSpec, RobotSpec
 
     chain = PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=0.0)
     robot = RobotSpec("point_at_joint", chain, chain, ControllerSpec(alpha=(2.0,), W=(1.0,)))

@@ -28,7 +28,7 @@ import pytest
 from derive import derive_dynamics
 from derive.cli import main
 from derive.codegen.emit import _join
-from derive.model.chain import load_robot
+from derive.model.robotfile import load_robot
 from derive.model.urdf import MAX_BYTES, UrdfError, import_urdf
 
 RTOL = 1e-9

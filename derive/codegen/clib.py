@@ -34,7 +34,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..atomic import exclusive
-from ..model.chain import PARAM_LAYOUT, PlanarChain
+from ..model.chain import PlanarChain
+from ..model.params import PARAM_LAYOUT
 from ..resources import cache_dir
 
 #: a float array (annotations)

@@ -35,7 +35,7 @@ Joint terms: the nominal model :math:`H_0, M_0, G_0` is the chain ``p``'s with i
 :math:`H_0`'s diagonal, and :math:`\tau_{eq}` also compensates its friction,
 :math:`f_{v0}u + f_{c0}\tanh(u / w)` with u the reference velocity :math:`\dot q_d` (fed
 forward, the default) or the measured :math:`\dot q` (``friction="measured"``), with the smooth sign's width
-:math:`w` = :data:`~derive.model.chain.FRICTION_WIDTH` (:func:`nominal_inverse_dynamics`, as
+:math:`w` = :data:`~derive.model.joint_terms.FRICTION_WIDTH` (:func:`nominal_inverse_dynamics`, as
 in the numpy reference); the plant (``pa``) feels :math:`f_v\dot q + f_c\,\mathrm{sgn}(\dot q)`.
 
 The sampled controller step updates the switching state by forward Euler at the sample
@@ -50,15 +50,10 @@ from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
-from ..model.chain import (
-    CONTROL_LAWS,
-    FRICTION_COMPENSATION,
-    FRICTION_MODES,
-    FRICTION_WIDTH,
-    SWITCHING_READINGS,
-    param_count,
-)
 from ..model.dynamics import DynamicsModel
+from ..model.joint_terms import FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH
+from ..model.params import param_count
+from ..model.spec import CONTROL_LAWS, SWITCHING_READINGS
 from . import laws_sta
 from .dense import dense_model
 from .hoist import hoist_parameters
@@ -94,7 +89,7 @@ def nominal_inverse_dynamics(
     model: DynamicsModel, q: ca.SX, qd: ca.SX, v: ca.SX, p0: ca.SX, friction_qd: ca.SX | None = None
 ) -> ca.SX:
     """The controller's nominal model: ``H0 v + M0 qd + G0 + fv0 u + fc0 tanh(u / w)``
-    (armature in H0, w = :data:`~derive.model.chain.FRICTION_WIDTH`), with u = ``friction_qd``
+    (armature in H0, w = :data:`~derive.model.joint_terms.FRICTION_WIDTH`), with u = ``friction_qd``
     (the reference velocity when the compensation is fed forward), qd when None."""
     return _plant_inverse_dynamics(model, q, qd, v, p0, friction_width=FRICTION_WIDTH, friction_qd=friction_qd)
 
@@ -157,7 +152,7 @@ def control(
     Parameters
     ----------
     law : str
-        One of :data:`~derive.model.chain.CONTROL_LAWS`.
+        One of :data:`~derive.model.spec.CONTROL_LAWS`.
     reading : str
         Switching reading (``dsmc`` only).
     gains : dict of casadi.SX
@@ -581,13 +576,13 @@ def build_functions(
         kernel of a protection left out has neither its input nor its code (the simulation
         kernels keep every protection input: the API passes the 'off' value).
     folded : sequence of str
-        Rows of :data:`~derive.model.chain.PARAM_LAYOUT` (with a default) whose entries are
+        Rows of :data:`~derive.model.params.PARAM_LAYOUT` (with a default) whose entries are
         constants in every kernel (:func:`~derive.codegen.plant.foldable_rows`): the inputs
         ``p`` and ``pa`` then hold only the other rows' entries, in layout order, and CasADi
         folds the terms that vanish.
     friction : {"reference", "measured"}
         The velocity the controller's friction compensation is computed from
-        (:data:`~derive.model.chain.FRICTION_MODES`): the reference velocity q_d' (fed
+        (:data:`~derive.model.joint_terms.FRICTION_MODES`): the reference velocity q_d' (fed
         forward) or the measured qd.
 
     Returns

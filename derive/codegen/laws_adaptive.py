@@ -30,9 +30,11 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-from ..model.chain import FRICTION_WIDTH, PlanarChain, RobotSpec
+from ..model.chain import PlanarChain
 from ..model.dynamics import DynamicsModel
+from ..model.joint_terms import FRICTION_WIDTH
 from ..model.regressor import PHYS_PER_JOINT
+from ..model.spec import RobotSpec
 from .controller import FunctionSpec
 from .plant import expand_params, kept_count
 from .regressor import GEOMETRY, _fields, regressor_entries

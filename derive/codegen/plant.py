@@ -21,7 +21,7 @@ articulated inertia :math:`D_i` of the forward dynamics), and the torque the joi
 overcome gains the friction :math:`f_v\dot q + f_c\,\sigma(\dot q)`
 (:func:`joint_friction`): :math:`\sigma = \mathrm{sgn}` for the plant (forward dynamics,
 ``smcN_inverse_dynamics``), :math:`\tanh(\dot q / w)` with
-:data:`~derive.model.chain.FRICTION_WIDTH` for a controller's compensation.
+:data:`~derive.model.joint_terms.FRICTION_WIDTH` for a controller's compensation.
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-from ..model.chain import PARAM_LAYOUT, PlanarChain, param_count
+from ..model.chain import PlanarChain
 from ..model.dynamics import DynamicsModel
+from ..model.params import PARAM_LAYOUT, param_count
 from .translate import program_to_casadi
 
 __all__ = [
@@ -64,7 +65,7 @@ def _split(x: ca.SX, n: int) -> list[ca.SX]:
 # Folding defaulted terms: the rows of PARAM_LAYOUT with a default that a robot holds everywhere
 # ---------------------------------------------------------------------------------------
 def foldable_rows(*chains: PlanarChain) -> tuple[str, ...]:
-    """The rows of :data:`~derive.model.chain.PARAM_LAYOUT` with a default (not None) whose
+    """The rows of :data:`~derive.model.params.PARAM_LAYOUT` with a default (not None) whose
     values in every one of ``chains`` all equal that default, in layout order.
 
     Such a row's entries can be constants of the generated kernels (:func:`expand_params`):
@@ -100,7 +101,7 @@ def kept_count(n: int, folded: Sequence[str] = ()) -> int:
 
 
 def expand_params(p: ca.SX, n: int, folded: Sequence[str] = ()) -> ca.SX:
-    """The full parameter vector (layout of :data:`~derive.model.chain.PARAM_LAYOUT`) from the
+    """The full parameter vector (layout of :data:`~derive.model.params.PARAM_LAYOUT`) from the
     kept entries ``p`` (the rows not in ``folded``, in layout order), each folded row's entries
     being its default as a constant.
 
@@ -136,7 +137,7 @@ def expand_params(p: ca.SX, n: int, folded: Sequence[str] = ()) -> ca.SX:
 
 
 def layout_slices(p: ca.SX, n: int) -> dict[str, list[ca.SX]]:
-    """The rows of :data:`~derive.model.chain.PARAM_LAYOUT` in the flat vector ``p``: name ->
+    """The rows of :data:`~derive.model.params.PARAM_LAYOUT` in the flat vector ``p``: name ->
     list of its entries (n for a per-joint row, 1 for a scalar)."""
     at: dict[str, list[ca.SX]] = {}
     k = 0
@@ -160,7 +161,7 @@ def joint_friction(qd: ca.SX, p: ca.SX, n: int, width: float = 0.0) -> ca.SX:
         Number of links.
     width : float
         0: sigma = sgn (the plant; sgn(0) = 0); > 0: the smooth sign tanh(qd / width) of a
-        controller's compensation (:data:`~derive.model.chain.FRICTION_WIDTH`).
+        controller's compensation (:data:`~derive.model.joint_terms.FRICTION_WIDTH`).
     """
     at = layout_slices(p, n)
     sig = [ca.sign(qd[j]) if width <= 0.0 else ca.tanh(qd[j] / width) for j in range(n)]
@@ -297,7 +298,7 @@ class PlanarLink:
 
 def planar_links(p: ca.SX, n: int) -> tuple[list[PlanarLink], tuple[Any, Any]]:
     """The links and the gravity vector of the flat parameter vector ``p`` (the one mapping
-    from :data:`~derive.model.chain.PARAM_LAYOUT` to the planar quantities of
+    from :data:`~derive.model.params.PARAM_LAYOUT` to the planar quantities of
     :func:`forward_dynamics`).
 
     Parameters

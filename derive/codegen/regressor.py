@@ -4,7 +4,7 @@ r"""The joint-torque regressor as a CasADi Function, for the C API's ``smcN_regr
 :mod:`derive.model.regressor` (per joint, joint-major, :data:`~derive.model.regressor.PHYS_PER_JOINT`:
 ``m, h = m lc, hy = m lcy, Ibar = I + m (lc^2 + lcy^2), fv, fc, ia``) and the chain's geometry
 and gravity (``l, offset, sense, g, gx``, picked by name from the flat parameter vector ``p`` of
-:data:`~derive.model.chain.PARAM_LAYOUT`; its mass rows are not read) as inputs.
+:data:`~derive.model.params.PARAM_LAYOUT`; its mass rows are not read) as inputs.
 
 Built from the structure of the O(n) inverse dynamics of :mod:`derive.model.dynamics`, not by
 differentiating a dense expression.  With the absolute angles, rates and accelerations
@@ -37,8 +37,8 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-from ..model.chain import PARAM_LAYOUT
 from ..model.dynamics import DynamicsModel
+from ..model.params import PARAM_LAYOUT
 from ..model.regressor import PHYS_PER_JOINT
 from .controller import FunctionSpec
 from .plant import expand_params, kept_count

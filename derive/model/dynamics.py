@@ -76,7 +76,8 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-from .chain import PARAM_LAYOUT, PlanarChain
+from .chain import PlanarChain
+from .params import PARAM_LAYOUT
 
 #: a float array (the numerical model's vectors and matrices)
 FloatArray = NDArray[np.float64]
@@ -138,7 +139,7 @@ class DynamicsModel:
     l, m, lc, I, lcy, offset, sense : tuple of sympy.Symbol
         Link parameters (``derive.model.chain``); ``g``, ``gx`` are gravity along -y and +x.
     fv, fc, armature : tuple of sympy.Symbol
-        The joint terms (``derive.model.chain.JOINT_TERMS``): they are in :attr:`params` but not in
+        The joint terms (``derive.model.joint_terms.JOINT_TERMS``): they are in :attr:`params` but not in
         the rigid H, M, G; the CasADi plant (``derive.codegen.plant``) and :class:`NumericModel`
         add ``armature`` to H's diagonal and the friction to the torque.
     H, M : sympy.ImmutableMatrix
@@ -171,7 +172,7 @@ class DynamicsModel:
 
     @property
     def params(self) -> tuple[sp.Symbol, ...]:
-        """Parameter symbols in the flat layout of :data:`derive.model.chain.PARAM_LAYOUT`
+        """Parameter symbols in the flat layout of :data:`derive.model.params.PARAM_LAYOUT`
         (``[l, m, lc, I, g, gx, lcy, offset, sense, fv, fc, armature]``, see PlanarChain.as_vector)."""
         out: tuple[sp.Symbol, ...] = ()
         for name, per_joint, *_ in PARAM_LAYOUT:

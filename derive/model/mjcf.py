@@ -49,7 +49,10 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .chain import ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
+from .chain import PlanarChain
+from .robotfile import dump_robot
+from .spec import ControllerSpec, RobotSpec
+from .validate import RobotError, check_name
 
 #: a float array (annotations)
 FloatArray = NDArray[np.float64]

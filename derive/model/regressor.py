@@ -15,7 +15,7 @@ regressor.  With these the torque of the chain with friction and armature is lin
 
     tau = H(q) qdd + M(q, qd) qd + G(q) + ia * qdd + fv * qd + fc * sign(qd) = Y(q, qd, qdd) theta
 
-A payload rigidly fixed to the last link (``derive.model.chain``) adds its own mass, first
+A payload rigidly fixed to the last link (``derive.model.payload``) adds its own mass, first
 moment and inertia about joint n to the last link's ``m, h, hy, Ibar``: its columns are the
 last link's, and it is identified as part of that link (:func:`regressor` with ``payload=True``
 appends them).

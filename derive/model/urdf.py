@@ -61,8 +61,11 @@ from typing import Any, Iterator, Sequence, cast, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from .chain import NAME_RULE, ControllerSpec, PlanarChain, RobotError, RobotSpec, check_name, dump_robot
+from .chain import PlanarChain
+from .robotfile import dump_robot
 from .safeio import InputError, parse_xml, read_bytes_limited, shown_path
+from .spec import ControllerSpec, RobotSpec
+from .validate import NAME_RULE, RobotError, check_name
 
 #: a float array (annotations)
 FloatArray = NDArray[np.float64]

@@ -33,8 +33,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.chain import FRICTION_WIDTH, PlanarChain
+from ..model.chain import PlanarChain
 from ..model.dynamics import derive_dynamics
+from ..model.joint_terms import FRICTION_WIDTH
 from ..model.regressor import base_map, base_names, composite_regressor, phys_vector
 from .reference import Case
 

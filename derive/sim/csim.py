@@ -23,7 +23,8 @@ import numpy as np
 
 from ..atomic import exclusive
 from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
-from ..model.chain import FRICTION_COMPENSATION, PlanarChain
+from ..model.chain import PlanarChain
+from ..model.joint_terms import FRICTION_COMPENSATION
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
 

@@ -37,8 +37,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import FRICTION_COMPENSATION, RobotError, RobotSpec
+from ..model.joint_terms import FRICTION_COMPENSATION
 from ..model.mjcf import MjcfError, arm_joints, chain_spec, load_plant, require_mujoco
+from ..model.spec import RobotSpec
+from ..model.validate import RobotError
 from .reference import Case, SimResult
 from .sampled_loop import loop_settings, run_loop
 from .sensors import SensorModel

@@ -2,8 +2,8 @@ r"""Independent closed-loop reference simulation of the paper's controller, in n
 
 This module is what the CasADi path (``derive.codegen.controller``, ``derive.codegen.plant``) and the
 generated C are checked against, so it deliberately shares nothing with them: it uses only
-``derive.model.chain`` (numbers) and ``derive.model.dynamics`` (the sympy model's numeric callables
-H(q), M(q, qd), G(q)), and never imports casadi.
+the robot description of ``derive.model`` (numbers) and ``derive.model.dynamics`` (the sympy
+model's numeric callables H(q), M(q, qd), G(q)), and never imports casadi.
 
 The closed loop
 ---------------
@@ -56,7 +56,7 @@ its right-hand side, and the controller adds its nominal model's compensation
 ``fv0 v + fc0 tanh(v / friction_width)`` to tau_eq, with ``v`` the reference velocity q_d'
 (``friction="reference"``, the default: fed forward, so that it is already there at rest and
 at a reversal) or the measured qd (``friction="measured"``) -- a smooth sign of width
-``friction_width`` (default ``derive.model.chain.FRICTION_WIDTH`` = 0.01 rad/s, the width the
+``friction_width`` (default ``derive.model.joint_terms.FRICTION_WIDTH`` = 0.01 rad/s, the width the
 generated C uses too), so that the compensation does not chatter at rest.
 
 Sliding variable (eq. 8), from the plant's acceleration -- never from the nominal model's
@@ -95,22 +95,17 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..model.chain import (
-    CONTROL_LAWS,
-    FRICTION_COMPENSATION,
-    FRICTION_MODES,
-    FRICTION_WIDTH,
-    SWITCHING_READINGS,
-    PlanarChain,
-)
+from ..model.chain import PlanarChain
 from ..model.dynamics import derive_dynamics
+from ..model.joint_terms import FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH
+from ..model.spec import CONTROL_LAWS, SWITCHING_READINGS
 
 __all__ = ["Case", "SimResult", "simulate", "SWITCHING", "LAWS", "csv_header", "reference_header"]
 
-#: The switching readings, default first (``derive.model.chain.SWITCHING_READINGS``).
+#: The switching readings, default first (``derive.model.spec.SWITCHING_READINGS``).
 SWITCHING = SWITCHING_READINGS
 
-#: Control laws the reference simulates (``derive.model.chain.CONTROL_LAWS``): the paper's dynamic
+#: Control laws the reference simulates (``derive.model.spec.CONTROL_LAWS``): the paper's dynamic
 #: sliding mode, the conventional sliding mode with sgn / sat / tanh, and computed torque.
 LAWS = CONTROL_LAWS
 

@@ -26,8 +26,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..model.chain import FRICTION_COMPENSATION, FRICTION_WIDTH, PlanarChain
+from ..model.chain import PlanarChain
 from ..model.dynamics import derive_dynamics
+from ..model.joint_terms import FRICTION_COMPENSATION, FRICTION_WIDTH
 
 __all__ = ["Rk4Plant", "NumpyStep", "run_loop", "simulate_sampled", "LoopError"]
 

@@ -44,7 +44,7 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
-from ..model.chain import RobotError
+from ..model.validate import RobotError
 
 __all__ = ["SensorModel", "SensorError", "Estimator", "Measurement", "SENSOR_KINDS", "SIGNALS"]
 

@@ -46,7 +46,8 @@ import numpy as np
 
 from ..codegen.clib import SmcError, load_library
 from ..codegen.emit import GenerateConfig, generate, input_hash
-from ..model.chain import ControllerSpec, PlanarChain, RobotSpec
+from ..model.chain import PlanarChain
+from ..model.spec import ControllerSpec, RobotSpec
 from ..resources import cache_dir
 from ..sim.adaptive import default_bounds, rigid_base
 from ..sim.reference import Case

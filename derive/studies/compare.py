@@ -19,7 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..atomic import atomic_dir
-from ..model.chain import RobotSpec
+from ..model.spec import RobotSpec
 from ..sim.csim import simulate_c
 from ..sim.metrics import case_metrics, hf_power_share, total_variation_per_second
 from ..sim.reference import Case, SimResult

@@ -26,8 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.chain import PlanarChain, RobotSpec
+from ..model.chain import PlanarChain
 from ..model.dynamics import derive_dynamics
+from ..model.spec import RobotSpec
 from ..sim.reference import Case
 
 __all__ = [

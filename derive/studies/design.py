@@ -68,8 +68,11 @@ import casadi as ca
 import numpy as np
 
 from ..codegen.plant import inverse_dynamics, mass_matrix
-from ..model.chain import FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH, PlanarChain, RobotError, param_count
+from ..model.chain import PlanarChain
 from ..model.dynamics import derive_dynamics
+from ..model.joint_terms import FRICTION_COMPENSATION, FRICTION_MODES, FRICTION_WIDTH
+from ..model.params import param_count
+from ..model.validate import RobotError
 from .sliding import ideal_error, ideal_error_scalar
 
 __all__ = [

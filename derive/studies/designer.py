@@ -23,8 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model.chain import RobotSpec, derived_name
 from ..model.dynamics import derive_dynamics
+from ..model.spec import RobotSpec
+from ..model.validate import derived_name
 from .defaults import describe_case, robot_case
 from .design import TERMS, UncertaintyBox, alpha_for_settling, condition_bound, settling_time_ideal, sliding_trajectory
 

@@ -49,7 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model import regressor as rg
-from ..model.chain import PlanarChain, RobotError
+from ..model.chain import PlanarChain
+from ..model.validate import RobotError
 
 __all__ = [
     "LogError",

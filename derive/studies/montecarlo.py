@@ -34,7 +34,11 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_dir
-from ..model.chain import PARAM_LAYOUT, PlanarChain, RobotSpec, derived_name, dump_robot
+from ..model.chain import PlanarChain
+from ..model.params import PARAM_LAYOUT
+from ..model.robotfile import dump_robot
+from ..model.spec import RobotSpec
+from ..model.validate import derived_name
 from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, sim_command, sim_program_path
 from ..sim.metrics import PAPER_REQUIREMENTS
 from ..sim.reference import Case

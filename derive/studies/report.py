@@ -22,7 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import atomic_dir
-from ..model.chain import SWITCHING_READINGS, RobotSpec
+from ..model.spec import SWITCHING_READINGS, RobotSpec
 from ..sim.metrics import PAPER_REQUIREMENTS, band_percent_of_initial, case_metrics, settling_time
 from ..sim.reference import Case, SimResult
 from .figures import pyplot, save_png

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_dir
-from ..model.chain import RobotSpec
+from ..model.spec import RobotSpec
 from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, sim_command, simulate_c
 from ..sim.metrics import case_metrics
 from ..sim.reference import Case, SimResult
