@@ -117,7 +117,7 @@ class GenerateConfig:
         (``smcN_estimate``; none: no estimator API).
     fold : bool
         Fold defaulted terms (``smcgen generate`` without ``--no-fold``): every row of
-        :data:`~derive.model.params.PARAM_LAYOUT` with a default that the robot's nominal and
+        :data:`~derive.model.chain.PARAM_LAYOUT` with a default that the robot's nominal and
         actual chains both hold everywhere becomes constants in every kernel
         (:func:`~derive.codegen.plant.foldable_rows`); ``smcN_chain`` keeps the field, and the
         API refuses any other value in it with ``SMC_E_FOLDED``.  False keeps every term a
@@ -229,7 +229,7 @@ def _chain_ctx(c: PlanarChain) -> dict[str, Any]:
 
 def struct_param_count(n: int) -> int:
     """How many entries of the parameter layout the C chain struct carries: all of
-    :data:`~derive.model.params.PARAM_LAYOUT` (the general planar link included, folded rows
+    :data:`~derive.model.chain.PARAM_LAYOUT` (the general planar link included, folded rows
     too: the struct is the same for every library of n links)."""
     return param_count(n)
 
@@ -301,7 +301,7 @@ _RULE = {"pos": "> 0", "nonneg": ">= 0", "finite": "finite", "sign": "+1 or -1"}
 
 
 def _chain_fields(n: int, PU: str, folded: Sequence[str] = ()) -> list[dict[str, Any]]:
-    """``smcN_chain``'s fields, from :data:`~derive.model.params.PARAM_LAYOUT`: declaration, offset
+    """``smcN_chain``'s fields, from :data:`~derive.model.chain.PARAM_LAYOUT`: declaration, offset
     in the kernels' flat vector ``p`` (None for a row ``folded`` into constants, which has no
     entry there), its default as a C literal, its validation rule and documentation."""
     out: list[dict[str, Any]] = []
