@@ -357,3 +357,95 @@ def test_names_outside_the_rule_are_refused(name):
     with pytest.raises(RobotError, match=r"'name' must be 1 to 64 ASCII characters") as info:
         dataclasses.replace(RobotSpec.paper(), name=name)
     assert "\n" not in str(info.value) and "\r" not in str(info.value)
+
+
+# --- one table per fact: the records, the reader, the writer and the docs read the same tables ----
+def test_records_are_the_tables():
+    """PlanarChain's fields are PARAM_LAYOUT's rows (in the constructor's order, older than the
+    table's); ControllerSpec's fields are
+    CONTROLLER_KEYS' rows, each once; a payload key's rule and band name a rule and a row."""
+    from derive.model.params import PARAM_LAYOUT, PARAM_RULES
+    from derive.model.payload import PAYLOAD_KEYS
+    from derive.model.spec import CONTROLLER_KEYS
+
+    fields = [f.name for f in dataclasses.fields(PlanarChain)]
+    assert len(fields) == len(PARAM_LAYOUT) and set(fields) == {r[0] for r in PARAM_LAYOUT}
+    names = [r[0] for r in CONTROLLER_KEYS]
+    assert len(names) == len(set(names)) and set(names) == {f.name for f in dataclasses.fields(ControllerSpec)}
+    assert all(rule in PARAM_RULES and band in {r[0] for r in PARAM_LAYOUT} for *_r, rule, band in PAYLOAD_KEYS)
+    assert all(rule in PARAM_RULES for *_r, rule, _default in PARAM_LAYOUT)
+
+
+def _unknown_key_message(tmp_path: Path, table: str | None) -> str:
+    """The message for a key ``bogus`` at the top level (None), in [nominal] or in [controller]."""
+    text = {
+        None: "bogus = 1\n" + NOMINAL,
+        "nominal": NOMINAL.replace("[nominal]\n", "[nominal]\nbogus = 1\n"),
+        "controller": NOMINAL + "\n[controller]\nbogus = 1\n",
+    }[table]
+    with pytest.raises(RobotError) as info:
+        load_robot(_write(tmp_path, text))
+    return str(info.value)
+
+
+def test_reader_lists_the_tables_keys(tmp_path):
+    """An unknown key's message lists exactly the keys of the table the reader takes them from,
+    and a file with every one of them is read."""
+    from derive.model.params import PARAM_LAYOUT
+    from derive.model.robotfile import TOP_LEVEL_KEYS
+    from derive.model.spec import CONTROLLER_KEYS
+
+    def expected(msg: str) -> list[str]:
+        return re.search(r"\(expected ([^)]*)\)$", msg).group(1).split(", ")
+
+    assert expected(_unknown_key_message(tmp_path, "nominal")) == [r[0] for r in PARAM_LAYOUT] + ["payload"]
+    assert expected(_unknown_key_message(tmp_path, "controller")) == sorted(r[0] for r in CONTROLLER_KEYS)
+    assert expected(_unknown_key_message(tmp_path, None)) == [f"[{k}]" if t else k for k, t in TOP_LEVEL_KEYS]
+
+
+def test_every_controller_key_round_trips(tmp_path):
+    """A controller with every key of CONTROLLER_KEYS away from its default is written in the
+    table's order, each key once, and reads back equal; the default one writes only the keys the
+    table writes always."""
+    from derive.model.spec import CONTROLLER_KEYS
+
+    full = ControllerSpec(
+        alpha=(1.5, 2.5),
+        W=(0.5, 0.25),
+        switching="step3",
+        law="sta",
+        tau_max=(9.0, 8.0),
+        c=(3.0, 4.0),
+        phi=(0.1, 0.2),
+        z_max=(5.0, 6.0),
+        freeze_on_saturation=True,
+        k1=(1.25, 1.5),
+        k3=(0.5, 0.0),
+        adaptive_k=(7.0, 8.0),
+        adaptive_gamma=(1.0, 2.0, 3.0),
+        theta_lo=(0.1, 0.2, 0.3),
+        theta_hi=(1.1, 1.2, 1.3),
+        friction_compensation="measured",
+    )
+    spec = dataclasses.replace(RobotSpec.paper(), controller=full)
+    text = dump_robot(spec)
+    ctl_lines = text.split("[controller]\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    assert [line.split(" = ")[0] for line in ctl_lines] == [r[0] for r in CONTROLLER_KEYS]
+    assert load_robot(_write(tmp_path, text)) == spec
+    plain = dump_robot(RobotSpec.paper()).split("[controller]\n", 1)[1].splitlines()
+    assert [line.split(" = ")[0] for line in plain] == [r[0] for r in CONTROLLER_KEYS if r[1]]
+
+
+def test_controller_key_docs_name_every_choice():
+    """The meanings of switching, law and friction_compensation (docs/robot-files.md is made from
+    them) name every reading, law and compensation mode the validation accepts."""
+    from derive.model.joint_terms import FRICTION_MODES
+    from derive.model.spec import CONTROLLER_KEYS, ROBOT_LAWS, SWITCHING_READINGS
+
+    meaning = {r[0]: r[3] for r in CONTROLLER_KEYS}
+    for key, choices in (
+        ("switching", SWITCHING_READINGS),
+        ("law", ROBOT_LAWS),
+        ("friction_compensation", FRICTION_MODES),
+    ):
+        assert all(f"`{c}`" in meaning[key] for c in choices), key

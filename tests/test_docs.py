@@ -114,3 +114,19 @@ def test_runtime_c_holds_only_what_ships():
     csim = (REPO / "derive" / "sim" / "csim.py").read_text(encoding="utf-8")
     assert '"smc_runtime.h", "smc_runtime.c"' in emit
     assert '"smc_sim.c"' in csim and '"smc_n.h"' in csim
+
+
+def test_robot_file_key_tables_are_made_from_the_code():
+    """docs/robot-files.md's key tables are those tools/docs/robot_keys.py renders from
+    PARAM_LAYOUT, PAYLOAD_KEYS and CONTROLLER_KEYS: a key added, renamed or re-ranged in the
+    code fails here until the docs are rewritten (``python tools/docs/robot_keys.py --write``)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("robot_keys", REPO / "tools" / "docs" / "robot_keys.py")
+    assert spec is not None and spec.loader is not None
+    rk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rk)
+    found = rk.blocks((REPO / "docs" / "robot-files.md").read_text(encoding="utf-8"))
+    assert sorted(found) == sorted(rk.TABLES)
+    for name, make in rk.TABLES.items():
+        assert found[name] == make(), f"docs/robot-files.md's key table {name!r} differs from the code's"

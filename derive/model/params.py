@@ -3,7 +3,7 @@
 :data:`PARAM_LAYOUT` is the one source of the chain's fields.  ``PlanarChain`` (its fields,
 ``as_vector``, the keys of a robot file's ``[nominal]`` / ``[actual]`` table, which are
 required and which default), the CasADi kernels' ``p`` / ``pa`` inputs, the C struct
-``smcN_chain`` and the docs' key tables (docs/robot-files.md, tools/robot_keys.py) all read it.
+``smcN_chain`` and the docs' key tables (docs/robot-files.md, tools/docs/robot_keys.py) all read it.
 This module imports nothing of the package.
 """
 

@@ -23,12 +23,14 @@ if TYPE_CHECKING:
 __all__ = ["PAYLOAD_KEYS", "compose_payload"]
 
 #: Keys of a chain table's optional ``payload`` sub-table (``[nominal.payload]``,
-#: ``[actual.payload]``): name, unit, meaning.  All default to 0 (no payload).
+#: ``[actual.payload]``): name, unit, meaning, the rule a valid value obeys (a key of
+#: ``derive.model.params.PARAM_RULES``) and the chain field whose magnitude band it shares
+#: (``derive.model.validate.check_band``).  All default to 0 (no payload).
 PAYLOAD_KEYS = (
-    ("mass", "kg", "payload mass"),
-    ("x", "m", "payload centre of mass from joint n, along the last link"),
-    ("y", "m", "payload centre of mass across the last link (+90 degrees from it)"),
-    ("I", "kg m^2", "payload inertia about its own centre of mass (axis normal to the plane)"),
+    ("mass", "kg", "payload mass", "nonneg", "m"),
+    ("x", "m", "payload centre of mass from joint n, along the last link", "finite", "lc"),
+    ("y", "m", "payload centre of mass across the last link (+90 degrees from it)", "finite", "lc"),
+    ("I", "kg m^2", "payload inertia about its own centre of mass (axis normal to the plane)", "nonneg", "I"),
 )
 
 
@@ -74,10 +76,10 @@ def compose_payload(chain: "PlanarChain", payload: Mapping[str, Any], where: str
         ):
             raise RobotError(f"{where}[payload] 'payload.{k}' must be a finite number, got {x!r}")
         v[k] = float(x)
-    for k in ("mass", "I"):
-        if v[k] < 0:
+    for k, _unit, _meaning, rule, _band in PAYLOAD_KEYS:
+        if rule == "nonneg" and v[k] < 0:
             raise RobotError(f"{where}[payload] 'payload.{k}' must be >= 0, got {v[k]!r}")
-    for k, kind in (("mass", "m"), ("x", "lc"), ("y", "lc"), ("I", "I")):
+    for k, *_r, kind in PAYLOAD_KEYS:
         try:
             check_band(f"payload.{k}", (v[k],), kind)
         except RobotError as exc:
