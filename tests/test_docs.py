@@ -130,3 +130,16 @@ def test_robot_file_key_tables_are_made_from_the_code():
     assert sorted(found) == sorted(rk.TABLES)
     for name, make in rk.TABLES.items():
         assert found[name] == make(), f"docs/robot-files.md's key table {name!r} differs from the code's"
+
+
+def test_case_table_names_the_readers_keys():
+    """docs/robot-files.md's [case] table has a row for each key validate_case takes, "per joint"
+    exactly for its per-joint keys."""
+    from derive.model.validate import CASE_SCALARS, CASE_VECTORS
+
+    text = (REPO / "docs" / "robot-files.md").read_text(encoding="utf-8")
+    section = text[text.index("## `[case]`") :]
+    section = section[: section.index("\n## ")]
+    rows = dict(re.findall(r"^\| `(\w+)` \| ([^|]*) \|", section, re.M))
+    assert sorted(rows) == sorted(CASE_VECTORS + CASE_SCALARS)
+    assert {k for k, kind in rows.items() if kind.startswith("per joint")} == set(CASE_VECTORS)

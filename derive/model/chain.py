@@ -217,18 +217,14 @@ class PlanarChain:
         return cls(**d)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain dict suitable for TOML output; the general-link keys and the joint terms only
-        where they differ from the paper's rigid link (so a paper-style chain gives the same dict
-        as before them)."""
-        d: dict[str, Any] = {"l": list(self.l), "m": list(self.m), "lc": list(self.lc), "I": list(self.I), "g": self.g}
-        if self.gx != 0.0:
-            d["gx"] = self.gx
-        for name, default in _GENERAL_FIELDS:
-            if any(v != default for v in getattr(self, name)):
-                d[name] = list(getattr(self, name))
-        for k in JOINT_TERM_NAMES:  # only when used: files of the rigid model stay as they were
-            if any(getattr(self, k)):
-                d[k] = list(getattr(self, k))
+        """Plain dict suitable for TOML output, in the order of :data:`PARAM_LAYOUT`: the
+        required rows always, a row with a default (the general link, the joint terms) only where
+        some entry differs from it (so a paper-style chain gives the same dict as before them)."""
+        d: dict[str, Any] = {}
+        for name, per_joint, *_r, default in PARAM_LAYOUT:
+            v = getattr(self, name)
+            if default is None or any(x != default for x in (v if per_joint else (v,))):
+                d[name] = list(v) if per_joint else v
         return d
 
     @classmethod

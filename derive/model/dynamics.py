@@ -552,7 +552,7 @@ class NumericModel:
         self._p: FloatArray = np.asarray(chain.as_vector(), dtype=float)
         fH, fM, fG, fHMG = _lambdified(model)
         self._fH, self._fM, self._fG, self._fHMG = fH, fM, fG, fHMG
-        # joint terms (chain.JOINT_TERMS): armature on H's diagonal, friction in friction()
+        # joint terms (joint_terms.JOINT_TERMS): armature on H's diagonal, friction in friction()
         self._arm: FloatArray = np.diag(np.asarray(chain.armature, float))
         self._fv: FloatArray = np.asarray(chain.fv, float)
         self._fc: FloatArray = np.asarray(chain.fc, float)
