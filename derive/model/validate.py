@@ -45,6 +45,11 @@ class RobotError(ValueError):
     """A robot description (arguments or file) that cannot be used; the message says why."""
 
 
+class RobotWarning(UserWarning):
+    """A robot description that is usable but unusual (e.g. a centre of mass beyond the link);
+    from a robot file the message starts with ``FILE:LINE: [table]`` like a :class:`RobotError`."""
+
+
 # --- what input may be (docs/trust.md) ------------------------------------------------------
 #: A robot's ``name`` lands in C comments, Markdown, Make/CMake comments and TOML: it must match
 #: this pattern (whole string), which no context can misread.
@@ -151,11 +156,6 @@ def check_usable(chain: "PlanarChain", precision: str = "double", where: str = "
                 "rounding can make it lose positive definiteness (masses, inertias or lengths out "
                 "of proportion)"
             )
-
-
-class RobotWarning(UserWarning):
-    """A robot description that is usable but unusual (e.g. a centre of mass beyond the link);
-    from a robot file the message starts with ``FILE:LINE: [table]`` like a :class:`RobotError`."""
 
 
 def as_floats(name: str, values: Any) -> tuple[float, ...]:
