@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 import numpy as np
 
 from .joint_terms import JOINT_TERM_NAMES
-from .params import PARAM_LAYOUT, defaulted_rows, param_count, required_rows
+from .params import PARAM_LAYOUT, PARAM_RULES, defaulted_rows, param_count, required_rows
 from .payload import compose_payload
 from .validate import RobotError, RobotWarning, as_floats, check_band
 
@@ -53,6 +53,21 @@ _GENERAL_FIELDS = tuple((name, default) for name, pj, default in defaulted_rows(
 _KEYS = tuple(name for name, *_ in PARAM_LAYOUT) + ("payload",)
 #: The scalar fields (gravity ``g`` and ``gx``).
 _SCALARS = tuple(name for name, per_joint, *_ in PARAM_LAYOUT if not per_joint)
+#: Each row's rule (a key of PARAM_RULES).
+_RULE = {name: rule for name, _pj, _u, _m, rule, _d in PARAM_LAYOUT}
+#: The per-link rows other than the joint terms whose rule bounds the sign (``l``, ``m``: > 0;
+#: ``I``: >= 0), checked link by link in layout order.
+_SIGNED = tuple(
+    (name, rule)
+    for name, per_joint, _u, _m, rule, _d in PARAM_LAYOUT
+    if per_joint and rule in ("pos", "nonneg") and name not in JOINT_TERM_NAMES
+)
+
+
+def _check_rule(name: str, k: int, x: float, rule: str) -> None:
+    """Raise ``'NAME[k+1]' must be <rule>, got X`` if the finite ``x`` breaks a sign rule."""
+    if (rule == "pos" and x <= 0) or (rule == "nonneg" and x < 0):
+        raise RobotError(f"'{name}[{k + 1}]' must be {PARAM_RULES[rule]}, got {x!r}")
 
 
 @dataclass(frozen=True)
@@ -149,12 +164,8 @@ class PlanarChain:
             if self.sense[k] not in (1.0, -1.0):
                 raise RobotError(f"'sense[{k + 1}]' must be 1 or -1, got {self.sense[k]!r}")
         for k in range(n):
-            if self.l[k] <= 0:
-                raise RobotError(f"'l[{k + 1}]' must be > 0, got {self.l[k]!r}")
-            if self.m[k] <= 0:
-                raise RobotError(f"'m[{k + 1}]' must be > 0, got {self.m[k]!r}")
-            if self.I[k] < 0:
-                raise RobotError(f"'I[{k + 1}]' must be >= 0, got {self.I[k]!r}")
+            for name, rule in _SIGNED:
+                _check_rule(name, k, getattr(self, name)[k], rule)
             if not 0.0 <= self.lc[k] <= self.l[k] and self.lcy[k] == 0.0:
                 warnings.warn(
                     f"lc[{k + 1}] = {self.lc[k]!r} lies outside [0, l[{k + 1}]] = [0, {self.l[k]!r}]"
@@ -172,8 +183,7 @@ class PlanarChain:
             if len(vals) != n:
                 raise RobotError(f"'{name}' has {len(vals)} entries but 'l' has {n}; all link arrays need length n")
             for k, x in enumerate(vals):
-                if x < 0:
-                    raise RobotError(f"'{name}[{k + 1}]' must be >= 0, got {x!r}")
+                _check_rule(name, k, x, _RULE[name])
             check_band(name, vals)
             object.__setattr__(self, name, tuple(vals))
 

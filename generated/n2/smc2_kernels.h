@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 9104bc0f923516b406bbcb1c9fb9691c1a3a8aa4a63b0a496bbe21db48f4c706 */
+ * inputs sha256: 57c90365228b0919d9b8b6e3808391e81eeccea3dfec34c616e960dec5be6311 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
