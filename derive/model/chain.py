@@ -263,10 +263,9 @@ class PlanarChain:
         armature (:data:`~derive.model.joint_terms.JOINT_TERMS`) and an optional ``payload`` table
         (:data:`~derive.model.payload.PAYLOAD_KEYS`), composed into the last link by
         :func:`~derive.model.payload.compose_payload`."""
-        keys = _KEYS
-        unknown = sorted(set(data) - set(keys))
+        unknown = sorted(set(data) - set(_KEYS))
         if unknown:
-            raise RobotError(f"{where}unknown key {unknown[0]!r} (expected {', '.join(keys)})")
+            raise RobotError(f"{where}unknown key {unknown[0]!r} (expected {', '.join(_KEYS)})")
         missing = [k for k in _FIELDS if k not in data]
         if missing:
             raise RobotError(f"{where}missing key '{missing[0]}'")

@@ -81,7 +81,9 @@ def load_robot(path: str | Path) -> RobotSpec:
 
     The file has a ``[nominal]`` table (the controller's model), an optional ``[actual]``
     table (the simulated plant; defaults to the nominal one) and an optional ``[controller]``
-    table (``alpha``, ``W``, ``switching``, ``law``, ``tau_max``; defaults to the paper's).
+    table (the keys of :data:`~derive.model.spec.CONTROLLER_KEYS`; alpha and W default to the
+    paper's for n = 2, else 2.0 and 1.0 per joint), besides the optional ``[case]``, ``[limits]``,
+    ``[sensors]``, ``name`` and ``joints`` (:data:`TOP_LEVEL_KEYS`).
 
     Raises
     ------

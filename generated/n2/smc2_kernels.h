@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 57c90365228b0919d9b8b6e3808391e81eeccea3dfec34c616e960dec5be6311 */
+ * inputs sha256: 51846222d4c7d85c90ac5989e3409744e8fba869a0f3db0d9f3d8dd6450103df */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
