@@ -331,10 +331,27 @@ def rounded(x, precision: str) -> np.ndarray:
 HEAVY_MARKS = ("slow", "fuzz", "cross", "mujoco")
 
 
+def _process_cache_group(item) -> str | None:
+    """The worker group of a test whose module caches builds in the process (a module-level
+    ``PROCESS_CACHE``): ``True`` keeps all its tests on one worker; a parameter name (``"n"``)
+    keeps together the tests with the same value of it (the cache is keyed by it), so that the
+    build is made by one worker only, yet different n may run on different workers."""
+    key = getattr(getattr(item, "module", None), "PROCESS_CACHE", None)
+    if key is None:
+        return None
+    name = item.nodeid.split("::", 1)[0]
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    if isinstance(key, str) and key in params:
+        return f"{name}[{key}={params[key]}]"
+    return name
+
+
 def pytest_collection_modifyitems(config, items):
     """Keep on one worker the tests of a module that share a module- or class-scoped fixture
     (a build, a report, a study: made once per worker that runs them), and let every other test
     go to whichever worker is free, so that no worker is left with one long file at the end.
+    A module whose builds are cached in the process says so (``PROCESS_CACHE``, see
+    :func:`_process_cache_group`): its tests are kept together the same way.
 
     The modules that hold a test marked slow, fuzz, cross or mujoco run first (in collection
     order otherwise): the long pieces are handed out while the short ones can still fill the
@@ -342,6 +359,10 @@ def pytest_collection_modifyitems(config, items):
     heavy = {item.nodeid.split("::", 1)[0] for item in items if any(item.get_closest_marker(m) for m in HEAVY_MARKS)}
     items.sort(key=lambda item: item.nodeid.split("::", 1)[0] not in heavy)  # stable: collection order kept
     for item in items:
+        group = _process_cache_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+            continue
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
             continue

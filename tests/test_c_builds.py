@@ -103,6 +103,8 @@ def combos(n):
 
 
 _BUILDS: dict = {}
+#: the compilations above and below are cached per process: the module runs on one worker
+PROCESS_CACHE = True
 
 
 def builds(smc, n: int) -> dict:
@@ -131,13 +133,41 @@ def _assert_clean(proc, what):
 @pytest.mark.parametrize("mode,precision", list(combos(0)), ids=[f"{m}-{p}" for m, p in combos(0)])
 @pytest.mark.parametrize("n", NS)
 def test_strict_build(smc, n, mode, precision):
-    """Every source compiles with the strict warnings as errors, and says nothing."""
+    """Every source compiles with the strict warnings as errors, and says nothing; the host
+    objects (C, C++ and clang, unoptimised) linked with the example program print what the
+    example built by gcc -O2 prints (for C++ the example's C object calls the C++ library
+    through the header's extern "C"): the numbers depend on neither compiler nor optimisation."""
     b = builds(smc, n)
     files = mode_files(n, mode)
     for src in files:
         proc, obj = b[(mode, precision, src)]
         _assert_clean(proc, f"n={n} {mode} {precision} {src}")
         assert obj.stat().st_size > 0
+    if mode == "arm":  # run on the emulated Cortex-M4F in test_qemu.py
+        return
+    got = _example_output(strict_example(smc, n, mode, precision).stdout)
+    assert got[0].startswith("step: ok") and len(got) == 2, got
+    if n in EXAMPLE_NS:
+        assert got == _example_output(examples(smc)[(n, precision)].stdout)
+    else:
+        assert got == _example_output(strict_example(smc, n, "c", precision).stdout)
+
+
+def strict_example(smc, n: int, mode: str, precision: str):
+    """The example program linked from the strict objects of one mode and run (C++: the
+    library's C++ objects with the C object of example_main.c)."""
+    b = builds(smc, n)
+    objs = [b[(mode, precision, src)][1] for src in lib_files(n)]
+    objs.append(b[("c" if mode == "c++" else mode, precision, "example_main.c")][1])
+    exe = objs[0].parent / f"example-{mode}"
+    link = "g++" if mode == "c++" else ("clang" if mode == "clang" else "gcc")
+    check(run([link, *objs, "-lm", "-o", exe]), f"link {mode} {precision} n={n}")
+    return check(run([exe]), f"example {mode} {precision} n={n}")
+
+
+def _example_output(stdout: str) -> list:
+    """The example program's result lines (make also echoes its commands)."""
+    return [ln for ln in stdout.splitlines() if ln.startswith(("step: ", "after 1 s: q ="))]
 
 
 def test_strict_build_n12_double(smc):

@@ -3,7 +3,6 @@ is ever half-written (a killed `make generate` leaves the previous output intact
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import os
 import shutil
@@ -161,20 +160,13 @@ def _tree_digest(d: Path) -> dict:
     }
 
 
-@functools.lru_cache(maxsize=None)
-def _first_generation(root: Path) -> Path:
-    """``make generate N=3`` once per process, into ``root`` (the killed runs start from copies)."""
-    out = root / "killed-generate-first"
-    first = subprocess.run(["make", "-s", "generate", "N=3", f"OUT={out}"], cwd=ROOT, capture_output=True, text=True)
-    assert first.returncode == 0, first.stderr
-    return out
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("delay", [0.5, 1.5, 3.0])
-def test_killed_make_generate_leaves_previous_output_intact(tmp_path_factory, tmp_path, delay):
+def test_killed_make_generate_leaves_previous_output_intact(smc, tmp_path, delay):
+    """The previous output is the session's generation of n = 3 (what ``make generate N=3``
+    writes: the last step below checks it byte for byte)."""
     out = tmp_path / "gen"
-    shutil.copytree(_first_generation(tmp_path_factory.getbasetemp()), out)
+    shutil.copytree(smc.gen(3), out / "n3")
     before = _tree_digest(out / "n3")
     # the same N with another default law changes every file's hash line: a finished run would differ
     proc = subprocess.Popen(

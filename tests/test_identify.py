@@ -473,6 +473,9 @@ def test_identify_general_link(tmp_path, capsys, g, gx):
 #: The arms of the seed sweep: the general link with both gravity components (the case whose
 #: friction pair scattered most before the estimator's fix) and n = 3 without gravity.
 SWEEP = {"general": ("general", 9.81, 2.0), "three": ("three", 0.0)}
+#: _log() and _sweep_z() cache their simulations and fits per process: the tests of one arm
+#: run on one worker (the others as a group of their own)
+PROCESS_CACHE = "arm"
 SEEDS = (0, 1, 2, 3)
 
 

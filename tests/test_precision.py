@@ -240,6 +240,10 @@ class Analysis:
         )
 
 
+#: analyse() below caches its runs per process: the module runs on one worker
+PROCESS_CACHE = True
+
+
 @functools.lru_cache(maxsize=None)
 def analyse(switching: str, law: str = "dsmc") -> Analysis:
     d = _run(switching, law, "double")

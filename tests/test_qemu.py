@@ -14,7 +14,6 @@ libnewlib-arm-none-eabi and qemu-system-arm).  n = 2 and n = 3 take about 10 s e
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -29,22 +28,17 @@ pytestmark = pytest.mark.cross
 
 NS = (2, 3)
 _CASES: dict = {}
+#: the builds and QEMU runs below are cached per process: the module runs on one worker
+PROCESS_CACHE = True
 
 
-def _case(n: int, tmp_path_factory) -> dict:
-    """Generate n (default robot: the paper's for n = 2), build, run and compare; once per n."""
+def _case(n: int, tmp_path_factory, smc) -> dict:
+    """The session's generation of n (default robot: the paper's for n = 2), built, run and
+    compared; once per n."""
     if n not in _CASES:
         assert not F.missing_tools(), f"missing tools: {F.missing_tools()}"
         base = tmp_path_factory.mktemp(f"qemu-n{n}")
-        gen = subprocess.run(
-            [sys.executable, "-m", "derive.cli", "generate", "--n", str(n), "--out", base / "gen"],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert gen.returncode == 0, gen.stderr
-        gdir = base / "gen" / f"n{n}"
+        gdir = smc.gen(n)
         tb = F.build_target(gdir, n, base / "target")
         target = F.run_qemu(tb.elf)
         host = F.run_host(F.build_host(gdir, n, base / "host", "float"))
@@ -67,8 +61,8 @@ def test_tools_installed():
 
 
 @pytest.mark.parametrize("n", NS)
-def test_firmware_runs_to_completion(n, tmp_path_factory):
-    c = _case(n, tmp_path_factory)
+def test_firmware_runs_to_completion(n, tmp_path_factory, smc):
+    c = _case(n, tmp_path_factory, smc)
     t = c["target"]
     assert t.returncode == 0, f"QEMU exit {t.returncode}\n{t.text[-2000:]}\n{t.errors}"
     assert t.done and not t.errors, t.errors
@@ -78,10 +72,10 @@ def test_firmware_runs_to_completion(n, tmp_path_factory):
 
 
 @pytest.mark.parametrize("n", NS)
-def test_controller_firmware_links_no_simulation_kernels(n, tmp_path_factory):
+def test_controller_firmware_links_no_simulation_kernels(n, tmp_path_factory, smc):
     """A firmware calling only smcN_setup + smcN_step keeps no smcN_k_sim_* (--gc-sections): the
     API selects the step and the sim kernels separately (size_main.c, make size)."""
-    c = _case(n, tmp_path_factory)
+    c = _case(n, tmp_path_factory, smc)
     step = F.link_size_firmware(c["gen"], n, c["build"].lib_objects, c["base"], with_sim=False)
     both = F.link_size_firmware(c["gen"], n, c["build"].lib_objects, c["base"], with_sim=True)
     assert f"smc{n}_k_step_dsmc_lyapunov" in step["kernels"]
@@ -92,8 +86,8 @@ def test_controller_firmware_links_no_simulation_kernels(n, tmp_path_factory):
 
 
 @pytest.mark.parametrize("n", NS)
-def test_torques_match_host_float(n, tmp_path_factory):
-    c = _case(n, tmp_path_factory)["cmp"]
+def test_torques_match_host_float(n, tmp_path_factory, smc):
+    c = _case(n, tmp_path_factory, smc)["cmp"]
     assert c["ok"], F.format_comparison(c)
     # the same, spelled out: the library's arithmetic at identical inputs ...
     for g in ("tau", "step_tau", "q", "qd", "z"):
@@ -109,17 +103,17 @@ def test_torques_match_host_float(n, tmp_path_factory):
         assert e["max_deviation_other"] <= F.BEHAVIOUR * e["scale"], (g, e)
 
 
-def test_paper_case_agrees_to_rounding_almost_everywhere(tmp_path_factory):
+def test_paper_case_agrees_to_rounding_almost_everywhere(tmp_path_factory, smc):
     """n = 2: one sgn(S) crossing at t = 2.4 s goes differently (2 rows); the rest is rounding."""
-    c = _case(2, tmp_path_factory)["cmp"]
+    c = _case(2, tmp_path_factory, smc)["cmp"]
     e = c["closed_loop"]["tau"]
     assert e["rows_same_decisions"] >= 90, F.format_comparison(c)
     assert c["final_deviation"]["q"] <= F.ULPS * F.EPS_FLOAT * c["closed_loop"]["q"]["scale"]
 
 
 @pytest.mark.parametrize("n", NS)
-def test_instruction_counts_reported(n, tmp_path_factory):
-    t = _case(n, tmp_path_factory)["target"]
+def test_instruction_counts_reported(n, tmp_path_factory, smc):
+    t = _case(n, tmp_path_factory, smc)["target"]
     assert t.instructions_line.startswith("instructions:") and "not cycles" in t.instructions_line
     assert abs(t.calibration["ticks_per_instruction"] - F.TICKS_PER_INSTRUCTION) < 0.01, t.calibration
     for name in (f"smc{n}_step", f"smc{n}_sim_step"):
@@ -130,8 +124,8 @@ def test_instruction_counts_reported(n, tmp_path_factory):
 
 
 @pytest.mark.parametrize("n", NS)
-def test_stack_measured(n, tmp_path_factory):
-    c = _case(n, tmp_path_factory)
+def test_stack_measured(n, tmp_path_factory, smc):
+    c = _case(n, tmp_path_factory, smc)
     t, tb = c["target"], c["build"]
     static = F.static_stack(tb.ci_files, n)
     frames = F.stack_usage(tb.su_files)
@@ -142,20 +136,20 @@ def test_stack_measured(n, tmp_path_factory):
         assert painted < 64 * 1024
 
 
-def test_library_is_float_clean_without_fma(tmp_path_factory):
+def test_library_is_float_clean_without_fma(tmp_path_factory, smc):
     """-std=c99: no contraction into FMA (which would differ from x86-64); no soft doubles."""
-    tb = _case(2, tmp_path_factory)["build"]
+    tb = _case(2, tmp_path_factory, smc)["build"]
     assert F.fma_instructions(tb.lib_objects) == 0
     assert F.double_helpers(tb.lib_objects) == []
 
 
 @pytest.mark.parametrize("n", NS)
-def test_hand_written_step_agrees_and_is_counted(n, tmp_path_factory):
+def test_hand_written_step_agrees_and_is_counted(n, tmp_path_factory, smc):
     """make target-report puts the hand-written step (hand_ctrl.c: closed form at n = 2, RNEA at
     n = 3) beside smcN_step: the firmware calls it on smcN_step's inputs and z at every loop step
     and probe and reports the deviation, which stays within the target-vs-host bound on the
     target and on the host; its instructions are counted like smcN_step's."""
-    c = _case(n, tmp_path_factory)
+    c = _case(n, tmp_path_factory, smc)
     for run in (c["target"], c["host"]):
         h = F.compare_hand(run)
         assert h["ok"], h["problems"]
@@ -184,9 +178,9 @@ def test_hand_written_check_fails_on_a_wrong_step():
 
 
 @pytest.mark.parametrize("n", NS)
-def test_size_reports_the_hand_written_controller(n, tmp_path_factory):
+def test_size_reports_the_hand_written_controller(n, tmp_path_factory, smc):
     """make size links the hand-written hand_setup + hand_step the same way as the library's."""
-    c = _case(n, tmp_path_factory)
+    c = _case(n, tmp_path_factory, smc)
     h = F.link_size_hand(c["gen"], n, c["base"] / "size-hand")
     assert h["kind"] == ("closed form" if n == 2 else "RNEA")
     assert 0 < h["library"]["text"] < h["elf"]["text"]
@@ -194,14 +188,14 @@ def test_size_reports_the_hand_written_controller(n, tmp_path_factory):
 
 
 @pytest.mark.parametrize("n", NS)
-def test_cost_campaign_covers_every_branch(n, tmp_path_factory):
+def test_cost_campaign_covers_every_branch(n, tmp_path_factory, smc):
     """The firmware's cost campaign (run_costs): every law and reading set up and stepped, the
     torque saturated, z clipped at z_max and frozen while saturated (dynamic sliding mode), the
     error returns checked on the target; instructions per call counted for each, the worst case
     at least the mean, and the refused calls within the worst successful step (a NaN
     measurement runs the step kernel before the step looks for the cause, smcN_step's
     step_error: a refusal costs at most a step)."""
-    t = _case(n, tmp_path_factory)["target"]
+    t = _case(n, tmp_path_factory, smc)["target"]
     assert F.cost_problems(t.costs, t.branches, n) == []
     laws = {"dsmc/lyapunov", "dsmc/paper-literal", "dsmc/step3", "smc-sgn", "smc-sat", "smc-tanh", "ct"}
     assert set(t.branches) == laws
@@ -216,13 +210,13 @@ def test_cost_campaign_covers_every_branch(n, tmp_path_factory):
 
 
 @pytest.mark.parametrize("n", NS)
-def test_estimate_counted_beside_the_step(n, tmp_path_factory):
+def test_estimate_counted_beside_the_step(n, tmp_path_factory, smc):
     """The QEMU run counts smcN_estimate (the default params: the constant model) at every sample
     beside smcN_step, and make size's lines (tools/cortexm/size.py) state step, estimate and
     their ratio from those counts; the estimator's firmware keeps the constant-model kernel."""
     import size as S
 
-    c = _case(n, tmp_path_factory)
+    c = _case(n, tmp_path_factory, smc)
     t = c["target"]
     est, step = t.instructions[f"smc{n}_estimate"], t.instructions[f"smc{n}_step"]
     assert 0 < est["min"] <= est["mean"] <= est["max"] and est["calls"] > 9000, est
