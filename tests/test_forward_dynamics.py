@@ -8,8 +8,10 @@
   it is <= 0 for the singular chains of the C API's tests;
 * the closed-loop RK4 kernel (four calls of one stage Function) equals an RK4 written here
   over the inline right-hand side ``closed_loop_rhs``;
-* n = 30: the library is generated, its kernels and API compiled (gcc -O2, strict warnings,
-  and the kernels once more in float, syntax only), and the kernels ``smc30_k_inverse_dynamics``
+* n = 30: the library (the paper's law and reading, no estimator: the dynamics kernels are
+  those of every library, and the laws' kernels compile strict at n <= 12 in test_c_builds.py)
+  is generated, its kernels and API compiled (gcc -O1, strict warnings, and the kernels once
+  more in float, syntax only), and the kernels ``smc30_k_inverse_dynamics``
   / ``smc30_k_forward_dynamics`` called through their CasADi signature
   ``int f(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)``
   agree with Pinocchio's ``rnea`` / ``aba`` to 1e-9 relative.
@@ -175,7 +177,8 @@ def big_lib(tmp_path_factory):
     builds are checked at the smaller n)."""
     assert N_BIG <= MAX_N
     root = tmp_path_factory.mktemp("n30")
-    gen = generate(GenerateConfig(N_BIG, default_robot(N_BIG)), root / "gen")
+    config = GenerateConfig(N_BIG, default_robot(N_BIG), laws=("dsmc",), readings=("lyapunov",), estimators=())
+    gen = generate(config, root / "gen")
     srcs = [gen / f"smc{N_BIG}_kernels.c", gen / f"smc{N_BIG}.c", gen / "smc_runtime.c"]
     so = root / f"libsmc{N_BIG}.so"
     check(

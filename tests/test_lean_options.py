@@ -28,7 +28,8 @@ def lean(tmp_path_factory):
     robot = default_robot(2)
     return {
         "small": generate(
-            GenerateConfig(2, robot, laws=("dsmc",), readings=("lyapunov",), protections=()), base / "small"
+            GenerateConfig(2, robot, laws=("dsmc",), readings=("lyapunov",), protections=(), estimators=()),
+            base / "small",
         ),
         "spec": generate(
             GenerateConfig(2, load_robot(REPO / "robots" / "paper_2link.toml"), specialize=True, name="smc2s"),
@@ -60,6 +61,20 @@ def test_one_law_one_reading_holds_one_step_kernel(lean, smc):
         # the torque before the limit: kept where the limit is compiled in (no limit set: = tau)
         assert a.tau_unsat is None and np.array_equal(b.tau_unsat, b.tau)
     assert np.max(np.abs(a.z)) > 0
+
+
+def test_leanest_library_builds_strict_without_an_estimator(lean, tmp_path):
+    """One law, one reading, no protection, no estimator: no estimator API or kernel is left
+    (an unused kernel wrapper was a -Werror failure), and the library compiles under the strict
+    flags in both precisions."""
+    gen = lean["small"]
+    assert "k_estimat" not in (gen / "smc2_kernels.c").read_text()
+    assert "smc2_estimate" not in (gen / "smc2.h").read_text()
+    for extra in ([], ["-DSMC_REAL_FLOAT"]):
+        for src in ("smc2.c", "smc2_kernels.c", "smc_runtime.c"):
+            obj = tmp_path / f"{src}{len(extra)}.o"
+            proc = check(run(["gcc", "-std=c99", *WARN, *extra, "-O1", "-I", gen, "-c", gen / src, "-o", obj]), src)
+            assert proc.stderr == "", proc.stderr
 
 
 def test_protections_left_out_cost_nothing_and_are_refused(lean):

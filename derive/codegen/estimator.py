@@ -163,6 +163,8 @@ def estimator_kernels(
     unknown = sorted(set(estimators) - set(ESTIMATORS))
     if unknown:
         raise ValueError(f"unknown estimator {unknown[0]!r}")
+    if not estimators:  # no estimator API, so no kernel (an unused one is a compiler warning)
+        return []
     n = model.n
     np_ = kept_count(n, folded)
     sym = ca.SX.sym

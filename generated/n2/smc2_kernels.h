@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 51846222d4c7d85c90ac5989e3409744e8fba869a0f3db0d9f3d8dd6450103df */
+ * inputs sha256: 365db235b066022dafc40ec5ad6749b0ac7d337aa7437226b4422c84d7ee284f */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
