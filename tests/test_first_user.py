@@ -212,8 +212,9 @@ def test_simulate_csv_carries_the_reference(tmp_path, arm3, engine):
 # generated CMake project: alias target, libm on a bare-metal toolchain, build type
 # ---------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def gen2(tmp_path_factory) -> Path:
-    return generate(GenerateConfig(n=2, robot=default_robot(2)), tmp_path_factory.mktemp("cmake") / "gen")
+def gen2(smc) -> Path:
+    """The session's generation of n = 2 (the CMake builds write only into their build folders)."""
+    return smc.gen(2)
 
 
 def _cmake(src: Path, build: Path, *defs: str) -> None:

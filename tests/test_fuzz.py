@@ -25,8 +25,6 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
-
 pytestmark = pytest.mark.fuzz
 
 FUZZ_SRC = REPO / "tools" / "fuzz" / "c"
@@ -67,15 +65,16 @@ MUTANTS = {
 
 
 class _Builds:
-    """Generations (per n), kernel objects (per n, precision) and fuzzer binaries."""
+    """Kernel objects (per n, precision) and fuzzer binaries of the session's generations."""
 
-    def __init__(self, base: Path):
+    def __init__(self, base: Path, smc):
         self.base = base
+        self.smc = smc
         self.gens: dict = {}
 
     def gen(self, n: int) -> Path:
         if n not in self.gens:
-            self.gens[n] = generate(GenerateConfig(n, default_robot(n)), self.base / "gen")
+            self.gens[n] = self.smc.gen(n)
         return self.gens[n]
 
     def kernels(self, n: int, precision: str) -> Path:
@@ -132,9 +131,9 @@ def _cc(args: list) -> None:
 
 
 @pytest.fixture(scope="module")
-def fuzzers(tmp_path_factory):
+def fuzzers(tmp_path_factory, smc):
     """{(n, precision, mutant): fuzzer binary}, compiled in parallel."""
-    b = _Builds(tmp_path_factory.mktemp("fuzz"))
+    b = _Builds(tmp_path_factory.mktemp("fuzz"), smc)
     keys = [(n, p, None) for n, p, _ in RUNS] + [(2, "double", m) for m in MUTANTS]
     objs = sorted({(n, p) for n, p, _ in keys})
     for n in sorted({n for n, _ in objs}):

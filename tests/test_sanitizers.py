@@ -26,7 +26,6 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from derive import PlanarChain  # noqa: E402
-from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
 from derive.sim.csim import build_sim_program, sim_command, simulate_c  # noqa: E402
 from derive.sim.reference import Case  # noqa: E402
 
@@ -79,9 +78,9 @@ def test_paper_case_under_sanitizers_matches_normal_build(sim_exes, variant):
 
 
 @pytest.fixture(scope="module")
-def gens(tmp_path_factory):
-    base = tmp_path_factory.mktemp("sanitizers")
-    return base, {n: generate(GenerateConfig(n, default_robot(n)), base / "gen") for n in (2, 3)}
+def gens(tmp_path_factory, smc):
+    """A folder for the builds, and the session's generations of n = 2 and 3."""
+    return tmp_path_factory.mktemp("sanitizers"), {n: smc.gen(n) for n in (2, 3)}
 
 
 def _build_random_calls(base: Path, gen: Path, n: int, flags: list, tag: str) -> Path:

@@ -123,7 +123,7 @@ def installed(wheel, tmp_path_factory):
     return venv, env, tmp, site
 
 
-def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed):
+def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed, smc):
     venv, env, tmp, site = installed
     smcgen = venv / "bin" / "smcgen"
     work = tmp / "work"
@@ -149,9 +149,7 @@ def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed
     assert "H[1,1] = " in sm("derive", "--n", "2").stdout
     sm("generate", "--n", "2", "--out", "gen")
     # the installed package generates what the checkout generates, byte for byte
-    from derive.codegen.emit import GenerateConfig, default_robot, generate
-
-    ref = generate(GenerateConfig(n=2, robot=default_robot(2)), tmp / "ref")
+    ref = smc.gen(2)  # the checkout's generate(GenerateConfig(2, default_robot(2)))
     got = work / "gen" / "n2"
     assert sorted(p.name for p in got.iterdir()) == sorted(p.name for p in ref.iterdir())
     for p in ref.iterdir():
