@@ -81,7 +81,9 @@ import casadi as ca  # noqa: E402
 import sympy as sp  # noqa: E402
 
 from derive.atomic import write_files  # noqa: E402
-from derive.codegen.emit import GenerateConfig, default_robot, plan, render  # noqa: E402
+from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
+from derive.codegen.plan import plan  # noqa: E402
+from derive.codegen.render import render  # noqa: E402
 from derive.model.chain import PARAM_LAYOUT  # noqa: E402
 from derive.model.dynamics import derive_dynamics  # noqa: E402
 

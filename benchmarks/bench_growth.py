@@ -46,7 +46,10 @@ if str(REPO) not in sys.path:
 import sympy as sp  # noqa: E402
 
 from derive.atomic import write_files  # noqa: E402
-from derive.codegen.emit import MAX_N, GenerateConfig, default_robot, plan, render  # noqa: E402
+from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
+from derive.codegen.limits import MAX_N  # noqa: E402
+from derive.codegen.plan import plan  # noqa: E402
+from derive.codegen.render import render  # noqa: E402
 from derive.model.dynamics import derive_dynamics  # noqa: E402
 
 CC = os.environ.get("CC", "gcc")

@@ -36,7 +36,7 @@ TARGETS = {2: 20.0, 6: 5.0}
 
 
 def _robot(n: int):
-    from derive.codegen.emit import default_robot
+    from derive.codegen.config import default_robot
     from derive.model.chain import load_robot
 
     return load_robot(REPO / "robots" / "paper_2link.toml") if n == 2 else default_robot(n)

@@ -239,7 +239,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from .model.chain import CONTROL_LAWS
 
     n = _positive_int(args.n, 1, MAX_N) if args.n is not None else None
-    from .codegen.emit import ConfigError, GenerateConfig, default_robot, generate
+    from .codegen.config import ConfigError, GenerateConfig, default_robot
+    from .codegen.render import generate
 
     if args.specialize is not None and args.robot is not None:
         raise UsageError("--specialize FILE is also the robot file: give it alone, without --robot")
@@ -259,7 +260,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=args.law))
     if robot.controller.law not in laws + ("adaptive",):
         raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
-    from .codegen.emit import PROTECTIONS, valid_prefix
+    from .codegen.config import valid_prefix
+    from .codegen.controller import PROTECTIONS
     from .model.chain import SWITCHING_READINGS
 
     readings = _choice_list(args.readings, SWITCHING_READINGS, "--readings") if args.readings else SWITCHING_READINGS
@@ -447,7 +449,7 @@ def _tracking_advice(robot, case, alpha, W, law, switching, tau_max, friction):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .codegen.emit import default_robot
+    from .codegen.config import default_robot
     from .codegen.limits import MAX_N
     from .model.chain import ControllerSpec
 

@@ -39,7 +39,8 @@ if str(REPO) not in sys.path:
 from derive import PlanarChain, derive_dynamics, load_library  # noqa: E402
 from derive.atomic import exclusive  # noqa: E402
 from derive.codegen.clib import Library  # noqa: E402
-from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
+from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
+from derive.codegen.render import generate  # noqa: E402
 
 
 def make_random_chain(

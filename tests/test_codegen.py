@@ -1,4 +1,4 @@
-"""The code generator (derive/codegen/emit.py) and its command line.
+"""The code generator (derive/codegen/config.py, plan.py, cleanup.py, render.py) and its command line.
 
 * determinism: two generations (one in this process, one by the CLI in a fresh interpreter
   with another PYTHONHASHSEED) into two temporary folders are byte-identical; no file holds
@@ -29,7 +29,11 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO
-from derive.codegen.emit import MAX_N, GenerateConfig, default_robot, generate, input_hash, plan, sanitize_casadi_c
+from derive.codegen.cleanup import sanitize_casadi_c
+from derive.codegen.config import GenerateConfig, default_robot, input_hash
+from derive.codegen.limits import MAX_N
+from derive.codegen.plan import plan
+from derive.codegen.render import generate
 
 DET_N = 3
 
@@ -171,27 +175,27 @@ def test_input_hash_follows_the_inputs():
 def test_provenance_covers_every_file_that_was_read(tmp_path, monkeypatch):
     """The inputs hash is collected from what the generator reads: every module of the package,
     every template and every runtime C file -- and a one-byte edit of any of them changes it."""
-    from derive.codegen import emit
+    from derive.codegen import config as gen_config
 
     expected = (
         {f"derive/{p.relative_to(REPO / 'derive').as_posix()}" for p in (REPO / "derive").rglob("*.py")}
         | {f"templates/{p.name}" for p in (REPO / "templates").glob("*.j2")}
         | {f"runtime_c/{p.name}" for p in (REPO / "runtime_c").iterdir() if p.suffix in (".c", ".h")}
     )
-    names = [name for name, _ in emit.provenance_files()]
+    names = [name for name, _ in gen_config.provenance_files()]
     assert len(names) == len(set(names))
     assert set(names) == expected
     assert "derive/codegen/hoist.py" in names  # the module the old hand-kept list missed
     # a private copy of the three trees, so that edits cannot touch the checkout
     for folder in ("derive", "templates", "runtime_c"):
         shutil.copytree(REPO / folder, tmp_path / folder, ignore=shutil.ignore_patterns("__pycache__"))
-    monkeypatch.setattr(emit, "PACKAGE", tmp_path / "derive")
-    monkeypatch.setattr(emit, "TEMPLATES", tmp_path / "templates")
-    monkeypatch.setattr(emit, "RUNTIME", tmp_path / "runtime_c")
+    monkeypatch.setattr(gen_config, "PACKAGE", tmp_path / "derive")
+    monkeypatch.setattr(gen_config, "TEMPLATES", tmp_path / "templates")
+    monkeypatch.setattr(gen_config, "RUNTIME", tmp_path / "runtime_c")
     config = GenerateConfig(2, default_robot(2))
     base = input_hash(config)
     assert base == input_hash(GenerateConfig(2, default_robot(2)))
-    for name, path in emit.provenance_files():
+    for name, path in gen_config.provenance_files():
         original = path.read_bytes()
         path.write_bytes(original + b" ")
         try:

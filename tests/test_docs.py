@@ -110,7 +110,7 @@ def test_runtime_c_holds_only_what_ships():
     assert all((REPO / "runtime_c" / e).is_file() for e in entries), entries
     used = {"smc_runtime.c", "smc_runtime.h", "smc_sim.c", "smc_n.h"}
     assert set(entries) == used, entries
-    emit = (REPO / "derive" / "codegen" / "emit.py").read_text(encoding="utf-8")
+    config = (REPO / "derive" / "codegen" / "config.py").read_text(encoding="utf-8")
     csim = (REPO / "derive" / "sim" / "csim.py").read_text(encoding="utf-8")
-    assert '"smc_runtime.h", "smc_runtime.c"' in emit
+    assert '"smc_runtime.h", "smc_runtime.c"' in config
     assert '"smc_sim.c"' in csim and '"smc_n.h"' in csim

@@ -197,7 +197,8 @@ def test_defaults_from_sensors_table(tmp_path):
     """generate writes a [sensors] table into ESTIMATOR_PARAMS_DEFAULT: the method, the gains,
     one count per joint and the [limits] velocity as the jump check's speed limit."""
     from derive import load_library
-    from derive.codegen.emit import GenerateConfig, generate
+    from derive.codegen.config import GenerateConfig
+    from derive.codegen.render import generate
     from derive.model.chain import load_robot
 
     robot = tmp_path / "arm.toml"
@@ -265,7 +266,8 @@ def test_estimators_compiled_in(tmp_path):
     """generate --estimators eso: the red method is refused (SMC_E_PARAM), the eso runs;
     --estimators none: no estimator API in the library."""
     from derive import load_library
-    from derive.codegen.emit import GenerateConfig, default_robot, generate
+    from derive.codegen.config import GenerateConfig, default_robot
+    from derive.codegen.render import generate
 
     eso = load_library(
         generate(

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from derive.cli import _build_parser, _DefaultsFormatter, main
-from derive.codegen.emit import GenerateConfig, default_robot, generate
+from derive.codegen.config import GenerateConfig, default_robot
+from derive.codegen.render import generate
 from derive.sim.metrics import PAPER_REQUIREMENTS, settling_time
 from derive.sim.reference import SimResult, csv_header, reference_header
 

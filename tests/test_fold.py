@@ -36,8 +36,10 @@ from test_general_link import random_general_chain, rnea_general
 
 from conftest import SMC_E_FOLDED, SMC_E_PARAM, SMC_OK, Lib, assert_rel_close, make_random_state, raw, to_np
 from derive import load_library
-from derive.codegen.emit import GenerateConfig, default_robot, generate, plan
+from derive.codegen.config import GenerateConfig, default_robot
+from derive.codegen.plan import plan
 from derive.codegen.plant import foldable_rows
+from derive.codegen.render import generate
 from derive.model.chain import PARAM_LAYOUT, ControllerSpec, PlanarChain, RobotSpec, param_count
 
 NS = (2, 3)

@@ -25,7 +25,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from derive.codegen.emit import wrap_list, wrap_long_lines  # noqa: E402
+from derive.codegen.cleanup import wrap_long_lines  # noqa: E402
+from derive.codegen.render import wrap_list  # noqa: E402
 
 WIDTH = 100
 STYLE = f"--style=file:{REPO / '.clang-format'}"

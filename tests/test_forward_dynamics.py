@@ -27,9 +27,11 @@ from test_pinocchio import pinocchio_chain
 
 from conftest import WARN, assert_rel_close, check, make_random_chain, make_random_state, run
 from derive import PlanarChain, derive_dynamics
+from derive.codegen.config import GenerateConfig, default_robot
 from derive.codegen.controller import GAIN_NAMES, closed_loop_rhs, sim_kernel
-from derive.codegen.emit import MAX_N, GenerateConfig, default_robot, generate
+from derive.codegen.limits import MAX_N
 from derive.codegen.plant import forward_dynamics
+from derive.codegen.render import generate
 from derive.model.chain import param_count
 
 RTOL = 1e-10
@@ -189,7 +191,7 @@ def call_kernel(lib, name: str, args, n_out_sizes):
     """Call a CasADi kernel through its C signature with work arrays from ``{name}_work``."""
     fn = getattr(lib, name)
     work = getattr(lib, f"{name}_work")
-    sizes = [ctypes.c_int() for _ in range(4)]  # casadi_int is int (emit.py)
+    sizes = [ctypes.c_int() for _ in range(4)]  # casadi_int is int (cleanup.py)
     assert work(*[ctypes.byref(s) for s in sizes]) == 0
     sz_arg, sz_res, sz_iw, sz_w = (s.value for s in sizes)
     bufs = [np.ascontiguousarray(a, dtype=np.float64) for a in args]

@@ -25,7 +25,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
+from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
+from derive.codegen.render import generate  # noqa: E402
 
 pytestmark = pytest.mark.fuzz
 

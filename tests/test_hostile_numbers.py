@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from derive.cli import main
-from derive.codegen.emit import MAX_N
+from derive.codegen.limits import MAX_N
 from derive.model.chain import (
     BAND,
     PlanarChain,
@@ -336,10 +336,12 @@ GAIN = st.one_of(st.floats(), st.floats(-1e7, 1e7), st.sampled_from([0.0, 1e-6, 
 def test_any_controller_numbers_are_refused_in_one_line_or_in_the_band(capsys, monkeypatch, key, a, b):
     """Arbitrary floats (TOML has inf and nan) in each controller vector, through the CLI:
     exit 2 with one line, or the generator receives values inside the documented band."""
-    from derive.codegen import emit
+    from derive.codegen import render
 
     seen = []
-    monkeypatch.setattr(emit, "generate", lambda config, out_root, progress=None: seen.append(config) or Path(out_root))
+    monkeypatch.setattr(
+        render, "generate", lambda config, out_root, progress=None: seen.append(config) or Path(out_root)
+    )
 
     def fmt(v):
         return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))

@@ -24,7 +24,10 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from derive.cli import main
-from derive.codegen import emit
+from derive.codegen import config as gen_config
+from derive.codegen import plan as gen_plan
+from derive.codegen import render as gen_render
+from derive.codegen.limits import MAX_N
 from derive.model.chain import CONTROL_LAWS, SWITCHING_READINGS, _toml_string, load_robot
 from derive.model.safeio import shown_path
 
@@ -71,7 +74,7 @@ def captured(monkeypatch):
         calls.append((config, out_root))
         return Path(out_root) / f"n{config.n}"
 
-    monkeypatch.setattr(emit, "generate", fake)
+    monkeypatch.setattr(gen_render, "generate", fake)
     return calls
 
 
@@ -175,7 +178,7 @@ def test_any_generate_option_string_is_refused_or_canonical(capsys, captured, mo
         return
     config, _ = captured[-1]
     assert opt in ("--n", "--law", "--laws"), "an empty folder has no robot file to accept"
-    assert isinstance(config.n, int) and 1 <= config.n <= emit.MAX_N
+    assert isinstance(config.n, int) and 1 <= config.n <= MAX_N
     assert set(config.laws) <= set(CONTROL_LAWS) and list(config.laws) == [x for x in CONTROL_LAWS if x in config.laws]
     assert config.robot.controller.law in CONTROL_LAWS
     if opt == "--n":
@@ -204,12 +207,12 @@ PLAIN = "PlainRobotName0"
 
 
 def _files(name: str, specialize: bool = False) -> dict:
-    robot = emit.default_robot(1)
+    robot = gen_config.default_robot(1)
     import dataclasses
 
     robot = dataclasses.replace(robot, name=name)
-    p = emit.plan(emit.GenerateConfig(1, robot, specialize=specialize))
-    return p.context["input_hash"], emit.render(p)
+    p = gen_plan.plan(gen_config.GenerateConfig(1, robot, specialize=specialize))
+    return p.context["input_hash"], gen_render.render(p)
 
 
 @pytest.fixture(scope="module")

@@ -190,7 +190,8 @@ def test_design_adaptive_writes_gains_that_generate_takes(tmp_path):
 
     from conftest import REPO
     from derive.codegen.clib import load_library
-    from derive.codegen.emit import GenerateConfig, generate
+    from derive.codegen.config import GenerateConfig
+    from derive.codegen.render import generate
     from derive.model.chain import load_robot
 
     out = tmp_path / "ad.toml"

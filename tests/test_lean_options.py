@@ -18,7 +18,8 @@ import pytest
 
 from conftest import REPO, SMC_E_NOT_PD, SMC_E_PARAM, WARN, check, run
 from derive import PlanarChain, SmcError, derive_dynamics, load_library
-from derive.codegen.emit import GenerateConfig, default_robot, generate
+from derive.codegen.config import GenerateConfig, default_robot
+from derive.codegen.render import generate
 from derive.model.chain import load_robot
 
 

@@ -63,7 +63,8 @@ def test_reference_never_imports_the_casadi_path():
     code = (
         "import sys, derive.sim.reference, derive.sim.metrics\n"
         "bad = [m for m in sys.modules if m.split('.')[0] == 'casadi' or m in "
-        "('derive.codegen.controller', 'derive.codegen.plant', 'derive.codegen.emit')]\n"
+        "('derive.codegen.controller', 'derive.codegen.plant', 'derive.codegen.config', "
+        "'derive.codegen.plan', 'derive.codegen.cleanup', 'derive.codegen.render')]\n"
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)

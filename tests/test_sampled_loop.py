@@ -70,7 +70,7 @@ def test_encoder_only_python_and_c_engines_track_and_agree():
 def test_python_engine_matches_c_engine(n, seed, method, use_model, delay):
     """Random gains and starts on the default robot of n links (a 12-bit encoder, law dsmc):
     the numpy step and estimator references close the same loop as the generated C."""
-    from derive.codegen.emit import default_robot
+    from derive.codegen.config import default_robot
 
     rng = np.random.default_rng(seed)
     robot = default_robot(n)

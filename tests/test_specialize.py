@@ -29,7 +29,8 @@ from test_c_api import (
 )
 
 from conftest import PRECISIONS, REPO, SMC_E_SPECIALIZED, SMC_OK, raw, rounded, to_np
-from derive.codegen.emit import GenerateConfig, default_robot, plan
+from derive.codegen.config import GenerateConfig, default_robot
+from derive.codegen.plan import plan
 
 NS = (2, 3)
 
@@ -194,7 +195,7 @@ def test_specialized_kernels_are_smaller(n):
 def test_baked_model_must_have_positive_definite_inertia():
     """setup of a specialized library does not check H0(q = 0) (the model is fixed): plan does, once.
     One link with its mass at the joint and no inertia has H0 = 0."""
-    from derive.codegen.emit import ConfigError
+    from derive.codegen.config import ConfigError
     from derive.model.chain import ControllerSpec, PlanarChain, RobotSpec
 
     chain = PlanarChain(l=[1.0], m=[1.0], lc=[0.0], I=[0.0], g=0.0)

@@ -23,15 +23,16 @@ import pytest
 from test_c_api import make_case, make_input, make_params
 
 from conftest import SMC_E_DT, SMC_E_INPUT, SMC_E_NONFINITE, SMC_E_STATE, SMC_OK, raw, to_np
-from derive.codegen import coverage, emit
+from derive.codegen import coverage
+from derive.codegen import plan as gen_plan
 from derive.codegen.clib import LAWS
-from derive.codegen.emit import GenerateConfig, default_robot
+from derive.codegen.config import GenerateConfig, default_robot
 
 BAD = (math.nan, math.inf, -math.inf)
 
 
 def _step_kernels(n, protections):
-    plan = emit.plan(GenerateConfig(n=n, robot=default_robot(n), protections=protections))
+    plan = gen_plan.plan(GenerateConfig(n=n, robot=default_robot(n), protections=protections))
     return [s for s in plan.functions if s.kind == "step"], plan
 
 

@@ -27,7 +27,7 @@ import pytest
 
 from derive import derive_dynamics
 from derive.cli import main
-from derive.codegen.emit import _join
+from derive.codegen.plan import c_list
 from derive.model.chain import load_robot
 from derive.model.urdf import MAX_BYTES, UrdfError, import_urdf
 
@@ -608,7 +608,7 @@ def test_imported_robot_generates_compiles_and_simulates(tmp_path, n, seed):
     # the initialisers as C reads them: long ones run over continued lines (100 columns)
     flat = " ".join(header.replace("\\\n", " ").split())
     for name in ("lcy", "offset", "sense"):
-        assert f".{name} = {{ {_join(getattr(nominal, name))} }}" in flat
+        assert f".{name} = {{ {c_list(getattr(nominal, name))} }}" in flat
     for src in (f"smc{n}.c", f"smc{n}_kernels.c", "smc_runtime.c"):
         for cc, extra in (("gcc", []), ("g++", ["-x", "c++", "-std=c++11"])):
             flags = STRICT if cc == "gcc" else [f for f in STRICT if f != "-std=c99"] + extra

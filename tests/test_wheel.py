@@ -149,7 +149,8 @@ def test_installed_wheel_runs_every_subcommand_from_a_temporary_folder(installed
     assert "H[1,1] = " in sm("derive", "--n", "2").stdout
     sm("generate", "--n", "2", "--out", "gen")
     # the installed package generates what the checkout generates, byte for byte
-    from derive.codegen.emit import GenerateConfig, default_robot, generate
+    from derive.codegen.config import GenerateConfig, default_robot
+    from derive.codegen.render import generate
 
     ref = generate(GenerateConfig(n=2, robot=default_robot(2)), tmp / "ref")
     got = work / "gen" / "n2"

@@ -65,7 +65,7 @@ from .controller import FunctionSpec, _cse
 from .plant import expand_params, forward_dynamics, kept_count
 
 if TYPE_CHECKING:
-    from .emit import GenerateConfig
+    from .config import GenerateConfig
 
 __all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels", "ESTIMATOR_GAIN"]
 

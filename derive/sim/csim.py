@@ -22,7 +22,8 @@ from typing import Sequence
 import numpy as np
 
 from ..atomic import exclusive
-from ..codegen.emit import GenerateConfig, default_robot, generate, input_hash
+from ..codegen.config import GenerateConfig, default_robot, input_hash
+from ..codegen.render import generate
 from ..model.chain import FRICTION_COMPENSATION, PlanarChain
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult

@@ -45,7 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from ..codegen.clib import SmcError, load_library
-from ..codegen.emit import GenerateConfig, generate, input_hash
+from ..codegen.config import GenerateConfig, input_hash
+from ..codegen.render import generate
 from ..model.chain import ControllerSpec, PlanarChain, RobotSpec
 from ..resources import cache_dir
 from ..sim.adaptive import default_bounds, rigid_base

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 4265e47e97114339a64d63879342c88eff4075ea49f5597e6095b94552f37eaf */
+ * inputs sha256: d073208a748bc6d61229db9f9786c8b1833208c2401b38842a84cb7b6d1c5a27 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
