@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..atomic import exclusive
 from ..model.chain import PARAM_LAYOUT, PlanarChain
+from ..model.laws import LAW_VALUES, READING_VALUES
 from ..resources import cache_dir
 
 #: a float array (annotations)
@@ -54,9 +55,10 @@ __all__ = [
 
 PRECISIONS = ("double", "float")
 FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99")
-#: smc_law and smc_switching of smc_runtime.h, by the names the CLI uses
-LAWS = {"dsmc": 0, "smc-sgn": 1, "smc-sat": 2, "smc-tanh": 3, "ct": 4, "sta": 5}
-READINGS = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
+#: smc_law and smc_switching of smc_runtime.h, by the names the CLI uses (derive/model/laws.py's
+#: tables; a library whose compiled values differ is refused at load)
+LAWS: dict[str, int] = dict(LAW_VALUES)
+READINGS: dict[str, int] = dict(READING_VALUES)
 #: smc_estimator_method of smc_runtime.h
 ESTIMATOR_METHODS = {"eso": 0, "red": 1}
 

@@ -50,6 +50,7 @@ from typing import Any, Mapping, Sequence
 
 import casadi as ca
 
+from ..model import laws
 from ..model.chain import (
     CONTROL_LAWS,
     FRICTION_COMPENSATION,
@@ -533,7 +534,7 @@ def kernel_tag(law: str, reading: str | None) -> str:
     return (law if reading is None else f"{law}_{reading}").replace("-", "_")
 
 
-GAIN_NAMES = ("kp", "kv", "w", "c", "phi", "tau_max", "z_max")
+GAIN_NAMES = laws.GAIN_NAMES  # the gains' one table: derive/model/laws.py
 
 #: The protections that can be compiled into the controller step (``smcgen generate
 #: --protections``): the torque limit, the anti-windup bound on z, and the freeze of z while

@@ -20,8 +20,9 @@ import casadi as ca
 import numpy as np
 
 from .. import __version__
-from ..model.chain import FRICTION_WIDTH, PARAM_LAYOUT, PlanarChain, param_count
+from ..model.chain import FRICTION_WIDTH, PARAM_LAYOUT, PARAM_RULES, PlanarChain, param_count
 from ..model.dynamics import derive_dynamics
+from ..model.laws import GAIN_NAMES, GAINS, LAW_ENUM, READING_ENUM
 from . import laws_adaptive
 from .config import RUNTIME_FILES, ConfigError, GenerateConfig, input_hash, regenerate_hint, valid_prefix
 from .controller import PROTECTIONS, FunctionSpec, build_functions
@@ -43,21 +44,10 @@ __all__ = [
     "pack_plan",
 ]
 
-# (str | None keys: a kernel's law or reading may be None; looked up only where it is set)
-_LAW_ENUM: dict[str | None, str] = {
-    "dsmc": "SMC_LAW_DSMC",
-    "smc-sgn": "SMC_LAW_SMC_SGN",
-    "smc-sat": "SMC_LAW_SMC_SAT",
-    "smc-tanh": "SMC_LAW_SMC_TANH",
-    "ct": "SMC_LAW_CT",
-    "sta": "SMC_LAW_STA",
-}
-
-_READING_ENUM: dict[str | None, str] = {
-    "lyapunov": "SMC_SWITCHING_LYAPUNOV",
-    "paper-literal": "SMC_SWITCHING_PAPER_LITERAL",
-    "step3": "SMC_SWITCHING_STEP3",
-}
+# a kernel's law or reading may be None (looked up only where it is set); the names and their C
+# enumerators are derive/model/laws.py's tables
+_LAW_ENUM: dict[str | None, str] = {k: v for k, v in LAW_ENUM.items()}
+_READING_ENUM: dict[str | None, str] = {k: v for k, v in READING_ENUM.items()}
 
 
 @dataclass
@@ -101,7 +91,8 @@ def _io_doc(f: ca.Function, which: str) -> str:
 
 
 # a PARAM_LAYOUT row's rule as documentation (the checks: check_rows)
-_RULE = {"pos": "> 0", "nonneg": ">= 0", "finite": "finite", "sign": "+1 or -1"}
+# (PARAM_RULES's words, the header's comments say them without 'exactly')
+_RULE = {k: v.removeprefix("exactly ") for k, v in PARAM_RULES.items()}
 
 
 def chain_field_rows(n: int, PU: str, folded: Sequence[str] = ()) -> list[dict[str, Any]]:
@@ -141,16 +132,9 @@ def chain_field_rows(n: int, PU: str, folded: Sequence[str] = ()) -> list[dict[s
 
 # the validation rule of a PARAM_LAYOUT row -> the rule code of the generated check tables
 _CHECK = {"pos": "CHK_POS", "nonneg": "CHK_NONNEG", "finite": "CHK_FINITE", "sign": "CHK_SIGN"}
-# smcN_params' gains and limits (smc_real arrays of NQ) with their rules, in check order
-_GAIN_CHECKS = (
-    ("kp", "CHK_FINITE"),
-    ("kv", "CHK_FINITE"),
-    ("w", "CHK_NONNEG"),
-    ("c", "CHK_FINITE"),
-    ("phi", "CHK_NONNEG"),
-    ("tau_max", "CHK_NONNEG"),
-    ("z_max", "CHK_NONNEG"),
-)
+# smcN_params' gains and limits (smc_real arrays of NQ) with their check codes, in check order
+# (derive/model/laws.py's GAINS: struct order)
+_GAIN_CHECKS = tuple((g.name, _CHECK[g.rule]) for g in GAINS)
 
 
 def check_rows(
@@ -565,6 +549,8 @@ def plan(config: GenerateConfig) -> Plan:
         "laws": [lw for lw in config.laws],
         "default_law": config.robot.controller.law,
         "law_enums": law_enums,
+        "gain_names": list(GAIN_NAMES),
+        "gains": [{"name": g.name, "doc": g.doc} for g in GAINS],
         "has_ct": "ct" in config.laws,
         "fd_kernel": by[("fd", None, None)],
         "id_kernel": by[("id", None, None)],

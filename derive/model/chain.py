@@ -34,6 +34,8 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from .laws import CONTROL_LAWS, ROBOT_LAWS, SWITCHING_READINGS
+
 if sys.version_info >= (3, 11):  # pragma: no cover - depends on the interpreter
     import tomllib
 else:  # pragma: no cover
@@ -72,19 +74,7 @@ __all__ = [
     "compose_payload",
 ]
 
-#: The three readings of the switching term (see docs/conventions.md), default first.
-SWITCHING_READINGS = ("lyapunov", "paper-literal", "step3")
-
-#: The control laws smcgen can build: ``dsmc`` the paper's dynamic sliding mode (eqs. 13-15);
-#: ``smc-sgn`` the conventional sliding mode (eqs. 5-6, S = e' + c e) with sgn; ``smc-sat`` and
-#: ``smc-tanh`` the same with a boundary layer sat(S/phi) or tanh(S/phi); ``ct`` computed
-#: torque alone (W = 0); ``sta`` the super-twisting algorithm on S = e' + c e (docs/laws.md).
-CONTROL_LAWS = ("dsmc", "smc-sgn", "smc-sat", "smc-tanh", "ct", "sta")
-
-#: The laws a robot file's ``law`` may name: those of :data:`CONTROL_LAWS` (the laws of
-#: ``smcN_step``) and ``adaptive``, the Slotine-Li law of its own object ``smcN_adaptive_*``
-#: (every generated library has it; ``simulate``, ``montecarlo``, ``sampled`` run it).
-ROBOT_LAWS = CONTROL_LAWS + ("adaptive",)
+# the laws and readings: one table each (derive/model/laws.py), their names re-exported here
 
 
 def sta_k1_default(W: Iterable[float]) -> tuple[float, ...]:

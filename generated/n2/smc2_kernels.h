@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: d073208a748bc6d61229db9f9786c8b1833208c2401b38842a84cb7b6d1c5a27 */
+ * inputs sha256: 2350b4a12329402822cc141832ef2115763d850af02bb637b674195b95f41487 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
