@@ -216,7 +216,7 @@ class Lib:
             setattr(self, name, library.fn(name))
         self.status_str = library.c.smc_status_str
         self.switching_str = library.c.smc_switching_str
-        self.sizeof_real = library.c.smcgen_sizeof_real
+        self.sizeof_real = library.sizeof_real
         self.c_layout = library.c_layout
         m = re.search(r"#define SMC_STATUS_COUNT (\d+)", (library.folder / "smc_runtime.h").read_text())
         assert m, "smc_runtime.h: no SMC_STATUS_COUNT"

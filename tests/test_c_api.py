@@ -51,6 +51,8 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+import re
+import shutil
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -75,7 +77,10 @@ from conftest import (
     rounded,
     to_np,
 )
-from derive import PlanarChain, derive_dynamics
+from derive import PlanarChain, derive_dynamics, load_library
+from derive.codegen.clib import LAWS
+from derive.codegen.describe import parse_header
+from derive.model.laws import CONTROL_LAWS, READING_VALUES, SWITCHING_READINGS
 
 NS = (2, 3, 6)
 SEEDS = (0, 1, 2)
@@ -266,10 +271,50 @@ def call_step(lib, c: Case, reading: str, tau_max=None):
 @pytest.mark.parametrize("precision", PRECISIONS)
 @pytest.mark.parametrize("n", (1,) + NS)
 def test_struct_layout_matches_header(libs, n, precision):
-    """The ctypes mirror has the C compiler's sizeof/offsetof for every struct and field."""
+    """The library's self-description (smcN_describe) names every struct and field of the header
+    with the header's types and dimensions, and the ctypes mirror built from it has the C
+    compiler's sizeof/offsetof for each; the enum values and the laws built in are the tables'."""
     lib = libs.lib(n, precision)
     assert lib.sizeof_real() == (8 if precision == "double" else 4)
     assert lib.c_layout() == lib.t.layout()
+    header = (lib.lib.folder / f"smc{n}.h").read_text()
+    assert lib.t.decl == parse_header(header, f"smc{n}_")
+    assert lib.n == n == lib.t.macros["NQ"]
+    for name in ("NPK", "NDK", "NCHAIN", "THETA_PER_JOINT"):
+        m = re.search(rf"^#define SMC{n}_{name} (\d+)", header, re.M)
+        assert m and int(m.group(1)) == lib.t.macros[name], name
+    assert lib.t.laws == LAWS and lib.t.readings == READING_VALUES
+    assert lib.t.built_laws == list(CONTROL_LAWS) and lib.t.built_readings == list(SWITCHING_READINGS)
+    for code, name in enumerate(CONTROL_LAWS):
+        assert lib.lib.c.smc_law_str(code).decode()  # every value of the table has a text
+        assert lib.t.laws[name] == code
+
+
+@pytest.mark.parametrize(
+    "edit",
+    [
+        ('"field chain m real 1"', '"field chain m real 2"'),  # a wrong dimension
+        ('"field params kv real 1"', '"field params kv int 1"'),  # a wrong type
+        ('"law smc-sat",', '"law smc-tanh",'),  # a law named wrongly
+    ],
+)
+def test_wrong_self_description_is_refused(libs, tmp_path, edit):
+    """A self-description that does not match what the compiler laid out (or the laws table) is
+    refused at load: the numbers come from the compiler, the words must agree.  A wrong word
+    that lays out the same (int for a double after which the next double is aligned anyway) is
+    found by the comparison with the header (test_struct_layout_matches_header's check)."""
+    src = libs.gen(1)  # (the smallest library: the cheapest compile)
+    dst = tmp_path / "n1"
+    shutil.copytree(src, dst)
+    text = (dst / "smc1_describe.c").read_text()
+    assert text.count(edit[0]) == 1
+    (dst / "smc1_describe.c").write_text(text.replace(*edit))
+    try:
+        lib = load_library(dst)
+    except RuntimeError as exc:
+        assert re.search("does not match the compiled layout|smc_law", str(exc)), exc
+    else:
+        assert lib.types.decl != parse_header((dst / "smc1.h").read_text(), "smc1_")
 
 
 def test_status_str(libs):

@@ -75,7 +75,7 @@ SOFT_DOUBLE = re.compile(r"^__aeabi_(d\w+|[a-z0-9]+2d|[a-z0-9]+2dz?)$")
 
 
 def lib_files(n):
-    return [f"smc{n}.c", f"smc{n}_kernels.c", "smc_runtime.c"]
+    return [f"smc{n}.c", f"smc{n}_kernels.c", "smc_runtime.c", f"smc{n}_describe.c"]
 
 
 def mode_files(n, mode):

@@ -212,7 +212,7 @@ def _files(name: str, specialize: bool = False) -> dict:
 
     robot = dataclasses.replace(robot, name=name)
     p = gen_plan.plan(gen_config.GenerateConfig(1, robot, specialize=specialize))
-    return p.context["input_hash"], gen_render.render(p)
+    return p.context.input_hash, gen_render.render(p)
 
 
 @pytest.fixture(scope="module")

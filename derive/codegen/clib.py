@@ -12,8 +12,10 @@
 The shared library is built with the system C compiler (``$CC``, else ``cc``) into
 ``derive.resources.cache_dir("lib")``, keyed by a hash of the folder's sources, the
 precision and the flags, so the same folder is compiled once.  The ctypes structures are
-read from the generated header itself, and a layout probe compiled into the library
-(sizeof/offsetof of every field) proves them exact when the library is loaded.  A call
+built from the library's own self-description (``smcN_describe()``, compiled into it: every
+struct's fields with their types and dimensions, and sizeof/offsetof as the compiler computed
+them), and checked against those numbers when the library is loaded; so are the values of
+``smc_law``/``smc_switching`` against :mod:`derive.model.laws`.  No header is parsed.  A call
 that returns an error status raises :class:`SmcError` with the code and the text of
 ``smc_status_str``.
 """
@@ -23,7 +25,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import re
 import shutil
 import subprocess
 import tempfile
@@ -47,7 +48,6 @@ __all__ = [
     "Controller",
     "Estimator",
     "SmcError",
-    "parse_header",
     "LAWS",
     "READINGS",
     "ESTIMATOR_METHODS",
@@ -81,47 +81,34 @@ class SmcError(RuntimeError):
         self.function, self.code, self.text = function, code, text
 
 
-_STRUCT_RE = re.compile(r"typedef struct \{\n(.*?)\n\} (\w+);", re.S)
-_FIELD_RE = re.compile(r"^\s*(smc_real|int|\w+)\s+(\w+)((?:\s*\[[^\]]+\])*)\s*;")
-_DEFINE_RE = re.compile(r"^#define (\w+) (\d+)\s*(?:/\*.*)?$", re.M)
+class _Description(ctypes.Structure):
+    """``smcN_description`` of ``smcN_describe.h``."""
+
+    _fields_ = [
+        ("names", ctypes.POINTER(ctypes.c_char_p)),
+        ("values", ctypes.POINTER(ctypes.c_size_t)),
+        ("count", ctypes.c_size_t),
+    ]
 
 
-def parse_header(text: str, prefix: str) -> dict[str, list[tuple[str, str, tuple[int, ...]]]]:
-    """``{struct: [(field, base type, dims)]}`` of every ``typedef struct`` of a generated header.
-
-    Array sizes may use the header's integer macros (``SMCN_NQ``, ``SMCN_NPK``, ...) and
-    ``+ - * ( )``.  ``prefix`` is the library's symbol prefix (``smc2_``).
-    """
-    macros = {m.group(1): int(m.group(2)) for m in _DEFINE_RE.finditer(text)}
-    PU = prefix.upper()
-    if f"{PU}NQ" in macros:
-        macros.setdefault(f"{PU}NX", 3 * macros[f"{PU}NQ"])
-    out: dict[str, list[tuple[str, str, tuple[int, ...]]]] = {}
-    for body, name in _STRUCT_RE.findall(text):
-        fields: list[tuple[str, str, tuple[int, ...]]] = []
-        for line in body.splitlines():
-            line = re.sub(r"/\*.*?\*/", "", line).strip()
-            if not line:
-                continue
-            m = _FIELD_RE.match(line)
-            if not m:
-                raise ValueError(f"{name}: cannot read the field declaration {line!r}")
-            dims = []
-            for d in re.findall(r"\[([^\]]+)\]", m.group(3)):
-                expr = re.sub(r"\b[A-Z_][A-Z0-9_]*\b", lambda mm: str(macros[mm.group(0)]), d)
-                if not re.fullmatch(r"[\d\s()+*-]+", expr):
-                    raise ValueError(f"{name}.{m.group(2)}: array size {d!r}")
-                dims.append(int(eval(expr)))  # noqa: S307 - digits and + - * ( ) only
-            fields.append((m.group(2), m.group(1), tuple(dims)))
-        out[name[len(prefix) :] if name.startswith(prefix) else name] = fields
+def read_description(dll: ctypes.CDLL, prefix: str) -> list[tuple[list[str], int]]:
+    """The entries of the compiled library's ``{prefix}describe()``: (words, number) each
+    (:mod:`derive.codegen.describe` says what the words mean)."""
+    f = getattr(dll, f"{prefix}describe")
+    f.restype, f.argtypes = ctypes.POINTER(_Description), []
+    d = f().contents
+    out: list[tuple[list[str], int]] = []
+    for i in range(int(d.count)):
+        name: bytes = d.names[i]
+        out.append((name.decode().split(), int(d.values[i])))
     return out
 
 
 class Types:
     """ctypes Structures of one library (attributes chain, params, ctrl, input, reference,
-    sim_state, sim_input, sim_output), built from the header's declarations."""
+    sim_state, sim_input, sim_output, ...), built from the library's self-description."""
 
-    # the Structures __init__ sets, one per typedef struct of the header (the estimator's and the
+    # the Structures __init__ sets, one per struct the library describes (the estimator's and the
     # adaptive law's only in a library that has them)
     chain: type[ctypes.Structure]
     params: type[ctypes.Structure]
@@ -138,56 +125,60 @@ class Types:
     # (isinstance(x, types.chain) tests a class made at run time: a value that is not one is cast
     # to PlanarChain where the methods below take either)
 
-    def __init__(self, n: int, precision: str, header: str, prefix: str) -> None:
-        self.n, self.precision, self.prefix = n, precision, prefix
+    def __init__(self, precision: str, description: Sequence[tuple[Sequence[str], int]], prefix: str) -> None:
+        self.precision, self.prefix = precision, prefix
         R: type[ctypes.c_double] | type[ctypes.c_float] = ctypes.c_double if precision == "double" else ctypes.c_float
         self.real = R
-        self.array = R * n
-        self.decl = parse_header(header, prefix)
+        #: (words, number) of every entry of the library's self-description
+        self.description = [(list(w), v) for w, v in description]
+        one = {w[0]: v for w, v in self.description if len(w) == 1}
+        self.n = one["n"]
+        self.array = R * self.n
+        #: the header's integer macros the description carries, by name without the prefix
+        self.macros = {w[1]: v for w, v in self.description if w[0] == "macro"}
+        #: smc_law and smc_switching by name, as compiled; the laws and readings built in
+        self.laws = {w[1]: v for w, v in self.description if w[0] == "law"}
+        self.readings = {w[1]: v for w, v in self.description if w[0] == "reading"}
+        self.built_laws = [w[2] for w, _ in self.description if w[:2] == ["built", "law"]]
+        self.built_readings = [w[2] for w, _ in self.description if w[:2] == ["built", "reading"]]
+        #: {struct: [(field, base type, dims)]}, base type real, int or a struct's name
+        self.decl: dict[str, list[tuple[str, str, tuple[int, ...]]]] = {}
+        #: sizeof and offsetof of every struct and field as the compiler computed them
+        self.compiled: list[int] = []
+        for w, v in self.description:
+            if w[0] == "struct":
+                self.decl[w[1]] = []
+                self.compiled.append(v)
+            elif w[0] == "field":
+                self.decl[w[1]].append((w[2], w[3], tuple(int(d) for d in w[4:])))
+                self.compiled.append(v)
         self.by_name: dict[str, type[ctypes.Structure]] = {}
         for sname, fields in self.decl.items():
             cfields: list[tuple[str, Any]] = []
             for fname, base, dims in fields:
                 ct: Any
-                if base == "smc_real":
+                if base == "real":
                     ct = R
                 elif base == "int":
                     ct = ctypes.c_int
                 else:
-                    ct = self.by_name[base[len(prefix) :]]
+                    ct = self.by_name[base]
                 for d in reversed(dims):
                     ct = ct * d
                 cfields.append((fname, ct))
             self.by_name[sname] = type(f"{prefix}{sname}", (ctypes.Structure,), {"_fields_": cfields})
             setattr(self, sname, self.by_name[sname])
+        self.sizeof_real = one["real"]
 
     def layout(self) -> list[int]:
-        """sizeof and offsetof of every struct and field, as the C probe lists them."""
+        """sizeof and offsetof of every struct and field of the ctypes mirror, in the
+        description's order (equal to :attr:`compiled` when the mirror is exact)."""
         out: list[int] = []
         for sname, fields in self.decl.items():
             cls = self.by_name[sname]
             out.append(ctypes.sizeof(cls))
             out.extend(getattr(cls, f[0]).offset for f in fields)
         return out
-
-    def probe_source(self, header_name: str) -> str:
-        """C source of ``smcgen_layout(out, cap)``: the same list, computed by the compiler."""
-        entries = []
-        for sname, fields in self.decl.items():
-            entries.append(f"sizeof({self.prefix}{sname})")
-            entries.extend(f"offsetof({self.prefix}{sname}, {f[0]})" for f in fields)
-        body = ",\n        ".join(f"(long){e}" for e in entries)
-        return (
-            f'#include <stddef.h>\n#include "{header_name}"\n'
-            f"int smcgen_layout(long *out, int cap);\n"
-            f"int smcgen_layout(long *out, int cap)\n{{\n"
-            f"    static const long v[] = {{\n        {body}\n    }};\n"
-            f"    int i, k = (int)(sizeof(v) / sizeof(v[0]));\n"
-            f"    for (i = 0; i < k && i < cap; ++i) out[i] = v[i];\n"
-            f"    return k;\n}}\n"
-            f"int smcgen_sizeof_real(void);\n"
-            f"int smcgen_sizeof_real(void) {{ return (int)sizeof(smc_real); }}\n"
-        )
 
     def vec(self, values: ArrayLike, size: int | None = None) -> ctypes.Array[Any]:
         """A ctypes real array of ``size`` (default n) values."""
@@ -215,7 +206,7 @@ def _np(arr: Iterable[float]) -> FloatArray:
 
 
 def _sources(folder: Path, stem: str) -> list[Path]:
-    return [folder / f"{stem}.c", folder / f"{stem}_kernels.c", folder / "smc_runtime.c"]
+    return [folder / f"{stem}.c", folder / f"{stem}_kernels.c", folder / "smc_runtime.c", folder / f"{stem}_describe.c"]
 
 
 def _stem_of(folder: Path) -> str:
@@ -225,7 +216,7 @@ def _stem_of(folder: Path) -> str:
     return kernels[0].name[: -len("_kernels.c")]
 
 
-def _build(folder: Path, stem: str, precision: str, header: str, prefix: str, n: int) -> Path:
+def _build(folder: Path, stem: str, precision: str) -> Path:
     """Compile the folder into the cache (once per content, precision, compiler and flags)."""
     cc = os.environ.get("CC") or "cc"
     h = hashlib.sha256()
@@ -245,24 +236,19 @@ def _build(folder: Path, stem: str, precision: str, header: str, prefix: str, n:
     with exclusive(out.parent / f".{out.name}.lock"):
         if so.is_file():
             return so
-        return _compile(folder, stem, precision, header, prefix, n, out, so, cc)
+        return _compile(folder, stem, precision, out, so, cc)
 
 
-def _compile(
-    folder: Path, stem: str, precision: str, header: str, prefix: str, n: int, out: Path, so: Path, cc: str
-) -> Path:
+def _compile(folder: Path, stem: str, precision: str, out: Path, so: Path, cc: str) -> Path:
     """Compile into a temporary folder beside ``out``, then move it to ``out``."""
     tmp = Path(tempfile.mkdtemp(prefix=f".{stem}-", dir=out.parent))
     try:
-        probe = tmp / "smcgen_probe.c"
-        probe.write_text(Types(n, precision, header, prefix).probe_source(f"{stem}.h"))
         argv = [
             cc,
             *FLAGS,
             *(["-DSMC_REAL_FLOAT"] if precision == "float" else []),
             f"-I{folder}",
             *map(str, _sources(folder, stem)),
-            str(probe),
             "-lm",
             "-o",
             str(tmp / so.name),
@@ -292,7 +278,7 @@ class Library:
     precision : str
         ``double`` or ``float`` (``smc_real``).
     types : Types
-        The ctypes Structures of the header.
+        The ctypes Structures of the library's self-description.
     c : ctypes.CDLL
         The raw functions with their prototypes (``c.smc2_step`` ...); ``fn(name)`` gives one
         by its name without the prefix.
@@ -305,14 +291,14 @@ class Library:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         folder = Path(folder).resolve()
         stem = _stem_of(folder)
-        header = (folder / f"{stem}.h").read_text()
-        m = re.search(rf"^#define {stem.upper()}_NQ (\d+)", header, re.M)
-        if not m:
-            raise ValueError(f"{folder / (stem + '.h')}: no {stem.upper()}_NQ")
-        self.n, self.prefix, self.precision, self.folder = int(m.group(1)), f"{stem}_", precision, folder
-        self.types = t = Types(self.n, precision, header, self.prefix)
-        self.path = _build(folder, stem, precision, header, self.prefix, self.n)
+        if not (folder / f"{stem}_describe.c").is_file():
+            raise FileNotFoundError(f"{folder}: no {stem}_describe.c (generated by an older smcgen: generate it again)")
+        self.prefix, self.precision, self.folder = f"{stem}_", precision, folder
+        self.path = _build(folder, stem, precision)
         self.c = dll = ctypes.CDLL(str(self.path), mode=getattr(os, "RTLD_LOCAL", 0))
+        # the layout as the library describes itself (smcN_describe), not as a header reads
+        self.types = t = Types(precision, read_description(dll, self.prefix), self.prefix)
+        self.n = t.n
         P = ctypes.POINTER
         R, RP = t.real, P(t.real)
         protos: dict[str, Sequence[Any]] = {
@@ -356,13 +342,16 @@ class Library:
             ("smc_status_str", ctypes.c_char_p, [ctypes.c_int]),
             ("smc_switching_str", ctypes.c_char_p, [ctypes.c_int]),
             ("smc_law_str", ctypes.c_char_p, [ctypes.c_int]),
-            ("smcgen_layout", ctypes.c_int, [P(ctypes.c_long), ctypes.c_int]),
-            ("smcgen_sizeof_real", ctypes.c_int, []),
         ):
             f = getattr(dll, name)
             f.restype, f.argtypes = res, args
-        if self.c_layout() != t.layout() or dll.smcgen_sizeof_real() != ctypes.sizeof(R):
-            raise RuntimeError(f"{folder}: the ctypes mirror of {stem}.h does not match the compiled layout")
+        if t.compiled != t.layout() or t.sizeof_real != ctypes.sizeof(R):
+            raise RuntimeError(f"{folder}: the ctypes mirror of {stem}_describe.c does not match the compiled layout")
+        if t.laws != LAWS or t.readings != READINGS:
+            raise RuntimeError(
+                f"{folder}: the library's smc_law/smc_switching values {t.laws} {t.readings} are not "
+                f"derive/model/laws.py's {LAWS} {READINGS}"
+            )
 
     # -- raw access -----------------------------------------------------------------------
     def fn(self, name: str) -> Any:
@@ -370,10 +359,13 @@ class Library:
         return getattr(self.c, self.prefix + name)
 
     def c_layout(self) -> list[int]:
-        """sizeof/offsetof of every struct field as the C compiler computed them."""
-        buf = (ctypes.c_long * 1024)()
-        k: int = self.c.smcgen_layout(buf, 1024)
-        return list(buf[:k])
+        """sizeof/offsetof of every struct field as the C compiler computed them (the library's
+        self-description)."""
+        return list(self.types.compiled)
+
+    def sizeof_real(self) -> int:
+        """``sizeof(smc_real)`` as compiled."""
+        return int(self.types.sizeof_real)
 
     def status_str(self, code: int) -> str:
         """``smc_status_str(code)``."""
@@ -442,14 +434,7 @@ class Library:
         """Y (n, NTHETA) of ``smcN_regressor`` (its row-major output, reshaped): tau = Y theta."""
         t = self.types
         ch = chain if isinstance(chain, t.chain) else t.make_chain(cast(PlanarChain, chain))
-        m = re.search(
-            rf"^#define {self.prefix.upper()}THETA_PER_JOINT (\d+)",
-            (self.folder / f"{self.prefix[:-1]}.h").read_text(),
-            re.M,
-        )
-        if not m:
-            raise ValueError(f"{self.folder}: no {self.prefix.upper()}THETA_PER_JOINT in {self.prefix[:-1]}.h")
-        nth = int(m.group(1)) * self.n
+        nth = t.macros["THETA_PER_JOINT"] * self.n
         out = (t.real * (self.n * nth))()
         self.check("regressor", self.fn("regressor")(ch, t.vec(q), t.vec(qd), t.vec(qdd), out))
         return _np(out).reshape(self.n, nth)

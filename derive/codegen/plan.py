@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence
 
 import casadi as ca
@@ -33,11 +33,13 @@ from .regressor import regressor_kernel, regressor_theta
 
 __all__ = [
     "Plan",
+    "Context",
     "plan",
     "c_lit",
     "c_list",
     "struct_param_count",
     "chain_field_rows",
+    "ChainField",
     "check_rows",
     "kernel_io",
     "pack_layout",
@@ -50,13 +52,134 @@ _LAW_ENUM: dict[str | None, str] = {k: v for k, v in LAW_ENUM.items()}
 _READING_ENUM: dict[str | None, str] = {k: v for k, v in READING_ENUM.items()}
 
 
+@dataclass(frozen=True)
+class Context:
+    """The data the templates read, one typed record (each field a name the templates use).
+    The records inside are plain data (dicts and lists of C text, names and numbers)."""
+
+    #: links
+    n: int
+    #: the library's stem (file names)
+    p: str
+    #: symbol prefix (``smc2_``)
+    P: str
+    #: macro prefix (``SMC2_``)
+    PU: str
+    #: smcgen's version
+    version: str
+    #: CasADi's version
+    casadi_version: str
+    #: :func:`~derive.codegen.config.input_hash`
+    input_hash: str
+    #: every kernel: name, kind, doc, argument counts and documentation, CasADi's instruction count
+    kernels: list[dict[str, Any]]
+    #: the dsmc readings compiled in (name, enumerator)
+    readings: list[dict[str, Any]]
+    #: the step variants (law, reading, kernels, selector index)
+    variants: list[dict[str, Any]]
+    #: what ``smcN_step`` checks before its kernel (:func:`~derive.codegen.coverage.step_prechecks`)
+    step_prechecks: list[dict[str, Any]]
+    #: the laws compiled in
+    laws: list[str]
+    #: the robot's law
+    default_law: str
+    #: the enumerators of the laws compiled in
+    law_enums: list[str]
+    #: the gain fields in struct order (:data:`~derive.model.laws.GAINS`)
+    gain_names: list[str]
+    #: the gain fields with their documentation
+    gains: list[dict[str, Any]]
+    #: computed torque compiled in
+    has_ct: bool
+    #: the forward-dynamics kernel's name
+    fd_kernel: str
+    #: the inverse-dynamics kernel's name
+    id_kernel: str
+    #: the regressor kernel's name
+    reg_kernel: str
+    #: the adaptive law's regressor kernel's name
+    reg2_kernel: str
+    #: the adaptive step kernel's name
+    adapt_kernel: str
+    #: the adaptive law's base set (count, names, gravity, defaults)
+    adaptive: dict[str, Any]
+    #: the regressor's parameters (:func:`~derive.codegen.regressor.regressor_theta`)
+    theta: dict[str, Any]
+    #: ``PARAMS_DEFAULT``'s values as C literals
+    defaults: dict[str, Any]
+    #: ``PLANT_DEFAULT``'s paper-link values as C literals
+    plant: dict[str, Any]
+    #: the nominal chain per PARAM_LAYOUT field
+    nominal_chain: list[dict[str, Any]]
+    #: the plant chain per PARAM_LAYOUT field
+    plant_chain: list[dict[str, Any]]
+    #: ``smcN_chain``'s fields (:func:`chain_field_rows`)
+    chain_fields: list[ChainField]
+    #: entries of the kernels' flat ``p``
+    np: int
+    #: values in a ``smcN_chain``
+    nchain: int
+    #: every kernel kind's index macros (:func:`kernel_io`)
+    io: dict[str, Any]
+    #: the packed parameter block (:func:`pack_layout`)
+    pack: list[dict[str, Any]]
+    #: the block copies of ``chain_to_vector``
+    chain_runs: list[dict[str, Any]]
+    #: the gains ``pack_params`` copies at once (:func:`pack_plan`)
+    gain_run: list[dict[str, Any]]
+    #: the entries it copies one by one
+    pack_rest: list[dict[str, Any]]
+    #: the fix-ups after the copies
+    pack_fixups: list[dict[str, Any]]
+    #: ``smcN_chain``'s validation rows (:func:`check_rows`)
+    chain_rows: list[dict[str, Any]]
+    #: ``smcN_params``' validation rows
+    param_rows: list[dict[str, Any]]
+    #: the distinct defaults of the folded rows
+    folded_values: list[str]
+    #: the rule codes the rows use
+    check_rules: list[str]
+    #: entries of the derive kernels' output ``dk``
+    ndk: int
+    #: folding asked for
+    fold: bool
+    #: the chain fields folded
+    folded: list[ChainField]
+    #: the chain fields with a default
+    foldable: list[ChainField]
+    #: the friction's smoothing width
+    friction_width: str
+    #: the friction feed-forward's velocity
+    friction_compensation: str
+    #: the protections compiled in
+    protections: list[str]
+    #: the protections left out
+    protections_off: list[str]
+    #: the robot's name
+    robot_name: str
+    #: the robot's reading
+    default_reading: str
+    #: the runtime files shipped
+    runtime_files: list[str]
+    #: ``--specialize``
+    specialized: bool
+    #: :func:`~derive.codegen.config.regenerate_hint`
+    regen: str
+    #: the estimator API's data (None: none compiled in)
+    est: dict[str, Any] | None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The fields by name (the templates' globals)."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
 @dataclass
 class Plan:
     """Everything to emit for one n, collected before anything is written."""
 
     config: GenerateConfig
-    functions: list[FunctionSpec] = field(default_factory=list)
-    context: dict[str, Any] = field(default_factory=dict)
+    functions: list[FunctionSpec]
+    context: Context
 
 
 def c_lit(x: float) -> str:
@@ -95,35 +218,66 @@ def _io_doc(f: ca.Function, which: str) -> str:
 _RULE = {k: v.removeprefix("exactly ") for k, v in PARAM_RULES.items()}
 
 
-def chain_field_rows(n: int, PU: str, folded: Sequence[str] = ()) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class ChainField:
+    """One field of ``smcN_chain`` (a row of :data:`~derive.model.chain.PARAM_LAYOUT`) as the
+    templates and the validation tables read it."""
+
+    #: the field's name (C and PARAM_LAYOUT)
+    name: str
+    #: an array of NQ (True) or a scalar
+    per_joint: bool
+    unit: str
+    meaning: str
+    #: the rule in words (``> 0``, ...) and as PARAM_LAYOUT's key (``pos``, ...)
+    rule: str
+    rule_key: str
+    #: the declaration's dimensions (``[SMC2_NQ]`` or empty)
+    dims: str
+    #: offset in the kernels' flat ``p`` (None: folded into constants, no entry there)
+    offset: int | None
+    #: elements (n or 1) and the same as a C expression (``SMC2_NQ`` or ``1``)
+    size: int
+    count: str
+    #: a pointer to the field's first element in a ``smcN_chain *c``
+    ptr: str
+    folded: bool
+    has_default: bool
+    #: the field's name as a macro suffix
+    macro: str
+    #: the default as a C literal and in words (None: required)
+    default: str | None
+    default_text: str | None
+
+
+def chain_field_rows(n: int, PU: str, folded: Sequence[str] = ()) -> list[ChainField]:
     """``smcN_chain``'s fields, from :data:`~derive.model.chain.PARAM_LAYOUT`: declaration, offset
     in the kernels' flat vector ``p`` (None for a row ``folded`` into constants, which has no
     entry there), its default as a C literal, its validation rule and documentation."""
-    out: list[dict[str, Any]] = []
+    out: list[ChainField] = []
     off = 0
     for name, per_joint, unit, meaning, rule, default in PARAM_LAYOUT:
-        text = _RULE[rule]
         size = n if per_joint else 1
         is_folded = name in folded
         out.append(
-            {
-                "name": name,
-                "per_joint": per_joint,
-                "unit": unit,
-                "meaning": meaning,
-                "rule": text,
-                "dims": f"[{PU}NQ]" if per_joint else "",
-                "offset": None if is_folded else off,
-                "size": size,
-                "count": f"{PU}NQ" if per_joint else "1",
-                "ptr": f"c->{name}" if per_joint else f"&c->{name}",
-                "folded": is_folded,
-                "has_default": default is not None,
-                "rule_key": rule,
-                "macro": _macro(name),
-                "default": None if default is None else c_lit(default),
-                "default_text": None if default is None else repr(float(default)),
-            }
+            ChainField(
+                name=name,
+                per_joint=per_joint,
+                unit=unit,
+                meaning=meaning,
+                rule=_RULE[rule],
+                rule_key=rule,
+                dims=f"[{PU}NQ]" if per_joint else "",
+                offset=None if is_folded else off,
+                size=size,
+                count=f"{PU}NQ" if per_joint else "1",
+                ptr=f"c->{name}" if per_joint else f"&c->{name}",
+                folded=is_folded,
+                has_default=default is not None,
+                macro=_macro(name),
+                default=None if default is None else c_lit(default),
+                default_text=None if default is None else repr(float(default)),
+            )
         )
         if not is_folded:
             off += size
@@ -138,7 +292,7 @@ _GAIN_CHECKS = tuple((g.name, _CHECK[g.rule]) for g in GAINS)
 
 
 def check_rows(
-    chain_fields: Sequence[dict[str, Any]], P: str, PU: str, n: int, protections: Sequence[str], specialized: bool
+    chain_fields: Sequence[ChainField], P: str, PU: str, n: int, protections: Sequence[str], specialized: bool
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[str]]:
     """The rows of the two validation tables of ``smcN.c`` (one loop checks them, in order, and
     returns the first failure): ``chain`` for a ``smcN_chain`` (the rows not folded by their
@@ -153,7 +307,7 @@ def check_rows(
     between them (``smcN.c`` asserts both at compile time).  A folded field's rule names its
     default by its index in the third list returned, the distinct defaults in order."""
     defaults = [
-        lit for _, lit in sorted({(float(f["default_text"]), f["default"]) for f in chain_fields if f["folded"]})
+        lit for _, lit in sorted({(float(f.default_text or "nan"), f.default or "") for f in chain_fields if f.folded})
     ]
 
     def row(off: str, count: str, size: int, pos: int, rule: str, block: str) -> dict[str, Any]:
@@ -164,13 +318,13 @@ def check_rows(
         fold: list[dict[str, Any]] = []
         pos = 0
         for f in chain_fields:
-            off = f"offsetof({struct}, {member}{f['name']})"
-            if f["folded"]:
-                rule = f"CHK_FOLDED + {defaults.index(f['default'])}"
-                fold.append(row(off, f["count"], f["size"], pos, rule, "chain"))
+            off = f"offsetof({struct}, {member}{f.name})"
+            if f.folded:
+                rule = f"CHK_FOLDED + {defaults.index(f.default or '')}"
+                fold.append(row(off, f.count, f.size, pos, rule, "chain"))
             else:
-                valid.append(row(off, f["count"], f["size"], pos, _CHECK[f["rule_key"]], "chain"))
-            pos += f["size"]
+                valid.append(row(off, f.count, f.size, pos, _CHECK[f.rule_key], "chain"))
+            pos += f.size
         return valid, fold
 
     cv, cf = rows(f"{P}chain", "")
@@ -296,16 +450,16 @@ _PACK_KIND = {
 }
 
 
-def _chain_runs(chain_fields: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+def _chain_runs(chain_fields: Sequence[ChainField]) -> list[dict[str, Any]]:
     """The fields of ``smcN_chain`` that ``chain_to_vector`` copies into p, as runs of fields
     adjacent in the struct (and so in p): one block copy each (``name``: the run's first
     field, ``offset`` in p, ``count`` a C expression)."""
     kept: list[dict[str, Any]] = []
     pos = 0
     for f in chain_fields:
-        if not f["folded"]:
-            kept.append({"name": f["name"], "offset": f["offset"], "count": f["count"], "size": f["size"], "pos": pos})
-        pos += f["size"]
+        if not f.folded:
+            kept.append({"name": f.name, "offset": f.offset, "count": f.count, "size": f.size, "pos": pos})
+        pos += f.size
     return _runs(kept, lambda prev, f: prev["pos"] + prev["size"] == f["pos"])
 
 
@@ -509,7 +663,7 @@ def plan(config: GenerateConfig) -> Plan:
         )
     io["step"]["blocks"] = {nm: k for k, nm in enumerate(next(iter(blocks)))}
     chain_fields = chain_field_rows(n, PU, folded)
-    np_ = sum(f["size"] for f in chain_fields if not f["folded"])
+    np_ = sum(f.size for f in chain_fields if not f.folded)
     pack = pack_layout(specs, PU, np_, n)
     gain_run, pack_rest, pack_fixups = pack_plan(pack, PU)
     chain_rows, param_rows, folded_values = check_rows(
@@ -534,66 +688,66 @@ def plan(config: GenerateConfig) -> Plan:
         }
     )
     law_enums = sorted({_LAW_ENUM[lw] for lw in config.laws})
-    context = {
-        "n": n,
-        "p": config.stem,
-        "P": P,
-        "PU": PU,
-        "version": __version__,
-        "casadi_version": ca.__version__,
-        "input_hash": digest,
-        "kernels": kernels,
-        "readings": readings,
-        "variants": variants,
-        "step_prechecks": step_prechecks([s for s in specs if s.kind == "step"], n),
-        "laws": [lw for lw in config.laws],
-        "default_law": config.robot.controller.law,
-        "law_enums": law_enums,
-        "gain_names": list(GAIN_NAMES),
-        "gains": [{"name": g.name, "doc": g.doc} for g in GAINS],
-        "has_ct": "ct" in config.laws,
-        "fd_kernel": by[("fd", None, None)],
-        "id_kernel": by[("id", None, None)],
-        "reg_kernel": by[("reg", None, None)],
-        "reg2_kernel": by[("reg2", None, None)],
-        "adapt_kernel": by[("adapt", None, None)],
-        "adaptive": {
+    context = Context(
+        n=n,
+        p=config.stem,
+        P=P,
+        PU=PU,
+        version=__version__,
+        casadi_version=ca.__version__,
+        input_hash=digest,
+        kernels=kernels,
+        readings=readings,
+        variants=variants,
+        step_prechecks=step_prechecks([s for s in specs if s.kind == "step"], n),
+        laws=[lw for lw in config.laws],
+        default_law=config.robot.controller.law,
+        law_enums=law_enums,
+        gain_names=list(GAIN_NAMES),
+        gains=[{"name": g.name, "doc": g.doc} for g in GAINS],
+        has_ct="ct" in config.laws,
+        fd_kernel=by[("fd", None, None)],
+        id_kernel=by[("id", None, None)],
+        reg_kernel=by[("reg", None, None)],
+        reg2_kernel=by[("reg2", None, None)],
+        adapt_kernel=by[("adapt", None, None)],
+        adaptive={
             "count": laws_adaptive.base_count(n, *ad_flags),
             "names": laws_adaptive.base_theta_names(n, *ad_flags),
             "gravity": bool(ad_flags[0]),
             "defaults": {k: c_list(v) for k, v in ad_defaults.items()},
         },
-        "theta": regressor_theta(n),
-        "defaults": defaults,
-        "plant": _chain_ctx(config.robot.actual),
-        "nominal_chain": _chain_values(config.robot.nominal),
-        "plant_chain": _chain_values(config.robot.actual),
-        "chain_fields": chain_fields,
-        "np": np_,
-        "nchain": param_count(n),
-        "io": io,
-        "pack": pack,
-        "chain_runs": _chain_runs(chain_fields),
-        "gain_run": gain_run,
-        "pack_rest": pack_rest,
-        "pack_fixups": pack_fixups,
-        "chain_rows": chain_rows,
-        "param_rows": param_rows,
-        "folded_values": folded_values,
-        "check_rules": sorted({r["rule"] for r in chain_rows + param_rows}),
-        "ndk": max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
-        "fold": config.fold,
-        "folded": [f for f in chain_fields if f["folded"]],
-        "foldable": [f for f in chain_fields if f["has_default"]],
-        "friction_width": repr(FRICTION_WIDTH),
-        "friction_compensation": ctl.friction_compensation,
-        "protections": list(config.protections),
-        "protections_off": [x for x in PROTECTIONS if x not in config.protections],
-        "robot_name": config.robot.name,
-        "default_reading": ctl.switching,
-        "runtime_files": list(RUNTIME_FILES),
-        "specialized": config.specialize,
-        "regen": regenerate_hint(config),
-        "est": estimator_context(config, specs, c_lit),
-    }
+        theta=regressor_theta(n),
+        defaults=defaults,
+        plant=_chain_ctx(config.robot.actual),
+        nominal_chain=_chain_values(config.robot.nominal),
+        plant_chain=_chain_values(config.robot.actual),
+        chain_fields=chain_fields,
+        np=np_,
+        nchain=param_count(n),
+        io=io,
+        pack=pack,
+        chain_runs=_chain_runs(chain_fields),
+        gain_run=gain_run,
+        pack_rest=pack_rest,
+        pack_fixups=pack_fixups,
+        chain_rows=chain_rows,
+        param_rows=param_rows,
+        folded_values=folded_values,
+        check_rules=sorted({r["rule"] for r in chain_rows + param_rows}),
+        ndk=max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
+        fold=config.fold,
+        folded=[f for f in chain_fields if f.folded],
+        foldable=[f for f in chain_fields if f.has_default],
+        friction_width=repr(FRICTION_WIDTH),
+        friction_compensation=ctl.friction_compensation,
+        protections=list(config.protections),
+        protections_off=[x for x in PROTECTIONS if x not in config.protections],
+        robot_name=config.robot.name,
+        default_reading=ctl.switching,
+        runtime_files=list(RUNTIME_FILES),
+        specialized=config.specialize,
+        regen=regenerate_hint(config),
+        est=estimator_context(config, specs, c_lit),
+    )
     return Plan(config=config, functions=specs, context=context)

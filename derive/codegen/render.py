@@ -21,6 +21,7 @@ from ..resources import RUNTIME, TEMPLATES
 from . import stack_record
 from .cleanup import casadi_sources
 from .config import RUNTIME_FILES, GenerateConfig, banner
+from .describe import entries
 from .plan import Plan, plan
 
 __all__ = ["render", "generate", "wrap_list"]
@@ -28,6 +29,8 @@ __all__ = ["render", "generate", "wrap_list"]
 # (API file, template) in emission order
 _TEMPLATED = (
     ("{p}.h", "smc.h.j2"),
+    ("{p}_describe.h", "smc_describe.h.j2"),  # (after {p}.h: described from it)
+    ("{p}_describe.c", "smc_describe.c.j2"),
     ("{p}.c", "smc.c.j2"),
     ("example_main.c", "example_main.c.j2"),
     ("{p}.mk", "smc.mk.j2"),
@@ -84,7 +87,7 @@ def render(p: Plan) -> dict[str, str]:
         casadi_c, casadi_h = casadi_sources((s.function for s in p.functions), cfg.stem, cfg.prefix, Path(tmp))
     kname = f"{cfg.stem}_kernels"
     kctx = dict(
-        p.context,
+        p.context.as_dict(),
         kernels_stem=kname,
         kernels_guard=f"{cfg.prefix.upper()}KERNELS_H",
         casadi_c=casadi_c,
@@ -93,27 +96,30 @@ def render(p: Plan) -> dict[str, str]:
     for ext in ("c", "h"):
         what = _KERNEL_WHAT[ext].format(name=kname, casadi=ca.__version__)
         ctx = dict(kctx)
-        ctx["banner"] = banner(p.context["version"], p.context["input_hash"], what, p.context["regen"])
+        ctx["banner"] = banner(p.context.version, p.context.input_hash, what, p.context.regen)
         files[f"{kname}.{ext}"] = env.get_template(f"smc_kernels.{ext}.j2").render(**ctx)
     kc, kh = files[f"{kname}.c"], files[f"{kname}.h"]
     # the work-array sizes as CasADi's emitter wrote them (*_SZ_*), for the wrappers of smcN.c
     sizes: dict[str, dict[str, int]] = {}
     for m in re.finditer(r"^#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", kh, flags=re.M):
         sizes.setdefault(m.group(1), {})[m.group(2).lower()] = int(m.group(3))
-    kernels = [dict(k, sz=sizes.get(k["name"], {})) for k in p.context["kernels"]]
+    kernels = [dict(k, sz=sizes.get(k["name"], {})) for k in p.context.kernels]
     for f in RUNTIME_FILES:
         files[f] = (RUNTIME / f).read_text()
     # the README last: it prints the worst-case stack recorded for exactly this C (stack_record)
     for out_name, tpl in sorted(_TEMPLATED, key=lambda t: t[1] == "README.md.j2"):
         name = out_name.format(p=cfg.stem)
-        ctx = dict(p.context)
+        ctx = p.context.as_dict()
         ctx["kernels"] = kernels
         ctx["stack"] = stack_record.lookup(files) if tpl == "README.md.j2" else None
-        ctx["banner"] = banner(p.context["version"], p.context["input_hash"], f"{name}", p.context["regen"])
+        ctx["banner"] = banner(p.context.version, p.context.input_hash, f"{name}", p.context.regen)
         ctx["banner_hash"] = "\n".join(
             "# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip() for ln in ctx["banner"].splitlines()
         )
         ctx["kernel_lines"] = kc.count("\n")
+        ctx["describe"] = (
+            entries(files[f"{cfg.stem}.h"], cfg.prefix, cfg.laws, cfg.readings) if "describe" in tpl else []
+        )
         files[name] = env.get_template(tpl).render(**ctx)
     return dict(sorted(files.items()))
 

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 2350b4a12329402822cc141832ef2115763d850af02bb637b674195b95f41487 */
+ * inputs sha256: 7ceadd8d5b001ae74b007f5abdb815ce6dab9a983ea273d359999ecc33b9eb59 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

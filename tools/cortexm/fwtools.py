@@ -113,7 +113,7 @@ def _check(proc: subprocess.CompletedProcess, what: str) -> subprocess.Completed
 def library_sources(gen: Path, n: int) -> list:
     """The generated library's C sources (without its example)."""
     gen = Path(gen)
-    return [gen / f"smc{n}.c", gen / f"smc{n}_kernels.c", gen / "smc_runtime.c"]
+    return [gen / f"smc{n}.c", gen / f"smc{n}_kernels.c", gen / "smc_runtime.c", *gen.glob(f"smc{n}_describe.c")]
 
 
 def missing_tools(tools=(ARM_CC, ARM_SIZE, ARM_OBJDUMP, ARM_NM, HOST_CC, QEMU)) -> list:

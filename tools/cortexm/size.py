@@ -7,8 +7,9 @@ Cross-compiles the float library (``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb
 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os -std=c99 -ffunction-sections -fdata-sections``) and
 prints .text/.data/.bss of
 
-* the three library objects (``smcN.c``, ``smcN_kernels.c``, ``smc_runtime.c``): everything
-  compiled in, every law and switching reading, the simulator included;
+* the library objects (``smcN.c``, ``smcN_kernels.c``, ``smc_runtime.c``, ``smcN_describe.c``):
+  everything compiled in, every law and switching reading, the simulator and the
+  self-description included;
 * minimal firmwares linked with ``--gc-sections`` (``size_main.c``): one calling
   ``smcN_setup`` + ``smcN_step`` (a controller), one also calling ``smcN_sim_step``, and where
   the library has the estimator one calling ``smcN_estimator_setup`` + ``smcN_estimate``
@@ -125,7 +126,7 @@ def measure(gen: Path, n: int, out: Path) -> dict:
 
 def table(r: dict) -> str:
     n = r["n"]
-    rows = [(f"library objects (smc{n}.c, smc{n}_kernels.c, smc_runtime.c)", r["objects"])]
+    rows = [(f"library objects (smc{n}.c, smc{n}_kernels.c, smc_runtime.c, smc{n}_describe.c)", r["objects"])]
     for key, what in (
         ("step", f"smc{n}_setup + smc{n}_step"),
         ("step_sim", f"+ smc{n}_sim_step"),

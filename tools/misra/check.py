@@ -7,7 +7,8 @@
     python tools/misra/check.py --write-docs         # regenerate docs/misra.md's tables
 
 For each library (n) and precision (``-DSMC_REAL_FLOAT`` or not) one cppcheck run covers the
-three translation units together (``smcN.c``, ``smcN_kernels.c``, ``smc_runtime.c``), so the
+four translation units together (``smcN.c``, ``smcN_describe.c``, ``smcN_kernels.c``,
+``smc_runtime.c``), so the
 addon's cross-unit rules (2.3 to 2.5, 5.x, 8.x) see the whole library::
 
     cppcheck --addon=misra --enable=warning,style,portability --std=c99 --language=c
@@ -23,7 +24,8 @@ not set cppcheck's exit status.  Findings are deduplicated over the two precisio
 classified by origin:
 
 * ``runtime``: the hand-written ``smc_runtime.c`` / ``smc_runtime.h``;
-* ``api``: the API layer rendered from the templates, ``smcN.c`` / ``smcN.h``;
+* ``api``: the API layer rendered from the templates, ``smcN.c`` / ``smcN.h`` and the
+  self-description ``smcN_describe.c`` / ``smcN_describe.h``;
 * ``kernels``: the CasADi kernels ``smcN_kernels.c`` / ``smcN_kernels.h``.
 
 Each finding is then either covered by a justified deviation (``tools/misra/deviations.toml``:
@@ -103,7 +105,7 @@ def origin_of(name: str) -> str:
         return "runtime"
     if re.fullmatch(r"smc\d+_kernels\.[ch]", name):
         return "kernels"
-    if re.fullmatch(r"smc\d+\.[ch]", name):
+    if re.fullmatch(r"smc\d+(_describe)?\.[ch]", name):
         return "api"
     return "other"
 
@@ -146,8 +148,8 @@ def run_cppcheck(gen: Path, precision: str) -> list:
     """One cppcheck run over the library in gen; returns the raw findings (dicts)."""
     gen = Path(gen)
     srcs = sorted(p.name for p in gen.glob("*.c") if origin_of(p.name) != "other")
-    if len(srcs) != 3:
-        raise CheckError(f"{gen}: expected smcN.c, smcN_kernels.c, smc_runtime.c, found {srcs}")
+    if len([s for s in srcs if not s.endswith("_describe.c")]) != 3:  # (and smcN_describe.c, when given)
+        raise CheckError(f"{gen}: expected smcN.c, smcN_kernels.c, smc_runtime.c [, smcN_describe.c], found {srcs}")
     with tempfile.TemporaryDirectory(prefix="misra-") as tmp:
         addon, env = _addon_flag(Path(tmp))
         cmd = [
