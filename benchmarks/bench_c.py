@@ -84,8 +84,8 @@ from derive.atomic import write_files  # noqa: E402
 from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
 from derive.codegen.plan import plan  # noqa: E402
 from derive.codegen.render import render  # noqa: E402
-from derive.model.chain import PARAM_LAYOUT  # noqa: E402
 from derive.model.dynamics import derive_dynamics  # noqa: E402
+from derive.model.params import PARAM_LAYOUT  # noqa: E402
 
 CDIR = ROOT / "benchmarks" / "c"
 # the hand-written references (hand_rnea.c, hand_ctrl2.c, hand_ctrl.c and their headers), one set

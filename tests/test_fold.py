@@ -40,7 +40,9 @@ from derive.codegen.config import GenerateConfig, default_robot
 from derive.codegen.plan import plan
 from derive.codegen.plant import foldable_rows
 from derive.codegen.render import generate
-from derive.model.chain import PARAM_LAYOUT, ControllerSpec, PlanarChain, RobotSpec, param_count
+from derive.model.chain import PlanarChain
+from derive.model.params import PARAM_LAYOUT, param_count
+from derive.model.spec import ControllerSpec, RobotSpec
 
 NS = (2, 3)
 TOL = 1e-9

@@ -32,7 +32,7 @@ from derive.codegen.controller import GAIN_NAMES, closed_loop_rhs, sim_kernel
 from derive.codegen.limits import MAX_N
 from derive.codegen.plant import forward_dynamics
 from derive.codegen.render import generate
-from derive.model.chain import param_count
+from derive.model.params import param_count
 
 RTOL = 1e-10
 

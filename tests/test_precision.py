@@ -118,7 +118,8 @@ import numpy as np
 import pytest
 
 from derive import PlanarChain, derive_dynamics
-from derive.model.chain import PARAM_LAYOUT, SWITCHING_READINGS
+from derive.model.params import PARAM_LAYOUT
+from derive.model.spec import SWITCHING_READINGS
 from derive.sim.csim import build_sim_program, simulate_c
 from derive.sim.reference import Case, SimResult
 
@@ -238,6 +239,10 @@ class Analysis:
             f"(b) B_rw + band + D_sw = {b['tau_rw']:.3g} + {b['tau_band']:.3g} + {b['tau_sw']:.3g} "
             f"(margin {b['tau_b'] / self.dtau:.3g})"
         )
+
+
+#: analyse() below caches its runs per process: the module runs on one worker
+PROCESS_CACHE = True
 
 
 @functools.lru_cache(maxsize=None)

@@ -18,7 +18,8 @@ from pathlib import Path
 import casadi as ca
 
 from .. import __version__
-from ..model.chain import CONTROL_LAWS, SWITCHING_READINGS, ControllerSpec, PlanarChain, RobotSpec
+from ..model.chain import PlanarChain
+from ..model.spec import CONTROL_LAWS, SWITCHING_READINGS, ControllerSpec, RobotSpec
 from ..resources import PACKAGE, RUNTIME, TEMPLATES
 from .controller import PROTECTIONS
 from .estimator import ESTIMATORS

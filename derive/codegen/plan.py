@@ -20,9 +20,11 @@ import casadi as ca
 import numpy as np
 
 from .. import __version__
-from ..model.chain import FRICTION_WIDTH, PARAM_LAYOUT, PARAM_RULES, PlanarChain, param_count
+from ..model.chain import PlanarChain
 from ..model.dynamics import derive_dynamics
+from ..model.joint_terms import FRICTION_WIDTH
 from ..model.laws import GAIN_NAMES, GAINS, LAW_ENUM, READING_ENUM
+from ..model.params import PARAM_LAYOUT, PARAM_RULES, param_count
 from . import laws_adaptive
 from .config import RUNTIME_FILES, ConfigError, GenerateConfig, input_hash, regenerate_hint, valid_prefix
 from .controller import PROTECTIONS, FunctionSpec, build_functions

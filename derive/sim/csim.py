@@ -24,7 +24,8 @@ import numpy as np
 from ..atomic import exclusive
 from ..codegen.config import GenerateConfig, default_robot, input_hash
 from ..codegen.render import generate
-from ..model.chain import FRICTION_COMPENSATION, PlanarChain
+from ..model.chain import PlanarChain
+from ..model.joint_terms import FRICTION_COMPENSATION
 from ..resources import RUNTIME, cache_dir
 from .reference import Case, SimResult
 

@@ -47,7 +47,8 @@ import numpy as np
 from ..codegen.clib import SmcError, load_library
 from ..codegen.config import GenerateConfig, input_hash
 from ..codegen.render import generate
-from ..model.chain import ControllerSpec, PlanarChain, RobotSpec
+from ..model.chain import PlanarChain
+from ..model.spec import ControllerSpec, RobotSpec
 from ..resources import cache_dir
 from ..sim.adaptive import default_bounds, rigid_base
 from ..sim.reference import Case

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 7ceadd8d5b001ae74b007f5abdb815ce6dab9a983ea273d359999ecc33b9eb59 */
+ * inputs sha256: 8dfb5706bf9dfcfe3daf96430c8fa6b922c3ae1139a1b4a459c82b8c62f718ee */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
