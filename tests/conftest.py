@@ -39,7 +39,8 @@ if str(REPO) not in sys.path:
 from derive import PlanarChain, derive_dynamics, load_library  # noqa: E402
 from derive.atomic import exclusive  # noqa: E402
 from derive.codegen.clib import Library  # noqa: E402
-from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
+from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
+from derive.codegen.render import generate  # noqa: E402
 
 
 def make_random_chain(
@@ -215,7 +216,7 @@ class Lib:
             setattr(self, name, library.fn(name))
         self.status_str = library.c.smc_status_str
         self.switching_str = library.c.smc_switching_str
-        self.sizeof_real = library.c.smcgen_sizeof_real
+        self.sizeof_real = library.sizeof_real
         self.c_layout = library.c_layout
         m = re.search(r"#define SMC_STATUS_COUNT (\d+)", (library.folder / "smc_runtime.h").read_text())
         assert m, "smc_runtime.h: no SMC_STATUS_COUNT"
