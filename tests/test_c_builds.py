@@ -7,6 +7,8 @@
   with ``g++ -x c++`` and the same warnings, both precisions;
 * the Cortex-M4F cross build (``arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16
   -mfloat-abi=hard -Os -std=c99 -DSMC_REAL_FLOAT`` + the warnings);
+* the host objects of those strict builds (gcc, g++ and clang, unoptimised) linked with the
+  example program print the same numbers as the example built by ``make example`` (gcc -O2);
 * float objects reference no double math function (``nm``: no undefined sin, cos, sqrt,
   fabs, ...; the float ones are used instead), and the Cortex-M4F library objects call no
   soft-float double helper (``__aeabi_d*``, ``__aeabi_f2d``, ...);
