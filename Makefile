@@ -110,8 +110,12 @@ montecarlo: $(STAMP)
 # built once), every other test wherever a worker is free; make test TEST_WORKERS=1 runs it in this process.
 # The 30 slowest test phases are listed at the end: the CI budget (20 min, aim 12) is watched there.
 TEST_WORKERS ?= 2
+# Python may cache bytecode during the tests (an environment with PYTHONDONTWRITEBYTECODE set would make
+# every `python -m derive.cli` the tests start compile the package again, and each worker rewrite the test
+# modules' asserts anew); __pycache__/ is ignored by git and by the wheel
+PYTEST = env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest
 test: lint
-	$(BIN)/python -m pytest --durations=30 $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
+	$(PYTEST) --durations=30 $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
 
 # ruff's lint and format checks (pyproject.toml [tool.ruff]) and mypy's type check of derive/
 # (pyproject.toml [tool.mypy]: strict on derive/model and derive/codegen); make test runs it first
@@ -122,7 +126,7 @@ lint: $(TEST_STAMP)
 
 # the edit loop: the suite without the tests marked slow, cross or fuzz (pyproject.toml's markers)
 test-fast: $(TEST_STAMP)
-	$(BIN)/python -m pytest -m 'not slow and not cross and not fuzz' $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
+	$(PYTEST) -m 'not slow and not cross and not fuzz' $(if $(filter-out 1,$(TEST_WORKERS)),-n '$(TEST_WORKERS)' --dist loadgroup)
 
 bench: $(TEST_STAMP)
 	$(BIN)/python benchmarks/bench_derive.py
