@@ -25,12 +25,6 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-<<<<<<< HEAD
-=======
-from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
-from derive.codegen.render import generate  # noqa: E402
-
->>>>>>> emitsplit
 pytestmark = pytest.mark.fuzz
 
 FUZZ_SRC = REPO / "tools" / "fuzz" / "c"

@@ -26,11 +26,6 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from derive import PlanarChain  # noqa: E402
-<<<<<<< HEAD
-=======
-from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
-from derive.codegen.render import generate  # noqa: E402
->>>>>>> emitsplit
 from derive.sim.csim import build_sim_program, sim_command, simulate_c  # noqa: E402
 from derive.sim.reference import Case  # noqa: E402
 

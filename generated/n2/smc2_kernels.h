@@ -2,11 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
-<<<<<<< HEAD
- * inputs sha256: 365db235b066022dafc40ec5ad6749b0ac7d337aa7437226b4422c84d7ee284f */
-=======
- * inputs sha256: 8dfb5706bf9dfcfe3daf96430c8fa6b922c3ae1139a1b4a459c82b8c62f718ee */
->>>>>>> emitsplit
+ * inputs sha256: 9847db899f41058cbaae24f27f69930835faf9aed32f188a0f727074472ccff9 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
