@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from derive.cli import _build_parser, _DefaultsFormatter, main
+from derive.cliopts import shown_default
 from derive.codegen.emit import GenerateConfig, default_robot, generate
 from derive.sim.metrics import PAPER_REQUIREMENTS, settling_time
 from derive.sim.reference import SimResult, csv_header, reference_header
@@ -352,7 +353,7 @@ def test_help_shows_every_options_default():
         for act in sp._actions:
             if act.option_strings and act.default not in (None, False, argparse.SUPPRESS) and act.help:
                 flat = " ".join(text.split())
-                assert str(act.default) in flat or "default" in act.help, (name, act.option_strings)
+                assert shown_default(act.default) in flat or "default" in act.help, (name, act.option_strings)
 
 
 def test_jobs_default_is_the_cpus_available():
