@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 import re
 import sys
@@ -63,39 +62,9 @@ DERIVE_MAX_N = 40
 
 
 def _cmd_derive(args: argparse.Namespace) -> int:
-    import sympy as sp
+    from .model.listing import symbolic_listing
 
-    from .model.dynamics import derive_dynamics
-
-    n = args.n
-    model = derive_dynamics(n)
-    if args.format == "json":
-        out = {
-            "n": n,
-            "q": [str(s) for s in model.q],
-            "qd": [str(s) for s in model.qd],
-            "params": [str(s) for s in model.params],
-            "H": [[str(model.H[i, j]) for j in range(n)] for i in range(n)],
-            "M": [[str(model.M[i, j]) for j in range(n)] for i in range(n)],
-            "G": [str(model.G[i, 0]) for i in range(n)],
-        }
-        print(json.dumps(out, indent=1))
-    elif args.format == "latex":
-        print(f"% planar {n}-link chain: H(q) qdd + M(q, qd) qd + G(q) = tau")
-        print("H = " + sp.latex(model.H))
-        print("M = " + sp.latex(model.M))
-        print("G = " + sp.latex(model.G))
-    else:
-        print(f"# planar {n}-link chain: H(q) qdd + M(q, qd) qd + G(q) = tau")
-        print(f"# parameters: {' '.join(str(s) for s in model.params)}")
-        for name, mat in (("H", model.H), ("M", model.M)):
-            for i in range(n):
-                for j in range(n):
-                    if name == "H" and j < i:
-                        continue
-                    print(f"{name}[{i + 1},{j + 1}] = {mat[i, j]}")
-        for i in range(n):
-            print(f"G[{i + 1}] = {model.G[i, 0]}")
+    sys.stdout.write(symbolic_listing(args.n, args.format).render())
     return 0
 
 
@@ -381,67 +350,11 @@ def _scheduler(args: argparse.Namespace):
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     from .model.chain import RobotSpec
-    from .studies.design import UncertaintyBox
-    from .studies.montecarlo import DisturbanceBox, montecarlo, stderr_progress, write_report
+    from .studies.runs import montecarlo_command
 
     check_out(args.out, "folder")
     robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
-    runs, seed, jobs = args.runs, args.seed, args.jobs
-    rel, ab = _uncertainty(args.uncertainty)
-    # the disturbance's default scaled to the robot like its case (the paper's 0.5 / 0.2 N m for its arm)
-    from .studies.defaults import robot_case
-
-    try:
-        d_scale = float(max(abs(float(d)) for d in robot_case(robot).case.D))
-    except ValueError as exc:
-        raise UsageError(f"{robot.source}: [case] {exc}") from None
-    d_max = args.d_max if args.d_max is not None else d_scale
-    dist = DisturbanceBox(
-        d_max=d_max,
-        omega=args.d_omega,
-        step_max=args.d_step if args.d_step is not None else 0.4 * d_scale,
-        t_step=args.t_step,
-    )
-    dt, T = args.dt, args.T
-    box = UncertaintyBox(robot.nominal, rel=rel, abs=ab)
-    show = runs >= 200 and not args.quiet
-    if args.engine == "mujoco":
-        from .model.mjcf import require_mujoco
-
-        require_mujoco()
-        if args.scheduler is not None:
-            raise UsageError("--engine mujoco runs its samples in this process: give it without --scheduler")
-    encoder = _encoder(args, robot, dt)
-    with _scheduler(args) as client:
-        res = montecarlo(
-            robot,
-            box,
-            dist,
-            runs,
-            seed,
-            dt=dt,
-            T=T,
-            jobs=jobs,
-            progress=stderr_progress if show else None,
-            scheduler=client,
-            engine=args.engine,
-            encoder=encoder,
-        )
-    out = write_report(res, robot, args.out)
-    sm = res["summary"]
-    where = (
-        f"{sm['cluster_threads']} worker threads at {args.scheduler}"
-        if client
-        else "1 process"
-        if args.engine == "mujoco"
-        else f"{jobs} processes"
-    )
-    print(
-        f"smcgen montecarlo: {runs} runs in {sm['wall_seconds']:.1f} s ({sm['runs_per_minute']:.0f} runs/min, "
-        f"{where}); {100 * sm['share_meeting_requirement']:.1f} % meet the steady-state requirement; "
-        f"worst max |e| = {max(sm['worst'][0]['max_ss_e']):.3g} rad ({sm['worst'][0]['label']})"
-    )
-    print(f"smcgen: wrote {out}/ (summary.md, summary.json, runs.csv, histograms, worst_*.toml)")
+    sys.stdout.write(montecarlo_command(robot, args, _scheduler).render())
     return 0
 
 
@@ -476,28 +389,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_sampled(args: argparse.Namespace) -> int:
-    from .model.chain import RobotSpec
-    from .sim.reference import Case
-    from .studies.design import condition_bound
+    from .studies.runs import sampled_weights
     from .studies.sampled import write_sampled_report
 
     check_out(args.out, "folder")
-    robot = _load_robot_arg(args.robot, None)
-    if args.W:
-        W = float_list(args.W, (robot or RobotSpec.paper()).n, "--W")
-        if any(w < 0 for w in W):
-            raise UsageError(f"--W entries must be >= 0, got {args.W!r}")
-        src = "--W"
-    elif robot is not None:  # the file's W: what the user designed and will run
-        W = list(robot.controller.W)
-        src = "the robot file's W (--W to give another)"
-    else:  # the built-in paper arm (make sampled): the designed W, as the study has always run
-        robot = RobotSpec.paper()
-        ctl = robot.controller
-        wb = condition_bound(robot.nominal, [("actual", robot.actual)], Case.paper(robot.n), ctl.alpha, ctl.switching)
-        W = list(wb.propose(1.2))
-        src = "1.2 x the sliding condition for the paper's arm (no --robot)"
-    robot = robot or RobotSpec.paper()
+    robot, W, src = sampled_weights(_load_robot_arg(args.robot, None), args.W)
     if args.engine == "mujoco":
         from .model.mjcf import require_mujoco
 
@@ -512,113 +408,31 @@ def _cmd_sampled(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------
 # smcgen excite / identify / predict (derive.studies.identify, docs/identification.md)
 # ---------------------------------------------------------------------------------------
-def _window_samples(text: str, t) -> int:
-    """--window SECONDS -> an odd number of samples of the log's step."""
-    import numpy as np
-
-    w = float(text)
-    dt = float(np.mean(np.diff(t))) if t.size > 1 else 1.0
-    k = int(round(w / dt))
-    return max(k + 1 - k % 2, 7)
 
 
 def _cmd_excite(args: argparse.Namespace) -> int:
-    from .atomic import atomic_file
-    from .studies.identify import design_excitation
+    from .studies.identify_run import excite_command
 
     check_out(args.out, "file")
-    robot = _load_robot_arg(args.robot, None)
-    n = robot.n
-    qlim = float_list(args.qlim, n, "--qlim")
-    qd_max = float_list(args.qd_max, n, "--qd-max")
-    q0 = float_list(args.q0, n, "--q0") or [0.0] * n
-    if any(v <= 0 for v in qlim + qd_max):
-        raise UsageError("--qlim and --qd-max must be > 0")
-    T, dt = args.T, args.dt
-    if T / dt > 1e7:
-        raise UsageError(f"--T / --dt = {T / dt:.3g} samples is too many (at most 1e7)")
-    harmonics, seed = args.harmonics, args.seed
-    exc = design_excitation(robot.nominal, qlim, qd_max, q0, T=T, harmonics=harmonics, dt=dt, seed=seed)
-    with atomic_file(args.out) as tmp:
-        tmp.write_text(exc.csv_text())
-    print(
-        f"smcgen: wrote {args.out} ({exc.t.size} rows, {harmonics} harmonics of {1.0 / T:.4g} Hz); condition "
-        f"number of the base regressor: {exc.cond:.4g}"
-    )
+    sys.stdout.write(excite_command(_load_robot_arg(args.robot, None), args).render())
     return 0
 
 
-def _read_log_arg(path: str, n: int, need_tau: bool):
-    from .studies.identify import LogError, read_log
-
-    try:
-        return read_log(path, n, need_tau=need_tau)
-    except LogError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from .atomic import atomic_file
-    from .model.chain import derived_name, dump_robot
-    from .studies.identify import LogError, consistent_chain, identify, write_figure
+    from .studies.identify_run import identify_command
 
     fig = args.figure or (os.path.splitext(args.out)[0] + ".png")
     check_out(args.out, "file")
     check_out(fig, "file")
-    robot = _load_robot_arg(args.robot, None)
-    log = _read_log_arg(args.log, robot.n, True)
-    window = _window_samples(args.window, log.t)
-    try:
-        res = identify(
-            robot.nominal,
-            log,
-            window,
-            lateral={"auto": None, "on": True, "off": False}[args.lateral],
-            torque_hold=args.torque == "held",
-        )
-    except LogError as exc:
-        raise UsageError(f"{args.log}: {exc}") from None
-    chain, notes = consistent_chain(robot.nominal, res.names, res.theta)
-    spec = replace(robot, name=derived_name(robot.name, "_id"), nominal=chain)
-    text = dump_robot(spec)
-    with atomic_file(args.out) as tmp:
-        tmp.write_text(text)
-    write_figure(res, fig)
-    print(res.summary())
-    for note in notes:
-        print(f"smcgen: note: {note}")
-    print(f"smcgen: wrote {args.out} ([nominal] identified; filter window {window} samples) and {fig}")
+    sys.stdout.write(identify_command(_load_robot_arg(args.robot, None), args, fig).render())
     return 0
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from .atomic import atomic_file
-    from .studies.identify import LogError, predict
+    from .studies.identify_run import predict_command
 
     check_out(args.out, "file")
-    robot = _load_robot_arg(args.robot, None)
-    log = _read_log_arg(args.log, robot.n, False)
-    window = _window_samples(args.window, log.t)
-    try:
-        t, pred, raw = predict(robot.nominal, log, window, torque_hold=args.torque == "held")
-    except LogError as exc:
-        raise UsageError(f"{args.log}: {exc}") from None
-    n = robot.n
-    lines = [",".join(["t"] + [f"tau{i}" for i in range(1, n + 1)])]
-    for k in range(t.size):
-        lines.append(",".join(repr(float(v)) for v in (t[k], *pred[k])))
-    with atomic_file(args.out) as tmp:
-        tmp.write_text("\n".join(lines) + "\n")
-    msg = f"smcgen: wrote {args.out} ({t.size} rows)"
-    if raw is not None:
-        rms = np.sqrt(np.mean((raw - pred) ** 2, axis=0))
-        rel = rms / np.maximum(np.sqrt(np.mean(raw**2, axis=0)), 1e-300)
-        msg += "; RMS error per joint [N m]: " + ", ".join(f"{r:.4g} ({100 * e:.2f} %)" for r, e in zip(rms, rel))
-    print(msg)
+    sys.stdout.write(predict_command(_load_robot_arg(args.robot, None), args).render())
     return 0
 
 
