@@ -21,7 +21,7 @@ from . import cliopts as opt
 from .cliopts import DefaultsFormatter as _DefaultsFormatter
 from .cliopts import Parser as _Parser
 from .model.chain import RobotError
-from .usage import UsageError, check_out, choice_list, float_list, given, int_in, number, number_list, number_pair
+from .usage import UsageError, check_out, float_list, given, int_in, number, number_list
 
 __all__ = ["main", "UsageError"]
 _DefaultsFormatter = _DefaultsFormatter  # the names tests and tools import
@@ -81,6 +81,20 @@ def _cmd_links(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------
 # smcgen generate
 # ---------------------------------------------------------------------------------------
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from .codegen.command import GenerateRequest, generate_command
+
+    sys.stdout.write(generate_command(_options(GenerateRequest, args)).render())
+    return 0
+
+
+def _warn_if_not_float_usable(robot) -> None:
+    """Emitted libraries build with SMC_REAL_FLOAT too: say so when the robot fails the float rule."""
+    from .codegen.command import warn_if_not_float_usable
+
+    warn_if_not_float_usable(robot)
+
+
 def _load_robot_arg(path: str | None, n: int | None):
     from .model.chain import load_robot
 
@@ -92,143 +106,7 @@ def _load_robot_arg(path: str | None, n: int | None):
     return spec
 
 
-def _warn_if_not_float_usable(robot) -> None:
-    """Emitted libraries build with SMC_REAL_FLOAT too: say so when the robot fails the float rule."""
-    from .model.chain import check_usable
-
-    for which in ("nominal", "actual"):
-        try:
-            check_usable(getattr(robot, which), "float", f"[{which}] ")
-        except RobotError as exc:
-            warnings.warn(f"for SMC_REAL_FLOAT builds of this library: {exc}", stacklevel=2)
-            return
-
-
 #: generations from this n on print their stages on stderr (n = 4 takes a few seconds, 12 about ten)
-PROGRESS_MIN_N = 4
-
-
-def _stage_printer():
-    """A progress callback for long generations: one stderr line per stage, with the time
-    since the start (lines also when stderr is not a terminal)."""
-    import time
-
-    t0 = time.monotonic()
-
-    def stage(what: str) -> None:
-        print(f"smcgen generate: {what} ({time.monotonic() - t0:.1f} s)", file=sys.stderr, flush=True)
-
-    return stage
-
-
-def _shown(path: str) -> str:
-    """A path for a generated file's text: as given when relative, else its name (no absolute
-    paths in generated output)."""
-    return path if not os.path.isabs(path) else os.path.basename(path)
-
-
-def _generate_command(args: argparse.Namespace, n: int) -> str:
-    """The exact ``smcgen generate`` command of these options (recorded in the generated README)."""
-    import shlex
-
-    parts = ["smcgen", "generate", "--n", str(n)]
-    for flag, val in (("--robot", args.robot), ("--specialize", args.specialize)):
-        if val is not None:
-            parts += [flag, _shown(val)]
-    for flag, val in (
-        ("--law", args.law),
-        ("--laws", args.laws),
-        ("--readings", args.readings),
-        ("--protections", args.protections),
-        ("--prefix", args.prefix),
-    ):
-        if val is not None:
-            parts += [flag, val]
-    if args.no_fold:
-        parts.append("--no-fold")
-    parts += ["--out", _shown(args.out)]
-    return " ".join(shlex.quote(p) for p in parts)
-
-
-def _cmd_generate(args: argparse.Namespace) -> int:
-    import dataclasses
-    from pathlib import Path
-
-    from .codegen.limits import MAX_N
-    from .model.chain import CONTROL_LAWS
-
-    n = args.n
-    from .codegen.emit import ConfigError, GenerateConfig, default_robot, generate
-
-    if args.specialize is not None and args.robot is not None:
-        raise UsageError("--specialize FILE is also the robot file: give it alone, without --robot")
-    robot = _load_robot_arg(args.specialize if args.specialize is not None else args.robot, n)
-    if n is None:
-        if robot is None:
-            raise UsageError("give --n N or --robot FILE")
-        n = robot.n
-        if n > MAX_N:
-            raise UsageError(f"n must be in 1 ... {MAX_N}, got {n}")
-    robot = robot or default_robot(n)
-    _warn_if_not_float_usable(robot)
-    laws = choice_list(args.laws, CONTROL_LAWS, "--laws") if args.laws else CONTROL_LAWS
-    if args.law:
-        if args.law not in CONTROL_LAWS:
-            raise UsageError(f"unknown law {args.law!r} (choose from {', '.join(CONTROL_LAWS)})")
-        robot = dataclasses.replace(robot, controller=dataclasses.replace(robot.controller, law=args.law))
-    if robot.controller.law not in laws + ("adaptive",):
-        raise UsageError(f"the default law {robot.controller.law!r} is not among --laws {','.join(laws)}")
-    from .codegen.emit import PROTECTIONS, valid_prefix
-    from .model.chain import SWITCHING_READINGS
-
-    readings = choice_list(args.readings, SWITCHING_READINGS, "--readings") if args.readings else SWITCHING_READINGS
-    if args.protections is None:
-        protections = PROTECTIONS
-    elif args.protections.strip() == "none":
-        protections = ()
-    else:
-        protections = choice_list(args.protections, PROTECTIONS, "--protections")
-    from .codegen.estimator import ESTIMATORS
-
-    if args.estimators is None:
-        estimators = ESTIMATORS
-    elif args.estimators.strip() == "none":
-        estimators = ()
-    else:
-        estimators = choice_list(args.estimators, ESTIMATORS, "--estimators")
-    if robot.sensors is not None and estimators and robot.sensors.estimator not in estimators:
-        raise UsageError(
-            f"the robot's [sensors] estimator {robot.sensors.estimator!r} is not among --estimators "
-            f"{','.join(estimators)}"
-        )
-    special = args.specialize is not None
-    check_out(args.out, "folder")
-    check_out(os.path.join(args.out, f"n{n}"), "folder")
-    try:
-        name = valid_prefix(args.prefix) if args.prefix is not None else None
-    except ConfigError as exc:
-        raise UsageError(str(exc)) from None
-    config = GenerateConfig(
-        n=n,
-        robot=robot,
-        laws=laws,
-        specialize=special,
-        readings=readings,
-        name=name,
-        protections=protections,
-        fold=not args.no_fold,
-        estimators=estimators,
-        command=_generate_command(args, n),
-    )
-    try:
-        target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
-    except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
-        raise UsageError(str(exc)) from None
-    print(
-        f"smcgen: wrote {target}/ (n = {n}, robot '{robot.name}'"
-        f"{', its nominal model baked into the controller kernels' if special else ''})"
-    )
-    return 0
 
 
 # ---------------------------------------------------------------------------------------
@@ -484,52 +362,11 @@ def _add_generate(sub, max_n: int) -> None:
         help="robot TOML file whose values become the C defaults (default: Table A for n = 2, uniform rods otherwise)",
     )
     opt.add_out(g, "output root (default: generated); writes OUT/nN/", default="generated")
-    g.add_argument(
-        "--law",
-        help="default law in PARAMS_DEFAULT: dsmc, smc-sgn, smc-sat, smc-tanh, ct (default: the "
-        "robot file's, else dsmc)",
-    )
-    g.add_argument("--laws", help="laws compiled in, comma-separated (default: all)")
-    g.add_argument(
-        "--readings",
-        help="switching readings of dsmc compiled in, comma-separated: lyapunov, paper-literal, step3 (default: all)",
-    )
-    g.add_argument(
-        "--protections",
-        help="protections compiled into the step, comma-separated: tau_max, "
-        "z_max, freeze, or 'none' (default: all); one left out costs nothing "
-        "at run time and its parameter must be 0",
-    )
-    g.add_argument(
-        "--estimators",
-        help="state estimators compiled in (smcN_estimate), comma-separated: eso, "
-        "red, or 'none' (default: all; docs/estimator.md)",
-    )
-    g.add_argument(
-        "--prefix",
-        metavar="NAME",
-        help="library name: files NAME.h/.c, symbols NAME_*, macros NAME_* (default: smcN); "
-        "two libraries of one n with different names link into one program",
-    )
-    g.add_argument(
-        "--specialize",
-        metavar="FILE.toml",
-        help="bake FILE's nominal model into the controller kernels (faster, smaller; the C "
-        "params then accept only that model); FILE is also the robot file",
-    )
-    g.add_argument(
-        "--no-fold",
-        action="store_true",
-        help="keep every chain term a runtime input; by default a field with a default (gx, lcy, "
-        "offset, sense, ...) that the robot's nominal and actual chains hold everywhere is "
-        "folded into constants (smaller, faster kernels) and the C API then refuses any other "
-        "value in it (SMC_E_FOLDED)",
-    )
+    opt.add_compiled(g)
     g.set_defaults(func=_cmd_generate)
 
 
 def _add_simulate(sub, max_n: int) -> None:
-    from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
     s.add_argument(
@@ -548,88 +385,13 @@ def _add_simulate(sub, max_n: int) -> None:
     )
     opt.add_robot(s, "the paper's arm")
     opt.add_n(s, max_n, "number of links when no robot file is given (uniform rods; default: 2, the paper's arm)")
-    s.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
-    s.add_argument(
-        "--law",
-        choices=CONTROL_LAWS + ("adaptive",),
-        help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
-        " sta (super-twisting), adaptive (Slotine-Li, --engine c or python); default: the robot file's",
-    )
-    s.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
-    s.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
-    s.add_argument(
-        "--k1",
-        help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else 1.5 sqrt(W / 1.1)); W is k2",
-    )
-    s.add_argument("--k3", help="super-twisting linear gain k3 of -k3 S (generalised form; default 0)")
-    opt.add_W(s, "switching weights w1,w2,... or one value for every joint (default: the robot file's)")
-    s.add_argument(
-        "--alpha",
-        help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2 "
-        "(default: the robot file's)",
-    )
+    opt.add_gains(s)
     opt.add_dt(s)
     opt.add_T(s, nonneg=True)
     opt.add_t0(s)
     opt.add_precision(s)
     opt.add_out(s, "CSV file to write")
-    s.add_argument(
-        "--plant",
-        metavar="FILE.xml|FILE.urdf",
-        help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported); a URDF "
-        "gets the rotor inertia of its Drake transmission tags as joint armature (MuJoCo's reader drops it)",
-    )
-    s.add_argument(
-        "--log",
-        metavar="LOG.csv",
-        help="mujoco (python, c: with --sensor encoder): also write the log a robot would record (t, q as "
-        "the sensor reports it, tau as commanded, held), the format smcgen identify --torque held reads",
-    )
-    s.add_argument(
-        "--plant-raw",
-        action="store_true",
-        default=None,
-        help="mujoco: load the --plant URDF exactly as MuJoCo reads it (no armature added)",
-    )
-    s.add_argument(
-        "--substeps", help="mujoco (python, c: with --sensor encoder): RK4 steps per control sample (default 1)"
-    )
-    s.add_argument(
-        "--sensor",
-        choices=("ideal", "encoder"),
-        help="mujoco: what the controller sees (default ideal); python, c: encoder runs the sampled loop on "
-        "the RK4 of the [actual] chain (docs/estimator.md)",
-    )
-    s.add_argument(
-        "--counts-per-rev",
-        help="--sensor encoder: encoder counts per revolution, per joint or one for all "
-        "(default: the robot's [sensors] counts_per_rev)",
-    )
-    s.add_argument(
-        "--delay",
-        help="mujoco, --sensor encoder: measurement delay in samples (default: the robot's [sensors] "
-        "delay_samples with --sensor encoder, else 0)",
-    )
-    s.add_argument(
-        "--estimator",
-        help="--sensor encoder: q', q'' from the generated C estimator eso or red (smcN_estimate; its numpy "
-        "reference on --engine python), or none (backward differences); default: the robot's [sensors] "
-        "estimator and gains, else eso with design's gains (docs/estimator.md)",
-    )
-    s.add_argument(
-        "--signal",
-        choices=("exact", "difference", "velocity"),
-        help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
-        "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
-        "ideal sensor, difference for the encoder)",
-    )
-    s.add_argument(
-        "--filter-hz",
-        help="mujoco, --signal velocity: cutoff of the acceleration's first-order low-pass [Hz] (default 0: none)",
-    )
-    s.add_argument("--noise-qd", help="mujoco: standard deviation of the velocity noise [rad/s] (default 0)")
-    s.add_argument("--noise-qdd", help="mujoco: standard deviation of the acceleration noise [rad/s^2] (default 0)")
-    s.add_argument("--seed", help="mujoco: seed of the sensor noise (default 0)")
+    opt.add_sensing(s)
     s.set_defaults(func=_cmd_simulate)
 
 
@@ -639,15 +401,7 @@ def _add_design(sub) -> None:
     dz = sub.add_parser("design", help="gains from a settling requirement, W from the sliding condition (22)")
     opt.add_robot(dz, "Table A")
     opt.add_out(dz, "robot/controller TOML to write (accepted by generate/simulate)")
-    dz.add_argument(
-        "--settling",
-        type=number("--settling", positive=True),
-        help="required settling time [s]; computes alpha (default: keep the file's)",
-    )
-    dz.add_argument("--band", type=number("--band", positive=True), help="settling band [rad] (default 0.005)")
-    dz.add_argument(
-        "--band-pct", type=number("--band-pct", positive=True), help="settling band as a percentage of |e(t0)|"
-    )
+    opt.add_settling(dz)
     dz.add_argument(
         "--switching",
         choices=SWITCHING_READINGS,
@@ -681,14 +435,7 @@ def _add_design(sub) -> None:
         action="store_true",
         help="also evaluate the file's [actual] plant when --uncertainty is given",
     )
-    dz.add_argument(
-        "--disturbance",
-        choices=("bound", "case"),
-        default="bound",
-        help="bound: worst case |d| <= d_max, |d'| <= d_rate; case: the case's d(t)",
-    )
-    dz.add_argument("--d-max", help="disturbance bound per joint [N m] (default: the case's amplitude)")
-    dz.add_argument("--d-rate", help="bound on the disturbance's rate [N m/s] (default: amplitude x omega)")
+    opt.add_disturbance_bound(dz)
     opt.add_margin(dz, "proposed W = margin x bound")
     dz.add_argument(
         "--samples", type=int_in("--samples", 0, 100000), default=200, help="random samples of the uncertainty box"
@@ -710,25 +457,7 @@ def _add_studies(sub) -> None:
     mc.add_argument("--runs", type=int_in("--runs", 1, 10**7), default=1000, help="number of sampled closed-loop runs")
     opt.add_seed(mc, 2**63 - 1, "seed of the sampling (the same seed gives the same runs)")
     opt.add_uncertainty(mc, "box around the nominal model", default="m=30%,I=30%,lc=0.1")
-    mc.add_argument(
-        "--d-max",
-        type=number("--d-max", nonneg=True),
-        help="sine disturbance amplitude range [0, D] per joint [N m] (default: 0.5 for the "
-        "paper's arm, else the largest of the robot's scaled case's D)",
-    )
-    mc.add_argument(
-        "--d-omega",
-        type=number_pair("--d-omega"),
-        default=(1.5707963267948966, 6.283185307179586),
-        help="its frequency range [rad/s]",
-    )
-    mc.add_argument(
-        "--d-step",
-        type=number("--d-step", nonneg=True),
-        help="step disturbance range [-S, S] per joint [N m] (default: 0.4 x the --d-max "
-        "default: 0.2 for the paper's arm)",
-    )
-    mc.add_argument("--t-step", type=number_pair("--t-step"), default=(2.0, 8.0), help="range of the step's time [s]")
+    opt.add_disturbance_box(mc)
     opt.add_dt(mc)
     opt.add_T(mc, "duration of each run [s]")
     mc.add_argument(

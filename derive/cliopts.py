@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .usage import UsageError, int_in, number
+from .usage import UsageError, int_in, number, number_pair
 
 __all__ = [
     "DefaultsFormatter",
@@ -35,6 +35,7 @@ __all__ = [
     "add_log_reading",
     "add_axis_tol",
     "add_name",
+    "add_compiled",
 ]
 
 
@@ -176,3 +177,185 @@ def add_axis_tol(p: Sub, default: float, help: str) -> None:
 def add_name(p: Sub, source: str) -> None:
     """``--name``: the robot name of an imported file."""
     p.add_argument("--name", help=f"robot name (default: {source}, made a valid one)")
+
+
+def add_compiled(p: Sub) -> None:
+    """``generate``'s selection of what is compiled in (laws, readings, protections, estimators), the
+    library's name, ``--specialize`` and ``--no-fold``."""
+    p.add_argument(
+        "--law",
+        help="default law in PARAMS_DEFAULT: dsmc, smc-sgn, smc-sat, smc-tanh, ct (default: the "
+        "robot file's, else dsmc)",
+    )
+    p.add_argument("--laws", help="laws compiled in, comma-separated (default: all)")
+    p.add_argument(
+        "--readings",
+        help="switching readings of dsmc compiled in, comma-separated: lyapunov, paper-literal, step3 (default: all)",
+    )
+    p.add_argument(
+        "--protections",
+        help="protections compiled into the step, comma-separated: tau_max, "
+        "z_max, freeze, or 'none' (default: all); one left out costs nothing "
+        "at run time and its parameter must be 0",
+    )
+    p.add_argument(
+        "--estimators",
+        help="state estimators compiled in (smcN_estimate), comma-separated: eso, "
+        "red, or 'none' (default: all; docs/estimator.md)",
+    )
+    p.add_argument(
+        "--prefix",
+        metavar="NAME",
+        help="library name: files NAME.h/.c, symbols NAME_*, macros NAME_* (default: smcN); "
+        "two libraries of one n with different names link into one program",
+    )
+    p.add_argument(
+        "--specialize",
+        metavar="FILE.toml",
+        help="bake FILE's nominal model into the controller kernels (faster, smaller; the C "
+        "params then accept only that model); FILE is also the robot file",
+    )
+    p.add_argument(
+        "--no-fold",
+        action="store_true",
+        help="keep every chain term a runtime input; by default a field with a default (gx, lcy, "
+        "offset, sense, ...) that the robot's nominal and actual chains hold everywhere is "
+        "folded into constants (smaller, faster kernels) and the C API then refuses any other "
+        "value in it (SMC_E_FOLDED)",
+    )
+
+
+def add_gains(p: Sub) -> None:
+    """``--switching``, ``--law`` and the gains that override the robot file's (c, phi, k1, k3, W, alpha)."""
+    from .model.chain import CONTROL_LAWS, SWITCHING_READINGS
+
+    p.add_argument("--switching", choices=SWITCHING_READINGS, help="reading of tau_sw (default: the robot file's)")
+    p.add_argument(
+        "--law",
+        choices=CONTROL_LAWS + ("adaptive",),
+        help="dsmc (paper), smc-sgn / smc-sat / smc-tanh (conventional, eqs. 5-6), ct (computed torque),"
+        " sta (super-twisting), adaptive (Slotine-Li, --engine c or python); default: the robot file's",
+    )
+    p.add_argument("--c", help="slope c of the conventional surface S = e' + c e (default: alpha)")
+    p.add_argument("--phi", help="boundary layer of smc-sat / smc-tanh (default 0.05)")
+    p.add_argument(
+        "--k1",
+        help="super-twisting gain k1 of -k1 |S|^1/2 sgn S (default: the robot file's, else 1.5 sqrt(W / 1.1)); W is k2",
+    )
+    p.add_argument("--k3", help="super-twisting linear gain k3 of -k3 S (generalised form; default 0)")
+    add_W(p, "switching weights w1,w2,... or one value for every joint (default: the robot file's)")
+    p.add_argument(
+        "--alpha",
+        help="surface eigenvalues a1,a2,... or one value for every joint: Kv = 2a, Kp = a^2 "
+        "(default: the robot file's)",
+    )
+
+
+def add_sensing(p: Sub) -> None:
+    """The sampled loop's plant, sensor, estimator, noise and log (``simulate --engine mujoco``,
+    ``--sensor encoder``); None: not given (each is refused with an engine that has no use for it)."""
+    p.add_argument(
+        "--plant",
+        metavar="FILE.xml|FILE.urdf",
+        help="mujoco: the plant MuJoCo loads (default: the robot file's [actual] chain exported); a URDF "
+        "gets the rotor inertia of its Drake transmission tags as joint armature (MuJoCo's reader drops it)",
+    )
+    p.add_argument(
+        "--log",
+        metavar="LOG.csv",
+        help="mujoco (python, c: with --sensor encoder): also write the log a robot would record (t, q as "
+        "the sensor reports it, tau as commanded, held), the format smcgen identify --torque held reads",
+    )
+    p.add_argument(
+        "--plant-raw",
+        action="store_true",
+        default=None,
+        help="mujoco: load the --plant URDF exactly as MuJoCo reads it (no armature added)",
+    )
+    p.add_argument(
+        "--substeps", help="mujoco (python, c: with --sensor encoder): RK4 steps per control sample (default 1)"
+    )
+    p.add_argument(
+        "--sensor",
+        choices=("ideal", "encoder"),
+        help="mujoco: what the controller sees (default ideal); python, c: encoder runs the sampled loop on "
+        "the RK4 of the [actual] chain (docs/estimator.md)",
+    )
+    p.add_argument(
+        "--counts-per-rev",
+        help="--sensor encoder: encoder counts per revolution, per joint or one for all "
+        "(default: the robot's [sensors] counts_per_rev)",
+    )
+    p.add_argument(
+        "--delay",
+        help="mujoco, --sensor encoder: measurement delay in samples (default: the robot's [sensors] "
+        "delay_samples with --sensor encoder, else 0)",
+    )
+    p.add_argument(
+        "--estimator",
+        help="--sensor encoder: q', q'' from the generated C estimator eso or red (smcN_estimate; its numpy "
+        "reference on --engine python), or none (backward differences); default: the robot's [sensors] "
+        "estimator and gains, else eso with design's gains (docs/estimator.md)",
+    )
+    p.add_argument(
+        "--signal",
+        choices=("exact", "difference", "velocity"),
+        help="mujoco: q' and q'' exact from the plant, backward differences of the measured q, or a "
+        "velocity sensor whose difference is low-passed at --filter-hz (default: exact for the "
+        "ideal sensor, difference for the encoder)",
+    )
+    p.add_argument(
+        "--filter-hz",
+        help="mujoco, --signal velocity: cutoff of the acceleration's first-order low-pass [Hz] (default 0: none)",
+    )
+    p.add_argument("--noise-qd", help="mujoco: standard deviation of the velocity noise [rad/s] (default 0)")
+    p.add_argument("--noise-qdd", help="mujoco: standard deviation of the acceleration noise [rad/s^2] (default 0)")
+    p.add_argument("--seed", help="mujoco: seed of the sensor noise (default 0)")
+
+
+def add_settling(p: Sub) -> None:
+    """``--settling`` and its band (``--band`` or ``--band-pct``): the settling requirement alpha is designed for."""
+    p.add_argument(
+        "--settling",
+        type=number("--settling", positive=True),
+        help="required settling time [s]; computes alpha (default: keep the file's)",
+    )
+    p.add_argument("--band", type=number("--band", positive=True), help="settling band [rad] (default 0.005)")
+    p.add_argument(
+        "--band-pct", type=number("--band-pct", positive=True), help="settling band as a percentage of |e(t0)|"
+    )
+
+
+def add_disturbance_bound(p: Sub) -> None:
+    """``--disturbance`` and the bounds ``--d-max``, ``--d-rate`` the sliding condition is evaluated with."""
+    p.add_argument(
+        "--disturbance",
+        choices=("bound", "case"),
+        default="bound",
+        help="bound: worst case |d| <= d_max, |d'| <= d_rate; case: the case's d(t)",
+    )
+    p.add_argument("--d-max", help="disturbance bound per joint [N m] (default: the case's amplitude)")
+    p.add_argument("--d-rate", help="bound on the disturbance's rate [N m/s] (default: amplitude x omega)")
+
+
+def add_disturbance_box(p: Sub) -> None:
+    """The Monte Carlo study's disturbance box: sine amplitude and frequency, step size and time."""
+    p.add_argument(
+        "--d-max",
+        type=number("--d-max", nonneg=True),
+        help="sine disturbance amplitude range [0, D] per joint [N m] (default: 0.5 for the "
+        "paper's arm, else the largest of the robot's scaled case's D)",
+    )
+    p.add_argument(
+        "--d-omega",
+        type=number_pair("--d-omega"),
+        default=(1.5707963267948966, 6.283185307179586),
+        help="its frequency range [rad/s]",
+    )
+    p.add_argument(
+        "--d-step",
+        type=number("--d-step", nonneg=True),
+        help="step disturbance range [-S, S] per joint [N m] (default: 0.4 x the --d-max "
+        "default: 0.2 for the paper's arm)",
+    )
+    p.add_argument("--t-step", type=number_pair("--t-step"), default=(2.0, 8.0), help="range of the step's time [s]")
