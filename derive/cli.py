@@ -12,52 +12,40 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import re
 import sys
 import warnings
-from typing import Sequence
+from collections.abc import Iterator, Sequence
+from typing import Any, TypeVar
 
 from . import cliopts as opt
 from .cliopts import DefaultsFormatter as _DefaultsFormatter
 from .cliopts import Parser as _Parser
 from .model.chain import RobotError
-from .usage import UsageError, check_out, float_list, given, int_in, number, number_list
+from .usage import UsageError, check_out, int_in, number, number_list
 
 __all__ = ["main", "UsageError"]
+_T = TypeVar("_T")
 _DefaultsFormatter = _DefaultsFormatter  # the names tests and tools import
 
 
-def _options(cls, args: argparse.Namespace):
+def _options(cls: type[_T], args: argparse.Namespace) -> _T:
     """A command's options dataclass from the parsed arguments (the fields it names)."""
     import dataclasses
 
-    return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if hasattr(args, f.name)})
+    names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]  # a dataclass by contract
+    return cls(**{k: getattr(args, k) for k in names if hasattr(args, k)})
 
 
-def _write_text(out: str, text: str) -> None:
-    """Write a text file atomically (derive.atomic) and say so."""
+def _write_text(out: str, text: str, quiet: bool = False) -> None:
+    """Write a text file atomically (derive.atomic) and say so (unless ``quiet``)."""
     from .atomic import atomic_file
 
     with atomic_file(out) as tmp:
         tmp.write_text(text, encoding="utf-8")
-    print(f"smcgen: wrote {out}")
+    if not quiet:
+        print(f"smcgen: wrote {out}")
 
 
-def _uncertainty(text: str) -> tuple[dict, dict]:
-    from .studies.design import UNCERTAIN_FIELDS
-    from .usage import parse_uncertainty
-
-    return parse_uncertainty(text, UNCERTAIN_FIELDS)
-
-
-def _plain(xs) -> str:
-    """A list of numbers as plain text: [0.25, 1.0], never np.float64(0.25)."""
-    return "[" + ", ".join(repr(float(x)) for x in xs) + "]"
-
-
-# ---------------------------------------------------------------------------------------
-# smcgen derive
-# ---------------------------------------------------------------------------------------
 DERIVE_MAX_N = 40
 
 
@@ -68,9 +56,6 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------
-# smcgen links (the make wrappers' n when only ROBOT= is given)
-# ---------------------------------------------------------------------------------------
 def _cmd_links(args: argparse.Namespace) -> int:
     from .model.chain import load_robot
 
@@ -78,9 +63,6 @@ def _cmd_links(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------
-# smcgen generate
-# ---------------------------------------------------------------------------------------
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .codegen.command import GenerateRequest, generate_command
 
@@ -88,14 +70,14 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warn_if_not_float_usable(robot) -> None:
+def _warn_if_not_float_usable(robot: Any) -> None:
     """Emitted libraries build with SMC_REAL_FLOAT too: say so when the robot fails the float rule."""
     from .codegen.command import warn_if_not_float_usable
 
     warn_if_not_float_usable(robot)
 
 
-def _load_robot_arg(path: str | None, n: int | None):
+def _load_robot_arg(path: str | None, n: int | None) -> Any:
     from .model.chain import load_robot
 
     if path is None:
@@ -107,11 +89,6 @@ def _load_robot_arg(path: str | None, n: int | None):
 
 
 #: generations from this n on print their stages on stderr (n = 4 takes a few seconds, 12 about ten)
-
-
-# ---------------------------------------------------------------------------------------
-# smcgen simulate
-# ---------------------------------------------------------------------------------------
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -130,64 +107,30 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------
-# smcgen export-mjcf / import-mjcf (derive.model.mjcf, docs/mujoco.md)
-# ---------------------------------------------------------------------------------------
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
-    from .atomic import atomic_file
     from .model.mjcf import export_mjcf
 
     check_out(args.out, "file")
     robot = _load_robot_arg(args.robot, None)
-    dt = args.timestep
-    text = export_mjcf(robot, args.table, timestep=dt)
-    with atomic_file(args.out) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+    _write_text(args.out, export_mjcf(robot, args.table, timestep=args.timestep), quiet=True)
     print(f"smcgen: wrote {args.out} (MJCF of [{args.table}], n = {robot.n}, robot '{robot.name}')")
     return 0
 
 
 def _cmd_import_mjcf(args: argparse.Namespace) -> int:
-    from .atomic import atomic_file
     from .model.mjcf import mjcf_to_toml
 
     check_out(args.out, "file")
-    tol = args.axis_tol
-    text = mjcf_to_toml(args.file, name=args.name, axis_tol=tol)
-    with atomic_file(args.out) as tmp:
-        tmp.write_text(text, encoding="utf-8")
-    print(f"smcgen: wrote {args.out}")
+    _write_text(args.out, mjcf_to_toml(args.file, name=args.name, axis_tol=args.axis_tol))
     return 0
 
 
-# ---------------------------------------------------------------------------------------
-# smcgen paper
-# ---------------------------------------------------------------------------------------
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from .studies.report import write_paper_report
+    from .studies.runs import paper_command
 
     check_out(args.out, "folder")
-    robot = _load_robot_arg(args.robot, None)
-    if robot is None:
-        from .model.chain import RobotSpec
-
-        robot = RobotSpec.paper()
-    W = float_list(args.W, robot.n, "--W")
-    if W is not None and any(w < 0 for w in W):
-        raise UsageError(f"--W entries must be >= 0, got {args.W!r}")
-    dt, T, t0 = args.dt, args.T, args.t0
-    if args.encoder:  # the encoder-only section runs on the MuJoCo engine
-        from .model.mjcf import require_mujoco
-
-        require_mujoco()
-    out = write_paper_report(args.out, robot, extra_W=W, dt=dt, T=T, t0=t0, engine=args.engine, encoder=args.encoder)
-    print(f"smcgen: wrote {out}/ (metrics.md, metrics.json, figures)")
+    sys.stdout.write(paper_command(_load_robot_arg(args.robot, None), args).render())
     return 0
-
-
-# ---------------------------------------------------------------------------------------
-# smcgen design
-# ---------------------------------------------------------------------------------------
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
@@ -202,13 +145,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
-# ---------------------------------------------------------------------------------------
-# smcgen montecarlo
-# ---------------------------------------------------------------------------------------
-
-
 @contextlib.contextmanager
-def _scheduler(args: argparse.Namespace):
+def _scheduler(args: argparse.Namespace) -> Iterator[Any]:
     """The Dask client of ``--scheduler`` (None without it), connected before any work;
     a missing extra or an unreachable scheduler is a usage error."""
     if getattr(args, "scheduler", None) is None:
@@ -237,55 +175,22 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .model.chain import RobotSpec
-    from .studies.compare import write_compare_report
+    from .studies.runs import compare_command
 
-    if args.benchmark == "chattering":
-        from .studies.chattering import write_chattering_report
-
-        out_dir = args.out if args.out != "reports/compare" else "reports/chattering"
-        check_out(out_dir, "folder")
-        lag = args.lag
-        if not 1e-4 <= lag <= 0.1:
-            raise UsageError(f"--lag must be in [1e-4, 0.1] s, got {given(args.lag)}")
-        T = args.T
-        if T < 6:
-            raise UsageError(f"--T must be >= 6 s (the steady window starts at 5 s), got {given(args.T)}")
-        out = write_chattering_report(out_dir, lag=lag, T=T)
-        print(f"smcgen: wrote {out}/ (chattering.md, chattering.json)")
-        return 0
-    check_out(args.out, "folder")
-    robot = _load_robot_arg(args.robot, None) or RobotSpec.paper()
-    margin = args.margin
-    if args.engine == "mujoco":
-        from .model.mjcf import require_mujoco
-
-        require_mujoco()
-    out = write_compare_report(args.out, robot, margin, engine=args.engine, encoder=_encoder(args, robot, 1e-3))
-    print(f"smcgen: wrote {out}/ (compare.md, compare.json, figures)")
+    robot = None
+    if args.benchmark != "chattering":
+        check_out(args.out, "folder")
+        robot = _load_robot_arg(args.robot, None)
+    sys.stdout.write(compare_command(robot, args).render())
     return 0
 
 
 def _cmd_sampled(args: argparse.Namespace) -> int:
-    from .studies.runs import sampled_weights
-    from .studies.sampled import write_sampled_report
+    from .studies.runs import sampled_command
 
     check_out(args.out, "folder")
-    robot, W, src = sampled_weights(_load_robot_arg(args.robot, None), args.W)
-    if args.engine == "mujoco":
-        from .model.mjcf import require_mujoco
-
-        require_mujoco()
-    with _scheduler(args) as client:  # a bad address is refused before anything is printed
-        print(f"smcgen sampled: robot '{robot.name}', W = {_plain(W)} ({src})")
-        out = write_sampled_report(args.out, robot, W, scheduler=client, engine=args.engine)
-    print(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
+    sys.stdout.write(sampled_command(_load_robot_arg(args.robot, None), args, _scheduler).render())
     return 0
-
-
-# ---------------------------------------------------------------------------------------
-# smcgen excite / identify / predict (derive.studies.identify, docs/identification.md)
-# ---------------------------------------------------------------------------------------
 
 
 def _cmd_excite(args: argparse.Namespace) -> int:
@@ -314,19 +219,6 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cpus() -> int:
-    """CPUs this process may run on (its affinity mask; os.cpu_count() where there is none)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):
-        return max(1, os.cpu_count() or 1)
-
-
-# ---------------------------------------------------------------------------------------
-# smcgen import-urdf
-# ---------------------------------------------------------------------------------------
-
-
 def _cmd_import_urdf(args: argparse.Namespace) -> int:
     from .studies.design_run import import_urdf_command
 
@@ -335,12 +227,6 @@ def _cmd_import_urdf(args: argparse.Namespace) -> int:
     sys.stdout.write(outcome.render())
     _write_text(args.out, outcome.text)
     return 0
-
-
-def _encoder(args: argparse.Namespace, robot, dt: float):
-    from .studies.simulation import encoder_study_options
-
-    return encoder_study_options(args, robot, dt)
 
 
 # ---------------------------------------------------------------------------------------
@@ -354,7 +240,7 @@ _TORQUE_HELP = (
 )
 
 
-def _add_generate(sub, max_n: int) -> None:
+def _add_generate(sub: Any, max_n: int) -> None:
     g = sub.add_parser("generate", help="emit the C library generated/nN/")
     opt.add_n(g, max_n, f"number of links (1 ... {max_n}); default: the robot file's")
     opt.add_robot(
@@ -366,7 +252,7 @@ def _add_generate(sub, max_n: int) -> None:
     g.set_defaults(func=_cmd_generate)
 
 
-def _add_simulate(sub, max_n: int) -> None:
+def _add_simulate(sub: Any, max_n: int) -> None:
 
     s = sub.add_parser("simulate", help="run the closed loop (nominal controller, actual plant + disturbance)")
     s.add_argument(
@@ -395,7 +281,7 @@ def _add_simulate(sub, max_n: int) -> None:
     s.set_defaults(func=_cmd_simulate)
 
 
-def _add_design(sub) -> None:
+def _add_design(sub: Any) -> None:
     from .model.chain import SWITCHING_READINGS
 
     dz = sub.add_parser("design", help="gains from a settling requirement, W from the sliding condition (22)")
@@ -451,7 +337,7 @@ def _add_design(sub) -> None:
     dz.set_defaults(func=_cmd_design)
 
 
-def _add_studies(sub) -> None:
+def _add_studies(sub: Any) -> None:
     mc = sub.add_parser("montecarlo", help="robustness study over sampled plants and disturbances (compiled C)")
     opt.add_robot(mc, help="robot TOML file (default: Table A); its [controller] is used")
     mc.add_argument("--runs", type=int_in("--runs", 1, 10**7), default=1000, help="number of sampled closed-loop runs")
@@ -463,7 +349,7 @@ def _add_studies(sub) -> None:
     mc.add_argument(
         "--jobs",
         type=int_in("--jobs", 1, 64),
-        default=_cpus(),
+        default=opt.cpus(),
         help="processes (default: the CPUs this process may use, %(default)s here)",
     )
     mc.add_argument("--quiet", action="store_true", help="no progress line")
@@ -546,7 +432,7 @@ def _add_studies(sub) -> None:
     r.set_defaults(func=_cmd_paper)
 
 
-def _add_identification(sub) -> None:
+def _add_identification(sub: Any) -> None:
     e = sub.add_parser("excite", help="an excitation trajectory (Fourier series) for identification")
     opt.add_robot(e, required=True, help="robot file")
     opt.add_out(e, "CSV file to write")
@@ -579,7 +465,7 @@ def _add_identification(sub) -> None:
     pr.set_defaults(func=_cmd_predict)
 
 
-def _add_importers(sub) -> None:
+def _add_importers(sub: Any) -> None:
     from .model.urdf import AXIS_TOL
 
     u = sub.add_parser("import-urdf", help="robot file (TOML) of a URDF's planar chain of revolute joints")
@@ -655,61 +541,21 @@ def _build_parser() -> _Parser:
     return p
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or exc.__class__.__name__
-
-
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """Warnings as one line on stderr, like errors (no category, no internal path)."""
-    print(
-        "smcgen: warning: "
-        + (_one_line(message) if isinstance(message, BaseException) else " ".join(str(message).split())),
-        file=sys.stderr if file is None else file,
-    )
-
-
-_NEGATIVE_VALUE = re.compile(r"-\.?\d")
-
-
-def _value_options(parser: argparse.ArgumentParser) -> set:
-    """Option strings (of the parser and its subcommands) that take one value."""
-    out = set()
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for sub in action.choices.values():
-                out |= _value_options(sub)
-        elif action.option_strings and action.nargs is None and isinstance(action, argparse._StoreAction):
-            out |= set(action.option_strings)
-    return out
-
-
-def _attach_negative_values(argv: Sequence[str], value_options: set) -> list:
-    """``--W -1,2`` -> ``--W=-1,2``: argparse takes a value starting with '-' for an option
-    unless it is a single number, so a list with a negative first entry would be misread."""
-    out = []
-    for tok in argv:
-        if out and out[-1] in value_options and _NEGATIVE_VALUE.match(tok):
-            out[-1] = f"{out[-1]}={tok}"
-        else:
-            out.append(tok)
-    return out
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``smcgen`` console script."""
     parser = _build_parser()
     try:
         args = parser.parse_args(
-            _attach_negative_values(sys.argv[1:] if argv is None else list(argv), _value_options(parser))
+            opt.attach_negative_values(sys.argv[1:] if argv is None else list(argv), opt.value_options(parser))
         )
         if not getattr(args, "func", None):
             raise UsageError("missing command (try: smcgen --help)")
         with warnings.catch_warnings():
             warnings.simplefilter("default")
-            warnings.showwarning = _show_warning
+            warnings.showwarning = opt.show_warning
             return int(args.func(args) or 0)
     except (UsageError, RobotError) as exc:
-        print(f"smcgen: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"smcgen: error: {opt.one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("smcgen: interrupted", file=sys.stderr)
@@ -720,16 +566,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .sim.csim import CEngineError
 
         if isinstance(exc, CEngineError):
-            print(f"smcgen: error: C engine: {_one_line(exc)}", file=sys.stderr)
+            print(f"smcgen: error: C engine: {opt.one_line(exc)}", file=sys.stderr)
             return 2
         if isinstance(exc, OSError):
             where = f"{exc.filename}: " if exc.filename else ""
-            print(f"smcgen: error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
+            print(f"smcgen: error: {where}{exc.strerror or opt.one_line(exc)}", file=sys.stderr)
             return 2
         if os.environ.get("SMCGEN_DEBUG"):
             raise
         print(
-            f"smcgen: internal error: {exc.__class__.__name__}: {_one_line(exc)} (SMCGEN_DEBUG=1 shows the traceback)",
+            f"smcgen: internal error: {exc.__class__.__name__}: {opt.one_line(exc)} "
+            "(SMCGEN_DEBUG=1 shows the traceback)",
             file=sys.stderr,
         )
         return 1

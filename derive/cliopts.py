@@ -10,6 +10,10 @@ Defaults are the typed values themselves, and ``--help`` shows them (:class:`Def
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import sys
+from collections.abc import Sequence
 from typing import Any
 
 from .usage import UsageError, int_in, number, number_pair
@@ -35,6 +39,11 @@ __all__ = [
     "add_log_reading",
     "add_axis_tol",
     "add_name",
+    "one_line",
+    "show_warning",
+    "value_options",
+    "attach_negative_values",
+    "cpus",
     "add_compiled",
 ]
 
@@ -359,3 +368,62 @@ def add_disturbance_box(p: Sub) -> None:
         "default: 0.2 for the paper's arm)",
     )
     p.add_argument("--t-step", type=number_pair("--t-step"), default=(2.0, 8.0), help="range of the step's time [s]")
+
+
+# ---------------------------------------------------------------------------------------
+# what the parser needs around argparse: negative list values, one-line warnings, CPUs
+# ---------------------------------------------------------------------------------------
+def one_line(exc: BaseException) -> str:
+    """An exception's text on one line (its class name when it has none)."""
+    return " ".join(str(exc).split()) or exc.__class__.__name__
+
+
+def show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """Warnings as one line on stderr, like errors (no category, no internal path)."""
+    print(
+        "smcgen: warning: "
+        + (one_line(message) if isinstance(message, BaseException) else " ".join(str(message).split())),
+        file=sys.stderr if file is None else file,
+    )
+
+
+NEGATIVE_VALUE = re.compile(r"-\.?\d")
+
+
+def value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Option strings (of the parser and its subcommands) that take one value."""
+    out: set[str] = set()
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                out |= value_options(sub)
+        elif action.option_strings and action.nargs is None and isinstance(action, argparse._StoreAction):
+            out |= set(action.option_strings)
+    return out
+
+
+def attach_negative_values(argv: Sequence[str], value_options: set[str]) -> list[str]:
+    """``--W -1,2`` -> ``--W=-1,2``: argparse takes a value starting with '-' for an option
+    unless it is a single number, so a list with a negative first entry would be misread."""
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1] in value_options and NEGATIVE_VALUE.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
+def cpus() -> int:
+    """CPUs this process may run on (its affinity mask; os.cpu_count() where there is none)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)

@@ -1,7 +1,7 @@
-"""The study commands' runs: ``smcgen montecarlo`` and the weights of ``smcgen sampled``.
+"""The study commands: ``smcgen montecarlo``, ``sampled``, ``compare`` and ``paper``.
 
-:func:`montecarlo_command` checks the options against the robot file, runs the study and
-writes its report folder, and returns the :class:`~derive.studies.outcome.Report` printed.
+Each function checks the options against the robot file, runs the study, writes its report
+folder and returns the :class:`~derive.studies.outcome.Report` the command prints.
 """
 
 from __future__ import annotations
@@ -9,10 +9,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from ..usage import UsageError, float_list, parse_uncertainty
+from ..usage import UsageError, check_out, float_list, given, parse_uncertainty
 from .outcome import Report
 
-__all__ = ["montecarlo_command", "sampled_weights"]
+__all__ = ["montecarlo_command", "sampled_weights", "sampled_command", "compare_command", "paper_command"]
 
 
 def montecarlo_command(robot: Any, args: Any, scheduler: Callable[[Any], Any]) -> Report:
@@ -102,3 +102,76 @@ def sampled_weights(robot: Any, W_text: str | None) -> tuple[Any, list[float], s
         W = list(wb.propose(1.2))
         src = "1.2 x the sliding condition for the paper's arm (no --robot)"
     return robot or RobotSpec.paper(), W, src
+
+
+def sampled_command(robot: Any, args: Any, scheduler: Callable[[Any], Any]) -> Report:
+    """``smcgen sampled``: the sampled-loop study on ``robot`` (None: the paper's arm) with W
+    from :func:`sampled_weights`, on the Dask client of ``scheduler(args)``; the printed lines."""
+    from ..model.mjcf import require_mujoco
+    from .sampled import write_sampled_report
+
+    robot, W, src = sampled_weights(robot, args.W)
+    if args.engine == "mujoco":
+        require_mujoco()
+    with scheduler(args) as client:  # a bad address is refused before anything is printed
+        lines = [f"smcgen sampled: robot '{robot.name}', W = {_plain(W)} ({src})"]
+        out = write_sampled_report(args.out, robot, W, scheduler=client, engine=args.engine)
+    lines.append(f"smcgen: wrote {out}/ (sampled.md, sampled.json, figure)")
+    return Report(lines)
+
+
+def compare_command(robot: Any, args: Any) -> Report:
+    """``smcgen compare``: the controller family on ``robot`` (None: the paper's arm), or with
+    ``--benchmark chattering`` the chattering benchmark; the printed line."""
+    from ..model.chain import RobotSpec
+    from ..model.mjcf import require_mujoco
+    from .compare import write_compare_report
+    from .simulation import encoder_study_options
+
+    if args.benchmark == "chattering":
+        from .chattering import write_chattering_report
+
+        out_dir = args.out if args.out != "reports/compare" else "reports/chattering"
+        check_out(out_dir, "folder")
+        lag = args.lag
+        if not 1e-4 <= lag <= 0.1:
+            raise UsageError(f"--lag must be in [1e-4, 0.1] s, got {given(args.lag)}")
+        T = args.T
+        if T < 6:
+            raise UsageError(f"--T must be >= 6 s (the steady window starts at 5 s), got {given(args.T)}")
+        out = write_chattering_report(out_dir, lag=lag, T=T)
+        return Report([f"smcgen: wrote {out}/ (chattering.md, chattering.json)"])
+    check_out(args.out, "folder")
+    robot = robot or RobotSpec.paper()
+    margin = args.margin
+    if args.engine == "mujoco":
+        require_mujoco()
+    out = write_compare_report(
+        args.out, robot, margin, engine=args.engine, encoder=encoder_study_options(args, robot, 1e-3)
+    )
+    return Report([f"smcgen: wrote {out}/ (compare.md, compare.json, figures)"])
+
+
+def paper_command(robot: Any, args: Any) -> Report:
+    """``smcgen paper``: the paper's case study on ``robot`` (None: the paper's arm) into
+    ``args.out``; the printed line."""
+    from ..model.chain import RobotSpec
+    from .report import write_paper_report
+
+    if robot is None:
+        robot = RobotSpec.paper()
+    W = float_list(args.W, robot.n, "--W")
+    if W is not None and any(w < 0 for w in W):
+        raise UsageError(f"--W entries must be >= 0, got {args.W!r}")
+    dt, T, t0 = args.dt, args.T, args.t0
+    if args.encoder:  # the encoder-only section runs on the MuJoCo engine
+        from ..model.mjcf import require_mujoco
+
+        require_mujoco()
+    out = write_paper_report(args.out, robot, extra_W=W, dt=dt, T=T, t0=t0, engine=args.engine, encoder=args.encoder)
+    return Report([f"smcgen: wrote {out}/ (metrics.md, metrics.json, figures)"])
+
+
+def _plain(xs) -> str:
+    """A list of numbers as plain text: [0.25, 1.0], never np.float64(0.25)."""
+    return "[" + ", ".join(repr(float(x)) for x in xs) + "]"
