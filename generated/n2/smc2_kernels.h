@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 4265e47e97114339a64d63879342c88eff4075ea49f5597e6095b94552f37eaf */
+ * inputs sha256: b5e5c941c28eba32500e27da3c87700926552498aa608af08d6136dd4359434a */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
