@@ -151,7 +151,7 @@ def add_margin(p: Sub, help: str) -> None:
 
 def add_uncertainty(p: Sub, help: str, default: str | None = None) -> None:
     """``--uncertainty NAME=VALUE[%],...``: the box around the nominal model (parsed by
-    :func:`derive.cli.parse_uncertainty`)."""
+    :func:`derive.usage.parse_uncertainty`)."""
     p.add_argument("--uncertainty", default=default, help=help)
 
 

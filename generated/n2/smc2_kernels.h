@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: b5e5c941c28eba32500e27da3c87700926552498aa608af08d6136dd4359434a */
+ * inputs sha256: 4673287da5fdb1bc758f89898866af7d4ecc3ab07a13b010361e7b68c870e5e0 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
