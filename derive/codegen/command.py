@@ -21,7 +21,8 @@ from pathlib import Path
 
 from ..model.chain import CONTROL_LAWS, SWITCHING_READINGS, RobotError, RobotSpec, check_usable, load_robot
 from ..usage import UsageError, check_out, choice_list
-from .emit import PROTECTIONS, ConfigError, GenerateConfig, default_robot, generate, valid_prefix
+from . import emit
+from .emit import PROTECTIONS, ConfigError, GenerateConfig, default_robot, valid_prefix
 from .estimator import ESTIMATORS
 from .limits import MAX_N
 
@@ -178,7 +179,8 @@ def generate_command(args: GenerateRequest) -> GenerateReport:
         command=_command_line(args, n),
     )
     try:
-        target = generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
+        # emit.generate looked up when called (a test stands in for the generation there)
+        target = emit.generate(config, Path(args.out), progress=_stage_printer() if n >= PROGRESS_MIN_N else None)
     except ConfigError as exc:  # what only the plan can check (e.g. the baked model's inertia)
         raise UsageError(str(exc)) from None
     return GenerateReport(target, n, robot.name, special)

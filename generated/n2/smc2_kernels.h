@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 4673287da5fdb1bc758f89898866af7d4ecc3ab07a13b010361e7b68c870e5e0 */
+ * inputs sha256: 483ed1ac477495a8672dd00d424a896b148c354c00ef46712d2faef9d25c1ec3 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
