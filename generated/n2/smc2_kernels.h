@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 9847db899f41058cbaae24f27f69930835faf9aed32f188a0f727074472ccff9 */
+ * inputs sha256: a3089d7a727d58c961eba615cc2b8b805c4125f879af2fe75725ee2825e64f64 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
