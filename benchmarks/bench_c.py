@@ -264,16 +264,25 @@ def args_header(p) -> str:
             fills.append(f"(a)[{i}] = {expr};")
         lines.append(f"#define {T}_FILL_ARGS(a, e) do {{ {' '.join(fills)} }} while (0)")
         names = [f.name_out(i) for i in range(f.n_out())]
-        if tag == "step":  # one output out: blocks of n (spec.out_blocks), read at their offsets
+        if tag == "step":  # one output out: blocks of n (spec.out_blocks) written from o's second
             blocks = spec.out_blocks or []
-            if names != ["out"] or f.nnz_out(0) != n * len(blocks):
+            if names != ["out"] or f.nnz_out(0) != n * len(blocks) or blocks[-1:] != ["zdot"]:
                 raise RuntimeError(f"{name}: outputs {names}, expected one 'out' of the blocks {blocks}")
+            # then STEP_PROTECT(o, e), smcN_step's smc_protect, writes z[k+1] to the first block
+            # and tau over z' where the torque limit is compiled in: o is z_next, s, tau_sw,
+            # [tau_unsat,] tau as in smcN_ctrl
+            layout = ["z_next"] + blocks[:-1] + (["tau"] if "tau_unsat" in blocks else [])
             for o in ("tau", "z_next", "s", "tau_sw"):
-                if o not in blocks:
-                    raise RuntimeError(f"{name}: no block '{o}' in its output (blocks: {blocks})")
-                lines.append(f"#define {T}_OFF_{o.upper()} ({blocks.index(o)} * NQ)")
-            lines.append(f"#define {T}_OUT_LEN {f.nnz_out(0)}")
-            lines.append(f"#define {T}_FILL_RES(r, o) do {{ (r)[0] = (o); }} while (0)")
+                lines.append(f"#define {T}_OFF_{o.upper()} ({layout.index(o)} * NQ)")
+            lines.append(f"#define {T}_OUT_LEN {5 * n}")
+            pk_names = [nm_ for nm_, _ in spec.pk_parts or []]
+            tmax = "(e)->tau_max" if "tau_max" in pk_names else "NULL"
+            zmax = "(e)->z_max" if "z_max" in pk_names else "NULL"
+            frz = "((e)->freeze > 0.0)" if "freeze" in pk_names and "tau_max" in pk_names else "0"
+            lines.append(
+                f"#define {T}_PROTECT(o, e) ((void)smc_protect(NQ, (e)->dt, (e)->z, {tmax}, {zmax}, {frz}, (o)))"
+            )
+            lines.append(f"#define {T}_FILL_RES(r, o) do {{ (r)[0] = (o) + NQ; }} while (0)")
             continue
         outs = ("tau",)
         for o in outs:

@@ -148,3 +148,35 @@ int smc_all_sign(const smc_real *x, int n)
     }
     return ok;
 }
+
+int smc_protect(int n, smc_real dt, const smc_real *z, const smc_real *tau_max,
+                const smc_real *z_max, int freeze, smc_real *o)
+{
+    smc_real t0 = SMC_LIT(0.0); /* sum of x * 0: 0 exactly when every x is finite */
+    int hold = 0;
+    int i;
+    if ((freeze != 0) && (tau_max != NULL)) {
+        for (i = 0; i < n; ++i) {
+            if (SMC_FABS(o[(3 * n) + i]) > tau_max[i]) {
+                hold = 1;
+            }
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        /* z + 0 while held: the kernels' z + (hold ? 0 : dt z') */
+        smc_real x = z[i] + ((hold != 0) ? SMC_LIT(0.0) : (dt * o[(4 * n) + i]));
+        const smc_real u = o[(3 * n) + i];
+        if (z_max != NULL) {
+            x = (x > -z_max[i]) ? x : -z_max[i];
+            x = (x < z_max[i]) ? x : z_max[i];
+        }
+        o[i] = x;
+        t0 += ((x * SMC_LIT(0.0)) + (o[n + i] * SMC_LIT(0.0))) +
+              ((o[(2 * n) + i] * SMC_LIT(0.0)) + (u * SMC_LIT(0.0)));
+        if (tau_max != NULL) {
+            const smc_real v = (u > -tau_max[i]) ? u : -tau_max[i];
+            o[(4 * n) + i] = (v < tau_max[i]) ? v : tau_max[i];
+        }
+    }
+    return (t0 == SMC_LIT(0.0)) ? 1 : 0;
+}

@@ -11,6 +11,7 @@
 #define SMC_RUNTIME_H
 
 #include <math.h>
+#include <stddef.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -129,6 +130,18 @@ int smc_all_positive(const smc_real *x, int n, int allow_zero);
 
 /* 1 when all n values are exactly +1 or -1 (a joint sense), else 0. */
 int smc_all_sign(const smc_real *x, int n);
+
+/* The protections of a controller step over its n joints, in place on o, five blocks of n:
+ * z[k+1] (written), s, tau_sw, tau before the limit, z' (read, then overwritten by tau).
+ * z[k+1] = z + dt z', clipped to [-z_max, z_max] unless z_max is NULL; z' counts as 0 for every
+ * joint while one saturates (|tau| > tau_max) when freeze != 0; tau = the fourth block clipped
+ * to [-tau_max, tau_max], unless tau_max is NULL (then the fourth block is tau, and freeze has
+ * no effect).  A clip is a max then a min, x > lo ? x : lo then x < hi ? x : hi: the selects of
+ * the CasADi kernels, bit for bit (limits of +inf pass x through).  Returns 1 when the first
+ * four blocks (z[k+1] to the fourth) are finite, else 0: a NaN or inf in the fourth block is
+ * caught before its clip, which would turn it into the limit. */
+int smc_protect(int n, smc_real dt, const smc_real *z, const smc_real *tau_max,
+                const smc_real *z_max, int freeze, smc_real *o);
 
 #ifdef __cplusplus
 } /* extern "C" */

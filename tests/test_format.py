@@ -5,8 +5,11 @@
   clean-up's wrap (``wrap_long_lines``) and the runtime.
 * ``clang-format --dry-run --Werror`` with the repository's style changes nothing in the
   runtime that ships (``runtime_c/smc_runtime.[ch]``), in ``example_main.c`` and in the
-  estimator's functions of ``smcN.c``; a planted misformatted line is reported (the check
-  can fail).
+  emitted API, ``smcN.c`` and ``smcN.h`` whole (the committed n = 2 here; ``slow``, a fresh
+  n = 6; a one-law library without protections in tests/test_lean_options.py); a planted
+  misformatted line is reported (the check can fail).
+* The layout helpers of the templates (derive/codegen/layout.py) on planted text: trailing
+  comments aligned per run, a run broken where clang-format breaks it, the code unchanged.
 * The two wrapping helpers on planted long lines: every line within the width, and the text
   the same once the breaks are taken out.
 """
@@ -26,6 +29,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from derive.codegen.emit import wrap_list, wrap_long_lines  # noqa: E402
+from derive.codegen.layout import align_comments, format_guard  # noqa: E402
 
 WIDTH = 100
 STYLE = f"--style=file:{REPO / '.clang-format'}"
@@ -67,8 +71,11 @@ def test_generated_n2_within_100_columns():
 
 
 @pytest.mark.slow
-def test_fresh_n6_within_100_columns(smc):
-    assert long_lines(smc.gen(6)) == []
+def test_fresh_n6_within_100_columns_and_clang_format_clean(smc):
+    gen = smc.gen(6)
+    assert long_lines(gen) == []
+    for name in ("smc6.c", "smc6.h"):
+        assert clang_format_diff(gen / name) == "", name
 
 
 @pytest.mark.parametrize("name", ["smc_runtime.c", "smc_runtime.h", "example_main.c"])
@@ -77,6 +84,11 @@ def test_clang_format_clean(name):
     assert clang_format_diff(src) == ""
     if name.startswith("smc_runtime"):  # what ships is the runtime as it is in runtime_c/
         assert (GEN2 / name).read_text() == src.read_text()
+
+
+@pytest.mark.parametrize("name", ["smc2.c", "smc2.h"])
+def test_api_clang_format_clean(name):
+    assert clang_format_diff(GEN2 / name) == ""
 
 
 def test_estimator_functions_clang_format_clean():
@@ -121,3 +133,47 @@ def test_wrap_list_planted():
     m = (macro + wrap_list(items, len(macro), " }, \\", cont=" \\")).split("\n")
     assert all(ln.endswith(" \\") and len(ln) <= WIDTH for ln in m)
     assert _unbroken("\n".join(m).replace(" \\", "")) == _unbroken(macro + items + " },")
+
+
+def test_align_comments_planted():
+    text = "\n".join(
+        [
+            "    int a; /* one */",
+            "    smc_real long_name[N]; /* two */",
+            "    int b;",  # no comment: the run ends
+            "    int c;      /* three */",
+            "",
+            "    x = 1;  /* " + "w" * 80 + " */",  # cannot reach the next one's column
+            "    some_longer_call(x, y, z); /* four */",
+            "    /* a comment on its own line */",
+            '    s = "/* not a comment */";',
+        ]
+    )
+    out = align_comments(text).split("\n")
+    assert out[0] == "    int a;".ljust(len("    smc_real long_name[N]; ")) + "/* one */"
+    assert out[1] == "    smc_real long_name[N]; /* two */"
+    assert out[3] == "    int c; /* three */"
+    assert out[5] == "    x = 1; /* " + "w" * 80 + " */"
+    assert out[6] == "    some_longer_call(x, y, z); /* four */"
+    assert out[2] == text.split("\n")[2] and out[7:] == text.split("\n")[7:]
+    assert _unbroken(re.sub(r" +", " ", "\n".join(out))) == _unbroken(re.sub(r" +", " ", text))
+    assert clang_format_diff_text("\n".join(["void f(void)", "{", *out[:2], "}", ""])) == ""
+
+
+def test_format_guard_planted():
+    one = "    static const int a[2] = { 1, 2 };\n    /* c */\n"
+    assert format_guard(one) == one  # nothing wrapped: left to clang-format
+    wrapped = "    static const int a[9] = { 1, 2,\n                              3 };\n"
+    out = format_guard(wrapped)
+    assert out.startswith("    /* clang-format off */\n" + wrapped)
+    assert out.endswith("    /* clang-format on */\n")
+
+
+def clang_format_diff_text(text: str) -> str:
+    """clang-format's complaints about C text (through a temporary file)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "t.c"
+        path.write_text(text)
+        return clang_format_diff(path)

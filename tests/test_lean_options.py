@@ -215,3 +215,13 @@ def test_load_library_numpy_api(smc, n):
         ctl.step(q, qd, [math.nan] * n, q, qd, qdd, dt=1e-3)
     x1, out = lib.sim_step(None, None, np.zeros(3 * n), [(q, qd, qdd)] * 3, np.zeros((3, n)), 1e-3)
     assert x1.shape == (3 * n,) and np.all(np.isfinite(x1)) and set(out) == {"tau", "tau_sw", "s"}
+
+
+def test_one_law_no_protections_clang_format_clean(lean):
+    """The emitted API of a one-law library without protections (other blocks of the templates
+    than the default's) is laid out as .clang-format asks (tests/test_format.py)."""
+    from test_format import clang_format_diff
+
+    gen = lean["small"]
+    for name in ("smc2.c", "smc2.h"):
+        assert clang_format_diff(gen / name) == "", name

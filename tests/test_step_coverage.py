@@ -43,13 +43,21 @@ def test_covered_entries_make_a_checked_output_non_finite(n, protections):
     for s in specs:
         f = s.function
         blocks = s.out_blocks
-        checked = blocks.index("tau") * n if "tau_unsat" in blocks else len(blocks) * n
-        un = coverage.uncovered(f, ("in", "z"), 0, checked)
+        checked = blocks.index("zdot") * n  # s, tau_sw, tau_unsat (or tau); then z[k+1] in C
+        un = coverage.step_uncovered(s, n)
         names = [f.name_in(i) for i in range(f.n_in())]
+
+        def checked_outputs(a, f=f, names=names, checked=checked):
+            """What smcN_step checks: the kernel's first blocks and z[k+1] = z + dt z' (its
+            clip to z_max, where compiled in, proves nothing and is left out)."""
+            out = np.asarray(f(*[a[nm] for nm in names])).ravel()
+            z_next = a["z"] + a["dt"][0] * out[checked:] if "z_max" not in protections else []
+            return np.concatenate((out[:checked], z_next))
+
         for _trial in range(3):
             args = {nm: rng.uniform(0.3, 1.5, f.nnz_in(i)) for i, nm in enumerate(names)}
             args["dt"] = np.array([1e-3])
-            good = np.asarray(f(*[args[nm] for nm in names])).ravel()[:checked]
+            good = checked_outputs(args)
             assert np.all(np.isfinite(good)), s.name
             for inp in ("in", "z"):
                 for k in range(f.nnz_in(names.index(inp))):
@@ -58,10 +66,13 @@ def test_covered_entries_make_a_checked_output_non_finite(n, protections):
                     for bad in BAD:
                         a = {nm: v.copy() for nm, v in args.items()}
                         a[inp][k] = bad
-                        out = np.asarray(f(*[a[nm] for nm in names])).ravel()[:checked]
+                        out = checked_outputs(a)
                         assert not np.all(np.isfinite(out)), (s.name, inp, k, bad)
-        # every law reads q, qd and their references, and z (dsmc) or passes it out (smc)
-        assert all(k >= 2 * n and k < 3 * n for k in un["in"]) and un["z"] == [], (s.name, un)
+        # every law reads q, qd and their references; dsmc and sta read z, the conventional laws
+        # do not, and z[k+1] = z + dt 0 covers it only without the clip to z_max
+        z_unread = s.law.startswith("smc-") and "z_max" in protections
+        assert all(k >= 2 * n and k < 3 * n for k in un["in"]), (s.name, un)
+        assert un["z"] == (list(range(n)) if z_unread else []), (s.name, un)
 
 
 def _setup(lib, law):

@@ -56,9 +56,10 @@
 #define WLEN(sz) ((sz) > 0 ? (sz) : 1)
 /* bench_args.h, written by bench_c.py from the kernels' casadi.Function signatures:
  * STEP_K / ID_K (kernel names), STEP_SZ_* / ID_SZ_* (their work sizes), and
- * STEP_FILL_ARGS(a, e), ID_FILL_ARGS(a, e), STEP_FILL_RES(r, o) (the step's one output o of
- * STEP_OUT_LEN: its blocks tau, z_next, s, tau_sw at STEP_OFF_*), ID_FILL_RES(r, tau): the
- * kernels' arguments by name, in the kernels' order. */
+ * STEP_FILL_ARGS(a, e), ID_FILL_ARGS(a, e), STEP_FILL_RES(r, o) (the step's one output, written
+ * into o of STEP_OUT_LEN from its second block), STEP_PROTECT(o, e) (the protections of
+ * smcN_step, smc_protect, after the kernel: then o holds tau, z_next, s, tau_sw at STEP_OFF_*),
+ * ID_FILL_RES(r, tau): the kernels' arguments by name, in the kernels' order. */
 #include "bench_args.h"
 
 typedef struct {
@@ -273,6 +274,7 @@ static int run_checks(unsigned long long seed0)
             for (i = 0; i < WLEN(STEP_SZ_RES); ++i) res[i] = spare;
             STEP_FILL_RES(res, so);
             STEP_K(step_arg[k], res, iw, wk, 0);
+            STEP_PROTECT(so, e);
             for (i = 0; i < WLEN(ID_SZ_RES); ++i) res_id[i] = spare;
             ID_FILL_RES(res_id, t_id);
             ID_K(id_arg[k], res_id, iw, wk, 0);
@@ -339,6 +341,7 @@ static double run_k_step(long reps)
     STEP_FILL_RES(res, so);
     for (r = 0; r < reps; ++r) {
         STEP_K(step_arg[r & (K - 1)], res, iw, wk, 0);
+        STEP_PROTECT(so, &tab[r & (K - 1)]);
         acc += tau[0] + zn[NQ - 1] + s[0] + sw[NQ - 1];
     }
     return acc;

@@ -672,27 +672,25 @@ def build_functions(
         u = control(model, law, reading, xq, xqd, ref, z, p_ctl, step_gains, friction)
         if law == "dsmc":
             s = sliding_variable(xqdd, ref, u["e"], u["ed"], gains["kp"], gains["kv"], n)
-            z_next = sampled_z_next(
-                switching_rate(model, reading, xq, s, p_ctl, gains["w"]), z, dt, u["tau_u"], step_gains
-            )
+            zdot = switching_rate(model, reading, xq, s, p_ctl, gains["w"])
         elif law == "sta":  # forward Euler of z' = k2 sgn(S) at the sample time, as dsmc's z
             s = u["s"]
-            z_next = sampled_z_next(laws_sta.sta_rate(s, gains), z, dt, u["tau_u"], step_gains)
+            zdot = laws_sta.sta_rate(s, gains)
         else:
             s = u["s"]
-            z_next = z
-        # tau before saturation is an output only where a saturation can hide a NaN in it;
-        # z_next, s, tau_sw, [tau_unsat,] tau: the API checks all but tau, the clamp of tau_unsat
-        step_outs, step_out_names = [z_next, s, u["tau_sw"]], ["z_next", "s", "tau_sw"]
-        if step_gains["tau_max"] is not None:  # before tau, so that the API checks one run of outputs
-            step_outs.append(u["tau_u"])
-            step_out_names.append("tau_unsat")
-        step_outs.append(u["tau"])
-        step_out_names.append("tau")
+            zdot = ca.SX.zeros(n)
+        # s, tau_sw, tau before the limit, z': the protections (the torque limit, the freeze of
+        # z' while a joint saturates, the bound on z: sampled_z_next) are a loop of smcN_step
+        # over the joints (smc_protect), not n copies of straight-line code in the kernel.  The
+        # API checks the first three blocks and z[k+1]; tau, the clamp of tau_unsat, is finite
+        # when it is
+        step_outs = [s, u["tau_sw"], u["tau_u"], zdot]
+        step_out_names = ["s", "tau_sw", "tau_unsat" if step_gains["tau_max"] is not None else "tau", "zdot"]
         # the parameters as one input pk = [p, gains...]; what the step computes from them alone
         # is hoisted into the derive kernel, run by smcN_setup/smcN_update into smcN_ctrl.dk.
-        # The outputs as one vector ``out``, blocks of n in the order of step_out_names, which is
-        # the order of their fields in smcN_ctrl: the API stores them with one copy
+        # The outputs as one vector ``out``, blocks of n in the order of step_out_names: the
+        # order of the fields s ... tau of smcN_ctrl (z' where tau goes), so that the API writes
+        # z[k+1] and tau in place and stores all with one copy
         pk_in = ca.vertcat(p0, *step_in)
         full = ca.Function(
             f"{prefix}k_step_{tag}",

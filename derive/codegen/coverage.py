@@ -108,11 +108,35 @@ def _runs(entries: Sequence[int], n: int, fields: Sequence[str], array: str) -> 
     return runs
 
 
+def step_uncovered(spec: Any, n: int) -> dict[str, list[int]]:
+    """:func:`uncovered` for a step kernel as ``smcN_step`` checks it: the blocks of its
+    output before ``zdot`` (s, tau_sw, tau_unsat or tau) and z[k+1], which the step's loop
+    computes in C as z + dt z' (z + 0 while frozen): a sum, non-finite when z is, unless the
+    bound z_max is compiled in (a clip proves nothing), so z counts as covered without it.
+
+    Parameters
+    ----------
+    spec : FunctionSpec
+        A step kernel (``out_blocks`` ending with ``zdot``, ``pk_parts`` naming the protections
+        compiled in).
+    n : int
+
+    Returns
+    -------
+    dict
+        Input name (``in``, ``z``) -> the uncovered entries.
+    """
+    blocks = spec.out_blocks
+    un = uncovered(spec.function, ("in", "z"), 0, blocks.index("zdot") * n)
+    if "z_max" not in [name for name, _ in spec.pk_parts]:
+        un["z"] = []
+    return un
+
+
 def step_prechecks(step_specs: Sequence[Any], n: int) -> list[dict[str, Any]]:
     """What ``smcN_step`` checks before its kernel, per group of step kernels: the entries of
     the input ``in`` and of ``z`` that the kernel's output check does not cover
-    (:func:`uncovered`; every output of the kernel's ``out`` before ``tau``, the clamp of
-    ``tau_unsat``, or all of them without a torque limit).
+    (:func:`step_uncovered`).
 
     Parameters
     ----------
@@ -128,9 +152,7 @@ def step_prechecks(step_specs: Sequence[Any], n: int) -> list[dict[str, Any]]:
     """
     groups: dict[tuple[tuple[str, int, int], ...], dict[str, Any]] = {}
     for index, s in enumerate(step_specs, start=1):
-        blocks = s.out_blocks
-        checked = blocks.index("tau") * n if "tau_unsat" in blocks else len(blocks) * n
-        un = uncovered(s.function, ("in", "z"), 0, checked)
+        un = step_uncovered(s, n)
         checks = _runs(un["in"], n, INPUT_FIELDS, "in->{}") + _runs(un["z"], n, ("z",), "ctrl->{}")
         if checks:
             key = tuple((c["array"], c["start"], c["count"]) for c in checks)

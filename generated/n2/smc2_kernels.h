@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 4265e47e97114339a64d63879342c88eff4075ea49f5597e6095b94552f37eaf */
+ * inputs sha256: baa114f4441a342ec8a1516acfc0e786e290b7948ac6e4a46a29a69b9db2d85e */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
