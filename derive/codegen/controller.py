@@ -272,7 +272,9 @@ def freeze_hold(zdot: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
 
 def sampled_z_next(zdot: ca.SX, z: ca.SX, dt: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
     """z[k+1] of the sampled step: clip(z + dt zdot, -z_max, z_max) with zdot frozen by
-    :func:`freeze_hold`.
+    :func:`freeze_hold`.  No kernel calls it any more: ``smc_protect`` (runtime_c/smc_runtime.c)
+    computes exactly this in C after the step kernel, which returns zdot; it stays as the
+    symbolic statement of that loop and of the reasoning below, which the C relies on.
 
     The outward stop of :func:`anti_windup` is implied by the clip, bit for bit: where
     |z_i| >= z_max_i and z_i zdot_i > 0, z_i + dt zdot_i lies beyond z_i on the same side, so
