@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: baa114f4441a342ec8a1516acfc0e786e290b7948ac6e4a46a29a69b9db2d85e */
+ * inputs sha256: 515a929983e4a2b180146fe46447fd1c63f8c83eef13f9e636d87054dd33149f */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
