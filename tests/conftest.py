@@ -39,7 +39,8 @@ if str(REPO) not in sys.path:
 from derive import PlanarChain, derive_dynamics, load_library  # noqa: E402
 from derive.atomic import exclusive  # noqa: E402
 from derive.codegen.clib import Library  # noqa: E402
-from derive.codegen.emit import GenerateConfig, default_robot, generate  # noqa: E402
+from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
+from derive.codegen.render import generate  # noqa: E402
 
 
 def make_random_chain(
@@ -215,7 +216,7 @@ class Lib:
             setattr(self, name, library.fn(name))
         self.status_str = library.c.smc_status_str
         self.switching_str = library.c.smc_switching_str
-        self.sizeof_real = library.c.smcgen_sizeof_real
+        self.sizeof_real = library.sizeof_real
         self.c_layout = library.c_layout
         m = re.search(r"#define SMC_STATUS_COUNT (\d+)", (library.folder / "smc_runtime.h").read_text())
         assert m, "smc_runtime.h: no SMC_STATUS_COUNT"
@@ -331,10 +332,27 @@ def rounded(x, precision: str) -> np.ndarray:
 HEAVY_MARKS = ("slow", "fuzz", "cross", "mujoco")
 
 
+def _process_cache_group(item) -> str | None:
+    """The worker group of a test whose module caches builds in the process (a module-level
+    ``PROCESS_CACHE``): ``True`` keeps all its tests on one worker; a parameter name (``"n"``)
+    keeps together the tests with the same value of it (the cache is keyed by it), so that the
+    build is made by one worker only, yet different n may run on different workers."""
+    key = getattr(getattr(item, "module", None), "PROCESS_CACHE", None)
+    if key is None:
+        return None
+    name = item.nodeid.split("::", 1)[0]
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    if isinstance(key, str) and key in params:
+        return f"{name}[{key}={params[key]}]"
+    return name
+
+
 def pytest_collection_modifyitems(config, items):
     """Keep on one worker the tests of a module that share a module- or class-scoped fixture
     (a build, a report, a study: made once per worker that runs them), and let every other test
     go to whichever worker is free, so that no worker is left with one long file at the end.
+    A module whose builds are cached in the process says so (``PROCESS_CACHE``, see
+    :func:`_process_cache_group`): its tests are kept together the same way.
 
     The modules that hold a test marked slow, fuzz, cross or mujoco run first (in collection
     order otherwise): the long pieces are handed out while the short ones can still fill the
@@ -342,6 +360,10 @@ def pytest_collection_modifyitems(config, items):
     heavy = {item.nodeid.split("::", 1)[0] for item in items if any(item.get_closest_marker(m) for m in HEAVY_MARKS)}
     items.sort(key=lambda item: item.nodeid.split("::", 1)[0] not in heavy)  # stable: collection order kept
     for item in items:
+        group = _process_cache_group(item)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
+            continue
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
             continue

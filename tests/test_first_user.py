@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from derive.cli import _build_parser, _DefaultsFormatter, main
-from derive.codegen.emit import GenerateConfig, default_robot, generate
+from derive.codegen.config import GenerateConfig, default_robot
+from derive.codegen.render import generate
 from derive.sim.metrics import PAPER_REQUIREMENTS, settling_time
 from derive.sim.reference import SimResult, csv_header, reference_header
 
@@ -212,8 +213,9 @@ def test_simulate_csv_carries_the_reference(tmp_path, arm3, engine):
 # generated CMake project: alias target, libm on a bare-metal toolchain, build type
 # ---------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def gen2(tmp_path_factory) -> Path:
-    return generate(GenerateConfig(n=2, robot=default_robot(2)), tmp_path_factory.mktemp("cmake") / "gen")
+def gen2(smc) -> Path:
+    """The session's generation of n = 2 (the CMake builds write only into their build folders)."""
+    return smc.gen(2)
 
 
 def _cmake(src: Path, build: Path, *defs: str) -> None:

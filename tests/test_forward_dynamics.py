@@ -8,8 +8,10 @@
   it is <= 0 for the singular chains of the C API's tests;
 * the closed-loop RK4 kernel (four calls of one stage Function) equals an RK4 written here
   over the inline right-hand side ``closed_loop_rhs``;
-* n = 30: the library is generated, its kernels and API compiled (gcc -O2, strict warnings,
-  and the kernels once more in float, syntax only), and the kernels ``smc30_k_inverse_dynamics``
+* n = 30: the library (the paper's law and reading, no estimator: the dynamics kernels are
+  those of every library, and the laws' kernels compile strict at n <= 12 in test_c_builds.py)
+  is generated, its kernels and API compiled (gcc -O1, strict warnings, and the kernels once
+  more in float, syntax only), and the kernels ``smc30_k_inverse_dynamics``
   / ``smc30_k_forward_dynamics`` called through their CasADi signature
   ``int f(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem)``
   agree with Pinocchio's ``rnea`` / ``aba`` to 1e-9 relative.
@@ -27,10 +29,12 @@ from test_pinocchio import pinocchio_chain
 
 from conftest import WARN, assert_rel_close, check, make_random_chain, make_random_state, run
 from derive import PlanarChain, derive_dynamics
+from derive.codegen.config import GenerateConfig, default_robot
 from derive.codegen.controller import GAIN_NAMES, closed_loop_rhs, sim_kernel
-from derive.codegen.emit import MAX_N, GenerateConfig, default_robot, generate
+from derive.codegen.limits import MAX_N
 from derive.codegen.plant import forward_dynamics
-from derive.model.chain import param_count
+from derive.codegen.render import generate
+from derive.model.params import param_count
 
 RTOL = 1e-10
 
@@ -175,7 +179,8 @@ def big_lib(tmp_path_factory):
     builds are checked at the smaller n)."""
     assert N_BIG <= MAX_N
     root = tmp_path_factory.mktemp("n30")
-    gen = generate(GenerateConfig(N_BIG, default_robot(N_BIG)), root / "gen")
+    config = GenerateConfig(N_BIG, default_robot(N_BIG), laws=("dsmc",), readings=("lyapunov",), estimators=())
+    gen = generate(config, root / "gen")
     srcs = [gen / f"smc{N_BIG}_kernels.c", gen / f"smc{N_BIG}.c", gen / "smc_runtime.c"]
     so = root / f"libsmc{N_BIG}.so"
     check(
@@ -189,7 +194,7 @@ def call_kernel(lib, name: str, args, n_out_sizes):
     """Call a CasADi kernel through its C signature with work arrays from ``{name}_work``."""
     fn = getattr(lib, name)
     work = getattr(lib, f"{name}_work")
-    sizes = [ctypes.c_int() for _ in range(4)]  # casadi_int is int (emit.py)
+    sizes = [ctypes.c_int() for _ in range(4)]  # casadi_int is int (cleanup.py)
     assert work(*[ctypes.byref(s) for s in sizes]) == 0
     sz_arg, sz_res, sz_iw, sz_w = (s.value for s in sizes)
     bufs = [np.ascontiguousarray(a, dtype=np.float64) for a in args]

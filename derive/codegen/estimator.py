@@ -65,7 +65,7 @@ from .controller import FunctionSpec, _cse
 from .plant import expand_params, forward_dynamics, kept_count
 
 if TYPE_CHECKING:
-    from .emit import GenerateConfig
+    from .config import GenerateConfig
 
 __all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels", "ESTIMATOR_GAIN"]
 
@@ -163,6 +163,8 @@ def estimator_kernels(
     unknown = sorted(set(estimators) - set(ESTIMATORS))
     if unknown:
         raise ValueError(f"unknown estimator {unknown[0]!r}")
+    if not estimators:  # no estimator API, so no kernel (an unused one is a compiler warning)
+        return []
     n = model.n
     np_ = kept_count(n, folded)
     sym = ca.SX.sym

@@ -81,7 +81,7 @@ def align_comments(text: str, width: int = 100) -> str:
 
 
 def format_guard(block: str) -> str:
-    """``block`` (declarations of value tables, one per line unless :func:`~derive.codegen.emit.
+    """``block`` (declarations of value tables, one per line unless :func:`~derive.codegen.render.
     wrap_list` wrapped them) between ``/* clang-format off */`` and ``/* clang-format on */`` when
     a value list is wrapped over lines, else as it is: clang-format would lay a wrapped list out in
     columns of its own choosing, the tables keep one reviewed layout (the Jinja filter

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 515a929983e4a2b180146fe46447fd1c63f8c83eef13f9e636d87054dd33149f */
+ * inputs sha256: 78417f8169e338e5fa16fe4900b30f79ce9578f0bc5dd7257b075361690a3a76 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
