@@ -651,17 +651,17 @@ def plan(config: GenerateConfig) -> Plan:
         v["index"] = i + 1
     readings = [{"name": r, "enum": _READING_ENUM[r]} for r in config.readings if ("step", "dsmc", r) in by]
     io = kernel_io(specs, PU)
-    # smcN_step's one output, blocks of n: z_next, s, tau_sw, tau_unsat (when compiled in), tau
-    # (the order of smcN_ctrl's fields z ... tau); smcN_step checks the run before tau (tau is
-    # the clamp of tau_unsat, finite when it is) with one sum
+    # the step kernel's one output, blocks of n: s, tau_sw, tau_unsat (or tau without the torque
+    # limit), z'; smcN_step writes it after z in the fields z ... tau of smcN_ctrl, and its loop
+    # smc_protect turns z' into tau and writes z[k+1]
     blocks = {tuple(s.out_blocks or ()) for s in specs if s.kind == "step"}  # (a step kernel has them)
     if (
         io["step"]["out_names"] != ["out"]
         or len(blocks) != 1
-        or next(iter(blocks)) not in (("z_next", "s", "tau_sw", "tau"), ("z_next", "s", "tau_sw", "tau_unsat", "tau"))
+        or next(iter(blocks)) not in (("s", "tau_sw", "tau", "zdot"), ("s", "tau_sw", "tau_unsat", "zdot"))
     ):
         raise AssertionError(
-            f"step kernel outputs {io['step']['out_names']} {blocks}: out = z_next, s, tau_sw, [tau_unsat,] tau"
+            f"step kernel outputs {io['step']['out_names']} {blocks}: out = s, tau_sw, tau_unsat | tau, zdot"
         )
     io["step"]["blocks"] = {nm: k for k, nm in enumerate(next(iter(blocks)))}
     chain_fields = chain_field_rows(n, PU, folded)

@@ -22,6 +22,7 @@ from . import stack_record
 from .cleanup import casadi_sources
 from .config import RUNTIME_FILES, GenerateConfig, banner
 from .describe import entries
+from .layout import align_comments, format_guard
 from .plan import Plan, plan
 
 __all__ = ["render", "generate", "wrap_list"]
@@ -82,6 +83,8 @@ def render(p: Plan) -> dict[str, str]:
         lstrip_blocks=True,
     )
     env.filters["wrap_list"] = wrap_list
+    env.filters["align_comments"] = align_comments  # trailing comments as clang-format aligns them
+    env.filters["format_guard"] = format_guard
     files: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
         casadi_c, casadi_h = casadi_sources((s.function for s in p.functions), cfg.stem, cfg.prefix, Path(tmp))
