@@ -97,7 +97,7 @@ called (ctypes) at 200 random states per n with float-representable inputs, so o
 library's own rounding is measured.  tau of the O(n) program: each output is a chain of O(n)
 sums and products (error <= ~8 n u the size of the terms) whose sin/cos take absolute angles
 phi_a = q_1 + ... + q_a, rounded with an error <= a u sum|q| <= n^2 pi u -- together
-(8 n + 4 n^2) u (32 u at n = 2, 140 u at n = 5, "a few hundred" at n = 8) times the size of the
+(8 n + 4 n^2) u (32 u at n = 2, 192 u at n = 6, "a few hundred" at n = 8) times the size of the
 terms |H||qdd| + |M||qd| + |G|.  Forward dynamics add the solve (the articulated-body
 recursion factors H as LDL^T from the tip: backward error ~3 n u |H|) and map everything
 through |H^-1|: (14 n + 4 n^2) u |H^-1|
@@ -110,8 +110,6 @@ import ctypes
 import functools
 import math
 import os
-import subprocess
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,7 +118,7 @@ import pytest
 from derive import PlanarChain, derive_dynamics
 from derive.model.params import PARAM_LAYOUT
 from derive.model.spec import SWITCHING_READINGS
-from derive.sim.csim import build_sim_program, simulate_c
+from derive.sim.csim import simulate_c
 from derive.sim.reference import Case, SimResult
 
 U = 2.0**-24  # float's unit round-off (eps_f / 2)
@@ -337,41 +335,18 @@ def test_computed_torque_float_vs_double_smooth_part():
 # ---------------------------------------------------------------------------------------
 # single kernels: inverse and forward dynamics, float vs double
 # ---------------------------------------------------------------------------------------
-KERNEL_NS = (2, 3, 5)
+KERNEL_NS = (2, 3, 6)
 STATES = 200
 
 
-def _compile(gen, n: int, precision: str, out) -> str:
-    so = out / f"libsmc{n}_{precision}.so"
-    cmd = [
-        "cc",
-        "-std=c99",
-        "-O1",  # the same IEEE arithmetic as -O2 on x86-64 (no FMA contraction), at half the compile
-        "-shared",
-        "-fPIC",
-        *(["-DSMC_REAL_FLOAT"] if precision == "float" else []),
-        f"-I{gen}",
-        str(gen / f"smc{n}.c"),
-        str(gen / f"smc{n}_kernels.c"),
-        str(gen / "smc_runtime.c"),
-        "-lm",
-        "-o",
-        str(so),
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return str(so)
-
-
 @pytest.fixture(scope="module")
-def kernel_libs(tmp_path_factory):
-    """{(n, precision): CDLL} of the generated library (the C engine's generated folder)."""
-    base = tmp_path_factory.mktemp("precision-libs")
-    gens = {n: build_sim_program(n).parent / f"n{n}" for n in KERNEL_NS}
-    jobs = [(n, p) for n in KERNEL_NS for p in ("double", "float")]
-    with ThreadPoolExecutor(max_workers=max(1, min(4, os.cpu_count() or 1))) as ex:
-        paths = dict(zip(jobs, ex.map(lambda j: _compile(gens[j[0]], j[0], j[1], base), jobs)))
-    return {j: ctypes.CDLL(paths[j], mode=os.RTLD_LOCAL) for j in jobs}
+def kernel_libs(smc):
+    """{(n, precision): CDLL} of the session's libraries (derive.load_library: gcc -O2, the same
+    IEEE arithmetic as any other optimisation level on x86-64, with no FMA contraction)."""
+    smc.prebuild([(n, p) for n in KERNEL_NS for p in ("double", "float")])
+    return {
+        (n, p): ctypes.CDLL(str(smc.lib(n, p).path), mode=os.RTLD_LOCAL) for n in KERNEL_NS for p in ("double", "float")
+    }
 
 
 def _chain_struct(n: int, real):
