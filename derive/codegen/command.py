@@ -33,6 +33,16 @@ from .limits import MAX_N
 __all__ = ["GenerateRequest", "GenerateReport", "generate_command", "warn_if_not_float_usable", "PROGRESS_MIN_N"]
 
 
+def _compiled_in(value: str | None, choices: tuple[str, ...], flag: str) -> tuple[str, ...]:
+    """The entries of ``choices`` an option such as ``--protections`` names: all of them when
+    it is not given, none for ``none``, else its comma-separated list (checked)."""
+    if value is None:
+        return choices
+    if value.strip() == "none":
+        return ()
+    return choice_list(value, choices, flag)
+
+
 @dataclass(frozen=True)
 class GenerateRequest:
     """``smcgen generate``'s options as parsed (None: not given)."""
@@ -144,20 +154,8 @@ def generate_command(args: GenerateRequest) -> GenerateReport:
     readings: tuple[str, ...] = (
         choice_list(args.readings, SWITCHING_READINGS, "--readings") if args.readings else SWITCHING_READINGS
     )
-    protections: tuple[str, ...]
-    if args.protections is None:
-        protections = PROTECTIONS
-    elif args.protections.strip() == "none":
-        protections = ()
-    else:
-        protections = choice_list(args.protections, PROTECTIONS, "--protections")
-    estimators: tuple[str, ...]
-    if args.estimators is None:
-        estimators = ESTIMATORS
-    elif args.estimators.strip() == "none":
-        estimators = ()
-    else:
-        estimators = choice_list(args.estimators, ESTIMATORS, "--estimators")
+    protections = _compiled_in(args.protections, PROTECTIONS, "--protections")
+    estimators = _compiled_in(args.estimators, ESTIMATORS, "--estimators")
     if robot.sensors is not None and estimators and robot.sensors.estimator not in estimators:
         raise UsageError(
             f"the robot's [sensors] estimator {robot.sensors.estimator!r} is not among --estimators "

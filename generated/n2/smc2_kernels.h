@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 266bc21d9db915923c8bd5d7d7697f59df9d9c00fba0b06696ed840e6f9676df */
+ * inputs sha256: c38cf6d9684aec8e9bdb41b4db6cbf7bf4f8bbf7027a38adc0d007737b1d18ca */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
