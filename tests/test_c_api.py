@@ -480,7 +480,7 @@ def test_step_z_max_holds_at_and_clips_beyond_the_bound(libs, n, precision):
     """Anti-windup of the sampled step (lyapunov reading, z' = sgn(S) W): a joint at its bound
     pushing outwards stays exactly at it, one beyond it (z_max lowered by an update) is clipped
     to it, one at the bound pushing inwards moves by dt W, a joint without a bound (0) moves
-    freely; the step computes this with the clip alone (controller.sampled_z_next)."""
+    freely; the step computes this with the clip alone (smc_protect; controller.anti_windup says why)."""
     lib = libs.lib(n, precision)
     c = make_case(n, 2, precision, salt=5)
     S = sliding(c.qdd, c.qrdd, c.q - c.qr, c.qd - c.qrd, c.kp, c.kv)

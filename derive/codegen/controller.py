@@ -245,8 +245,13 @@ def switching_rate(model: DynamicsModel, reading: str | None, q: ca.SX, s: ca.SX
 def anti_windup(zdot: ca.SX, z: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
     """Conditional integration: zdot_i = 0 where |z_i| >= z_max_i pushing outwards, and all of
     zdot = 0 while any joint saturates if ``freeze`` is 1 (both off by default).  For the
-    continuous-time closed loop (the RK4 stages); the sampled step uses :func:`freeze_hold`
-    alone, its clamp does the rest (:func:`sampled_z_next`)."""
+    continuous-time closed loop (the RK4 stages).  The sampled step (``smc_protect`` in
+    runtime_c/smc_runtime.c, after the step kernel, which returns zdot) computes z[k+1] =
+    clip(z + dt zdot, -z_max, z_max) with zdot frozen as :func:`freeze_hold` does, and no
+    outward stop: the clip implies it, bit for bit.  Where |z_i| >= z_max_i and z_i zdot_i > 0,
+    z_i + dt zdot_i lies beyond z_i on the same side, so the clip gives sign(z_i) z_max_i, which
+    is also the clip of z_i + dt 0 = z_i (z_i is not 0, as z_max_i > 0); elsewhere the two agree
+    term by term."""
     zmax = gains["z_max"]
     if zmax is not None:
         outward = ca.logic_and(ca.fabs(z) >= zmax, z * zdot > 0)
@@ -264,20 +269,6 @@ def freeze_hold(zdot: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
         return zdot
     hold = gains["freeze"] * ca.mmax(ca.fabs(tau_u) - gains["tau_max"]) > 0
     return ca.if_else(hold, ca.SX.zeros(zdot.shape[0]), zdot)
-
-
-def sampled_z_next(zdot: ca.SX, z: ca.SX, dt: ca.SX, tau_u: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
-    """z[k+1] of the sampled step: clip(z + dt zdot, -z_max, z_max) with zdot frozen by
-    :func:`freeze_hold`.  No kernel calls it any more: ``smc_protect`` (runtime_c/smc_runtime.c)
-    computes exactly this in C after the step kernel, which returns zdot; it stays as the
-    symbolic statement of that loop and of the reasoning below, which the C relies on.
-
-    The outward stop of :func:`anti_windup` is implied by the clip, bit for bit: where
-    |z_i| >= z_max_i and z_i zdot_i > 0, z_i + dt zdot_i lies beyond z_i on the same side, so
-    the clip gives sign(z_i) z_max_i, which is also the clip of z_i + dt 0 = z_i (z_i is not 0,
-    as z_max_i > 0).  Elsewhere the two agree term by term.  Dropping it saves n comparisons
-    and selects per step."""
-    return clamp_state(z + dt * freeze_hold(zdot, tau_u, gains), gains)
 
 
 def clamp_state(z: ca.SX, gains: Mapping[str, Any]) -> ca.SX:
@@ -678,7 +669,7 @@ def build_functions(
             s = u["s"]
             zdot = ca.SX.zeros(n)
         # s, tau_sw, tau before the limit, z': the protections (the torque limit, the freeze of
-        # z' while a joint saturates, the bound on z: sampled_z_next) are a loop of smcN_step
+        # z' while a joint saturates, the bound on z: see anti_windup) are a loop of smcN_step
         # over the joints (smc_protect), not n copies of straight-line code in the kernel.  The
         # API checks the first three blocks and z[k+1]; tau, the clamp of tau_unsat, is finite
         # when it is

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: c38cf6d9684aec8e9bdb41b4db6cbf7bf4f8bbf7027a38adc0d007737b1d18ca */
+ * inputs sha256: bb2d9d6127d606b0b6cd8847bac2f005fc44081dc856a9b3deabd5f3660fc462 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

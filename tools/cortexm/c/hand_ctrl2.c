@@ -58,7 +58,7 @@ void hand_ctrl2_step(const double q[2], const double qd[2], const double qdd[2],
 #endif
 #if HAND2_Z_MAX
         /* the clip alone: at the bound and pushing outwards, z + dt zd lies beyond it and clips
-         * to it, as z itself does (the library's reasoning, controller.sampled_z_next) */
+         * to it, as z itself does (the library's reasoning, controller.anti_windup) */
         z_next[0] = clamp(z[0] + dt * zd1, z_max[0]);
         z_next[1] = clamp(z[1] + dt * zd2, z_max[1]);
 #else
