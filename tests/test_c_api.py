@@ -79,13 +79,47 @@ from conftest import (
 )
 from derive import PlanarChain, derive_dynamics, load_library
 from derive.codegen.clib import LAWS
-from derive.codegen.describe import parse_header
 from derive.model.laws import CONTROL_LAWS, READING_VALUES, SWITCHING_READINGS
 
 NS = (2, 3, 6)
 SEEDS = (0, 1, 2)
 READINGS = tuple(SWITCHING)
 REL_DOUBLE = 1e-12
+
+
+_STRUCT_RE = re.compile(r"typedef struct \{\n(.*?)\n\} (\w+);", re.S)
+_FIELD_RE = re.compile(r"^\s*(smc_real|int|\w+)\s+(\w+)((?:\s*\[[^\]]+\])*)\s*;")
+_DEFINE_RE = re.compile(r"^#define (\w+) (\d+)\s*(?:/\*.*)?$", re.M)
+
+
+def parse_header(text: str, prefix: str) -> dict[str, list[tuple[str, str, tuple[int, ...]]]]:
+    """``{struct: [(field, base type, dims)]}`` of every ``typedef struct`` of a generated header,
+    read from its text: a reading independent of the generator's table of structs
+    (derive/codegen/structs.py), which both the header and the self-description are made from.
+    Array sizes may use the header's integer macros and ``+ - * ( )``; struct names and
+    struct-typed fields' types are given without ``prefix``."""
+    macros = {m.group(1): int(m.group(2)) for m in _DEFINE_RE.finditer(text)}
+    macros.setdefault(f"{prefix.upper()}NX", 3 * macros[f"{prefix.upper()}NQ"])
+    out: dict[str, list[tuple[str, str, tuple[int, ...]]]] = {}
+    for body, name in _STRUCT_RE.findall(text):
+        fields: list[tuple[str, str, tuple[int, ...]]] = []
+        for line in body.splitlines():
+            line = re.sub(r"/\*.*?\*/", "", line).strip()
+            if not line:
+                continue
+            m = _FIELD_RE.match(line)
+            assert m, f"{name}: cannot read the field declaration {line!r}"
+            dims = []
+            for d in re.findall(r"\[([^\]]+)\]", m.group(3)):
+                expr = re.sub(r"\b[A-Z_][A-Z0-9_]*\b", lambda mm: str(macros[mm.group(0)]), d)
+                assert re.fullmatch(r"[\d\s()+*-]+", expr), f"{name}.{m.group(2)}: array size {d!r}"
+                dims.append(int(eval(expr)))  # noqa: S307 - digits and + - * ( ) only
+            base = m.group(1)
+            if base not in ("smc_real", "int"):
+                base = base.removeprefix(prefix)
+            fields.append((m.group(2), "real" if base == "smc_real" else base, tuple(dims)))
+        out[name.removeprefix(prefix)] = fields
+    return out
 
 
 def _float_bound(n: int) -> float:

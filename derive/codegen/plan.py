@@ -29,9 +29,11 @@ from . import laws_adaptive
 from .config import RUNTIME_FILES, ConfigError, GenerateConfig, input_hash, regenerate_hint, valid_prefix
 from .controller import PROTECTIONS, FunctionSpec, build_functions
 from .coverage import step_prechecks
+from .describe import Entry, entries
 from .estimator import estimator_context, estimator_kernels
 from .limits import MAX_N
 from .regressor import regressor_kernel, regressor_theta
+from .structs import CStruct, api_structs
 
 __all__ = [
     "Plan",
@@ -89,8 +91,6 @@ class Context:
     law_enums: list[str]
     #: the gain fields in struct order (:data:`~derive.model.laws.GAINS`)
     gain_names: list[str]
-    #: the gain fields with their documentation
-    gains: list[dict[str, Any]]
     #: computed torque compiled in
     has_ct: bool
     #: the forward-dynamics kernel's name
@@ -169,6 +169,11 @@ class Context:
     regen: str
     #: the estimator API's data (None: none compiled in)
     est: dict[str, Any] | None
+    #: every struct of the header (:func:`~derive.codegen.structs.api_structs`), which the header
+    #: declares and the self-description describes
+    structs: list[CStruct]
+    #: the entries of the self-description ``smcN_describe`` (:func:`~derive.codegen.describe.entries`)
+    describe: list[Entry]
 
     def as_dict(self) -> dict[str, Any]:
         """The fields by name (the templates' globals)."""
@@ -690,6 +695,20 @@ def plan(config: GenerateConfig) -> Plan:
         }
     )
     law_enums = sorted({_LAW_ENUM[lw] for lw in config.laws})
+    est = estimator_context(config, specs, c_lit)
+    ndk = max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"])
+    ntheta_base = laws_adaptive.base_count(n, *ad_flags)
+    structs = api_structs(
+        n,
+        PU,
+        [(f.name, f.per_joint, f"{f.meaning} [{f.unit}], {f.rule}") for f in chain_fields],
+        config.protections,
+        npk=pack[-1]["offset"] + pack[-1]["size"],
+        ndk=ndk,
+        np_=np_,
+        ntheta_base=ntheta_base,
+        estimator=est is not None,
+    )
     context = Context(
         n=n,
         p=config.stem,
@@ -706,7 +725,6 @@ def plan(config: GenerateConfig) -> Plan:
         default_law=config.robot.controller.law,
         law_enums=law_enums,
         gain_names=list(GAIN_NAMES),
-        gains=[{"name": g.name, "doc": g.doc} for g in GAINS],
         has_ct="ct" in config.laws,
         fd_kernel=by[("fd", None, None)],
         id_kernel=by[("id", None, None)],
@@ -714,7 +732,7 @@ def plan(config: GenerateConfig) -> Plan:
         reg2_kernel=by[("reg2", None, None)],
         adapt_kernel=by[("adapt", None, None)],
         adaptive={
-            "count": laws_adaptive.base_count(n, *ad_flags),
+            "count": ntheta_base,
             "names": laws_adaptive.base_theta_names(n, *ad_flags),
             "gravity": bool(ad_flags[0]),
             "defaults": {k: c_list(v) for k, v in ad_defaults.items()},
@@ -737,7 +755,7 @@ def plan(config: GenerateConfig) -> Plan:
         param_rows=param_rows,
         folded_values=folded_values,
         check_rules=sorted({r["rule"] for r in chain_rows + param_rows}),
-        ndk=max([1] + [s.function.numel_out(0) for s in specs if s.kind == "derive"]),
+        ndk=ndk,
         fold=config.fold,
         folded=[f for f in chain_fields if f.folded],
         foldable=[f for f in chain_fields if f.has_default],
@@ -750,6 +768,8 @@ def plan(config: GenerateConfig) -> Plan:
         runtime_files=list(RUNTIME_FILES),
         specialized=config.specialize,
         regen=regenerate_hint(config),
-        est=estimator_context(config, specs, c_lit),
+        est=est,
+        structs=structs,
+        describe=entries(structs, P, config.laws, config.readings),
     )
     return Plan(config=config, functions=specs, context=context)

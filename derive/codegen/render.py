@@ -21,7 +21,6 @@ from ..resources import RUNTIME, TEMPLATES
 from . import stack_record
 from .cleanup import casadi_sources
 from .config import RUNTIME_FILES, GenerateConfig, banner
-from .describe import entries
 from .layout import align_comments, format_guard
 from .plan import Plan, plan
 
@@ -30,7 +29,7 @@ __all__ = ["render", "generate", "wrap_list"]
 # (API file, template) in emission order
 _TEMPLATED = (
     ("{p}.h", "smc.h.j2"),
-    ("{p}_describe.h", "smc_describe.h.j2"),  # (after {p}.h: described from it)
+    ("{p}_describe.h", "smc_describe.h.j2"),
     ("{p}_describe.c", "smc_describe.c.j2"),
     ("{p}.c", "smc.c.j2"),
     ("example_main.c", "example_main.c.j2"),
@@ -120,9 +119,6 @@ def render(p: Plan) -> dict[str, str]:
             "# " + ln.strip().lstrip("/*").strip().rstrip("*/").strip() for ln in ctx["banner"].splitlines()
         )
         ctx["kernel_lines"] = kc.count("\n")
-        ctx["describe"] = (
-            entries(files[f"{cfg.stem}.h"], cfg.prefix, cfg.laws, cfg.readings) if "describe" in tpl else []
-        )
         files[name] = env.get_template(tpl).render(**ctx)
     return dict(sorted(files.items()))
 
