@@ -41,6 +41,8 @@ from derive.atomic import exclusive  # noqa: E402
 from derive.codegen.clib import Library  # noqa: E402
 from derive.codegen.config import GenerateConfig, default_robot  # noqa: E402
 from derive.codegen.render import generate  # noqa: E402
+from derive.codegen.status import STATUS  # noqa: E402
+from derive.model.laws import READING_VALUES  # noqa: E402
 
 
 def make_random_chain(
@@ -126,12 +128,22 @@ ARM_FLAGS = [
 ]
 SHARED_FLAGS = ["-shared", "-fPIC", "-O2", "-std=c99"]
 
-# status codes of runtime_c/smc_runtime.h
-SMC_OK, SMC_E_NULL, SMC_E_DT, SMC_E_INPUT, SMC_E_PARAM = 0, 1, 2, 3, 4
-SMC_E_SWITCHING, SMC_E_NOT_PD, SMC_E_STATE, SMC_E_NONFINITE, SMC_E_LAW = 5, 6, 7, 8, 9
-SMC_E_SPECIALIZED = 10
-SMC_E_FOLDED = 11
-SWITCHING = {"lyapunov": 0, "paper-literal": 1, "step3": 2}
+# status codes of runtime_c/smc_runtime.h (derive/codegen/status.py's table, which the runtime's
+# enum is rendered from: tests/test_docs.py)
+SMC_OK = STATUS["SMC_OK"]
+SMC_E_NULL = STATUS["SMC_E_NULL"]
+SMC_E_DT = STATUS["SMC_E_DT"]
+SMC_E_INPUT = STATUS["SMC_E_INPUT"]
+SMC_E_PARAM = STATUS["SMC_E_PARAM"]
+SMC_E_SWITCHING = STATUS["SMC_E_SWITCHING"]
+SMC_E_NOT_PD = STATUS["SMC_E_NOT_PD"]
+SMC_E_STATE = STATUS["SMC_E_STATE"]
+SMC_E_NONFINITE = STATUS["SMC_E_NONFINITE"]
+SMC_E_LAW = STATUS["SMC_E_LAW"]
+SMC_E_SPECIALIZED = STATUS["SMC_E_SPECIALIZED"]
+SMC_E_FOLDED = STATUS["SMC_E_FOLDED"]
+SMC_E_JUMP = STATUS["SMC_E_JUMP"]
+SWITCHING = dict(READING_VALUES)
 
 EPS = {"double": float(np.finfo(np.float64).eps), "float": float(np.finfo(np.float32).eps)}
 NP_REAL = {"double": np.float64, "float": np.float32}

@@ -79,6 +79,7 @@ from conftest import (
 )
 from derive import PlanarChain, derive_dynamics, load_library
 from derive.codegen.clib import LAWS
+from derive.codegen.status import STATUSES
 from derive.model.laws import CONTROL_LAWS, READING_VALUES, SWITCHING_READINGS
 
 NS = (2, 3, 6)
@@ -365,6 +366,9 @@ def test_status_str(libs):
         assert lib.status_str(k) == b"unknown status", k
     assert [lib.switching_str(k) for k in range(3)] == [b"lyapunov", b"paper-literal", b"step3"]
     assert lib.switching_str(3) == b"unknown" and lib.switching_str(-1) == b"unknown"
+    # the compiled runtime's codes and texts are the status table's (derive/codegen/status.py)
+    assert count == len(STATUSES)
+    assert [t.decode() for t in texts] == [s.message for s in STATUSES]
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)

@@ -13,11 +13,9 @@ import numpy as np
 import pytest
 from test_regressor import general_chain
 
-from conftest import assert_rel_close, raw, rounded
+from conftest import SMC_E_INPUT, SMC_E_NULL, SMC_E_PARAM, assert_rel_close, raw, rounded
 from derive import PlanarChain
 from derive.model import regressor as rg
-
-SMC_E_NULL, SMC_E_INPUT, SMC_E_PARAM = 1, 3, 4
 
 
 def _python_Y(chain, q, qd, qdd):

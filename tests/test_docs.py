@@ -143,3 +143,61 @@ def test_case_table_names_the_readers_keys():
     rows = dict(re.findall(r"^\| `(\w+)` \| ([^|]*) \|", section, re.M))
     assert sorted(rows) == sorted(CASE_VECTORS + CASE_SCALARS)
     assert {k for k, kind in rows.items() if kind.startswith("per joint")} == set(CASE_VECTORS)
+
+
+def _enums_tool():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("runtime_enums", REPO / "tools" / "runtime" / "enums.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_runtime_enums_are_made_from_the_tables():
+    """runtime_c's enums (status codes, laws, readings, estimators), SMC_STATUS_COUNT and
+    SMC_LAW_COUNT, smc_status_str's messages and the name functions smc_law_str and
+    smc_switching_str are what tools/runtime/enums.py renders from derive/codegen/status.py and
+    derive/model/laws.py: a code or law added, renamed or reworded in a table fails here until
+    the runtime is rewritten (``python tools/runtime/enums.py --write``)."""
+    tool = _enums_tool()
+    sources = {f: (REPO / "runtime_c" / f).read_text(encoding="utf-8") for f in ("smc_runtime.h", "smc_runtime.c")}
+    assert tool.drifted(sources) == []
+    assert {b.file for b in tool.BLOCKS.values()} == set(sources)
+
+
+def test_runtime_enum_drift_is_found_and_rewritten():
+    """A planted drift (a value, a message, a name) is named by the check, and --write's rewrite
+    restores the file: the check can fail, and the rewrite touches only the blocks."""
+    tool = _enums_tool()
+    h = (REPO / "runtime_c" / "smc_runtime.h").read_text(encoding="utf-8")
+    c = (REPO / "runtime_c" / "smc_runtime.c").read_text(encoding="utf-8")
+    plants = [
+        ("smc_runtime.h", "SMC_E_JUMP = 12", "SMC_E_JUMP = 13", "status"),
+        ("smc_runtime.h", "#define SMC_LAW_COUNT 6", "#define SMC_LAW_COUNT 7", "law"),
+        ("smc_runtime.h", "SMC_SWITCHING_STEP3 = 2 ", "SMC_SWITCHING_STEP3 = 1 ", "switching"),
+        ("smc_runtime.h", "SMC_ESTIMATOR_RED = 1 ", "SMC_ESTIMATOR_LEVANT = 1 ", "estimator"),
+        ("smc_runtime.c", '"a computed result is not finite",', '"a result is not finite",', "status_text"),
+        ("smc_runtime.c", 'name = "smc-tanh";', 'name = "smc_tanh";', "law_str"),
+        ("smc_runtime.c", 'name = "paper-literal";', 'name = "paper";', "switching_str"),
+    ]
+    for file, old, new, block in plants:
+        sources = {"smc_runtime.h": h, "smc_runtime.c": c}
+        assert sources[file].count(old) == 1, old
+        sources[file] = sources[file].replace(old, new)
+        assert tool.drifted(sources) == [block], (old, new)
+        assert tool.rewrite(sources[file], file) == {"smc_runtime.h": h, "smc_runtime.c": c}[file]
+
+
+def test_generated_readme_lists_every_status_code():
+    """The generated README's list of error codes names every error of the status table
+    (derive/codegen/status.py), in the order of their values."""
+    from derive.codegen.status import STATUSES
+
+    text = (REPO / "templates" / "README.md.j2").read_text(encoding="utf-8")
+    start = text.index("Every function returns `SMC_OK` (0) or an `smc_status` error (1 …):")
+    para = text[start : text.index("\n\n", start)]
+    listed = re.findall(r"`(SMC_E_\w+)`", para[: para.index("jump check).") + 1])
+    assert STATUSES[0].enum == "SMC_OK"
+    assert listed == [s.enum for s in STATUSES[1:]]

@@ -8,11 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SMC_E_DT, SMC_E_INPUT, SMC_E_NULL, SMC_E_PARAM, SMC_E_STATE, make_random_chain, raw, run
+from conftest import (
+    SMC_E_DT,
+    SMC_E_INPUT,
+    SMC_E_JUMP,
+    SMC_E_NULL,
+    SMC_E_PARAM,
+    SMC_E_STATE,
+    make_random_chain,
+    raw,
+    run,
+)
 from derive import PlanarChain, SmcError
 from derive.sim.estimator import reference_estimator
 
-SMC_E_JUMP = 12
 METHODS = ("eso", "red")
 
 

@@ -36,9 +36,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..atomic import exclusive
 from ..model.chain import PlanarChain
-from ..model.laws import LAW_VALUES, READING_VALUES
+from ..model.laws import ESTIMATOR_NAMES, LAW_VALUES, READING_VALUES
 from ..model.params import PARAM_LAYOUT
 from ..resources import cache_dir
+
+# STATUS: the status codes of smc_runtime.h by enumerator (``STATUS["SMC_E_PARAM"] == 4``;
+# derive/codegen/status.py's table, re-exported)
+from .status import STATUS, STATUS_NAMES
 
 #: a float array (annotations)
 FloatArray = NDArray[np.float64]
@@ -52,6 +56,7 @@ __all__ = [
     "LAWS",
     "READINGS",
     "ESTIMATOR_METHODS",
+    "STATUS",
 ]
 
 PRECISIONS = ("double", "float")
@@ -60,8 +65,8 @@ FLAGS = ("-shared", "-fPIC", "-O2", "-std=c99")
 #: tables; a library whose compiled values differ is refused at load)
 LAWS: dict[str, int] = dict(LAW_VALUES)
 READINGS: dict[str, int] = dict(READING_VALUES)
-#: smc_estimator_method of smc_runtime.h
-ESTIMATOR_METHODS = {"eso": 0, "red": 1}
+#: smc_estimator_method of smc_runtime.h (derive/model/laws.py's table)
+ESTIMATOR_METHODS: dict[str, int] = {name: k for k, name in enumerate(ESTIMATOR_NAMES)}
 
 
 class SmcError(RuntimeError):
@@ -71,6 +76,8 @@ class SmcError(RuntimeError):
     ----------
     code : int
         The smc_status code (1 ...).
+    name : str
+        Its enumerator (``SMC_E_PARAM``; :data:`STATUS`), ``"unknown"`` for a code not in it.
     text : str
         ``smc_status_str(code)``.
     function : str
@@ -80,6 +87,7 @@ class SmcError(RuntimeError):
     def __init__(self, function: str, code: int, text: str):
         super().__init__(f"{function}: status {code}: {text}")
         self.function, self.code, self.text = function, code, text
+        self.name = STATUS_NAMES.get(code, "unknown")
 
 
 class _Description(ctypes.Structure):

@@ -61,6 +61,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model.dynamics import DynamicsModel
+from ..model.laws import ESTIMATOR_ENUM, ESTIMATOR_NAMES
 from .controller import FunctionSpec, _cse
 from .plant import expand_params, forward_dynamics, kept_count
 
@@ -70,7 +71,8 @@ if TYPE_CHECKING:
 __all__ = ["ESTIMATORS", "ESTIMATOR_ORDER", "RED_LAMBDA", "eso_gain_polynomials", "estimator_kernels", "ESTIMATOR_GAIN"]
 
 #: the estimators the C API offers, in the order of smc_estimator_method (0, 1, ...)
-ESTIMATORS = ("eso", "red")
+#: (derive/model/laws.py's table)
+ESTIMATORS: tuple[str, ...] = ESTIMATOR_NAMES
 #: states per joint of each estimator
 ESTIMATOR_ORDER = {"eso": 4, "red": 3}
 #: the name and unit of each estimator's gain per joint
@@ -243,7 +245,7 @@ def estimator_kernels(
     return specs
 
 
-_METHOD_ENUM = {"eso": "SMC_ESTIMATOR_ESO", "red": "SMC_ESTIMATOR_RED"}
+_METHOD_ENUM = ESTIMATOR_ENUM
 
 
 def estimator_context(

@@ -1,4 +1,4 @@
-"""The control laws, the switching readings and the gains: one table each.
+"""The control laws, the switching readings, the gains and the state estimators: one table each.
 
 Every other list of them is derived from these tables: the names the robot-file reader and the
 CLI accept (:data:`CONTROL_LAWS`, :data:`SWITCHING_READINGS`, :data:`ROBOT_LAWS`), the C
@@ -7,8 +7,11 @@ enumerators the generator writes (:data:`LAW_ENUM`, :data:`READING_ENUM`), the g
 check table of ``smcN.c``, the kernels' inputs) and the Python mirror of the compiled library
 (``derive.codegen.clib.LAWS``, ``READINGS``).  The C enums ``smc_law`` and ``smc_switching``
 live in the shared runtime (``runtime_c/smc_runtime.h``, one header for every generated
-library); a library's self-description (``smcN_describe``) reports the values it was compiled
-with, and ``load_library`` refuses a library whose values differ from these tables.
+library), rendered from these tables by ``tools/runtime/enums.py`` with ``smc_law_str``,
+``smc_switching_str`` and the enum ``smc_estimator_method`` of :data:`ESTIMATORS`
+(tests/test_docs.py fails when the C and the tables drift); a library's self-description
+(``smcN_describe``) reports the values it was compiled with, and ``load_library`` refuses a
+library whose values differ from these tables.
 
 This module knows nothing of sympy or CasADi.
 """
@@ -21,9 +24,13 @@ __all__ = [
     "Law",
     "Reading",
     "Gain",
+    "Estimator",
     "LAWS",
     "READINGS",
     "GAINS",
+    "ESTIMATORS",
+    "ESTIMATOR_NAMES",
+    "ESTIMATOR_ENUM",
     "CONTROL_LAWS",
     "SWITCHING_READINGS",
     "ROBOT_LAWS",
@@ -66,6 +73,17 @@ class Gain:
     doc: str
 
 
+@dataclass(frozen=True)
+class Estimator:
+    """A state estimator of ``smcN_estimate`` (docs/estimator.md): ``name`` as the CLI and robot
+    files spell it, its ``smc_estimator_method`` enumerator (value: the position in
+    :data:`ESTIMATORS`), ``summary`` in words."""
+
+    name: str
+    enum: str
+    summary: str
+
+
 #: The control laws smcgen can build, in the order of ``smc_law`` (0, 1, ...).
 LAWS: tuple[Law, ...] = (
     Law("dsmc", "SMC_LAW_DSMC", "dynamic sliding mode (paper eqs. 13-15); reading in params.switching"),
@@ -94,6 +112,12 @@ GAINS: tuple[Gain, ...] = (
     Gain("z_max", "nonneg", "anti-windup bound on |z_i|, >= 0; 0 = no bound"),
 )
 
+#: The state estimators of the C API, in the order of ``smc_estimator_method`` (0, 1, ...).
+ESTIMATORS: tuple[Estimator, ...] = (
+    Estimator("eso", "SMC_ESTIMATOR_ESO", "extended-state observer on the nominal model, exact discrete poles"),
+    Estimator("red", "SMC_ESTIMATOR_RED", "Levant's robust exact differentiator (order 2) on the nominal model"),
+)
+
 #: The control laws by name: ``dsmc`` the paper's dynamic sliding mode (eqs. 13-15); ``smc-sgn``
 #: the conventional sliding mode (eqs. 5-6, S = e' + c e) with sgn; ``smc-sat`` and ``smc-tanh``
 #: the same with a boundary layer sat(S/phi) or tanh(S/phi); ``ct`` computed torque alone
@@ -113,3 +137,6 @@ READING_ENUM: dict[str, str] = {r.name: r.enum for r in READINGS}
 #: name -> the enumerator's value
 LAW_VALUES: dict[str, int] = {law.name: k for k, law in enumerate(LAWS)}
 READING_VALUES: dict[str, int] = {r.name: k for k, r in enumerate(READINGS)}
+#: the estimators by name, in enum order; name -> C enumerator
+ESTIMATOR_NAMES: tuple[str, ...] = tuple(e.name for e in ESTIMATORS)
+ESTIMATOR_ENUM: dict[str, str] = {e.name: e.enum for e in ESTIMATORS}

@@ -25,6 +25,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from .laws import ESTIMATOR_NAMES as _ESTIMATOR_NAMES
+
 __all__ = [
     "SensorSpec",
     "validate_sensors",
@@ -37,8 +39,8 @@ __all__ = [
     "DEFAULT_MODEL_Q",
 ]
 
-#: the estimators of the generated C (derive.codegen.estimator.ESTIMATORS, same order)
-ESTIMATOR_NAMES = ("eso", "red")
+#: the estimators of the generated C (derive.model.laws.ESTIMATORS, same order)
+ESTIMATOR_NAMES = _ESTIMATOR_NAMES
 #: the default estimator (chosen from benchmarks/bench_estimator.py, docs/estimator.md)
 DEFAULT_ESTIMATOR = "eso"
 #: the default gain per joint of each estimator (eso: omega [rad/s]; red: L [rad/s^3])

@@ -94,7 +94,7 @@ typedef int smc_law;
 
 /* Switching readings of the paper's tau_sw (smcgen's docs/conventions.md). */
 enum {
-    SMC_SWITCHING_LYAPUNOV = 0,      /* tau_sw = -H0(q) z,  z' = sgn(S) W        */
+    SMC_SWITCHING_LYAPUNOV = 0,      /* tau_sw = -H0(q) z,  z' = sgn(S) W         */
     SMC_SWITCHING_PAPER_LITERAL = 1, /* tau_sw = -z,        z' = sgn(S) (H0(q) W) */
     SMC_SWITCHING_STEP3 = 2          /* tau_sw = -z,        z' = H0(q) (sgn(S) W) */
 };
