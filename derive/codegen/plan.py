@@ -44,6 +44,7 @@ __all__ = [
     "struct_param_count",
     "chain_field_rows",
     "ChainField",
+    "CheckRow",
     "check_rows",
     "kernel_io",
     "pack_layout",
@@ -134,9 +135,9 @@ class Context:
     #: the fix-ups after the copies
     pack_fixups: list[dict[str, Any]]
     #: ``smcN_chain``'s validation rows (:func:`check_rows`)
-    chain_rows: list[dict[str, Any]]
+    chain_rows: list[CheckRow]
     #: ``smcN_params``' validation rows
-    param_rows: list[dict[str, Any]]
+    param_rows: list[CheckRow]
     #: the distinct defaults of the folded rows
     folded_values: list[str]
     #: the rule codes the rows use
@@ -298,15 +299,35 @@ _CHECK = {"pos": "CHK_POS", "nonneg": "CHK_NONNEG", "finite": "CHK_FINITE", "sig
 _GAIN_CHECKS = tuple((g.name, _CHECK[g.rule]) for g in GAINS)
 
 
+@dataclass(frozen=True)
+class CheckRow:
+    """One row of a validation table of ``smcN.c`` (:func:`check_rows`): ``size`` elements of one
+    struct from ``off`` on, checked by one rule."""
+
+    #: the offset of its first element in the struct, a C expression (``offsetof(...)``)
+    off: str
+    #: its elements as a C expression (``SMC2_NQ + SMC2_NQ``) and as a number
+    count: str
+    size: int
+    #: the position of its first element in its block (the chain's values or the gains, in order)
+    pos: int
+    #: the rule code (``CHK_POS``, ``CHK_FOLDED + 1``, ...)
+    rule: str
+    #: its block: ``chain`` (the fields of a chain) or ``gains`` (smcN_params' gains and limits)
+    block: str
+    #: the rows of one field each merged into this one, in order (:func:`_merged`; empty for those)
+    members: tuple[CheckRow, ...] = ()
+
+
 def check_rows(
     chain_fields: Sequence[ChainField], P: str, PU: str, n: int, protections: Sequence[str], specialized: bool
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[str]]:
+) -> tuple[list[CheckRow], list[CheckRow], list[str]]:
     """The rows of the two validation tables of ``smcN.c`` (one loop checks them, in order, and
     returns the first failure): ``chain`` for a ``smcN_chain`` (the rows not folded by their
     rule, then the folded ones equal to their default: ``SMC_E_PARAM``, then ``SMC_E_FOLDED``),
     ``params`` for ``smcN_params`` (the model's rows not folded, the gains and limits, the folded
     rows unless ``--specialize`` checks the whole model, then the protections not compiled in,
-    which must be 0).  Each row: C offset expression, element count (a C expression), rule code.
+    which must be 0).  Each row a :class:`CheckRow`.
 
     Rows next to each other in check order whose fields are adjacent in their struct and share
     one rule become one row (``l`` and ``m``, ``gx`` to ``offset``, ...): ``smcN_chain`` holds
@@ -317,28 +338,27 @@ def check_rows(
         lit for _, lit in sorted({(float(f.default_text or "nan"), f.default or "") for f in chain_fields if f.folded})
     ]
 
-    def row(off: str, count: str, size: int, pos: int, rule: str, block: str) -> dict[str, Any]:
-        return {"off": off, "count": count, "size": size, "pos": pos, "rule": rule, "block": block}
-
-    def rows(struct: str, member: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-        valid: list[dict[str, Any]] = []
-        fold: list[dict[str, Any]] = []
+    def rows(struct: str, member: str) -> tuple[list[CheckRow], list[CheckRow]]:
+        valid: list[CheckRow] = []
+        fold: list[CheckRow] = []
         pos = 0
         for f in chain_fields:
             off = f"offsetof({struct}, {member}{f.name})"
             if f.folded:
                 rule = f"CHK_FOLDED + {defaults.index(f.default or '')}"
-                fold.append(row(off, f.count, f.size, pos, rule, "chain"))
+                fold.append(CheckRow(off, f.count, f.size, pos, rule, "chain"))
             else:
-                valid.append(row(off, f.count, f.size, pos, _CHECK[f.rule_key], "chain"))
+                valid.append(CheckRow(off, f.count, f.size, pos, _CHECK[f.rule_key], "chain"))
             pos += f.size
         return valid, fold
 
     cv, cf = rows(f"{P}chain", "")
     pv, pf = rows(f"{P}params", "model.")
-    gains = [row(f"offsetof({P}params, {g})", f"{PU}NQ", n, k * n, r, "gains") for k, (g, r) in enumerate(_GAIN_CHECKS)]
+    gains = [
+        CheckRow(f"offsetof({P}params, {g})", f"{PU}NQ", n, k * n, r, "gains") for k, (g, r) in enumerate(_GAIN_CHECKS)
+    ]
     off = [
-        row(f"offsetof({P}params, {g})", f"{PU}NQ", n, _GAIN_POS[g] * n, "CHK_ZERO", "gains")
+        CheckRow(f"offsetof({P}params, {g})", f"{PU}NQ", n, _GAIN_POS[g] * n, "CHK_ZERO", "gains")
         for g in ("tau_max", "z_max")
         if g not in protections
     ]
@@ -357,10 +377,10 @@ def _runs(
     """Items as runs: each item joins the run before it when ``joins(prev, item)`` holds for the
     run's last item ``prev`` (and the run's ``size`` stays within ``limit``).  A run is a copy of
     its first item with ``members`` (its items, in order) and, where the items have them,
-    ``count`` (a C expression) and ``size`` summed over its items.  The one run builder of the
-    emitted C: validation rows of one rule over adjacent fields (:func:`_merged`), the block
-    copies of adjacent chain fields (:func:`_chain_runs`), and the block copy and the fix-up
-    loops of ``pack_params`` (:func:`pack_plan`)."""
+    ``count`` (a C expression) and ``size`` summed over its items.  The run builder of the block
+    copies of adjacent chain fields (:func:`_chain_runs`) and of the block copy and the fix-up
+    loops of ``pack_params`` (:func:`pack_plan`); the validation rows merge the same way
+    (:func:`_merged`)."""
     out: list[dict[str, Any]] = []
     for it in items:
         last = out[-1] if out else None
@@ -378,16 +398,27 @@ def _runs(
     return out
 
 
-def _merged(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255)."""
-    out = _runs(
-        rows,
-        lambda prev, r: (
-            prev["rule"] == r["rule"] and prev["block"] == r["block"] and prev["pos"] + prev["size"] == r["pos"]
-        ),
-        limit=255,
-    )
-    if any(r["size"] > 255 for r in out):
+def _merged(rows: Sequence[CheckRow]) -> list[CheckRow]:
+    """Consecutive rows of one rule over adjacent fields of one block as one row (count <= 255):
+    a row joins the one before it when the last row merged into that has its rule and block and
+    ends where it starts; the merged row keeps its first row's offset and position, sums the
+    counts and sizes and lists the rows it holds in ``members``."""
+    out: list[CheckRow] = []
+    for r in rows:
+        last = out[-1] if out else None
+        prev = last.members[-1] if last is not None else None
+        if (
+            last is not None
+            and prev is not None
+            and (prev.rule, prev.block, prev.pos + prev.size) == (r.rule, r.block, r.pos)
+            and last.size + r.size <= 255
+        ):
+            out[-1] = dataclasses.replace(
+                last, count=f"{last.count} + {r.count}", size=last.size + r.size, members=(*last.members, r)
+            )
+        else:
+            out.append(dataclasses.replace(r, members=(r,)))
+    if any(r.size > 255 for r in out):
         raise AssertionError("a validation row holds more than 255 elements")
     return out
 
@@ -754,7 +785,7 @@ def plan(config: GenerateConfig) -> Plan:
         chain_rows=chain_rows,
         param_rows=param_rows,
         folded_values=folded_values,
-        check_rules=sorted({r["rule"] for r in chain_rows + param_rows}),
+        check_rules=sorted({r.rule for r in chain_rows + param_rows}),
         ndk=ndk,
         fold=config.fold,
         folded=[f for f in chain_fields if f.folded],
