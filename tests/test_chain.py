@@ -449,3 +449,49 @@ def test_controller_key_docs_name_every_choice():
         ("friction_compensation", FRICTION_MODES),
     ):
         assert all(f"`{c}`" in meaning[key] for c in choices), key
+
+
+def _controller_refusal(**kw) -> str:
+    from derive.model.spec import ControllerSpec
+
+    base = {"alpha": (2.0, 2.0), "W": (1.0, 3.0), "theta_lo": None, "theta_hi": None}
+    base.update(kw)
+    with pytest.raises(RobotError) as exc:
+        ControllerSpec(**base).validate(2)
+    return str(exc.value)
+
+
+def test_controller_validation_follows_the_key_table():
+    """ControllerSpec.validate checks what CONTROLLER_KEYS says of each key: a list key refuses a
+    non-number and, per joint, a wrong length; a rule's key refuses an entry that breaks it with
+    the rule's words; a flag refuses a non-bool; a choice refuses a value outside its choices;
+    and a value that obeys every column passes (the paper's controller with every key given)."""
+    from derive.model.spec import CONTROLLER_KEYS, ControllerSpec
+
+    for k in CONTROLLER_KEYS:
+        if k.kind == "floats":
+            assert _controller_refusal(**{k.name: ("x", 1.0)}) == f"'{k.name}[1]' must be a number, got 'x'"
+            if k.per_joint:
+                assert _controller_refusal(**{k.name: (1.0,)}) == (
+                    f"'{k.name}' has 1 entries but the chain has n = 2 links"
+                )
+            if k.rule is not None:
+                bad = (-1.0, 1.0)
+                words = "> 0" if k.rule == "pos" else ">= 0"
+                assert _controller_refusal(**{k.name: bad}) == f"'{k.name}' entries must be {words}, got [-1.0, 1.0]"
+                if k.rule == "pos":
+                    assert "entries must be > 0" in _controller_refusal(**{k.name: (0.0, 1.0)})
+        elif k.kind == "flag":
+            assert _controller_refusal(**{k.name: 1}) == f"'{k.name}' must be true or false, got 1"
+        else:
+            text = _controller_refusal(**{k.name: "nope"})
+            assert "'nope'" in text and ", ".join(k.choices) in text, text
+    good = ControllerSpec(
+        alpha=(2.0, 2.0), W=(1.0, 3.0), tau_max=(10, 10), c=(1, 1), phi=(0.1, 0.1), z_max=(5, 5),
+        k1=(1, 1), k3=(0, 0), adaptive_k=(10, 10), adaptive_gamma=(5.0,), theta_lo=(0.1,),
+        theta_hi=(1.0,), freeze_on_saturation=True, friction_compensation="measured", law="sta",
+    ).validate(2)  # fmt: skip
+    assert good.tau_max == (10.0, 10.0) and all(isinstance(v, float) for v in good.k1)
+    # the phases: every banded list's length, then their bands, then their rules
+    assert _controller_refusal(alpha=(-1.0, 1.0), W=(1e12, 1.0)).startswith("'W[1]' = 1000000000000.0 is outside")
+    assert _controller_refusal(alpha=(1e12, 1.0), k3=(1.0,)) == "'k3' has 1 entries but the chain has n = 2 links"

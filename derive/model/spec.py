@@ -2,8 +2,8 @@
 
 :class:`ControllerSpec` holds a robot file's ``[controller]`` table (gains, law, reading of the
 switching term, limits) and :data:`CONTROLLER_KEYS`, its field table, from which the robot-file
-reader, :meth:`ControllerSpec.as_dict` (hence ``dump_robot``) and the docs' key table
-(docs/robot-files.md) derive.  :class:`RobotSpec` joins the nominal model, the actual plant,
+reader, :meth:`ControllerSpec.validate`, :meth:`ControllerSpec.as_dict` (hence ``dump_robot``)
+and the docs' key table (docs/robot-files.md) derive.  :class:`RobotSpec` joins the nominal model, the actual plant,
 the controller and the optional case, limits, joint names and sensors: what ``load_robot``
 returns and ``dump_robot`` writes.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable, Literal, NamedTuple
 
 from .chain import PlanarChain
 from .joint_terms import FRICTION_COMPENSATION, FRICTION_MODES
@@ -25,6 +25,7 @@ __all__ = [
     "CONTROL_LAWS",
     "ROBOT_LAWS",
     "CONTROLLER_KEYS",
+    "ControllerKey",
     "sta_k1_default",
     "ControllerSpec",
     "RobotSpec",
@@ -39,25 +40,66 @@ def sta_k1_default(W: Iterable[float]) -> tuple[float, ...]:
     return tuple(1.5 * math.sqrt(max(float(w), 0.0) / 1.1) for w in W)
 
 
+class ControllerKey(NamedTuple):
+    """A row of :data:`CONTROLLER_KEYS`: a key of a robot file's ``[controller]`` table (a field
+    of :class:`ControllerSpec`), how it is written and documented, and the rule its value obeys,
+    from which :meth:`ControllerSpec.validate` checks it."""
+
+    #: the key (the field's name)
+    name: str
+    #: written always by ``dump_robot`` (else only when it differs from the field's default)
+    always: bool
+    #: the default as the docs show it (None: the field's default, written as TOML)
+    shown: str | None
+    #: meaning (Markdown, for docs/robot-files.md)
+    meaning: str
+    #: the value: a list of finite numbers (``floats``), true or false (``flag``) or one of
+    #: ``choices`` (``choice``)
+    kind: Literal["floats", "flag", "choice"]
+    #: floats: one per joint (else as many as the quantity has, checked where it is used)
+    per_joint: bool = False
+    #: floats: every nonzero magnitude within the usable band (:func:`~derive.model.validate.check_band`)
+    band: bool = False
+    #: floats: the rule every entry obeys (``pos``: > 0, ``nonneg``: >= 0; None: any finite)
+    rule: Literal["pos", "nonneg"] | None = None
+    #: choice: the values allowed, and the refusal of another (``{value!r}``, ``{choices}``)
+    choices: tuple[str, ...] = ()
+    refusal: str = ""
+
+
 #: The field table of :class:`ControllerSpec`, one row per key of a robot file's
-#: ``[controller]`` table, in the order ``dump_robot`` writes them.  Columns: name; written
-#: always (else only when it differs from the field's default); the default as the docs show it
-#: (None: the field's default, written as TOML); meaning (Markdown, for docs/robot-files.md).
-CONTROLLER_KEYS: tuple[tuple[str, bool, str | None, str], ...] = (
-    (
+#: ``[controller]`` table, in the order ``dump_robot`` writes them (:class:`ControllerKey`).
+CONTROLLER_KEYS: tuple[ControllerKey, ...] = (
+    ControllerKey(
         "alpha",
         True,
         "`[2.0, 2.0]` for n = 2, else 2.0 per joint",
         "surface eigenvalue per joint (> 0): Kv = 2α, Kp = α² (critically damped)",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="pos",
     ),
-    ("W", True, "`[1.0, 3.0]` for n = 2, else 1.0 per joint", "switching weight per joint (≥ 0)"),
-    (
+    ControllerKey(
+        "W",
+        True,
+        "`[1.0, 3.0]` for n = 2, else 1.0 per joint",
+        "switching weight per joint (≥ 0)",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="nonneg",
+    ),
+    ControllerKey(
         "switching",
         True,
         None,
         "reading of τ_sw: `lyapunov`, `paper-literal`, `step3` ([conventions.md](conventions.md))",
+        kind="choice",
+        choices=SWITCHING_READINGS,
+        refusal="unknown switching reading {value!r} (choose from {choices})",
     ),
-    (
+    ControllerKey(
         "law",
         True,
         None,
@@ -66,45 +108,120 @@ CONTROLLER_KEYS: tuple[tuple[str, bool, str | None, str], ...] = (
         "of `smcN_adaptive_*` with the `adaptive_*` / `theta_*` keys below: `simulate`, `montecarlo` "
         "and `sampled` run it on the C engine; `generate` leaves `smcN_params`' default law the first "
         "one compiled in)",
+        kind="choice",
+        choices=ROBOT_LAWS,
+        refusal="unknown control law {value!r} (choose from {choices})",
     ),
-    ("tau_max", False, "none", "torque limit per joint (> 0); absent: no saturation"),
-    ("c", False, "α", "slope of the conventional surface (> 0), laws `smc-*`"),
-    ("phi", False, "0.05 per joint", "boundary layer of `smc-sat` / `smc-tanh` (> 0)"),
-    ("z_max", False, "none", "anti-windup bound on the switching state per joint (> 0)"),
-    (
+    ControllerKey(
+        "tau_max",
+        False,
+        "none",
+        "torque limit per joint (> 0); absent: no saturation",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="pos",
+    ),
+    ControllerKey(
+        "c",
+        False,
+        "α",
+        "slope of the conventional surface (> 0), laws `smc-*`",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="pos",
+    ),
+    ControllerKey(
+        "phi",
+        False,
+        "0.05 per joint",
+        "boundary layer of `smc-sat` / `smc-tanh` (> 0)",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="pos",
+    ),
+    ControllerKey(
+        "z_max",
+        False,
+        "none",
+        "anti-windup bound on the switching state per joint (> 0)",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="pos",
+    ),
+    ControllerKey(
         "k1",
         False,
         "1.5 √(W / 1.1)",
         'super-twisting (`law = "sta"`): gain of −k1 \\|S\\|^½ sgn(S) (> 0); W is k2 (docs/laws.md)',
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="pos",
     ),
-    ("k3", False, "0", "super-twisting: gain of the linear term −k3 S of the generalised form (≥ 0)"),
-    ("adaptive_k", False, "10 per joint", "adaptive law (`smcN_adaptive_*`): gain K of −K s (> 0)"),
-    (
+    ControllerKey(
+        "k3",
+        False,
+        "0",
+        "super-twisting: gain of the linear term −k3 S of the generalised form (≥ 0)",
+        kind="floats",
+        per_joint=True,
+        band=True,
+        rule="nonneg",
+    ),
+    ControllerKey(
+        "adaptive_k",
+        False,
+        "10 per joint",
+        "adaptive law (`smcN_adaptive_*`): gain K of −K s (> 0)",
+        kind="floats",
+        per_joint=True,
+        rule="pos",
+    ),
+    ControllerKey(
         "adaptive_gamma",
         False,
         "5 per base parameter",
         "adaptive law: adaptation gain Γ (> 0), one per rigid base parameter",
+        kind="floats",
+        rule="pos",
     ),
-    (
+    ControllerKey(
         "theta_lo",
         False,
         "a box around the nominal θ",
         "adaptive law: lower edge of θ̂'s projection box (with `theta_hi`; lo > 0 on the J)",
+        kind="floats",
     ),
-    (
+    ControllerKey(
         "theta_hi",
         False,
         "a box around the nominal θ",
         "adaptive law: upper edge of θ̂'s projection box (with `theta_lo`; lo < hi)",
+        kind="floats",
     ),
-    ("freeze_on_saturation", False, None, "hold the switching state while any joint saturates"),
-    (
+    ControllerKey(
+        "freeze_on_saturation", False, None, "hold the switching state while any joint saturates", kind="flag"
+    ),
+    ControllerKey(
         "friction_compensation",
         False,
         None,
         "the velocity the friction compensation uses: `reference` (q̇_d, fed forward) or `measured` (q̇)",
+        kind="choice",
+        choices=FRICTION_MODES,
+        refusal="'friction_compensation' must be one of {choices}, got {value!r}",
     ),
 )
+
+#: a list's rule: the test every entry passes and its words
+_LIST_RULES: dict[str, tuple[Callable[[float], bool], str]] = {
+    "pos": (lambda v: v > 0, "> 0"),
+    "nonneg": (lambda v: v >= 0, ">= 0"),
+}
 
 
 @dataclass(frozen=True)
@@ -195,39 +312,28 @@ class ControllerSpec:
         return tuple(2.0 * a for a in self.alpha)
 
     def validate(self, n: int) -> "ControllerSpec":
-        """Check lengths and ranges against an n-link chain; return self."""
-        optional = tuple(k for k in ("tau_max", "c", "phi", "z_max", "k1", "k3") if getattr(self, k) is not None)
-        for name in ("alpha", "W") + optional:
-            vals = as_floats(name, getattr(self, name))
-            object.__setattr__(self, name, vals)
-            if len(vals) != n:
-                raise RobotError(f"'{name}' has {len(vals)} entries but the chain has n = {n} links")
-        for name in ("alpha", "W") + optional:
-            check_band(name, getattr(self, name))
-        if any(a <= 0 for a in self.alpha):
-            raise RobotError(f"'alpha' entries must be > 0, got {list(self.alpha)}")
-        if any(w < 0 for w in self.W):
-            raise RobotError(f"'W' entries must be >= 0, got {list(self.W)}")
-        for name in ("tau_max", "phi", "z_max"):
-            vals = getattr(self, name)
-            if vals is not None and any(t <= 0 for t in vals):
-                raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
-        if self.c is not None and any(v <= 0 for v in self.c):
-            raise RobotError(f"'c' entries must be > 0, got {list(self.c)}")
-        if self.k1 is not None and any(v <= 0 for v in self.k1):
-            raise RobotError(f"'k1' entries must be > 0, got {list(self.k1)}")
-        if self.k3 is not None and any(v < 0 for v in self.k3):
-            raise RobotError(f"'k3' entries must be >= 0, got {list(self.k3)}")
-        for name in ("adaptive_k", "adaptive_gamma", "theta_lo", "theta_hi"):
-            vals = getattr(self, name)
-            if vals is None:
-                continue
-            vals = as_floats(name, vals)
-            object.__setattr__(self, name, vals)
-            if name == "adaptive_k" and len(vals) != n:
-                raise RobotError(f"'{name}' has {len(vals)} entries but the chain has n = {n} links")
-            if name in ("adaptive_k", "adaptive_gamma") and any(v <= 0 for v in vals):
-                raise RobotError(f"'{name}' entries must be > 0, got {list(vals)}")
+        """Check lengths and ranges against an n-link chain; return self (the lists as tuples of
+        floats).  Every check is a column of :data:`CONTROLLER_KEYS`, made in phases so that the
+        first error a file has is the one reported, each phase over the keys in the table's
+        order: the banded lists (those given) as numbers, one per joint; their band; their
+        rules; the other lists, each as numbers, its length and its rule; ``theta_lo`` and
+        ``theta_hi`` together; the flags and the choices."""
+        given = [
+            k
+            for k in CONTROLLER_KEYS
+            if k.kind == "floats" and (getattr(self, k.name) is not None or _DEFAULTS[k.name] is dataclasses.MISSING)
+        ]
+        banded = [k for k in given if k.band]
+        for k in banded:
+            self._as_list(k, n)
+        for k in banded:
+            check_band(k.name, getattr(self, k.name))
+        for k in banded:
+            self._check_rule(k)
+        for k in given:
+            if not k.band:
+                self._as_list(k, n)
+                self._check_rule(k)
         if (self.theta_lo is None) != (self.theta_hi is None):
             raise RobotError("'theta_lo' and 'theta_hi' go together")
         if (
@@ -236,20 +342,29 @@ class ControllerSpec:
             and (len(self.theta_lo) != len(self.theta_hi) or any(a >= b for a, b in zip(self.theta_lo, self.theta_hi)))
         ):
             raise RobotError("'theta_lo' and 'theta_hi' need as many entries and theta_lo < theta_hi")
-        if not isinstance(self.freeze_on_saturation, bool):
-            raise RobotError(f"'freeze_on_saturation' must be true or false, got {self.freeze_on_saturation!r}")
-        if self.friction_compensation not in FRICTION_MODES:
-            raise RobotError(
-                f"'friction_compensation' must be one of {', '.join(FRICTION_MODES)}, got "
-                f"{self.friction_compensation!r}"
-            )
-        if self.switching not in SWITCHING_READINGS:
-            raise RobotError(
-                f"unknown switching reading {self.switching!r} (choose from {', '.join(SWITCHING_READINGS)})"
-            )
-        if self.law not in ROBOT_LAWS:
-            raise RobotError(f"unknown control law {self.law!r} (choose from {', '.join(ROBOT_LAWS)})")
+        for k in CONTROLLER_KEYS:
+            value = getattr(self, k.name)
+            if k.kind == "flag" and not isinstance(value, bool):
+                raise RobotError(f"'{k.name}' must be true or false, got {value!r}")
+            if k.kind == "choice" and value not in k.choices:
+                raise RobotError(k.refusal.format(value=value, choices=", ".join(k.choices)))
         return self
+
+    def _as_list(self, key: ControllerKey, n: int) -> None:
+        """The list ``key`` as a tuple of finite floats, in place; one per joint when it is so."""
+        vals = as_floats(key.name, getattr(self, key.name))
+        object.__setattr__(self, key.name, vals)
+        if key.per_joint and len(vals) != n:
+            raise RobotError(f"'{key.name}' has {len(vals)} entries but the chain has n = {n} links")
+
+    def _check_rule(self, key: ControllerKey) -> None:
+        """Every entry of the list ``key`` obeys its rule."""
+        if key.rule is None:
+            return
+        test, words = _LIST_RULES[key.rule]
+        vals = getattr(self, key.name)
+        if not all(test(v) for v in vals):
+            raise RobotError(f"'{key.name}' entries must be {words}, got {list(vals)}")
 
     @classmethod
     def paper(cls) -> "ControllerSpec":
@@ -260,10 +375,10 @@ class ControllerSpec:
         """Plain dict for TOML output, in the order of :data:`CONTROLLER_KEYS`: the keys written
         always, and the others where they differ from their default."""
         d: dict[str, Any] = {}
-        for name, always, *_ in CONTROLLER_KEYS:
-            v = getattr(self, name)
-            if always or v != _DEFAULTS[name]:
-                d[name] = v if isinstance(v, (str, bool)) else list(v)
+        for key in CONTROLLER_KEYS:
+            v = getattr(self, key.name)
+            if key.always or v != _DEFAULTS[key.name]:
+                d[key.name] = v if isinstance(v, (str, bool)) else list(v)
         return d
 
 

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 38f6617e222a229bbcbb6e87e9fecb7128e02d05d69774e19e092804e1e22de6 */
+ * inputs sha256: c14a0f378f9d6c14c70828507be2010236afe527415d4ff07e2c2e1cfd959939 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"

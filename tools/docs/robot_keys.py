@@ -70,8 +70,8 @@ def _toml(value: object) -> str:
 def _controller() -> str:
     defaults = {f.name: f.default for f in dataclasses.fields(ControllerSpec)}
     rows = [
-        (f"`{name}`", shown if shown is not None else f"`{_toml(defaults[name])}`", meaning)
-        for name, _always, shown, meaning in CONTROLLER_KEYS
+        (f"`{k.name}`", k.shown if k.shown is not None else f"`{_toml(defaults[k.name])}`", k.meaning)
+        for k in CONTROLLER_KEYS
     ]
     return _table(("key", "default", "meaning"), rows)
 
