@@ -2,7 +2,9 @@
 (:class:`Plan`; :func:`plan` registers the kernels and prepares it, nothing is written).
 
 The records: ``smcN_chain``'s fields from :data:`~derive.model.chain.PARAM_LAYOUT`
-(:func:`chain_fields`), the rows of the validation tables (:func:`check_rows`), the packed
+(:func:`chain_field_rows`), the header's structs (:mod:`~derive.codegen.structs`) and the
+self-description's entries made from them (:mod:`~derive.codegen.describe`), the rows of the
+validation tables (:class:`CheckRow`, :func:`check_rows`), the packed
 parameter block of ``smcN_ctrl`` and how ``pack_params`` fills it (:func:`pack_layout`,
 :func:`pack_plan`), every kernel kind's input/output index macros (:func:`kernel_io`), and the
 defaults as C literals (:func:`c_lit`, :func:`c_list`).  Deterministic: stable order, numbers

@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: c14a0f378f9d6c14c70828507be2010236afe527415d4ff07e2c2e1cfd959939 */
+ * inputs sha256: 28149905ddde87c05edcadf6a20b6d512be471c4bf67bf64d4255844fe51334e */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
