@@ -39,14 +39,18 @@ GEN_OPTS = $(if $(ROBOT),--robot '$(ROBOT)') $(if $(LAW),--law '$(LAW)') $(if $(
 help:
 	@sed -n '2,7p' Makefile
 
+# uv installs the same packages as pip, five to ten times faster (it downloads in parallel); where
+# uv has no wheel for the platform, pip does the work.  $(call install,SPEC): SPEC into the venv
+install = $(BIN)/uv pip install -q --python $(BIN)/python -e '$(1)' || $(BIN)/python -m pip install -q -e '$(1)'
+
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e .
+	@$(BIN)/python -m pip install -q uv || echo "make: uv not available, installing with pip"
+	$(call install,.)
 	@touch $@
 
 $(TEST_STAMP): $(STAMP)
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(call install,.[test])
 	@touch $@
 
 venv: $(STAMP)
