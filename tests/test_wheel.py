@@ -119,6 +119,20 @@ def installed(wheel, tmp_path_factory):
         PYTHONDONTWRITEBYTECODE="1",
     )
     (tmp / "home").mkdir()
+    # What a user's first run does: Python writes the bytecode of the modules it imports (here
+    # every module of the package, and matplotlib's pyplot), so that each of the test's dozen
+    # smcgen processes starts in under a second instead of compiling sympy again (4 s each);
+    # the runs below then write none (PYTHONDONTWRITEBYTECODE) and must leave the package as is.
+    warm = (
+        "import importlib, pkgutil, derive, matplotlib.pyplot\n"
+        "for m in pkgutil.walk_packages(derive.__path__, 'derive.'):\n"
+        "    importlib.import_module(m.name)\n"
+    )
+    _run(
+        [venv / "bin" / "python", "-c", warm],
+        cwd=tmp,
+        env={k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"},
+    )
     site = next((venv / "lib").glob("python3*/site-packages"))
     return venv, env, tmp, site
 
