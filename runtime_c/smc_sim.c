@@ -23,7 +23,8 @@
  *             smcN_adaptive_step and Y from smcN_regressor2; tau_sw is -k s - ks sat(s / phi).
  *   --dt S --T S --t0 S            --q0 --qd0
  *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X  --dist-step --t-step X
- *   --out FILE (default: stdout)
+ *   --out FILE (default: stdout)   --format csv|f64 (default csv; f64: the same rows as binary
+ *             doubles, 1 + 5n a row in the machine's byte order, no header)
  *
  * Sampled mode (--sample-period TS > 0): the controller step API at a sample rate with
  * zero-order hold, noisy quantised measurements and a filtered-difference acceleration
@@ -125,16 +126,35 @@ static void reference_at(const case_t *cs, double t, SMC_FN(reference) *r, smc_r
     }
 }
 
-static void write_row(FILE *f, double t, const sim_state_t *x, const sim_output_t *o)
+/* Where the rows go: f, as CSV text (%.17g) or, with --format f64, as the same numbers in
+ * binary (1 + 5 NQ native doubles a row, no header: what smcgen reads back, without printing
+ * and parsing a million numbers for a long run). */
+typedef struct {
+    FILE *f;
+    int f64;
+} sink_t;
+
+/* One row: t, q, q', tau, tau_sw, S. */
+static void put_row(const sink_t *out, double t, const smc_real *q, const smc_real *qd, const smc_real *tau,
+                    const smc_real *tau_sw, const smc_real *s)
 {
+    double row[1 + 5 * NQ];
     int i;
-    fprintf(f, "%.17g", t);
-    for (i = 0; i < NQ; ++i) fprintf(f, ",%.17g", (double)x->q[i]);
-    for (i = 0; i < NQ; ++i) fprintf(f, ",%.17g", (double)x->qd[i]);
-    for (i = 0; i < NQ; ++i) fprintf(f, ",%.17g", (double)o->tau[i]);
-    for (i = 0; i < NQ; ++i) fprintf(f, ",%.17g", (double)o->tau_sw[i]);
-    for (i = 0; i < NQ; ++i) fprintf(f, ",%.17g", (double)o->s[i]);
-    fputc('\n', f);
+    row[0] = t;
+    for (i = 0; i < NQ; ++i) {
+        row[1 + i] = (double)q[i];
+        row[1 + NQ + i] = (double)qd[i];
+        row[1 + 2 * NQ + i] = (double)tau[i];
+        row[1 + 3 * NQ + i] = (double)tau_sw[i];
+        row[1 + 4 * NQ + i] = (double)s[i];
+    }
+    if (out->f64) {
+        (void)fwrite(row, sizeof row[0], sizeof row / sizeof row[0], out->f);
+    } else {
+        fprintf(out->f, "%.17g", row[0]);
+        for (i = 1; i < 1 + 5 * NQ; ++i) fprintf(out->f, ",%.17g", row[i]);
+        fputc('\n', out->f);
+    }
 }
 
 /* The adaptive law's closed loop (--law adaptive): the right-hand side of [q, q', theta] at one
@@ -295,7 +315,7 @@ static void put_metric(FILE *f, int st, const double v[NQ])
 /* Run the closed loop from x; writes CSV rows to csv (if not NULL), the summary to m (if not
  * NULL).  Returns SMC_OK or the first error status (t_fail set). */
 static int run(const params_t *params, const aparams_t *ap, const chain_t *plant, const case_t *cs, sim_state_t x,
-               double dt, double T, double t0, FILE *csv, const windows_t *wn, metrics_t *m, double *t_fail)
+               double dt, double T, double t0, const sink_t *csv, const windows_t *wn, metrics_t *m, double *t_fail)
 {
     long k, steps = lround(T / dt);
     track_t tr;
@@ -325,7 +345,7 @@ static int run(const params_t *params, const aparams_t *ap, const chain_t *plant
             *t_fail = t;
             return st;
         }
-        if (csv) write_row(csv, t, &x0, &o);
+        if (csv) put_row(csv, t, x0.q, x0.qd, o.tau, o.tau_sw, o.s);
         if (m) track_row(wn, cs, k, steps, t, dt, &x0, &o, m, &tr);
     }
     return SMC_OK;
@@ -402,7 +422,7 @@ static int plant_rk4(const chain_t *plant, smc_real q[NQ], smc_real qd[NQ], cons
 }
 
 static int run_sampled(const params_t *params, const aparams_t *ap, const chain_t *plant, const case_t *cs,
-                       const sim_state_t *x0, double T, double t0, const sampled_t *sm, FILE *csv, double *t_fail)
+                       const sim_state_t *x0, double T, double t0, const sampled_t *sm, const sink_t *csv, double *t_fail)
 {
     SMC_FN(ctrl) state;
     SMC_FN(adaptive) ad;
@@ -453,15 +473,7 @@ static int run_sampled(const params_t *params, const aparams_t *ap, const chain_
         if (ap) {
             adaptive_tau_sw(&ad.ap, ad.s, tsw);
         }
-        if (csv) {
-            fprintf(csv, "%.17g", t);
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)q[i]);
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)qd[i]);
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)tau[i]);
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)(ap ? tsw[i] : state.tau_sw[i]));
-            for (i = 0; i < NQ; ++i) fprintf(csv, ",%.17g", (double)(ap ? ad.s[i] : state.s[i]));
-            fputc('\n', csv);
-        }
+        if (csv) put_row(csv, t, q, qd, tau, ap ? tsw : state.tau_sw, ap ? ad.s : state.s);
         if (k == steps) break;
         for (m = 0; m < sm->substeps; ++m) {
             st = plant_rk4(plant, q, qd, tau, cs, t + (double)m * h, h);
@@ -485,6 +497,7 @@ int main(int argc, char **argv)
     double v[NPAR], tmp[NQ];
     double dt = 1e-3, T = 10.0, t0 = 0.0, one;
     const char *out_path = NULL, *batch_path = NULL;
+    sink_t sink = {NULL, 0};
     FILE *out;
     windows_t wn = {5.0, 10.0, 3.0, 10.0, 0.005, 5.0};
     sampled_t sm = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 10, 0ULL};
@@ -647,6 +660,12 @@ int main(int argc, char **argv)
             params.freeze_on_saturation = val[0] == '1';
         } else if (!strcmp(opt, "--out")) {
             out_path = val;
+        } else if (!strcmp(opt, "--format")) {
+            if (strcmp(val, "csv") && strcmp(val, "f64")) {
+                fprintf(stderr, "smc_sim: error: --format takes csv or f64\n");
+                return 2;
+            }
+            sink.f64 = val[0] == 'f';
         } else {
             fprintf(stderr, "smc_sim: error: unknown option %s\n", opt);
             return 2;
@@ -677,7 +696,8 @@ int main(int argc, char **argv)
             return 3;
         }
     }
-    out = out_path ? fopen(out_path, "w") : stdout;
+    out = out_path ? fopen(out_path, sink.f64 ? "wb" : "w") : stdout;
+    sink.f = out;
     if (!out) {
         fprintf(stderr, "smc_sim: error: cannot open %s: %s\n", out_path, strerror(errno));
         return 2;
@@ -727,17 +747,19 @@ int main(int argc, char **argv)
         if (bf != stdin) fclose(bf);
     } else {
         double tf = 0.0;
-        fprintf(out, "t");
-        for (i = 1; i <= NQ; ++i) fprintf(out, ",q%d", i);
-        for (i = 1; i <= NQ; ++i) fprintf(out, ",dq%d", i);
-        for (i = 1; i <= NQ; ++i) fprintf(out, ",tau%d", i);
-        for (i = 1; i <= NQ; ++i) fprintf(out, ",tausw%d", i);
-        for (i = 1; i <= NQ; ++i) fprintf(out, ",s%d", i);
-        fputc('\n', out);
+        if (!sink.f64) {
+            fprintf(out, "t");
+            for (i = 1; i <= NQ; ++i) fprintf(out, ",q%d", i);
+            for (i = 1; i <= NQ; ++i) fprintf(out, ",dq%d", i);
+            for (i = 1; i <= NQ; ++i) fprintf(out, ",tau%d", i);
+            for (i = 1; i <= NQ; ++i) fprintf(out, ",tausw%d", i);
+            for (i = 1; i <= NQ; ++i) fprintf(out, ",s%d", i);
+            fputc('\n', out);
+        }
         if (sm.period > 0.0) {
-            st = run_sampled(&params, adaptive ? &ap : NULL, &plant, &cs, &x, T, t0, &sm, out, &tf);
+            st = run_sampled(&params, adaptive ? &ap : NULL, &plant, &cs, &x, T, t0, &sm, &sink, &tf);
         } else {
-            st = run(&params, adaptive ? &ap : NULL, &plant, &cs, x, dt, T, t0, out, NULL, NULL, &tf);
+            st = run(&params, adaptive ? &ap : NULL, &plant, &cs, x, dt, T, t0, &sink, NULL, NULL, &tf);
         }
         if (st != SMC_OK) {
             fprintf(stderr, "smc_sim: error: sim_step failed at t = %.17g: %s\n", tf, smc_status_str(st));

@@ -16,7 +16,7 @@ import pytest
 from conftest import REPO as ROOT
 from derive import PlanarChain
 from derive.model.spec import SWITCHING_READINGS
-from derive.sim.csim import simulate_c
+from derive.sim.csim import CEngineError, build_sim_program, read_rows, sim_command, simulate_c
 from derive.sim.reference import Case, SimResult, simulate
 
 TOL_Q, TOL_QD, TOL_TAU = 1e-9, 1e-8, 1e-7
@@ -187,3 +187,42 @@ def test_law_family_and_protections_c_matches_reference(kw):
         assert np.abs(py.z).max() >= 0.99 * min(kw["z_max"])
     if kw.get("law") == "ct":
         assert np.all(py.tausw == 0)
+
+
+@pytest.mark.parametrize("sampled", [False, True], ids=["rk4", "sampled"])
+def test_binary_rows_are_the_csv_rows_bit_for_bit(tmp_path, sampled):
+    """The simulation program's --format f64 (what smcgen reads back) holds the numbers of its
+    CSV exactly, in the closed loop and in sampled mode (noisy, quantised encoder)."""
+    nom, act = PlanarChain.paper_nominal(), PlanarChain.paper_actual()
+    exe = build_sim_program(2)
+    outs = {fmt: tmp_path / f"run.{fmt}" for fmt in ("csv", "f64")}
+    for fmt, out in outs.items():
+        cmd = sim_command(
+            exe,
+            nom,
+            act,
+            [2.0, 2.0],
+            [1.0, 3.0],
+            "lyapunov",
+            1e-3,
+            0.3,
+            0.0,
+            Case.paper(2),
+            [0.1, 0.0],
+            [0.0, 0.0],
+            out,
+            tau_max=[3.0, 3.0],
+        )
+        if sampled:
+            cmd += ["--sample-period", "0.002", "--quant-q", "1e-4", "--noise-qd", "0.01", "--substeps", "2"]
+        subprocess.run([*cmd, "--format", fmt], check=True, capture_output=True)
+    text, rows = SimResult.from_csv(outs["csv"]), read_rows(outs["f64"], 2)
+    assert text.t.shape == ((151,) if sampled else (301,))
+    for name in ("t", "q", "qd", "tau", "tausw", "s"):
+        a, b = getattr(text, name), getattr(rows, name)
+        assert a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64)), name
+    outs["f64"].write_bytes(outs["f64"].read_bytes()[:-8])
+    with pytest.raises(CEngineError, match="not rows of 11"):
+        read_rows(outs["f64"], 2)
+    bad = subprocess.run([*cmd, "--format", "xml"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--format takes csv or f64" in bad.stderr

@@ -222,6 +222,20 @@ def test_csv_round_trip_is_exact(paper_runs, tmp_path):
     bad.write_text("t,q1,dq1,tau1,tausw1,S1\n0,0,0,0,0,0\n")
     with pytest.raises(ValueError):
         SimResult.from_csv(bad)
+    short = tmp_path / "short.csv"  # a row one field short, and one row of eleven numbers wide
+    short.write_text(lines[0] + "\n" + lines[1] + "\n" + lines[2].rsplit(",", 1)[0] + "\n")
+    with pytest.raises(ValueError, match="short.csv: after the header"):
+        SimResult.from_csv(short)
+    with pytest.raises(ValueError, match="expected 11 fields a row, got 10"):
+        (tmp_path / "narrow.csv").write_text(lines[0] + "\n" + lines[2].rsplit(",", 1)[0] + "\n")
+        SimResult.from_csv(tmp_path / "narrow.csv")
+    assert SimResult.from_csv(_header_only(tmp_path, lines[0])).t.shape == (0,)
+
+
+def _header_only(tmp_path, header: str):
+    p = tmp_path / "header.csv"
+    p.write_text(header + "\n")
+    return p
 
 
 # --- (e) convergence ----------------------------------------------------------------------

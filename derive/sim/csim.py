@@ -320,6 +320,25 @@ def engine_adaptive(nominal: PlanarChain, adaptive: dict) -> dict:
     return out
 
 
+def read_rows(path: Path, n: int) -> SimResult:
+    """The rows the simulation program wrote with ``--format f64`` (t, q, q', tau, tau_sw, S:
+    1 + 5n doubles a row, the machine's byte order): the numbers of its CSV, bit for bit,
+    without printing and parsing them as text (a 10 s run at dt = 1e-4 is a million numbers).
+
+    Raises
+    ------
+    CEngineError
+        When the file's size is not a whole number of rows.
+    """
+    data = np.fromfile(path, dtype=np.float64)
+    width = 1 + 5 * n
+    if data.size % width:
+        raise CEngineError(f"{path}: {data.size} numbers are not rows of {width}")
+    data = data.reshape(-1, width)
+    cols = [data[:, 1 + i * n : 1 + (i + 1) * n].copy() for i in range(5)]
+    return SimResult(t=data[:, 0].copy(), q=cols[0], qd=cols[1], tau=cols[2], tausw=cols[3], s=cols[4], z=None, meta={})
+
+
 def simulate_c(
     nominal: PlanarChain,
     actual: PlanarChain,
@@ -368,7 +387,7 @@ def simulate_c(
     qd0 = np.zeros(n) if qd0 is None else np.asarray(qd0, float)
     exe = exe or build_sim_program(n, precision, friction=friction)
     with tempfile.TemporaryDirectory(prefix="smcgen-sim-") as tmp:
-        out = Path(tmp) / "sim.csv"
+        out = Path(tmp) / "sim.f64"
         cmd = sim_command(
             exe,
             nominal,
@@ -393,14 +412,14 @@ def simulate_c(
             k3=k3,
             adaptive=adaptive,
         )
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run([*cmd, "--format", "f64"], capture_output=True, text=True)
         if proc.returncode != 0:
             raise CEngineError(
                 proc.stderr.strip().splitlines()[-1]
                 if proc.stderr.strip()
                 else f"simulation program exited with {proc.returncode}"
             )
-        res = SimResult.from_csv(out)
+        res = read_rows(out, n)
     res.meta = {
         "engine": "c",
         "precision": precision,

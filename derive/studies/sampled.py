@@ -24,7 +24,7 @@ import numpy as np
 
 from ..atomic import atomic_dir
 from ..model.spec import RobotSpec
-from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, sim_command, simulate_c
+from ..sim.csim import CEngineError, adaptive_gains, build_sim_program, read_rows, sim_command, simulate_c
 from ..sim.metrics import case_metrics
 from ..sim.reference import Case, SimResult
 from .defaults import plant_label, robot_case
@@ -88,7 +88,7 @@ def simulate_sampled(
         return simulate_mujoco(robot, W=W, dt=1.0 / sample_hz, T=T, case=case, sensor=sm)
     exe = build_sim_program(n, friction=ctl.friction_compensation)
     with tempfile.TemporaryDirectory(prefix="smcgen-sampled-") as tmp:
-        out = Path(tmp) / "s.csv"
+        out = Path(tmp) / "s.f64"
         cmd = sim_command(
             exe,
             robot.nominal,
@@ -130,11 +130,13 @@ def simulate_sampled(
             str(int(substeps)),
             "--seed",
             str(int(seed)),
+            "--format",
+            "f64",
         ]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             raise CEngineError(proc.stderr.strip() or f"sampled run exited with {proc.returncode}")
-        return SimResult.from_csv(out)
+        return read_rows(out, n)
 
 
 def _summary(res: SimResult, case: Case) -> dict:

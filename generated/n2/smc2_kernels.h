@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 28149905ddde87c05edcadf6a20b6d512be471c4bf67bf64d4255844fe51334e */
+ * inputs sha256: 66323bed75a46d08b09d8debfc13a330498d95561a72933c1b0d324fd6609ed0 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
