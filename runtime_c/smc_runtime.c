@@ -180,3 +180,49 @@ int smc_protect(int n, smc_real dt, const smc_real *z, const smc_real *tau_max,
     }
     return (t0 == SMC_LIT(0.0)) ? 1 : 0;
 }
+
+int smc_protect_all(int n, smc_real dt, const smc_real *z, const smc_real *lim, smc_real *o)
+{
+    smc_real t0 = SMC_LIT(0.0); /* sum of x * 0: 0 exactly when every x is finite */
+    smc_real step = dt;         /* 0 while held (dt > 0 otherwise) */
+    int i;
+    if (lim[2 * n] > SMC_LIT(0.0)) {
+        for (i = 0; i < n; ++i) {
+            if (SMC_FABS(o[(3 * n) + i]) > lim[i]) {
+                step = SMC_LIT(0.0);
+            }
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        smc_real *q = &o[i]; /* the joint's entry of the first block */
+        const smc_real u = q[3 * n];
+        const smc_real zm = lim[n + i];
+        const smc_real tm = lim[i];
+        smc_real d = q[4 * n] * step;
+        smc_real x;
+        if (step == SMC_LIT(0.0)) { /* z + 0 while held (not z + 0 z', which is NaN for z' NaN) */
+            d = SMC_LIT(0.0);
+        }
+        x = z[i] + d;
+        if (x > zm) {
+            x = zm;
+        } else if (!(x > -zm)) { /* a NaN too, as the max-then-min selects */
+            x = -zm;
+        } else {
+            /* x within the bound */
+        }
+        q[0] = x;
+        t0 += ((x * SMC_LIT(0.0)) + (q[n] * SMC_LIT(0.0))) +
+              ((q[2 * n] * SMC_LIT(0.0)) + (u * SMC_LIT(0.0)));
+        x = u;
+        if (x > tm) {
+            x = tm;
+        } else if (!(x > -tm)) {
+            x = -tm;
+        } else {
+            /* x within the limit */
+        }
+        q[4 * n] = x;
+    }
+    return (t0 == SMC_LIT(0.0)) ? 1 : 0;
+}

@@ -11,11 +11,11 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, NamedTuple
 
 import casadi as ca
 
-__all__ = ["sanitize_casadi_c", "wrap_long_lines", "casadi_sources"]
+__all__ = ["sanitize_casadi_c", "wrap_long_lines", "direct_forms", "casadi_sources", "DirectKernel"]
 
 
 _FLOAT_LIT = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+|\.\d+(?:[eE][+-]?\d+)?)(?![\w.])")
@@ -101,11 +101,92 @@ def wrap_long_lines(text: str, width: int = 100) -> str:
     return "\n".join(out)
 
 
-def casadi_sources(functions: Iterable[ca.Function], stem: str, prefix: str, workdir: Path) -> tuple[str, str]:
+class DirectKernel(NamedTuple):
+    """A kernel that gets a direct form (:func:`direct_forms`): its name and its numbers of
+    inputs and outputs."""
+
+    name: str
+    n_in: int
+    n_out: int
+
+
+_SIGNATURE = "(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem)"
+
+
+def direct_forms(c_text: str, h_text: str, kernels: Iterable[DirectKernel]) -> tuple[str, str]:
+    """Give each of ``kernels`` a direct form ``NAME_direct(arg0, ..., res0, ...[, w])``: its
+    inputs and outputs as plain pointer parameters instead of CasADi's pointer arrays.
+
+    The body of the kernel's ``casadi_fK`` moves into ``void NAME_direct(...)`` with every
+    ``arg[i]`` written ``argi`` and every ``res[i]`` written ``resi``; ``casadi_fK`` calls it
+    (CasADi's entry point ``NAME(arg, res, iw, w, mem)`` is unchanged).  A caller that has the
+    pointers at hand (smcN_step, smcN_setup) then neither fills pointer arrays nor passes
+    them: the arguments travel in registers.  The direct form takes the work vector ``w`` last
+    where CasADi's emitted work size (``NAME_work``'s ``*sz_w``) is not 0; parameters the body
+    does not read are cast to void.  Applied to sanitized text (one line per signature, no
+    NULL checks).  Raises ValueError when a body is not straight-line code that ends in
+    ``return 0;`` or uses ``iw`` or ``mem``."""
+    for k in kernels:
+        m = re.search(
+            rf"^int {re.escape(k.name)}\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+            rf"casadi_real\* w, int mem\)\{{\n  return (casadi_f\d+)\(arg, res, iw, w, mem\);\n\}}\n",
+            c_text,
+            flags=re.M,
+        )
+        if m is None:
+            raise ValueError(f"kernel {k.name}: CasADi's entry point is not in the expected form")
+        fk = m.group(1)
+        sz = re.search(
+            rf"^int {re.escape(k.name)}_work\(.*\{{\n(?:  .*\n)*?  if \(sz_w\) \*sz_w = (\d+);\n", c_text, flags=re.M
+        )
+        if sz is None:
+            raise ValueError(f"kernel {k.name}: no work sizes")
+        uses_w = int(sz.group(1)) > 0
+        head = f"static int {fk}{_SIGNATURE} {{\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n"
+        start = c_text.find(head)
+        end = c_text.find("\n  return 0;\n}\n", start)
+        if start < 0 or end < 0:
+            raise ValueError(f"kernel {k.name}: {fk} is not in the expected form")
+        body = c_text[start + len(head) : end + 1]
+        if re.search(r"\breturn\b|\biw\b|\bmem\b|\bcasadi_f\d+\(", body) or (
+            not uses_w and re.search(r"\bw\b", body) is not None
+        ):
+            raise ValueError(f"kernel {k.name}: {fk}'s body is not straight-line code over arg, res (and w)")
+        body = re.sub(r"\barg\[(\d+)\]", r"arg\1", body)
+        body = re.sub(r"\bres\[(\d+)\]", r"res\1", body)
+        names = [f"arg{i}" for i in range(k.n_in)] + [f"res{i}" for i in range(k.n_out)]
+        unread = [nm for nm in names if re.search(rf"\b{nm}\b", body) is None]
+        if unread:  # inputs the kernel does not read (dt, z of some laws)
+            body = "  " + " ".join(f"(void){nm};" for nm in unread) + "\n" + body
+        params = [f"const casadi_real* arg{i}" for i in range(k.n_in)]
+        params += [f"casadi_real* res{i}" for i in range(k.n_out)] + (["casadi_real* w"] if uses_w else [])
+        proto = f"void {k.name}_direct({', '.join(params)})"
+        args = [f"arg[{i}]" for i in range(k.n_in)] + [f"res[{i}]" for i in range(k.n_out)]
+        args += ["w"] if uses_w else []
+        unused = "(void)iw; (void)mem;" + ("" if uses_w else " (void)w;")
+        if uses_w and re.search(r"\bw\b", body) is None:
+            body = "  (void)w;\n" + body
+        c_text = (
+            c_text[:start]
+            + f"{proto} {{\n{body}}}\n\n"
+            + f"static int {fk}{_SIGNATURE} {{\n  {unused}\n  {k.name}_direct({', '.join(args)});\n"
+            + c_text[end + 1 :]
+        )
+        decl = f"int {k.name}{_SIGNATURE};\n"
+        if h_text.count(decl) != 1:
+            raise ValueError(f"kernel {k.name}: its declaration is not in the header")
+        h_text = h_text.replace(decl, f"{proto};\n" + decl)
+    return c_text, h_text
+
+
+def casadi_sources(
+    functions: Iterable[ca.Function], stem: str, prefix: str, workdir: Path, direct: Iterable[str] = ()
+) -> tuple[str, str]:
     """CasADi's C source and header of ``functions`` (the library ``stem``, symbol prefix
-    ``prefix``), cleaned (sanitize_casadi_c) and wrapped to 100 columns, each without its last
-    newline: the bodies that the templates smc_kernels.c.j2 / smc_kernels.h.j2 put under the
-    banner and the index macros."""
+    ``prefix``), cleaned (sanitize_casadi_c), the kernels named in ``direct`` given their
+    direct forms (direct_forms), and wrapped to 100 columns, each without its last newline:
+    the bodies that the templates smc_kernels.c.j2 / smc_kernels.h.j2 put under the banner
+    and the index macros."""
     name = f"{stem}_kernels"
     cg = ca.CodeGenerator(
         name,
@@ -117,12 +198,18 @@ def casadi_sources(functions: Iterable[ca.Function], stem: str, prefix: str, wor
             "with_export": False,
         },
     )
+    wanted = set(direct)
+    forms = []
     for f in functions:
         cg.add(f)
+        if f.name() in wanted:
+            forms.append(DirectKernel(f.name(), f.n_in(), f.n_out()))
     cg.generate(str(workdir) + os.sep)
+    c_text, h_text = (sanitize_casadi_c((workdir / f"{name}.{ext}").read_text(), prefix) for ext in ("c", "h"))
+    c_text, h_text = direct_forms(c_text, h_text, forms)
     out = []
-    for ext in ("c", "h"):
-        text = wrap_long_lines(sanitize_casadi_c((workdir / f"{name}.{ext}").read_text(), prefix))
+    for ext, text in (("c", c_text), ("h", h_text)):
+        text = wrap_long_lines(text)
         if not text.endswith("\n"):
             raise ValueError(f"CasADi's {name}.{ext} does not end with a newline")
         out.append(text[:-1])

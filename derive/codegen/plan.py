@@ -49,6 +49,7 @@ __all__ = [
     "CheckRow",
     "check_rows",
     "kernel_io",
+    "DIRECT_KINDS",
     "pack_layout",
     "pack_plan",
 ]
@@ -436,6 +437,12 @@ def _chain_values(c: PlanarChain) -> list[dict[str, Any]]:
 
 def _macro(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9]", "_", name).upper()
+
+
+#: the kernel kinds that get a direct form NAME_direct(arg0, ..., res0, ...[, w]) besides CasADi's
+#: entry point (cleanup.direct_forms): the step kernels, which smcN_step calls, and the derive
+#: kernels, which smcN_setup / smcN_update call, with plain pointers instead of pointer arrays
+DIRECT_KINDS = ("step", "derive")
 
 
 def kernel_io(specs: Sequence[FunctionSpec], PU: str) -> dict[str, Any]:

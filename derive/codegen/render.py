@@ -22,7 +22,7 @@ from . import stack_record
 from .cleanup import casadi_sources
 from .config import RUNTIME_FILES, GenerateConfig, banner
 from .layout import align_comments, format_guard
-from .plan import Plan, plan
+from .plan import DIRECT_KINDS, Plan, plan
 
 __all__ = ["render", "generate", "wrap_list"]
 
@@ -86,7 +86,12 @@ def render(p: Plan) -> dict[str, str]:
     env.filters["format_guard"] = format_guard
     files: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="smcgen-casadi-") as tmp:
-        casadi_c, casadi_h = casadi_sources((s.function for s in p.functions), cfg.stem, cfg.prefix, Path(tmp))
+        # the step and derive kernels in their direct form too: smcN_step and smcN_setup call them
+        # with plain pointer arguments (cleanup.direct_forms)
+        direct = [s.function.name() for s in p.functions if s.kind in DIRECT_KINDS]
+        casadi_c, casadi_h = casadi_sources(
+            (s.function for s in p.functions), cfg.stem, cfg.prefix, Path(tmp), direct=direct
+        )
     kname = f"{cfg.stem}_kernels"
     kctx = dict(
         p.context.as_dict(),
@@ -106,6 +111,12 @@ def render(p: Plan) -> dict[str, str]:
     for m in re.finditer(r"^#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)$", kh, flags=re.M):
         sizes.setdefault(m.group(1), {})[m.group(2).lower()] = int(m.group(3))
     kernels = [dict(k, sz=sizes.get(k["name"], {})) for k in p.context.kernels]
+    # whether the direct forms (DIRECT_KINDS) take a work vector w: where CasADi's emitted one
+    # needs one (cleanup.direct_forms)
+    variants = [
+        dict(v, **{f"{kind}_w": sizes.get(v[kind], {}).get("w", 0) > 0 for kind in DIRECT_KINDS})
+        for v in p.context.variants
+    ]
     for f in RUNTIME_FILES:
         files[f] = (RUNTIME / f).read_text()
     # the README last: it prints the worst-case stack recorded for exactly this C (stack_record)
@@ -113,6 +124,7 @@ def render(p: Plan) -> dict[str, str]:
         name = out_name.format(p=cfg.stem)
         ctx = p.context.as_dict()
         ctx["kernels"] = kernels
+        ctx["variants"] = variants
         ctx["stack"] = stack_record.lookup(files) if tpl == "README.md.j2" else None
         ctx["banner"] = banner(p.context.version, p.context.input_hash, f"{name}", p.context.regen)
         ctx["banner_hash"] = "\n".join(

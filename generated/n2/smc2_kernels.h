@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 66323bed75a46d08b09d8debfc13a330498d95561a72933c1b0d324fd6609ed0 */
+ * inputs sha256: 420851da684dfc94a3d7bcb5f6b948b3c8f7071ab1830334004b3b5f3b853096 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
@@ -196,6 +196,8 @@ int smc2_k_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define smc2_k_forward_dynamics_SZ_RES 2
 #define smc2_k_forward_dynamics_SZ_IW 0
 #define smc2_k_forward_dynamics_SZ_W 0
+void smc2_k_derive_dsmc_lyapunov_direct(const casadi_real* arg0, casadi_real* res0,
+    casadi_real* res1);
 int smc2_k_derive_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_derive_dsmc_lyapunov_checkout(void);
@@ -217,6 +219,8 @@ int smc2_k_derive_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define smc2_k_derive_dsmc_lyapunov_SZ_RES 2
 #define smc2_k_derive_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_derive_dsmc_lyapunov_SZ_W 0
+void smc2_k_step_dsmc_lyapunov_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_dsmc_lyapunov(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_step_dsmc_lyapunov_checkout(void);
@@ -259,6 +263,8 @@ int smc2_k_sim_dsmc_lyapunov_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define smc2_k_sim_dsmc_lyapunov_SZ_RES 15
 #define smc2_k_sim_dsmc_lyapunov_SZ_IW 0
 #define smc2_k_sim_dsmc_lyapunov_SZ_W 143
+void smc2_k_derive_dsmc_paper_literal_direct(const casadi_real* arg0, casadi_real* res0,
+    casadi_real* res1);
 int smc2_k_derive_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_derive_dsmc_paper_literal_checkout(void);
@@ -280,6 +286,8 @@ int smc2_k_derive_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* 
 #define smc2_k_derive_dsmc_paper_literal_SZ_RES 2
 #define smc2_k_derive_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_derive_dsmc_paper_literal_SZ_W 0
+void smc2_k_step_dsmc_paper_literal_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_dsmc_paper_literal(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_step_dsmc_paper_literal_checkout(void);
@@ -322,6 +330,7 @@ int smc2_k_sim_dsmc_paper_literal_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define smc2_k_sim_dsmc_paper_literal_SZ_RES 15
 #define smc2_k_sim_dsmc_paper_literal_SZ_IW 0
 #define smc2_k_sim_dsmc_paper_literal_SZ_W 141
+void smc2_k_derive_dsmc_step3_direct(const casadi_real* arg0, casadi_real* res0, casadi_real* res1);
 int smc2_k_derive_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_derive_dsmc_step3_checkout(void);
@@ -343,6 +352,8 @@ int smc2_k_derive_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define smc2_k_derive_dsmc_step3_SZ_RES 2
 #define smc2_k_derive_dsmc_step3_SZ_IW 0
 #define smc2_k_derive_dsmc_step3_SZ_W 0
+void smc2_k_step_dsmc_step3_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_dsmc_step3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_step_dsmc_step3_checkout(void);
@@ -385,6 +396,7 @@ int smc2_k_sim_dsmc_step3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define smc2_k_sim_dsmc_step3_SZ_RES 15
 #define smc2_k_sim_dsmc_step3_SZ_IW 0
 #define smc2_k_sim_dsmc_step3_SZ_W 141
+void smc2_k_derive_smc_sgn_direct(const casadi_real* arg0, casadi_real* res0, casadi_real* res1);
 int smc2_k_derive_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_derive_smc_sgn_checkout(void);
@@ -406,6 +418,8 @@ int smc2_k_derive_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define smc2_k_derive_smc_sgn_SZ_RES 2
 #define smc2_k_derive_smc_sgn_SZ_IW 0
 #define smc2_k_derive_smc_sgn_SZ_W 0
+void smc2_k_step_smc_sgn_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_smc_sgn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
     int mem);
 int smc2_k_step_smc_sgn_checkout(void);
@@ -448,6 +462,7 @@ int smc2_k_sim_smc_sgn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sgn_SZ_RES 16
 #define smc2_k_sim_smc_sgn_SZ_IW 0
 #define smc2_k_sim_smc_sgn_SZ_W 133
+void smc2_k_derive_smc_sat_direct(const casadi_real* arg0, casadi_real* res0, casadi_real* res1);
 int smc2_k_derive_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_derive_smc_sat_checkout(void);
@@ -469,6 +484,8 @@ int smc2_k_derive_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define smc2_k_derive_smc_sat_SZ_RES 2
 #define smc2_k_derive_smc_sat_SZ_IW 0
 #define smc2_k_derive_smc_sat_SZ_W 0
+void smc2_k_step_smc_sat_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_smc_sat(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
     int mem);
 int smc2_k_step_smc_sat_checkout(void);
@@ -511,6 +528,7 @@ int smc2_k_sim_smc_sat_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define smc2_k_sim_smc_sat_SZ_RES 16
 #define smc2_k_sim_smc_sat_SZ_IW 0
 #define smc2_k_sim_smc_sat_SZ_W 135
+void smc2_k_derive_smc_tanh_direct(const casadi_real* arg0, casadi_real* res0, casadi_real* res1);
 int smc2_k_derive_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw,
     casadi_real* w, int mem);
 int smc2_k_derive_smc_tanh_checkout(void);
@@ -532,6 +550,8 @@ int smc2_k_derive_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define smc2_k_derive_smc_tanh_SZ_RES 2
 #define smc2_k_derive_smc_tanh_SZ_IW 0
 #define smc2_k_derive_smc_tanh_SZ_W 0
+void smc2_k_step_smc_tanh_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_smc_tanh(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
     int mem);
 int smc2_k_step_smc_tanh_checkout(void);
@@ -574,6 +594,7 @@ int smc2_k_sim_smc_tanh_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define smc2_k_sim_smc_tanh_SZ_RES 16
 #define smc2_k_sim_smc_tanh_SZ_IW 0
 #define smc2_k_sim_smc_tanh_SZ_W 133
+void smc2_k_derive_sta_direct(const casadi_real* arg0, casadi_real* res0, casadi_real* res1);
 int smc2_k_derive_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
     int mem);
 int smc2_k_derive_sta_checkout(void);
@@ -595,6 +616,8 @@ int smc2_k_derive_sta_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define smc2_k_derive_sta_SZ_RES 2
 #define smc2_k_derive_sta_SZ_IW 0
 #define smc2_k_derive_sta_SZ_W 0
+void smc2_k_step_sta_direct(const casadi_real* arg0, const casadi_real* arg1,
+    const casadi_real* arg2, const casadi_real* arg3, const casadi_real* arg4, casadi_real* res0);
 int smc2_k_step_sta(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
     int mem);
 int smc2_k_step_sta_checkout(void);

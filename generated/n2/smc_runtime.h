@@ -143,6 +143,14 @@ int smc_all_sign(const smc_real *x, int n);
 int smc_protect(int n, smc_real dt, const smc_real *z, const smc_real *tau_max,
                 const smc_real *z_max, int freeze, smc_real *o);
 
+/* smc_protect with every protection compiled in, the limits as one block lim of 2 n + 1:
+ * tau_max (n, > 0 or +inf), z_max (n, > 0 or +inf), freeze (1: hold z' while a joint
+ * saturates when > 0), as smcN_ctrl.pk holds them; dt > 0.  The same results as
+ * smc_protect(n, dt, z, lim, &lim[n], lim[2 n] > 0, o), bit for bit, NaN included (each clip
+ * tests x > hi first, then !(x > -hi), which gives what the max-then-min selects give for
+ * every x and every limit > 0), in less code: no NULL tests, one limit pointer. */
+int smc_protect_all(int n, smc_real dt, const smc_real *z, const smc_real *lim, smc_real *o);
+
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
