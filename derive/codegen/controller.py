@@ -500,10 +500,30 @@ def pivots_at_zero(model: DynamicsModel, p: ca.SX, folded: Sequence[str] = ()) -
     entries of the rows not ``folded`` (:func:`~derive.codegen.plant.expand_params`).  Each
     derive kernel returns them beside ``dk`` (one pass: they share the composite inertias)."""
     n = model.n
+    if n <= DENSE_H_MAX_N:  # the step's own dense H0 at q = 0, pivoted tip first
+        H, _ = dense_model(ca.SX.zeros(n), None, expand_params(p, n, folded), n)
+        return vec(tip_first_pivots(H))
     links, gravity = planar_links(expand_params(p, n, folded), n)
     zero = [ca.SX(0.0)] * n
     _, D = articulated_body(zero, zero, zero, links, gravity)
     return vec(D)
+
+
+def tip_first_pivots(H: list[list[Any]]) -> list[Any]:
+    """The pivots D of H = U D U^T (U unit upper triangular), eliminated from the last row and
+    column up: the articulated inertias of :func:`pivots_at_zero` when H is the chain's
+    inertia matrix.  For the dense H0(0) of a short chain: its entries are the coefficients
+    the derive kernel computes for the step (J1 + J2, 2 l1 beta2, ...), so the pivots share
+    them (at n = 2: D2 = H22, D1 = H11 - H12^2 / H22)."""
+    n = len(H)
+    A = [list(row) for row in H]
+    D: list[Any] = [None] * n
+    for k in range(n - 1, -1, -1):
+        D[k] = A[k][k]
+        for i in range(k):
+            for j in range(i + 1):
+                A[i][j] = A[i][j] - A[i][k] * A[j][k] / D[k]
+    return D
 
 
 def kernel_variants(laws: Sequence[str], readings: Sequence[str]) -> list[tuple[str, str | None]]:

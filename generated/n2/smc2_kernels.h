@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 420851da684dfc94a3d7bcb5f6b948b3c8f7071ab1830334004b3b5f3b853096 */
+ * inputs sha256: 19d7516d189dffddd1a9767e66edcfdca415c18ddf8e49137657ac9e73edeb2c */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
