@@ -48,7 +48,7 @@ def _inputs(n, seed):
 def test_one_law_one_reading_holds_one_step_kernel(lean, smc):
     gen = lean["small"]
     text = (gen / "smc2.c").read_text()
-    assert len(re.findall(r"smc2_k_step_\w+\(arg, res, iw, w, 0\)", text)) == 1
+    assert len(re.findall(r"smc2_k_step_\w+_direct\(", text)) == 1
     assert "switch (ctrl->kernel)" not in text
     kernels = (gen / "smc2_kernels.c").read_text()
     assert re.findall(r"^int (smc2_k_step_\w+)\(const", kernels, re.M) == ["smc2_k_step_dsmc_lyapunov"]

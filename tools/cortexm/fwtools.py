@@ -794,7 +794,9 @@ def link_size_firmware(gen: Path, n: int, lib_objects, out: Path, with_sim: bool
         rf"^int (smc{n}_k_\w+)\(const casadi_real\*\* arg,", (Path(gen) / f"smc{n}_kernels.h").read_text(), flags=re.M
     )
     syms = set(_check(_run([ARM_NM, elf]), "nm").stdout.split())
-    kernels = sorted(k for k in declared if k in syms)
+    # a kernel is kept when its CasADi entry point or its direct form (NAME_direct, which the
+    # API calls for the step and derive kernels) is linked
+    kernels = sorted(k for k in declared if k in syms or f"{k}_direct" in syms)
     return {"library": linked_library_size(mapf, Path(lib_objects[0]).parent), "elf": sizes([elf]), "kernels": kernels}
 
 
