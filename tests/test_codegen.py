@@ -349,3 +349,48 @@ def test_plan_refuses_robot_of_other_n(tmp_path):
     with pytest.raises(ValueError):
         generate(GenerateConfig(2, default_robot(3)), tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_direct_form_computes_what_the_casadi_entry_point_computes(tmp_path):
+    """cleanup.direct_forms on a small kernel with a work vector: NAME_direct(arg0, arg1, res0,
+    res1, w) compiled and run gives CasADi's own numbers, and so does the rewritten NAME(arg,
+    res, iw, w, mem) that now calls it; a kernel that calls another (not straight-line code)
+    and a text without the kernel are refused."""
+    import casadi as ca
+    import numpy as np
+
+    from derive.codegen.cleanup import DirectKernel, casadi_sources, direct_forms
+
+    x, y = ca.MX.sym("x", 3), ca.MX.sym("y")  # MX: the kernel has a work vector w
+    f = ca.Function("k_f", [x, y], [ca.sin(x) * y + ca.cos(x[::-1]), ca.sum1(x * x) * y], {"never_inline": True})
+    c, h = casadi_sources([f], "smcq", "smcq_", tmp_path, direct=["k_f"])
+    (tmp_path / "k.c").write_text('#include "k.h"\n' + c + "\n")
+    (tmp_path / "k.h").write_text('#include <math.h>\n#include "smc_runtime.h"\n' + h + "\n")
+    (tmp_path / "main.c").write_text(
+        '#include <stdio.h>\n#include "k.h"\n'
+        "int main(void) {\n"
+        "  const casadi_real x[3] = {0.3, -1.25, 2.5}, y = 0.75; casadi_real a[3], b, c2[3], d, w[k_f_SZ_W + 1];\n"
+        "  const casadi_real *arg[2] = {x, &y}; casadi_real *res[2] = {c2, &d}; casadi_int iw[1];\n"
+        "  k_f_direct(x, &y, a, &b, w);\n"
+        "  if (k_f(arg, res, iw, w, 0) != 0) return 1;\n"
+        '  printf("%.17g %.17g %.17g %.17g\\n", a[0], a[1], a[2], b);\n'
+        '  printf("%.17g %.17g %.17g %.17g\\n", c2[0], c2[1], c2[2], d);\n'
+        "  return 0;\n}\n"
+    )
+    exe = tmp_path / "k"
+    subprocess.run(
+        ["cc", "-std=c99", "-Wall", "-Werror", f"-I{REPO / 'runtime_c'}", f"-I{tmp_path}",
+         tmp_path / "main.c", tmp_path / "k.c", "-lm", "-o", exe],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    direct, entry = (np.array(ln.split(), float) for ln in subprocess.run([exe], check=True, capture_output=True,
+                                                                          text=True).stdout.splitlines())  # fmt: skip
+    want = np.concatenate([np.ravel(v) for v in f([0.3, -1.25, 2.5], 0.75)])
+    np.testing.assert_allclose(direct, want, rtol=1e-15, atol=1e-15)
+    assert np.array_equal(direct, entry)
+
+    g = ca.Function("k_g", [x, y], [f(x, y)[1] * 2.0])  # calls k_f: not straight-line code
+    with pytest.raises(ValueError, match="k_g"):
+        casadi_sources([f, g], "smcq", "smcq_", tmp_path, direct=["k_g"])
+    with pytest.raises(ValueError, match="expected form"):
+        direct_forms("int other(void) { return 0; }\n", "", [DirectKernel("k_f", 2, 2)])
