@@ -127,6 +127,11 @@ ARM_FLAGS = [
     "-DSMC_REAL_FLOAT",
 ]
 SHARED_FLAGS = ["-shared", "-fPIC", "-O2", "-std=c99"]
+# ASan + UBSan for the sanitizer runs (test_sanitizers, test_hostile_numbers): every check, at
+# -O0, which compiles the kernels' long straight-line code 2.5x faster than -O1 (the engine's
+# program: 4.3 s instead of 10.6 s) and hides no undefined behaviour from the checks; the runs
+# themselves are short (the fuzzer, which wants speed, stays at -O1: test_fuzz.py)
+SANITIZE = ["-g", "-O0", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 
 # status codes of runtime_c/smc_runtime.h (derive/codegen/status.py's table, which the runtime's
 # enum is rendered from: tests/test_docs.py)

@@ -19,6 +19,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from conftest import SANITIZE
 from derive.cli import main
 from derive.codegen.limits import MAX_N
 from derive.model.chain import PlanarChain
@@ -29,7 +30,7 @@ from derive.model.validate import BAND, RobotError, check_usable
 from derive.sim.csim import build_sim_program, sim_command
 from derive.sim.reference import Case
 
-SAN = ["-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+SAN = SANITIZE
 F32_MAX = float(np.finfo(np.float32).max)
 
 

@@ -25,13 +25,14 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from conftest import SANITIZE  # noqa: E402
 from derive import PlanarChain  # noqa: E402
 from derive.sim.csim import build_sim_program, sim_command, simulate_c  # noqa: E402
 from derive.sim.reference import Case  # noqa: E402
 
 pytestmark = pytest.mark.fuzz
 
-SAN = ["-g", "-O1", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+SAN = SANITIZE
 SAN_ENV = {
     "ASAN_OPTIONS": "abort_on_error=0:detect_leaks=1:strict_string_checks=1",
     "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
