@@ -71,6 +71,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -344,8 +345,12 @@ def generate_timed(n: int, out_root: Path, repeats: int, specialize: bool = Fals
     return row
 
 
-def build(n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: str) -> tuple[Path, dict]:
-    """Compile everything for n with the same flags; returns (executable, compile times)."""
+def build(
+    n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: str, cflags: Sequence[str] = tuple(CFLAGS)
+) -> tuple[Path, dict]:
+    """Compile everything for n with the same flags (``cflags``: the benchmark's CFLAGS; the
+    harness test checks the agreement at -O0, which builds n = 12 in a quarter of the time);
+    returns (executable, compile times)."""
     gen = gen_root / f"n{n}"
     obj = obj_root / f"n{n}"
     if obj.exists():
@@ -356,7 +361,7 @@ def build(n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: 
     kern_times = []
     for _ in range(compile_repeats):
         t0 = time.perf_counter()
-        run([CC, *CFLAGS, *inc, "-c", str(gen / f"smc{n}_kernels.c"), "-o", str(obj / "kernels.o")])
+        run([CC, *cflags, *inc, "-c", str(gen / f"smc{n}_kernels.c"), "-o", str(obj / "kernels.o")])
         kern_times.append(time.perf_counter() - t0)
     # -DHAND_RNEA: hand_ctrl.c's recursive Newton-Euler step at every n (n = 2 included)
     defs = [f"-DNQ={n}", f"-DSMC_N={n}", "-DHAND_RNEA", f'-DSMC_H="smc{n}.h"', f'-DSMC_KH="smc{n}_kernels.h"']
@@ -371,10 +376,10 @@ def build(n: int, gen_root: Path, obj_root: Path, compile_repeats: int, args_h: 
         units.append((HAND_DIR / "hand_ctrl2.c", "hand_ctrl2.o"))
     objs = [obj / "kernels.o"]
     for src, o in units:
-        run([CC, *CFLAGS, *defs, *inc, "-c", str(src), "-o", str(obj / o)])
+        run([CC, *cflags, *defs, *inc, "-c", str(src), "-o", str(obj / o)])
         objs.append(obj / o)
     exe = obj / "bench"
-    run([CC, *CFLAGS, *map(str, objs), "-lm", "-o", str(exe)])
+    run([CC, *cflags, *map(str, objs), "-lm", "-o", str(exe)])
     return exe, {
         "kernels_compile_s": median(kern_times),
         "kernels_compile_all_s": kern_times,

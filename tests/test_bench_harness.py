@@ -22,6 +22,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+# the harness's agreement checks do not depend on optimisation (ISO C: no contraction, no fast
+# math), so they are built at -O0 here (n = 12's kernels: 2 s instead of 8 s at the benchmark's -O2)
+CHECK_FLAGS = ("-O0", "-std=c99")
 
 
 def _bench_module():
@@ -38,7 +41,7 @@ def test_hand_written_references_agree_with_generated_kernels(n, specialize, tmp
     bench = _bench_module()
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
     gen = bench.generate_timed(n, gen_root, 1, specialize=specialize)
-    exe, _ = bench.build(n, gen_root, obj_root, 1, gen["args_header"])
+    exe, _ = bench.build(n, gen_root, obj_root, 1, gen["args_header"], cflags=CHECK_FLAGS)
     data = bench.time_once(exe, 1, 1, 1.0, seed=0)  # raises unless every check passed
     checks = data["checks"]
     expected = {
@@ -76,6 +79,6 @@ def test_harness_fails_loudly_when_the_hand_written_step_disagrees(tmp_path, mon
     monkeypatch.setattr(bench, "HAND_DIR", wrong)
     gen_root, obj_root = tmp_path / "gen", tmp_path / "obj"
     gen = bench.generate_timed(3, gen_root, 1)
-    exe, _ = bench.build(3, gen_root, obj_root, 1, gen["args_header"])
+    exe, _ = bench.build(3, gen_root, obj_root, 1, gen["args_header"], cflags=CHECK_FLAGS)
     with pytest.raises(bench.ChecksFailed, match="hand_ctrl rnea"):
         bench.time_once(exe, 1, 1, 1.0, seed=0)
