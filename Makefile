@@ -45,7 +45,8 @@ install = $(BIN)/uv pip install -q --python $(BIN)/python -e '$(1)' || $(BIN)/py
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	@$(BIN)/python -m pip install -q uv || echo "make: uv not available, installing with pip"
+	$(BIN)/python -m pip install -q --upgrade pip
+	@$(BIN)/python -m pip install -q --only-binary=:all: uv || echo "make: no uv wheel here, installing with pip"
 	$(call install,.)
 	@touch $@
 
