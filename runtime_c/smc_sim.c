@@ -24,7 +24,8 @@
  *   --dt S --T S --t0 S            --q0 --qd0
  *   --ref-c --ref-a --ref-omega X  --dist --dist-omega X  --dist-step --t-step X
  *   --out FILE (default: stdout)   --format csv|f64 (default csv; f64: the same rows as binary
- *             doubles, 1 + 5n a row in the machine's byte order, no header)
+ *             doubles, 1 + 5n a row in the machine's byte order, no header; needs --out, not
+ *             with --batch)
  *
  * Sampled mode (--sample-period TS > 0): the controller step API at a sample rate with
  * zero-order hold, noisy quantised measurements and a filtered-difference acceleration
@@ -696,6 +697,10 @@ int main(int argc, char **argv)
             return 3;
         }
     }
+    if (sink.f64 && (!out_path || batch_path)) {
+        fprintf(stderr, "smc_sim: error: --format f64 needs --out FILE and no --batch\n");
+        return 2;
+    }
     out = out_path ? fopen(out_path, sink.f64 ? "wb" : "w") : stdout;
     sink.f = out;
     if (!out) {
@@ -767,7 +772,7 @@ int main(int argc, char **argv)
             return 3;
         }
     }
-    if (out_path && fclose(out) != 0) {
+    if (out_path && ((ferror(out) != 0) | (fclose(out) != 0))) {
         fprintf(stderr, "smc_sim: error: cannot write %s\n", out_path);
         return 2;
     }

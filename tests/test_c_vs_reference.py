@@ -226,3 +226,6 @@ def test_binary_rows_are_the_csv_rows_bit_for_bit(tmp_path, sampled):
         read_rows(outs["f64"], 2)
     bad = subprocess.run([*cmd, "--format", "xml"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--format takes csv or f64" in bad.stderr
+    i = cmd.index("--out")  # binary rows only into a file (not a terminal, not a batch's lines)
+    bad = subprocess.run([*cmd[:i], *cmd[i + 2 :], "--format", "f64"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--format f64 needs --out FILE" in bad.stderr and bad.stdout == ""

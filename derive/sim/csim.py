@@ -3,7 +3,8 @@
 The library for n links is generated (the same :mod:`derive.codegen` path as
 ``make generate``) into ``build/engine/n{N}-{hash}/`` and compiled together with the
 simulation program ``runtime_c/smc_sim.c``; the program is run with the parameters on its
-command line and its CSV is read back as a :class:`~derive.sim.reference.SimResult`.  Builds are
+command line and its rows are read back (binary doubles, ``--format f64``: :func:`read_rows`) as a
+:class:`~derive.sim.reference.SimResult`.  Builds are
 cached by the generator's input hash, so a second run costs only the simulation.
 """
 

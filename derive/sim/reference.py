@@ -372,7 +372,7 @@ class SimResult:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # a header with no rows: no data
                 try:
-                    data = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2)
+                    data = np.loadtxt(fh, delimiter=",", dtype=float, ndmin=2, comments=None)
                 except ValueError as e:
                     raise ValueError(f"{path}: after the header, {e}") from None
         if data.size == 0:
