@@ -392,5 +392,7 @@ def test_direct_form_computes_what_the_casadi_entry_point_computes(tmp_path):
     g = ca.Function("k_g", [x, y], [f(x, y)[1] * 2.0])  # calls k_f: not straight-line code
     with pytest.raises(ValueError, match="k_g"):
         casadi_sources([f, g], "smcq", "smcq_", tmp_path, direct=["k_g"])
+    with pytest.raises(ValueError, match="not among the functions: \\['k_h'\\]"):
+        casadi_sources([f], "smcq", "smcq_", tmp_path, direct=["k_f", "k_h"])
     with pytest.raises(ValueError, match="expected form"):
         direct_forms("int other(void) { return 0; }\n", "", [DirectKernel("k_f", 2, 2)])

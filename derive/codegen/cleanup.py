@@ -204,6 +204,9 @@ def casadi_sources(
         cg.add(f)
         if f.name() in wanted:
             forms.append(DirectKernel(f.name(), f.n_in(), f.n_out()))
+    unknown = sorted(wanted - {k.name for k in forms})
+    if unknown:
+        raise ValueError(f"direct forms asked for kernels that are not among the functions: {unknown}")
     cg.generate(str(workdir) + os.sep)
     c_text, h_text = (sanitize_casadi_c((workdir / f"{name}.{ext}").read_text(), prefix) for ext in ("c", "h"))
     c_text, h_text = direct_forms(c_text, h_text, forms)
