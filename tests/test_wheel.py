@@ -97,8 +97,13 @@ def test_wheel_holds_the_package_and_its_data(wheel):
     assert {r.split(";")[0].split(">")[0].strip().lower() for r in reqs if 'extra == "mujoco"' in r} == {"mujoco"}
 
 
-def _tree(path: Path) -> dict:
-    return {str(p.relative_to(path)): (p.stat().st_size, p.stat().st_mtime_ns) for p in path.rglob("*") if p.is_file()}
+def _tree(path: Path, bytecode: bool = True) -> dict:
+    """{file: (size, mtime)} under path (without Python's bytecode when ``bytecode`` is False)."""
+    return {
+        str(p.relative_to(path)): (p.stat().st_size, p.stat().st_mtime_ns)
+        for p in path.rglob("*")
+        if p.is_file() and (bytecode or (p.suffix != ".pyc" and "__pycache__" not in p.parts))
+    }
 
 
 @pytest.fixture(scope="module")
@@ -128,12 +133,14 @@ def installed(wheel, tmp_path_factory):
         "for m in pkgutil.walk_packages(derive.__path__, 'derive.'):\n"
         "    importlib.import_module(m.name)\n"
     )
+    site = next((venv / "lib").glob("python3*/site-packages"))
+    installed_files = _tree(site, bytecode=False)  # importing the package may write nothing else
     _run(
         [venv / "bin" / "python", "-c", warm],
         cwd=tmp,
         env={k: v for k, v in env.items() if k != "PYTHONDONTWRITEBYTECODE"},
     )
-    site = next((venv / "lib").glob("python3*/site-packages"))
+    assert _tree(site, bytecode=False) == installed_files, "importing smcgen changed the installed package"
     return venv, env, tmp, site
 
 
