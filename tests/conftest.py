@@ -129,8 +129,9 @@ ARM_FLAGS = [
 SHARED_FLAGS = ["-shared", "-fPIC", "-O2", "-std=c99"]
 # ASan + UBSan for the sanitizer runs (test_sanitizers, test_hostile_numbers): every check, at
 # -O0, which compiles the kernels' long straight-line code 2.5x faster than -O1 (the engine's
-# program: 4.3 s instead of 10.6 s) and hides no undefined behaviour from the checks; the runs
-# themselves are short (the fuzzer, which wants speed, stays at -O1: test_fuzz.py)
+# program: 4.3 s instead of 10.6 s); the runs themselves are short (the fuzzer, which wants speed,
+# stays at -O1: test_fuzz.py).  One check is weaker at -O0: GCC's object-size check needs the
+# optimiser's size information (ASan's bounds checks cover the same accesses)
 SANITIZE = ["-g", "-O0", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 
 # status codes of runtime_c/smc_runtime.h (derive/codegen/status.py's table, which the runtime's

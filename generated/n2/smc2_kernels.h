@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 8fc136a12915ccaf866d616e5118c62c7b08ca716b982ae990bcdbc8ca02c5f3 */
+ * inputs sha256: 9428df6575d084e8292f6df09856696f1dcda401c9bc8358ff77346d36b6b3b3 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
