@@ -21,10 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 __all__ = [
-    "Law",
-    "Reading",
+    "Choice",
     "Gain",
-    "Estimator",
     "LAWS",
     "READINGS",
     "GAINS",
@@ -43,19 +41,11 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class Law:
-    """A control law of ``smcN_step``: ``name`` as the CLI and robot files spell it, ``enum`` its
-    ``smc_law`` enumerator (its value: the position in :data:`LAWS`), ``summary`` in words."""
-
-    name: str
-    enum: str
-    summary: str
-
-
-@dataclass(frozen=True)
-class Reading:
-    """A reading of the dynamic sliding mode's switching term (docs/conventions.md): ``name``,
-    its ``smc_switching`` enumerator (value: the position in :data:`READINGS`), ``summary``."""
+class Choice:
+    """One value of a C enum of the runtime (a law of ``smcN_step``, a reading of the dynamic
+    sliding mode's switching term, a state estimator of ``smcN_estimate``): ``name`` as the CLI
+    and robot files spell it, ``enum`` its enumerator (its value: the position in its table,
+    :data:`LAWS`, :data:`READINGS` or :data:`ESTIMATORS`), ``summary`` in words."""
 
     name: str
     enum: str
@@ -73,32 +63,21 @@ class Gain:
     doc: str
 
 
-@dataclass(frozen=True)
-class Estimator:
-    """A state estimator of ``smcN_estimate`` (docs/estimator.md): ``name`` as the CLI and robot
-    files spell it, its ``smc_estimator_method`` enumerator (value: the position in
-    :data:`ESTIMATORS`), ``summary`` in words."""
-
-    name: str
-    enum: str
-    summary: str
-
-
 #: The control laws smcgen can build, in the order of ``smc_law`` (0, 1, ...).
-LAWS: tuple[Law, ...] = (
-    Law("dsmc", "SMC_LAW_DSMC", "dynamic sliding mode (paper eqs. 13-15); reading in params.switching"),
-    Law("smc-sgn", "SMC_LAW_SMC_SGN", "conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S)"),
-    Law("smc-sat", "SMC_LAW_SMC_SAT", "the same with a boundary layer sat(S / phi)"),
-    Law("smc-tanh", "SMC_LAW_SMC_TANH", "the same with tanh(S / phi)"),
-    Law("ct", "SMC_LAW_CT", "computed torque alone (tau_sw = 0)"),
-    Law("sta", "SMC_LAW_STA", "super-twisting on S = e' + c e: k1 in kv, k2 in w, k3 in kp"),
+LAWS: tuple[Choice, ...] = (
+    Choice("dsmc", "SMC_LAW_DSMC", "dynamic sliding mode (paper eqs. 13-15); reading in params.switching"),
+    Choice("smc-sgn", "SMC_LAW_SMC_SGN", "conventional sliding mode (eqs. 5-6), S = e' + c e, sgn(S)"),
+    Choice("smc-sat", "SMC_LAW_SMC_SAT", "the same with a boundary layer sat(S / phi)"),
+    Choice("smc-tanh", "SMC_LAW_SMC_TANH", "the same with tanh(S / phi)"),
+    Choice("ct", "SMC_LAW_CT", "computed torque alone (tau_sw = 0)"),
+    Choice("sta", "SMC_LAW_STA", "super-twisting on S = e' + c e: k1 in kv, k2 in w, k3 in kp"),
 )
 
 #: The three readings of the switching term, default first, in the order of ``smc_switching``.
-READINGS: tuple[Reading, ...] = (
-    Reading("lyapunov", "SMC_SWITCHING_LYAPUNOV", "tau_sw = -H0(q) z, z' = sgn(S) W"),
-    Reading("paper-literal", "SMC_SWITCHING_PAPER_LITERAL", "tau_sw = -z, z' = sgn(S) (H0(q) W)"),
-    Reading("step3", "SMC_SWITCHING_STEP3", "tau_sw = -z, z' = H0(q) (sgn(S) W)"),
+READINGS: tuple[Choice, ...] = (
+    Choice("lyapunov", "SMC_SWITCHING_LYAPUNOV", "tau_sw = -H0(q) z, z' = sgn(S) W"),
+    Choice("paper-literal", "SMC_SWITCHING_PAPER_LITERAL", "tau_sw = -z, z' = sgn(S) (H0(q) W)"),
+    Choice("step3", "SMC_SWITCHING_STEP3", "tau_sw = -z, z' = H0(q) (sgn(S) W)"),
 )
 
 #: The gains and limits of ``smcN_params``, in their struct order (consecutive arrays of NQ).
@@ -113,9 +92,9 @@ GAINS: tuple[Gain, ...] = (
 )
 
 #: The state estimators of the C API, in the order of ``smc_estimator_method`` (0, 1, ...).
-ESTIMATORS: tuple[Estimator, ...] = (
-    Estimator("eso", "SMC_ESTIMATOR_ESO", "extended-state observer on the nominal model, exact discrete poles"),
-    Estimator("red", "SMC_ESTIMATOR_RED", "Levant's robust exact differentiator (order 2) on the nominal model"),
+ESTIMATORS: tuple[Choice, ...] = (
+    Choice("eso", "SMC_ESTIMATOR_ESO", "extended-state observer on the nominal model, exact discrete poles"),
+    Choice("red", "SMC_ESTIMATOR_RED", "Levant's robust exact differentiator (order 2) on the nominal model"),
 )
 
 #: The control laws by name: ``dsmc`` the paper's dynamic sliding mode (eqs. 13-15); ``smc-sgn``
