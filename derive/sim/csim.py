@@ -335,9 +335,7 @@ def read_rows(path: Path, n: int) -> SimResult:
     width = 1 + 5 * n
     if data.size % width:
         raise CEngineError(f"{path}: {data.size} numbers are not rows of {width}")
-    data = data.reshape(-1, width)
-    cols = [data[:, 1 + i * n : 1 + (i + 1) * n].copy() for i in range(5)]
-    return SimResult(t=data[:, 0].copy(), q=cols[0], qd=cols[1], tau=cols[2], tausw=cols[3], s=cols[4], z=None, meta={})
+    return SimResult.from_rows(data.reshape(-1, width), n)
 
 
 def simulate_c(

@@ -379,6 +379,12 @@ class SimResult:
             data = np.empty((0, width))
         elif data.shape[1] != width:
             raise ValueError(f"{path}: expected {width} fields a row, got {data.shape[1]}")
+        return cls.from_rows(data, n, meta={"source": str(path)})
+
+    @classmethod
+    def from_rows(cls, data: np.ndarray, n: int, meta: dict | None = None) -> "SimResult":
+        """The record of rows ``t, q1..qn, dq1..dqn, tau1..taun, tausw1..tauswn, s1..sn`` (the
+        columns of :meth:`to_csv`; more columns after them are ignored); ``z`` is None."""
         cols = [data[:, 1 + i * n : 1 + (i + 1) * n].copy() for i in range(5)]
         return cls(
             t=data[:, 0].copy(),
@@ -388,7 +394,7 @@ class SimResult:
             tausw=cols[3],
             s=cols[4],
             z=None,
-            meta={"source": str(path)},
+            meta={} if meta is None else meta,
         )
 
 

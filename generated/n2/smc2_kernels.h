@@ -2,7 +2,7 @@
  * smc2_kernels.h: kernel declarations and work-array sizes (*_SZ_*).
  * Calling a kernel directly: every arg[i] and every res[i] must point to a buffer
  * (CasADi's NULL checks are removed for speed); the smcN_* API does this for you.
- * inputs sha256: 9428df6575d084e8292f6df09856696f1dcda401c9bc8358ff77346d36b6b3b3 */
+ * inputs sha256: e9227b7ab9f4f8bd147e98faec19c1426852deda62bf10dfc88e840f510b6f48 */
 #ifndef SMC2_KERNELS_H
 #define SMC2_KERNELS_H
 #include "smc_runtime.h"
